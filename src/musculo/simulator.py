@@ -1,0 +1,242 @@
+"""The closed loop: sampled controller, camera delay line, RK4 plant (SPEC sec. 6).
+
+At each control sample t_k = k Ts the controller sees the state measured at
+t_k - T (before t = 0 the arm rests at x0), computes the tensions and holds
+them for one period, during which the plant is integrated by classical RK4
+with ``substeps`` steps. The error integral is the sum
+z_{k+1} = z_k + Ts (x(t_k - T) - x_d); sample k uses z_k.
+
+The recorded trajectory is the delay line: the measurement at sample k is row
+k - D of the record, D = T / Ts. :func:`_closed_loop` is the one compiled
+kernel; :func:`simulate` validates, prepares and calls it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import jit
+from .controllers import ControllerConfig, _control_law, feedforward_input
+from .dynamics import _rk4_step
+from .model import _end_point, _force_to_tension, _jacobian, _muscles, end_point_record, inverse_kinematics
+from .result import Result
+from .scenarios import Scenario, ScenarioError, load_scenario
+
+__all__ = ["simulate", "STATUS_REASONS"]
+
+#: Kernel status codes and what they mean.
+STATUS_REASONS = {
+    0: "",
+    1: "non-finite state",
+    2: "joint speed beyond sim.max_speed",
+}
+
+
+@jit
+def _closed_loop(
+    arm, sites, uf, gains, xd, theta0, period, substeps, delay, alpha_max, sat_mode,
+    feedback, max_speed, theta, dtheta, alpha, v,
+):
+    """Run the sampled, delayed closed loop; fill the record in place.
+
+    Parameters
+    ----------
+    arm, sites : packed ArmParameters and MuscleGeometry.
+    uf : (m,) feed-forward tensions, N.
+    gains : [kp1, kp2, kv1, kv2, ki1, ki2].
+    xd : (2,) target, m.   theta0 : (2,) initial posture (at rest), rad.
+    period : control period Ts, s.   substeps : RK4 steps per period.
+    delay : measurement delay in samples.   alpha_max : limit, N (inf = none).
+    sat_mode : 0 none, 1 scale by v, 2 clip.   feedback : use the PID term.
+    max_speed : divergence bound on |dtheta|, rad/s.
+    theta, dtheta : (n+1, 2) record of the state at each sample.
+    alpha : (n+1, m), v : (n+1,) record of the controller output.
+
+    Returns
+    -------
+    status : 0 finished, 1 non-finite state, 2 joint speed beyond max_speed.
+    rows : number of valid rows in the record.
+    clips : number of (sample, muscle) tensions set to 0 by the pull-only rule.
+    """
+    rows = theta.shape[0]
+    m = sites.shape[0]
+    q = np.empty(m)
+    W = np.empty((2, m))
+    Jm = np.empty((2, 2))
+    Jhat = np.zeros((m, 2))
+    xm = np.empty(2)
+    a = np.empty(m)
+    state = np.empty(4)
+    state[0] = theta0[0]
+    state[1] = theta0[1]
+    state[2] = 0.0
+    state[3] = 0.0
+    dt = period / substeps
+    z0 = 0.0
+    z1 = 0.0
+    ex = 0.0
+    ey = 0.0
+    vx = 0.0
+    vy = 0.0
+    clips = 0
+    for k in range(rows):
+        theta[k, 0] = state[0]
+        theta[k, 1] = state[1]
+        dtheta[k, 0] = state[2]
+        dtheta[k, 1] = state[3]
+        if feedback:
+            # the camera: the state D samples ago, or the resting start
+            if k >= delay:
+                t1 = theta[k - delay, 0]
+                t2 = theta[k - delay, 1]
+                w1 = dtheta[k - delay, 0]
+                w2 = dtheta[k - delay, 1]
+            else:
+                t1 = theta0[0]
+                t2 = theta0[1]
+                w1 = 0.0
+                w2 = 0.0
+            c1 = math.cos(t1)
+            s1 = math.sin(t1)
+            c12 = math.cos(t1 + t2)
+            s12 = math.sin(t1 + t2)
+            _end_point(arm, c1, s1, c12, s12, xm)
+            _jacobian(arm, c1, s1, c12, s12, Jm)
+            _muscles(arm, sites, c1, s1, c12, s12, q, W)
+            _force_to_tension(W, Jm, Jhat)
+            ex = xm[0] - xd[0]
+            ey = xm[1] - xd[1]
+            vx = Jm[0, 0] * w1 + Jm[0, 1] * w2
+            vy = Jm[1, 0] * w1 + Jm[1, 1] * w2
+        vk, c = _control_law(uf, Jhat, ex, ey, vx, vy, z0, z1, gains, alpha_max, sat_mode, a)
+        clips += c
+        z0 += period * ex
+        z1 += period * ey
+        for j in range(m):
+            alpha[k, j] = a[j]
+        v[k] = vk
+        if k == rows - 1:
+            break
+        for _ in range(substeps):
+            _rk4_step(arm, sites, a, state, dt, q, W)
+        if not (
+            math.isfinite(state[0]) and math.isfinite(state[1])
+            and math.isfinite(state[2]) and math.isfinite(state[3])
+        ):
+            return 1, k + 1, clips
+        if abs(state[2]) > max_speed or abs(state[3]) > max_speed:
+            return 2, k + 1, clips
+    return 0, rows, clips
+
+
+class KernelInputs:
+    """The packed arrays one run of :func:`_closed_loop` needs, built and checked once."""
+
+    __slots__ = (
+        "scenario", "controller", "arm", "sites", "uf", "gains", "xd", "theta0",
+        "period", "substeps", "delay", "alpha_max", "sat_mode", "feedback", "max_speed", "rows",
+    )
+
+    def __init__(self, scenario: Scenario, controller: ControllerConfig):
+        self.scenario = scenario
+        self.controller = controller
+        self.arm = scenario.arm.packed()
+        self.sites = scenario.muscles.packed()
+        try:
+            self.uf = feedforward_input(scenario.arm, scenario.muscles, scenario.estimate, controller, scenario.task.xd)
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
+        self.gains = controller.gains()
+        self.xd = np.array(scenario.task.xd, dtype=np.float64)
+        self.theta0 = inverse_kinematics(scenario.arm, scenario.task.x0, name="task.x0")
+        self.period = scenario.sim.control_period
+        self.substeps = scenario.sim.substeps
+        self.delay = scenario.delay_samples(controller.kind)
+        self.alpha_max = controller.limit()
+        self.sat_mode = controller.saturation_code()
+        self.feedback = controller.uses_feedback
+        self.max_speed = scenario.sim.max_speed
+        self.rows = scenario.n_samples() + 1
+
+    def run(self, theta, dtheta, alpha, v):
+        return _closed_loop(
+            self.arm, self.sites, self.uf, self.gains, self.xd, self.theta0, self.period,
+            self.substeps, self.delay, self.alpha_max, self.sat_mode, self.feedback,
+            self.max_speed, theta, dtheta, alpha, v,
+        )
+
+    def allocate(self):
+        m = self.sites.shape[0]
+        return (
+            np.empty((self.rows, 2)),
+            np.empty((self.rows, 2)),
+            np.empty((self.rows, m)),
+            np.empty(self.rows),
+        )
+
+
+def _resolve(scenario, controller) -> tuple[Scenario, ControllerConfig]:
+    scenario = load_scenario(scenario)
+    if isinstance(controller, ControllerConfig):
+        # a free-standing controller must satisfy the same checks as a scenario's
+        scenario = Scenario(
+            name=scenario.name, description=scenario.description, task=scenario.task,
+            arm=scenario.arm, muscles=scenario.muscles, estimate=scenario.estimate,
+            controllers=(controller,), sim=scenario.sim,
+        )
+        return scenario, controller
+    return scenario, scenario.controller(controller)
+
+
+def simulate(
+    scenario: "Scenario | str",
+    controller: "str | ControllerConfig | None" = None,
+    *,
+    plant: str = "builtin",
+    model: str | None = None,
+    end_site: str | None = None,
+) -> Result:
+    """Simulate one scenario with one controller and return its :class:`Result`.
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A scenario, a registered name (``"swing-up"``) or a TOML path.
+    controller : str or ControllerConfig, optional
+        ``"proposed"``, ``"feedforward"`` or ``"feedback"`` (the scenario's
+        controller of that kind), or a :class:`ControllerConfig`. Default:
+        the scenario's first controller.
+    plant : {"builtin", "mujoco"}
+        Integrate the built-in model, or step MuJoCo (needs the ``mujoco``
+        extra) with the same sampling, delay and recording.
+    model, end_site : str, optional
+        With ``plant="mujoco"``: a user's MJCF file and the name of its
+        end-point site; default: the scenario's arm exported to MJCF.
+
+    Returns
+    -------
+    Result
+        The recorded time series. A run that diverges returns with
+        ``result.diverged`` set and ``result.reason`` saying why; it does not
+        raise.
+    """
+    scenario, ctrl = _resolve(scenario, controller)
+    if plant == "mujoco":
+        from .mujoco_plant import simulate_mujoco
+
+        return simulate_mujoco(scenario, ctrl, model=model, end_site=end_site)
+    if plant != "builtin":
+        raise ScenarioError(f"plant: must be 'builtin' or 'mujoco', got {plant!r}")
+    if model is not None or end_site is not None:
+        raise ScenarioError("model, end_site: only with plant='mujoco'")
+    inputs = KernelInputs(scenario, ctrl)
+    theta, dtheta, alpha, v = inputs.allocate()
+    status, rows, clips = inputs.run(theta, dtheta, alpha, v)
+    x, dx = end_point_record(scenario.arm, theta[:rows], dtheta[:rows])
+    return Result(
+        scenario=scenario, controller=ctrl, t=np.arange(rows) * inputs.period,
+        theta=theta[:rows], dtheta=dtheta[:rows], x=x, dx=dx, alpha=alpha[:rows], v=v[:rows],
+        pull_clips=int(clips), reason=STATUS_REASONS[int(status)], plant="builtin",
+    )
