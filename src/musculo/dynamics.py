@@ -110,7 +110,7 @@ def inertia_matrix(arm: ArmParameters, theta) -> np.ndarray:
 def coriolis(arm: ArmParameters, theta, dtheta) -> np.ndarray:
     """Centrifugal and Coriolis torque c(theta, dtheta) in N m."""
     th = _theta(theta)
-    w = _theta(dtheta)
+    w = _theta(dtheta, "dtheta")
     h = arm.mass[1] * arm.length[0] * arm.com[1] * math.sin(th[1])
     return np.array([-h * (2.0 * w[0] * w[1] + w[1] ** 2), h * w[0] ** 2])
 
@@ -133,7 +133,7 @@ def forward_dynamics(
 ) -> np.ndarray:
     """Joint accelerations ddtheta (rad/s^2) for tensions ``alpha`` (N)."""
     th = _theta(theta)
-    w = _theta(dtheta)
+    w = _theta(dtheta, "dtheta")
     sites = muscles.packed()
     a = np.asarray(alpha, dtype=np.float64)
     if a.shape != (sites.shape[0],):
@@ -149,7 +149,7 @@ def energy(arm: ArmParameters, theta, dtheta) -> float:
     The potential is zero with both links horizontal at the shoulder's height.
     """
     th = _theta(theta)
-    w = _theta(dtheta)
+    w = _theta(dtheta, "dtheta")
     H = inertia_matrix(arm, th)
     m1, m2 = arm.mass
     lg1, lg2 = arm.com

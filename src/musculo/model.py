@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from ._jit import jit
-from .params import ArmParameters, MuscleGeometry, ParameterError
+from .params import ArmParameters, MuscleGeometry, ParameterError, _pair
 
 __all__ = [
     "GeometryError",
@@ -185,13 +185,8 @@ def _end_point_record(arm, theta, dtheta, x, dx):
 # --------------------------------------------------------------------------
 
 
-def _theta(theta) -> np.ndarray:
-    th = np.asarray(theta, dtype=np.float64)
-    if th.shape != (2,):
-        raise ParameterError(f"theta: expected two joint angles (rad), got shape {th.shape}")
-    if not np.all(np.isfinite(th)):
-        raise ParameterError(f"theta: angles must be finite, got {th.tolist()}")
-    return th
+def _theta(theta, name: str = "theta") -> np.ndarray:
+    return np.array(_pair(name, theta))
 
 
 def _trig(th):
@@ -222,9 +217,7 @@ def inverse_kinematics(arm: ArmParameters, x, *, name: str = "x") -> np.ndarray:
         its border the arm is singular, beyond it out of reach. ``name`` is
         the field reported in the message.
     """
-    xv = np.asarray(x, dtype=np.float64)
-    if xv.shape != (2,) or not np.all(np.isfinite(xv)):
-        raise ParameterError(f"{name}: expected two finite coordinates (m), got {x!r}")
+    xv = np.array(_pair(name, x))
     l1, l2 = arm.length
     r2 = float(xv @ xv)
     r = math.sqrt(r2)
