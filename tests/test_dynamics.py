@@ -33,7 +33,9 @@ def test_inertia_matrix_gives_the_kinetic_energy_of_the_links(theta, dtheta):
     H = inertia_matrix(ARM, theta)
     np.testing.assert_allclose(H, H.T)
     assert np.all(np.linalg.eigvalsh(H) > 0)
-    assert 0.5 * dtheta @ H @ dtheta == pytest.approx(kinetic_energy_from_links(ARM, theta, dtheta), rel=1e-12)
+    assert 0.5 * dtheta @ H @ dtheta == pytest.approx(
+        kinetic_energy_from_links(ARM, theta, dtheta), rel=1e-12
+    )
 
 
 @pytest.mark.parametrize("theta, dtheta", STATES[:10])
@@ -46,7 +48,10 @@ def test_coriolis_follows_from_lagrange(theta, dtheta):
     )
     grad = np.array(
         [
-            (dtheta @ inertia_matrix(ARM, theta + h * e) @ dtheta - dtheta @ inertia_matrix(ARM, theta - h * e) @ dtheta)
+            (
+                dtheta @ inertia_matrix(ARM, theta + h * e) @ dtheta
+                - dtheta @ inertia_matrix(ARM, theta - h * e) @ dtheta
+            )
             / (2 * h)
             for e in np.eye(2)
         ]
@@ -59,7 +64,9 @@ def test_coriolis_follows_from_lagrange(theta, dtheta):
 def test_gravity_torque_is_gradient_of_potential(theta, _):
     h = 1e-6
     zero = np.zeros(2)
-    grad = [(energy(ARM, theta + h * e, zero) - energy(ARM, theta - h * e, zero)) / (2 * h) for e in np.eye(2)]
+    grad = [
+        (energy(ARM, theta + h * e, zero) - energy(ARM, theta - h * e, zero)) / (2 * h) for e in np.eye(2)
+    ]
     np.testing.assert_allclose(gravity_torque(ARM, theta), grad, atol=1e-8)
 
 

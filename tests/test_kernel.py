@@ -180,7 +180,9 @@ def test_metrics_by_definition():
     assert m["settling_time_s"] == pytest.approx(r.t[outside[-1] + 1])
     n = (xd - x0) / e0
     assert m["overshoot_m"] == pytest.approx(max(0.0, ((r.x - xd) @ n).max()))
-    assert m["peak_force_N"] == pytest.approx(r.alpha.max()) and m["mean_force_N"] == pytest.approx(r.alpha.mean())
+    assert m["peak_force_N"] == pytest.approx(r.alpha.max()) and m["mean_force_N"] == pytest.approx(
+        r.alpha.mean()
+    )
     assert m["saturated_fraction"] == pytest.approx(np.mean(r.v < 1.0))
     own = np.linalg.norm(r.x - r.x[-1], axis=1) > 0.05 * np.linalg.norm(x0 - r.x[-1])
     assert m["settling_time_own_s"] == pytest.approx(r.t[np.nonzero(own)[0][-1] + 1])

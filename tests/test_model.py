@@ -54,7 +54,9 @@ def test_printed_row5_differs_from_a_site_on_link2():
     theta = np.array([0.7, 1.1])
     c1, s1 = math.cos(0.7), math.sin(0.7)
     c12, s12 = math.cos(1.8), math.sin(1.8)
-    printed = math.hypot(0.05 - 0.315 * c1 + 0.05 * c12 - 0.02 * s12, 0.02 - 0.315 * s1 - 0.05 * s12 - 0.02 * c12)
+    printed = math.hypot(
+        0.05 - 0.315 * c1 + 0.05 * c12 - 0.02 * s12, 0.02 - 0.315 * s1 - 0.05 * s12 - 0.02 * c12
+    )
     assert abs(muscle_lengths(ARM, MUSCLES, theta)[4] - printed) > 1e-2
 
 

@@ -12,8 +12,8 @@ within 5 mm of x_d is on target at that scale.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
@@ -127,7 +127,11 @@ def _claim5(r) -> tuple[bool, str]:
     shown = all(_offset(x) for x in runs)
     parts = [
         f"{x.scenario.name}: "
-        + ("diverged" if x.diverged else f"mean error over the last second {_mm(x.metrics()['steady_state_error_m'])}")
+        + (
+            "diverged"
+            if x.diverged
+            else f"mean error over the last second {_mm(x.metrics()['steady_state_error_m'])}"
+        )
         for x in runs
     ]
     return shown, "; ".join(parts)
@@ -146,14 +150,31 @@ def _claim6(r) -> tuple[bool, str]:
 
 
 _CLAIMS = (
-    (1, "Swing-up: the proposed controller converges to x_d; the feed-forward one stops with a visible offset.", _claim1),
+    (
+        1,
+        "Swing-up: the proposed controller converges to x_d; "
+        "the feed-forward one stops with a visible offset.",
+        _claim1,
+    ),
     (2, "Swing-up: the proposed controller needs smaller muscle forces than the feed-forward one.", _claim2),
-    (3, "Swing-down: the feed-forward controller does not reach x_d; the proposed one does, after an overshoot.", _claim3),
-    (4, "Limit: with v every tension stays <= alpha_max and the arm still converges, more slowly; "
-        "the clipped feed-forward controller does not converge.", _claim4),
+    (
+        3,
+        "Swing-down: the feed-forward controller does not reach x_d; "
+        "the proposed one does, after an overshoot.",
+        _claim3,
+    ),
+    (
+        4,
+        "Limit: with v every tension stays <= alpha_max and the arm still converges, more slowly; "
+        "the clipped feed-forward controller does not converge.",
+        _claim4,
+    ),
     (5, "Delayed feedback alone (no feed-forward) does not reach x_d.", _claim5),
-    (6, "The 5 % settling times of both controllers are about equal (within a factor "
-        f"{SETTLING_FACTOR}).", _claim6),
+    (
+        6,
+        f"The 5 % settling times of both controllers are about equal (within a factor {SETTLING_FACTOR}).",
+        _claim6,
+    ),
 )
 
 

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from ._jit import jit
-from .model import B1, B2, G, I1, I2, L1, LG1, LG2, M1, M2, _muscles, _theta, _trig
+from .model import B1, B2, I1, I2, L1, LG1, LG2, M1, M2, G, _muscles, _theta, _trig
 from .params import ArmParameters, MuscleGeometry, ParameterError
 
 __all__ = [
@@ -128,9 +128,7 @@ def gravity_torque(arm: ArmParameters, theta, *, mass=None, com=None) -> np.ndar
     return np.array(_gravity(arm.packed(), m[0], m[1], lg[0], lg[1], c1, c12))
 
 
-def forward_dynamics(
-    arm: ArmParameters, muscles: MuscleGeometry, theta, dtheta, alpha
-) -> np.ndarray:
+def forward_dynamics(arm: ArmParameters, muscles: MuscleGeometry, theta, dtheta, alpha) -> np.ndarray:
     """Joint accelerations ddtheta (rad/s^2) for tensions ``alpha`` (N)."""
     th = _theta(theta)
     w = _theta(dtheta, "dtheta")

@@ -111,7 +111,8 @@ def _metrics(x, alpha, v, n, period, x0, xd, diverged, out):
 
 def metrics_dict(values: np.ndarray, pull_clips: int, diverged: bool) -> dict:
     """The compiled metrics array as the dict written to ``metrics.json``."""
-    d = {k: (None if math.isnan(float(val)) else float(val)) for k, val in zip(METRIC_KEYS, values)}
+    pairs = zip(METRIC_KEYS, values, strict=True)
+    d = {k: (None if math.isnan(float(val)) else float(val)) for k, val in pairs}
     d["pull_clips"] = int(pull_clips)
     d["diverged"] = bool(diverged)
     return d

@@ -12,8 +12,8 @@ arrangement) and Table 3 (the controller's estimates).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -162,18 +162,14 @@ class Muscle:
         for key in ("origin_body", "insertion_body"):
             body = getattr(self, key)
             if body not in BODIES:
-                raise ParameterError(
-                    f"muscle {self.name!r}: {key} must be one of {BODIES}, got {body!r}"
-                )
+                raise ParameterError(f"muscle {self.name!r}: {key} must be one of {BODIES}, got {body!r}")
         if self.origin_body == self.insertion_body:
             raise ParameterError(
                 f"muscle {self.name!r}: origin and insertion are on the same body "
                 f"({self.origin_body}); such a muscle spans no joint"
             )
         object.__setattr__(self, "origin", _pair(f"muscle {self.name!r}: origin", self.origin))
-        object.__setattr__(
-            self, "insertion", _pair(f"muscle {self.name!r}: insertion", self.insertion)
-        )
+        object.__setattr__(self, "insertion", _pair(f"muscle {self.name!r}: insertion", self.insertion))
 
 
 def _four(name: str, value) -> tuple[float, float, float, float]:
@@ -226,7 +222,7 @@ class MuscleGeometry:
         h: float | Sequence[float] = 0.050,
         u: float | Sequence[float] = 0.050,
         s: float | Sequence[float] = 0.010,
-    ) -> "MuscleGeometry":
+    ) -> MuscleGeometry:
         """The paper's six muscles (eq. 4 with the row-5 erratum, Table 2).
 
         Parameters
@@ -244,7 +240,7 @@ class MuscleGeometry:
         ``u1 + L1 C1 + u3 C12 - b3 S12``. With sites, the correct form follows
         by construction.
         """
-        a, b, d, h, u, s = (_four(k, v) for k, v in zip("abdhus", (a, b, d, h, u, s)))
+        a, b, d, h, u, s = (_four(k, v) for k, v in zip("abdhus", (a, b, d, h, u, s), strict=True))
         l1 = _scalar("arm.length[0]", length1, positive=True)
         return cls(
             (

@@ -22,8 +22,17 @@ __all__ = ["Result", "TRAJECTORY_COLUMNS"]
 def trajectory_columns(n_muscles: int = 6) -> tuple[str, ...]:
     """Header of ``trajectory.csv``: SI units, one row per control sample."""
     return (
-        "t", "theta1", "theta2", "dtheta1", "dtheta2", "x", "y", "dx", "dy",
-        *(f"alpha{j + 1}" for j in range(n_muscles)), "v",
+        "t",
+        "theta1",
+        "theta2",
+        "dtheta1",
+        "dtheta2",
+        "x",
+        "y",
+        "dx",
+        "dy",
+        *(f"alpha{j + 1}" for j in range(n_muscles)),
+        "v",
     )
 
 
@@ -47,8 +56,8 @@ class Result:
     plant : ``"builtin"`` or ``"mujoco"``.
     """
 
-    scenario: "Scenario"
-    controller: "ControllerConfig"
+    scenario: Scenario
+    controller: ControllerConfig
     t: np.ndarray
     theta: np.ndarray
     dtheta: np.ndarray
@@ -82,9 +91,15 @@ class Result:
         if not self._metrics_cache:
             out = np.empty(N_METRICS)
             _metrics(
-                np.ascontiguousarray(self.x), np.ascontiguousarray(self.alpha),
-                np.ascontiguousarray(self.v), len(self.t), self.scenario.sim.control_period,
-                np.array(self.scenario.task.x0), np.array(self.scenario.task.xd), self.diverged, out,
+                np.ascontiguousarray(self.x),
+                np.ascontiguousarray(self.alpha),
+                np.ascontiguousarray(self.v),
+                len(self.t),
+                self.scenario.sim.control_period,
+                np.array(self.scenario.task.x0),
+                np.array(self.scenario.task.xd),
+                self.diverged,
+                out,
             )
             self._metrics_cache.update(metrics_dict(out, self.pull_clips, self.diverged))
         return dict(self._metrics_cache)
@@ -93,7 +108,7 @@ class Result:
         """The trajectory as one (n, 10 + m) array in the column order of the CSV."""
         return np.column_stack([self.t, self.theta, self.dtheta, self.x, self.dx, self.alpha, self.v])
 
-    def save(self, directory: "str | Path") -> Path:
+    def save(self, directory: str | Path) -> Path:
         """Write ``trajectory.csv`` and ``metrics.json`` into ``directory`` (created)."""
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)

@@ -15,9 +15,10 @@ from __future__ import annotations
 import copy
 import math
 import tomllib
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from .controllers import KINDS, ControllerConfig
 from .model import GeometryError, inverse_kinematics
@@ -212,7 +213,7 @@ class Scenario:
             del out["muscles"]
         return out
 
-    def with_overrides(self, overrides: Mapping[str, Any], controller: str | None = None) -> "Scenario":
+    def with_overrides(self, overrides: Mapping[str, Any], controller: str | None = None) -> Scenario:
         """A copy with dotted-key overrides, e.g. ``{"estimate.mass": [1.5, 1.0]}``.
 
         Keys are those of the TOML file; ``controller.KEY`` addresses the
@@ -260,7 +261,9 @@ def _build(cls, section: str, data: Any):
     allowed = [f.name for f in fields(cls)]
     for key in data:
         if key not in allowed:
-            raise ScenarioError(f"unknown key '{section}.{key}'; allowed in [{section}]: {', '.join(allowed)}")
+            raise ScenarioError(
+                f"unknown key '{section}.{key}'; allowed in [{section}]: {', '.join(allowed)}"
+            )
     values = dict(data)
     if cls is SimSettings and "substeps" in values and isinstance(values["substeps"], float):
         if not values["substeps"].is_integer():
@@ -306,8 +309,15 @@ def _muscles(data: Any, arm: ArmParameters) -> MuscleGeometry:
             if missing:
                 raise ScenarioError(f"muscles.sites[{i}]: missing {', '.join(missing)}")
             try:
-                out.append(Muscle(site.get("name", f"muscle{i + 1}"), site["origin_body"], site["origin"],
-                                  site["insertion_body"], site["insertion"]))
+                out.append(
+                    Muscle(
+                        site.get("name", f"muscle{i + 1}"),
+                        site["origin_body"],
+                        site["origin"],
+                        site["insertion_body"],
+                        site["insertion"],
+                    )
+                )
             except ParameterError as exc:
                 raise ScenarioError(f"muscles.sites[{i}]: {exc}") from None
         try:
@@ -317,7 +327,8 @@ def _muscles(data: Any, arm: ArmParameters) -> MuscleGeometry:
     for key in keys:
         if key not in _PAPER_OFFSETS:
             raise ScenarioError(
-                f"unknown key 'muscles.{key}'; allowed in [muscles]: sites, or {', '.join(_PAPER_OFFSETS)} (m)"
+                f"unknown key 'muscles.{key}'; allowed in [muscles]: "
+                f"sites, or {', '.join(_PAPER_OFFSETS)} (m)"
             )
     try:
         return MuscleGeometry.paper(length1=arm.length[0], **dict(data))
@@ -401,7 +412,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, name: str | None = None) -> S
     )
 
 
-def load_scenario(name_or_path: "str | Path | Scenario") -> Scenario:
+def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
     """A registered scenario by name, or a scenario read from a TOML file."""
     if isinstance(name_or_path, Scenario):
         return name_or_path
@@ -485,11 +496,18 @@ def swing_up_limit() -> Scenario:
         description="Swing-up with output limit 130 N (paper sec. 4.3, Fig. 11-14)",
         task=Task(x0=(-0.2, 0.2), xd=(0.0, 0.4), duration=10.0),
         controllers=(
-            ControllerConfig(kind="proposed", gamma=125.0, alpha_max=130.0, saturation="scale", **_SWING_UP_PID),
-            ControllerConfig(kind="feedforward", gamma=150.0, alpha_max=130.0, saturation="clip", **_SWING_UP_PID),
-            ControllerConfig(kind="feedback", gamma=0.0, alpha_max=130.0, saturation="scale", **_SWING_UP_PID),
+            ControllerConfig(
+                kind="proposed", gamma=125.0, alpha_max=130.0, saturation="scale", **_SWING_UP_PID
+            ),
+            ControllerConfig(
+                kind="feedforward", gamma=150.0, alpha_max=130.0, saturation="clip", **_SWING_UP_PID
+            ),
+            ControllerConfig(
+                kind="feedback", gamma=0.0, alpha_max=130.0, saturation="scale", **_SWING_UP_PID
+            ),
         ),
     )
+
 
 #: The scenarios of the paper, in its order; each is run with these controllers.
 PAPER_SCENARIOS = ("swing-up", "swing-down", "swing-up-limit")

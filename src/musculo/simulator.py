@@ -36,8 +36,23 @@ STATUS_REASONS = {
 
 @jit
 def _closed_loop(
-    arm, sites, uf, gains, xd, theta0, period, substeps, delay, alpha_max, sat_mode,
-    feedback, max_speed, theta, dtheta, alpha, v,
+    arm,
+    sites,
+    uf,
+    gains,
+    xd,
+    theta0,
+    period,
+    substeps,
+    delay,
+    alpha_max,
+    sat_mode,
+    feedback,
+    max_speed,
+    theta,
+    dtheta,
+    alpha,
+    v,
 ):
     """Run the sampled, delayed closed loop; fill the record in place.
 
@@ -122,8 +137,10 @@ def _closed_loop(
         for _ in range(substeps):
             _rk4_step(arm, sites, a, state, dt, q, W)
         if not (
-            math.isfinite(state[0]) and math.isfinite(state[1])
-            and math.isfinite(state[2]) and math.isfinite(state[3])
+            math.isfinite(state[0])
+            and math.isfinite(state[1])
+            and math.isfinite(state[2])
+            and math.isfinite(state[3])
         ):
             return 1, k + 1, clips
         if abs(state[2]) > max_speed or abs(state[3]) > max_speed:
@@ -135,8 +152,22 @@ class KernelInputs:
     """The packed arrays one run of :func:`_closed_loop` needs, built and checked once."""
 
     __slots__ = (
-        "scenario", "controller", "arm", "sites", "uf", "gains", "xd", "theta0",
-        "period", "substeps", "delay", "alpha_max", "sat_mode", "feedback", "max_speed", "rows",
+        "scenario",
+        "controller",
+        "arm",
+        "sites",
+        "uf",
+        "gains",
+        "xd",
+        "theta0",
+        "period",
+        "substeps",
+        "delay",
+        "alpha_max",
+        "sat_mode",
+        "feedback",
+        "max_speed",
+        "rows",
     )
 
     def __init__(self, scenario: Scenario, controller: ControllerConfig):
@@ -145,7 +176,9 @@ class KernelInputs:
         self.arm = scenario.arm.packed()
         self.sites = scenario.muscles.packed()
         try:
-            self.uf = feedforward_input(scenario.arm, scenario.muscles, scenario.estimate, controller, scenario.task.xd)
+            self.uf = feedforward_input(
+                scenario.arm, scenario.muscles, scenario.estimate, controller, scenario.task.xd
+            )
         except ValueError as exc:
             raise ScenarioError(str(exc)) from None
         self.gains = controller.gains()
@@ -162,9 +195,23 @@ class KernelInputs:
 
     def run(self, theta, dtheta, alpha, v):
         return _closed_loop(
-            self.arm, self.sites, self.uf, self.gains, self.xd, self.theta0, self.period,
-            self.substeps, self.delay, self.alpha_max, self.sat_mode, self.feedback,
-            self.max_speed, theta, dtheta, alpha, v,
+            self.arm,
+            self.sites,
+            self.uf,
+            self.gains,
+            self.xd,
+            self.theta0,
+            self.period,
+            self.substeps,
+            self.delay,
+            self.alpha_max,
+            self.sat_mode,
+            self.feedback,
+            self.max_speed,
+            theta,
+            dtheta,
+            alpha,
+            v,
         )
 
     def allocate(self):
@@ -182,17 +229,22 @@ def _resolve(scenario, controller) -> tuple[Scenario, ControllerConfig]:
     if isinstance(controller, ControllerConfig):
         # a free-standing controller must satisfy the same checks as a scenario's
         scenario = Scenario(
-            name=scenario.name, description=scenario.description, task=scenario.task,
-            arm=scenario.arm, muscles=scenario.muscles, estimate=scenario.estimate,
-            controllers=(controller,), sim=scenario.sim,
+            name=scenario.name,
+            description=scenario.description,
+            task=scenario.task,
+            arm=scenario.arm,
+            muscles=scenario.muscles,
+            estimate=scenario.estimate,
+            controllers=(controller,),
+            sim=scenario.sim,
         )
         return scenario, controller
     return scenario, scenario.controller(controller)
 
 
 def simulate(
-    scenario: "Scenario | str",
-    controller: "str | ControllerConfig | None" = None,
+    scenario: Scenario | str,
+    controller: str | ControllerConfig | None = None,
     *,
     plant: str = "builtin",
     model: str | None = None,
@@ -236,7 +288,16 @@ def simulate(
     status, rows, clips = inputs.run(theta, dtheta, alpha, v)
     x, dx = end_point_record(scenario.arm, theta[:rows], dtheta[:rows])
     return Result(
-        scenario=scenario, controller=ctrl, t=np.arange(rows) * inputs.period,
-        theta=theta[:rows], dtheta=dtheta[:rows], x=x, dx=dx, alpha=alpha[:rows], v=v[:rows],
-        pull_clips=int(clips), reason=STATUS_REASONS[int(status)], plant="builtin",
+        scenario=scenario,
+        controller=ctrl,
+        t=np.arange(rows) * inputs.period,
+        theta=theta[:rows],
+        dtheta=dtheta[:rows],
+        x=x,
+        dx=dx,
+        alpha=alpha[:rows],
+        v=v[:rows],
+        pull_clips=int(clips),
+        reason=STATUS_REASONS[int(status)],
+        plant="builtin",
     )
