@@ -1,0 +1,239 @@
+"""The ``musculo`` command line.
+
+Subcommands::
+
+    musculo run SCENARIO [--controller KIND] [--out DIR] [--plant builtin|mujoco]
+                [--model MJCF] [--end-site NAME] [--plot]
+    musculo reproduce [--out DIR]
+    musculo scenarios
+    musculo export-mjcf SCENARIO -o arm.xml
+
+SCENARIO is a registered name (``musculo scenarios`` lists them) or a TOML
+file. Each subcommand is one ``_add_<name>`` function that builds its parser
+and names the function that runs it; :data:`SUBCOMMANDS` lists them, so a new
+subcommand is one function and one entry there.
+
+Bad input (a TOML error, an unknown scenario, a missing file) ends with exit
+status 2 and one line ``musculo: error: <message>`` on standard error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from . import __version__
+from .model import GeometryError
+from .params import ParameterError
+
+__all__ = ["SUBCOMMANDS", "build_parser", "main"]
+
+PROG = "musculo"
+MUJOCO_MISSING = 'mujoco is not installed: pip install "musculo[mujoco]"'
+#: Errors of the user's making: reported in one line, exit status 2.
+USER_ERRORS = (ParameterError, GeometryError, FileNotFoundError, IsADirectoryError, NotADirectoryError)
+
+
+class UsageError(Exception):
+    """A problem with the command's input; the message is shown as is."""
+
+
+def _fail(message: str) -> int:
+    first = str(message).strip().splitlines()[0] if str(message).strip() else "unknown error"
+    print(f"{PROG}: error: {first}", file=sys.stderr)
+    return 2
+
+
+def _require_mujoco() -> None:
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        raise UsageError(MUJOCO_MISSING) from None
+
+
+# --------------------------------------------------------------------------
+# run
+# --------------------------------------------------------------------------
+
+
+def _add_run(sub) -> None:
+    p = sub.add_parser(
+        "run",
+        help="simulate one scenario with one controller",
+        description="Simulate SCENARIO and write DIR/trajectory.csv and DIR/metrics.json.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
+    p.add_argument(
+        "--controller",
+        choices=("proposed", "feedforward", "feedback"),
+        help="controller kind (default: the scenario's first controller)",
+    )
+    p.add_argument(
+        "--out", metavar="DIR", type=Path, help="output directory (default: out/SCENARIO-CONTROLLER)"
+    )
+    p.add_argument("--plant", choices=("builtin", "mujoco"), default="builtin", help="plant to integrate")
+    p.add_argument("--model", metavar="MJCF", help="with --plant mujoco: your own MJCF model file")
+    p.add_argument("--end-site", metavar="NAME", help="with --model: the name of the end-point site")
+    p.add_argument("--plot", action="store_true", help="also write DIR/trajectory.png")
+    p.set_defaults(func=_cmd_run)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .scenarios import load_scenario
+    from .simulator import simulate
+
+    scenario = load_scenario(args.scenario)
+    controller = scenario.controller(args.controller)
+    if args.plant == "mujoco":
+        _require_mujoco()
+        if args.model is not None and not Path(args.model).is_file():
+            raise UsageError(f"--model: file {args.model!r} does not exist")
+    elif args.model is not None or args.end_site is not None:
+        raise UsageError("--model and --end-site need --plant mujoco")
+    result = simulate(scenario, controller.kind, plant=args.plant, model=args.model, end_site=args.end_site)
+    out = args.out if args.out is not None else Path("out") / f"{scenario.name}-{controller.kind}"
+    result.save(out)
+    if args.plot:
+        result.plot(path=out / "trajectory.png")
+    print(result.summary())
+    print(f"wrote {out}")
+    return 0
+
+
+# --------------------------------------------------------------------------
+# reproduce
+# --------------------------------------------------------------------------
+
+
+def _add_reproduce(sub) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="run the paper's scenarios, write Fig. 3-14, metrics and report.md",
+        description="Reproduce the paper: every scenario with both controllers, the figures, "
+        "a metrics table and a report judging the paper's claims.",
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        default=Path("reproduction"),
+        help="output directory (default: reproduction)",
+    )
+    p.set_defaults(func=_cmd_reproduce)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    print(reproduce(args.out))
+    return 0
+
+
+# --------------------------------------------------------------------------
+# scenarios
+# --------------------------------------------------------------------------
+
+
+def _add_scenarios(sub) -> None:
+    p = sub.add_parser("scenarios", help="list the registered scenarios")
+    p.set_defaults(func=_cmd_scenarios)
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from .scenarios import REGISTRY
+
+    for name, factory in REGISTRY.items():
+        s = factory()
+        print(name)
+        if s.description:
+            print(f"    {s.description}")
+        print(f"    controllers: {', '.join(s.controller_kinds)}")
+        print(f"    x0 = {list(s.task.x0)} m, x_d = {list(s.task.xd)} m, {s.task.duration:g} s")
+    return 0
+
+
+# --------------------------------------------------------------------------
+# export-mjcf
+# --------------------------------------------------------------------------
+
+
+def _add_export_mjcf(sub) -> None:
+    p = sub.add_parser(
+        "export-mjcf",
+        help="write a scenario's arm and muscles as a MuJoCo MJCF file",
+        description="Write SCENARIO's arm (links, joints, six tendons as site-to-site lines) as MJCF.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
+    p.add_argument("-o", "--output", metavar="FILE", type=Path, required=True, help="MJCF file to write")
+    p.set_defaults(func=_cmd_export_mjcf)
+
+
+def _cmd_export_mjcf(args: argparse.Namespace) -> int:
+    from .scenarios import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    try:
+        from .mjcf import export_mjcf
+    except ImportError as exc:
+        if getattr(exc, "name", None) == "mujoco":
+            raise UsageError(MUJOCO_MISSING) from None
+        raise
+    if args.output.parent and not args.output.parent.is_dir():
+        raise UsageError(f"-o: directory {str(args.output.parent)!r} does not exist")
+    export_mjcf(scenario, args.output)
+    print(f"wrote {args.output}")
+    return 0
+
+
+# --------------------------------------------------------------------------
+# the parser
+# --------------------------------------------------------------------------
+
+#: One function per subcommand, each adding its parser to the subparsers.
+SUBCOMMANDS: tuple[Callable, ...] = (_add_run, _add_reproduce, _add_scenarios, _add_export_mjcf)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand of :data:`SUBCOMMANDS`."""
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Set-point control of a musculoskeletal arm under gravity.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for add in SUBCOMMANDS:
+        add(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status (0 ok, 2 bad input).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after the program name; default ``sys.argv[1:]``.
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage errors (2), --help and --version (0)
+        return exc.code if isinstance(exc.code, int) else 2
+    try:
+        return args.func(args)
+    except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except UsageError as exc:
+        return _fail(str(exc))
+    except USER_ERRORS as exc:
+        if isinstance(exc, OSError) and exc.filename is not None:
+            return _fail(f"{exc.strerror}: {exc.filename}")
+        return _fail(str(exc))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
