@@ -323,9 +323,11 @@ def plot_tension(results, *, title: str | None = None, path: str | Path | None =
         if j >= n:
             ax.set_visible(False)
             continue
-        for r, style in zip(results, styles, strict=True):
+        for i, (r, style) in enumerate(zip(results, styles, strict=True)):
             if j < r.alpha.shape[1]:
-                ax.plot(r.t, r.alpha[:, j], **style)
+                # tensions often coincide (both at alpha_max): later runs wider and below
+                wide = {**style, "linewidth": style["linewidth"] + 1.2 * i, "zorder": 2.5 - 0.1 * i}
+                ax.plot(r.t, r.alpha[:, j], **wide)
         for k, limit in enumerate(limits):
             ax.axhline(limit, label=r"limit $\alpha_{max}$" if k == 0 else None, **_LIMIT)
         name = names[j].replace("_", " ") if j < len(names) else ""
@@ -342,8 +344,10 @@ def plot_tension(results, *, title: str | None = None, path: str | Path | None =
         if visible:
             visible[-1].set_xlabel("time (s)")
             visible[-1].tick_params(labelbottom=True)
-    bottom = max(0.0, min(float(np.min(r.alpha)) for r in results))
-    axes.flat[0].set_ylim(bottom=bottom)
+    lo = min(float(np.min(r.alpha)) for r in results)
+    hi = max([float(np.max(r.alpha)) for r in results] + limits)
+    pad = 0.08 * max(hi - lo, 1.0)
+    axes.flat[0].set_ylim(max(0.0, lo - pad) if lo >= 0.0 else lo - pad, hi + pad)
     _finish(fig, title, axes.flat[0])
     return _save(fig, path)
 
