@@ -139,8 +139,10 @@ class UserModel:
         self.n_muscles = len(self.tendons)
         self._jacp = np.zeros((3, model.nv))
         self._ten_J = np.zeros((model.ntendon, model.nv))
-        # fixed radii of the planar chain: shoulder-elbow and elbow-end point, m
+        # the shoulder joint's fixed position and the chain's radii (shoulder-elbow,
+        # elbow-end point), m
         s, e, p = self._anchors()
+        self._shoulder = s
         self._radii = (float(np.hypot(*(e - s))), float(np.hypot(*(p - e))))
 
     # -- validation -----------------------------------------------------------
@@ -286,9 +288,7 @@ class UserModel:
         """
         target = np.asarray(x, dtype=float)
         r1, r2 = self._radii
-        self._pose(np.zeros(2))
-        shoulder = self._aux.xanchor[0, :2].copy()
-        r = float(np.hypot(*(target - shoulder)))
+        r = float(np.hypot(*(target - self._shoulder)))
         if not (abs(r1 - r2) + 1e-9 < r < r1 + r2 - 1e-9):
             raise GeometryError(
                 f"{name} = {target.tolist()} is at distance {r:.6g} m from the shoulder joint of "
