@@ -150,6 +150,14 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path, monkeypatch, capsys, args,
     assert words in one_error_line(capsys.readouterr().err)
 
 
+def test_output_path_that_is_a_file(tmp_path, capsys):
+    blocker = tmp_path / "taken"
+    blocker.write_text("not a directory")
+    assert main(["run", "swing-up", "--out", str(blocker)]) == 2
+    assert str(blocker) in one_error_line(capsys.readouterr().err)
+    assert blocker.read_text() == "not a directory"
+
+
 @pytest.mark.parametrize(
     "args",
     [[], ["run"], ["run", "swing-up", "--controller", "pid"], ["frobnicate"], ["run", "swing-up", "--bogus"]],

@@ -34,7 +34,7 @@ __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 PROG = "musculo"
 MUJOCO_MISSING = 'mujoco is not installed: pip install "musculo[mujoco]"'
 #: Errors of the user's making: reported in one line, exit status 2.
-USER_ERRORS = (ParameterError, GeometryError, FileNotFoundError, IsADirectoryError, NotADirectoryError)
+USER_ERRORS = (ParameterError, GeometryError, OSError)
 
 
 class UsageError(Exception):
