@@ -285,6 +285,8 @@ def test_user_model_records_match_mujoco_kinematics(tmp_path):
         mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, site, vel, 0)
         np.testing.assert_allclose(result.x[k], data.site_xpos[site, :2], rtol=0, atol=1e-12)
         np.testing.assert_allclose(result.dx[k], vel[3:5], rtol=0, atol=1e-12)
+    actuators = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(model.nu)]
+    assert list(result.muscle_names) == actuators and result.alpha.shape[1] == model.nu
 
 
 @pytest.mark.parametrize(

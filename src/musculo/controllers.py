@@ -19,10 +19,10 @@ import numpy as np
 
 from ._jit import jit
 from .dynamics import gravity_torque
-from .model import inverse_kinematics, moment_arm_pinv, null_space_projector
+from .model import check_rank, inverse_kinematics, moment_arms
 from .params import ArmParameters, Estimate, MuscleGeometry, ParameterError, _pair, _scalar
 
-__all__ = ["KINDS", "SATURATIONS", "ControllerConfig", "feedforward_input"]
+__all__ = ["KINDS", "SATURATIONS", "ControllerConfig", "feedforward_input", "internal_force_feedforward"]
 
 #: Controller kinds: the proposed one, feed-forward alone, delayed feedback alone.
 KINDS = ("proposed", "feedforward", "feedback")
@@ -109,6 +109,23 @@ class ControllerConfig:
         return math.inf if self.alpha_max is None else float(self.alpha_max)
 
 
+def internal_force_feedforward(W_d: np.ndarray, g_hat: np.ndarray, gamma: float) -> np.ndarray:
+    """u_f = (I - W+ W) k_e + W+ g_hat with k_e = gamma [1, ..., 1] (eq. 13-14).
+
+    Parameters
+    ----------
+    W_d : (2, n) moment arms at the desired posture, m.
+    g_hat : (2,) estimated gravity torque at the desired posture, N m.
+    gamma : internal-force magnitude, N.
+
+    Any plant's geometry can supply ``W_d`` and ``g_hat`` (the built-in arm,
+    or a MuJoCo model's tendons and gravity forces).
+    """
+    n = W_d.shape[1]
+    W_pinv = W_d.T @ np.linalg.inv(W_d @ W_d.T)
+    return (np.eye(n) - W_pinv @ W_d) @ np.full(n, float(gamma)) + W_pinv @ g_hat
+
+
 def feedforward_input(
     arm: ArmParameters,
     muscles: MuscleGeometry,
@@ -116,19 +133,19 @@ def feedforward_input(
     controller: ControllerConfig,
     xd,
 ) -> np.ndarray:
-    """The constant feed-forward tensions u_f in N (eq. 13-15).
+    """The constant feed-forward tensions u_f in N (eq. 13-15) for the built-in arm.
 
     u_f = (I - W+(th_d) W(th_d)) k_e + W+(th_d) g_hat(th_d), th_d = IK(x_d),
     with g_hat from the estimated masses and centres of mass and the true L1.
     Zero for the feedback-only controller.
     """
-    n = len(muscles)
     if not controller.uses_feedforward:
-        return np.zeros(n)
+        return np.zeros(len(muscles))
     th_d = inverse_kinematics(arm, xd, name="task.xd")
-    ke = np.full(n, controller.gamma)
+    W_d = moment_arms(arm, muscles, th_d)
+    check_rank(W_d, th_d)
     g_hat = gravity_torque(arm, th_d, mass=estimate.mass, com=estimate.com)
-    return null_space_projector(arm, muscles, th_d) @ ke + moment_arm_pinv(arm, muscles, th_d) @ g_hat
+    return internal_force_feedforward(W_d, g_hat, controller.gamma)
 
 
 @jit

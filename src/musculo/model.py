@@ -276,14 +276,14 @@ def _muscle_terms(arm, muscles, theta):
 def moment_arm_pinv(arm: ArmParameters, muscles: MuscleGeometry, theta) -> np.ndarray:
     """Pseudo-inverse W+ = W^T (W W^T)^-1, shape (n, 2), in 1/m (eq. 7)."""
     W = moment_arms(arm, muscles, theta)
-    _check_rank(W, theta)
+    check_rank(W, theta)
     return W.T @ np.linalg.inv(W @ W.T)
 
 
 def null_space_projector(arm: ArmParameters, muscles: MuscleGeometry, theta) -> np.ndarray:
     """Projector I - W+ W onto the internal forces (the null space of W), (n, n)."""
     W = moment_arms(arm, muscles, theta)
-    _check_rank(W, theta)
+    check_rank(W, theta)
     return np.eye(W.shape[1]) - W.T @ np.linalg.solve(W @ W.T, W)
 
 
@@ -291,13 +291,14 @@ def force_to_tension(arm: ArmParameters, muscles: MuscleGeometry, theta) -> np.n
     """J_hat(theta) = W+ J^T, shape (n, 2): end-point force (N) to tensions (N) (eq. 8-9)."""
     th = _theta(theta)
     W = moment_arms(arm, muscles, th)
-    _check_rank(W, th)
+    check_rank(W, th)
     out = np.empty((W.shape[1], 2))
     _force_to_tension(W, jacobian(arm, th), out)
     return out
 
 
-def _check_rank(W, theta):
+def check_rank(W, theta) -> None:
+    """Raise GeometryError when the moment-arm matrix W (2, n) is singular at theta."""
     s = np.linalg.svd(W, compute_uv=False)
     if s[-1] <= 1e-9 * max(s[0], 1e-300):
         raise GeometryError(

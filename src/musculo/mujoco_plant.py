@@ -31,15 +31,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .controllers import ControllerConfig, _control_law
+from .controllers import ControllerConfig, _control_law, internal_force_feedforward
 from .mjcf import END_SITE, export_mjcf, require_mujoco
 from .model import (
     GeometryError,
-    _check_rank,
     _end_point,
     _force_to_tension,
     _jacobian,
     _muscles,
+    check_rank,
 )
 from .result import Result
 from .scenarios import Scenario, ScenarioError, load_scenario
@@ -63,6 +63,7 @@ class _ExportedArm:
         self.model = mujoco.MjModel.from_xml_string(export_mjcf(scenario))
         _prepare(mujoco, self.model, timestep)
         self.n_muscles = len(scenario.muscles)
+        self.muscle_names = scenario.muscles.names
         self.ctrl_per_newton = np.full(self.n_muscles, -1.0)
         self._arm = scenario.arm.packed()
         self._sites = scenario.muscles.packed()
@@ -215,8 +216,10 @@ class UserModel:
         m = self.model
         tendons = []
         scale = []
+        names = []
         for i in range(m.nu):
             name = self._name("mjOBJ_ACTUATOR", i)
+            names.append(name)
             is_motor = (
                 int(m.actuator_trntype[i]) == int(mj.mjtTrn.mjTRN_TENDON)
                 and int(m.actuator_dyntype[i]) == int(mj.mjtDyn.mjDYN_NONE)
@@ -244,6 +247,7 @@ class UserModel:
                 f"{self.label}: {len(tendons)} tendon actuator(s); at least 3 muscles (motors on "
                 "tendons) are needed to actuate 2 joints with pull-only forces"
             )
+        self.muscle_names = tuple(names)
         return np.array(tendons), np.array(scale)
 
     # -- geometry -------------------------------------------------------------
@@ -355,11 +359,9 @@ class UserModel:
         th_d = self.inverse_kinematics(xd, name="task.xd")
         W = np.empty((2, n))
         self.geometry(th_d, np.empty(2), np.empty((2, 2)), W)
-        _check_rank(W, th_d)
-        W_pinv = W.T @ np.linalg.inv(W @ W.T)
+        check_rank(W, th_d)
         g_hat = self.gravity_estimate(th_d, estimate.mass, estimate.com)
-        ke = np.full(n, controller.gamma)
-        return (np.eye(n) - W_pinv @ W) @ ke + W_pinv @ g_hat
+        return internal_force_feedforward(W, g_hat, controller.gamma)
 
 
 def simulate_mujoco(
@@ -426,6 +428,7 @@ def simulate_mujoco(
         pull_clips=int(clips),
         reason=STATUS_REASONS[status],
         plant="mujoco",
+        muscle_names=plant.muscle_names,
     )
 
 

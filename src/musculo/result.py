@@ -54,6 +54,8 @@ class Result:
     reason : why the run stopped early; empty when it finished.
     scenario, controller : what was simulated.
     plant : ``"builtin"`` or ``"mujoco"``.
+    muscle_names : one name per column of ``alpha`` (default: the scenario's
+        muscles; a MuJoCo user model's actuator names).
     """
 
     scenario: Scenario
@@ -68,6 +70,7 @@ class Result:
     pull_clips: int = 0
     reason: str = ""
     plant: str = "builtin"
+    muscle_names: tuple[str, ...] = ()
     _metrics_cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -75,9 +78,13 @@ class Result:
         """True when the run stopped early (non-finite state or excessive speed)."""
         return bool(self.reason)
 
-    @property
-    def muscle_names(self) -> tuple[str, ...]:
-        return self.scenario.muscles.names
+    def __post_init__(self):
+        if not self.muscle_names:
+            object.__setattr__(self, "muscle_names", self.scenario.muscles.names)
+        if len(self.muscle_names) != self.alpha.shape[1]:
+            raise ValueError(
+                f"muscle_names: {len(self.muscle_names)} names for {self.alpha.shape[1]} tension columns"
+            )
 
     def metrics(self) -> dict:
         """The metrics of SPEC sec. 9, as written to ``metrics.json``.
