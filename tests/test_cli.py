@@ -376,3 +376,25 @@ def test_result_plot_writes_the_overview(tmp_path):
     assert path.read_bytes()[:8] == PNG
     assert len(fig.axes) >= 6
     assert Path(path).stat().st_size > 10_000
+
+
+def test_readme_table_is_the_reproduction(reproduction):
+    """The metrics quoted in the README are those the reproduction writes today."""
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    rows = [line for line in readme.splitlines() if line.startswith("| swing-")]
+    quoted = {}
+    for row in rows:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        quoted[cells[0], cells[1].split()[0]] = cells[2:]
+    assert sorted(quoted) == sorted(expected_runs())
+    out = reproduction[0]
+    for (name, kind), cells in quoted.items():
+        m = json.loads((out / "runs" / f"{name}-{kind}" / "metrics.json").read_text())
+
+        def s(value):
+            return "never" if value is None else f"{value:.2f}"
+
+        assert cells == [
+            f"{1e3 * m['final_error_m']:.1f}", s(m["settling_time_s"]), s(m["settling_time_own_s"]),
+            f"{1e3 * m['overshoot_m']:.1f}", f"{m['peak_force_N']:.1f}", f"{m['mean_force_N']:.1f}",
+        ], f"README table, {name} / {kind}: update it from reproduction/metrics.md"  # fmt: skip
