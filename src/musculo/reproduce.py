@@ -97,7 +97,9 @@ def _controller_line(result: Result) -> str:
     c = result.controller
     parts = [f"gamma = {c.gamma:g} N"] if c.uses_feedforward else ["no feed-forward"]
     if c.uses_feedback:
-        parts.append(f"Kp = {c.kp[0]:g}, Kv = {c.kv[0]:g}, Ki = {c.ki[0]:g}, T = {c.delay:g} s")
+        parts.append(
+            f"Kp = {c.kp[0]:g} N/m, Kv = {c.kv[0]:g} N s/m, Ki = {c.ki[0]:g} N/(m s), T = {c.delay:g} s"
+        )
     if c.alpha_max is not None:
         parts.append(f"alpha_max = {c.alpha_max:g} N ({c.saturation})")
     return f"{c.kind}: " + ", ".join(parts)
