@@ -148,7 +148,8 @@ def feedforward_input(
     return internal_force_feedforward(W_d, g_hat, controller.gamma)
 
 
-@jit
+# allocates nothing: compiled without reference counting (see musculo.model)
+@jit(_nrt=False)
 def _control_law(uf, Jhat, ex, ey, vx, vy, z0, z1, gains, alpha_max, sat_mode, alpha):
     """One controller sample: writes tensions into ``alpha``; returns (v, clips).
 

@@ -58,9 +58,19 @@ def _accel(arm, s2, c2, c1, c12, dth1, dth2, tau1, tau2):
     return (h22 * r1 - h12 * r2) / det, (h11 * r2 - h12 * r1) / det
 
 
-@jit
-def _derivative(arm, sites, alpha, th1, th2, dth1, dth2, q, W):
-    """Right-hand side of the plant ODE with tensions ``alpha`` held: ddtheta."""
+# The per-stage functions below are inlined into their callers when compiled:
+# a call between compiled functions passes every array as its own bundle of
+# fields and counts references on them, which cost as much as the muscle
+# geometry itself. Inlining changes no arithmetic.
+
+
+@jit(inline="always")
+def _geometry(arm, sites, th1, th2, q, W):
+    """Trigonometry of a posture and its muscles: writes ``q`` (m) and ``W`` (m).
+
+    Returns (c1, s1, c2, s2, c12, s12), the cosines and sines of theta1,
+    theta2 and theta1 + theta2 (the last by angle addition).
+    """
     c1 = math.cos(th1)
     s1 = math.sin(th1)
     c2 = math.cos(th2)
@@ -68,6 +78,13 @@ def _derivative(arm, sites, alpha, th1, th2, dth1, dth2, q, W):
     c12 = c1 * c2 - s1 * s2
     s12 = s1 * c2 + c1 * s2
     _muscles(arm, sites, c1, s1, c12, s12, q, W)
+    return c1, s1, c2, s2, c12, s12
+
+
+@jit(inline="always")
+def _accel_at(arm, W, trig, alpha, dth1, dth2):
+    """ddtheta (rad/s^2) at a posture whose :func:`_geometry` gave ``trig`` and ``W``."""
+    c1, _, c2, s2, c12, _ = trig
     tau1 = 0.0
     tau2 = 0.0
     for j in range(alpha.shape[0]):
@@ -76,23 +93,53 @@ def _derivative(arm, sites, alpha, th1, th2, dth1, dth2, q, W):
     return _accel(arm, s2, c2, c1, c12, dth1, dth2, tau1, tau2)
 
 
-@jit
+@jit(inline="always")
+def _derivative(arm, sites, alpha, th1, th2, dth1, dth2, q, W):
+    """Right-hand side of the plant ODE with tensions ``alpha`` held: ddtheta."""
+    trig = _geometry(arm, sites, th1, th2, q, W)
+    return _accel_at(arm, W, trig, alpha, dth1, dth2)
+
+
+@jit(inline="always")
 def _rk4_step(arm, sites, alpha, state, dt, q, W):
     """One classical RK4 step of length ``dt`` (s) on state [th1, th2, dth1, dth2]."""
+    trig = _geometry(arm, sites, state[0], state[1], q, W)
+    _rk4_step_at(arm, sites, alpha, state, dt, q, W, trig)
+
+
+@jit(inline="always")
+def _rk4_step_at(arm, sites, alpha, state, dt, q, W, trig):
+    """:func:`_rk4_step` when ``W`` and ``trig`` already hold the geometry at ``state``.
+
+    The closed loop computes that geometry once per sample for both the
+    camera and the first stage.
+    """
     t1, t2, w1, w2 = state[0], state[1], state[2], state[3]
-    a1, b1 = _derivative(arm, sites, alpha, t1, t2, w1, w2, q, W)
+    a1, a2 = _accel_at(arm, W, trig, alpha, w1, w2)
+    # stages 2-4 as one loop, so the right-hand side is compiled once; the
+    # weighted sums are accumulated in the order of the textbook formula
+    # w + 2 k2 + 2 k3 + k4, which keeps every rounding as it was
     h = 0.5 * dt
-    k2t1, k2t2 = w1 + h * a1, w2 + h * b1
-    a2, b2 = _derivative(arm, sites, alpha, t1 + h * w1, t2 + h * w2, k2t1, k2t2, q, W)
-    k3t1, k3t2 = w1 + h * a2, w2 + h * b2
-    a3, b3 = _derivative(arm, sites, alpha, t1 + h * k2t1, t2 + h * k2t2, k3t1, k3t2, q, W)
-    k4t1, k4t2 = w1 + dt * a3, w2 + dt * b3
-    a4, b4 = _derivative(arm, sites, alpha, t1 + dt * k3t1, t2 + dt * k3t2, k4t1, k4t2, q, W)
+    v1, v2 = w1, w2
+    sum_v1, sum_v2 = w1, w2
+    sum_a1, sum_a2 = a1, a2
+    for stage in range(3):
+        c = h if stage < 2 else dt
+        weight = 2.0 if stage < 2 else 1.0
+        p1 = t1 + c * v1
+        p2 = t2 + c * v2
+        v1 = w1 + c * a1
+        v2 = w2 + c * a2
+        a1, a2 = _derivative(arm, sites, alpha, p1, p2, v1, v2, q, W)
+        sum_v1 += weight * v1
+        sum_v2 += weight * v2
+        sum_a1 += weight * a1
+        sum_a2 += weight * a2
     s = dt / 6.0
-    state[0] = t1 + s * (w1 + 2.0 * k2t1 + 2.0 * k3t1 + k4t1)
-    state[1] = t2 + s * (w2 + 2.0 * k2t2 + 2.0 * k3t2 + k4t2)
-    state[2] = w1 + s * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    state[3] = w2 + s * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+    state[0] = t1 + s * sum_v1
+    state[1] = t2 + s * sum_v2
+    state[2] = w1 + s * sum_a1
+    state[3] = w2 + s * sum_a2
 
 
 # --------------------------------------------------------------------------

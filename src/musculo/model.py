@@ -43,16 +43,21 @@ class GeometryError(ValueError):
 # --------------------------------------------------------------------------
 # compiled core
 # --------------------------------------------------------------------------
+# Speed (none of this changes the arithmetic): ``_muscles`` runs in every RK4
+# stage and is inlined into its callers; the others run once per control
+# sample and allocate nothing, so they are compiled without numba's reference
+# counting (``_nrt=False``, as numba does for its own helpers), which would
+# otherwise count references on every array at every call.
 
 
-@jit
+@jit(_nrt=False)
 def _end_point(arm, c1, s1, c12, s12, out):
     """End-point position (eq. 1) from the link angles' cosines and sines."""
     out[0] = arm[L1] * c1 + arm[L2] * c12
     out[1] = arm[L1] * s1 + arm[L2] * s12
 
 
-@jit
+@jit(_nrt=False)
 def _jacobian(arm, c1, s1, c12, s12, out):
     """End-point Jacobian J (eq. 2), written into the 2x2 ``out``."""
     out[0, 0] = -arm[L1] * s1 - arm[L2] * s12
@@ -61,7 +66,7 @@ def _jacobian(arm, c1, s1, c12, s12, out):
     out[1, 1] = arm[L2] * c12
 
 
-@jit
+@jit(inline="always")
 def _muscles(arm, sites, c1, s1, c12, s12, q, W):
     """Muscle lengths q (eq. 4) and moment arms W = -(dq/dtheta)^T (eq. 5).
 
@@ -133,7 +138,7 @@ def _muscles(arm, sites, c1, s1, c12, s12, q, W):
         W[1, j] = -(dx * gx2 + dy * gy2) / length
 
 
-@jit
+@jit(_nrt=False)
 def _force_to_tension(W, Jm, Jhat):
     """J_hat = W+ J^T with W+ = W^T (W W^T)^-1 (eq. 7-9); writes (n, 2) ``Jhat``.
 
