@@ -6,9 +6,12 @@ them for one period, during which the plant is integrated by classical RK4
 with ``substeps`` steps. The error integral is the sum
 z_{k+1} = z_k + Ts (x(t_k - T) - x_d); sample k uses z_k.
 
-The recorded trajectory is the delay line: the measurement at sample k is row
-k - D of the record, D = T / Ts. :func:`_closed_loop` is the one compiled
-kernel; :func:`simulate` validates, prepares and calls it.
+The camera's view of each sample (end-point error and velocity, J_hat) is
+computed once, from the same trigonometry and muscle geometry as the first
+RK4 stage of that period, and kept in a delay line of D + 1 entries,
+D = T / Ts: the measurement at sample k is that of sample k - D.
+:func:`_closed_loop` is the one compiled kernel; :func:`simulate` validates,
+prepares and calls it.
 """
 
 from __future__ import annotations
@@ -19,8 +22,8 @@ import numpy as np
 
 from ._jit import jit
 from .controllers import ControllerConfig, _control_law, feedforward_input
-from .dynamics import _rk4_step
-from .model import _end_point, _force_to_tension, _jacobian, _muscles, end_point_record, inverse_kinematics
+from .dynamics import _geometry, _rk4_step_at
+from .model import _end_point, _force_to_tension, _jacobian, end_point_record, inverse_kinematics
 from .result import Result
 from .scenarios import Scenario, ScenarioError, load_scenario
 
@@ -88,6 +91,10 @@ def _closed_loop(
     state[1] = theta0[1]
     state[2] = 0.0
     state[3] = 0.0
+    # the camera's delay line: [ex, ey, vx, vy, J_hat row by row] of the last
+    # delay + 1 samples
+    slots = delay + 1 if feedback else 1
+    seen = np.zeros((slots, 4 + 2 * m))
     dt = period / substeps
     z0 = 0.0
     z1 = 0.0
@@ -101,30 +108,32 @@ def _closed_loop(
         theta[k, 1] = state[1]
         dtheta[k, 0] = state[2]
         dtheta[k, 1] = state[3]
+        # trigonometry and muscles at the sample: what the camera sees now,
+        # and the first RK4 stage of this period
+        trig = _geometry(arm, sites, state[0], state[1], q, W)
         if feedback:
-            # the camera: the state D samples ago, or the resting start
-            if k >= delay:
-                t1 = theta[k - delay, 0]
-                t2 = theta[k - delay, 1]
-                w1 = dtheta[k - delay, 0]
-                w2 = dtheta[k - delay, 1]
-            else:
-                t1 = theta0[0]
-                t2 = theta0[1]
-                w1 = 0.0
-                w2 = 0.0
-            c1 = math.cos(t1)
-            s1 = math.sin(t1)
-            c12 = math.cos(t1 + t2)
-            s12 = math.sin(t1 + t2)
+            c1, s1, _, _, c12, s12 = trig
             _end_point(arm, c1, s1, c12, s12, xm)
             _jacobian(arm, c1, s1, c12, s12, Jm)
-            _muscles(arm, sites, c1, s1, c12, s12, q, W)
             _force_to_tension(W, Jm, Jhat)
-            ex = xm[0] - xd[0]
-            ey = xm[1] - xd[1]
-            vx = Jm[0, 0] * w1 + Jm[0, 1] * w2
-            vy = Jm[1, 0] * w1 + Jm[1, 1] * w2
+            put = k % slots
+            seen[put, 0] = xm[0] - xd[0]
+            seen[put, 1] = xm[1] - xd[1]
+            seen[put, 2] = Jm[0, 0] * state[2] + Jm[0, 1] * state[3]
+            seen[put, 3] = Jm[1, 0] * state[2] + Jm[1, 1] * state[3]
+            for j in range(m):
+                seen[put, 4 + 2 * j] = Jhat[j, 0]
+                seen[put, 5 + 2 * j] = Jhat[j, 1]
+            # the controller gets the sample D periods ago; before t = T the
+            # resting start, which is sample 0
+            get = (k - delay) % slots if k >= delay else 0
+            ex = seen[get, 0]
+            ey = seen[get, 1]
+            vx = seen[get, 2]
+            vy = seen[get, 3]
+            for j in range(m):
+                Jhat[j, 0] = seen[get, 4 + 2 * j]
+                Jhat[j, 1] = seen[get, 5 + 2 * j]
         vk, c = _control_law(uf, Jhat, ex, ey, vx, vy, z0, z1, gains, alpha_max, sat_mode, a)
         clips += c
         z0 += period * ex
@@ -134,8 +143,10 @@ def _closed_loop(
         v[k] = vk
         if k == rows - 1:
             break
-        for _ in range(substeps):
-            _rk4_step(arm, sites, a, state, dt, q, W)
+        for i in range(substeps):
+            if i > 0:
+                trig = _geometry(arm, sites, state[0], state[1], q, W)
+            _rk4_step_at(arm, sites, a, state, dt, q, W, trig)
         if not (
             math.isfinite(state[0])
             and math.isfinite(state[1])
