@@ -13,6 +13,7 @@ the output-limit scale v.
 True
 """
 
+from .batch import simulate_many
 from .controllers import ControllerConfig, feedforward_input
 from .model import GeometryError
 from .params import ArmParameters, Estimate, Muscle, MuscleGeometry, ParameterError
@@ -39,4 +40,5 @@ __all__ = [
     "feedforward_input",
     "load_scenario",
     "simulate",
+    "simulate_many",
 ]
