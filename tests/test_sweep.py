@@ -166,3 +166,31 @@ def test_heat_map_shows_the_metric_of_each_grid_point(tmp_path):
         i = [100.0, 125.0].index(row["controller.gamma"])
         j = [0.0, 0.1, 0.2].index(row["controller.delay"])
         assert shown[i, j] == pytest.approx(row["final_error_m"] * 1e3, rel=1e-12)
+
+
+def test_command_line_sweep_writes_results_and_plot(tmp_path, capsys):
+    from musculo.cli import main
+
+    out = tmp_path / "delay.csv"
+    argv = [
+        "sweep",
+        "swing-up",
+        "--grid",
+        "controller.delay=0:0.1:0.05",
+        "--out",
+        str(out),
+        "--plot",
+        "--quiet",
+    ]
+    assert main(argv) == 0
+    rows = read_results(out)
+    assert [r["controller.delay"] for r in rows] == [0.0, 0.05, 0.1]
+    assert rows == run_sweep("swing-up", {"controller.delay": [0.0, 0.05, 0.1]}, out=out, progress=False)
+    assert out.with_suffix(".png").stat().st_size > 0
+    assert "wrote" in capsys.readouterr().out
+    assert (
+        main(["sweep", "swing-up", "--grid", "controller.delay=-0.1", "--out", str(tmp_path / "x.csv")]) == 2
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "controller.delay" in err[0]
+    assert main(["sweep", "swing-up", "--study", "nope"]) == 2

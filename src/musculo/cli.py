@@ -7,6 +7,8 @@ Subcommands::
     musculo reproduce [--out DIR]
     musculo scenarios
     musculo export-mjcf SCENARIO -o arm.xml
+    musculo sweep SCENARIO (--study NAME | --grid KEY=VALUES ...) [--controller KIND]
+                [--out FILE] [--plot] [--chunk N] [--workers N] [--backend numba|dask]
 
 SCENARIO is a registered name (``musculo scenarios`` lists them) or a TOML
 file. Each subcommand is one ``_add_<name>`` function that builds its parser
@@ -189,11 +191,106 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------
+# sweep
+# --------------------------------------------------------------------------
+
+
+def _add_sweep(sub) -> None:
+    from .sweep import STUDIES
+
+    p = sub.add_parser(
+        "sweep",
+        help="robustness sweep: many runs over parameter errors or delays",
+        description="Run SCENARIO over a grid of overrides on all cores and append the metrics of each "
+        "run to FILE (CSV, or JSON lines for .jsonl) chunk by chunk; running it again resumes.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--study", choices=tuple(STUDIES), help="a named study")
+    what.add_argument(
+        "--grid",
+        metavar="KEY=VALUES",
+        action="append",
+        help="a swept key and its values: 0,0.1,0.2 or START:STOP:STEP or [a,b],[c,d] pairs; "
+        "repeat for a cartesian product (e.g. --grid controller.delay=0:0.6:0.05)",
+    )
+    p.add_argument(
+        "--controller",
+        choices=("proposed", "feedforward", "feedback"),
+        default="proposed",
+        help="controller kind",
+    )
+    p.add_argument(
+        "--out", metavar="FILE", type=Path, help="results file (default: out/sweep-SCENARIO-STUDY.csv)"
+    )
+    p.add_argument(
+        "--plot", action="store_true", help="also write FILE.png: final error over the swept columns"
+    )
+    p.add_argument("--chunk", type=int, default=128, metavar="N", help="runs per chunk written at once")
+    p.add_argument("--workers", type=int, metavar="N", help="threads (default: all cores)")
+    p.add_argument("--backend", choices=("numba", "dask"), default="numba", help="how chunks are run")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on standard error")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import json
+
+    from .scenarios import load_scenario
+    from .sweep import _study, expand_grid, parse_grid_option, plot_sweep, run_sweep
+
+    scenario = load_scenario(args.scenario)
+    if args.study is not None:
+        grid, tag = _study(args.study, scenario), args.study
+    else:
+        pairs = [parse_grid_option(text) for text in args.grid]
+        keys = [k for k, _ in pairs]
+        if len(set(keys)) != len(keys):
+            raise UsageError(f"--grid: a key is given twice in {keys}")
+        grid, tag = expand_grid(dict(pairs)), "grid"
+    out = args.out if args.out is not None else Path("out") / f"sweep-{scenario.name}-{tag}.csv"
+    if args.plot and not grid.axes:
+        raise UsageError("--plot: the grid has no numeric swept column to plot against")
+    rows = run_sweep(
+        scenario,
+        grid,
+        args.controller,
+        out=out,
+        chunk=args.chunk,
+        progress=not args.quiet,
+        backend=args.backend,
+        workers=args.workers,
+    )
+    diverged = sum(bool(r["diverged"]) for r in rows)
+    print(f"wrote {out} ({len(rows)} runs, {diverged} diverged)")
+    if args.plot:
+        png = out.with_suffix(".png")
+
+        # columns that vary at fixed swept values: one curve each
+        def varies(c):
+            seen = {}
+            for r in rows:
+                seen.setdefault(tuple(r[a] for a in grid.axes), set()).add(json.dumps(r.get(c)))
+            return any(len(v) > 1 for v in seen.values())
+
+        varying = [c for c in grid.columns if c not in grid.axes and varies(c)]
+        plot_sweep(rows, grid.axes, path=png, title=f"{scenario.name} / {args.controller}: {tag}", by=varying)
+        print(f"wrote {png}")
+    return 0
+
+
+# --------------------------------------------------------------------------
 # the parser
 # --------------------------------------------------------------------------
 
 #: One function per subcommand, each adding its parser to the subparsers.
-SUBCOMMANDS: tuple[Callable, ...] = (_add_run, _add_reproduce, _add_scenarios, _add_export_mjcf)
+SUBCOMMANDS: tuple[Callable, ...] = (
+    _add_run,
+    _add_reproduce,
+    _add_scenarios,
+    _add_export_mjcf,
+    _add_sweep,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

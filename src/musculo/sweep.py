@@ -572,12 +572,14 @@ def plot_sweep(
     metric: str = "final_error_m",
     path: str | Path | None = None,
     title: str | None = None,
+    by: Sequence[str] = (),
 ):
     """A curve (one axis) or heat map (two axes) of ``metric`` over the swept columns.
 
     Errors are drawn in mm on a log scale; diverged or never-settling runs
-    (no value) are marked. Returns the matplotlib Figure; with ``path`` also
-    saves it (PNG).
+    (no value) are marked. With one axis, ``by`` names further columns that
+    vary: one curve per combination of their values. Returns the matplotlib
+    Figure; with ``path`` also saves it (PNG).
     """
     import matplotlib
 
@@ -601,16 +603,33 @@ def plot_sweep(
         return math.nan if v is None else float(v) * scale
 
     fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
+    by = [b for b in by if b not in axes]
+    if len(axes) == 2 and by:
+        raise ScenarioError(f"plot: a heat map shows two columns, but {', '.join(by)} vary too")
     if len(axes) == 1:
-        pts = sorted((float(r[axes[0]]), value(r), bool(r.get("diverged"))) for r in data)
-        xs = np.array([p[0] for p in pts])
-        ys = np.array([p[1] for p in pts])
-        ok = np.isfinite(ys) & (ys > 0)
-        ax.plot(xs[ok], ys[ok], "o-", color="tab:blue", label=label)
-        bad = ~np.isfinite(ys)
-        if bad.any():
-            top = np.nanmax(ys[ok]) if ok.any() else 1.0
-            ax.plot(xs[bad], np.full(bad.sum(), top), "x", color="tab:red", ms=9, label="diverged / no value")
+        curves: dict[str, list] = {}
+        for r in data:
+            key = ", ".join(f"{b}={json.dumps(r.get(b))}" for b in by)
+            curves.setdefault(key, []).append((float(r[axes[0]]), value(r)))
+        marked = False
+        for key, pts in curves.items():
+            pts.sort()
+            xs = np.array([p[0] for p in pts])
+            ys = np.array([p[1] for p in pts])
+            ok = np.isfinite(ys) & (ys > 0)
+            (line,) = ax.plot(xs[ok], ys[ok], "o-", label=key or label)
+            bad = ~np.isfinite(ys)
+            if bad.any():
+                top = np.nanmax(ys[ok]) if ok.any() else 1.0
+                ax.plot(
+                    xs[bad],
+                    np.full(bad.sum(), top),
+                    "x",
+                    color=line.get_color(),
+                    ms=9,
+                    label=None if marked else "diverged / no value",
+                )
+                marked = True
         ax.set_yscale("log")
         ax.set_xlabel(axes[0])
         ax.set_ylabel(label)
