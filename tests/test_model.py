@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+import musculo
 from musculo import ArmParameters, GeometryError, Muscle, MuscleGeometry, ParameterError
 from musculo.model import (
     end_point,
@@ -174,3 +175,15 @@ def test_muscle_validation():
         Muscle("m", "link1", (0, 0), "link1", (0.1, 0))
     with pytest.raises(ParameterError, match="at least 3"):
         MuscleGeometry(MuscleGeometry.paper().muscles[:2])
+
+
+def test_quoted_numbers_are_refused_everywhere():
+    """A quoted number is a typo in a file or a bug in a caller, never a value."""
+    with pytest.raises(ParameterError, match="controller.gamma"):
+        musculo.ControllerConfig(gamma="125")
+    with pytest.raises(ParameterError, match="origin"):
+        Muscle("m", "world", ("0.1", 0.0), "link1", (0.1, 0.0))
+    with pytest.raises(ParameterError, match="muscles.a"):
+        MuscleGeometry.paper(a="0.12")
+    with pytest.raises(ParameterError, match="arm.length"):
+        ArmParameters(length=(0.3, "0.2"))

@@ -34,8 +34,17 @@ class ParameterError(ValueError):
     """A parameter has a value the model cannot use; the message names it."""
 
 
+def _has_text(value) -> bool:
+    """True for a string or bytes, or a sequence holding one: numbers must not be quoted."""
+    if isinstance(value, (str, bytes)):
+        return True
+    return isinstance(value, (list, tuple)) and any(isinstance(v, (str, bytes)) for v in value)
+
+
 def _pair(name: str, value, *, positive: bool = False, nonnegative: bool = False):
     """Return ``value`` as a tuple of two finite floats, or raise naming ``name``."""
+    if _has_text(value):
+        raise ParameterError(f"{name}: expected two numbers, got {value!r}")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -52,6 +61,8 @@ def _pair(name: str, value, *, positive: bool = False, nonnegative: bool = False
 
 
 def _scalar(name: str, value, *, positive: bool = False, nonnegative: bool = False):
+    if _has_text(value):
+        raise ParameterError(f"{name}: expected a number, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -173,6 +184,8 @@ class Muscle:
 
 
 def _four(name: str, value) -> tuple[float, float, float, float]:
+    if _has_text(value):
+        raise ParameterError(f"muscles.{name}: expected a number or 4 numbers (m), got {value!r}")
     arr = np.broadcast_to(np.asarray(value, dtype=float), (4,)) if np.ndim(value) == 0 else None
     if arr is None:
         arr = np.asarray(value, dtype=float)

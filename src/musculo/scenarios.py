@@ -255,16 +255,6 @@ _TOP_KEYS = {"name", "description", "base", "controller", "controllers", "muscle
 _PAPER_OFFSETS = ("a", "b", "d", "h", "u", "s")
 
 
-_TEXT_KEYS = ("kind", "saturation")  # the only fields of the sections that are strings
-
-
-def _has_text(value: Any) -> bool:
-    """True for a string, or a list holding one: TOML numbers must not be quoted."""
-    if isinstance(value, str):
-        return True
-    return isinstance(value, list) and any(isinstance(v, str) for v in value)
-
-
 def _build(cls, section: str, data: Any):
     if not isinstance(data, Mapping):
         raise ScenarioError(f"[{section}]: expected a table, got {type(data).__name__}")
@@ -274,9 +264,6 @@ def _build(cls, section: str, data: Any):
             raise ScenarioError(
                 f"unknown key '{section}.{key}'; allowed in [{section}]: {', '.join(allowed)}"
             )
-    for key, value in data.items():
-        if key not in _TEXT_KEYS and _has_text(value):
-            raise ScenarioError(f"{section}.{key}: expected a number, got {value!r}")
     values = dict(data)
     if cls is SimSettings and "substeps" in values and isinstance(values["substeps"], float):
         if not values["substeps"].is_integer():
@@ -338,8 +325,6 @@ def _muscles(data: Any, arm: ArmParameters) -> MuscleGeometry:
         except ParameterError as exc:
             raise ScenarioError(str(exc)) from None
     for key in keys:
-        if key in _PAPER_OFFSETS and _has_text(data[key]):
-            raise ScenarioError(f"muscles.{key}: expected a number (m), got {data[key]!r}")
         if key not in _PAPER_OFFSETS:
             raise ScenarioError(
                 f"unknown key 'muscles.{key}'; allowed in [muscles]: "
