@@ -9,7 +9,9 @@ the output-limit scale v.
 
 >>> import musculo
 >>> result = musculo.simulate("swing-up", controller="proposed")
->>> round(result.metrics()["final_error_m"] * 1e3, 1) < 1.0
+>>> result.metrics()["final_error_m"] < 0.005  # m: within 5 mm of x_d after 10 s
+True
+>>> musculo.simulate("swing-up", "feedforward").metrics()["final_error_m"] > 0.010
 True
 """
 
