@@ -26,7 +26,7 @@ from numba import prange
 
 from ._jit import jit
 from .metrics import METRIC_KEYS, N_METRICS, _metrics, metrics_dict
-from .model import _end_point_record, end_point_record
+from .model import _end_point_record
 from .result import Result
 from .scenarios import Scenario, ScenarioError, load_scenario
 from .simulator import STATUS_REASONS, KernelInputs, _closed_loop
@@ -265,21 +265,7 @@ def _result(inputs: KernelInputs, rows: int, clips: int, status: int, offset: in
     """The :class:`Result` of one run, as :func:`musculo.simulate` builds it."""
     sl = slice(offset, offset + rows)
     theta, dtheta, alpha, v = (a[sl].copy() for a in traj)
-    x, dx = end_point_record(inputs.scenario.arm, theta, dtheta)
-    return Result(
-        scenario=inputs.scenario,
-        controller=inputs.controller,
-        t=np.arange(rows) * inputs.period,
-        theta=theta,
-        dtheta=dtheta,
-        x=x,
-        dx=dx,
-        alpha=alpha,
-        v=v,
-        pull_clips=int(clips),
-        reason=STATUS_REASONS[int(status)],
-        plant="builtin",
-    )
+    return inputs.result(theta, dtheta, alpha, v, status=status, clips=clips)
 
 
 def simulate_many(

@@ -43,7 +43,7 @@ from .model import (
 )
 from .result import Result
 from .scenarios import Scenario, ScenarioError, load_scenario
-from .simulator import STATUS_REASONS, KernelInputs, _resolve
+from .simulator import KernelInputs, _resolve
 
 __all__ = ["UserModel", "require_mujoco", "simulate_mujoco"]
 
@@ -415,18 +415,15 @@ def simulate_mujoco(
         theta0 = plant.inverse_kinematics(scenario.task.x0, name="task.x0")
     status, rows, clips, record = _run(mujoco, plant, inputs, uf, theta0)
     theta, dtheta, x, dx, alpha, v = (a[:rows] for a in record)
-    return Result(
-        scenario=scenario,
-        controller=ctrl,
-        t=np.arange(rows) * inputs.period,
-        theta=theta,
-        dtheta=dtheta,
+    return inputs.result(
+        theta,
+        dtheta,
+        alpha,
+        v,
+        status=status,
+        clips=clips,
         x=x,
         dx=dx,
-        alpha=alpha,
-        v=v,
-        pull_clips=int(clips),
-        reason=STATUS_REASONS[status],
         plant="mujoco",
         muscle_names=plant.muscle_names,
     )

@@ -225,6 +225,42 @@ class KernelInputs:
             v,
         )
 
+    def result(
+        self,
+        theta,
+        dtheta,
+        alpha,
+        v,
+        *,
+        status: int,
+        clips: int,
+        x=None,
+        dx=None,
+        plant: str = "builtin",
+        muscle_names: tuple[str, ...] = (),
+    ) -> Result:
+        """The :class:`Result` of a run of these inputs from its valid record rows.
+
+        ``x`` and ``dx`` default to the built-in arm's kinematics of ``theta``.
+        """
+        if x is None:
+            x, dx = end_point_record(self.scenario.arm, theta, dtheta)
+        return Result(
+            scenario=self.scenario,
+            controller=self.controller,
+            t=np.arange(len(theta)) * self.period,
+            theta=theta,
+            dtheta=dtheta,
+            x=x,
+            dx=dx,
+            alpha=alpha,
+            v=v,
+            pull_clips=int(clips),
+            reason=STATUS_REASONS[int(status)],
+            plant=plant,
+            muscle_names=muscle_names,
+        )
+
     def allocate(self):
         m = self.sites.shape[0]
         return (
@@ -297,18 +333,4 @@ def simulate(
     inputs = KernelInputs(scenario, ctrl)
     theta, dtheta, alpha, v = inputs.allocate()
     status, rows, clips = inputs.run(theta, dtheta, alpha, v)
-    x, dx = end_point_record(scenario.arm, theta[:rows], dtheta[:rows])
-    return Result(
-        scenario=scenario,
-        controller=ctrl,
-        t=np.arange(rows) * inputs.period,
-        theta=theta[:rows],
-        dtheta=dtheta[:rows],
-        x=x,
-        dx=dx,
-        alpha=alpha[:rows],
-        v=v[:rows],
-        pull_clips=int(clips),
-        reason=STATUS_REASONS[int(status)],
-        plant="builtin",
-    )
+    return inputs.result(theta[:rows], dtheta[:rows], alpha[:rows], v[:rows], status=status, clips=clips)
