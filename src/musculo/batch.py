@@ -142,7 +142,7 @@ class BatchResult(list):
         try:
             import pandas as pd
         except ImportError:  # pragma: no cover - pandas is installed in the tests
-            raise ImportError("BatchResult.to_frame needs pandas: pip install pandas") from None
+            raise ImportError('BatchResult.to_frame needs pandas: pip install "musculo[pandas]"') from None
         return pd.DataFrame(list(self))
 
 
