@@ -186,3 +186,25 @@ def test_metrics_by_definition():
     assert m["saturated_fraction"] == pytest.approx(np.mean(r.v < 1.0))
     own = np.linalg.norm(r.x - r.x[-1], axis=1) > 0.05 * np.linalg.norm(x0 - r.x[-1])
     assert m["settling_time_own_s"] == pytest.approx(r.t[np.nonzero(own)[0][-1] + 1])
+
+
+def test_numba_cache_is_dropped_when_any_compiled_source_changes(tmp_path):
+    """numba checks only a function's own file; the kernel inlines others."""
+    from musculo._jit import _drop_stale_cache
+
+    (tmp_path / "model.py").write_text("from ._jit import jit\nA = 1\n")
+    (tmp_path / "plots.py").write_text("B = 2\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+
+    def cached():
+        (cache / "simulator._closed_loop-1.py311.nbi").write_bytes(b"index")
+        return cache / "simulator._closed_loop-1.py311.nbi"
+
+    assert _drop_stale_cache(tmp_path)  # no stamp yet: drop
+    entry = cached()
+    assert not _drop_stale_cache(tmp_path) and entry.exists()
+    (tmp_path / "plots.py").write_text("B = 3\n")  # not compiled: keep
+    assert not _drop_stale_cache(tmp_path) and entry.exists()
+    (tmp_path / "model.py").write_text("from ._jit import jit\nA = 2\n")
+    assert _drop_stale_cache(tmp_path) and not entry.exists()

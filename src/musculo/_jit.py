@@ -6,11 +6,56 @@ inf/nan (which the simulator reports as divergence) instead of raising inside
 compiled code. ``fastmath`` stays off: results are bit-for-bit those of the
 same functions run as plain Python (``NUMBA_DISABLE_JIT=1``), which a test
 checks.
+
+numba checks a cached function against its own source file only, but the
+kernel inlines functions from several modules: after an edit of, say,
+``model.py`` alone, the cached kernel would still hold the old physics. So on
+import the cache of the package is dropped whenever any compiled module's
+source has changed since it was written (:func:`_drop_stale_cache`).
 """
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
 
 from numba import njit
 
 __all__ = ["jit"]
+
+_STAMP = "musculo-sources.sha256"
+
+
+def _drop_stale_cache(package: Path = Path(__file__).parent) -> bool:
+    """Delete the package's numba cache if the compiled sources changed; True if it did.
+
+    Failures (a read-only installation) are ignored: numba then caches
+    elsewhere or not at all, which is slower but never wrong.
+    """
+    digest = hashlib.sha256()
+    for path in sorted(package.glob("*.py")):
+        text = path.read_bytes()
+        if b"from ._jit import jit" in text or path.name == "_jit.py":
+            digest.update(path.name.encode() + b"\0" + text)
+    cache = package / "__pycache__"
+    stamp = cache / _STAMP
+    try:
+        if stamp.read_text() == digest.hexdigest():
+            return False
+    except OSError:
+        pass
+    try:
+        for pattern in ("*.nbi", "*.nbc"):
+            for f in cache.glob(pattern):
+                f.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest.hexdigest())
+    except OSError:
+        return False
+    return True
+
+
+_drop_stale_cache()
 
 
 def jit(func=None, **options):
