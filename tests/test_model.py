@@ -20,6 +20,7 @@ from musculo.model import (
     moment_arms,
     muscle_lengths,
     null_space_projector,
+    site_positions,
 )
 
 ARM = ArmParameters()
@@ -187,3 +188,21 @@ def test_quoted_numbers_are_refused_everywhere():
         MuscleGeometry.paper(a="0.12")
     with pytest.raises(ParameterError, match="arm.length"):
         ArmParameters(length=(0.3, "0.2"))
+
+
+def test_site_positions_span_the_muscles_and_stay_on_their_bodies():
+    theta = np.array(POSTURES[:10])
+    sites = site_positions(ARM, MUSCLES, theta)  # (10, 6, 4)
+    for k, th in enumerate(theta):
+        lengths = np.hypot(*(sites[k, :, :2] - sites[k, :, 2:]).T)
+        np.testing.assert_allclose(lengths, muscle_lengths(ARM, MUSCLES, th), atol=1e-14)
+        elbow = ARM.length[0] * np.array([math.cos(th[0]), math.sin(th[0])])
+        tip = end_point(ARM, th)
+        # muscle 3 inserts on link 2 at (a3, s3): its distance to elbow and tip is fixed
+        ins = sites[k, 2, 2:]
+        assert np.hypot(*(ins - elbow)) == pytest.approx(math.hypot(0.12, 0.01), abs=1e-14)
+        assert np.hypot(*(ins - tip)) == pytest.approx(math.hypot(0.234 - 0.12, 0.01), abs=1e-14)
+    np.testing.assert_allclose(sites[:, 0, :2], np.broadcast_to((-0.05, 0.02), (10, 2)))  # world site
+    np.testing.assert_allclose(site_positions(ARM, MUSCLES, theta[3]), sites[3])
+    with pytest.raises(ParameterError, match="theta"):
+        site_positions(ARM, MUSCLES, np.zeros((3, 3)))

@@ -26,6 +26,7 @@ __all__ = [
     "inverse_kinematics",
     "end_point_record",
     "muscle_lengths",
+    "site_positions",
     "moment_arms",
     "moment_arm_pinv",
     "null_space_projector",
@@ -67,75 +68,68 @@ def _jacobian(arm, c1, s1, c12, s12, out):
 
 
 @jit(inline="always")
+def _site(body, lx, ly, c1, s1, c12, s12, ex, ey):
+    """World position of a site and its derivatives with respect to theta.
+
+    ``(lx, ly)`` is the site in the frame of ``body`` (0 world, 1 link 1,
+    2 link 2), ``(ex, ey)`` the elbow. Returns (x, y, dx/dth1, dy/dth1,
+    dx/dth2, dy/dth2) in m and m/rad.
+    """
+    if body == 0.0:
+        return lx, ly, 0.0, 0.0, 0.0, 0.0
+    if body == 1.0:
+        wx = c1 * lx - s1 * ly
+        wy = s1 * lx + c1 * ly
+        return wx, wy, -wy, wx, 0.0, 0.0
+    rx = c12 * lx - s12 * ly
+    ry = s12 * lx + c12 * ly
+    wx = ex + rx
+    wy = ey + ry
+    return wx, wy, -wy, wx, -ry, rx
+
+
+@jit(inline="always")
 def _muscles(arm, sites, c1, s1, c12, s12, q, W):
     """Muscle lengths q (eq. 4) and moment arms W = -(dq/dtheta)^T (eq. 5).
 
-    Each site's world position and its derivative with respect to theta are
-    computed from the body it is fixed to; dq_j/dtheta is the unit vector
-    along the muscle dotted with the relative site velocity. Writes ``q``
-    (n,) in m and ``W`` (2, n) in m.
+    Each site's world position and its derivative with respect to theta come
+    from the body it is fixed to (:func:`_site`); dq_j/dtheta is the unit
+    vector along the muscle dotted with the relative site velocity. Writes
+    ``q`` (n,) in m and ``W`` (2, n) in m.
     """
-    l1 = arm[L1]
-    ex = l1 * c1
-    ey = l1 * s1
+    ex = arm[L1] * c1
+    ey = arm[L1] * s1
     for j in range(sites.shape[0]):
-        # position and d/dtheta1, d/dtheta2 of the origin (o) and insertion (i)
-        px = 0.0
-        py = 0.0
-        qx = 0.0
-        qy = 0.0
-        gx1 = 0.0
-        gy1 = 0.0
-        gx2 = 0.0
-        gy2 = 0.0
-        for end in range(2):
-            body = sites[j, 3 * end]
-            lx = sites[j, 3 * end + 1]
-            ly = sites[j, 3 * end + 2]
-            if body == 0.0:
-                wx = lx
-                wy = ly
-                d1x = 0.0
-                d1y = 0.0
-                d2x = 0.0
-                d2y = 0.0
-            elif body == 1.0:
-                wx = c1 * lx - s1 * ly
-                wy = s1 * lx + c1 * ly
-                d1x = -wy
-                d1y = wx
-                d2x = 0.0
-                d2y = 0.0
-            else:
-                rx = c12 * lx - s12 * ly
-                ry = s12 * lx + c12 * ly
-                wx = ex + rx
-                wy = ey + ry
-                d1x = -wy
-                d1y = wx
-                d2x = -ry
-                d2y = rx
-            if end == 0:
-                px = wx
-                py = wy
-                gx1 = d1x
-                gy1 = d1y
-                gx2 = d2x
-                gy2 = d2y
-            else:
-                qx = wx
-                qy = wy
-                gx1 -= d1x
-                gy1 -= d1y
-                gx2 -= d2x
-                gy2 -= d2y
+        px, py, a1x, a1y, a2x, a2y = _site(sites[j, 0], sites[j, 1], sites[j, 2], c1, s1, c12, s12, ex, ey)
+        qx, qy, b1x, b1y, b2x, b2y = _site(sites[j, 3], sites[j, 4], sites[j, 5], c1, s1, c12, s12, ex, ey)
         # vector insertion -> origin and its derivative (origin minus insertion)
         dx = px - qx
         dy = py - qy
         length = math.sqrt(dx * dx + dy * dy)
         q[j] = length
-        W[0, j] = -(dx * gx1 + dy * gy1) / length
-        W[1, j] = -(dx * gx2 + dy * gy2) / length
+        W[0, j] = -(dx * (a1x - b1x) + dy * (a1y - b1y)) / length
+        W[1, j] = -(dx * (a2x - b2x) + dy * (a2y - b2y)) / length
+
+
+@jit
+def _site_positions(arm, sites, theta, out):
+    """World positions of every muscle's origin and insertion, for each posture.
+
+    ``theta`` (n, 2) rad; writes ``out`` (n, m, 4) = [ox, oy, ix, iy] in m.
+    """
+    for i in range(theta.shape[0]):
+        c1 = math.cos(theta[i, 0])
+        s1 = math.sin(theta[i, 0])
+        c12 = math.cos(theta[i, 0] + theta[i, 1])
+        s12 = math.sin(theta[i, 0] + theta[i, 1])
+        ex = arm[L1] * c1
+        ey = arm[L1] * s1
+        for j in range(sites.shape[0]):
+            for end in range(2):
+                k = 3 * end
+                p = _site(sites[j, k], sites[j, k + 1], sites[j, k + 2], c1, s1, c12, s12, ex, ey)
+                out[i, j, 2 * end] = p[0]
+                out[i, j, 2 * end + 1] = p[1]
 
 
 @jit(_nrt=False)
@@ -276,6 +270,23 @@ def _muscle_terms(arm, muscles, theta):
             "its origin and insertion coincide"
         )
     return q, W
+
+
+def site_positions(arm: ArmParameters, muscles: MuscleGeometry, theta) -> np.ndarray:
+    """World positions of the muscle sites, in m.
+
+    ``theta`` is one posture (2,) or a trajectory (n, 2); returns (m, 4) or
+    (n, m, 4) with columns [origin x, origin y, insertion x, insertion y].
+    """
+    th = np.asarray(theta, dtype=np.float64)
+    single = th.ndim == 1
+    if single:
+        th = _theta(th)[None, :]
+    elif th.ndim != 2 or th.shape[1] != 2 or not np.all(np.isfinite(th)):
+        raise ParameterError(f"theta: expected (2,) or (n, 2) finite angles (rad), got shape {th.shape}")
+    out = np.empty((th.shape[0], len(muscles), 4))
+    _site_positions(arm.packed(), muscles.packed(), np.ascontiguousarray(th), out)
+    return out[0] if single else out
 
 
 def moment_arm_pinv(arm: ArmParameters, muscles: MuscleGeometry, theta) -> np.ndarray:
