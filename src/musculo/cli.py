@@ -9,6 +9,7 @@ Subcommands::
     musculo export-mjcf SCENARIO -o arm.xml
     musculo sweep SCENARIO (--study NAME | --grid KEY=VALUES ...) [--controller KIND]
                 [--out FILE] [--plot] [--chunk N] [--workers N] [--backend numba|dask]
+    musculo animate SCENARIO [--controller KIND ...] [-o FILE.gif] [--fps N] [--speed X]
 
 SCENARIO is a registered name (``musculo scenarios`` lists them) or a TOML
 file. Each subcommand is one ``_add_<name>`` function that builds its parser
@@ -280,6 +281,55 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------
+# animate
+# --------------------------------------------------------------------------
+
+
+def _add_animate(sub) -> None:
+    p = sub.add_parser(
+        "animate",
+        help="animate the arm and its muscles (GIF)",
+        description="Simulate SCENARIO with one or more controllers and write an animation of the "
+        "arm, its muscles coloured by tension, and the target.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
+    p.add_argument(
+        "--controller",
+        action="append",
+        choices=("proposed", "feedforward", "feedback"),
+        help="controller kind; repeat to overlay (default: proposed and feed-forward, "
+        "or the scenario's first controller)",
+    )
+    p.add_argument("-o", "--output", type=Path, help="output .gif or .mp4 (default: out/SCENARIO.gif)")
+    p.add_argument("--fps", type=int, default=20, help="frames per second (default 20)")
+    p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second (default 1)")
+    p.set_defaults(func=_cmd_animate)
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from .animation import animate
+    from .scenarios import load_scenario
+    from .simulator import simulate
+
+    scenario = load_scenario(args.scenario)
+    kinds = (
+        args.controller
+        or [k for k in ("proposed", "feedforward") if k in scenario.controller_kinds]
+        or [scenario.controller().kind]
+    )
+    results = [simulate(scenario, scenario.controller(k).kind) for k in kinds]
+    out = args.output if args.output is not None else Path("out") / f"{scenario.name}.gif"
+
+    def progress(done: int, total: int) -> None:
+        if done == total or done % 50 == 0:
+            print(f"frame {done}/{total}", file=sys.stderr)
+
+    animate(results, out, fps=args.fps, speed=args.speed, progress=progress)
+    print(f"wrote {out}")
+    return 0
+
+
+# --------------------------------------------------------------------------
 # the parser
 # --------------------------------------------------------------------------
 
@@ -290,6 +340,7 @@ SUBCOMMANDS: tuple[Callable, ...] = (
     _add_scenarios,
     _add_export_mjcf,
     _add_sweep,
+    _add_animate,
 )
 
 
