@@ -113,3 +113,20 @@ def test_claims_module_agrees(runs):
     assert all(c.shown for c in checks[:5]), [(c.number, c.evidence) for c in checks if not c.shown]
     with pytest.raises(KeyError, match="lack"):
         claims.evaluate({})
+
+
+@pytest.mark.parametrize("delay, stable", [(0.5, True), (0.55, False)])
+def test_swing_down_delay_margin_lies_between_half_and_0_55_seconds(delay, stable):
+    """Beyond the paper (its future work): with the swing-down gains the delayed
+    loop still settles at T = 0.5 s and oscillates ever more at T = 0.55 s.
+    Judged on the largest error in the last 10 s of a 30 s run against the
+    10 s before: a decaying oscillation shrinks (by more than half), a growing
+    one grows. The README quotes this margin."""
+    sc = musculo.load_scenario("swing-down").with_overrides(
+        {"controller.delay": delay, "task.duration": 30.0}, "proposed"
+    )
+    r = musculo.simulate(sc, "proposed")
+    e = error(r)
+    n = round(10.0 / sc.sim.control_period)
+    before, last = e[-2 * n : -n].max(), e[-n:].max()
+    assert (last < 0.5 * before) if stable else (last > before and last > 0.05)
