@@ -117,7 +117,7 @@ def _report(
         "",
         f"Written by `musculo reproduce` (musculo {__version__}). Every run is simulated with the "
         "built-in plant: two links, six muscles as site-to-site lines (muscle 5 with the sign "
-        "erratum of SPEC sec. 3), control period 1 ms, camera delay T = 0.3 s, 10 s per run. "
+        "erratum of docs/SPEC.md sec. 3), control period 1 ms, camera delay T = 0.3 s, 10 s per run. "
         "The true plant uses Table 1 of the paper, the controllers the estimates of Table 3.",
         "",
         "## Claims of the paper",
