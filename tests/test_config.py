@@ -1,7 +1,8 @@
 """Scenario files: the TOML schema, inheritance with ``base =``, and one-line errors naming the field."""
 
-from pathlib import Path
+from pathlib import re
 
+import Path
 import pytest
 
 import musculo
@@ -231,3 +232,19 @@ def test_registered_names_win_over_files(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     Path("swing-up").write_text("[task]\nxd = [0.1, 0.3]\n")
     assert musculo.load_scenario("swing-up").task.xd == (0.0, 0.4)
+
+
+def test_overrides_reach_the_paper_muscles_and_refuse_unknown_paths():
+    import numpy as np
+
+    base = musculo.load_scenario("swing-up")
+    longer = base.with_overrides({"muscles.a": 0.13}, "proposed")
+    expected = musculo.MuscleGeometry.paper(length1=base.arm.length[0], a=0.13)
+    assert longer.muscles == expected and longer.muscles != base.muscles
+    # the arm's length still carries the paper geometry along
+    moved = base.with_overrides({"arm.length": [0.3, 0.25]}, "proposed")
+    assert moved.muscles == musculo.MuscleGeometry.paper(length1=0.3)
+    assert np.isclose(moved.arm.length[0], 0.3)
+    for key in ("nothing.mass", "task.x0.first", "controllers.pid.gamma"):
+        with pytest.raises(musculo.ScenarioError, match=re.escape(repr(key))):
+            base.with_overrides({key: 1.0}, "proposed")

@@ -228,15 +228,17 @@ class Scenario:
                 parts = ["controllers", kind, *parts[1:]]
             node = data
             for depth, part in enumerate(parts[:-1]):
-                nxt = node.get(part)
-                if not isinstance(nxt, dict):
-                    if part in ("arm", "estimate", "task", "sim") or (
+                if part not in node:
+                    # the paper muscles are left out of to_dict; another kind adds a controller
+                    creatable = (depth == 0 and part == "muscles") or (
                         depth == 1 and parts[0] == "controllers" and part in KINDS
-                    ):
-                        nxt = node.setdefault(part, {})
-                    else:
+                    )
+                    if not creatable:
                         raise ScenarioError(f"override {key!r}: unknown key {part!r}")
-                node = nxt
+                    node[part] = {}
+                node = node[part]
+                if not isinstance(node, dict):
+                    raise ScenarioError(f"override {key!r}: {part!r} holds a value, not a table")
             node[parts[-1]] = value
         return scenario_from_dict(data)
 
