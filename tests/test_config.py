@@ -1,8 +1,8 @@
 """Scenario files: the TOML schema, inheritance with ``base =``, and one-line errors naming the field."""
 
-from pathlib import re
+import re
+from pathlib import Path
 
-import Path
 import pytest
 
 import musculo
