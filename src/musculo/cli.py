@@ -29,6 +29,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from . import __version__
+from .controllers import KINDS
 from .model import GeometryError
 from .params import ParameterError
 
@@ -71,7 +72,7 @@ def _add_run(sub) -> None:
     p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
     p.add_argument(
         "--controller",
-        choices=("proposed", "feedforward", "feedback"),
+        choices=KINDS,
         help="controller kind (default: the scenario's first controller)",
     )
     p.add_argument(
@@ -217,7 +218,7 @@ def _add_sweep(sub) -> None:
     )
     p.add_argument(
         "--controller",
-        choices=("proposed", "feedforward", "feedback"),
+        choices=KINDS,
         default="proposed",
         help="controller kind",
     )
@@ -296,7 +297,7 @@ def _add_animate(sub) -> None:
     p.add_argument(
         "--controller",
         action="append",
-        choices=("proposed", "feedforward", "feedback"),
+        choices=KINDS,
         help="controller kind; repeat to overlay (default: proposed and feed-forward, "
         "or the scenario's first controller)",
     )

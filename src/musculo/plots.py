@@ -279,14 +279,7 @@ def plot_position(results, *, title: str | None = None, path: str | Path | None 
     -------
     matplotlib.figure.Figure
     """
-    results = _as_list(results)
-    styles = _styles(results)
-    fig = _new_figure((7.5, 5.2))
-    axes = fig.subplots(2, 1, sharex=True)
-    _draw_position(axes, results, styles)
-    axes[-1].set_xlabel("time (s)")
-    _finish(fig, title, axes[0])
-    return _save(fig, path)
+    return _two_panels(_draw_position, results, title, path)
 
 
 def plot_velocity(results, *, title: str | None = None, path: str | Path | None = None) -> Figure:
@@ -294,11 +287,15 @@ def plot_velocity(results, *, title: str | None = None, path: str | Path | None 
 
     Parameters and return value as for :func:`plot_position`.
     """
+    return _two_panels(_draw_velocity, results, title, path)
+
+
+def _two_panels(draw, results, title, path) -> Figure:
+    """A figure of two time panels (x and y components) filled by ``draw``."""
     results = _as_list(results)
-    styles = _styles(results)
     fig = _new_figure((7.5, 5.2))
     axes = fig.subplots(2, 1, sharex=True)
-    _draw_velocity(axes, results, styles)
+    draw(axes, results, _styles(results))
     axes[-1].set_xlabel("time (s)")
     _finish(fig, title, axes[0])
     return _save(fig, path)
