@@ -9,7 +9,7 @@ once, so a slow spell of the machine shows in all of them alike:
    ``musculo.simulate`` around it (validation, allocation, end-point record);
 2. ``musculo.simulate_many``: 1,000 runs with the estimated masses perturbed by
    a few percent, on all cores and on one (speed-up), per run and per run-step;
-3. the same arm in MuJoCo (``musculo.mjcf.export_mjcf``, mj_step, RK4, 1 ms),
+3. the same arm in MuJoCo (``musculo.mujoco.mjcf.export_mjcf``, mj_step, RK4, 1 ms),
    open loop with constant tensions: the engine's own cost, with the loop in
    C (``mj_step(m, d, nstep)``) and one ``mj_step`` call per step from Python;
 4. MuJoCo with the same controller written in Python around mj_step, as a
@@ -39,10 +39,11 @@ from collections import deque
 import numpy as np
 
 import musculo
-from musculo.batch import _run_block, _threads, prepare_runs
-from musculo.controllers import feedforward_input
-from musculo.scenarios import PAPER_CONTROLLERS, PAPER_SCENARIOS
-from musculo.simulator import KernelInputs
+from musculo.config import PAPER_CONTROLLERS, PAPER_SCENARIOS
+from musculo.sim.batch import _run_block, _threads, prepare_runs
+from musculo.sim.control import feedforward_input
+from musculo.sim.kernel import _closed_loop
+from musculo.sim.prepare import prepare, resolve
 
 SCENARIO = "swing-up"
 CONTROLLER = "proposed"
@@ -99,7 +100,7 @@ def mujoco_python_loop(scenario, ctrl, mujoco, model):
     site = model.site("end_point").id
     jacp = np.zeros((3, model.nv))
     ten_J = np.zeros((model.ntendon, model.nv))
-    theta0 = musculo.model.inverse_kinematics(scenario.arm, scenario.task.x0)
+    theta0 = musculo.physics.inverse_kinematics(scenario.arm, scenario.task.x0)
     data.qpos[:] = theta0
     data.qvel[:] = 0.0
     xs = np.empty((n_steps + 1, 2))
@@ -206,7 +207,7 @@ def numpy_loop(scenario, ctrl):
     kp, kv, ki = np.array(ctrl.kp), np.array(ctrl.kv), np.array(ctrl.ki)
     xd = np.array(scenario.task.xd)
     uf = feedforward_input(scenario.arm, scenario.muscles, scenario.estimate, ctrl, scenario.task.xd)
-    th = musculo.model.inverse_kinematics(scenario.arm, scenario.task.x0)
+    th = musculo.physics.inverse_kinematics(scenario.arm, scenario.task.x0)
     w = np.zeros(2)
     xs = np.empty((n_steps + 1, 2))
     buffer = deque(maxlen=D + 1)
@@ -248,7 +249,7 @@ def main(argv=None) -> int:
 
     import mujoco
 
-    from musculo.mjcf import export_mjcf
+    from musculo.mujoco.mjcf import export_mjcf
 
     scenario = musculo.load_scenario(SCENARIO)
     ctrl = scenario.controller(CONTROLLER)
@@ -260,9 +261,13 @@ def main(argv=None) -> int:
     )
 
     # (1) the kernel, warmed up
-    inputs = KernelInputs(scenario, ctrl)
+    inputs = prepare(*resolve(scenario, ctrl))
     bufs = inputs.allocate()
-    inputs.run(*bufs)
+
+    def kernel():
+        return _closed_loop(inputs.settings, inputs.arm, inputs.sites, inputs.uf, *bufs)
+
+    kernel()
     reference = musculo.simulate(scenario, CONTROLLER)
 
     # agreement before timing: equal work
@@ -290,7 +295,7 @@ def main(argv=None) -> int:
     ]
     musculo.simulate_many(scenario, overrides[:4], CONTROLLER)  # compile / load
     runs = prepare_runs(scenario, overrides, CONTROLLER)
-    cores = musculo.batch.numba.config.NUMBA_NUM_THREADS
+    cores = musculo.sim.batch.numba.config.NUMBA_NUM_THREADS
     print(machine())
 
     def batch_kernel(workers):
@@ -299,7 +304,7 @@ def main(argv=None) -> int:
 
     mj_data = mujoco.MjData(model)
     uf = feedforward_input(scenario.arm, scenario.muscles, scenario.estimate, ctrl, scenario.task.xd)
-    theta0 = musculo.model.inverse_kinematics(scenario.arm, scenario.task.x0)
+    theta0 = musculo.physics.inverse_kinematics(scenario.arm, scenario.task.x0)
 
     def mujoco_open_loop(nstep_in_c):
         mj_data.qpos[:] = theta0
@@ -324,7 +329,7 @@ def main(argv=None) -> int:
 
     for r in range(rounds):
         print(f"round {r + 1}/{rounds} ...", file=sys.stderr, flush=True)
-        add("kernel", statistics.median(timed(lambda: inputs.run(*bufs)) for _ in range(20)))
+        add("kernel", statistics.median(timed(kernel) for _ in range(20)))
         add(
             "simulate",
             statistics.median(timed(lambda: musculo.simulate(scenario, CONTROLLER)) for _ in range(10)),

@@ -15,30 +15,63 @@ True
 True
 """
 
-from .batch import simulate_many
-from .controllers import ControllerConfig, feedforward_input
-from .model import GeometryError
-from .params import ArmParameters, Estimate, Muscle, MuscleGeometry, ParameterError
-from .result import Result
-from .scenarios import REGISTRY, Scenario, ScenarioError, SimSettings, Task, load_scenario
-from .simulator import simulate
+from .config import (
+    REGISTRY,
+    ArmParameters,
+    ControllerConfig,
+    Estimate,
+    Muscle,
+    MuscleGeometry,
+    Scenario,
+    SimSettings,
+    Task,
+    load_scenario,
+)
+from .errors import GeometryError, MusculoError, ParameterError, PlantError, ResultsFileError, ScenarioError
+from .version import __version__
 
-__version__ = "0.1.0"
+# The simulation entry points load numba (and compile on first use); they are
+# imported when first asked for, so that ``import musculo.config`` stays light.
+_LAZY = {
+    "simulate": "musculo.run",
+    "simulate_many": "musculo.sim.batch",
+    "Result": "musculo.sim.result",
+    "feedforward_input": "musculo.sim.control",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'musculo' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted([*globals(), *_LAZY])
+
 
 __all__ = [
+    "REGISTRY",
     "ArmParameters",
     "ControllerConfig",
     "Estimate",
     "GeometryError",
     "Muscle",
     "MuscleGeometry",
+    "MusculoError",
     "ParameterError",
-    "REGISTRY",
+    "PlantError",
     "Result",
+    "ResultsFileError",
     "Scenario",
     "ScenarioError",
     "SimSettings",
     "Task",
+    "__version__",
     "feedforward_input",
     "load_scenario",
     "simulate",

@@ -8,15 +8,18 @@ same functions run as plain Python (``NUMBA_DISABLE_JIT=1``), which a test
 checks.
 
 numba checks a cached function against its own source file only, but the
-kernel inlines functions from several modules: after an edit of, say,
-``model.py`` alone, the cached kernel would still hold the old physics. So on
-import the cache of the package is dropped whenever any compiled module's
-source has changed since it was written (:func:`_drop_stale_cache`).
+kernel inlines functions from several modules in several folders: after an
+edit of, say, ``physics/muscles.py`` alone, the cached kernel in
+``sim/kernel.py`` would still hold the old physics. So on import every cache
+of the package (each folder's ``__pycache__``) is dropped whenever any
+compiled module's source, in any folder, has changed since it was written
+(:func:`_drop_stale_cache`).
 """
 
 from __future__ import annotations
 
 import hashlib
+import re
 from pathlib import Path
 
 from numba import njit
@@ -24,6 +27,8 @@ from numba import njit
 __all__ = ["jit"]
 
 _STAMP = "musculo-sources.sha256"
+# a module whose code numba compiles imports the decorator from this module
+_JIT_IMPORT = re.compile(rb"^from \.+_jit import jit", re.MULTILINE)
 
 
 def _drop_stale_cache(package: Path = Path(__file__).parent) -> bool:
@@ -33,12 +38,11 @@ def _drop_stale_cache(package: Path = Path(__file__).parent) -> bool:
     elsewhere or not at all, which is slower but never wrong.
     """
     digest = hashlib.sha256()
-    for path in sorted(package.glob("*.py")):
+    for path in sorted(package.rglob("*.py")):
         text = path.read_bytes()
-        if b"from ._jit import jit" in text or path.name == "_jit.py":
-            digest.update(path.name.encode() + b"\0" + text)
-    cache = package / "__pycache__"
-    stamp = cache / _STAMP
+        if _JIT_IMPORT.search(text) or path == package / "_jit.py":
+            digest.update(path.relative_to(package).as_posix().encode() + b"\0" + text)
+    stamp = package / "__pycache__" / _STAMP
     try:
         if stamp.read_text() == digest.hexdigest():
             return False
@@ -46,9 +50,9 @@ def _drop_stale_cache(package: Path = Path(__file__).parent) -> bool:
         pass
     try:
         for pattern in ("*.nbi", "*.nbc"):
-            for f in cache.glob(pattern):
+            for f in package.rglob(f"__pycache__/{pattern}"):
                 f.unlink(missing_ok=True)
-        cache.mkdir(exist_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
         stamp.write_text(digest.hexdigest())
     except OSError:
         return False

@@ -28,17 +28,16 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from . import __version__
-from .controllers import KINDS
-from .model import GeometryError
-from .params import ParameterError
+from .config.controller import KINDS
+from .errors import MusculoError
+from .version import __version__
 
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
 
 PROG = "musculo"
 MUJOCO_MISSING = 'mujoco is not installed: pip install "musculo[mujoco]"'
 #: Errors of the user's making: reported in one line, exit status 2.
-USER_ERRORS = (ParameterError, GeometryError, OSError)
+USER_ERRORS = (MusculoError, OSError)
 
 
 class UsageError(Exception):
@@ -86,8 +85,8 @@ def _add_run(sub) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .scenarios import load_scenario
-    from .simulator import simulate
+    from .config.load import load_scenario
+    from .run import simulate
 
     scenario = load_scenario(args.scenario)
     controller = scenario.controller(args.controller)
@@ -130,7 +129,7 @@ def _add_reproduce(sub) -> None:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import reproduce
+    from .paper.reproduce import reproduce
 
     print(reproduce(args.out))
     return 0
@@ -147,7 +146,7 @@ def _add_scenarios(sub) -> None:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from .scenarios import REGISTRY
+    from .config.registry import REGISTRY
 
     for name, factory in REGISTRY.items():
         s = factory()
@@ -176,11 +175,11 @@ def _add_export_mjcf(sub) -> None:
 
 
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
-    from .scenarios import load_scenario
+    from .config.load import load_scenario
 
     scenario = load_scenario(args.scenario)
     try:
-        from .mjcf import export_mjcf
+        from .mujoco.mjcf import export_mjcf
     except ImportError as exc:
         if getattr(exc, "name", None) == "mujoco":
             raise UsageError(MUJOCO_MISSING) from None
@@ -198,7 +197,7 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
 
 
 def _add_sweep(sub) -> None:
-    from .sweep import STUDIES
+    from .sweep.grid import STUDIES
 
     p = sub.add_parser(
         "sweep",
@@ -238,12 +237,14 @@ def _add_sweep(sub) -> None:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import json
 
-    from .scenarios import load_scenario
-    from .sweep import _study, expand_grid, parse_grid_option, plot_sweep, run_sweep
+    from .config.load import load_scenario
+    from .figures.sweep import plot_sweep
+    from .sweep.grid import expand_grid, parse_grid_option, study
+    from .sweep.runner import run_sweep
 
     scenario = load_scenario(args.scenario)
     if args.study is not None:
-        grid, tag = _study(args.study, scenario), args.study
+        grid, tag = study(args.study, scenario), args.study
     else:
         pairs = [parse_grid_option(text) for text in args.grid]
         keys = [k for k, _ in pairs]
@@ -308,9 +309,9 @@ def _add_animate(sub) -> None:
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
-    from .animation import animate
-    from .scenarios import load_scenario
-    from .simulator import simulate
+    from .config.load import load_scenario
+    from .figures.animation import animate
+    from .run import simulate
 
     scenario = load_scenario(args.scenario)
     kinds = (

@@ -1,0 +1,106 @@
+"""A controller as data: its kind, gains, delay and output limit (SPEC sec. 5).
+
+What the controller computes is in :mod:`musculo.sim.control`; this record
+only holds and checks its settings.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError
+from .checks import pair, scalar, whole_periods
+
+__all__ = ["KINDS", "SATURATIONS", "ControllerConfig"]
+
+#: Controller kinds: the proposed one, feed-forward alone, delayed feedback alone.
+KINDS = ("proposed", "feedforward", "feedback")
+#: Output-limit policies: scale by v (eq. 10, 18), clip element-wise, none.
+SATURATIONS = ("scale", "clip", "none")
+_DEFAULT_SATURATION = {"proposed": "scale", "feedforward": "clip", "feedback": "scale"}
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains and limits of one controller.
+
+    Attributes
+    ----------
+    kind : str
+        ``"proposed"`` (feed-forward + delayed PID + v), ``"feedforward"``
+        (u_f alone) or ``"feedback"`` (delayed PID alone: no internal force,
+        no gravity compensation; the paper's unstable baseline).
+    gamma : float
+        Internal-force magnitude, k_e = gamma [1, ..., 1] (eq. 14), in N.
+        Ignored (taken as 0) by ``"feedback"``.
+    kp, kv, ki : (float, float)
+        Diagonals of K_p (N/m), K_v (N s/m), K_i (N/(m s)) (eq. 16).
+        Ignored by ``"feedforward"``.
+    delay : float
+        Measurement delay T of the camera, in s (a whole number of control
+        periods).
+    alpha_max : float or None
+        Maximum muscle tension in N; ``None`` means no limit.
+    saturation : str or None
+        How ``alpha_max`` is enforced: ``"scale"`` (alpha = v alpha_bar,
+        eq. 10, 18), ``"clip"`` (element-wise) or ``"none"``. ``None`` picks
+        the paper's choice for the kind: scale for the proposed controller,
+        clip for feed-forward.
+    """
+
+    kind: str = "proposed"
+    gamma: float = 125.0
+    kp: tuple[float, float] = (1.7, 1.7)
+    kv: tuple[float, float] = (0.8, 0.8)
+    ki: tuple[float, float] = (4.0, 4.0)
+    delay: float = 0.3
+    alpha_max: float | None = None
+    saturation: str | None = None
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        if self.kind not in KINDS:
+            raise ParameterError(f"must be one of {KINDS}, got {self.kind!r}", field="controller.kind")
+        set_(self, "gamma", scalar("controller.gamma", self.gamma, nonnegative=True))
+        for key in ("kp", "kv", "ki"):
+            set_(self, key, pair(f"controller.{key}", getattr(self, key), nonnegative=True))
+        set_(self, "delay", scalar("controller.delay", self.delay, nonnegative=True))
+        if self.alpha_max is not None:
+            set_(self, "alpha_max", scalar("controller.alpha_max", self.alpha_max, positive=True))
+        sat = self.saturation if self.saturation is not None else _DEFAULT_SATURATION[self.kind]
+        if sat not in SATURATIONS:
+            raise ParameterError(
+                f"must be one of {SATURATIONS}, got {self.saturation!r}", field="controller.saturation"
+            )
+        set_(self, "saturation", sat)
+
+    @property
+    def uses_feedback(self) -> bool:
+        return self.kind != "feedforward"
+
+    @property
+    def uses_feedforward(self) -> bool:
+        return self.kind != "feedback"
+
+    def gains(self) -> np.ndarray:
+        """``[kp1, kp2, kv1, kv2, ki1, ki2]`` for the compiled law (zeros without feedback)."""
+        if not self.uses_feedback:
+            return np.zeros(6)
+        return np.array([*self.kp, *self.kv, *self.ki], dtype=np.float64)
+
+    def saturation_code(self) -> int:
+        """0 none, 1 scale, 2 clip; 0 whenever there is no limit."""
+        if self.alpha_max is None:
+            return 0
+        return {"none": 0, "scale": 1, "clip": 2}[self.saturation]
+
+    def limit(self) -> float:
+        """``alpha_max`` in N, or inf when there is no limit."""
+        return math.inf if self.alpha_max is None else float(self.alpha_max)
+
+    def delay_samples(self, period: float) -> int:
+        """The delay T as a whole number of control periods of ``period`` s (SPEC sec. 6)."""
+        return whole_periods("controller.delay", self.delay, period, allow_zero=True)

@@ -1,0 +1,248 @@
+"""Frozen parameter sets of the plant: the arm, its muscles and an estimate.
+
+Every quantity is in SI units (m, kg, kg m^2, N m s/rad, m/s^2). Each class
+validates itself when built, so a bad value is reported with its field name at
+the place it was given, never deep inside a simulation. ``dataclasses.replace``
+makes variants for sweeps.
+
+The defaults are the paper's Table 1 (true plant), Table 2 (muscle
+arrangement) and Table 3 (the controller's estimates).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import GeometryError, ParameterError
+from .checks import four, pair, scalar
+
+__all__ = [
+    "BODIES",
+    "ArmParameters",
+    "Estimate",
+    "Muscle",
+    "MuscleGeometry",
+]
+
+#: Body names a muscle site may be fixed to, in the order of their index.
+BODIES = ("world", "link1", "link2")
+
+
+@dataclass(frozen=True)
+class ArmParameters:
+    """The two-link arm in the vertical plane (paper Table 1).
+
+    Attributes
+    ----------
+    length : (float, float)
+        Link lengths L1, L2 in m.
+    mass : (float, float)
+        Link masses m1, m2 in kg (muscle mass included).
+    com : (float, float)
+        Distance of each link's centre of mass from its proximal joint,
+        along the link, lg1, lg2 in m.
+    inertia : (float, float)
+        Moment of inertia of each link about its centre of mass, I1, I2 in
+        kg m^2.
+    viscosity : (float, float)
+        Joint viscosity b1, b2 in N m s/rad.
+    gravity : float
+        Gravitational acceleration in m/s^2, acting along -y.
+    """
+
+    length: tuple[float, float] = (0.315, 0.234)
+    mass: tuple[float, float] = (1.439, 1.089)
+    com: tuple[float, float] = (0.147, 0.119)
+    inertia: tuple[float, float] = (0.011, 0.004)
+    viscosity: tuple[float, float] = (1.0, 1.0)
+    gravity: float = 9.81
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        set_(self, "length", pair("arm.length", self.length, positive=True))
+        set_(self, "mass", pair("arm.mass", self.mass, positive=True))
+        set_(self, "com", pair("arm.com", self.com))
+        set_(self, "inertia", pair("arm.inertia", self.inertia, positive=True))
+        set_(self, "viscosity", pair("arm.viscosity", self.viscosity, nonnegative=True))
+        set_(self, "gravity", scalar("arm.gravity", self.gravity))
+
+    def packed(self) -> np.ndarray:
+        """The parameters as the flat float64 array the compiled kernels read.
+
+        Layout: ``[L1, L2, m1, m2, lg1, lg2, I1, I2, b1, b2, g]``.
+        """
+        return np.array(
+            [*self.length, *self.mass, *self.com, *self.inertia, *self.viscosity, self.gravity],
+            dtype=np.float64,
+        )
+
+    @property
+    def reach(self) -> tuple[float, float]:
+        """Inner and outer radius of the reachable annulus, in m."""
+        l1, l2 = self.length
+        return abs(l1 - l2), l1 + l2
+
+    def check_reach(self, x, *, name: str = "x") -> tuple[float, float]:
+        """``x`` (m) as two floats, if it lies inside the open reachable annulus.
+
+        Raises
+        ------
+        GeometryError
+            If ``x`` lies outside |L1 - L2| < |x| < L1 + L2: on its border the
+            arm is singular, beyond it out of reach. ``name`` is the field
+            reported.
+        """
+        xv = pair(name, x)
+        r = math.hypot(*xv)
+        inner, outer = self.reach
+        # a margin of 1e-9 m keeps postures with cond(J) ~ 1e9 out
+        if not (inner + 1e-9 < r < outer - 1e-9):
+            raise GeometryError(
+                f"{list(xv)} is at distance {r:.6g} m from the shoulder; "
+                f"the arm reaches only {inner:.6g} m < |x| < {outer:.6g} m",
+                field=name,
+            )
+        return xv
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The controller's belief of the link masses and centres of mass (Table 3).
+
+    The gravity compensation g_hat (eq. 15) is computed from these values and
+    the true link length L1.
+
+    Attributes
+    ----------
+    mass : (float, float)
+        Estimated link masses in kg.
+    com : (float, float)
+        Estimated centre-of-mass distances from the proximal joint in m.
+    """
+
+    mass: tuple[float, float] = (1.678, 0.950)
+    com: tuple[float, float] = (0.158, 0.117)
+
+    def __post_init__(self):
+        object.__setattr__(self, "mass", pair("estimate.mass", self.mass, nonnegative=True))
+        object.__setattr__(self, "com", pair("estimate.com", self.com))
+
+
+@dataclass(frozen=True)
+class Muscle:
+    """One muscle: a straight line from an origin site to an insertion site.
+
+    Each site is fixed to a body (``"world"``, ``"link1"`` or ``"link2"``) and
+    given in that body's own frame (x along the link, origin at the body's
+    proximal joint), in m.
+    """
+
+    name: str
+    origin_body: str
+    origin: tuple[float, float]
+    insertion_body: str
+    insertion: tuple[float, float]
+
+    def __post_init__(self):
+        for key in ("origin_body", "insertion_body"):
+            body = getattr(self, key)
+            if body not in BODIES:
+                raise ParameterError(f"muscle {self.name!r}: {key} must be one of {BODIES}, got {body!r}")
+        if self.origin_body == self.insertion_body:
+            raise ParameterError(
+                f"muscle {self.name!r}: origin and insertion are on the same body "
+                f"({self.origin_body}); such a muscle spans no joint"
+            )
+        object.__setattr__(self, "origin", pair(f"muscle {self.name!r}: origin", self.origin))
+        object.__setattr__(self, "insertion", pair(f"muscle {self.name!r}: insertion", self.insertion))
+
+
+@dataclass(frozen=True)
+class MuscleGeometry:
+    """The set of muscles, as data: any planar site-to-site arrangement.
+
+    The default is the paper's six muscles (SPEC sec. 3, Table 2 offsets),
+    built by :meth:`paper`.
+    """
+
+    muscles: tuple[Muscle, ...] = field(default_factory=lambda: MuscleGeometry.paper().muscles)
+
+    def __post_init__(self):
+        muscles = tuple(self.muscles)
+        if len(muscles) < 3:
+            raise ParameterError(
+                f"muscles: at least 3 muscles are needed to actuate 2 joints with "
+                f"pull-only forces, got {len(muscles)}"
+            )
+        names = [m.name for m in muscles]
+        if len(set(names)) != len(names):
+            raise ParameterError(f"names must be unique, got {names}", field="muscles")
+        object.__setattr__(self, "muscles", muscles)
+
+    def __len__(self) -> int:
+        return len(self.muscles)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(m.name for m in self.muscles)
+
+    @classmethod
+    def paper(
+        cls,
+        length1: float = 0.315,
+        a: float | Sequence[float] = 0.120,
+        b: float | Sequence[float] = 0.020,
+        d: float | Sequence[float] = 0.020,
+        h: float | Sequence[float] = 0.050,
+        u: float | Sequence[float] = 0.050,
+        s: float | Sequence[float] = 0.010,
+    ) -> MuscleGeometry:
+        """The paper's six muscles (eq. 4 with the row-5 erratum, Table 2).
+
+        Parameters
+        ----------
+        length1 : float
+            Length L1 of link 1 in m; the elbow muscles' origins are placed
+            relative to the elbow.
+        a, b, d, h, u, s : float or sequence of 4 floats
+            The attachment offsets of Table 2, in m (the paper gives mm).
+
+        Notes
+        -----
+        Erratum: the paper prints muscle 5's first term as
+        ``u1 - L1 C1 + u3 C12 - b3 S12``; a point fixed to link 2 requires
+        ``u1 + L1 C1 + u3 C12 - b3 S12``. With sites, the correct form follows
+        by construction.
+        """
+        a, b, d, h, u, s = (four(k, v) for k, v in zip("abdhus", (a, b, d, h, u, s), strict=True))
+        l1 = scalar("arm.length[0]", length1, positive=True)
+        return cls(
+            (
+                Muscle("shoulder_flexor", "world", (-h[0], d[0]), "link1", (a[0], s[0])),
+                Muscle("shoulder_extensor", "world", (h[1], d[1]), "link1", (a[1], -s[1])),
+                Muscle("elbow_flexor", "link1", (l1 - h[2], d[2]), "link2", (a[2], s[2])),
+                Muscle("elbow_extensor", "link1", (l1 + h[3], d[3]), "link2", (a[3], -s[3])),
+                Muscle("biarticular_flexor", "world", (-u[0], b[0]), "link2", (u[2], b[2])),
+                Muscle("biarticular_extensor", "world", (u[1], b[1]), "link2", (-u[3], b[3])),
+            )
+        )
+
+    def packed(self) -> np.ndarray:
+        """The sites as the (n, 6) float64 array the compiled kernels read.
+
+        Columns: ``[origin_body, ox, oy, insertion_body, ix, iy]``, bodies as
+        their index in :data:`BODIES`.
+        """
+        out = np.empty((len(self.muscles), 6), dtype=np.float64)
+        for j, m in enumerate(self.muscles):
+            out[j] = (
+                BODIES.index(m.origin_body),
+                *m.origin,
+                BODIES.index(m.insertion_body),
+                *m.insertion,
+            )
+        return out

@@ -1,0 +1,63 @@
+"""Where the arm goes and how the run is sampled: :class:`Task` and :class:`SimSettings`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import ParameterError
+from .checks import pair, scalar
+
+__all__ = ["SimSettings", "Task"]
+
+
+@dataclass(frozen=True)
+class Task:
+    """Where the arm starts and where it must go.
+
+    Attributes
+    ----------
+    x0 : (float, float)
+        Initial end-point position in m; the arm rests there before t = 0.
+    xd : (float, float)
+        Desired end-point position in m.
+    duration : float
+        Simulated time in s.
+    """
+
+    x0: tuple[float, float] = (-0.2, 0.2)
+    xd: tuple[float, float] = (0.0, 0.4)
+    duration: float = 10.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "x0", pair("task.x0", self.x0))
+        object.__setattr__(self, "xd", pair("task.xd", self.xd))
+        object.__setattr__(self, "duration", scalar("task.duration", self.duration, positive=True))
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Sampling and integration.
+
+    Attributes
+    ----------
+    control_period : float
+        Controller sample period Ts in s (zero-order hold between samples).
+    substeps : int
+        RK4 steps of the plant per control period; dt = Ts / substeps.
+    max_speed : float
+        A joint speed above this (rad/s) marks the run as diverged.
+    """
+
+    control_period: float = 0.001
+    substeps: int = 1
+    max_speed: float = 100.0
+
+    def __post_init__(self):
+        object.__setattr__(
+            self,
+            "control_period",
+            scalar("sim.control_period", self.control_period, positive=True),
+        )
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+            raise ParameterError(f"must be a whole number >= 1, got {self.substeps!r}", field="sim.substeps")
+        object.__setattr__(self, "max_speed", scalar("sim.max_speed", self.max_speed, positive=True))

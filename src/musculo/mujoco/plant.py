@@ -1,0 +1,189 @@
+"""MuJoCo as the plant of musculo's sampled, delayed closed loop.
+
+:func:`simulate_mujoco` runs the loop of :func:`musculo.sim.kernel._closed_loop`
+step for step, with MuJoCo in place of the built-in RK4 plant: the same
+compiled controller sample (:func:`musculo.sim.control._controller_sample`:
+the camera's delay line, the control law, the integral), the same
+zero-order hold over the control period Ts and the same record, one row
+per control sample including t = 0. MuJoCo integrates with its classical
+RK4 at timestep Ts / ``sim.substeps``: ``substeps`` calls of ``mj_step``
+per sample.
+
+Two kinds of plant model:
+
+* the scenario's own arm (the default), exported by
+  :func:`musculo.mujoco.mjcf.export_mjcf`. The controller's geometry (end
+  point, J, moment arms W) comes from :mod:`musculo.physics` at the
+  measured posture, which MuJoCo shares joint for joint.
+* a user's planar MJCF model (:class:`~musculo.mujoco.user_model.UserModel`),
+  whose geometry all comes from MuJoCo.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..config.controller import ControllerConfig
+from ..config.scenario import Scenario
+from ..errors import PlantError
+from ..physics.kinematics import _end_point, _jacobian
+from ..physics.muscles import _muscles
+from ..sim.control import _controller_sample, _delay_line
+from ..sim.prepare import PreparedRun, prepare
+from ..sim.record import FINISHED, NON_FINITE, TOO_FAST
+from ..sim.result import Result
+from .mjcf import END_SITE, export_mjcf, prepare_model, require_mujoco
+from .user_model import UserModel
+
+__all__ = ["simulate_mujoco"]
+
+
+class _ExportedArm:
+    """The scenario's own arm in MuJoCo; the controller's geometry from musculo's model."""
+
+    def __init__(self, mujoco, scenario: Scenario, timestep: float):
+        self.model = mujoco.MjModel.from_xml_string(export_mjcf(scenario))
+        prepare_model(mujoco, self.model, timestep)
+        self.n_muscles = len(scenario.muscles)
+        self.muscle_names = scenario.muscles.names
+        self.ctrl_per_newton = np.full(self.n_muscles, -1.0)
+        self._arm = scenario.arm.packed()
+        self._sites = scenario.muscles.packed()
+        self._q = np.empty(self.n_muscles)
+
+    def geometry(self, theta, x, J, W):
+        """End point ``x`` (m), Jacobian ``J`` and moment arms ``W`` (m) at ``theta``."""
+        c1 = math.cos(theta[0])
+        s1 = math.sin(theta[0])
+        c12 = math.cos(theta[0] + theta[1])
+        s12 = math.sin(theta[0] + theta[1])
+        _end_point(self._arm, c1, s1, c12, s12, x)
+        _jacobian(self._arm, c1, s1, c12, s12, J)
+        _muscles(self._arm, self._sites, c1, s1, c12, s12, self._q, W)
+
+
+def simulate_mujoco(
+    scenario: Scenario,
+    controller: ControllerConfig,
+    model: str | Path | None = None,
+    end_site: str | None = None,
+) -> Result:
+    """Run the closed loop with MuJoCo as the plant (``simulate(..., plant="mujoco")``).
+
+    Parameters
+    ----------
+    scenario, controller : a validated pair (:func:`musculo.sim.prepare.resolve`).
+    model : str or Path, optional
+        A user's MJCF file (see :class:`UserModel`); default: the scenario's
+        arm exported by :func:`musculo.mujoco.mjcf.export_mjcf`. With a user
+        model the scenario's ``arm`` and ``muscles`` are not used for the
+        plant or the controller (the scenario must still be valid, so its arm
+        must reach ``x0`` and ``xd``); its ``estimate`` gives g_hat.
+    end_site : str, optional
+        The user model's end-point site; default ``"end_point"``.
+
+    Returns
+    -------
+    Result
+        ``plant = "mujoco"``; ``theta``, ``dtheta`` are MuJoCo's qpos, qvel.
+        ``x``, ``dx`` come from musculo's kinematics for the exported arm and
+        from the MuJoCo site for a user model. A run whose state becomes
+        non-finite or whose joint speed exceeds ``sim.max_speed`` stops with
+        ``reason`` set; it does not raise.
+    """
+    mujoco = require_mujoco()
+    dt = scenario.sim.control_period / scenario.sim.substeps
+    if model is None:
+        if end_site not in (None, END_SITE):
+            raise PlantError(
+                f"the exported arm's end point is {END_SITE!r}; got {end_site!r} without a model",
+                field="end_site",
+            )
+        plant = _ExportedArm(mujoco, scenario, dt)
+        run = prepare(scenario, controller)
+    else:
+        plant = UserModel(model, END_SITE if end_site is None else end_site, timestep=dt)
+        run = prepare(
+            scenario,
+            controller,
+            uf=plant.feedforward(scenario.estimate, controller, scenario.task.xd),
+            theta0=plant.inverse_kinematics(scenario.task.x0, name="task.x0"),
+        )
+    status, rows, clips, record = _run(mujoco, plant, run)
+    theta, dtheta, x, dx, alpha, v = (a[:rows] for a in record)
+    return run.result(
+        theta,
+        dtheta,
+        alpha,
+        v,
+        status=status,
+        clips=clips,
+        x=x,
+        dx=dx,
+        plant="mujoco",
+        muscle_names=plant.muscle_names,
+    )
+
+
+def _run(mujoco, plant, run: PreparedRun):
+    """The loop of :func:`musculo.sim.kernel._closed_loop`, with MuJoCo stepping the plant.
+
+    At each sample the plant's geometry gives the end point, J and W at the
+    measured posture; :func:`~musculo.sim.control._controller_sample` puts
+    them in the camera's delay line and computes the tensions from the
+    sample D = T / Ts earlier.
+    """
+    model = plant.model
+    data = mujoco.MjData(model)
+    s = run.settings
+    m = plant.n_muscles
+    rows = run.rows
+    theta = np.empty((rows, 2))
+    dtheta = np.empty((rows, 2))
+    x = np.empty((rows, 2))
+    dx = np.empty((rows, 2))
+    alpha = np.empty((rows, m))
+    v = np.empty(rows)
+    J = np.empty((2, 2))
+    W = np.empty((2, m))
+    line = _delay_line(s, m)
+    Jhat = np.zeros((m, 2))
+    meas = np.zeros(4)
+    z = np.zeros(2)
+    a = np.empty(m)
+    uf = run.uf
+    max_speed, substeps = float(s["max_speed"]), int(s["substeps"])
+    qpos, qvel, ctrl = data.qpos, data.qvel, data.ctrl
+    # MuJoCo sets a non-finite or huge control to 0 with this warning, where the
+    # built-in plant would diverge
+    bad_ctrl = data.warning[int(mujoco.mjtWarning.mjWARN_BADCTRL)]
+    qpos[:] = s["theta0"]
+    qvel[:] = 0.0
+    clips = 0
+    record = (theta, dtheta, x, dx, alpha, v)
+    for k in range(rows):
+        theta[k] = qpos
+        dtheta[k] = qvel
+        plant.geometry(theta[k], x[k], J, W)
+        w1, w2 = dtheta[k]
+        dx[k, 0] = J[0, 0] * w1 + J[0, 1] * w2
+        dx[k, 1] = J[1, 0] * w1 + J[1, 1] * w2
+        vk, c = _controller_sample(s, uf, line, k, x[k], J, W, w1, w2, Jhat, meas, z, a)
+        clips += c
+        alpha[k] = a
+        v[k] = vk
+        if k == rows - 1:
+            break
+        np.multiply(a, plant.ctrl_per_newton, out=ctrl)
+        warned = bad_ctrl.number
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+        w1, w2 = qvel
+        if not math.isfinite(qpos[0] + qpos[1] + w1 + w2) or bad_ctrl.number != warned:
+            return NON_FINITE, k + 1, clips, record
+        if abs(w1) > max_speed or abs(w2) > max_speed:
+            return TOO_FAST, k + 1, clips, record
+    return FINISHED, rows, clips, record

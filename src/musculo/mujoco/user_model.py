@@ -1,0 +1,205 @@
+"""A user's planar MuJoCo arm: loaded, checked, and its geometry for the controller.
+
+With a user model all geometry comes from MuJoCo: the end point and its
+Jacobian from a site, W = -ten_J^T from the tendon Jacobian, inverse
+kinematics by a Newton solve on the site position, and g_hat from a copy of
+the model whose link bodies carry the estimated masses.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..config.controller import ControllerConfig
+from ..errors import GeometryError, PlantError
+from ..physics.muscles import check_rank
+from ..sim.control import internal_force_feedforward
+from .checks import ModelChecks
+from .mjcf import END_SITE, prepare_model, require_mujoco
+
+__all__ = ["UserModel"]
+
+
+class UserModel(ModelChecks):
+    """A user's planar MuJoCo arm, checked, with its geometry for the controller.
+
+    What the model must be; each point is checked, with an error naming what
+    is wrong:
+
+    * exactly two hinge joints, the first (shoulder) on a body fixed to the
+      world, the second (elbow) on a body below it; both axes along the world
+      z axis, so the arm moves in the x-y plane. Task coordinates (``x0``,
+      ``xd``) are world x, y in m.
+    * each joint at the origin of its body.
+    * a site ``end_site`` on the elbow's body (or a body welded to it).
+    * at least three actuators, each a ``motor`` on a tendon (no actuator
+      dynamics, fixed gain, no bias, no control or force limit: the
+      controller's tensions are applied unclipped; use ``controller.alpha_max``
+      for a limit). A tension alpha >= 0 (N) pulls: ``ctrl = -alpha / (gear
+      gain)``.
+
+    Assumed, not checked: each link body's x axis points along the link, so
+    that ``estimate.com`` (m from the joint along x) places the estimated
+    centre of mass (see :meth:`gravity_estimate`).
+
+    Contacts, joint limits, springs and the other physics of the model are
+    kept as the file gives them.
+
+    Parameters
+    ----------
+    path : str or Path
+        The MJCF file.
+    end_site : str
+        Name of the end-point site.
+    timestep : float, optional
+        When given, the model is integrated by RK4 at this step (s), as the
+        closed loop needs; otherwise the file's options stay.
+    """
+
+    def __init__(self, path: str | Path, end_site: str = END_SITE, timestep: float | None = None):
+        mujoco = require_mujoco()
+        self._mujoco = mujoco
+        path = Path(path)
+        self.label = f"model {str(path)!r}"
+        if not path.is_file():
+            raise PlantError("no such file", field=self.label)
+        try:
+            model = mujoco.MjModel.from_xml_path(str(path))
+        except ValueError as exc:
+            raise PlantError(f"MuJoCo cannot load it: {exc}", field=self.label) from None
+        self.model = model
+        if timestep is not None:
+            prepare_model(mujoco, model, timestep)
+        self._check_joints()
+        self._aux = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, self._aux)
+        self._check_axes()
+        self.site = self._find_site(end_site)
+        self.end_site = end_site
+        self.tendons, self.ctrl_per_newton = self._check_actuators()
+        self.n_muscles = len(self.tendons)
+        self._jacp = np.zeros((3, model.nv))
+        self._ten_J = np.zeros((model.ntendon, model.nv))
+        # the shoulder joint's fixed position and the chain's radii (shoulder-elbow,
+        # elbow-end point), m
+        s, e, p = self._anchors()
+        self._shoulder = s
+        self._radii = (float(np.hypot(*(e - s))), float(np.hypot(*(p - e))))
+
+    # -- geometry -------------------------------------------------------------
+
+    def _pose(self, theta):
+        mj = self._mujoco
+        self._aux.qpos[:] = theta
+        mj.mj_kinematics(self.model, self._aux)
+        mj.mj_comPos(self.model, self._aux)
+
+    def _anchors(self):
+        aux = self._aux
+        return aux.xanchor[0, :2].copy(), aux.xanchor[1, :2].copy(), aux.site_xpos[self.site, :2].copy()
+
+    def geometry(self, theta, x, J, W):
+        """End point ``x`` (m), Jacobian ``J`` (m/rad) and moment arms ``W`` (m) at ``theta``.
+
+        W = -(dq/dtheta)^T = -ten_J^T for the actuated tendons, in actuator order.
+        """
+        mj = self._mujoco
+        m = self.model
+        aux = self._aux
+        self._pose(theta)
+        mj.mj_tendon(m, aux)
+        mj.mj_jacSite(m, aux, self._jacp, None, self.site)
+        mj.mju_sparse2dense(self._ten_J, aux.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+        x[:] = aux.site_xpos[self.site, :2]
+        J[:] = self._jacp[:2]
+        W[:] = -self._ten_J[self.tendons].T
+
+    def inverse_kinematics(self, x, *, name: str = "x") -> np.ndarray:
+        """Joint angles (rad) that put the end site at world (x, y) = ``x`` (m).
+
+        The branch is the one on which the elbow bends counter-clockwise seen
+        from +z (for the built-in arm: theta2 in (0, pi)), found by Newton's
+        method from a few starting postures.
+
+        Raises
+        ------
+        GeometryError
+            When ``x`` is outside the open annulus the chain reaches.
+        """
+        target = np.asarray(x, dtype=float)
+        r1, r2 = self._radii
+        r = float(np.hypot(*(target - self._shoulder)))
+        if not (abs(r1 - r2) + 1e-9 < r < r1 + r2 - 1e-9):
+            raise GeometryError(
+                f"{target.tolist()} is at distance {r:.6g} m from the shoulder joint of "
+                f"{self.label}; its site {self.end_site!r} reaches only "
+                f"{abs(r1 - r2):.6g} m < |x| < {r1 + r2:.6g} m",
+                field=name,
+            )
+        xm = np.empty(2)
+        J = np.empty((2, 2))
+        W = np.empty((2, self.n_muscles))
+        for q1 in np.linspace(-math.pi, math.pi, 8, endpoint=False):
+            for q2 in (math.pi / 2, -math.pi / 2):
+                q = np.array([q1, q2])
+                for _ in range(50):
+                    self.geometry(q, xm, J, W)
+                    err = target - xm
+                    if np.hypot(*err) < 1e-13:
+                        break
+                    step = np.linalg.lstsq(J, err, rcond=None)[0]
+                    q += step * min(1.0, 0.5 / max(np.abs(step).max(), 1e-300))
+                else:
+                    continue
+                s, e, p = self._anchors()
+                ue, up = e - s, p - e
+                if ue[0] * up[1] - ue[1] * up[0] > 0.0:
+                    return (q + math.pi) % (2.0 * math.pi) - math.pi
+        raise GeometryError(f"{target.tolist()}: no posture of {self.label} found reaching it", field=name)
+
+    def gravity_estimate(self, theta, mass, com) -> np.ndarray:
+        """g_hat(theta) in N m: gravity torque with the estimated link masses (eq. 15).
+
+        Computed by MuJoCo (``qfrc_bias`` at zero velocity) on a copy of the
+        model whose shoulder and elbow bodies carry ``mass`` (kg) at
+        (``com``, 0, 0) in their frames (m), the bodies welded to them no
+        mass, all other bodies their own. This assumes each link body's frame
+        has x along the link with the proximal joint at its origin.
+        """
+        mj = self._mujoco
+        est = copy.copy(self.model)
+        links = self.bodies
+        for b in range(est.nbody):
+            if b not in links and int(est.body_weldid[b]) in links:
+                est.body_mass[b] = 0.0
+        for b, m_hat, lg_hat in zip(links, mass, com, strict=True):
+            est.body_mass[b] = m_hat
+            est.body_ipos[b] = (lg_hat, 0.0, 0.0)
+        data = mj.MjData(est)
+        mj.mj_setConst(est, data)  # subtree masses follow the new ones
+        data.qpos[:] = theta
+        data.qvel[:] = 0.0
+        mj.mj_forward(est, data)
+        return data.qfrc_bias.copy()
+
+    def feedforward(self, estimate, controller: ControllerConfig, xd) -> np.ndarray:
+        """The feed-forward tensions u_f (N) of eq. 13-15 with this model's geometry.
+
+        u_f = (I - W+ W) k_e + W+ g_hat at th_d = IK(x_d), as
+        :func:`musculo.controllers.feedforward_input` computes for the
+        built-in arm, with W from MuJoCo's tendons and g_hat from
+        :meth:`gravity_estimate`.
+        """
+        n = self.n_muscles
+        if not controller.uses_feedforward:
+            return np.zeros(n)
+        th_d = self.inverse_kinematics(xd, name="task.xd")
+        W = np.empty((2, n))
+        self.geometry(th_d, np.empty(2), np.empty((2, 2)), W)
+        check_rank(W, th_d)
+        g_hat = self.gravity_estimate(th_d, estimate.mass, estimate.com)
+        return internal_force_feedforward(W, g_hat, controller.gamma)

@@ -1,0 +1,1 @@
+"""The paper: its claims judged on runs, and the reproduction of its figures."""

@@ -1,0 +1,210 @@
+"""Reproduce the paper: every scenario, both controllers, Fig. 3-14, metrics, claims.
+
+:func:`reproduce` runs the paper's scenarios (:data:`musculo.config.registry.PAPER_SCENARIOS`)
+with its two controllers and the extra runs the claims need
+(:data:`musculo.paper.claims.REQUIRED_RUNS`), then writes into one directory:
+
+* ``fig03.png`` ... ``fig14.png``: per scenario, in the paper's order,
+  end-point position, end-point velocity, muscle tensions, end-point path;
+* ``metrics.csv`` and ``metrics.md``: one row per run, one column per metric;
+* ``report.md``: the claims of the paper (SPEC sec. 7), whether this run
+  shows each of them and the numbers that decide, then figures and table;
+* ``runs/<scenario>-<controller>/``: each run's ``trajectory.csv`` and
+  ``metrics.json``.
+
+The command line's ``musculo reproduce`` calls this function.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+from ..config.load import load_scenario
+from ..config.registry import PAPER_CONTROLLERS, PAPER_SCENARIOS
+from ..figures.plots import plot_path, plot_position, plot_tension, plot_velocity
+from ..run import simulate
+from ..sim.metrics import METRIC_KEYS
+from ..sim.result import Result
+from ..version import __version__
+from . import claims
+
+__all__ = ["FIGURES", "FIRST_FIGURE", "figure_number", "print_to_stderr", "reproduce", "runs_to_make"]
+
+#: The paper's per-scenario figures, in its order: (kind, what it shows, plot function).
+FIGURES = (
+    ("position", "end-point position", plot_position),
+    ("velocity", "end-point velocity", plot_velocity),
+    ("tension", "muscle tensions", plot_tension),
+    ("path", "end-point path", plot_path),
+)
+#: Number of the paper's first result figure (Fig. 3: swing-up, position).
+FIRST_FIGURE = 3
+
+
+def print_to_stderr(message: str) -> None:
+    """Default progress sink: one line on standard error, flushed."""
+    print(message, file=sys.stderr, flush=True)
+
+
+def figure_number(scenario: str, kind: str) -> int:
+    """The paper's figure number of one plot, e.g. ``("swing-down", "velocity") -> 8``."""
+    kinds = [k for k, _, _ in FIGURES]
+    return FIRST_FIGURE + len(FIGURES) * PAPER_SCENARIOS.index(scenario) + kinds.index(kind)
+
+
+def runs_to_make() -> list[tuple[str, str]]:
+    """(scenario, controller) pairs to simulate: the paper's runs, then the claims' extra ones."""
+    runs = [(s, c) for s in PAPER_SCENARIOS for c in PAPER_CONTROLLERS]
+    for key in claims.REQUIRED_RUNS:
+        if key not in runs:
+            runs.append(key)
+    return runs
+
+
+def _fmt(value, digits: int = 4) -> str:
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int):
+        return str(value)
+    return f"{value:.{digits}g}"
+
+
+def _write_metrics(out: Path, results: Mapping[tuple[str, str], Result]) -> None:
+    header = ["scenario", "controller", *METRIC_KEYS]
+    with (out / "metrics.csv").open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        for (name, kind), result in results.items():
+            m = result.metrics()
+            writer.writerow([name, kind, *("" if m[k] is None else m[k] for k in METRIC_KEYS)])
+    (out / "metrics.md").write_text(_metrics_table(results) + "\n")
+
+
+def _metrics_table(results: Mapping[tuple[str, str], Result]) -> str:
+    header = ["scenario", "controller", *METRIC_KEYS]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for (name, kind), result in results.items():
+        m = result.metrics()
+        lines.append("| " + " | ".join([name, kind, *(_fmt(m[k]) for k in METRIC_KEYS)]) + " |")
+    return "\n".join(lines)
+
+
+def _controller_line(result: Result) -> str:
+    c = result.controller
+    parts = [f"gamma = {c.gamma:g} N"] if c.uses_feedforward else ["no feed-forward"]
+    if c.uses_feedback:
+        parts.append(
+            f"Kp = {c.kp[0]:g} N/m, Kv = {c.kv[0]:g} N s/m, Ki = {c.ki[0]:g} N/(m s), T = {c.delay:g} s"
+        )
+    if c.alpha_max is not None:
+        parts.append(f"alpha_max = {c.alpha_max:g} N ({c.saturation})")
+    return f"{c.kind}: " + ", ".join(parts)
+
+
+def _report(
+    out: Path,
+    results: Mapping[tuple[str, str], Result],
+    checks: Sequence[claims.ClaimCheck],
+    figures: Mapping[tuple[str, str], str],
+) -> Path:
+    shown = sum(c.shown for c in checks)
+    lines = [
+        "# Reproduction: set-point control of a musculoskeletal arm under gravity",
+        "",
+        f"Written by `musculo reproduce` (musculo {__version__}). Every run is simulated with the "
+        "built-in plant: two links, six muscles as site-to-site lines (muscle 5 with the sign "
+        "erratum of docs/SPEC.md sec. 3), control period 1 ms, camera delay T = 0.3 s, 10 s per run. "
+        "The true plant uses Table 1 of the paper, the controllers the estimates of Table 3.",
+        "",
+        "## Claims of the paper",
+        "",
+        f"This run shows {shown} of the {len(checks)} claims.",
+        "",
+        "| # | claim | shown | evidence |",
+        "|---|---|---|---|",
+    ]
+    for c in checks:
+        lines.append(f"| {c.number} | {c.statement} | {'yes' if c.shown else '**no**'} | {c.evidence} |")
+    lines += [
+        "",
+        "## Metrics",
+        "",
+        "Errors in m, times in s, tensions in N; `n/a`: the run never settles. Each run's "
+        "trajectory and metrics are under `runs/<scenario>-<controller>/`.",
+        "",
+        _metrics_table(results),
+        "",
+    ]
+    for name in PAPER_SCENARIOS:
+        scenario = load_scenario(name)
+        first = figure_number(name, FIGURES[0][0])
+        lines += [
+            f"## {name} (Fig. {first}-{first + len(FIGURES) - 1})",
+            "",
+            f"{scenario.description}. x0 = {list(scenario.task.x0)} m, x_d = {list(scenario.task.xd)} m.",
+            "",
+        ]
+        lines += [f"- {_controller_line(results[name, kind])}" for kind in PAPER_CONTROLLERS]
+        lines.append("")
+        for kind, what, _ in FIGURES:
+            lines += [f"![Fig. {figure_number(name, kind)}: {name}, {what}]({figures[name, kind]})", ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def reproduce(
+    out_dir: str | Path = "reproduction",
+    progress: Callable[[str], None] = print_to_stderr,
+) -> Path:
+    """Run the paper's simulations and write figures, metrics and a report.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Directory to write into (created; files in it are overwritten).
+    progress : callable
+        Receives one line per run and per figure, with the elapsed time in s.
+
+    Returns
+    -------
+    Path
+        The path of ``report.md``.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+
+    def say(message: str) -> None:
+        progress(f"[{time.perf_counter() - start:6.2f} s] {message}")
+
+    results: dict[tuple[str, str], Result] = {}
+    for name, kind in runs_to_make():
+        result = simulate(name, kind)
+        result.save(out / "runs" / f"{name}-{kind}")
+        results[name, kind] = result
+        m = result.metrics()
+        status = "DIVERGED" if result.diverged else f"final error {_fmt(m['final_error_m'])} m"
+        say(f"run {name} / {kind}: {status}, peak tension {_fmt(m['peak_force_N'])} N")
+
+    figures: dict[tuple[str, str], str] = {}
+    for name in PAPER_SCENARIOS:
+        runs = [results[name, kind] for kind in PAPER_CONTROLLERS]
+        for kind, what, plot in FIGURES:
+            number = figure_number(name, kind)
+            filename = f"fig{number:02d}.png"
+            plot(runs, title=f"Fig. {number}: {name}, {what}", path=out / filename)
+            figures[name, kind] = filename
+            say(f"figure {filename}: {name}, {what}")
+
+    _write_metrics(out, results)
+    checks = claims.evaluate(results)
+    report = _report(out, results, checks, figures)
+    say(f"report: {sum(c.shown for c in checks)} of {len(checks)} claims shown")
+    return report

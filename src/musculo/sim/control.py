@@ -1,0 +1,168 @@
+"""What the controller computes (SPEC sec. 5-6, eq. 10-18), for every plant.
+
+* :func:`feedforward_input` computes the constant feed-forward vector u_f
+  (eq. 13-15) once, before a run, from the controller's *estimated* masses;
+* :func:`_camera` is the camera's delay line: it stores what the camera
+  sees at a sample and hands back what it saw D = T / Ts samples earlier;
+* :func:`_control_law` turns that delayed measurement and the error
+  integral into tensions, with the output limit and the pull-only rule;
+* :func:`_controller_sample` is one sample of all three, as both plants
+  (the compiled kernel and the MuJoCo loop) call it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import jit
+from ..config.controller import ControllerConfig
+from ..config.params import ArmParameters, Estimate, MuscleGeometry
+from ..physics.dynamics import gravity_torque
+from ..physics.kinematics import inverse_kinematics
+from ..physics.muscles import _force_to_tension, check_rank, moment_arms
+from .record import CLIP, SCALE
+
+__all__ = ["feedforward_input", "internal_force_feedforward"]
+
+
+def internal_force_feedforward(W_d: np.ndarray, g_hat: np.ndarray, gamma: float) -> np.ndarray:
+    """u_f = (I - W+ W) k_e + W+ g_hat with k_e = gamma [1, ..., 1] (eq. 13-14).
+
+    Parameters
+    ----------
+    W_d : (2, n) moment arms at the desired posture, m.
+    g_hat : (2,) estimated gravity torque at the desired posture, N m.
+    gamma : internal-force magnitude, N.
+
+    Any plant's geometry can supply ``W_d`` and ``g_hat`` (the built-in arm,
+    or a MuJoCo model's tendons and gravity forces).
+    """
+    n = W_d.shape[1]
+    W_pinv = W_d.T @ np.linalg.inv(W_d @ W_d.T)
+    return (np.eye(n) - W_pinv @ W_d) @ np.full(n, float(gamma)) + W_pinv @ g_hat
+
+
+def feedforward_input(
+    arm: ArmParameters,
+    muscles: MuscleGeometry,
+    estimate: Estimate,
+    controller: ControllerConfig,
+    xd,
+) -> np.ndarray:
+    """The constant feed-forward tensions u_f in N (eq. 13-15) for the built-in arm.
+
+    u_f = (I - W+(th_d) W(th_d)) k_e + W+(th_d) g_hat(th_d), th_d = IK(x_d),
+    with g_hat from the estimated masses and centres of mass and the true L1.
+    Zero for the feedback-only controller.
+    """
+    if not controller.uses_feedforward:
+        return np.zeros(len(muscles))
+    th_d = inverse_kinematics(arm, xd, name="task.xd")
+    W_d = moment_arms(arm, muscles, th_d)
+    check_rank(W_d, th_d)
+    g_hat = gravity_torque(arm, th_d, mass=estimate.mass, com=estimate.com)
+    return internal_force_feedforward(W_d, g_hat, controller.gamma)
+
+
+@jit
+def _delay_line(s, n_muscles):
+    """An empty delay line for a run of settings ``s``: D + 1 entries with feedback, else one.
+
+    Each entry: end-point error (2), velocity (2), J_hat row by row (n x 2).
+    """
+    slots = s.delay_samples + 1 if s.feedback else 1
+    return np.zeros((slots, 4 + 2 * n_muscles))
+
+
+@jit(inline="always")
+def _camera(s, line, k, xm, Jm, W, dth1, dth2, Jhat, meas):
+    """The camera at sample ``k`` (SPEC sec. 6): store what it sees, return what it saw.
+
+    Stores the end-point error x - x_d (m), the end-point velocity J dtheta
+    (m/s) and J_hat = W+ J^T at the current posture (``xm``, ``Jm``, ``W``,
+    ``dth1``, ``dth2``) in entry ``k mod (D + 1)`` of ``line``; then writes the
+    entry of sample k - D into ``meas`` = [ex, ey, vx, vy] and ``Jhat``. Before
+    t = T the controller sees sample 0, the arm resting at x0: the history is
+    constant.
+    """
+    slots = line.shape[0]
+    m = W.shape[1]
+    _force_to_tension(W, Jm, Jhat)
+    put = k % slots
+    line[put, 0] = xm[0] - s.xd[0]
+    line[put, 1] = xm[1] - s.xd[1]
+    line[put, 2] = Jm[0, 0] * dth1 + Jm[0, 1] * dth2
+    line[put, 3] = Jm[1, 0] * dth1 + Jm[1, 1] * dth2
+    for j in range(m):
+        line[put, 4 + 2 * j] = Jhat[j, 0]
+        line[put, 5 + 2 * j] = Jhat[j, 1]
+    delay = s.delay_samples
+    get = (k - delay) % slots if k >= delay else 0
+    for i in range(4):
+        meas[i] = line[get, i]
+    for j in range(m):
+        Jhat[j, 0] = line[get, 4 + 2 * j]
+        Jhat[j, 1] = line[get, 5 + 2 * j]
+
+
+# allocates nothing: compiled without reference counting (see musculo.physics.kinematics)
+@jit(_nrt=False)
+def _control_law(s, uf, Jhat, meas, z, alpha):
+    """One controller sample: writes tensions into ``alpha``; returns (v, clips).
+
+    ``meas`` = [ex, ey, vx, vy] is the delayed end-point error x(t-T) - x_d
+    (m) and velocity (m/s), ``z`` the error integral (m s), ``Jhat`` the
+    (n, 2) J_hat at the delayed posture; the gains and the limit are fields
+    of the settings record ``s``.
+
+    alpha_bar = u_f - J_hat (Kp dx + Kv dx' + Ki z) (eq. 11, 16). Output limit
+    (eq. 10, 18): with SCALE, if max alpha_bar >= alpha_max every tension is
+    scaled by v = alpha_max / max alpha_bar; with CLIP each is clipped at
+    alpha_max. Pull only (eq. 12): negative tensions become 0 and are
+    counted in ``clips``.
+    """
+    f0 = s.kp[0] * meas[0] + s.kv[0] * meas[2] + s.ki[0] * z[0]
+    f1 = s.kp[1] * meas[1] + s.kv[1] * meas[3] + s.ki[1] * z[1]
+    n = uf.shape[0]
+    peak = -math.inf
+    for j in range(n):
+        a = uf[j] - (Jhat[j, 0] * f0 + Jhat[j, 1] * f1)
+        alpha[j] = a
+        if a > peak:
+            peak = a
+    alpha_max = s.alpha_max
+    v = 1.0
+    if s.saturation == SCALE:
+        if peak >= alpha_max:
+            v = alpha_max / peak
+            for j in range(n):
+                alpha[j] *= v
+    elif s.saturation == CLIP:
+        for j in range(n):
+            if alpha[j] > alpha_max:
+                alpha[j] = alpha_max
+    clips = 0
+    for j in range(n):
+        if alpha[j] < 0.0:
+            alpha[j] = 0.0
+            clips += 1
+    return v, clips
+
+
+@jit(inline="always")
+def _controller_sample(s, uf, line, k, xm, Jm, W, dth1, dth2, Jhat, meas, z, alpha):
+    """Sample ``k`` of the controller: camera, control law, integral; returns (v, clips).
+
+    With feedback, the camera stores the current view (``xm``, ``Jm``, ``W``,
+    ``dth1``, ``dth2``; see :func:`_camera`) and hands back the delayed one;
+    without, ``meas`` and ``Jhat`` stay zero. The integral is the left sum
+    z_{k+1} = z_k + Ts (x(t_k - T) - x_d): sample k uses z_k.
+    """
+    if s.feedback:
+        _camera(s, line, k, xm, Jm, W, dth1, dth2, Jhat, meas)
+    v, clips = _control_law(s, uf, Jhat, meas, z, alpha)
+    z[0] += s.period * meas[0]
+    z[1] += s.period * meas[1]
+    return v, clips

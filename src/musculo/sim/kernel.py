@@ -1,0 +1,99 @@
+"""The closed loop: sampled controller, camera delay line, RK4 plant (SPEC sec. 6).
+
+At each control sample t_k = k Ts the controller sees the state measured at
+t_k - T (before t = 0 the arm rests at x0), computes the tensions and holds
+them for one period, during which the plant is integrated by classical RK4
+with ``substeps`` steps.
+
+The camera's view of each sample is computed from the same trigonometry and
+muscle geometry as the first RK4 stage of that period, and kept in the delay
+line of :func:`musculo.sim.control._camera`. :func:`_closed_loop` is the one
+compiled kernel; :func:`musculo.sim.prepare.prepare` builds its inputs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import jit
+from ..physics.dynamics import _geometry, _rk4_step_at
+from ..physics.kinematics import _end_point, _jacobian
+from .control import _controller_sample, _delay_line
+from .record import FINISHED, NON_FINITE, TOO_FAST
+
+__all__: list[str] = []
+
+
+@jit
+def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
+    """Run the sampled, delayed closed loop of settings ``s``; fill the record in place.
+
+    Parameters
+    ----------
+    s : one record of :data:`musculo.sim.record.RUN_DTYPE`.
+    arm, sites : packed ArmParameters and MuscleGeometry.
+    uf : (m,) feed-forward tensions, N.
+    theta, dtheta : (rows, 2) record of the state at each sample.
+    alpha : (rows, m), v : (rows,) record of the controller output.
+
+    Returns
+    -------
+    status : a :class:`musculo.sim.record.Status` value.
+    rows : number of valid rows in the record.
+    clips : number of (sample, muscle) tensions set to 0 by the pull-only rule.
+    """
+    rows = theta.shape[0]
+    m = sites.shape[0]
+    q = np.empty(m)
+    W = np.empty((2, m))
+    Jm = np.empty((2, 2))
+    Jhat = np.zeros((m, 2))
+    xm = np.empty(2)
+    meas = np.zeros(4)
+    line = _delay_line(s, m)
+    z = np.zeros(2)
+    a = np.empty(m)
+    state = np.empty(4)
+    state[0] = s.theta0[0]
+    state[1] = s.theta0[1]
+    state[2] = 0.0
+    state[3] = 0.0
+    substeps = s.substeps
+    dt = s.period / substeps
+    max_speed = s.max_speed
+    clips = 0
+    for k in range(rows):
+        theta[k, 0] = state[0]
+        theta[k, 1] = state[1]
+        dtheta[k, 0] = state[2]
+        dtheta[k, 1] = state[3]
+        # trigonometry and muscles at the sample: what the camera sees now,
+        # and the first RK4 stage of this period
+        trig = _geometry(arm, sites, state[0], state[1], q, W)
+        if s.feedback:
+            c1, s1, _, _, c12, s12 = trig
+            _end_point(arm, c1, s1, c12, s12, xm)
+            _jacobian(arm, c1, s1, c12, s12, Jm)
+        vk, c = _controller_sample(s, uf, line, k, xm, Jm, W, state[2], state[3], Jhat, meas, z, a)
+        clips += c
+        for j in range(m):
+            alpha[k, j] = a[j]
+        v[k] = vk
+        if k == rows - 1:
+            break
+        for i in range(substeps):
+            if i > 0:
+                trig = _geometry(arm, sites, state[0], state[1], q, W)
+            _rk4_step_at(arm, sites, a, state, dt, q, W, trig)
+        if not (
+            math.isfinite(state[0])
+            and math.isfinite(state[1])
+            and math.isfinite(state[2])
+            and math.isfinite(state[3])
+        ):
+            return NON_FINITE, k + 1, clips
+        if abs(state[2]) > max_speed or abs(state[3]) > max_speed:
+            return TOO_FAST, k + 1, clips
+    return FINISHED, rows, clips

@@ -1,0 +1,162 @@
+"""From a scenario and a controller to what the kernel reads, validated once.
+
+:func:`resolve` turns the user's arguments (a scenario or its name, a
+controller or its kind) into a checked pair; :func:`prepare` packs one run
+into a :class:`PreparedRun`: the settings record (:data:`RUN_DTYPE`), the
+packed arm and muscle sites, and u_f. A plant that has its own geometry (a
+MuJoCo user model) passes its own u_f and initial posture in.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config.controller import ControllerConfig
+from ..config.load import load_scenario
+from ..config.scenario import Scenario
+from ..physics.kinematics import end_point_record, inverse_kinematics
+from .control import feedforward_input
+from .record import RUN_DTYPE, STATUS_REASONS, Saturation, Status
+from .result import Result
+
+__all__ = ["PreparedRun", "prepare", "resolve"]
+
+
+def resolve(
+    scenario: Scenario | str, controller: str | ControllerConfig | None
+) -> tuple[Scenario, ControllerConfig]:
+    """The validated scenario and the controller to run it with.
+
+    A free-standing :class:`ControllerConfig` must satisfy the same checks as
+    a scenario's (a delay of whole periods, ...): it becomes the scenario's
+    only controller.
+    """
+    scenario = load_scenario(scenario)
+    if isinstance(controller, ControllerConfig):
+        if controller not in scenario.controllers:
+            scenario = dataclasses.replace(scenario, controllers=(controller,))
+        return scenario, controller
+    return scenario, scenario.controller(controller)
+
+
+def run_settings(scenario: Scenario, controller: ControllerConfig, theta0) -> np.void:
+    """The settings record of one run (see :data:`RUN_DTYPE`)."""
+    rec = np.zeros((), dtype=RUN_DTYPE)
+    rec["x0"] = scenario.task.x0
+    rec["xd"] = scenario.task.xd
+    rec["theta0"] = theta0
+    if controller.uses_feedback:
+        rec["kp"], rec["kv"], rec["ki"] = controller.kp, controller.kv, controller.ki
+    rec["period"] = scenario.sim.control_period
+    rec["substeps"] = scenario.sim.substeps
+    rec["delay_samples"] = controller.delay_samples(scenario.sim.control_period)
+    rec["rows"] = scenario.n_samples() + 1
+    limited = controller.alpha_max is not None
+    rec["alpha_max"] = float(controller.alpha_max) if limited else math.inf
+    rec["saturation"] = Saturation[controller.saturation.upper()] if limited else Saturation.NONE
+    rec["feedback"] = controller.uses_feedback
+    rec["max_speed"] = scenario.sim.max_speed
+    return rec[()]
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedRun:
+    """One run, packed for the kernel: built by :func:`prepare`, read by every plant.
+
+    Attributes
+    ----------
+    scenario, controller : what is run.
+    settings : the scalar settings, one record of :data:`RUN_DTYPE`.
+    arm : (11,) packed :class:`~musculo.ArmParameters`.
+    sites : (m, 6) packed :class:`~musculo.MuscleGeometry`.
+    uf : (m,) feed-forward tensions, N.
+    """
+
+    scenario: Scenario
+    controller: ControllerConfig
+    settings: np.void
+    arm: np.ndarray
+    sites: np.ndarray
+    uf: np.ndarray
+
+    @property
+    def rows(self) -> int:
+        return int(self.settings["rows"])
+
+    @property
+    def n_muscles(self) -> int:
+        return int(self.uf.shape[0])
+
+    def allocate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Empty theta, dtheta (rows, 2), alpha (rows, m) and v (rows,) records."""
+        rows, m = self.rows, self.n_muscles
+        return np.empty((rows, 2)), np.empty((rows, 2)), np.empty((rows, m)), np.empty(rows)
+
+    def result(
+        self,
+        theta,
+        dtheta,
+        alpha,
+        v,
+        *,
+        status: int,
+        clips: int,
+        x=None,
+        dx=None,
+        plant: str = "builtin",
+        muscle_names: tuple[str, ...] = (),
+    ) -> Result:
+        """The :class:`Result` of a run of these inputs from its valid record rows.
+
+        ``x`` and ``dx`` default to the built-in arm's kinematics of ``theta``.
+        """
+        if x is None:
+            x, dx = end_point_record(self.scenario.arm, theta, dtheta)
+        return Result(
+            scenario=self.scenario,
+            controller=self.controller,
+            t=np.arange(len(theta)) * float(self.settings["period"]),
+            theta=theta,
+            dtheta=dtheta,
+            x=x,
+            dx=dx,
+            alpha=alpha,
+            v=v,
+            pull_clips=int(clips),
+            reason=STATUS_REASONS[Status(int(status))],
+            plant=plant,
+            muscle_names=muscle_names,
+        )
+
+
+def prepare(
+    scenario: Scenario, controller: ControllerConfig, *, uf: np.ndarray | None = None, theta0=None
+) -> PreparedRun:
+    """Pack one validated run; ``uf`` and ``theta0`` default to the built-in arm's.
+
+    Parameters
+    ----------
+    scenario, controller : a pair from :func:`resolve`.
+    uf : (m,) array, optional
+        Feed-forward tensions in N; default :func:`~musculo.sim.control.feedforward_input`.
+    theta0 : (2,) array, optional
+        Initial posture in rad; default the inverse kinematics of ``task.x0``.
+    """
+    if uf is None:
+        uf = feedforward_input(
+            scenario.arm, scenario.muscles, scenario.estimate, controller, scenario.task.xd
+        )
+    if theta0 is None:
+        theta0 = inverse_kinematics(scenario.arm, scenario.task.x0, name="task.x0")
+    return PreparedRun(
+        scenario=scenario,
+        controller=controller,
+        settings=run_settings(scenario, controller, theta0),
+        arm=scenario.arm.packed(),
+        sites=scenario.muscles.packed(),
+        uf=np.ascontiguousarray(uf, dtype=np.float64),
+    )

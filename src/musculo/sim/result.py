@@ -1,0 +1,162 @@
+"""The result of one simulation: time series, status, metrics, saving."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .metrics import N_METRICS, _metrics, metrics_dict
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..config.controller import ControllerConfig
+    from ..config.scenario import Scenario
+
+__all__ = ["Result", "TRAJECTORY_COLUMNS"]
+
+
+def trajectory_columns(n_muscles: int = 6) -> tuple[str, ...]:
+    """Header of ``trajectory.csv``: SI units, one row per control sample."""
+    return (
+        "t",
+        "theta1",
+        "theta2",
+        "dtheta1",
+        "dtheta2",
+        "x",
+        "y",
+        "dx",
+        "dy",
+        *(f"alpha{j + 1}" for j in range(n_muscles)),
+        "v",
+    )
+
+
+TRAJECTORY_COLUMNS = trajectory_columns(6)
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """Time series of one run, one row per control sample including t = 0.
+
+    Attributes
+    ----------
+    t : (n,) time in s.
+    theta, dtheta : (n, 2) joint angles (rad) and speeds (rad/s).
+    x, dx : (n, 2) end-point position (m) and velocity (m/s).
+    alpha : (n, m) muscle tensions applied from each sample on (N).
+    v : (n,) the output-limit scale v of eq. 18 (1 when not limiting).
+    pull_clips : number of (sample, muscle) tensions the pull-only rule set to 0.
+    reason : why the run stopped early; empty when it finished.
+    scenario, controller : what was simulated.
+    plant : ``"builtin"`` or ``"mujoco"``.
+    muscle_names : one name per column of ``alpha`` (default: the scenario's
+        muscles; a MuJoCo user model's actuator names).
+    """
+
+    scenario: Scenario
+    controller: ControllerConfig
+    t: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    x: np.ndarray
+    dx: np.ndarray
+    alpha: np.ndarray
+    v: np.ndarray
+    pull_clips: int = 0
+    reason: str = ""
+    plant: str = "builtin"
+    muscle_names: tuple[str, ...] = ()
+    _metrics_cache: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def diverged(self) -> bool:
+        """True when the run stopped early (non-finite state or excessive speed)."""
+        return bool(self.reason)
+
+    def __post_init__(self):
+        if not self.muscle_names:
+            object.__setattr__(self, "muscle_names", self.scenario.muscles.names)
+        if len(self.muscle_names) != self.alpha.shape[1]:
+            raise ValueError(
+                f"muscle_names: {len(self.muscle_names)} names for {self.alpha.shape[1]} tension columns"
+            )
+
+    def metrics(self) -> dict:
+        """The metrics of SPEC sec. 9, as written to ``metrics.json``.
+
+        Keys: ``final_error_m``, ``steady_state_error_m``, ``settling_time_s``,
+        ``settling_time_own_s``, ``overshoot_m``, ``peak_force_N``,
+        ``mean_force_N``, ``saturated_fraction``, ``pull_clips``,
+        ``diverged``. A value that does not exist (a run that never settles,
+        the error of a diverged run) is ``None``.
+        """
+        if not self._metrics_cache:
+            out = np.empty(N_METRICS)
+            _metrics(
+                np.ascontiguousarray(self.x),
+                np.ascontiguousarray(self.alpha),
+                np.ascontiguousarray(self.v),
+                len(self.t),
+                self.scenario.sim.control_period,
+                np.array(self.scenario.task.x0),
+                np.array(self.scenario.task.xd),
+                self.diverged,
+                out,
+            )
+            self._metrics_cache.update(metrics_dict(out, self.pull_clips, self.diverged))
+        return dict(self._metrics_cache)
+
+    def table(self) -> np.ndarray:
+        """The trajectory as one (n, 10 + m) array in the column order of the CSV."""
+        return np.column_stack([self.t, self.theta, self.dtheta, self.x, self.dx, self.alpha, self.v])
+
+    def save(self, directory: str | Path) -> Path:
+        """Write ``trajectory.csv`` and ``metrics.json`` into ``directory`` (created)."""
+        out = Path(directory)
+        out.mkdir(parents=True, exist_ok=True)
+        with (out / "trajectory.csv").open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(trajectory_columns(self.alpha.shape[1]))
+            writer.writerows(self.table().tolist())
+        meta = {
+            **self.metrics(),
+            "reason": self.reason,
+            "scenario": self.scenario.name,
+            "controller": self.controller.kind,
+            "plant": self.plant,
+        }
+        (out / "metrics.json").write_text(json.dumps(meta, indent=2) + "\n")
+        return out
+
+    def summary(self) -> str:
+        """A few lines for a terminal."""
+        m = self.metrics()
+
+        def fmt(value, unit, scale=1.0, digits=2):
+            return "n/a" if value is None else f"{value * scale:.{digits}f} {unit}"
+
+        lines = [
+            f"{self.scenario.name} / {self.controller.kind} ({self.plant} plant): "
+            + ("DIVERGED: " + self.reason if self.diverged else f"{self.t[-1]:.3f} s simulated"),
+            f"  final error        {fmt(m['final_error_m'], 'mm', 1e3)}",
+            f"  steady-state error {fmt(m['steady_state_error_m'], 'mm', 1e3)}",
+            f"  settling time (5%) {fmt(m['settling_time_s'], 's')} to target, "
+            f"{fmt(m['settling_time_own_s'], 's')} to own final position",
+            f"  overshoot          {fmt(m['overshoot_m'], 'mm', 1e3)}",
+            f"  tension            peak {fmt(m['peak_force_N'], 'N', digits=1)}, "
+            f"mean {fmt(m['mean_force_N'], 'N', digits=1)}",
+            f"  v < 1 on {100 * (m['saturated_fraction'] or 0):.1f} % of samples; "
+            f"{m['pull_clips']} pull-only clips",
+        ]
+        return "\n".join(lines)
+
+    def plot(self, **kwargs):
+        """Plot this result (see :func:`musculo.figures.plots.plot_results`)."""
+        from ..figures.plots import plot_results
+
+        return plot_results([self], **kwargs)

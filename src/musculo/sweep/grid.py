@@ -1,0 +1,249 @@
+"""The runs of a sweep: grids of overrides and the named studies.
+
+>>> from musculo.sweep.grid import expand_grid
+>>> [g["controller.delay"] for g in expand_grid({"controller.delay": [0.0, 0.1]}).overrides]
+[0.0, 0.1]
+
+Named studies (:data:`STUDIES`) answer the paper's open questions:
+
+* ``mass-error``: the estimated link masses from 0.5 to 1.5 times the true
+  ones, each independently (a heat map of the final error);
+* ``delay``: the camera delay T from 0 to 0.6 s (a curve);
+* ``delay-mass``: both at once, with one common mass ratio.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..config.load import load_scenario
+from ..config.scenario import Scenario
+from ..errors import ScenarioError
+
+__all__ = [
+    "STUDIES",
+    "Grid",
+    "delay_mass_study",
+    "delay_study",
+    "expand_grid",
+    "mass_error_study",
+    "parse_grid_option",
+    "study",
+]
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The runs of a sweep.
+
+    Attributes
+    ----------
+    overrides : tuple of dict
+        What each run changes, dotted keys as in the TOML file.
+    labels : tuple of dict
+        Plain numbers describing each run (e.g. ``mass1_ratio``), written
+        as columns before the overrides; empty, or one dict per run with the
+        same keys.
+    axes : tuple of str
+        The one or two columns the sweep varies, for plotting.
+    name, description : str
+        What the sweep is.
+    """
+
+    overrides: tuple[Mapping[str, Any], ...]
+    labels: tuple[Mapping[str, Any], ...] = ()
+    axes: tuple[str, ...] = ()
+    name: str = "custom"
+    description: str = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "overrides", tuple(self.overrides))
+        object.__setattr__(self, "labels", tuple(self.labels))
+        object.__setattr__(self, "axes", tuple(self.axes))
+        if not self.overrides:
+            raise ScenarioError("a sweep needs at least one run", field="grid")
+        if self.labels and len(self.labels) != len(self.overrides):
+            raise ScenarioError(
+                f"{len(self.labels)} labels for {len(self.overrides)} runs; give one per run", field="grid"
+            )
+        if self.labels and any(set(lab) != set(self.labels[0]) for lab in self.labels):
+            raise ScenarioError("every run's labels must have the same keys", field="grid")
+
+    def __len__(self) -> int:
+        return len(self.overrides)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The descriptive columns: labels, then every override key in first-seen order."""
+        keys = list(self.labels[0]) if self.labels else []
+        for d in self.overrides:
+            keys.extend(str(k) for k in d if str(k) not in keys)
+        return tuple(keys)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def expand_grid(grid: Grid | Mapping[str, Sequence] | Sequence[Mapping[str, Any]]) -> Grid:
+    """A :class:`Grid` from a mapping of dotted keys to value lists, or from a list of overrides.
+
+    A mapping gives the cartesian product of its value lists, the first key
+    varying slowest: ``{"controller.delay": [0, 0.1], "estimate.mass": [[1.5,
+    1.0], [1.7, 0.95]]}`` is four runs. A list of dicts is taken as it is.
+    """
+    if isinstance(grid, Grid):
+        return grid
+    if isinstance(grid, Mapping):
+        keys = [str(k) for k in grid]
+        values = []
+        for key in keys:
+            vals = grid[key]
+            if isinstance(vals, (str, bytes, Mapping)) or not isinstance(vals, (Sequence, np.ndarray)):
+                raise ScenarioError(f"grid[{key!r}]: expected a list of values, got {vals!r}")
+            vals = [v.tolist() if isinstance(v, np.ndarray) else v for v in vals]
+            if not vals:
+                raise ScenarioError(f"grid[{key!r}]: the list of values is empty")
+            values.append([v.item() if isinstance(v, np.generic) else v for v in vals])
+        overrides = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*values)]
+        axes = tuple(
+            k for k, vals in zip(keys, values, strict=True) if len(vals) > 1 and all(map(_is_number, vals))
+        )
+        return Grid(overrides, axes=axes[:2])
+    if isinstance(grid, (str, bytes)):
+        raise ScenarioError(f"expected a mapping or a list of overrides, got {grid!r}", field="grid")
+    overrides = list(grid)
+    for i, d in enumerate(overrides):
+        if not isinstance(d, Mapping):
+            raise ScenarioError(f"grid[{i}]: expected a dict of dotted keys, got {type(d).__name__}")
+    common = [k for k in (overrides[0] if overrides else {}) if all(k in d for d in overrides)]
+    axes = tuple(
+        k for k in common if all(_is_number(d[k]) for d in overrides) and len({d[k] for d in overrides}) > 1
+    )
+    return Grid(overrides, axes=axes[:2])
+
+
+# --------------------------------------------------------------------------
+# named studies
+# --------------------------------------------------------------------------
+
+
+def _ratios(lo: float, hi: float, step: float) -> list[float]:
+    n = int(round((hi - lo) / step))
+    return [round(lo + i * step, 10) for i in range(n + 1)]
+
+
+def mass_error_study(scenario: Scenario | str = "swing-up", ratios: Sequence[float] | None = None) -> Grid:
+    """Estimated link masses m_hat_i = r_i m_i, each ratio r_i from 0.5 to 1.5 (step 0.05).
+
+    r = 1 is a perfect estimate; the paper's Table 3 is r = (1.17, 0.87).
+    Columns ``mass1_ratio``, ``mass2_ratio``; a heat map.
+    """
+    sc = load_scenario(scenario)
+    rs = _ratios(0.5, 1.5, 0.05) if ratios is None else [float(r) for r in ratios]
+    m1, m2 = sc.arm.mass
+    overrides, labels = [], []
+    for r1, r2 in itertools.product(rs, rs):
+        overrides.append({"estimate.mass": [r1 * m1, r2 * m2]})
+        labels.append({"mass1_ratio": r1, "mass2_ratio": r2})
+    return Grid(
+        overrides,
+        labels,
+        axes=("mass1_ratio", "mass2_ratio"),
+        name="mass-error",
+        description="estimated link masses as ratios of the true ones",
+    )
+
+
+def delay_study(scenario: Scenario | str = "swing-up", delays: Sequence[float] | None = None) -> Grid:
+    """The camera delay T from 0 to 0.6 s in steps of 25 ms (whole control periods).
+
+    Column ``controller.delay`` (s); a curve.
+    """
+    sc = load_scenario(scenario)
+    ts = _ratios(0.0, 0.6, 0.025) if delays is None else [float(t) for t in delays]
+    period = sc.sim.control_period
+    ts = [round(round(t / period) * period, 12) for t in ts]
+    return Grid(
+        [{"controller.delay": t} for t in ts],
+        axes=("controller.delay",),
+        name="delay",
+        description="measurement delay T of the camera",
+    )
+
+
+def delay_mass_study(
+    scenario: Scenario | str = "swing-up",
+    delays: Sequence[float] | None = None,
+    ratios: Sequence[float] | None = None,
+) -> Grid:
+    """Delay T (0-0.6 s, step 50 ms) against one common mass ratio r (0.5-1.5, step 0.1).
+
+    m_hat_i = r m_i for both links. Columns ``controller.delay`` and
+    ``mass_ratio``; a heat map.
+    """
+    sc = load_scenario(scenario)
+    ts = delay_study(sc, _ratios(0.0, 0.6, 0.05) if delays is None else delays).overrides
+    rs = _ratios(0.5, 1.5, 0.1) if ratios is None else [float(r) for r in ratios]
+    m1, m2 = sc.arm.mass
+    overrides, labels = [], []
+    for d, r in itertools.product(ts, rs):
+        overrides.append({**d, "estimate.mass": [r * m1, r * m2]})
+        labels.append({"mass_ratio": r})
+    return Grid(
+        overrides,
+        labels,
+        axes=("controller.delay", "mass_ratio"),
+        name="delay-mass",
+        description="measurement delay against a common error of the estimated masses",
+    )
+
+
+#: Named studies: name -> function(scenario) returning the :class:`Grid`.
+STUDIES: dict[str, Callable[..., Grid]] = {
+    "mass-error": mass_error_study,
+    "delay": delay_study,
+    "delay-mass": delay_mass_study,
+}
+
+
+def study(name: str, scenario: Scenario) -> Grid:
+    """The grid of the named study for ``scenario``."""
+    if name not in STUDIES:
+        raise ScenarioError(f"unknown {name!r}; known studies: {', '.join(STUDIES)}", field="study")
+    return STUDIES[name](scenario)
+
+
+def parse_grid_option(text: str) -> tuple[str, list]:
+    """Parse ``KEY=VALUES`` from the command line into ``(key, [values])``.
+
+    VALUES is a comma-separated list of JSON values (``0,0.1,0.2`` or
+    ``[1.5,1.0],[1.7,0.95]``) or an inclusive range ``START:STOP:STEP``.
+    """
+    key, sep, rhs = text.partition("=")
+    key = key.strip()
+    if not sep or not key or not rhs.strip():
+        raise ScenarioError(f"--grid {text!r}: expected KEY=VALUES, e.g. controller.delay=0:0.6:0.05")
+    parts = rhs.split(":")
+    if len(parts) == 3 and not rhs.lstrip().startswith("["):
+        try:
+            lo, hi, step = (float(p) for p in parts)
+        except ValueError:
+            raise ScenarioError(f"--grid {text!r}: START:STOP:STEP must be numbers") from None
+        if not (step > 0 and hi >= lo) or not all(map(math.isfinite, (lo, hi, step))):
+            raise ScenarioError(f"--grid {text!r}: need STEP > 0 and STOP >= START")
+        return key, _ratios(lo, hi, step)
+    try:
+        values = json.loads(f"[{rhs}]")
+    except json.JSONDecodeError:
+        raise ScenarioError(
+            f"--grid {text!r}: VALUES must be comma-separated numbers or [a,b] pairs, or START:STOP:STEP"
+        ) from None
+    return key, values

@@ -1,0 +1,40 @@
+"""Progress of long jobs: one line on standard error every few seconds."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+__all__ = ["StderrProgress"]
+
+
+class StderrProgress:
+    """The default progress report: one line on standard error every ``every`` seconds."""
+
+    def __init__(self, label: str = "sweep", every: float = 5.0, stream=None):
+        self.label = label
+        self.every = every
+        self.stream = stream
+        self._start = time.monotonic()
+        self._last = -math.inf
+        self._first_done: int | None = None
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.monotonic()
+        if self._first_done is None:  # rows found in the file do not count for the rate
+            self._first_done = done
+            self._start = now
+            self._last = now
+            return
+        if done < total and now - self._last < self.every:
+            return
+        self._last = now
+        elapsed = now - self._start
+        rate = (done - self._first_done) / elapsed if elapsed > 0 else 0.0
+        eta = f", about {(total - done) / rate:.0f} s left" if rate > 0 and done < total else ""
+        print(
+            f"{self.label}: {done}/{total} runs ({100 * done / total:.0f} %), {elapsed:.1f} s{eta}",
+            file=self.stream if self.stream is not None else sys.stderr,
+            flush=True,
+        )

@@ -1,0 +1,173 @@
+"""Running a sweep: every run validated first, then chunk by chunk into the results file.
+
+A sweep is a list of runs of one scenario, each with its own overrides
+(dotted keys as in the TOML file). :func:`run_sweep` validates and packs
+every run once (:func:`musculo.sim.prepare_runs`), then runs them chunk by
+chunk with :func:`musculo.sim.run_prepared` (on the local cores, or as dask
+tasks), appending each chunk's rows to the results file as soon as it is
+done: an interrupted sweep resumes where it stopped, and running it again
+gives the same file as an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ..config.load import load_scenario
+from ..config.scenario import Scenario
+from ..errors import PlantError, ResultsFileError, ScenarioError
+from ..sim.batch import ROW_KEYS, prepare_runs, run_prepared
+from .grid import Grid, expand_grid, study
+from .progress import StderrProgress
+from .results import HEAD_KEYS, ResultsFile, cell, jsonable, read_results
+
+__all__ = ["run_sweep"]
+
+
+def _run_chunk(runs, workers: int | None):
+    return list(run_prepared(runs, workers=workers))
+
+
+def _rows_numba(runs, chunks, workers):
+    for idx in chunks:
+        yield idx, _run_chunk([runs[i] for i in idx], workers)
+
+
+def _rows_dask(runs, chunks, workers):
+    import dask
+
+    # several chunks at a time, each single-threaded, as dask tasks; their
+    # rows are written in order as each group completes
+    width = workers if workers is not None else max(1, os.cpu_count() or 1)
+    for start in range(0, len(chunks), width):
+        group = chunks[start : start + width]
+        tasks = [dask.delayed(_run_chunk)([runs[i] for i in idx], 1) for idx in group]
+        yield from zip(group, dask.compute(*tasks), strict=True)
+
+
+def run_sweep(
+    scenario: Scenario | str,
+    grid: Grid | Mapping[str, Sequence] | Sequence[Mapping[str, Any]] | str,
+    controller: str = "proposed",
+    *,
+    out: str | Path,
+    chunk: int = 128,
+    progress: Callable[[int, int], Any] | bool = True,
+    backend: str = "numba",
+    workers: int | None = None,
+) -> list[dict]:
+    """Run every point of ``grid`` and append the rows to ``out`` chunk by chunk.
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        The base scenario (registered name or TOML path).
+    grid : Grid, mapping, list of dict or str
+        A mapping of dotted keys to value lists (their cartesian product), an
+        explicit list of override dicts, a :class:`Grid`, or the name of a
+        study in :data:`STUDIES` (built for ``scenario``).
+    controller : str
+        Controller kind of every run.
+    out : path
+        The results file: CSV, or JSON lines if it ends in ``.jsonl``. Rows
+        already there (from an interrupted sweep) are kept and not run again.
+    chunk : int
+        Runs per chunk; each finished chunk is appended at once.
+    progress : callable or bool
+        ``progress(done, total)`` after each chunk; ``True`` prints a line to
+        standard error every few seconds, ``False`` is silent.
+    backend : {"numba", "dask"}
+        ``"numba"`` runs each chunk on all cores with :func:`simulate_many`;
+        ``"dask"`` runs chunks as ``dask.delayed`` tasks (``pip install
+        musculo[dask]``; a running ``dask.distributed`` client is used).
+    workers : int, optional
+        Threads per chunk (numba) or chunks at a time (dask).
+
+    Returns
+    -------
+    list of dict
+        Every row of the file, in grid order, values parsed as by
+        :func:`read_results`.
+
+    Raises
+    ------
+    ScenarioError
+        Before anything runs: a bad override (naming its index and key), a
+        results file from another sweep, bad arguments.
+    """
+    base = load_scenario(scenario)
+    kind = base.controller(controller).kind
+    g = study(grid, base) if isinstance(grid, str) else expand_grid(grid)
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise ScenarioError(f"must be a whole number >= 1, got {chunk!r}", field="chunk")
+    if backend not in ("numba", "dask"):
+        raise ScenarioError(f"must be 'numba' or 'dask', got {backend!r}", field="backend")
+    if backend == "dask":
+        try:
+            import dask  # noqa: F401
+        except ImportError:
+            raise PlantError('needs dask: pip install "musculo[dask]"', field="backend") from None
+    # every override is checked, once, before anything runs or is written
+    runs = prepare_runs(base, g.overrides, kind)
+
+    path = Path(out)
+    if path.parent != Path(""):
+        path.parent.mkdir(parents=True, exist_ok=True)
+    table = ResultsFile(path, (*HEAD_KEYS, *g.columns, *ROW_KEYS))
+    descr = [_describe(base.name, kind, g, i) for i in range(len(g))]
+    have = set()
+    for row in table.existing():
+        i = _check_row(row, descr, table, path)
+        have.add(i)
+    todo = [i for i in range(len(g)) if i not in have]
+    chunks = [todo[s : s + chunk] for s in range(0, len(todo), chunk)]
+
+    report = StderrProgress(f"sweep {g.name}") if progress is True else (progress or None)
+    total = len(g)
+    done = len(have)
+    if report is not None:
+        report(done, total)
+    runner = _rows_dask if backend == "dask" else _rows_numba
+    for idx, rows in runner(runs, chunks, workers):
+        table.append([{**descr[i], **row} for i, row in zip(idx, rows, strict=True)])
+        done += len(idx)
+        if report is not None:
+            report(done, total)
+    rows = read_results(path)
+    rows.sort(key=lambda r: r["index"])
+    return rows
+
+
+def _describe(scenario_name: str, kind: str, g: Grid, i: int) -> dict:
+    row = {"index": i, "scenario": scenario_name, "controller": kind}
+    if g.labels:
+        row.update(g.labels[i])
+    row.update({str(k): v for k, v in g.overrides[i].items()})
+    return row
+
+
+def _check_row(row: Mapping[str, Any], descr: list[dict], table: ResultsFile, path: Path) -> int:
+    """The index of a row already in the file, after checking it belongs to this sweep."""
+    try:
+        i = int(row["index"])
+    except (KeyError, TypeError, ValueError):
+        raise ResultsFileError(
+            f"{path} has a row without a valid index; give a new file", field="out"
+        ) from None
+    if not 0 <= i < len(descr):
+        raise ResultsFileError(
+            f"{path} has row index {i}, beyond this sweep's {len(descr)} runs", field="out"
+        )
+    for c in table.columns[: table.columns.index(ROW_KEYS[0])]:
+        want = descr[i].get(c)
+        same = row.get(c) == jsonable(want) if table.jsonl else row.get(c) == cell(want)
+        if not same:
+            raise ResultsFileError(
+                f"{path} row {i} was written by another sweep ({c} = {row.get(c)!r}, "
+                f"this sweep has {want!r}); give a new file or delete it",
+                field="out",
+            )
+    return i

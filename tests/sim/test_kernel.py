@@ -1,0 +1,226 @@
+"""The compiled closed loop: its sampling, delay and saturation semantics.
+
+The controller output at each sample is recomputed here, from the record and
+the public (validated) model functions, to check what the kernel does against
+SPEC sec. 5-6; the kernel is also pinned to a stored run of the same code
+executed uncompiled.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import musculo
+from musculo import ControllerConfig, ScenarioError
+from musculo.physics import end_point, force_to_tension, jacobian
+from musculo.sim.control import _control_law, feedforward_input
+from musculo.sim.record import RUN_DTYPE, Saturation
+
+REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference_trajectories.npz"
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["swing-up/proposed", "swing-down/proposed", "swing-up-limit/proposed", "swing-up-limit/feedforward"],
+)
+def test_compiled_kernel_matches_uncompiled_reference(case):
+    """Made by tests/data/make_reference.py with NUMBA_DISABLE_JIT=1 (1 s runs)."""
+    ref = np.load(REFERENCE)
+    name, ctrl = case.split("/")
+    sc = musculo.load_scenario(name).with_overrides({"task.duration": 1.0}, controller=ctrl)
+    r = musculo.simulate(sc, ctrl)
+    theta_ref = ref[f"{case}/theta"]
+    x_ref, _ = musculo.physics.end_point_record(sc.arm, theta_ref, ref[f"{case}/dtheta"])
+    assert r.theta.shape == theta_ref.shape
+    assert np.max(np.abs(r.x - x_ref)) < 1e-12
+    np.testing.assert_allclose(r.alpha, ref[f"{case}/alpha"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.v, ref[f"{case}/v"], rtol=0, atol=1e-12)
+
+
+def replay_controller(result, scenario, ctrl):
+    """Recompute alpha and v at every sample from the recorded states."""
+    arm, muscles, task = scenario.arm, scenario.muscles, scenario.task
+    uf = feedforward_input(arm, muscles, scenario.estimate, ctrl, task.xd)
+    D = ctrl.delay_samples(scenario.sim.control_period)
+    period = scenario.sim.control_period
+    theta0 = result.theta[0]
+    z = np.zeros(2)
+    alphas, vs = [], []
+    for k in range(len(result.t)):
+        th, w = (result.theta[k - D], result.dtheta[k - D]) if k >= D else (theta0, np.zeros(2))
+        err = end_point(arm, th) - np.array(task.xd)
+        vel = jacobian(arm, th) @ w
+        f = np.array(ctrl.kp) * err + np.array(ctrl.kv) * vel + np.array(ctrl.ki) * z
+        bar = uf - force_to_tension(arm, muscles, th) @ f
+        v = 1.0
+        if ctrl.alpha_max is not None and bar.max() >= ctrl.alpha_max:
+            v = ctrl.alpha_max / bar.max()
+        alphas.append(np.maximum(v * bar, 0.0))
+        vs.append(v)
+        z = z + period * err
+    return np.array(alphas), np.array(vs)
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.05, 0.3])
+def test_controller_sees_the_state_delay_samples_ago(delay):
+    sc = musculo.load_scenario("swing-up-limit").with_overrides(
+        {"task.duration": 1.0, "controller.delay": delay}, controller="proposed"
+    )
+    ctrl = sc.controller("proposed")
+    r = musculo.simulate(sc, "proposed")
+    alpha, v = replay_controller(r, sc, ctrl)
+    np.testing.assert_allclose(r.alpha, alpha, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.v, v, rtol=0, atol=1e-12)
+    assert np.any(r.v < 1.0)  # the limit was active, so v was exercised
+
+
+def test_before_the_delay_only_the_integral_moves():
+    """Before t = T the camera sees the resting start: constant error, so the
+    tensions change only through the integral term, linearly in time."""
+    sc = musculo.load_scenario("swing-up")
+    r = musculo.simulate(sc.with_overrides({"task.duration": 0.5}, "proposed"), "proposed")
+    D = 300
+    second_difference = np.diff(r.alpha[:D], n=2, axis=0)
+    assert np.max(np.abs(second_difference)) < 1e-9
+    assert np.max(np.abs(r.alpha[D - 1] - r.alpha[0])) > 1e-3
+    # and the arm starts at rest at x0
+    np.testing.assert_allclose(r.x[0], sc.task.x0, atol=1e-12)
+    np.testing.assert_allclose(r.dtheta[0], 0.0)
+
+
+def test_one_row_per_sample_and_zero_order_hold():
+    sc = musculo.load_scenario("swing-up").with_overrides(
+        {"task.duration": 0.2, "sim.control_period": 0.002, "controller.delay": 0.1}, "proposed"
+    )
+    r = musculo.simulate(sc, "proposed")
+    assert r.t.shape == (101,) and r.alpha.shape == (101, 6)
+    np.testing.assert_allclose(r.t, np.arange(101) * 0.002)
+
+
+def settings(alpha_max, saturation):
+    rec = np.zeros((), dtype=RUN_DTYPE)
+    rec["kp"] = (10.0, 10.0)
+    rec["alpha_max"] = alpha_max
+    rec["saturation"] = saturation
+    return rec[()]
+
+
+def test_control_law_output_limit_and_pull_only():
+    uf = np.array([100.0, 150.0, 50.0, 10.0])
+    Jhat = np.array([[1.0, 0.0], [0.0, -2.0], [0.5, 0.5], [20.0, 0.0]])
+    meas = np.array([1.0, 2.0, 0.0, 0.0])
+    z = np.zeros(2)
+    bar = uf - Jhat @ (10.0 * np.array([1.0, 2.0]))  # [90, 190, 35, -190]
+    out = np.empty(4)
+    v, clips = _control_law(settings(130.0, Saturation.SCALE), uf, Jhat, meas, z, out)
+    assert v == pytest.approx(130.0 / 190.0)
+    np.testing.assert_allclose(out, np.maximum(bar * v, 0))  # balance kept: one common factor
+    assert out.max() == pytest.approx(130.0) and clips == 1
+    v, clips = _control_law(settings(130.0, Saturation.CLIP), uf, Jhat, meas, z, out)
+    np.testing.assert_allclose(out, [90.0, 130.0, 35.0, 0.0])
+    assert v == 1.0 and clips == 1
+    v, clips = _control_law(settings(np.inf, Saturation.NONE), uf, Jhat, meas, z, out)
+    np.testing.assert_allclose(out, [90.0, 190.0, 35.0, 0.0])
+
+
+def test_feedforward_input_holds_the_estimated_gravity_at_the_target():
+    sc = musculo.load_scenario("swing-up")
+    ctrl = sc.controller("feedforward")
+    uf = feedforward_input(sc.arm, sc.muscles, sc.estimate, ctrl, sc.task.xd)
+    th_d = musculo.physics.inverse_kinematics(sc.arm, sc.task.xd)
+    W = musculo.physics.moment_arms(sc.arm, sc.muscles, th_d)
+    g_hat = musculo.physics.gravity_torque(sc.arm, th_d, mass=sc.estimate.mass, com=sc.estimate.com)
+    np.testing.assert_allclose(W @ uf, g_hat, atol=1e-10)
+    # the internal-force part is gamma * (I - W+W) 1: its mean over muscles is near gamma
+    assert np.all(uf > 0)
+
+
+def test_a_diverging_run_returns_and_says_so():
+    sc = musculo.load_scenario("swing-down").with_overrides(
+        {"controller.kp": [5000.0, 5000.0], "controller.kv": [0.0, 0.0]}, "feedback"
+    )
+    r = musculo.simulate(sc, "feedback")
+    assert r.diverged and r.reason
+    m = r.metrics()
+    assert m["diverged"] is True and m["final_error_m"] is None and m["settling_time_s"] is None
+    assert len(r.t) < sc.n_samples() + 1
+    # the record stops at the last sane sample: nothing non-finite is handed on
+    assert np.all(np.isfinite(r.theta)) and np.all(np.isfinite(r.alpha))
+
+
+@pytest.mark.parametrize(
+    "overrides, field",
+    [
+        ({"controller.delay": 0.0005}, "controller.delay"),
+        ({"controller.delay": -0.1}, "controller.delay"),
+        ({"controller.gamma": float("nan")}, "controller.gamma"),
+        ({"task.xd": [0.9, 0.0]}, "task.xd"),
+        ({"task.duration": 0.0}, "task.duration"),
+        ({"sim.substeps": 0}, "sim.substeps"),
+        ({"controller.kp": [1.0]}, "controller.kp"),
+        ({"controller.gian": 1.0}, "controller.gian"),
+    ],
+)
+def test_bad_input_names_the_field(overrides, field):
+    pattern = field.replace(".", r"\.").replace("controller", r"controllers?(\.proposed)?")
+    with pytest.raises(musculo.MusculoError, match=pattern):
+        musculo.simulate(musculo.load_scenario("swing-up").with_overrides(overrides, "proposed"))
+
+
+def test_simulate_accepts_a_controller_config_and_checks_it():
+    r = musculo.simulate("swing-up", ControllerConfig(kind="feedforward", gamma=150.0))
+    assert r.controller.kind == "feedforward" and not r.diverged
+    with pytest.raises(musculo.MusculoError, match="controller.delay"):
+        musculo.simulate("swing-up", ControllerConfig(delay=0.0004))
+    with pytest.raises(ScenarioError, match="no 'proposed'|unknown kind"):
+        musculo.simulate(musculo.Scenario(controllers=(ControllerConfig(kind="feedback"),)), "proposed")
+
+
+def test_metrics_by_definition():
+    """Each metric recomputed from the recorded arrays with SPEC sec. 9's words."""
+    r = musculo.simulate("swing-down", "proposed")
+    m = r.metrics()
+    xd, x0 = np.array(r.scenario.task.xd), np.array(r.scenario.task.x0)
+    e = np.linalg.norm(r.x - xd, axis=1)
+    e0 = np.linalg.norm(x0 - xd)
+    assert m["final_error_m"] == pytest.approx(e[-1], rel=1e-12)
+    assert m["steady_state_error_m"] == pytest.approx(e[r.t >= r.t[-1] - 1.0 - 1e-9].mean(), rel=1e-12)
+    outside = np.nonzero(e > 0.05 * e0)[0]
+    assert m["settling_time_s"] == pytest.approx(r.t[outside[-1] + 1])
+    n = (xd - x0) / e0
+    assert m["overshoot_m"] == pytest.approx(max(0.0, ((r.x - xd) @ n).max()))
+    assert m["peak_force_N"] == pytest.approx(r.alpha.max()) and m["mean_force_N"] == pytest.approx(
+        r.alpha.mean()
+    )
+    assert m["saturated_fraction"] == pytest.approx(np.mean(r.v < 1.0))
+    own = np.linalg.norm(r.x - r.x[-1], axis=1) > 0.05 * np.linalg.norm(x0 - r.x[-1])
+    assert m["settling_time_own_s"] == pytest.approx(r.t[np.nonzero(own)[0][-1] + 1])
+
+
+def test_numba_cache_is_dropped_when_any_compiled_source_changes(tmp_path):
+    """numba checks only a function's own file; the kernel inlines others, in other folders."""
+    from musculo._jit import _drop_stale_cache
+
+    (tmp_path / "physics").mkdir()
+    (tmp_path / "sim").mkdir()
+    (tmp_path / "figures").mkdir()
+    muscles = tmp_path / "physics" / "muscles.py"
+    muscles.write_text("from .._jit import jit\nA = 1\n")
+    (tmp_path / "sim" / "kernel.py").write_text("from .._jit import jit\nB = 1\n")
+    plots = tmp_path / "figures" / "plots.py"
+    plots.write_text("B = 2\n")
+    cache = tmp_path / "sim" / "__pycache__"
+    cache.mkdir()
+
+    def cached():
+        (cache / "kernel._closed_loop-1.py311.nbi").write_bytes(b"index")
+        return cache / "kernel._closed_loop-1.py311.nbi"
+
+    assert _drop_stale_cache(tmp_path)  # no stamp yet: drop
+    entry = cached()
+    assert not _drop_stale_cache(tmp_path) and entry.exists()
+    plots.write_text("B = 3\n")  # not compiled: keep
+    assert not _drop_stale_cache(tmp_path) and entry.exists()
+    muscles.write_text("from .._jit import jit\nA = 2\n")  # another folder than the kernel's
+    assert _drop_stale_cache(tmp_path) and not entry.exists()

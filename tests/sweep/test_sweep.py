@@ -1,0 +1,196 @@
+"""Robustness sweeps: grids, the results file written chunk by chunk, resuming."""
+
+import math
+
+import numpy as np
+import pytest
+
+import musculo
+from musculo import ScenarioError, simulate_many
+from musculo.figures.sweep import plot_sweep
+from musculo.sim.metrics import METRIC_KEYS
+from musculo.sweep import (
+    STUDIES,
+    delay_study,
+    expand_grid,
+    mass_error_study,
+    parse_grid_option,
+    read_results,
+    run_sweep,
+)
+
+BASE = musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.5}, controller="proposed")
+GRID = {"controller.delay": [0.0, 0.1, 0.2], "estimate.mass": [[1.5, 1.0], [1.678, 0.95]]}
+
+
+def data_lines(path):
+    if not path.exists():
+        return 0
+    text = path.read_text()
+    lines = text.splitlines()
+    return len(lines) - (1 if path.suffix == ".csv" and lines else 0)
+
+
+def test_mapping_grid_is_the_cartesian_product_first_key_slowest():
+    g = expand_grid(GRID)
+    assert [tuple(d.items()) for d in g.overrides] == [
+        (("controller.delay", t), ("estimate.mass", m))
+        for t in GRID["controller.delay"]
+        for m in GRID["estimate.mass"]
+    ]
+    assert g.axes == ("controller.delay",)  # the pairs are not a plottable axis
+    explicit = [{"controller.kp": [1.0, 1.0]}, {"controller.kp": [2.0, 2.0], "controller.delay": 0.1}]
+    assert expand_grid(explicit).overrides == tuple(explicit)
+    assert expand_grid(explicit).columns == ("controller.kp", "controller.delay")
+    with pytest.raises(ScenarioError, match="controller.delay"):
+        expand_grid({"controller.delay": []})
+    with pytest.raises(ScenarioError, match="controller.delay"):
+        expand_grid({"controller.delay": 0.1})
+
+
+def test_grid_option_parses_lists_pairs_and_ranges():
+    assert parse_grid_option("controller.delay=0:0.1:0.05") == ("controller.delay", [0.0, 0.05, 0.1])
+    assert parse_grid_option("controller.delay=0,0.3") == ("controller.delay", [0, 0.3])
+    assert parse_grid_option("estimate.mass=[1.5,1.0],[1.7,0.95]") == (
+        "estimate.mass",
+        [[1.5, 1.0], [1.7, 0.95]],
+    )
+    for bad in ("controller.delay", "=1,2", "controller.delay=a,b", "controller.delay=1:0:0.1"):
+        with pytest.raises(ScenarioError, match="--grid"):
+            parse_grid_option(bad)
+
+
+def test_studies_cover_the_stated_ranges():
+    sc = musculo.load_scenario("swing-up")
+    g = mass_error_study(sc)
+    ratios = sorted({lab["mass1_ratio"] for lab in g.labels})
+    assert ratios[0] == 0.5 and ratios[-1] == 1.5 and len(g) == len(ratios) ** 2
+    for d, lab in zip(g.overrides, g.labels, strict=True):
+        np.testing.assert_allclose(
+            d["estimate.mass"], [lab["mass1_ratio"] * 1.439, lab["mass2_ratio"] * 1.089], rtol=1e-12
+        )
+    delays = [d["controller.delay"] for d in delay_study(sc).overrides]
+    assert delays[0] == 0.0 and delays[-1] == 0.6
+    assert all(abs(t / 0.001 - round(t / 0.001)) < 1e-9 for t in delays)
+    assert set(STUDIES) >= {"mass-error", "delay"}
+
+
+def test_sweep_rows_are_the_batch_rows_read_back_exactly(tmp_path):
+    rows = run_sweep(BASE, GRID, out=tmp_path / "s.csv", progress=False)
+    batch = simulate_many(BASE, expand_grid(GRID).overrides)
+    assert [r["index"] for r in rows] == list(range(6))
+    for row, ref in zip(rows, batch, strict=True):
+        assert {k: row[k] for k in METRIC_KEYS} == {k: ref[k] for k in METRIC_KEYS}
+        assert row["controller.delay"] == ref["controller.delay"]
+        assert row["estimate.mass"] == ref["estimate.mass"]
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".jsonl"])
+def test_rows_are_written_as_each_chunk_completes(tmp_path, suffix):
+    path = tmp_path / f"s{suffix}"
+    seen = []
+    run_sweep(BASE, GRID, out=path, chunk=4, progress=lambda d, n: seen.append((d, n, data_lines(path))))
+    # first the rows found (none), then after each chunk its rows are in the file
+    assert [(d, n) for d, n, _ in seen] == [(0, 6), (4, 6), (6, 6)]
+    assert [lines for _, _, lines in seen[1:]] == [4, 6]
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".jsonl"])
+def test_interrupted_sweep_resumes_to_the_same_file(tmp_path, suffix):
+    whole = tmp_path / f"whole{suffix}"
+    run_sweep(BASE, GRID, out=whole, chunk=2, progress=False)
+
+    part = tmp_path / f"part{suffix}"
+
+    def interrupt(done, total):
+        if done >= 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(BASE, GRID, out=part, chunk=2, progress=interrupt)
+    assert data_lines(part) == 2
+    # a row cut short by a hard stop is dropped and run again
+    with part.open("a") as fh:
+        fh.write("4,swing-up,propo" if suffix == ".csv" else '{"index": 4, "scen')
+    started = []
+    rows = run_sweep(BASE, GRID, out=part, chunk=2, progress=lambda d, n: started.append(d))
+    assert started[0] == 2  # the two rows already written were not run again
+    assert part.read_bytes() == whole.read_bytes()
+    assert len(rows) == 6
+
+
+def test_resume_refuses_a_file_of_another_sweep(tmp_path):
+    path = tmp_path / "s.csv"
+    run_sweep(BASE, {"controller.delay": [0.0, 0.1]}, out=path, progress=False)
+    with pytest.raises(musculo.ResultsFileError, match="another sweep"):
+        run_sweep(BASE, {"controller.delay": [0.0, 0.2]}, out=path, progress=False)
+    with pytest.raises(musculo.ResultsFileError, match="another sweep"):
+        run_sweep(BASE, {"controller.delay": [0.0, 0.1]}, "feedback", out=path, progress=False)
+    with pytest.raises(musculo.ResultsFileError, match="other columns"):
+        run_sweep(BASE, {"controller.kp": [[1.0, 1.0]]}, out=path, progress=False)
+
+
+def test_bad_grid_point_raises_before_anything_is_written(tmp_path):
+    path = tmp_path / "s.csv"
+    with pytest.raises(ScenarioError, match=r"overrides\[4\].*controller.delay"):
+        run_sweep(BASE, {"controller.delay": [0.0, 0.1, 0.2, 0.3, -0.1]}, out=path, progress=False)
+    assert not path.exists()
+    with pytest.raises(ScenarioError, match="study"):
+        run_sweep(BASE, "mass-errors", out=path, progress=False)
+
+
+def test_dask_backend_writes_the_same_file(tmp_path):
+    pytest.importorskip("dask")
+    a, b = tmp_path / "numba.csv", tmp_path / "dask.csv"
+    run_sweep(BASE, GRID, out=a, chunk=2, progress=False)
+    run_sweep(BASE, GRID, out=b, chunk=2, progress=False, backend="dask", workers=2)
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_default_progress_prints_to_stderr(tmp_path, capsys):
+    run_sweep(BASE, {"controller.delay": [0.0, 0.1]}, out=tmp_path / "s.csv")
+    err = capsys.readouterr().err
+    assert "2/2 runs" in err
+
+
+def test_heat_map_shows_the_metric_of_each_grid_point(tmp_path):
+    pytest.importorskip("matplotlib")
+    grid = {"controller.delay": [0.0, 0.1, 0.2], "controller.gamma": [100.0, 125.0]}
+    path = tmp_path / "s.csv"
+    run_sweep(BASE, grid, out=path, progress=False)
+    fig = plot_sweep(path, ("controller.delay", "controller.gamma"), path=tmp_path / "map.png")
+    assert (tmp_path / "map.png").stat().st_size > 0
+    mesh = fig.axes[0].collections[0]
+    shown = np.ma.filled(mesh.get_array(), math.nan).reshape(2, 3)  # rows: gamma, columns: delay
+    for row in read_results(path):
+        i = [100.0, 125.0].index(row["controller.gamma"])
+        j = [0.0, 0.1, 0.2].index(row["controller.delay"])
+        assert shown[i, j] == pytest.approx(row["final_error_m"] * 1e3, rel=1e-12)
+
+
+def test_command_line_sweep_writes_results_and_plot(tmp_path, capsys):
+    from musculo.cli import main
+
+    out = tmp_path / "delay.csv"
+    argv = [
+        "sweep",
+        "swing-up",
+        "--grid",
+        "controller.delay=0:0.1:0.05",
+        "--out",
+        str(out),
+        "--plot",
+        "--quiet",
+    ]
+    assert main(argv) == 0
+    rows = read_results(out)
+    assert [r["controller.delay"] for r in rows] == [0.0, 0.05, 0.1]
+    assert rows == run_sweep("swing-up", {"controller.delay": [0.0, 0.05, 0.1]}, out=out, progress=False)
+    assert out.with_suffix(".png").stat().st_size > 0
+    assert "wrote" in capsys.readouterr().out
+    assert (
+        main(["sweep", "swing-up", "--grid", "controller.delay=-0.1", "--out", str(tmp_path / "x.csv")]) == 2
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "controller.delay" in err[0]
+    assert main(["sweep", "swing-up", "--study", "nope"]) == 2

@@ -1,0 +1,78 @@
+"""The layers import downwards only: config loads no numba, sim loads neither matplotlib nor mujoco."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "src" / "musculo"
+#: Bottom to top; a module may import only from its own layer or below.
+LAYERS = [
+    "errors",
+    "version",
+    "_jit",
+    "config",
+    "physics",
+    "sim",
+    "mujoco",
+    "run",
+    "sweep",
+    "figures",
+    "paper",
+    "cli",
+]
+#: The one import allowed to point upwards: Result.plot hands itself to the plot module.
+UPWARD_ALLOWED = {("sim/result.py", "figures")}
+
+
+def loaded_after(module: str) -> set[str]:
+    code = f"import sys; import {module}; print(' '.join(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return set(out.split())
+
+
+def test_config_layer_loads_no_numba():
+    mods = loaded_after("musculo.config")
+    assert not any(m == "numba" or m.startswith("numba.") for m in mods)
+    assert "musculo.sim" not in mods and "musculo.physics" not in mods
+
+
+@pytest.mark.parametrize("module", ["musculo.sim", "musculo"])
+def test_sim_layer_loads_neither_matplotlib_nor_mujoco(module):
+    mods = loaded_after(module)
+    assert not any(m.split(".")[0] in ("matplotlib", "mujoco") for m in mods)
+
+
+def _layer(path: Path) -> str:
+    rel = path.relative_to(PACKAGE)
+    return rel.parts[0].removesuffix(".py")
+
+
+def _imports(path: Path):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    package = path.relative_to(PACKAGE).parts[:-1]
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.level > 0:
+            base = list(package[: len(package) - (node.level - 1)])
+            target = base + (node.module.split(".") if node.module else [])
+            if target:
+                yield target[0]
+            else:  # "from . import x" at the top
+                yield from (a.name for a in node.names)
+
+
+def test_no_module_imports_a_higher_layer():
+    rank = {name: i for i, name in enumerate(LAYERS)}
+    wrong = []
+    for path in PACKAGE.rglob("*.py"):
+        if path.name == "__main__.py" or path == PACKAGE / "__init__.py":
+            continue
+        own = _layer(path)
+        for target in _imports(path):
+            if target in rank and rank[target] > rank[own]:
+                rel = path.relative_to(PACKAGE).as_posix()
+                if (rel, target) not in UPWARD_ALLOWED:
+                    wrong.append(f"{rel} imports {target}")
+    assert wrong == []
