@@ -93,7 +93,7 @@ def mujoco_python_loop(scenario, ctrl, mujoco, model):
     data = mujoco.MjData(model)
     n_steps = scenario.n_samples()
     period = scenario.sim.control_period
-    D = scenario.delay_samples(ctrl.kind)
+    D = ctrl.delay_samples(scenario.sim.control_period)
     kp, kv, ki = np.array(ctrl.kp), np.array(ctrl.kv), np.array(ctrl.ki)
     xd = np.array(scenario.task.xd)
     uf = feedforward_input(scenario.arm, scenario.muscles, scenario.estimate, ctrl, scenario.task.xd)
@@ -203,7 +203,7 @@ def numpy_loop(scenario, ctrl):
     arm = NumpyArm(scenario)
     n_steps = scenario.n_samples()
     period = scenario.sim.control_period
-    D = scenario.delay_samples(ctrl.kind)
+    D = ctrl.delay_samples(scenario.sim.control_period)
     kp, kv, ki = np.array(ctrl.kp), np.array(ctrl.kv), np.array(ctrl.ki)
     xd = np.array(scenario.task.xd)
     uf = feedforward_input(scenario.arm, scenario.muscles, scenario.estimate, ctrl, scenario.task.xd)

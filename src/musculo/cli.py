@@ -58,17 +58,30 @@ def _require_mujoco() -> None:
 
 
 # --------------------------------------------------------------------------
+# the parsers
+# --------------------------------------------------------------------------
+
+
+def _command(sub, name: str, *, help: str, description: str, scenario: bool = True):
+    """A subcommand's parser; with ``scenario`` its first argument is SCENARIO."""
+    p = sub.add_parser(name, help=help, description=description)
+    if scenario:
+        p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
+    return p
+
+
+# --------------------------------------------------------------------------
 # run
 # --------------------------------------------------------------------------
 
 
 def _add_run(sub) -> None:
-    p = sub.add_parser(
+    p = _command(
+        sub,
         "run",
         help="simulate one scenario with one controller",
         description="Simulate SCENARIO and write DIR/trajectory.csv and DIR/metrics.json.",
     )
-    p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
     p.add_argument(
         "--controller",
         choices=KINDS,
@@ -164,12 +177,12 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def _add_export_mjcf(sub) -> None:
-    p = sub.add_parser(
+    p = _command(
+        sub,
         "export-mjcf",
         help="write a scenario's arm and muscles as a MuJoCo MJCF file",
         description="Write SCENARIO's arm (links, joints, six tendons as site-to-site lines) as MJCF.",
     )
-    p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
     p.add_argument("-o", "--output", metavar="FILE", type=Path, required=True, help="MJCF file to write")
     p.set_defaults(func=_cmd_export_mjcf)
 
@@ -199,13 +212,13 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
 def _add_sweep(sub) -> None:
     from .sweep.grid import STUDIES
 
-    p = sub.add_parser(
+    p = _command(
+        sub,
         "sweep",
         help="robustness sweep: many runs over parameter errors or delays",
         description="Run SCENARIO over a grid of overrides on all cores and append the metrics of each "
         "run to FILE (CSV, or JSON lines for .jsonl) chunk by chunk; running it again resumes.",
     )
-    p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--study", choices=tuple(STUDIES), help="a named study")
     what.add_argument(
@@ -288,13 +301,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _add_animate(sub) -> None:
-    p = sub.add_parser(
+    p = _command(
+        sub,
         "animate",
         help="animate the arm and its muscles (GIF)",
         description="Simulate SCENARIO with one or more controllers and write an animation of the "
         "arm, its muscles coloured by tension, and the target.",
     )
-    p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
     p.add_argument(
         "--controller",
         action="append",

@@ -6,10 +6,7 @@ only holds and checks its settings.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-
-import numpy as np
 
 from ..errors import ParameterError
 from .checks import pair, scalar, whole_periods
@@ -84,22 +81,6 @@ class ControllerConfig:
     @property
     def uses_feedforward(self) -> bool:
         return self.kind != "feedback"
-
-    def gains(self) -> np.ndarray:
-        """``[kp1, kp2, kv1, kv2, ki1, ki2]`` for the compiled law (zeros without feedback)."""
-        if not self.uses_feedback:
-            return np.zeros(6)
-        return np.array([*self.kp, *self.kv, *self.ki], dtype=np.float64)
-
-    def saturation_code(self) -> int:
-        """0 none, 1 scale, 2 clip; 0 whenever there is no limit."""
-        if self.alpha_max is None:
-            return 0
-        return {"none": 0, "scale": 1, "clip": 2}[self.saturation]
-
-    def limit(self) -> float:
-        """``alpha_max`` in N, or inf when there is no limit."""
-        return math.inf if self.alpha_max is None else float(self.alpha_max)
 
     def delay_samples(self, period: float) -> int:
         """The delay T as a whole number of control periods of ``period`` s (SPEC sec. 6)."""

@@ -107,11 +107,20 @@ def _controller_line(result: Result) -> str:
     return f"{c.kind}: " + ", ".join(parts)
 
 
+#: Sections beyond the paper's figures, in report order. Each is called as
+#: ``section(out, results, say)`` with the output folder, the paper runs
+#: ``{(scenario, kind): Result}`` and the progress sink; it writes its own
+#: files into ``out`` and returns its lines of ``report.md`` (Markdown,
+#: starting with a ``## `` heading).
+SECTIONS: tuple[Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...] = ()
+
+
 def _report(
     out: Path,
     results: Mapping[tuple[str, str], Result],
     checks: Sequence[claims.ClaimCheck],
     figures: Mapping[tuple[str, str], str],
+    extra: Sequence[str] = (),
 ) -> Path:
     shown = sum(c.shown for c in checks)
     lines = [
@@ -154,6 +163,7 @@ def _report(
         lines.append("")
         for kind, what, _ in FIGURES:
             lines += [f"![Fig. {figure_number(name, kind)}: {name}, {what}]({figures[name, kind]})", ""]
+    lines += list(extra)
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path
@@ -205,6 +215,9 @@ def reproduce(
 
     _write_metrics(out, results)
     checks = claims.evaluate(results)
-    report = _report(out, results, checks, figures)
+    extra: list[str] = []
+    for section in SECTIONS:
+        extra += ["", *section(out, results, say)]
+    report = _report(out, results, checks, figures, extra)
     say(f"report: {sum(c.shown for c in checks)} of {len(checks)} claims shown")
     return report
