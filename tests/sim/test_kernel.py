@@ -109,19 +109,20 @@ def settings(alpha_max, saturation):
 def test_control_law_output_limit_and_pull_only():
     uf = np.array([100.0, 150.0, 50.0, 10.0])
     Jhat = np.array([[1.0, 0.0], [0.0, -2.0], [0.5, 0.5], [20.0, 0.0]])
-    meas = np.array([1.0, 2.0, 0.0, 0.0])
     z = np.zeros(2)
     bar = uf - Jhat @ (10.0 * np.array([1.0, 2.0]))  # [90, 190, 35, -190]
     out = np.empty(4)
-    v, clips = _control_law(settings(130.0, Saturation.SCALE), uf, Jhat, meas, z, out)
+    v, clips = _control_law(settings(130.0, Saturation.SCALE), uf, Jhat, 1.0, 2.0, 0.0, 0.0, z, out)
     assert v == pytest.approx(130.0 / 190.0)
     np.testing.assert_allclose(out, np.maximum(bar * v, 0))  # balance kept: one common factor
     assert out.max() == pytest.approx(130.0) and clips == 1
-    v, clips = _control_law(settings(130.0, Saturation.CLIP), uf, Jhat, meas, z, out)
+    v, clips = _control_law(settings(130.0, Saturation.CLIP), uf, Jhat, 1.0, 2.0, 0.0, 0.0, z, out)
     np.testing.assert_allclose(out, [90.0, 130.0, 35.0, 0.0])
     assert v == 1.0 and clips == 1
-    v, clips = _control_law(settings(np.inf, Saturation.NONE), uf, Jhat, meas, z, out)
+    v, clips = _control_law(settings(np.inf, Saturation.NONE), uf, Jhat, 1.0, 2.0, 0.0, 0.0, z, out)
     np.testing.assert_allclose(out, [90.0, 190.0, 35.0, 0.0])
+    # the integral is a left sum: each sample adds Ts times the error it used (Ts = 0 here)
+    assert z.tolist() == [0.0, 0.0]
 
 
 def test_feedforward_input_holds_the_estimated_gravity_at_the_target():

@@ -2,8 +2,9 @@
 
 :func:`simulate_mujoco` runs the loop of :func:`musculo.sim.kernel._closed_loop`
 step for step, with MuJoCo in place of the built-in RK4 plant: the same
-compiled controller sample (:func:`musculo.sim.control._controller_sample`:
-the camera's delay line, the control law, the integral), the same
+compiled controller (:func:`musculo.sim.control._view`,
+:func:`~musculo.sim.control._camera`, the camera's delay line, and
+:func:`~musculo.sim.control._control_law`), the same
 zero-order hold over the control period Ts and the same record, one row
 per control sample including t = 0. MuJoCo integrates with its classical
 RK4 at timestep Ts / ``sim.substeps``: ``substeps`` calls of ``mj_step``
@@ -31,7 +32,7 @@ from ..config.scenario import Scenario
 from ..errors import PlantError
 from ..physics.kinematics import _end_point, _jacobian
 from ..physics.muscles import _muscles
-from ..sim.control import _controller_sample, _delay_line
+from ..sim.control import _camera, _control_law, _delay_line, _view
 from ..sim.prepare import PreparedRun, prepare
 from ..sim.record import FINISHED, NON_FINITE, TOO_FAST
 from ..sim.result import Result
@@ -132,9 +133,9 @@ def _run(mujoco, plant, run: PreparedRun):
     """The loop of :func:`musculo.sim.kernel._closed_loop`, with MuJoCo stepping the plant.
 
     At each sample the plant's geometry gives the end point, J and W at the
-    measured posture; :func:`~musculo.sim.control._controller_sample` puts
-    them in the camera's delay line and computes the tensions from the
-    sample D = T / Ts earlier.
+    measured posture; the compiled camera puts that view in its delay line
+    and the control law computes the tensions from the view of the sample
+    D = T / Ts earlier.
     """
     model = plant.model
     data = mujoco.MjData(model)
@@ -151,8 +152,9 @@ def _run(mujoco, plant, run: PreparedRun):
     W = np.empty((2, m))
     line = _delay_line(s, m)
     Jhat = np.zeros((m, 2))
-    meas = np.zeros(4)
     z = np.zeros(2)
+    feedback, delay = bool(s["feedback"]), int(s["delay_samples"])
+    ex = ey = vx = vy = 0.0
     a = np.empty(m)
     uf = run.uf
     max_speed, substeps = float(s["max_speed"]), int(s["substeps"])
@@ -171,7 +173,10 @@ def _run(mujoco, plant, run: PreparedRun):
         w1, w2 = dtheta[k]
         dx[k, 0] = J[0, 0] * w1 + J[0, 1] * w2
         dx[k, 1] = J[1, 0] * w1 + J[1, 1] * w2
-        vk, c = _controller_sample(s, uf, line, k, x[k], J, W, w1, w2, Jhat, meas, z, a)
+        if feedback:
+            ex, ey, vx, vy = _view(s, x[k], J, W, w1, w2, Jhat)
+            ex, ey, vx, vy = _camera(line, k, delay, ex, ey, vx, vy, Jhat)
+        vk, c = _control_law(s, uf, Jhat, ex, ey, vx, vy, z, a)
         clips += c
         alpha[k] = a
         v[k] = vk

@@ -112,7 +112,9 @@ def _controller_line(result: Result) -> str:
 #: ``{(scenario, kind): Result}`` and the progress sink; it writes its own
 #: files into ``out`` and returns its lines of ``report.md`` (Markdown,
 #: starting with a ``## `` heading).
-SECTIONS: tuple[Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...] = ()
+SECTIONS: tuple[
+    Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...
+] = ()
 
 
 def _report(

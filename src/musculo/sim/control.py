@@ -2,12 +2,14 @@
 
 * :func:`feedforward_input` computes the constant feed-forward vector u_f
   (eq. 13-15) once, before a run, from the controller's *estimated* masses;
-* :func:`_camera` is the camera's delay line: it stores what the camera
-  sees at a sample and hands back what it saw D = T / Ts samples earlier;
-* :func:`_control_law` turns that delayed measurement and the error
-  integral into tensions, with the output limit and the pull-only rule;
-* :func:`_controller_sample` is one sample of all three, as both plants
-  (the compiled kernel and the MuJoCo loop) call it.
+* :func:`_view` is what the camera sees at a posture (error, velocity, J_hat);
+* :func:`_camera` is the camera's delay line: it stores that view at a
+  sample and hands back the one of D = T / Ts samples earlier;
+* :func:`_control_law` turns the delayed view and the error integral into
+  tensions, with the output limit and the pull-only rule, and steps the
+  integral.
+
+Both plants (the compiled kernel and the MuJoCo loop) call these three.
 """
 
 from __future__ import annotations
@@ -76,55 +78,71 @@ def _delay_line(s, n_muscles):
     return np.zeros((slots, 4 + 2 * n_muscles))
 
 
-@jit(inline="always")
-def _camera(s, line, k, xm, Jm, W, dth1, dth2, Jhat, meas):
-    """The camera at sample ``k`` (SPEC sec. 6): store what it sees, return what it saw.
+# The per-sample helpers allocate nothing: compiled without reference counting
+# (see musculo.physics.kinematics). They are called, not inlined: numba's IR
+# inlining of them made the kernel a third slower.
 
-    Stores the end-point error x - x_d (m), the end-point velocity J dtheta
-    (m/s) and J_hat = W+ J^T at the current posture (``xm``, ``Jm``, ``W``,
-    ``dth1``, ``dth2``) in entry ``k mod (D + 1)`` of ``line``; then writes the
-    entry of sample k - D into ``meas`` = [ex, ey, vx, vy] and ``Jhat``. Before
-    t = T the controller sees sample 0, the arm resting at x0: the history is
-    constant.
+
+@jit(_nrt=False)
+def _view(s, xm, Jm, W, dth1, dth2, Jhat):
+    """What the camera sees at a posture: returns (ex, ey, vx, vy), writes J_hat.
+
+    The end-point error x - x_d (m) and velocity J dtheta (m/s) from the end
+    point ``xm``, its Jacobian ``Jm`` and the speeds; J_hat = W+ J^T into
+    ``Jhat``, all at the current (undelayed) posture.
+    """
+    _force_to_tension(W, Jm, Jhat)
+    ex = xm[0] - s.xd[0]
+    ey = xm[1] - s.xd[1]
+    vx = Jm[0, 0] * dth1 + Jm[0, 1] * dth2
+    vy = Jm[1, 0] * dth1 + Jm[1, 1] * dth2
+    return ex, ey, vx, vy
+
+
+@jit(_nrt=False)
+def _camera(line, k, delay, ex, ey, vx, vy, Jhat):
+    """The camera's delay line at sample ``k`` (SPEC sec. 6): store a view, return an old one.
+
+    Stores the view of sample k (``ex, ey, vx, vy`` and ``Jhat``) in entry
+    k mod (D + 1) of ``line`` (D = ``delay`` samples), then returns the view
+    of sample k - D, its J_hat written into ``Jhat``. Before t = T the
+    controller sees sample 0, the arm resting at x0: the history is constant.
     """
     slots = line.shape[0]
-    m = W.shape[1]
-    _force_to_tension(W, Jm, Jhat)
+    m = Jhat.shape[0]
     put = k % slots
-    line[put, 0] = xm[0] - s.xd[0]
-    line[put, 1] = xm[1] - s.xd[1]
-    line[put, 2] = Jm[0, 0] * dth1 + Jm[0, 1] * dth2
-    line[put, 3] = Jm[1, 0] * dth1 + Jm[1, 1] * dth2
+    line[put, 0] = ex
+    line[put, 1] = ey
+    line[put, 2] = vx
+    line[put, 3] = vy
     for j in range(m):
         line[put, 4 + 2 * j] = Jhat[j, 0]
         line[put, 5 + 2 * j] = Jhat[j, 1]
-    delay = s.delay_samples
     get = (k - delay) % slots if k >= delay else 0
-    for i in range(4):
-        meas[i] = line[get, i]
     for j in range(m):
         Jhat[j, 0] = line[get, 4 + 2 * j]
         Jhat[j, 1] = line[get, 5 + 2 * j]
+    return line[get, 0], line[get, 1], line[get, 2], line[get, 3]
 
 
-# allocates nothing: compiled without reference counting (see musculo.physics.kinematics)
 @jit(_nrt=False)
-def _control_law(s, uf, Jhat, meas, z, alpha):
-    """One controller sample: writes tensions into ``alpha``; returns (v, clips).
+def _control_law(s, uf, Jhat, ex, ey, vx, vy, z, alpha):
+    """One controller sample: writes tensions into ``alpha``, steps ``z``; returns (v, clips).
 
-    ``meas`` = [ex, ey, vx, vy] is the delayed end-point error x(t-T) - x_d
-    (m) and velocity (m/s), ``z`` the error integral (m s), ``Jhat`` the
-    (n, 2) J_hat at the delayed posture; the gains and the limit are fields
-    of the settings record ``s``.
+    ``(ex, ey)`` is the delayed end-point error x(t-T) - x_d (m), ``(vx, vy)``
+    the delayed end-point velocity (m/s), ``Jhat`` the (n, 2) J_hat at the
+    delayed posture, ``z`` the error integral (m s); the gains and the limit
+    are fields of the settings record ``s``.
 
     alpha_bar = u_f - J_hat (Kp dx + Kv dx' + Ki z) (eq. 11, 16). Output limit
     (eq. 10, 18): with SCALE, if max alpha_bar >= alpha_max every tension is
     scaled by v = alpha_max / max alpha_bar; with CLIP each is clipped at
     alpha_max. Pull only (eq. 12): negative tensions become 0 and are
-    counted in ``clips``.
+    counted in ``clips``. Then the integral takes its left-sum step,
+    z_{k+1} = z_k + Ts (x(t_k - T) - x_d): sample k used z_k.
     """
-    f0 = s.kp[0] * meas[0] + s.kv[0] * meas[2] + s.ki[0] * z[0]
-    f1 = s.kp[1] * meas[1] + s.kv[1] * meas[3] + s.ki[1] * z[1]
+    f0 = s.kp[0] * ex + s.kv[0] * vx + s.ki[0] * z[0]
+    f1 = s.kp[1] * ey + s.kv[1] * vy + s.ki[1] * z[1]
     n = uf.shape[0]
     peak = -math.inf
     for j in range(n):
@@ -148,21 +166,6 @@ def _control_law(s, uf, Jhat, meas, z, alpha):
         if alpha[j] < 0.0:
             alpha[j] = 0.0
             clips += 1
-    return v, clips
-
-
-@jit(inline="always")
-def _controller_sample(s, uf, line, k, xm, Jm, W, dth1, dth2, Jhat, meas, z, alpha):
-    """Sample ``k`` of the controller: camera, control law, integral; returns (v, clips).
-
-    With feedback, the camera stores the current view (``xm``, ``Jm``, ``W``,
-    ``dth1``, ``dth2``; see :func:`_camera`) and hands back the delayed one;
-    without, ``meas`` and ``Jhat`` stay zero. The integral is the left sum
-    z_{k+1} = z_k + Ts (x(t_k - T) - x_d): sample k uses z_k.
-    """
-    if s.feedback:
-        _camera(s, line, k, xm, Jm, W, dth1, dth2, Jhat, meas)
-    v, clips = _control_law(s, uf, Jhat, meas, z, alpha)
-    z[0] += s.period * meas[0]
-    z[1] += s.period * meas[1]
+    z[0] += s.period * ex
+    z[1] += s.period * ey
     return v, clips

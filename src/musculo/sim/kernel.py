@@ -20,7 +20,7 @@ import numpy as np
 from .._jit import jit
 from ..physics.dynamics import _geometry, _rk4_step_at
 from ..physics.kinematics import _end_point, _jacobian
-from .control import _controller_sample, _delay_line
+from .control import _camera, _control_law, _delay_line, _view
 from .record import FINISHED, NON_FINITE, TOO_FAST
 
 __all__: list[str] = []
@@ -51,7 +51,6 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
     Jm = np.empty((2, 2))
     Jhat = np.zeros((m, 2))
     xm = np.empty(2)
-    meas = np.zeros(4)
     line = _delay_line(s, m)
     z = np.zeros(2)
     a = np.empty(m)
@@ -63,6 +62,10 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
     substeps = s.substeps
     dt = s.period / substeps
     max_speed = s.max_speed
+    feedback = s.feedback
+    delay = s.delay_samples
+    # the view the controller gets: zero without feedback
+    ex = ey = vx = vy = 0.0
     clips = 0
     for k in range(rows):
         theta[k, 0] = state[0]
@@ -72,11 +75,13 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
         # trigonometry and muscles at the sample: what the camera sees now,
         # and the first RK4 stage of this period
         trig = _geometry(arm, sites, state[0], state[1], q, W)
-        if s.feedback:
+        if feedback:
             c1, s1, _, _, c12, s12 = trig
             _end_point(arm, c1, s1, c12, s12, xm)
             _jacobian(arm, c1, s1, c12, s12, Jm)
-        vk, c = _controller_sample(s, uf, line, k, xm, Jm, W, state[2], state[3], Jhat, meas, z, a)
+            ex, ey, vx, vy = _view(s, xm, Jm, W, state[2], state[3], Jhat)
+            ex, ey, vx, vy = _camera(line, k, delay, ex, ey, vx, vy, Jhat)
+        vk, c = _control_law(s, uf, Jhat, ex, ey, vx, vy, z, a)
         clips += c
         for j in range(m):
             alpha[k, j] = a[j]
