@@ -15,13 +15,16 @@ looks valid.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["replacing", "write_bytes", "write_text"]
+from .errors import ResultsFileError
+
+__all__ = ["locked", "replacing", "write_bytes", "write_text"]
 
 
 @contextmanager
@@ -57,3 +60,31 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
 def write_text(path: str | Path, text: str) -> Path:
     """Write ``text`` (UTF-8, line endings as given) to ``path`` atomically; return ``path``."""
     return write_bytes(path, text.encode("utf-8"))
+
+
+@contextmanager
+def locked(path: str | Path, *, field: str = "out") -> Iterator[Path]:
+    """Hold an exclusive lock on ``path`` for as long as the block runs.
+
+    The lock is taken on ``path`` + ``".lock"`` (created beside it) with
+    ``flock``, so it ends with the process, however it ends. A second process
+    asking for the same file is refused at once, naming ``field``.
+
+    Raises
+    ------
+    ResultsFileError
+        When another process holds the lock.
+    """
+    path = Path(path)
+    lock = path.with_name(path.name + ".lock")
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ResultsFileError(
+                f"{path} is in use by another process (lock {lock.name}); wait for it to finish", field=field
+            ) from None
+        yield path
+    finally:
+        os.close(fd)
