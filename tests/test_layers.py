@@ -12,6 +12,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "musculo"
 LAYERS = [
     "errors",
     "version",
+    "files",
     "_jit",
     "config",
     "physics",
