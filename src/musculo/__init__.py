@@ -27,7 +27,16 @@ from .config import (
     Task,
     load_scenario,
 )
-from .errors import GeometryError, MusculoError, ParameterError, PlantError, ResultsFileError, ScenarioError
+from .errors import (
+    GeometryError,
+    MusculoError,
+    MusculoWarning,
+    ParameterError,
+    PlantError,
+    ResultsFileError,
+    ScenarioError,
+    SetupWarning,
+)
 from .version import __version__
 
 # The simulation entry points load numba (and compile on first use); they are
@@ -63,12 +72,14 @@ __all__ = [
     "Muscle",
     "MuscleGeometry",
     "MusculoError",
+    "MusculoWarning",
     "ParameterError",
     "PlantError",
     "Result",
     "ResultsFileError",
     "Scenario",
     "ScenarioError",
+    "SetupWarning",
     "SimSettings",
     "Task",
     "__version__",

@@ -3,7 +3,8 @@
 Subcommands::
 
     musculo run SCENARIO [--controller KIND] [--out DIR] [--plant builtin|mujoco]
-                [--model MJCF] [--end-site NAME] [--plot]
+                [--model MJCF] [--end-site NAME] [--allow-horizontal] [--plot]
+                [--check [--tolerance M]]
     musculo reproduce [--out DIR]
     musculo scenarios
     musculo export-mjcf SCENARIO -o arm.xml
@@ -16,20 +17,26 @@ file. Each subcommand is one ``_add_<name>`` function that builds its parser
 and names the function that runs it; :data:`SUBCOMMANDS` lists them, so a new
 subcommand is one function and one entry there.
 
-Bad input (a TOML error, an unknown scenario, a missing file) ends with exit
-status 2 and one line ``musculo: error: <message>`` on standard error.
+Exit status: 0 done (a run that diverged says so, and still exits 0);
+1 ``run --check`` found the run diverged or off target; 2 bad input (a TOML
+error, an unknown scenario, a missing file, a set-up that cannot mean
+anything), with one line ``musculo: error: <message>`` on standard error. A
+set-up musculo runs but doubts is one line ``musculo: warning: <message>``.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from .config.controller import KINDS
-from .errors import MusculoError
+from .errors import MusculoError, MusculoWarning
+from .files import safe_stem
 from .version import __version__
 
 __all__ = ["SUBCOMMANDS", "build_parser", "main"]
@@ -44,9 +51,17 @@ class UsageError(Exception):
     """A problem with the command's input; the message is shown as is."""
 
 
+#: Exit status of ``run --check`` when the run diverged or missed the tolerance.
+CHECK_FAILED = 1
+#: The default ``--tolerance``: steady-state error allowed by ``run --check``, m.
+DEFAULT_TOLERANCE = 0.005
+#: Distinct warnings printed per command; the rest are counted.
+MAX_WARNINGS = 5
+
+
 def _fail(message: str) -> int:
-    first = str(message).strip().splitlines()[0] if str(message).strip() else "unknown error"
-    print(f"{PROG}: error: {first}", file=sys.stderr)
+    line = " ".join(str(message).split()) or "unknown error"  # one line, whatever the message
+    print(f"{PROG}: error: {line}", file=sys.stderr)
     return 2
 
 
@@ -93,7 +108,24 @@ def _add_run(sub) -> None:
     p.add_argument("--plant", choices=("builtin", "mujoco"), default="builtin", help="plant to integrate")
     p.add_argument("--model", metavar="MJCF", help="with --plant mujoco: your own MJCF model file")
     p.add_argument("--end-site", metavar="NAME", help="with --model: the name of the end-point site")
+    p.add_argument(
+        "--allow-horizontal",
+        action="store_true",
+        help="with --model: run it even if its gravity is not in the plane of its hinges",
+    )
     p.add_argument("--plot", action="store_true", help="also write DIR/trajectory.png")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="exit 1 if the run diverged or its steady-state error exceeds --tolerance",
+    )
+    p.add_argument(
+        "--tolerance",
+        metavar="M",
+        type=float,
+        default=DEFAULT_TOLERANCE,
+        help=f"with --check: allowed steady-state error in m (default {DEFAULT_TOLERANCE})",
+    )
     p.set_defaults(func=_cmd_run)
 
 
@@ -101,21 +133,50 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .config.load import load_scenario
     from .run import simulate
 
+    if not (math.isfinite(args.tolerance) and args.tolerance > 0):
+        raise UsageError(f"--tolerance: must be a finite number of m > 0, got {args.tolerance!r}")
     scenario = load_scenario(args.scenario)
     controller = scenario.controller(args.controller)
     if args.plant == "mujoco":
         _require_mujoco()
+        if args.model is not None and Path(args.model).is_dir():
+            raise UsageError(f"--model: {args.model!r} is a folder, not an MJCF file")
         if args.model is not None and not Path(args.model).is_file():
             raise UsageError(f"--model: file {args.model!r} does not exist")
     elif args.model is not None or args.end_site is not None:
         raise UsageError("--model and --end-site need --plant mujoco")
-    result = simulate(scenario, controller.kind, plant=args.plant, model=args.model, end_site=args.end_site)
-    out = args.out if args.out is not None else Path("out") / f"{scenario.name}-{controller.kind}"
+    if args.allow_horizontal and args.model is None:
+        raise UsageError("--allow-horizontal needs --plant mujoco --model FILE")
+    result = simulate(
+        scenario,
+        controller.kind,
+        plant=args.plant,
+        model=args.model,
+        end_site=args.end_site,
+        allow_horizontal=args.allow_horizontal,
+    )
+    # the name is a label: made safe, it always names a folder inside out/
+    out = args.out if args.out is not None else Path("out") / f"{safe_stem(scenario.name)}-{controller.kind}"
     result.save(out)
     if args.plot:
         result.plot(path=out / "trajectory.png")
     print(result.summary())
     print(f"wrote {out}")
+    if args.check:
+        return _check(result, args.tolerance)
+    return 0
+
+
+def _check(result, tolerance: float) -> int:
+    """``run --check``: 0 when the run finished within ``tolerance`` m of x_d (steady state), else 1."""
+    error = result.metrics()["steady_state_error_m"]
+    if result.diverged or error is None:
+        print(f"check: FAILED: the run diverged ({result.reason})")
+        return CHECK_FAILED
+    if not error <= tolerance:
+        print(f"check: FAILED: steady-state error {1e3 * error:.3g} mm > tolerance {1e3 * tolerance:.3g} mm")
+        return CHECK_FAILED
+    print(f"check: ok: steady-state error {1e3 * error:.3g} mm <= tolerance {1e3 * tolerance:.3g} mm")
     return 0
 
 
@@ -264,7 +325,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if len(set(keys)) != len(keys):
             raise UsageError(f"--grid: a key is given twice in {keys}")
         grid, tag = expand_grid(dict(pairs)), "grid"
-    out = args.out if args.out is not None else Path("out") / f"sweep-{scenario.name}-{tag}.csv"
+    out = args.out if args.out is not None else Path("out") / f"sweep-{safe_stem(scenario.name)}-{tag}.csv"
     if args.plot and not grid.axes:
         raise UsageError("--plot: the grid has no numeric swept column to plot against")
     rows = run_sweep(
@@ -333,7 +394,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         or [scenario.controller().kind]
     )
     results = [simulate(scenario, scenario.controller(k).kind) for k in kinds]
-    out = args.output if args.output is not None else Path("out") / f"{scenario.name}.gif"
+    out = args.output if args.output is not None else Path("out") / f"{safe_stem(scenario.name)}.gif"
 
     def progress(done: int, total: int) -> None:
         if done == total or done % 50 == 0:
@@ -373,7 +434,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; return the exit status (0 ok, 2 bad input).
+    """Run the command line; return the exit status (0 ok, 1 ``run --check`` failed, 2 bad input).
+
+    Each :class:`~musculo.MusculoWarning` raised on the way is printed once,
+    as one line ``musculo: warning: ...`` on standard error.
 
     Parameters
     ----------
@@ -385,6 +449,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # usage errors (2), --help and --version (0)
         return exc.code if isinstance(exc.code, int) else 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", MusculoWarning)
+        shown: list[str] = []
+        original = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if not issubclass(category, MusculoWarning):
+                return original(message, category, filename, lineno, file, line)
+            text = " ".join(str(message).split())
+            if text not in shown:
+                shown.append(text)
+                if len(shown) <= MAX_WARNINGS:
+                    print(f"{PROG}: warning: {text}", file=sys.stderr)
+
+        warnings.showwarning = show
+        try:
+            return _dispatch(args)
+        finally:
+            if len(shown) > MAX_WARNINGS:
+                print(
+                    f"{PROG}: warning: {len(shown) - MAX_WARNINGS} more warnings not shown", file=sys.stderr
+                )
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     try:
         return args.func(args)
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly

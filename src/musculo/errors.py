@@ -16,10 +16,12 @@ from __future__ import annotations
 __all__ = [
     "GeometryError",
     "MusculoError",
+    "MusculoWarning",
     "ParameterError",
     "PlantError",
     "ResultsFileError",
     "ScenarioError",
+    "SetupWarning",
 ]
 
 
@@ -71,3 +73,19 @@ class PlantError(MusculoError):
 
 class ResultsFileError(MusculoError):
     """A results file cannot be used: written by another sweep, in use, damaged."""
+
+
+class MusculoWarning(UserWarning):
+    """A set-up musculo runs but doubts; ``field`` names the input, as for the errors.
+
+    The command line prints each as one line ``musculo: warning: field: problem``.
+    """
+
+    def __init__(self, problem: str, *, field: str | None = None):
+        self.problem = str(problem)
+        self.field = field
+        super().__init__(f"{field}: {self.problem}" if field else self.problem)
+
+
+class SetupWarning(MusculoWarning):
+    """A set-up that cannot do what it is meant to (a tension limit below what holding the target needs)."""

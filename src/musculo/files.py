@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -24,7 +25,22 @@ from pathlib import Path
 
 from .errors import ResultsFileError
 
-__all__ = ["locked", "replacing", "write_bytes", "write_text"]
+__all__ = ["locked", "replacing", "safe_stem", "write_bytes", "write_text"]
+
+
+def safe_stem(label: str, default: str = "scenario") -> str:
+    """A label (a scenario's name) as one file or folder name that stays where it is put.
+
+    Every run of characters other than ASCII letters, digits, ``-`` and ``_``
+    becomes one ``-`` (so ``/``, ``..``, spaces and control characters never
+    reach a path), leading and trailing ``-`` are dropped, at most 100
+    characters are kept; an empty result is ``default``.
+
+    >>> safe_stem("../../x"), safe_stem("swing-up"), safe_stem("arm 2 / v1.5")
+    ('x', 'swing-up', 'arm-2-v1-5')
+    """
+    stem = re.sub(r"[^A-Za-z0-9_-]+", "-", str(label)).strip("-")[:100].strip("-")
+    return stem or default
 
 
 @contextmanager

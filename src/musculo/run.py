@@ -27,6 +27,7 @@ def simulate(
     plant: str = "builtin",
     model: str | None = None,
     end_site: str | None = None,
+    allow_horizontal: bool = False,
 ) -> Result:
     """Simulate one scenario with one controller and return its :class:`Result`.
 
@@ -44,6 +45,9 @@ def simulate(
     model, end_site : str, optional
         With ``plant="mujoco"``: a user's MJCF file and the name of its
         end-point site; default: the scenario's arm exported to MJCF.
+    allow_horizontal : bool
+        With ``model``: run it even if its gravity is not in the plane of its
+        hinges (refused by default).
 
     Returns
     -------
@@ -56,11 +60,15 @@ def simulate(
         raise PlantError(f"must be 'builtin' or 'mujoco', got {plant!r}", field="plant")
     if plant == "builtin" and (model is not None or end_site is not None):
         raise PlantError("only with plant='mujoco'", field="model, end_site")
+    if allow_horizontal and model is None:
+        raise PlantError("only with a user model (plant='mujoco', model=...)", field="allow_horizontal")
     scenario, ctrl = resolve(scenario, controller)
     if plant == "mujoco":
         from .mujoco.plant import simulate_mujoco
 
-        return simulate_mujoco(scenario, ctrl, model=model, end_site=end_site)
+        return simulate_mujoco(
+            scenario, ctrl, model=model, end_site=end_site, allow_horizontal=allow_horizontal
+        )
     run = prepare(scenario, ctrl)
     theta, dtheta, alpha, v = run.allocate()
     status, rows, clips = _closed_loop(run.settings, run.arm, run.sites, run.uf, theta, dtheta, alpha, v)

@@ -11,24 +11,41 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["four", "pair", "scalar", "whole_periods"]
+__all__ = ["four", "pair", "scalar", "show", "whole_periods"]
+
+
+def show(value, limit: int = 60) -> str:
+    """``value`` as a message shows it: on one line, at most ``limit`` characters, TOML's booleans."""
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, dict):
+        return "a table"
+    text = " ".join(repr(value).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _not_number(v) -> bool:
+    """True for what must not pass as a number: text (numbers must not be quoted) and booleans."""
+    return isinstance(v, (str, bytes, bool, np.bool_))
 
 
 def _has_text(value) -> bool:
-    """True for a string or bytes, or a sequence holding one: numbers must not be quoted."""
-    if isinstance(value, (str, bytes)):
+    """True for text or a boolean, or a sequence holding one (``true`` is not 1.0 m)."""
+    if _not_number(value):
         return True
-    return isinstance(value, (list, tuple)) and any(isinstance(v, (str, bytes)) for v in value)
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind in "bUSO" and any(_not_number(v) for v in value.ravel().tolist())
+    return isinstance(value, (list, tuple)) and any(_not_number(v) for v in value)
 
 
 def pair(name: str, value, *, positive: bool = False, nonnegative: bool = False):
     """Return ``value`` as a tuple of two finite floats, or raise naming ``name``."""
     if _has_text(value):
-        raise ParameterError(f"expected two numbers, got {value!r}", field=name)
+        raise ParameterError(f"expected two numbers, got {show(value)}", field=name)
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"expected two numbers, got {value!r}", field=name) from None
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"expected two numbers, got {show(value)}", field=name) from None
     if arr.shape != (2,):
         raise ParameterError(f"expected two numbers, got shape {arr.shape}", field=name)
     if not np.all(np.isfinite(arr)):
@@ -43,13 +60,13 @@ def pair(name: str, value, *, positive: bool = False, nonnegative: bool = False)
 def scalar(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> float:
     """Return ``value`` as a finite float, or raise naming ``name``."""
     if _has_text(value):
-        raise ParameterError(f"expected a number, got {value!r}", field=name)
+        raise ParameterError(f"expected a number, got {show(value)}", field=name)
     try:
         x = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"expected a number, got {value!r}", field=name) from None
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(f"expected a number, got {show(value)}", field=name) from None
     if isinstance(value, bool) or not math.isfinite(x):
-        raise ParameterError(f"expected a finite number, got {value!r}", field=name)
+        raise ParameterError(f"expected a finite number, got {show(value)}", field=name)
     if positive and x <= 0:
         raise ParameterError(f"must be > 0, got {x}", field=name)
     if nonnegative and x < 0:
@@ -60,12 +77,19 @@ def scalar(name: str, value, *, positive: bool = False, nonnegative: bool = Fals
 def four(name: str, value) -> tuple[float, float, float, float]:
     """One number or four (the paper's offsets of one kind, in m) as four floats."""
     if _has_text(value):
-        raise ParameterError(f"expected a number or 4 numbers (m), got {value!r}", field=f"muscles.{name}")
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (4,)) if np.ndim(value) == 0 else None
-    if arr is None:
+        raise ParameterError(
+            f"expected a number or 4 numbers (m), got {show(value)}", field=f"muscles.{name}"
+        )
+    try:
         arr = np.asarray(value, dtype=float)
-        if arr.shape != (4,):
-            raise ParameterError(f"expected a number or 4 numbers, got {value!r}", field=f"muscles.{name}")
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(
+            f"expected a number or 4 numbers (m), got {show(value)}", field=f"muscles.{name}"
+        ) from None
+    if arr.shape == ():
+        arr = np.broadcast_to(arr, (4,))
+    if arr.shape != (4,):
+        raise ParameterError(f"expected a number or 4 numbers, got {show(value)}", field=f"muscles.{name}")
     if not np.all(np.isfinite(arr)):
         raise ParameterError("values must be finite", field=f"muscles.{name}")
     return tuple(float(a) for a in arr)
@@ -73,10 +97,15 @@ def four(name: str, value) -> tuple[float, float, float, float]:
 
 def whole_periods(name: str, value: float, period: float, *, allow_zero: bool) -> int:
     """``value`` (s) as a whole number of control periods of ``period`` s, or raise naming ``name``."""
-    n = round(value / period)
+    ratio = value / period
+    if not math.isfinite(ratio) or abs(ratio) > 2.0**53:
+        raise ParameterError(
+            f"{show(value)} s is too many control periods of {period!r} s (sim.control_period)", field=name
+        )
+    n = round(ratio)
     if abs(n * period - value) > 1e-9 * max(1.0, abs(value)) or (n == 0 and not allow_zero):
         raise ParameterError(
-            f"{value!r} s is not a whole number of control periods (sim.control_period = {period!r} s)",
+            f"{show(value)} s is not a whole number of control periods (sim.control_period = {period!r} s)",
             field=name,
         )
     return int(n)

@@ -7,36 +7,40 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ..errors import ScenarioError
+from ..errors import MusculoError, ScenarioError
 from .registry import REGISTRY
 from .scenario import Scenario
-from .schema import merge, scenario_fields
+from .schema import check_document, merge, scenario_fields
 
 __all__ = ["load_scenario", "scenario_from_dict"]
 
 
-def _resolve_base(data: Mapping[str, Any]) -> dict[str, Any]:
+def _resolve_base(data: Mapping[str, Any]) -> tuple[dict[str, Any], str | None]:
     """``data`` laid on the registered scenario its ``base`` names (unchanged without one).
 
     A ``[controller]`` table merges into the base's controller of its kind and
-    replaces the base's other controllers.
+    replaces the base's other controllers. Also returns the kind of that
+    merged controller (``None`` without one), whose table the result holds as
+    ``controllers.KIND``: errors found there are reported as ``controller.KEY``,
+    the name the user wrote.
     """
+    check_document(data)
     data = dict(data)
     if "base" not in data:
-        return data
+        return data, None
     base_name = data.pop("base")
     if base_name not in REGISTRY:
         raise ScenarioError(
             f"unknown scenario {base_name!r}; registered: {', '.join(REGISTRY)}", field="base"
         )
     base = REGISTRY[base_name]().to_dict()
-    if "controller" in data:
-        ctrl = data.pop("controller")
-        kind = ctrl.get("kind", "proposed") if isinstance(ctrl, Mapping) else None
-        given = base["controllers"].get(kind, {})
-        data["controllers"] = {kind: merge(given, ctrl)}
-        base.pop("controllers")
-    return merge(base, data)
+    if "controller" not in data:
+        return merge(base, data), None
+    ctrl = data.pop("controller")
+    kind = ctrl.get("kind", "proposed")
+    data["controllers"] = {kind: merge(base["controllers"].get(kind, {}), ctrl)}
+    base.pop("controllers")
+    return merge(base, data), kind
 
 
 def scenario_from_dict(data: Mapping[str, Any], *, name: str | None = None) -> Scenario:
@@ -44,15 +48,21 @@ def scenario_from_dict(data: Mapping[str, Any], *, name: str | None = None) -> S
 
     ``[controller]`` defines one controller; ``[controllers.KIND]`` tables
     define several. ``base = "NAME"`` starts from a registered scenario, whose
-    values the file then overrides.
+    values the file then overrides. Every value's type is checked against
+    :data:`musculo.config.schema.TYPES` before it is used.
     """
-    if not isinstance(data, Mapping):
-        raise ScenarioError("expected a table at the top level", field="scenario")
-    return Scenario(**scenario_fields(_resolve_base(data), name=name))
+    resolved, kind = _resolve_base(data)
+    try:
+        return Scenario(**scenario_fields(resolved, name=name))
+    except MusculoError as exc:
+        inner = f"controllers.{kind}."
+        if kind is not None and exc.field and exc.field.startswith(inner):
+            raise exc.at("controller." + exc.field[len(inner) :]) from None
+        raise
 
 
 def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
-    """A registered scenario by name, or a scenario read from a TOML file."""
+    """A registered scenario by name, or a scenario read from a TOML file (UTF-8)."""
     if isinstance(name_or_path, Scenario):
         return name_or_path
     key = str(name_or_path)
@@ -60,13 +70,22 @@ def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
         return REGISTRY[key]()
     path = Path(key)
     if path.suffix.lower() == ".toml" or path.exists():
+        if path.is_dir():
+            raise ScenarioError(f"scenario {key!r} is a folder, not a TOML file")
         if not path.is_file():
             raise ScenarioError(f"scenario file {key!r} does not exist")
         try:
-            with path.open("rb") as fh:
-                data = tomllib.load(fh)
+            text = path.read_bytes().decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ScenarioError(
+                f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); TOML files are UTF-8"
+            ) from None
+        try:
+            data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+            reason = " ".join(str(exc).split())
+            raise ScenarioError(f"{path}: not valid TOML: {reason}") from None
+        check_document(data)
         return scenario_from_dict(data, name=data.get("name", path.stem))
     raise ScenarioError(
         f"unknown scenario {key!r}: not a registered name ({', '.join(REGISTRY)}) nor a TOML file"

@@ -167,9 +167,20 @@ class MuscleGeometry:
 
     The default is the paper's six muscles (SPEC sec. 3, Table 2 offsets),
     built by :meth:`paper`.
+
+    Attributes
+    ----------
+    muscles : tuple of Muscle
+        The sites.
+    paper_offsets : tuple, optional
+        Set by :meth:`paper`: ``(length1, a, b, d, h, u, s)``, what the
+        geometry was built from, so that a :class:`~musculo.Scenario` can
+        rebuild it for its own link length (:meth:`for_length1`). Not
+        compared: two geometries with the same sites are equal.
     """
 
     muscles: tuple[Muscle, ...] = field(default_factory=lambda: MuscleGeometry.paper().muscles)
+    paper_offsets: tuple | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         muscles = tuple(self.muscles)
@@ -221,15 +232,38 @@ class MuscleGeometry:
         a, b, d, h, u, s = (four(k, v) for k, v in zip("abdhus", (a, b, d, h, u, s), strict=True))
         l1 = scalar("arm.length[0]", length1, positive=True)
         return cls(
-            (
+            paper_offsets=(l1, a, b, d, h, u, s),
+            muscles=(
                 Muscle("shoulder_flexor", "world", (-h[0], d[0]), "link1", (a[0], s[0])),
                 Muscle("shoulder_extensor", "world", (h[1], d[1]), "link1", (a[1], -s[1])),
                 Muscle("elbow_flexor", "link1", (l1 - h[2], d[2]), "link2", (a[2], s[2])),
                 Muscle("elbow_extensor", "link1", (l1 + h[3], d[3]), "link2", (a[3], -s[3])),
                 Muscle("biarticular_flexor", "world", (-u[0], b[0]), "link2", (u[2], b[2])),
                 Muscle("biarticular_extensor", "world", (u[1], b[1]), "link2", (-u[3], b[3])),
-            )
+            ),
         )
+
+    def for_length1(self, length1: float) -> MuscleGeometry:
+        """This geometry on an arm whose link 1 is ``length1`` m long.
+
+        A geometry built by :meth:`paper` follows the link length: of its
+        sites only the elbow muscles' origins depend on L1 (they sit on link 1
+        at L1 - h3 and L1 + h4, i.e. h3 and h4 from the elbow); every other
+        offset is measured from the shoulder or, on link 2, from the elbow,
+        and stays. Explicit sites (``MuscleGeometry(muscles)``) are kept as
+        they are.
+        """
+        if self.paper_offsets is None or self.paper_offsets[0] == length1:
+            return self
+        _, *offsets = self.paper_offsets
+        return MuscleGeometry.paper(length1, *offsets)
+
+    def offsets_table(self) -> dict | None:
+        """The ``[muscles]`` table of the paper offsets this was built from (None for explicit sites)."""
+        if self.paper_offsets is None:
+            return None
+        _, *offsets = self.paper_offsets
+        return {k: list(v) for k, v in zip("abdhus", offsets, strict=True)}
 
     def packed(self) -> np.ndarray:
         """The sites as the (n, 6) float64 array the compiled kernels read.

@@ -8,15 +8,16 @@ variants from dotted keys as a sweep gives them.
 
 from __future__ import annotations
 
+import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from ..errors import MusculoError, ScenarioError
+from ..errors import MusculoError, ParameterError, ScenarioError
 from .checks import whole_periods
 from .controller import KINDS, ControllerConfig
 from .params import ArmParameters, Estimate, MuscleGeometry
-from .schema import scenario_fields
+from .schema import TOP_KEYS, TYPES, scenario_fields
 from .task import SimSettings, Task
 
 __all__ = ["Scenario"]
@@ -25,6 +26,12 @@ __all__ = ["Scenario"]
 @dataclass(frozen=True)
 class Scenario:
     """Everything one simulation needs except the choice of controller.
+
+    ``name`` is a label: any one line of printable text; ``description`` any text.
+    Where a name becomes a file or folder name (the command line's default
+    output folder ``out/NAME-KIND``), it is made safe first
+    (:func:`musculo.files.safe_stem`: ``/``, ``..`` and the like become
+    ``-``), so output never lands outside the folder chosen.
 
     ``controllers`` holds at most one :class:`ControllerConfig` per kind;
     :meth:`controller` picks one. The first is the default.
@@ -40,8 +47,17 @@ class Scenario:
     description: str = ""
 
     def __post_init__(self):
+        for key in ("name", "description"):
+            text = getattr(self, key)
+            if not isinstance(text, str):
+                raise ScenarioError(f"expected a string, got {text!r}", field=key)
+            if key == "name" and any(unicodedata.category(c)[0] == "C" for c in text):
+                raise ScenarioError(f"must be one line of printable text, got {text!r}", field=key)
         if self.muscles is None:
             object.__setattr__(self, "muscles", MuscleGeometry.paper(length1=self.arm.length[0]))
+        else:
+            # the paper's arrangement follows the link length, however the scenario was made
+            object.__setattr__(self, "muscles", self.muscles.for_length1(self.arm.length[0]))
         ctrls = tuple(self.controllers)
         if not ctrls:
             raise ScenarioError("a scenario needs at least one controller", field="controller")
@@ -52,6 +68,7 @@ class Scenario:
         for c in ctrls:
             c.delay_samples(self.sim.control_period)
         self.n_samples()
+
         for key in ("x0", "xd"):
             self.arm.check_reach(getattr(self.task, key), name=f"task.{key}")
 
@@ -75,6 +92,25 @@ class Scenario:
             field="controller",
         )
 
+    def check_run(self, controller: ControllerConfig) -> None:
+        """Refuse running this scenario with ``controller`` when the pair cannot mean anything.
+
+        Checked per run (not per scenario: a file may hold controllers its
+        run does not use): a controller with feedback whose delay is as long
+        as the run or longer would never see the arm move.
+
+        Raises
+        ------
+        ParameterError
+            Naming ``controller.delay``.
+        """
+        if controller.uses_feedback and controller.delay >= self.task.duration:
+            raise ParameterError(
+                f"{controller.delay:g} s is as long as the run or longer (task.duration = "
+                f"{self.task.duration:g} s): the {controller.kind} controller would never see the arm move",
+                field="controller.delay",
+            )
+
     def n_samples(self) -> int:
         """Number of control periods in the run (rows recorded = this + 1)."""
         return whole_periods("task.duration", self.task.duration, self.sim.control_period, allow_zero=False)
@@ -85,7 +121,9 @@ class Scenario:
         """The scenario as nested plain data, keyed as in a TOML file.
 
         ``muscles`` is left out when it is the paper's geometry for this arm,
-        so that a changed ``arm.length`` carries the paper muscles along.
+        and given as the paper's offsets when it was built from other
+        offsets, so that a changed ``arm.length`` carries the paper muscles
+        along (see :meth:`MuscleGeometry.for_length1`).
         """
 
         def plain(obj):
@@ -121,6 +159,8 @@ class Scenario:
         if self.muscles == MuscleGeometry.paper(length1=self.arm.length[0]):
             # omitted = the paper's geometry, which follows the link length L1
             del out["muscles"]
+        elif self.muscles.paper_offsets is not None:
+            out["muscles"] = self.muscles.offsets_table()
         return out
 
     def with_overrides(self, overrides: Mapping[str, Any], controller: str | None = None) -> Scenario:
@@ -149,6 +189,15 @@ class Scenario:
                 node = node[part]
                 if not isinstance(node, dict):
                     raise ScenarioError(f"{part!r} holds a value, not a table", field=f"override {key!r}")
+            table = parts[0] if len(parts) == 2 else "" if len(parts) == 1 else None
+            table = "controller" if parts[0] == "controllers" and len(parts) == 3 else table
+            allowed = (
+                TOP_KEYS
+                if table == ""
+                else set(TYPES.get(table, ())) | ({"sites"} if table == "muscles" else set())
+            )
+            if table is not None and parts[-1] not in allowed:
+                raise ScenarioError(f"unknown key {parts[-1]!r}", field=f"override {key!r}")
             node[parts[-1]] = value
         try:
             return Scenario(**scenario_fields(data))

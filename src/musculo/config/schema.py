@@ -1,26 +1,42 @@
 """The scenario file's schema: TOML tables to validated records.
 
 A scenario file (or the nested dict of :meth:`musculo.Scenario.to_dict`) has
-the top-level keys :data:`TOP_KEYS`; each table becomes one record. Every
-error names the key as the user wrote it (``controllers.proposed.gamma``,
-``muscles.sites[2].origin``). ``base = "NAME"`` is resolved before this
-layer, by :mod:`musculo.config.load`.
+the top-level keys :data:`TOP_KEYS`; each table becomes one record.
+:data:`TYPES` holds the expected type of every key (a number, a pair of
+numbers, a whole number, one of a few strings, ...), and
+:func:`check_document` checks a parsed file against it, as the user wrote it
+(before ``base =`` is resolved), before any value is used: a wrong type is
+refused naming the key as typed (``controller.gamma``,
+``muscles.sites[2].origin``), booleans are never numbers. The records then
+check ranges. ``base = "NAME"`` is resolved by :mod:`musculo.config.load`.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Mapping
-from dataclasses import fields
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from ..errors import MusculoError, ScenarioError
-from .controller import KINDS, ControllerConfig
-from .params import ArmParameters, Estimate, Muscle, MuscleGeometry
+from .checks import show
+from .controller import KINDS, SATURATIONS, ControllerConfig
+from .params import BODIES, ArmParameters, Estimate, Muscle, MuscleGeometry
 from .task import SimSettings, Task
 
-__all__ = ["PAPER_OFFSETS", "SECTIONS", "TOP_KEYS", "merge", "scenario_fields"]
+__all__ = [
+    "PAPER_OFFSETS",
+    "SECTIONS",
+    "TOP_KEYS",
+    "TYPES",
+    "Expect",
+    "check_document",
+    "merge",
+    "scenario_fields",
+]
 
 #: Tables holding one record each.
 SECTIONS = {
@@ -36,23 +52,165 @@ PAPER_OFFSETS = ("a", "b", "d", "h", "u", "s")
 _SITE_KEYS = ("name", "origin_body", "origin", "insertion_body", "insertion")
 
 
-def _build(cls, section: str, data: Any):
+def _number(v) -> bool:
+    """A real number a float can hold; never a boolean (TOML's ``true`` is not 1.0)."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+        return False
+    try:
+        float(v)
+    except OverflowError:  # an integer beyond the range of a float
+        return False
+    return True
+
+
+def _numbers(v, n: int) -> bool:
+    if isinstance(v, np.ndarray):
+        v = v.tolist() if v.ndim == 1 else None
+    return isinstance(v, (list, tuple)) and len(v) == n and all(map(_number, v))
+
+
+@dataclass(frozen=True)
+class Expect:
+    """The type a key's value must have: ``what`` names it in messages, ``test`` checks it."""
+
+    what: str
+    test: Callable[[Any], bool]
+
+    def check(self, field: str, value) -> None:
+        """Raise :class:`ScenarioError` naming ``field`` unless ``value`` is of this type."""
+        if not self.test(value):
+            raise ScenarioError(f"expected {self.what}, got {show(value)}", field=field)
+
+
+def _choice(options: tuple[str, ...]) -> Expect:
+    return Expect(
+        "one of " + ", ".join(repr(o) for o in options), lambda v: isinstance(v, str) and v in options
+    )
+
+
+NUMBER = Expect("a number", _number)
+#: ``alpha_max``: a number; inf (or None from Python) means no limit.
+OPTIONAL_NUMBER = Expect("a number (inf: no limit)", lambda v: v is None or _number(v))
+PAIR = Expect("two numbers", lambda v: _numbers(v, 2))
+WHOLE = Expect("a whole number", lambda v: _number(v) and math.isfinite(float(v)) and float(v).is_integer())
+STRING = Expect("a string", lambda v: isinstance(v, str))
+OFFSETS = Expect("a number or 4 numbers (m)", lambda v: _number(v) or _numbers(v, 4))
+
+#: The expected type of every key, table by table (``controller`` also stands
+#: for each ``[controllers.KIND]`` table; ``muscles.sites`` for each site).
+TYPES: dict[str, dict[str, Expect]] = {
+    "": {"name": STRING, "description": STRING, "base": STRING},
+    "task": {"x0": PAIR, "xd": PAIR, "duration": NUMBER},
+    "arm": {
+        "length": PAIR,
+        "mass": PAIR,
+        "com": PAIR,
+        "inertia": PAIR,
+        "viscosity": PAIR,
+        "gravity": NUMBER,
+    },
+    "estimate": {"mass": PAIR, "com": PAIR},
+    "sim": {"control_period": NUMBER, "substeps": WHOLE, "max_speed": NUMBER},
+    "controller": {
+        "kind": _choice(KINDS),
+        "gamma": NUMBER,
+        "kp": PAIR,
+        "kv": PAIR,
+        "ki": PAIR,
+        "delay": NUMBER,
+        "alpha_max": OPTIONAL_NUMBER,
+        "saturation": _choice(SATURATIONS),
+    },
+    "muscles": {key: OFFSETS for key in PAPER_OFFSETS},
+    "muscles.sites": {
+        "name": STRING,
+        "origin_body": _choice(BODIES),
+        "origin": PAIR,
+        "insertion_body": _choice(BODIES),
+        "insertion": PAIR,
+    },
+}
+
+
+def _table(value, field: str) -> Mapping:
+    if not isinstance(value, Mapping):
+        raise ScenarioError(f"expected a table, got {show(value)}", field=f"[{field}]")
+    return value
+
+
+def _check_table(data, where: str, types: Mapping[str, Expect], hint: str | None = None) -> None:
+    """Every key of the table ``where`` known and of its type; ``hint`` lists what is allowed."""
+    for key, value in _table(data, where).items():
+        if key not in types:
+            allowed = hint or f"allowed in [{where}]: {', '.join(types)}"
+            raise ScenarioError(f"unknown key '{where}.{key}'; {allowed}")
+        types[key].check(f"{where}.{key}", value)
+
+
+def check_document(data: Any) -> None:
+    """Check a parsed scenario file's structure and the type of every value, before any is used.
+
+    Keys are named as written: ``controller.gamma`` in a ``[controller]``
+    table, ``controllers.proposed.gamma`` in ``[controllers.proposed]``.
+    ``base`` may be present (a string); ranges are the records' to check.
+
+    Raises
+    ------
+    ScenarioError
+        For the first unknown key, table that is not a table, or value of the
+        wrong type, naming it.
+    """
     if not isinstance(data, Mapping):
-        raise ScenarioError(f"expected a table, got {type(data).__name__}", field=f"[{section}]")
-    allowed = [f.name for f in fields(cls)]
+        raise ScenarioError("expected a table at the top level", field="scenario")
     for key in data:
-        if key not in allowed:
+        if key not in TOP_KEYS:
             raise ScenarioError(
-                f"unknown key '{section}.{key}'; allowed in [{section}]: {', '.join(allowed)}",
-                field=None,
+                f"unknown key '{key}' at the top level; allowed: {', '.join(sorted(TOP_KEYS))}"
             )
+    for key, expect in TYPES[""].items():
+        if key in data:
+            expect.check(key, data[key])
+    if "controller" in data and "controllers" in data:
+        raise ScenarioError("give either [controller] or [controllers.KIND] tables, not both")
+    for key in SECTIONS:
+        if key in data:
+            _check_table(data[key], key, TYPES[key])
+    if "controller" in data:
+        _check_table(data["controller"], "controller", TYPES["controller"])
+    if "controllers" in data:
+        table = _table(data["controllers"], "controllers")
+        if not table:
+            raise ScenarioError("expected tables [controllers.KIND]", field="[controllers]")
+        for kind, ctrl in table.items():
+            if kind not in KINDS:
+                raise ScenarioError(f"unknown key 'controllers.{kind}'; controller kinds: {', '.join(KINDS)}")
+            _check_table(ctrl, f"controllers.{kind}", TYPES["controller"])
+    if "muscles" in data:
+        muscles = _table(data["muscles"], "muscles")
+        if "sites" in muscles:
+            if set(muscles) - {"sites"}:
+                raise ScenarioError(
+                    f"give either 'sites' or the paper offsets {PAPER_OFFSETS}, not both", field="[muscles]"
+                )
+            sites = muscles["sites"]
+            if not isinstance(sites, list):
+                raise ScenarioError(f"expected a list of tables, got {show(sites)}", field="muscles.sites")
+            for i, site in enumerate(sites):
+                where = f"muscles.sites[{i}]"
+                _check_table(site, where, TYPES["muscles.sites"], f"allowed: {', '.join(_SITE_KEYS)}")
+                missing = [k for k in _SITE_KEYS if k not in site and k != "name"]
+                if missing:
+                    raise ScenarioError(f"missing {', '.join(missing)}", field=where)
+        else:
+            hint = f"allowed in [muscles]: sites, or {', '.join(PAPER_OFFSETS)} (m)"
+            _check_table(muscles, "muscles", TYPES["muscles"], hint)
+
+
+def _build(cls, section: str, data: Mapping):
+    """The record of one table that :func:`check_document` has passed."""
     values = dict(data)
-    if cls is SimSettings and "substeps" in values and isinstance(values["substeps"], float):
-        if not values["substeps"].is_integer():
-            raise ScenarioError(
-                f"must be a whole number >= 1, got {values['substeps']!r}", field="sim.substeps"
-            )
-        values["substeps"] = int(values["substeps"])
+    if cls is SimSettings and "substeps" in values:
+        values["substeps"] = int(values["substeps"])  # a whole number, maybe written 2.0
     if cls is ControllerConfig and "alpha_max" in values and values["alpha_max"] is not None:
         if isinstance(values["alpha_max"], float) and math.isinf(values["alpha_max"]):
             values["alpha_max"] = None  # alpha_max = inf means no limit
@@ -66,20 +224,10 @@ def _build(cls, section: str, data: Any):
         raise
 
 
-def _sites(sites: Any) -> MuscleGeometry:
-    if not isinstance(sites, list):
-        raise ScenarioError("expected a list of tables", field="muscles.sites")
+def _sites(sites: list) -> MuscleGeometry:
     out = []
     for i, site in enumerate(sites):
         where = f"muscles.sites[{i}]"
-        if not isinstance(site, Mapping):
-            raise ScenarioError("expected a table", field=where)
-        for key in site:
-            if key not in _SITE_KEYS:
-                raise ScenarioError(f"unknown key '{where}.{key}'; allowed: {', '.join(_SITE_KEYS)}")
-        missing = [k for k in _SITE_KEYS if k not in site and k != "name"]
-        if missing:
-            raise ScenarioError(f"missing {', '.join(missing)}", field=where)
         try:
             out.append(
                 Muscle(
@@ -95,21 +243,9 @@ def _sites(sites: Any) -> MuscleGeometry:
     return MuscleGeometry(tuple(out))
 
 
-def _muscles(data: Any, arm: ArmParameters) -> MuscleGeometry:
-    if not isinstance(data, Mapping):
-        raise ScenarioError("expected a table", field="[muscles]")
-    keys = set(data)
-    if "sites" in keys:
-        if keys - {"sites"}:
-            raise ScenarioError(
-                f"give either 'sites' or the paper offsets {PAPER_OFFSETS}, not both", field="[muscles]"
-            )
+def _muscles(data: Mapping, arm: ArmParameters) -> MuscleGeometry:
+    if "sites" in data:
         return _sites(data["sites"])
-    for key in keys:
-        if key not in PAPER_OFFSETS:
-            raise ScenarioError(
-                f"unknown key 'muscles.{key}'; allowed in [muscles]: sites, or {', '.join(PAPER_OFFSETS)} (m)"
-            )
     return MuscleGeometry.paper(length1=arm.length[0], **dict(data))
 
 
@@ -118,15 +254,8 @@ def _controllers(data: Mapping) -> tuple[ControllerConfig, ...]:
         return (_build(ControllerConfig, "controller", data["controller"]),)
     if "controllers" not in data:
         return (ControllerConfig(),)
-    table = data["controllers"]
-    if not isinstance(table, Mapping) or not table:
-        raise ScenarioError("expected tables [controllers.KIND]", field="[controllers]")
     ctrls = []
-    for kind, ctrl in table.items():
-        if kind not in KINDS:
-            raise ScenarioError(f"unknown key 'controllers.{kind}'; controller kinds: {', '.join(KINDS)}")
-        if not isinstance(ctrl, Mapping):
-            raise ScenarioError("expected a table", field=f"[controllers.{kind}]")
+    for kind, ctrl in data["controllers"].items():
         if ctrl.get("kind", kind) != kind:
             raise ScenarioError(f"must be {kind!r}, got {ctrl['kind']!r}", field=f"controllers.{kind}.kind")
         ctrls.append(_build(ControllerConfig, f"controllers.{kind}", {**ctrl, "kind": kind}))
@@ -141,25 +270,13 @@ def scenario_fields(data: Mapping[str, Any], *, name: str | None = None) -> dict
     MusculoError
         Naming the first key that is unknown, of the wrong type or out of range.
     """
-    if not isinstance(data, Mapping):
-        raise ScenarioError("expected a table at the top level", field="scenario")
-    for key in data:
-        if key not in TOP_KEYS:
-            raise ScenarioError(
-                f"unknown key '{key}' at the top level; allowed: {', '.join(sorted(TOP_KEYS))}"
-            )
+    check_document(data)
     if "base" in data:
         raise ScenarioError("is resolved when a file is loaded (musculo.load_scenario)", field="base")
-    if "controller" in data and "controllers" in data:
-        raise ScenarioError("give either [controller] or [controllers.KIND] tables, not both")
     sections = {key: _build(cls, key, data.get(key, {})) for key, cls in SECTIONS.items()}
-    scenario_name = name or data.get("name", "custom")
-    description = data.get("description", "")
-    if not isinstance(scenario_name, str) or not isinstance(description, str):
-        raise ScenarioError("expected strings", field="name, description")
     return dict(
-        name=scenario_name,
-        description=description,
+        name=name or data.get("name", "custom"),
+        description=data.get("description", ""),
         controllers=_controllers(data),
         muscles=_muscles(data["muscles"], sections["arm"]) if "muscles" in data else None,
         **sections,

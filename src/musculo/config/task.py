@@ -5,9 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import ParameterError
-from .checks import pair, scalar
+from .checks import pair, scalar, show
 
-__all__ = ["SimSettings", "Task"]
+__all__ = ["MAX_SUBSTEPS", "SimSettings", "Task"]
+
+#: The most RK4 steps per control period (a bound on the work of one sample).
+MAX_SUBSTEPS = 10_000
 
 
 @dataclass(frozen=True)
@@ -43,7 +46,8 @@ class SimSettings:
     control_period : float
         Controller sample period Ts in s (zero-order hold between samples).
     substeps : int
-        RK4 steps of the plant per control period; dt = Ts / substeps.
+        RK4 steps of the plant per control period, 1 to :data:`MAX_SUBSTEPS`;
+        dt = Ts / substeps.
     max_speed : float
         A joint speed above this (rad/s) marks the run as diverged.
     """
@@ -58,6 +62,9 @@ class SimSettings:
             "control_period",
             scalar("sim.control_period", self.control_period, positive=True),
         )
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
-            raise ParameterError(f"must be a whole number >= 1, got {self.substeps!r}", field="sim.substeps")
+        n = self.substeps
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_SUBSTEPS:
+            raise ParameterError(
+                f"must be a whole number from 1 to {MAX_SUBSTEPS}, got {show(n)}", field="sim.substeps"
+            )
         object.__setattr__(self, "max_speed", scalar("sim.max_speed", self.max_speed, positive=True))

@@ -70,6 +70,17 @@ class ModelChecks:
                     field=self.label,
                 )
 
+    def _check_gravity(self, allow_horizontal: bool):
+        g = np.asarray(self.model.opt.gravity, dtype=float)
+        # the hinges turn about world z (checked before): gravity must lie in x-y
+        if abs(g[2]) > 1e-9 * max(float(np.linalg.norm(g)), 1e-300) and not allow_horizontal:
+            raise PlantError(
+                f"gravity {g.tolist()} m/s^2 is not in the plane of the hinges (x-y): its {g[2]:g} m/s^2 "
+                "along z does not act on the joints, so the arm would move as a (partly) horizontal arm; "
+                'set <option gravity="0 -9.81 0"/>, or allow it (allow_horizontal=True, --allow-horizontal)',
+                field=self.label,
+            )
+
     def _find_site(self, end_site: str) -> int:
         mj = self._mujoco
         m = self.model

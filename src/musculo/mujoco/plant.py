@@ -71,6 +71,8 @@ def simulate_mujoco(
     controller: ControllerConfig,
     model: str | Path | None = None,
     end_site: str | None = None,
+    *,
+    allow_horizontal: bool = False,
 ) -> Result:
     """Run the closed loop with MuJoCo as the plant (``simulate(..., plant="mujoco")``).
 
@@ -85,6 +87,9 @@ def simulate_mujoco(
         must reach ``x0`` and ``xd``); its ``estimate`` gives g_hat.
     end_site : str, optional
         The user model's end-point site; default ``"end_point"``.
+    allow_horizontal : bool
+        Run a user model whose gravity is not in the plane of its hinges
+        (refused by default: see :class:`UserModel`).
 
     Returns
     -------
@@ -106,7 +111,9 @@ def simulate_mujoco(
         plant = _ExportedArm(mujoco, scenario, dt)
         run = prepare(scenario, controller)
     else:
-        plant = UserModel(model, END_SITE if end_site is None else end_site, timestep=dt)
+        plant = UserModel(
+            model, END_SITE if end_site is None else end_site, timestep=dt, allow_horizontal=allow_horizontal
+        )
         run = prepare(
             scenario,
             controller,

@@ -17,7 +17,7 @@ import numpy as np
 from ..config.controller import ControllerConfig
 from ..errors import GeometryError, PlantError
 from ..physics.muscles import check_rank
-from ..sim.control import internal_force_feedforward
+from ..sim.control import check_feedforward, internal_force_feedforward
 from .checks import ModelChecks
 from .mjcf import END_SITE, prepare_model, require_mujoco
 
@@ -58,9 +58,20 @@ class UserModel(ModelChecks):
     timestep : float, optional
         When given, the model is integrated by RK4 at this step (s), as the
         closed loop needs; otherwise the file's options stay.
+    allow_horizontal : bool
+        A model whose gravity is not in the plane of its hinges (MuJoCo's
+        default ``0 0 -9.81`` with z hinges: a horizontal arm) is refused
+        unless this is True.
     """
 
-    def __init__(self, path: str | Path, end_site: str = END_SITE, timestep: float | None = None):
+    def __init__(
+        self,
+        path: str | Path,
+        end_site: str = END_SITE,
+        timestep: float | None = None,
+        *,
+        allow_horizontal: bool = False,
+    ):
         mujoco = require_mujoco()
         self._mujoco = mujoco
         path = Path(path)
@@ -70,7 +81,8 @@ class UserModel(ModelChecks):
         try:
             model = mujoco.MjModel.from_xml_path(str(path))
         except ValueError as exc:
-            raise PlantError(f"MuJoCo cannot load it: {exc}", field=self.label) from None
+            reason = " ".join(str(exc).split())  # MuJoCo's message spans lines: keep all of it, on one
+            raise PlantError(f"MuJoCo cannot load it: {reason}", field=self.label) from None
         self.model = model
         if timestep is not None:
             prepare_model(mujoco, model, timestep)
@@ -78,6 +90,7 @@ class UserModel(ModelChecks):
         self._aux = mujoco.MjData(model)
         mujoco.mj_kinematics(model, self._aux)
         self._check_axes()
+        self._check_gravity(allow_horizontal)
         self.site = self._find_site(end_site)
         self.end_site = end_site
         self.tendons, self.ctrl_per_newton = self._check_actuators()
@@ -202,4 +215,15 @@ class UserModel(ModelChecks):
         self.geometry(th_d, np.empty(2), np.empty((2, 2)), W)
         check_rank(W, th_d)
         g_hat = self.gravity_estimate(th_d, estimate.mass, estimate.com)
-        return internal_force_feedforward(W, g_hat, controller.gamma)
+        uf = internal_force_feedforward(W, g_hat, controller.gamma)
+        check_feedforward(uf, W, g_hat, controller, self.muscle_names, g_hold=self.gravity(th_d))
+        return uf
+
+    def gravity(self, theta) -> np.ndarray:
+        """The model's own gravity torque at ``theta`` (rad), N m (``qfrc_bias`` at rest)."""
+        mj = self._mujoco
+        data = mj.MjData(self.model)
+        data.qpos[:] = theta
+        data.qvel[:] = 0.0
+        mj.mj_forward(self.model, data)
+        return data.qfrc_bias.copy()

@@ -78,7 +78,7 @@ def _fmt(value, digits: int = 4) -> str:
 def _write_metrics(out: Path, results: Mapping[tuple[str, str], Result]) -> None:
     header = ["scenario", "controller", *METRIC_KEYS]
     with (out / "metrics.csv").open("w", newline="") as fh:
-        writer = csv.writer(fh)
+        writer = csv.writer(fh, lineterminator="\n")
         writer.writerow(header)
         for (name, kind), result in results.items():
             m = result.metrics()

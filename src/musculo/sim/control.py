@@ -15,18 +15,26 @@ Both plants (the compiled kernel and the MuJoCo loop) call these three.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
 from .._jit import jit
 from ..config.controller import ControllerConfig
 from ..config.params import ArmParameters, Estimate, MuscleGeometry
+from ..errors import GeometryError, ParameterError, SetupWarning
 from ..physics.dynamics import gravity_torque
 from ..physics.kinematics import inverse_kinematics
 from ..physics.muscles import _force_to_tension, check_rank, moment_arms
 from .record import CLIP, SCALE
 
-__all__ = ["feedforward_input", "internal_force_feedforward"]
+__all__ = [
+    "check_feedforward",
+    "feedforward_input",
+    "holding_tension",
+    "internal_force_feedforward",
+    "positive_internal_force",
+]
 
 
 def internal_force_feedforward(W_d: np.ndarray, g_hat: np.ndarray, gamma: float) -> np.ndarray:
@@ -65,7 +73,127 @@ def feedforward_input(
     W_d = moment_arms(arm, muscles, th_d)
     check_rank(W_d, th_d)
     g_hat = gravity_torque(arm, th_d, mass=estimate.mass, com=estimate.com)
-    return internal_force_feedforward(W_d, g_hat, controller.gamma)
+    uf = internal_force_feedforward(W_d, g_hat, controller.gamma)
+    check_feedforward(uf, W_d, g_hat, controller, muscles.names, g_hold=gravity_torque(arm, th_d))
+    return uf
+
+
+def positive_internal_force(W_d: np.ndarray) -> bool:
+    """True if the null space of ``W_d`` (2, n) holds an all-positive vector (an internal force).
+
+    Solved as a linear programme: maximise t subject to W k = 0,
+    k_j >= t, sum k = 1 (scipy's HiGHS); the arrangement can hold an internal
+    force exactly when t > 0.
+    """
+    from scipy.optimize import linprog
+
+    n = W_d.shape[1]
+    cost = np.zeros(n + 1)
+    cost[-1] = -1.0  # maximise t
+    a_eq = np.zeros((3, n + 1))
+    a_eq[:2, :n] = W_d
+    a_eq[2, :n] = 1.0
+    a_ub = np.hstack([-np.eye(n), np.ones((n, 1))])  # t - k_j <= 0
+    res = linprog(
+        cost, A_ub=a_ub, b_ub=np.zeros(n), A_eq=a_eq, b_eq=[0.0, 0.0, 1.0], bounds=[(0, None)] * (n + 1)
+    )
+    return bool(res.status == 0 and -res.fun > 1e-9)
+
+
+def holding_tension(W_d: np.ndarray, torque: np.ndarray) -> float:
+    """The smallest peak tension (N) of pull-only muscles whose joint torque W alpha is ``torque`` (N m).
+
+    min max_j alpha_j over alpha >= 0 with W alpha = torque: the torques of
+    tensions in [0, A] fill the zonogon A sum_j [0, w_j], whose edges are
+    normal to the columns w_j of W, so A* = max over those normals y of
+    (y . torque) / sum_j max(0, y . w_j). ``inf`` when no pull-only tensions
+    give ``torque``.
+    """
+    W = np.asarray(W_d, dtype=float)
+    tau = np.asarray(torque, dtype=float)
+    if not np.any(tau):
+        return 0.0
+    normals = np.vstack([np.stack([-W[1], W[0]], axis=1), np.stack([W[1], -W[0]], axis=1)])
+    support = np.maximum(normals @ W, 0.0).sum(axis=1)
+    push = normals @ tau
+    need = 0.0
+    scale = np.abs(normals).max(axis=1) * np.abs(tau).max() * 1e-12
+    for p, h, eps in zip(push, support, scale, strict=True):
+        if p > eps:
+            need = max(need, p / h if h > 0 else math.inf)
+    return need
+
+
+def check_feedforward(uf, W_d, g_hat, controller: ControllerConfig, names, *, g_hold=None) -> None:
+    """Refuse a u_f that asks a muscle to push; warn when alpha_max cannot hold the target.
+
+    Called once per run where u_f is computed (a few small array operations;
+    the linear programme of :func:`positive_internal_force` only on the way
+    to an error).
+
+    Parameters
+    ----------
+    uf : (n,) feed-forward tensions at x_d, N; ``W_d`` (2, n) moment arms there, m.
+    g_hat : (2,) the estimated gravity torque u_f compensates, N m.
+    controller : gives ``gamma`` and ``alpha_max``.
+    names : the muscles' names, for the message.
+    g_hold : (2,) the true gravity torque at x_d (N m), for the alpha_max
+        warning; default ``g_hat``.
+
+    Raises
+    ------
+    GeometryError
+        (field ``muscles``) when no all-positive internal force exists at x_d.
+    ParameterError
+        (field ``controller.gamma``) when u_f has a negative tension a larger
+        gamma would lift, or that only another arrangement can.
+
+    Warns
+    -----
+    SetupWarning
+        (field ``controller.alpha_max``) when alpha_max is below the peak
+        tension that holding x_d against gravity needs with pull-only muscles.
+    """
+    uf = np.asarray(uf, dtype=float)
+    tol = 1e-9 * max(1.0, float(np.abs(uf).max()))
+    if np.any(uf < -tol):
+        j = int(np.argmin(uf))
+        what = f"the feed-forward tension u_f of muscle {names[j]!r} at x_d is {uf[j]:.4g} N"
+        what += ", but muscles only pull"
+        if not positive_internal_force(W_d):
+            raise GeometryError(
+                f"{what}; and this arrangement cannot hold an internal force at all (no all-positive "
+                "tensions in the null space of W at x_d): another muscle arrangement is needed",
+                field="muscles",
+            )
+        n = len(uf)
+        W_pinv = W_d.T @ np.linalg.inv(W_d @ W_d.T)
+        p = (np.eye(n) - W_pinv @ W_d) @ np.ones(n)  # d u_f / d gamma
+        b = W_pinv @ np.asarray(g_hat, dtype=float)
+        low = uf < -tol
+        if np.all(p[low] > 1e-12):
+            gamma_min = float(np.max(-b[low] / p[low]))
+            raise ParameterError(
+                f"{what} (gamma = {controller.gamma:g} N); a gamma above {gamma_min:.4g} N would make "
+                "every u_f tension positive, or use another muscle arrangement",
+                field="controller.gamma",
+            )
+        raise ParameterError(
+            f"{what} (gamma = {controller.gamma:g} N); the internal force gamma (I - W+W) [1..1] does "
+            "not lift that muscle, so no gamma helps: use another muscle arrangement",
+            field="controller.gamma",
+        )
+    if controller.alpha_max is not None:
+        need = holding_tension(W_d, g_hat if g_hold is None else g_hold)
+        if controller.alpha_max < need:
+            warnings.warn(
+                SetupWarning(
+                    f"{controller.alpha_max:g} N is below the {need:.4g} N peak tension that holding x_d "
+                    "against gravity needs (pull-only muscles): the arm cannot stay at the target",
+                    field="controller.alpha_max",
+                ),
+                stacklevel=3,
+            )
 
 
 @jit

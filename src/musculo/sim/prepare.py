@@ -20,7 +20,7 @@ from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..physics.kinematics import end_point_record, inverse_kinematics
 from .control import feedforward_input
-from .record import RUN_DTYPE, STATUS_REASONS, Saturation, Status
+from .record import RUN_DTYPE, STATUS_REASONS, Saturation, Status, check_run_size
 from .result import Result
 
 __all__ = ["PreparedRun", "prepare", "resolve"]
@@ -146,6 +146,9 @@ def prepare(
     theta0 : (2,) array, optional
         Initial posture in rad; default the inverse kinematics of ``task.x0``.
     """
+    scenario.check_run(controller)
+    n_muscles = len(scenario.muscles) if uf is None else len(uf)
+    check_run_size(scenario.n_samples() + 1, n_muscles, controller.delay_samples(scenario.sim.control_period))
     if uf is None:
         uf = feedforward_input(
             scenario.arm, scenario.muscles, scenario.estimate, controller, scenario.task.xd

@@ -9,11 +9,72 @@
 
 from __future__ import annotations
 
+import os
 from enum import IntEnum
 
 import numpy as np
 
-__all__ = ["RUN_DTYPE", "STATUS_REASONS", "Saturation", "Status"]
+from ..errors import MusculoError, ParameterError
+
+__all__ = [
+    "MAX_RUN_BYTES",
+    "RUN_DTYPE",
+    "STATUS_REASONS",
+    "Saturation",
+    "Status",
+    "check_run_size",
+    "run_bytes",
+]
+
+
+def _limit() -> int:
+    text = os.environ.get("MUSCULO_MAX_RUN_BYTES", "")
+    try:
+        value = int(float(text)) if text.strip() else 2 * 1024**3
+    except ValueError:
+        raise MusculoError(
+            f"must be a number of bytes, got {text!r}", field="MUSCULO_MAX_RUN_BYTES"
+        ) from None
+    return value
+
+
+#: The most memory one run may allocate, in bytes: 2 GiB unless the environment
+#: variable ``MUSCULO_MAX_RUN_BYTES`` says otherwise. A run that would need more
+#: is refused before anything is allocated, with the size it would need.
+MAX_RUN_BYTES = _limit()
+
+
+def run_bytes(rows: int, n_muscles: int, delay_samples: int) -> int:
+    """What one run allocates, in bytes, at most, for ``rows`` samples of ``n_muscles`` muscles.
+
+    The record and the :class:`~musculo.Result` built from it (t, theta, dtheta,
+    x, dx, alpha, v: 10 + m columns; the MuJoCo plant records the same), the
+    table :meth:`~musculo.Result.save` writes from (as many again), and the
+    camera's delay line of D + 1 views of 4 + 2 m numbers; float64 each.
+    """
+    return 8 * (rows * 2 * (10 + n_muscles) + (delay_samples + 1) * (4 + 2 * n_muscles))
+
+
+def check_run_size(rows: int, n_muscles: int, delay_samples: int, limit: int | None = None) -> int:
+    """Raise :class:`~musculo.ParameterError` if a run would allocate more than ``limit`` bytes.
+
+    ``limit`` defaults to :data:`MAX_RUN_BYTES`. The error names
+    ``task.duration`` (or ``controller.delay`` when the delay line is the
+    larger part) and says how much the run would need. Returns the bytes.
+    """
+    limit = MAX_RUN_BYTES if limit is None else limit
+    need = run_bytes(rows, n_muscles, delay_samples)
+    if need > limit:
+        line = 8 * (delay_samples + 1) * (4 + 2 * n_muscles)
+        field = "controller.delay" if 2 * line > need else "task.duration"
+        raise ParameterError(
+            f"the run would need {need / 2**30:.3g} GiB ({rows} samples of {n_muscles} muscles, "
+            f"a delay of {delay_samples} samples), more than the limit of {limit / 2**30:.3g} GiB "
+            "(MUSCULO_MAX_RUN_BYTES); shorten task.duration or lengthen sim.control_period",
+            field=field,
+        )
+    return need
+
 
 #: The scalar settings of one closed-loop run (SI units; angles in rad).
 RUN_DTYPE = np.dtype(

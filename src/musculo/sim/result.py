@@ -120,11 +120,11 @@ class Result:
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
         with (out / "trajectory.csv").open("w", newline="") as fh:
-            writer = csv.writer(fh)
+            writer = csv.writer(fh, lineterminator="\n")  # not csv's default "\r\n"
             writer.writerow(trajectory_columns(self.alpha.shape[1]))
-            writer.writerows(self.table().tolist())
+            writer.writerows((self.table() + 0.0).tolist())  # + 0.0 turns -0.0 into 0.0
         meta = {
-            **self.metrics(),
+            **{k: v + 0.0 if isinstance(v, float) else v for k, v in self.metrics().items()},
             "reason": self.reason,
             "scenario": self.scenario.name,
             "controller": self.controller.kind,

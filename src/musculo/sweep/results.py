@@ -31,6 +31,8 @@ def cell(value) -> str:
         return str(value)
     if isinstance(value, (list, tuple, dict)):
         return json.dumps(value)
+    if isinstance(value, float):
+        return str(value + 0.0)  # -0.0 is written 0.0
     return str(value)
 
 
