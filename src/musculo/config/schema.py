@@ -171,7 +171,9 @@ def check_document(data: Any) -> None:
         if key in data:
             expect.check(key, data[key])
     if "controller" in data and "controllers" in data:
-        raise ScenarioError("give either [controller] or [controllers.KIND] tables, not both")
+        raise ScenarioError(
+            "give either [controller] or [controllers.KIND] tables, not both", field="[controller]"
+        )
     for key in SECTIONS:
         if key in data:
             _check_table(data[key], key, TYPES[key])
