@@ -328,3 +328,52 @@ def test_the_fuzz_reaches_every_outcome():
     if not OUTCOMES:
         pytest.skip("the fuzz test did not run in this session")
     assert OUTCOMES.get("ran", 0) > 0 and OUTCOMES.get("refused", 0) > 0, OUTCOMES
+
+
+# -- sweeps: random --grid options ---------------------------------------------------
+
+GRID_KEYS = [
+    "controller.delay", "controller.gamma", "controller.kp", "task.xd", "estimate.mass", "sim.substeps",
+    "muscles.a", "controller", "task", "x", "controller.gian", "controllers.proposed.ki", "name", "base",
+]  # fmt: skip
+grid_values = st.one_of(
+    st.text("0123456789.,:[]-e", max_size=14),
+    st.lists(st.one_of(finite, odd_numbers, st.booleans()), min_size=1, max_size=3).map(
+        lambda vs: ",".join(json.dumps(v) if isinstance(v, bool) else toml_value(v) for v in vs)
+    ),
+    st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(1e-9, 1)).map(lambda t: ":".join(map(str, t))),
+    st.sampled_from(["[1.5,1.0],[1.7,0.95]", "0:0.04:0.02", "[1,2],[3]", '"x"', "{}", "[]"]),
+)
+SWEEP_BASE = 'base = "swing-up"\n[task]\nduration = 0.05\n[controller]\ndelay = 0.01\n'
+
+
+@settings(max_examples=max(10, EXAMPLES // 4), deadline=timedelta(seconds=20), database=None)
+@given(st.lists(st.tuples(st.sampled_from(GRID_KEYS), grid_values), min_size=1, max_size=3))
+def test_random_grid_options_run_or_are_refused_naming_the_option(grids):
+    import musculo.sweep.grid as grid_module
+
+    limit = grid_module.MAX_RUNS
+    grid_module.MAX_RUNS = 20  # bounded in time: a larger grid is refused, which is tested too
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            toml = Path(tmp) / "base.toml"
+            toml.write_text(SWEEP_BASE)
+            out = Path(tmp) / "s.csv"
+            args = ["sweep", str(toml), "--out", str(out), "--quiet"]
+            for key, values in grids:
+                args += ["--grid", f"{key}={values}"]
+            stdout, stderr = io.StringIO(), io.StringIO()
+            with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+                status = main(args)
+            lines = stderr.getvalue().strip().splitlines()
+            assert all(line.startswith("musculo: ") for line in lines), stderr.getvalue()
+            if status == 2:
+                assert lines and NAMED.match(lines[-1]) or lines[-1].startswith("musculo: error: --grid"), (
+                    lines
+                )
+                assert not out.exists()
+            else:
+                assert status == 0, (status, lines)
+                assert "wrote" in stdout.getvalue() and out.exists()
+    finally:
+        grid_module.MAX_RUNS = limit

@@ -101,10 +101,18 @@ def test_booleans_are_never_numbers():
 
 def test_unknown_override_keys_name_the_key_as_given():
     base = musculo.load_scenario("swing-up")
-    with pytest.raises(ScenarioError, match=r"override 'controller\.gian': unknown key 'gian'"):
+    with pytest.raises(
+        ScenarioError, match=r"^controller\.gian: unknown key 'gian' in override 'controller\.gian'"
+    ):
         base.with_overrides({"controller.gian": 1.0})
-    with pytest.raises(ScenarioError, match=r"override 'task\.dur'"):
+    with pytest.raises(ScenarioError, match=r"^task\.dur: "):
         base.with_overrides({"task.dur": 1.0})
+    for table in ("controller", "task", "muscles"):
+        with pytest.raises(ScenarioError, match=f"^{table}: is a table, not a value"):
+            base.with_overrides({table: 1.0})
+    # a sweep names the run and the key once
+    with pytest.raises(ScenarioError, match=r"^overrides\[1\]\.x: unknown key 'x'"):
+        musculo.simulate_many(base, [{}, {"x": 1}])
 
 
 def test_huge_numbers_are_refused_not_overflowed(tmp_path):

@@ -174,6 +174,11 @@ class Scenario:
         kind = self.controller(controller).kind
         for key, value in overrides.items():
             parts = str(key).split(".")
+            if len(parts) == 1 and parts[0] in TOP_KEYS - {"name", "description", "base"}:
+                raise ScenarioError(
+                    "is a table, not a value: override one of its keys (e.g. 'controller.gamma')",
+                    field=str(key),
+                )
             if parts[0] == "controller":
                 parts = ["controllers", kind, *parts[1:]]
             node = data
@@ -184,11 +189,13 @@ class Scenario:
                         depth == 1 and parts[0] == "controllers" and part in KINDS
                     )
                     if not creatable:
-                        raise ScenarioError(f"unknown key {part!r}", field=f"override {key!r}")
+                        raise ScenarioError(f"unknown key {part!r} in override {key!r}", field=str(key))
                     node[part] = {}
                 node = node[part]
                 if not isinstance(node, dict):
-                    raise ScenarioError(f"{part!r} holds a value, not a table", field=f"override {key!r}")
+                    raise ScenarioError(
+                        f"{part!r} holds a value, not a table (override {key!r})", field=str(key)
+                    )
             table = parts[0] if len(parts) == 2 else "" if len(parts) == 1 else None
             table = "controller" if parts[0] == "controllers" and len(parts) == 3 else table
             allowed = (
@@ -197,7 +204,7 @@ class Scenario:
                 else set(TYPES.get(table, ())) | ({"sites"} if table == "muscles" else set())
             )
             if table is not None and parts[-1] not in allowed:
-                raise ScenarioError(f"unknown key {parts[-1]!r}", field=f"override {key!r}")
+                raise ScenarioError(f"unknown key {parts[-1]!r} in override {key!r}", field=str(key))
             node[parts[-1]] = value
         try:
             return Scenario(**scenario_fields(data))
