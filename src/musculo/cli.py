@@ -323,17 +323,19 @@ def _add_animate(sub) -> None:
 
 def _cmd_animate(args: argparse.Namespace) -> int:
     from .config.load import load_scenario
-    from .figures.animation import animate
+    from .figures.animation import animate, check_output
     from .run import simulate
 
     scenario = load_scenario(args.scenario)
+    out = args.output if args.output is not None else Path("out") / f"{scenario.name}.gif"
+    # before anything is simulated or drawn: a named file's folder must exist
+    check_output(out, create=args.output is None)
     kinds = (
         args.controller
         or [k for k in ("proposed", "feedforward") if k in scenario.controller_kinds]
         or [scenario.controller().kind]
     )
     results = [simulate(scenario, scenario.controller(k).kind) for k in kinds]
-    out = args.output if args.output is not None else Path("out") / f"{scenario.name}.gif"
 
     def progress(done: int, total: int) -> None:
         if done == total or done % 50 == 0:

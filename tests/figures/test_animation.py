@@ -47,3 +47,84 @@ def test_cli_animate(tmp_path, capsys):
     assert Image.open(out).n_frames == 3
     assert main(["animate", str(toml), "-o", str(tmp_path / "x.txt")]) == 2
     assert "path" in capsys.readouterr().err
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """Records every full figure draw and the data of the moving path and camera arm."""
+    from matplotlib.figure import Figure
+
+    log = {"full": 0, "path": [], "camera": []}
+    draw, draw_artist = Figure.draw, Figure.draw_artist
+
+    def counting_draw(self, renderer):
+        log["full"] += 1
+        return draw(self, renderer)
+
+    def recording_draw_artist(self, a):
+        if a.get_gid() in ("path", "camera"):
+            log[a.get_gid()].append(np.column_stack(a.get_data()).copy())
+        return draw_artist(self, a)
+
+    monkeypatch.setattr(Figure, "draw", counting_draw)
+    monkeypatch.setattr(Figure, "draw_artist", recording_draw_artist)
+    return log
+
+
+def test_frames_are_drawn_without_a_full_redraw_each(runs, tmp_path, drawn):
+    path = animate(runs, tmp_path / "a.gif", fps=10, speed=1.0)
+    assert Image.open(path).n_frames == 11
+    assert drawn["full"] == 1  # the layout and the still parts, once
+
+
+def test_path_goes_through_every_sample_at_speed_2(runs, tmp_path, drawn):
+    animate(runs[:1], tmp_path / "a.gif", fps=2, speed=2.0)  # frames at t = 0, 1 s only
+    last = drawn["path"][-1]
+    np.testing.assert_array_equal(last, runs[0].x)  # not the two frame samples: no kinks
+
+
+def test_faded_arm_is_the_delayed_camera_sample(runs, tmp_path, drawn):
+    r = runs[0]
+    animate(runs, tmp_path / "a.gif", fps=5, speed=1.0)
+    lag = r.controller.delay_samples(r.scenario.sim.control_period)
+    assert lag == 300
+    camera = drawn["camera"]  # the proposed controller's only: feed-forward alone sees nothing
+    assert len(camera) == 6
+    for frame, arm in enumerate(camera):
+        i = np.searchsorted(r.t, 0.2 * frame - 1e-12)
+        np.testing.assert_allclose(arm[-1], r.x[max(i - lag, 0)], atol=1e-12)
+    # before t = T the camera still shows the arm at rest at x0
+    np.testing.assert_allclose(camera[1][-1], r.scenario.task.x0, atol=1e-9)
+    assert np.linalg.norm(camera[-1][-1] - r.x[-1]) > 0.01  # it lags behind the arm
+
+
+@pytest.mark.parametrize("where", ["file", "folder"])
+def test_output_path_is_checked_before_rendering(runs, tmp_path, monkeypatch, where):
+    from musculo.figures import animation
+
+    def no_render(*args, **kwargs):
+        raise AssertionError("rendered before checking the output path")
+
+    monkeypatch.setattr(animation, "_render", no_render)
+    (tmp_path / "plain").write_text("x")
+    (tmp_path / "d.gif").mkdir()
+    bad = tmp_path / "plain" / "a.gif" if where == "file" else tmp_path / "d.gif"
+    with pytest.raises(musculo.ParameterError, match="path"):
+        animate(runs, bad)
+
+
+def test_cli_animate_checks_the_folder_before_simulating(tmp_path, monkeypatch, capsys):
+    import musculo.run
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("simulated before checking the output path")
+
+    monkeypatch.setattr(musculo.run, "simulate", no_simulation)
+    assert main(["animate", "swing-up", "-o", str(tmp_path / "missing" / "a.gif")]) == 2
+    err = capsys.readouterr().err
+    assert "missing" in err and "does not exist" in err
+
+
+def test_animation_leaves_no_temporary(runs, tmp_path):
+    animate(runs, tmp_path / "a.gif", fps=2)
+    assert [p.name for p in tmp_path.iterdir()] == ["a.gif"]
