@@ -44,3 +44,47 @@ def test_a_locked_file_is_refused_to_a_second_process(tmp_path):
     assert other.returncode == 2 and "in use" in other.stdout
     free = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert free.returncode == 0
+
+
+def test_leftovers_are_the_temporaries_of_a_killed_write_only(tmp_path):
+    from musculo.files import leftovers, remove_leftovers
+
+    write_text(tmp_path / "fig.png", "whole")
+    write_text(tmp_path / ".hidden", "mine")
+    cm = replacing(tmp_path / "fig.png")
+    tmp = cm.__enter__()  # as a process killed inside the block leaves it
+    tmp.write_text("half")
+    assert leftovers(tmp_path) == [tmp]
+    assert tmp.name.startswith(".fig.png.") and ".tmp" in tmp.name
+    assert remove_leftovers(tmp_path) == [tmp]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".hidden", "fig.png"]
+
+
+def test_every_output_goes_through_replacing(tmp_path, monkeypatch):
+    """Result.save, --plot, figures, the MJCF export and sweep plots: each file renamed into place."""
+    import os
+
+    import musculo
+    from musculo import files
+    from musculo.figures.plots import plot_results
+    from musculo.figures.sweep import plot_sweep
+    from musculo.mujoco.mjcf import export_mjcf
+
+    placed = []
+    real = os.replace
+
+    def recording(src, dst):
+        placed.append(os.path.abspath(dst))
+        return real(src, dst)
+
+    monkeypatch.setattr(files.os, "replace", recording)
+    sc = musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.2}, "proposed")
+    result = musculo.simulate(sc, "proposed")
+    result.save(tmp_path / "run")
+    plot_results([result], path=tmp_path / "run" / "trajectory.png")
+    export_mjcf(sc, tmp_path / "arm.xml")
+    rows = [{"a": a, "final_error_m": 0.01 * (a + 1), "diverged": False} for a in range(3)]
+    plot_sweep(rows, ["a"], path=tmp_path / "sweep.png")
+    written = sorted(str(p) for p in tmp_path.rglob("*") if p.is_file())
+    assert len(written) == 5
+    assert written == sorted(placed)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -24,7 +25,10 @@ from pathlib import Path
 
 from .errors import ResultsFileError
 
-__all__ = ["locked", "replacing", "write_bytes", "write_text"]
+__all__ = ["leftovers", "locked", "remove_leftovers", "replacing", "write_bytes", "write_text"]
+
+#: Names :func:`replacing` gives its temporaries: ``.<name>.<8 random>.tmp<suffix>``.
+_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}\.tmp(\.[^.]*)?$")
 
 
 @contextmanager
@@ -48,6 +52,26 @@ def replacing(path: str | Path) -> Iterator[Path]:
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
+
+
+def leftovers(folder: str | Path) -> list[Path]:
+    """Temporaries of :func:`replacing` in ``folder``: what a process killed mid-write leaves.
+
+    They are hidden (their names start with ``.``) and carry ``.tmp`` before the
+    suffix, so they never pass for an output; nothing reads them.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    return sorted(p for p in folder.iterdir() if p.is_file() and _TEMPORARY.match(p.name))
+
+
+def remove_leftovers(folder: str | Path) -> list[Path]:
+    """Delete :func:`leftovers` of ``folder`` (call it only where no other process writes); return them."""
+    gone = leftovers(folder)
+    for p in gone:
+        p.unlink(missing_ok=True)
+    return gone
 
 
 def write_bytes(path: str | Path, data: bytes) -> Path:

@@ -27,6 +27,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
+from ..files import replacing
+
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
 
@@ -40,6 +42,7 @@ __all__ = [
     "plot_tension",
     "plot_path",
     "result_label",
+    "save_figure",
 ]
 
 #: What :func:`plot_results` can draw.
@@ -255,11 +258,26 @@ def _draw_path(ax: Axes, results, styles, *, zoom: bool = True) -> None:
         _zoom(ax, results, styles, half)
 
 
+def save_figure(fig: Figure, path: str | Path, **kwargs) -> Path:
+    """Save ``fig`` to ``path`` whole or not at all (:func:`musculo.files.replacing`).
+
+    The format comes from ``path``'s suffix (PNG, PDF, SVG), given to
+    ``savefig`` explicitly rather than read from the temporary's name; the
+    folder is created. Other keyword arguments go to ``savefig``.
+    """
+    out = Path(path)
+    fmt = out.suffix.lstrip(".").lower()
+    if not fmt:
+        raise ValueError(f"path: needs a suffix naming the format (.png, .pdf, .svg), got {str(out)!r}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with replacing(out) as tmp:
+        fig.savefig(tmp, format=fmt, **kwargs)
+    return out
+
+
 def _save(fig: Figure, path: str | Path | None) -> Figure:
     if path is not None:
-        out = Path(path)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out)
+        save_figure(fig, path)
     return fig
 
 

@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 
 from ..errors import ScenarioError
 from ..sweep.results import read_results
+from .plots import save_figure
 
 __all__ = ["plot_sweep"]
 
@@ -105,7 +106,7 @@ def plot_sweep(
     if title:
         ax.set_title(title)
     if path is not None:
-        fig.savefig(path, dpi=120)
+        save_figure(fig, path, dpi=120)
     return fig
 
 

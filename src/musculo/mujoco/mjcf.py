@@ -24,6 +24,7 @@ from pathlib import Path
 
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
+from ..files import write_text
 
 __all__ = ["END_SITE", "JOINTS", "export_mjcf", "prepare_model", "require_mujoco", "site_names"]
 
@@ -159,7 +160,7 @@ def export_mjcf(scenario: Scenario | str, path: str | Path | None = None) -> str
     text = "<!-- exported by musculo; actuator ctrl = -(muscle tension in N) -->\n"
     text += ET.tostring(root, encoding="unicode") + "\n"
     if path is not None:
-        Path(path).write_text(text)
+        write_text(path, text)
     return text
 
 

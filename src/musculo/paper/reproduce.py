@@ -18,6 +18,7 @@ The command line's ``musculo reproduce`` calls this function.
 from __future__ import annotations
 
 import csv
+import io
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -26,6 +27,7 @@ from pathlib import Path
 from ..config.load import load_scenario
 from ..config.registry import PAPER_CONTROLLERS, PAPER_SCENARIOS
 from ..figures.plots import plot_path, plot_position, plot_tension, plot_velocity
+from ..files import remove_leftovers, write_text
 from ..run import simulate
 from ..sim.metrics import METRIC_KEYS
 from ..sim.result import Result
@@ -77,13 +79,14 @@ def _fmt(value, digits: int = 4) -> str:
 
 def _write_metrics(out: Path, results: Mapping[tuple[str, str], Result]) -> None:
     header = ["scenario", "controller", *METRIC_KEYS]
-    with (out / "metrics.csv").open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        for (name, kind), result in results.items():
-            m = result.metrics()
-            writer.writerow([name, kind, *("" if m[k] is None else m[k] for k in METRIC_KEYS)])
-    (out / "metrics.md").write_text(_metrics_table(results) + "\n")
+    buf = io.StringIO(newline="")
+    writer = csv.writer(buf)
+    writer.writerow(header)
+    for (name, kind), result in results.items():
+        m = result.metrics()
+        writer.writerow([name, kind, *("" if m[k] is None else m[k] for k in METRIC_KEYS)])
+    write_text(out / "metrics.csv", buf.getvalue())
+    write_text(out / "metrics.md", _metrics_table(results) + "\n")
 
 
 def _metrics_table(results: Mapping[tuple[str, str], Result]) -> str:
@@ -167,7 +170,7 @@ def _report(
             lines += [f"![Fig. {figure_number(name, kind)}: {name}, {what}]({figures[name, kind]})", ""]
     lines += list(extra)
     path = out / "report.md"
-    path.write_text("\n".join(lines))
+    write_text(path, "\n".join(lines))
     return path
 
 
@@ -180,7 +183,9 @@ def reproduce(
     Parameters
     ----------
     out_dir : str or Path
-        Directory to write into (created; files in it are overwritten).
+        Directory to write into (created; files in it are replaced, each
+        whole, so a killed reproduction leaves old or new files, never half
+        of one; its hidden temporaries are removed by the next run).
     progress : callable
         Receives one line per run and per figure, with the elapsed time in s.
 
@@ -191,6 +196,9 @@ def reproduce(
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    # the hidden temporaries of a reproduction killed mid-write (never read)
+    for folder in (out, *(out / "runs").glob("*/")):
+        remove_leftovers(folder)
     start = time.perf_counter()
 
     def say(message: str) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,6 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..files import write_text
 from .metrics import N_METRICS, _metrics, metrics_dict
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -119,10 +121,11 @@ class Result:
         """Write ``trajectory.csv`` and ``metrics.json`` into ``directory`` (created)."""
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
-        with (out / "trajectory.csv").open("w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(trajectory_columns(self.alpha.shape[1]))
-            writer.writerows(self.table().tolist())
+        buf = io.StringIO(newline="")
+        writer = csv.writer(buf)
+        writer.writerow(trajectory_columns(self.alpha.shape[1]))
+        writer.writerows(self.table().tolist())
+        write_text(out / "trajectory.csv", buf.getvalue())
         meta = {
             **self.metrics(),
             "reason": self.reason,
@@ -130,7 +133,7 @@ class Result:
             "controller": self.controller.kind,
             "plant": self.plant,
         }
-        (out / "metrics.json").write_text(json.dumps(meta, indent=2) + "\n")
+        write_text(out / "metrics.json", json.dumps(meta, indent=2) + "\n")
         return out
 
     def summary(self) -> str:

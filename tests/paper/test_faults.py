@@ -1,0 +1,71 @@
+"""A reproduction killed at any moment leaves only whole files, and running it again completes."""
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from musculo.config import PAPER_SCENARIOS
+from musculo.paper.reproduce import runs_to_make
+
+SRC = Path(__file__).resolve().parents[2] / "src"
+#: Kills per test, and the window (s after start) their moments are drawn from.
+KILLS = 4
+WINDOW = (1.0, 6.0)
+
+
+def _env():
+    return {**os.environ, "PYTHONPATH": str(SRC), "MPLBACKEND": "Agg"}
+
+
+def _kill_at(command, moment, cwd):
+    proc = subprocess.Popen(
+        command, cwd=cwd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    try:
+        proc.wait(timeout=moment)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        return True
+    return False  # it had finished already
+
+
+def test_reproduce_killed_at_random_moments_leaves_whole_files(tmp_path, check_whole):
+    out = tmp_path / "repro"
+    command = [sys.executable, "-m", "musculo", "reproduce", "--out", str(out)]
+    rng = random.Random(9)
+    for _ in range(KILLS):
+        _kill_at(command, rng.uniform(*WINDOW), tmp_path)
+        if out.exists():
+            check_whole(out)
+    done = subprocess.run(command, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    files = check_whole(out)
+    assert "tmp" not in files  # the rerun removed what the kills left
+    names = {p.name for p in files["png"]}
+    assert names == {f"fig{n:02d}.png" for n in range(3, 3 + 4 * len(PAPER_SCENARIOS))}
+    assert len(files["json"]) == len(files["csv"]) - 1 == len(runs_to_make())
+    metrics = next(p for p in files["csv"] if p.name == "metrics.csv")
+    assert len(metrics.read_text().splitlines()) == 1 + len(runs_to_make())
+    assert {p.name for p in files["md"]} == {"metrics.md", "report.md"}
+
+
+def test_a_killed_write_leaves_the_previous_file(tmp_path):
+    """The same at the scale of one file: a writer killed inside ``replacing`` changes nothing."""
+    path = tmp_path / "fig.png"
+    path.write_bytes(b"old")
+    code = (
+        "import os, signal\n"
+        "from musculo.files import replacing\n"
+        f"with replacing({str(path)!r}) as tmp:\n"
+        "    tmp.write_bytes(b'half')\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", code], env=_env())
+    assert proc.returncode == -signal.SIGKILL and time.perf_counter() - start < 30
+    assert path.read_bytes() == b"old"
