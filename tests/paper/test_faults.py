@@ -38,10 +38,12 @@ def test_reproduce_killed_at_random_moments_leaves_whole_files(tmp_path, check_w
     out = tmp_path / "repro"
     command = [sys.executable, "-m", "musculo", "reproduce", "--out", str(out)]
     rng = random.Random(9)
+    killed = 0
     for _ in range(KILLS):
-        _kill_at(command, rng.uniform(*WINDOW), tmp_path)
+        killed += _kill_at(command, rng.uniform(*WINDOW), tmp_path)
         if out.exists():
             check_whole(out)
+    assert killed >= 2  # the moments fell inside the runs, not after them
     done = subprocess.run(command, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     files = check_whole(out)

@@ -19,6 +19,7 @@ from typing import Any
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..errors import PlantError, ResultsFileError, ScenarioError
+from ..files import locked
 from ..sim.batch import ROW_KEYS, prepare_runs, run_prepared
 from .grid import Grid, expand_grid, study
 from .progress import StderrProgress
@@ -95,8 +96,12 @@ def run_sweep(
     Raises
     ------
     ScenarioError
-        Before anything runs: a bad override (naming its index and key), a
-        results file from another sweep, bad arguments.
+        Before anything runs: a bad override (naming its index and key), bad
+        arguments.
+    ResultsFileError
+        Before anything runs: the results file is in use by another sweep
+        (its lock, ``out`` + ``.lock``, is held), holds rows of another sweep,
+        or holds a run twice.
     """
     base = load_scenario(scenario)
     kind = base.controller(controller).kind
@@ -116,11 +121,24 @@ def run_sweep(
     path = Path(out)
     if path.parent != Path(""):
         path.parent.mkdir(parents=True, exist_ok=True)
+    # one sweep at a time per results file: a second process is refused at once
+    with locked(path, field="out"):
+        rows = _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers)
+    rows.sort(key=lambda r: r["index"])
+    return rows
+
+
+def _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers) -> list[dict]:
     table = ResultsFile(path, (*HEAD_KEYS, *g.columns, *ROW_KEYS))
     descr = [_describe(base.name, kind, g, i) for i in range(len(g))]
     have = set()
     for row in table.existing():
         i = _check_row(row, descr, table, path)
+        if i in have:
+            raise ResultsFileError(
+                f"{path} holds run {i} twice (written by two sweeps at once?); give a new file or delete it",
+                field="out",
+            )
         have.add(i)
     todo = [i for i in range(len(g)) if i not in have]
     chunks = [todo[s : s + chunk] for s in range(0, len(todo), chunk)]
@@ -136,9 +154,7 @@ def run_sweep(
         done += len(idx)
         if report is not None:
             report(done, total)
-    rows = read_results(path)
-    rows.sort(key=lambda r: r["index"])
-    return rows
+    return read_results(path)
 
 
 def _describe(scenario_name: str, kind: str, g: Grid, i: int) -> dict:

@@ -1,0 +1,131 @@
+"""Sweeps under faults: killed at random moments, two at once, a file holding a run twice."""
+
+import csv
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import musculo
+from musculo.cli import main
+from musculo.files import locked
+from musculo.sweep import read_results, run_sweep
+
+SRC = Path(__file__).resolve().parents[2] / "src"
+GRID = [
+    "--grid",
+    "controller.delay=0.1:0.4:0.1",
+    "--grid",
+    "estimate.mass=" + ",".join(f"[{m},0.95]" for m in (1.2, 1.4, 1.678, 1.9, 2.1)),
+]
+N_RUNS = 20
+KILLS = 4
+#: Kill moments, as fractions of the time an uninterrupted sweep takes on this machine.
+WINDOW = (0.3, 0.75)
+
+
+def _env():
+    return {**os.environ, "PYTHONPATH": str(SRC), "MPLBACKEND": "Agg"}
+
+
+def _sweep(out, *extra):
+    return [sys.executable, "-m", "musculo", "sweep", "swing-up", *GRID, "--out", str(out), "--quiet", *extra]
+
+
+def _check_results_file(path):
+    """Complete lines are as wide as the header; only the last may be cut short (recovered on resume)."""
+    raw = path.read_bytes()
+    lines = raw.decode("utf-8").split("\n")
+    complete, partial = lines[:-1], lines[-1]
+    rows = list(csv.reader(complete))
+    assert rows and all(len(r) == len(rows[0]) for r in rows)
+    indices = [int(r[0]) for r in rows[1:]]
+    assert len(set(indices)) == len(indices)
+    return partial
+
+
+def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_path, check_whole):
+    # the uninterrupted sweep first: the reference file, and how long a sweep takes here
+    whole = tmp_path / "whole.csv"
+    start = time.perf_counter()
+    assert subprocess.run(_sweep(whole), env=_env(), capture_output=True).returncode == 0
+    took = time.perf_counter() - start
+    out = tmp_path / "killed" / "s.csv"
+    out.parent.mkdir()
+    rng = random.Random(5)
+    killed = 0
+    for _ in range(KILLS):
+        proc = subprocess.Popen(
+            _sweep(out, "--chunk", "2", "--plot"),
+            env=_env(),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        try:
+            proc.wait(timeout=took * rng.uniform(*WINDOW))
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
+            killed += 1
+        if out.exists():
+            _check_results_file(out)
+        png = out.with_suffix(".png")
+        if png.exists():
+            check_whole(png.parent)
+    assert killed >= 1  # a moment fell inside a run, not after it
+    done = subprocess.run(_sweep(out, "--chunk", "2", "--plot"), env=_env(), capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert _check_results_file(out) == ""
+    files = check_whole(out.parent)
+    assert "tmp" not in files or all(p.suffix == ".png" for p in files["tmp"])
+    rows = read_results(out)
+    assert sorted(r["index"] for r in rows) == list(range(N_RUNS))
+    # the same rows as the sweep nobody interrupted
+    assert sorted(rows, key=lambda r: r["index"]) == read_results(whole)
+
+
+def test_two_sweeps_on_one_file_run_each_point_once(tmp_path):
+    out = tmp_path / "s.csv"
+    procs = [
+        subprocess.Popen(
+            _sweep(out, "--chunk", "1"), env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        for _ in range(2)
+    ]
+    results = [(p.wait(timeout=120), p.stderr.read()) for p in procs]
+    for p in procs:
+        p.stdout.close()
+        p.stderr.close()
+    codes = sorted(code for code, _ in results)
+    assert codes in ([0, 0], [0, 2])
+    for code, err in results:
+        if code == 2:
+            assert "in use" in err and str(out) in err and len(err.strip().splitlines()) == 1
+    rows = read_results(out)
+    assert sorted(r["index"] for r in rows) == list(range(N_RUNS))
+
+
+def test_a_sweep_on_a_file_in_use_exits_2_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    with locked(out):
+        assert main(_sweep(out)[3:]) == 2
+    err = capsys.readouterr().err
+    assert "in use" in err and "out" in err
+    assert not out.exists()
+
+
+def test_resume_refuses_a_file_that_holds_a_run_twice(tmp_path):
+    base = musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.3}, controller="proposed")
+    grid = {"controller.delay": [0.0, 0.1, 0.2]}
+    path = tmp_path / "s.csv"
+    run_sweep(base, grid, out=path, progress=False)
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(lines[:3]) + lines[2])  # header, run 0, run 1, run 1 again
+    with pytest.raises(musculo.ResultsFileError, match=r"s\.csv holds run 1 twice") as err:
+        run_sweep(base, grid, out=path, progress=False)
+    assert err.value.field == "out"
