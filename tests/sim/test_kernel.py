@@ -225,3 +225,37 @@ def test_numba_cache_is_dropped_when_any_compiled_source_changes(tmp_path):
     assert not _drop_stale_cache(tmp_path) and entry.exists()
     muscles.write_text("from .._jit import jit\nA = 2\n")  # another folder than the kernel's
     assert _drop_stale_cache(tmp_path) and not entry.exists()
+
+
+@pytest.mark.parametrize("kind, at_rest", [("proposed", True), ("feedforward", True), ("feedback", False)])
+def test_end_speed_and_at_rest_by_definition(paper_runs, kind, at_rest):
+    """Mean end-point speed over the last second; an arm still swinging has no own end to settle to."""
+    from musculo.sim.metrics import REST_SPEED_M_S
+
+    r = paper_runs["swing-up", kind]
+    m = r.metrics()
+    last = r.t >= r.t[-1] - 1.0 - 1e-9
+    speed = np.linalg.norm(r.dx[last], axis=1).mean()
+    assert m["end_speed_m_s"] == pytest.approx(speed, rel=1e-12)
+    assert m["at_rest"] is at_rest
+    assert bool(speed <= REST_SPEED_M_S) is at_rest
+    if at_rest:
+        assert m["settling_time_own_s"] is not None
+    else:
+        assert speed > 0.1  # delayed feedback alone: still swinging
+        assert m["settling_time_own_s"] is None
+        assert "NOT AT REST" in r.summary()
+
+
+def test_batch_rows_carry_end_speed_and_at_rest(paper_runs):
+    rows = musculo.simulate_many("swing-up", [{}], "feedback")
+    ref = paper_runs["swing-up", "feedback"].metrics()
+    assert rows[0]["end_speed_m_s"] == ref["end_speed_m_s"] and rows[0]["at_rest"] is False
+
+
+def test_a_diverged_run_has_no_end_speed():
+    r = musculo.simulate(
+        musculo.load_scenario("swing-up").with_overrides({"sim.max_speed": 1.0}, "proposed"), "proposed"
+    )
+    assert r.diverged
+    assert r.metrics()["end_speed_m_s"] is None and r.metrics()["at_rest"] is None

@@ -29,7 +29,7 @@ from ..config.registry import PAPER_CONTROLLERS, PAPER_SCENARIOS
 from ..figures.plots import plot_path, plot_position, plot_tension, plot_velocity
 from ..files import remove_leftovers, write_text
 from ..run import simulate
-from ..sim.metrics import METRIC_KEYS
+from ..sim.metrics import METRIC_KEYS, REST_SPEED_M_S
 from ..sim.result import Result
 from ..version import __version__
 from . import claims
@@ -89,12 +89,26 @@ def _write_metrics(out: Path, results: Mapping[tuple[str, str], Result]) -> None
     write_text(out / "metrics.md", _metrics_table(results) + "\n")
 
 
+#: Metrics of the end point that describe a resting arm: marked for a run still moving.
+_AT_END = ("final_error_m", "steady_state_error_m")
+
+
+def _cell(m: Mapping, key: str) -> str:
+    """One metric as shown in metrics.md and report.md; a run still moving is marked as such."""
+    if m.get("at_rest") is False:
+        if key == "settling_time_own_s":
+            return "not at rest"
+        if key in _AT_END:
+            return f"{_fmt(m[key])} (moving)"
+    return _fmt(m[key])
+
+
 def _metrics_table(results: Mapping[tuple[str, str], Result]) -> str:
     header = ["scenario", "controller", *METRIC_KEYS]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for (name, kind), result in results.items():
         m = result.metrics()
-        lines.append("| " + " | ".join([name, kind, *(_fmt(m[k]) for k in METRIC_KEYS)]) + " |")
+        lines.append("| " + " | ".join([name, kind, *(_cell(m, k) for k in METRIC_KEYS)]) + " |")
     return "\n".join(lines)
 
 
@@ -149,7 +163,10 @@ def _report(
         "",
         "## Metrics",
         "",
-        "Errors in m, times in s, tensions in N; `n/a`: the run never settles. Each run's "
+        "Errors in m, times in s, tensions in N, speeds in m/s; `n/a`: the run never settles. "
+        f"*moving* and *not at rest*: the arm has not come to rest (mean end-point speed over the "
+        f"last second above {1e3 * REST_SPEED_M_S:g} mm/s), so its final error is one moment of a "
+        "swing and it has no end of its own to settle to. Each run's "
         "trajectory and metrics are under `runs/<scenario>-<controller>/`.",
         "",
         _metrics_table(results),
@@ -211,6 +228,8 @@ def reproduce(
         results[name, kind] = result
         m = result.metrics()
         status = "DIVERGED" if result.diverged else f"final error {_fmt(m['final_error_m'])} m"
+        if m["at_rest"] is False:
+            status += f", NOT AT REST (end speed {_fmt(m['end_speed_m_s'], 2)} m/s)"
         say(f"run {name} / {kind}: {status}, peak tension {_fmt(m['peak_force_N'])} N")
 
     figures: dict[tuple[str, str], str] = {}

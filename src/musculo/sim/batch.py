@@ -64,7 +64,7 @@ def _batch(
         x = np.empty((nr, 2))
         dx = np.empty((nr, 2))
         _end_point_record(arm[r], theta[:nr], dtheta[:nr], x, dx)
-        _metrics(x, alpha, v, nr, s.period, s.x0, s.xd, st != FINISHED, metrics[r])
+        _metrics(x, dx, alpha, v, nr, s.period, s.x0, s.xd, st != FINISHED, metrics[r])
         status[r] = st
         used[r] = nr
         clips[r] = nc

@@ -1,7 +1,13 @@
 """Metrics of a run (SPEC sec. 9), compiled so batch runs compute them in place.
 
-All take the recorded end-point path ``x`` (n, 2) in m, tensions ``alpha``
-(n, m) in N and the scale ``v`` (n,), one row per control sample.
+All take the recorded end-point path ``x`` (n, 2) in m, its velocity ``dx``
+(n, 2) in m/s, tensions ``alpha`` (n, m) in N and the scale ``v`` (n,), one
+row per control sample.
+
+A run whose arm still moves at its end (``at_rest`` false: mean end-point
+speed over the last second above :data:`REST_SPEED_M_S`) has no "own end" to
+settle to: its ``settling_time_own_s`` is NaN, and its final error is the
+error of one moment of a swing, not of a resting arm.
 """
 
 from __future__ import annotations
@@ -12,10 +18,10 @@ import numpy as np
 
 from .._jit import jit
 
-__all__ = ["METRIC_KEYS", "N_METRICS"]
+__all__ = ["METRIC_KEYS", "N_METRICS", "REST_SPEED_M_S"]
 
 #: Keys of :meth:`musculo.Result.metrics`, in the order of the compiled array
-#: (the last two, ``pull_clips`` and ``diverged``, come from the run itself).
+#: (``pull_clips`` and ``diverged`` come from the run itself).
 METRIC_KEYS = (
     "final_error_m",
     "steady_state_error_m",
@@ -27,8 +33,18 @@ METRIC_KEYS = (
     "saturated_fraction",
     "pull_clips",
     "diverged",
+    "end_speed_m_s",
+    "at_rest",
 )
 N_METRICS = len(METRIC_KEYS)
+_END_SPEED = METRIC_KEYS.index("end_speed_m_s")
+_AT_REST = METRIC_KEYS.index("at_rest")
+#: Largest mean end-point speed over the last second (m/s) of a run that has
+#: come to rest: 5 mm/s, so the end point travels about a third of the 5 %
+#: settling band of the paper's motions (0.05 e0 = 14 mm) in that second. The
+#: paper's runs that settle end below 0.7 mm/s (the integral's creep); delayed
+#: feedback alone still swings at 0.3 m/s (swing-up) and 2.7 m/s (swing-down).
+REST_SPEED_M_S = 5e-3
 
 
 @jit
@@ -45,11 +61,13 @@ def _settling_index(x, n, cx, cy, e0):
 
 
 @jit
-def _metrics(x, alpha, v, n, period, x0, xd, diverged, out):
+def _metrics(x, dx, alpha, v, n, period, x0, xd, diverged, out):
     """Write the metrics of the first ``n`` rows into ``out`` (see METRIC_KEYS).
 
-    Errors, settling times and overshoot are NaN for a diverged run: its end
-    point means nothing. A settling time is NaN when the run never settles.
+    Errors, settling times, overshoot, end speed and ``at_rest`` (1.0 or
+    0.0) are NaN for a diverged run: its end point means nothing. A settling
+    time is NaN when the run never settles; the settling time to its own end
+    also when the arm is not at rest at the end.
     """
     for k in range(out.shape[0]):
         out[k] = math.nan
@@ -84,6 +102,13 @@ def _metrics(x, alpha, v, n, period, x0, xd, diverged, out):
         ey = x[i, 1] - xd[1]
         acc += math.sqrt(ex * ex + ey * ey)
     out[1] = acc / (n - first)
+    # mean end-point speed over the same last second
+    acc = 0.0
+    for i in range(first, n):
+        acc += math.sqrt(dx[i, 0] * dx[i, 0] + dx[i, 1] * dx[i, 1])
+    out[_END_SPEED] = acc / (n - first)
+    at_rest = out[_END_SPEED] <= REST_SPEED_M_S
+    out[_AT_REST] = 1.0 if at_rest else 0.0
     nx = xd[0] - x0[0]
     ny = xd[1] - x0[1]
     e0 = math.sqrt(nx * nx + ny * ny)
@@ -99,6 +124,8 @@ def _metrics(x, alpha, v, n, period, x0, xd, diverged, out):
     else:
         out[2] = 0.0
         out[4] = 0.0
+    if not at_rest:
+        return
     fx = x[n - 1, 0]
     fy = x[n - 1, 1]
     e0own = math.sqrt((x0[0] - fx) ** 2 + (x0[1] - fy) ** 2)
@@ -115,4 +142,6 @@ def metrics_dict(values: np.ndarray, pull_clips: int, diverged: bool) -> dict:
     d = {k: (None if math.isnan(float(val)) else float(val)) for k, val in pairs}
     d["pull_clips"] = int(pull_clips)
     d["diverged"] = bool(diverged)
+    if d["at_rest"] is not None:
+        d["at_rest"] = bool(d["at_rest"])
     return d

@@ -94,13 +94,17 @@ class Result:
         Keys: ``final_error_m``, ``steady_state_error_m``, ``settling_time_s``,
         ``settling_time_own_s``, ``overshoot_m``, ``peak_force_N``,
         ``mean_force_N``, ``saturated_fraction``, ``pull_clips``,
-        ``diverged``. A value that does not exist (a run that never settles,
-        the error of a diverged run) is ``None``.
+        ``diverged``, ``end_speed_m_s`` (mean end-point speed over the last
+        second) and ``at_rest`` (end speed at most
+        :data:`~musculo.sim.metrics.REST_SPEED_M_S`). A value that does not
+        exist (a run that never settles, the error of a diverged run, the
+        settling to its own end of an arm still moving) is ``None``.
         """
         if not self._metrics_cache:
             out = np.empty(N_METRICS)
             _metrics(
                 np.ascontiguousarray(self.x),
+                np.ascontiguousarray(self.dx),
                 np.ascontiguousarray(self.alpha),
                 np.ascontiguousarray(self.v),
                 len(self.t),
@@ -149,7 +153,13 @@ class Result:
             f"  final error        {fmt(m['final_error_m'], 'mm', 1e3)}",
             f"  steady-state error {fmt(m['steady_state_error_m'], 'mm', 1e3)}",
             f"  settling time (5%) {fmt(m['settling_time_s'], 's')} to target, "
-            f"{fmt(m['settling_time_own_s'], 's')} to own final position",
+            + (
+                f"{fmt(m['settling_time_own_s'], 's')} to own final position"
+                if m["at_rest"] is not False
+                else "none to its own end: still moving"
+            ),
+            f"  end speed          {fmt(m['end_speed_m_s'], 'mm/s', 1e3)} over the last second"
+            + (" (NOT AT REST)" if m["at_rest"] is False else ""),
             f"  overshoot          {fmt(m['overshoot_m'], 'mm', 1e3)}",
             f"  tension            peak {fmt(m['peak_force_N'], 'N', digits=1)}, "
             f"mean {fmt(m['mean_force_N'], 'N', digits=1)}",
