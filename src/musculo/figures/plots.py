@@ -41,6 +41,7 @@ __all__ = [
     "plot_velocity",
     "plot_tension",
     "plot_path",
+    "final_loop",
     "result_label",
     "save_figure",
 ]
@@ -52,7 +53,8 @@ KINDS = ("all", "position", "velocity", "tension", "path")
 _COLOURS = {"proposed": "#1f5fa8", "feedforward": "#d9480f", "feedback": "#2b8a3e"}
 _EXTRA = ("#7048e8", "#c2255c", "#5c940d", "#1098ad", "#495057")
 _TARGET = dict(color="black", linestyle="--", linewidth=1.0)
-_LIMIT = dict(color="#862e9c", linestyle=(0, (1.5, 1.5)), linewidth=1.6, zorder=3)
+# under the runs: a tension held at the limit must stay visible on top of it
+_LIMIT = dict(color="#862e9c", linestyle=(0, (1.5, 1.5)), linewidth=1.3, zorder=1.5, alpha=0.8)
 
 
 def result_label(result: Result) -> str:
@@ -146,6 +148,14 @@ def _draw_velocity(axes, results, styles) -> None:
         ax.set_ylabel(rf"$\dot{{{name}}}$ (m/s)")
 
 
+def _share_at_limit(result: Result, j: int) -> float:
+    """Fraction of samples at which tension ``j`` of ``result`` is at its alpha_max (0 without one)."""
+    limit = result.controller.alpha_max
+    if limit is None:
+        return 0.0
+    return float(np.mean(result.alpha[:, j] >= limit * (1.0 - 1e-9)))
+
+
 def _limits(results) -> list[float]:
     return sorted({r.controller.alpha_max for r in results if r.controller.alpha_max is not None})
 
@@ -183,12 +193,48 @@ def _path_lines(ax: Axes, results, styles, *, marker_scale: float = 1.0) -> None
         )
 
 
-def _zoom_half_width(results) -> float:
-    """Half width (m) of the zoom around x_d: wide enough for the runs that end near it."""
+#: A run "ends near x_d" (and the zoom is sized for it) when it ends closer than this (m).
+_NEAR_M = 0.1
+#: Smallest half width of the zoom around x_d (m).
+_ZOOM_MIN_M = 0.012
+
+
+def final_loop(result: Result) -> np.ndarray:
+    """The end-point samples (k, 2) of a run's final loop into x_d.
+
+    With e(t) = |x(t) - x_d| and the settling band 0.05 e0 of SPEC sec. 9, the
+    final loop starts at the last turning point (local maximum of e) outside
+    the band: where the arm last swung back towards x_d from afar (the tip of
+    the overshoot). A run that never swings out of the band after passing
+    x_d starts at its first pass (the first local minimum of e); one that
+    approaches without passing has only its end point.
+    """
+    xd = np.asarray(result.scenario.task.xd)
+    e = np.linalg.norm(result.x - xd, axis=1)
+    band = 0.05 * float(np.hypot(*(np.asarray(result.scenario.task.x0) - xd)))
+    inner = e[1:-1]
+    turns = np.nonzero((inner > e[:-2]) & (inner >= e[2:]) & (inner > band))[0]
+    passes = np.nonzero((inner < e[:-2]) & (inner <= e[2:]))[0]
+    if turns.size:
+        start = turns[-1] + 1
+    elif passes.size:
+        start = passes[0] + 1
+    else:
+        start = len(e) - 1
+    return result.x[start:]
+
+
+def _zoom_box(results) -> tuple[np.ndarray, float]:
+    """Centre (m) and half width (m) of the square zoom: x_d and every near run's final loop, whole."""
     xd = np.array(results[0].scenario.task.xd)
-    ends = [float(np.hypot(*(r.x[-1] - xd))) for r in results if not r.diverged]
-    near = [e for e in ends if e < 0.1]
-    return float(np.clip(1.4 * max(near, default=0.0), 0.012, 0.06))
+    pts = [xd[None, :]]
+    for r in results:
+        if r.diverged or not np.all(np.isfinite(r.x)) or np.hypot(*(r.x[-1] - xd)) >= _NEAR_M:
+            continue
+        pts.append(final_loop(r))
+    allp = np.concatenate(pts)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    return (lo + hi) / 2, max(_ZOOM_MIN_M, 0.55 * float(np.max(hi - lo)))
 
 
 def _square_limits(ax: Axes, results, extra=()) -> None:
@@ -205,9 +251,8 @@ def _square_limits(ax: Axes, results, extra=()) -> None:
     ax.set_aspect("equal", adjustable="box")
 
 
-def _zoom(ax: Axes, results, styles, half: float) -> None:
-    """An inset around x_d showing how each run ends, in the emptiest corner."""
-    xd = np.array(results[0].scenario.task.xd)
+def _zoom(ax: Axes, results, styles, xd: np.ndarray, half: float) -> None:
+    """An inset of the square ``xd`` +- ``half`` showing how each run ends, in the emptiest corner."""
     (x_lo, x_hi), (y_lo, y_hi) = ax.get_xlim(), ax.get_ylim()
     size = 0.40
     corners = ((0.57, 0.05), (0.05, 0.05), (0.57, 0.57), (0.05, 0.57))
@@ -240,7 +285,7 @@ def _zoom(ax: Axes, results, styles, half: float) -> None:
     for axis in (inset.xaxis, inset.yaxis):
         axis.set_major_locator(MaxNLocator(nbins=4, steps=[1, 2, 5, 10]))
     inset.grid(True, alpha=0.3)
-    inset.set_title(f"near $x_d$ (\u00b1{1e3 * half:.0f} mm)", fontsize="x-small")
+    inset.set_title(f"final approach to $x_d$ ({2e3 * half:.0f} mm wide)", fontsize="x-small")
     ax.indicate_inset_zoom(inset, edgecolor="0.4")
 
 
@@ -249,13 +294,13 @@ def _draw_path(ax: Axes, results, styles, *, zoom: bool = True) -> None:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.grid(True, alpha=0.3)
-    half = _zoom_half_width(results)
-    xd = np.array(results[0].scenario.task.xd)
-    _square_limits(ax, results, extra=[xd - half, xd + half] if zoom else ())
+    centre, half = _zoom_box(results)
+    _square_limits(ax, results)
     (x_lo, x_hi) = ax.get_xlim()
-    # a zoom only helps when the target region is small at the main scale
+    # a zoom only helps when the whole final loop is small at the main scale
     if zoom and 2 * half < 0.25 * (x_hi - x_lo):
-        _zoom(ax, results, styles, half)
+        _square_limits(ax, results, extra=[centre - half, centre + half])
+        _zoom(ax, results, styles, centre, half)
 
 
 def save_figure(fig: Figure, path: str | Path, **kwargs) -> Path:
@@ -322,7 +367,10 @@ def _two_panels(draw, results, title, path) -> Figure:
 def plot_tension(results, *, title: str | None = None, path: str | Path | None = None) -> Figure:
     """The muscle tensions alpha_j in N against time in s, one panel per muscle (Fig. 5, 9, 13).
 
-    An output limit alpha_max of any of the runs is drawn as a dotted line.
+    An output limit alpha_max of any of the runs is drawn as a dotted line
+    under the runs' lines, and a last panel shows each run's scale v(t) of
+    eq. 18 (1: not limiting). Where several runs hold the same tension (at
+    alpha_max), the first is drawn narrowest and on top.
     Parameters and return value as for :func:`plot_position`.
     """
     results = _as_list(results)
@@ -330,10 +378,19 @@ def plot_tension(results, *, title: str | None = None, path: str | Path | None =
     n = max(r.alpha.shape[1] for r in results)
     cols = 2
     rows = (n + cols - 1) // cols
-    fig = _new_figure((9.0, 2.0 + 1.9 * rows))
-    axes = np.atleast_2d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False))
-    names = results[0].muscle_names
     limits = _limits(results)
+    show_v = bool(limits)
+    fig = _new_figure((9.0, 2.0 + 1.9 * rows + (1.5 if show_v else 0.0)))
+    grid = fig.add_gridspec(rows + show_v, cols, height_ratios=[1.0] * rows + [0.75] * show_v)
+    first = fig.add_subplot(grid[0, 0])
+    axes = np.empty((rows, cols), dtype=object)
+    for k in range(rows * cols):
+        axes.flat[k] = (
+            first if k == 0 else fig.add_subplot(grid[k // cols, k % cols], sharex=first, sharey=first)
+        )
+    for ax in axes.flat:
+        ax.label_outer()
+    names = results[0].muscle_names
     for j, ax in enumerate(axes.flat):
         if j >= n:
             ax.set_visible(False)
@@ -345,20 +402,55 @@ def plot_tension(results, *, title: str | None = None, path: str | Path | None =
                 ax.plot(r.t, r.alpha[:, j], **wide)
         for k, limit in enumerate(limits):
             ax.axhline(limit, label=r"limit $\alpha_{max}$" if k == 0 else None, **_LIMIT)
+        # lines held at the limit lie on one another: say in words who is there
+        held = [
+            f"{style['label']} {100 * share:.0f} %"
+            for r, style in zip(results, styles, strict=True)
+            if j < r.alpha.shape[1] and (share := _share_at_limit(r, j)) >= 0.01
+        ]
+        if held:
+            ax.annotate(
+                r"at $\alpha_{max}$: " + ", ".join(held),
+                xy=(0.99, limits[0]),
+                xycoords=ax.get_yaxis_transform(),
+                xytext=(0, -4),
+                textcoords="offset points",
+                ha="right",
+                va="top",
+                fontsize="small",
+                color=_LIMIT["color"],
+            )
         name = names[j].replace("_", " ") if j < len(names) else ""
         ax.set_title(rf"$\alpha_{{{j + 1}}}$  {name}", fontsize="medium", loc="left")
         ax.grid(True, alpha=0.3)
         ax.margins(x=0)
         if j % cols == 0:
             ax.set_ylabel("tension (N)")
-    for ax in axes[-1]:
-        ax.set_xlabel("time (s)")
-    # the bottom-right panel may be hidden: label the last visible one of each column
-    for c in range(cols):
-        visible = [ax for ax in axes[:, c] if ax.get_visible()]
-        if visible:
-            visible[-1].set_xlabel("time (s)")
-            visible[-1].tick_params(labelbottom=True)
+    if show_v:
+        vax = fig.add_subplot(grid[rows, :], sharex=first)
+        for i, (r, style) in enumerate(zip(results, styles, strict=True)):
+            wide = {**style, "linewidth": style["linewidth"] + 1.2 * i, "zorder": 2.5 - 0.1 * i}
+            vax.plot(r.t, r.v, **{**wide, "label": None})
+        vax.axhline(1.0, color="0.6", linewidth=0.8, zorder=1)
+        lowest = min(float(np.min(r.v)) for r in results)
+        vax.set_ylim(min(0.9, lowest - 0.05 * (1.0 - lowest)), 1.02)
+        vax.set_title("scale $v$ (eq. 18): 1 = not limiting", fontsize="medium", loc="left")
+        vax.set_ylabel("v")
+        vax.grid(True, alpha=0.3)
+        vax.margins(x=0)
+        for ax in axes[-1]:
+            ax.tick_params(labelbottom=False)
+            ax.set_xlabel("")
+        vax.set_xlabel("time (s)")
+    else:
+        for ax in axes[-1]:
+            ax.set_xlabel("time (s)")
+        # the bottom-right panel may be hidden: label the last visible one of each column
+        for c in range(cols):
+            visible = [ax for ax in axes[:, c] if ax.get_visible()]
+            if visible:
+                visible[-1].set_xlabel("time (s)")
+                visible[-1].tick_params(labelbottom=True)
     lo = min(float(np.min(r.alpha)) for r in results)
     hi = max([float(np.max(r.alpha)) for r in results] + limits)
     pad = 0.08 * max(hi - lo, 1.0)
