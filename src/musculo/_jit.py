@@ -24,6 +24,8 @@ from pathlib import Path
 
 from numba import njit
 
+from .files import write_text
+
 __all__ = ["jit"]
 
 _STAMP = "musculo-sources.sha256"
@@ -53,7 +55,7 @@ def _drop_stale_cache(package: Path = Path(__file__).parent) -> bool:
             for f in package.rglob(f"__pycache__/{pattern}"):
                 f.unlink(missing_ok=True)
         stamp.parent.mkdir(exist_ok=True)
-        stamp.write_text(digest.hexdigest())
+        write_text(stamp, digest.hexdigest())
     except OSError:
         return False
     return True
