@@ -1,9 +1,10 @@
 """Every number in the README's prose that comes from a run is the run's number.
 
-The metrics table and the sentences after it are checked against the paper
-runs (the ``paper_runs`` fixture), the section beyond the paper against
-short batches of its 30 s examples. Change a run and this test names the
-README line to update.
+The sentences about the reproduction are checked against the paper runs
+(the ``paper_runs`` fixture; the metrics table itself is checked against
+``musculo reproduce``'s output in tests/cli/test_cli.py), the section beyond
+the paper against short batches of its 30 s examples. Change a run and
+this test names the README line to update.
 """
 
 import re
@@ -13,24 +14,11 @@ import pytest
 
 import musculo
 from musculo.paper import claims
-from musculo.paper.reproduce import runs_to_make
 from musculo.sweep.grid import mass_error_study
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 UP30, DOWN30 = str(ROOT / "examples" / "swing-up-30s.toml"), str(ROOT / "examples" / "swing-down-30s.toml")
-#: README table label -> controller kind.
-LABELS = {"proposed (v)": "proposed", "feedforward (clipped)": "feedforward"}
-#: README table column -> (metric key, scale from SI to the column's unit).
-COLUMNS = {
-    "final error (mm)": ("final_error_m", 1e3),
-    "5 % settling (s)": ("settling_time_s", 1.0),
-    "settling to own end (s)": ("settling_time_own_s", 1.0),
-    "overshoot (mm)": ("overshoot_m", 1e3),
-    "peak tension (N)": ("peak_force_N", 1.0),
-    "mean tension (N)": ("mean_force_N", 1.0),
-    "end speed (mm/s)": ("end_speed_m_s", 1e3),
-}
 
 
 def section(title: str) -> str:
@@ -55,36 +43,6 @@ def same_as_printed(cell: str, value: float) -> bool:
     """``value`` rounds to the number printed in ``cell``, at the cell's own precision."""
     decimals = len(cell.split(".")[1]) if "." in cell else 0
     return round(value, decimals) == float(cell)
-
-
-def readme_table():
-    text = section("The reproduction")
-    lines = [line for line in text.splitlines() if line.startswith("|")]
-    header = [c.strip() for c in lines[0].strip("|").split("|")]
-    return header, [[c.strip() for c in line.strip("|").split("|")] for line in lines[2:]]
-
-
-def test_metrics_table_is_the_runs(paper_runs):
-    header, rows = readme_table()
-    assert header[:2] == ["scenario", "controller"] and set(header[2:]) == set(COLUMNS)
-    seen = set()
-    for row in rows:
-        name, label = row[0], row[1]
-        kind = LABELS.get(label, label)
-        m = paper_runs[name, kind].metrics()
-        seen.add((name, kind))
-        for column, cell in zip(header[2:], row[2:], strict=True):
-            key, scale = COLUMNS[column]
-            where = f"README table, {name} / {label}, {column}: {cell!r}"
-            if cell == "never":
-                assert m[key] is None, where
-            elif cell == "not at rest":
-                assert m["at_rest"] is False and m[key] is None, where
-            else:
-                moving = cell.endswith(" (moving)")
-                assert moving == (column == "final error (mm)" and m["at_rest"] is False), where
-                assert same_as_printed(cell.removesuffix(" (moving)"), m[key] * scale), f"{where} vs {m[key]}"
-    assert seen == set(runs_to_make()) and len(rows) == len(seen)  # each run of `musculo reproduce`, once
 
 
 def test_sentences_about_the_reproduction_are_the_runs(paper_runs):

@@ -26,6 +26,7 @@ HEADER = [
 METRICS = {
     "final_error_m", "steady_state_error_m", "settling_time_s", "settling_time_own_s", "overshoot_m",
     "peak_force_N", "mean_force_N", "saturated_fraction", "pull_clips", "diverged",
+    "end_speed_m_s", "at_rest",
 }  # fmt: skip
 METADATA = {"reason", "scenario", "controller", "plant"}
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -355,7 +356,7 @@ def test_figures_show_what_the_results_hold():
     assert fig.get_suptitle() == "limit"
 
     fig = plot_results(runs, kind="tension")
-    panels = [ax for ax in fig.axes if ax.get_visible()]
+    panels = [ax for ax in fig.axes if ax.get_visible() and ax.get_ylabel() != "v"]  # v: its own panel
     assert len(panels) == 6
     for j, ax in enumerate(panels):
         np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(), runs[0].alpha[:, j])
@@ -394,7 +395,10 @@ def test_readme_table_is_the_reproduction(reproduction):
         def s(value):
             return "never" if value is None else f"{value:.2f}"
 
+        moving = m["at_rest"] is False  # marked, and no settling to an end it never reached
         assert cells == [
-            f"{1e3 * m['final_error_m']:.1f}", s(m["settling_time_s"]), s(m["settling_time_own_s"]),
+            f"{1e3 * m['final_error_m']:.1f}" + (" (moving)" if moving else ""), s(m["settling_time_s"]),
+            "not at rest" if moving else s(m["settling_time_own_s"]),
             f"{1e3 * m['overshoot_m']:.1f}", f"{m['peak_force_N']:.1f}", f"{m['mean_force_N']:.1f}",
+            f"{1e3 * m['end_speed_m_s']:.1f}",
         ], f"README table, {name} / {kind}: update it from reproduction/metrics.md"  # fmt: skip
