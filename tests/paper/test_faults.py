@@ -12,26 +12,35 @@ from musculo.config import PAPER_SCENARIOS
 from musculo.paper.reproduce import runs_to_make
 
 SRC = Path(__file__).resolve().parents[2] / "src"
-#: Kills per test, and the window (s after start) their moments are drawn from.
+#: Kills per test. Each comes a random fraction of a second after a random one of the
+#: first progress lines (a run saved, a figure drawn), so it falls while files are
+#: being written, however fast the machine.
 KILLS = 4
-WINDOW = (1.0, 6.0)
+LINES = (1, 14)
 
 
 def _env():
     return {**os.environ, "PYTHONPATH": str(SRC), "MPLBACKEND": "Agg"}
 
 
-def _kill_at(command, moment, cwd):
+def _kill_after(command, lines, pause, cwd):
+    """Start ``command``, SIGKILL it ``pause`` s after its ``lines``-th progress line; True if killed."""
     proc = subprocess.Popen(
-        command, cwd=cwd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        command, cwd=cwd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
     )
     try:
-        proc.wait(timeout=moment)
-    except subprocess.TimeoutExpired:
+        for _ in range(lines):
+            if not proc.stderr.readline():
+                break
+        time.sleep(pause)
+        if proc.poll() is not None:
+            return False  # it had finished already
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         return True
-    return False  # it had finished already
+    finally:
+        proc.stderr.close()
+        proc.wait()
 
 
 def test_reproduce_killed_at_random_moments_leaves_whole_files(tmp_path, check_whole):
@@ -40,10 +49,10 @@ def test_reproduce_killed_at_random_moments_leaves_whole_files(tmp_path, check_w
     rng = random.Random(9)
     killed = 0
     for _ in range(KILLS):
-        killed += _kill_at(command, rng.uniform(*WINDOW), tmp_path)
+        killed += _kill_after(command, rng.randint(*LINES), rng.uniform(0.0, 0.15), tmp_path)
         if out.exists():
             check_whole(out)
-    assert killed >= 2  # the moments fell inside the runs, not after them
+    assert killed == KILLS
     done = subprocess.run(command, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     files = check_whole(out)
