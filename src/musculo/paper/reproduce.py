@@ -18,6 +18,7 @@ The command line's ``musculo reproduce`` calls this function.
 from __future__ import annotations
 
 import csv
+import io
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -26,8 +27,9 @@ from pathlib import Path
 from ..config.load import load_scenario
 from ..config.registry import PAPER_CONTROLLERS, PAPER_SCENARIOS
 from ..figures.plots import plot_path, plot_position, plot_tension, plot_velocity
+from ..files import remove_leftovers, write_text
 from ..run import simulate
-from ..sim.metrics import METRIC_KEYS
+from ..sim.metrics import METRIC_KEYS, REST_SPEED_M_S
 from ..sim.result import Result
 from ..version import __version__
 from . import claims
@@ -77,13 +79,28 @@ def _fmt(value, digits: int = 4) -> str:
 
 def _write_metrics(out: Path, results: Mapping[tuple[str, str], Result]) -> None:
     header = ["scenario", "controller", *METRIC_KEYS]
-    with (out / "metrics.csv").open("w", newline="") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(header)
-        for (name, kind), result in results.items():
-            m = result.metrics()
-            writer.writerow([name, kind, *("" if m[k] is None else m[k] for k in METRIC_KEYS)])
-    (out / "metrics.md").write_text(_metrics_table(results) + "\n")
+    buf = io.StringIO(newline="")
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    for (name, kind), result in results.items():
+        m = result.metrics()
+        writer.writerow([name, kind, *("" if m[k] is None else m[k] for k in METRIC_KEYS)])
+    write_text(out / "metrics.csv", buf.getvalue())
+    write_text(out / "metrics.md", _metrics_table(results) + "\n")
+
+
+#: Metrics of the end point that describe a resting arm: marked for a run still moving.
+_AT_END = ("final_error_m", "steady_state_error_m")
+
+
+def _cell(m: Mapping, key: str) -> str:
+    """One metric as shown in metrics.md and report.md; a run still moving is marked as such."""
+    if m.get("at_rest") is False:
+        if key == "settling_time_own_s":
+            return "not at rest"
+        if key in _AT_END:
+            return f"{_fmt(m[key])} (moving)"
+    return _fmt(m[key])
 
 
 def _metrics_table(results: Mapping[tuple[str, str], Result]) -> str:
@@ -91,7 +108,7 @@ def _metrics_table(results: Mapping[tuple[str, str], Result]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for (name, kind), result in results.items():
         m = result.metrics()
-        lines.append("| " + " | ".join([name, kind, *(_fmt(m[k]) for k in METRIC_KEYS)]) + " |")
+        lines.append("| " + " | ".join([name, kind, *(_cell(m, k) for k in METRIC_KEYS)]) + " |")
     return "\n".join(lines)
 
 
@@ -146,7 +163,10 @@ def _report(
         "",
         "## Metrics",
         "",
-        "Errors in m, times in s, tensions in N; `n/a`: the run never settles. Each run's "
+        "Errors in m, times in s, tensions in N, speeds in m/s; `n/a`: the run never settles. "
+        f"*moving* and *not at rest*: the arm has not come to rest (mean end-point speed over the "
+        f"last second above {1e3 * REST_SPEED_M_S:g} mm/s), so its final error is one moment of a "
+        "swing and it has no end of its own to settle to. Each run's "
         "trajectory and metrics are under `runs/<scenario>-<controller>/`.",
         "",
         _metrics_table(results),
@@ -167,7 +187,7 @@ def _report(
             lines += [f"![Fig. {figure_number(name, kind)}: {name}, {what}]({figures[name, kind]})", ""]
     lines += list(extra)
     path = out / "report.md"
-    path.write_text("\n".join(lines))
+    write_text(path, "\n".join(lines))
     return path
 
 
@@ -180,7 +200,9 @@ def reproduce(
     Parameters
     ----------
     out_dir : str or Path
-        Directory to write into (created; files in it are overwritten).
+        Directory to write into (created; files in it are replaced, each
+        whole, so a killed reproduction leaves old or new files, never half
+        of one; its hidden temporaries are removed by the next run).
     progress : callable
         Receives one line per run and per figure, with the elapsed time in s.
 
@@ -191,6 +213,9 @@ def reproduce(
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    # the hidden temporaries of a reproduction killed mid-write (never read)
+    for folder in (out, *(out / "runs").glob("*/")):
+        remove_leftovers(folder)
     start = time.perf_counter()
 
     def say(message: str) -> None:
@@ -203,6 +228,8 @@ def reproduce(
         results[name, kind] = result
         m = result.metrics()
         status = "DIVERGED" if result.diverged else f"final error {_fmt(m['final_error_m'])} m"
+        if m["at_rest"] is False:
+            status += f", NOT AT REST (end speed {_fmt(m['end_speed_m_s'], 2)} m/s)"
         say(f"run {name} / {kind}: {status}, peak tension {_fmt(m['peak_force_N'])} N")
 
     figures: dict[tuple[str, str], str] = {}

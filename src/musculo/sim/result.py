@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,6 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..files import write_text
 from .metrics import N_METRICS, _metrics, metrics_dict
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -92,13 +94,17 @@ class Result:
         Keys: ``final_error_m``, ``steady_state_error_m``, ``settling_time_s``,
         ``settling_time_own_s``, ``overshoot_m``, ``peak_force_N``,
         ``mean_force_N``, ``saturated_fraction``, ``pull_clips``,
-        ``diverged``. A value that does not exist (a run that never settles,
-        the error of a diverged run) is ``None``.
+        ``diverged``, ``end_speed_m_s`` (mean end-point speed over the last
+        second) and ``at_rest`` (end speed at most
+        :data:`~musculo.sim.metrics.REST_SPEED_M_S`). A value that does not
+        exist (a run that never settles, the error of a diverged run, the
+        settling to its own end of an arm still moving) is ``None``.
         """
         if not self._metrics_cache:
             out = np.empty(N_METRICS)
             _metrics(
                 np.ascontiguousarray(self.x),
+                np.ascontiguousarray(self.dx),
                 np.ascontiguousarray(self.alpha),
                 np.ascontiguousarray(self.v),
                 len(self.t),
@@ -119,10 +125,11 @@ class Result:
         """Write ``trajectory.csv`` and ``metrics.json`` into ``directory`` (created)."""
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
-        with (out / "trajectory.csv").open("w", newline="") as fh:
-            writer = csv.writer(fh, lineterminator="\n")  # not csv's default "\r\n"
-            writer.writerow(trajectory_columns(self.alpha.shape[1]))
-            writer.writerows((self.table() + 0.0).tolist())  # + 0.0 turns -0.0 into 0.0
+        buf = io.StringIO(newline="")
+        writer = csv.writer(buf, lineterminator="\n")  # not csv's default "\r\n"
+        writer.writerow(trajectory_columns(self.alpha.shape[1]))
+        writer.writerows((self.table() + 0.0).tolist())  # + 0.0 turns -0.0 into 0.0
+        write_text(out / "trajectory.csv", buf.getvalue())
         meta = {
             **{k: v + 0.0 if isinstance(v, float) else v for k, v in self.metrics().items()},
             "reason": self.reason,
@@ -130,7 +137,7 @@ class Result:
             "controller": self.controller.kind,
             "plant": self.plant,
         }
-        (out / "metrics.json").write_text(json.dumps(meta, indent=2) + "\n")
+        write_text(out / "metrics.json", json.dumps(meta, indent=2) + "\n")
         return out
 
     def summary(self) -> str:
@@ -146,7 +153,13 @@ class Result:
             f"  final error        {fmt(m['final_error_m'], 'mm', 1e3)}",
             f"  steady-state error {fmt(m['steady_state_error_m'], 'mm', 1e3)}",
             f"  settling time (5%) {fmt(m['settling_time_s'], 's')} to target, "
-            f"{fmt(m['settling_time_own_s'], 's')} to own final position",
+            + (
+                f"{fmt(m['settling_time_own_s'], 's')} to own final position"
+                if m["at_rest"] is not False
+                else "none to its own end: still moving"
+            ),
+            f"  end speed          {fmt(m['end_speed_m_s'], 'mm/s', 1e3)} over the last second"
+            + (" (NOT AT REST)" if m["at_rest"] is False else ""),
             f"  overshoot          {fmt(m['overshoot_m'], 'mm', 1e3)}",
             f"  tension            peak {fmt(m['peak_force_N'], 'N', digits=1)}, "
             f"mean {fmt(m['mean_force_N'], 'N', digits=1)}",
