@@ -10,6 +10,8 @@ Subcommands::
     musculo sweep SCENARIO (--study NAME | --grid KEY=VALUES ...) [--controller KIND]
                 [--out FILE] [--plot] [--chunk N] [--workers N] [--backend numba|dask]
     musculo animate SCENARIO [--controller KIND ...] [-o FILE.gif] [--fps N] [--speed X]
+    musculo field SCENARIO [--controller feedforward|proposed] [--grid N] [--out DIR]
+                [--gamma-range LO,HI] [--basin] [--basin-grid N] [--basin-duration S]
 
 SCENARIO is a registered name (``musculo scenarios`` lists them) or a TOML
 file. Each subcommand is one ``_add_<name>`` function that builds its parser
@@ -345,6 +347,124 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------
+# field
+# --------------------------------------------------------------------------
+
+
+def _gamma_range(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        lo, hi = (float(p) for p in parts)
+    except ValueError:
+        raise UsageError(f"--gamma-range: expected LO,HI in N (e.g. 50,300), got {text!r}") from None
+    return lo, hi
+
+
+def _add_field(sub) -> None:
+    p = _command(
+        sub,
+        "field",
+        help="where the feed-forward alone holds the arm: equilibrium, stiffness, workspace map",
+        description="The static equilibrium of SCENARIO's feed-forward for its target "
+        "(DIR/equilibrium.json), and a map over an N x N grid of targets of the offset, stiffness "
+        "and stability (DIR/field.csv, DIR/field.png); optionally the smallest stable gamma per "
+        "target and the basin of initial postures that come to rest at the equilibrium.",
+    )
+    p.add_argument(
+        "--controller",
+        choices=KINDS,
+        default="feedforward",
+        help="whose feed-forward: the feed-forward controller or the proposed one's (its gamma); "
+        "the feedback controller has none",
+    )
+    p.add_argument(
+        "--grid", type=int, default=50, metavar="N", help="targets per axis of the map (default 50)"
+    )
+    p.add_argument("--out", metavar="DIR", type=Path, help="output directory (default: out/field-SCENARIO)")
+    p.add_argument(
+        "--gamma-range",
+        metavar="LO,HI",
+        help="also map the smallest gamma in [LO, HI] N with a stable equilibrium (DIR/gamma.csv, gamma.png)",
+    )
+    p.add_argument(
+        "--basin",
+        action="store_true",
+        help="also map the initial postures from which the feed-forward alone comes to rest at the "
+        "equilibrium (DIR/basin.csv, basin.png)",
+    )
+    p.add_argument("--basin-grid", type=int, default=40, metavar="N", help="postures per axis (default 40)")
+    p.add_argument(
+        "--basin-duration", type=float, default=5.0, metavar="S", help="seconds per basin run (default 5)"
+    )
+    p.set_defaults(func=_cmd_field)
+
+
+def _cmd_field(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from .analysis.equilibrium import equilibrium, feedforward_part
+    from .analysis.field import _check_grid, basin_map, field_map, gamma_map
+    from .config.load import load_scenario
+    from .config.registry import PAPER_SCENARIOS
+    from .figures.field import plot_basin, plot_field, plot_gamma
+    from .files import write_text
+
+    scenario = load_scenario(args.scenario)
+    feedforward_part(scenario.controller(args.controller))
+    _check_grid(args.grid, "--grid")
+    if args.basin:
+        _check_grid(args.basin_grid, "--basin-grid")
+    gamma_range = _gamma_range(args.gamma_range) if args.gamma_range is not None else None
+    out = args.out if args.out is not None else Path("out") / f"field-{scenario.name}"
+    out.mkdir(parents=True, exist_ok=True)
+    eq = equilibrium(scenario, args.controller)
+    write_text(out / "equilibrium.json", json.dumps(eq.to_dict(), indent=2) + "\n")
+    print(eq.summary())
+    targets: dict[str, tuple[float, float]] = {}  # the paper's targets and this one, each point once
+    for name, xd in [(n, load_scenario(n).task.xd) for n in PAPER_SCENARIOS] + [
+        (scenario.name, scenario.task.xd)
+    ]:
+        if xd not in targets.values():
+            targets[name] = xd
+    fmap = field_map(scenario, args.controller, grid=args.grid)
+    fmap.write_csv(out / "field.csv")
+    plot_field(fmap, reach=scenario.arm.reach, targets=targets, path=out / "field.png")
+    print(
+        f"map: {int(fmap.stable.sum())} of {len(fmap.xd)} targets stable, "
+        f"{int((fmap.found & ~fmap.stable).sum())} unstable, {int((~fmap.found).sum())} without equilibrium"
+    )
+    if gamma_range is not None:
+        try:
+            gmap = gamma_map(scenario, args.controller, grid=args.grid, gamma_range=gamma_range)
+        except MusculoError as exc:
+            raise (exc.at("--gamma-range") if exc.field == "gamma_range" else exc) from None
+        gmap.write_csv(out / "gamma.csv")
+        plot_gamma(gmap, reach=scenario.arm.reach, targets=targets, path=out / "gamma.png")
+        stable = int((~np.isnan(gmap.gamma_min)).sum())
+        print(f"gamma map: {stable} of {len(gmap.xd)} targets stable for some gamma in the range")
+    if args.basin:
+        try:
+            basin = basin_map(scenario, args.controller, grid=args.basin_grid, duration=args.basin_duration)
+        except MusculoError as exc:
+            raise (exc.at("--basin-duration") if exc.field == "duration" else exc) from None
+        lines = ["theta1_rad,theta2_rad,final_distance_m,at_rest,diverged"]
+        for i, t2 in enumerate(basin.theta2):
+            for j, t1 in enumerate(basin.theta1):
+                d = basin.final_distance_m[i, j]
+                lines.append(
+                    f"{t1!r},{t2!r},{'' if np.isnan(d) else repr(float(d))},"
+                    f"{bool(basin.at_rest[i, j])},{bool(basin.diverged[i, j])}"
+                )
+        write_text(out / "basin.csv", "\n".join(lines) + "\n")
+        plot_basin(basin, path=out / "basin.png")
+        print(f"basin: {100 * basin.fraction:.1f} % of the initial postures come to rest at theta_e")
+    print(f"wrote {out}")
+    return 0
+
+
+# --------------------------------------------------------------------------
 # the parser
 # --------------------------------------------------------------------------
 
@@ -356,6 +476,7 @@ SUBCOMMANDS: tuple[Callable, ...] = (
     _add_export_mjcf,
     _add_sweep,
     _add_animate,
+    _add_field,
 )
 
 

@@ -6,13 +6,14 @@ physics. Reads the records of :mod:`musculo.config`; knows nothing of
 controllers or runs.
 """
 
-from .dynamics import coriolis, energy, forward_dynamics, gravity_torque, inertia_matrix
+from .dynamics import coriolis, energy, forward_dynamics, gravity_stiffness, gravity_torque, inertia_matrix
 from .kinematics import end_point, end_point_record, inverse_kinematics, jacobian
 from .muscles import (
     check_rank,
     force_to_tension,
     moment_arm_pinv,
     moment_arms,
+    muscle_length_hessians,
     muscle_lengths,
     null_space_projector,
     site_positions,
@@ -26,12 +27,14 @@ __all__ = [
     "energy",
     "force_to_tension",
     "forward_dynamics",
+    "gravity_stiffness",
     "gravity_torque",
     "inertia_matrix",
     "inverse_kinematics",
     "jacobian",
     "moment_arm_pinv",
     "moment_arms",
+    "muscle_length_hessians",
     "muscle_lengths",
     "null_space_projector",
     "site_positions",

@@ -23,6 +23,7 @@ __all__ = [
     "inertia_matrix",
     "coriolis",
     "gravity_torque",
+    "gravity_stiffness",
     "forward_dynamics",
     "energy",
 ]
@@ -46,6 +47,20 @@ def _gravity(arm, mass1, mass2, com1, com2, c1, c12):
     g = arm[G]
     t2 = mass2 * com2 * g * c12
     return (mass1 * com1 + mass2 * arm[L1]) * g * c1 + t2, t2
+
+
+@jit
+def _gravity_potential(arm, mass1, mass2, com1, com2, s1, s12):
+    """Gravitational potential (J) whose gradient is :func:`_gravity`; zero with both links horizontal."""
+    return arm[G] * (mass1 * com1 * s1 + mass2 * (arm[L1] * s1 + com2 * s12))
+
+
+@jit
+def _gravity_stiffness(arm, mass1, mass2, com1, com2, s1, s12):
+    """dg/dtheta of :func:`_gravity`: entries (dg1/dth1, dg1/dth2 = dg2/dth1, dg2/dth2) in N m/rad."""
+    g = arm[G]
+    k2 = -mass2 * com2 * g * s12
+    return -(mass1 * com1 + mass2 * arm[L1]) * g * s1 + k2, k2, k2
 
 
 @jit
@@ -177,6 +192,19 @@ def gravity_torque(arm: ArmParameters, theta, *, mass=None, com=None) -> np.ndar
     return np.array(_gravity(arm.packed(), m[0], m[1], lg[0], lg[1], c1, c12))
 
 
+def gravity_stiffness(arm: ArmParameters, theta, *, mass=None, com=None) -> np.ndarray:
+    """Derivative dg/dtheta of the gravity torque (eq. 15), 2x2 and symmetric, in N m/rad.
+
+    ``mass`` and ``com`` as for :func:`gravity_torque`.
+    """
+    th = _theta(theta)
+    _, s1, _, s12 = _trig(th)
+    m = arm.mass if mass is None else mass
+    lg = arm.com if com is None else com
+    k11, k12, k22 = _gravity_stiffness(arm.packed(), m[0], m[1], lg[0], lg[1], s1, s12)
+    return np.array([[k11, k12], [k12, k22]])
+
+
 def forward_dynamics(arm: ArmParameters, muscles: MuscleGeometry, theta, dtheta, alpha) -> np.ndarray:
     """Joint accelerations ddtheta (rad/s^2) for tensions ``alpha`` (N)."""
     th = _theta(theta)
@@ -200,7 +228,5 @@ def energy(arm: ArmParameters, theta, dtheta) -> float:
     H = inertia_matrix(arm, th)
     m1, m2 = arm.mass
     lg1, lg2 = arm.com
-    pot = arm.gravity * (
-        m1 * lg1 * math.sin(th[0]) + m2 * (arm.length[0] * math.sin(th[0]) + lg2 * math.sin(th.sum()))
-    )
+    pot = _gravity_potential(arm.packed(), m1, m2, lg1, lg2, math.sin(th[0]), math.sin(th.sum()))
     return float(0.5 * w @ H @ w + pot)

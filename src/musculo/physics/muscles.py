@@ -22,6 +22,7 @@ __all__ = [
     "force_to_tension",
     "moment_arm_pinv",
     "moment_arms",
+    "muscle_length_hessians",
     "muscle_lengths",
     "null_space_projector",
     "site_positions",
@@ -72,6 +73,62 @@ def _muscles(arm, sites, c1, s1, c12, s12, q, W):
         q[j] = length
         W[0, j] = -(dx * (a1x - b1x) + dy * (a1y - b1y)) / length
         W[1, j] = -(dx * (a2x - b2x) + dy * (a2y - b2y)) / length
+
+
+@jit(inline="always")
+def _site_curvature(body, lx, ly, c1, s1, c12, s12, ex, ey):
+    """Second derivatives of a site's world position with respect to theta.
+
+    Arguments as for :func:`_site`; returns (d2x/dth1^2, d2y/dth1^2,
+    d2x/dth1dth2, d2y/dth1dth2, d2x/dth2^2, d2y/dth2^2) in m/rad^2. A site
+    on link 1 turns with theta1 about the shoulder; one on link 2 turns with
+    theta1 + theta2 about the elbow, which itself turns with theta1.
+    """
+    if body == 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if body == 1.0:
+        wx = c1 * lx - s1 * ly
+        wy = s1 * lx + c1 * ly
+        return -wx, -wy, 0.0, 0.0, 0.0, 0.0
+    rx = c12 * lx - s12 * ly
+    ry = s12 * lx + c12 * ly
+    return -(ex + rx), -(ey + ry), -rx, -ry, -rx, -ry
+
+
+@jit
+def _muscle_hessians(arm, sites, c1, s1, c12, s12, hess):
+    """Second derivatives of the muscle lengths, d2q_j/dtheta_k dtheta_l, into (n, 2, 2) ``hess``.
+
+    With d = origin - insertion, q = |d| and d_k = dd/dtheta_k:
+    d2q/dtheta_k dtheta_l = (d_k . d_l + d . d_kl) / q - (d . d_k)(d . d_l) / q^3.
+    The joint stiffness of constant tensions alpha is sum_j alpha_j hess[j]
+    (plus the gravity term), since tau = W alpha = -sum_j alpha_j dq_j/dtheta.
+    Units: m/rad^2.
+    """
+    ex = arm[L1] * c1
+    ey = arm[L1] * s1
+    for j in range(sites.shape[0]):
+        px, py, a1x, a1y, a2x, a2y = _site(sites[j, 0], sites[j, 1], sites[j, 2], c1, s1, c12, s12, ex, ey)
+        qx, qy, b1x, b1y, b2x, b2y = _site(sites[j, 3], sites[j, 4], sites[j, 5], c1, s1, c12, s12, ex, ey)
+        pa = _site_curvature(sites[j, 0], sites[j, 1], sites[j, 2], c1, s1, c12, s12, ex, ey)
+        pb = _site_curvature(sites[j, 3], sites[j, 4], sites[j, 5], c1, s1, c12, s12, ex, ey)
+        dx = px - qx
+        dy = py - qy
+        d1x = a1x - b1x
+        d1y = a1y - b1y
+        d2x = a2x - b2x
+        d2y = a2y - b2y
+        q = math.sqrt(dx * dx + dy * dy)
+        g1 = dx * d1x + dy * d1y
+        g2 = dx * d2x + dy * d2y
+        q3 = q * q * q
+        h11 = (d1x * d1x + d1y * d1y + dx * (pa[0] - pb[0]) + dy * (pa[1] - pb[1])) / q - g1 * g1 / q3
+        h12 = (d1x * d2x + d1y * d2y + dx * (pa[2] - pb[2]) + dy * (pa[3] - pb[3])) / q - g1 * g2 / q3
+        h22 = (d2x * d2x + d2y * d2y + dx * (pa[4] - pb[4]) + dy * (pa[5] - pb[5])) / q - g2 * g2 / q3
+        hess[j, 0, 0] = h11
+        hess[j, 0, 1] = h12
+        hess[j, 1, 0] = h12
+        hess[j, 1, 1] = h22
 
 
 @jit
@@ -154,6 +211,20 @@ def _muscle_terms(arm, muscles, theta):
             "its origin and insertion coincide"
         )
     return q, W
+
+
+def muscle_length_hessians(arm: ArmParameters, muscles: MuscleGeometry, theta) -> np.ndarray:
+    """Second derivatives of the muscle lengths, d2q_j/dtheta_k dtheta_l, shape (n, 2, 2), in m/rad^2.
+
+    The derivative of the moment arms: dW[k, j]/dtheta_l = -hess[j, k, l].
+    With constant tensions alpha the muscles' joint stiffness is
+    -d(W alpha)/dtheta = sum_j alpha_j hess[j].
+    """
+    th = _theta(theta)
+    _muscle_terms(arm, muscles, th)  # refuses a muscle of zero length
+    hess = np.empty((len(muscles), 2, 2))
+    _muscle_hessians(arm.packed(), muscles.packed(), *_trig(th), hess)
+    return hess
 
 
 def site_positions(arm: ArmParameters, muscles: MuscleGeometry, theta) -> np.ndarray:

@@ -1,0 +1,660 @@
+"""Where the feed-forward alone holds the arm: the static equilibrium of its force field.
+
+The feed-forward input u_f (eq. 13-15) is a constant vector of tensions. Held
+alone, it makes the joint torque W(theta) alpha, alpha the tensions the
+controller actually sends (u_f after the output limit and the pull-only rule,
+:func:`musculo.sim.control._control_law`). With the *true* gravity torque
+g(theta) the arm can rest where
+
+    F(theta) = W(theta) alpha - g(theta) = 0,
+
+and, since alpha is constant, F = -dV/dtheta for the potential
+V(theta) = sum_j alpha_j q_j(theta) + (gravitational potential). The joint
+stiffness
+
+    K(theta) = -dF/dtheta = sum_j alpha_j d2q_j/dtheta2 + dg/dtheta   (N m/rad)
+
+is the Hessian of V, symmetric, computed analytically from the second
+derivatives of the muscle sites (:func:`musculo.physics.muscles._muscle_hessians`).
+The equilibrium is stable (a strict minimum of V: the viscous arm comes to
+rest there from nearby) when K is positive definite.
+
+:func:`equilibrium` solves F = 0 by Newton's method from theta_d = IK(x_d),
+the posture u_f was built for; the estimate's gravity error moves the arm to
+theta_e != theta_d, an end-point offset |x(theta_e) - x_d|. The reachable
+postures are the inverse-kinematics branch theta2 in (0, pi): a solution
+beyond it, or none, is reported as "no equilibrium", never as a point.
+
+For the proposed controller the field is that of its feed-forward part (its
+gamma, its output limit) alone: where that part holds the arm, and how
+stiffly, before the delayed PID adds anything. The PID's integral then has
+to remove the offset |x_e - x_d|.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import prange
+
+from .._jit import jit
+from ..config.controller import ControllerConfig
+from ..config.params import ArmParameters
+from ..config.scenario import Scenario
+from ..errors import ParameterError
+from ..physics.dynamics import (
+    _gravity,
+    _gravity_potential,
+    _gravity_stiffness,
+    gravity_stiffness,
+    gravity_torque,
+)
+from ..physics.kinematics import LG1, LG2, M1, M2, end_point, inverse_kinematics, jacobian
+from ..physics.muscles import _muscle_hessians, _muscles
+from ..sim.control import _control_law, feedforward_input
+from ..sim.prepare import resolve, run_settings
+from ..sim.record import RUN_DTYPE
+
+__all__ = [
+    "FOUND",
+    "SOLVE_REASONS",
+    "Equilibrium",
+    "equilibrium",
+    "equilibrium_from_terms",
+    "feedforward_part",
+    "feedforward_tensions",
+]
+
+#: Newton's method stops when |F| (N m) is at most this.
+TOLERANCE = 1e-12
+#: ... or accepts a point whose |F| stalled below this (rounding of the torque sum).
+ACCEPT = 1e-10
+#: Iterations of Newton's method before it gives up.
+MAX_ITER = 60
+#: Longest Newton step, rad: keeps the iterate from jumping across the workspace.
+MAX_STEP = 0.5
+#: Steps of the potential's descent before it gives up.
+MAX_DESCENT = 400
+#: How the equilibrium was found: Newton's method from theta_d, or descending V from it.
+NEWTON, DESCENT = 0, 1
+METHODS = ("newton from theta_d", "descent of the potential from theta_d")
+
+# how a solve ended, as the compiled solver codes it
+FOUND, NO_CONVERGENCE, SINGULAR, NON_FINITE, OUTSIDE = range(5)
+#: What each solver status means (empty: an equilibrium was found).
+SOLVE_REASONS = {
+    FOUND: "",
+    NO_CONVERGENCE: "neither Newton's method nor a descent of the potential from theta_d "
+    "reaches an equilibrium in the reachable postures",
+    SINGULAR: "the stiffness is singular on the way: no equilibrium found",
+    NON_FINITE: "the field is not finite on the way (a muscle of zero length)",
+    OUTSIDE: "the equilibrium found lies outside the reachable postures (theta2 in (0, pi)): "
+    "the arm folds past its straight or fully bent elbow",
+}
+#: Columns of the solver's output row.
+TH1, TH2, F1, F2, K11, K12, K22, ITER, V, CLIPS, METHOD = range(11)
+N_OUT = 11
+
+
+# --------------------------------------------------------------------------
+# compiled core
+# --------------------------------------------------------------------------
+
+
+@jit
+def _static(arm, sites, alpha, th1, th2, q, W, hess):
+    """Net torque F = W alpha - g (N m) and stiffness K = -dF/dtheta (N m/rad) at a posture.
+
+    Returns (F1, F2, K11, K12, K22); true masses and centres of mass.
+    """
+    c1 = math.cos(th1)
+    s1 = math.sin(th1)
+    c12 = math.cos(th1 + th2)
+    s12 = math.sin(th1 + th2)
+    _muscles(arm, sites, c1, s1, c12, s12, q, W)
+    _muscle_hessians(arm, sites, c1, s1, c12, s12, hess)
+    g1, g2 = _gravity(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], c1, c12)
+    k11, k12, k22 = _gravity_stiffness(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
+    f1 = -g1
+    f2 = -g2
+    for j in range(alpha.shape[0]):
+        f1 += W[0, j] * alpha[j]
+        f2 += W[1, j] * alpha[j]
+        k11 += alpha[j] * hess[j, 0, 0]
+        k12 += alpha[j] * hess[j, 0, 1]
+        k22 += alpha[j] * hess[j, 1, 1]
+    return f1, f2, k11, k12, k22
+
+
+@jit
+def _potential(arm, sites, alpha, th1, th2, q, W):
+    """V(theta) = sum_j alpha_j q_j + gravitational potential (J): F = -dV/dtheta."""
+    c1 = math.cos(th1)
+    s1 = math.sin(th1)
+    c12 = math.cos(th1 + th2)
+    s12 = math.sin(th1 + th2)
+    _muscles(arm, sites, c1, s1, c12, s12, q, W)
+    v = _gravity_potential(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
+    for j in range(alpha.shape[0]):
+        v += alpha[j] * q[j]
+    return v
+
+
+@jit
+def _descend(arm, sites, alpha, th1, th2, q, W, hess, out):
+    """Find a minimum of the potential V from (th1, th2): where the viscous arm can come to rest.
+
+    Newton's step on the gradient, with K shifted by mu I where it is not
+    positive definite (so the step always goes downhill), and halved until V
+    decreases by a fraction of its slope (Armijo). Near a minimum K is
+    positive definite and the steps are Newton's. Writes ``out`` as
+    :func:`_newton`; returns a solver status.
+    """
+    status = NO_CONVERGENCE
+    it = 0
+    f1, f2, k11, k12, k22 = _static(arm, sites, alpha, th1, th2, q, W, hess)
+    norm = math.sqrt(f1 * f1 + f2 * f2)
+    while it < MAX_DESCENT:
+        if not math.isfinite(norm):
+            status = NON_FINITE
+            break
+        if norm <= TOLERANCE:
+            status = FOUND
+            break
+        lam = _min_eig(k11, k12, k22)
+        scale = abs(k11) + abs(k22) + 1e-12
+        mu = 0.0 if lam > 1e-8 * scale else 1e-3 * scale - lam
+        a11 = k11 + mu
+        a22 = k22 + mu
+        det = a11 * a22 - k12 * k12
+        d1 = (a22 * f1 - k12 * f2) / det
+        d2 = (a11 * f2 - k12 * f1) / det
+        size = math.sqrt(d1 * d1 + d2 * d2)
+        if size > MAX_STEP:
+            d1 *= MAX_STEP / size
+            d2 *= MAX_STEP / size
+        slope = d1 * f1 + d2 * f2  # -dV along the step, > 0
+        v0 = _potential(arm, sites, alpha, th1, th2, q, W)
+        step = 1.0
+        accepted = False
+        for _ in range(50):
+            n1 = th1 + step * d1
+            n2 = th2 + step * d2
+            vn = _potential(arm, sites, alpha, n1, n2, q, W)
+            if vn < v0 - 1e-4 * step * slope:
+                th1, th2 = n1, n2
+                accepted = True
+                break
+            step *= 0.5
+        it += 1
+        f1, f2, k11, k12, k22 = _static(arm, sites, alpha, th1, th2, q, W, hess)
+        norm = math.sqrt(f1 * f1 + f2 * f2)
+        if not accepted:
+            # V is flat to rounding here: an equilibrium if F is small (or after the polish below)
+            status = FOUND if norm <= ACCEPT else NO_CONVERGENCE
+            break
+        if not (-0.5 < th2 < math.pi + 0.5):
+            break  # fell out of the reachable postures
+    if status == FOUND and not (0.0 < th2 < math.pi):
+        status = OUTSIDE
+    elif status != FOUND and not (0.0 < th2 < math.pi):
+        status = OUTSIDE
+    out[TH1] = th1
+    out[TH2] = th2
+    out[F1] = f1
+    out[F2] = f2
+    out[K11] = k11
+    out[K12] = k12
+    out[K22] = k22
+    out[ITER] += it
+    return status
+
+
+@jit
+def _solve(arm, sites, alpha, th1, th2, q, W, hess, out):
+    """The equilibrium near theta_d: Newton's method, else the descent of V; returns (status, method).
+
+    Newton's method on F = 0 finds the equilibrium nearest the target, stable
+    or not. Where it fails (the field near theta_d has no zero: the
+    equilibrium there has vanished), the potential is descended from
+    theta_d to the minimum the arm can settle in.
+    """
+    status = _newton(arm, sites, alpha, th1, th2, q, W, hess, out)
+    if status == FOUND or status == OUTSIDE:
+        return status, NEWTON
+    status = _descend(arm, sites, alpha, th1, th2, q, W, hess, out)
+    if status == NO_CONVERGENCE:
+        # the descent ends where V is flat to rounding: Newton's method polishes the point
+        done = out[ITER]
+        status = _newton(arm, sites, alpha, out[TH1], out[TH2], q, W, hess, out)
+        out[ITER] += done
+    return status, DESCENT
+
+
+@jit
+def _newton(arm, sites, alpha, th1, th2, q, W, hess, out):
+    """Solve F(theta) = 0 from (th1, th2) by damped Newton; returns a solver status.
+
+    The step K^-1 F (F = -K dtheta to first order) is shortened to at most
+    MAX_STEP and halved until |F| decreases. Writes the last iterate, F, K
+    and the number of iterations into ``out`` (columns TH1 ... ITER).
+    """
+    f1, f2, k11, k12, k22 = _static(arm, sites, alpha, th1, th2, q, W, hess)
+    norm = math.sqrt(f1 * f1 + f2 * f2)
+    status = NO_CONVERGENCE
+    it = 0
+    while it < MAX_ITER:
+        if not math.isfinite(norm):
+            status = NON_FINITE
+            break
+        if norm <= TOLERANCE:
+            status = FOUND
+            break
+        det = k11 * k22 - k12 * k12
+        if det == 0.0 or not math.isfinite(det):
+            status = SINGULAR
+            break
+        d1 = (k22 * f1 - k12 * f2) / det
+        d2 = (k11 * f2 - k12 * f1) / det
+        size = math.sqrt(d1 * d1 + d2 * d2)
+        if size > MAX_STEP:
+            d1 *= MAX_STEP / size
+            d2 *= MAX_STEP / size
+        step = 1.0
+        accepted = False
+        for _ in range(40):
+            n1 = th1 + step * d1
+            n2 = th2 + step * d2
+            r = _static(arm, sites, alpha, n1, n2, q, W, hess)
+            nn = math.sqrt(r[0] * r[0] + r[1] * r[1])
+            if nn < norm:
+                th1, th2 = n1, n2
+                f1, f2, k11, k12, k22 = r
+                norm = nn
+                accepted = True
+                break
+            step *= 0.5
+        it += 1
+        if not accepted:
+            if norm <= ACCEPT:
+                status = FOUND
+            break
+    if status == FOUND and not (0.0 < th2 < math.pi):
+        status = OUTSIDE
+    out[TH1] = th1
+    out[TH2] = th2
+    out[F1] = f1
+    out[F2] = f2
+    out[K11] = k11
+    out[K12] = k12
+    out[K22] = k22
+    out[ITER] = it
+    return status
+
+
+@jit
+def _feedforward_output(s, uf, alpha):
+    """The tensions the controller of settings ``s`` sends with no feedback: u_f limited.
+
+    The one control law (:func:`musculo.sim.control._control_law`) with a
+    zero feedback term; returns (v, pull-only clips).
+    """
+    m = uf.shape[0]
+    Jhat = np.zeros((m, 2))
+    z = np.zeros(2)
+    return _control_law(s, uf, Jhat, 0.0, 0.0, 0.0, 0.0, z, alpha)
+
+
+@jit
+def _min_eig(k11, k12, k22):
+    """Smaller eigenvalue of the symmetric 2x2 [[k11, k12], [k12, k22]]."""
+    mean = 0.5 * (k11 + k22)
+    half = 0.5 * (k11 - k22)
+    return mean - math.sqrt(half * half + k12 * k12)
+
+
+@jit(parallel=True)
+def _equilibria(arm, sites, settings, uf, theta0, out, status):
+    """One equilibrium per row: tensions from ``uf[t]`` by the control law, Newton from ``theta0[t]``.
+
+    ``settings`` is a one-record array of RUN_DTYPE (the limit and its rule).
+    Writes ``out[t]`` (columns TH1 ... CLIPS) and ``status[t]``.
+    """
+    m = sites.shape[0]
+    for t in prange(uf.shape[0]):
+        s = settings[0]
+        q = np.empty(m)
+        W = np.empty((2, m))
+        hess = np.empty((m, 2, 2))
+        alpha = np.empty(m)
+        v, clips = _feedforward_output(s, uf[t], alpha)
+        st, method = _solve(arm, sites, alpha, theta0[t, 0], theta0[t, 1], q, W, hess, out[t])
+        status[t] = st
+        out[t, METHOD] = method
+        out[t, V] = v
+        out[t, CLIPS] = clips
+
+
+# --------------------------------------------------------------------------
+# public
+# --------------------------------------------------------------------------
+
+
+def feedforward_part(controller: ControllerConfig) -> ControllerConfig:
+    """The feed-forward part of ``controller`` as a controller of its own.
+
+    Kind ``"feedforward"`` with the same gamma, output limit and saturation
+    rule: what the arm gets from u_f when the feedback term is zero.
+
+    Raises
+    ------
+    ParameterError
+        For a controller without feed-forward (``"feedback"``): it has no
+        field of its own, only gravity.
+    """
+    if not controller.uses_feedforward:
+        raise ParameterError(
+            f"the {controller.kind!r} controller has no feed-forward input, so no internal-force field; "
+            "choose 'feedforward' or 'proposed'",
+            field="controller",
+        )
+    return dataclasses.replace(controller, kind="feedforward", saturation=controller.saturation)
+
+
+def _settings(scenario: Scenario, ff: ControllerConfig) -> np.ndarray:
+    """The one-record settings array the compiled solvers read (limit, saturation rule)."""
+    return np.array([run_settings(scenario, ff, (0.0, 0.0))], dtype=RUN_DTYPE)
+
+
+def feedforward_tensions(
+    scenario: Scenario, controller: ControllerConfig, uf
+) -> tuple[np.ndarray, float, int]:
+    """The tensions alpha (N) the feed-forward part of ``controller`` sends for u_f, with v and clips.
+
+    ``v`` is the output-limit scale (1 without it), ``clips`` the number of
+    tensions the pull-only rule set to 0.
+    """
+    ff = feedforward_part(controller)
+    alpha = np.empty(len(uf))
+    v, clips = _feedforward_output(
+        _settings(scenario, ff)[0], np.ascontiguousarray(uf, dtype=np.float64), alpha
+    )
+    return alpha, float(v), int(clips)
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """The static equilibrium of a feed-forward field, or the reason there is none.
+
+    Attributes
+    ----------
+    found : bool
+        An equilibrium with theta2 in (0, pi) was found; if not, ``reason``
+        says why and every posture-valued field is None.
+    reason : str
+        Empty when found.
+    controller : str
+        The controller kind whose feed-forward part this is.
+    gamma : float
+        Its internal-force magnitude, N.
+    x_d, theta_d : (2,) arrays
+        Target end point (m) and its posture (rad).
+    tensions : (n,) array
+        The constant tensions held, N (u_f after the limit and pull-only rule).
+    uf : (n,) array
+        u_f as computed (eq. 13-15), N.
+    theta_e, x_e : (2,) arrays or None
+        Equilibrium posture (rad) and its end point (m).
+    error_m : float or None
+        End-point offset |x_e - x_d| in m.
+    stiffness : (2, 2) array or None
+        Joint stiffness K = -d(W alpha - g)/dtheta at theta_e, N m/rad.
+    stiffness_eigs : (2,) array or None
+        Eigenvalues of K, ascending, N m/rad.
+    endpoint_stiffness : (2, 2) array or None
+        K_x = J^-T K J^-1, N/m: the end point's stiffness (no external force
+        acts at the equilibrium, so K = J^T K_x J).
+    ellipse_axes : (2,) array or None
+        Eigenvalues of K_x (N/m), ascending; with ``ellipse_angle`` (rad,
+        from +x, of the stiffer axis) the stiffness ellipse.
+    stable : bool
+        K positive definite: a strict minimum of the potential.
+    residual_Nm : float or None
+        |W alpha - g| at theta_e, N m.
+    pull_only : tuple of str
+        Muscles whose u_f is negative and which the pull-only rule holds at
+        0 N: the field is then not the one eq. 13 designed.
+    limited : str
+        How the output limit changed u_f (empty: it did not).
+    iterations : int
+        Solver iterations.
+    method : str
+        How it was found: Newton's method from theta_d (the equilibrium
+        nearest the target, stable or not) or, where that fails, a descent
+        of the potential from theta_d (a minimum the arm can settle in, which
+        may lie far from the target).
+    """
+
+    found: bool
+    reason: str
+    controller: str
+    gamma: float
+    x_d: np.ndarray
+    theta_d: np.ndarray
+    tensions: np.ndarray
+    uf: np.ndarray
+    theta_e: np.ndarray | None = None
+    x_e: np.ndarray | None = None
+    error_m: float | None = None
+    stiffness: np.ndarray | None = None
+    stiffness_eigs: np.ndarray | None = None
+    endpoint_stiffness: np.ndarray | None = None
+    ellipse_axes: np.ndarray | None = None
+    ellipse_angle: float | None = None
+    stable: bool = False
+    residual_Nm: float | None = None
+    pull_only: tuple[str, ...] = ()
+    limited: str = ""
+    iterations: int = 0
+    method: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for JSON: arrays as lists, SI units."""
+
+        def plain(v):
+            if isinstance(v, np.ndarray):
+                return v.tolist()
+            if isinstance(v, (np.floating, np.integer)):
+                return v.item()
+            if isinstance(v, tuple):
+                return list(v)
+            return v
+
+        return {f.name: plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+    def summary(self) -> str:
+        """A few lines for the terminal."""
+        whose = (
+            "feed-forward" if self.controller == "feedforward" else f"feed-forward part of {self.controller}"
+        )
+        head = f"{whose} (gamma {self.gamma:g} N), x_d = {self.x_d.round(4).tolist()} m"
+        if not self.found:
+            return f"{head}\nno equilibrium: {self.reason}"
+        lines = [
+            head,
+            f"theta_e = {np.degrees(self.theta_e).round(3).tolist()} deg "
+            f"(theta_d = {np.degrees(self.theta_d).round(3).tolist()} deg)",
+            f"x_e = {self.x_e.round(5).tolist()} m, offset {self.error_m * 1e3:.2f} mm ({self.method})",
+            f"joint stiffness eigenvalues {self.stiffness_eigs.round(3).tolist()} N m/rad: "
+            + ("stable" if self.stable else "UNSTABLE"),
+        ]
+        if self.stable:
+            lines.append(f"end-point stiffness axes {self.ellipse_axes.round(1).tolist()} N/m")
+        if self.pull_only:
+            lines.append(f"pull-only clip active: {', '.join(self.pull_only)} held at 0 N")
+        if self.limited:
+            lines.append(self.limited)
+        return "\n".join(lines)
+
+
+def _resolve(scenario, controller):
+    sc, ctrl = resolve(scenario, controller)
+    feedforward_part(ctrl)
+    return sc, ctrl
+
+
+def _limit_note(ctrl: ControllerConfig, uf: np.ndarray, v: float) -> str:
+    if ctrl.alpha_max is None:
+        return ""
+    if ctrl.saturation == "scale" and v < 1.0:
+        return f"output limit: u_f peaks at {uf.max():.1f} N >= {ctrl.alpha_max:g} N, scaled by v = {v:.4f}"
+    if ctrl.saturation == "clip" and np.any(uf > ctrl.alpha_max):
+        n = int(np.sum(uf > ctrl.alpha_max))
+        return f"output limit: {n} tension(s) of u_f clipped at {ctrl.alpha_max:g} N"
+    return ""
+
+
+def _stiffness_record(arm: ArmParameters, theta_e: np.ndarray, K: np.ndarray) -> dict[str, Any]:
+    eigs = np.linalg.eigvalsh(K)
+    J = jacobian(arm, theta_e)
+    Jinv = np.linalg.inv(J)
+    Kx = Jinv.T @ K @ Jinv
+    Kx = 0.5 * (Kx + Kx.T)
+    axes, vecs = np.linalg.eigh(Kx)
+    return dict(
+        stiffness=K,
+        stiffness_eigs=eigs,
+        endpoint_stiffness=Kx,
+        ellipse_axes=axes,
+        ellipse_angle=float(math.atan2(vecs[1, 1], vecs[0, 1])),
+        stable=bool(eigs[0] > 0.0),
+    )
+
+
+def equilibrium(
+    scenario: Scenario | str, controller: str | ControllerConfig = "feedforward", *, xd=None
+) -> Equilibrium:
+    """The static equilibrium the feed-forward of ``controller`` holds the arm at.
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A scenario, a registered name or a TOML path: its true arm and
+        muscles, its estimate (for u_f) and its target.
+    controller : str or ControllerConfig
+        ``"feedforward"`` or ``"proposed"`` (its feed-forward part).
+    xd : (2,) array, optional
+        Another target end point in m (default the scenario's ``task.xd``).
+
+    Returns
+    -------
+    Equilibrium
+        With ``found=False`` and a ``reason`` when Newton's method from
+        theta_d finds no equilibrium in the reachable postures.
+
+    Raises
+    ------
+    ParameterError
+        For a controller without feed-forward.
+    GeometryError
+        For a target outside the reachable annulus (field ``xd``).
+
+    Examples
+    --------
+    >>> import musculo
+    >>> eq = musculo.equilibrium("swing-up", "feedforward")
+    >>> eq.stable, round(eq.error_m * 1e3, 1)  # mm off x_d, where the 10 s run ends too
+    (True, 18.6)
+    """
+    sc, ctrl = _resolve(scenario, controller)
+    target = sc.task.xd if xd is None else sc.arm.check_reach(xd, name="xd")
+    ff = feedforward_part(ctrl)
+    uf = feedforward_input(sc.arm, sc.muscles, sc.estimate, ff, target)
+    theta_d = inverse_kinematics(sc.arm, target, name="xd")
+    s = _settings(sc, ff)
+    out = np.empty((1, N_OUT))
+    status = np.empty(1, dtype=np.int64)
+    _equilibria(sc.arm.packed(), sc.muscles.packed(), s, uf[None, :], theta_d[None, :], out, status)
+    alpha, v, _ = feedforward_tensions(sc, ctrl, uf)
+    row = out[0]
+    base = dict(
+        controller=ctrl.kind,
+        gamma=ctrl.gamma,
+        x_d=np.array(target),
+        theta_d=theta_d,
+        tensions=alpha,
+        uf=uf,
+        pull_only=tuple(n for n, u in zip(sc.muscles.names, uf, strict=True) if u < 0.0),
+        limited=_limit_note(ff, uf, v),
+        iterations=int(row[ITER]),
+        method=METHODS[int(row[METHOD])],
+    )
+    if int(status[0]) != FOUND:
+        return Equilibrium(found=False, reason=SOLVE_REASONS[int(status[0])], **base)
+    theta_e = row[[TH1, TH2]].copy()
+    K = np.array([[row[K11], row[K12]], [row[K12], row[K22]]])
+    x_e = end_point(sc.arm, theta_e)
+    return Equilibrium(
+        found=True,
+        reason="",
+        theta_e=theta_e,
+        x_e=x_e,
+        error_m=float(np.hypot(*(x_e - target))),
+        residual_Nm=float(np.hypot(row[F1], row[F2])),
+        **_stiffness_record(sc.arm, theta_e, K),
+        **base,
+    )
+
+
+#: A muscle model as functions of the posture: ``terms(theta) -> (W, hess)``,
+#: the moment arms (2, n) in m and d2q/dtheta2 (n, 2, 2) in m/rad^2.
+MuscleTerms = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def equilibrium_from_terms(
+    arm: ArmParameters, terms: MuscleTerms, alpha, theta0
+) -> tuple[np.ndarray | None, np.ndarray | None, float]:
+    """Newton's method as :func:`equilibrium`, for muscles given as formulas, not sites.
+
+    ``terms`` gives W and the length Hessians at a posture (see
+    :data:`MuscleTerms`); ``alpha`` are the constant tensions (N), ``theta0``
+    the start (rad); gravity is the arm's true one. Returns (theta_e,
+    K, |F|) with theta_e and K None when no equilibrium with theta2 in
+    (0, pi) is found. Slower than the compiled solver: for single points.
+    """
+    alpha = np.asarray(alpha, dtype=np.float64)
+
+    def field(th):
+        W, hess = terms(th)
+        F = W @ alpha - gravity_torque(arm, th)
+        K = np.einsum("j,jkl->kl", alpha, hess) + gravity_stiffness(arm, th)
+        return F, K
+
+    th = np.array(theta0, dtype=np.float64)
+    F, K = field(th)
+    norm = float(np.hypot(*F))
+    for _ in range(MAX_ITER):
+        if norm <= TOLERANCE or not math.isfinite(norm):
+            break
+        d = np.linalg.solve(K, F)
+        size = float(np.hypot(*d))
+        if size > MAX_STEP:
+            d *= MAX_STEP / size
+        step = 1.0
+        for _ in range(40):
+            F_new, K_new = field(th + step * d)
+            if float(np.hypot(*F_new)) < norm:
+                th, F, K = th + step * d, F_new, K_new
+                norm = float(np.hypot(*F))
+                break
+            step *= 0.5
+        else:
+            break
+    if not (norm <= ACCEPT and 0.0 < th[1] < math.pi):
+        return None, None, norm
+    return th, K, norm

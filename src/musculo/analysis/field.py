@@ -1,0 +1,484 @@
+"""Maps of the feed-forward field: over targets, over gamma, over initial postures.
+
+* :func:`field_map`: for every target x_d of an N x N grid over the reachable
+  annulus, its own u_f (eq. 13-15) and the equilibrium that u_f holds the arm
+  at (:mod:`musculo.analysis.equilibrium`): the offset |x_e - x_d|, the
+  stiffness eigenvalues, stability;
+* :func:`gamma_map`: for the same targets, the smallest internal force gamma
+  at which the target's own equilibrium (the one Newton's method finds from
+  theta_d) is stable;
+* :func:`basin_map`: for the scenario's target, the initial postures (at rest)
+  from which the feed-forward alone brings the arm to rest at theta_e,
+  simulated with the batch kernel (:func:`musculo.sim.batch.run_prepared`).
+
+The grid of targets has its cells' centres at -R + (i + 1/2) 2R/N on both
+axes, R = L1 + L2; only centres inside the open annulus |L1 - L2| < |x| < R
+are targets.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import prange
+
+from .._jit import jit
+from ..config.controller import ControllerConfig
+from ..config.scenario import Scenario
+from ..config.task import Task
+from ..errors import ParameterError
+from ..files import write_text
+from ..physics.dynamics import _gravity
+from ..physics.kinematics import end_point, inverse_kinematics
+from ..physics.muscles import _muscles, check_rank
+from ..sim.batch import run_prepared
+from ..sim.control import internal_force_feedforward
+from ..sim.prepare import prepare
+from .equilibrium import (
+    CLIPS,
+    FOUND,
+    K11,
+    K12,
+    K22,
+    METHOD,
+    N_OUT,
+    NEWTON,
+    TH1,
+    TH2,
+    _equilibria,
+    _feedforward_output,
+    _min_eig,
+    _resolve,
+    _settings,
+    _solve,
+    equilibrium,
+    feedforward_part,
+)
+
+__all__ = ["BasinMap", "FieldMap", "GammaMap", "basin_map", "field_map", "gamma_map", "target_grid"]
+
+#: The field.csv columns.
+FIELD_COLUMNS = ("xd_x", "xd_y", "error_m", "eig_min", "eig_max", "stable", "method")
+
+
+def _check_grid(grid, field: str = "grid") -> int:
+    if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or grid < 2:
+        raise ParameterError(f"must be a whole number >= 2, got {grid!r}", field=field)
+    return int(grid)
+
+
+def target_grid(scenario: Scenario, grid: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cell centres (N,) in m and the reachable targets (T, 2) with their cells (T, 2) = (ix, iy)."""
+    n = _check_grid(grid)
+    inner, outer = scenario.arm.reach
+    centres = -outer + (np.arange(n) + 0.5) * (2.0 * outer / n)
+    X, Y = np.meshgrid(centres, centres)
+    r = np.hypot(X, Y)
+    inside = (r > inner + 1e-9) & (r < outer - 1e-9)
+    iy, ix = np.nonzero(inside)
+    return centres, np.column_stack([X[inside], Y[inside]]), np.column_stack([ix, iy])
+
+
+def _feedforward_parts(
+    scenario: Scenario, targets: np.ndarray, gamma: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """theta_d (T, 2), u_f at ``gamma`` (T, m) in N, and its parts u0 (N), n (N/N) with u_f = u0 + gamma n.
+
+    u_f is linear in gamma (eq. 14): u0 is u_f at gamma 0 (the gravity
+    compensation W+ g_hat), n = (I - W+ W) [1, ..., 1]. Built from the same
+    compiled geometry and the same formula as
+    :func:`musculo.sim.control.feedforward_input`, so u_f at ``gamma`` is
+    the same to the last bit.
+    """
+    arm = scenario.arm.packed()
+    sites = scenario.muscles.packed()
+    m = sites.shape[0]
+    est = scenario.estimate
+    T = targets.shape[0]
+    theta_d = np.empty((T, 2))
+    u0 = np.empty((T, m))
+    u1 = np.empty((T, m))
+    ug = np.empty((T, m))
+    q = np.empty(m)
+    W = np.empty((2, m))
+    for t in range(T):
+        th = inverse_kinematics(scenario.arm, targets[t], name="xd")
+        c1, s1 = math.cos(th[0]), math.sin(th[0])
+        c12, s12 = math.cos(th[0] + th[1]), math.sin(th[0] + th[1])
+        _muscles(arm, sites, c1, s1, c12, s12, q, W)
+        check_rank(W, th)
+        g_hat = np.array(_gravity(arm, est.mass[0], est.mass[1], est.com[0], est.com[1], c1, c12))
+        theta_d[t] = th
+        u0[t] = internal_force_feedforward(W, g_hat, 0.0)
+        u1[t] = internal_force_feedforward(W, g_hat, 1.0)
+        ug[t] = internal_force_feedforward(W, g_hat, gamma)
+    return theta_d, ug, u0, u1 - u0
+
+
+@dataclass(frozen=True)
+class FieldMap:
+    """The feed-forward's equilibrium for every target of a grid.
+
+    Attributes
+    ----------
+    controller : str
+        Kind whose feed-forward part is mapped; ``gamma`` its internal force (N).
+    centres : (N,) array
+        Cell centres in m, the same on both axes.
+    xd : (T, 2) array
+        The reachable targets, m; ``cells`` (T, 2) their (ix, iy) cell.
+    found : (T,) bool
+        An equilibrium in the reachable postures was found.
+    error_m : (T,) array
+        Offset |x_e - x_d| in m (NaN where none was found).
+    eigs : (T, 2) array
+        Joint stiffness eigenvalues, ascending, N m/rad (NaN where none).
+    stable : (T,) bool
+        K positive definite at the equilibrium found.
+    newton : (T,) bool
+        Found by Newton's method from theta_d (the target's own
+        equilibrium); else by the descent of the potential.
+    pull_only : (T,) bool
+        Some u_f entry is negative and held at 0 N.
+    """
+
+    controller: str
+    gamma: float
+    centres: np.ndarray
+    xd: np.ndarray
+    cells: np.ndarray
+    found: np.ndarray
+    error_m: np.ndarray
+    eigs: np.ndarray
+    stable: np.ndarray
+    newton: np.ndarray
+    pull_only: np.ndarray
+
+    def image(self, values) -> np.ndarray:
+        """``values`` (T,) as an (N, N) image, rows along y; NaN outside the annulus."""
+        n = len(self.centres)
+        img = np.full((n, n), np.nan)
+        img[self.cells[:, 1], self.cells[:, 0]] = np.asarray(values, dtype=np.float64)
+        return img
+
+    def rows(self) -> list[dict]:
+        """One dict per target, keyed by :data:`FIELD_COLUMNS`."""
+        out = []
+        for t in range(len(self.xd)):
+            method = ("newton" if self.newton[t] else "descent") if self.found[t] else "none"
+            out.append(
+                dict(
+                    xd_x=float(self.xd[t, 0]),
+                    xd_y=float(self.xd[t, 1]),
+                    error_m=float(self.error_m[t]),
+                    eig_min=float(self.eigs[t, 0]),
+                    eig_max=float(self.eigs[t, 1]),
+                    stable=bool(self.stable[t]),
+                    method=method,
+                )
+            )
+        return out
+
+    def write_csv(self, path) -> None:
+        """Write :meth:`rows` as CSV (empty cells where no equilibrium was found)."""
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(FIELD_COLUMNS)
+        for r in self.rows():
+            w.writerow(
+                [
+                    ""
+                    if isinstance(r[k], float) and math.isnan(r[k])
+                    else (repr(r[k]) if isinstance(r[k], float) else r[k])
+                    for k in FIELD_COLUMNS
+                ]
+            )
+        write_text(path, buf.getvalue())
+
+
+def field_map(
+    scenario: Scenario | str, controller: str | ControllerConfig = "feedforward", *, grid: int = 50
+) -> FieldMap:
+    """The equilibrium of the feed-forward of ``controller`` for every target of an N x N grid.
+
+    Each target x_d has its own u_f (the scenario's estimate and gamma);
+    the equilibrium, offset and stiffness are those of
+    :func:`musculo.analysis.equilibrium.equilibrium` for that target (the
+    same compiled solver, all targets in one parallel call).
+
+    Raises
+    ------
+    ParameterError
+        For ``grid`` below 2 or a controller without feed-forward.
+    """
+    sc, ctrl = _resolve(scenario, controller)
+    centres, xd, cells = target_grid(sc, grid)
+    ff = feedforward_part(ctrl)
+    theta_d, uf, _, _ = _feedforward_parts(sc, xd, ctrl.gamma)
+    out = np.empty((len(xd), N_OUT))
+    status = np.empty(len(xd), dtype=np.int64)
+    _equilibria(sc.arm.packed(), sc.muscles.packed(), _settings(sc, ff), uf, theta_d, out, status)
+    found = status == FOUND
+    theta_e = out[:, [TH1, TH2]]
+    x_e = np.array(
+        [end_point(sc.arm, th) if ok else (np.nan, np.nan) for th, ok in zip(theta_e, found, strict=True)]
+    )
+    error = np.where(found, np.hypot(*(x_e - xd).T), np.nan)
+    mean = 0.5 * (out[:, K11] + out[:, K22])
+    half = np.sqrt((0.5 * (out[:, K11] - out[:, K22])) ** 2 + out[:, K12] ** 2)
+    eigs = np.where(found[:, None], np.column_stack([mean - half, mean + half]), np.nan)
+    return FieldMap(
+        controller=ctrl.kind,
+        gamma=ctrl.gamma,
+        centres=centres,
+        xd=xd,
+        cells=cells,
+        found=found,
+        error_m=error,
+        eigs=eigs,
+        stable=found & (eigs[:, 0] > 0.0),
+        newton=found & (out[:, METHOD] == NEWTON),
+        pull_only=out[:, CLIPS] > 0,
+    )
+
+
+# --------------------------------------------------------------------------
+# gamma
+# --------------------------------------------------------------------------
+
+
+@jit
+def _stable_at(arm, sites, s, u0, n_dir, gamma, th1, th2, q, W, hess, alpha, row):
+    """The target's own equilibrium (Newton from theta_d) at this gamma is stable."""
+    m = u0.shape[0]
+    uf = np.empty(m)
+    for j in range(m):
+        uf[j] = u0[j] + gamma * n_dir[j]
+    _feedforward_output(s, uf, alpha)
+    status, method = _solve(arm, sites, alpha, th1, th2, q, W, hess, row)
+    return status == FOUND and method == NEWTON and _min_eig(row[K11], row[K12], row[K22]) > 0.0
+
+
+@jit(parallel=True)
+def _gamma_scan(arm, sites, settings, u0, n_dir, theta_d, gammas, resolution, out):
+    """Smallest stable gamma per target: the first stable value of ``gammas``, then bisection.
+
+    Bisects between the last unstable and the first stable value of the
+    scan down to ``resolution`` (N); NaN where no value of the scan is stable.
+    """
+    m = sites.shape[0]
+    for t in prange(u0.shape[0]):
+        s = settings[0]
+        q = np.empty(m)
+        W = np.empty((2, m))
+        hess = np.empty((m, 2, 2))
+        alpha = np.empty(m)
+        row = np.zeros(N_OUT)
+        th1 = theta_d[t, 0]
+        th2 = theta_d[t, 1]
+        best = math.nan
+        for k in range(gammas.shape[0]):
+            if _stable_at(arm, sites, s, u0[t], n_dir[t], gammas[k], th1, th2, q, W, hess, alpha, row):
+                if k == 0:
+                    best = gammas[0]
+                else:
+                    lo = gammas[k - 1]
+                    hi = gammas[k]
+                    while hi - lo > resolution:
+                        mid = 0.5 * (lo + hi)
+                        if _stable_at(arm, sites, s, u0[t], n_dir[t], mid, th1, th2, q, W, hess, alpha, row):
+                            hi = mid
+                        else:
+                            lo = mid
+                    best = hi
+                break
+        out[t] = best
+
+
+@dataclass(frozen=True)
+class GammaMap:
+    """The smallest stable gamma (N) per target: ``gamma_min`` (T,), NaN where none in the range."""
+
+    controller: str
+    gamma_range: tuple[float, float]
+    centres: np.ndarray
+    xd: np.ndarray
+    cells: np.ndarray
+    gamma_min: np.ndarray
+
+    def image(self, values=None) -> np.ndarray:
+        """``values`` (default ``gamma_min``) as an (N, N) image, NaN outside the annulus."""
+        n = len(self.centres)
+        img = np.full((n, n), np.nan)
+        img[self.cells[:, 1], self.cells[:, 0]] = self.gamma_min if values is None else values
+        return img
+
+    def write_csv(self, path) -> None:
+        """Columns ``xd_x, xd_y, gamma_min_N`` (empty: no gamma in the range is stable)."""
+        lines = ["xd_x,xd_y,gamma_min_N"]
+        for (x, y), g in zip(self.xd, self.gamma_min, strict=True):
+            lines.append(f"{x!r},{y!r},{'' if math.isnan(g) else repr(float(g))}")
+        write_text(path, "\n".join(lines) + "\n")
+
+
+def gamma_map(
+    scenario: Scenario | str,
+    controller: str | ControllerConfig = "feedforward",
+    *,
+    grid: int = 50,
+    gamma_range: tuple[float, float] = (50.0, 300.0),
+    steps: int = 26,
+    resolution: float = 0.5,
+) -> GammaMap:
+    """The smallest gamma in ``gamma_range`` (N) at which each target's own equilibrium is stable.
+
+    The target's own equilibrium is the one Newton's method finds from
+    theta_d (a far one the arm may fall to does not count). ``steps``
+    values of gamma are scanned, then the first change to stable is
+    bisected to ``resolution`` N; stability need not be monotonic in
+    gamma, and a stable window narrower than the scan's step can be missed.
+
+    Raises
+    ------
+    ParameterError
+        For a range that is not 0 <= lo < hi, ``grid`` below 2, or a
+        controller without feed-forward.
+    """
+    lo, hi = (float(g) for g in gamma_range)
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+        raise ParameterError(
+            f"must be two numbers 0 <= lo < hi (N), got {gamma_range!r}", field="gamma_range"
+        )
+    sc, ctrl = _resolve(scenario, controller)
+    centres, xd, cells = target_grid(sc, grid)
+    ff = feedforward_part(ctrl)
+    theta_d, _, u0, n_dir = _feedforward_parts(sc, xd, ctrl.gamma)
+    out = np.empty(len(xd))
+    _gamma_scan(
+        sc.arm.packed(),
+        sc.muscles.packed(),
+        _settings(sc, ff),
+        u0,
+        n_dir,
+        theta_d,
+        np.linspace(lo, hi, steps),
+        float(resolution),
+        out,
+    )
+    return GammaMap(ctrl.kind, (lo, hi), centres, xd, cells, out)
+
+
+# --------------------------------------------------------------------------
+# basin
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BasinMap:
+    """Initial postures (at rest) from which the feed-forward alone comes to rest at theta_e.
+
+    Attributes
+    ----------
+    theta1, theta2 : (N1,), (N2,) arrays
+        Cell centres of the initial postures, rad.
+    at_rest : (N2, N1) bool
+        The run ends within ``tolerance_m`` of x_e, and stays there over its
+        last second (both the final and the mean error of the last second).
+    final_distance_m : (N2, N1) array
+        |x(t_end) - x_e| in m (NaN for a diverged run).
+    diverged : (N2, N1) bool
+    equilibrium : the Equilibrium all runs are judged against.
+    duration : s, per run; ``tolerance_m`` in m.
+    """
+
+    theta1: np.ndarray
+    theta2: np.ndarray
+    at_rest: np.ndarray
+    final_distance_m: np.ndarray
+    diverged: np.ndarray
+    equilibrium: object
+    duration: float
+    tolerance_m: float
+
+    @property
+    def fraction(self) -> float:
+        """Share of the initial postures in the basin."""
+        return float(self.at_rest.mean())
+
+
+def basin_runs(
+    scenario: Scenario | str,
+    controller: str | ControllerConfig = "feedforward",
+    *,
+    grid: int = 40,
+    duration: float = 5.0,
+):
+    """The prepared runs of :func:`basin_map` and its equilibrium, θ grid: (runs, eq, theta1, theta2)."""
+    n = _check_grid(grid)
+    sc, ctrl = _resolve(scenario, controller)
+    eq = equilibrium(sc, ctrl)
+    if not eq.found:
+        raise ParameterError(
+            f"the feed-forward holds the arm nowhere near x_d ({eq.reason}): no basin to map",
+            field="basin",
+        )
+    ff = feedforward_part(ctrl)
+    # the runs' reference point is x_e: their final error is the distance from the equilibrium
+    base = dataclasses.replace(
+        sc, task=Task(x0=sc.task.x0, xd=tuple(eq.x_e), duration=float(duration)), controllers=(ff,)
+    )
+    theta1 = -math.pi + (np.arange(n) + 0.5) * (2.0 * math.pi / n)
+    theta2 = (np.arange(n) + 0.5) * (math.pi / n)
+    runs = [prepare(base, ff, uf=eq.uf, theta0=(t1, t2)) for t2 in theta2 for t1 in theta1]
+    return runs, eq, theta1, theta2
+
+
+def basin_map(
+    scenario: Scenario | str,
+    controller: str | ControllerConfig = "feedforward",
+    *,
+    grid: int = 40,
+    duration: float = 5.0,
+    tolerance: float = 1e-3,
+    workers: int | None = None,
+) -> BasinMap:
+    """Where the arm comes to rest from each initial posture of an N x N grid, feed-forward alone.
+
+    Initial postures theta1 in (-pi, pi), theta2 in (0, pi) (cell centres),
+    at rest; each run holds the u_f of the scenario's target for
+    ``duration`` s through the batch kernel. A run is in the basin when it
+    ends within ``tolerance`` m of x_e and its mean distance over the last
+    second is below it too (it has come to rest there).
+
+    Raises
+    ------
+    ParameterError
+        For ``grid`` below 2, a controller without feed-forward, or a
+        target whose feed-forward holds the arm nowhere near it.
+    """
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 1.0):
+        raise ParameterError(f"must be at least 1 s, got {duration!r}", field="duration")
+    runs, eq, theta1, theta2 = basin_runs(scenario, controller, grid=grid, duration=duration)
+    rows = run_prepared(runs, workers=workers)
+    n2, n1 = len(theta2), len(theta1)
+    final = np.array([math.nan if r["final_error_m"] is None else r["final_error_m"] for r in rows])
+    steady = np.array(
+        [math.nan if r["steady_state_error_m"] is None else r["steady_state_error_m"] for r in rows]
+    )
+    diverged = np.array([bool(r["diverged"]) for r in rows])
+    at_rest = (final < tolerance) & (steady < tolerance) & ~diverged
+    return BasinMap(
+        theta1=theta1,
+        theta2=theta2,
+        at_rest=at_rest.reshape(n2, n1),
+        final_distance_m=final.reshape(n2, n1),
+        diverged=diverged.reshape(n2, n1),
+        equilibrium=eq,
+        duration=float(duration),
+        tolerance_m=float(tolerance),
+    )
