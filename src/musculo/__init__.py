@@ -37,6 +37,7 @@ _LAZY = {
     "simulate_many": "musculo.sim.batch",
     "Result": "musculo.sim.result",
     "feedforward_input": "musculo.sim.control",
+    "equilibrium": "musculo.analysis.equilibrium",
 }
 
 
@@ -72,6 +73,7 @@ __all__ = [
     "SimSettings",
     "Task",
     "__version__",
+    "equilibrium",
     "feedforward_input",
     "load_scenario",
     "simulate",

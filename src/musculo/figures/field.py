@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PatchCollection
 from matplotlib.colors import LogNorm
@@ -26,7 +27,7 @@ __all__ = ["ErratumPanel", "plot_basin", "plot_erratum", "plot_field", "plot_gam
 
 def _save(fig: Figure, path: str | Path | None) -> None:
     if path is not None:
-        with replacing(path) as tmp:
+        with replacing(path) as tmp, rc_context({"hatch.linewidth": 1.2}):
             fig.savefig(tmp, dpi=120, format="png")
 
 
@@ -82,7 +83,7 @@ def plot_field(
 ) -> Figure:
     """The end-point offset of the feed-forward's equilibrium over the workspace.
 
-    Colour: |x_e - x_d| in mm (log scale) for each target; hatched: the
+    Colour: |x_e - x_d| in mm (log scale) for each target; hatched red: the
     equilibrium is unstable (K not positive definite); grey: no equilibrium
     in the reachable postures. ``reach`` is the annulus (inner, outer) in m,
     ``targets`` named points to mark (the paper's targets). Returns the
@@ -103,13 +104,13 @@ def plot_field(
     none = fmap.image(~fmap.found) == 1.0
     ax.pcolormesh(edges, edges, np.ma.masked_where(~none, none.astype(float)), cmap="Greys", vmin=0, vmax=2.5)
     unstable = fmap.image(fmap.found & ~fmap.stable) == 1.0
-    _hatch_cells(ax, c, c, unstable)
+    _hatch_cells(ax, c, c, unstable, color="crimson")
     _workspace(ax, reach, targets or {})
     n_t = len(fmap.xd)
     ax.set_title(
         title
         or f"{_whose(fmap.controller)} (gamma {fmap.gamma:g} N): offset of its equilibrium\n"
-        f"hatched: unstable ({int((fmap.found & ~fmap.stable).sum())} of {n_t} targets), "
+        f"hatched red: unstable ({int((fmap.found & ~fmap.stable).sum())} of {n_t} targets), "
         f"grey: none found ({int((~fmap.found).sum())})",
         fontsize=9,
     )
