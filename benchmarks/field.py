@@ -7,7 +7,7 @@ Every round measures every item once, so a slow spell of the machine shows in
 all of them alike:
 
 1. ``field_map`` on a 50 x 50 grid of targets (each target's u_f, the
-   equilibrium by the compiled, parallel solver, the stiffness): target < 2 s;
+   equilibrium by the compiled solver, the stiffness): target < 2 s;
 2. ``gamma_map`` on the same grid, gamma 50 to 300 N (26 values, then
    bisection to 0.5 N): not budgeted, for scale;
 3. ``basin_map`` on a 40 x 40 grid of initial postures, 5 s runs through the

@@ -183,8 +183,11 @@ def test_the_output_limit_is_applied_as_the_controller_applies_it():
 
 
 def test_no_equilibrium_is_said_so_not_returned_as_a_point():
-    # no internal force: the pull-only gravity compensation alone lets the arm fold past theta2 = 0
-    sc = musculo.load_scenario("swing-up").with_overrides({"controller.gamma": 0.0}, controller="feedforward")
+    # no internal force and no gravity compensation: u_f = 0, and the arm hangs straight, theta2 = 0,
+    # on the border of the reachable postures, where the arm is singular
+    sc = musculo.load_scenario("swing-up").with_overrides(
+        {"controller.gamma": 0.0, "estimate.mass": [0.0, 0.0]}, controller="feedforward"
+    )
     eq = equilibrium(sc, "feedforward")
     assert not eq.found and not eq.stable
     assert eq.theta_e is None and eq.x_e is None and eq.error_m is None and eq.stiffness_eigs is None
@@ -192,3 +195,16 @@ def test_no_equilibrium_is_said_so_not_returned_as_a_point():
     assert "no equilibrium" in eq.summary()
     d = eq.to_dict()
     assert d["theta_e"] is None and d["found"] is False
+
+
+def test_without_internal_force_the_arm_falls_to_where_the_solve_says():
+    """gamma 0: the pull-only gravity compensation cannot hold the target; the arm hangs near 250 deg."""
+    sc, ctrl = resolve(
+        musculo.load_scenario("swing-up").with_overrides({"controller.gamma": 0.0}, controller="feedforward"),
+        "feedforward",
+    )
+    eq = equilibrium(sc, ctrl)
+    assert eq.found and eq.stable and eq.pull_only and eq.error_m > 0.5
+    theta = simulate_from(sc, ctrl, eq, eq.theta_d, 20.0)
+    wrapped = (theta[-1] - eq.theta_e + np.pi) % (2 * np.pi) - np.pi  # theta1 may end one turn away
+    assert np.abs(wrapped).max() < 1e-6

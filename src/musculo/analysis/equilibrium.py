@@ -40,7 +40,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import prange
 
 from .._jit import jit
 from ..config.controller import ControllerConfig
@@ -76,6 +75,8 @@ TOLERANCE = 1e-12
 ACCEPT = 1e-10
 #: Iterations of Newton's method before it gives up.
 MAX_ITER = 60
+#: Postures within this of a straight (theta2 = 0) or fully folded (pi) elbow are singular, rad.
+THETA2_MARGIN = 1e-6
 #: Longest Newton step, rad: keeps the iterate from jumping across the workspace.
 MAX_STEP = 0.5
 #: Steps of the potential's descent before it gives up.
@@ -200,9 +201,7 @@ def _descend(arm, sites, alpha, th1, th2, q, W, hess, out):
             break
         if not (-0.5 < th2 < math.pi + 0.5):
             break  # fell out of the reachable postures
-    if status == FOUND and not (0.0 < th2 < math.pi):
-        status = OUTSIDE
-    elif status != FOUND and not (0.0 < th2 < math.pi):
+    if not (THETA2_MARGIN < th2 < math.pi - THETA2_MARGIN):
         status = OUTSIDE
     out[TH1] = th1
     out[TH2] = th2
@@ -221,18 +220,21 @@ def _solve(arm, sites, alpha, th1, th2, q, W, hess, out):
 
     Newton's method on F = 0 finds the equilibrium nearest the target, stable
     or not. Where it fails (the field near theta_d has no zero: the
-    equilibrium there has vanished), the potential is descended from
-    theta_d to the minimum the arm can settle in.
+    equilibrium there has vanished) or ends beyond the reachable postures,
+    the potential is descended from theta_d to the minimum the arm can
+    settle in.
     """
-    status = _newton(arm, sites, alpha, th1, th2, q, W, hess, out)
-    if status == FOUND or status == OUTSIDE:
-        return status, NEWTON
+    first = _newton(arm, sites, alpha, th1, th2, q, W, hess, out)
+    if first == FOUND:
+        return first, NEWTON
     status = _descend(arm, sites, alpha, th1, th2, q, W, hess, out)
     if status == NO_CONVERGENCE:
         # the descent ends where V is flat to rounding: Newton's method polishes the point
         done = out[ITER]
         status = _newton(arm, sites, alpha, out[TH1], out[TH2], q, W, hess, out)
         out[ITER] += done
+    if status != FOUND and first == OUTSIDE:
+        status = OUTSIDE  # the one equilibrium seen lies beyond the reachable postures
     return status, DESCENT
 
 
@@ -284,7 +286,7 @@ def _newton(arm, sites, alpha, th1, th2, q, W, hess, out):
             if norm <= ACCEPT:
                 status = FOUND
             break
-    if status == FOUND and not (0.0 < th2 < math.pi):
+    if status == FOUND and not (THETA2_MARGIN < th2 < math.pi - THETA2_MARGIN):
         status = OUTSIDE
     out[TH1] = th1
     out[TH2] = th2
@@ -318,15 +320,19 @@ def _min_eig(k11, k12, k22):
     return mean - math.sqrt(half * half + k12 * k12)
 
 
-@jit(parallel=True)
+@jit
 def _equilibria(arm, sites, settings, uf, theta0, out, status):
     """One equilibrium per row: tensions from ``uf[t]`` by the control law, Newton from ``theta0[t]``.
+
+    Serial: a 50 x 50 map takes a fraction of a second, and a parallel loop
+    would double the time to compile it, which ``musculo reproduce`` pays
+    from a cold cache.
 
     ``settings`` is a one-record array of RUN_DTYPE (the limit and its rule).
     Writes ``out[t]`` (columns TH1 ... CLIPS) and ``status[t]``.
     """
     m = sites.shape[0]
-    for t in prange(uf.shape[0]):
+    for t in range(uf.shape[0]):
         s = settings[0]
         q = np.empty(m)
         W = np.empty((2, m))
@@ -655,6 +661,6 @@ def equilibrium_from_terms(
             step *= 0.5
         else:
             break
-    if not (norm <= ACCEPT and 0.0 < th[1] < math.pi):
+    if not (norm <= ACCEPT and THETA2_MARGIN < th[1] < math.pi - THETA2_MARGIN):
         return None, None, norm
     return th, K, norm

@@ -209,7 +209,7 @@ def field_map(
     Each target x_d has its own u_f (the scenario's estimate and gamma);
     the equilibrium, offset and stiffness are those of
     :func:`musculo.analysis.equilibrium.equilibrium` for that target (the
-    same compiled solver, all targets in one parallel call).
+    same compiled solver, all targets in one call).
 
     Raises
     ------
