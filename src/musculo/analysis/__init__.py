@@ -6,5 +6,17 @@ postures). Figures of these are in :mod:`musculo.figures.field`.
 """
 
 from .equilibrium import Equilibrium, equilibrium, equilibrium_from_terms, feedforward_part
+from .field import BasinMap, FieldMap, GammaMap, basin_map, field_map, gamma_map
 
-__all__ = ["Equilibrium", "equilibrium", "equilibrium_from_terms", "feedforward_part"]
+__all__ = [
+    "BasinMap",
+    "Equilibrium",
+    "FieldMap",
+    "GammaMap",
+    "basin_map",
+    "equilibrium",
+    "equilibrium_from_terms",
+    "feedforward_part",
+    "field_map",
+    "gamma_map",
+]

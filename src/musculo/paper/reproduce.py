@@ -11,6 +11,9 @@ with its two controllers and the extra runs the claims need
   shows each of them and the numbers that decide, then figures and table;
 * ``runs/<scenario>-<controller>/``: each run's ``trajectory.csv`` and
   ``metrics.json``.
+* what the sections of :data:`SECTIONS` write: the feed-forward's field
+  (``field-map.png``, ``field-map.csv``, ``erratum.png``,
+  :mod:`musculo.paper.field_section`).
 
 The command line's ``musculo reproduce`` calls this function.
 """
