@@ -46,6 +46,7 @@ _LAZY = {
     "simulate_many": "musculo.sim.batch",
     "Result": "musculo.sim.result",
     "feedforward_input": "musculo.sim.control",
+    "equilibrium": "musculo.analysis.equilibrium",
 }
 
 
@@ -83,6 +84,7 @@ __all__ = [
     "SimSettings",
     "Task",
     "__version__",
+    "equilibrium",
     "feedforward_input",
     "load_scenario",
     "simulate",

@@ -11,6 +11,9 @@ with its two controllers and the extra runs the claims need
   shows each of them and the numbers that decide, then figures and table;
 * ``runs/<scenario>-<controller>/``: each run's ``trajectory.csv`` and
   ``metrics.json``.
+* what the sections of :data:`SECTIONS` write: the feed-forward's field
+  (``field-map.png``, ``field-map.csv``, ``erratum.png``,
+  :mod:`musculo.paper.field_section`).
 
 The command line's ``musculo reproduce`` calls this function.
 """
@@ -33,6 +36,7 @@ from ..sim.metrics import METRIC_KEYS, REST_SPEED_M_S
 from ..sim.result import Result
 from ..version import __version__
 from . import claims
+from .field_section import field_section
 
 __all__ = ["FIGURES", "FIRST_FIGURE", "figure_number", "print_to_stderr", "reproduce", "runs_to_make"]
 
@@ -129,9 +133,9 @@ def _controller_line(result: Result) -> str:
 #: ``{(scenario, kind): Result}`` and the progress sink; it writes its own
 #: files into ``out`` and returns its lines of ``report.md`` (Markdown,
 #: starting with a ``## `` heading).
-SECTIONS: tuple[
-    Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...
-] = ()
+SECTIONS: tuple[Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...] = (
+    field_section,
+)
 
 
 def _report(
