@@ -265,7 +265,9 @@ def main(argv=None) -> int:
     bufs = inputs.allocate()
 
     def kernel():
-        return _closed_loop(inputs.settings, inputs.arm, inputs.sites, inputs.uf, *bufs)
+        return _closed_loop(
+            inputs.settings, inputs.arm, inputs.sites, inputs.uf, *bufs, inputs.arm_hat, inputs.sites_hat
+        )
 
     kernel()
     reference = musculo.simulate(scenario, CONTROLLER)

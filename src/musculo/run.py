@@ -63,5 +63,7 @@ def simulate(
         return simulate_mujoco(scenario, ctrl, model=model, end_site=end_site)
     run = prepare(scenario, ctrl)
     theta, dtheta, alpha, v = run.allocate()
-    status, rows, clips = _closed_loop(run.settings, run.arm, run.sites, run.uf, theta, dtheta, alpha, v)
+    status, rows, clips = _closed_loop(
+        run.settings, run.arm, run.sites, run.uf, theta, dtheta, alpha, v, run.arm_hat, run.sites_hat
+    )
     return run.result(theta[:rows], dtheta[:rows], alpha[:rows], v[:rows], status=status, clips=clips)

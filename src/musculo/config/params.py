@@ -110,29 +110,6 @@ class ArmParameters:
 
 
 @dataclass(frozen=True)
-class Estimate:
-    """The controller's belief of the link masses and centres of mass (Table 3).
-
-    The gravity compensation g_hat (eq. 15) is computed from these values and
-    the true link length L1.
-
-    Attributes
-    ----------
-    mass : (float, float)
-        Estimated link masses in kg.
-    com : (float, float)
-        Estimated centre-of-mass distances from the proximal joint in m.
-    """
-
-    mass: tuple[float, float] = (1.678, 0.950)
-    com: tuple[float, float] = (0.158, 0.117)
-
-    def __post_init__(self):
-        object.__setattr__(self, "mass", pair("estimate.mass", self.mass, nonnegative=True))
-        object.__setattr__(self, "com", pair("estimate.com", self.com))
-
-
-@dataclass(frozen=True)
 class Muscle:
     """One muscle: a straight line from an origin site to an insertion site.
 
@@ -246,3 +223,46 @@ class MuscleGeometry:
                 *m.insertion,
             )
         return out
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What the controller believes: masses and centres of mass (Table 3), and kinematics.
+
+    The gravity compensation g_hat (eq. 15) is computed from these values and
+    the believed link length L1. ``length`` and ``muscles`` (SPEC sec. 5,
+    estimated kinematics) default to the plant's own: omitted, the controller
+    knows the arm's geometry exactly.
+
+    Attributes
+    ----------
+    mass : (float, float)
+        Estimated link masses in kg.
+    com : (float, float)
+        Estimated centre-of-mass distances from the proximal joint in m.
+    length : (float, float) or None
+        Believed link lengths L1, L2 in m; None: the true ones.
+    muscles : MuscleGeometry or None
+        Believed muscle sites (as many muscles as the plant has); None: the
+        true ones.
+    """
+
+    mass: tuple[float, float] = (1.678, 0.950)
+    com: tuple[float, float] = (0.158, 0.117)
+    length: tuple[float, float] | None = None
+    muscles: MuscleGeometry | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "mass", pair("estimate.mass", self.mass, nonnegative=True))
+        object.__setattr__(self, "com", pair("estimate.com", self.com))
+        if self.length is not None:
+            object.__setattr__(self, "length", pair("estimate.length", self.length, positive=True))
+        if self.muscles is not None and not isinstance(self.muscles, MuscleGeometry):
+            raise ParameterError(
+                f"must be a MuscleGeometry, got {type(self.muscles).__name__}", field="estimate.muscles"
+            )
+
+    @property
+    def kinematic(self) -> bool:
+        """Whether the controller has its own link lengths or muscle sites."""
+        return self.length is not None or self.muscles is not None

@@ -9,7 +9,7 @@ variants from dotted keys as a sweep gives them.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from ..errors import MusculoError, ScenarioError
@@ -54,6 +54,30 @@ class Scenario:
         self.n_samples()
         for key in ("x0", "xd"):
             self.arm.check_reach(getattr(self.task, key), name=f"task.{key}")
+        believed = self.estimate.muscles
+        if believed is not None and len(believed) != len(self.muscles):
+            raise ScenarioError(
+                f"the controller must believe in as many muscles as the plant has ({len(self.muscles)}), "
+                f"got {len(believed)}",
+                field="estimate.muscles",
+            )
+        if self.estimate.length is not None:
+            # the controller computes theta_d = IK(x_d) with the lengths it believes
+            self.controller_arm.check_reach(self.task.xd, name="estimate.length")
+
+    # -- what the controller believes (SPEC sec. 5, estimated kinematics) -----
+
+    @property
+    def controller_arm(self) -> ArmParameters:
+        """The arm as the controller believes it: the true one with ``estimate.length``."""
+        if self.estimate.length is None:
+            return self.arm
+        return replace(self.arm, length=self.estimate.length)
+
+    @property
+    def controller_muscles(self) -> MuscleGeometry:
+        """The muscle sites the controller believes: ``estimate.muscles``, else the true ones."""
+        return self.muscles if self.estimate.muscles is None else self.estimate.muscles
 
     # -- access ---------------------------------------------------------------
 
@@ -97,12 +121,8 @@ class Scenario:
                 out[f.name] = list(value) if isinstance(value, tuple) else value
             return out
 
-        out = {
-            "name": self.name,
-            "description": self.description,
-            "task": plain(self.task),
-            "arm": plain(self.arm),
-            "muscles": {
+        def sites(geometry):
+            return {
                 "sites": [
                     {
                         "name": m.name,
@@ -111,10 +131,20 @@ class Scenario:
                         "insertion_body": m.insertion_body,
                         "insertion": list(m.insertion),
                     }
-                    for m in self.muscles.muscles
+                    for m in geometry.muscles
                 ]
-            },
-            "estimate": plain(self.estimate),
+            }
+
+        estimate = plain(self.estimate)
+        if self.estimate.muscles is not None:
+            estimate["muscles"] = sites(self.estimate.muscles)
+        out = {
+            "name": self.name,
+            "description": self.description,
+            "task": plain(self.task),
+            "arm": plain(self.arm),
+            "muscles": sites(self.muscles),
+            "estimate": estimate,
             "controllers": {c.kind: plain(c) for c in self.controllers},
             "sim": plain(self.sim),
         }

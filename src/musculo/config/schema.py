@@ -12,7 +12,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Mapping
-from dataclasses import fields
+from dataclasses import fields, replace
 from typing import Any
 
 from ..errors import MusculoError, ScenarioError
@@ -66,12 +66,12 @@ def _build(cls, section: str, data: Any):
         raise
 
 
-def _sites(sites: Any) -> MuscleGeometry:
+def _sites(sites: Any, table: str = "muscles") -> MuscleGeometry:
     if not isinstance(sites, list):
-        raise ScenarioError("expected a list of tables", field="muscles.sites")
+        raise ScenarioError("expected a list of tables", field=f"{table}.sites")
     out = []
     for i, site in enumerate(sites):
-        where = f"muscles.sites[{i}]"
+        where = f"{table}.sites[{i}]"
         if not isinstance(site, Mapping):
             raise ScenarioError("expected a table", field=where)
         for key in site:
@@ -95,22 +95,28 @@ def _sites(sites: Any) -> MuscleGeometry:
     return MuscleGeometry(tuple(out))
 
 
-def _muscles(data: Any, arm: ArmParameters) -> MuscleGeometry:
+def _muscles(data: Any, length1: float, table: str = "muscles") -> MuscleGeometry:
+    """A ``[muscles]`` table (or ``[estimate.muscles]``): sites, or the paper offsets about ``length1``."""
     if not isinstance(data, Mapping):
-        raise ScenarioError("expected a table", field="[muscles]")
+        raise ScenarioError("expected a table", field=f"[{table}]")
     keys = set(data)
     if "sites" in keys:
         if keys - {"sites"}:
             raise ScenarioError(
-                f"give either 'sites' or the paper offsets {PAPER_OFFSETS}, not both", field="[muscles]"
+                f"give either 'sites' or the paper offsets {PAPER_OFFSETS}, not both", field=f"[{table}]"
             )
-        return _sites(data["sites"])
+        return _sites(data["sites"], table)
     for key in keys:
         if key not in PAPER_OFFSETS:
             raise ScenarioError(
-                f"unknown key 'muscles.{key}'; allowed in [muscles]: sites, or {', '.join(PAPER_OFFSETS)} (m)"
+                f"unknown key '{table}.{key}'; allowed in [{table}]: sites, or {', '.join(PAPER_OFFSETS)} (m)"
             )
-    return MuscleGeometry.paper(length1=arm.length[0], **dict(data))
+    try:
+        return MuscleGeometry.paper(length1=length1, **dict(data))
+    except MusculoError as exc:
+        if table != "muscles" and exc.field:
+            raise exc.at(f"{table}.{exc.field}") from None
+        raise
 
 
 def _controllers(data: Mapping) -> tuple[ControllerConfig, ...]:
@@ -152,7 +158,17 @@ def scenario_fields(data: Mapping[str, Any], *, name: str | None = None) -> dict
         raise ScenarioError("is resolved when a file is loaded (musculo.load_scenario)", field="base")
     if "controller" in data and "controllers" in data:
         raise ScenarioError("give either [controller] or [controllers.KIND] tables, not both")
-    sections = {key: _build(cls, key, data.get(key, {})) for key, cls in SECTIONS.items()}
+    tables = {key: data.get(key, {}) for key in SECTIONS}
+    believed = None
+    if isinstance(tables["estimate"], Mapping) and "muscles" in tables["estimate"]:
+        tables["estimate"] = dict(tables["estimate"])
+        believed = tables["estimate"].pop("muscles")
+    sections = {key: _build(cls, key, tables[key]) for key, cls in SECTIONS.items()}
+    if believed is not None:
+        # the paper offsets are placed about the link length the controller believes
+        est = sections["estimate"]
+        length1 = (est.length or sections["arm"].length)[0]
+        sections["estimate"] = replace(est, muscles=_muscles(believed, length1, "estimate.muscles"))
     scenario_name = name or data.get("name", "custom")
     description = data.get("description", "")
     if not isinstance(scenario_name, str) or not isinstance(description, str):
@@ -161,7 +177,7 @@ def scenario_fields(data: Mapping[str, Any], *, name: str | None = None) -> dict
         name=scenario_name,
         description=description,
         controllers=_controllers(data),
-        muscles=_muscles(data["muscles"], sections["arm"]) if "muscles" in data else None,
+        muscles=_muscles(data["muscles"], sections["arm"].length[0]) if "muscles" in data else None,
         **sections,
     )
 

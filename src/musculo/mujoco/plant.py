@@ -95,6 +95,12 @@ def simulate_mujoco(
         non-finite or whose joint speed exceeds ``sim.max_speed`` stops with
         ``reason`` set; it does not raise.
     """
+    if scenario.estimate.kinematic:
+        raise PlantError(
+            "the MuJoCo plant runs the controller with the true kinematics; "
+            "estimated link lengths or muscle sites need plant='builtin'",
+            field="estimate.length, estimate.muscles",
+        )
     mujoco = require_mujoco()
     dt = scenario.sim.control_period / scenario.sim.substeps
     if model is None:

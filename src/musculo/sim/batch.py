@@ -43,13 +43,30 @@ ROW_KEYS = (*METRIC_KEYS, "reason")
 
 @jit(parallel=True)
 def _batch(
-    runs, arm, sites, uf, metrics, status, used, clips, keep, offset, theta_all, dtheta_all, alpha_all, v_all
+    runs,
+    arm,
+    sites,
+    uf,
+    metrics,
+    status,
+    used,
+    clips,
+    keep,
+    offset,
+    theta_all,
+    dtheta_all,
+    alpha_all,
+    v_all,
+    arm_hat,
+    sites_hat,
 ):
     """Run ``R`` closed loops in parallel: settings ``runs[r]``, arrays ``arm[r]``, ``sites[r]``, ``uf[r]``.
 
     Writes ``metrics[r]`` (see METRIC_KEYS), ``status[r]``, ``used[r]`` (rows
     recorded) and ``clips[r]``. With ``keep`` the record of run r is copied to
     rows ``offset[r]:offset[r] + used[r]`` of the ``*_all`` arrays.
+    ``arm_hat[r]``, ``sites_hat[r]``: what the controller of run r believes
+    (read when ``runs[r].believed``).
     """
     n_runs = runs.shape[0]
     m = sites.shape[1]
@@ -60,7 +77,9 @@ def _batch(
         dtheta = np.empty((n, 2))
         alpha = np.empty((n, m))
         v = np.empty(n)
-        st, nr, nc = _closed_loop(s, arm[r], sites[r], uf[r], theta, dtheta, alpha, v)
+        st, nr, nc = _closed_loop(
+            s, arm[r], sites[r], uf[r], theta, dtheta, alpha, v, arm_hat[r], sites_hat[r]
+        )
         x = np.empty((nr, 2))
         dx = np.empty((nr, 2))
         _end_point_record(arm[r], theta[:nr], dtheta[:nr], x, dx)
@@ -199,6 +218,8 @@ def _run_block(block: list[PreparedRun], keep: bool):
         keep,
         offset,
         *traj,
+        np.stack([b.arm_hat for b in block]),
+        np.stack([b.sites_hat for b in block]),
     )
     return metrics, status, used, clips, offset, traj
 

@@ -2,7 +2,9 @@
 
 * :func:`feedforward_input` computes the constant feed-forward vector u_f
   (eq. 13-15) once, before a run, from the controller's *estimated* masses;
-* :func:`_view` is what the camera sees at a posture (error, velocity, J_hat);
+* :func:`_view` is what the camera sees at a posture (error, velocity, J_hat),
+  and :func:`_believed_jhat` J_hat when the controller believes other
+  kinematics than the plant's;
 * :func:`_camera` is the camera's delay line: it stores that view at a
   sample and hands back the one of D = T / Ts samples earlier;
 * :func:`_control_law` turns the delayed view and the error integral into
@@ -14,6 +16,7 @@ Both plants (the compiled kernel and the MuJoCo loop) call these three.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -22,8 +25,8 @@ from .._jit import jit
 from ..config.controller import ControllerConfig
 from ..config.params import ArmParameters, Estimate, MuscleGeometry
 from ..physics.dynamics import gravity_torque
-from ..physics.kinematics import inverse_kinematics
-from ..physics.muscles import _force_to_tension, check_rank, moment_arms
+from ..physics.kinematics import _jacobian, inverse_kinematics
+from ..physics.muscles import _force_to_tension, _muscles, check_rank, moment_arms
 from .record import CLIP, SCALE
 
 __all__ = ["feedforward_input", "internal_force_feedforward"]
@@ -56,11 +59,17 @@ def feedforward_input(
     """The constant feed-forward tensions u_f in N (eq. 13-15) for the built-in arm.
 
     u_f = (I - W+(th_d) W(th_d)) k_e + W+(th_d) g_hat(th_d), th_d = IK(x_d),
-    with g_hat from the estimated masses and centres of mass and the true L1.
-    Zero for the feedback-only controller.
+    with g_hat from the estimated masses and centres of mass. All of it is
+    computed with the kinematics the controller believes (SPEC sec. 5):
+    ``estimate.length`` and ``estimate.muscles`` where given, else the true
+    ``arm`` and ``muscles``. Zero for the feedback-only controller.
     """
     if not controller.uses_feedforward:
         return np.zeros(len(muscles))
+    if estimate.length is not None:
+        arm = dataclasses.replace(arm, length=estimate.length)
+    if estimate.muscles is not None:
+        muscles = estimate.muscles
     th_d = inverse_kinematics(arm, xd, name="task.xd")
     W_d = moment_arms(arm, muscles, th_d)
     check_rank(W_d, th_d)
@@ -97,6 +106,25 @@ def _view(s, xm, Jm, W, dth1, dth2, Jhat):
     vx = Jm[0, 0] * dth1 + Jm[0, 1] * dth2
     vy = Jm[1, 0] * dth1 + Jm[1, 1] * dth2
     return ex, ey, vx, vy
+
+
+@jit(_nrt=False)
+def _believed_jhat(arm_hat, sites_hat, th1, th2, q, W, Jm, Jhat):
+    """J_hat = W+ J^T at the measured posture with the kinematics the controller believes.
+
+    ``arm_hat`` and ``sites_hat`` are the packed believed arm and muscle sites
+    (SPEC sec. 5, estimated kinematics); ``q``, ``W``, ``Jm`` are scratch
+    arrays of the shapes of the true ones. Overwrites ``Jhat``.
+    """
+    c1 = math.cos(th1)
+    s1 = math.sin(th1)
+    c2 = math.cos(th2)
+    s2 = math.sin(th2)
+    c12 = c1 * c2 - s1 * s2
+    s12 = s1 * c2 + c1 * s2
+    _muscles(arm_hat, sites_hat, c1, s1, c12, s12, q, W)
+    _jacobian(arm_hat, c1, s1, c12, s12, Jm)
+    _force_to_tension(W, Jm, Jhat)
 
 
 @jit(_nrt=False)

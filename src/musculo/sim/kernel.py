@@ -20,14 +20,14 @@ import numpy as np
 from .._jit import jit
 from ..physics.dynamics import _geometry, _rk4_step_at
 from ..physics.kinematics import _end_point, _jacobian
-from .control import _camera, _control_law, _delay_line, _view
+from .control import _believed_jhat, _camera, _control_law, _delay_line, _view
 from .record import FINISHED, NON_FINITE, TOO_FAST
 
 __all__: list[str] = []
 
 
 @jit
-def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
+def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v, arm_hat, sites_hat):
     """Run the sampled, delayed closed loop of settings ``s``; fill the record in place.
 
     Parameters
@@ -35,6 +35,8 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
     s : one record of :data:`musculo.sim.record.RUN_DTYPE`.
     arm, sites : packed ArmParameters and MuscleGeometry.
     uf : (m,) feed-forward tensions, N.
+    arm_hat, sites_hat : packed arm and sites the controller believes; read
+        only when ``s.believed`` (estimated kinematics, SPEC sec. 5).
     theta, dtheta : (rows, 2) record of the state at each sample.
     alpha : (rows, m), v : (rows,) record of the controller output.
 
@@ -64,6 +66,10 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
     max_speed = s.max_speed
     feedback = s.feedback
     delay = s.delay_samples
+    believed = s.believed
+    qb = np.empty(m)
+    Wb = np.empty((2, m))
+    Jb = np.empty((2, 2))
     # the view the controller gets: zero without feedback
     ex = ey = vx = vy = 0.0
     clips = 0
@@ -80,6 +86,8 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
             _end_point(arm, c1, s1, c12, s12, xm)
             _jacobian(arm, c1, s1, c12, s12, Jm)
             ex, ey, vx, vy = _view(s, xm, Jm, W, state[2], state[3], Jhat)
+            if believed:
+                _believed_jhat(arm_hat, sites_hat, state[0], state[1], qb, Wb, Jb, Jhat)
             ex, ey, vx, vy = _camera(line, k, delay, ex, ey, vx, vy, Jhat)
         vk, c = _control_law(s, uf, Jhat, ex, ey, vx, vy, z, a)
         clips += c

@@ -60,7 +60,18 @@ def run_settings(scenario: Scenario, controller: ControllerConfig, theta0) -> np
     rec["saturation"] = Saturation[controller.saturation.upper()] if limited else Saturation.NONE
     rec["feedback"] = controller.uses_feedback
     rec["max_speed"] = scenario.sim.max_speed
+    rec["believed"] = controller.uses_feedback and believes_other_kinematics(scenario)
     return rec[()]
+
+
+def believes_other_kinematics(scenario: Scenario) -> bool:
+    """Whether the controller's arm or muscle sites differ from the plant's (SPEC sec. 5)."""
+    est = scenario.estimate
+    if not est.kinematic:
+        return False
+    return scenario.controller_arm.length != scenario.arm.length or not np.array_equal(
+        scenario.controller_muscles.packed(), scenario.muscles.packed()
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,6 +85,8 @@ class PreparedRun:
     arm : (11,) packed :class:`~musculo.ArmParameters`.
     sites : (m, 6) packed :class:`~musculo.MuscleGeometry`.
     uf : (m,) feed-forward tensions, N.
+    arm_hat, sites_hat : the packed arm and sites the controller believes
+        (the true ones unless the estimate has its own kinematics).
     """
 
     scenario: Scenario
@@ -82,6 +95,8 @@ class PreparedRun:
     arm: np.ndarray
     sites: np.ndarray
     uf: np.ndarray
+    arm_hat: np.ndarray
+    sites_hat: np.ndarray
 
     @property
     def rows(self) -> int:
@@ -159,4 +174,6 @@ def prepare(
         arm=scenario.arm.packed(),
         sites=scenario.muscles.packed(),
         uf=np.ascontiguousarray(uf, dtype=np.float64),
+        arm_hat=scenario.controller_arm.packed(),
+        sites_hat=scenario.controller_muscles.packed(),
     )

@@ -32,6 +32,7 @@ RUN_DTYPE = np.dtype(
         ("saturation", np.int64),  # a Saturation code
         ("feedback", np.bool_),  # the PID term is used
         ("max_speed", np.float64),  # divergence bound on |dtheta|, rad/s
+        ("believed", np.bool_),  # J_hat from the believed arm and sites (estimated kinematics)
     ],
     align=True,
 )
