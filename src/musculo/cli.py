@@ -9,7 +9,11 @@ Subcommands::
     musculo export-mjcf SCENARIO -o arm.xml
     musculo sweep SCENARIO (--study NAME | --grid KEY=VALUES ...) [--controller KIND]
                 [--out FILE] [--plot] [--chunk N] [--workers N] [--backend numba|dask]
+                [--scheduler tcp://HOST:PORT]
     musculo animate SCENARIO [--controller KIND ...] [-o FILE.gif] [--fps N] [--speed X]
+    musculo atlas SCENARIO --error-rates 0,0.1,... --samples N [--seed S] [--controller K1,K2]
+                [--delays T1,T2] [--tolerance M] [--settle-by T] [--kinematics] [--out DIR]
+                [--scheduler tcp://HOST:PORT]
 
 SCENARIO is a registered name (``musculo scenarios`` lists them) or a TOML
 file. Each subcommand is one ``_add_<name>`` function that builds its parser
@@ -345,6 +349,90 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------
+# atlas
+# --------------------------------------------------------------------------
+
+
+def _numbers(option: str, text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise UsageError(f"{option}: expected numbers separated by commas, got {text!r}") from None
+    if not values:
+        raise UsageError(f"{option}: expected at least one number")
+    return values
+
+
+def _add_atlas(sub) -> None:
+    p = _command(
+        sub,
+        "atlas",
+        help="permissible estimation errors: random draws of every estimate, success rates",
+        description="For each error rate e, draw every parameter the controller estimates as the true "
+        "value times (1 + u), u uniform in [-e, e], run each draw with each controller (and delay), "
+        "and write DIR/runs.parquet, DIR/summary.csv (success rates, error quantiles, the permissible "
+        "error rate: the largest with >= 95 %% success) and DIR/atlas.png. Running it again resumes.",
+    )
+    p.add_argument("--error-rates", required=True, metavar="E1,E2,...", help="error rates, 0.1 = 10 %%")
+    p.add_argument("--samples", required=True, type=int, metavar="N", help="draws per error rate")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
+    p.add_argument(
+        "--controller",
+        default="proposed,feedforward",
+        metavar="K1,K2",
+        help="controller kinds, comma-separated (default proposed,feedforward)",
+    )
+    p.add_argument("--delays", metavar="T1,T2", help="camera delays in s (default each controller's own)")
+    p.add_argument("--tolerance", type=float, default=0.005, metavar="M", help="steady-state error, m")
+    p.add_argument("--settle-by", type=float, metavar="T", help="a run must settle (5 %%) by T s")
+    p.add_argument(
+        "--kinematics", action="store_true", help="also draw the link lengths and muscle site offsets"
+    )
+    p.add_argument("--out", metavar="DIR", type=Path, help="output folder (default: out/atlas-SCENARIO)")
+    p.add_argument("--chunk", type=int, default=256, metavar="N", help="runs per chunk (one part file)")
+    p.add_argument("--workers", type=int, metavar="N", help="local threads (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler, tcp://HOST:PORT")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on standard error")
+    p.set_defaults(func=_cmd_atlas)
+
+
+def _cmd_atlas(args: argparse.Namespace) -> int:
+    from .config.load import load_scenario
+    from .figures.atlas import plot_atlas
+    from .sweep.atlas import run_atlas
+
+    scenario = load_scenario(args.scenario)
+    kinds = [k.strip() for k in args.controller.split(",") if k.strip()]
+    for k in kinds:
+        if k not in KINDS:
+            raise UsageError(f"--controller: unknown kind {k!r}; kinds: {', '.join(KINDS)}")
+    out = args.out if args.out is not None else Path("out") / f"atlas-{scenario.name}"
+    atlas = run_atlas(
+        scenario,
+        error_rates=_numbers("--error-rates", args.error_rates),
+        samples=args.samples,
+        out=out,
+        seed=args.seed,
+        controllers=kinds,
+        delays=None if args.delays is None else _numbers("--delays", args.delays),
+        tolerance=args.tolerance,
+        settle_by=args.settle_by,
+        kinematics=args.kinematics,
+        chunk=args.chunk,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        progress=not args.quiet,
+    )
+    plot_atlas(atlas.summary, path=out / "atlas.png", title=f"{scenario.name}: permissible estimation errors")
+    for (kind, delay), rate in atlas.permissible.items():
+        said = "none (fails at error rate 0)" if rate is None else f"{100 * rate:g} %"
+        print(f"{kind}, T = {delay:g} s: permissible error rate {said}")
+    failed = sum(bool(r["reason"]) and not r["diverged"] for r in atlas.rows)
+    print(f"wrote {out} ({len(atlas.rows)} runs, {failed} refused or failed)")
+    return 0
+
+
+# --------------------------------------------------------------------------
 # the parser
 # --------------------------------------------------------------------------
 
@@ -356,6 +444,7 @@ SUBCOMMANDS: tuple[Callable, ...] = (
     _add_export_mjcf,
     _add_sweep,
     _add_animate,
+    _add_atlas,
 )
 
 

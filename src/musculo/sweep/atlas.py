@@ -1,0 +1,555 @@
+"""The atlas of permissible estimation errors: every estimate off by up to e, drawn at random.
+
+For each error rate e and sample, every parameter the controller estimates
+(each link's mass and centre of mass; with ``kinematics`` also the link
+lengths and the muscle site offsets) is the TRUE value times (1 + u), u
+uniform in [-e, e]. The draws depend on the seed alone: one matrix U of
+uniforms in [-1, 1] per seed, scaled by e, so every rate, delay and
+controller sees the same standardised draws (and rate 0 is the truth
+itself). Each draw runs with each controller and camera delay.
+
+A run **succeeds** when it does not diverge, its steady-state error (the
+mean over the last second, SPEC sec. 9) is under ``tolerance`` and, with
+``settle_by``, its 5 % settling time is at most that. The **permissible
+error rate** of a controller and delay is the largest rate up to which
+every rate's success rate is at least 95 %.
+
+Site offsets are measured from the joint the site turns about: a site on
+link 1 of a muscle whose other end is on link 2 (an elbow muscle) from the
+elbow, every other site from its body's origin. A believed elbow-muscle
+site on link 1 is therefore L1_hat + (x - L1)(1 + u), as the paper's
+offsets h would place it.
+
+:func:`run_atlas` runs the draws chunk by chunk (local cores, or a dask
+cluster through :mod:`musculo.sweep.cluster`), writes each finished chunk to
+its own Parquet part file under ``DIR/parts/``, and, when every chunk is
+there, ``DIR/runs.parquet`` and ``DIR/summary.csv``. An interrupted atlas
+resumes from its parts; finished chunks are never run again.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config.load import load_scenario, scenario_from_dict
+from ..config.params import Estimate, Muscle, MuscleGeometry
+from ..config.scenario import Scenario
+from ..errors import MusculoError, PlantError, ResultsFileError, ScenarioError
+from ..files import locked, replacing, write_text
+from ..sim.metrics import METRIC_KEYS
+from .cluster import FAILED, run_chunks
+from .progress import StderrProgress
+
+__all__ = ["SUCCESS_LEVEL", "Atlas", "atlas_parameters", "run_atlas", "success", "summarize"]
+
+#: The success rate a rate must reach to be permissible.
+SUCCESS_LEVEL = 0.95
+#: Columns describing a run, before its drawn values.
+LABEL_KEYS = ("index", "error_rate", "sample", "delay", "controller")
+_PART = re.compile(r"chunk-(\d{6})(-failed)?\.parquet$")
+
+
+def _pyarrow():
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise PlantError('Parquet needs pyarrow: pip install "musculo[parquet]"', field="out") from None
+    return pa, pq
+
+
+# --------------------------------------------------------------------------
+# what is drawn
+# --------------------------------------------------------------------------
+
+
+def _spans_elbow_only(m: Muscle, end: str) -> bool:
+    other = m.insertion_body if end == "origin" else m.origin_body
+    return getattr(m, f"{end}_body") == "link1" and other == "link2"
+
+
+def atlas_parameters(scenario: Scenario, kinematics: bool) -> tuple[tuple[str, ...], np.ndarray]:
+    """Names and true values of the drawn parameters (SI units).
+
+    Masses and centres of mass always; with ``kinematics`` the link lengths
+    and, per muscle, the offsets of its origin and insertion (x, y), an
+    elbow muscle's link-1 site measured from the elbow.
+    """
+    arm = scenario.arm
+    names = ["estimate.mass[0]", "estimate.mass[1]", "estimate.com[0]", "estimate.com[1]"]
+    values = [*arm.mass, *arm.com]
+    if kinematics:
+        names += ["estimate.length[0]", "estimate.length[1]"]
+        values += list(arm.length)
+        for m in scenario.muscles.muscles:
+            for end in ("origin", "insertion"):
+                x, y = getattr(m, end)
+                if _spans_elbow_only(m, end):
+                    x = x - arm.length[0]
+                names += [f"estimate.muscles.{m.name}.{end}[0]", f"estimate.muscles.{m.name}.{end}[1]"]
+                values += [x, y]
+    return tuple(names), np.array(values, dtype=np.float64)
+
+
+def _believed_estimate(scenario: Scenario, kinematics: bool, values: np.ndarray) -> Estimate:
+    """The controller's estimate for one draw of :func:`atlas_parameters` ``values``."""
+    base = scenario.estimate
+    mass = (float(values[0]), float(values[1]))
+    com = (float(values[2]), float(values[3]))
+    if not kinematics:
+        return dataclasses.replace(base, mass=mass, com=com)
+    length = (float(values[4]), float(values[5]))
+    k = 6
+    muscles = []
+    for m in scenario.muscles.muscles:
+        ends = {}
+        for end in ("origin", "insertion"):
+            x, y = float(values[k]), float(values[k + 1])
+            k += 2
+            if _spans_elbow_only(m, end):
+                x = length[0] + x
+            ends[end] = (x, y)
+        muscles.append(dataclasses.replace(m, **ends))
+    return Estimate(mass=mass, com=com, length=length, muscles=MuscleGeometry(tuple(muscles)))
+
+
+def _draws(scenario: Scenario, seed: int, samples: int) -> np.ndarray:
+    """The standardised draws U (samples, every parameter) in [-1, 1] of one seed.
+
+    Always as wide as the parameters with kinematics, so the mass draws do
+    not depend on whether the kinematics are drawn too.
+    """
+    width = 6 + 4 * len(scenario.muscles)
+    return np.random.default_rng(seed).uniform(-1.0, 1.0, size=(samples, width))
+
+
+# --------------------------------------------------------------------------
+# one chunk (runs wherever it is sent)
+# --------------------------------------------------------------------------
+
+
+def _chunk_rows(scenario_data: dict, kinematics: bool, items: Sequence[tuple], *, threads: int | None = None):
+    """Run one chunk: ``items`` of (index, kind, delay, drawn values); one row per item.
+
+    Rows hold ``index``, the metrics and ``reason``. A draw the controller
+    cannot use (e.g. believed links that do not reach x_d) is a row with
+    ``reason = "refused: ..."``, not an error.
+    """
+    from ..sim.batch import run_prepared
+    from ..sim.prepare import prepare
+
+    base = scenario_from_dict(scenario_data)
+    prepared, where, rows = [], [], []
+    for index, kind, delay, values in items:
+        row = {"index": int(index), **dict.fromkeys(METRIC_KEYS), "diverged": False, "reason": ""}
+        try:
+            ctrl = dataclasses.replace(base.controller(kind), delay=delay)
+            estimate = _believed_estimate(base, kinematics, np.asarray(values, dtype=np.float64))
+            sc = dataclasses.replace(base, estimate=estimate, controllers=(ctrl,))
+            prepared.append(prepare(sc, ctrl))
+            where.append(len(rows))
+        except MusculoError as exc:
+            row["reason"] = f"refused: {exc}"
+        rows.append(row)
+    if prepared:
+        for i, out in zip(where, run_prepared(prepared, workers=threads), strict=True):
+            rows[i].update(out)
+    return rows
+
+
+# --------------------------------------------------------------------------
+# success and the summary
+# --------------------------------------------------------------------------
+
+
+def success(row: dict, tolerance: float, settle_by: float | None = None) -> bool:
+    """Whether one run did its job (see the module docstring)."""
+    if row.get("diverged") or row.get("reason"):
+        return False
+    sse = row.get("steady_state_error_m")
+    if sse is None or not math.isfinite(sse) or sse >= tolerance:
+        return False
+    if settle_by is not None:
+        ts = row.get("settling_time_s")
+        if ts is None or not math.isfinite(ts) or ts > settle_by:
+            return False
+    return True
+
+
+SUMMARY_KEYS = (
+    "line",
+    "controller",
+    "delay",
+    "error_rate",
+    "runs",
+    "successes",
+    "success_rate",
+    "diverged",
+    "refused_or_failed",
+    "sse_p50_m",
+    "sse_p90_m",
+    "sse_p95_m",
+    "sse_max_m",
+)
+
+
+def summarize(
+    rows: Sequence[dict], rates: Sequence[float]
+) -> tuple[list[dict], dict[tuple[str, float], Any]]:
+    """Per controller, delay and rate: success rate and steady-state error quantiles.
+
+    ``rows`` carry ``success``. Returns the summary lines (``line = "rate"``)
+    followed by one ``line = "permissible"`` per controller and delay, and
+    ``{(controller, delay): permissible rate or None}``.
+    """
+    groups: dict[tuple[str, float, float], list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["controller"], r["delay"], r["error_rate"]), []).append(r)
+    lines, permissible = [], {}
+    pairs = sorted({(k[0], k[1]) for k in groups}, key=lambda p: (p[0] != "proposed", p[0], p[1]))
+    for kind, delay in pairs:
+        best, ok = None, True
+        for rate in sorted(rates):
+            g = groups.get((kind, delay, rate), [])
+            sse = np.array(
+                [r["steady_state_error_m"] for r in g if r.get("steady_state_error_m") is not None],
+                dtype=float,
+            )
+            n_ok = sum(bool(r["success"]) for r in g)
+            q = np.quantile(sse, [0.5, 0.9, 0.95]) if sse.size else [math.nan] * 3
+            line = {
+                "line": "rate",
+                "controller": kind,
+                "delay": delay,
+                "error_rate": rate,
+                "runs": len(g),
+                "successes": n_ok,
+                "success_rate": n_ok / len(g) if g else math.nan,
+                "diverged": sum(bool(r["diverged"]) for r in g),
+                "refused_or_failed": sum(bool(r["reason"]) and not r["diverged"] for r in g),
+                "sse_p50_m": float(q[0]),
+                "sse_p90_m": float(q[1]),
+                "sse_p95_m": float(q[2]),
+                "sse_max_m": float(sse.max()) if sse.size else math.nan,
+            }
+            lines.append(line)
+            ok = ok and bool(g) and line["success_rate"] >= SUCCESS_LEVEL
+            if ok:
+                best = rate
+        permissible[kind, delay] = best
+    for (kind, delay), rate in permissible.items():
+        lines.append(
+            {"line": "permissible", "controller": kind, "delay": delay, "error_rate": rate}
+            | dict.fromkeys(SUMMARY_KEYS[4:])
+        )
+    return lines, permissible
+
+
+def _summary_csv(lines: Sequence[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(SUMMARY_KEYS)
+    for line in lines:
+        cells = []
+        for k in SUMMARY_KEYS:
+            v = line.get(k)
+            cells.append(
+                ""
+                if v is None or (isinstance(v, float) and math.isnan(v))
+                else repr(v)
+                if isinstance(v, float)
+                else str(v)
+            )
+        w.writerow(cells)
+    return buf.getvalue()
+
+
+# --------------------------------------------------------------------------
+# the atlas
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Atlas:
+    """A finished atlas, as :func:`run_atlas` returns it.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One per run, in index order: labels, drawn values, metrics, ``reason``, ``success``.
+    summary : list of dict
+        The lines of ``summary.csv``.
+    permissible : dict
+        ``{(controller, delay): largest permissible rate, or None}``.
+    computed : tuple of int
+        The chunks this call ran (the others came from part files).
+    out : Path
+        The output folder.
+    """
+
+    rows: list[dict]
+    summary: list[dict]
+    permissible: dict
+    computed: tuple[int, ...]
+    out: Path
+
+
+def _floats(name: str, values, *, low: float = 0.0) -> tuple[float, ...]:
+    try:
+        out = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"expected numbers, got {values!r}", field=name) from None
+    if not out or any(not math.isfinite(v) or v < low for v in out) or len(set(out)) != len(out):
+        raise ScenarioError(f"expected distinct finite numbers >= {low:g}, got {list(values)}", field=name)
+    return out
+
+
+def _schema(names: Sequence[str], *, with_success: bool):
+    pa, _ = _pyarrow()
+    fields = [
+        ("index", pa.int64()),
+        ("error_rate", pa.float64()),
+        ("sample", pa.int64()),
+        ("delay", pa.float64()),
+        ("controller", pa.string()),
+        *[(n, pa.float64()) for n in names],
+        *[(k, pa.float64()) for k in METRIC_KEYS if k not in ("pull_clips", "diverged")],
+        ("pull_clips", pa.int64()),
+        ("diverged", pa.bool_()),
+        ("reason", pa.string()),
+    ]
+    if with_success:
+        fields.append(("success", pa.bool_()))
+    return pa.schema(fields)
+
+
+def run_atlas(
+    scenario: Scenario | str,
+    *,
+    error_rates: Sequence[float],
+    samples: int,
+    out: str | Path,
+    seed: int = 0,
+    controllers: Sequence[str] = ("proposed", "feedforward"),
+    delays: Sequence[float] | None = None,
+    tolerance: float = 0.005,
+    settle_by: float | None = None,
+    kinematics: bool = False,
+    chunk: int = 256,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: Callable[[int, int], Any] | bool = True,
+) -> Atlas:
+    """Draw, run and summarise the atlas into the folder ``out`` (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        The true plant, task and controllers (registered name or TOML path).
+    error_rates : sequence of float
+        The rates e (0.1 = 10 %), each >= 0.
+    samples : int
+        Draws per rate.
+    out : path
+        Folder for ``runs.parquet``, ``summary.csv``, the part files and
+        ``atlas.json`` (what the atlas is: resuming into a folder of another
+        atlas is refused). ``tolerance`` and ``settle_by`` are judged when the
+        table is written, so they may change on a resume.
+    seed : int
+        Seed of the draws; the same seed gives the same table.
+    controllers : sequence of str
+        Controller kinds of the scenario, each run on every draw.
+    delays : sequence of float, optional
+        Camera delays T in s, each run on every draw; default each
+        controller's own.
+    tolerance : float
+        Largest steady-state error of a successful run, m.
+    settle_by : float, optional
+        Latest 5 % settling time of a successful run, s.
+    kinematics : bool
+        Also draw the link lengths and muscle site offsets.
+    chunk : int
+        Runs per chunk (one part file each).
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running dask scheduler; default the local cores.
+    workers : int, optional
+        Local threads (default all numba uses); on a cluster each chunk runs on one thread.
+    progress : callable or bool
+        ``progress(done, total)`` in runs after each chunk; True prints to
+        standard error, False is silent.
+    """
+    base = load_scenario(scenario)
+    rates = _floats("error_rates", error_rates)
+    if any(r >= 1.0 for r in rates):
+        raise ScenarioError(
+            f"must be < 1 (a factor 1 + u must stay positive), got {list(rates)}", field="error_rates"
+        )
+    for name, value, low in (("samples", samples, 1), ("chunk", chunk, 1)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ScenarioError(f"must be a whole number >= {low}, got {value!r}", field=name)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"must be a whole number >= 0, got {seed!r}", field="seed")
+    kinds = tuple(base.controller(k).kind for k in controllers)
+    if not kinds or len(set(kinds)) != len(kinds):
+        raise ScenarioError(
+            f"expected distinct controller kinds, got {list(controllers)}", field="controller"
+        )
+    if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and tolerance > 0):
+        raise ScenarioError(f"must be > 0, got {tolerance!r}", field="tolerance")
+    if settle_by is not None and not (math.isfinite(settle_by) and settle_by > 0):
+        raise ScenarioError(f"must be > 0, got {settle_by!r}", field="settle_by")
+    delay_list = None if delays is None else _floats("delays", delays)
+    if delay_list is not None:
+        for k in kinds:
+            for d in delay_list:
+                try:
+                    dataclasses.replace(base.controller(k), delay=d).delay_samples(base.sim.control_period)
+                except MusculoError as exc:
+                    raise exc.at("delays") from None
+    _pyarrow()
+
+    names, truth = atlas_parameters(base, kinematics)
+    U = _draws(base, seed, samples)[:, : len(truth)]
+    labels, items = [], []
+    for rate in rates:
+        for j in range(samples):
+            values = truth * (1.0 + rate * U[j])
+            for d in delay_list if delay_list is not None else (None,):
+                for kind in kinds:
+                    delay = base.controller(kind).delay if d is None else d
+                    index = len(labels)
+                    labels.append(
+                        {"index": index, "error_rate": rate, "sample": j, "delay": delay, "controller": kind}
+                        | dict(zip(names, values.tolist(), strict=True))
+                    )
+                    items.append((index, kind, delay, tuple(values.tolist())))
+    chunks = [list(range(s, min(s + chunk, len(items)))) for s in range(0, len(items), chunk)]
+
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    data = base.to_dict()
+    manifest = json.dumps(
+        {
+            "scenario": data,
+            "error_rates": list(rates),
+            "samples": samples,
+            "seed": seed,
+            "controllers": list(kinds),
+            "delays": None if delay_list is None else list(delay_list),
+            "kinematics": bool(kinematics),
+            "chunk": chunk,
+        },
+        indent=1,
+        sort_keys=True,
+    )
+    with locked(folder, field="out"):
+        parts = folder / "parts"
+        parts.mkdir(exist_ok=True)
+        mpath = folder / "atlas.json"
+        if mpath.exists() and mpath.read_text(encoding="utf-8") != manifest:
+            raise ResultsFileError(
+                f"{folder} holds an atlas of other settings (see {mpath.name}); "
+                "give a new folder or delete it",
+                field="out",
+            )
+        write_text(mpath, manifest)
+        have = _finished_parts(parts, chunks)
+        todo = [c for c in range(len(chunks)) if c not in have]
+
+        report = StderrProgress(f"atlas {base.name}") if progress is True else (progress or None)
+        done_runs = sum(len(chunks[c]) for c in have)
+        if report is not None:
+            report(done_runs, len(items))
+        schema = _schema(names, with_success=False)
+        computed = []
+
+        def done(cid: int, rows: list[dict]) -> None:
+            nonlocal done_runs
+            full = [labels[r["index"]] | r for r in rows]
+            gave_up = all(r["reason"].startswith(FAILED) for r in rows)
+            _write_part(parts, cid, full, schema, failed=gave_up)
+            computed.append(cid)
+            done_runs += len(rows)
+            if report is not None:
+                report(done_runs, len(items))
+
+        def failed(cid: int, reason: str) -> list[dict]:
+            empty = dict.fromkeys(METRIC_KEYS)
+            return [{"index": i, **empty, "diverged": False, "reason": reason} for i in chunks[cid]]
+
+        tasks = {c: (_chunk_rows, (data, bool(kinematics), [items[i] for i in chunks[c]])) for c in todo}
+        run_chunks(
+            tasks,
+            done,
+            failed,
+            scheduler=scheduler,
+            local_args={"threads": workers},
+            remote_args={"threads": 1},
+        )
+        return _combine(folder, parts, chunks, names, rates, tolerance, settle_by, tuple(sorted(computed)))
+
+
+def _finished_parts(parts: Path, chunks: list[list[int]]) -> set[int]:
+    """Chunks whose part file is whole and holds that chunk's runs; a failed chunk's part is dropped."""
+    _, pq = _pyarrow()
+    have = set()
+    for p in sorted(parts.iterdir()):
+        m = _PART.match(p.name)
+        if m is None:
+            continue
+        cid = int(m.group(1))
+        if m.group(2) or cid >= len(chunks):
+            p.unlink()  # run a failed chunk again
+            continue
+        try:
+            index = pq.read_table(p, columns=["index"]).column("index").to_pylist()
+        except Exception:  # not a part we can read: run the chunk again
+            p.unlink()
+            continue
+        if index == chunks[cid]:
+            have.add(cid)
+        else:
+            p.unlink()
+    return have
+
+
+def _write_part(parts: Path, cid: int, rows: list[dict], schema, *, failed: bool) -> None:
+    pa, pq = _pyarrow()
+    table = pa.Table.from_pylist(rows, schema=schema)
+    path = parts / f"chunk-{cid:06d}{'-failed' if failed else ''}.parquet"
+    with replacing(path) as tmp:
+        pq.write_table(table, tmp)
+
+
+def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed) -> Atlas:
+    pa, pq = _pyarrow()
+    tables = []
+    for cid in range(len(chunks)):
+        for suffix in ("", "-failed"):
+            p = parts / f"chunk-{cid:06d}{suffix}.parquet"
+            if p.exists():
+                tables.append(pq.read_table(p))
+                break
+        else:  # pragma: no cover - run_chunks reports every chunk
+            raise ResultsFileError(f"chunk {cid} has no part file in {parts}", field="out")
+    table = pa.concat_tables(tables) if tables else _schema(names, with_success=False).empty_table()
+    rows = table.to_pylist()
+    for r in rows:
+        r["success"] = success(r, tolerance, settle_by)
+    final = pa.Table.from_pylist(rows, schema=_schema(names, with_success=True))
+    with replacing(folder / "runs.parquet") as tmp:
+        pq.write_table(final, tmp)
+    lines, permissible = summarize(rows, rates)
+    write_text(folder / "summary.csv", _summary_csv(lines))
+    return Atlas(rows=rows, summary=lines, permissible=permissible, computed=computed, out=folder)
