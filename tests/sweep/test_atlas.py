@@ -25,7 +25,7 @@ def test_same_seed_same_table_another_seed_another(tmp_path):
     b = run_atlas(BASE, error_rates=RATES, samples=3, seed=1, out=tmp_path / "b", chunk=7, progress=False)
     c = run_atlas(BASE, error_rates=RATES, samples=3, seed=2, out=tmp_path / "c", chunk=5, progress=False)
     assert table(tmp_path / "a") == table(tmp_path / "b") == a.rows == b.rows
-    assert table(tmp_path / "c") != a.rows
+    assert table(tmp_path / "c") == c.rows != a.rows
     names, truth = atlas_parameters(BASE, False)
     assert names[:2] == ("estimate.mass[0]", "estimate.mass[1]")
     rows = a.rows
