@@ -221,7 +221,8 @@ def _add_sweep(sub) -> None:
         "sweep",
         help="robustness sweep: many runs over parameter errors or delays",
         description="Run SCENARIO over a grid of overrides on all cores and append the metrics of each "
-        "run to FILE (CSV, or JSON lines for .jsonl) chunk by chunk; running it again resumes.",
+        "run to FILE (CSV, JSON lines for .jsonl, Parquet for .parquet) chunk by chunk; running it again "
+        "resumes.",
     )
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--study", choices=tuple(STUDIES), help="a named study")
@@ -247,6 +248,9 @@ def _add_sweep(sub) -> None:
     p.add_argument("--chunk", type=int, default=128, metavar="N", help="runs per chunk written at once")
     p.add_argument("--workers", type=int, metavar="N", help="threads (default: all cores)")
     p.add_argument("--backend", choices=("numba", "dask"), default="numba", help="how chunks are run")
+    p.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run the chunks on a running dask cluster, tcp://HOST:PORT"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines on standard error")
     p.set_defaults(func=_cmd_sweep)
 
@@ -280,6 +284,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         backend=args.backend,
         workers=args.workers,
+        scheduler=args.scheduler,
     )
     diverged = sum(bool(r["diverged"]) for r in rows)
     print(f"wrote {out} ({len(rows)} runs, {diverged} diverged)")

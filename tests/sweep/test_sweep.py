@@ -194,3 +194,34 @@ def test_command_line_sweep_writes_results_and_plot(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "controller.delay" in err[0]
     assert main(["sweep", "swing-up", "--study", "nope"]) == 2
+
+
+def test_parquet_sweep_resumes_from_its_parts_and_holds_the_json_values(tmp_path):
+    import pyarrow.parquet as pq
+
+    json_rows = run_sweep(BASE, GRID, out=tmp_path / "s.jsonl", chunk=2, progress=False)
+    whole = tmp_path / "whole.parquet"
+    rows = run_sweep(BASE, GRID, out=whole, chunk=2, progress=False)
+    assert rows == json_rows == read_results(whole)
+    assert pq.read_table(whole).column_names[:3] == ["index", "scenario", "controller"]
+    assert not (tmp_path / "whole.parquet.parts").exists()
+
+    part = tmp_path / "part.parquet"
+
+    def interrupt(done, total):
+        if done >= 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(BASE, GRID, out=part, chunk=2, progress=interrupt)
+    assert not part.exists()  # never a file that looks complete
+    assert len(list((tmp_path / "part.parquet.parts").iterdir())) == 2
+    started = []
+    again = run_sweep(BASE, GRID, out=part, chunk=2, progress=lambda d, n: started.append(d))
+    assert started == [4, 6]  # the four rows in the parts were not run again
+    assert again == rows
+    assert pq.read_table(part).equals(pq.read_table(whole))
+    # a finished file is read back, not rerun, and belongs to one sweep
+    assert run_sweep(BASE, GRID, out=part, chunk=2, progress=False) == rows
+    with pytest.raises(musculo.ResultsFileError, match="another sweep"):
+        run_sweep(BASE, {**GRID, "controller.delay": [0.0, 0.5, 0.2]}, out=part, progress=False)

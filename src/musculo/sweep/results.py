@@ -1,7 +1,10 @@
-"""The results file of a sweep: an append-only table, CSV or JSON lines.
+"""The results file of a sweep: an append-only table, CSV or JSON lines, or Parquet.
 
 Each finished chunk's rows are appended at once, so an interrupted sweep
-resumes from what the file holds.
+resumes from what the file holds. Parquet files cannot be appended to: a
+``.parquet`` table is written chunk by chunk as part files in the sidecar
+folder ``FILE.parquet.parts/`` and combined into ``FILE.parquet`` (renamed
+into place) once every row is there; a resumed sweep reads the parts.
 """
 
 from __future__ import annotations
@@ -15,9 +18,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..errors import ResultsFileError
+from ..errors import PlantError, ResultsFileError
+from ..files import replacing
 
-__all__ = ["HEAD_KEYS", "ResultsFile", "cell", "jsonable", "read_results"]
+__all__ = ["HEAD_KEYS", "ParquetResults", "ResultsFile", "cell", "jsonable", "open_results", "read_results"]
 
 #: Columns every results file starts with.
 HEAD_KEYS = ("index", "scenario", "controller")
@@ -62,6 +66,19 @@ def jsonable(value):
     return value
 
 
+def _is_parquet(path: Path) -> bool:
+    return path.suffix.lower() in (".parquet", ".pq")
+
+
+def _pyarrow():
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise PlantError('Parquet needs pyarrow: pip install "musculo[parquet]"', field="out") from None
+    return pa, pq
+
+
 class ResultsFile:
     """Append-only results table with a fixed header, CSV or JSON lines."""
 
@@ -69,6 +86,11 @@ class ResultsFile:
         self.path = path
         self.columns = list(columns)
         self.jsonl = path.suffix.lower() in (".jsonl", ".ndjson")
+        #: values come back typed (JSON lines), not as CSV text
+        self.typed = self.jsonl
+
+    def finish(self) -> None:
+        """Nothing to do: every chunk is already in the file."""
 
     def format(self, rows: Sequence[Mapping[str, Any]]) -> str:
         if self.jsonl:
@@ -117,11 +139,95 @@ class ResultsFile:
             os.fsync(fh.fileno())
 
 
+class ParquetResults:
+    """A Parquet results table: one part file per chunk, combined when every row is there."""
+
+    typed = True
+
+    def __init__(self, path: Path, columns: Sequence[str]):
+        _pyarrow()
+        self.path = path
+        self.columns = list(columns)
+        self.parts = path.with_name(path.name + ".parts")
+
+    def _row(self, row: Mapping[str, Any]) -> dict:
+        return {c: jsonable(row.get(c)) for c in self.columns}
+
+    def _read(self, path: Path) -> list[dict]:
+        _, pq = _pyarrow()
+        try:
+            table = pq.read_table(path)
+        except Exception as exc:  # pyarrow raises several types for a damaged file
+            raise ResultsFileError(
+                f"{path} is not a readable Parquet file ({exc}); delete it", field="out"
+            ) from None
+        if table.column_names != self.columns:
+            raise ResultsFileError(
+                f"{path} holds a sweep with other columns ({', '.join(table.column_names[:6])}, ...); "
+                "give a new file or delete it",
+                field="out",
+            )
+        return table.to_pylist()
+
+    def existing(self) -> list[dict]:
+        """Rows already written: the parts of an unfinished sweep, else the finished file."""
+        if self.parts.is_dir():
+            rows = []
+            for p in sorted(self.parts.glob("part-*.parquet")):
+                rows += self._read(p)
+            return rows
+        return self._read(self.path) if self.path.exists() else []
+
+    def append(self, rows: Sequence[Mapping[str, Any]]) -> None:
+        """Write one chunk's rows as a new part file (named by its first row's index)."""
+        if not rows:
+            return
+        pa, pq = _pyarrow()
+        if not self.parts.is_dir() and self.path.exists():
+            # a finished file gets more rows: its rows become the first part
+            self.parts.mkdir()
+            first = self._read(self.path)
+            self._write_part(pa, pq, first)
+        self.parts.mkdir(exist_ok=True)
+        self._write_part(pa, pq, [self._row(r) for r in rows])
+
+    def _write_part(self, pa, pq, rows) -> None:
+        first = min(int(r["index"]) for r in rows)
+        with replacing(self.parts / f"part-{first:09d}.parquet") as tmp:
+            pq.write_table(pa.Table.from_pylist(rows), tmp)
+
+    def finish(self) -> None:
+        """Combine the parts, in row order, into the Parquet file; then drop the parts."""
+        if not self.parts.is_dir():
+            return
+        pa, pq = _pyarrow()
+        import pyarrow.compute as pc
+
+        files = sorted(self.parts.glob("part-*.parquet"))
+        tables = [pq.read_table(p) for p in files]
+        if tables:
+            table = pa.concat_tables(tables, promote_options="permissive")
+            order = pc.sort_indices(table, sort_keys=[("index", "ascending")])
+            with replacing(self.path) as tmp:
+                pq.write_table(table.take(order), tmp)
+        for p in self.parts.iterdir():
+            p.unlink()
+        self.parts.rmdir()
+
+
+def open_results(path: Path, columns: Sequence[str]) -> ResultsFile | ParquetResults:
+    """The results table of ``path``: Parquet for ``.parquet``, JSON lines for ``.jsonl``, else CSV."""
+    return ParquetResults(path, columns) if _is_parquet(path) else ResultsFile(path, columns)
+
+
 def read_results(path: str | Path) -> list[dict]:
     """The rows of a results file written by :func:`run_sweep`, values parsed."""
     path = Path(path)
     if not path.is_file():
         raise ResultsFileError(f"results file {str(path)!r} does not exist")
+    if _is_parquet(path):
+        _, pq = _pyarrow()
+        return pq.read_table(path).to_pylist()
     text = path.read_text(encoding="utf-8")
     if path.suffix.lower() in (".jsonl", ".ndjson"):
         return [json.loads(line) for line in text.splitlines() if line.strip()]

@@ -16,13 +16,16 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..config.load import load_scenario
+from ..config.load import load_scenario, scenario_from_dict
 from ..config.scenario import Scenario
 from ..errors import PlantError, ResultsFileError, ScenarioError
+from ..files import locked
 from ..sim.batch import ROW_KEYS, prepare_runs, run_prepared
+from ..sim.metrics import METRIC_KEYS
+from .cluster import run_chunks
 from .grid import Grid, expand_grid, study
 from .progress import StderrProgress
-from .results import HEAD_KEYS, ResultsFile, cell, jsonable, read_results
+from .results import HEAD_KEYS, cell, jsonable, open_results, read_results
 
 __all__ = ["run_sweep"]
 
@@ -34,6 +37,27 @@ def _run_chunk(runs, workers: int | None):
 def _rows_numba(runs, chunks, workers):
     for idx in chunks:
         yield idx, _run_chunk([runs[i] for i in idx], workers)
+
+
+def _sweep_chunk(scenario_data: dict, kind: str, overrides: list, *, threads: int | None = None):
+    """One chunk on a cluster worker: the rows of ``overrides`` of the scenario ``scenario_data``."""
+    return list(
+        run_prepared(prepare_runs(scenario_from_dict(scenario_data), overrides, kind), workers=threads)
+    )
+
+
+def _run_on_cluster(base, kind, g, chunks, scheduler, emit) -> None:
+    """Run the chunks on a dask cluster; ``emit(indices, rows)`` as each finishes."""
+    data = base.to_dict()
+    tasks = {c: (_sweep_chunk, (data, kind, [g.overrides[i] for i in idx])) for c, idx in enumerate(chunks)}
+
+    def failed(c, reason):
+        empty = dict.fromkeys(METRIC_KEYS)
+        return [{**empty, "diverged": False, "reason": reason} for _ in chunks[c]]
+
+    run_chunks(
+        tasks, lambda c, rows: emit(chunks[c], rows), failed, scheduler=scheduler, remote_args={"threads": 1}
+    )
 
 
 def _rows_dask(runs, chunks, workers):
@@ -58,6 +82,7 @@ def run_sweep(
     progress: Callable[[int, int], Any] | bool = True,
     backend: str = "numba",
     workers: int | None = None,
+    scheduler: str | None = None,
 ) -> list[dict]:
     """Run every point of ``grid`` and append the rows to ``out`` chunk by chunk.
 
@@ -72,8 +97,10 @@ def run_sweep(
     controller : str
         Controller kind of every run.
     out : path
-        The results file: CSV, or JSON lines if it ends in ``.jsonl``. Rows
-        already there (from an interrupted sweep) are kept and not run again.
+        The results file: CSV, JSON lines if it ends in ``.jsonl``, Parquet
+        if it ends in ``.parquet`` (part files in ``out.parts/`` until the
+        sweep is complete; ``pip install "musculo[parquet]"``). Rows already
+        there (from an interrupted sweep) are kept and not run again.
     chunk : int
         Runs per chunk; each finished chunk is appended at once.
     progress : callable or bool
@@ -85,6 +112,10 @@ def run_sweep(
         musculo[dask]``; a running ``dask.distributed`` client is used).
     workers : int, optional
         Threads per chunk (numba) or chunks at a time (dask).
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running dask.distributed scheduler: the
+        chunks run on its workers (one thread each) whatever ``backend``
+        says; see :mod:`musculo.sweep.cluster`.
 
     Returns
     -------
@@ -116,26 +147,35 @@ def run_sweep(
     path = Path(out)
     if path.parent != Path(""):
         path.parent.mkdir(parents=True, exist_ok=True)
-    table = ResultsFile(path, (*HEAD_KEYS, *g.columns, *ROW_KEYS))
-    descr = [_describe(base.name, kind, g, i) for i in range(len(g))]
-    have = set()
-    for row in table.existing():
-        i = _check_row(row, descr, table, path)
-        have.add(i)
-    todo = [i for i in range(len(g)) if i not in have]
-    chunks = [todo[s : s + chunk] for s in range(0, len(todo), chunk)]
+    with locked(path):
+        table = open_results(path, (*HEAD_KEYS, *g.columns, *ROW_KEYS))
+        descr = [_describe(base.name, kind, g, i) for i in range(len(g))]
+        have = set()
+        for row in table.existing():
+            i = _check_row(row, descr, table, path)
+            have.add(i)
+        todo = [i for i in range(len(g)) if i not in have]
+        chunks = [todo[s : s + chunk] for s in range(0, len(todo), chunk)]
 
-    report = StderrProgress(f"sweep {g.name}") if progress is True else (progress or None)
-    total = len(g)
-    done = len(have)
-    if report is not None:
-        report(done, total)
-    runner = _rows_dask if backend == "dask" else _rows_numba
-    for idx, rows in runner(runs, chunks, workers):
-        table.append([{**descr[i], **row} for i, row in zip(idx, rows, strict=True)])
-        done += len(idx)
+        report = StderrProgress(f"sweep {g.name}") if progress is True else (progress or None)
+        total = len(g)
+        done = len(have)
         if report is not None:
             report(done, total)
+
+        def emit(idx, rows):
+            nonlocal done
+            table.append([{**descr[i], **row} for i, row in zip(idx, rows, strict=True)])
+            done += len(idx)
+            if report is not None:
+                report(done, total)
+
+        if scheduler is not None:
+            _run_on_cluster(base, kind, g, chunks, scheduler, emit)
+        else:
+            for idx, rows in (_rows_dask if backend == "dask" else _rows_numba)(runs, chunks, workers):
+                emit(idx, rows)
+        table.finish()
     rows = read_results(path)
     rows.sort(key=lambda r: r["index"])
     return rows
@@ -149,7 +189,7 @@ def _describe(scenario_name: str, kind: str, g: Grid, i: int) -> dict:
     return row
 
 
-def _check_row(row: Mapping[str, Any], descr: list[dict], table: ResultsFile, path: Path) -> int:
+def _check_row(row: Mapping[str, Any], descr: list[dict], table, path: Path) -> int:
     """The index of a row already in the file, after checking it belongs to this sweep."""
     try:
         i = int(row["index"])
@@ -163,7 +203,7 @@ def _check_row(row: Mapping[str, Any], descr: list[dict], table: ResultsFile, pa
         )
     for c in table.columns[: table.columns.index(ROW_KEYS[0])]:
         want = descr[i].get(c)
-        same = row.get(c) == jsonable(want) if table.jsonl else row.get(c) == cell(want)
+        same = row.get(c) == jsonable(want) if table.typed else row.get(c) == cell(want)
         if not same:
             raise ResultsFileError(
                 f"{path} row {i} was written by another sweep ({c} = {row.get(c)!r}, "
