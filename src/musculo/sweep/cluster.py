@@ -95,20 +95,20 @@ def run_chunks(
 
     client = _client(scheduler)
     try:
-        tag = uuid.uuid4().hex[:12]
-        futures = {}
-        for cid, (fn, args) in tasks.items():
-            fut = client.submit(
-                fn, *args, **remote_args, retries=retries, pure=False, key=f"musculo-{tag}-{cid}"
-            )
-            futures[fut] = cid
-        for fut in as_completed(futures):
-            cid = futures[fut]
-            try:
-                rows = fut.result()
-            except Exception as exc:  # KilledWorker, or the function kept raising
-                rows = failed(cid, _reason(exc))
-            done(cid, rows)
-            fut.release()
+        with client.as_current():
+            tag = uuid.uuid4().hex[:12]
+            futures = {}
+            for cid, (fn, args) in tasks.items():
+                key = f"musculo-{tag}-{cid}"
+                fut = client.submit(fn, *args, **remote_args, retries=retries, pure=False, key=key)
+                futures[fut] = cid
+            for fut in as_completed(futures):
+                cid = futures[fut]
+                try:
+                    rows = fut.result()
+                except Exception as exc:  # KilledWorker, or the function kept raising
+                    rows = failed(cid, _reason(exc))
+                done(cid, rows)
+                fut.release()
     finally:
         client.close()
