@@ -398,3 +398,31 @@ def test_readme_table_is_the_reproduction(reproduction):
             f"{1e3 * m['final_error_m']:.1f}", s(m["settling_time_s"]), s(m["settling_time_own_s"]),
             f"{1e3 * m['overshoot_m']:.1f}", f"{m['peak_force_N']:.1f}", f"{m['mean_force_N']:.1f}",
         ], f"README table, {name} / {kind}: update it from reproduction/metrics.md"  # fmt: skip
+
+
+def test_reproduce_writes_the_swing_up_atlas(reproduction):
+    import pyarrow.parquet as pq
+
+    from musculo.paper.atlas_section import ATLAS
+
+    out = reproduction[0]
+    assert (out / "atlas-swing-up.png").read_bytes()[:8] == PNG
+    rows = pq.read_table(out / "atlas-swing-up" / "runs.parquet").to_pylist()
+    assert len(rows) == len(ATLAS["error_rates"]) * ATLAS["samples"] * 2
+    assert all(r["success"] for r in rows if r["error_rate"] == 0.0 and r["controller"] == "proposed")
+    report = (out / "report.md").read_text()
+    assert "## Beyond the paper: permissible estimation errors (atlas)" in report
+    assert "![success rate against estimation error, swing-up](atlas-swing-up.png)" in report
+
+
+def test_readme_quotes_the_reproduction_atlas(reproduction):
+    """The README's atlas table is the one the reproduction's report writes today."""
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    report = (reproduction[0] / "report.md").read_text()
+    section = report[report.index("permissible estimation errors (atlas)") :]
+    table = [
+        line for line in section.splitlines() if line.startswith("| proposed (") or line.startswith("| feedf")
+    ]
+    assert len(table) == 2
+    for line in table:
+        assert line in readme.splitlines(), f"README atlas table: update it from report.md: {line}"
