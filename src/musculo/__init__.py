@@ -37,6 +37,7 @@ _LAZY = {
     "simulate_many": "musculo.sim.batch",
     "Result": "musculo.sim.result",
     "feedforward_input": "musculo.sim.control",
+    "run_atlas": "musculo.sweep.atlas",
 }
 
 
@@ -74,6 +75,7 @@ __all__ = [
     "__version__",
     "feedforward_input",
     "load_scenario",
+    "run_atlas",
     "simulate",
     "simulate_many",
 ]

@@ -256,22 +256,18 @@ def summarize(
     return lines, permissible
 
 
+def _cell(v) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return ""
+    return repr(v) if isinstance(v, float) else str(v)
+
+
 def _summary_csv(lines: Sequence[dict]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(SUMMARY_KEYS)
     for line in lines:
-        cells = []
-        for k in SUMMARY_KEYS:
-            v = line.get(k)
-            cells.append(
-                ""
-                if v is None or (isinstance(v, float) and math.isnan(v))
-                else repr(v)
-                if isinstance(v, float)
-                else str(v)
-            )
-        w.writerow(cells)
+        w.writerow([_cell(line.get(k)) for k in SUMMARY_KEYS])
     return buf.getvalue()
 
 
