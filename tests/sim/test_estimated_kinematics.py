@@ -6,6 +6,7 @@ must change nothing, to the last bit.
 """
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,16 +26,13 @@ from musculo.sim.control import feedforward_input
 from musculo.sim.kernel import _closed_loop
 from musculo.sim.prepare import prepare, resolve
 
-TRUTH = {"estimate.length": [0.315, 0.234]}
+REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference_trajectories.npz"
 
 
 def _truth_believed(scenario):
     """The scenario with the true lengths and sites given explicitly as the belief."""
-    sites = scenario.to_dict()["muscles"] if "muscles" in scenario.to_dict() else None
-    over = {"estimate.length": list(scenario.arm.length)}
-    sc = scenario.with_overrides(over)
-    geometry = scenario.muscles if sites is None else sc.muscles
-    return dataclasses.replace(sc, estimate=dataclasses.replace(sc.estimate, muscles=geometry))
+    estimate = dataclasses.replace(scenario.estimate, length=scenario.arm.length, muscles=scenario.muscles)
+    return dataclasses.replace(scenario, estimate=estimate)
 
 
 def test_believing_the_truth_reproduces_every_paper_run_bit_for_bit(paper_runs):
@@ -44,6 +42,22 @@ def test_believing_the_truth_reproduces_every_paper_run_bit_for_bit(paper_runs):
         r = simulate(sc, kind)
         for key in ("theta", "dtheta", "alpha", "v"):
             assert np.array_equal(getattr(r, key), getattr(ref, key)), (name, kind, key)
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["swing-up/proposed", "swing-down/proposed", "swing-up-limit/proposed", "swing-up-limit/feedforward"],
+)
+def test_believing_the_truth_matches_the_stored_reference_as_the_default_does(case):
+    """The 1 s cases of tests/data/reference_trajectories.npz (see tests/sim/test_kernel.py)."""
+    name, ctrl = case.split("/")
+    sc = musculo.load_scenario(name).with_overrides({"task.duration": 1.0}, controller=ctrl)
+    default = simulate(sc, ctrl)
+    believed = simulate(_truth_believed(sc), ctrl)
+    for key in ("theta", "dtheta", "alpha", "v"):
+        assert np.array_equal(getattr(believed, key), getattr(default, key))
+    ref = np.load(REFERENCE)
+    np.testing.assert_allclose(believed.alpha, ref[f"{case}/alpha"], rtol=0, atol=1e-9)
 
 
 def test_the_believed_path_with_true_arrays_is_bit_identical_to_the_default_path():
