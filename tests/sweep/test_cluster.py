@@ -159,10 +159,18 @@ def test_sweep_and_atlas_on_a_cluster_lose_nothing_when_a_worker_dies(cluster, t
         )
         try:
             parts = out / "parts"
-            # w2 has run every chunk but the one w1 holds
-            _wait_for(lambda: parts.is_dir() and len(list(parts.glob("chunk-*.parquet"))) == 3, "3 chunks")
-            time.sleep(0.5)
-            assert len(list(parts.glob("chunk-*.parquet"))) == 3 and not (out / "runs.parquet").exists()
+
+            # w2 runs what it gets; w1 holds one chunk or more (dask may queue two on it)
+            def count():
+                return len(list(parts.glob("chunk-*.parquet"))) if parts.is_dir() else 0
+
+            _wait_for(lambda: count() >= 1, "a finished chunk")
+            seen, still = count(), time.monotonic()
+            while time.monotonic() - still < 2.0:  # until w2 has nothing left to run
+                time.sleep(0.1)
+                if count() != seen:
+                    seen, still = count(), time.monotonic()
+            assert 1 <= count() < 4 and not (out / "runs.parquet").exists()
             os.killpg(w1.pid, signal.SIGKILL)  # a worker dies mid-atlas, holding a chunk
             w1.wait(10)
             assert cli.wait(WAIT) == 0, (tmp_path / "atlas.log").read_text()
