@@ -35,7 +35,7 @@ def check_whole():
 
     CSV files parse with every row as wide as the header (a trajectory's
     fields are all numbers); JSON loads; PNG and GIF images open; Markdown is
-    UTF-8 text. Temporaries left by a killed write must be hidden ``.tmp``
+    UTF-8 text; Parquet tables read. Temporaries left by a killed write must be hidden ``.tmp``
     files (:func:`musculo.files.leftovers`); they are returned under ``"tmp"``.
     """
     import json
@@ -70,6 +70,10 @@ def check_whole():
             elif kind == "md":
                 text = path.read_text(encoding="utf-8")
                 assert text.strip(), path
+            elif kind == "parquet":
+                import pyarrow.parquet as pq
+
+                pq.read_table(path)
             elif kind == "lock":
                 pass
             else:

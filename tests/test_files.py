@@ -78,7 +78,9 @@ def test_every_output_goes_through_replacing(tmp_path, monkeypatch):
         return real(src, dst)
 
     monkeypatch.setattr(files.os, "replace", recording)
-    sc = musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.2, "controller.delay": 0.05}, "proposed")
+    sc = musculo.load_scenario("swing-up").with_overrides(
+        {"task.duration": 0.2, "controller.delay": 0.05}, "proposed"
+    )
     result = musculo.simulate(sc, "proposed")
     result.save(tmp_path / "run")
     plot_results([result], path=tmp_path / "run" / "trajectory.png")

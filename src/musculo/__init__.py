@@ -47,6 +47,7 @@ _LAZY = {
     "Result": "musculo.sim.result",
     "feedforward_input": "musculo.sim.control",
     "equilibrium": "musculo.analysis.equilibrium",
+    "run_atlas": "musculo.sweep.atlas",
 }
 
 
@@ -87,6 +88,7 @@ __all__ = [
     "equilibrium",
     "feedforward_input",
     "load_scenario",
+    "run_atlas",
     "simulate",
     "simulate_many",
 ]

@@ -71,5 +71,7 @@ def simulate(
         )
     run = prepare(scenario, ctrl)
     theta, dtheta, alpha, v = run.allocate()
-    status, rows, clips = _closed_loop(run.settings, run.arm, run.sites, run.uf, theta, dtheta, alpha, v)
+    status, rows, clips = _closed_loop(
+        run.settings, run.arm, run.sites, run.uf, theta, dtheta, alpha, v, run.arm_hat, run.sites_hat
+    )
     return run.result(theta[:rows], dtheta[:rows], alpha[:rows], v[:rows], status=status, clips=clips)

@@ -58,8 +58,10 @@ def test_reproduce_killed_at_random_moments_leaves_whole_files(tmp_path, check_w
     files = check_whole(out)
     assert "tmp" not in files  # the rerun removed what the kills left
     names = {p.name for p in files["png"]}
-    assert names == {f"fig{n:02d}.png" for n in range(3, 3 + 4 * len(PAPER_SCENARIOS))}
-    assert len(files["json"]) == len(files["csv"]) - 1 == len(runs_to_make())
+    assert {f"fig{n:02d}.png" for n in range(3, 3 + 4 * len(PAPER_SCENARIOS))} <= names
+    runs = out / "runs"
+    per_run = [[p for p in files[kind] if p.parent.parent == runs] for kind in ("json", "csv")]
+    assert len(per_run[0]) == len(per_run[1]) == len(runs_to_make())
     metrics = next(p for p in files["csv"] if p.name == "metrics.csv")
     assert len(metrics.read_text().splitlines()) == 1 + len(runs_to_make())
     assert {p.name for p in files["md"]} == {"metrics.md", "report.md"}

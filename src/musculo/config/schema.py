@@ -16,7 +16,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -109,7 +109,12 @@ TYPES: dict[str, dict[str, Expect]] = {
         "viscosity": PAIR,
         "gravity": NUMBER,
     },
-    "estimate": {"mass": PAIR, "com": PAIR},
+    "estimate": {
+        "mass": PAIR,
+        "com": PAIR,
+        "length": PAIR,
+        "muscles": Expect("a table", lambda v: isinstance(v, Mapping)),
+    },
     "sim": {"control_period": NUMBER, "substeps": WHOLE, "max_speed": NUMBER},
     "controller": {
         "kind": _choice(KINDS),
@@ -188,24 +193,31 @@ def check_document(data: Any) -> None:
                 raise ScenarioError(f"unknown key 'controllers.{kind}'; controller kinds: {', '.join(KINDS)}")
             _check_table(ctrl, f"controllers.{kind}", TYPES["controller"])
     if "muscles" in data:
-        muscles = _table(data["muscles"], "muscles")
-        if "sites" in muscles:
-            if set(muscles) - {"sites"}:
-                raise ScenarioError(
-                    f"give either 'sites' or the paper offsets {PAPER_OFFSETS}, not both", field="[muscles]"
-                )
-            sites = muscles["sites"]
-            if not isinstance(sites, list):
-                raise ScenarioError(f"expected a list of tables, got {show(sites)}", field="muscles.sites")
-            for i, site in enumerate(sites):
-                where = f"muscles.sites[{i}]"
-                _check_table(site, where, TYPES["muscles.sites"], f"allowed: {', '.join(_SITE_KEYS)}")
-                missing = [k for k in _SITE_KEYS if k not in site and k != "name"]
-                if missing:
-                    raise ScenarioError(f"missing {', '.join(missing)}", field=where)
-        else:
-            hint = f"allowed in [muscles]: sites, or {', '.join(PAPER_OFFSETS)} (m)"
-            _check_table(muscles, "muscles", TYPES["muscles"], hint)
+        _check_muscles(data["muscles"], "muscles")
+    if "estimate" in data and "muscles" in data["estimate"]:
+        _check_muscles(data["estimate"]["muscles"], "estimate.muscles")
+
+
+def _check_muscles(data, table: str) -> None:
+    """A ``[muscles]`` table (or the controller's ``[estimate.muscles]``): sites, or the paper offsets."""
+    muscles = _table(data, table)
+    if "sites" in muscles:
+        if set(muscles) - {"sites"}:
+            raise ScenarioError(
+                f"give either 'sites' or the paper offsets {PAPER_OFFSETS}, not both", field=f"[{table}]"
+            )
+        sites = muscles["sites"]
+        if not isinstance(sites, list):
+            raise ScenarioError(f"expected a list of tables, got {show(sites)}", field=f"{table}.sites")
+        for i, site in enumerate(sites):
+            where = f"{table}.sites[{i}]"
+            _check_table(site, where, TYPES["muscles.sites"], f"allowed: {', '.join(_SITE_KEYS)}")
+            missing = [k for k in _SITE_KEYS if k not in site and k != "name"]
+            if missing:
+                raise ScenarioError(f"missing {', '.join(missing)}", field=where)
+    else:
+        hint = f"allowed in [{table}]: sites, or {', '.join(PAPER_OFFSETS)} (m)"
+        _check_table(muscles, table, TYPES["muscles"], hint)
 
 
 def _build(cls, section: str, data: Mapping):
@@ -226,10 +238,10 @@ def _build(cls, section: str, data: Mapping):
         raise
 
 
-def _sites(sites: list) -> MuscleGeometry:
+def _sites(sites: list, table: str = "muscles") -> MuscleGeometry:
     out = []
     for i, site in enumerate(sites):
-        where = f"muscles.sites[{i}]"
+        where = f"{table}.sites[{i}]"
         try:
             out.append(
                 Muscle(
@@ -245,10 +257,16 @@ def _sites(sites: list) -> MuscleGeometry:
     return MuscleGeometry(tuple(out))
 
 
-def _muscles(data: Mapping, arm: ArmParameters) -> MuscleGeometry:
+def _muscles(data: Mapping, length1: float, table: str = "muscles") -> MuscleGeometry:
+    """A checked ``[muscles]`` or ``[estimate.muscles]`` table: sites, or paper offsets about ``length1``."""
     if "sites" in data:
-        return _sites(data["sites"])
-    return MuscleGeometry.paper(length1=arm.length[0], **dict(data))
+        return _sites(data["sites"], table)
+    try:
+        return MuscleGeometry.paper(length1=length1, **dict(data))
+    except MusculoError as exc:
+        if table != "muscles" and exc.field:
+            raise exc.at(f"{table}.{exc.field}") from None
+        raise
 
 
 def _controllers(data: Mapping) -> tuple[ControllerConfig, ...]:
@@ -275,12 +293,22 @@ def scenario_fields(data: Mapping[str, Any], *, name: str | None = None) -> dict
     check_document(data)
     if "base" in data:
         raise ScenarioError("is resolved when a file is loaded (musculo.load_scenario)", field="base")
-    sections = {key: _build(cls, key, data.get(key, {})) for key, cls in SECTIONS.items()}
+    tables = {key: data.get(key, {}) for key in SECTIONS}
+    believed = None
+    if "muscles" in tables["estimate"]:
+        tables["estimate"] = dict(tables["estimate"])
+        believed = tables["estimate"].pop("muscles")
+    sections = {key: _build(cls, key, tables[key]) for key, cls in SECTIONS.items()}
+    if believed is not None:
+        # the paper offsets are placed about the link length the controller believes
+        est = sections["estimate"]
+        length1 = (est.length or sections["arm"].length)[0]
+        sections["estimate"] = replace(est, muscles=_muscles(believed, length1, "estimate.muscles"))
     return dict(
         name=name or data.get("name", "custom"),
         description=data.get("description", ""),
         controllers=_controllers(data),
-        muscles=_muscles(data["muscles"], sections["arm"]) if "muscles" in data else None,
+        muscles=_muscles(data["muscles"], sections["arm"].length[0]) if "muscles" in data else None,
         **sections,
     )
 

@@ -36,6 +36,7 @@ from ..sim.metrics import METRIC_KEYS, REST_SPEED_M_S
 from ..sim.result import Result
 from ..version import __version__
 from . import claims
+from .atlas_section import atlas_section
 from .field_section import field_section
 
 __all__ = ["FIGURES", "FIRST_FIGURE", "figure_number", "print_to_stderr", "reproduce", "runs_to_make"]
@@ -135,6 +136,7 @@ def _controller_line(result: Result) -> str:
 #: starting with a ``## `` heading).
 SECTIONS: tuple[Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...] = (
     field_section,
+    atlas_section,
 )
 
 
