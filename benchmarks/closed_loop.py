@@ -263,9 +263,11 @@ def main(argv=None) -> int:
     # (1) the kernel, warmed up
     inputs = prepare(*resolve(scenario, ctrl))
     bufs = inputs.allocate()
+    muscles = inputs.allocate_muscles()
 
     def kernel():
-        return _closed_loop(inputs.settings, inputs.arm, inputs.sites, inputs.uf, *bufs)
+        args = (inputs.settings, inputs.arm, inputs.sites, inputs.uf)
+        return _closed_loop(*args, *bufs, inputs.hill, *muscles)
 
     kernel()
     reference = musculo.simulate(scenario, CONTROLLER)

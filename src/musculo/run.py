@@ -63,5 +63,18 @@ def simulate(
         return simulate_mujoco(scenario, ctrl, model=model, end_site=end_site)
     run = prepare(scenario, ctrl)
     theta, dtheta, alpha, v = run.allocate()
-    status, rows, clips = _closed_loop(run.settings, run.arm, run.sites, run.uf, theta, dtheta, alpha, v)
-    return run.result(theta[:rows], dtheta[:rows], alpha[:rows], v[:rows], status=status, clips=clips)
+    ctrl, act = run.allocate_muscles()
+    status, rows, clips, infeasible = _closed_loop(
+        run.settings, run.arm, run.sites, run.uf, theta, dtheta, alpha, v, run.hill, ctrl, act
+    )
+    return run.result(
+        theta[:rows],
+        dtheta[:rows],
+        alpha[:rows],
+        v[:rows],
+        status=status,
+        clips=clips,
+        ctrl=ctrl[:rows],
+        act=act[:rows],
+        infeasible=infeasible,
+    )

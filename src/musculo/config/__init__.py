@@ -7,6 +7,7 @@ to records), :mod:`.scenario`, :mod:`.registry`, :mod:`.load`.
 """
 
 from .controller import KINDS, SATURATIONS, ControllerConfig
+from .hill import ACTIVATIONS, HillMuscles
 from .load import load_scenario, scenario_from_dict
 from .params import BODIES, ArmParameters, Estimate, Muscle, MuscleGeometry
 from .registry import PAPER_CONTROLLERS, PAPER_SCENARIOS, REGISTRY, register
@@ -14,6 +15,7 @@ from .scenario import Scenario
 from .task import SimSettings, Task
 
 __all__ = [
+    "ACTIVATIONS",
     "BODIES",
     "KINDS",
     "PAPER_CONTROLLERS",
@@ -23,6 +25,7 @@ __all__ = [
     "ArmParameters",
     "ControllerConfig",
     "Estimate",
+    "HillMuscles",
     "Muscle",
     "MuscleGeometry",
     "Scenario",

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 from ..errors import ParameterError
 from .checks import pair, scalar, whole_periods
+from .hill import ACTIVATIONS
 
 __all__ = ["KINDS", "SATURATIONS", "ControllerConfig"]
 
@@ -46,6 +47,12 @@ class ControllerConfig:
         eq. 10, 18), ``"clip"`` (element-wise) or ``"none"``. ``None`` picks
         the paper's choice for the kind: scale for the proposed controller,
         clip for feed-forward.
+    activation : str or None
+        With Hill-type muscles (``[muscles.hill]``, SPEC sec. 4b), how the
+        desired tensions become muscle commands: ``"inverse"`` (through the
+        force-length-velocity curves at the current length and velocity) or
+        ``"proportional"`` (alpha / F0). ``None``: ``"inverse"``; setting it
+        without Hill muscles is an error.
     """
 
     kind: str = "proposed"
@@ -56,6 +63,7 @@ class ControllerConfig:
     delay: float = 0.3
     alpha_max: float | None = None
     saturation: str | None = None
+    activation: str | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -73,6 +81,10 @@ class ControllerConfig:
                 f"must be one of {SATURATIONS}, got {self.saturation!r}", field="controller.saturation"
             )
         set_(self, "saturation", sat)
+        if self.activation is not None and self.activation not in ACTIVATIONS:
+            raise ParameterError(
+                f"must be one of {ACTIVATIONS}, got {self.activation!r}", field="controller.activation"
+            )
 
     @property
     def uses_feedback(self) -> bool:

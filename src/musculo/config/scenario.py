@@ -15,6 +15,7 @@ from typing import Any
 from ..errors import MusculoError, ScenarioError
 from .checks import whole_periods
 from .controller import KINDS, ControllerConfig
+from .hill import HillMuscles
 from .params import ArmParameters, Estimate, MuscleGeometry
 from .schema import scenario_fields
 from .task import SimSettings, Task
@@ -27,7 +28,9 @@ class Scenario:
     """Everything one simulation needs except the choice of controller.
 
     ``controllers`` holds at most one :class:`ControllerConfig` per kind;
-    :meth:`controller` picks one. The first is the default.
+    :meth:`controller` picks one. The first is the default. ``hill``, when
+    given, makes every muscle a Hill-type muscle (SPEC sec. 4b); ``None``
+    keeps the paper's ideal tension sources.
     """
 
     name: str = "custom"
@@ -38,6 +41,7 @@ class Scenario:
     controllers: tuple[ControllerConfig, ...] = (ControllerConfig(),)
     sim: SimSettings = field(default_factory=SimSettings)
     description: str = ""
+    hill: HillMuscles | None = None
 
     def __post_init__(self):
         if self.muscles is None:
@@ -51,6 +55,13 @@ class Scenario:
         object.__setattr__(self, "controllers", ctrls)
         for c in ctrls:
             c.delay_samples(self.sim.control_period)
+            if c.activation is not None and self.hill is None:
+                raise ScenarioError(
+                    f"{c.activation!r} needs Hill-type muscles: add a [muscles.hill] table",
+                    field="controller.activation",
+                )
+        if self.hill is not None:
+            self.hill.check_count(len(self.muscles))
         self.n_samples()
         for key in ("x0", "xd"):
             self.arm.check_reach(getattr(self.task, key), name=f"task.{key}")
@@ -121,6 +132,8 @@ class Scenario:
         if self.muscles == MuscleGeometry.paper(length1=self.arm.length[0]):
             # omitted = the paper's geometry, which follows the link length L1
             del out["muscles"]
+        if self.hill is not None:
+            out.setdefault("muscles", {})["hill"] = self.hill.to_dict()
         return out
 
     def with_overrides(self, overrides: Mapping[str, Any], controller: str | None = None) -> Scenario:
@@ -140,8 +153,10 @@ class Scenario:
             for depth, part in enumerate(parts[:-1]):
                 if part not in node:
                     # the paper muscles are left out of to_dict; another kind adds a controller
-                    creatable = (depth == 0 and part == "muscles") or (
-                        depth == 1 and parts[0] == "controllers" and part in KINDS
+                    creatable = (
+                        (depth == 0 and part == "muscles")
+                        or (depth == 1 and parts[0] == "controllers" and part in KINDS)
+                        or (depth == 1 and parts[0] == "muscles" and part == "hill")
                     )
                     if not creatable:
                         raise ScenarioError(f"unknown key {part!r}", field=f"override {key!r}")

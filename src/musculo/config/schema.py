@@ -17,6 +17,7 @@ from typing import Any
 
 from ..errors import MusculoError, ScenarioError
 from .controller import KINDS, ControllerConfig
+from .hill import HillMuscles
 from .params import ArmParameters, Estimate, Muscle, MuscleGeometry
 from .task import SimSettings, Task
 
@@ -95,9 +96,19 @@ def _sites(sites: Any) -> MuscleGeometry:
     return MuscleGeometry(tuple(out))
 
 
-def _muscles(data: Any, arm: ArmParameters) -> MuscleGeometry:
+def _hill(data: Any) -> HillMuscles:
+    if not isinstance(data, Mapping):
+        raise ScenarioError("expected a table", field="[muscles.hill]")
+    return _build(HillMuscles, "muscles.hill", data)
+
+
+def _muscles(data: Any, arm: ArmParameters) -> MuscleGeometry | None:
+    """The muscle geometry of a ``[muscles]`` table (None: the paper's); its ``hill`` key aside."""
     if not isinstance(data, Mapping):
         raise ScenarioError("expected a table", field="[muscles]")
+    data = {k: v for k, v in data.items() if k != "hill"}
+    if not data:
+        return None
     keys = set(data)
     if "sites" in keys:
         if keys - {"sites"}:
@@ -108,7 +119,8 @@ def _muscles(data: Any, arm: ArmParameters) -> MuscleGeometry:
     for key in keys:
         if key not in PAPER_OFFSETS:
             raise ScenarioError(
-                f"unknown key 'muscles.{key}'; allowed in [muscles]: sites, or {', '.join(PAPER_OFFSETS)} (m)"
+                f"unknown key 'muscles.{key}'; allowed in [muscles]: hill, sites, "
+                f"or {', '.join(PAPER_OFFSETS)} (m)"
             )
     return MuscleGeometry.paper(length1=arm.length[0], **dict(data))
 
@@ -162,14 +174,26 @@ def scenario_fields(data: Mapping[str, Any], *, name: str | None = None) -> dict
         description=description,
         controllers=_controllers(data),
         muscles=_muscles(data["muscles"], sections["arm"]) if "muscles" in data else None,
+        hill=_hill(data["muscles"]["hill"])
+        if isinstance(data.get("muscles"), Mapping) and "hill" in data["muscles"]
+        else None,
         **sections,
     )
 
 
 def merge(base: dict, over: Mapping) -> dict:
-    """``over`` laid on ``base`` table by table (a ``muscles`` table replaces the base's whole)."""
+    """``over`` laid on ``base`` table by table.
+
+    A ``muscles`` table replaces the base's whole, unless it holds only a
+    ``hill`` table, which then replaces the base's ``hill`` alone.
+    """
     out = copy.deepcopy(base)
     for key, value in over.items():
+        if key == "muscles" and isinstance(value, Mapping) and set(value) == {"hill"}:
+            out.setdefault("muscles", {})
+            if isinstance(out["muscles"], dict):
+                out["muscles"]["hill"] = copy.deepcopy(value["hill"])
+                continue
         if isinstance(value, Mapping) and isinstance(out.get(key), dict) and key != "muscles":
             out[key] = merge(out[key], value)
         else:

@@ -7,7 +7,11 @@ the link and its origin at the proximal joint, so a muscle site of
 :class:`~musculo.params.MuscleGeometry` keeps its coordinates. Each muscle is
 a spatial tendon between its two sites, driven by a ``motor`` actuator of the
 same name. MuJoCo's positive tendon force pushes (lengthens), so a tension
-alpha >= 0 is applied as ``ctrl = -alpha``.
+alpha >= 0 is applied as ``ctrl = -alpha``. With Hill-type muscles
+(``[muscles.hill]``, SPEC sec. 4b) each actuator is instead MuJoCo's muscle,
+``<general dyntype="muscle" gaintype="muscle" biastype="muscle">``, with
+explicit ``lengthrange``, ``gainprm``, ``biasprm``, ``dynprm`` and
+``ctrlrange="0 1"``: ``ctrl`` is the muscle command.
 
 Geoms are for looking at the model only: they neither collide nor carry mass
 (``inertiafromgeom="false"``; each link's mass, centre of mass and inertia
@@ -24,6 +28,7 @@ from pathlib import Path
 
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
+from ..physics import hill as H
 
 __all__ = ["END_SITE", "JOINTS", "export_mjcf", "prepare_model", "require_mujoco", "site_names"]
 
@@ -132,13 +137,41 @@ def export_mjcf(scenario: Scenario | str, path: str | Path | None = None) -> str
 
     tendons = ET.Element("tendon")
     actuators = ET.Element("actuator")
-    for muscle in sc.muscles.muscles:
+    hill = None if sc.hill is None else H.hill_parameters(sc.hill, sc.arm, sc.muscles)
+    for j, muscle in enumerate(sc.muscles.muscles):
         origin, insertion = site_names(muscle.name)
         ET.SubElement(bodies[muscle.origin_body], "site", name=origin, pos=_num(*muscle.origin, 0.0))
         ET.SubElement(bodies[muscle.insertion_body], "site", name=insertion, pos=_num(*muscle.insertion, 0.0))
         spatial = ET.SubElement(tendons, "spatial", name=muscle.name, width="0.003")
         ET.SubElement(spatial, "site", site=origin)
         ET.SubElement(spatial, "site", site=insertion)
+        if hill is not None:
+            p = hill[j]
+            # MuJoCo's muscle: prm = (range, force, scale, lmin, lmax, vmax, fpmax, fvmax);
+            # scale is unused with a positive force
+            prm = _num(
+                p[H.R0], p[H.R1], p[H.F0], 200.0, p[H.LMIN], p[H.LMAX], p[H.VMAX], p[H.FPMAX], p[H.FVMAX]
+            )
+            ET.SubElement(
+                actuators,
+                "general",
+                name=muscle.name,
+                tendon=muscle.name,
+                gear="1",
+                dyntype="muscle",
+                gaintype="muscle",
+                biastype="muscle",
+                lengthrange=_num(p[H.LO], p[H.HI]),
+                gainprm=prm,
+                biasprm=prm,
+                dynprm=_num(p[H.TAU_ACT], p[H.TAU_DEACT], 0.0),
+                ctrllimited="true",
+                ctrlrange="0 1",
+                actlimited="true",
+                actrange="0 1",
+                forcelimited="false",
+            )
+            continue
         # ctrl = -tension: a positive tendon force pushes
         ET.SubElement(
             actuators,
@@ -156,7 +189,10 @@ def export_mjcf(scenario: Scenario | str, path: str | Path | None = None) -> str
     root.extend([tendons, actuators])
 
     ET.indent(root)
-    text = "<!-- exported by musculo; actuator ctrl = -(muscle tension in N) -->\n"
+    if hill is None:
+        text = "<!-- exported by musculo; actuator ctrl = -(muscle tension in N) -->\n"
+    else:
+        text = "<!-- exported by musculo; Hill-type muscles: actuator ctrl = muscle command in [0, 1] -->\n"
     text += ET.tostring(root, encoding="unicode") + "\n"
     if path is not None:
         Path(path).write_text(text)

@@ -32,7 +32,7 @@ from ..physics.kinematics import _end_point_record
 from .kernel import _closed_loop
 from .metrics import METRIC_KEYS, N_METRICS, _metrics, metrics_dict
 from .prepare import PreparedRun, prepare
-from .record import FINISHED, RUN_DTYPE, STATUS_REASONS, Status
+from .record import FINISHED, HILL, RUN_DTYPE, STATUS_REASONS, Status
 from .result import Result
 
 __all__ = ["BatchResult", "prepare_runs", "run_prepared", "simulate_many"]
@@ -43,13 +43,33 @@ ROW_KEYS = (*METRIC_KEYS, "reason")
 
 @jit(parallel=True)
 def _batch(
-    runs, arm, sites, uf, metrics, status, used, clips, keep, offset, theta_all, dtheta_all, alpha_all, v_all
+    runs,
+    arm,
+    sites,
+    uf,
+    hill,
+    metrics,
+    status,
+    used,
+    clips,
+    infeasible,
+    keep,
+    offset,
+    theta_all,
+    dtheta_all,
+    alpha_all,
+    v_all,
+    ctrl_all,
+    act_all,
 ):
     """Run ``R`` closed loops in parallel: settings ``runs[r]``, arrays ``arm[r]``, ``sites[r]``, ``uf[r]``.
 
-    Writes ``metrics[r]`` (see METRIC_KEYS), ``status[r]``, ``used[r]`` (rows
-    recorded) and ``clips[r]``. With ``keep`` the record of run r is copied to
-    rows ``offset[r]:offset[r] + used[r]`` of the ``*_all`` arrays.
+    ``hill[r]`` holds run r's packed Hill-type muscle parameters (read when
+    its settings say HILL). Writes ``metrics[r]`` (see METRIC_KEYS),
+    ``status[r]``, ``used[r]`` (rows recorded), ``clips[r]`` and
+    ``infeasible[r]``. With ``keep`` the record of run r is copied to rows
+    ``offset[r]:offset[r] + used[r]`` of the ``*_all`` arrays (``ctrl_all``,
+    ``act_all`` for Hill-type runs).
     """
     n_runs = runs.shape[0]
     m = sites.shape[1]
@@ -60,7 +80,10 @@ def _batch(
         dtheta = np.empty((n, 2))
         alpha = np.empty((n, m))
         v = np.empty(n)
-        st, nr, nc = _closed_loop(s, arm[r], sites[r], uf[r], theta, dtheta, alpha, v)
+        nh = n if s.muscle_model == HILL else 0
+        ctrl = np.empty((nh, m))
+        act = np.empty((nh, m))
+        st, nr, nc, ni = _closed_loop(s, arm[r], sites[r], uf[r], theta, dtheta, alpha, v, hill[r], ctrl, act)
         x = np.empty((nr, 2))
         dx = np.empty((nr, 2))
         _end_point_record(arm[r], theta[:nr], dtheta[:nr], x, dx)
@@ -68,6 +91,7 @@ def _batch(
         status[r] = st
         used[r] = nr
         clips[r] = nc
+        infeasible[r] = ni
         if keep:
             o = offset[r]
             for i in range(nr):
@@ -78,6 +102,10 @@ def _batch(
                 v_all[o + i] = v[i]
                 for j in range(m):
                     alpha_all[o + i, j] = alpha[i, j]
+                if nh > 0:
+                    for j in range(m):
+                        ctrl_all[o + i, j] = ctrl[i, j]
+                        act_all[o + i, j] = act[i, j]
 
 
 class BatchResult(list):
@@ -186,28 +214,37 @@ def _run_block(block: list[PreparedRun], keep: bool):
     status = np.empty(R, dtype=np.int64)
     used = np.empty(R, dtype=np.int64)
     clips = np.empty(R, dtype=np.int64)
+    infeasible = np.empty(R, dtype=np.int64)
     traj = (np.empty((total, 2)), np.empty((total, 2)), np.empty((total, m)), np.empty(total))
+    muscles = (np.empty((total, m)), np.empty((total, m)))
     _batch(
         runs,
         np.stack([b.arm for b in block]),
         np.stack([b.sites for b in block]),
         np.stack([b.uf for b in block]),
+        np.stack([b.hill for b in block]),
         metrics,
         status,
         used,
         clips,
+        infeasible,
         keep,
         offset,
         *traj,
+        *muscles,
     )
-    return metrics, status, used, clips, offset, traj
+    return metrics, status, used, clips, infeasible, offset, traj + muscles
 
 
-def _result(inputs: PreparedRun, rows: int, clips: int, status: int, offset: int, traj) -> Result:
+def _result(
+    inputs: PreparedRun, rows: int, clips: int, infeasible: int, status: int, offset: int, traj
+) -> Result:
     """The :class:`Result` of one run, as :func:`musculo.simulate` builds it."""
     sl = slice(offset, offset + rows)
-    theta, dtheta, alpha, v = (a[sl].copy() for a in traj)
-    return inputs.result(theta, dtheta, alpha, v, status=status, clips=clips)
+    theta, dtheta, alpha, v, ctrl, act = (a[sl].copy() for a in traj)
+    return inputs.result(
+        theta, dtheta, alpha, v, status=status, clips=clips, ctrl=ctrl, act=act, infeasible=infeasible
+    )
 
 
 def simulate_many(
@@ -279,6 +316,7 @@ def run_prepared(
     status = np.zeros(n, dtype=np.int64)
     used = np.zeros(n, dtype=np.int64)
     clips = np.zeros(n, dtype=np.int64)
+    infeasible = np.zeros(n, dtype=np.int64)
     results: list[Result | None] = [None] * n
     with _threads(workers) as nthreads:
         # runs with the same number of muscles share one packed block
@@ -293,14 +331,17 @@ def run_prepared(
             for start in range(0, len(idx), size):
                 part = idx[start : start + size]
                 out = _run_block([runs[i] for i in part], trajectories)
-                m_, s_, u_, c_, off, traj = out
+                m_, s_, u_, c_, i_, off, traj = out
                 metrics[part] = m_
                 status[part] = s_
                 used[part] = u_
                 clips[part] = c_
+                infeasible[part] = i_
                 if trajectories:
                     for k, i in enumerate(part):
-                        results[i] = _result(runs[i], int(u_[k]), int(c_[k]), int(s_[k]), int(off[k]), traj)
+                        results[i] = _result(
+                            runs[i], int(u_[k]), int(c_[k]), int(i_[k]), int(s_[k]), int(off[k]), traj
+                        )
                 done += len(part)
                 if progress is not None:
                     progress(done, n)
@@ -308,7 +349,8 @@ def run_prepared(
     for i, d in enumerate(items):
         diverged = bool(status[i] != Status.FINISHED)
         row = dict(d)
-        row.update(metrics_dict(metrics[i], int(clips[i]), diverged))
+        frac = infeasible[i] / max(1, used[i] * runs[i].n_muscles) if runs[i].is_hill else None
+        row.update(metrics_dict(metrics[i], int(clips[i]), diverged, frac))
         row["reason"] = STATUS_REASONS[Status(int(status[i]))]
         rows.append(row)
     return BatchResult(rows, [r.scenario for r in runs], results if trajectories else None)

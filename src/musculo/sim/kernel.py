@@ -19,15 +19,16 @@ import numpy as np
 
 from .._jit import jit
 from ..physics.dynamics import _geometry, _rk4_step_at
+from ..physics.hill import _hill_sample, _hill_steps
 from ..physics.kinematics import _end_point, _jacobian
 from .control import _camera, _control_law, _delay_line, _view
-from .record import FINISHED, NON_FINITE, TOO_FAST
+from .record import FINISHED, HILL, NON_FINITE, TOO_FAST
 
 __all__: list[str] = []
 
 
 @jit
-def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
+def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v, hill, ctrl, act):
     """Run the sampled, delayed closed loop of settings ``s``; fill the record in place.
 
     Parameters
@@ -36,13 +37,20 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
     arm, sites : packed ArmParameters and MuscleGeometry.
     uf : (m,) feed-forward tensions, N.
     theta, dtheta : (rows, 2) record of the state at each sample.
-    alpha : (rows, m), v : (rows,) record of the controller output.
+    alpha : (rows, m), v : (rows,) record of the controller output: with
+        Hill-type muscles alpha holds the tensions the muscles produce.
+    hill : (m, N_HILL) packed Hill parameters (:mod:`musculo.physics.hill`),
+        read only when ``s.muscle_model`` is HILL.
+    ctrl, act : (rows, m) record of the muscle commands and activations
+        (Hill-type muscles; (0, m) otherwise).
 
     Returns
     -------
     status : a :class:`musculo.sim.record.Status` value.
     rows : number of valid rows in the record.
     clips : number of (sample, muscle) tensions set to 0 by the pull-only rule.
+    infeasible : number of (sample, muscle) desired tensions outside what the
+        Hill-type muscle could produce there (0 for ideal muscles).
     """
     rows = theta.shape[0]
     m = sites.shape[0]
@@ -67,6 +75,12 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
     # the view the controller gets: zero without feedback
     ex = ey = vx = vy = 0.0
     clips = 0
+    # Hill-type muscles (SPEC sec. 4b): commands, activations, scratch
+    hill_model = s.muscle_model == HILL
+    u = np.zeros(m)
+    activation = np.zeros(m)
+    work = np.empty((4, m))
+    infeasible = 0
     for k in range(rows):
         theta[k, 0] = state[0]
         theta[k, 1] = state[1]
@@ -83,22 +97,33 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v):
             ex, ey, vx, vy = _camera(line, k, delay, ex, ey, vx, vy, Jhat)
         vk, c = _control_law(s, uf, Jhat, ex, ey, vx, vy, z, a)
         clips += c
-        for j in range(m):
-            alpha[k, j] = a[j]
         v[k] = vk
-        if k == rows - 1:
-            break
-        for i in range(substeps):
-            if i > 0:
-                trig = _geometry(arm, sites, state[0], state[1], q, W)
-            _rk4_step_at(arm, sites, a, state, dt, q, W, trig)
+        if hill_model:
+            infeasible += _hill_sample(
+                hill, s.activation, k == 0, a, q, W, state[2], state[3], u, activation, alpha, k
+            )
+            for j in range(m):
+                ctrl[k, j] = u[j]
+                act[k, j] = activation[j]
+            if k == rows - 1:
+                break
+            _hill_steps(arm, sites, hill, u, state, activation, dt, substeps, q, W, trig, work)
+        else:
+            for j in range(m):
+                alpha[k, j] = a[j]
+            if k == rows - 1:
+                break
+            for i in range(substeps):
+                if i > 0:
+                    trig = _geometry(arm, sites, state[0], state[1], q, W)
+                _rk4_step_at(arm, sites, a, state, dt, q, W, trig)
         if not (
             math.isfinite(state[0])
             and math.isfinite(state[1])
             and math.isfinite(state[2])
             and math.isfinite(state[3])
         ):
-            return NON_FINITE, k + 1, clips
+            return NON_FINITE, k + 1, clips, infeasible
         if abs(state[2]) > max_speed or abs(state[3]) > max_speed:
-            return TOO_FAST, k + 1, clips
-    return FINISHED, rows, clips
+            return TOO_FAST, k + 1, clips, infeasible
+    return FINISHED, rows, clips, infeasible

@@ -15,7 +15,8 @@ from .._jit import jit
 __all__ = ["METRIC_KEYS", "N_METRICS"]
 
 #: Keys of :meth:`musculo.Result.metrics`, in the order of the compiled array
-#: (the last two, ``pull_clips`` and ``diverged``, come from the run itself).
+#: (the last three, ``pull_clips``, ``diverged`` and ``infeasible_fraction``,
+#: come from the run itself).
 METRIC_KEYS = (
     "final_error_m",
     "steady_state_error_m",
@@ -27,6 +28,7 @@ METRIC_KEYS = (
     "saturated_fraction",
     "pull_clips",
     "diverged",
+    "infeasible_fraction",
 )
 N_METRICS = len(METRIC_KEYS)
 
@@ -109,10 +111,18 @@ def _metrics(x, alpha, v, n, period, x0, xd, diverged, out):
         out[3] = 0.0
 
 
-def metrics_dict(values: np.ndarray, pull_clips: int, diverged: bool) -> dict:
-    """The compiled metrics array as the dict written to ``metrics.json``."""
+def metrics_dict(
+    values: np.ndarray, pull_clips: int, diverged: bool, infeasible_fraction: float | None = None
+) -> dict:
+    """The compiled metrics array as the dict written to ``metrics.json``.
+
+    ``infeasible_fraction`` is the share of (sample, muscle) pairs whose
+    desired tension a Hill-type muscle could not produce there (SPEC sec. 4b);
+    None for ideal muscles.
+    """
     pairs = zip(METRIC_KEYS, values, strict=True)
     d = {k: (None if math.isnan(float(val)) else float(val)) for k, val in pairs}
     d["pull_clips"] = int(pull_clips)
     d["diverged"] = bool(diverged)
+    d["infeasible_fraction"] = None if infeasible_fraction is None else float(infeasible_fraction)
     return d

@@ -18,9 +18,10 @@ import numpy as np
 from ..config.controller import ControllerConfig
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
+from ..physics.hill import N_HILL, PROPORTIONAL, hill_parameters
 from ..physics.kinematics import end_point_record, inverse_kinematics
 from .control import feedforward_input
-from .record import RUN_DTYPE, STATUS_REASONS, Saturation, Status
+from .record import RUN_DTYPE, STATUS_REASONS, MuscleModel, Saturation, Status
 from .result import Result
 
 __all__ = ["PreparedRun", "prepare", "resolve"]
@@ -60,6 +61,8 @@ def run_settings(scenario: Scenario, controller: ControllerConfig, theta0) -> np
     rec["saturation"] = Saturation[controller.saturation.upper()] if limited else Saturation.NONE
     rec["feedback"] = controller.uses_feedback
     rec["max_speed"] = scenario.sim.max_speed
+    rec["muscle_model"] = MuscleModel.IDEAL if scenario.hill is None else MuscleModel.HILL
+    rec["activation"] = PROPORTIONAL if controller.activation == "proportional" else 0
     return rec[()]
 
 
@@ -74,6 +77,9 @@ class PreparedRun:
     arm : (11,) packed :class:`~musculo.ArmParameters`.
     sites : (m, 6) packed :class:`~musculo.MuscleGeometry`.
     uf : (m,) feed-forward tensions, N.
+    hill : (m, N_HILL) packed Hill-type muscle parameters
+        (:func:`musculo.physics.hill.hill_parameters`); zeros, and unread,
+        for ideal muscles.
     """
 
     scenario: Scenario
@@ -82,6 +88,11 @@ class PreparedRun:
     arm: np.ndarray
     sites: np.ndarray
     uf: np.ndarray
+    hill: np.ndarray
+
+    @property
+    def is_hill(self) -> bool:
+        return self.scenario.hill is not None
 
     @property
     def rows(self) -> int:
@@ -96,6 +107,11 @@ class PreparedRun:
         rows, m = self.rows, self.n_muscles
         return np.empty((rows, 2)), np.empty((rows, 2)), np.empty((rows, m)), np.empty(rows)
 
+    def allocate_muscles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Empty command and activation records, (rows, m) for Hill-type muscles, else (0, m)."""
+        rows = self.rows if self.is_hill else 0
+        return np.empty((rows, self.n_muscles)), np.empty((rows, self.n_muscles))
+
     def result(
         self,
         theta,
@@ -109,6 +125,9 @@ class PreparedRun:
         dx=None,
         plant: str = "builtin",
         muscle_names: tuple[str, ...] = (),
+        ctrl=None,
+        act=None,
+        infeasible: int = 0,
     ) -> Result:
         """The :class:`Result` of a run of these inputs from its valid record rows.
 
@@ -130,11 +149,19 @@ class PreparedRun:
             reason=STATUS_REASONS[Status(int(status))],
             plant=plant,
             muscle_names=muscle_names,
+            ctrl=ctrl if self.is_hill else None,
+            act=act if self.is_hill else None,
+            infeasible=int(infeasible),
         )
 
 
 def prepare(
-    scenario: Scenario, controller: ControllerConfig, *, uf: np.ndarray | None = None, theta0=None
+    scenario: Scenario,
+    controller: ControllerConfig,
+    *,
+    uf: np.ndarray | None = None,
+    theta0=None,
+    hill: np.ndarray | None = None,
 ) -> PreparedRun:
     """Pack one validated run; ``uf`` and ``theta0`` default to the built-in arm's.
 
@@ -145,6 +172,9 @@ def prepare(
         Feed-forward tensions in N; default :func:`~musculo.sim.control.feedforward_input`.
     theta0 : (2,) array, optional
         Initial posture in rad; default the inverse kinematics of ``task.x0``.
+    hill : (m, N_HILL) array, optional
+        Packed Hill-type muscle parameters; default those of ``scenario.hill``
+        on the built-in arm (a MuJoCo user model reads its own).
     """
     if uf is None:
         uf = feedforward_input(
@@ -159,4 +189,13 @@ def prepare(
         arm=scenario.arm.packed(),
         sites=scenario.muscles.packed(),
         uf=np.ascontiguousarray(uf, dtype=np.float64),
+        hill=_hill_array(scenario, len(uf), hill),
     )
+
+
+def _hill_array(scenario: Scenario, m: int, hill) -> np.ndarray:
+    if hill is not None:
+        return np.ascontiguousarray(hill, dtype=np.float64)
+    if scenario.hill is None:
+        return np.zeros((m, N_HILL))
+    return hill_parameters(scenario.hill, scenario.arm, scenario.muscles)

@@ -13,7 +13,7 @@ from enum import IntEnum
 
 import numpy as np
 
-__all__ = ["RUN_DTYPE", "STATUS_REASONS", "Saturation", "Status"]
+__all__ = ["RUN_DTYPE", "STATUS_REASONS", "MuscleModel", "Saturation", "Status"]
 
 #: The scalar settings of one closed-loop run (SI units; angles in rad).
 RUN_DTYPE = np.dtype(
@@ -32,6 +32,8 @@ RUN_DTYPE = np.dtype(
         ("saturation", np.int64),  # a Saturation code
         ("feedback", np.bool_),  # the PID term is used
         ("max_speed", np.float64),  # divergence bound on |dtheta|, rad/s
+        ("muscle_model", np.int64),  # IDEAL or HILL (SPEC sec. 4b)
+        ("activation", np.int64),  # Hill commands: 0 inverse, 1 proportional
     ],
     align=True,
 )
@@ -61,6 +63,14 @@ class Saturation(IntEnum):
     CLIP = 2  # element-wise
 
 
+class MuscleModel(IntEnum):
+    """What the muscles are: ideal tension sources (the paper) or Hill-type (SPEC sec. 4b)."""
+
+    IDEAL = 0
+    HILL = 1
+
+
 # plain ints for the compiled code, which reads them as constants
 FINISHED, NON_FINITE, TOO_FAST = (int(s) for s in Status)
 SCALE, CLIP = int(Saturation.SCALE), int(Saturation.CLIP)
+HILL = int(MuscleModel.HILL)

@@ -19,8 +19,13 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["Result", "TRAJECTORY_COLUMNS"]
 
 
-def trajectory_columns(n_muscles: int = 6) -> tuple[str, ...]:
-    """Header of ``trajectory.csv``: SI units, one row per control sample."""
+def trajectory_columns(n_muscles: int = 6, hill: bool = False) -> tuple[str, ...]:
+    """Header of ``trajectory.csv``: SI units, one row per control sample.
+
+    With Hill-type muscles the muscle commands ``ctrl1..m`` and activations
+    ``act1..m`` (dimensionless) follow ``v``.
+    """
+    extra = (*(f"ctrl{j + 1}" for j in range(n_muscles)), *(f"act{j + 1}" for j in range(n_muscles)))
     return (
         "t",
         "theta1",
@@ -33,6 +38,7 @@ def trajectory_columns(n_muscles: int = 6) -> tuple[str, ...]:
         "dy",
         *(f"alpha{j + 1}" for j in range(n_muscles)),
         "v",
+        *(extra if hill else ()),
     )
 
 
@@ -48,7 +54,8 @@ class Result:
     t : (n,) time in s.
     theta, dtheta : (n, 2) joint angles (rad) and speeds (rad/s).
     x, dx : (n, 2) end-point position (m) and velocity (m/s).
-    alpha : (n, m) muscle tensions applied from each sample on (N).
+    alpha : (n, m) muscle tensions applied from each sample on (N); with
+        Hill-type muscles, the tensions they produce at each sample.
     v : (n,) the output-limit scale v of eq. 18 (1 when not limiting).
     pull_clips : number of (sample, muscle) tensions the pull-only rule set to 0.
     reason : why the run stopped early; empty when it finished.
@@ -56,6 +63,10 @@ class Result:
     plant : ``"builtin"`` or ``"mujoco"``.
     muscle_names : one name per column of ``alpha`` (default: the scenario's
         muscles; a MuJoCo user model's actuator names).
+    ctrl, act : (n, m) muscle commands and activations in [0, 1] of Hill-type
+        muscles (SPEC sec. 4b); None for ideal muscles.
+    infeasible : number of (sample, muscle) desired tensions a Hill-type
+        muscle could not produce at that sample.
     """
 
     scenario: Scenario
@@ -71,6 +82,9 @@ class Result:
     reason: str = ""
     plant: str = "builtin"
     muscle_names: tuple[str, ...] = ()
+    ctrl: np.ndarray | None = None
+    act: np.ndarray | None = None
+    infeasible: int = 0
     _metrics_cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -92,8 +106,9 @@ class Result:
         Keys: ``final_error_m``, ``steady_state_error_m``, ``settling_time_s``,
         ``settling_time_own_s``, ``overshoot_m``, ``peak_force_N``,
         ``mean_force_N``, ``saturated_fraction``, ``pull_clips``,
-        ``diverged``. A value that does not exist (a run that never settles,
-        the error of a diverged run) is ``None``.
+        ``diverged``, ``infeasible_fraction`` (Hill-type muscles only). A
+        value that does not exist (a run that never settles, the error of a
+        diverged run, the infeasible fraction of ideal muscles) is ``None``.
         """
         if not self._metrics_cache:
             out = np.empty(N_METRICS)
@@ -108,12 +123,16 @@ class Result:
                 self.diverged,
                 out,
             )
-            self._metrics_cache.update(metrics_dict(out, self.pull_clips, self.diverged))
+            frac = None if self.ctrl is None else self.infeasible / max(1, self.alpha.size)
+            self._metrics_cache.update(metrics_dict(out, self.pull_clips, self.diverged, frac))
         return dict(self._metrics_cache)
 
     def table(self) -> np.ndarray:
-        """The trajectory as one (n, 10 + m) array in the column order of the CSV."""
-        return np.column_stack([self.t, self.theta, self.dtheta, self.x, self.dx, self.alpha, self.v])
+        """The trajectory as one (n, 10 + m) array (Hill: 10 + 3 m) in the column order of the CSV."""
+        cols = [self.t, self.theta, self.dtheta, self.x, self.dx, self.alpha, self.v]
+        if self.ctrl is not None:
+            cols += [self.ctrl, self.act]
+        return np.column_stack(cols)
 
     def save(self, directory: str | Path) -> Path:
         """Write ``trajectory.csv`` and ``metrics.json`` into ``directory`` (created)."""
@@ -121,7 +140,7 @@ class Result:
         out.mkdir(parents=True, exist_ok=True)
         with (out / "trajectory.csv").open("w", newline="") as fh:
             writer = csv.writer(fh)
-            writer.writerow(trajectory_columns(self.alpha.shape[1]))
+            writer.writerow(trajectory_columns(self.alpha.shape[1], hill=self.ctrl is not None))
             writer.writerows(self.table().tolist())
         meta = {
             **self.metrics(),

@@ -1,0 +1,375 @@
+"""Hill-type muscles: MuJoCo's muscle model (SPEC sec. 4b).
+
+The force-length, force-velocity and passive curves and the activation
+dynamics are those of MuJoCo's ``mju_muscleGain``, ``mju_muscleBias`` and
+``mju_muscleDynamics`` (without smoothing), written with the same arithmetic
+so that the two agree to rounding. Per muscle j the parameters are one row of
+a packed (m, :data:`N_HILL`) array (:func:`hill_parameters`), columns
+:data:`HILL_COLUMNS`.
+
+* L0 = (hi - lo) / (r1 - r0), L = r0 + (len - lo) / L0, V = vel / (L0 vmax);
+* tension = F0 (FL(L) FV(V) act + FP(L)) in N, pulling;
+* d act/dt = (ctrl - act) / tau, tau = tau_act (0.5 + 1.5 act) if ctrl > act,
+  else tau_deact / (0.5 + 1.5 act) (act clamped to [0, 1] in tau).
+
+The activations are part of the plant's state: :func:`_hill_steps` is the
+classical RK4 step of the state [theta, dtheta, act] with the commands held,
+each activation clamped to [0, 1] after the step as MuJoCo does with
+``actlimited``. As elsewhere in :mod:`musculo.physics` the ``_`` functions
+are the compiled core and the public ones validate and call them.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from .._jit import jit
+from ..config.hill import HillMuscles
+from ..config.params import ArmParameters, MuscleGeometry
+from ..errors import ParameterError
+from .dynamics import _accel_at, _geometry
+
+__all__ = [
+    "HILL_COLUMNS",
+    "N_HILL",
+    "activation_rate",
+    "default_length_range",
+    "hill_parameters",
+    "muscle_curves",
+    "muscle_tension",
+    "muscle_command",
+]
+
+#: Columns of the packed Hill parameters, one row per muscle (N, m, dimensionless, s).
+HILL_COLUMNS = (
+    "force",
+    "lo",
+    "hi",
+    "range0",
+    "range1",
+    "lmin",
+    "lmax",
+    "vmax",
+    "fpmax",
+    "fvmax",
+    "tau_act",
+    "tau_deact",
+)
+N_HILL = len(HILL_COLUMNS)
+F0, LO, HI, R0, R1, LMIN, LMAX, VMAX, FPMAX, FVMAX, TAU_ACT, TAU_DEACT = range(N_HILL)
+#: The activation mappings of ``controller.activation``, as the kernel codes them.
+INVERSE, PROPORTIONAL = 0, 1
+
+_MINVAL = 1e-15  # MuJoCo's mjMINVAL
+
+
+@jit(inline="always")
+def _gain_length(length, lmin, lmax):
+    """FL: MuJoCo's normalised force-length curve (mju_muscleGainLength)."""
+    if lmin <= length and length <= lmax:
+        a = 0.5 * (lmin + 1.0)
+        b = 0.5 * (1.0 + lmax)
+        if length <= a:
+            x = (length - lmin) / max(_MINVAL, a - lmin)
+            return 0.5 * x * x
+        elif length <= 1.0:
+            x = (1.0 - length) / max(_MINVAL, 1.0 - a)
+            return 1.0 - 0.5 * x * x
+        elif length <= b:
+            x = (length - 1.0) / max(_MINVAL, b - 1.0)
+            return 1.0 - 0.5 * x * x
+        else:
+            x = (lmax - length) / max(_MINVAL, lmax - b)
+            return 0.5 * x * x
+    return 0.0
+
+
+@jit(inline="always")
+def _terms(p, j, length, vel):
+    """(F0 FL(L) FV(V), F0 FP(L)) of muscle j at ``length`` (m) and ``vel`` (m/s), in N.
+
+    The active force at full activation and the passive force: the negatives
+    of MuJoCo's mju_muscleGain and mju_muscleBias, term for term.
+    """
+    force = p[j, F0]
+    lo = p[j, LO]
+    r0 = p[j, R0]
+    L0 = (p[j, HI] - lo) / max(_MINVAL, p[j, R1] - r0)
+    L = r0 + (length - lo) / max(_MINVAL, L0)
+    V = vel / max(_MINVAL, L0 * p[j, VMAX])
+    FL = _gain_length(L, p[j, LMIN], p[j, LMAX])
+    fvmax = p[j, FVMAX]
+    y = fvmax - 1.0
+    if V <= -1.0:
+        FV = 0.0
+    elif V <= 0.0:
+        FV = (V + 1.0) * (V + 1.0)
+    elif V <= y:
+        FV = fvmax - (y - V) * (y - V) / max(_MINVAL, y)
+    else:
+        FV = fvmax
+    active = force * FL * FV
+    b = 0.5 * (1.0 + p[j, LMAX])
+    if L <= 1.0:
+        passive = 0.0
+    elif L <= b:
+        x = (L - 1.0) / max(_MINVAL, b - 1.0)
+        passive = force * p[j, FPMAX] * 0.5 * x * x
+    else:
+        x = (L - b) / max(_MINVAL, b - 1.0)
+        passive = force * p[j, FPMAX] * (0.5 + x)
+    return active, passive
+
+
+@jit(inline="always")
+def _rate(p, j, ctrl, act):
+    """d act/dt of muscle j (1/s): MuJoCo's mju_muscleDynamics without smoothing."""
+    ctrlclamp = min(max(ctrl, 0.0), 1.0)
+    actclamp = min(max(act, 0.0), 1.0)
+    dctrl = ctrlclamp - act
+    if dctrl > 0.0:
+        tau = p[j, TAU_ACT] * (0.5 + 1.5 * actclamp)
+    else:
+        tau = p[j, TAU_DEACT] / (0.5 + 1.5 * actclamp)
+    return dctrl / max(_MINVAL, tau)
+
+
+@jit(inline="always")
+def _command(mode, force, desired, active, passive):
+    """The command in [0, 1] for a desired tension (N); and 1 if it is infeasible, else 0.
+
+    ``mode`` INVERSE: (desired - passive) / max(active, 1e-9), clipped;
+    PROPORTIONAL: desired / F0, clipped. Infeasible: the desired tension lies
+    below the passive force or above the force at full activation.
+    """
+    if mode == PROPORTIONAL:
+        u = desired / force
+    else:
+        u = (desired - passive) / max(active, 1e-9)
+    u = min(max(u, 0.0), 1.0)
+    bad = 1 if (desired < passive or desired > active + passive) else 0
+    return u, bad
+
+
+@jit(_nrt=False)
+def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, k):
+    """The muscles at a control sample: commands ``u``, produced tensions ``alpha[k]``.
+
+    ``desired`` (m,) are the controller's tensions (N), ``q`` and ``W`` the
+    muscle lengths and moment arms at the sample and ``(w1, w2)`` the joint
+    speeds (rad/s): each muscle's velocity is -W^T dtheta. On the ``first``
+    sample each activation is set to its command. Returns the number of
+    muscles whose desired tension is infeasible there.
+    """
+    bad = 0
+    for j in range(q.shape[0]):
+        vel = -(W[0, j] * w1 + W[1, j] * w2)
+        active, passive = _terms(p, j, q[j], vel)
+        uj, b = _command(mode, p[j, F0], desired[j], active, passive)
+        bad += b
+        u[j] = uj
+        if first:
+            act[j] = uj
+        alpha[k, j] = active * act[j] + passive
+    return bad
+
+
+@jit(inline="always")
+def _tensions(p, q, W, act, w1, w2, out):
+    """Tensions (N) of every muscle at activations ``act`` and the geometry ``q``, ``W``."""
+    for j in range(q.shape[0]):
+        vel = -(W[0, j] * w1 + W[1, j] * w2)
+        active, passive = _terms(p, j, q[j], vel)
+        out[j] = active * act[j] + passive
+
+
+@jit(_nrt=False)
+def _hill_steps(arm, sites, p, u, state, act, dt, substeps, q, W, trig, work):
+    """``substeps`` classical RK4 steps of [theta, dtheta, act] with commands ``u`` held.
+
+    ``W`` and ``trig`` hold the geometry at ``state`` on entry. ``work`` is
+    scratch, (4, m). After each step every activation is clamped to [0, 1]
+    (MuJoCo's ``actlimited`` muscle activation).
+    """
+    m = q.shape[0]
+    tension = work[0]
+    stage = work[1]
+    rate = work[2]
+    total = work[3]
+    for i in range(substeps):
+        if i > 0:
+            trig = _geometry(arm, sites, state[0], state[1], q, W)
+        t1, t2, w1, w2 = state[0], state[1], state[2], state[3]
+        _tensions(p, q, W, act, w1, w2, tension)
+        a1, a2 = _accel_at(arm, W, trig, tension, w1, w2)
+        for j in range(m):
+            r = _rate(p, j, u[j], act[j])
+            rate[j] = r
+            total[j] = r
+        h = 0.5 * dt
+        v1, v2 = w1, w2
+        sum_v1, sum_v2 = w1, w2
+        sum_a1, sum_a2 = a1, a2
+        for st in range(3):
+            c = h if st < 2 else dt
+            weight = 2.0 if st < 2 else 1.0
+            p1 = t1 + c * v1
+            p2 = t2 + c * v2
+            v1 = w1 + c * a1
+            v2 = w2 + c * a2
+            for j in range(m):
+                stage[j] = act[j] + c * rate[j]
+            tr = _geometry(arm, sites, p1, p2, q, W)
+            _tensions(p, q, W, stage, v1, v2, tension)
+            a1, a2 = _accel_at(arm, W, tr, tension, v1, v2)
+            for j in range(m):
+                r = _rate(p, j, u[j], stage[j])
+                rate[j] = r
+                total[j] += weight * r
+            sum_v1 += weight * v1
+            sum_v2 += weight * v2
+            sum_a1 += weight * a1
+            sum_a2 += weight * a2
+        s = dt / 6.0
+        state[0] = t1 + s * sum_v1
+        state[1] = t2 + s * sum_v2
+        state[2] = w1 + s * sum_a1
+        state[3] = w2 + s * sum_a2
+        for j in range(m):
+            act[j] = min(max(act[j] + s * total[j], 0.0), 1.0)
+
+
+@jit
+def _length_range(arm, sites, n, out):
+    """Min and max of each muscle's length (m) over theta1, theta2 in [0, pi], n x n grid."""
+    m = sites.shape[0]
+    q = np.empty(m)
+    W = np.empty((2, m))
+    for j in range(m):
+        out[j, 0] = math.inf
+        out[j, 1] = -math.inf
+    for a in range(n):
+        th1 = math.pi * a / (n - 1)
+        for b in range(n):
+            th2 = math.pi * b / (n - 1)
+            _geometry(arm, sites, th1, th2, q, W)
+            for j in range(m):
+                if q[j] < out[j, 0]:
+                    out[j, 0] = q[j]
+                if q[j] > out[j, 1]:
+                    out[j, 1] = q[j]
+
+
+# --------------------------------------------------------------------------
+# public, validated
+# --------------------------------------------------------------------------
+
+
+@lru_cache(maxsize=64)
+def _cached_range(arm_bytes: bytes, sites_bytes: bytes, m: int) -> np.ndarray:
+    out = np.empty((m, 2))
+    _length_range(np.frombuffer(arm_bytes), np.frombuffer(sites_bytes).reshape(m, 6), 181, out)
+    out.setflags(write=False)
+    return out
+
+
+def default_length_range(arm: ArmParameters, muscles: MuscleGeometry) -> np.ndarray:
+    """(m, 2) min and max length of each muscle (m) over theta1, theta2 in [0, pi].
+
+    The grid has 181 x 181 postures, end points included (SPEC sec. 4b).
+    """
+    sites = muscles.packed()
+    return _cached_range(arm.packed().tobytes(), sites.tobytes(), sites.shape[0]).copy()
+
+
+def hill_parameters(hill: HillMuscles, arm: ArmParameters, muscles: MuscleGeometry) -> np.ndarray:
+    """The packed (m, N_HILL) parameters of every muscle (columns :data:`HILL_COLUMNS`).
+
+    A length range not given is :func:`default_length_range`.
+    """
+    m = len(muscles)
+    out = np.empty((m, N_HILL))
+    ranges = default_length_range(arm, muscles) if hill.lengthrange is None else np.array(hill.lengthrange)
+    for j, row in enumerate(hill.per_muscle(m)):
+        out[j] = row
+        out[j, LO], out[j, HI] = ranges[j]
+    return out
+
+
+def _vector(name, value, m):
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = np.full(m, float(arr))
+    if arr.shape != (m,) or not np.all(np.isfinite(arr)):
+        raise ParameterError(f"expected {m} finite numbers, got {value!r}", field=name)
+    return np.ascontiguousarray(arr)
+
+
+def _params(params) -> np.ndarray:
+    p = np.ascontiguousarray(params, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != N_HILL:
+        raise ParameterError(f"expected shape (m, {N_HILL}), got {p.shape}", field="params")
+    return p
+
+
+@jit
+def _curves(p, length, vel, out):
+    for j in range(p.shape[0]):
+        out[j, 0], out[j, 1] = _terms(p, j, length[j], vel[j])
+
+
+@jit
+def _rates(p, ctrl, act, out):
+    for j in range(p.shape[0]):
+        out[j] = _rate(p, j, ctrl[j], act[j])
+
+
+@jit
+def _commands(p, mode, desired, active, passive, out):
+    for j in range(p.shape[0]):
+        out[j] = _command(mode, p[j, F0], desired[j], active[j], passive[j])[0]
+
+
+def muscle_curves(params, length, velocity) -> tuple[np.ndarray, np.ndarray]:
+    """(F0 FL FV, F0 FP) of every muscle at its length (m) and velocity (m/s), in N.
+
+    ``params`` is a packed (m, N_HILL) array from :func:`hill_parameters`.
+    """
+    p = _params(params)
+    m = p.shape[0]
+    out = np.empty((m, 2))
+    _curves(p, _vector("length", length, m), _vector("velocity", velocity, m), out)
+    return out[:, 0].copy(), out[:, 1].copy()
+
+
+def muscle_tension(params, length, velocity, activation) -> np.ndarray:
+    """Tension F0 (FL(L) FV(V) act + FP(L)) of every muscle, in N (>= 0, pulling)."""
+    p = _params(params)
+    act = _vector("activation", activation, p.shape[0])
+    active, passive = muscle_curves(p, length, velocity)
+    return active * act + passive
+
+
+def activation_rate(params, ctrl, activation) -> np.ndarray:
+    """d act/dt of every muscle (1/s) for commands ``ctrl`` and activations ``activation``."""
+    p = _params(params)
+    m = p.shape[0]
+    out = np.empty(m)
+    _rates(p, _vector("ctrl", ctrl, m), _vector("activation", activation, m), out)
+    return out
+
+
+def muscle_command(params, desired, length, velocity, mapping: str = "inverse") -> np.ndarray:
+    """The commands in [0, 1] the controller sends for desired tensions (N) (SPEC sec. 4b)."""
+    if mapping not in ("inverse", "proportional"):
+        raise ParameterError(f"must be 'inverse' or 'proportional', got {mapping!r}", field="mapping")
+    p = _params(params)
+    m = p.shape[0]
+    active, passive = muscle_curves(p, length, velocity)
+    out = np.empty(m)
+    mode = INVERSE if mapping == "inverse" else PROPORTIONAL
+    _commands(p, mode, _vector("desired", desired, m), active, passive, out)
+    return out
