@@ -90,12 +90,68 @@ class ModelChecks:
             )
         return int(site)
 
+    def _is_muscle(self, i: int) -> bool:
+        mj = self._mujoco
+        m = self.model
+        return (
+            int(m.actuator_dyntype[i]) == int(mj.mjtDyn.mjDYN_MUSCLE)
+            and int(m.actuator_gaintype[i]) == int(mj.mjtGain.mjGAIN_MUSCLE)
+            and int(m.actuator_biastype[i]) == int(mj.mjtBias.mjBIAS_MUSCLE)
+        )
+
+    def _check_muscles(self):
+        """Muscle actuators on tendons (SPEC sec. 4b): read their parameters; False if none."""
+        mj = self._mujoco
+        m = self.model
+        muscles = [self._is_muscle(i) for i in range(m.nu)]
+        if not any(muscles):
+            return False
+        if not all(muscles):
+            raise PlantError(
+                "mixes muscle and other actuators; musculo drives either motors (ideal muscles) "
+                "or MuJoCo muscles (dyntype, gaintype and biastype muscle) on every tendon",
+                field=self.label,
+            )
+        for i in range(m.nu):
+            name = self._name("mjOBJ_ACTUATOR", i)
+            if int(m.actuator_trntype[i]) != int(mj.mjtTrn.mjTRN_TENDON) or m.actuator_gear[i, 0] != 1.0:
+                raise PlantError(
+                    f"muscle actuator {name!r} must act on a tendon with gear 1 (its length is the tendon's)",
+                    field=self.label,
+                )
+            if m.actuator_forcelimited[i] or m.actuator_actearly[i]:
+                raise PlantError(
+                    f"muscle actuator {name!r} limits its force or sets actearly; musculo reads the "
+                    "tension as gain * act + bias with the current activation",
+                    field=self.label,
+                )
+            lo, hi = m.actuator_lengthrange[i]
+            if not lo < hi:
+                raise PlantError(
+                    f"muscle actuator {name!r} has lengthrange [{lo}, {hi}]; it needs lo < hi",
+                    field=self.label,
+                )
+        return True
+
     def _check_actuators(self):
         mj = self._mujoco
         m = self.model
         tendons = []
         scale = []
         names = []
+        if self._check_muscles():
+            for i in range(m.nu):
+                names.append(self._name("mjOBJ_ACTUATOR", i))
+                tendons.append(int(m.actuator_trnid[i, 0]))
+                scale.append(1.0)
+            if len(tendons) < 3:
+                raise PlantError(
+                    f"{len(tendons)} muscle actuator(s); at least 3 muscles are needed to actuate 2 "
+                    "joints with pull-only forces",
+                    field=self.label,
+                )
+            self.muscle_names = tuple(names)
+            return np.array(tendons), np.array(scale)
         for i in range(m.nu):
             name = self._name("mjOBJ_ACTUATOR", i)
             names.append(name)
@@ -108,7 +164,8 @@ class ModelChecks:
             if not is_motor:
                 raise PlantError(
                     f"actuator {name!r} is not a motor on a tendon; musculo drives "
-                    "each muscle as <motor tendon=...> (no dynamics, fixed gain, no bias)",
+                    "each muscle as <motor tendon=...> (no dynamics, fixed gain, no bias) or, "
+                    "all of them, as MuJoCo muscles",
                     field=self.label,
                 )
             if m.actuator_ctrllimited[i] or m.actuator_forcelimited[i]:

@@ -30,6 +30,7 @@ import numpy as np
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
 from ..errors import PlantError
+from ..physics.hill import _hill_commands, _hill_sample
 from ..physics.kinematics import _end_point, _jacobian
 from ..physics.muscles import _muscles
 from ..sim.control import _camera, _control_law, _delay_line, _view
@@ -51,9 +52,15 @@ class _ExportedArm:
         self.n_muscles = len(scenario.muscles)
         self.muscle_names = scenario.muscles.names
         self.ctrl_per_newton = np.full(self.n_muscles, -1.0)
+        self.is_hill = scenario.hill is not None
         self._arm = scenario.arm.packed()
         self._sites = scenario.muscles.packed()
         self._q = np.empty(self.n_muscles)
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """Muscle lengths (m) at the posture of the last :meth:`geometry` call."""
+        return self._q
 
     def geometry(self, theta, x, J, W):
         """End point ``x`` (m), Jacobian ``J`` and moment arms ``W`` (m) at ``theta``."""
@@ -64,6 +71,9 @@ class _ExportedArm:
         _end_point(self._arm, c1, s1, c12, s12, x)
         _jacobian(self._arm, c1, s1, c12, s12, J)
         _muscles(self._arm, self._sites, c1, s1, c12, s12, self._q, W)
+
+    #: the exported arm's muscle curves are musculo's own (the kernel's)
+    muscle_terms = None
 
 
 def simulate_mujoco(
@@ -107,14 +117,21 @@ def simulate_mujoco(
         run = prepare(scenario, controller)
     else:
         plant = UserModel(model, END_SITE if end_site is None else end_site, timestep=dt)
+        if scenario.hill is not None and not plant.is_hill:
+            raise PlantError(
+                "the scenario has Hill-type muscles ([muscles.hill]) but the model's actuators are "
+                "motors; give the model muscle actuators or drop the table",
+                field=plant.label,
+            )
         run = prepare(
             scenario,
             controller,
             uf=plant.feedforward(scenario.estimate, controller, scenario.task.xd),
             theta0=plant.inverse_kinematics(scenario.task.x0, name="task.x0"),
+            hill=plant.hill if plant.is_hill else None,
         )
-    status, rows, clips, record = _run(mujoco, plant, run)
-    theta, dtheta, x, dx, alpha, v = (a[:rows] for a in record)
+    status, rows, clips, infeasible, record = _run(mujoco, plant, run)
+    theta, dtheta, x, dx, alpha, v, ctrl_rec, act_rec = (a[:rows] for a in record)
     return run.result(
         theta,
         dtheta,
@@ -126,6 +143,9 @@ def simulate_mujoco(
         dx=dx,
         plant="mujoco",
         muscle_names=plant.muscle_names,
+        ctrl=ctrl_rec,
+        act=act_rec,
+        infeasible=infeasible,
     )
 
 
@@ -159,13 +179,19 @@ def _run(mujoco, plant, run: PreparedRun):
     uf = run.uf
     max_speed, substeps = float(s["max_speed"]), int(s["substeps"])
     qpos, qvel, ctrl = data.qpos, data.qvel, data.ctrl
+    hill = plant.is_hill and run.is_hill
+    mode, params = int(s["activation"]), run.hill
+    ctrl_rec = np.empty((rows if hill else 0, m))
+    act_rec = np.empty((rows if hill else 0, m))
+    u = np.zeros(m)
+    infeasible = 0
     # MuJoCo sets a non-finite or huge control to 0 with this warning, where the
     # built-in plant would diverge
     bad_ctrl = data.warning[int(mujoco.mjtWarning.mjWARN_BADCTRL)]
     qpos[:] = s["theta0"]
     qvel[:] = 0.0
     clips = 0
-    record = (theta, dtheta, x, dx, alpha, v)
+    record = (theta, dtheta, x, dx, alpha, v, ctrl_rec, act_rec)
     for k in range(rows):
         theta[k] = qpos
         dtheta[k] = qvel
@@ -178,17 +204,30 @@ def _run(mujoco, plant, run: PreparedRun):
             ex, ey, vx, vy = _camera(line, k, delay, ex, ey, vx, vy, Jhat)
         vk, c = _control_law(s, uf, Jhat, ex, ey, vx, vy, z, a)
         clips += c
-        alpha[k] = a
         v[k] = vk
+        if hill:
+            if plant.muscle_terms is None:
+                q = plant.lengths
+                infeasible += _hill_sample(params, mode, k == 0, a, q, W, w1, w2, u, data.act, alpha, k)
+            else:
+                active, passive = plant.muscle_terms(theta[k], dtheta[k])
+                infeasible += _hill_commands(params, mode, k == 0, a, active, passive, u, data.act, alpha, k)
+            ctrl_rec[k] = u
+            act_rec[k] = data.act
+        else:
+            alpha[k] = a
         if k == rows - 1:
             break
-        np.multiply(a, plant.ctrl_per_newton, out=ctrl)
+        if hill:
+            ctrl[:] = u
+        else:
+            np.multiply(a, plant.ctrl_per_newton, out=ctrl)
         warned = bad_ctrl.number
         for _ in range(substeps):
             mujoco.mj_step(model, data)
         w1, w2 = qvel
         if not math.isfinite(qpos[0] + qpos[1] + w1 + w2) or bad_ctrl.number != warned:
-            return NON_FINITE, k + 1, clips, record
+            return NON_FINITE, k + 1, clips, infeasible, record
         if abs(w1) > max_speed or abs(w2) > max_speed:
-            return TOO_FAST, k + 1, clips, record
-    return FINISHED, rows, clips, record
+            return TOO_FAST, k + 1, clips, infeasible, record
+    return FINISHED, rows, clips, infeasible, record

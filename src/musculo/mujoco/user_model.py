@@ -41,6 +41,12 @@ class UserModel(ModelChecks):
       controller's tensions are applied unclipped; use ``controller.alpha_max``
       for a limit). A tension alpha >= 0 (N) pulls: ``ctrl = -alpha / (gear
       gain)``.
+    * or, all of them, MuJoCo muscles on tendons (dyntype, gaintype and
+      biastype ``muscle``, gear 1, no force limit, no ``actearly``): Hill-type
+      muscles (SPEC sec. 4b) whose F0, length ranges and curve parameters are
+      the model's; the controller's inverse mapping evaluates MuJoCo's own
+      ``mju_muscleGain`` and ``mju_muscleBias`` (:meth:`muscle_terms`), and
+      MuJoCo integrates the activations.
 
     Assumed, not checked: each link body's x axis points along the link, so
     that ``estimate.com`` (m from the joint along x) places the estimated
@@ -82,6 +88,8 @@ class UserModel(ModelChecks):
         self.end_site = end_site
         self.tendons, self.ctrl_per_newton = self._check_actuators()
         self.n_muscles = len(self.tendons)
+        self.is_hill = bool(self.n_muscles) and self._is_muscle(0)
+        self.hill = self._hill_parameters() if self.is_hill else None
         self._jacp = np.zeros((3, model.nv))
         self._ten_J = np.zeros((model.ntendon, model.nv))
         # the shoulder joint's fixed position and the chain's radii (shoulder-elbow,
@@ -89,6 +97,53 @@ class UserModel(ModelChecks):
         s, e, p = self._anchors()
         self._shoulder = s
         self._radii = (float(np.hypot(*(e - s))), float(np.hypot(*(p - e))))
+
+    # -- Hill-type muscles ---------------------------------------------------
+
+    def _force(self, i: int) -> float:
+        """F0 of muscle actuator i (N): gainprm[2], or MuJoCo's scale / acc0 when negative."""
+        m = self.model
+        force = float(m.actuator_gainprm[i, 2])
+        if force < 0:
+            force = float(m.actuator_gainprm[i, 3]) / max(1e-15, float(m.actuator_acc0[i]))
+        return force
+
+    def _hill_parameters(self) -> np.ndarray:
+        """The model's muscle parameters, packed as :mod:`musculo.physics.hill` reads them."""
+        from ..physics.hill import N_HILL
+
+        m = self.model
+        out = np.empty((self.n_muscles, N_HILL))
+        for i in range(self.n_muscles):
+            g = m.actuator_gainprm[i]
+            lo, hi = m.actuator_lengthrange[i]
+            tau = m.actuator_dynprm[i, :2]
+            out[i] = [self._force(i), lo, hi, g[0], g[1], g[4], g[5], g[6], g[7], g[8], *tau]
+        return out
+
+    def muscle_terms(self, theta, dtheta) -> tuple[np.ndarray, np.ndarray]:
+        """(F0 FL FV, F0 FP) of each muscle (N) at ``theta``, ``dtheta``, by MuJoCo's functions.
+
+        The negatives of ``mju_muscleGain`` and ``mju_muscleBias`` at the
+        actuator's length (its tendon's) and velocity ten_J dtheta.
+        """
+        mj = self._mujoco
+        m = self.model
+        aux = self._aux
+        self._pose(theta)
+        mj.mj_tendon(m, aux)
+        mj.mju_sparse2dense(self._ten_J, aux.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+        active = np.empty(self.n_muscles)
+        passive = np.empty(self.n_muscles)
+        w = np.asarray(dtheta, dtype=float)
+        for i, t in enumerate(self.tendons):
+            length = float(aux.ten_length[t])
+            vel = float(self._ten_J[t] @ w)
+            lr = m.actuator_lengthrange[i]
+            acc0 = float(m.actuator_acc0[i])
+            active[i] = -mj.mju_muscleGain(length, vel, lr, acc0, m.actuator_gainprm[i, :9])
+            passive[i] = -mj.mju_muscleBias(length, lr, acc0, m.actuator_biasprm[i, :9])
+        return active, passive
 
     # -- geometry -------------------------------------------------------------
 

@@ -177,6 +177,23 @@ def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, k):
     return bad
 
 
+@jit(_nrt=False)
+def _hill_commands(p, mode, first, desired, active, passive, u, act, alpha, k):
+    """:func:`_hill_sample` for a plant that computes the curves itself (a MuJoCo model).
+
+    ``active`` and ``passive`` (m,) are F0 FL FV and F0 FP at the sample, N.
+    """
+    bad = 0
+    for j in range(active.shape[0]):
+        uj, b = _command(mode, p[j, F0], desired[j], active[j], passive[j])
+        bad += b
+        u[j] = uj
+        if first:
+            act[j] = uj
+        alpha[k, j] = active[j] * act[j] + passive[j]
+    return bad
+
+
 @jit(inline="always")
 def _tensions(p, q, W, act, w1, w2, out):
     """Tensions (N) of every muscle at activations ``act`` and the geometry ``q``, ``W``."""

@@ -92,7 +92,8 @@ class PreparedRun:
 
     @property
     def is_hill(self) -> bool:
-        return self.scenario.hill is not None
+        """True when the muscles are Hill-type (SPEC sec. 4b)."""
+        return int(self.settings["muscle_model"]) == MuscleModel.HILL
 
     @property
     def rows(self) -> int:
@@ -182,10 +183,13 @@ def prepare(
         )
     if theta0 is None:
         theta0 = inverse_kinematics(scenario.arm, scenario.task.x0, name="task.x0")
+    settings = run_settings(scenario, controller, theta0)
+    if hill is not None:
+        settings["muscle_model"] = MuscleModel.HILL
     return PreparedRun(
         scenario=scenario,
         controller=controller,
-        settings=run_settings(scenario, controller, theta0),
+        settings=settings,
         arm=scenario.arm.packed(),
         sites=scenario.muscles.packed(),
         uf=np.ascontiguousarray(uf, dtype=np.float64),
