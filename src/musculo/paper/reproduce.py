@@ -31,6 +31,7 @@ from ..sim.metrics import METRIC_KEYS
 from ..sim.result import Result
 from ..version import __version__
 from . import claims
+from .hill_section import hill_section
 
 __all__ = ["FIGURES", "FIRST_FIGURE", "figure_number", "print_to_stderr", "reproduce", "runs_to_make"]
 
@@ -112,9 +113,9 @@ def _controller_line(result: Result) -> str:
 #: ``{(scenario, kind): Result}`` and the progress sink; it writes its own
 #: files into ``out`` and returns its lines of ``report.md`` (Markdown,
 #: starting with a ``## `` heading).
-SECTIONS: tuple[
-    Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...
-] = ()
+SECTIONS: tuple[Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...] = (
+    hill_section,
+)
 
 
 def _report(
