@@ -110,7 +110,7 @@ class UserModel(ModelChecks):
 
     def _hill_parameters(self) -> np.ndarray:
         """The model's muscle parameters, packed as :mod:`musculo.physics.hill` reads them."""
-        from ..physics.hill import N_HILL
+        from ..physics.hill import N_HILL, complete
 
         m = self.model
         out = np.empty((self.n_muscles, N_HILL))
@@ -119,7 +119,7 @@ class UserModel(ModelChecks):
             lo, hi = m.actuator_lengthrange[i]
             tau = m.actuator_dynprm[i, :2]
             out[i] = [self._force(i), lo, hi, g[0], g[1], g[4], g[5], g[6], g[7], g[8], *tau]
-        return out
+        return complete(out)
 
     def muscle_terms(self, theta, dtheta) -> tuple[np.ndarray, np.ndarray]:
         """(F0 FL FV, F0 FP) of each muscle (N) at ``theta``, ``dtheta``, by MuJoCo's functions.

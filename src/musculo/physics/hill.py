@@ -3,9 +3,11 @@
 The force-length, force-velocity and passive curves and the activation
 dynamics are those of MuJoCo's ``mju_muscleGain``, ``mju_muscleBias`` and
 ``mju_muscleDynamics`` (without smoothing), written with the same arithmetic
-so that the two agree to rounding. Per muscle j the parameters are one row of
-a packed (m, :data:`N_HILL`) array (:func:`hill_parameters`), columns
-:data:`HILL_COLUMNS`.
+so that the two agree to rounding (each division by a constant is a product
+with its reciprocal, computed once per run). Per muscle j the parameters are one row of
+a packed (m, :data:`N_PACKED`) array (:func:`hill_parameters`): the
+parameters :data:`HILL_COLUMNS` and the constants derived from them
+(:func:`complete`).
 
 * L0 = (hi - lo) / (r1 - r0), L = r0 + (len - lo) / L0, V = vel / (L0 vmax);
 * tension = F0 (FL(L) FV(V) act + FP(L)) in N, pulling;
@@ -33,8 +35,11 @@ from ..errors import ParameterError
 from .dynamics import _accel_at, _geometry
 
 __all__ = [
+    "DERIVED_COLUMNS",
     "HILL_COLUMNS",
     "N_HILL",
+    "N_PACKED",
+    "complete",
     "activation_rate",
     "default_length_range",
     "hill_parameters",
@@ -60,6 +65,24 @@ HILL_COLUMNS = (
 )
 N_HILL = len(HILL_COLUMNS)
 F0, LO, HI, R0, R1, LMIN, LMAX, VMAX, FPMAX, FVMAX, TAU_ACT, TAU_DEACT = range(N_HILL)
+#: Constants derived from the parameters, once per run, appended to each row
+#: (:func:`complete`): the curves' knots and the reciprocals of their divisors.
+DERIVED_COLUMNS = (
+    "L0",
+    "1/(L0 vmax)",
+    "a",
+    "b",
+    "1/(a-lmin)",
+    "1/(1-a)",
+    "1/(b-1)",
+    "1/(lmax-b)",
+    "y",
+    "1/y",
+    "1/tau_act",
+    "1/tau_deact",
+)
+N_PACKED = N_HILL + len(DERIVED_COLUMNS)
+KL0, INV_V, KA, KB, INV_A, INV_1A, INV_B1, INV_LB, KY, INV_Y, INV_TA, INV_TD = range(N_HILL, N_PACKED)
 #: The activation mappings of ``controller.activation``, as the kernel codes them.
 INVERSE, PROPORTIONAL = 0, 1
 
@@ -67,22 +90,22 @@ _MINVAL = 1e-15  # MuJoCo's mjMINVAL
 
 
 @jit(inline="always")
-def _gain_length(length, lmin, lmax):
+def _gain_length(p, j, length):
     """FL: MuJoCo's normalised force-length curve (mju_muscleGainLength)."""
+    lmin = p[j, LMIN]
+    lmax = p[j, LMAX]
     if lmin <= length and length <= lmax:
-        a = 0.5 * (lmin + 1.0)
-        b = 0.5 * (1.0 + lmax)
-        if length <= a:
-            x = (length - lmin) / max(_MINVAL, a - lmin)
+        if length <= p[j, KA]:
+            x = (length - lmin) * p[j, INV_A]
             return 0.5 * x * x
         elif length <= 1.0:
-            x = (1.0 - length) / max(_MINVAL, 1.0 - a)
+            x = (1.0 - length) * p[j, INV_1A]
             return 1.0 - 0.5 * x * x
-        elif length <= b:
-            x = (length - 1.0) / max(_MINVAL, b - 1.0)
+        elif length <= p[j, KB]:
+            x = (length - 1.0) * p[j, INV_B1]
             return 1.0 - 0.5 * x * x
         else:
-            x = (lmax - length) / max(_MINVAL, lmax - b)
+            x = (lmax - length) * p[j, INV_LB]
             return 0.5 * x * x
     return 0.0
 
@@ -92,36 +115,66 @@ def _terms(p, j, length, vel):
     """(F0 FL(L) FV(V), F0 FP(L)) of muscle j at ``length`` (m) and ``vel`` (m/s), in N.
 
     The active force at full activation and the passive force: the negatives
-    of MuJoCo's mju_muscleGain and mju_muscleBias, term for term.
+    of MuJoCo's mju_muscleGain and mju_muscleBias, term for term; each
+    division by a constant other than L0 is a product with its reciprocal
+    (:func:`complete`), which changes the result by a few units in the last
+    place (the normalised length L, on which the steep passive force hangs,
+    is computed exactly as MuJoCo does).
     """
     force = p[j, F0]
-    lo = p[j, LO]
-    r0 = p[j, R0]
-    L0 = (p[j, HI] - lo) / max(_MINVAL, p[j, R1] - r0)
-    L = r0 + (length - lo) / max(_MINVAL, L0)
-    V = vel / max(_MINVAL, L0 * p[j, VMAX])
-    FL = _gain_length(L, p[j, LMIN], p[j, LMAX])
+    L = p[j, R0] + (length - p[j, LO]) / p[j, KL0]
+    V = vel * p[j, INV_V]
+    FL = _gain_length(p, j, L)
     fvmax = p[j, FVMAX]
-    y = fvmax - 1.0
+    y = p[j, KY]
     if V <= -1.0:
         FV = 0.0
     elif V <= 0.0:
         FV = (V + 1.0) * (V + 1.0)
     elif V <= y:
-        FV = fvmax - (y - V) * (y - V) / max(_MINVAL, y)
+        FV = fvmax - (y - V) * (y - V) * p[j, INV_Y]
     else:
         FV = fvmax
     active = force * FL * FV
-    b = 0.5 * (1.0 + p[j, LMAX])
     if L <= 1.0:
         passive = 0.0
-    elif L <= b:
-        x = (L - 1.0) / max(_MINVAL, b - 1.0)
+    elif L <= p[j, KB]:
+        x = (L - 1.0) * p[j, INV_B1]
         passive = force * p[j, FPMAX] * 0.5 * x * x
     else:
-        x = (L - b) / max(_MINVAL, b - 1.0)
+        x = (L - p[j, KB]) * p[j, INV_B1]
         passive = force * p[j, FPMAX] * (0.5 + x)
     return active, passive
+
+
+def complete(params) -> np.ndarray:
+    """The (m, N_HILL) parameters with their derived constants appended: (m, N_PACKED).
+
+    The knots and divisors are MuJoCo's expressions (mjMINVAL guards
+    included); an array that already has them is returned as a copy.
+    """
+    p = np.array(params, dtype=np.float64, ndmin=2)
+    if p.shape[1] == N_PACKED:
+        return p
+    out = np.empty((p.shape[0], N_PACKED))
+    out[:, :N_HILL] = p
+    L0 = (p[:, HI] - p[:, LO]) / np.maximum(_MINVAL, p[:, R1] - p[:, R0])
+    a = 0.5 * (p[:, LMIN] + 1.0)
+    b = 0.5 * (1.0 + p[:, LMAX])
+    y = p[:, FVMAX] - 1.0
+    out[:, KL0] = np.maximum(_MINVAL, L0)
+    out[:, INV_V] = 1.0 / np.maximum(_MINVAL, L0 * p[:, VMAX])
+    out[:, KA] = a
+    out[:, KB] = b
+    out[:, INV_A] = 1.0 / np.maximum(_MINVAL, a - p[:, LMIN])
+    out[:, INV_1A] = 1.0 / np.maximum(_MINVAL, 1.0 - a)
+    out[:, INV_B1] = 1.0 / np.maximum(_MINVAL, b - 1.0)
+    out[:, INV_LB] = 1.0 / np.maximum(_MINVAL, p[:, LMAX] - b)
+    out[:, KY] = y
+    out[:, INV_Y] = 1.0 / np.maximum(_MINVAL, y)
+    out[:, INV_TA] = 1.0 / np.maximum(_MINVAL, p[:, TAU_ACT])
+    out[:, INV_TD] = 1.0 / np.maximum(_MINVAL, p[:, TAU_DEACT])
+    return out
 
 
 @jit(inline="always")
@@ -135,6 +188,17 @@ def _rate(p, j, ctrl, act):
     else:
         tau = p[j, TAU_DEACT] / (0.5 + 1.5 * actclamp)
     return dctrl / max(_MINVAL, tau)
+
+
+@jit(inline="always")
+def _rate_held(p, j, ctrlclamp, act):
+    """:func:`_rate` for a command already in [0, 1], with the reciprocal time constants."""
+    actclamp = min(max(act, 0.0), 1.0)
+    dctrl = ctrlclamp - act
+    scale = 0.5 + 1.5 * actclamp
+    if dctrl > 0.0:
+        return dctrl * p[j, INV_TA] / scale
+    return dctrl * scale * p[j, INV_TD]
 
 
 @jit(inline="always")
@@ -194,18 +258,9 @@ def _hill_commands(p, mode, first, desired, active, passive, u, act, alpha, k):
     return bad
 
 
-@jit(inline="always")
-def _tensions(p, q, W, act, w1, w2, out):
-    """Tensions (N) of every muscle at activations ``act`` and the geometry ``q``, ``W``."""
-    for j in range(q.shape[0]):
-        vel = -(W[0, j] * w1 + W[1, j] * w2)
-        active, passive = _terms(p, j, q[j], vel)
-        out[j] = active * act[j] + passive
-
-
 @jit(_nrt=False)
 def _hill_steps(arm, sites, p, u, state, act, dt, substeps, q, W, trig, work):
-    """``substeps`` classical RK4 steps of [theta, dtheta, act] with commands ``u`` held.
+    """``substeps`` classical RK4 steps of [theta, dtheta, act] with commands ``u`` (in [0, 1]) held.
 
     ``W`` and ``trig`` hold the geometry at ``state`` on entry. ``work`` is
     scratch, (4, m). After each step every activation is clamped to [0, 1]
@@ -213,19 +268,20 @@ def _hill_steps(arm, sites, p, u, state, act, dt, substeps, q, W, trig, work):
     """
     m = q.shape[0]
     tension = work[0]
-    stage = work[1]
-    rate = work[2]
-    total = work[3]
+    rate = work[1]
+    total = work[2]
     for i in range(substeps):
         if i > 0:
             trig = _geometry(arm, sites, state[0], state[1], q, W)
         t1, t2, w1, w2 = state[0], state[1], state[2], state[3]
-        _tensions(p, q, W, act, w1, w2, tension)
-        a1, a2 = _accel_at(arm, W, trig, tension, w1, w2)
         for j in range(m):
-            r = _rate(p, j, u[j], act[j])
+            vel = -(W[0, j] * w1 + W[1, j] * w2)
+            active, passive = _terms(p, j, q[j], vel)
+            tension[j] = active * act[j] + passive
+            r = _rate_held(p, j, u[j], act[j])
             rate[j] = r
             total[j] = r
+        a1, a2 = _accel_at(arm, W, trig, tension, w1, w2)
         h = 0.5 * dt
         v1, v2 = w1, w2
         sum_v1, sum_v2 = w1, w2
@@ -237,15 +293,16 @@ def _hill_steps(arm, sites, p, u, state, act, dt, substeps, q, W, trig, work):
             p2 = t2 + c * v2
             v1 = w1 + c * a1
             v2 = w2 + c * a2
-            for j in range(m):
-                stage[j] = act[j] + c * rate[j]
             tr = _geometry(arm, sites, p1, p2, q, W)
-            _tensions(p, q, W, stage, v1, v2, tension)
-            a1, a2 = _accel_at(arm, W, tr, tension, v1, v2)
             for j in range(m):
-                r = _rate(p, j, u[j], stage[j])
+                stage = act[j] + c * rate[j]
+                vel = -(W[0, j] * v1 + W[1, j] * v2)
+                active, passive = _terms(p, j, q[j], vel)
+                tension[j] = active * stage + passive
+                r = _rate_held(p, j, u[j], stage)
                 rate[j] = r
                 total[j] += weight * r
+            a1, a2 = _accel_at(arm, W, tr, tension, v1, v2)
             sum_v1 += weight * v1
             sum_v2 += weight * v2
             sum_a1 += weight * a1
@@ -303,9 +360,10 @@ def default_length_range(arm: ArmParameters, muscles: MuscleGeometry) -> np.ndar
 
 
 def hill_parameters(hill: HillMuscles, arm: ArmParameters, muscles: MuscleGeometry) -> np.ndarray:
-    """The packed (m, N_HILL) parameters of every muscle (columns :data:`HILL_COLUMNS`).
+    """The packed (m, N_PACKED) parameters of every muscle, as the kernel reads them.
 
-    A length range not given is :func:`default_length_range`.
+    Columns :data:`HILL_COLUMNS`, then :data:`DERIVED_COLUMNS`
+    (:func:`complete`). A length range not given is :func:`default_length_range`.
     """
     m = len(muscles)
     out = np.empty((m, N_HILL))
@@ -313,7 +371,7 @@ def hill_parameters(hill: HillMuscles, arm: ArmParameters, muscles: MuscleGeomet
     for j, row in enumerate(hill.per_muscle(m)):
         out[j] = row
         out[j, LO], out[j, HI] = ranges[j]
-    return out
+    return complete(out)
 
 
 def _vector(name, value, m):
@@ -327,9 +385,11 @@ def _vector(name, value, m):
 
 def _params(params) -> np.ndarray:
     p = np.ascontiguousarray(params, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != N_HILL:
-        raise ParameterError(f"expected shape (m, {N_HILL}), got {p.shape}", field="params")
-    return p
+    if p.ndim != 2 or p.shape[1] not in (N_HILL, N_PACKED):
+        raise ParameterError(
+            f"expected shape (m, {N_HILL}) or (m, {N_PACKED}), got {p.shape}", field="params"
+        )
+    return complete(p)
 
 
 @jit

@@ -39,7 +39,7 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v, hill, ctrl, act):
     theta, dtheta : (rows, 2) record of the state at each sample.
     alpha : (rows, m), v : (rows,) record of the controller output: with
         Hill-type muscles alpha holds the tensions the muscles produce.
-    hill : (m, N_HILL) packed Hill parameters (:mod:`musculo.physics.hill`),
+    hill : (m, N_PACKED) packed Hill parameters (:mod:`musculo.physics.hill`),
         read only when ``s.muscle_model`` is HILL.
     ctrl, act : (rows, m) record of the muscle commands and activations
         (Hill-type muscles; (0, m) otherwise).

@@ -18,7 +18,7 @@ import numpy as np
 from ..config.controller import ControllerConfig
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
-from ..physics.hill import N_HILL, PROPORTIONAL, hill_parameters
+from ..physics.hill import N_PACKED, PROPORTIONAL, complete, hill_parameters
 from ..physics.kinematics import end_point_record, inverse_kinematics
 from .control import feedforward_input
 from .record import RUN_DTYPE, STATUS_REASONS, MuscleModel, Saturation, Status
@@ -77,7 +77,7 @@ class PreparedRun:
     arm : (11,) packed :class:`~musculo.ArmParameters`.
     sites : (m, 6) packed :class:`~musculo.MuscleGeometry`.
     uf : (m,) feed-forward tensions, N.
-    hill : (m, N_HILL) packed Hill-type muscle parameters
+    hill : (m, N_PACKED) packed Hill-type muscle parameters
         (:func:`musculo.physics.hill.hill_parameters`); zeros, and unread,
         for ideal muscles.
     """
@@ -173,7 +173,7 @@ def prepare(
         Feed-forward tensions in N; default :func:`~musculo.sim.control.feedforward_input`.
     theta0 : (2,) array, optional
         Initial posture in rad; default the inverse kinematics of ``task.x0``.
-    hill : (m, N_HILL) array, optional
+    hill : (m, N_HILL) or (m, N_PACKED) array, optional
         Packed Hill-type muscle parameters; default those of ``scenario.hill``
         on the built-in arm (a MuJoCo user model reads its own).
     """
@@ -199,7 +199,7 @@ def prepare(
 
 def _hill_array(scenario: Scenario, m: int, hill) -> np.ndarray:
     if hill is not None:
-        return np.ascontiguousarray(hill, dtype=np.float64)
+        return complete(hill)
     if scenario.hill is None:
-        return np.zeros((m, N_HILL))
+        return np.zeros((m, N_PACKED))
     return hill_parameters(scenario.hill, scenario.arm, scenario.muscles)
