@@ -25,7 +25,7 @@ HEADER = [
 ]  # fmt: skip
 METRICS = {
     "final_error_m", "steady_state_error_m", "settling_time_s", "settling_time_own_s", "overshoot_m",
-    "peak_force_N", "mean_force_N", "saturated_fraction", "pull_clips", "diverged",
+    "peak_force_N", "mean_force_N", "saturated_fraction", "pull_clips", "diverged", "infeasible_fraction",
 }  # fmt: skip
 METADATA = {"reason", "scenario", "controller", "plant"}
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -10,7 +10,7 @@ def test_hill_section_writes_its_files_and_judges_every_claim(tmp_path, paper_ru
     assert lines[0] == "## Hill-type muscles (MuJoCo's muscle model)"
     for name in ("hill-metrics.md", "hill-endpoint.png", "hill-muscles.png"):
         assert (tmp_path / name).stat().st_size > 0
-    claim_rows = [line for line in lines if line.startswith("| ") and line[2].isdigit()]
+    claim_rows = [line for line in lines if line.startswith("| claim ") and line[8].isdigit()]
     assert len(claim_rows) == len(claims.evaluate(paper_runs))
     assert len(said) == 3
 

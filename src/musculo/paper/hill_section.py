@@ -154,7 +154,7 @@ def hill_section(
         "",
         "Claims judged again on the Hill-type runs:",
         "",
-        "| # | ideal | " + " | ".join(judged) + " |",
+        "| claim | ideal | " + " | ".join(judged) + " |",
         "|---" * (2 + len(judged)) + "|",
     ]
     for n, check in ideal.items():
@@ -162,5 +162,5 @@ def hill_section(
         for checks in judged.values():
             c = checks[n - 1]
             cells.append(("yes" if c.shown else "**no**") + f": {c.evidence}")
-        lines.append(f"| {n} | {'yes' if check.shown else '**no**'} | " + " | ".join(cells) + " |")
+        lines.append(f"| claim {n} | {'yes' if check.shown else '**no**'} | " + " | ".join(cells) + " |")
     return lines
