@@ -184,6 +184,7 @@ def _run(mujoco, plant, run: PreparedRun):
     ctrl_rec = np.empty((rows if hill else 0, m))
     act_rec = np.empty((rows if hill else 0, m))
     u = np.zeros(m)
+    work = np.empty((3, m))
     infeasible = 0
     # MuJoCo sets a non-finite or huge control to 0 with this warning, where the
     # built-in plant would diverge
@@ -208,7 +209,7 @@ def _run(mujoco, plant, run: PreparedRun):
         if hill:
             if plant.muscle_terms is None:
                 q = plant.lengths
-                infeasible += _hill_sample(params, mode, k == 0, a, q, W, w1, w2, u, data.act, alpha, k)
+                infeasible += _hill_sample(params, mode, k == 0, a, q, W, w1, w2, u, data.act, alpha, k, work)
             else:
                 active, passive = plant.muscle_terms(theta[k], dtheta[k])
                 infeasible += _hill_commands(params, mode, k == 0, a, active, passive, u, data.act, alpha, k)

@@ -178,27 +178,25 @@ def complete(params) -> np.ndarray:
 
 
 @jit(inline="always")
-def _rate(p, j, ctrl, act):
-    """d act/dt of muscle j (1/s): MuJoCo's mju_muscleDynamics without smoothing."""
-    ctrlclamp = min(max(ctrl, 0.0), 1.0)
-    actclamp = min(max(act, 0.0), 1.0)
-    dctrl = ctrlclamp - act
-    if dctrl > 0.0:
-        tau = p[j, TAU_ACT] * (0.5 + 1.5 * actclamp)
-    else:
-        tau = p[j, TAU_DEACT] / (0.5 + 1.5 * actclamp)
-    return dctrl / max(_MINVAL, tau)
-
-
-@jit(inline="always")
 def _rate_held(p, j, ctrlclamp, act):
-    """:func:`_rate` for a command already in [0, 1], with the reciprocal time constants."""
+    """d act/dt (1/s) of muscle j for a command already in [0, 1] (see :func:`_rate`).
+
+    tau = tau_act (0.5 + 1.5 act) if ctrl > act, else tau_deact / (0.5 + 1.5
+    act), act clamped to [0, 1] in tau; the time constants enter as their
+    reciprocals (:func:`complete`).
+    """
     actclamp = min(max(act, 0.0), 1.0)
     dctrl = ctrlclamp - act
     scale = 0.5 + 1.5 * actclamp
     if dctrl > 0.0:
         return dctrl * p[j, INV_TA] / scale
     return dctrl * scale * p[j, INV_TD]
+
+
+@jit(inline="always")
+def _rate(p, j, ctrl, act):
+    """d act/dt of muscle j (1/s): MuJoCo's mju_muscleDynamics without smoothing."""
+    return _rate_held(p, j, min(max(ctrl, 0.0), 1.0), act)
 
 
 @jit(inline="always")
@@ -219,7 +217,7 @@ def _command(mode, force, desired, active, passive):
 
 
 @jit(_nrt=False)
-def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, k):
+def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, k, work):
     """The muscles at a control sample: commands ``u``, produced tensions ``alpha[k]``.
 
     ``desired`` (m,) are the controller's tensions (N), ``q`` and ``W`` the
@@ -227,6 +225,10 @@ def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, k):
     speeds (rad/s): each muscle's velocity is -W^T dtheta. On the ``first``
     sample each activation is set to its command. Returns the number of
     muscles whose desired tension is infeasible there.
+
+    The tensions and activation rates at the sample are also the first RK4
+    stage of the period: they are left in ``work[0]`` and ``work[1]`` for
+    :func:`_hill_steps` (``work`` (3, m) scratch).
     """
     bad = 0
     for j in range(q.shape[0]):
@@ -237,7 +239,10 @@ def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, k):
         u[j] = uj
         if first:
             act[j] = uj
-        alpha[k, j] = active * act[j] + passive
+        tension = active * act[j] + passive
+        alpha[k, j] = tension
+        work[0, j] = tension
+        work[1, j] = _rate_held(p, j, uj, act[j])
     return bad
 
 
@@ -262,9 +267,11 @@ def _hill_commands(p, mode, first, desired, active, passive, u, act, alpha, k):
 def _hill_steps(arm, sites, p, u, state, act, dt, substeps, q, W, trig, work):
     """``substeps`` classical RK4 steps of [theta, dtheta, act] with commands ``u`` (in [0, 1]) held.
 
-    ``W`` and ``trig`` hold the geometry at ``state`` on entry. ``work`` is
-    scratch, (4, m). After each step every activation is clamped to [0, 1]
-    (MuJoCo's ``actlimited`` muscle activation).
+    ``W`` and ``trig`` hold the geometry at ``state`` on entry, ``work[0]``
+    and ``work[1]`` the tensions and activation rates there (from
+    :func:`_hill_sample`); ``work`` is (3, m). After each step every
+    activation is clamped to [0, 1] (MuJoCo's ``actlimited`` muscle
+    activation).
     """
     m = q.shape[0]
     tension = work[0]
@@ -274,13 +281,14 @@ def _hill_steps(arm, sites, p, u, state, act, dt, substeps, q, W, trig, work):
         if i > 0:
             trig = _geometry(arm, sites, state[0], state[1], q, W)
         t1, t2, w1, w2 = state[0], state[1], state[2], state[3]
+        if i > 0:
+            for j in range(m):
+                vel = -(W[0, j] * w1 + W[1, j] * w2)
+                active, passive = _terms(p, j, q[j], vel)
+                tension[j] = active * act[j] + passive
+                rate[j] = _rate_held(p, j, u[j], act[j])
         for j in range(m):
-            vel = -(W[0, j] * w1 + W[1, j] * w2)
-            active, passive = _terms(p, j, q[j], vel)
-            tension[j] = active * act[j] + passive
-            r = _rate_held(p, j, u[j], act[j])
-            rate[j] = r
-            total[j] = r
+            total[j] = rate[j]
         a1, a2 = _accel_at(arm, W, trig, tension, w1, w2)
         h = 0.5 * dt
         v1, v2 = w1, w2

@@ -79,7 +79,7 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v, hill, ctrl, act):
     hill_model = s.muscle_model == HILL
     u = np.zeros(m)
     activation = np.zeros(m)
-    work = np.empty((4, m))
+    work = np.empty((3, m))
     infeasible = 0
     for k in range(rows):
         theta[k, 0] = state[0]
@@ -100,7 +100,7 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v, hill, ctrl, act):
         v[k] = vk
         if hill_model:
             infeasible += _hill_sample(
-                hill, s.activation, k == 0, a, q, W, state[2], state[3], u, activation, alpha, k
+                hill, s.activation, k == 0, a, q, W, state[2], state[3], u, activation, alpha, k, work
             )
             for j in range(m):
                 ctrl[k, j] = u[j]
