@@ -112,3 +112,13 @@ def test_bad_hill_input_exits_2_with_one_line_naming_the_field(tmp_path, capsys,
     assert main(["run", str(toml), "--out", str(tmp_path / "never")]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("musculo: error: ") and field in lines[0]
+
+
+def test_infeasible_fraction_counts_the_clipped_inverse_commands():
+    """Weak muscles (F0 = 140 N): under the inverse mapping a desired tension is infeasible
+    exactly when its command is clipped to 0 or 1."""
+    r = musculo.simulate(_hill(**{"muscles.hill.force": 140.0, "task.duration": 3.0}), "proposed")
+    clipped = int(np.count_nonzero((r.ctrl == 0.0) | (r.ctrl == 1.0)))
+    assert clipped > 0
+    assert r.infeasible == clipped
+    assert r.metrics()["infeasible_fraction"] == clipped / r.ctrl.size

@@ -172,6 +172,12 @@ class Result:
             f"  v < 1 on {100 * (m['saturated_fraction'] or 0):.1f} % of samples; "
             f"{m['pull_clips']} pull-only clips",
         ]
+        if self.act is not None:
+            lines.append(
+                f"  Hill-type muscles  {self.controller.activation or 'inverse'} mapping; activation "
+                f"{self.act.min():.3f} to {self.act.max():.3f}; desired tension infeasible on "
+                f"{100 * m['infeasible_fraction']:.1f} % of (sample, muscle) pairs"
+            )
         return "\n".join(lines)
 
     def plot(self, **kwargs):
