@@ -32,7 +32,7 @@ from .._jit import jit
 from ..config.hill import HillMuscles
 from ..config.params import ArmParameters, MuscleGeometry
 from ..errors import ParameterError
-from .dynamics import _accel_at, _geometry
+from .dynamics import _accel, _accel_at, _geometry
 
 __all__ = [
     "DERIVED_COLUMNS",
@@ -301,16 +301,22 @@ def _hill_steps(arm, sites, p, u, state, act, dt, substeps, q, W, trig, work):
             p2 = t2 + c * v2
             v1 = w1 + c * a1
             v2 = w2 + c * a2
-            tr = _geometry(arm, sites, p1, p2, q, W)
+            c1, _, c2, s2, c12, _ = _geometry(arm, sites, p1, p2, q, W)
+            tau1 = 0.0
+            tau2 = 0.0
             for j in range(m):
                 stage = act[j] + c * rate[j]
-                vel = -(W[0, j] * v1 + W[1, j] * v2)
+                w0j = W[0, j]
+                w1j = W[1, j]
+                vel = -(w0j * v1 + w1j * v2)
                 active, passive = _terms(p, j, q[j], vel)
-                tension[j] = active * stage + passive
+                t = active * stage + passive
+                tau1 += w0j * t
+                tau2 += w1j * t
                 r = _rate_held(p, j, u[j], stage)
                 rate[j] = r
                 total[j] += weight * r
-            a1, a2 = _accel_at(arm, W, tr, tension, v1, v2)
+            a1, a2 = _accel(arm, s2, c2, c1, c12, v1, v2, tau1, tau2)
             sum_v1 += weight * v1
             sum_v2 += weight * v2
             sum_a1 += weight * a1
