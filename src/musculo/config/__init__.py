@@ -2,8 +2,9 @@
 
 Plain Python over numpy: importing it compiles nothing and loads no numba.
 Bottom to top: :mod:`.checks` (number validation), :mod:`.params` (arm,
-muscles, estimate), :mod:`.controller`, :mod:`.task`, :mod:`.schema` (tables
-to records), :mod:`.scenario`, :mod:`.registry`, :mod:`.load`.
+muscles, estimate), :mod:`.hill` (Hill-type muscles), :mod:`.controller`,
+:mod:`.task`, :mod:`.schema` (tables to records), :mod:`.scenario`,
+:mod:`.registry`, :mod:`.load`.
 """
 
 from .controller import KINDS, SATURATIONS, ControllerConfig

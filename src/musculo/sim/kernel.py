@@ -9,6 +9,12 @@ The camera's view of each sample is computed from the same trigonometry and
 muscle geometry as the first RK4 stage of that period, and kept in the delay
 line of :func:`musculo.sim.control._camera`. :func:`_closed_loop` is the one
 compiled kernel; :func:`musculo.sim.prepare.prepare` builds its inputs.
+
+With Hill-type muscles (``s.muscle_model`` HILL, SPEC sec. 4b) one branch
+turns the desired tensions into muscle commands at the sample and integrates
+[theta, dtheta, act] instead (:func:`musculo.physics.hill._hill_sample`,
+:func:`musculo.physics.hill._hill_steps`); the ideal muscles' path is the
+paper's, unchanged.
 """
 
 from __future__ import annotations
