@@ -42,7 +42,6 @@ import musculo
 from musculo.config import PAPER_CONTROLLERS, PAPER_SCENARIOS
 from musculo.sim.batch import _run_block, _threads, prepare_runs
 from musculo.sim.control import feedforward_input
-from musculo.sim.kernel import _closed_loop
 from musculo.sim.prepare import prepare, resolve
 
 SCENARIO = "swing-up"
@@ -263,11 +262,10 @@ def main(argv=None) -> int:
     # (1) the kernel, warmed up
     inputs = prepare(*resolve(scenario, ctrl))
     bufs = inputs.allocate()
+    muscles = inputs.allocate_muscles()
 
     def kernel():
-        return _closed_loop(
-            inputs.settings, inputs.arm, inputs.sites, inputs.uf, *bufs, inputs.arm_hat, inputs.sites_hat
-        )
+        return inputs.run_kernel(*bufs, *muscles)
 
     kernel()
     reference = musculo.simulate(scenario, CONTROLLER)

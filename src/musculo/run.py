@@ -10,7 +10,6 @@ from __future__ import annotations
 from .config.controller import ControllerConfig
 from .config.scenario import Scenario
 from .errors import PlantError
-from .sim.kernel import _closed_loop
 from .sim.prepare import prepare, resolve
 from .sim.result import Result
 
@@ -71,7 +70,16 @@ def simulate(
         )
     run = prepare(scenario, ctrl)
     theta, dtheta, alpha, v = run.allocate()
-    status, rows, clips = _closed_loop(
-        run.settings, run.arm, run.sites, run.uf, theta, dtheta, alpha, v, run.arm_hat, run.sites_hat
+    ctrl, act = run.allocate_muscles()
+    status, rows, clips, infeasible = run.run_kernel(theta, dtheta, alpha, v, ctrl, act)
+    return run.result(
+        theta[:rows],
+        dtheta[:rows],
+        alpha[:rows],
+        v[:rows],
+        status=status,
+        clips=clips,
+        ctrl=ctrl[:rows],
+        act=act[:rows],
+        infeasible=infeasible,
     )
-    return run.result(theta[:rows], dtheta[:rows], alpha[:rows], v[:rows], status=status, clips=clips)

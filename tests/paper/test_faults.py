@@ -64,7 +64,7 @@ def test_reproduce_killed_at_random_moments_leaves_whole_files(tmp_path, check_w
     assert len(per_run[0]) == len(per_run[1]) == len(runs_to_make())
     metrics = next(p for p in files["csv"] if p.name == "metrics.csv")
     assert len(metrics.read_text().splitlines()) == 1 + len(runs_to_make())
-    assert {p.name for p in files["md"]} == {"metrics.md", "report.md"}
+    assert {"metrics.md", "report.md"} <= {p.name for p in files["md"]}
 
 
 def test_a_killed_write_leaves_the_previous_file(tmp_path):

@@ -23,7 +23,6 @@ from musculo.physics import (
 from musculo.run import simulate
 from musculo.sim.batch import run_prepared
 from musculo.sim.control import feedforward_input
-from musculo.sim.kernel import _closed_loop
 from musculo.sim.prepare import prepare, resolve
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference_trajectories.npz"
@@ -69,7 +68,7 @@ def test_the_believed_path_with_true_arrays_is_bit_identical_to_the_default_path
     out = []
     for r in (run, forced):
         bufs = r.allocate()
-        status, rows, clips = _closed_loop(r.settings, r.arm, r.sites, r.uf, *bufs, r.arm_hat, r.sites_hat)
+        r.run_kernel(*bufs, *r.allocate_muscles())
         out.append(bufs)
     for a, b in zip(*out, strict=True):
         assert np.array_equal(a, b)

@@ -2,11 +2,13 @@
 
 Plain Python over numpy: importing it compiles nothing and loads no numba.
 Bottom to top: :mod:`.checks` (number validation), :mod:`.params` (arm,
-muscles, estimate), :mod:`.controller`, :mod:`.task`, :mod:`.schema` (tables
-to records), :mod:`.scenario`, :mod:`.registry`, :mod:`.load`.
+muscles, estimate), :mod:`.hill` (Hill-type muscles), :mod:`.controller`,
+:mod:`.task`, :mod:`.schema` (tables to records), :mod:`.scenario`,
+:mod:`.registry`, :mod:`.load`.
 """
 
 from .controller import KINDS, SATURATIONS, ControllerConfig
+from .hill import ACTIVATIONS, HillMuscles
 from .load import load_scenario, scenario_from_dict
 from .params import BODIES, ArmParameters, Estimate, Muscle, MuscleGeometry
 from .registry import PAPER_CONTROLLERS, PAPER_SCENARIOS, REGISTRY, register
@@ -14,6 +16,7 @@ from .scenario import Scenario
 from .task import SimSettings, Task
 
 __all__ = [
+    "ACTIVATIONS",
     "BODIES",
     "KINDS",
     "PAPER_CONTROLLERS",
@@ -23,6 +26,7 @@ __all__ = [
     "ArmParameters",
     "ControllerConfig",
     "Estimate",
+    "HillMuscles",
     "Muscle",
     "MuscleGeometry",
     "Scenario",

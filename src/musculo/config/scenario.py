@@ -16,6 +16,7 @@ from typing import Any
 from ..errors import MusculoError, ParameterError, ScenarioError
 from .checks import whole_periods
 from .controller import KINDS, ControllerConfig
+from .hill import HillMuscles
 from .params import ArmParameters, Estimate, MuscleGeometry
 from .schema import TOP_KEYS, TYPES, scenario_fields
 from .task import SimSettings, Task
@@ -34,7 +35,9 @@ class Scenario:
     ``-``), so output never lands outside the folder chosen.
 
     ``controllers`` holds at most one :class:`ControllerConfig` per kind;
-    :meth:`controller` picks one. The first is the default.
+    :meth:`controller` picks one. The first is the default. ``hill``, when
+    given, makes every muscle a Hill-type muscle (SPEC sec. 4b); ``None``
+    keeps the paper's ideal tension sources.
     """
 
     name: str = "custom"
@@ -45,6 +48,7 @@ class Scenario:
     controllers: tuple[ControllerConfig, ...] = (ControllerConfig(),)
     sim: SimSettings = field(default_factory=SimSettings)
     description: str = ""
+    hill: HillMuscles | None = None
 
     def __post_init__(self):
         for key in ("name", "description"):
@@ -67,6 +71,13 @@ class Scenario:
         object.__setattr__(self, "controllers", ctrls)
         for c in ctrls:
             c.delay_samples(self.sim.control_period)
+            if c.activation is not None and self.hill is None:
+                raise ScenarioError(
+                    f"{c.activation!r} needs Hill-type muscles: add a [muscles.hill] table",
+                    field="controller.activation",
+                )
+        if self.hill is not None:
+            self.hill.check_count(len(self.muscles))
         self.n_samples()
 
         for key in ("x0", "xd"):
@@ -191,6 +202,8 @@ class Scenario:
             del out["muscles"]
         elif self.muscles.paper_offsets is not None:
             out["muscles"] = self.muscles.offsets_table()
+        if self.hill is not None:
+            out.setdefault("muscles", {})["hill"] = self.hill.to_dict()
         return out
 
     def with_overrides(self, overrides: Mapping[str, Any], controller: str | None = None) -> Scenario:
@@ -215,8 +228,10 @@ class Scenario:
             for depth, part in enumerate(parts[:-1]):
                 if part not in node:
                     # the paper muscles are left out of to_dict; another kind adds a controller
-                    creatable = (depth == 0 and part == "muscles") or (
-                        depth == 1 and parts[0] == "controllers" and part in KINDS
+                    creatable = (
+                        (depth == 0 and part == "muscles")
+                        or (depth == 1 and parts[0] == "controllers" and part in KINDS)
+                        or (depth == 1 and parts[0] == "muscles" and part == "hill")
                     )
                     if not creatable:
                         raise ScenarioError(f"unknown key {part!r} in override {key!r}", field=str(key))
@@ -231,7 +246,7 @@ class Scenario:
             allowed = (
                 TOP_KEYS
                 if table == ""
-                else set(TYPES.get(table, ())) | ({"sites"} if table == "muscles" else set())
+                else set(TYPES.get(table, ())) | ({"sites", "hill"} if table == "muscles" else set())
             )
             if table is not None and parts[-1] not in allowed:
                 raise ScenarioError(f"unknown key {parts[-1]!r} in override {key!r}", field=str(key))

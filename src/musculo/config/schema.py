@@ -23,7 +23,8 @@ import numpy as np
 
 from ..errors import MusculoError, ScenarioError
 from .checks import show
-from .controller import KINDS, SATURATIONS, ControllerConfig
+from .controller import ACTIVATIONS, KINDS, SATURATIONS, ControllerConfig
+from .hill import HillMuscles
 from .params import BODIES, ArmParameters, Estimate, Muscle, MuscleGeometry
 from .task import SimSettings, Task
 
@@ -95,6 +96,17 @@ PAIR = Expect("two numbers", lambda v: _numbers(v, 2))
 WHOLE = Expect("a whole number", lambda v: _number(v) and math.isfinite(float(v)) and float(v).is_integer())
 STRING = Expect("a string", lambda v: isinstance(v, str))
 OFFSETS = Expect("a number or 4 numbers (m)", lambda v: _number(v) or _numbers(v, 4))
+ONE_OR_EACH = Expect(
+    "a number or one per muscle",
+    lambda v: _number(v) or (isinstance(v, list) and bool(v) and all(map(_number, v))),
+)
+PAIR_OR_EACH = Expect(
+    "two numbers or one pair per muscle",
+    lambda v: _numbers(v, 2) or (isinstance(v, list) and bool(v) and all(_numbers(p, 2) for p in v)),
+)
+PAIRS = Expect(
+    "one [lo, hi] pair per muscle", lambda v: isinstance(v, list) and all(_numbers(p, 2) for p in v)
+)
 
 #: The expected type of every key, table by table (``controller`` also stands
 #: for each ``[controllers.KIND]`` table; ``muscles.sites`` for each site).
@@ -125,8 +137,20 @@ TYPES: dict[str, dict[str, Expect]] = {
         "delay": NUMBER,
         "alpha_max": OPTIONAL_NUMBER,
         "saturation": _choice(SATURATIONS),
+        "activation": _choice(ACTIVATIONS),
     },
     "muscles": {key: OFFSETS for key in PAPER_OFFSETS},
+    "muscles.hill": {
+        "force": ONE_OR_EACH,
+        "lengthrange": PAIRS,
+        "range": PAIR_OR_EACH,
+        "lmin": ONE_OR_EACH,
+        "lmax": ONE_OR_EACH,
+        "vmax": ONE_OR_EACH,
+        "fpmax": ONE_OR_EACH,
+        "fvmax": ONE_OR_EACH,
+        "timeconst": PAIR_OR_EACH,
+    },
     "muscles.sites": {
         "name": STRING,
         "origin_body": _choice(BODIES),
@@ -199,8 +223,13 @@ def check_document(data: Any) -> None:
 
 
 def _check_muscles(data, table: str) -> None:
-    """A ``[muscles]`` table (or the controller's ``[estimate.muscles]``): sites, or the paper offsets."""
-    muscles = _table(data, table)
+    """A ``[muscles]`` table (or the controller's ``[estimate.muscles]``): sites, or the paper offsets.
+
+    ``[muscles]`` may also hold the ``hill`` table of Hill-type muscles (SPEC sec. 4b).
+    """
+    muscles = dict(_table(data, table))
+    if table == "muscles" and "hill" in muscles:
+        _check_table(muscles.pop("hill"), "muscles.hill", TYPES["muscles.hill"])
     if "sites" in muscles:
         if set(muscles) - {"sites"}:
             raise ScenarioError(
@@ -216,7 +245,8 @@ def _check_muscles(data, table: str) -> None:
             if missing:
                 raise ScenarioError(f"missing {', '.join(missing)}", field=where)
     else:
-        hint = f"allowed in [{table}]: sites, or {', '.join(PAPER_OFFSETS)} (m)"
+        also = "hill, " if table == "muscles" else ""
+        hint = f"allowed in [{table}]: {also}sites, or {', '.join(PAPER_OFFSETS)} (m)"
         _check_table(muscles, table, TYPES["muscles"], hint)
 
 
@@ -257,12 +287,23 @@ def _sites(sites: list, table: str = "muscles") -> MuscleGeometry:
     return MuscleGeometry(tuple(out))
 
 
-def _muscles(data: Mapping, length1: float, table: str = "muscles") -> MuscleGeometry:
-    """A checked ``[muscles]`` or ``[estimate.muscles]`` table: sites, or paper offsets about ``length1``."""
+def _hill(data: Mapping) -> HillMuscles:
+    """The record of a checked ``[muscles.hill]`` table (SPEC sec. 4b)."""
+    return _build(HillMuscles, "muscles.hill", data)
+
+
+def _muscles(data: Mapping, length1: float, table: str = "muscles") -> MuscleGeometry | None:
+    """A checked ``[muscles]`` or ``[estimate.muscles]`` table: sites, or paper offsets about ``length1``.
+
+    Its ``hill`` key aside; None when nothing but that is given (the paper's geometry).
+    """
+    data = {k: v for k, v in data.items() if k != "hill"}
+    if not data:
+        return None
     if "sites" in data:
         return _sites(data["sites"], table)
     try:
-        return MuscleGeometry.paper(length1=length1, **dict(data))
+        return MuscleGeometry.paper(length1=length1, **data)
     except MusculoError as exc:
         if table != "muscles" and exc.field:
             raise exc.at(f"{table}.{exc.field}") from None
@@ -309,14 +350,24 @@ def scenario_fields(data: Mapping[str, Any], *, name: str | None = None) -> dict
         description=data.get("description", ""),
         controllers=_controllers(data),
         muscles=_muscles(data["muscles"], sections["arm"].length[0]) if "muscles" in data else None,
+        hill=_hill(data["muscles"]["hill"]) if "hill" in data.get("muscles", {}) else None,
         **sections,
     )
 
 
 def merge(base: dict, over: Mapping) -> dict:
-    """``over`` laid on ``base`` table by table (a ``muscles`` table replaces the base's whole)."""
+    """``over`` laid on ``base`` table by table.
+
+    A ``muscles`` table replaces the base's whole, unless it holds only a
+    ``hill`` table, which then replaces the base's ``hill`` alone.
+    """
     out = copy.deepcopy(base)
     for key, value in over.items():
+        if key == "muscles" and isinstance(value, Mapping) and set(value) == {"hill"}:
+            out.setdefault("muscles", {})
+            if isinstance(out["muscles"], dict):
+                out["muscles"]["hill"] = copy.deepcopy(value["hill"])
+                continue
         if isinstance(value, Mapping) and isinstance(out.get(key), dict) and key != "muscles":
             out[key] = merge(out[key], value)
         else:

@@ -38,6 +38,7 @@ from ..version import __version__
 from . import claims
 from .atlas_section import atlas_section
 from .field_section import field_section
+from .hill_section import hill_section
 
 __all__ = ["FIGURES", "FIRST_FIGURE", "figure_number", "print_to_stderr", "reproduce", "runs_to_make"]
 
@@ -136,6 +137,7 @@ def _controller_line(result: Result) -> str:
 #: starting with a ``## `` heading).
 SECTIONS: tuple[Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...] = (
     field_section,
+    hill_section,
     atlas_section,
 )
 

@@ -18,9 +18,11 @@ import numpy as np
 from ..config.controller import ControllerConfig
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
+from ..physics.hill import N_PACKED, PROPORTIONAL, complete, hill_parameters
 from ..physics.kinematics import end_point_record, inverse_kinematics
 from .control import feedforward_input
-from .record import RUN_DTYPE, STATUS_REASONS, Saturation, Status, check_run_size
+from .kernel import _closed_loop
+from .record import RUN_DTYPE, STATUS_REASONS, MuscleModel, Saturation, Status, check_run_size
 from .result import Result
 
 __all__ = ["PreparedRun", "prepare", "resolve"]
@@ -61,6 +63,8 @@ def run_settings(scenario: Scenario, controller: ControllerConfig, theta0) -> np
     rec["feedback"] = controller.uses_feedback
     rec["max_speed"] = scenario.sim.max_speed
     rec["believed"] = controller.uses_feedback and believes_other_kinematics(scenario)
+    rec["muscle_model"] = MuscleModel.IDEAL if scenario.hill is None else MuscleModel.HILL
+    rec["activation"] = PROPORTIONAL if controller.activation == "proportional" else 0
     return rec[()]
 
 
@@ -87,6 +91,9 @@ class PreparedRun:
     uf : (m,) feed-forward tensions, N.
     arm_hat, sites_hat : the packed arm and sites the controller believes
         (the true ones unless the estimate has its own kinematics).
+    hill : (m, N_PACKED) packed Hill-type muscle parameters
+        (:func:`musculo.physics.hill.hill_parameters`); zeros, and unread,
+        for ideal muscles.
     """
 
     scenario: Scenario
@@ -97,6 +104,12 @@ class PreparedRun:
     uf: np.ndarray
     arm_hat: np.ndarray
     sites_hat: np.ndarray
+    hill: np.ndarray
+
+    @property
+    def is_hill(self) -> bool:
+        """True when the muscles are Hill-type (SPEC sec. 4b)."""
+        return int(self.settings["muscle_model"]) == MuscleModel.HILL
 
     @property
     def rows(self) -> int:
@@ -111,6 +124,32 @@ class PreparedRun:
         rows, m = self.rows, self.n_muscles
         return np.empty((rows, 2)), np.empty((rows, 2)), np.empty((rows, m)), np.empty(rows)
 
+    def allocate_muscles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Empty command and activation records, (rows, m) for Hill-type muscles, else (0, m)."""
+        rows = self.rows if self.is_hill else 0
+        return np.empty((rows, self.n_muscles)), np.empty((rows, self.n_muscles))
+
+    def run_kernel(self, theta, dtheta, alpha, v, ctrl, act) -> tuple[int, int, int, int]:
+        """Run the compiled closed loop into records from :meth:`allocate` and :meth:`allocate_muscles`.
+
+        Returns (status, rows recorded, pull-only clips, infeasible Hill tensions).
+        """
+        return _closed_loop(
+            self.settings,
+            self.arm,
+            self.sites,
+            self.uf,
+            theta,
+            dtheta,
+            alpha,
+            v,
+            self.arm_hat,
+            self.sites_hat,
+            self.hill,
+            ctrl,
+            act,
+        )
+
     def result(
         self,
         theta,
@@ -124,6 +163,9 @@ class PreparedRun:
         dx=None,
         plant: str = "builtin",
         muscle_names: tuple[str, ...] = (),
+        ctrl=None,
+        act=None,
+        infeasible: int = 0,
     ) -> Result:
         """The :class:`Result` of a run of these inputs from its valid record rows.
 
@@ -145,11 +187,19 @@ class PreparedRun:
             reason=STATUS_REASONS[Status(int(status))],
             plant=plant,
             muscle_names=muscle_names,
+            ctrl=ctrl if self.is_hill else None,
+            act=act if self.is_hill else None,
+            infeasible=int(infeasible),
         )
 
 
 def prepare(
-    scenario: Scenario, controller: ControllerConfig, *, uf: np.ndarray | None = None, theta0=None
+    scenario: Scenario,
+    controller: ControllerConfig,
+    *,
+    uf: np.ndarray | None = None,
+    theta0=None,
+    hill: np.ndarray | None = None,
 ) -> PreparedRun:
     """Pack one validated run; ``uf`` and ``theta0`` default to the built-in arm's.
 
@@ -160,6 +210,9 @@ def prepare(
         Feed-forward tensions in N; default :func:`~musculo.sim.control.feedforward_input`.
     theta0 : (2,) array, optional
         Initial posture in rad; default the inverse kinematics of ``task.x0``.
+    hill : (m, N_HILL) or (m, N_PACKED) array, optional
+        Packed Hill-type muscle parameters; default those of ``scenario.hill``
+        on the built-in arm (a MuJoCo user model reads its own).
     """
     scenario.check_run(controller)
     n_muscles = len(scenario.muscles) if uf is None else len(uf)
@@ -170,13 +223,25 @@ def prepare(
         )
     if theta0 is None:
         theta0 = inverse_kinematics(scenario.arm, scenario.task.x0, name="task.x0")
+    settings = run_settings(scenario, controller, theta0)
+    if hill is not None:
+        settings["muscle_model"] = MuscleModel.HILL
     return PreparedRun(
         scenario=scenario,
         controller=controller,
-        settings=run_settings(scenario, controller, theta0),
+        settings=settings,
         arm=scenario.arm.packed(),
         sites=scenario.muscles.packed(),
         uf=np.ascontiguousarray(uf, dtype=np.float64),
         arm_hat=scenario.controller_arm.packed(),
         sites_hat=scenario.controller_muscles.packed(),
+        hill=_hill_array(scenario, len(uf), hill),
     )
+
+
+def _hill_array(scenario: Scenario, m: int, hill) -> np.ndarray:
+    if hill is not None:
+        return complete(hill)
+    if scenario.hill is None:
+        return np.zeros((m, N_PACKED))
+    return hill_parameters(scenario.hill, scenario.arm, scenario.muscles)

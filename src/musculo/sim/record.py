@@ -19,6 +19,7 @@ from ..errors import MusculoError, ParameterError
 __all__ = [
     "MAX_RUN_BYTES",
     "RUN_DTYPE",
+    "MuscleModel",
     "STATUS_REASONS",
     "Saturation",
     "Status",
@@ -94,6 +95,8 @@ RUN_DTYPE = np.dtype(
         ("feedback", np.bool_),  # the PID term is used
         ("max_speed", np.float64),  # divergence bound on |dtheta|, rad/s
         ("believed", np.bool_),  # J_hat from the believed arm and sites (estimated kinematics)
+        ("muscle_model", np.int64),  # IDEAL or HILL (SPEC sec. 4b)
+        ("activation", np.int64),  # Hill commands: 0 inverse, 1 proportional
     ],
     align=True,
 )
@@ -123,6 +126,14 @@ class Saturation(IntEnum):
     CLIP = 2  # element-wise
 
 
+class MuscleModel(IntEnum):
+    """What the muscles are: ideal tension sources (the paper) or Hill-type (SPEC sec. 4b)."""
+
+    IDEAL = 0
+    HILL = 1
+
+
 # plain ints for the compiled code, which reads them as constants
 FINISHED, NON_FINITE, TOO_FAST = (int(s) for s in Status)
 SCALE, CLIP = int(Saturation.SCALE), int(Saturation.CLIP)
+HILL = int(MuscleModel.HILL)

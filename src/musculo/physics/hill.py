@@ -1,0 +1,466 @@
+"""Hill-type muscles: MuJoCo's muscle model (SPEC sec. 4b).
+
+The force-length, force-velocity and passive curves and the activation
+dynamics are those of MuJoCo's ``mju_muscleGain``, ``mju_muscleBias`` and
+``mju_muscleDynamics`` (without smoothing), written with the same arithmetic
+so that the two agree to rounding (each division by a constant is a product
+with its reciprocal, computed once per run). Per muscle j the parameters are one row of
+a packed (m, :data:`N_PACKED`) array (:func:`hill_parameters`): the
+parameters :data:`HILL_COLUMNS` and the constants derived from them
+(:func:`complete`).
+
+* L0 = (hi - lo) / (r1 - r0), L = r0 + (len - lo) / L0, V = vel / (L0 vmax);
+* tension = F0 (FL(L) FV(V) act + FP(L)) in N, pulling;
+* d act/dt = (ctrl - act) / tau, tau = tau_act (0.5 + 1.5 act) if ctrl > act,
+  else tau_deact / (0.5 + 1.5 act) (act clamped to [0, 1] in tau).
+
+The activations are part of the plant's state: :func:`_hill_steps` is the
+classical RK4 step of the state [theta, dtheta, act] with the commands held,
+each activation clamped to [0, 1] after the step as MuJoCo does with
+``actlimited``. As elsewhere in :mod:`musculo.physics` the ``_`` functions
+are the compiled core and the public ones validate and call them.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from .._jit import jit
+from ..config.hill import HillMuscles
+from ..config.params import ArmParameters, MuscleGeometry
+from ..errors import ParameterError
+from .dynamics import _accel, _accel_at, _geometry
+
+__all__ = [
+    "DERIVED_COLUMNS",
+    "HILL_COLUMNS",
+    "N_HILL",
+    "N_PACKED",
+    "complete",
+    "activation_rate",
+    "default_length_range",
+    "hill_parameters",
+    "muscle_curves",
+    "muscle_tension",
+    "muscle_command",
+]
+
+#: Columns of the packed Hill parameters, one row per muscle (N, m, dimensionless, s).
+HILL_COLUMNS = (
+    "force",
+    "lo",
+    "hi",
+    "range0",
+    "range1",
+    "lmin",
+    "lmax",
+    "vmax",
+    "fpmax",
+    "fvmax",
+    "tau_act",
+    "tau_deact",
+)
+N_HILL = len(HILL_COLUMNS)
+F0, LO, HI, R0, R1, LMIN, LMAX, VMAX, FPMAX, FVMAX, TAU_ACT, TAU_DEACT = range(N_HILL)
+#: Constants derived from the parameters, once per run, appended to each row
+#: (:func:`complete`): the curves' knots and the reciprocals of their divisors.
+DERIVED_COLUMNS = (
+    "L0",
+    "1/(L0 vmax)",
+    "a",
+    "b",
+    "1/(a-lmin)",
+    "1/(1-a)",
+    "1/(b-1)",
+    "1/(lmax-b)",
+    "y",
+    "1/y",
+    "1/tau_act",
+    "1/tau_deact",
+)
+N_PACKED = N_HILL + len(DERIVED_COLUMNS)
+KL0, INV_V, KA, KB, INV_A, INV_1A, INV_B1, INV_LB, KY, INV_Y, INV_TA, INV_TD = range(N_HILL, N_PACKED)
+#: The activation mappings of ``controller.activation``, as the kernel codes them.
+INVERSE, PROPORTIONAL = 0, 1
+
+_MINVAL = 1e-15  # MuJoCo's mjMINVAL
+
+
+@jit(inline="always")
+def _gain_length(p, j, length):
+    """FL: MuJoCo's normalised force-length curve (mju_muscleGainLength)."""
+    lmin = p[j, LMIN]
+    lmax = p[j, LMAX]
+    if lmin <= length and length <= lmax:
+        if length <= p[j, KA]:
+            x = (length - lmin) * p[j, INV_A]
+            return 0.5 * x * x
+        elif length <= 1.0:
+            x = (1.0 - length) * p[j, INV_1A]
+            return 1.0 - 0.5 * x * x
+        elif length <= p[j, KB]:
+            x = (length - 1.0) * p[j, INV_B1]
+            return 1.0 - 0.5 * x * x
+        else:
+            x = (lmax - length) * p[j, INV_LB]
+            return 0.5 * x * x
+    return 0.0
+
+
+@jit(inline="always")
+def _terms(p, j, length, vel):
+    """(F0 FL(L) FV(V), F0 FP(L)) of muscle j at ``length`` (m) and ``vel`` (m/s), in N.
+
+    The active force at full activation and the passive force: the negatives
+    of MuJoCo's mju_muscleGain and mju_muscleBias, term for term; each
+    division by a constant other than L0 is a product with its reciprocal
+    (:func:`complete`), which changes the result by a few units in the last
+    place (the normalised length L, on which the steep passive force hangs,
+    is computed exactly as MuJoCo does).
+    """
+    force = p[j, F0]
+    L = p[j, R0] + (length - p[j, LO]) / p[j, KL0]
+    V = vel * p[j, INV_V]
+    FL = _gain_length(p, j, L)
+    fvmax = p[j, FVMAX]
+    y = p[j, KY]
+    if V <= -1.0:
+        FV = 0.0
+    elif V <= 0.0:
+        FV = (V + 1.0) * (V + 1.0)
+    elif V <= y:
+        FV = fvmax - (y - V) * (y - V) * p[j, INV_Y]
+    else:
+        FV = fvmax
+    active = force * FL * FV
+    if L <= 1.0:
+        passive = 0.0
+    elif L <= p[j, KB]:
+        x = (L - 1.0) * p[j, INV_B1]
+        passive = force * p[j, FPMAX] * 0.5 * x * x
+    else:
+        x = (L - p[j, KB]) * p[j, INV_B1]
+        passive = force * p[j, FPMAX] * (0.5 + x)
+    return active, passive
+
+
+def complete(params) -> np.ndarray:
+    """The (m, N_HILL) parameters with their derived constants appended: (m, N_PACKED).
+
+    The knots and divisors are MuJoCo's expressions (mjMINVAL guards
+    included); an array that already has them is returned as a copy.
+    """
+    p = np.array(params, dtype=np.float64, ndmin=2)
+    if p.shape[1] == N_PACKED:
+        return p
+    out = np.empty((p.shape[0], N_PACKED))
+    out[:, :N_HILL] = p
+    L0 = (p[:, HI] - p[:, LO]) / np.maximum(_MINVAL, p[:, R1] - p[:, R0])
+    a = 0.5 * (p[:, LMIN] + 1.0)
+    b = 0.5 * (1.0 + p[:, LMAX])
+    y = p[:, FVMAX] - 1.0
+    out[:, KL0] = np.maximum(_MINVAL, L0)
+    out[:, INV_V] = 1.0 / np.maximum(_MINVAL, L0 * p[:, VMAX])
+    out[:, KA] = a
+    out[:, KB] = b
+    out[:, INV_A] = 1.0 / np.maximum(_MINVAL, a - p[:, LMIN])
+    out[:, INV_1A] = 1.0 / np.maximum(_MINVAL, 1.0 - a)
+    out[:, INV_B1] = 1.0 / np.maximum(_MINVAL, b - 1.0)
+    out[:, INV_LB] = 1.0 / np.maximum(_MINVAL, p[:, LMAX] - b)
+    out[:, KY] = y
+    out[:, INV_Y] = 1.0 / np.maximum(_MINVAL, y)
+    out[:, INV_TA] = 1.0 / np.maximum(_MINVAL, p[:, TAU_ACT])
+    out[:, INV_TD] = 1.0 / np.maximum(_MINVAL, p[:, TAU_DEACT])
+    return out
+
+
+@jit(inline="always")
+def _rate_held(p, j, ctrlclamp, act):
+    """d act/dt (1/s) of muscle j for a command already in [0, 1] (see :func:`_rate`).
+
+    tau = tau_act (0.5 + 1.5 act) if ctrl > act, else tau_deact / (0.5 + 1.5
+    act), act clamped to [0, 1] in tau; the time constants enter as their
+    reciprocals (:func:`complete`).
+    """
+    actclamp = min(max(act, 0.0), 1.0)
+    dctrl = ctrlclamp - act
+    scale = 0.5 + 1.5 * actclamp
+    if dctrl > 0.0:
+        return dctrl * p[j, INV_TA] / scale
+    return dctrl * scale * p[j, INV_TD]
+
+
+@jit(inline="always")
+def _rate(p, j, ctrl, act):
+    """d act/dt of muscle j (1/s): MuJoCo's mju_muscleDynamics without smoothing."""
+    return _rate_held(p, j, min(max(ctrl, 0.0), 1.0), act)
+
+
+@jit(inline="always")
+def _command(mode, force, desired, active, passive):
+    """The command in [0, 1] for a desired tension (N); and 1 if it is infeasible, else 0.
+
+    ``mode`` INVERSE: (desired - passive) / max(active, 1e-9), clipped;
+    PROPORTIONAL: desired / F0, clipped. Infeasible: the desired tension lies
+    below the passive force or above the force at full activation.
+    """
+    if mode == PROPORTIONAL:
+        u = desired / force
+    else:
+        u = (desired - passive) / max(active, 1e-9)
+    u = min(max(u, 0.0), 1.0)
+    bad = 1 if (desired < passive or desired > active + passive) else 0
+    return u, bad
+
+
+@jit(_nrt=False)
+def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, k, work):
+    """The muscles at a control sample: commands ``u``, produced tensions ``alpha[k]``.
+
+    ``desired`` (m,) are the controller's tensions (N), ``q`` and ``W`` the
+    muscle lengths and moment arms at the sample and ``(w1, w2)`` the joint
+    speeds (rad/s): each muscle's velocity is -W^T dtheta. On the ``first``
+    sample each activation is set to its command. Returns the number of
+    muscles whose desired tension is infeasible there.
+
+    The tensions and activation rates at the sample are also the first RK4
+    stage of the period: they are left in ``work[0]`` and ``work[1]`` for
+    :func:`_hill_steps` (``work`` (3, m) scratch).
+    """
+    bad = 0
+    for j in range(q.shape[0]):
+        vel = -(W[0, j] * w1 + W[1, j] * w2)
+        active, passive = _terms(p, j, q[j], vel)
+        uj, b = _command(mode, p[j, F0], desired[j], active, passive)
+        bad += b
+        u[j] = uj
+        if first:
+            act[j] = uj
+        tension = active * act[j] + passive
+        alpha[k, j] = tension
+        work[0, j] = tension
+        work[1, j] = _rate_held(p, j, uj, act[j])
+    return bad
+
+
+@jit(_nrt=False)
+def _hill_commands(p, mode, first, desired, active, passive, u, act, alpha, k):
+    """:func:`_hill_sample` for a plant that computes the curves itself (a MuJoCo model).
+
+    ``active`` and ``passive`` (m,) are F0 FL FV and F0 FP at the sample, N.
+    """
+    bad = 0
+    for j in range(active.shape[0]):
+        uj, b = _command(mode, p[j, F0], desired[j], active[j], passive[j])
+        bad += b
+        u[j] = uj
+        if first:
+            act[j] = uj
+        alpha[k, j] = active[j] * act[j] + passive[j]
+    return bad
+
+
+@jit(_nrt=False)
+def _hill_steps(arm, sites, p, u, state, act, dt, substeps, q, W, trig, work):
+    """``substeps`` classical RK4 steps of [theta, dtheta, act] with commands ``u`` (in [0, 1]) held.
+
+    ``W`` and ``trig`` hold the geometry at ``state`` on entry, ``work[0]``
+    and ``work[1]`` the tensions and activation rates there (from
+    :func:`_hill_sample`); ``work`` is (3, m). After each step every
+    activation is clamped to [0, 1] (MuJoCo's ``actlimited`` muscle
+    activation).
+    """
+    m = q.shape[0]
+    tension = work[0]
+    rate = work[1]
+    total = work[2]
+    for i in range(substeps):
+        if i > 0:
+            trig = _geometry(arm, sites, state[0], state[1], q, W)
+        t1, t2, w1, w2 = state[0], state[1], state[2], state[3]
+        if i > 0:
+            for j in range(m):
+                vel = -(W[0, j] * w1 + W[1, j] * w2)
+                active, passive = _terms(p, j, q[j], vel)
+                tension[j] = active * act[j] + passive
+                rate[j] = _rate_held(p, j, u[j], act[j])
+        for j in range(m):
+            total[j] = rate[j]
+        a1, a2 = _accel_at(arm, W, trig, tension, w1, w2)
+        h = 0.5 * dt
+        v1, v2 = w1, w2
+        sum_v1, sum_v2 = w1, w2
+        sum_a1, sum_a2 = a1, a2
+        for st in range(3):
+            c = h if st < 2 else dt
+            weight = 2.0 if st < 2 else 1.0
+            p1 = t1 + c * v1
+            p2 = t2 + c * v2
+            v1 = w1 + c * a1
+            v2 = w2 + c * a2
+            c1, _, c2, s2, c12, _ = _geometry(arm, sites, p1, p2, q, W)
+            tau1 = 0.0
+            tau2 = 0.0
+            for j in range(m):
+                stage = act[j] + c * rate[j]
+                w0j = W[0, j]
+                w1j = W[1, j]
+                vel = -(w0j * v1 + w1j * v2)
+                active, passive = _terms(p, j, q[j], vel)
+                t = active * stage + passive
+                tau1 += w0j * t
+                tau2 += w1j * t
+                r = _rate_held(p, j, u[j], stage)
+                rate[j] = r
+                total[j] += weight * r
+            a1, a2 = _accel(arm, s2, c2, c1, c12, v1, v2, tau1, tau2)
+            sum_v1 += weight * v1
+            sum_v2 += weight * v2
+            sum_a1 += weight * a1
+            sum_a2 += weight * a2
+        s = dt / 6.0
+        state[0] = t1 + s * sum_v1
+        state[1] = t2 + s * sum_v2
+        state[2] = w1 + s * sum_a1
+        state[3] = w2 + s * sum_a2
+        for j in range(m):
+            act[j] = min(max(act[j] + s * total[j], 0.0), 1.0)
+
+
+@jit
+def _length_range(arm, sites, n, out):
+    """Min and max of each muscle's length (m) over theta1, theta2 in [0, pi], n x n grid."""
+    m = sites.shape[0]
+    q = np.empty(m)
+    W = np.empty((2, m))
+    for j in range(m):
+        out[j, 0] = math.inf
+        out[j, 1] = -math.inf
+    for a in range(n):
+        th1 = math.pi * a / (n - 1)
+        for b in range(n):
+            th2 = math.pi * b / (n - 1)
+            _geometry(arm, sites, th1, th2, q, W)
+            for j in range(m):
+                if q[j] < out[j, 0]:
+                    out[j, 0] = q[j]
+                if q[j] > out[j, 1]:
+                    out[j, 1] = q[j]
+
+
+# --------------------------------------------------------------------------
+# public, validated
+# --------------------------------------------------------------------------
+
+
+@lru_cache(maxsize=64)
+def _cached_range(arm_bytes: bytes, sites_bytes: bytes, m: int) -> np.ndarray:
+    out = np.empty((m, 2))
+    _length_range(np.frombuffer(arm_bytes), np.frombuffer(sites_bytes).reshape(m, 6), 181, out)
+    out.setflags(write=False)
+    return out
+
+
+def default_length_range(arm: ArmParameters, muscles: MuscleGeometry) -> np.ndarray:
+    """(m, 2) min and max length of each muscle (m) over theta1, theta2 in [0, pi].
+
+    The grid has 181 x 181 postures, end points included (SPEC sec. 4b).
+    """
+    sites = muscles.packed()
+    return _cached_range(arm.packed().tobytes(), sites.tobytes(), sites.shape[0]).copy()
+
+
+def hill_parameters(hill: HillMuscles, arm: ArmParameters, muscles: MuscleGeometry) -> np.ndarray:
+    """The packed (m, N_PACKED) parameters of every muscle, as the kernel reads them.
+
+    Columns :data:`HILL_COLUMNS`, then :data:`DERIVED_COLUMNS`
+    (:func:`complete`). A length range not given is :func:`default_length_range`.
+    """
+    m = len(muscles)
+    out = np.empty((m, N_HILL))
+    ranges = default_length_range(arm, muscles) if hill.lengthrange is None else np.array(hill.lengthrange)
+    for j, row in enumerate(hill.per_muscle(m)):
+        out[j] = row
+        out[j, LO], out[j, HI] = ranges[j]
+    return complete(out)
+
+
+def _vector(name, value, m):
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = np.full(m, float(arr))
+    if arr.shape != (m,) or not np.all(np.isfinite(arr)):
+        raise ParameterError(f"expected {m} finite numbers, got {value!r}", field=name)
+    return np.ascontiguousarray(arr)
+
+
+def _params(params) -> np.ndarray:
+    p = np.ascontiguousarray(params, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] not in (N_HILL, N_PACKED):
+        raise ParameterError(
+            f"expected shape (m, {N_HILL}) or (m, {N_PACKED}), got {p.shape}", field="params"
+        )
+    return complete(p)
+
+
+@jit
+def _curves(p, length, vel, out):
+    for j in range(p.shape[0]):
+        out[j, 0], out[j, 1] = _terms(p, j, length[j], vel[j])
+
+
+@jit
+def _rates(p, ctrl, act, out):
+    for j in range(p.shape[0]):
+        out[j] = _rate(p, j, ctrl[j], act[j])
+
+
+@jit
+def _commands(p, mode, desired, active, passive, out):
+    for j in range(p.shape[0]):
+        out[j] = _command(mode, p[j, F0], desired[j], active[j], passive[j])[0]
+
+
+def muscle_curves(params, length, velocity) -> tuple[np.ndarray, np.ndarray]:
+    """(F0 FL FV, F0 FP) of every muscle at its length (m) and velocity (m/s), in N.
+
+    ``params`` is a packed (m, N_HILL) array from :func:`hill_parameters`.
+    """
+    p = _params(params)
+    m = p.shape[0]
+    out = np.empty((m, 2))
+    _curves(p, _vector("length", length, m), _vector("velocity", velocity, m), out)
+    return out[:, 0].copy(), out[:, 1].copy()
+
+
+def muscle_tension(params, length, velocity, activation) -> np.ndarray:
+    """Tension F0 (FL(L) FV(V) act + FP(L)) of every muscle, in N (>= 0, pulling)."""
+    p = _params(params)
+    act = _vector("activation", activation, p.shape[0])
+    active, passive = muscle_curves(p, length, velocity)
+    return active * act + passive
+
+
+def activation_rate(params, ctrl, activation) -> np.ndarray:
+    """d act/dt of every muscle (1/s) for commands ``ctrl`` and activations ``activation``."""
+    p = _params(params)
+    m = p.shape[0]
+    out = np.empty(m)
+    _rates(p, _vector("ctrl", ctrl, m), _vector("activation", activation, m), out)
+    return out
+
+
+def muscle_command(params, desired, length, velocity, mapping: str = "inverse") -> np.ndarray:
+    """The commands in [0, 1] the controller sends for desired tensions (N) (SPEC sec. 4b)."""
+    if mapping not in ("inverse", "proportional"):
+        raise ParameterError(f"must be 'inverse' or 'proportional', got {mapping!r}", field="mapping")
+    p = _params(params)
+    m = p.shape[0]
+    active, passive = muscle_curves(p, length, velocity)
+    out = np.empty(m)
+    mode = INVERSE if mapping == "inverse" else PROPORTIONAL
+    _commands(p, mode, _vector("desired", desired, m), active, passive, out)
+    return out
