@@ -15,13 +15,16 @@ Run ``python benchmarks/setup_checks.py`` (``--runs N``, default 10,000).
 from __future__ import annotations
 
 import argparse
+import importlib
 import statistics
 import time
 from unittest import mock
 
-import musculo.sim.control as control
-import musculo.sim.prepare as prepare
 from musculo.sim.batch import prepare_runs
+
+# the modules themselves (musculo.sim exports functions of the same names)
+control = importlib.import_module("musculo.sim.control")
+prepare = importlib.import_module("musculo.sim.prepare")
 
 
 def main() -> None:

@@ -38,8 +38,21 @@ def _has_text(value) -> bool:
     return isinstance(value, (list, tuple)) and any(_not_number(v) for v in value)
 
 
+def _plain_pair(value):
+    """Two finite Python floats (the common case, checked without numpy), else None."""
+    if type(value) in (tuple, list) and len(value) == 2:
+        a, b = value
+        if type(a) is float and type(b) is float and math.isfinite(a) and math.isfinite(b):
+            return (a, b)
+    return None
+
+
 def pair(name: str, value, *, positive: bool = False, nonnegative: bool = False):
     """Return ``value`` as a tuple of two finite floats, or raise naming ``name``."""
+    fast = _plain_pair(value)
+    if fast is not None and (fast[0] > 0 and fast[1] > 0 if positive else True):
+        if not nonnegative or (fast[0] >= 0 and fast[1] >= 0):
+            return fast
     if _has_text(value):
         raise ParameterError(f"expected two numbers, got {show(value)}", field=name)
     try:
@@ -59,6 +72,13 @@ def pair(name: str, value, *, positive: bool = False, nonnegative: bool = False)
 
 def scalar(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> float:
     """Return ``value`` as a finite float, or raise naming ``name``."""
+    if (
+        type(value) is float
+        and math.isfinite(value)
+        and (value > 0 or not positive)
+        and (value >= 0 or not nonnegative)
+    ):
+        return value
     if _has_text(value):
         raise ParameterError(f"expected a number, got {show(value)}", field=name)
     try:
@@ -76,6 +96,14 @@ def scalar(name: str, value, *, positive: bool = False, nonnegative: bool = Fals
 
 def four(name: str, value) -> tuple[float, float, float, float]:
     """One number or four (the paper's offsets of one kind, in m) as four floats."""
+    if type(value) is float and math.isfinite(value):
+        return (value, value, value, value)
+    if (
+        type(value) in (tuple, list)
+        and len(value) == 4
+        and all(type(v) is float and math.isfinite(v) for v in value)
+    ):
+        return tuple(value)
     if _has_text(value):
         raise ParameterError(
             f"expected a number or 4 numbers (m), got {show(value)}", field=f"muscles.{name}"

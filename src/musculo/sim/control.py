@@ -74,7 +74,8 @@ def feedforward_input(
     check_rank(W_d, th_d)
     g_hat = gravity_torque(arm, th_d, mass=estimate.mass, com=estimate.com)
     uf = internal_force_feedforward(W_d, g_hat, controller.gamma)
-    check_feedforward(uf, W_d, g_hat, controller, muscles.names, g_hold=gravity_torque(arm, th_d))
+    g_true = gravity_torque(arm, th_d) if controller.alpha_max is not None else None  # for the warning only
+    check_feedforward(uf, W_d, g_hat, controller, muscles.names, g_hold=g_true)
     return uf
 
 
@@ -113,15 +114,16 @@ def holding_tension(W_d: np.ndarray, torque: np.ndarray) -> float:
     tau = np.asarray(torque, dtype=float)
     if not np.any(tau):
         return 0.0
-    normals = np.vstack([np.stack([-W[1], W[0]], axis=1), np.stack([W[1], -W[0]], axis=1)])
-    support = np.maximum(normals @ W, 0.0).sum(axis=1)
+    rot = np.array([-W[1], W[0]])  # each column w_j turned by 90 degrees: an edge normal
+    normals = np.hstack([rot, -rot]).T  # (2n, 2), both senses
     push = normals @ tau
-    need = 0.0
-    scale = np.abs(normals).max(axis=1) * np.abs(tau).max() * 1e-12
-    for p, h, eps in zip(push, support, scale, strict=True):
-        if p > eps:
-            need = max(need, p / h if h > 0 else math.inf)
-    return need
+    pushing = push > 1e-12 * np.abs(normals).max(axis=1) * np.abs(tau).max()
+    if not pushing.any():
+        return 0.0
+    support = np.maximum(normals[pushing] @ W, 0.0).sum(axis=1)
+    if np.any(support <= 0.0):
+        return math.inf
+    return float(np.max(push[pushing] / support))
 
 
 def check_feedforward(uf, W_d, g_hat, controller: ControllerConfig, names, *, g_hold=None) -> None:
