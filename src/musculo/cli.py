@@ -436,8 +436,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status (0 ok, 1 ``run --check`` failed, 2 bad input).
 
-    Each :class:`~musculo.MusculoWarning` raised on the way is printed once,
-    as one line ``musculo: warning: ...`` on standard error.
+    Each warning raised on the way is printed once, as one line
+    ``musculo: warning: ...`` on standard error (a
+    :class:`~musculo.MusculoWarning` as ``field: problem``, others with their
+    kind first).
 
     Parameters
     ----------
@@ -455,9 +457,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         original = warnings.showwarning
 
         def show(message, category, filename, lineno, file=None, line=None):
-            if not issubclass(category, MusculoWarning):
+            if file is not None:  # written somewhere else on purpose
                 return original(message, category, filename, lineno, file, line)
             text = " ".join(str(message).split())
+            if not issubclass(category, MusculoWarning):  # e.g. numpy's: one line too, with its kind
+                text = f"{category.__name__}: {text}"
             if text not in shown:
                 shown.append(text)
                 if len(shown) <= MAX_WARNINGS:

@@ -154,3 +154,28 @@ def test_written_csv_has_plain_newlines_and_no_negative_zero(tmp_path):
         cells = [c for row in csv.reader(fh) for c in row]
     assert "-0.0" not in cells and "0.0" in cells
     assert "-0.0" not in (tmp_path / "o" / "metrics.json").read_text().split()
+
+
+def test_every_warning_is_one_line(monkeypatch, capsys):
+    import warnings
+
+    import musculo.cli as cli
+    from musculo import SetupWarning
+
+    def noisy(args):
+        warnings.warn("overflow\n  in a multi-line message", RuntimeWarning, stacklevel=1)
+        for _ in range(3):  # the same warning is shown once
+            warnings.warn(SetupWarning("too weak", field="controller.alpha_max"), stacklevel=1)
+        for i in range(cli.MAX_WARNINGS + 2):
+            warnings.warn(SetupWarning(f"number {i}", field="x"), stacklevel=1)
+        return 0
+
+    monkeypatch.setattr(cli, "_cmd_scenarios", noisy)
+    assert main(["scenarios"]) == 0
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines[:2] == [
+        "musculo: warning: RuntimeWarning: overflow in a multi-line message",
+        "musculo: warning: controller.alpha_max: too weak",
+    ]
+    assert len(lines) == cli.MAX_WARNINGS + 1
+    assert lines[-1] == "musculo: warning: 4 more warnings not shown"  # 9 distinct, 5 shown

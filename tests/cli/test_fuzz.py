@@ -31,12 +31,19 @@ import musculo
 from musculo.cli import main
 from musculo.config.schema import PAPER_OFFSETS, TYPES
 
-EXAMPLES = int(os.environ.get("MUSCULO_FUZZ_EXAMPLES", "40"))
-#: What a refusal must look like: the field (``name:`` or ``[table]:``), or a message naming it.
-NAMED = re.compile(
-    r"^musculo: error: (\S+: |\[\S+\]: |\S.* \S+: |unknown key '|unknown scenario |.*not valid TOML|"
-    r".*not a UTF-8 text file|muscle '|muscles: )"
+EXAMPLES = int(os.environ.get("MUSCULO_FUZZ_EXAMPLES", "100"))
+#: A field as the user writes it: ``task.duration``, ``controllers.proposed.kp``, ``muscles.sites[2]``.
+FIELD = (
+    r"(name|description|base|scenario|\[[\w.]+\]"
+    r"|(task|arm|estimate|sim|controller|controllers|muscles)(\.\w+|\[\d+\])*)"
 )
+#: What a refusal must look like: the field first, or a message that names it (an unknown key, the file).
+NAMED = re.compile(
+    rf"^musculo: error: ({FIELD}: |unknown key '|unknown scenario '"
+    r"|\S+\.toml: not (valid TOML|a UTF-8 text file)|scenario file '|muscle '\w+': )"
+)
+#: The same for a sweep: the run's index and the key, or the --grid option.
+NAMED_IN_SWEEP = re.compile(rf"^musculo: error: (overrides\[\d+\]\.\S+: |--grid[ :]|{FIELD}: )")
 
 # -- values --------------------------------------------------------------------
 
@@ -133,6 +140,34 @@ def table(schema_name: str, wild: bool, max_size: int | None = None):
     return st.tuples(known, st.one_of(st.just({}), st.just({}), unknown)).map(lambda t: {**t[0], **t[1]})
 
 
+BODY_PAIRS = [
+    ("world", "link1"),
+    ("link1", "world"),
+    ("link1", "link2"),
+    ("world", "link2"),
+    ("link2", "world"),
+]
+
+
+@st.composite
+def sites(draw):
+    """An explicit muscle arrangement: 3 to 6 muscles between random bodies, sites near the links."""
+    out = []
+    for j in range(draw(st.integers(3, 6))):
+        origin_body, insertion_body = draw(st.sampled_from(BODY_PAIRS))
+        coordinate = st.floats(-0.4, 0.4).map(lambda v: round(v, 4))
+        out.append(
+            {
+                "name": f"m{j}",
+                "origin_body": origin_body,
+                "origin": [draw(coordinate), draw(coordinate)],
+                "insertion_body": insertion_body,
+                "insertion": [draw(coordinate), draw(coordinate)],
+            }
+        )
+    return {"sites": out}
+
+
 @st.composite
 def documents(draw, wild: bool):
     """A scenario file as nested data: plausible values only, or (``wild``) anything anywhere."""
@@ -166,10 +201,9 @@ def documents(draw, wild: bool):
             doc["controller"].setdefault("delay", draw(PLAUSIBLE["controller.delay"]))
     elif "controllers" not in doc and (not wild or draw(st.integers(0, 3))):
         doc["controller"] = {"delay": draw(PLAUSIBLE["controller.delay"])}
-    if draw(st.integers(0, 5)) == 0:
-        doc["muscles"] = draw(
-            st.one_of(table("muscles", wild), anything) if wild else table("muscles", False, 2)
-        )
+    if draw(st.integers(0, 4)) == 0:
+        muscles = st.one_of(table("muscles", wild), sites())
+        doc["muscles"] = draw(st.one_of(muscles, anything) if wild else muscles)
     if draw(st.integers(0, 3)) == 0:
         names = st.one_of(
             st.text(st.characters(categories=("L", "N", "P", "S", "Zs")), max_size=10),
@@ -368,9 +402,7 @@ def test_random_grid_options_run_or_are_refused_naming_the_option(grids):
             lines = stderr.getvalue().strip().splitlines()
             assert all(line.startswith("musculo: ") for line in lines), stderr.getvalue()
             if status == 2:
-                assert lines and NAMED.match(lines[-1]) or lines[-1].startswith("musculo: error: --grid"), (
-                    lines
-                )
+                assert lines and NAMED_IN_SWEEP.match(lines[-1]), lines
                 assert not out.exists()
             else:
                 assert status == 0, (status, lines)

@@ -149,9 +149,10 @@ def _muscle_terms(arm, muscles, theta):
     _muscles(arm.packed(), sites, *_trig(_theta(theta)), q, W)
     if not np.all(q > 0):
         j = int(np.argmin(q))
+        at = np.round(np.asarray(theta, dtype=float), 6).tolist()
         raise GeometryError(
-            f"muscle {muscles.names[j]!r} has zero length at theta={list(theta)}: "
-            "its origin and insertion coincide"
+            f"muscle {muscles.names[j]!r} has zero length at theta={at}: its origin and insertion coincide",
+            field="muscles",
         )
     return q, W
 
@@ -203,7 +204,9 @@ def check_rank(W, theta) -> None:
     """Raise GeometryError when the moment-arm matrix W (2, n) is singular at theta."""
     s = np.linalg.svd(W, compute_uv=False)
     if s[-1] <= 1e-9 * max(s[0], 1e-300):
+        at = np.round(np.asarray(theta, dtype=float), 6).tolist()
         raise GeometryError(
-            f"moment-arm matrix W is singular at theta={list(np.round(theta, 6))}: "
-            "the muscles cannot produce every joint torque there"
+            f"moment-arm matrix W is singular at theta={at}: "
+            "the muscles cannot produce every joint torque there",
+            field="muscles",
         )
