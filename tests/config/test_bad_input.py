@@ -126,6 +126,9 @@ def test_the_schema_types_every_field_of_every_record():
     """TYPES names each record field, no more: a new field cannot escape the type check."""
     for section, cls in {**schema.SECTIONS, "controller": musculo.ControllerConfig}.items():
         assert set(schema.TYPES[section]) == {f.name for f in dataclasses.fields(cls)}, section
+        # each typed for real: a field whose annotation the schema cannot read needs an entry
+        untyped = [k for k, expect in schema.TYPES[section].items() if expect is schema.ANY]
+        assert not untyped, (section, untyped)
     assert set(schema.TYPES["muscles.sites"]) == {f.name for f in dataclasses.fields(musculo.Muscle)}
     assert set(schema.TYPES["muscles"]) == set(schema.PAPER_OFFSETS)
     assert set(typing.get_type_hints(MuscleGeometry.paper)) - {"return", "length1", "cls"} == set("abdhus")

@@ -16,7 +16,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -96,31 +96,55 @@ WHOLE = Expect("a whole number", lambda v: _number(v) and math.isfinite(float(v)
 STRING = Expect("a string", lambda v: isinstance(v, str))
 OFFSETS = Expect("a number or 4 numbers (m)", lambda v: _number(v) or _numbers(v, 4))
 
+ANY = Expect("a value", lambda v: True)
+#: Expected types read from a record's annotations, for fields the table below does not name.
+_BY_ANNOTATION = {
+    "float": NUMBER,
+    "float | None": OPTIONAL_NUMBER,
+    "int": WHOLE,
+    "str": STRING,
+    "str | None": STRING,
+    "tuple[float, float]": PAIR,
+}
+
+
+def _typed(cls, explicit: dict[str, Expect]) -> dict[str, Expect]:
+    """``explicit`` for the fields it names, the annotation's type for the others (in field order)."""
+    return {f.name: explicit.get(f.name, _BY_ANNOTATION.get(str(f.type), ANY)) for f in fields(cls)}
+
+
 #: The expected type of every key, table by table (``controller`` also stands
-#: for each ``[controllers.KIND]`` table; ``muscles.sites`` for each site).
+#: for each ``[controllers.KIND]`` table; ``muscles.sites`` for each site). A
+#: record's field not named here is typed from its annotation.
 TYPES: dict[str, dict[str, Expect]] = {
     "": {"name": STRING, "description": STRING, "base": STRING},
-    "task": {"x0": PAIR, "xd": PAIR, "duration": NUMBER},
-    "arm": {
-        "length": PAIR,
-        "mass": PAIR,
-        "com": PAIR,
-        "inertia": PAIR,
-        "viscosity": PAIR,
-        "gravity": NUMBER,
-    },
-    "estimate": {"mass": PAIR, "com": PAIR},
-    "sim": {"control_period": NUMBER, "substeps": WHOLE, "max_speed": NUMBER},
-    "controller": {
-        "kind": _choice(KINDS),
-        "gamma": NUMBER,
-        "kp": PAIR,
-        "kv": PAIR,
-        "ki": PAIR,
-        "delay": NUMBER,
-        "alpha_max": OPTIONAL_NUMBER,
-        "saturation": _choice(SATURATIONS),
-    },
+    "task": _typed(Task, {"x0": PAIR, "xd": PAIR, "duration": NUMBER}),
+    "arm": _typed(
+        ArmParameters,
+        {
+            "length": PAIR,
+            "mass": PAIR,
+            "com": PAIR,
+            "inertia": PAIR,
+            "viscosity": PAIR,
+            "gravity": NUMBER,
+        },
+    ),
+    "estimate": _typed(Estimate, {"mass": PAIR, "com": PAIR}),
+    "sim": _typed(SimSettings, {"control_period": NUMBER, "substeps": WHOLE, "max_speed": NUMBER}),
+    "controller": _typed(
+        ControllerConfig,
+        {
+            "kind": _choice(KINDS),
+            "gamma": NUMBER,
+            "kp": PAIR,
+            "kv": PAIR,
+            "ki": PAIR,
+            "delay": NUMBER,
+            "alpha_max": OPTIONAL_NUMBER,
+            "saturation": _choice(SATURATIONS),
+        },
+    ),
     "muscles": {key: OFFSETS for key in PAPER_OFFSETS},
     "muscles.sites": {
         "name": STRING,
@@ -174,9 +198,9 @@ def check_document(data: Any) -> None:
         raise ScenarioError(
             "give either [controller] or [controllers.KIND] tables, not both", field="[controller]"
         )
-    for key in SECTIONS:
+    for key, cls in SECTIONS.items():
         if key in data:
-            _check_table(data[key], key, TYPES[key])
+            _check_table(data[key], key, TYPES[key] if key in TYPES else _typed(cls, {}))
     if "controller" in data:
         _check_table(data["controller"], "controller", TYPES["controller"])
     if "controllers" in data:
