@@ -16,7 +16,7 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -108,37 +108,64 @@ PAIRS = Expect(
     "one [lo, hi] pair per muscle", lambda v: isinstance(v, list) and all(_numbers(p, 2) for p in v)
 )
 
+ANY = Expect("a value", lambda v: True)
+#: Expected types read from a record's annotations, for fields the table below does not name.
+_BY_ANNOTATION = {
+    "float": NUMBER,
+    "float | None": OPTIONAL_NUMBER,
+    "int": WHOLE,
+    "str": STRING,
+    "str | None": STRING,
+    "tuple[float, float]": PAIR,
+}
+
+
+def _typed(cls, explicit: dict[str, Expect]) -> dict[str, Expect]:
+    """``explicit`` for the fields it names, the annotation's type for the others (in field order)."""
+    return {f.name: explicit.get(f.name, _BY_ANNOTATION.get(str(f.type), ANY)) for f in fields(cls)}
+
+
 #: The expected type of every key, table by table (``controller`` also stands
-#: for each ``[controllers.KIND]`` table; ``muscles.sites`` for each site).
+#: for each ``[controllers.KIND]`` table; ``muscles.sites`` for each site). A
+#: record's field not named here is typed from its annotation.
 TYPES: dict[str, dict[str, Expect]] = {
     "": {"name": STRING, "description": STRING, "base": STRING},
-    "task": {"x0": PAIR, "xd": PAIR, "duration": NUMBER},
-    "arm": {
-        "length": PAIR,
-        "mass": PAIR,
-        "com": PAIR,
-        "inertia": PAIR,
-        "viscosity": PAIR,
-        "gravity": NUMBER,
-    },
-    "estimate": {
-        "mass": PAIR,
-        "com": PAIR,
-        "length": PAIR,
-        "muscles": Expect("a table", lambda v: isinstance(v, Mapping)),
-    },
-    "sim": {"control_period": NUMBER, "substeps": WHOLE, "max_speed": NUMBER},
-    "controller": {
-        "kind": _choice(KINDS),
-        "gamma": NUMBER,
-        "kp": PAIR,
-        "kv": PAIR,
-        "ki": PAIR,
-        "delay": NUMBER,
-        "alpha_max": OPTIONAL_NUMBER,
-        "saturation": _choice(SATURATIONS),
-        "activation": _choice(ACTIVATIONS),
-    },
+    "task": _typed(Task, {"x0": PAIR, "xd": PAIR, "duration": NUMBER}),
+    "arm": _typed(
+        ArmParameters,
+        {
+            "length": PAIR,
+            "mass": PAIR,
+            "com": PAIR,
+            "inertia": PAIR,
+            "viscosity": PAIR,
+            "gravity": NUMBER,
+        },
+    ),
+    "estimate": _typed(
+        Estimate,
+        {
+            "mass": PAIR,
+            "com": PAIR,
+            "length": PAIR,
+            "muscles": Expect("a table", lambda v: isinstance(v, Mapping)),
+        },
+    ),
+    "sim": _typed(SimSettings, {"control_period": NUMBER, "substeps": WHOLE, "max_speed": NUMBER}),
+    "controller": _typed(
+        ControllerConfig,
+        {
+            "kind": _choice(KINDS),
+            "gamma": NUMBER,
+            "kp": PAIR,
+            "kv": PAIR,
+            "ki": PAIR,
+            "delay": NUMBER,
+            "alpha_max": OPTIONAL_NUMBER,
+            "saturation": _choice(SATURATIONS),
+            "activation": _choice(ACTIVATIONS),
+        },
+    ),
     "muscles": {key: OFFSETS for key in PAPER_OFFSETS},
     "muscles.hill": {
         "force": ONE_OR_EACH,
@@ -203,9 +230,9 @@ def check_document(data: Any) -> None:
         raise ScenarioError(
             "give either [controller] or [controllers.KIND] tables, not both", field="[controller]"
         )
-    for key in SECTIONS:
+    for key, cls in SECTIONS.items():
         if key in data:
-            _check_table(data[key], key, TYPES[key])
+            _check_table(data[key], key, TYPES[key] if key in TYPES else _typed(cls, {}))
     if "controller" in data:
         _check_table(data["controller"], "controller", TYPES["controller"])
     if "controllers" in data:
