@@ -20,6 +20,7 @@ LAYERS = [
     "mujoco",
     "run",
     "sweep",
+    "analysis",
     "figures",
     "paper",
     "cli",

@@ -37,6 +37,7 @@ _LAZY = {
     "simulate_many": "musculo.sim.batch",
     "Result": "musculo.sim.result",
     "feedforward_input": "musculo.sim.control",
+    "tune": "musculo.analysis.tune",
 }
 
 
@@ -76,4 +77,5 @@ __all__ = [
     "load_scenario",
     "simulate",
     "simulate_many",
+    "tune",
 ]

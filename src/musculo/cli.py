@@ -10,6 +10,8 @@ Subcommands::
     musculo sweep SCENARIO (--study NAME | --grid KEY=VALUES ...) [--controller KIND]
                 [--out FILE] [--plot] [--chunk N] [--workers N] [--backend numba|dask]
     musculo animate SCENARIO [--controller KIND ...] [-o FILE.gif] [--fps N] [--speed X]
+    musculo tune SCENARIO (--settling-time S | --match feedforward) [--controller KIND] [--out DIR]
+                [--seed N] [--budget EVALS] [--full] [--tolerance M] [--quiet]
 
 SCENARIO is a registered name (``musculo scenarios`` lists them) or a TOML
 file. Each subcommand is one ``_add_<name>`` function that builds its parser
@@ -345,6 +347,76 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------
+# tune
+# --------------------------------------------------------------------------
+
+
+def _add_tune(sub) -> None:
+    from .analysis.tune import MATCHES
+
+    p = _command(
+        sub,
+        "tune",
+        help="choose gains for a given 5 % settling time with the least peak tension",
+        description="Search gamma, Kp, Kv and Ki of SCENARIO's controller (CMA-ES, runs in parallel) so "
+        "that the 5 % settling time to x_d is S within 2 %, the final error is under the tolerance, "
+        "and the peak tension is least; write DIR/tuned.toml and DIR/tuning.json. Exit status 2 when "
+        "no gains in the search box meet the criteria.",
+    )
+    target = p.add_mutually_exclusive_group(required=True)
+    target.add_argument("--settling-time", type=float, metavar="S", help="target 5 %% settling time, s")
+    target.add_argument(
+        "--match",
+        choices=MATCHES,
+        help="take the target from this controller's settling time to its own end point",
+    )
+    p.add_argument("--controller", choices=KINDS, default="proposed", help="controller kind to tune")
+    p.add_argument("--out", metavar="DIR", type=Path, help="output directory (default: out/tune-SCENARIO)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the search (default 0)")
+    p.add_argument("--budget", type=int, default=1500, metavar="EVALS", help="most runs (default 1500)")
+    p.add_argument("--full", action="store_true", help="separate x and y entries of Kp, Kv, Ki")
+    p.add_argument(
+        "--tolerance", type=float, default=0.002, metavar="M", help="largest final error, m (default 0.002)"
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress lines on standard error")
+    p.set_defaults(func=_cmd_tune)
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .analysis.tune import tune
+
+    def progress(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    tuning = tune(
+        args.scenario,
+        args.settling_time,
+        match=args.match,
+        controller=args.controller,
+        full=args.full,
+        tolerance=args.tolerance,
+        seed=args.seed,
+        budget=args.budget,
+        progress=None if args.quiet else progress,
+    )
+    source = Path(args.scenario).stem if args.scenario.lower().endswith(".toml") else args.scenario
+    out = args.out if args.out is not None else Path("out") / f"tune-{source}"
+    toml, data = tuning.save(out)
+    c = tuning.controller
+    print(
+        f"{c.kind}: gamma = {c.gamma:.4g} N, Kp = {c.kp[0]:.4g}/{c.kp[1]:.4g} N/m, "
+        f"Kv = {c.kv[0]:.4g}/{c.kv[1]:.4g} N s/m, Ki = {c.ki[0]:.4g}/{c.ki[1]:.4g} N/(m s)"
+    )
+    print(
+        f"settling {tuning.settling_time_s:.3f} s (target {tuning.target_s:.3f} s), final error "
+        f"{tuning.final_error_m * 1e3:.2f} mm, peak tension {tuning.peak_force_N:.1f} N, "
+        f"{tuning.evaluations} runs in {tuning.wall_time_s:.1f} s"
+    )
+    print(f"wrote {toml} and {data}")
+    return 0
+
+
+# --------------------------------------------------------------------------
 # the parser
 # --------------------------------------------------------------------------
 
@@ -356,6 +428,7 @@ SUBCOMMANDS: tuple[Callable, ...] = (
     _add_export_mjcf,
     _add_sweep,
     _add_animate,
+    _add_tune,
 )
 
 

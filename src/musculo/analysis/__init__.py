@@ -1,0 +1,1 @@
+"""Analyses built on many runs: gain tuning, equilibrium maps."""

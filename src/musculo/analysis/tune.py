@@ -1,0 +1,460 @@
+"""Choosing gains the way the paper did: a given 5 % settling time, least force.
+
+The paper's gains "were chosen such that the 5 % settling times of all the
+results were equal". :func:`tune` does that step for any scenario: it
+searches gamma, K_p, K_v and K_i of one controller (diagonal gains, equal x
+and y entries unless ``full``) for gains that
+
+1. settle to x_d (5 % band, SPEC sec. 9) at the target time S within 2 %,
+2. end the run within ``tolerance`` of x_d, without diverging,
+3. keep every tension under alpha_max when the controller has a limit,
+
+and, among those, have the least peak tension.
+
+The search is CMA-ES (pycma, :mod:`cma`) over the logarithms of the gains,
+scaled to the unit box. Settling time is a step function of the gains (a
+bump of the error that just crosses the band moves it by a whole
+oscillation), so the search ranks, it does not differentiate: every
+candidate that meets 1-3 ranks above every one that does not; feasible ones
+rank by peak tension, the others by how far they miss (the relative
+settling-time miss beyond 2 % plus the final error beyond the tolerance).
+CMA-ES uses ranks only, so this ordering is all it needs. Each generation is
+one batch through :func:`musculo.sim.batch.run_prepared`, in parallel on all
+cores. When a search stops before the budget is spent it restarts with a
+doubled population from the best point (IPOP). The seed fixes every random
+draw, so the same seed and arguments give the same gains.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config.checks import scalar
+from ..config.controller import ControllerConfig
+from ..config.dump import scenario_toml
+from ..config.load import load_scenario
+from ..config.scenario import Scenario
+from ..errors import MusculoError, ParameterError
+from ..files import write_text
+from ..run import simulate
+from ..sim.batch import ROW_KEYS, run_prepared
+from ..sim.prepare import prepare
+
+__all__ = ["MATCHES", "SETTLING_TOLERANCE", "SearchBox", "Tuning", "TuningError", "tune"]
+
+#: The settling time counts as reached within this fraction of the target.
+SETTLING_TOLERANCE = 0.02
+#: ``match`` choices: the controller whose own settling time becomes the target.
+MATCHES = ("feedforward",)
+#: Candidates per generation of CMA-ES.
+POPULATION = 16
+#: Share of the budget spent on the space-filling first stage.
+DESIGN_SHARE = 0.25
+#: Local CMA-ES searches, from the best first-stage points in turn.
+LOCAL_SEARCHES = 3
+#: Initial step of each local search, in the unit box.
+LOCAL_SIGMA = 0.1
+#: Rank offset of a candidate that misses a criterion (above any peak tension in N).
+_MISS = 1e9
+
+
+class TuningError(MusculoError):
+    """No gains in the search box meet the criteria within the budget."""
+
+
+@dataclass(frozen=True)
+class SearchBox:
+    """Bounds of the searched gains, each ``(low, high)`` with ``0 < low < high``.
+
+    The search is uniform in the logarithm of each gain.
+
+    Attributes
+    ----------
+    gamma : internal force, N.
+    kp : K_p, N/m.
+    kv : K_v, N s/m.
+    ki : K_i, N/(m s).
+    """
+
+    gamma: tuple[float, float] = (10.0, 1000.0)
+    kp: tuple[float, float] = (0.1, 200.0)
+    kv: tuple[float, float] = (0.05, 50.0)
+    ki: tuple[float, float] = (0.01, 200.0)
+
+    def __post_init__(self):
+        for name in ("gamma", "kp", "kv", "ki"):
+            value = getattr(self, name)
+            try:
+                lo, hi = (scalar(f"box.{name}", v, positive=True) for v in value)
+            except TypeError:
+                raise ParameterError(f"expected (low, high), got {value!r}", field=f"box.{name}") from None
+            if not lo < hi:
+                raise ParameterError(f"needs low < high, got ({lo}, {hi})", field=f"box.{name}")
+            object.__setattr__(self, name, (lo, hi))
+
+
+_GAINS = ("kp", "kv", "ki")
+
+
+def _names(full: bool) -> list[str]:
+    """The searched coordinates: gamma, then each gain (x and y apart when ``full``)."""
+    if not full:
+        return ["gamma", *_GAINS]
+    return ["gamma", *(f"{g}_{axis}" for g in _GAINS for axis in "xy")]
+
+
+class _Space:
+    """Unit box <-> gains: each coordinate is log(value) scaled to [0, 1]."""
+
+    def __init__(self, box: SearchBox, full: bool):
+        self.names = _names(full)
+        self.full = full
+        bounds = [getattr(box, n.split("_")[0]) for n in self.names]
+        self.lo = np.log([b[0] for b in bounds])
+        self.hi = np.log([b[1] for b in bounds])
+
+    def values(self, z) -> np.ndarray:
+        return np.exp(self.lo + (self.hi - self.lo) * np.clip(np.asarray(z, dtype=float), 0.0, 1.0))
+
+    def unit(self, controller: ControllerConfig) -> np.ndarray:
+        if self.full:
+            raw = [controller.gamma, *(getattr(controller, g)[i] for g in _GAINS for i in (0, 1))]
+        else:
+            raw = [controller.gamma, *(float(np.mean(getattr(controller, g))) for g in _GAINS)]
+        logs = np.log(np.maximum(raw, 1e-300))
+        return np.clip((logs - self.lo) / (self.hi - self.lo), 0.0, 1.0)
+
+    def gains(self, values) -> dict[str, Any]:
+        """``ControllerConfig`` keyword arguments of one point."""
+        v = [float(x) for x in values]
+        if self.full:
+            return {"gamma": v[0], "kp": (v[1], v[2]), "kv": (v[3], v[4]), "ki": (v[5], v[6])}
+        return {"gamma": v[0], "kp": (v[1], v[1]), "kv": (v[2], v[2]), "ki": (v[3], v[3])}
+
+
+@dataclass(frozen=True)
+class _Criteria:
+    target_s: float
+    tolerance_m: float
+    alpha_max: float | None
+    duration_s: float
+
+    def miss(self, row: Mapping[str, Any]) -> float:
+        """How far one run misses the criteria (0: it meets them all)."""
+        if row["diverged"]:
+            return 100.0
+        ts = row["settling_time_s"]
+        if ts is None:  # never settles: worse than any run that does
+            ts_miss = self.duration_s / self.target_s + (row["steady_state_error_m"] or 1.0)
+        else:
+            ts_miss = abs(ts - self.target_s) / self.target_s
+        out = max(0.0, ts_miss - SETTLING_TOLERANCE)
+        out += max(0.0, row["final_error_m"] / self.tolerance_m - 1.0)
+        if self.alpha_max is not None:
+            out += max(0.0, row["peak_force_N"] / self.alpha_max - 1.0 - 1e-12)
+        return out
+
+    def rank(self, row: Mapping[str, Any]) -> float:
+        miss = self.miss(row)
+        return row["peak_force_N"] if miss == 0.0 else _MISS + miss
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """What :func:`tune` found.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The input scenario with the tuned controller in place of the old one
+        (the other controllers unchanged), named ``<name>-tuned``.
+    controller : ControllerConfig
+        The tuned controller.
+    target_s : float
+        The 5 % settling time asked for, s.
+    metrics : dict
+        The tuned run's metrics (:meth:`musculo.Result.metrics`).
+    evaluations : int
+        Simulations run by the search.
+    feasible : int
+        How many of them met every criterion.
+    wall_time_s : float
+        Duration of the search, s.
+    settings : dict
+        The arguments of the search (match, tolerance, seed, budget, box, ...).
+    """
+
+    scenario: Scenario
+    controller: ControllerConfig
+    target_s: float
+    metrics: dict
+    evaluations: int
+    feasible: int
+    wall_time_s: float
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def settling_time_s(self) -> float:
+        return self.metrics["settling_time_s"]
+
+    @property
+    def final_error_m(self) -> float:
+        return self.metrics["final_error_m"]
+
+    @property
+    def peak_force_N(self) -> float:
+        return self.metrics["peak_force_N"]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The content of ``tuning.json``: gains, what they reach, and the search's cost."""
+        c = self.controller
+        return {
+            "scenario": self.scenario.name,
+            "controller": c.kind,
+            "gains": {"gamma": c.gamma, "kp": list(c.kp), "kv": list(c.kv), "ki": list(c.ki)},
+            "target_settling_time_s": self.target_s,
+            "settling_time_s": self.settling_time_s,
+            "final_error_m": self.final_error_m,
+            "peak_force_N": self.peak_force_N,
+            "metrics": self.metrics,
+            "evaluations": self.evaluations,
+            "feasible_evaluations": self.feasible,
+            "wall_time_s": self.wall_time_s,
+            "settings": self.settings,
+        }
+
+    def save(self, out_dir: str | Path) -> tuple[Path, Path]:
+        """Write ``out_dir/tuned.toml`` (a complete scenario file) and ``out_dir/tuning.json``."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        s = self.settings
+        how = f"musculo tune {s.get('source', self.scenario.name)}" + (
+            f" --match {s['match']}" if s.get("match") else f" --settling-time {self.target_s:g}"
+        )
+        header = (
+            f"Gains found by `{how} --seed {s.get('seed')}` (musculo {s.get('version')}):\n"
+            f"5 % settling time {self.settling_time_s:.3f} s (target {self.target_s:.3f} s), "
+            f"final error {self.final_error_m * 1e3:.2f} mm, peak tension {self.peak_force_N:.1f} N."
+        )
+        toml = write_text(out / "tuned.toml", scenario_toml(self.scenario, header))
+        data = write_text(out / "tuning.json", json.dumps(self.to_dict(), indent=2) + "\n")
+        return toml, data
+
+
+def _target(scenario: Scenario, settling_time, match, kind) -> float:
+    if (settling_time is None) == (match is None):
+        raise ParameterError("give either a settling time or a controller to match, not both", field="match")
+    if match is not None:
+        if match not in MATCHES:
+            raise ParameterError(f"must be one of {MATCHES}, got {match!r}", field="match")
+        if match == kind:
+            raise ParameterError(f"cannot match the tuned controller {kind!r} itself", field="match")
+        ref = simulate(scenario, scenario.controller(match).kind).metrics()
+        if ref["diverged"] or ref["settling_time_own_s"] is None:
+            raise TuningError(
+                f"the {match} controller never settles, so there is no settling time to match", field="match"
+            )
+        return float(ref["settling_time_own_s"])
+    s = scalar("settling_time", settling_time, positive=True)
+    if s >= scenario.task.duration:
+        raise ParameterError(
+            f"must be shorter than the run (task.duration = {scenario.task.duration:g} s), got {s:g}",
+            field="settling_time",
+        )
+    return s
+
+
+def _evaluate(base: Scenario, kind: str, space: _Space, points) -> list[dict]:
+    """One generation: every point as a run, all in one parallel batch."""
+    runs = []
+    for z in points:
+        gains = space.gains(space.values(z))
+        controllers = tuple(
+            dataclasses.replace(c, **gains) if c.kind == kind else c for c in base.controllers
+        )
+        sc = dataclasses.replace(base, controllers=controllers)
+        runs.append(prepare(sc, sc.controller(kind)))
+    return list(run_prepared(runs))
+
+
+def tune(
+    scenario: Scenario | str,
+    settling_time: float | None = None,
+    *,
+    match: str | None = None,
+    controller: str = "proposed",
+    full: bool = False,
+    tolerance: float = 0.002,
+    seed: int = 0,
+    budget: int = 1500,
+    box: SearchBox | None = None,
+    progress: Callable[[str], Any] | None = None,
+) -> Tuning:
+    """Gains that settle at a given time with the least peak tension (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A scenario, registered name or TOML path; its controller of kind
+        ``controller`` is tuned and its gains are where the search starts.
+    settling_time : float, optional
+        The 5 % settling time to reach, in s.
+    match : str, optional
+        ``"feedforward"``: take the target from the scenario's feed-forward
+        controller, its 5 % settling time to its own end point (as the paper
+        compared them). Give ``settling_time`` or ``match``, not both.
+    controller : str
+        Kind of the controller to tune (one with feedback).
+    full : bool
+        Search separate x and y entries of K_p, K_v, K_i (7 numbers, not 4).
+    tolerance : float
+        Largest final error, m.
+    seed : int
+        Seed of the search; the same seed and arguments give the same gains.
+    budget : int
+        Most simulations to run.
+    box : SearchBox, optional
+        Bounds of the gains; default :class:`SearchBox()`.
+    progress : callable, optional
+        Receives a line about once a second and one at the end.
+
+    Returns
+    -------
+    Tuning
+        The tuned scenario and controller, the run's metrics and the search's cost.
+
+    Raises
+    ------
+    TuningError
+        No gains in the box met every criterion within the budget (the
+        message gives the closest run); nothing is returned.
+    ParameterError
+        Bad arguments: a settling time not in (0, duration), a negative
+        tolerance, a budget under one generation, a controller without feedback.
+    """
+    start = time.perf_counter()
+    name = scenario if isinstance(scenario, str) else getattr(scenario, "name", "custom")
+    base = load_scenario(scenario)
+    ctrl = base.controller(controller)
+    if not ctrl.uses_feedback:
+        raise ParameterError(f"a {ctrl.kind!r} controller has no gains to tune", field="controller")
+    tol = scalar("tolerance", tolerance, positive=True)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"must be a whole number >= 0, got {seed!r}", field="seed")
+    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < POPULATION:
+        raise ParameterError(f"must be a whole number >= {POPULATION}, got {budget!r}", field="budget")
+    box = SearchBox() if box is None else box
+    target = _target(base, settling_time, match, ctrl.kind)
+    criteria = _Criteria(target, tol, ctrl.alpha_max, base.task.duration)
+    space = _Space(box, full)
+
+    import cma
+    from scipy.stats import qmc
+
+    evaluations = feasible = 0
+    best = None  # (rank, values, row)
+    last_report = -math.inf
+
+    def report(final: bool = False) -> None:
+        nonlocal last_report
+        now = time.perf_counter()
+        if progress is None or (not final and now - last_report < 1.0):
+            return
+        last_report = now
+        r = best[2]
+        ts = "never" if r["settling_time_s"] is None else f"{r['settling_time_s']:.3f} s"
+        err = "n/a" if r["final_error_m"] is None else f"{r['final_error_m'] * 1e3:.2f} mm"
+        found = best[0] < _MISS
+        state = f"best peak {r['peak_force_N']:.1f} N" if found else "no gains meet the criteria yet"
+        progress(
+            f"tune: {evaluations}/{budget} runs, {now - start:.1f} s: {state} "
+            f"(settling {ts} for {target:.3f} s, final error {err}, {feasible} feasible)"
+        )
+
+    def run(points) -> list[float]:
+        nonlocal evaluations, feasible, best
+        rows = _evaluate(base, ctrl.kind, space, points)
+        ranks = [criteria.rank(r) for r in rows]
+        evaluations += len(points)
+        feasible += sum(r < _MISS for r in ranks)
+        i = int(np.argmin(ranks))
+        if best is None or ranks[i] < best[0]:
+            best = (ranks[i], space.values(points[i]), rows[i])
+        report()
+        return ranks
+
+    # stage 1: the scenario's own gains and a scrambled Sobol design over the box
+    power = max(int(math.log2(POPULATION)), int(math.log2(max(budget * DESIGN_SHARE, 1))))
+    design = qmc.Sobol(len(space.names), seed=np.random.default_rng(seed)).random_base2(power)
+    design = np.vstack([space.unit(ctrl), design])
+    design_ranks = run(design)
+    # stage 2: CMA-ES from the best design points in turn, each with a share of what is left
+    order = np.argsort(design_ranks, kind="stable")
+    for restart, i in enumerate(order[:LOCAL_SEARCHES]):
+        share = (budget - evaluations) // (LOCAL_SEARCHES - restart)
+        stop_at = min(budget, evaluations + max(POPULATION, share))
+        if stop_at - evaluations < POPULATION:
+            break
+        options = {
+            "seed": int(seed) * 1000 + restart + 1,  # cma takes 0 as "seed from the clock"
+            "popsize": POPULATION,
+            "bounds": [0.0, 1.0],
+            "verbose": -9,
+        }
+        es = cma.CMAEvolutionStrategy(list(design[i]), LOCAL_SIGMA, options)
+        while not es.stop() and stop_at - evaluations >= POPULATION:
+            points = es.ask()
+            es.tell(points, run(points))
+    report(final=True)
+
+    r = best[2]
+    if best[0] >= _MISS:
+        ts = "never" if r["settling_time_s"] is None else f"{r['settling_time_s']:.3f} s"
+        err = "n/a (diverged)" if r["final_error_m"] is None else f"{r['final_error_m'] * 1e3:.2f} mm"
+        raise TuningError(
+            f"no gains in the search box settle in {target:.3f} s within {SETTLING_TOLERANCE:.0%} "
+            f"with a final error under {tol * 1e3:g} mm"
+            + (f" and tensions under {ctrl.alpha_max:g} N" if ctrl.alpha_max is not None else "")
+            + f" ({evaluations} runs; closest: settling {ts}, final error {err}; "
+            f"camera delay {ctrl.delay:g} s)",
+            field="settling_time",
+        )
+
+    from ..version import __version__
+
+    tuned = dataclasses.replace(ctrl, **space.gains(best[1]))
+    how = f"--match {match}" if match else f"--settling-time {target:g}"
+    scenario_out = dataclasses.replace(
+        base,
+        name=f"{base.name}-tuned",
+        description=(
+            f"{base.name} with {ctrl.kind} gains tuned by `musculo tune {name} {how} --seed {seed}` "
+            f"to a 5 % settling time of {target:.3f} s"
+        ),
+        controllers=tuple(tuned if c.kind == ctrl.kind else c for c in base.controllers),
+    )
+    wall = time.perf_counter() - start
+    settings = {
+        "source": name,
+        "match": match,
+        "controller": ctrl.kind,
+        "full": bool(full),
+        "tolerance_m": tol,
+        "settling_tolerance": SETTLING_TOLERANCE,
+        "seed": int(seed),
+        "budget": int(budget),
+        "box": dataclasses.asdict(box),
+        "optimiser": f"Sobol design then CMA-ES (cma {cma.__version__}), population {POPULATION}",
+        "version": __version__,
+    }
+    metrics = {k: r[k] for k in ROW_KEYS if k != "reason"}
+    return Tuning(scenario_out, tuned, target, metrics, evaluations, feasible, wall, settings)
