@@ -85,6 +85,32 @@ def swing_up_limit() -> Scenario:
     )
 
 
+#: Swing-down gains found by ``musculo tune swing-down --match feedforward --seed 0``
+#: (the 5 % settling time of the feed-forward controller to its own end point, 0.885 s,
+#: within 2 %; final error under 2 mm; least peak tension among the runs the search
+#: tried). tests/analysis/test_tune.py re-checks that they still meet those criteria.
+_SWING_DOWN_TUNED = dict(
+    gamma=791.753159629349,
+    kp=(67.26802369978513, 67.26802369978513),
+    kv=(2.540166195766041, 2.540166195766041),
+    ki=(0.08601563442900635, 0.08601563442900635),
+)
+
+
+@register("swing-down-tuned")
+def swing_down_tuned() -> Scenario:
+    """The swing-down with proposed-controller gains tuned as the paper describes (claim 6)."""
+    paper = swing_down()
+    proposed = ControllerConfig(kind="proposed", delay=0.3, **_SWING_DOWN_TUNED)
+    return Scenario(
+        name="swing-down-tuned",
+        description="Swing-down with gains tuned to the feed-forward settling time "
+        "(`musculo tune swing-down --match feedforward --seed 0`)",
+        task=paper.task,
+        controllers=(proposed, *paper.controllers[1:]),
+    )
+
+
 #: The scenarios of the paper, in its order; each is run with these controllers.
 PAPER_SCENARIOS = ("swing-up", "swing-down", "swing-up-limit")
 PAPER_CONTROLLERS = ("proposed", "feedforward")
