@@ -4,7 +4,7 @@ Subcommands::
 
     musculo run SCENARIO [--controller KIND] [--out DIR] [--plant builtin|mujoco]
                 [--model MJCF] [--end-site NAME] [--plot]
-    musculo reproduce [--out DIR]
+    musculo reproduce [--out DIR] [--tune]
     musculo scenarios
     musculo export-mjcf SCENARIO -o arm.xml
     musculo sweep SCENARIO (--study NAME | --grid KEY=VALUES ...) [--controller KIND]
@@ -140,13 +140,18 @@ def _add_reproduce(sub) -> None:
         default=Path("reproduction"),
         help="output directory (default: reproduction)",
     )
+    p.add_argument(
+        "--tune",
+        action="store_true",
+        help="search the tuned swing-down's gains again instead of taking the registered ones",
+    )
     p.set_defaults(func=_cmd_reproduce)
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .paper.reproduce import reproduce
 
-    print(reproduce(args.out))
+    print(reproduce(args.out, tune=args.tune))
     return 0
 
 

@@ -171,7 +171,7 @@ def test_scenarios_lists_the_registry(capsys):
     assert main(["scenarios"]) == 0
     out = capsys.readouterr().out
     names = [line for line in out.splitlines() if line and not line.startswith(" ")]
-    assert names == ["swing-up", "swing-down", "swing-up-limit"]
+    assert names == ["swing-up", "swing-down", "swing-up-limit", "swing-down-tuned"]
     for name in names:
         s = musculo.REGISTRY[name]()
         block = out.split(name + "\n", 1)[1]
@@ -319,7 +319,7 @@ def test_reproduce_report_judges_every_claim(reproduction, fresh_runs):
     out = reproduction[0]
     report = (out / "report.md").read_text()
     checks = claims.evaluate(fresh_runs)
-    assert [c.number for c in checks] == [1, 2, 3, 4, 5, 6]
+    assert [c.number for c in checks] == [1, 2, 3, 4, 5, 6, 6]
     rows = [line for line in report.splitlines() if line.startswith("| ") and line[2].isdigit()]
     assert len(rows) == len(checks)
     for row, check in zip(rows, checks, strict=True):
@@ -328,7 +328,12 @@ def test_reproduce_report_judges_every_claim(reproduction, fresh_runs):
         assert cells[1] == check.statement
         assert cells[2] == ("yes" if check.shown else "**no**")
         assert cells[3] == check.evidence
-    assert f"shows {sum(c.shown for c in checks)} of the 6 claims" in report
+    paper = [c for c in checks if c.gains == "paper"]
+    assert f"shows {sum(c.shown for c in paper)} of the 6 claims with the paper's gains" in report
+    assert (
+        f"With gains tuned as the paper describes, claim 6 is {'shown' if checks[-1].shown else 'not'}"
+        in report
+    )
     # every figure is embedded, under the heading of its scenario, in the paper's numbering
     for name, first in (("swing-up", 3), ("swing-down", 7), ("swing-up-limit", 11)):
         section = report.split(f"## {name} (Fig. {first}-{first + 3})", 1)[1].split("\n## ", 1)[0]

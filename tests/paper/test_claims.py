@@ -108,10 +108,22 @@ def test_claim6_settling_times_reported_for_both_controllers(runs):
 def test_claims_module_agrees(runs):
     """The reproduction report's judgement shows claims 1-5 on these runs."""
     checks = claims.evaluate(runs)
-    assert [c.number for c in checks] == [1, 2, 3, 4, 5, 6]
+    assert [c.number for c in checks] == [1, 2, 3, 4, 5, 6, 6]
+    assert [c.gains for c in checks] == ["paper"] * 6 + ["tuned"]
     assert all(c.shown for c in checks[:5]), [(c.number, c.evidence) for c in checks if not c.shown]
     with pytest.raises(KeyError, match="lack"):
         claims.evaluate({})
+
+
+def test_claim6_shown_with_the_swing_down_tuned_as_the_paper_describes(runs):
+    """With the paper's swing-down gains claim 6 is not shown (3.3 s against 0.9 s); with the
+    registered tuned gains it is, and the report says so in a second row for claim 6."""
+    paper, tuned = claims.evaluate(runs)[5:]
+    assert not paper.shown and tuned.shown
+    assert "swing-down-tuned" in tuned.evidence and "swing-down-tuned" in tuned.statement
+    tp = runs["swing-down-tuned", "proposed"].metrics()["settling_time_s"]
+    tf = runs["swing-down", "feedforward"].metrics()["settling_time_own_s"]
+    assert max(tp, tf) < 1.05 * min(tp, tf)
 
 
 @pytest.mark.parametrize("delay, stable", [(0.5, True), (0.55, False)])

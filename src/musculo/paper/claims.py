@@ -20,7 +20,7 @@ import numpy as np
 from ..config.registry import PAPER_CONTROLLERS, PAPER_SCENARIOS
 from ..sim.result import Result
 
-__all__ = ["ClaimCheck", "REQUIRED_RUNS", "evaluate", "REACHED_M", "OFFSET_M"]
+__all__ = ["ClaimCheck", "REQUIRED_RUNS", "TUNED_SWING_DOWN", "evaluate", "REACHED_M", "OFFSET_M"]
 
 #: An end point this close to x_d (m) at the end of the run has reached it.
 REACHED_M = 0.005
@@ -29,23 +29,33 @@ OFFSET_M = 0.010
 #: Settling times within this factor of each other count as "about equal".
 SETTLING_FACTOR = 1.5
 
-#: (scenario, controller) runs the claims need: the paper's six plus the
-#: delayed-feedback-only baseline on both motions.
+#: The registered swing-down whose gains were tuned as the paper describes
+#: (``musculo tune swing-down --match feedforward``): claim 6's second judgement.
+TUNED_SWING_DOWN = "swing-down-tuned"
+
+#: (scenario, controller) runs the claims need: the paper's six, the
+#: delayed-feedback-only baseline on both motions, and the tuned swing-down.
 REQUIRED_RUNS: tuple[tuple[str, str], ...] = (
     *((s, c) for s in PAPER_SCENARIOS for c in PAPER_CONTROLLERS),
     ("swing-up", "feedback"),
     ("swing-down", "feedback"),
+    (TUNED_SWING_DOWN, "proposed"),
 )
 
 
 @dataclass(frozen=True)
 class ClaimCheck:
-    """One claim, whether the results show it, and the numbers that decide."""
+    """One claim, whether the results show it, and the numbers that decide.
+
+    ``gains`` is ``"paper"`` for a judgement on the paper's gains, ``"tuned"``
+    for one on gains tuned as the paper describes its tuning.
+    """
 
     number: int
     statement: str
     shown: bool
     evidence: str
+    gains: str = "paper"
 
 
 def _mm(value) -> str:
@@ -137,16 +147,31 @@ def _claim5(r) -> tuple[bool, str]:
     return shown, "; ".join(parts)
 
 
-def _claim6(r) -> tuple[bool, str]:
+def _settling_pairs(r, proposed_runs: dict[str, str]) -> tuple[bool, str]:
+    """Claim 6 on the proposed runs ``{motion: scenario}`` against each motion's feed-forward run."""
     shown = True
     parts = []
-    for name in ("swing-up", "swing-down"):
-        tp = r[name, "proposed"].metrics()["settling_time_s"]
+    for name, source in proposed_runs.items():
+        tp = r[source, "proposed"].metrics()["settling_time_s"]
         tf = r[name, "feedforward"].metrics()["settling_time_own_s"]
         equal = tp is not None and tf is not None and max(tp, tf) <= SETTLING_FACTOR * min(tp, tf)
         shown &= equal
-        parts.append(f"{name}: proposed {_s(tp)} (to x_d), feed-forward {_s(tf)} (to its own end point)")
+        which = "proposed" if source == name else f"proposed ({source})"
+        parts.append(f"{name}: {which} {_s(tp)} (to x_d), feed-forward {_s(tf)} (to its own end point)")
     return shown, "; ".join(parts)
+
+
+def _claim6(r) -> tuple[bool, str]:
+    return _settling_pairs(r, {"swing-up": "swing-up", "swing-down": "swing-down"})
+
+
+def _claim6_tuned(r) -> tuple[bool, str]:
+    """The swing-down with gains tuned to the feed-forward settling time; the swing-up's
+    paper gains already match theirs."""
+    shown, evidence = _settling_pairs(r, {"swing-up": "swing-up", "swing-down": TUNED_SWING_DOWN})
+    peak = r[TUNED_SWING_DOWN, "proposed"].metrics()["peak_force_N"]
+    paper = r["swing-down", "proposed"].metrics()["peak_force_N"]
+    return shown, f"{evidence}; tuned peak tension {peak:.1f} N vs {paper:.1f} N with the paper's gains"
 
 
 _CLAIMS = (
@@ -176,14 +201,26 @@ _CLAIMS = (
         _claim6,
     ),
 )
+#: Claim 6 once more, with the swing-down gains tuned as the paper says it chose its gains.
+_TUNED_CLAIMS = (
+    (
+        6,
+        f"The 5 % settling times of both controllers are about equal (within a factor {SETTLING_FACTOR}), "
+        f"with the swing-down gains tuned to equal settling times ({TUNED_SWING_DOWN}).",
+        _claim6_tuned,
+    ),
+)
 
 
 def evaluate(results: Mapping[tuple[str, str], Result]) -> list[ClaimCheck]:
     """Judge claims 1-6 of SPEC sec. 7 on ``results``, keyed (scenario, controller).
 
-    ``results`` must hold every run of :data:`REQUIRED_RUNS`.
+    ``results`` must hold every run of :data:`REQUIRED_RUNS`. The six
+    judgements on the paper's gains come first, then claim 6 again on the
+    tuned swing-down (``gains="tuned"``).
     """
     missing = [key for key in REQUIRED_RUNS if key not in results]
     if missing:
         raise KeyError(f"results lack the runs {missing}")
-    return [ClaimCheck(n, text, *fn(results)) for n, text, fn in _CLAIMS]
+    paper = [ClaimCheck(n, text, *fn(results)) for n, text, fn in _CLAIMS]
+    return paper + [ClaimCheck(n, text, *fn(results), gains="tuned") for n, text, fn in _TUNED_CLAIMS]

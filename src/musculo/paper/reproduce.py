@@ -30,7 +30,7 @@ from ..run import simulate
 from ..sim.metrics import METRIC_KEYS
 from ..sim.result import Result
 from ..version import __version__
-from . import claims
+from . import claims, tune_section
 
 __all__ = ["FIGURES", "FIRST_FIGURE", "figure_number", "print_to_stderr", "reproduce", "runs_to_make"]
 
@@ -112,9 +112,9 @@ def _controller_line(result: Result) -> str:
 #: ``{(scenario, kind): Result}`` and the progress sink; it writes its own
 #: files into ``out`` and returns its lines of ``report.md`` (Markdown,
 #: starting with a ``## `` heading).
-SECTIONS: tuple[
-    Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...
-] = ()
+SECTIONS: tuple[Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...] = (
+    tune_section.section,
+)
 
 
 def _report(
@@ -124,7 +124,14 @@ def _report(
     figures: Mapping[tuple[str, str], str],
     extra: Sequence[str] = (),
 ) -> Path:
-    shown = sum(c.shown for c in checks)
+    paper = [c for c in checks if c.gains == "paper"]
+    shown = sum(c.shown for c in paper)
+    tuned = [c for c in checks if c.gains != "paper"]
+    tuned_text = "".join(
+        f" With gains tuned as the paper describes, claim {c.number} is "
+        + ("shown." if c.shown else "not shown.")
+        for c in tuned
+    )
     lines = [
         "# Reproduction: set-point control of a musculoskeletal arm under gravity",
         "",
@@ -135,7 +142,7 @@ def _report(
         "",
         "## Claims of the paper",
         "",
-        f"This run shows {shown} of the {len(checks)} claims.",
+        f"This run shows {shown} of the {len(paper)} claims with the paper's gains.{tuned_text}",
         "",
         "| # | claim | shown | evidence |",
         "|---|---|---|---|",
@@ -171,9 +178,25 @@ def _report(
     return path
 
 
+def _retune(out: Path, say: Callable[[str], None]) -> Result:
+    """Search the tuned swing-down's gains again (``--tune``); writes ``out/tuning/``."""
+    from ..analysis.tune import tune
+
+    say("tuning swing-down to the feed-forward settling time (--tune)")
+    tuning = tune("swing-down", match="feedforward", seed=0, progress=say)
+    tuning.save(out / "tuning")
+    say(
+        f"tuned: gamma {tuning.controller.gamma:.4g} N, settling {tuning.settling_time_s:.3f} s, "
+        f"peak tension {tuning.peak_force_N:.1f} N ({tuning.evaluations} runs)"
+    )
+    return simulate(tuning.scenario, "proposed")
+
+
 def reproduce(
     out_dir: str | Path = "reproduction",
     progress: Callable[[str], None] = print_to_stderr,
+    *,
+    tune: bool = False,
 ) -> Path:
     """Run the paper's simulations and write figures, metrics and a report.
 
@@ -183,6 +206,10 @@ def reproduce(
         Directory to write into (created; files in it are overwritten).
     progress : callable
         Receives one line per run and per figure, with the elapsed time in s.
+    tune : bool
+        Search the tuned swing-down's gains again (``musculo tune swing-down
+        --match feedforward --seed 0``, some seconds) instead of taking the
+        registered ``swing-down-tuned``; the search is written to ``out/tuning/``.
 
     Returns
     -------
@@ -198,7 +225,10 @@ def reproduce(
 
     results: dict[tuple[str, str], Result] = {}
     for name, kind in runs_to_make():
-        result = simulate(name, kind)
+        if tune and (name, kind) == (claims.TUNED_SWING_DOWN, "proposed"):
+            result = _retune(out, say)
+        else:
+            result = simulate(name, kind)
         result.save(out / "runs" / f"{name}-{kind}")
         results[name, kind] = result
         m = result.metrics()
@@ -221,5 +251,6 @@ def reproduce(
     for section in SECTIONS:
         extra += ["", *section(out, results, say)]
     report = _report(out, results, checks, figures, extra)
-    say(f"report: {sum(c.shown for c in checks)} of {len(checks)} claims shown")
+    paper = [c for c in checks if c.gains == "paper"]
+    say(f"report: {sum(c.shown for c in paper)} of {len(paper)} claims shown with the paper's gains")
     return report

@@ -1,0 +1,35 @@
+"""The report's section on the tuned swing-down, and its figure."""
+
+import numpy as np
+
+from musculo.figures.tune import plot_tuned
+from musculo.paper import reproduce, tune_section
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def test_section_is_registered_and_writes_its_figure_and_table(tmp_path, paper_runs):
+    assert tune_section.section in reproduce.SECTIONS
+    said = []
+    lines = tune_section.section(tmp_path, paper_runs, said.append)
+    assert lines[0] == "## Claim 6 with gains tuned as the paper describes"
+    assert (tmp_path / tune_section.FIGURE).read_bytes()[:8] == PNG
+    assert f"]({tune_section.FIGURE})" in lines[-1] and len(said) == 1
+    rows = {line.split("|")[1].strip(): line for line in lines if line.startswith("| proposed")}
+    tuned = paper_runs["swing-down-tuned", "proposed"]
+    cells = [c.strip() for c in rows["proposed, tuned gains"].strip("|").split("|")]
+    assert float(cells[1]) == float(f"{tuned.controller.gamma:.4g}")
+    assert float(cells[5]) == round(tuned.metrics()["settling_time_s"], 3)
+    assert float(cells[8]) == round(tuned.metrics()["peak_force_N"], 1)
+
+
+def test_figure_draws_each_run_its_distance_to_the_target_and_largest_tension(paper_runs):
+    runs = [paper_runs["swing-down", "proposed"], paper_runs["swing-down-tuned", "proposed"]]
+    fig = plot_tuned(runs, ["paper", "tuned"], horizon=None)
+    err_ax, force_ax = fig.axes
+    lines = [ln for ln in err_ax.get_lines() if ln.get_label() in ("paper", "tuned")]
+    for line, run in zip(lines, runs, strict=True):
+        np.testing.assert_array_equal(line.get_ydata(), np.linalg.norm(run.x - np.array([-0.2, 0.2]), axis=1))
+    band = [ln for ln in err_ax.get_lines() if ln.get_label() == "5 % band"][0]
+    assert band.get_ydata()[0] == 0.05 * np.hypot(0.4, 0.2)
+    np.testing.assert_array_equal(force_ax.get_lines()[1].get_ydata(), runs[1].alpha.max(axis=1))
