@@ -19,7 +19,7 @@ from musculo.analysis.tune import SETTLING_TOLERANCE, SearchBox, Tuning, TuningE
 from musculo.cli import main
 
 #: A box around the gains registered as ``swing-down-tuned``: cheap to search.
-NEAR_SWING_DOWN = SearchBox(gamma=(700.0, 900.0), kp=(50.0, 90.0), kv=(2.0, 3.2), ki=(0.05, 0.12))
+NEAR_SWING_DOWN = SearchBox(gamma=(650.0, 850.0), kp=(35.0, 70.0), kv=(1.5, 3.0), ki=(0.04, 0.1))
 
 
 def converges(result, tolerance=0.002) -> bool:
@@ -60,11 +60,25 @@ def test_the_same_seed_gives_the_same_gains(swing_up_09):
 
 
 def test_least_peak_tension_among_the_runs_that_meet_the_target(swing_up_09):
-    """A longer search can only lower the peak tension, never miss the target."""
+    """Judged here on every run of the search: the answer is the feasible one with the least peak."""
     tuning = swing_up_09[0]
-    longer = tune("swing-up", 0.9, seed=0, budget=160)
-    assert longer.peak_force_N <= tuning.peak_force_N
-    assert abs(longer.settling_time_s - 0.9) <= SETTLING_TOLERANCE * 0.9
+    rows = tuning.history
+    assert len(rows) == tuning.evaluations
+
+    def meets(r):
+        ts = r["settling_time_s"]
+        return (
+            not r["diverged"]
+            and ts is not None
+            and abs(ts - 0.9) <= 0.02 * 0.9
+            and r["final_error_m"] <= 0.002
+        )
+
+    feasible = [r for r in rows if meets(r)]
+    assert len(feasible) == tuning.feasible > 0
+    assert tuning.peak_force_N == min(r["peak_force_N"] for r in feasible)
+    # and the search did look elsewhere: runs that miss, and feasible runs with more force
+    assert len(feasible) < len(rows) and max(r["peak_force_N"] for r in feasible) > tuning.peak_force_N
 
 
 def test_match_feedforward_on_the_swing_down_equalises_the_settling_times():

@@ -60,9 +60,13 @@ POPULATION = 16
 #: Share of the budget spent on the space-filling first stage.
 DESIGN_SHARE = 0.25
 #: Local CMA-ES searches, from the best first-stage points in turn.
-LOCAL_SEARCHES = 3
+LOCAL_SEARCHES = 2
 #: Initial step of each local search, in the unit box.
 LOCAL_SIGMA = 0.1
+#: Share of the budget left after the design kept for the last search, from the best run.
+POLISH_SHARE = 0.34
+#: Initial step of that last search.
+POLISH_SIGMA = 0.03
 #: Rank offset of a candidate that misses a criterion (above any peak tension in N).
 _MISS = 1e9
 
@@ -191,6 +195,9 @@ class Tuning:
         Duration of the search, s.
     settings : dict
         The arguments of the search (match, tolerance, seed, budget, box, ...).
+    history : tuple of dict
+        Every run of the search in order: its ``gamma``, ``kp``, ``kv``, ``ki``
+        and metrics (not written to ``tuning.json``).
     """
 
     scenario: Scenario
@@ -201,6 +208,7 @@ class Tuning:
     feasible: int
     wall_time_s: float
     settings: dict = field(default_factory=dict)
+    history: tuple[dict, ...] = field(default=(), repr=False, compare=False)
 
     @property
     def settling_time_s(self) -> float:
@@ -362,6 +370,7 @@ def tune(
 
     evaluations = feasible = 0
     best = None  # (rank, values, row)
+    history: list[dict] = []
     last_report = -math.inf
 
     def report(final: bool = False) -> None:
@@ -384,6 +393,8 @@ def tune(
         nonlocal evaluations, feasible, best
         rows = _evaluate(base, ctrl.kind, space, points)
         ranks = [criteria.rank(r) for r in rows]
+        for z, r in zip(points, rows, strict=True):
+            history.append({**space.gains(space.values(z)), **r})
         evaluations += len(points)
         feasible += sum(r < _MISS for r in ranks)
         i = int(np.argmin(ranks))
@@ -397,20 +408,28 @@ def tune(
     design = qmc.Sobol(len(space.names), seed=np.random.default_rng(seed)).random_base2(power)
     design = np.vstack([space.unit(ctrl), design])
     design_ranks = run(design)
-    # stage 2: CMA-ES from the best design points in turn, each with a share of what is left
+    # stage 2: CMA-ES from the best design points in turn, each with a share of what is left;
+    # stage 3: one more from the best run so far, with a smaller step, to close in on it
     order = np.argsort(design_ranks, kind="stable")
-    for restart, i in enumerate(order[:LOCAL_SEARCHES]):
-        share = (budget - evaluations) // (LOCAL_SEARCHES - restart)
+    polish = int(POLISH_SHARE * (budget - evaluations))
+    starts = [(design[i], LOCAL_SIGMA) for i in order[:LOCAL_SEARCHES]]
+    for restart in range(len(starts) + 1):
+        if restart < len(starts):
+            x0, sigma = starts[restart]
+            share = (budget - polish - evaluations) // (len(starts) - restart)
+        else:
+            x0, sigma = space.unit(ControllerConfig(kind=ctrl.kind, **space.gains(best[1]))), POLISH_SIGMA
+            share = budget - evaluations
         stop_at = min(budget, evaluations + max(POPULATION, share))
         if stop_at - evaluations < POPULATION:
-            break
+            continue
         options = {
             "seed": int(seed) * 1000 + restart + 1,  # cma takes 0 as "seed from the clock"
             "popsize": POPULATION,
             "bounds": [0.0, 1.0],
             "verbose": -9,
         }
-        es = cma.CMAEvolutionStrategy(list(design[i]), LOCAL_SIGMA, options)
+        es = cma.CMAEvolutionStrategy(list(x0), sigma, options)
         while not es.stop() and stop_at - evaluations >= POPULATION:
             points = es.ask()
             es.tell(points, run(points))
@@ -457,4 +476,6 @@ def tune(
         "version": __version__,
     }
     metrics = {k: r[k] for k in ROW_KEYS if k != "reason"}
-    return Tuning(scenario_out, tuned, target, metrics, evaluations, feasible, wall, settings)
+    return Tuning(
+        scenario_out, tuned, target, metrics, evaluations, feasible, wall, settings, history=tuple(history)
+    )

@@ -90,10 +90,10 @@ def swing_up_limit() -> Scenario:
 #: within 2 %; final error under 2 mm; least peak tension among the runs the search
 #: tried). tests/analysis/test_tune.py re-checks that they still meet those criteria.
 _SWING_DOWN_TUNED = dict(
-    gamma=791.753159629349,
-    kp=(67.26802369978513, 67.26802369978513),
-    kv=(2.540166195766041, 2.540166195766041),
-    ki=(0.08601563442900635, 0.08601563442900635),
+    gamma=721.4123815972154,
+    kp=(48.72113571402756, 48.72113571402756),
+    kv=(2.1884256201934447, 2.1884256201934447),
+    ki=(0.06940617920378203, 0.06940617920378203),
 )
 
 
