@@ -8,6 +8,7 @@ length of the search.
 """
 
 import contextlib
+import dataclasses
 import io
 import json
 
@@ -165,6 +166,20 @@ def test_bad_arguments_name_their_field(kwargs, field):
         with pytest.raises(musculo.MusculoError) as info:
             tune("swing-up", **kwargs)
     assert info.value.field == field
+
+
+def test_delayed_feedback_alone_has_no_gamma_to_search_and_no_gains_that_settle():
+    """Claim 5's controller: searched over Kp, Kv, Ki only, and reported as unreachable."""
+    with pytest.raises(TuningError, match="no gains") as info:
+        tune("swing-up", 0.9, controller="feedback", seed=0, budget=32)
+    assert info.value.field == "settling_time"
+
+
+def test_match_needs_the_controller_it_matches():
+    base = musculo.load_scenario("swing-down")
+    alone = dataclasses.replace(base, controllers=(base.controller("proposed"),))
+    with pytest.raises(musculo.MusculoError, match="no 'feedforward' controller"):
+        tune(alone, match="feedforward", budget=32)
 
 
 def test_tune_is_part_of_the_api():

@@ -109,19 +109,18 @@ class SearchBox:
 _GAINS = ("kp", "kv", "ki")
 
 
-def _names(full: bool) -> list[str]:
-    """The searched coordinates: gamma, then each gain (x and y apart when ``full``)."""
-    if not full:
-        return ["gamma", *_GAINS]
-    return ["gamma", *(f"{g}_{axis}" for g in _GAINS for axis in "xy")]
-
-
 class _Space:
-    """Unit box <-> gains: each coordinate is log(value) scaled to [0, 1]."""
+    """Unit box <-> gains: each coordinate is log(value) scaled to [0, 1].
 
-    def __init__(self, box: SearchBox, full: bool):
-        self.names = _names(full)
+    The coordinates are gamma (unless the controller has no feed-forward),
+    then K_p, K_v, K_i: one number each, or x and y apart when ``full``.
+    """
+
+    def __init__(self, box: SearchBox, full: bool, with_gamma: bool = True):
         self.full = full
+        self.with_gamma = with_gamma
+        gains = [f"{g}_{axis}" for g in _GAINS for axis in "xy"] if full else list(_GAINS)
+        self.names = (["gamma"] if with_gamma else []) + gains
         bounds = [getattr(box, n.split("_")[0]) for n in self.names]
         self.lo = np.log([b[0] for b in bounds])
         self.hi = np.log([b[1] for b in bounds])
@@ -131,18 +130,22 @@ class _Space:
 
     def unit(self, controller: ControllerConfig) -> np.ndarray:
         if self.full:
-            raw = [controller.gamma, *(getattr(controller, g)[i] for g in _GAINS for i in (0, 1))]
+            raw = [getattr(controller, g)[i] for g in _GAINS for i in (0, 1)]
         else:
-            raw = [controller.gamma, *(float(np.mean(getattr(controller, g))) for g in _GAINS)]
+            raw = [float(np.mean(getattr(controller, g))) for g in _GAINS]
+        if self.with_gamma:
+            raw = [controller.gamma, *raw]
         logs = np.log(np.maximum(raw, 1e-300))
         return np.clip((logs - self.lo) / (self.hi - self.lo), 0.0, 1.0)
 
     def gains(self, values) -> dict[str, Any]:
         """``ControllerConfig`` keyword arguments of one point."""
         v = [float(x) for x in values]
-        if self.full:
-            return {"gamma": v[0], "kp": (v[1], v[2]), "kv": (v[3], v[4]), "ki": (v[5], v[6])}
-        return {"gamma": v[0], "kp": (v[1], v[1]), "kv": (v[2], v[2]), "ki": (v[3], v[3])}
+        out = {"gamma": v.pop(0)} if self.with_gamma else {}
+        for g in _GAINS:
+            x = v.pop(0)
+            out[g] = (x, v.pop(0)) if self.full else (x, x)
+        return out
 
 
 @dataclass(frozen=True)
@@ -363,7 +366,7 @@ def tune(
     box = SearchBox() if box is None else box
     target = _target(base, settling_time, match, ctrl.kind)
     criteria = _Criteria(target, tol, ctrl.alpha_max, base.task.duration)
-    space = _Space(box, full)
+    space = _Space(box, full, with_gamma=ctrl.uses_feedforward)
 
     import cma
     from scipy.stats import qmc

@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+from ..config.registry import REGISTRY
 from ..figures.tune import plot_tuned
 from ..sim.result import Result
 from .claims import TUNED_SWING_DOWN
@@ -62,6 +63,15 @@ def section(out: Path, results: Mapping[tuple[str, str], Result], say: Callable[
         )
     else:
         cost = f"The tuned controller's peak tension is {ratio:.2f} times the paper's gains'."
+    registered = REGISTRY[TUNED_SWING_DOWN]().controller("proposed")
+    if tuned.controller == registered:
+        origin = "These are the registered gains."
+    else:
+        origin = (
+            f"These gains were searched again in this run (`--tune`, written to `tuning/`); the "
+            f"registered ones are gamma = {registered.gamma:.4g} N, Kp = {registered.kp[0]:.4g} N/m, "
+            f"Kv = {registered.kv[0]:.4g} N s/m, Ki = {registered.ki[0]:.4g} N/(m s)."
+        )
     return [
         "## Claim 6 with gains tuned as the paper describes",
         "",
@@ -80,7 +90,7 @@ def section(out: Path, results: Mapping[tuple[str, str], Result], say: Callable[
         _row("proposed, tuned gains", tuned),
         _row("feed-forward", ff),
         "",
-        cost,
+        f"{cost} {origin}",
         "",
         f"![swing-down: paper's gains and tuned gains, distance to x_d and largest tension]({FIGURE})",
     ]
