@@ -1,5 +1,7 @@
 """The report's section on the tuned swing-down, and its figure."""
 
+import json
+
 import numpy as np
 
 from musculo.figures.tune import plot_tuned
@@ -33,3 +35,20 @@ def test_figure_draws_each_run_its_distance_to_the_target_and_largest_tension(pa
     band = [ln for ln in err_ax.get_lines() if ln.get_label() == "5 % band"][0]
     assert band.get_ydata()[0] == 0.05 * np.hypot(0.4, 0.2)
     np.testing.assert_array_equal(force_ax.get_lines()[1].get_ydata(), runs[1].alpha.max(axis=1))
+
+
+def test_reproduce_tune_searches_again_and_reports_those_gains(tmp_path):
+    """``musculo reproduce --tune``: a short search in a narrow box (the full one is benchmarked)."""
+    from musculo.analysis.tune import SearchBox
+
+    box = SearchBox(gamma=(650.0, 850.0), kp=(35.0, 70.0), kv=(1.5, 3.0), ki=(0.04, 0.1))
+    said = []
+    report = reproduce.reproduce(tmp_path, said.append, tune={"budget": 48, "box": box}).read_text()
+    data = json.loads((tmp_path / "tuning" / "tuning.json").read_text())
+    ran = json.loads((tmp_path / "runs" / "swing-down-tuned-proposed" / "metrics.json").read_text())
+    assert ran["settling_time_s"] == data["settling_time_s"] and ran["peak_force_N"] == data["peak_force_N"]
+    assert "searched again in this run" in report
+    assert f"| {data['gains']['gamma']:.4g} |" in report
+    assert any("tune: " in line for line in said)
+    # with these gains claim 6 is shown too: the search only returns gains that settle in time
+    assert "With gains tuned as the paper describes, claim 6 is shown." in report

@@ -22,6 +22,7 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from ..config.load import load_scenario
 from ..config.registry import PAPER_CONTROLLERS, PAPER_SCENARIOS
@@ -178,12 +179,13 @@ def _report(
     return path
 
 
-def _retune(out: Path, say: Callable[[str], None]) -> Result:
+def _retune(out: Path, say: Callable[[str], None], options: Mapping[str, Any]) -> Result:
     """Search the tuned swing-down's gains again (``--tune``); writes ``out/tuning/``."""
     from ..analysis.tune import tune
 
     say("tuning swing-down to the feed-forward settling time (--tune)")
-    tuning = tune("swing-down", match="feedforward", seed=0, progress=say)
+    kwargs = {"seed": 0, **options}
+    tuning = tune("swing-down", match="feedforward", progress=say, **kwargs)
     tuning.save(out / "tuning")
     say(
         f"tuned: gamma {tuning.controller.gamma:.4g} N, settling {tuning.settling_time_s:.3f} s, "
@@ -196,7 +198,7 @@ def reproduce(
     out_dir: str | Path = "reproduction",
     progress: Callable[[str], None] = print_to_stderr,
     *,
-    tune: bool = False,
+    tune: bool | Mapping[str, Any] = False,
 ) -> Path:
     """Run the paper's simulations and write figures, metrics and a report.
 
@@ -210,6 +212,7 @@ def reproduce(
         Search the tuned swing-down's gains again (``musculo tune swing-down
         --match feedforward --seed 0``, some seconds) instead of taking the
         registered ``swing-down-tuned``; the search is written to ``out/tuning/``.
+        A dict is passed on to :func:`musculo.tune` (``budget``, ``seed``, ``box``...).
 
     Returns
     -------
@@ -226,7 +229,7 @@ def reproduce(
     results: dict[tuple[str, str], Result] = {}
     for name, kind in runs_to_make():
         if tune and (name, kind) == (claims.TUNED_SWING_DOWN, "proposed"):
-            result = _retune(out, say)
+            result = _retune(out, say, tune if isinstance(tune, Mapping) else {})
         else:
             result = simulate(name, kind)
         result.save(out / "runs" / f"{name}-{kind}")
