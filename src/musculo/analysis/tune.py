@@ -11,18 +11,23 @@ and y entries unless ``full``) for gains that
 
 and, among those, have the least peak tension.
 
-The search is CMA-ES (pycma, :mod:`cma`) over the logarithms of the gains,
-scaled to the unit box. Settling time is a step function of the gains (a
-bump of the error that just crosses the band moves it by a whole
-oscillation), so the search ranks, it does not differentiate: every
-candidate that meets 1-3 ranks above every one that does not; feasible ones
-rank by peak tension, the others by how far they miss (the relative
+The search has three stages, all seeded: a scrambled Sobol design over the
+box (a quarter of the budget, plus the scenario's own gains), then CMA-ES
+(pycma, :mod:`cma`) from the two best design points that lie apart, then a
+last CMA-ES with a small step from the best run so far. Coordinates are the
+logarithms of the gains scaled to the unit box. Settling time is a step
+function of the gains (a bump of the error that just crosses the band moves
+it by a whole oscillation), so the search ranks, it does not differentiate:
+every candidate that meets 1-3 ranks above every one that does not; feasible
+ones rank by peak tension, the others by how far they miss (the relative
 settling-time miss beyond 2 % plus the final error beyond the tolerance).
-CMA-ES uses ranks only, so this ordering is all it needs. Each generation is
-one batch through :func:`musculo.sim.batch.run_prepared`, in parallel on all
-cores. When a search stops before the budget is spent it restarts with a
-doubled population from the best point (IPOP). The seed fixes every random
-draw, so the same seed and arguments give the same gains.
+CMA-ES uses ranks only, so this ordering is all it needs. The settling time
+itself is the 1 ms sample at which the error last leaves the band, fine
+enough against the 2 % window (18 ms at 0.9 s). Each generation is one batch
+through :func:`musculo.sim.batch.run_prepared`, in parallel on all cores.
+The seed fixes every random draw, so the same seed and arguments give the
+same gains; the answer is always a run the search made, never an
+interpolation.
 """
 
 from __future__ import annotations
@@ -63,6 +68,8 @@ DESIGN_SHARE = 0.25
 LOCAL_SEARCHES = 2
 #: Initial step of each local search, in the unit box.
 LOCAL_SIGMA = 0.1
+#: Starting points of the local searches are this far apart at least (largest coordinate, unit box).
+START_DISTANCE = 0.25
 #: Share of the budget left after the design kept for the last search, from the best run.
 POLISH_SHARE = 0.34
 #: Initial step of that last search.
@@ -415,7 +422,12 @@ def tune(
     # stage 3: one more from the best run so far, with a smaller step, to close in on it
     order = np.argsort(design_ranks, kind="stable")
     polish = int(POLISH_SHARE * (budget - evaluations))
-    starts = [(design[i], LOCAL_SIGMA) for i in order[:LOCAL_SEARCHES]]
+    starts: list[tuple[np.ndarray, float]] = []
+    for i in order:  # the best design points, each at least START_DISTANCE from those taken
+        if len(starts) == LOCAL_SEARCHES:
+            break
+        if all(np.max(np.abs(design[i] - z)) >= START_DISTANCE for z, _ in starts):
+            starts.append((design[i], LOCAL_SIGMA))
     for restart in range(len(starts) + 1):
         if restart < len(starts):
             x0, sigma = starts[restart]
