@@ -156,10 +156,11 @@ def test_full_searches_x_and_y_gains_apart():
         (dict(settling_time=0.9, seed=-1), "seed"),
         (dict(settling_time=0.9, controller="feedforward"), "controller"),
         (dict(settling_time=0.9, box=dict(gamma=(5.0, 1.0))), "box.gamma"),
+        (dict(settling_time=0.9, box={"gamma": (1.0, 5.0)}), "box"),
     ],
 )
 def test_bad_arguments_name_their_field(kwargs, field):
-    if "box" in kwargs:
+    if field == "box.gamma":
         with pytest.raises(musculo.MusculoError) as info:
             SearchBox(**kwargs["box"])
     else:

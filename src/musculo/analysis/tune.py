@@ -360,7 +360,7 @@ def tune(
         tolerance, a budget under one generation, a controller without feedback.
     """
     start = time.perf_counter()
-    name = scenario if isinstance(scenario, str) else getattr(scenario, "name", "custom")
+    name = str(scenario) if isinstance(scenario, (str, Path)) else getattr(scenario, "name", "custom")
     base = load_scenario(scenario)
     ctrl = base.controller(controller)
     if not ctrl.uses_feedback:
@@ -371,6 +371,8 @@ def tune(
     if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < POPULATION:
         raise ParameterError(f"must be a whole number >= {POPULATION}, got {budget!r}", field="budget")
     box = SearchBox() if box is None else box
+    if not isinstance(box, SearchBox):
+        raise ParameterError(f"expected a SearchBox, got {type(box).__name__}", field="box")
     target = _target(base, settling_time, match, ctrl.kind)
     criteria = _Criteria(target, tol, ctrl.alpha_max, base.task.duration)
     space = _Space(box, full, with_gamma=ctrl.uses_feedforward)
