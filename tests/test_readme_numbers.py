@@ -47,9 +47,9 @@ def same_as_printed(cell: str, value: float) -> bool:
 
 def test_sentences_about_the_reproduction_are_the_runs(paper_runs):
     text = section("The reproduction")
-    checks = claims.evaluate(paper_runs)
+    checks = [c for c in claims.evaluate(paper_runs) if c.gains == "paper"]
     words = ["zero", "one", "two", "three", "four", "five", "six", "seven"]
-    shown = re.findall(r"This version shows (\w+) of (\w+):", prose(text))
+    shown = re.findall(r"[Tt]his version shows (\w+) of (\w+):", prose(text))
     assert shown == [(words[sum(c.shown for c in checks)], words[len(checks)])]
     slow = number(r"proposed controller needs (\d+\.\d+) s against", text)
     fast = number(r"s against (\d+\.\d+) s for the feed-forward one", text)

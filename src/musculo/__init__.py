@@ -49,6 +49,7 @@ _LAZY = {
     "feedforward_input": "musculo.sim.control",
     "equilibrium": "musculo.analysis.equilibrium",
     "run_atlas": "musculo.sweep.atlas",
+    "tune": "musculo.analysis.tune",
 }
 
 
@@ -93,4 +94,5 @@ __all__ = [
     "run_atlas",
     "simulate",
     "simulate_many",
+    "tune",
 ]

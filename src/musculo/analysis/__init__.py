@@ -1,8 +1,10 @@
-"""Analysis above the simulator: where the feed-forward alone holds the arm.
+"""Analyses built on the simulator: the feed-forward field, and gains tuned to a settling time.
 
 :mod:`.equilibrium` (the static equilibrium of the feed-forward field, its
 stiffness and stability), :mod:`.field` (maps over targets, gamma and initial
-postures). Figures of these are in :mod:`musculo.figures.field`.
+postures), :mod:`.tune` (gains for a given settling time with the least peak
+tension; imported on its own, as it needs the optimiser). Figures of these
+are in :mod:`musculo.figures`.
 """
 
 from .equilibrium import Equilibrium, equilibrium, equilibrium_from_terms, feedforward_part

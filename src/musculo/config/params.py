@@ -138,6 +138,18 @@ class Muscle:
         object.__setattr__(self, "insertion", pair(f"muscle {self.name!r}: insertion", self.insertion))
 
 
+def _paper_muscles(l1, a, b, d, h, u, s) -> tuple[Muscle, ...]:
+    """The paper's six muscles (eq. 4, row 5 corrected) from link 1's length and the Table 2 offsets (m)."""
+    return (
+        Muscle("shoulder_flexor", "world", (-h[0], d[0]), "link1", (a[0], s[0])),
+        Muscle("shoulder_extensor", "world", (h[1], d[1]), "link1", (a[1], -s[1])),
+        Muscle("elbow_flexor", "link1", (l1 - h[2], d[2]), "link2", (a[2], s[2])),
+        Muscle("elbow_extensor", "link1", (l1 + h[3], d[3]), "link2", (a[3], -s[3])),
+        Muscle("biarticular_flexor", "world", (-u[0], b[0]), "link2", (u[2], b[2])),
+        Muscle("biarticular_extensor", "world", (u[1], b[1]), "link2", (-u[3], b[3])),
+    )
+
+
 @dataclass(frozen=True)
 class MuscleGeometry:
     """The set of muscles, as data: any planar site-to-site arrangement.
@@ -170,6 +182,10 @@ class MuscleGeometry:
         if len(set(names)) != len(names):
             raise ParameterError(f"names must be unique, got {names}", field="muscles")
         object.__setattr__(self, "muscles", muscles)
+        # offsets describe the sites only while they still build them (a
+        # dataclasses.replace of the muscles makes explicit sites)
+        if self.paper_offsets is not None and muscles != _paper_muscles(*self.paper_offsets):
+            object.__setattr__(self, "paper_offsets", None)
 
     def __len__(self) -> int:
         return len(self.muscles)
@@ -208,17 +224,8 @@ class MuscleGeometry:
         """
         a, b, d, h, u, s = (four(k, v) for k, v in zip("abdhus", (a, b, d, h, u, s), strict=True))
         l1 = scalar("arm.length[0]", length1, positive=True)
-        return cls(
-            paper_offsets=(l1, a, b, d, h, u, s),
-            muscles=(
-                Muscle("shoulder_flexor", "world", (-h[0], d[0]), "link1", (a[0], s[0])),
-                Muscle("shoulder_extensor", "world", (h[1], d[1]), "link1", (a[1], -s[1])),
-                Muscle("elbow_flexor", "link1", (l1 - h[2], d[2]), "link2", (a[2], s[2])),
-                Muscle("elbow_extensor", "link1", (l1 + h[3], d[3]), "link2", (a[3], -s[3])),
-                Muscle("biarticular_flexor", "world", (-u[0], b[0]), "link2", (u[2], b[2])),
-                Muscle("biarticular_extensor", "world", (u[1], b[1]), "link2", (-u[3], b[3])),
-            ),
-        )
+        offsets = (l1, a, b, d, h, u, s)
+        return cls(paper_offsets=offsets, muscles=_paper_muscles(*offsets))
 
     def for_length1(self, length1: float) -> MuscleGeometry:
         """This geometry on an arm whose link 1 is ``length1`` m long.

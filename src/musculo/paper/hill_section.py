@@ -134,7 +134,7 @@ def hill_section(
     _endpoint_figure(sets, out / "hill-endpoint.png")
     _muscle_figure(sets, out / "hill-muscles.png")
     say("figures hill-endpoint.png, hill-muscles.png")
-    ideal = {c.number: c for c in claims.evaluate(results)}
+    ideal = claims.evaluate(results)
     judged = {label: claims.evaluate(runs) for label, runs in sets.items() if label != "ideal"}
     lines = [
         "## Hill-type muscles (MuJoCo's muscle model)",
@@ -157,10 +157,11 @@ def hill_section(
         "| claim | ideal | " + " | ".join(judged) + " |",
         "|---" * (2 + len(judged)) + "|",
     ]
-    for n, check in ideal.items():
+    for i, check in enumerate(ideal):
         cells = []
         for checks in judged.values():
-            c = checks[n - 1]
+            c = checks[i]
             cells.append(("yes" if c.shown else "**no**") + f": {c.evidence}")
-        lines.append(f"| claim {n} | {'yes' if check.shown else '**no**'} | " + " | ".join(cells) + " |")
+        label = f"claim {check.number}" + (" (tuned gains)" if check.gains == "tuned" else "")
+        lines.append(f"| {label} | {'yes' if check.shown else '**no**'} | " + " | ".join(cells) + " |")
     return lines

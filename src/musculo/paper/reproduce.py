@@ -26,6 +26,7 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from ..config.load import load_scenario
 from ..config.registry import PAPER_CONTROLLERS, PAPER_SCENARIOS
@@ -35,7 +36,7 @@ from ..run import simulate
 from ..sim.metrics import METRIC_KEYS, REST_SPEED_M_S
 from ..sim.result import Result
 from ..version import __version__
-from . import claims
+from . import claims, tune_section
 from .atlas_section import atlas_section
 from .field_section import field_section
 from .hill_section import hill_section
@@ -136,6 +137,7 @@ def _controller_line(result: Result) -> str:
 #: files into ``out`` and returns its lines of ``report.md`` (Markdown,
 #: starting with a ``## `` heading).
 SECTIONS: tuple[Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...] = (
+    tune_section.section,
     field_section,
     hill_section,
     atlas_section,
@@ -149,7 +151,14 @@ def _report(
     figures: Mapping[tuple[str, str], str],
     extra: Sequence[str] = (),
 ) -> Path:
-    shown = sum(c.shown for c in checks)
+    paper = [c for c in checks if c.gains == "paper"]
+    shown = sum(c.shown for c in paper)
+    tuned = [c for c in checks if c.gains != "paper"]
+    tuned_text = "".join(
+        f" With gains tuned as the paper describes, claim {c.number} is "
+        + ("shown." if c.shown else "not shown.")
+        for c in tuned
+    )
     lines = [
         "# Reproduction: set-point control of a musculoskeletal arm under gravity",
         "",
@@ -160,7 +169,7 @@ def _report(
         "",
         "## Claims of the paper",
         "",
-        f"This run shows {shown} of the {len(checks)} claims.",
+        f"This run shows {shown} of the {len(paper)} claims with the paper's gains.{tuned_text}",
         "",
         "| # | claim | shown | evidence |",
         "|---|---|---|---|",
@@ -199,9 +208,26 @@ def _report(
     return path
 
 
+def _retune(out: Path, say: Callable[[str], None], options: Mapping[str, Any]) -> Result:
+    """Search the tuned swing-down's gains again (``--tune``); writes ``out/tuning/``."""
+    from ..analysis.tune import tune
+
+    say("tuning swing-down to the feed-forward settling time (--tune)")
+    kwargs = {"seed": 0, **options}
+    tuning = tune("swing-down", match="feedforward", progress=say, **kwargs)
+    tuning.save(out / "tuning")
+    say(
+        f"tuned: gamma {tuning.controller.gamma:.4g} N, settling {tuning.settling_time_s:.3f} s, "
+        f"peak tension {tuning.peak_force_N:.1f} N ({tuning.evaluations} runs)"
+    )
+    return simulate(tuning.scenario, "proposed")
+
+
 def reproduce(
     out_dir: str | Path = "reproduction",
     progress: Callable[[str], None] = print_to_stderr,
+    *,
+    tune: bool | Mapping[str, Any] = False,
 ) -> Path:
     """Run the paper's simulations and write figures, metrics and a report.
 
@@ -213,6 +239,11 @@ def reproduce(
         of one; its hidden temporaries are removed by the next run).
     progress : callable
         Receives one line per run and per figure, with the elapsed time in s.
+    tune : bool
+        Search the tuned swing-down's gains again (``musculo tune swing-down
+        --match feedforward --seed 0``, some seconds) instead of taking the
+        registered ``swing-down-tuned``; the search is written to ``out/tuning/``.
+        A dict is passed on to :func:`musculo.tune` (``budget``, ``seed``, ``box``...).
 
     Returns
     -------
@@ -231,7 +262,10 @@ def reproduce(
 
     results: dict[tuple[str, str], Result] = {}
     for name, kind in runs_to_make():
-        result = simulate(name, kind)
+        if tune and (name, kind) == (claims.TUNED_SWING_DOWN, "proposed"):
+            result = _retune(out, say, tune if isinstance(tune, Mapping) else {})
+        else:
+            result = simulate(name, kind)
         result.save(out / "runs" / f"{name}-{kind}")
         results[name, kind] = result
         m = result.metrics()
@@ -256,5 +290,6 @@ def reproduce(
     for section in SECTIONS:
         extra += ["", *section(out, results, say)]
     report = _report(out, results, checks, figures, extra)
-    say(f"report: {sum(c.shown for c in checks)} of {len(checks)} claims shown")
+    paper = [c for c in checks if c.gains == "paper"]
+    say(f"report: {sum(c.shown for c in paper)} of {len(paper)} claims shown with the paper's gains")
     return report
