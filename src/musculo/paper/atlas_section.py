@@ -12,6 +12,7 @@ reproduction into the same folder reuses the finished runs.
 
 from __future__ import annotations
 
+import importlib.util
 import shutil
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -39,7 +40,19 @@ ATLAS = {
 def atlas_section(
     out: Path, results: Mapping[tuple[str, str], Result], say: Callable[[str], None]
 ) -> list[str]:
-    """Run the swing-up atlas into ``out``; the report.md lines of its section."""
+    """Run the swing-up atlas into ``out``; the report.md lines of its section.
+
+    Without pyarrow (the atlas's table is Parquet) the section says so and
+    runs nothing: the paper's reproduction does not need it.
+    """
+    if importlib.util.find_spec("pyarrow") is None:
+        say('atlas not run: it writes Parquet, which needs pyarrow (pip install "musculo[parquet]")')
+        return [
+            "## Beyond the paper: permissible estimation errors (atlas)",
+            "",
+            "Not run: the atlas writes its table as Parquet, which needs pyarrow "
+            '(`pip install "musculo[parquet]"`, then `musculo reproduce` again).',
+        ]
     a = ATLAS
     scenario = load_scenario(a["scenario"]).with_overrides({"task.duration": a["duration"]})
     folder = out / "atlas-swing-up"
