@@ -26,9 +26,9 @@ from .._jit import jit
 from ..config.controller import ControllerConfig
 from ..config.params import ArmParameters, Estimate, MuscleGeometry
 from ..errors import GeometryError, ParameterError, SetupWarning
-from ..physics.dynamics import gravity_torque
+from ..physics.dynamics import _geometry, gravity_torque
 from ..physics.kinematics import _jacobian, inverse_kinematics
-from ..physics.muscles import _force_to_tension, _muscles, check_rank, moment_arms
+from ..physics.muscles import _force_to_tension, check_rank, moment_arms
 from .record import CLIP, SCALE
 
 __all__ = [
@@ -255,13 +255,7 @@ def _believed_jhat(arm_hat, sites_hat, th1, th2, q, W, Jm, Jhat):
     (SPEC sec. 5, estimated kinematics); ``q``, ``W``, ``Jm`` are scratch
     arrays of the shapes of the true ones. Overwrites ``Jhat``.
     """
-    c1 = math.cos(th1)
-    s1 = math.sin(th1)
-    c2 = math.cos(th2)
-    s2 = math.sin(th2)
-    c12 = c1 * c2 - s1 * s2
-    s12 = s1 * c2 + c1 * s2
-    _muscles(arm_hat, sites_hat, c1, s1, c12, s12, q, W)
+    c1, s1, _, _, c12, s12 = _geometry(arm_hat, sites_hat, th1, th2, q, W)
     _jacobian(arm_hat, c1, s1, c12, s12, Jm)
     _force_to_tension(W, Jm, Jhat)
 
