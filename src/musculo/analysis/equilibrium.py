@@ -146,6 +146,18 @@ def _potential(arm, sites, alpha, th1, th2, q, W):
     return v
 
 
+@jit(inline="always")
+def _write_point(out, th1, th2, f1, f2, k11, k12, k22):
+    """A solver's last iterate into ``out``: the posture, the net torque F and the stiffness K."""
+    out[TH1] = th1
+    out[TH2] = th2
+    out[F1] = f1
+    out[F2] = f2
+    out[K11] = k11
+    out[K12] = k12
+    out[K22] = k22
+
+
 @jit
 def _descend(arm, sites, alpha, th1, th2, q, W, hess, out):
     """Find a minimum of the potential V from (th1, th2): where the viscous arm can come to rest.
@@ -203,13 +215,7 @@ def _descend(arm, sites, alpha, th1, th2, q, W, hess, out):
             break  # fell out of the reachable postures
     if not (THETA2_MARGIN < th2 < math.pi - THETA2_MARGIN):
         status = OUTSIDE
-    out[TH1] = th1
-    out[TH2] = th2
-    out[F1] = f1
-    out[F2] = f2
-    out[K11] = k11
-    out[K12] = k12
-    out[K22] = k22
+    _write_point(out, th1, th2, f1, f2, k11, k12, k22)
     out[ITER] += it
     return status
 
@@ -288,13 +294,7 @@ def _newton(arm, sites, alpha, th1, th2, q, W, hess, out):
             break
     if status == FOUND and not (THETA2_MARGIN < th2 < math.pi - THETA2_MARGIN):
         status = OUTSIDE
-    out[TH1] = th1
-    out[TH2] = th2
-    out[F1] = f1
-    out[F2] = f2
-    out[K11] = k11
-    out[K12] = k12
-    out[K22] = k22
+    _write_point(out, th1, th2, f1, f2, k11, k12, k22)
     out[ITER] = it
     return status
 
