@@ -6,6 +6,9 @@ SPEC sec. 5-6; the kernel is also pinned to a stored run of the same code
 executed uncompiled.
 """
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,22 +23,39 @@ from musculo.sim.record import RUN_DTYPE, Saturation
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference_trajectories.npz"
 
 
-@pytest.mark.parametrize(
-    "case",
-    ["swing-up/proposed", "swing-down/proposed", "swing-up-limit/proposed", "swing-up-limit/feedforward"],
-)
-def test_compiled_kernel_matches_uncompiled_reference(case):
-    """Made by tests/data/make_reference.py with NUMBA_DISABLE_JIT=1 (1 s runs)."""
+CASES = {
+    "swing-up/proposed": {},
+    "swing-down/proposed": {},
+    "swing-up-limit/proposed": {},
+    "swing-up-limit/feedforward": {},
+    "swing-up/proposed/hill-inverse": {"muscles.hill": {}, "sim.substeps": 2},
+    "swing-down/proposed/hill-proportional": {"muscles.hill": {}, "controller.activation": "proportional"},
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_compiled_kernel_equals_uncompiled_reference(case):
+    """Made by tests/data/make_reference.py with NUMBA_DISABLE_JIT=1 (1 s runs): bit for bit."""
     ref = np.load(REFERENCE)
-    name, ctrl = case.split("/")
-    sc = musculo.load_scenario(name).with_overrides({"task.duration": 1.0}, controller=ctrl)
+    name, ctrl = case.split("/")[:2]
+    sc = musculo.load_scenario(name).with_overrides({"task.duration": 1.0, **CASES[case]}, controller=ctrl)
     r = musculo.simulate(sc, ctrl)
-    theta_ref = ref[f"{case}/theta"]
-    x_ref, _ = musculo.physics.end_point_record(sc.arm, theta_ref, ref[f"{case}/dtheta"])
-    assert r.theta.shape == theta_ref.shape
-    assert np.max(np.abs(r.x - x_ref)) < 1e-12
-    np.testing.assert_allclose(r.alpha, ref[f"{case}/alpha"], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(r.v, ref[f"{case}/v"], rtol=0, atol=1e-12)
+    fields = ["theta", "dtheta", "alpha", "v"] + (["ctrl", "act"] if r.ctrl is not None else [])
+    assert sorted(f"{case}/{f}" for f in fields) == sorted(k for k in ref.files if k.rsplit("/", 1)[0] == case)
+    for f in fields:
+        np.testing.assert_array_equal(getattr(r, f), ref[f"{case}/{f}"], err_msg=f)
+
+
+def test_stored_reference_is_what_the_uncompiled_code_makes(tmp_path):
+    """The uncompiled closed loop still runs, and the stored reference is its output now."""
+    out = tmp_path / "ref.npz"
+    script = REFERENCE.with_name("make_reference.py")
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    subprocess.run([sys.executable, str(script), str(out)], check=True, env=env, capture_output=True, timeout=300)
+    made, stored = np.load(out), np.load(REFERENCE)
+    assert sorted(made.files) == sorted(stored.files)
+    for key in stored.files:
+        np.testing.assert_array_equal(made[key], stored[key], err_msg=key)
 
 
 def replay_controller(result, scenario, ctrl):

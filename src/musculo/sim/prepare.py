@@ -65,7 +65,9 @@ def run_settings(scenario: Scenario, controller: ControllerConfig, theta0) -> np
     rec["believed"] = controller.uses_feedback and believes_other_kinematics(scenario)
     rec["muscle_model"] = MuscleModel.IDEAL if scenario.hill is None else MuscleModel.HILL
     rec["activation"] = PROPORTIONAL if controller.activation == "proportional" else 0
-    return rec[()]
+    # an np.record: its fields are also attributes, as in compiled code, so
+    # the kernel runs uncompiled too (NUMBA_DISABLE_JIT=1)
+    return rec.reshape(1).view(np.recarray)[0]
 
 
 def believes_other_kinematics(scenario: Scenario) -> bool:
