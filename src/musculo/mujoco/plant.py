@@ -30,7 +30,7 @@ import numpy as np
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
 from ..errors import PlantError
-from ..physics.hill import _hill_commands, _hill_sample
+from ..physics.hill import N_WORK, _hill_commands, _hill_sample
 from ..physics.kinematics import _end_point, _jacobian
 from ..physics.muscles import _muscles
 from ..sim.control import _camera, _control_law, _delay_line, _view
@@ -197,7 +197,7 @@ def _run(mujoco, plant, run: PreparedRun):
     ctrl_rec = np.empty((rows if hill else 0, m))
     act_rec = np.empty((rows if hill else 0, m))
     u = np.zeros(m)
-    work = np.empty((3, m))
+    work = np.empty((m, N_WORK))
     infeasible = 0
     # MuJoCo sets a non-finite or huge control to 0 with this warning, where the
     # built-in plant would diverge
@@ -222,12 +222,14 @@ def _run(mujoco, plant, run: PreparedRun):
         if hill:
             if plant.muscle_terms is None:
                 q = plant.lengths
-                infeasible += _hill_sample(params, mode, k == 0, a, q, W, w1, w2, u, data.act, alpha, k, work)
+                infeasible += _hill_sample(
+                    params, mode, k == 0, a, q, W, w1, w2, u, data.act, alpha, ctrl_rec, act_rec, k, work
+                )
             else:
                 active, passive = plant.muscle_terms(theta[k], dtheta[k])
-                infeasible += _hill_commands(params, mode, k == 0, a, active, passive, u, data.act, alpha, k)
-            ctrl_rec[k] = u
-            act_rec[k] = data.act
+                infeasible += _hill_commands(
+                    params, mode, k == 0, a, active, passive, u, data.act, alpha, ctrl_rec, act_rec, k
+                )
         else:
             alpha[k] = a
         if k == rows - 1:

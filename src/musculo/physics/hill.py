@@ -3,18 +3,19 @@
 The force-length, force-velocity and passive curves and the activation
 dynamics are those of MuJoCo's ``mju_muscleGain``, ``mju_muscleBias`` and
 ``mju_muscleDynamics`` (without smoothing), written with the same arithmetic
-so that the two agree to rounding (each division by a constant is a product
-with its reciprocal, computed once per run). Per muscle j the parameters are one row of
-a packed (m, :data:`N_PACKED`) array (:func:`hill_parameters`): the
-parameters :data:`HILL_COLUMNS` and the constants derived from them
-(:func:`complete`).
+so that the two agree to rounding: each division by a constant is a product
+with its reciprocal, computed once per run, except the normalisation of the
+length, which is the correctly rounded quotient itself (:func:`_quotient`).
+Per muscle j the parameters are one row of a packed (m, :data:`N_PACKED`)
+array (:func:`hill_parameters`): the parameters :data:`HILL_COLUMNS` and the
+constants derived from them (:func:`complete`).
 
 * L0 = (hi - lo) / (r1 - r0), L = r0 + (len - lo) / L0, V = vel / (L0 vmax);
 * tension = F0 (FL(L) FV(V) act + FP(L)) in N, pulling;
 * d act/dt = (ctrl - act) / tau, tau = tau_act (0.5 + 1.5 act) if ctrl > act,
   else tau_deact / (0.5 + 1.5 act) (act clamped to [0, 1] in tau).
 
-The activations are part of the plant's state: :func:`_hill_steps` is the
+The activations are part of the plant's state: :func:`_hill_step` is the
 classical RK4 step of the state [theta, dtheta, act] with the commands held,
 each activation clamped to [0, 1] after the step as MuJoCo does with
 ``actlimited``. As elsewhere in :mod:`musculo.physics` the ``_`` functions
@@ -26,13 +27,16 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
+import llvmlite.ir as llvm_ir
 import numpy as np
+from numba.core import types as nb_types
+from numba.core.extending import intrinsic, overload
 
 from .._jit import jit
 from ..config.hill import HillMuscles
 from ..config.params import ArmParameters, MuscleGeometry
 from ..errors import ParameterError
-from .dynamics import _accel, _accel_at, _geometry
+from .dynamics import _accel, _geometry
 
 __all__ = [
     "DERIVED_COLUMNS",
@@ -80,34 +84,56 @@ DERIVED_COLUMNS = (
     "1/y",
     "1/tau_act",
     "1/tau_deact",
+    "1/L0",
+    "F0 fpmax/2",
+    "F0 fpmax",
 )
 N_PACKED = N_HILL + len(DERIVED_COLUMNS)
-KL0, INV_V, KA, KB, INV_A, INV_1A, INV_B1, INV_LB, KY, INV_Y, INV_TA, INV_TD = range(N_HILL, N_PACKED)
+KL0, INV_V, KA, KB, INV_A, INV_1A, INV_B1, INV_LB, KY, INV_Y, INV_TA, INV_TD, INV_L0, KFP2, KFP = range(N_HILL, N_PACKED)
+#: Columns of the (m, N_WORK) scratch of a Hill-muscle step, one row per muscle:
+#: tension (N), activation rate (1/s), the rates' RK4 sum, command, activation.
+W_TENSION, W_RATE, W_TOTAL, W_CMD, W_ACT = range(5)
+N_WORK = 5
 #: The activation mappings of ``controller.activation``, as the kernel codes them.
 INVERSE, PROPORTIONAL = 0, 1
 
 _MINVAL = 1e-15  # MuJoCo's mjMINVAL
 
 
-@jit(inline="always")
-def _gain_length(p, j, length):
-    """FL: MuJoCo's normalised force-length curve (mju_muscleGainLength)."""
-    lmin = p[j, LMIN]
-    lmax = p[j, LMAX]
-    if lmin <= length and length <= lmax:
-        if length <= p[j, KA]:
-            x = (length - lmin) * p[j, INV_A]
-            return 0.5 * x * x
-        elif length <= 1.0:
-            x = (1.0 - length) * p[j, INV_1A]
-            return 1.0 - 0.5 * x * x
-        elif length <= p[j, KB]:
-            x = (length - 1.0) * p[j, INV_B1]
-            return 1.0 - 0.5 * x * x
-        else:
-            x = (lmax - length) * p[j, INV_LB]
-            return 0.5 * x * x
-    return 0.0
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """a * b + c with one rounding (LLVM's llvm.fma.f64)."""
+    sig = nb_types.float64(nb_types.float64, nb_types.float64, nb_types.float64)
+
+    def codegen(context, builder, signature, args):
+        f64 = llvm_ir.DoubleType()
+        fn = builder.module.declare_intrinsic("llvm.fma", [f64], llvm_ir.FunctionType(f64, [f64, f64, f64]))
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+def _quotient(n, d, inv):
+    """n / d, correctly rounded, given ``inv``, the correctly rounded 1 / d.
+
+    Run uncompiled it is the division itself. Compiled it is Markstein's
+    correction of the product with the reciprocal: q = n inv, r = n - q d
+    (exact, by a fused multiply-add), n / d = q + r inv rounded once, which
+    is the correctly rounded quotient for finite n, d and a quotient in the
+    normal range (a test checks it against the division). It takes a
+    multiplication and two fused multiply-adds, which pipeline, where a
+    division occupies the divider for several cycles.
+    """
+    return n / d
+
+
+@overload(_quotient)
+def _quotient_compiled(n, d, inv):
+    def impl(n, d, inv):
+        q = n * inv
+        return _fma(_fma(-q, d, n), inv, q)
+
+    return impl
 
 
 @jit(inline="always")
@@ -119,32 +145,45 @@ def _terms(p, j, length, vel):
     division by a constant other than L0 is a product with its reciprocal
     (:func:`complete`), which changes the result by a few units in the last
     place (the normalised length L, on which the steep passive force hangs,
-    is computed exactly as MuJoCo does).
+    is computed exactly as MuJoCo does). FL and FP share one test of L
+    against their knots, and F0 fpmax / 2 and F0 fpmax are constants of the
+    run: the products are those of MuJoCo's expressions, in their order.
     """
-    force = p[j, F0]
-    L = p[j, R0] + (length - p[j, LO]) / p[j, KL0]
+    L = p[j, R0] + _quotient(length - p[j, LO], p[j, KL0], p[j, INV_L0])
     V = vel * p[j, INV_V]
-    FL = _gain_length(p, j, L)
-    fvmax = p[j, FVMAX]
-    y = p[j, KY]
     if V <= -1.0:
         FV = 0.0
     elif V <= 0.0:
         FV = (V + 1.0) * (V + 1.0)
-    elif V <= y:
-        FV = fvmax - (y - V) * (y - V) * p[j, INV_Y]
     else:
-        FV = fvmax
-    active = force * FL * FV
+        y = p[j, KY]
+        if V <= y:
+            FV = p[j, FVMAX] - (y - V) * (y - V) * p[j, INV_Y]
+        else:
+            FV = p[j, FVMAX]
     if L <= 1.0:
         passive = 0.0
+        if L < p[j, LMIN]:
+            FL = 0.0
+        elif L <= p[j, KA]:
+            x = (L - p[j, LMIN]) * p[j, INV_A]
+            FL = 0.5 * x * x
+        else:
+            x = (1.0 - L) * p[j, INV_1A]
+            FL = 1.0 - 0.5 * x * x
     elif L <= p[j, KB]:
         x = (L - 1.0) * p[j, INV_B1]
-        passive = force * p[j, FPMAX] * 0.5 * x * x
+        FL = 1.0 - 0.5 * x * x
+        passive = p[j, KFP2] * x * x
     else:
         x = (L - p[j, KB]) * p[j, INV_B1]
-        passive = force * p[j, FPMAX] * (0.5 + x)
-    return active, passive
+        passive = p[j, KFP] * (0.5 + x)
+        if L <= p[j, LMAX]:
+            x = (p[j, LMAX] - L) * p[j, INV_LB]
+            FL = 0.5 * x * x
+        else:
+            FL = 0.0
+    return p[j, F0] * FL * FV, passive
 
 
 def complete(params) -> np.ndarray:
@@ -174,6 +213,9 @@ def complete(params) -> np.ndarray:
     out[:, INV_Y] = 1.0 / np.maximum(_MINVAL, y)
     out[:, INV_TA] = 1.0 / np.maximum(_MINVAL, p[:, TAU_ACT])
     out[:, INV_TD] = 1.0 / np.maximum(_MINVAL, p[:, TAU_DEACT])
+    out[:, INV_L0] = 1.0 / out[:, KL0]
+    out[:, KFP2] = p[:, F0] * p[:, FPMAX] * 0.5
+    out[:, KFP] = p[:, F0] * p[:, FPMAX]
     return out
 
 
@@ -216,19 +258,21 @@ def _command(mode, force, desired, active, passive):
     return u, bad
 
 
-@jit(_nrt=False)
-def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, k, work):
-    """The muscles at a control sample: commands ``u``, produced tensions ``alpha[k]``.
+@jit(inline="always")
+def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, ctrl_rec, act_rec, k, work):
+    """The muscles at control sample ``k``: commands ``u``, produced tensions ``alpha[k]``.
 
     ``desired`` (m,) are the controller's tensions (N), ``q`` and ``W`` the
     muscle lengths and moment arms at the sample and ``(w1, w2)`` the joint
     speeds (rad/s): each muscle's velocity is -W^T dtheta. On the ``first``
-    sample each activation is set to its command. Returns the number of
-    muscles whose desired tension is infeasible there.
+    sample each activation ``act`` is set to its command. The commands and
+    activations are also recorded in ``ctrl_rec[k]`` and ``act_rec[k]``.
+    Returns the number of muscles whose desired tension is infeasible there.
 
     The tensions and activation rates at the sample are also the first RK4
-    stage of the period: they are left in ``work[0]`` and ``work[1]`` for
-    :func:`_hill_steps` (``work`` (3, m) scratch).
+    stage of the period: they are left in the columns W_TENSION, W_RATE and
+    W_TOTAL of ``work`` (m, N_WORK) for :func:`_hill_step` (the kernel's
+    ``u`` and ``act`` are that scratch's columns W_CMD and W_ACT).
     """
     bad = 0
     for j in range(q.shape[0]):
@@ -237,17 +281,22 @@ def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, k, work):
         uj, b = _command(mode, p[j, F0], desired[j], active, passive)
         bad += b
         u[j] = uj
+        ctrl_rec[k, j] = uj
         if first:
             act[j] = uj
-        tension = active * act[j] + passive
+        aj = act[j]
+        act_rec[k, j] = aj
+        tension = active * aj + passive
         alpha[k, j] = tension
-        work[0, j] = tension
-        work[1, j] = _rate_held(p, j, uj, act[j])
+        work[j, W_TENSION] = tension
+        r = _rate_held(p, j, uj, aj)
+        work[j, W_RATE] = r
+        work[j, W_TOTAL] = r
     return bad
 
 
 @jit(_nrt=False)
-def _hill_commands(p, mode, first, desired, active, passive, u, act, alpha, k):
+def _hill_commands(p, mode, first, desired, active, passive, u, act, alpha, ctrl_rec, act_rec, k):
     """:func:`_hill_sample` for a plant that computes the curves itself (a MuJoCo model).
 
     ``active`` and ``passive`` (m,) are F0 FL FV and F0 FP at the sample, N.
@@ -257,77 +306,95 @@ def _hill_commands(p, mode, first, desired, active, passive, u, act, alpha, k):
         uj, b = _command(mode, p[j, F0], desired[j], active[j], passive[j])
         bad += b
         u[j] = uj
+        ctrl_rec[k, j] = uj
         if first:
             act[j] = uj
+        act_rec[k, j] = act[j]
         alpha[k, j] = active[j] * act[j] + passive[j]
     return bad
 
 
 @jit(_nrt=False)
-def _hill_steps(arm, sites, p, u, state, act, dt, substeps, q, W, trig, work):
-    """``substeps`` classical RK4 steps of [theta, dtheta, act] with commands ``u`` (in [0, 1]) held.
+def _hill_state(p, q, W, w1, w2, work):
+    """The first RK4 stage at a state that is not a sample: tensions and activation rates.
 
-    ``W`` and ``trig`` hold the geometry at ``state`` on entry, ``work[0]``
-    and ``work[1]`` the tensions and activation rates there (from
-    :func:`_hill_sample`); ``work`` is (3, m). After each step every
+    Written to the columns W_TENSION and W_RATE of ``work`` (m, N_WORK), the
+    rates also to W_TOTAL, the first term of their RK4 sum; ``q`` and ``W``
+    hold the muscle geometry at the state, ``(w1, w2)`` the joint speeds
+    (rad/s), and the commands W_CMD are held.
+    """
+    for j in range(q.shape[0]):
+        vel = -(W[0, j] * w1 + W[1, j] * w2)
+        active, passive = _terms(p, j, q[j], vel)
+        work[j, W_TENSION] = active * work[j, W_ACT] + passive
+        r = _rate_held(p, j, work[j, W_CMD], work[j, W_ACT])
+        work[j, W_RATE] = r
+        work[j, W_TOTAL] = r
+
+
+@jit(_nrt=False)
+def _hill_step(arm, sites, p, state, dt, q, W, trig, work):
+    """One classical RK4 step of [theta, dtheta, act] of length ``dt`` (s), commands held.
+
+    ``work`` (m, N_WORK) holds per muscle the tension, the activation rate,
+    the rates' RK4 sum, the command in [0, 1] and the activation (columns
+    W_TENSION ... W_ACT). On entry ``W`` and ``trig`` hold the geometry at
+    ``state`` and the first three columns the first stage there
+    (:func:`_hill_sample` or :func:`_hill_state`). After the step every
     activation is clamped to [0, 1] (MuJoCo's ``actlimited`` muscle
     activation).
+
+    The shape is that of :func:`musculo.physics.dynamics._rk4_step_at` with
+    the activations added; it is compiled apart from the kernel (not
+    inlined), where it runs faster.
     """
     m = q.shape[0]
-    tension = work[0]
-    rate = work[1]
-    total = work[2]
-    for i in range(substeps):
-        if i > 0:
-            trig = _geometry(arm, sites, state[0], state[1], q, W)
-        t1, t2, w1, w2 = state[0], state[1], state[2], state[3]
-        if i > 0:
-            for j in range(m):
-                vel = -(W[0, j] * w1 + W[1, j] * w2)
-                active, passive = _terms(p, j, q[j], vel)
-                tension[j] = active * act[j] + passive
-                rate[j] = _rate_held(p, j, u[j], act[j])
+    t1, t2, w1, w2 = state[0], state[1], state[2], state[3]
+    tau1 = 0.0
+    tau2 = 0.0
+    for j in range(m):
+        tau1 += W[0, j] * work[j, W_TENSION]
+        tau2 += W[1, j] * work[j, W_TENSION]
+    c1, _, c2, s2, c12, _ = trig
+    a1, a2 = _accel(arm, s2, c2, c1, c12, w1, w2, tau1, tau2)
+    h = 0.5 * dt
+    v1, v2 = w1, w2
+    sum_v1, sum_v2 = w1, w2
+    sum_a1, sum_a2 = a1, a2
+    for st in range(3):
+        c = h if st < 2 else dt
+        weight = 2.0 if st < 2 else 1.0
+        p1 = t1 + c * v1
+        p2 = t2 + c * v2
+        v1 = w1 + c * a1
+        v2 = w2 + c * a2
+        c1, _, c2, s2, c12, _ = _geometry(arm, sites, p1, p2, q, W)
+        tau1 = 0.0
+        tau2 = 0.0
         for j in range(m):
-            total[j] = rate[j]
-        a1, a2 = _accel_at(arm, W, trig, tension, w1, w2)
-        h = 0.5 * dt
-        v1, v2 = w1, w2
-        sum_v1, sum_v2 = w1, w2
-        sum_a1, sum_a2 = a1, a2
-        for st in range(3):
-            c = h if st < 2 else dt
-            weight = 2.0 if st < 2 else 1.0
-            p1 = t1 + c * v1
-            p2 = t2 + c * v2
-            v1 = w1 + c * a1
-            v2 = w2 + c * a2
-            c1, _, c2, s2, c12, _ = _geometry(arm, sites, p1, p2, q, W)
-            tau1 = 0.0
-            tau2 = 0.0
-            for j in range(m):
-                stage = act[j] + c * rate[j]
-                w0j = W[0, j]
-                w1j = W[1, j]
-                vel = -(w0j * v1 + w1j * v2)
-                active, passive = _terms(p, j, q[j], vel)
-                t = active * stage + passive
-                tau1 += w0j * t
-                tau2 += w1j * t
-                r = _rate_held(p, j, u[j], stage)
-                rate[j] = r
-                total[j] += weight * r
-            a1, a2 = _accel(arm, s2, c2, c1, c12, v1, v2, tau1, tau2)
-            sum_v1 += weight * v1
-            sum_v2 += weight * v2
-            sum_a1 += weight * a1
-            sum_a2 += weight * a2
-        s = dt / 6.0
-        state[0] = t1 + s * sum_v1
-        state[1] = t2 + s * sum_v2
-        state[2] = w1 + s * sum_a1
-        state[3] = w2 + s * sum_a2
-        for j in range(m):
-            act[j] = min(max(act[j] + s * total[j], 0.0), 1.0)
+            stage = work[j, W_ACT] + c * work[j, W_RATE]
+            w0j = W[0, j]
+            w1j = W[1, j]
+            vel = -(w0j * v1 + w1j * v2)
+            active, passive = _terms(p, j, q[j], vel)
+            t = active * stage + passive
+            tau1 += w0j * t
+            tau2 += w1j * t
+            r = _rate_held(p, j, work[j, W_CMD], stage)
+            work[j, W_RATE] = r
+            work[j, W_TOTAL] += weight * r
+        a1, a2 = _accel(arm, s2, c2, c1, c12, v1, v2, tau1, tau2)
+        sum_v1 += weight * v1
+        sum_v2 += weight * v2
+        sum_a1 += weight * a1
+        sum_a2 += weight * a2
+    s = dt / 6.0
+    state[0] = t1 + s * sum_v1
+    state[1] = t2 + s * sum_v2
+    state[2] = w1 + s * sum_a1
+    state[3] = w2 + s * sum_a2
+    for j in range(m):
+        work[j, W_ACT] = min(max(work[j, W_ACT] + s * work[j, W_TOTAL], 0.0), 1.0)
 
 
 @jit

@@ -13,7 +13,7 @@ compiled kernel; :func:`musculo.sim.prepare.prepare` builds its inputs.
 With Hill-type muscles (``s.muscle_model`` HILL, SPEC sec. 4b) one branch
 turns the desired tensions into muscle commands at the sample and integrates
 [theta, dtheta, act] instead (:func:`musculo.physics.hill._hill_sample`,
-:func:`musculo.physics.hill._hill_steps`); the ideal muscles' path is the
+:func:`musculo.physics.hill._hill_step`); the ideal muscles' path is the
 paper's, unchanged.
 """
 
@@ -25,7 +25,7 @@ import numpy as np
 
 from .._jit import jit
 from ..physics.dynamics import _geometry, _rk4_step_at
-from ..physics.hill import _hill_sample, _hill_steps
+from ..physics.hill import N_WORK, W_ACT, W_CMD, _hill_sample, _hill_state, _hill_step
 from ..physics.kinematics import _end_point, _jacobian
 from .control import _believed_jhat, _camera, _control_law, _delay_line, _view
 from .record import FINISHED, HILL, NON_FINITE, TOO_FAST
@@ -89,9 +89,9 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v, arm_hat, sites_hat,
     clips = 0
     # Hill-type muscles (SPEC sec. 4b): commands, activations, scratch
     hill_model = s.muscle_model == HILL
-    u = np.zeros(m)
-    activation = np.zeros(m)
-    work = np.empty((3, m))
+    work = np.zeros((m, N_WORK))
+    u = work[:, W_CMD]
+    activation = work[:, W_ACT]
     infeasible = 0
     for k in range(rows):
         theta[k, 0] = state[0]
@@ -114,14 +114,15 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v, arm_hat, sites_hat,
         v[k] = vk
         if hill_model:
             infeasible += _hill_sample(
-                hill, s.activation, k == 0, a, q, W, state[2], state[3], u, activation, alpha, k, work
+                hill, s.activation, k == 0, a, q, W, state[2], state[3], u, activation, alpha, ctrl, act, k, work
             )
-            for j in range(m):
-                ctrl[k, j] = u[j]
-                act[k, j] = activation[j]
             if k == rows - 1:
                 break
-            _hill_steps(arm, sites, hill, u, state, activation, dt, substeps, q, W, trig, work)
+            for i in range(substeps):
+                if i > 0:
+                    trig = _geometry(arm, sites, state[0], state[1], q, W)
+                    _hill_state(hill, q, W, state[2], state[3], work)
+                _hill_step(arm, sites, hill, state, dt, q, W, trig, work)
         else:
             for j in range(m):
                 alpha[k, j] = a[j]
