@@ -57,6 +57,16 @@ def test_builtin_hill_plant_equals_mujoco_over_10_s(name, activation):
     assert mj.infeasible == builtin.infeasible
 
 
+def test_builtin_hill_plant_equals_mujoco_with_several_substeps():
+    """Steps that start between samples take their first stage from the state there."""
+    sc = _hill("swing-up", "inverse").with_overrides({"sim.substeps": 3, "task.duration": 3.0})
+    builtin = musculo.simulate(sc, "proposed")
+    mj = musculo.simulate(sc, "proposed", plant="mujoco")
+    diff = float(np.abs(mj.x - builtin.x).max())
+    assert diff < HILL_PLANT_TOLERANCE, f"max end-point difference {diff:.3e} m"
+    np.testing.assert_allclose(mj.act, builtin.act, rtol=0, atol=1e-9)
+
+
 def test_produced_tension_is_mujocos_actuator_force():
     sc = _hill("swing-up", "inverse").with_overrides({"task.duration": 0.05, "controller.delay": 0.02})
     model = mujoco.MjModel.from_xml_string(export_mjcf(sc))
