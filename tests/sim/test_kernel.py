@@ -41,7 +41,9 @@ def test_compiled_kernel_equals_uncompiled_reference(case):
     sc = musculo.load_scenario(name).with_overrides({"task.duration": 1.0, **CASES[case]}, controller=ctrl)
     r = musculo.simulate(sc, ctrl)
     fields = ["theta", "dtheta", "alpha", "v"] + (["ctrl", "act"] if r.ctrl is not None else [])
-    assert sorted(f"{case}/{f}" for f in fields) == sorted(k for k in ref.files if k.rsplit("/", 1)[0] == case)
+    assert sorted(f"{case}/{f}" for f in fields) == sorted(
+        k for k in ref.files if k.rsplit("/", 1)[0] == case
+    )
     for f in fields:
         np.testing.assert_array_equal(getattr(r, f), ref[f"{case}/{f}"], err_msg=f)
 
@@ -51,7 +53,9 @@ def test_stored_reference_is_what_the_uncompiled_code_makes(tmp_path):
     out = tmp_path / "ref.npz"
     script = REFERENCE.with_name("make_reference.py")
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
-    subprocess.run([sys.executable, str(script), str(out)], check=True, env=env, capture_output=True, timeout=300)
+    subprocess.run(
+        [sys.executable, str(script), str(out)], check=True, env=env, capture_output=True, timeout=300
+    )
     made, stored = np.load(out), np.load(REFERENCE)
     assert sorted(made.files) == sorted(stored.files)
     for key in stored.files:

@@ -89,7 +89,9 @@ DERIVED_COLUMNS = (
     "F0 fpmax",
 )
 N_PACKED = N_HILL + len(DERIVED_COLUMNS)
-KL0, INV_V, KA, KB, INV_A, INV_1A, INV_B1, INV_LB, KY, INV_Y, INV_TA, INV_TD, INV_L0, KFP2, KFP = range(N_HILL, N_PACKED)
+(KL0, INV_V, KA, KB, INV_A, INV_1A, INV_B1, INV_LB, KY, INV_Y, INV_TA, INV_TD, INV_L0, KFP2, KFP) = range(
+    N_HILL, N_PACKED
+)
 #: Columns of the (m, N_WORK) scratch of a Hill-muscle step, one row per muscle:
 #: tension (N), activation rate (1/s), the rates' RK4 sum, command, activation.
 W_TENSION, W_RATE, W_TOTAL, W_CMD, W_ACT = range(5)

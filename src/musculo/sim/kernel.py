@@ -114,7 +114,21 @@ def _closed_loop(s, arm, sites, uf, theta, dtheta, alpha, v, arm_hat, sites_hat,
         v[k] = vk
         if hill_model:
             infeasible += _hill_sample(
-                hill, s.activation, k == 0, a, q, W, state[2], state[3], u, activation, alpha, ctrl, act, k, work
+                hill,
+                s.activation,
+                k == 0,
+                a,
+                q,
+                W,
+                state[2],
+                state[3],
+                u,
+                activation,
+                alpha,
+                ctrl,
+                act,
+                k,
+                work,
             )
             if k == rows - 1:
                 break
