@@ -1,9 +1,10 @@
 """Regenerate ``reference_trajectories.npz``: the closed loop run as plain Python.
 
 Run as ``NUMBA_DISABLE_JIT=1 python tests/data/make_reference.py [OUT]``. The
-file pins the compiled kernel to the uncompiled code, bit for bit
-(tests/sim/test_kernel.py, which also runs this script to check that the
-stored file is what the code makes now).
+file pins the compiled kernel to the uncompiled code (tests/sim/test_kernel.py).
+The tests also run this script into a temporary file: the compiled kernel
+must equal that output bit for bit, and the stored file must match it within
+rounding (another machine's libm may round a sine differently).
 """
 
 import os

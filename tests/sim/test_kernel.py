@@ -33,23 +33,38 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", list(CASES))
-def test_compiled_kernel_equals_uncompiled_reference(case):
-    """Made by tests/data/make_reference.py with NUMBA_DISABLE_JIT=1 (1 s runs): bit for bit."""
-    ref = np.load(REFERENCE)
+def _compiled_run(case):
     name, ctrl = case.split("/")[:2]
     sc = musculo.load_scenario(name).with_overrides({"task.duration": 1.0, **CASES[case]}, controller=ctrl)
     r = musculo.simulate(sc, ctrl)
     fields = ["theta", "dtheta", "alpha", "v"] + (["ctrl", "act"] if r.ctrl is not None else [])
+    return r, fields
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_compiled_kernel_matches_stored_reference(case):
+    """Made by tests/data/make_reference.py with NUMBA_DISABLE_JIT=1 (1 s runs).
+
+    Within rounding: another machine's libm may round a sine differently
+    from the one that made the file. The bit-for-bit check is the next test,
+    which makes the reference on the machine that runs it.
+    """
+    ref = np.load(REFERENCE)
+    r, fields = _compiled_run(case)
     assert sorted(f"{case}/{f}" for f in fields) == sorted(
         k for k in ref.files if k.rsplit("/", 1)[0] == case
     )
-    for f in fields:
-        np.testing.assert_array_equal(getattr(r, f), ref[f"{case}/{f}"], err_msg=f)
+    x_ref, _ = musculo.physics.end_point_record(r.scenario.arm, ref[f"{case}/theta"], ref[f"{case}/dtheta"])
+    assert np.max(np.abs(r.x - x_ref)) < 1e-12
+    np.testing.assert_allclose(r.alpha, ref[f"{case}/alpha"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.v, ref[f"{case}/v"], rtol=0, atol=1e-12)
+    if r.ctrl is not None:
+        np.testing.assert_allclose(r.ctrl, ref[f"{case}/ctrl"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(r.act, ref[f"{case}/act"], rtol=0, atol=1e-12)
 
 
-def test_stored_reference_is_what_the_uncompiled_code_makes(tmp_path):
-    """The uncompiled closed loop still runs, and the stored reference is its output now."""
+def test_compiled_kernel_equals_uncompiled_code_bit_for_bit(tmp_path):
+    """The uncompiled closed loop runs, equals the compiled one exactly, and the stored file is current."""
     out = tmp_path / "ref.npz"
     script = REFERENCE.with_name("make_reference.py")
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
@@ -58,8 +73,12 @@ def test_stored_reference_is_what_the_uncompiled_code_makes(tmp_path):
     )
     made, stored = np.load(out), np.load(REFERENCE)
     assert sorted(made.files) == sorted(stored.files)
+    for case in CASES:
+        r, fields = _compiled_run(case)
+        for f in fields:
+            np.testing.assert_array_equal(getattr(r, f), made[f"{case}/{f}"], err_msg=f"{case}/{f}")
     for key in stored.files:
-        np.testing.assert_array_equal(made[key], stored[key], err_msg=key)
+        np.testing.assert_allclose(made[key], stored[key], rtol=0, atol=1e-9, err_msg=key)
 
 
 def replay_controller(result, scenario, ctrl):
