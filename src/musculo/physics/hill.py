@@ -261,6 +261,42 @@ def _command(mode, force, desired, active, passive):
 
 
 @jit(inline="always")
+def _sampled(p, mode, first, j, desired, active, passive, u, act, alpha, ctrl_rec, act_rec, k):
+    """Muscle j at control sample ``k``: its command, and the sample's records.
+
+    ``desired`` is the controller's tension (N), ``active`` and ``passive``
+    F0 FL FV and F0 FP there (N). Writes the command to ``u[j]`` and
+    ``ctrl_rec[k, j]``, on the ``first`` sample also to the activation
+    ``act[j]``, the activation to ``act_rec[k, j]`` and the produced tension
+    to ``alpha[k, j]``. Returns (command, activation, 1 if the desired
+    tension is infeasible else 0).
+    """
+    uj, bad = _command(mode, p[j, F0], desired, active, passive)
+    u[j] = uj
+    ctrl_rec[k, j] = uj
+    if first:
+        act[j] = uj
+    aj = act[j]
+    act_rec[k, j] = aj
+    alpha[k, j] = active * aj + passive
+    return uj, aj, bad
+
+
+@jit(inline="always")
+def _first_stage(p, j, active, passive, uj, aj, work):
+    """The first RK4 stage of muscle j: tension and activation rate into ``work`` (m, N_WORK).
+
+    Columns W_TENSION and W_RATE, the rate also to W_TOTAL, the first term
+    of the rates' RK4 sum, for :func:`_hill_step`; ``uj`` is the command,
+    ``aj`` the activation.
+    """
+    work[j, W_TENSION] = active * aj + passive
+    r = _rate_held(p, j, uj, aj)
+    work[j, W_RATE] = r
+    work[j, W_TOTAL] = r
+
+
+@jit(inline="always")
 def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, ctrl_rec, act_rec, k, work):
     """The muscles at control sample ``k``: commands ``u``, produced tensions ``alpha[k]``.
 
@@ -268,32 +304,24 @@ def _hill_sample(p, mode, first, desired, q, W, w1, w2, u, act, alpha, ctrl_rec,
     muscle lengths and moment arms at the sample and ``(w1, w2)`` the joint
     speeds (rad/s): each muscle's velocity is -W^T dtheta. On the ``first``
     sample each activation ``act`` is set to its command. The commands and
-    activations are also recorded in ``ctrl_rec[k]`` and ``act_rec[k]``.
-    Returns the number of muscles whose desired tension is infeasible there.
+    activations are also recorded in ``ctrl_rec[k]`` and ``act_rec[k]``
+    (:func:`_sampled`). Returns the number of muscles whose desired tension
+    is infeasible there.
 
     The tensions and activation rates at the sample are also the first RK4
-    stage of the period: they are left in the columns W_TENSION, W_RATE and
-    W_TOTAL of ``work`` (m, N_WORK) for :func:`_hill_step` (the kernel's
-    ``u`` and ``act`` are that scratch's columns W_CMD and W_ACT).
+    stage of the period, left in ``work`` (m, N_WORK) for :func:`_hill_step`
+    (:func:`_first_stage`; the kernel's ``u`` and ``act`` are that scratch's
+    columns W_CMD and W_ACT).
     """
     bad = 0
     for j in range(q.shape[0]):
         vel = -(W[0, j] * w1 + W[1, j] * w2)
         active, passive = _terms(p, j, q[j], vel)
-        uj, b = _command(mode, p[j, F0], desired[j], active, passive)
+        uj, aj, b = _sampled(
+            p, mode, first, j, desired[j], active, passive, u, act, alpha, ctrl_rec, act_rec, k
+        )
         bad += b
-        u[j] = uj
-        ctrl_rec[k, j] = uj
-        if first:
-            act[j] = uj
-        aj = act[j]
-        act_rec[k, j] = aj
-        tension = active * aj + passive
-        alpha[k, j] = tension
-        work[j, W_TENSION] = tension
-        r = _rate_held(p, j, uj, aj)
-        work[j, W_RATE] = r
-        work[j, W_TOTAL] = r
+        _first_stage(p, j, active, passive, uj, aj, work)
     return bad
 
 
@@ -305,33 +333,24 @@ def _hill_commands(p, mode, first, desired, active, passive, u, act, alpha, ctrl
     """
     bad = 0
     for j in range(active.shape[0]):
-        uj, b = _command(mode, p[j, F0], desired[j], active[j], passive[j])
-        bad += b
-        u[j] = uj
-        ctrl_rec[k, j] = uj
-        if first:
-            act[j] = uj
-        act_rec[k, j] = act[j]
-        alpha[k, j] = active[j] * act[j] + passive[j]
+        bad += _sampled(
+            p, mode, first, j, desired[j], active[j], passive[j], u, act, alpha, ctrl_rec, act_rec, k
+        )[2]
     return bad
 
 
 @jit(_nrt=False)
 def _hill_state(p, q, W, w1, w2, work):
-    """The first RK4 stage at a state that is not a sample: tensions and activation rates.
+    """The first RK4 stage at a state that is not a sample (:func:`_first_stage`).
 
-    Written to the columns W_TENSION and W_RATE of ``work`` (m, N_WORK), the
-    rates also to W_TOTAL, the first term of their RK4 sum; ``q`` and ``W``
-    hold the muscle geometry at the state, ``(w1, w2)`` the joint speeds
-    (rad/s), and the commands W_CMD are held.
+    ``q`` and ``W`` hold the muscle geometry at the state, ``(w1, w2)`` the
+    joint speeds (rad/s); the commands W_CMD and activations W_ACT of
+    ``work`` are those of the step.
     """
     for j in range(q.shape[0]):
         vel = -(W[0, j] * w1 + W[1, j] * w2)
         active, passive = _terms(p, j, q[j], vel)
-        work[j, W_TENSION] = active * work[j, W_ACT] + passive
-        r = _rate_held(p, j, work[j, W_CMD], work[j, W_ACT])
-        work[j, W_RATE] = r
-        work[j, W_TOTAL] = r
+        _first_stage(p, j, active, passive, work[j, W_CMD], work[j, W_ACT], work)
 
 
 @jit(_nrt=False)
