@@ -261,11 +261,10 @@ def main(argv=None) -> int:
 
     # (1) the kernel, warmed up
     inputs = prepare(*resolve(scenario, ctrl))
-    bufs = inputs.allocate()
-    muscles = inputs.allocate_muscles()
+    record = inputs.allocate()
 
     def kernel():
-        return inputs.run_kernel(*bufs, *muscles)
+        return inputs.execute(record)
 
     kernel()
     reference = musculo.simulate(scenario, CONTROLLER)

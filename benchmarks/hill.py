@@ -29,11 +29,10 @@ CONTROLLER = "proposed"
 
 def _kernel(scenario):
     inputs = prepare(*resolve(scenario, CONTROLLER))
-    bufs = inputs.allocate()
-    muscles = inputs.allocate_muscles()
+    record = inputs.allocate()
 
     def run():
-        return inputs.run_kernel(*bufs, *muscles)
+        return inputs.execute(record)
 
     run()
     return run, inputs.rows - 1

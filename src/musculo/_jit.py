@@ -10,7 +10,7 @@ checks.
 numba checks a cached function against its own source file only, but the
 kernel inlines functions from several modules in several folders: after an
 edit of, say, ``physics/muscles.py`` alone, the cached kernel in
-``sim/kernel.py`` would still hold the old physics. So on import every cache
+``sim/_loop.py`` would still hold the old physics. So on import every cache
 of the package (each folder's ``__pycache__``) is dropped whenever any
 compiled module's source, in any folder, has changed since it was written
 (:func:`_drop_stale_cache`).

@@ -63,23 +63,9 @@ def simulate(
         raise PlantError("only with a user model (plant='mujoco', model=...)", field="allow_horizontal")
     scenario, ctrl = resolve(scenario, controller)
     if plant == "mujoco":
-        from .mujoco.plant import simulate_mujoco
+        from .mujoco.plant import prepare_mujoco
 
-        return simulate_mujoco(
+        return prepare_mujoco(
             scenario, ctrl, model=model, end_site=end_site, allow_horizontal=allow_horizontal
-        )
-    run = prepare(scenario, ctrl)
-    theta, dtheta, alpha, v = run.allocate()
-    ctrl, act = run.allocate_muscles()
-    status, rows, clips, infeasible = run.run_kernel(theta, dtheta, alpha, v, ctrl, act)
-    return run.result(
-        theta[:rows],
-        dtheta[:rows],
-        alpha[:rows],
-        v[:rows],
-        status=status,
-        clips=clips,
-        ctrl=ctrl[:rows],
-        act=act[:rows],
-        infeasible=infeasible,
-    )
+        ).run()
+    return prepare(scenario, ctrl).run()

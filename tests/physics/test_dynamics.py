@@ -8,8 +8,8 @@ import pytest
 
 import musculo
 from musculo import ArmParameters, MuscleGeometry
+from musculo.physics._dynamics import rk4_step
 from musculo.physics.dynamics import (
-    _rk4_step,
     coriolis,
     energy,
     forward_dynamics,
@@ -92,7 +92,7 @@ def integrate(arm, state, alpha, dt, steps):
     packed, sites = arm.packed(), MUSCLES.packed()
     out = [state.copy()]
     for _ in range(steps):
-        _rk4_step(packed, sites, alpha, state, dt, q, W)
+        rk4_step(packed, sites, alpha, state, dt, q, W)
         out.append(state.copy())
     return np.array(out)
 

@@ -5,12 +5,8 @@ import pytest
 
 import musculo
 from musculo.config.hill import HillMuscles
+from musculo.physics._hill import HI, LO, R0, R1, VMAX
 from musculo.physics.hill import (
-    HI,
-    LO,
-    R0,
-    R1,
-    VMAX,
     activation_rate,
     default_length_range,
     hill_parameters,

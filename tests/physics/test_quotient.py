@@ -1,6 +1,6 @@
 """The compiled length normalisation of the Hill muscles divides exactly.
 
-:func:`musculo.physics.hill._quotient` is n / d uncompiled; compiled, it is
+:func:`musculo.physics._hill.quotient` is n / d uncompiled; compiled, it is
 Markstein's fused multiply-add correction of n * (1 / d), which must give the
 correctly rounded quotient bit for bit, so that the Hill tensions keep
 MuJoCo's arithmetic.
@@ -9,13 +9,13 @@ MuJoCo's arithmetic.
 import numba
 import numpy as np
 
-from musculo.physics.hill import _quotient
+from musculo.physics._hill import quotient
 
 
 @numba.njit
 def _compiled(n, d, inv, out):
     for i in range(n.shape[0]):
-        out[i] = _quotient(n[i], d[i], inv[i])
+        out[i] = quotient(n[i], d[i], inv[i])
 
 
 def _check(n, d):
@@ -54,4 +54,4 @@ def test_equals_the_division_on_muscle_lengths():
 
 
 def test_uncompiled_it_is_the_division():
-    assert _quotient(1.0, 3.0, 0.0) == 1.0 / 3.0
+    assert quotient(1.0, 3.0, 0.0) == 1.0 / 3.0

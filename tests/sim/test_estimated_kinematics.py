@@ -67,9 +67,9 @@ def test_the_believed_path_with_true_arrays_is_bit_identical_to_the_default_path
     forced.settings["believed"] = True
     out = []
     for r in (run, forced):
-        bufs = r.allocate()
-        r.run_kernel(*bufs, *r.allocate_muscles())
-        out.append(bufs)
+        record = r.allocate()
+        r.execute(record)
+        out.append(record)
     for a, b in zip(*out, strict=True):
         assert np.array_equal(a, b)
 

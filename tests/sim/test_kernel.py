@@ -17,7 +17,8 @@ import pytest
 import musculo
 from musculo import ControllerConfig, ScenarioError
 from musculo.physics import end_point, force_to_tension, jacobian
-from musculo.sim.control import _control_law, feedforward_input
+from musculo.sim._controller import control_law
+from musculo.sim.control import feedforward_input
 from musculo.sim.record import RUN_DTYPE, Saturation
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference_trajectories.npz"
@@ -155,14 +156,14 @@ def test_control_law_output_limit_and_pull_only():
     z = np.zeros(2)
     bar = uf - Jhat @ (10.0 * np.array([1.0, 2.0]))  # [90, 190, 35, -190]
     out = np.empty(4)
-    v, clips = _control_law(settings(130.0, Saturation.SCALE), uf, Jhat, 1.0, 2.0, 0.0, 0.0, z, out)
+    v, clips = control_law(settings(130.0, Saturation.SCALE), uf, Jhat, 1.0, 2.0, 0.0, 0.0, z, out)
     assert v == pytest.approx(130.0 / 190.0)
     np.testing.assert_allclose(out, np.maximum(bar * v, 0))  # balance kept: one common factor
     assert out.max() == pytest.approx(130.0) and clips == 1
-    v, clips = _control_law(settings(130.0, Saturation.CLIP), uf, Jhat, 1.0, 2.0, 0.0, 0.0, z, out)
+    v, clips = control_law(settings(130.0, Saturation.CLIP), uf, Jhat, 1.0, 2.0, 0.0, 0.0, z, out)
     np.testing.assert_allclose(out, [90.0, 130.0, 35.0, 0.0])
     assert v == 1.0 and clips == 1
-    v, clips = _control_law(settings(np.inf, Saturation.NONE), uf, Jhat, 1.0, 2.0, 0.0, 0.0, z, out)
+    v, clips = control_law(settings(np.inf, Saturation.NONE), uf, Jhat, 1.0, 2.0, 0.0, 0.0, z, out)
     np.testing.assert_allclose(out, [90.0, 190.0, 35.0, 0.0])
     # the integral is a left sum: each sample adds Ts times the error it used (Ts = 0 here)
     assert z.tolist() == [0.0, 0.0]
@@ -251,15 +252,15 @@ def test_numba_cache_is_dropped_when_any_compiled_source_changes(tmp_path):
     (tmp_path / "figures").mkdir()
     muscles = tmp_path / "physics" / "muscles.py"
     muscles.write_text("from .._jit import jit\nA = 1\n")
-    (tmp_path / "sim" / "kernel.py").write_text("from .._jit import jit\nB = 1\n")
+    (tmp_path / "sim" / "_loop.py").write_text("from .._jit import jit\nB = 1\n")
     plots = tmp_path / "figures" / "plots.py"
     plots.write_text("B = 2\n")
     cache = tmp_path / "sim" / "__pycache__"
     cache.mkdir()
 
     def cached():
-        (cache / "kernel._closed_loop-1.py311.nbi").write_bytes(b"index")
-        return cache / "kernel._closed_loop-1.py311.nbi"
+        (cache / "_loop.closed_loop-1.py311.nbi").write_bytes(b"index")
+        return cache / "_loop.closed_loop-1.py311.nbi"
 
     assert _drop_stale_cache(tmp_path)  # no stamp yet: drop
     entry = cached()

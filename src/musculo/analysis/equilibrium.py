@@ -3,7 +3,7 @@
 The feed-forward input u_f (eq. 13-15) is a constant vector of tensions. Held
 alone, it makes the joint torque W(theta) alpha, alpha the tensions the
 controller actually sends (u_f after the output limit and the pull-only rule,
-:func:`musculo.sim.control._control_law`). With the *true* gravity torque
+:func:`musculo.sim._controller.control_law`). With the *true* gravity torque
 g(theta) the arm can rest where
 
     F(theta) = W(theta) alpha - g(theta) = 0,
@@ -15,7 +15,7 @@ stiffness
     K(theta) = -dF/dtheta = sum_j alpha_j d2q_j/dtheta2 + dg/dtheta   (N m/rad)
 
 is the Hessian of V, symmetric, computed analytically from the second
-derivatives of the muscle sites (:func:`musculo.physics.muscles._muscle_hessians`).
+derivatives of the muscle sites (:func:`musculo.physics._muscles.muscle_hessians_at`).
 The equilibrium is stable (a strict minimum of V: the viscous arm comes to
 rest there from nearby) when K is positive definite.
 
@@ -43,19 +43,15 @@ import numpy as np
 
 from .._jit import jit
 from ..config.controller import ControllerConfig
-from ..config.params import ArmParameters
+from ..config.params import LG1, LG2, M1, M2, ArmParameters
 from ..config.scenario import Scenario
 from ..errors import ParameterError
-from ..physics.dynamics import (
-    _gravity,
-    _gravity_potential,
-    _gravity_stiffness,
-    gravity_stiffness,
-    gravity_torque,
-)
-from ..physics.kinematics import LG1, LG2, M1, M2, end_point, inverse_kinematics, jacobian
-from ..physics.muscles import _muscle_hessians, _muscles
-from ..sim.control import _control_law, feedforward_input
+from ..physics._dynamics import gravity_at, gravity_potential_at, gravity_stiffness_at
+from ..physics._muscles import muscle_hessians_at, muscles_at
+from ..physics.dynamics import gravity_stiffness, gravity_torque
+from ..physics.kinematics import end_point, inverse_kinematics, jacobian
+from ..sim._controller import control_law
+from ..sim.control import feedforward_input
 from ..sim.prepare import resolve, run_settings
 from ..sim.record import RUN_DTYPE
 
@@ -117,10 +113,10 @@ def _static(arm, sites, alpha, th1, th2, q, W, hess):
     s1 = math.sin(th1)
     c12 = math.cos(th1 + th2)
     s12 = math.sin(th1 + th2)
-    _muscles(arm, sites, c1, s1, c12, s12, q, W)
-    _muscle_hessians(arm, sites, c1, s1, c12, s12, hess)
-    g1, g2 = _gravity(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], c1, c12)
-    k11, k12, k22 = _gravity_stiffness(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
+    muscles_at(arm, sites, c1, s1, c12, s12, q, W)
+    muscle_hessians_at(arm, sites, c1, s1, c12, s12, hess)
+    g1, g2 = gravity_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], c1, c12)
+    k11, k12, k22 = gravity_stiffness_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
     f1 = -g1
     f2 = -g2
     for j in range(alpha.shape[0]):
@@ -139,8 +135,8 @@ def _potential(arm, sites, alpha, th1, th2, q, W):
     s1 = math.sin(th1)
     c12 = math.cos(th1 + th2)
     s12 = math.sin(th1 + th2)
-    _muscles(arm, sites, c1, s1, c12, s12, q, W)
-    v = _gravity_potential(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
+    muscles_at(arm, sites, c1, s1, c12, s12, q, W)
+    v = gravity_potential_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
     for j in range(alpha.shape[0]):
         v += alpha[j] * q[j]
     return v
@@ -303,13 +299,13 @@ def _newton(arm, sites, alpha, th1, th2, q, W, hess, out):
 def _feedforward_output(s, uf, alpha):
     """The tensions the controller of settings ``s`` sends with no feedback: u_f limited.
 
-    The one control law (:func:`musculo.sim.control._control_law`) with a
+    The one control law (:func:`musculo.sim._controller.control_law`) with a
     zero feedback term; returns (v, pull-only clips).
     """
     m = uf.shape[0]
     Jhat = np.zeros((m, 2))
     z = np.zeros(2)
-    return _control_law(s, uf, Jhat, 0.0, 0.0, 0.0, 0.0, z, alpha)
+    return control_law(s, uf, Jhat, 0.0, 0.0, 0.0, 0.0, z, alpha)
 
 
 @jit

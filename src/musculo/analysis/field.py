@@ -33,9 +33,10 @@ from ..config.scenario import Scenario
 from ..config.task import Task
 from ..errors import ParameterError
 from ..files import write_text
-from ..physics.dynamics import _gravity
+from ..physics._dynamics import gravity_at
+from ..physics._muscles import muscles_at
 from ..physics.kinematics import end_point, inverse_kinematics
-from ..physics.muscles import _muscles, check_rank
+from ..physics.muscles import check_rank
 from ..sim.batch import run_prepared
 from ..sim.control import internal_force_feedforward
 from ..sim.prepare import prepare
@@ -110,9 +111,9 @@ def _feedforward_parts(
         th = inverse_kinematics(scenario.arm, targets[t], name="xd")
         c1, s1 = math.cos(th[0]), math.sin(th[0])
         c12, s12 = math.cos(th[0] + th[1]), math.sin(th[0] + th[1])
-        _muscles(arm, sites, c1, s1, c12, s12, q, W)
+        muscles_at(arm, sites, c1, s1, c12, s12, q, W)
         check_rank(W, th)
-        g_hat = np.array(_gravity(arm, est.mass[0], est.mass[1], est.com[0], est.com[1], c1, c12))
+        g_hat = np.array(gravity_at(arm, est.mass[0], est.mass[1], est.com[0], est.com[1], c1, c12))
         theta_d[t] = th
         u0[t] = internal_force_feedforward(W, g_hat, 0.0)
         u1[t] = internal_force_feedforward(W, g_hat, 1.0)

@@ -21,7 +21,9 @@ from ..errors import GeometryError, ParameterError
 from .checks import four, pair, scalar
 
 __all__ = [
+    "ARM_LAYOUT",
     "BODIES",
+    "SITE_LAYOUT",
     "ArmParameters",
     "Estimate",
     "Muscle",
@@ -30,6 +32,16 @@ __all__ = [
 
 #: Body names a muscle site may be fixed to, in the order of their index.
 BODIES = ("world", "link1", "link2")
+
+#: The layout of :meth:`ArmParameters.packed`, the arm as the compiled code reads it:
+#: lengths L1, L2 (m), masses (kg), centres of mass (m), inertias (kg m^2),
+#: viscosities (N m s/rad) and gravity (m/s^2), by index.
+ARM_LAYOUT = ("L1", "L2", "M1", "M2", "LG1", "LG2", "I1", "I2", "B1", "B2", "G")
+L1, L2, M1, M2, LG1, LG2, I1, I2, B1, B2, G = range(len(ARM_LAYOUT))
+#: The layout of :meth:`MuscleGeometry.packed`, one row per muscle: each site's
+#: body (its index in :data:`BODIES`) and its coordinates in that body's frame (m).
+SITE_LAYOUT = ("origin_body", "origin_x", "origin_y", "insertion_body", "insertion_x", "insertion_y")
+ORIGIN_BODY, ORIGIN_X, ORIGIN_Y, INSERTION_BODY, INSERTION_X, INSERTION_Y = range(len(SITE_LAYOUT))
 
 
 @dataclass(frozen=True)
@@ -73,7 +85,7 @@ class ArmParameters:
     def packed(self) -> np.ndarray:
         """The parameters as the flat float64 array the compiled kernels read.
 
-        Layout: ``[L1, L2, m1, m2, lg1, lg2, I1, I2, b1, b2, g]``.
+        Layout :data:`ARM_LAYOUT`: ``[L1, L2, m1, m2, lg1, lg2, I1, I2, b1, b2, g]``.
         """
         return np.array(
             [*self.length, *self.mass, *self.com, *self.inertia, *self.viscosity, self.gravity],
@@ -252,8 +264,8 @@ class MuscleGeometry:
     def packed(self) -> np.ndarray:
         """The sites as the (n, 6) float64 array the compiled kernels read.
 
-        Columns: ``[origin_body, ox, oy, insertion_body, ix, iy]``, bodies as
-        their index in :data:`BODIES`.
+        Columns :data:`SITE_LAYOUT`: ``[origin_body, ox, oy, insertion_body,
+        ix, iy]``, bodies as their index in :data:`BODIES`.
         """
         out = np.empty((len(self.muscles), 6), dtype=np.float64)
         for j, m in enumerate(self.muscles):

@@ -29,7 +29,8 @@ from pathlib import Path
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..files import write_text
-from ..physics import hill as H
+from ..physics import _hill as H
+from ..physics.hill import hill_parameters
 
 __all__ = ["END_SITE", "JOINTS", "export_mjcf", "prepare_model", "require_mujoco", "site_names"]
 
@@ -138,7 +139,7 @@ def export_mjcf(scenario: Scenario | str, path: str | Path | None = None) -> str
 
     tendons = ET.Element("tendon")
     actuators = ET.Element("actuator")
-    hill = None if sc.hill is None else H.hill_parameters(sc.hill, sc.arm, sc.muscles)
+    hill = None if sc.hill is None else hill_parameters(sc.hill, sc.arm, sc.muscles)
     for j, muscle in enumerate(sc.muscles.muscles):
         origin, insertion = site_names(muscle.name)
         ET.SubElement(bodies[muscle.origin_body], "site", name=origin, pos=_num(*muscle.origin, 0.0))

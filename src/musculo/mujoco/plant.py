@@ -1,10 +1,10 @@
 """MuJoCo as the plant of musculo's sampled, delayed closed loop.
 
-:func:`simulate_mujoco` runs the loop of :func:`musculo.sim.kernel._closed_loop`
+:func:`simulate_mujoco` runs the loop of :func:`musculo.sim.kernel.closed_loop`
 step for step, with MuJoCo in place of the built-in RK4 plant: the same
-compiled controller (:func:`musculo.sim.control._view`,
-:func:`~musculo.sim.control._camera`, the camera's delay line, and
-:func:`~musculo.sim.control._control_law`), the same
+compiled controller (:func:`musculo.sim.control.view`,
+:func:`~musculo.sim.control.camera`, the camera's delay line, and
+:func:`~musculo.sim.control.control_law`), the same
 zero-order hold over the control period Ts and the same record, one row
 per control sample including t = 0. MuJoCo integrates with its classical
 RK4 at timestep Ts / ``sim.substeps``: ``substeps`` calls of ``mj_step``
@@ -22,6 +22,7 @@ Two kinds of plant model:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -30,17 +31,29 @@ import numpy as np
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
 from ..errors import PlantError
-from ..physics.hill import N_WORK, _hill_commands, _hill_sample
-from ..physics.kinematics import _end_point, _jacobian
-from ..physics.muscles import _muscles
-from ..sim.control import _camera, _control_law, _delay_line, _view
+from ..physics._hill import N_WORK, hill_commands, hill_sample
+from ..physics._kinematics import end_point_at, jacobian_at
+from ..physics._muscles import muscles_at
+from ..sim._controller import camera, control_law, delay_line, view
 from ..sim.prepare import PreparedRun, prepare
-from ..sim.record import FINISHED, NON_FINITE, TOO_FAST
+from ..sim.record import FINISHED, NON_FINITE, TOO_FAST, Record
 from ..sim.result import Result
 from .mjcf import END_SITE, export_mjcf, prepare_model, require_mujoco
 from .user_model import UserModel
 
-__all__ = ["simulate_mujoco"]
+__all__ = ["prepare_mujoco", "simulate_mujoco"]
+
+
+class _Deferred:
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+    def run(self):
+        return simulate_mujoco(*self.args, **self.kwargs)
+
+
+def prepare_mujoco(*args, **kwargs):
+    return _Deferred(*args, **kwargs)
 
 
 class _ExportedArm:
@@ -68,9 +81,9 @@ class _ExportedArm:
         s1 = math.sin(theta[0])
         c12 = math.cos(theta[0] + theta[1])
         s12 = math.sin(theta[0] + theta[1])
-        _end_point(self._arm, c1, s1, c12, s12, x)
-        _jacobian(self._arm, c1, s1, c12, s12, J)
-        _muscles(self._arm, self._sites, c1, s1, c12, s12, self._q, W)
+        end_point_at(self._arm, c1, s1, c12, s12, x)
+        jacobian_at(self._arm, c1, s1, c12, s12, J)
+        muscles_at(self._arm, self._sites, c1, s1, c12, s12, self._q, W)
 
     #: the exported arm's muscle curves are musculo's own (the kernel's)
     muscle_terms = None
@@ -144,26 +157,27 @@ def simulate_mujoco(
             hill=plant.hill if plant.is_hill else None,
         )
     status, rows, clips, infeasible, record = _run(mujoco, plant, run)
-    theta, dtheta, x, dx, alpha, v, ctrl_rec, act_rec = (a[:rows] for a in record)
+    theta, dtheta, x, dx, alpha, v, ctrl_rec, act_rec = record
+    run = dataclasses.replace(run, plant=_Named(plant.muscle_names))
     return run.result(
-        theta,
-        dtheta,
-        alpha,
-        v,
+        Record(theta, dtheta, x, dx, alpha, v, ctrl_rec, act_rec),
         status=status,
+        rows=rows,
         clips=clips,
-        x=x,
-        dx=dx,
-        plant="mujoco",
-        muscle_names=plant.muscle_names,
-        ctrl=ctrl_rec,
-        act=act_rec,
         infeasible=infeasible,
     )
 
 
+class _Named:
+    name = "mujoco"
+    measures_end_point = True
+
+    def __init__(self, names):
+        self.muscle_names = names
+
+
 def _run(mujoco, plant, run: PreparedRun):
-    """The loop of :func:`musculo.sim.kernel._closed_loop`, with MuJoCo stepping the plant.
+    """The loop of :func:`musculo.sim.kernel.closed_loop`, with MuJoCo stepping the plant.
 
     At each sample the plant's geometry gives the end point, J and W at the
     measured posture; the compiled camera puts that view in its delay line
@@ -183,7 +197,7 @@ def _run(mujoco, plant, run: PreparedRun):
     v = np.empty(rows)
     J = np.empty((2, 2))
     W = np.empty((2, m))
-    line = _delay_line(s, m)
+    line = delay_line(s, m)
     Jhat = np.zeros((m, 2))
     z = np.zeros(2)
     feedback, delay = bool(s["feedback"]), int(s["delay_samples"])
@@ -214,20 +228,20 @@ def _run(mujoco, plant, run: PreparedRun):
         dx[k, 0] = J[0, 0] * w1 + J[0, 1] * w2
         dx[k, 1] = J[1, 0] * w1 + J[1, 1] * w2
         if feedback:
-            ex, ey, vx, vy = _view(s, x[k], J, W, w1, w2, Jhat)
-            ex, ey, vx, vy = _camera(line, k, delay, ex, ey, vx, vy, Jhat)
-        vk, c = _control_law(s, uf, Jhat, ex, ey, vx, vy, z, a)
+            ex, ey, vx, vy = view(s, x[k], J, W, w1, w2, Jhat)
+            ex, ey, vx, vy = camera(line, k, delay, ex, ey, vx, vy, Jhat)
+        vk, c = control_law(s, uf, Jhat, ex, ey, vx, vy, z, a)
         clips += c
         v[k] = vk
         if hill:
             if plant.muscle_terms is None:
                 q = plant.lengths
-                infeasible += _hill_sample(
+                infeasible += hill_sample(
                     params, mode, k == 0, a, q, W, w1, w2, u, data.act, alpha, ctrl_rec, act_rec, k, work
                 )
             else:
                 active, passive = plant.muscle_terms(theta[k], dtheta[k])
-                infeasible += _hill_commands(
+                infeasible += hill_commands(
                     params, mode, k == 0, a, active, passive, u, data.act, alpha, ctrl_rec, act_rec, k
                 )
         else:

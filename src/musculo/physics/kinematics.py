@@ -1,9 +1,9 @@
 """Kinematics of the two-link arm: pure functions of the posture theta (SPEC sec. 1-2).
 
-The functions prefixed ``_`` are compiled (numba) and work on the packed
-array of :class:`~musculo.ArmParameters`; the closed-loop kernel calls them
-directly. The public functions below them take the dataclasses, check their
-input and call the same compiled code: there is one copy of the physics.
+The compiled core, on the packed array of :class:`~musculo.ArmParameters`,
+is :mod:`musculo.physics._kinematics`; the closed-loop kernel calls it
+directly. The functions here take the dataclasses, check their input and
+call the same compiled code: there is one copy of the physics.
 
 Frames (SPEC sec. 1): world frame at the shoulder, x horizontal, y up;
 theta1 from +x, theta2 relative to link 1, counter-clockwise positive.
@@ -15,62 +15,12 @@ import math
 
 import numpy as np
 
-from .._jit import jit
 from ..config.checks import pair
 from ..config.params import ArmParameters
 from ..errors import ParameterError
+from ._kinematics import end_point_at, end_point_rows, jacobian_at
 
 __all__ = ["end_point", "end_point_record", "inverse_kinematics", "jacobian"]
-
-# Indices into ArmParameters.packed().
-L1, L2, M1, M2, LG1, LG2, I1, I2, B1, B2, G = range(11)
-
-# --------------------------------------------------------------------------
-# compiled core
-# --------------------------------------------------------------------------
-# Speed (none of this changes the arithmetic): the functions here run once per
-# control sample and allocate nothing, so they are compiled without numba's
-# reference counting (``_nrt=False``, as numba does for its own helpers),
-# which would otherwise count references on every array at every call.
-
-
-@jit(_nrt=False)
-def _end_point(arm, c1, s1, c12, s12, out):
-    """End-point position (eq. 1) from the link angles' cosines and sines."""
-    out[0] = arm[L1] * c1 + arm[L2] * c12
-    out[1] = arm[L1] * s1 + arm[L2] * s12
-
-
-@jit(_nrt=False)
-def _jacobian(arm, c1, s1, c12, s12, out):
-    """End-point Jacobian J (eq. 2), written into the 2x2 ``out``."""
-    out[0, 0] = -arm[L1] * s1 - arm[L2] * s12
-    out[0, 1] = -arm[L2] * s12
-    out[1, 0] = arm[L1] * c1 + arm[L2] * c12
-    out[1, 1] = arm[L2] * c12
-
-
-@jit
-def _end_point_record(arm, theta, dtheta, x, dx):
-    """End-point position and velocity for every recorded row."""
-    Jm = np.empty((2, 2))
-    xm = np.empty(2)
-    for i in range(theta.shape[0]):
-        c1 = math.cos(theta[i, 0])
-        s1 = math.sin(theta[i, 0])
-        c12 = math.cos(theta[i, 0] + theta[i, 1])
-        s12 = math.sin(theta[i, 0] + theta[i, 1])
-        _end_point(arm, c1, s1, c12, s12, xm)
-        _jacobian(arm, c1, s1, c12, s12, Jm)
-        x[i, 0] = xm[0]
-        x[i, 1] = xm[1]
-        dx[i, 0] = Jm[0, 0] * dtheta[i, 0] + Jm[0, 1] * dtheta[i, 1]
-        dx[i, 1] = Jm[1, 0] * dtheta[i, 0] + Jm[1, 1] * dtheta[i, 1]
-
-
-# --------------------------------------------------------------------------
-# public, validated
-# --------------------------------------------------------------------------
 
 
 def _theta(theta, name: str = "theta") -> np.ndarray:
@@ -84,14 +34,14 @@ def _trig(th):
 def end_point(arm: ArmParameters, theta) -> np.ndarray:
     """End-point position x(theta) in m (eq. 1)."""
     out = np.empty(2)
-    _end_point(arm.packed(), *_trig(_theta(theta)), out)
+    end_point_at(arm.packed(), *_trig(_theta(theta)), out)
     return out
 
 
 def jacobian(arm: ArmParameters, theta) -> np.ndarray:
     """End-point Jacobian J(theta), 2x2, in m/rad (eq. 2)."""
     out = np.empty((2, 2))
-    _jacobian(arm.packed(), *_trig(_theta(theta)), out)
+    jacobian_at(arm.packed(), *_trig(_theta(theta)), out)
     return out
 
 
@@ -124,5 +74,5 @@ def end_point_record(arm: ArmParameters, theta, dtheta) -> tuple[np.ndarray, np.
         )
     x = np.empty_like(th)
     dx = np.empty_like(th)
-    _end_point_record(arm.packed(), th, w, x, dx)
+    end_point_rows(arm.packed(), th, w, x, dx)
     return x, dx

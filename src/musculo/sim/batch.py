@@ -4,7 +4,7 @@
 the TOML file (``{"estimate.mass": [1.5, 1.0], "controller.delay": 0.25}``),
 builds and validates every variant first, then runs them all with a numba
 ``prange`` over runs in :func:`_batch`, which calls the one kernel
-:func:`musculo.sim.kernel._closed_loop` and the compiled metrics
+:func:`musculo.sim._loop.closed_loop` and the compiled metrics
 :func:`musculo.sim.metrics._metrics` for each run: the physics is the same code
 as :func:`musculo.simulate`, and so are the numbers, to the last bit.
 
@@ -16,6 +16,7 @@ of runs, not with runs x samples.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import contextmanager
 from typing import Any
@@ -28,11 +29,11 @@ from .._jit import jit
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..errors import MusculoError, ScenarioError
-from ..physics.kinematics import _end_point_record
-from .kernel import _closed_loop
+from ..physics._kinematics import end_point_rows
+from ._loop import BuiltinPlant, closed_loop
 from .metrics import METRIC_KEYS, N_METRICS, _metrics, metrics_dict
 from .prepare import PreparedRun, prepare
-from .record import FINISHED, HILL, RUN_DTYPE, STATUS_REASONS, Status
+from .record import FINISHED, HILL, RUN_DTYPE, STATUS_REASONS, Inputs, Record, Status
 from .result import Result
 
 __all__ = ["BatchResult", "prepare_runs", "run_prepared", "simulate_many"]
@@ -41,76 +42,95 @@ __all__ = ["BatchResult", "prepare_runs", "run_prepared", "simulate_many"]
 ROW_KEYS = (*METRIC_KEYS, "reason")
 
 
-@jit(parallel=True)
-def _batch(
-    runs,
-    arm,
-    sites,
-    uf,
-    hill,
-    metrics,
-    status,
-    used,
-    clips,
-    infeasible,
-    keep,
-    offset,
-    theta_all,
-    dtheta_all,
-    alpha_all,
-    v_all,
-    arm_hat,
-    sites_hat,
-    ctrl_all,
-    act_all,
-):
-    """Run ``R`` closed loops in parallel: settings ``runs[r]``, arrays ``arm[r]``, ``sites[r]``, ``uf[r]``.
+#: A block of runs packed for :func:`_batch`: the runs' :data:`RUN_DTYPE` records,
+#: and per run (first axis) the arrays of :class:`~musculo.sim.record.Inputs`.
+Block = namedtuple("Block", ["settings", "arm", "sites", "uf", "arm_hat", "sites_hat", "hill"])
+#: What :func:`_batch` writes per run: ``metrics`` (R, N_METRICS), ``status``,
+#: ``used`` (rows recorded), ``clips``, ``infeasible`` (R,); with ``keep`` the
+#: record of run r at rows ``offset[r]:offset[r] + used[r]`` of the trajectory
+#: arrays (a :class:`~musculo.sim.record.Record` over all runs; ``x``, ``dx``
+#: unused).
+BlockOut = namedtuple(
+    "BlockOut", ["metrics", "status", "used", "clips", "infeasible", "keep", "offset", "traj"]
+)
 
-    ``hill[r]`` holds run r's packed Hill-type muscle parameters (read when
-    its settings say HILL); ``arm_hat[r]``, ``sites_hat[r]`` what its
-    controller believes (read when ``runs[r].believed``). Writes
-    ``metrics[r]`` (see METRIC_KEYS), ``status[r]``, ``used[r]`` (rows
-    recorded), ``clips[r]`` and ``infeasible[r]``. With ``keep`` the record
-    of run r is copied to rows ``offset[r]:offset[r] + used[r]`` of the
-    ``*_all`` arrays (``ctrl_all``, ``act_all`` for Hill-type runs).
+
+@jit(parallel=True)
+def _batch(block, out):
+    """Run the block's closed loops in parallel on the built-in plant; fill ``out``.
+
+    Each run is :func:`_run_one`. (numba's parallel loop takes arrays, not
+    the bundles themselves: they are unpacked here and packed again per run.)
     """
-    n_runs = runs.shape[0]
-    m = sites.shape[1]
-    for r in prange(n_runs):
-        s = runs[r]
-        n = s.rows
-        theta = np.empty((n, 2))
-        dtheta = np.empty((n, 2))
-        alpha = np.empty((n, m))
-        v = np.empty(n)
-        nh = n if s.muscle_model == HILL else 0
-        ctrl = np.empty((nh, m))
-        act = np.empty((nh, m))
-        st, nr, nc, ni = _closed_loop(
-            s, arm[r], sites[r], uf[r], theta, dtheta, alpha, v, arm_hat[r], sites_hat[r], hill[r], ctrl, act
+    settings, arm, sites, uf, arm_hat, sites_hat, hill = block
+    metrics, status, used, clips, infeasible, keep, offset, traj = out
+    theta_all, dtheta_all, _, _, alpha_all, v_all, ctrl_all, act_all = traj
+    for r in prange(settings.shape[0]):
+        _run_one(
+            Block(settings, arm, sites, uf, arm_hat, sites_hat, hill),
+            BlockOut(
+                metrics,
+                status,
+                used,
+                clips,
+                infeasible,
+                keep,
+                offset,
+                Record(
+                    theta_all, dtheta_all, theta_all[:0], theta_all[:0], alpha_all, v_all, ctrl_all, act_all
+                ),
+            ),
+            r,
         )
-        x = np.empty((nr, 2))
-        dx = np.empty((nr, 2))
-        _end_point_record(arm[r], theta[:nr], dtheta[:nr], x, dx)
-        _metrics(x, dx, alpha, v, nr, s.period, s.x0, s.xd, st != FINISHED, metrics[r])
-        status[r] = st
-        used[r] = nr
-        clips[r] = nc
-        infeasible[r] = ni
-        if keep:
-            o = offset[r]
-            for i in range(nr):
-                theta_all[o + i, 0] = theta[i, 0]
-                theta_all[o + i, 1] = theta[i, 1]
-                dtheta_all[o + i, 0] = dtheta[i, 0]
-                dtheta_all[o + i, 1] = dtheta[i, 1]
-                v_all[o + i] = v[i]
+
+
+@jit
+def _run_one(block, out, r):
+    """Run r of a block: :func:`musculo.sim._loop.closed_loop`, then its end-point record and metrics."""
+    m = block.sites.shape[1]
+    traj = out.traj
+    s = block.settings[r]
+    n = s.rows
+    nh = n if s.muscle_model == HILL else 0
+    record = Record(
+        np.empty((n, 2)),
+        np.empty((n, 2)),
+        np.empty((0, 2)),
+        np.empty((0, 2)),
+        np.empty((n, m)),
+        np.empty(n),
+        np.empty((nh, m)),
+        np.empty((nh, m)),
+    )
+    inputs = Inputs(
+        s, block.arm[r], block.sites[r], block.uf[r], block.arm_hat[r], block.sites_hat[r], block.hill[r]
+    )
+    st, nr, nc, ni = closed_loop(inputs, record, BuiltinPlant(0))
+    theta = record.theta
+    dtheta = record.dtheta
+    alpha = record.alpha
+    x = np.empty((nr, 2))
+    dx = np.empty((nr, 2))
+    end_point_rows(block.arm[r], theta[:nr], dtheta[:nr], x, dx)
+    _metrics(x, dx, alpha, record.v, nr, s.period, s.x0, s.xd, st != FINISHED, out.metrics[r])
+    out.status[r] = st
+    out.used[r] = nr
+    out.clips[r] = nc
+    out.infeasible[r] = ni
+    if out.keep:
+        o = out.offset[r]
+        for i in range(nr):
+            traj.theta[o + i, 0] = theta[i, 0]
+            traj.theta[o + i, 1] = theta[i, 1]
+            traj.dtheta[o + i, 0] = dtheta[i, 0]
+            traj.dtheta[o + i, 1] = dtheta[i, 1]
+            traj.v[o + i] = record.v[i]
+            for j in range(m):
+                traj.alpha[o + i, j] = alpha[i, j]
+            if nh > 0:
                 for j in range(m):
-                    alpha_all[o + i, j] = alpha[i, j]
-                if nh > 0:
-                    for j in range(m):
-                        ctrl_all[o + i, j] = ctrl[i, j]
-                        act_all[o + i, j] = act[i, j]
+                    traj.ctrl[o + i, j] = record.ctrl[i, j]
+                    traj.act[o + i, j] = record.act[i, j]
 
 
 class BatchResult(list):
@@ -206,7 +226,7 @@ def _threads(workers: int | None):
 
 
 def _run_block(block: list[PreparedRun], keep: bool):
-    """Pack one block of runs (same number of muscles) and run it; returns per-run outputs."""
+    """Pack one block of runs (same number of muscles) and run it; returns its :data:`BlockOut`."""
     R = len(block)
     m = block[0].n_muscles
     runs = np.array([b.settings for b in block], dtype=RUN_DTYPE)
@@ -215,32 +235,32 @@ def _run_block(block: list[PreparedRun], keep: bool):
     if keep:
         offset[1:] = np.cumsum(rows)[:-1]
     total = int(rows.sum()) if keep else 0
-    metrics = np.empty((R, N_METRICS))
-    status = np.empty(R, dtype=np.int64)
-    used = np.empty(R, dtype=np.int64)
-    clips = np.empty(R, dtype=np.int64)
-    infeasible = np.empty(R, dtype=np.int64)
-    traj = (np.empty((total, 2)), np.empty((total, 2)), np.empty((total, m)), np.empty(total))
-    muscles = (np.empty((total, m)), np.empty((total, m)))
-    _batch(
+    packed = Block(
         runs,
-        np.stack([b.arm for b in block]),
-        np.stack([b.sites for b in block]),
-        np.stack([b.uf for b in block]),
-        np.stack([b.hill for b in block]),
-        metrics,
-        status,
-        used,
-        clips,
-        infeasible,
+        *(np.stack([getattr(b, name) for b in block]) for name in Block._fields[1:]),
+    )
+    traj = Record(
+        np.empty((total, 2)),
+        np.empty((total, 2)),
+        np.empty((0, 2)),
+        np.empty((0, 2)),
+        np.empty((total, m)),
+        np.empty(total),
+        np.empty((total, m)),
+        np.empty((total, m)),
+    )
+    out = BlockOut(
+        np.empty((R, N_METRICS)),
+        np.empty(R, dtype=np.int64),
+        np.empty(R, dtype=np.int64),
+        np.empty(R, dtype=np.int64),
+        np.empty(R, dtype=np.int64),
         keep,
         offset,
-        *traj,
-        np.stack([b.arm_hat for b in block]),
-        np.stack([b.sites_hat for b in block]),
-        *muscles,
+        traj,
     )
-    return metrics, status, used, clips, infeasible, offset, traj + muscles
+    _batch(packed, out)
+    return out
 
 
 def _result(
@@ -248,10 +268,8 @@ def _result(
 ) -> Result:
     """The :class:`Result` of one run, as :func:`musculo.simulate` builds it."""
     sl = slice(offset, offset + rows)
-    theta, dtheta, alpha, v, ctrl, act = (a[sl].copy() for a in traj)
-    return inputs.result(
-        theta, dtheta, alpha, v, status=status, clips=clips, ctrl=ctrl, act=act, infeasible=infeasible
-    )
+    record = Record(*(a[sl].copy() if a.shape[0] else a for a in traj))
+    return inputs.result(record, status=status, rows=rows, clips=clips, infeasible=infeasible)
 
 
 def simulate_many(
@@ -338,7 +356,15 @@ def run_prepared(
             for start in range(0, len(idx), size):
                 part = idx[start : start + size]
                 out = _run_block([runs[i] for i in part], trajectories)
-                m_, s_, u_, c_, i_, off, traj = out
+                m_, s_, u_, c_, i_, off, traj = (
+                    out.metrics,
+                    out.status,
+                    out.used,
+                    out.clips,
+                    out.infeasible,
+                    out.offset,
+                    out.traj,
+                )
                 metrics[part] = m_
                 status[part] = s_
                 used[part] = u_

@@ -1,17 +1,15 @@
-"""What the controller computes (SPEC sec. 5-6, eq. 10-18), for every plant.
+"""What the controller computes before a run (SPEC sec. 5, eq. 13-15), for every plant.
 
 * :func:`feedforward_input` computes the constant feed-forward vector u_f
   (eq. 13-15) once, before a run, from the controller's *estimated* masses;
-* :func:`_view` is what the camera sees at a posture (error, velocity, J_hat),
-  and :func:`_believed_jhat` J_hat when the controller believes other
-  kinematics than the plant's;
-* :func:`_camera` is the camera's delay line: it stores that view at a
-  sample and hands back the one of D = T / Ts samples earlier;
-* :func:`_control_law` turns the delayed view and the error integral into
-  tensions, with the output limit and the pull-only rule, and steps the
-  integral.
+  :func:`internal_force_feedforward` is its formula for any plant's geometry;
+* :func:`check_feedforward` refuses a u_f that asks a muscle to push and
+  warns when the limit cannot hold the target (:func:`holding_tension`,
+  :func:`positive_internal_force`).
 
-Both plants (the compiled kernel and the MuJoCo loop) call these three.
+What it computes at every sample is compiled, in
+:mod:`musculo.sim._controller`: one controller sample that every plant's
+loop calls.
 """
 
 from __future__ import annotations
@@ -22,14 +20,12 @@ import warnings
 
 import numpy as np
 
-from .._jit import jit
 from ..config.controller import ControllerConfig
 from ..config.params import ArmParameters, Estimate, MuscleGeometry
 from ..errors import GeometryError, ParameterError, SetupWarning
-from ..physics.dynamics import _geometry, gravity_torque
-from ..physics.kinematics import _jacobian, inverse_kinematics
-from ..physics.muscles import _force_to_tension, check_rank, moment_arms
-from .record import CLIP, SCALE
+from ..physics.dynamics import gravity_torque
+from ..physics.kinematics import inverse_kinematics
+from ..physics.muscles import check_rank, moment_arms
 
 __all__ = [
     "check_feedforward",
@@ -214,119 +210,3 @@ def check_feedforward(uf, W_d, g_hat, controller: ControllerConfig, names, *, g_
                 ),
                 stacklevel=3,
             )
-
-
-@jit
-def _delay_line(s, n_muscles):
-    """An empty delay line for a run of settings ``s``: D + 1 entries with feedback, else one.
-
-    Each entry: end-point error (2), velocity (2), J_hat row by row (n x 2).
-    """
-    slots = s.delay_samples + 1 if s.feedback else 1
-    return np.zeros((slots, 4 + 2 * n_muscles))
-
-
-# The per-sample helpers allocate nothing: compiled without reference counting
-# (see musculo.physics.kinematics). They are called, not inlined: numba's IR
-# inlining of them made the kernel a third slower.
-
-
-@jit(_nrt=False)
-def _view(s, xm, Jm, W, dth1, dth2, Jhat):
-    """What the camera sees at a posture: returns (ex, ey, vx, vy), writes J_hat.
-
-    The end-point error x - x_d (m) and velocity J dtheta (m/s) from the end
-    point ``xm``, its Jacobian ``Jm`` and the speeds; J_hat = W+ J^T into
-    ``Jhat``, all at the current (undelayed) posture.
-    """
-    _force_to_tension(W, Jm, Jhat)
-    ex = xm[0] - s.xd[0]
-    ey = xm[1] - s.xd[1]
-    vx = Jm[0, 0] * dth1 + Jm[0, 1] * dth2
-    vy = Jm[1, 0] * dth1 + Jm[1, 1] * dth2
-    return ex, ey, vx, vy
-
-
-@jit(_nrt=False)
-def _believed_jhat(arm_hat, sites_hat, th1, th2, q, W, Jm, Jhat):
-    """J_hat = W+ J^T at the measured posture with the kinematics the controller believes.
-
-    ``arm_hat`` and ``sites_hat`` are the packed believed arm and muscle sites
-    (SPEC sec. 5, estimated kinematics); ``q``, ``W``, ``Jm`` are scratch
-    arrays of the shapes of the true ones. Overwrites ``Jhat``.
-    """
-    c1, s1, _, _, c12, s12 = _geometry(arm_hat, sites_hat, th1, th2, q, W)
-    _jacobian(arm_hat, c1, s1, c12, s12, Jm)
-    _force_to_tension(W, Jm, Jhat)
-
-
-@jit(_nrt=False)
-def _camera(line, k, delay, ex, ey, vx, vy, Jhat):
-    """The camera's delay line at sample ``k`` (SPEC sec. 6): store a view, return an old one.
-
-    Stores the view of sample k (``ex, ey, vx, vy`` and ``Jhat``) in entry
-    k mod (D + 1) of ``line`` (D = ``delay`` samples), then returns the view
-    of sample k - D, its J_hat written into ``Jhat``. Before t = T the
-    controller sees sample 0, the arm resting at x0: the history is constant.
-    """
-    slots = line.shape[0]
-    m = Jhat.shape[0]
-    put = k % slots
-    line[put, 0] = ex
-    line[put, 1] = ey
-    line[put, 2] = vx
-    line[put, 3] = vy
-    for j in range(m):
-        line[put, 4 + 2 * j] = Jhat[j, 0]
-        line[put, 5 + 2 * j] = Jhat[j, 1]
-    get = (k - delay) % slots if k >= delay else 0
-    for j in range(m):
-        Jhat[j, 0] = line[get, 4 + 2 * j]
-        Jhat[j, 1] = line[get, 5 + 2 * j]
-    return line[get, 0], line[get, 1], line[get, 2], line[get, 3]
-
-
-@jit(_nrt=False)
-def _control_law(s, uf, Jhat, ex, ey, vx, vy, z, alpha):
-    """One controller sample: writes tensions into ``alpha``, steps ``z``; returns (v, clips).
-
-    ``(ex, ey)`` is the delayed end-point error x(t-T) - x_d (m), ``(vx, vy)``
-    the delayed end-point velocity (m/s), ``Jhat`` the (n, 2) J_hat at the
-    delayed posture, ``z`` the error integral (m s); the gains and the limit
-    are fields of the settings record ``s``.
-
-    alpha_bar = u_f - J_hat (Kp dx + Kv dx' + Ki z) (eq. 11, 16). Output limit
-    (eq. 10, 18): with SCALE, if max alpha_bar >= alpha_max every tension is
-    scaled by v = alpha_max / max alpha_bar; with CLIP each is clipped at
-    alpha_max. Pull only (eq. 12): negative tensions become 0 and are
-    counted in ``clips``. Then the integral takes its left-sum step,
-    z_{k+1} = z_k + Ts (x(t_k - T) - x_d): sample k used z_k.
-    """
-    f0 = s.kp[0] * ex + s.kv[0] * vx + s.ki[0] * z[0]
-    f1 = s.kp[1] * ey + s.kv[1] * vy + s.ki[1] * z[1]
-    n = uf.shape[0]
-    peak = -math.inf
-    for j in range(n):
-        a = uf[j] - (Jhat[j, 0] * f0 + Jhat[j, 1] * f1)
-        alpha[j] = a
-        if a > peak:
-            peak = a
-    alpha_max = s.alpha_max
-    v = 1.0
-    if s.saturation == SCALE:
-        if peak >= alpha_max:
-            v = alpha_max / peak
-            for j in range(n):
-                alpha[j] *= v
-    elif s.saturation == CLIP:
-        for j in range(n):
-            if alpha[j] > alpha_max:
-                alpha[j] = alpha_max
-    clips = 0
-    for j in range(n):
-        if alpha[j] < 0.0:
-            alpha[j] = 0.0
-            clips += 1
-    z[0] += s.period * ex
-    z[1] += s.period * ey
-    return v, clips

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -20,9 +21,9 @@ from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..physics.hill import N_PACKED, PROPORTIONAL, complete, hill_parameters
 from ..physics.kinematics import end_point_record, inverse_kinematics
+from ._loop import BUILTIN, closed_loop
 from .control import feedforward_input
-from .kernel import _closed_loop
-from .record import RUN_DTYPE, STATUS_REASONS, MuscleModel, Saturation, Status, check_run_size
+from .record import RUN_DTYPE, STATUS_REASONS, Inputs, MuscleModel, Record, Saturation, Status, check_run_size
 from .result import Result
 
 __all__ = ["PreparedRun", "prepare", "resolve"]
@@ -82,7 +83,7 @@ def believes_other_kinematics(scenario: Scenario) -> bool:
 
 @dataclass(frozen=True, eq=False)
 class PreparedRun:
-    """One run, packed for the kernel: built by :func:`prepare`, read by every plant.
+    """One run, packed for the kernel: built by :func:`prepare`, run by :meth:`run` on its plant.
 
     Attributes
     ----------
@@ -96,6 +97,10 @@ class PreparedRun:
     hill : (m, N_PACKED) packed Hill-type muscle parameters
         (:func:`musculo.physics.hill.hill_parameters`); zeros, and unread,
         for ideal muscles.
+    plant : None for the built-in plant; otherwise an object of a plant
+        package (a MuJoCo model) with ``name``, ``muscle_names``,
+        ``measures_end_point`` and ``execute(inputs, record)``, which runs
+        :func:`musculo.sim._loop.closed_loop` on its own plant bundle.
     """
 
     scenario: Scenario
@@ -107,6 +112,7 @@ class PreparedRun:
     arm_hat: np.ndarray
     sites_hat: np.ndarray
     hill: np.ndarray
+    plant: Any = None
 
     @property
     def is_hill(self) -> bool:
@@ -121,76 +127,74 @@ class PreparedRun:
     def n_muscles(self) -> int:
         return int(self.uf.shape[0])
 
-    def allocate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Empty theta, dtheta (rows, 2), alpha (rows, m) and v (rows,) records."""
+    @property
+    def plant_name(self) -> str:
+        """``"builtin"``, or the plant's own name (``"mujoco"``)."""
+        return "builtin" if self.plant is None else self.plant.name
+
+    @property
+    def inputs(self) -> Inputs:
+        """What the compiled loop reads, as one :class:`~musculo.sim.record.Inputs` bundle."""
+        return Inputs(self.settings, self.arm, self.sites, self.uf, self.arm_hat, self.sites_hat, self.hill)
+
+    def allocate(self) -> Record:
+        """An empty :class:`~musculo.sim.record.Record` for this run (rows of every sample)."""
         rows, m = self.rows, self.n_muscles
-        return np.empty((rows, 2)), np.empty((rows, 2)), np.empty((rows, m)), np.empty(rows)
+        ends = rows if self.plant is not None and self.plant.measures_end_point else 0
+        muscles = rows if self.is_hill else 0
+        return Record(
+            np.empty((rows, 2)),
+            np.empty((rows, 2)),
+            np.empty((ends, 2)),
+            np.empty((ends, 2)),
+            np.empty((rows, m)),
+            np.empty(rows),
+            np.empty((muscles, m)),
+            np.empty((muscles, m)),
+        )
 
-    def allocate_muscles(self) -> tuple[np.ndarray, np.ndarray]:
-        """Empty command and activation records, (rows, m) for Hill-type muscles, else (0, m)."""
-        rows = self.rows if self.is_hill else 0
-        return np.empty((rows, self.n_muscles)), np.empty((rows, self.n_muscles))
-
-    def run_kernel(self, theta, dtheta, alpha, v, ctrl, act) -> tuple[int, int, int, int]:
-        """Run the compiled closed loop into records from :meth:`allocate` and :meth:`allocate_muscles`.
+    def execute(self, record: Record) -> tuple[int, int, int, int]:
+        """Run the compiled closed loop on this run's plant into ``record`` (from :meth:`allocate`).
 
         Returns (status, rows recorded, pull-only clips, infeasible Hill tensions).
         """
-        return _closed_loop(
-            self.settings,
-            self.arm,
-            self.sites,
-            self.uf,
-            theta,
-            dtheta,
-            alpha,
-            v,
-            self.arm_hat,
-            self.sites_hat,
-            self.hill,
-            ctrl,
-            act,
-        )
+        if self.plant is None:
+            return closed_loop(self.inputs, record, BUILTIN)
+        return self.plant.execute(self.inputs, record)
 
-    def result(
-        self,
-        theta,
-        dtheta,
-        alpha,
-        v,
-        *,
-        status: int,
-        clips: int,
-        x=None,
-        dx=None,
-        plant: str = "builtin",
-        muscle_names: tuple[str, ...] = (),
-        ctrl=None,
-        act=None,
-        infeasible: int = 0,
-    ) -> Result:
-        """The :class:`Result` of a run of these inputs from its valid record rows.
+    def run(self) -> Result:
+        """Allocate, run and return the :class:`Result`."""
+        record = self.allocate()
+        status, rows, clips, infeasible = self.execute(record)
+        return self.result(record, status=status, rows=rows, clips=clips, infeasible=infeasible)
 
-        ``x`` and ``dx`` default to the built-in arm's kinematics of ``theta``.
+    def result(self, record: Record, *, status: int, rows: int, clips: int, infeasible: int = 0) -> Result:
+        """The :class:`Result` of a run of these inputs from the first ``rows`` rows of ``record``.
+
+        The end point comes from the record when the plant measured it, else
+        from the built-in arm's kinematics of ``theta``.
         """
-        if x is None:
+        theta, dtheta = record.theta[:rows], record.dtheta[:rows]
+        if record.x.shape[0]:
+            x, dx = record.x[:rows], record.dx[:rows]
+        else:
             x, dx = end_point_record(self.scenario.arm, theta, dtheta)
         return Result(
             scenario=self.scenario,
             controller=self.controller,
-            t=np.arange(len(theta)) * float(self.settings["period"]),
+            t=np.arange(rows) * float(self.settings["period"]),
             theta=theta,
             dtheta=dtheta,
             x=x,
             dx=dx,
-            alpha=alpha,
-            v=v,
+            alpha=record.alpha[:rows],
+            v=record.v[:rows],
             pull_clips=int(clips),
             reason=STATUS_REASONS[Status(int(status))],
-            plant=plant,
-            muscle_names=muscle_names,
-            ctrl=ctrl if self.is_hill else None,
-            act=act if self.is_hill else None,
+            plant=self.plant_name,
+            muscle_names=() if self.plant is None else tuple(self.plant.muscle_names),
+            ctrl=record.ctrl[:rows] if self.is_hill else None,
+            act=record.act[:rows] if self.is_hill else None,
             infeasible=int(infeasible),
         )
 
@@ -202,6 +206,7 @@ def prepare(
     uf: np.ndarray | None = None,
     theta0=None,
     hill: np.ndarray | None = None,
+    plant: Any = None,
 ) -> PreparedRun:
     """Pack one validated run; ``uf`` and ``theta0`` default to the built-in arm's.
 
@@ -215,6 +220,9 @@ def prepare(
     hill : (m, N_HILL) or (m, N_PACKED) array, optional
         Packed Hill-type muscle parameters; default those of ``scenario.hill``
         on the built-in arm (a MuJoCo user model reads its own).
+    plant : optional
+        The plant the run steps (see :class:`PreparedRun`); default the
+        built-in one.
     """
     scenario.check_run(controller)
     n_muscles = len(scenario.muscles) if uf is None else len(uf)
@@ -238,6 +246,7 @@ def prepare(
         arm_hat=scenario.controller_arm.packed(),
         sites_hat=scenario.controller_muscles.packed(),
         hill=_hill_array(scenario, len(uf), hill),
+        plant=plant,
     )
 
 

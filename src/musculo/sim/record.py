@@ -2,7 +2,9 @@
 
 * :data:`RUN_DTYPE`: the scalar settings of one run as one numpy record
   (numba reads its fields by name); a batch is an array of these records.
-  The arm, the muscle sites and u_f stay arrays beside it.
+* :class:`Inputs` and :class:`Record`: the two bundles the compiled loop
+  takes, what a run reads (the settings record beside the packed arrays)
+  and what it writes (the time series).
 * :class:`Status`: how a run ended; the kernel returns its value.
 * :class:`Saturation`: how the output limit is enforced, as the kernel codes it.
 """
@@ -10,6 +12,7 @@
 from __future__ import annotations
 
 import os
+from collections import namedtuple
 from enum import IntEnum
 
 import numpy as np
@@ -19,6 +22,8 @@ from ..errors import MusculoError, ParameterError
 __all__ = [
     "MAX_RUN_BYTES",
     "RUN_DTYPE",
+    "Inputs",
+    "Record",
     "MuscleModel",
     "STATUS_REASONS",
     "Saturation",
@@ -100,6 +105,26 @@ RUN_DTYPE = np.dtype(
     ],
     align=True,
 )
+
+
+#: What one run reads, as the compiled loop takes it (numba accepts named tuples):
+#: ``settings`` one record of :data:`RUN_DTYPE`; ``arm`` (11,) and ``sites``
+#: (m, 6) the packed plant (:meth:`~musculo.ArmParameters.packed`,
+#: :meth:`~musculo.MuscleGeometry.packed`); ``uf`` (m,) the feed-forward
+#: tensions, N; ``arm_hat``, ``sites_hat`` the packed arm and sites the
+#: controller believes (read only when ``settings.believed``); ``hill``
+#: (m, N_PACKED) the packed Hill-type muscle parameters
+#: (:func:`musculo.physics.hill.hill_parameters`; read only for HILL muscles).
+Inputs = namedtuple("Inputs", ["settings", "arm", "sites", "uf", "arm_hat", "sites_hat", "hill"])
+
+#: What one run writes, one row per control sample (t = 0 included), SI units:
+#: ``theta``, ``dtheta`` (rows, 2) the posture (rad) and joint speeds (rad/s);
+#: ``x``, ``dx`` (rows, 2) the end point (m) and its velocity (m/s) for a plant
+#: that measures them itself, else (0, 2) (computed from theta afterwards);
+#: ``alpha`` (rows, m) the tensions, N (with Hill-type muscles those the muscles
+#: produce); ``v`` (rows,) the output-limit factor; ``ctrl``, ``act`` (rows, m)
+#: the muscle commands and activations of Hill-type muscles, else (0, m).
+Record = namedtuple("Record", ["theta", "dtheta", "x", "dx", "alpha", "v", "ctrl", "act"])
 
 
 class Status(IntEnum):

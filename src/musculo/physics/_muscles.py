@@ -1,0 +1,177 @@
+"""Compiled muscle geometry on the packed arm and sites (SPEC sec. 3, eq. 4-9).
+
+Each muscle is a straight line between two sites, each fixed to a body; the
+moment arms W = -(dq/dtheta)^T come from the site velocities, analytically.
+The sites are the (m, 6) array of
+:meth:`musculo.config.params.MuscleGeometry.packed` (layout
+:data:`musculo.config.params.SITE_LAYOUT`). :mod:`musculo.physics.muscles`
+validates input and calls these.
+
+``muscles_at`` runs in every RK4 stage and is inlined into its callers.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .._jit import jit
+from ..config.params import L1
+
+__all__ = [
+    "force_to_tension_at",
+    "muscle_hessians_at",
+    "muscles_at",
+    "site_at",
+    "site_curvature_at",
+    "site_positions_rows",
+]
+
+
+@jit(inline="always")
+def site_at(body, lx, ly, c1, s1, c12, s12, ex, ey):
+    """World position of a site and its derivatives with respect to theta.
+
+    ``(lx, ly)`` is the site in the frame of ``body`` (0 world, 1 link 1,
+    2 link 2), ``(ex, ey)`` the elbow. Returns (x, y, dx/dth1, dy/dth1,
+    dx/dth2, dy/dth2) in m and m/rad.
+    """
+    if body == 0.0:
+        return lx, ly, 0.0, 0.0, 0.0, 0.0
+    if body == 1.0:
+        wx = c1 * lx - s1 * ly
+        wy = s1 * lx + c1 * ly
+        return wx, wy, -wy, wx, 0.0, 0.0
+    rx = c12 * lx - s12 * ly
+    ry = s12 * lx + c12 * ly
+    wx = ex + rx
+    wy = ey + ry
+    return wx, wy, -wy, wx, -ry, rx
+
+
+@jit(inline="always")
+def muscles_at(arm, sites, c1, s1, c12, s12, q, W):
+    """Muscle lengths q (eq. 4) and moment arms W = -(dq/dtheta)^T (eq. 5).
+
+    Each site's world position and its derivative with respect to theta come
+    from the body it is fixed to (:func:`site_at`); dq_j/dtheta is the unit
+    vector along the muscle dotted with the relative site velocity. Writes
+    ``q`` (n,) in m and ``W`` (2, n) in m.
+    """
+    ex = arm[L1] * c1
+    ey = arm[L1] * s1
+    for j in range(sites.shape[0]):
+        px, py, a1x, a1y, a2x, a2y = site_at(sites[j, 0], sites[j, 1], sites[j, 2], c1, s1, c12, s12, ex, ey)
+        qx, qy, b1x, b1y, b2x, b2y = site_at(sites[j, 3], sites[j, 4], sites[j, 5], c1, s1, c12, s12, ex, ey)
+        # vector insertion -> origin and its derivative (origin minus insertion)
+        dx = px - qx
+        dy = py - qy
+        length = math.sqrt(dx * dx + dy * dy)
+        q[j] = length
+        W[0, j] = -(dx * (a1x - b1x) + dy * (a1y - b1y)) / length
+        W[1, j] = -(dx * (a2x - b2x) + dy * (a2y - b2y)) / length
+
+
+@jit(inline="always")
+def site_curvature_at(body, lx, ly, c1, s1, c12, s12, ex, ey):
+    """Second derivatives of a site's world position with respect to theta.
+
+    Arguments as for :func:`site_at`; returns (d2x/dth1^2, d2y/dth1^2,
+    d2x/dth1dth2, d2y/dth1dth2, d2x/dth2^2, d2y/dth2^2) in m/rad^2. A site
+    on link 1 turns with theta1 about the shoulder; one on link 2 turns with
+    theta1 + theta2 about the elbow, which itself turns with theta1.
+    """
+    if body == 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if body == 1.0:
+        wx = c1 * lx - s1 * ly
+        wy = s1 * lx + c1 * ly
+        return -wx, -wy, 0.0, 0.0, 0.0, 0.0
+    rx = c12 * lx - s12 * ly
+    ry = s12 * lx + c12 * ly
+    return -(ex + rx), -(ey + ry), -rx, -ry, -rx, -ry
+
+
+@jit
+def muscle_hessians_at(arm, sites, c1, s1, c12, s12, hess):
+    """Second derivatives of the muscle lengths, d2q_j/dtheta_k dtheta_l, into (n, 2, 2) ``hess``.
+
+    With d = origin - insertion, q = |d| and d_k = dd/dtheta_k:
+    d2q/dtheta_k dtheta_l = (d_k . d_l + d . d_kl) / q - (d . d_k)(d . d_l) / q^3.
+    The joint stiffness of constant tensions alpha is sum_j alpha_j hess[j]
+    (plus the gravity term), since tau = W alpha = -sum_j alpha_j dq_j/dtheta.
+    Units: m/rad^2.
+    """
+    ex = arm[L1] * c1
+    ey = arm[L1] * s1
+    for j in range(sites.shape[0]):
+        px, py, a1x, a1y, a2x, a2y = site_at(sites[j, 0], sites[j, 1], sites[j, 2], c1, s1, c12, s12, ex, ey)
+        qx, qy, b1x, b1y, b2x, b2y = site_at(sites[j, 3], sites[j, 4], sites[j, 5], c1, s1, c12, s12, ex, ey)
+        pa = site_curvature_at(sites[j, 0], sites[j, 1], sites[j, 2], c1, s1, c12, s12, ex, ey)
+        pb = site_curvature_at(sites[j, 3], sites[j, 4], sites[j, 5], c1, s1, c12, s12, ex, ey)
+        dx = px - qx
+        dy = py - qy
+        d1x = a1x - b1x
+        d1y = a1y - b1y
+        d2x = a2x - b2x
+        d2y = a2y - b2y
+        q = math.sqrt(dx * dx + dy * dy)
+        g1 = dx * d1x + dy * d1y
+        g2 = dx * d2x + dy * d2y
+        q3 = q * q * q
+        h11 = (d1x * d1x + d1y * d1y + dx * (pa[0] - pb[0]) + dy * (pa[1] - pb[1])) / q - g1 * g1 / q3
+        h12 = (d1x * d2x + d1y * d2y + dx * (pa[2] - pb[2]) + dy * (pa[3] - pb[3])) / q - g1 * g2 / q3
+        h22 = (d2x * d2x + d2y * d2y + dx * (pa[4] - pb[4]) + dy * (pa[5] - pb[5])) / q - g2 * g2 / q3
+        hess[j, 0, 0] = h11
+        hess[j, 0, 1] = h12
+        hess[j, 1, 0] = h12
+        hess[j, 1, 1] = h22
+
+
+@jit
+def site_positions_rows(arm, sites, theta, out):
+    """World positions of every muscle's origin and insertion, for each posture.
+
+    ``theta`` (n, 2) rad; writes ``out`` (n, m, 4) = [ox, oy, ix, iy] in m.
+    """
+    for i in range(theta.shape[0]):
+        c1 = math.cos(theta[i, 0])
+        s1 = math.sin(theta[i, 0])
+        c12 = math.cos(theta[i, 0] + theta[i, 1])
+        s12 = math.sin(theta[i, 0] + theta[i, 1])
+        ex = arm[L1] * c1
+        ey = arm[L1] * s1
+        for j in range(sites.shape[0]):
+            for end in range(2):
+                k = 3 * end
+                p = site_at(sites[j, k], sites[j, k + 1], sites[j, k + 2], c1, s1, c12, s12, ex, ey)
+                out[i, j, 2 * end] = p[0]
+                out[i, j, 2 * end + 1] = p[1]
+
+
+@jit(_nrt=False)
+def force_to_tension_at(W, Jm, Jhat):
+    """J_hat = W+ J^T with W+ = W^T (W W^T)^-1 (eq. 7-9); writes (n, 2) ``Jhat``.
+
+    Returns det(W W^T) so the caller can detect a singular posture.
+    """
+    n = W.shape[1]
+    a00 = 0.0
+    a01 = 0.0
+    a11 = 0.0
+    for j in range(n):
+        a00 += W[0, j] * W[0, j]
+        a01 += W[0, j] * W[1, j]
+        a11 += W[1, j] * W[1, j]
+    det = a00 * a11 - a01 * a01
+    inv00 = a11 / det
+    inv01 = -a01 / det
+    inv11 = a00 / det
+    # M = (W W^T)^-1 J^T
+    m00 = inv00 * Jm[0, 0] + inv01 * Jm[0, 1]
+    m01 = inv00 * Jm[1, 0] + inv01 * Jm[1, 1]
+    m10 = inv01 * Jm[0, 0] + inv11 * Jm[0, 1]
+    m11 = inv01 * Jm[1, 0] + inv11 * Jm[1, 1]
+    for j in range(n):
+        Jhat[j, 0] = W[0, j] * m00 + W[1, j] * m10
+        Jhat[j, 1] = W[0, j] * m01 + W[1, j] * m11
+    return det

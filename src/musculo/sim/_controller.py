@@ -1,0 +1,211 @@
+"""One controller sample, compiled once, for every plant (SPEC sec. 5-6, eq. 10-18).
+
+At control sample k the controller sees the posture the plant measured now,
+stores that view in the camera's delay line and acts on the view of
+D = T / Ts samples earlier:
+
+* :func:`view` is what the camera sees at a posture (end-point error,
+  velocity, J_hat), and :func:`believed_jhat` J_hat when the controller
+  believes other kinematics than the plant's (SPEC sec. 5);
+* :func:`camera` is the delay line: it stores that view at a sample and hands
+  back the one of D samples earlier (before t = T, the rest posture);
+* :func:`control_law` turns the delayed view and the error integral into
+  tensions, with the output limit v, the clip and the pull-only rule, and
+  steps the integral;
+* :func:`controller_sample` is those four in order, the one entry every
+  plant's loop (:func:`musculo.sim._loop.closed_loop`) calls. Its state
+  between samples is one :class:`ControllerState`.
+
+With Hill-type muscles the desired tensions then become muscle commands
+(:func:`musculo.physics._hill.hill_sample`, or
+:func:`~musculo.physics._hill.hill_commands` for a plant that computes the
+muscle curves itself).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+
+from .._jit import jit
+from ..physics._dynamics import geometry
+from ..physics._kinematics import jacobian_at
+from ..physics._muscles import force_to_tension_at
+from .record import CLIP, SCALE
+
+__all__ = [
+    "ControllerState",
+    "believed_jhat",
+    "camera",
+    "control_law",
+    "controller_sample",
+    "controller_state",
+    "delay_line",
+    "view",
+]
+
+#: What the controller keeps between samples, and its scratch (arrays, SI units):
+#: ``line`` the camera's delay line (:func:`delay_line`); ``z`` (2,) the end-point
+#: error integral, m s; ``jhat`` (m, 2) J_hat of the view acted on; ``tension``
+#: (m,) the tensions of the last sample, N; ``q`` (m,), ``W`` (2, m), ``J`` (2, 2)
+#: scratch for the believed kinematics.
+ControllerState = namedtuple("ControllerState", ["line", "z", "jhat", "tension", "q", "W", "J"])
+
+
+@jit
+def controller_state(s, n_muscles):
+    """A fresh :class:`ControllerState` for a run of settings ``s``: empty line, zero integral."""
+    m = n_muscles
+    return ControllerState(
+        delay_line(s, m),
+        np.zeros(2),
+        np.zeros((m, 2)),
+        np.empty(m),
+        np.empty(m),
+        np.empty((2, m)),
+        np.empty((2, 2)),
+    )
+
+
+@jit
+def delay_line(s, n_muscles):
+    """An empty delay line for a run of settings ``s``: D + 1 entries with feedback, else one.
+
+    Each entry: end-point error (2), velocity (2), J_hat row by row (n x 2).
+    """
+    slots = s.delay_samples + 1 if s.feedback else 1
+    return np.zeros((slots, 4 + 2 * n_muscles))
+
+
+# The per-sample helpers allocate nothing: compiled without reference counting
+# (see musculo.physics._kinematics). They are called, not inlined: numba's IR
+# inlining of them made the kernel a third slower.
+
+
+@jit(inline="always")
+def view(s, xm, Jm, W, dth1, dth2, Jhat):
+    """What the camera sees at a posture: returns (ex, ey, vx, vy), writes J_hat.
+
+    The end-point error x - x_d (m) and velocity J dtheta (m/s) from the end
+    point ``xm``, its Jacobian ``Jm`` and the speeds; J_hat = W+ J^T into
+    ``Jhat``, all at the current (undelayed) posture.
+    """
+    force_to_tension_at(W, Jm, Jhat)
+    ex = xm[0] - s.xd[0]
+    ey = xm[1] - s.xd[1]
+    vx = Jm[0, 0] * dth1 + Jm[0, 1] * dth2
+    vy = Jm[1, 0] * dth1 + Jm[1, 1] * dth2
+    return ex, ey, vx, vy
+
+
+@jit(inline="always")
+def believed_jhat(arm_hat, sites_hat, th1, th2, q, W, Jm, Jhat):
+    """J_hat = W+ J^T at the measured posture with the kinematics the controller believes.
+
+    ``arm_hat`` and ``sites_hat`` are the packed believed arm and muscle sites
+    (SPEC sec. 5, estimated kinematics); ``q``, ``W``, ``Jm`` are scratch
+    arrays of the shapes of the true ones. Overwrites ``Jhat``.
+    """
+    c1, s1, _, _, c12, s12 = geometry(arm_hat, sites_hat, th1, th2, q, W)
+    jacobian_at(arm_hat, c1, s1, c12, s12, Jm)
+    force_to_tension_at(W, Jm, Jhat)
+
+
+@jit(inline="always")
+def camera(line, k, delay, ex, ey, vx, vy, Jhat):
+    """The camera's delay line at sample ``k`` (SPEC sec. 6): store a view, return an old one.
+
+    Stores the view of sample k (``ex, ey, vx, vy`` and ``Jhat``) in entry
+    k mod (D + 1) of ``line`` (D = ``delay`` samples), then returns the view
+    of sample k - D, its J_hat written into ``Jhat``. Before t = T the
+    controller sees sample 0, the arm resting at x0: the history is constant.
+    """
+    slots = line.shape[0]
+    m = Jhat.shape[0]
+    put = k % slots
+    line[put, 0] = ex
+    line[put, 1] = ey
+    line[put, 2] = vx
+    line[put, 3] = vy
+    for j in range(m):
+        line[put, 4 + 2 * j] = Jhat[j, 0]
+        line[put, 5 + 2 * j] = Jhat[j, 1]
+    get = (k - delay) % slots if k >= delay else 0
+    for j in range(m):
+        Jhat[j, 0] = line[get, 4 + 2 * j]
+        Jhat[j, 1] = line[get, 5 + 2 * j]
+    return line[get, 0], line[get, 1], line[get, 2], line[get, 3]
+
+
+@jit(inline="always")
+def control_law(s, uf, Jhat, ex, ey, vx, vy, z, alpha):
+    """One controller sample: writes tensions into ``alpha``, steps ``z``; returns (v, clips).
+
+    ``(ex, ey)`` is the delayed end-point error x(t-T) - x_d (m), ``(vx, vy)``
+    the delayed end-point velocity (m/s), ``Jhat`` the (n, 2) J_hat at the
+    delayed posture, ``z`` the error integral (m s); the gains and the limit
+    are fields of the settings record ``s``.
+
+    alpha_bar = u_f - J_hat (Kp dx + Kv dx' + Ki z) (eq. 11, 16). Output limit
+    (eq. 10, 18): with SCALE, if max alpha_bar >= alpha_max every tension is
+    scaled by v = alpha_max / max alpha_bar; with CLIP each is clipped at
+    alpha_max. Pull only (eq. 12): negative tensions become 0 and are
+    counted in ``clips``. Then the integral takes its left-sum step,
+    z_{k+1} = z_k + Ts (x(t_k - T) - x_d): sample k used z_k.
+    """
+    f0 = s.kp[0] * ex + s.kv[0] * vx + s.ki[0] * z[0]
+    f1 = s.kp[1] * ey + s.kv[1] * vy + s.ki[1] * z[1]
+    n = uf.shape[0]
+    peak = -math.inf
+    for j in range(n):
+        a = uf[j] - (Jhat[j, 0] * f0 + Jhat[j, 1] * f1)
+        alpha[j] = a
+        if a > peak:
+            peak = a
+    alpha_max = s.alpha_max
+    v = 1.0
+    if s.saturation == SCALE:
+        if peak >= alpha_max:
+            v = alpha_max / peak
+            for j in range(n):
+                alpha[j] *= v
+    elif s.saturation == CLIP:
+        for j in range(n):
+            if alpha[j] > alpha_max:
+                alpha[j] = alpha_max
+    clips = 0
+    for j in range(n):
+        if alpha[j] < 0.0:
+            alpha[j] = 0.0
+            clips += 1
+    z[0] += s.period * ex
+    z[1] += s.period * ey
+    return v, clips
+
+
+@jit(inline="always")
+def controller_sample(inputs, c, k, xm, Jm, W, state):
+    """The controller at sample ``k``: the tensions into ``c.tension``; returns (v, pull-only clips).
+
+    ``inputs`` is the run's :class:`~musculo.sim.record.Inputs` (settings,
+    u_f, believed arm and sites), ``c`` its :class:`ControllerState`. The
+    plant measured, at this sample, the posture and joint speeds ``state``
+    [th1, th2, dth1, dth2] (rad, rad/s), the end point ``xm`` (m), its
+    Jacobian ``Jm`` (m/rad) and the moment arms ``W`` (m); ``xm`` and ``Jm``
+    are read only with feedback. Without feedback the controller sees
+    nothing and J_hat stays zero: alpha = u_f, limited.
+
+    Inlined into its caller, which is compiled without reference counting
+    (:func:`musculo.sim._loop.run_loop`): there the bundles cost nothing.
+    """
+    s = inputs.settings
+    jhat = c.jhat
+    ex = ey = vx = vy = 0.0
+    if s.feedback:
+        ex, ey, vx, vy = view(s, xm, Jm, W, state[2], state[3], jhat)
+        if s.believed:
+            believed_jhat(inputs.arm_hat, inputs.sites_hat, state[0], state[1], c.q, c.W, c.J, jhat)
+        ex, ey, vx, vy = camera(c.line, k, s.delay_samples, ex, ey, vx, vy, jhat)
+    return control_law(s, inputs.uf, jhat, ex, ey, vx, vy, c.z, c.tension)

@@ -1,0 +1,312 @@
+"""The closed loop, compiled once for every plant: sampled controller, camera delay, plant (SPEC sec. 6).
+
+At each control sample t_k = k Ts the plant is measured, the controller
+(:func:`musculo.sim._controller.controller_sample`) sees the state measured
+at t_k - T (before t = 0 the arm rests at x0), computes the tensions and
+holds them for one period, during which the plant advances.
+
+:func:`closed_loop` is the one loop. What differs between plants is four
+small steps, each a function of the plant bundle whose implementation numba
+chooses, when it compiles the loop, by the bundle's type (an ``overload``):
+
+* :func:`observe`: the geometry at the measured posture (muscle lengths q,
+  moment arms W and, with feedback, the end point and its Jacobian);
+* :func:`activations`: the muscles' activation state (Hill-type muscles);
+* :func:`muscle_sample`: the commands that give the controller's tensions
+  (Hill-type muscles, SPEC sec. 4b), the records of the sample, and what the
+  plant's first integration stage needs;
+* :func:`advance`: the plant over one control period with the output held.
+
+The built-in plant (:data:`BuiltinPlant`) is musculo's own arm integrated by
+classical RK4 with ``substeps`` steps per period: its implementations are
+here. The MuJoCo plant registers its own in :mod:`musculo.mujoco._loop`;
+this layer does not import it.
+
+For the built-in plant the geometry of each sample serves the camera and the
+first RK4 stage of that period; with Hill-type muscles one branch turns the
+desired tensions into muscle commands at the sample and integrates
+[theta, dtheta, act] instead (:func:`musculo.physics._hill.hill_sample`,
+:func:`~musculo.physics._hill.hill_step`); the ideal muscles' path is the
+paper's.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba.core import types
+from numba.core.extending import overload
+
+from .._jit import jit
+from ..physics._dynamics import geometry, rk4_step_at
+from ..physics._hill import N_WORK, W_ACT, W_CMD, hill_sample, hill_state, hill_step
+from ..physics._kinematics import end_point_at, jacobian_at
+from ._controller import controller_sample, controller_state
+from .record import FINISHED, HILL, NON_FINITE, TOO_FAST
+
+__all__ = [
+    "BUILTIN",
+    "BuiltinPlant",
+    "activations",
+    "advance",
+    "closed_loop",
+    "implements",
+    "is_plant",
+    "muscle_sample",
+    "observe",
+]
+
+#: The built-in plant: musculo's arm of the run's :class:`~musculo.sim.record.Inputs`,
+#: integrated by RK4. It carries nothing of its own; ``kind`` is 0.
+BuiltinPlant = namedtuple("BuiltinPlant", ["kind"])
+#: The built-in plant's bundle, for calls from Python.
+BUILTIN = BuiltinPlant(0)
+
+
+def is_plant(typ, cls) -> bool:
+    """Whether the numba type ``typ`` is that of a plant bundle of named-tuple class ``cls``."""
+    return isinstance(typ, types.BaseNamedTuple) and typ.instance_class is cls
+
+
+# --------------------------------------------------------------------------
+# the plant's steps: stubs that numba resolves by the plant bundle's type
+# --------------------------------------------------------------------------
+
+# the steps' implementations by (step, plant class), for the uncompiled code
+# (NUMBA_DISABLE_JIT=1), where the stubs themselves are called
+_UNCOMPILED: dict = {}
+
+
+def implements(step, cls):
+    """Register the decorated function as ``step`` of the plant bundles of named-tuple class ``cls``.
+
+    Compiled, numba inlines it wherever ``step`` is called on such a bundle
+    (an ``overload`` chosen by the bundle's type); uncompiled, the stub calls
+    it. A plant package defines its bundle class and registers its four
+    steps with this.
+    """
+
+    def register(impl):
+        _UNCOMPILED[step.__name__, cls] = impl
+
+        def typer(*args):
+            return impl if is_plant(args[0], cls) else None
+
+        typer.__signature__ = inspect.signature(impl)
+        overload(step, inline="always")(typer)
+        return impl
+
+    return register
+
+
+def observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec):
+    """Measure the plant at sample ``k``; returns the trigonometry of the posture.
+
+    Writes the muscle lengths ``q`` (m) and moment arms ``W`` (m) at the
+    posture of ``state`` [th1, th2, dth1, dth2] and, with feedback (settings
+    ``s``), the end point ``xm`` (m) and its Jacobian ``Jm`` (m/rad). A plant
+    that measures the end point itself also writes rows ``k`` of the records
+    ``x_rec`` (m) and ``dx_rec`` (m/s). ``arm`` and ``sites`` are the run's
+    packed arm and sites.
+    """
+    return _UNCOMPILED["observe", type(plant)](plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec)
+
+
+def activations(plant, work):
+    """The (m,) activations of the muscles, which the plant integrates (Hill-type muscles)."""
+    return _UNCOMPILED["activations", type(plant)](plant, work)
+
+
+def muscle_sample(plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work):
+    """Hill-type muscles at sample ``k``: commands into ``u``, the sample's records; returns infeasible count.
+
+    ``desired`` (m,) are the controller's tensions (N), ``hill`` the packed
+    Hill parameters. Writes rows ``k`` of ``ctrl_rec``, ``act_rec`` and the
+    produced tensions ``alpha_rec``; on the first sample each activation
+    ``act`` starts at its command.
+    """
+    return _UNCOMPILED["muscle_sample", type(plant)](
+        plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work
+    )
+
+
+def advance(plant, s, arm, sites, hill, alpha, state, q, W, trig, work):
+    """The plant over one control period with the output held; returns False if the plant failed.
+
+    ``alpha`` (m,) are the tensions (N), or with Hill-type muscles the
+    commands are in ``work`` (parameters ``hill``); ``state`` is updated to
+    the next sample's [th1, th2, dth1, dth2]. ``q``, ``W`` and ``trig`` hold
+    the geometry of :func:`observe` at the sample.
+    """
+    return _UNCOMPILED["advance", type(plant)](plant, s, arm, sites, hill, alpha, state, q, W, trig, work)
+
+
+# --------------------------------------------------------------------------
+# the built-in plant
+# --------------------------------------------------------------------------
+
+
+@implements(observe, BuiltinPlant)
+def _observe_builtin(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec):
+    # trigonometry and muscles at the sample: what the camera sees now, and
+    # the first RK4 stage of this period
+    trig = geometry(arm, sites, state[0], state[1], q, W)
+    if s.feedback:
+        c1, s1, _, _, c12, s12 = trig
+        end_point_at(arm, c1, s1, c12, s12, xm)
+        jacobian_at(arm, c1, s1, c12, s12, Jm)
+    return trig
+
+
+@implements(activations, BuiltinPlant)
+def _activations_builtin(plant, work):
+    return work[:, W_ACT]
+
+
+@implements(muscle_sample, BuiltinPlant)
+def _muscle_sample_builtin(
+    plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work
+):
+    return hill_sample(
+        hill,
+        s.activation,
+        k == 0,
+        desired,
+        q,
+        W,
+        state[2],
+        state[3],
+        u,
+        act,
+        alpha_rec,
+        ctrl_rec,
+        act_rec,
+        k,
+        work,
+    )
+
+
+@implements(advance, BuiltinPlant)
+def _advance_builtin(plant, s, arm, sites, hill, alpha, state, q, W, trig, work):
+    substeps = s.substeps
+    dt = s.period / substeps
+    if s.muscle_model == HILL:
+        for i in range(substeps):
+            if i > 0:
+                trig = geometry(arm, sites, state[0], state[1], q, W)
+                hill_state(hill, q, W, state[2], state[3], work)
+            hill_step(arm, sites, hill, state, dt, q, W, trig, work)
+    else:
+        for i in range(substeps):
+            if i > 0:
+                trig = geometry(arm, sites, state[0], state[1], q, W)
+            rk4_step_at(arm, sites, alpha, state, dt, q, W, trig)
+    return True
+
+
+# --------------------------------------------------------------------------
+# the loop
+# --------------------------------------------------------------------------
+
+
+@jit
+def closed_loop(inputs, record, plant):
+    """Run the sampled, delayed closed loop of ``inputs`` on ``plant``; fill ``record`` in place.
+
+    Parameters
+    ----------
+    inputs : :class:`musculo.sim.record.Inputs` of the run.
+    record : :class:`musculo.sim.record.Record`, (rows, ...) arrays to fill.
+    plant : a plant bundle: :data:`BuiltinPlant`, or one a plant package
+        defines together with its steps (:mod:`musculo.mujoco._loop`).
+
+    Returns
+    -------
+    status : a :class:`musculo.sim.record.Status` value.
+    rows : number of valid rows in the record.
+    clips : number of (sample, muscle) tensions set to 0 by the pull-only rule.
+    infeasible : number of (sample, muscle) desired tensions outside what the
+        Hill-type muscle could produce there (0 for ideal muscles).
+    """
+    m = inputs.uf.shape[0]
+    work = np.zeros((m, N_WORK))
+    scratch = Scratch(
+        np.empty(4),
+        np.empty(m),
+        np.empty((2, m)),
+        np.empty(2),
+        np.empty((2, 2)),
+        work,
+        work[:, W_CMD],
+        activations(plant, work),
+        controller_state(inputs.settings, m),
+    )
+    return run_loop(inputs, record, plant, scratch)
+
+
+#: The loop's working arrays, allocated once per run by :func:`closed_loop`:
+#: ``state`` (4,) [th1, th2, dth1, dth2]; ``q`` (m,), ``W`` (2, m), ``xm`` (2,),
+#: ``Jm`` (2, 2) the geometry at the sample; ``work`` (m, N_WORK) the Hill-type
+#: muscles' scratch, ``u`` (m,) their commands (a column of ``work``) and ``act`` (m,)
+#: their activations (:func:`activations`); ``controller`` a
+#: :class:`~musculo.sim._controller.ControllerState`.
+Scratch = namedtuple("Scratch", ["state", "q", "W", "xm", "Jm", "work", "u", "act", "controller"])
+
+
+@jit(_nrt=False)
+def run_loop(inputs, record, plant, scratch):
+    """The body of :func:`closed_loop`, over arrays it allocated (``scratch``).
+
+    Compiled without reference counting, like the per-sample helpers: it
+    allocates nothing, and every step and the controller sample are inlined
+    into it, so opening a bundle or passing an array costs nothing per
+    sample.
+    """
+    s, arm, sites, uf, arm_hat, sites_hat, hill = inputs
+    theta, dtheta, x_rec, dx_rec, alpha, v, ctrl_rec, act_rec = record
+    state, q, W, xm, Jm, work, u, act, c = scratch
+    rows = theta.shape[0]
+    m = uf.shape[0]
+    state[0] = s.theta0[0]
+    state[1] = s.theta0[1]
+    state[2] = 0.0
+    state[3] = 0.0
+    max_speed = s.max_speed
+    clips = 0
+    # Hill-type muscles (SPEC sec. 4b): commands, activations, scratch
+    hill_model = s.muscle_model == HILL
+    a = c.tension
+    infeasible = 0
+    for k in range(rows):
+        theta[k, 0] = state[0]
+        theta[k, 1] = state[1]
+        dtheta[k, 0] = state[2]
+        dtheta[k, 1] = state[3]
+        trig = observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec)
+        vk, nc = controller_sample(inputs, c, k, xm, Jm, W, state)
+        clips += nc
+        v[k] = vk
+        if hill_model:
+            infeasible += muscle_sample(
+                plant, s, hill, k, a, q, W, state, u, act, alpha, ctrl_rec, act_rec, work
+            )
+        else:
+            for j in range(m):
+                alpha[k, j] = a[j]
+        if k == rows - 1:
+            break
+        ok = advance(plant, s, arm, sites, hill, a, state, q, W, trig, work)
+        if not (
+            ok
+            and math.isfinite(state[0])
+            and math.isfinite(state[1])
+            and math.isfinite(state[2])
+            and math.isfinite(state[3])
+        ):
+            return NON_FINITE, k + 1, clips, infeasible
+        if abs(state[2]) > max_speed or abs(state[3]) > max_speed:
+            return TOO_FAST, k + 1, clips, infeasible
+    return FINISHED, rows, clips, infeasible
