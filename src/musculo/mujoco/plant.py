@@ -1,29 +1,28 @@
 """MuJoCo as the plant of musculo's sampled, delayed closed loop.
 
-:func:`simulate_mujoco` runs the loop of :func:`musculo.sim.kernel.closed_loop`
-step for step, with MuJoCo in place of the built-in RK4 plant: the same
-compiled controller (:func:`musculo.sim.control.view`,
-:func:`~musculo.sim.control.camera`, the camera's delay line, and
-:func:`~musculo.sim.control.control_law`), the same
-zero-order hold over the control period Ts and the same record, one row
-per control sample including t = 0. MuJoCo integrates with its classical
-RK4 at timestep Ts / ``sim.substeps``: ``substeps`` calls of ``mj_step``
-per sample.
+:func:`prepare_mujoco` packs a run whose plant is a MuJoCo model; its
+:meth:`~musculo.sim.prepare.PreparedRun.run` runs the one compiled loop
+(:func:`musculo.sim._loop.closed_loop`) on that model, with the same
+controller sample, zero-order hold over the control period Ts and record as
+the built-in plant, one row per control sample including t = 0. MuJoCo
+integrates with its classical RK4 at timestep Ts / ``sim.substeps``:
+``substeps`` calls of ``mj_step`` per sample, made from compiled code
+(:mod:`musculo.mujoco._loop`).
 
 Two kinds of plant model:
 
 * the scenario's own arm (the default), exported by
   :func:`musculo.mujoco.mjcf.export_mjcf`. The controller's geometry (end
   point, J, moment arms W) comes from :mod:`musculo.physics` at the
-  measured posture, which MuJoCo shares joint for joint.
+  measured posture, which MuJoCo shares joint for joint; the controller may
+  believe other kinematics (``[estimate] length``, ``[estimate.muscles]``)
+  exactly as on the built-in plant.
 * a user's planar MJCF model (:class:`~musculo.mujoco.user_model.UserModel`),
   whose geometry all comes from MuJoCo.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from pathlib import Path
 
 import numpy as np
@@ -31,73 +30,99 @@ import numpy as np
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
 from ..errors import PlantError
-from ..physics._hill import N_WORK, hill_commands, hill_sample
-from ..physics._kinematics import end_point_at, jacobian_at
-from ..physics._muscles import muscles_at
-from ..sim._controller import camera, control_law, delay_line, view
+from ..sim._loop import closed_loop
 from ..sim.prepare import PreparedRun, prepare
-from ..sim.record import FINISHED, NON_FINITE, TOO_FAST, Record
 from ..sim.result import Result
+from ._loop import MujocoPlant, functions
 from .mjcf import END_SITE, export_mjcf, prepare_model, require_mujoco
 from .user_model import UserModel
 
-__all__ = ["prepare_mujoco", "simulate_mujoco"]
+__all__ = ["MujocoRun", "prepare_mujoco", "simulate_mujoco"]
 
 
-class _Deferred:
-    def __init__(self, *args, **kwargs):
-        self.args, self.kwargs = args, kwargs
+class MujocoRun:
+    """The plant of a :class:`~musculo.sim.prepare.PreparedRun` that MuJoCo steps.
 
-    def run(self):
-        return simulate_mujoco(*self.args, **self.kwargs)
+    One compiled MuJoCo model, shared (read only) by every run of it; each
+    :meth:`execute` makes its own ``MjData``, so runs may go on in several
+    threads at once (MuJoCo and the compiled loop release the GIL).
+
+    Attributes
+    ----------
+    model : the ``MjModel``, integrated by RK4 at Ts / substeps.
+    own_geometry : True for a user's model (geometry from MuJoCo), False for
+        the scenario's exported arm (geometry from musculo).
+    muscle_names : the actuators' names, in the order of the tensions.
+    measures_end_point : whether the record's end point is MuJoCo's site
+        (a user's model) or musculo's kinematics of theta (the exported arm).
+    """
+
+    name = "mujoco"
+
+    def __init__(self, mujoco, model, *, own_geometry: bool, muscle_names, ctrl_per_newton, tendons=(), site=0):
+        self._mujoco = mujoco
+        self.model = model
+        self.own_geometry = bool(own_geometry)
+        self.measures_end_point = self.own_geometry
+        self.muscle_names = tuple(muscle_names)
+        self._fn = np.array(functions(mujoco), dtype=np.int64)
+        self._ctrl_per_newton = np.ascontiguousarray(ctrl_per_newton, dtype=np.float64)
+        self._tendons = np.ascontiguousarray(tendons, dtype=np.int64)
+        self._site = int(site)
+        # the warnings after which MuJoCo changes the state or the control itself
+        w = mujoco.mjtWarning
+        self._watch = np.array(
+            [int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL), int(w.mjWARN_BADQACC), int(w.mjWARN_BADCTRL)],
+            dtype=np.int64,
+        )
+
+    def bundle(self, data) -> MujocoPlant:
+        """The compiled loop's view of this model and ``data`` (an ``MjData`` of it)."""
+        m = self.model
+        return MujocoPlant(
+            m._address,
+            data._address,
+            self._fn,
+            data.qpos,
+            data.qvel,
+            data.ctrl,
+            data.act,
+            data.warning.number,
+            self._watch,
+            self._ctrl_per_newton,
+            self.own_geometry,
+            self._tendons,
+            self._site,
+            data.ten_length,
+            data.ten_J,
+            m.ten_J_rownnz,
+            m.ten_J_rowadr,
+            m.ten_J_colind,
+            data.site_xpos,
+            np.zeros((3, m.nv)),
+            m.actuator_lengthrange,
+            m.actuator_gainprm,
+            m.actuator_biasprm,
+            m.actuator_acc0,
+        )
+
+    def execute(self, inputs, record) -> tuple[int, int, int, int]:
+        """Run the compiled closed loop of ``inputs`` on a fresh ``MjData`` into ``record``."""
+        data = self._mujoco.MjData(self.model)
+        data.qpos[:] = inputs.settings.theta0
+        data.qvel[:] = 0.0
+        return closed_loop(inputs, record, self.bundle(data))
 
 
-def prepare_mujoco(*args, **kwargs):
-    return _Deferred(*args, **kwargs)
-
-
-class _ExportedArm:
-    """The scenario's own arm in MuJoCo; the controller's geometry from musculo's model."""
-
-    def __init__(self, mujoco, scenario: Scenario, timestep: float):
-        self.model = mujoco.MjModel.from_xml_string(export_mjcf(scenario))
-        prepare_model(mujoco, self.model, timestep)
-        self.n_muscles = len(scenario.muscles)
-        self.muscle_names = scenario.muscles.names
-        self.ctrl_per_newton = np.full(self.n_muscles, -1.0)
-        self.is_hill = scenario.hill is not None
-        self._arm = scenario.arm.packed()
-        self._sites = scenario.muscles.packed()
-        self._q = np.empty(self.n_muscles)
-
-    @property
-    def lengths(self) -> np.ndarray:
-        """Muscle lengths (m) at the posture of the last :meth:`geometry` call."""
-        return self._q
-
-    def geometry(self, theta, x, J, W):
-        """End point ``x`` (m), Jacobian ``J`` and moment arms ``W`` (m) at ``theta``."""
-        c1 = math.cos(theta[0])
-        s1 = math.sin(theta[0])
-        c12 = math.cos(theta[0] + theta[1])
-        s12 = math.sin(theta[0] + theta[1])
-        end_point_at(self._arm, c1, s1, c12, s12, x)
-        jacobian_at(self._arm, c1, s1, c12, s12, J)
-        muscles_at(self._arm, self._sites, c1, s1, c12, s12, self._q, W)
-
-    #: the exported arm's muscle curves are musculo's own (the kernel's)
-    muscle_terms = None
-
-
-def simulate_mujoco(
+def prepare_mujoco(
     scenario: Scenario,
     controller: ControllerConfig,
     model: str | Path | None = None,
     end_site: str | None = None,
     *,
     allow_horizontal: bool = False,
-) -> Result:
-    """Run the closed loop with MuJoCo as the plant (``simulate(..., plant="mujoco")``).
+) -> PreparedRun:
+    """Pack a run whose plant is MuJoCo (``simulate(..., plant="mujoco")``).
 
     Parameters
     ----------
@@ -116,19 +141,15 @@ def simulate_mujoco(
 
     Returns
     -------
-    Result
-        ``plant = "mujoco"``; ``theta``, ``dtheta`` are MuJoCo's qpos, qvel.
-        ``x``, ``dx`` come from musculo's kinematics for the exported arm and
-        from the MuJoCo site for a user model. A run whose state becomes
-        non-finite or whose joint speed exceeds ``sim.max_speed`` stops with
-        ``reason`` set; it does not raise.
+    PreparedRun
+        Its ``plant`` is a :class:`MujocoRun`; :meth:`~PreparedRun.run`
+        returns a Result with ``plant = "mujoco"``, ``theta``, ``dtheta``
+        MuJoCo's qpos, qvel, and ``x``, ``dx`` from musculo's kinematics for
+        the exported arm, from the MuJoCo site for a user model. A run whose
+        state becomes non-finite, whose joint speed exceeds
+        ``sim.max_speed``, or in which MuJoCo reports a bad control, position,
+        velocity or acceleration, stops with ``reason`` set; it does not raise.
     """
-    if scenario.estimate.kinematic:
-        raise PlantError(
-            "the MuJoCo plant runs the controller with the true kinematics; "
-            "estimated link lengths or muscle sites need plant='builtin'",
-            field="estimate.length, estimate.muscles",
-        )
     mujoco = require_mujoco()
     dt = scenario.sim.control_period / scenario.sim.substeps
     if model is None:
@@ -137,127 +158,56 @@ def simulate_mujoco(
                 f"the exported arm's end point is {END_SITE!r}; got {end_site!r} without a model",
                 field="end_site",
             )
-        plant = _ExportedArm(mujoco, scenario, dt)
-        run = prepare(scenario, controller)
-    else:
-        plant = UserModel(
-            model, END_SITE if end_site is None else end_site, timestep=dt, allow_horizontal=allow_horizontal
+        compiled = mujoco.MjModel.from_xml_string(export_mjcf(scenario))
+        prepare_model(mujoco, compiled, dt)
+        n = len(scenario.muscles)
+        plant = MujocoRun(
+            mujoco,
+            compiled,
+            own_geometry=False,
+            muscle_names=scenario.muscles.names,
+            ctrl_per_newton=np.full(n, -1.0),
         )
-        if scenario.hill is not None and not plant.is_hill:
-            raise PlantError(
-                "the scenario has Hill-type muscles ([muscles.hill]) but the model's actuators are "
-                "motors; give the model muscle actuators or drop the table",
-                field=plant.label,
-            )
-        run = prepare(
-            scenario,
-            controller,
-            uf=plant.feedforward(scenario.estimate, controller, scenario.task.xd),
-            theta0=plant.inverse_kinematics(scenario.task.x0, name="task.x0"),
-            hill=plant.hill if plant.is_hill else None,
+        return prepare(scenario, controller, plant=plant)
+    if scenario.estimate.kinematic:
+        raise PlantError(
+            "a user's model is its own geometry: believed link lengths or muscle sites describe "
+            "the built-in arm; drop them or run the exported arm (no model)",
+            field="estimate.length, estimate.muscles",
         )
-    status, rows, clips, infeasible, record = _run(mujoco, plant, run)
-    theta, dtheta, x, dx, alpha, v, ctrl_rec, act_rec = record
-    run = dataclasses.replace(run, plant=_Named(plant.muscle_names))
-    return run.result(
-        Record(theta, dtheta, x, dx, alpha, v, ctrl_rec, act_rec),
-        status=status,
-        rows=rows,
-        clips=clips,
-        infeasible=infeasible,
+    user = UserModel(model, END_SITE if end_site is None else end_site, timestep=dt, allow_horizontal=allow_horizontal)
+    if scenario.hill is not None and not user.is_hill:
+        raise PlantError(
+            "the scenario has Hill-type muscles ([muscles.hill]) but the model's actuators are "
+            "motors; give the model muscle actuators or drop the table",
+            field=user.label,
+        )
+    plant = MujocoRun(
+        mujoco,
+        user.model,
+        own_geometry=True,
+        muscle_names=user.muscle_names,
+        ctrl_per_newton=user.ctrl_per_newton,
+        tendons=user.tendons,
+        site=user.site,
+    )
+    return prepare(
+        scenario,
+        controller,
+        uf=user.feedforward(scenario.estimate, controller, scenario.task.xd),
+        theta0=user.inverse_kinematics(scenario.task.x0, name="task.x0"),
+        hill=user.hill if user.is_hill else None,
+        plant=plant,
     )
 
 
-class _Named:
-    name = "mujoco"
-    measures_end_point = True
-
-    def __init__(self, names):
-        self.muscle_names = names
-
-
-def _run(mujoco, plant, run: PreparedRun):
-    """The loop of :func:`musculo.sim.kernel.closed_loop`, with MuJoCo stepping the plant.
-
-    At each sample the plant's geometry gives the end point, J and W at the
-    measured posture; the compiled camera puts that view in its delay line
-    and the control law computes the tensions from the view of the sample
-    D = T / Ts earlier.
-    """
-    model = plant.model
-    data = mujoco.MjData(model)
-    s = run.settings
-    m = plant.n_muscles
-    rows = run.rows
-    theta = np.empty((rows, 2))
-    dtheta = np.empty((rows, 2))
-    x = np.empty((rows, 2))
-    dx = np.empty((rows, 2))
-    alpha = np.empty((rows, m))
-    v = np.empty(rows)
-    J = np.empty((2, 2))
-    W = np.empty((2, m))
-    line = delay_line(s, m)
-    Jhat = np.zeros((m, 2))
-    z = np.zeros(2)
-    feedback, delay = bool(s["feedback"]), int(s["delay_samples"])
-    ex = ey = vx = vy = 0.0
-    a = np.empty(m)
-    uf = run.uf
-    max_speed, substeps = float(s["max_speed"]), int(s["substeps"])
-    qpos, qvel, ctrl = data.qpos, data.qvel, data.ctrl
-    hill = plant.is_hill and run.is_hill
-    mode, params = int(s["activation"]), run.hill
-    ctrl_rec = np.empty((rows if hill else 0, m))
-    act_rec = np.empty((rows if hill else 0, m))
-    u = np.zeros(m)
-    work = np.empty((m, N_WORK))
-    infeasible = 0
-    # MuJoCo sets a non-finite or huge control to 0 with this warning, where the
-    # built-in plant would diverge
-    bad_ctrl = data.warning[int(mujoco.mjtWarning.mjWARN_BADCTRL)]
-    qpos[:] = s["theta0"]
-    qvel[:] = 0.0
-    clips = 0
-    record = (theta, dtheta, x, dx, alpha, v, ctrl_rec, act_rec)
-    for k in range(rows):
-        theta[k] = qpos
-        dtheta[k] = qvel
-        plant.geometry(theta[k], x[k], J, W)
-        w1, w2 = dtheta[k]
-        dx[k, 0] = J[0, 0] * w1 + J[0, 1] * w2
-        dx[k, 1] = J[1, 0] * w1 + J[1, 1] * w2
-        if feedback:
-            ex, ey, vx, vy = view(s, x[k], J, W, w1, w2, Jhat)
-            ex, ey, vx, vy = camera(line, k, delay, ex, ey, vx, vy, Jhat)
-        vk, c = control_law(s, uf, Jhat, ex, ey, vx, vy, z, a)
-        clips += c
-        v[k] = vk
-        if hill:
-            if plant.muscle_terms is None:
-                q = plant.lengths
-                infeasible += hill_sample(
-                    params, mode, k == 0, a, q, W, w1, w2, u, data.act, alpha, ctrl_rec, act_rec, k, work
-                )
-            else:
-                active, passive = plant.muscle_terms(theta[k], dtheta[k])
-                infeasible += hill_commands(
-                    params, mode, k == 0, a, active, passive, u, data.act, alpha, ctrl_rec, act_rec, k
-                )
-        else:
-            alpha[k] = a
-        if k == rows - 1:
-            break
-        if hill:
-            ctrl[:] = u
-        else:
-            np.multiply(a, plant.ctrl_per_newton, out=ctrl)
-        warned = bad_ctrl.number
-        for _ in range(substeps):
-            mujoco.mj_step(model, data)
-        w1, w2 = qvel
-        if not math.isfinite(qpos[0] + qpos[1] + w1 + w2) or bad_ctrl.number != warned:
-            return NON_FINITE, k + 1, clips, infeasible, record
-        if abs(w1) > max_speed or abs(w2) > max_speed:
-            return TOO_FAST, k + 1, clips, infeasible, record
-    return FINISHED, rows, clips, infeasible, record
+def simulate_mujoco(
+    scenario: Scenario,
+    controller: ControllerConfig,
+    model: str | Path | None = None,
+    end_site: str | None = None,
+    *,
+    allow_horizontal: bool = False,
+) -> Result:
+    """Run the closed loop with MuJoCo as the plant: :func:`prepare_mujoco`, then ``run()``."""
+    return prepare_mujoco(scenario, controller, model, end_site, allow_horizontal=allow_horizontal).run()

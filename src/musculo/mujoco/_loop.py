@@ -1,0 +1,310 @@
+"""MuJoCo as a plant of the one closed loop: its steps, compiled, calling MuJoCo's C library.
+
+:func:`musculo.sim._loop.closed_loop` runs any plant whose bundle has the
+four steps of :mod:`musculo.sim._loop`; this module defines the bundle of a
+MuJoCo model (:data:`MujocoPlant`) and registers its steps. Each sample then
+costs what MuJoCo costs: the loop writes ``ctrl``, calls ``mj_step`` for the
+substeps and reads ``qpos``, ``qvel`` (and, for a user's model, the tendon
+lengths, their Jacobian and the end-point site) straight from ``mjData``'s
+memory, without a Python object in between. The compiled code calls
+MuJoCo's C functions through their addresses (:func:`functions`), passed as
+numbers, so the loop's machine code is cached like the rest of musculo's.
+
+Two kinds of model (:attr:`MujocoPlant.own_geometry`):
+
+* the scenario's own arm exported to MJCF: the controller's geometry (end
+  point, J, moment arms W, Hill curves) is musculo's own at the posture
+  MuJoCo measured, exactly as for the built-in plant;
+* a user's model: all of it from MuJoCo (``mj_kinematics``, ``mj_comPos``,
+  ``mj_tendon``, ``mj_jacSite``; ``mju_muscleGain`` and ``mju_muscleBias``
+  for Hill-type muscles).
+
+A run fails (status NON_FINITE) when its state becomes non-finite or when
+MuJoCo reports a bad control, position, velocity or acceleration during a
+period: MuJoCo would otherwise zero the control or reset the state and go
+on.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections import namedtuple
+from pathlib import Path
+
+import llvmlite.ir as llvm_ir
+from numba.core import types as nb_types
+from numba.core.extending import intrinsic
+
+from .._jit import jit
+from ..physics._dynamics import geometry
+from ..physics._hill import W_CMD, hill_sample, sampled
+from ..physics._kinematics import end_point_at, jacobian_at
+from ..sim._loop import activations, advance, implements, muscle_sample, observe
+from ..sim.record import HILL
+
+__all__ = ["FUNCTIONS", "MujocoPlant", "functions", "mj_step_n"]
+
+#: MuJoCo's C functions the loop calls, in the order of :func:`functions`.
+FUNCTIONS = ("mj_step", "mj_kinematics", "mj_comPos", "mj_tendon", "mj_jacSite", "mju_muscleGain", "mju_muscleBias")
+STEP, KINEMATICS, COM_POS, TENDON, JAC_SITE, MUSCLE_GAIN, MUSCLE_BIAS = range(len(FUNCTIONS))
+
+#: What the loop reads and writes of one MuJoCo model and its data (one run):
+#:
+#: * ``model``, ``data``: addresses of the ``mjModel`` and ``mjData``; ``fn`` the
+#:   addresses of :data:`FUNCTIONS`;
+#: * ``qpos``, ``qvel`` (2,), ``ctrl`` (nu,), ``act`` (na,): views of mjData's arrays;
+#: * ``warnings`` (mjNWARNING,) int32: each warning's count, a view of mjData;
+#:   ``watch`` the indices of the warnings that fail a run;
+#: * ``ctrl_per_newton`` (m,): ctrl = alpha * ctrl_per_newton for motor actuators;
+#: * ``own_geometry``: the geometry from MuJoCo (a user's model) or from musculo
+#:   (the exported arm);
+#: * ``tendons`` (m,) the tendon of each actuator, ``site`` the end-point site;
+#:   ``ten_length`` (ntendon,), ``ten_J`` (nJten,) and the model's sparse layout
+#:   ``rownnz``, ``rowadr``, ``colind``; ``site_xpos`` (nsite, 3); ``jacp`` (3, nv)
+#:   scratch for the site Jacobian;
+#: * ``lengthrange`` (nu, 2), ``gainprm``, ``biasprm`` (nu, 10), ``acc0`` (nu,): the
+#:   actuators' muscle parameters, for MuJoCo's own curves.
+MujocoPlant = namedtuple(
+    "MujocoPlant",
+    [
+        "model",
+        "data",
+        "fn",
+        "qpos",
+        "qvel",
+        "ctrl",
+        "act",
+        "warnings",
+        "watch",
+        "ctrl_per_newton",
+        "own_geometry",
+        "tendons",
+        "site",
+        "ten_length",
+        "ten_J",
+        "rownnz",
+        "rowadr",
+        "colind",
+        "site_xpos",
+        "jacp",
+        "lengthrange",
+        "gainprm",
+        "biasprm",
+        "acc0",
+    ],
+)
+
+_FUNCTION_ADDRESSES: tuple[int, ...] | None = None
+
+
+def functions(mujoco) -> tuple[int, ...]:
+    """The addresses of :data:`FUNCTIONS` in the MuJoCo library the ``mujoco`` module uses."""
+    global _FUNCTION_ADDRESSES
+    if _FUNCTION_ADDRESSES is None:
+        folder = Path(mujoco.__file__).parent
+        libs = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
+        libs += sorted(folder.glob("mujoco.dll"))
+        if not libs:
+            raise ImportError(f"the MuJoCo library is not in {folder}")
+        lib = ctypes.CDLL(str(libs[0]))
+        _FUNCTION_ADDRESSES = tuple(ctypes.cast(getattr(lib, f), ctypes.c_void_p).value for f in FUNCTIONS)
+    return _FUNCTION_ADDRESSES
+
+
+# --------------------------------------------------------------------------
+# calls into MuJoCo's C library by address
+# --------------------------------------------------------------------------
+
+_VOID_P = llvm_ir.IntType(8).as_pointer()
+_F64 = llvm_ir.DoubleType()
+_F64_P = _F64.as_pointer()
+
+
+def _pointer(builder, value, to):
+    return builder.inttoptr(value, to)
+
+
+@intrinsic
+def _call_model_data(typingctx, fn, model, data):
+    """``fn(model, data)`` for a ``void f(const mjModel*, mjData*)`` at address ``fn``."""
+    sig = nb_types.void(nb_types.int64, nb_types.int64, nb_types.int64)
+
+    def codegen(context, builder, signature, args):
+        fnty = llvm_ir.FunctionType(llvm_ir.VoidType(), [_VOID_P, _VOID_P])
+        f = _pointer(builder, args[0], fnty.as_pointer())
+        builder.call(f, [_pointer(builder, args[1], _VOID_P), _pointer(builder, args[2], _VOID_P)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _call_jac_site(typingctx, fn, model, data, jacp, site):
+    """``mj_jacSite(model, data, jacp, NULL, site)`` at address ``fn``; ``jacp`` an address."""
+    sig = nb_types.void(nb_types.int64, nb_types.int64, nb_types.int64, nb_types.int64, nb_types.int64)
+
+    def codegen(context, builder, signature, args):
+        i32 = llvm_ir.IntType(32)
+        fnty = llvm_ir.FunctionType(llvm_ir.VoidType(), [_VOID_P, _VOID_P, _F64_P, _F64_P, i32])
+        f = _pointer(builder, args[0], fnty.as_pointer())
+        builder.call(
+            f,
+            [
+                _pointer(builder, args[1], _VOID_P),
+                _pointer(builder, args[2], _VOID_P),
+                _pointer(builder, args[3], _F64_P),
+                llvm_ir.Constant(_F64_P, None),
+                builder.trunc(args[4], i32),
+            ],
+        )
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _call_gain(typingctx, fn, length, vel, lengthrange, acc0, prm):
+    """``mju_muscleGain(length, vel, lengthrange, acc0, prm)`` at address ``fn``; arrays by address."""
+    f64, i64 = nb_types.float64, nb_types.int64
+    sig = f64(i64, f64, f64, i64, f64, i64)
+
+    def codegen(context, builder, signature, args):
+        fnty = llvm_ir.FunctionType(_F64, [_F64, _F64, _F64_P, _F64, _F64_P])
+        f = _pointer(builder, args[0], fnty.as_pointer())
+        return builder.call(
+            f, [args[1], args[2], _pointer(builder, args[3], _F64_P), args[4], _pointer(builder, args[5], _F64_P)]
+        )
+
+    return sig, codegen
+
+
+@intrinsic
+def _call_bias(typingctx, fn, length, lengthrange, acc0, prm):
+    """``mju_muscleBias(length, lengthrange, acc0, prm)`` at address ``fn``; arrays by address."""
+    f64, i64 = nb_types.float64, nb_types.int64
+    sig = f64(i64, f64, i64, f64, i64)
+
+    def codegen(context, builder, signature, args):
+        fnty = llvm_ir.FunctionType(_F64, [_F64, _F64_P, _F64, _F64_P])
+        f = _pointer(builder, args[0], fnty.as_pointer())
+        return builder.call(
+            f, [args[1], _pointer(builder, args[2], _F64_P), args[3], _pointer(builder, args[4], _F64_P)]
+        )
+
+    return sig, codegen
+
+
+@jit(nogil=True)
+def mj_step_n(fn_step, model, data, n):
+    """``n`` calls of ``mj_step`` (at address ``fn_step``) on the model and data at those addresses.
+
+    For the benchmarks: the engine's own cost, looped in compiled code.
+    """
+    for _ in range(n):
+        _call_model_data(fn_step, model, data)
+
+
+@jit(inline="always")
+def _row(a, i):
+    """The address of row ``i`` of the C-contiguous 2-D array ``a``."""
+    return a.ctypes.data + i * a.strides[0]
+
+
+@jit(inline="always")
+def _warned(plant):
+    """The number of warnings MuJoCo has given that fail a run."""
+    n = 0
+    for w in plant.watch:
+        n += plant.warnings[w]
+    return n
+
+
+# --------------------------------------------------------------------------
+# the plant's steps
+# --------------------------------------------------------------------------
+
+
+@implements(observe, MujocoPlant)
+def _observe_mujoco(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec):
+    if not plant.own_geometry:
+        # the exported arm: musculo's geometry at the posture MuJoCo measured
+        trig = geometry(arm, sites, state[0], state[1], q, W)
+        if s.feedback:
+            c1, s1, _, _, c12, s12 = trig
+            end_point_at(arm, c1, s1, c12, s12, xm)
+            jacobian_at(arm, c1, s1, c12, s12, Jm)
+        return trig
+    fn = plant.fn
+    model = plant.model
+    data = plant.data
+    _call_model_data(fn[KINEMATICS], model, data)
+    _call_model_data(fn[COM_POS], model, data)
+    _call_model_data(fn[TENDON], model, data)
+    jacp = plant.jacp
+    _call_jac_site(fn[JAC_SITE], model, data, jacp.ctypes.data, plant.site)
+    # W = -ten_J^T for the actuated tendons, from the sparse rows
+    ten_J = plant.ten_J
+    for j in range(q.shape[0]):
+        t = plant.tendons[j]
+        q[j] = plant.ten_length[t]
+        W[0, j] = 0.0
+        W[1, j] = 0.0
+        start = plant.rowadr[t]
+        for i in range(start, start + plant.rownnz[t]):
+            W[plant.colind[i], j] = -ten_J[i]
+    xm[0] = plant.site_xpos[plant.site, 0]
+    xm[1] = plant.site_xpos[plant.site, 1]
+    Jm[0, 0] = jacp[0, 0]
+    Jm[0, 1] = jacp[0, 1]
+    Jm[1, 0] = jacp[1, 0]
+    Jm[1, 1] = jacp[1, 1]
+    x_rec[k, 0] = xm[0]
+    x_rec[k, 1] = xm[1]
+    dx_rec[k, 0] = Jm[0, 0] * state[2] + Jm[0, 1] * state[3]
+    dx_rec[k, 1] = Jm[1, 0] * state[2] + Jm[1, 1] * state[3]
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@implements(activations, MujocoPlant)
+def _activations_mujoco(plant, work):
+    return plant.act
+
+
+@implements(muscle_sample, MujocoPlant)
+def _muscle_sample_mujoco(plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work):
+    if not plant.own_geometry:
+        return hill_sample(
+            hill, s.activation, k == 0, desired, q, W, state[2], state[3], u, act, alpha_rec, ctrl_rec, act_rec, k, work
+        )
+    # a user's muscles: MuJoCo's own curves at the tendon's length and velocity
+    fn = plant.fn
+    bad = 0
+    for j in range(q.shape[0]):
+        vel = -(W[0, j] * state[2] + W[1, j] * state[3])
+        lr = _row(plant.lengthrange, j)
+        acc0 = plant.acc0[j]
+        active = -_call_gain(fn[MUSCLE_GAIN], q[j], vel, lr, acc0, _row(plant.gainprm, j))
+        passive = -_call_bias(fn[MUSCLE_BIAS], q[j], lr, acc0, _row(plant.biasprm, j))
+        bad += sampled(
+            hill, s.activation, k == 0, j, desired[j], active, passive, u, act, alpha_rec, ctrl_rec, act_rec, k
+        )[2]
+    return bad
+
+
+@implements(advance, MujocoPlant)
+def _advance_mujoco(plant, s, arm, sites, hill, alpha, state, q, W, trig, work):
+    ctrl = plant.ctrl
+    if s.muscle_model == HILL:
+        for j in range(alpha.shape[0]):
+            ctrl[j] = work[j, W_CMD]
+    else:
+        for j in range(alpha.shape[0]):
+            ctrl[j] = alpha[j] * plant.ctrl_per_newton[j]
+    warned = _warned(plant)
+    for _ in range(s.substeps):
+        _call_model_data(plant.fn[STEP], plant.model, plant.data)
+    state[0] = plant.qpos[0]
+    state[1] = plant.qpos[1]
+    state[2] = plant.qvel[0]
+    state[3] = plant.qvel[1]
+    return _warned(plant) == warned
