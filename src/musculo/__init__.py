@@ -44,7 +44,7 @@ from .version import __version__
 # imported when first asked for, so that ``import musculo.config`` stays light.
 _LAZY = {
     "simulate": "musculo.run",
-    "simulate_many": "musculo.sim.batch",
+    "simulate_many": "musculo.run",
     "Result": "musculo.sim.result",
     "feedforward_input": "musculo.sim.control",
     "equilibrium": "musculo.analysis.equilibrium",

@@ -1,22 +1,61 @@
-"""One run: :func:`simulate` resolves the scenario once and hands it to a plant.
+"""Runs on a plant: :func:`simulate` (one) and :func:`simulate_many` (a batch).
 
-It sits above both plants: the built-in compiled kernel
+This layer sits above both plants: the built-in compiled kernel
 (:mod:`musculo.sim`) and MuJoCo (:mod:`musculo.mujoco`, imported only when
-asked for).
+asked for). :func:`plant_source` turns the user's words (``plant="mujoco"``,
+``model=...``) into what the lower layers take: None for the built-in
+plant, or a plant source whose ``prepare(scenario, controller)`` packs a run
+(:class:`musculo.mujoco.plant.MujocoSource`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
 from .config.controller import ControllerConfig
 from .config.scenario import Scenario
 from .errors import PlantError
+from .sim import batch
 from .sim.prepare import prepare, resolve
 from .sim.result import Result
 
-__all__ = ["PLANTS", "simulate"]
+__all__ = ["PLANTS", "plant_source", "simulate", "simulate_many"]
 
 #: The plants a run can use.
 PLANTS = ("builtin", "mujoco")
+
+
+def plant_source(
+    plant: str = "builtin",
+    model: str | Path | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
+):
+    """The plant of ``plant`` as the lower layers take it: None (built-in) or a MuJoCo source.
+
+    A user's ``model`` file is read and checked here, once.
+
+    Raises
+    ------
+    PlantError
+        For an unknown plant, or ``model``, ``end_site``, ``allow_horizontal``
+        where they mean nothing.
+    """
+    if not isinstance(plant, str) or plant not in PLANTS:
+        raise PlantError(f"must be 'builtin' or 'mujoco', got {plant!r}", field="plant")
+    if plant == "builtin":
+        if model is not None or end_site is not None:
+            raise PlantError("only with plant='mujoco'", field="model, end_site")
+        if allow_horizontal:
+            raise PlantError("only with a user model (plant='mujoco', model=...)", field="allow_horizontal")
+        return None
+    if allow_horizontal and model is None:
+        raise PlantError("only with a user model (plant='mujoco', model=...)", field="allow_horizontal")
+    from .mujoco.plant import MujocoSource
+
+    return MujocoSource.load(model, end_site, allow_horizontal=allow_horizontal)
 
 
 def simulate(
@@ -55,17 +94,48 @@ def simulate(
         ``result.diverged`` set and ``result.reason`` saying why; it does not
         raise.
     """
-    if plant not in PLANTS:
-        raise PlantError(f"must be 'builtin' or 'mujoco', got {plant!r}", field="plant")
-    if plant == "builtin" and (model is not None or end_site is not None):
-        raise PlantError("only with plant='mujoco'", field="model, end_site")
-    if allow_horizontal and model is None:
-        raise PlantError("only with a user model (plant='mujoco', model=...)", field="allow_horizontal")
+    source = plant_source(plant, model, end_site, allow_horizontal)
     scenario, ctrl = resolve(scenario, controller)
-    if plant == "mujoco":
-        from .mujoco.plant import prepare_mujoco
+    if source is None:
+        return prepare(scenario, ctrl).run()
+    return source.prepare(scenario, ctrl).run()
 
-        return prepare_mujoco(
-            scenario, ctrl, model=model, end_site=end_site, allow_horizontal=allow_horizontal
-        ).run()
-    return prepare(scenario, ctrl).run()
+
+def simulate_many(
+    scenario: Scenario | str,
+    overrides: Sequence[Mapping[str, Any]],
+    controller: str = "proposed",
+    *,
+    trajectories: bool = False,
+    workers: int | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+    plant: str = "builtin",
+    model: str | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
+) -> batch.BatchResult:
+    """Simulate one scenario once per override, in parallel; one metrics row per override.
+
+    The arguments are those of :func:`musculo.sim.batch.simulate_many`, and
+    ``plant``, ``model``, ``end_site``, ``allow_horizontal`` as for
+    :func:`simulate`: with ``plant="mujoco"`` every run steps its own
+    ``MjData`` of the one model, one run per thread. On a user's ``model``
+    an override of the scenario's ``arm`` or ``muscles`` is refused (the
+    model is the plant).
+
+    Returns
+    -------
+    BatchResult
+        One row per override, in order; each row's metrics equal those of
+        :func:`simulate` of that override on the same plant.
+    """
+    source = plant_source(plant, model, end_site, allow_horizontal)
+    return batch.simulate_many(
+        scenario,
+        overrides,
+        controller,
+        trajectories=trajectories,
+        workers=workers,
+        progress=progress,
+        plant=source,
+    )

@@ -144,6 +144,3 @@ def test_estimated_kinematics_from_a_file_and_its_errors(tmp_path):
     with pytest.raises(musculo.MusculoError) as err:
         sc.with_overrides({"estimate.muscles": {"q": 1.0}})
     assert "estimate.muscles.q" in str(err.value)
-    with pytest.raises(musculo.MusculoError) as err:
-        musculo.simulate(sc, "proposed", plant="mujoco")
-    assert "estimate" in err.value.field

@@ -36,16 +36,22 @@ from numba.core import types as nb_types
 from numba.core.extending import intrinsic
 
 from .._jit import jit
-from ..physics._dynamics import geometry
-from ..physics._hill import W_CMD, hill_sample, sampled
-from ..physics._kinematics import end_point_at, jacobian_at
-from ..sim._loop import activations, advance, implements, muscle_sample, observe
+from ..physics._hill import W_CMD, sampled
+from ..sim._loop import activations, advance, command_muscles, implements, measure, muscle_sample, observe
 from ..sim.record import HILL
 
 __all__ = ["FUNCTIONS", "MujocoPlant", "functions", "mj_step_n"]
 
 #: MuJoCo's C functions the loop calls, in the order of :func:`functions`.
-FUNCTIONS = ("mj_step", "mj_kinematics", "mj_comPos", "mj_tendon", "mj_jacSite", "mju_muscleGain", "mju_muscleBias")
+FUNCTIONS = (
+    "mj_step",
+    "mj_kinematics",
+    "mj_comPos",
+    "mj_tendon",
+    "mj_jacSite",
+    "mju_muscleGain",
+    "mju_muscleBias",
+)
 STEP, KINEMATICS, COM_POS, TENDON, JAC_SITE, MUSCLE_GAIN, MUSCLE_BIAS = range(len(FUNCTIONS))
 
 #: What the loop reads and writes of one MuJoCo model and its data (one run):
@@ -172,7 +178,14 @@ def _call_gain(typingctx, fn, length, vel, lengthrange, acc0, prm):
         fnty = llvm_ir.FunctionType(_F64, [_F64, _F64, _F64_P, _F64, _F64_P])
         f = _pointer(builder, args[0], fnty.as_pointer())
         return builder.call(
-            f, [args[1], args[2], _pointer(builder, args[3], _F64_P), args[4], _pointer(builder, args[5], _F64_P)]
+            f,
+            [
+                args[1],
+                args[2],
+                _pointer(builder, args[3], _F64_P),
+                args[4],
+                _pointer(builder, args[5], _F64_P),
+            ],
         )
 
     return sig, codegen
@@ -228,12 +241,7 @@ def _warned(plant):
 def _observe_mujoco(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec):
     if not plant.own_geometry:
         # the exported arm: musculo's geometry at the posture MuJoCo measured
-        trig = geometry(arm, sites, state[0], state[1], q, W)
-        if s.feedback:
-            c1, s1, _, _, c12, s12 = trig
-            end_point_at(arm, c1, s1, c12, s12, xm)
-            jacobian_at(arm, c1, s1, c12, s12, Jm)
-        return trig
+        return measure(s, arm, sites, state, q, W, xm, Jm)
     fn = plant.fn
     model = plant.model
     data = plant.data
@@ -271,11 +279,11 @@ def _activations_mujoco(plant, work):
 
 
 @implements(muscle_sample, MujocoPlant)
-def _muscle_sample_mujoco(plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work):
+def _muscle_sample_mujoco(
+    plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work
+):
     if not plant.own_geometry:
-        return hill_sample(
-            hill, s.activation, k == 0, desired, q, W, state[2], state[3], u, act, alpha_rec, ctrl_rec, act_rec, k, work
-        )
+        return command_muscles(s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work)
     # a user's muscles: MuJoCo's own curves at the tendon's length and velocity
     fn = plant.fn
     bad = 0
@@ -286,7 +294,19 @@ def _muscle_sample_mujoco(plant, s, hill, k, desired, q, W, state, u, act, alpha
         active = -_call_gain(fn[MUSCLE_GAIN], q[j], vel, lr, acc0, _row(plant.gainprm, j))
         passive = -_call_bias(fn[MUSCLE_BIAS], q[j], lr, acc0, _row(plant.biasprm, j))
         bad += sampled(
-            hill, s.activation, k == 0, j, desired[j], active, passive, u, act, alpha_rec, ctrl_rec, act_rec, k
+            hill,
+            s.activation,
+            k == 0,
+            j,
+            desired[j],
+            active,
+            passive,
+            u,
+            act,
+            alpha_rec,
+            ctrl_rec,
+            act_rec,
+            k,
         )[2]
     return bad
 

@@ -23,7 +23,9 @@ Two kinds of plant model:
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,7 +39,7 @@ from ._loop import MujocoPlant, functions
 from .mjcf import END_SITE, export_mjcf, prepare_model, require_mujoco
 from .user_model import UserModel
 
-__all__ = ["MujocoRun", "prepare_mujoco", "simulate_mujoco"]
+__all__ = ["MujocoRun", "MujocoSource", "prepare_mujoco", "simulate_mujoco"]
 
 
 class MujocoRun:
@@ -59,7 +61,9 @@ class MujocoRun:
 
     name = "mujoco"
 
-    def __init__(self, mujoco, model, *, own_geometry: bool, muscle_names, ctrl_per_newton, tendons=(), site=0):
+    def __init__(
+        self, mujoco, model, *, own_geometry: bool, muscle_names, ctrl_per_newton, tendons=(), site=0
+    ):
         self._mujoco = mujoco
         self.model = model
         self.own_geometry = bool(own_geometry)
@@ -114,6 +118,131 @@ class MujocoRun:
         return closed_loop(inputs, record, self.bundle(data))
 
 
+@dataclass(frozen=True, eq=False)
+class MujocoSource:
+    """MuJoCo as the plant of one run or of many (a sweep, the atlas, tuning, basin maps).
+
+    Build it with :meth:`load`, which reads and checks a user's model once;
+    :meth:`prepare` then packs each run. It pickles with the compiled model
+    in it, so the chunks of a sweep on a dask cluster carry the model to the
+    workers, which need not see the file.
+
+    Attributes
+    ----------
+    path : str or None
+        The user's MJCF file; None: each run's scenario arm, exported by
+        :func:`musculo.mujoco.mjcf.export_mjcf`.
+    end_site : str or None
+        The user model's end-point site (default ``"end_point"``).
+    allow_horizontal : bool
+        Run a user model whose gravity is not in the plane of its hinges.
+    compiled : mujoco.MjModel or None
+        The user's model as MuJoCo compiled it from ``path``.
+    """
+
+    path: str | None = None
+    end_site: str | None = None
+    allow_horizontal: bool = False
+    compiled: Any = None
+    _cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    name = "mujoco"
+
+    @classmethod
+    def load(cls, model: str | Path | None = None, end_site: str | None = None, *, allow_horizontal=False):
+        """The source of a user's ``model`` file (checked now), or of the exported arm (``model`` None)."""
+        require_mujoco()
+        if model is None:
+            if end_site not in (None, END_SITE):
+                raise PlantError(
+                    f"the exported arm's end point is {END_SITE!r}; got {end_site!r} without a model",
+                    field="end_site",
+                )
+            if allow_horizontal:
+                raise PlantError("only with a user model", field="allow_horizontal")
+            return cls()
+        site = END_SITE if end_site is None else end_site
+        user = UserModel(model, site, allow_horizontal=allow_horizontal)  # every check, once
+        return cls(str(model), site, bool(allow_horizontal), user.model)
+
+    def __getstate__(self):
+        return {k: getattr(self, k) for k in ("path", "end_site", "allow_horizontal", "compiled")}
+
+    def __setstate__(self, state):
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
+        object.__setattr__(self, "_cache", {})
+
+    @property
+    def own_geometry(self) -> bool:
+        """True for a user's model: the scenario's ``arm`` and ``muscles`` are not the plant."""
+        return self.path is not None
+
+    def describe(self) -> dict:
+        """The columns that tell this plant's runs apart from the built-in plant's in a results file."""
+        return {"plant": self.name, "model": self.path or "exported"}
+
+    def prepare(self, scenario: Scenario, controller: ControllerConfig) -> PreparedRun:
+        """Pack one validated run (a pair from :func:`musculo.sim.prepare.resolve`) on this plant."""
+        mujoco = require_mujoco()
+        dt = scenario.sim.control_period / scenario.sim.substeps
+        if self.path is None:
+            xml = export_mjcf(scenario)
+            compiled = self._cache.get(("exported", xml, dt))
+            if compiled is None:
+                compiled = mujoco.MjModel.from_xml_string(xml)
+                prepare_model(mujoco, compiled, dt)
+                self._cache[("exported", xml, dt)] = compiled
+            n = len(scenario.muscles)
+            plant = MujocoRun(
+                mujoco,
+                compiled,
+                own_geometry=False,
+                muscle_names=scenario.muscles.names,
+                ctrl_per_newton=np.full(n, -1.0),
+            )
+            return prepare(scenario, controller, plant=plant)
+        if scenario.estimate.kinematic:
+            raise PlantError(
+                "a user's model is its own geometry: believed link lengths or muscle sites describe "
+                "the built-in arm; drop them or run the exported arm (no model)",
+                field="estimate.length, estimate.muscles",
+            )
+        user = self._cache.get(("user", dt))
+        if user is None:
+            user = UserModel(
+                self.path,
+                self.end_site,
+                timestep=dt,
+                allow_horizontal=self.allow_horizontal,
+                compiled=self.compiled,
+            )
+            self._cache[("user", dt)] = user
+        if scenario.hill is not None and not user.is_hill:
+            raise PlantError(
+                "the scenario has Hill-type muscles ([muscles.hill]) but the model's actuators are "
+                "motors; give the model muscle actuators or drop the table",
+                field=user.label,
+            )
+        plant = MujocoRun(
+            mujoco,
+            user.model,
+            own_geometry=True,
+            muscle_names=user.muscle_names,
+            ctrl_per_newton=user.ctrl_per_newton,
+            tendons=user.tendons,
+            site=user.site,
+        )
+        return prepare(
+            scenario,
+            controller,
+            uf=user.feedforward(scenario.estimate, controller, scenario.task.xd),
+            theta0=user.inverse_kinematics(scenario.task.x0, name="task.x0"),
+            hill=user.hill if user.is_hill else None,
+            plant=plant,
+        )
+
+
 def prepare_mujoco(
     scenario: Scenario,
     controller: ControllerConfig,
@@ -150,55 +279,8 @@ def prepare_mujoco(
         ``sim.max_speed``, or in which MuJoCo reports a bad control, position,
         velocity or acceleration, stops with ``reason`` set; it does not raise.
     """
-    mujoco = require_mujoco()
-    dt = scenario.sim.control_period / scenario.sim.substeps
-    if model is None:
-        if end_site not in (None, END_SITE):
-            raise PlantError(
-                f"the exported arm's end point is {END_SITE!r}; got {end_site!r} without a model",
-                field="end_site",
-            )
-        compiled = mujoco.MjModel.from_xml_string(export_mjcf(scenario))
-        prepare_model(mujoco, compiled, dt)
-        n = len(scenario.muscles)
-        plant = MujocoRun(
-            mujoco,
-            compiled,
-            own_geometry=False,
-            muscle_names=scenario.muscles.names,
-            ctrl_per_newton=np.full(n, -1.0),
-        )
-        return prepare(scenario, controller, plant=plant)
-    if scenario.estimate.kinematic:
-        raise PlantError(
-            "a user's model is its own geometry: believed link lengths or muscle sites describe "
-            "the built-in arm; drop them or run the exported arm (no model)",
-            field="estimate.length, estimate.muscles",
-        )
-    user = UserModel(model, END_SITE if end_site is None else end_site, timestep=dt, allow_horizontal=allow_horizontal)
-    if scenario.hill is not None and not user.is_hill:
-        raise PlantError(
-            "the scenario has Hill-type muscles ([muscles.hill]) but the model's actuators are "
-            "motors; give the model muscle actuators or drop the table",
-            field=user.label,
-        )
-    plant = MujocoRun(
-        mujoco,
-        user.model,
-        own_geometry=True,
-        muscle_names=user.muscle_names,
-        ctrl_per_newton=user.ctrl_per_newton,
-        tendons=user.tendons,
-        site=user.site,
-    )
-    return prepare(
-        scenario,
-        controller,
-        uf=user.feedforward(scenario.estimate, controller, scenario.task.xd),
-        theta0=user.inverse_kinematics(scenario.task.x0, name="task.x0"),
-        hill=user.hill if user.is_hill else None,
-        plant=plant,
-    )
+    source = MujocoSource.load(model, end_site, allow_horizontal=allow_horizontal)
+    return source.prepare(scenario, controller)
 
 
 def simulate_mujoco(

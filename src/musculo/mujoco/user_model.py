@@ -68,6 +68,9 @@ class UserModel(ModelChecks):
         A model whose gravity is not in the plane of its hinges (MuJoCo's
         default ``0 0 -9.81`` with z hinges: a horizontal arm) is refused
         unless this is True.
+    compiled : mujoco.MjModel, optional
+        The model already loaded from ``path`` (a copy is checked and used;
+        nothing is read from the file).
     """
 
     def __init__(
@@ -77,18 +80,24 @@ class UserModel(ModelChecks):
         timestep: float | None = None,
         *,
         allow_horizontal: bool = False,
+        compiled=None,
     ):
         mujoco = require_mujoco()
         self._mujoco = mujoco
         path = Path(path)
+        self.path = str(path)
         self.label = f"model {str(path)!r}"
-        if not path.is_file():
+        if compiled is not None:
+            # a copy: the timestep below is set on the model itself
+            model = copy.copy(compiled)
+        elif not path.is_file():
             raise PlantError("no such file", field=self.label)
-        try:
-            model = mujoco.MjModel.from_xml_path(str(path))
-        except ValueError as exc:
-            reason = " ".join(str(exc).split())  # MuJoCo's message spans lines: keep all of it, on one
-            raise PlantError(f"MuJoCo cannot load it: {reason}", field=self.label) from None
+        else:
+            try:
+                model = mujoco.MjModel.from_xml_path(str(path))
+            except ValueError as exc:
+                reason = " ".join(str(exc).split())  # MuJoCo's message spans lines: keep all of it, on one
+                raise PlantError(f"MuJoCo cannot load it: {reason}", field=self.label) from None
         self.model = model
         if timestep is not None:
             prepare_model(mujoco, model, timestep)

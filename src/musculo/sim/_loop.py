@@ -45,7 +45,7 @@ from ..physics._dynamics import geometry, rk4_step_at
 from ..physics._hill import N_WORK, W_ACT, W_CMD, hill_sample, hill_state, hill_step
 from ..physics._kinematics import end_point_at, jacobian_at
 from ._controller import controller_sample, controller_state
-from .record import FINISHED, HILL, NON_FINITE, TOO_FAST
+from .record import FINISHED, HILL, NON_FINITE, PLANT_FAILED, TOO_FAST
 
 __all__ = [
     "BUILTIN",
@@ -53,8 +53,10 @@ __all__ = [
     "activations",
     "advance",
     "closed_loop",
+    "command_muscles",
     "implements",
     "is_plant",
+    "measure",
     "muscle_sample",
     "observe",
 ]
@@ -149,8 +151,14 @@ def advance(plant, s, arm, sites, hill, alpha, state, q, W, trig, work):
 # --------------------------------------------------------------------------
 
 
-@implements(observe, BuiltinPlant)
-def _observe_builtin(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec):
+@jit(inline="always")
+def measure(s, arm, sites, state, q, W, xm, Jm):
+    """musculo's own geometry at the posture of ``state``: q, W and, with feedback, the end point and J.
+
+    The built-in plant's :func:`observe`, and that of any plant whose
+    geometry is musculo's arm (the exported MuJoCo arm). Returns the
+    trigonometry of the posture, which the first RK4 stage reuses.
+    """
     # trigonometry and muscles at the sample: what the camera sees now, and
     # the first RK4 stage of this period
     trig = geometry(arm, sites, state[0], state[1], q, W)
@@ -161,15 +169,9 @@ def _observe_builtin(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec
     return trig
 
 
-@implements(activations, BuiltinPlant)
-def _activations_builtin(plant, work):
-    return work[:, W_ACT]
-
-
-@implements(muscle_sample, BuiltinPlant)
-def _muscle_sample_builtin(
-    plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work
-):
+@jit(inline="always")
+def command_muscles(s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work):
+    """Hill-type muscles with musculo's own curves at q, W (see :func:`muscle_sample`)."""
     return hill_sample(
         hill,
         s.activation,
@@ -187,6 +189,23 @@ def _muscle_sample_builtin(
         k,
         work,
     )
+
+
+@implements(observe, BuiltinPlant)
+def _observe_builtin(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec):
+    return measure(s, arm, sites, state, q, W, xm, Jm)
+
+
+@implements(activations, BuiltinPlant)
+def _activations_builtin(plant, work):
+    return work[:, W_ACT]
+
+
+@implements(muscle_sample, BuiltinPlant)
+def _muscle_sample_builtin(
+    plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work
+):
+    return command_muscles(s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work)
 
 
 @implements(advance, BuiltinPlant)
@@ -298,10 +317,10 @@ def run_loop(inputs, record, plant, scratch):
                 alpha[k, j] = a[j]
         if k == rows - 1:
             break
-        ok = advance(plant, s, arm, sites, hill, a, state, q, W, trig, work)
+        if not advance(plant, s, arm, sites, hill, a, state, q, W, trig, work):
+            return PLANT_FAILED, k + 1, clips, infeasible
         if not (
-            ok
-            and math.isfinite(state[0])
+            math.isfinite(state[0])
             and math.isfinite(state[1])
             and math.isfinite(state[2])
             and math.isfinite(state[3])

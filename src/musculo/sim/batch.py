@@ -11,6 +11,11 @@ as :func:`musculo.simulate`, and so are the numbers, to the last bit.
 Each run's record is allocated inside the parallel loop and dropped once its
 metrics are written, so without ``trajectories`` memory grows with the number
 of runs, not with runs x samples.
+
+Runs on another plant (a MuJoCo model, see ``plant`` of :func:`prepare_runs`)
+go through the same loop one per thread, each with its own plant data: the
+compiled loop and MuJoCo's ``mj_step`` release the GIL, so they scale over
+the cores as the built-in runs do.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from typing import Any
 
@@ -33,7 +39,7 @@ from ..physics._kinematics import end_point_rows
 from ._loop import BuiltinPlant, closed_loop
 from .metrics import METRIC_KEYS, N_METRICS, _metrics, metrics_dict
 from .prepare import PreparedRun, prepare
-from .record import FINISHED, HILL, RUN_DTYPE, STATUS_REASONS, Inputs, Record, Status
+from .record import FINISHED, HILL, RUN_DTYPE, Inputs, Record, Status, empty_record
 from .result import Result
 
 __all__ = ["BatchResult", "prepare_runs", "run_prepared", "simulate_many"]
@@ -92,16 +98,7 @@ def _run_one(block, out, r):
     s = block.settings[r]
     n = s.rows
     nh = n if s.muscle_model == HILL else 0
-    record = Record(
-        np.empty((n, 2)),
-        np.empty((n, 2)),
-        np.empty((0, 2)),
-        np.empty((0, 2)),
-        np.empty((n, m)),
-        np.empty(n),
-        np.empty((nh, m)),
-        np.empty((nh, m)),
-    )
+    record = empty_record(n, m, 0, nh)
     inputs = Inputs(
         s, block.arm[r], block.sites[r], block.uf[r], block.arm_hat[r], block.sites_hat[r], block.hill[r]
     )
@@ -180,9 +177,19 @@ def _check_overrides(overrides) -> list[Mapping[str, Any]]:
 
 
 def prepare_runs(
-    scenario: Scenario | str, overrides: Sequence[Mapping[str, Any]], controller: str = "proposed"
+    scenario: Scenario | str,
+    overrides: Sequence[Mapping[str, Any]],
+    controller: str = "proposed",
+    *,
+    plant: Any = None,
 ) -> list[PreparedRun]:
     """Validate and pack every override before anything runs.
+
+    ``plant`` is None for the built-in plant, or a plant source with
+    ``prepare(scenario, controller)`` (a :class:`musculo.mujoco.plant.MujocoSource`);
+    on a plant that is its own geometry (a user's MuJoCo model) an override
+    of the scenario's ``arm`` or ``muscles`` is refused, as it would change
+    nothing.
 
     Raises
     ------
@@ -192,11 +199,21 @@ def prepare_runs(
     """
     base = load_scenario(scenario)
     kind = base.controller(controller).kind
+    own = bool(getattr(plant, "own_geometry", False))
     runs = []
     for i, override in enumerate(_check_overrides(overrides)):
+        if own:
+            for key in override:
+                if str(key).split(".")[0] in ("arm", "muscles"):
+                    raise ScenarioError(
+                        f"the plant is the model {plant.path!r}, not the scenario's arm and muscles: "
+                        "this override would change nothing",
+                        field=f"overrides[{i}].{key}",
+                    )
         try:
             sc = base.with_overrides(override, controller=kind)
-            runs.append(prepare(sc, sc.controller(kind)))
+            ctl = sc.controller(kind)
+            runs.append(prepare(sc, ctl) if plant is None else plant.prepare(sc, ctl))
         except MusculoError as exc:
             where = f"overrides[{i}].{exc.field}" if exc.field else f"overrides[{i}]"
             raise ScenarioError(exc.problem, field=where) from None
@@ -239,16 +256,7 @@ def _run_block(block: list[PreparedRun], keep: bool):
         runs,
         *(np.stack([getattr(b, name) for b in block]) for name in Block._fields[1:]),
     )
-    traj = Record(
-        np.empty((total, 2)),
-        np.empty((total, 2)),
-        np.empty((0, 2)),
-        np.empty((0, 2)),
-        np.empty((total, m)),
-        np.empty(total),
-        np.empty((total, m)),
-        np.empty((total, m)),
-    )
+    traj = empty_record(total, m, 0, total)
     out = BlockOut(
         np.empty((R, N_METRICS)),
         np.empty(R, dtype=np.int64),
@@ -272,6 +280,29 @@ def _result(
     return inputs.result(record, status=status, rows=rows, clips=clips, infeasible=infeasible)
 
 
+def _run_on_plant(run: PreparedRun, metrics_out: np.ndarray):
+    """One run on its own plant (its loop releases the GIL); its metrics into ``metrics_out``.
+
+    Returns (Result, status, rows, clips, infeasible).
+    """
+    record = run.allocate()
+    st, nr, nc, ni = run.execute(record)
+    result = run.result(record, status=st, rows=nr, clips=nc, infeasible=ni)
+    _metrics(
+        np.ascontiguousarray(result.x),
+        np.ascontiguousarray(result.dx),
+        record.alpha,
+        record.v,
+        nr,
+        float(run.settings["period"]),
+        run.settings["x0"],
+        run.settings["xd"],
+        st != FINISHED,
+        metrics_out,
+    )
+    return result, st, nr, nc, ni
+
+
 def simulate_many(
     scenario: Scenario | str,
     overrides: Sequence[Mapping[str, Any]],
@@ -280,6 +311,7 @@ def simulate_many(
     trajectories: bool = False,
     workers: int | None = None,
     progress: Callable[[int, int], Any] | None = None,
+    plant: Any = None,
 ) -> BatchResult:
     """Simulate one scenario once per override, in parallel; one metrics row per override.
 
@@ -304,6 +336,10 @@ def simulate_many(
         Number of threads (cores); default all that numba uses.
     progress : callable, optional
         Called as ``progress(done, total)`` after each block of runs.
+    plant : optional
+        None for the built-in plant, or a plant source (see
+        :func:`prepare_runs`); :func:`musculo.simulate_many` takes
+        ``plant="mujoco", model=...`` and builds it.
 
     Returns
     -------
@@ -322,7 +358,7 @@ def simulate_many(
         unreachable target...), naming its index in the list and the key.
     """
     items = _check_overrides(overrides)
-    runs = prepare_runs(scenario, items, controller)
+    runs = prepare_runs(scenario, items, controller, plant=plant)
     return run_prepared(runs, items, trajectories=trajectories, workers=workers, progress=progress)
 
 
@@ -344,10 +380,15 @@ def run_prepared(
     infeasible = np.zeros(n, dtype=np.int64)
     results: list[Result | None] = [None] * n
     with _threads(workers) as nthreads:
-        # runs with the same number of muscles share one packed block
+        # built-in runs with the same number of muscles share one packed block;
+        # runs on another plant (a MuJoCo model) run one per thread
         groups: dict[int, list[int]] = {}
+        others = []
         for i, r in enumerate(runs):
-            groups.setdefault(r.n_muscles, []).append(i)
+            if r.plant is None:
+                groups.setdefault(r.n_muscles, []).append(i)
+            else:
+                others.append(i)
         # without a progress callback or trajectories one call per group
         # balances best; otherwise blocks of a few runs per thread
         size = n if progress is None and not trajectories else max(8 * nthreads, 1)
@@ -356,34 +397,42 @@ def run_prepared(
             for start in range(0, len(idx), size):
                 part = idx[start : start + size]
                 out = _run_block([runs[i] for i in part], trajectories)
-                m_, s_, u_, c_, i_, off, traj = (
-                    out.metrics,
-                    out.status,
-                    out.used,
-                    out.clips,
-                    out.infeasible,
-                    out.offset,
-                    out.traj,
-                )
-                metrics[part] = m_
-                status[part] = s_
-                used[part] = u_
-                clips[part] = c_
-                infeasible[part] = i_
+                metrics[part] = out.metrics
+                status[part] = out.status
+                used[part] = out.used
+                clips[part] = out.clips
+                infeasible[part] = out.infeasible
                 if trajectories:
                     for k, i in enumerate(part):
                         results[i] = _result(
-                            runs[i], int(u_[k]), int(c_[k]), int(i_[k]), int(s_[k]), int(off[k]), traj
+                            runs[i],
+                            int(out.used[k]),
+                            int(out.clips[k]),
+                            int(out.infeasible[k]),
+                            int(out.status[k]),
+                            int(out.offset[k]),
+                            out.traj,
                         )
                 done += len(part)
                 if progress is not None:
                     progress(done, n)
+        if others:
+            with ThreadPoolExecutor(max_workers=nthreads) as pool:
+                for i, (result, st, nr, nc, ni) in zip(
+                    others, pool.map(lambda i: _run_on_plant(runs[i], metrics[i]), others), strict=True
+                ):
+                    status[i], used[i], clips[i], infeasible[i] = st, nr, nc, ni
+                    if trajectories:
+                        results[i] = result
+                    done += 1
+                    if progress is not None and (done % max(1, nthreads) == 0 or done == n):
+                        progress(done, n)
     rows = []
     for i, d in enumerate(items):
         diverged = bool(status[i] != Status.FINISHED)
         row = dict(d)
         frac = infeasible[i] / max(1, used[i] * runs[i].n_muscles) if runs[i].is_hill else None
         row.update(metrics_dict(metrics[i], int(clips[i]), diverged, frac))
-        row["reason"] = STATUS_REASONS[Status(int(status[i]))]
+        row["reason"] = Status(int(status[i])).reason
         rows.append(row)
     return BatchResult(rows, [r.scenario for r in runs], results if trajectories else None)

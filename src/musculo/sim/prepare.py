@@ -23,7 +23,7 @@ from ..physics.hill import N_PACKED, PROPORTIONAL, complete, hill_parameters
 from ..physics.kinematics import end_point_record, inverse_kinematics
 from ._loop import BUILTIN, closed_loop
 from .control import feedforward_input
-from .record import RUN_DTYPE, STATUS_REASONS, Inputs, MuscleModel, Record, Saturation, Status, check_run_size
+from .record import RUN_DTYPE, Inputs, MuscleModel, Record, Saturation, Status, check_run_size, empty_record
 from .result import Result
 
 __all__ = ["PreparedRun", "prepare", "resolve"]
@@ -142,16 +142,7 @@ class PreparedRun:
         rows, m = self.rows, self.n_muscles
         ends = rows if self.plant is not None and self.plant.measures_end_point else 0
         muscles = rows if self.is_hill else 0
-        return Record(
-            np.empty((rows, 2)),
-            np.empty((rows, 2)),
-            np.empty((ends, 2)),
-            np.empty((ends, 2)),
-            np.empty((rows, m)),
-            np.empty(rows),
-            np.empty((muscles, m)),
-            np.empty((muscles, m)),
-        )
+        return empty_record(rows, m, ends, muscles)
 
     def execute(self, record: Record) -> tuple[int, int, int, int]:
         """Run the compiled closed loop on this run's plant into ``record`` (from :meth:`allocate`).
@@ -190,7 +181,7 @@ class PreparedRun:
             alpha=record.alpha[:rows],
             v=record.v[:rows],
             pull_clips=int(clips),
-            reason=STATUS_REASONS[Status(int(status))],
+            status=Status(int(status)),
             plant=self.plant_name,
             muscle_names=() if self.plant is None else tuple(self.plant.muscle_names),
             ctrl=record.ctrl[:rows] if self.is_hill else None,

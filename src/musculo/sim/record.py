@@ -17,6 +17,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from .._jit import jit
 from ..errors import MusculoError, ParameterError
 
 __all__ = [
@@ -29,6 +30,7 @@ __all__ = [
     "Saturation",
     "Status",
     "check_run_size",
+    "empty_record",
     "run_bytes",
 ]
 
@@ -127,20 +129,56 @@ Inputs = namedtuple("Inputs", ["settings", "arm", "sites", "uf", "arm_hat", "sit
 Record = namedtuple("Record", ["theta", "dtheta", "x", "dx", "alpha", "v", "ctrl", "act"])
 
 
-class Status(IntEnum):
-    """How a closed-loop run ended."""
+@jit
+def empty_record(rows, n_muscles, end_rows, muscle_rows):
+    """A :class:`Record` of ``rows`` samples: ``end_rows`` rows of x, dx and ``muscle_rows`` of ctrl, act."""
+    m = n_muscles
+    return Record(
+        np.empty((rows, 2)),
+        np.empty((rows, 2)),
+        np.empty((end_rows, 2)),
+        np.empty((end_rows, 2)),
+        np.empty((rows, m)),
+        np.empty(rows),
+        np.empty((muscle_rows, m)),
+        np.empty((muscle_rows, m)),
+    )
 
-    FINISHED = 0
-    NON_FINITE = 1
-    TOO_FAST = 2
+
+class Status(IntEnum):
+    """How a closed-loop run ended; each member carries its :attr:`reason`.
+
+    The compiled loop returns the member's value; :class:`~musculo.Result`
+    stores the member.
+    """
+
+    FINISHED = 0, ""
+    NON_FINITE = 1, "non-finite state"
+    TOO_FAST = 2, "joint speed beyond sim.max_speed"
+    PLANT_FAILED = 3, "the plant reported a bad state or control (MuJoCo's warning), and would have gone on"
+
+    def __new__(cls, value: int, reason: str):
+        member = int.__new__(cls, value)
+        member._value_ = value
+        member.reason = reason
+        return member
+
+    @property
+    def diverged(self) -> bool:
+        """True unless the run finished."""
+        return self is not Status.FINISHED
+
+    @classmethod
+    def from_reason(cls, reason: str) -> Status:
+        """The member whose :attr:`reason` is ``reason`` (as a results file or a row holds it)."""
+        for member in cls:
+            if member.reason == reason:
+                return member
+        raise ValueError(f"no run status has the reason {reason!r}")
 
 
 #: What each status means, as ``Result.reason`` says it (empty: finished).
-STATUS_REASONS = {
-    Status.FINISHED: "",
-    Status.NON_FINITE: "non-finite state",
-    Status.TOO_FAST: "joint speed beyond sim.max_speed",
-}
+STATUS_REASONS = {s: s.reason for s in Status}
 
 
 class Saturation(IntEnum):
@@ -159,6 +197,6 @@ class MuscleModel(IntEnum):
 
 
 # plain ints for the compiled code, which reads them as constants
-FINISHED, NON_FINITE, TOO_FAST = (int(s) for s in Status)
+FINISHED, NON_FINITE, TOO_FAST, PLANT_FAILED = (int(s) for s in Status)
 SCALE, CLIP = int(Saturation.SCALE), int(Saturation.CLIP)
 HILL = int(MuscleModel.HILL)

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..files import write_text
 from .metrics import N_METRICS, _metrics, metrics_dict
+from .record import Status
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..config.controller import ControllerConfig
@@ -60,7 +61,9 @@ class Result:
         Hill-type muscles, the tensions they produce at each sample.
     v : (n,) the output-limit scale v of eq. 18 (1 when not limiting).
     pull_clips : number of (sample, muscle) tensions the pull-only rule set to 0.
-    reason : why the run stopped early; empty when it finished.
+    status : how the run ended, a :class:`~musculo.sim.record.Status`; its
+        ``reason`` (also :attr:`reason`) says why it stopped early, empty when
+        it finished.
     scenario, controller : what was simulated.
     plant : ``"builtin"`` or ``"mujoco"``.
     muscle_names : one name per column of ``alpha`` (default: the scenario's
@@ -81,7 +84,7 @@ class Result:
     alpha: np.ndarray
     v: np.ndarray
     pull_clips: int = 0
-    reason: str = ""
+    status: Status = Status.FINISHED
     plant: str = "builtin"
     muscle_names: tuple[str, ...] = ()
     ctrl: np.ndarray | None = None
@@ -90,9 +93,14 @@ class Result:
     _metrics_cache: dict = field(default_factory=dict, repr=False)
 
     @property
+    def reason(self) -> str:
+        """Why the run stopped early (its :attr:`status`'s reason); empty when it finished."""
+        return self.status.reason
+
+    @property
     def diverged(self) -> bool:
-        """True when the run stopped early (non-finite state or excessive speed)."""
-        return bool(self.reason)
+        """True when the run stopped early (non-finite state, excessive speed, a failing plant)."""
+        return self.status.diverged
 
     def __post_init__(self):
         if not self.muscle_names:
