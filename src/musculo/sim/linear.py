@@ -1,0 +1,412 @@
+"""The closed loop as two maps over one control period: what the stability analysis linearises.
+
+The compiled loop (:func:`musculo.sim.kernel._closed_loop`) does three
+things at control sample k (SPEC sec. 6):
+
+* the controller sees the view of sample k - D (the camera's delay line;
+  before t = T it sees sample 0) and the error integral z_k, and computes
+  the tensions; with Hill-type muscles they become commands at the
+  current (undelayed) muscle lengths and velocities (SPEC sec. 4b);
+* the integral takes its left-sum step z_{k+1} = z_k + Ts (x_{k-D} - x_d);
+* the plant is integrated over one period with the output held.
+
+This module writes those steps as functions of a state vector, so that an
+analysis can differentiate them, and builds them ONLY from the compiled
+functions the kernel calls, in the order it calls them (no second model of
+the arm):
+
+* :func:`period_map` (compiled: :func:`_period_map`): one period of the
+  plant from ``state`` with the output held, all substeps, exactly as the
+  kernel integrates it; the state is (theta1, theta2, dtheta1, dtheta2)
+  and, with Hill-type muscles, the m activations after them;
+* :func:`control_output` (compiled: :func:`_control_output`): what the
+  controller sends at a sample from the delayed state, the integral and
+  the current state: the tensions (N) for ideal muscles, the commands in
+  [0, 1] for Hill-type ones; also the desired tensions, v, the pull-only
+  clips and the delayed end-point error the integral sums;
+* :func:`iterate` (compiled: :func:`_iterate`): the kernel's recursion
+  from any history of D + 1 states and any integral (the kernel itself
+  always starts at rest at x0 with z = 0), for checking a linearisation
+  against the nonlinear loop.
+
+:class:`LoopMaps` is the interface an analysis reads (the period map, the
+control law, the state's layout). :class:`BuiltinLoop` implements it for
+the built-in arm; a MuJoCo plant implements it with a period map made of
+``mj_step`` calls and the same control law.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from .._jit import jit
+
+# The compiled pieces of the kernel, under their current names, in one place.
+from ..physics.dynamics import _geometry, _rk4_step_at
+from ..physics.hill import N_WORK, W_ACT, W_CMD, _hill_sample, _hill_state, _hill_step
+from ..physics.kinematics import _end_point, _jacobian, inverse_kinematics
+from .control import _believed_jhat, _control_law, _view
+from .prepare import PreparedRun
+from .record import HILL
+
+__all__ = ["BuiltinLoop", "LoopMaps", "builtin_loop"]
+
+#: Columns of :func:`_control_output`'s scalar output row: v, pull-only clips,
+#: the delayed end-point error (m) the integral sums.
+C_V, C_CLIPS, C_EX, C_EY = range(4)
+N_CONTROL = 4
+
+
+# --------------------------------------------------------------------------
+# compiled
+# --------------------------------------------------------------------------
+
+
+@jit
+def _period_map(s, arm, sites, hill, states, inputs, out):
+    """One control period of the plant for each row: ``out[r]`` from ``states[r]`` with ``inputs[r]`` held.
+
+    ``states`` (R, n): theta (rad), dtheta (rad/s) and, with Hill-type
+    muscles (``s.muscle_model`` HILL), the activations; ``inputs`` (R, m):
+    the tensions (N) of ideal muscles or the commands in [0, 1] of Hill-type
+    ones. ``s.substeps`` RK4 steps of ``s.period / s.substeps`` s each, the
+    geometry of each step's start computed by the same function the kernel
+    uses; with Hill-type muscles the first stage of every step is
+    :func:`musculo.physics.hill._hill_state`, which computes what the
+    kernel's :func:`musculo.physics.hill._hill_sample` leaves for the first
+    step of a period (the same expressions on the same numbers).
+    """
+    m = sites.shape[0]
+    q = np.empty(m)
+    W = np.empty((2, m))
+    x = np.empty(4)
+    work = np.zeros((m, N_WORK))
+    substeps = s.substeps
+    dt = s.period / substeps
+    hill_model = s.muscle_model == HILL
+    for r in range(states.shape[0]):
+        for i in range(4):
+            x[i] = states[r, i]
+        if hill_model:
+            for j in range(m):
+                work[j, W_CMD] = inputs[r, j]
+                work[j, W_ACT] = states[r, 4 + j]
+            for _ in range(substeps):
+                trig = _geometry(arm, sites, x[0], x[1], q, W)
+                _hill_state(hill, q, W, x[2], x[3], work)
+                _hill_step(arm, sites, hill, x, dt, q, W, trig, work)
+            for j in range(m):
+                out[r, 4 + j] = work[j, W_ACT]
+        else:
+            a = inputs[r]
+            for _ in range(substeps):
+                trig = _geometry(arm, sites, x[0], x[1], q, W)
+                _rk4_step_at(arm, sites, a, x, dt, q, W, trig)
+        for i in range(4):
+            out[r, i] = x[i]
+
+
+@jit(inline="always")
+def _one_output(s, arm, sites, uf, arm_hat, sites_hat, hill, delayed, z, current, work, a, rec, out_row):
+    """The controller's output for one (delayed, z, current): see :func:`_control_output`.
+
+    Returns (v, clips, ex, ey); writes the output into ``out_row`` and the
+    desired tensions into ``a``. ``z`` is stepped in place (left sum).
+    """
+    m = sites.shape[0]
+    q = np.empty(m)
+    W = np.empty((2, m))
+    Jm = np.empty((2, 2))
+    Jhat = np.zeros((m, 2))
+    xm = np.empty(2)
+    ex = ey = vx = vy = 0.0
+    if s.feedback:
+        # the view of the delayed sample, as the kernel computes it at that sample
+        c1, s1, _, _, c12, s12 = _geometry(arm, sites, delayed[0], delayed[1], q, W)
+        _end_point(arm, c1, s1, c12, s12, xm)
+        _jacobian(arm, c1, s1, c12, s12, Jm)
+        ex, ey, vx, vy = _view(s, xm, Jm, W, delayed[2], delayed[3], Jhat)
+        if s.believed:
+            qb = np.empty(m)
+            Wb = np.empty((2, m))
+            Jb = np.empty((2, 2))
+            _believed_jhat(arm_hat, sites_hat, delayed[0], delayed[1], qb, Wb, Jb, Jhat)
+    v, clips = _control_law(s, uf, Jhat, ex, ey, vx, vy, z, a)
+    if s.muscle_model == HILL:
+        # the command at the current muscle lengths and velocities (not delayed)
+        _geometry(arm, sites, current[0], current[1], q, W)
+        for j in range(m):
+            work[j, W_ACT] = current[4 + j]
+        _hill_sample(
+            hill,
+            s.activation,
+            False,
+            a,
+            q,
+            W,
+            current[2],
+            current[3],
+            work[:, W_CMD],
+            work[:, W_ACT],
+            rec,
+            rec,
+            rec,
+            0,
+            work,
+        )
+        for j in range(m):
+            out_row[j] = work[j, W_CMD]
+    else:
+        for j in range(m):
+            out_row[j] = a[j]
+    return v, clips, ex, ey
+
+
+@jit
+def _control_output(s, arm, sites, uf, arm_hat, sites_hat, hill, delayed, z, current, out, desired, info):
+    """What the controller sends at a sample, for each row r.
+
+    ``delayed`` (R, n): the state of sample k - D (the camera's view is
+    computed from it as the kernel computes it); ``z`` (R, 2): the error
+    integral z_k (m s), left as it is; ``current`` (R, n): the state of
+    sample k (read only with Hill-type muscles). Writes ``out`` (R, m), the
+    tensions (N, ideal muscles) or commands (Hill-type), ``desired`` (R, m)
+    the controller's tensions after the limit and pull-only rule, and
+    ``info`` (R, N_CONTROL): v, pull-only clips, and the delayed error
+    (ex, ey) in m, by which the integral steps (z_{k+1} = z_k + Ts e).
+    """
+    m = sites.shape[0]
+    work = np.zeros((m, N_WORK))
+    rec = np.empty((1, m))
+    zz = np.empty(2)
+    for r in range(delayed.shape[0]):
+        zz[0] = z[r, 0]
+        zz[1] = z[r, 1]
+        v, clips, ex, ey = _one_output(
+            s, arm, sites, uf, arm_hat, sites_hat, hill, delayed[r], zz, current[r], work, desired[r], rec, out[r]
+        )
+        info[r, C_V] = v
+        info[r, C_CLIPS] = clips
+        info[r, C_EX] = ex
+        info[r, C_EY] = ey
+
+
+@jit
+def _iterate(s, arm, sites, uf, arm_hat, sites_hat, hill, history, z0, states, zs):
+    """The kernel's recursion from a given past: fills ``states`` (K, n) and ``zs`` (K, 2).
+
+    ``history`` (D + 1, n) holds the states of samples -D ... 0, oldest
+    first (D = ``s.delay_samples``); ``z0`` the integral at sample 0. At
+    each sample k the controller sees the state of sample k - D and z_k
+    (:func:`_one_output`, which steps z as the kernel does), then one
+    period of the plant (:func:`_period_map`) gives sample k + 1. Returns
+    the number of samples computed (fewer than K if the state stopped
+    being finite).
+    """
+    n = history.shape[1]
+    m = sites.shape[0]
+    slots = history.shape[0]
+    line = history.copy()  # ring: entry (k mod slots) holds sample k - D until it is replaced by k + 1
+    work = np.zeros((m, N_WORK))
+    rec = np.empty((1, m))
+    a = np.empty(m)
+    z = z0.copy()
+    u = np.empty((1, m))
+    cur = np.empty((1, n))
+    nxt = np.empty((1, n))
+    for i in range(n):
+        cur[0, i] = history[slots - 1, i]
+    for k in range(states.shape[0]):
+        for i in range(n):
+            states[k, i] = cur[0, i]
+        zs[k, 0] = z[0]
+        zs[k, 1] = z[1]
+        put = k % slots
+        _one_output(s, arm, sites, uf, arm_hat, sites_hat, hill, line[put], z, cur[0], work, a, rec, u[0])
+        _period_map(s, arm, sites, hill, cur, u, nxt)
+        finite = True
+        for i in range(n):
+            line[put, i] = nxt[0, i]  # sample k + 1, seen at sample k + 1 + D
+            cur[0, i] = nxt[0, i]
+            finite = finite and math.isfinite(nxt[0, i])
+        if not finite:
+            return k + 1
+    return states.shape[0]
+
+
+# --------------------------------------------------------------------------
+# the interface
+# --------------------------------------------------------------------------
+
+
+class LoopMaps(Protocol):
+    """A sampled, delayed loop as maps over one control period: what stability analysis reads.
+
+    A plant supplies this and the analysis (:mod:`musculo.analysis.stability`)
+    finds the equilibrium and linearises by central differences of these
+    maps alone. The built-in arm's is :class:`BuiltinLoop`; a MuJoCo plant
+    supplies ``period`` from ``mj_step`` (substeps included, the output held)
+    and ``control`` from the same compiled control law.
+
+    Attributes
+    ----------
+    n_state : int
+        Length n of the state: (theta1, theta2, dtheta1, dtheta2) in rad and
+        rad/s, then any activation states.
+    n_input : int
+        Length m of the output the plant holds for a period.
+    period : float
+        Control period Ts, s.
+    delay_samples : int
+        D = T / Ts.
+    feedback : bool
+        The delayed view enters the control law (else D plays no part).
+    integral : (2,) bool
+        Which components of the integral feed back (Ki > 0, with feedback).
+    state_scale : (n,) array
+        A typical size of each state coordinate (rad, rad/s, 1): finite
+        differences take steps relative to it.
+    input_scale : (m,) array
+        The same for the output (N, or 1 for commands).
+    names : tuple of str
+        One name per muscle.
+    """
+
+    n_state: int
+    n_input: int
+    period: float
+    delay_samples: int
+    feedback: bool
+    integral: np.ndarray
+    state_scale: np.ndarray
+    input_scale: np.ndarray
+    names: tuple[str, ...]
+
+    def period_map(self, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        """One period of the plant for each row of ``states`` (R, n) with ``inputs`` (R, m) held."""
+        ...
+
+    def control(
+        self, delayed: np.ndarray, z: np.ndarray, current: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(output (R, m), desired tensions (R, m) in N, info (R, 4): v, clips, ex, ey)."""
+        ...
+
+    def rest_state(self, theta, inputs) -> np.ndarray:
+        """The state at rest at posture ``theta`` (rad) whose activations hold ``inputs``."""
+        ...
+
+    def start(self) -> np.ndarray:
+        """The posture (rad) the equilibrium search starts from: the target's."""
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class BuiltinLoop:
+    """:class:`LoopMaps` of the built-in arm: the compiled pieces of the kernel, for one prepared run.
+
+    Attributes
+    ----------
+    run : the :class:`~musculo.sim.prepare.PreparedRun` whose settings,
+        arm, sites, u_f and Hill parameters every map reads.
+    hill : (m, N_PACKED) array
+        The Hill parameters the period map and the commands use; default
+        the run's own (an analysis may pass a variant, e.g. with one
+        activation time constant for both directions).
+    """
+
+    run: PreparedRun
+    hill: np.ndarray | None = None
+    n_state: int = field(init=False)
+    n_input: int = field(init=False)
+    period: float = field(init=False)
+    delay_samples: int = field(init=False)
+    feedback: bool = field(init=False)
+    integral: np.ndarray = field(init=False)
+    state_scale: np.ndarray = field(init=False)
+    input_scale: np.ndarray = field(init=False)
+    names: tuple[str, ...] = field(init=False)
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        run = self.run
+        m = run.n_muscles
+        s = run.settings
+        if self.hill is None:
+            set_(self, "hill", run.hill)
+        set_(self, "n_state", 4 + (m if run.is_hill else 0))
+        set_(self, "n_input", m)
+        set_(self, "period", float(s["period"]))
+        set_(self, "delay_samples", int(s["delay_samples"]))
+        set_(self, "feedback", bool(s["feedback"]))
+        set_(self, "integral", np.asarray(s["ki"]) > 0.0 if self.feedback else np.zeros(2, dtype=bool))
+        set_(self, "state_scale", np.ones(self.n_state))
+        scale = 1.0 if run.is_hill else max(1.0, float(np.abs(run.uf).max()))
+        set_(self, "input_scale", np.full(m, scale))
+        set_(self, "names", run.scenario.muscles.names)
+
+    @property
+    def is_hill(self) -> bool:
+        return self.run.is_hill
+
+    def period_map(self, states, inputs) -> np.ndarray:
+        states = np.ascontiguousarray(np.atleast_2d(states), dtype=np.float64)
+        inputs = np.ascontiguousarray(np.atleast_2d(inputs), dtype=np.float64)
+        out = np.empty_like(states)
+        r = self.run
+        _period_map(r.settings, r.arm, r.sites, self.hill, states, inputs, out)
+        return out
+
+    def control(self, delayed, z, current):
+        delayed = np.ascontiguousarray(np.atleast_2d(delayed), dtype=np.float64)
+        z = np.ascontiguousarray(np.broadcast_to(z, (delayed.shape[0], 2)), dtype=np.float64)
+        current = np.ascontiguousarray(np.broadcast_to(current, delayed.shape), dtype=np.float64)
+        R, m = delayed.shape[0], self.n_input
+        out = np.empty((R, m))
+        desired = np.empty((R, m))
+        info = np.empty((R, N_CONTROL))
+        r = self.run
+        _control_output(
+            r.settings, r.arm, r.sites, r.uf, r.arm_hat, r.sites_hat, self.hill, delayed, z, current, out,
+            desired, info,
+        )
+        return out, desired, info
+
+    def rest_state(self, theta, inputs) -> np.ndarray:
+        state = np.zeros(self.n_state)
+        state[:2] = theta
+        if self.is_hill:
+            state[4:] = inputs  # at rest each activation equals its command
+        return state
+
+    def start(self) -> np.ndarray:
+        sc = self.run.scenario
+        return inverse_kinematics(sc.arm, sc.task.xd, name="task.xd")
+
+    def iterate(self, history, z0, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """The loop's recursion for ``steps`` samples from ``history`` (D + 1, n), oldest first, and ``z0``.
+
+        Returns (states (K, n), integrals (K, 2)), K <= ``steps`` (shorter
+        if the state stopped being finite); row 0 is the last row of
+        ``history``.
+        """
+        history = np.ascontiguousarray(history, dtype=np.float64)
+        if history.shape != (self.delay_samples + 1, self.n_state):
+            raise ValueError(f"history must be ({self.delay_samples + 1}, {self.n_state}), got {history.shape}")
+        states = np.empty((int(steps), self.n_state))
+        zs = np.empty((int(steps), 2))
+        r = self.run
+        k = _iterate(
+            r.settings, r.arm, r.sites, r.uf, r.arm_hat, r.sites_hat, self.hill, history,
+            np.asarray(z0, dtype=np.float64).copy(), states, zs,
+        )
+        return states[:k], zs[:k]
+
+
+def builtin_loop(run: PreparedRun, hill: np.ndarray | None = None) -> BuiltinLoop:
+    """The :class:`BuiltinLoop` of a prepared run (optionally with other Hill parameters)."""
+    return BuiltinLoop(run, hill)
