@@ -48,6 +48,7 @@ _LAZY = {
     "Result": "musculo.sim.result",
     "feedforward_input": "musculo.sim.control",
     "equilibrium": "musculo.analysis.equilibrium",
+    "stability": "musculo.analysis.stability",
     "run_atlas": "musculo.sweep.atlas",
     "tune": "musculo.analysis.tune",
 }
@@ -94,5 +95,6 @@ __all__ = [
     "run_atlas",
     "simulate",
     "simulate_many",
+    "stability",
     "tune",
 ]

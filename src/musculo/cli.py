@@ -19,6 +19,8 @@ Subcommands::
                 [--scheduler tcp://HOST:PORT]
     musculo tune SCENARIO (--settling-time S | --match feedforward) [--controller KIND] [--out DIR]
                 [--seed N] [--budget EVALS] [--full] [--tolerance M] [--quiet]
+    musculo stability SCENARIO [--controller KIND] [--out DIR] [--delay-margin [--max-delay S]]
+                [--chart KEY=A:B:N --chart KEY=A:B:N] [--plot]
 
 SCENARIO is a registered name (``musculo scenarios`` lists them) or a TOML
 file. Each subcommand is one ``_add_<name>`` function that builds its parser
@@ -698,6 +700,96 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------
+# stability
+# --------------------------------------------------------------------------
+
+
+def _add_stability(sub) -> None:
+    from .analysis.stability import DEFAULT_MAX_DELAY_S, MAX_CHART_AXIS
+
+    p = _command(
+        sub,
+        "stability",
+        help="exact local stability of the sampled, delayed loop: decay time, delay margin, charts",
+        description="Find SCENARIO's closed-loop equilibrium (the integral at its steady value), "
+        "linearise one control period of the same equations the simulation integrates, and read the "
+        "eigenvalues of the map over the state, the D delayed samples and the integral: stable or not, "
+        "the decay time -Ts / ln rho, the dominant modes, the limits acting there. Writes "
+        "DIR/stability.json.",
+    )
+    p.add_argument(
+        "--controller", choices=KINDS, help="controller kind (default: the scenario's first controller)"
+    )
+    p.add_argument(
+        "-o",
+        "--out",
+        metavar="DIR",
+        type=Path,
+        help="output directory (default: out/stability-SCENARIO-CONTROLLER)",
+    )
+    p.add_argument(
+        "--delay-margin",
+        action="store_true",
+        help="also find the largest delay (whole samples) at which the equilibrium is stable, and whether "
+        "stability returns at longer delays",
+    )
+    p.add_argument(
+        "--max-delay",
+        type=float,
+        default=DEFAULT_MAX_DELAY_S,
+        metavar="S",
+        help=f"with --delay-margin: the longest delay searched, s (default {DEFAULT_MAX_DELAY_S:g})",
+    )
+    p.add_argument(
+        "--chart",
+        metavar="KEY=A:B:N",
+        action="append",
+        help=f"a chart axis: N values (at most {MAX_CHART_AXIS}) of one override from A to B, or "
+        "KEY=v1,v2,...; give two (e.g. --chart controller.delay=0:0.6:13 --chart "
+        "controller.gamma=80:200:13; a pair such as controller.kp gets the value in both); writes "
+        "DIR/chart.csv and DIR/chart.png",
+    )
+    p.add_argument(
+        "--plot", action="store_true", help="also write DIR/stability.png: the dominant eigenvalues"
+    )
+    p.set_defaults(func=_cmd_stability)
+
+
+def _cmd_stability(args: argparse.Namespace) -> int:
+    from .analysis.stability import chart_axis, check_chart, stability, stability_chart
+    from .config.load import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    controller = scenario.controller(args.controller)
+    axes = []
+    if args.chart is not None:
+        if len(args.chart) != 2:
+            raise UsageError(f"--chart: give exactly two axes (X and Y), got {len(args.chart)}")
+        axes = check_chart(scenario, controller.kind, *(chart_axis(text) for text in args.chart))
+    out = (
+        args.out
+        if args.out is not None
+        else Path("out") / f"stability-{safe_stem(scenario.name)}-{controller.kind}"
+    )
+    try:
+        result = stability(scenario, controller.kind, margin=args.delay_margin, max_delay=args.max_delay)
+    except MusculoError as exc:
+        raise (exc.at("--max-delay") if exc.field == "max_delay" else exc) from None
+    out.mkdir(parents=True, exist_ok=True)
+    result.save(out)
+    if args.plot:
+        result.plot(path=out / "stability.png")
+    print(result.summary())
+    if axes:
+        chart = stability_chart(scenario, controller.kind, x=axes[0], y=axes[1])
+        chart.save(out)
+        chart.plot(path=out / "chart.png")
+        print(chart.summary())
+    print(f"wrote {out}")
+    return 0
+
+
+# --------------------------------------------------------------------------
 # the parser
 # --------------------------------------------------------------------------
 
@@ -712,6 +804,7 @@ SUBCOMMANDS: tuple[Callable, ...] = (
     _add_field,
     _add_atlas,
     _add_tune,
+    _add_stability,
 )
 
 

@@ -72,6 +72,12 @@ ARNOLDI_K = 8
 SPLIT = 0.25
 #: Halvings of one sampling interval before a root is taken to lie on the circle.
 MAX_DEPTH = 48
+#: Initial samples of the half circle per delay sample (8 per turn of lambda^-(D+1)), before refinement.
+SAMPLES_PER_DELAY = 4
+#: Newton iterations polishing an eigenvalue of T(lambda).
+NEWTON_ITER = 40
+#: An eigenvalue is accepted when T(lambda)'s smallest singular value is at most this times its largest.
+ROOT_TOL = 1e-9
 
 
 # --------------------------------------------------------------------------
@@ -274,7 +280,8 @@ class Spectrum:
     unstable : int
         Eigenvalues outside the unit circle.
     method : str
-        ``"dense"`` or ``"arnoldi"`` (shift-invert about lambda = 1, certified).
+        ``"dense"``, ``"arnoldi"`` (shift-invert about lambda = 1) or ``"newton"`` (polished guesses);
+        the last two certified by :meth:`DelayMap.count_outside`.
     certified : bool
         The count beyond ``bound`` was zero and resolved (always True for dense).
     """
@@ -411,47 +418,97 @@ class DelayMap:
         within the sampling's resolution (about 1e-14 of a turn).
         """
         D = int(delay)
-        samples = 16 * (D + 1) + 64
+        samples = SAMPLES_PER_DELAY * (D + 1) + 64
         count, resolved, _ = _winding(self._F, self._G, float(D), float(radius), samples, SPLIT, MAX_DEPTH)
         return int(count), bool(resolved)
 
     # -- the dominant eigenvalues ---------------------------------------------
 
-    def dominant(self, delay: int, k: int = ARNOLDI_K) -> Spectrum:
+    def dominant(self, delay: int, k: int = ARNOLDI_K, guesses=None) -> Spectrum:
         """The eigenvalues of largest modulus at ``delay`` samples (see the module docstring).
 
-        Dense for maps of at most :data:`DENSE_LIMIT` dimensions; else
+        Dense for maps of at most :data:`DENSE_LIMIT` dimensions. Otherwise
+        the candidates are ``guesses`` (e.g. the eigenvalues at a nearby
+        delay) polished by Newton's method on det T(lambda), or else those of
         shift-invert Arnoldi about sigma = 1 + 1e-3 with the structured
-        solve, certified by :meth:`count_outside` on the circle
-        rho exp(0.01 |ln rho|). If that certificate fails (an eigenvalue
-        far from lambda = 1 dominates), the dense solve decides.
+        solve; either way the largest modulus rho is certified by
+        :meth:`count_outside` (no eigenvalue beyond rho exp(0.01 |ln rho|)).
+        If the certificate fails for the guesses, Arnoldi is tried; if it
+        fails for Arnoldi (an eigenvalue far from lambda = 1 dominates), the
+        dense solve decides.
         """
         D = int(delay)
         N = self.size(D)
         if N <= DENSE_LIMIT:
-            ev = self.eigenvalues(D)
+            return self._dense_spectrum(D, k)
+        attempts = []
+        if guesses is not None and len(guesses):
+            attempts.append(("newton", lambda: self._polish(guesses, D)))
+        attempts.append(("arnoldi", lambda: self._arnoldi(D, k)))
+        for method, candidates in attempts:
+            try:
+                ev = candidates()
+            except (np.linalg.LinAlgError, ArithmeticError, RuntimeError):
+                continue
+            if not len(ev) or not np.all(np.isfinite(ev)):
+                continue
             rho = float(abs(ev[0]))
-            return Spectrum(ev[: min(k, len(ev))], rho, rho, int(np.sum(np.abs(ev) > 1.0)), "dense", True)
-        ev = self._arnoldi(D, k)
-        rho = float(abs(ev[0]))
-        log_rho = math.log(rho)
-        bound = math.exp(log_rho + 0.01 * abs(log_rho) + 1e-13)
-        beyond, resolved = self.count_outside(D, bound)
-        if beyond == 0 and resolved:
-            if rho < 1.0 and bound < 1.0:
-                unstable = 0
-            else:
-                unstable, ok = self.count_outside(D, 1.0)
-                resolved = resolved and ok
-            return Spectrum(ev, rho, bound, int(unstable), "arnoldi", bool(resolved))
+            if rho == 0.0 or not self.is_root(ev[0], D):
+                continue
+            log_rho = math.log(rho)
+            bound = math.exp(log_rho + 0.01 * abs(log_rho) + 1e-13)
+            beyond, resolved = self.count_outside(D, bound)
+            if beyond == 0 and resolved:
+                if bound < 1.0:
+                    unstable, ok = 0, True
+                else:
+                    unstable, ok = self.count_outside(D, 1.0)
+                if ok and (unstable > 0) == (rho > 1.0):
+                    return Spectrum(ev[:k], rho, bound, int(unstable), method, True)
+        return self._dense_spectrum(D, k)
+
+    def _dense_spectrum(self, D: int, k: int) -> Spectrum:
         ev = self.eigenvalues(D)
         rho = float(abs(ev[0]))
-        return Spectrum(ev[:k], rho, rho, int(np.sum(np.abs(ev) > 1.0)), "dense", True)
+        return Spectrum(ev[: min(k, len(ev))], rho, rho, int(np.sum(np.abs(ev) > 1.0)), "dense", True)
+
+    def is_root(self, lam: complex, delay: int, tol: float = ROOT_TOL) -> bool:
+        """T(lambda) is singular to ``tol`` (its smallest singular value relative to its largest)."""
+        sv = np.linalg.svd(self.characteristic(lam, delay), compute_uv=False)
+        return bool(sv[-1] <= tol * sv[0])
+
+    def _polish(self, guesses, D: int) -> np.ndarray:
+        """Newton's method on det T(lambda) from each guess; the distinct roots, conjugates added, ordered."""
+        n, r = self.n, self.r
+        roots = []
+        for g in np.asarray(guesses, dtype=complex):
+            lam = complex(g)
+            for _ in range(NEWTON_ITER):
+                T = self.characteristic(lam, D)
+                dT = np.zeros_like(T)
+                dT[:n, :n] = (D + 1) * lam**D * np.eye(n) - (D * lam ** (D - 1) * self.A if D else 0.0)
+                dT[n:, n:] = np.eye(r)
+                try:
+                    step = 1.0 / np.trace(np.linalg.solve(T, dT))
+                except np.linalg.LinAlgError:
+                    break  # T singular: lam is a root
+                lam -= step
+                if not np.isfinite(lam):
+                    break
+                if abs(step) <= 1e-14 * abs(lam):
+                    break
+            if not (np.isfinite(lam) and self.is_root(lam, D)):
+                continue
+            if not any(abs(lam - q) <= 1e-9 * abs(lam) for q in roots):
+                roots.append(lam)
+                if abs(lam.imag) > 1e-12 * abs(lam):
+                    roots.append(lam.conjugate())
+        return _order(np.array(roots, dtype=complex))
 
     # -- every delay at once -------------------------------------------------
 
     def loop_eigenvalues(self, omega: np.ndarray) -> np.ndarray:
-        """The eigenvalues l(w) of (I - e^{-iw} F)^{-1} G on the unit circle, (len(omega), k) sorted by modulus.
+        """The eigenvalues l(w) of (I - e^{-iw} F)^{-1} G on the unit circle: (len(omega), k), by modulus.
 
         Only the k = rank G that can be nonzero: with G = U S V^T (its
         nonzero singular values), those of S V^T Q^{-1} U. Q = I - e^{-iw} F
@@ -483,7 +540,7 @@ class DelayMap:
         return out
 
     def crossings(self) -> tuple[Crossing, ...]:
-        """The frequencies in (0, pi) where an eigenvalue of the delay-free loop has modulus 1 (see the module docstring).
+        """The frequencies in (0, pi) where an eigenvalue l of the loop has modulus 1 (module docstring).
 
         Sampled on a grid dense near w = 0 (the integrator) and near the
         angles of the eigenvalues of A (the plant's lightly damped modes),
@@ -496,7 +553,9 @@ class DelayMap:
         grid = [np.geomspace(1e-9, 1e-2, 240), np.linspace(1e-2, math.pi, 1600)]
         for lam in np.linalg.eigvals(self.A):
             theta, gap = abs(float(np.angle(lam))), max(abs(1.0 - abs(lam)), 1e-9)
-            grid.append(theta + gap * np.concatenate([-np.geomspace(64, 1e-2, 40), np.geomspace(1e-2, 64, 40)]))
+            grid.append(
+                theta + gap * np.concatenate([-np.geomspace(64, 1e-2, 40), np.geomspace(1e-2, 64, 40)])
+            )
         w = np.unique(np.concatenate(grid))
         w = w[(w > 0.0) & (w < math.pi)]
         w = np.append(w, math.pi)
@@ -557,7 +616,9 @@ class DelayMap:
 
         def solve(b):
             out = np.empty(N)
-            _shift_solve(K, L, P, c, sigma, n, r, D, S_inv, np.ascontiguousarray(b.ravel(), dtype=np.float64), out)
+            _shift_solve(
+                K, L, P, c, sigma, n, r, D, S_inv, np.ascontiguousarray(b.ravel(), dtype=np.float64), out
+            )
             return out
 
         def apply(x):

@@ -15,19 +15,24 @@ analysis can differentiate them, and builds them ONLY from the compiled
 functions the kernel calls, in the order it calls them (no second model of
 the arm):
 
-* :func:`period_map` (compiled: :func:`_period_map`): one period of the
-  plant from ``state`` with the output held, all substeps, exactly as the
-  kernel integrates it; the state is (theta1, theta2, dtheta1, dtheta2)
-  and, with Hill-type muscles, the m activations after them;
-* :func:`control_output` (compiled: :func:`_control_output`): what the
-  controller sends at a sample from the delayed state, the integral and
-  the current state: the tensions (N) for ideal muscles, the commands in
-  [0, 1] for Hill-type ones; also the desired tensions, v, the pull-only
-  clips and the delayed end-point error the integral sums;
-* :func:`iterate` (compiled: :func:`_iterate`): the kernel's recursion
-  from any history of D + 1 states and any integral (the kernel itself
-  always starts at rest at x0 with z = 0), for checking a linearisation
-  against the nonlinear loop.
+* :meth:`BuiltinLoop.period_map` (compiled: :func:`_period_ideal`,
+  :func:`_period_hill`): one period of the plant from a state with the
+  output held, all substeps, exactly as the kernel integrates it; the
+  state is (theta1, theta2, dtheta1, dtheta2) and, with Hill-type
+  muscles, the m activations after them;
+* :meth:`BuiltinLoop.control` (compiled: :func:`_control_ideal`,
+  :func:`_control_hill`): what the controller sends at a sample from the
+  delayed state, the integral and the current state: the tensions (N) for
+  ideal muscles, the commands in [0, 1] for Hill-type ones; also the
+  desired tensions, v, the pull-only clips and the delayed end-point error
+  the integral sums;
+* :meth:`BuiltinLoop.iterate` (compiled: :func:`_iterate`): the kernel's
+  recursion from any history of D + 1 states and any integral (the kernel
+  itself always starts at rest at x0 with z = 0), for checking a
+  linearisation against the nonlinear loop.
+
+Ideal and Hill-type muscles have separate compiled functions, so that
+analysing the paper's ideal arm compiles no Hill code.
 
 :class:`LoopMaps` is the interface an analysis reads (the period map, the
 control law, the state's layout). :class:`BuiltinLoop` implements it for
@@ -55,7 +60,7 @@ from .record import HILL
 
 __all__ = ["BuiltinLoop", "LoopMaps", "builtin_loop"]
 
-#: Columns of :func:`_control_output`'s scalar output row: v, pull-only clips,
+#: Columns of the control maps' ``info`` rows: v, pull-only clips,
 #: the delayed end-point error (m) the integral sums.
 C_V, C_CLIPS, C_EX, C_EY = range(4)
 N_CONTROL = 4
@@ -67,15 +72,36 @@ N_CONTROL = 4
 
 
 @jit
-def _period_map(s, arm, sites, hill, states, inputs, out):
-    """One control period of the plant for each row: ``out[r]`` from ``states[r]`` with ``inputs[r]`` held.
+def _period_ideal(s, arm, sites, states, inputs, out):
+    """One control period of the plant with ideal muscles for each row: ``out[r]`` from ``states[r]``.
 
-    ``states`` (R, n): theta (rad), dtheta (rad/s) and, with Hill-type
-    muscles (``s.muscle_model`` HILL), the activations; ``inputs`` (R, m):
-    the tensions (N) of ideal muscles or the commands in [0, 1] of Hill-type
-    ones. ``s.substeps`` RK4 steps of ``s.period / s.substeps`` s each, the
-    geometry of each step's start computed by the same function the kernel
-    uses; with Hill-type muscles the first stage of every step is
+    ``states`` (R, 4): theta (rad), dtheta (rad/s); ``inputs`` (R, m): the
+    tensions held (N). ``s.substeps`` RK4 steps of ``s.period / s.substeps``
+    s each, the geometry at each step's start computed by the same function
+    as in the kernel.
+    """
+    m = sites.shape[0]
+    q = np.empty(m)
+    W = np.empty((2, m))
+    x = np.empty(4)
+    substeps = s.substeps
+    dt = s.period / substeps
+    for r in range(states.shape[0]):
+        for i in range(4):
+            x[i] = states[r, i]
+        a = inputs[r]
+        for _ in range(substeps):
+            trig = _geometry(arm, sites, x[0], x[1], q, W)
+            _rk4_step_at(arm, sites, a, x, dt, q, W, trig)
+        for i in range(4):
+            out[r, i] = x[i]
+
+
+@jit
+def _period_hill(s, arm, sites, hill, states, inputs, out):
+    """:func:`_period_ideal` with Hill-type muscles: states (R, 4 + m) end with the activations.
+
+    ``inputs`` are the commands in [0, 1]. The first stage of every step is
     :func:`musculo.physics.hill._hill_state`, which computes what the
     kernel's :func:`musculo.physics.hill._hill_sample` leaves for the first
     step of a period (the same expressions on the same numbers).
@@ -87,35 +113,31 @@ def _period_map(s, arm, sites, hill, states, inputs, out):
     work = np.zeros((m, N_WORK))
     substeps = s.substeps
     dt = s.period / substeps
-    hill_model = s.muscle_model == HILL
     for r in range(states.shape[0]):
         for i in range(4):
             x[i] = states[r, i]
-        if hill_model:
-            for j in range(m):
-                work[j, W_CMD] = inputs[r, j]
-                work[j, W_ACT] = states[r, 4 + j]
-            for _ in range(substeps):
-                trig = _geometry(arm, sites, x[0], x[1], q, W)
-                _hill_state(hill, q, W, x[2], x[3], work)
-                _hill_step(arm, sites, hill, x, dt, q, W, trig, work)
-            for j in range(m):
-                out[r, 4 + j] = work[j, W_ACT]
-        else:
-            a = inputs[r]
-            for _ in range(substeps):
-                trig = _geometry(arm, sites, x[0], x[1], q, W)
-                _rk4_step_at(arm, sites, a, x, dt, q, W, trig)
+        for j in range(m):
+            work[j, W_CMD] = inputs[r, j]
+            work[j, W_ACT] = states[r, 4 + j]
+        for _ in range(substeps):
+            trig = _geometry(arm, sites, x[0], x[1], q, W)
+            _hill_state(hill, q, W, x[2], x[3], work)
+            _hill_step(arm, sites, hill, x, dt, q, W, trig, work)
         for i in range(4):
             out[r, i] = x[i]
+        for j in range(m):
+            out[r, 4 + j] = work[j, W_ACT]
 
 
-@jit(inline="always")
-def _one_output(s, arm, sites, uf, arm_hat, sites_hat, hill, delayed, z, current, work, a, rec, out_row):
-    """The controller's output for one (delayed, z, current): see :func:`_control_output`.
+@jit
+def _tensions(s, arm, sites, uf, arm_hat, sites_hat, delayed, z, desired):
+    """The controller's tensions (N) from the delayed state and the integral ``z``, stepped in place.
 
-    Returns (v, clips, ex, ey); writes the output into ``out_row`` and the
-    desired tensions into ``a``. ``z`` is stepped in place (left sum).
+    The camera's view of ``delayed`` is computed as the kernel computes it
+    at that sample (its :func:`musculo.physics.dynamics._geometry`,
+    end point, Jacobian, :func:`musculo.sim.control._view` and, for
+    believed kinematics, :func:`musculo.sim.control._believed_jhat`);
+    then :func:`musculo.sim.control._control_law`. Returns (v, clips, ex, ey).
     """
     m = sites.shape[0]
     q = np.empty(m)
@@ -125,59 +147,75 @@ def _one_output(s, arm, sites, uf, arm_hat, sites_hat, hill, delayed, z, current
     xm = np.empty(2)
     ex = ey = vx = vy = 0.0
     if s.feedback:
-        # the view of the delayed sample, as the kernel computes it at that sample
         c1, s1, _, _, c12, s12 = _geometry(arm, sites, delayed[0], delayed[1], q, W)
         _end_point(arm, c1, s1, c12, s12, xm)
         _jacobian(arm, c1, s1, c12, s12, Jm)
         ex, ey, vx, vy = _view(s, xm, Jm, W, delayed[2], delayed[3], Jhat)
         if s.believed:
-            qb = np.empty(m)
-            Wb = np.empty((2, m))
-            Jb = np.empty((2, 2))
-            _believed_jhat(arm_hat, sites_hat, delayed[0], delayed[1], qb, Wb, Jb, Jhat)
-    v, clips = _control_law(s, uf, Jhat, ex, ey, vx, vy, z, a)
-    if s.muscle_model == HILL:
-        # the command at the current muscle lengths and velocities (not delayed)
-        _geometry(arm, sites, current[0], current[1], q, W)
-        for j in range(m):
-            work[j, W_ACT] = current[4 + j]
-        _hill_sample(
-            hill,
-            s.activation,
-            False,
-            a,
-            q,
-            W,
-            current[2],
-            current[3],
-            work[:, W_CMD],
-            work[:, W_ACT],
-            rec,
-            rec,
-            rec,
-            0,
-            work,
-        )
-        for j in range(m):
-            out_row[j] = work[j, W_CMD]
-    else:
-        for j in range(m):
-            out_row[j] = a[j]
+            _believed_jhat(arm_hat, sites_hat, delayed[0], delayed[1], q, W, Jm, Jhat)
+    v, clips = _control_law(s, uf, Jhat, ex, ey, vx, vy, z, desired)
     return v, clips, ex, ey
 
 
 @jit
-def _control_output(s, arm, sites, uf, arm_hat, sites_hat, hill, delayed, z, current, out, desired, info):
-    """What the controller sends at a sample, for each row r.
+def _commands(s, arm, sites, hill, desired, current, work, rec):
+    """Hill-type muscles: the commands for ``desired`` tensions at the current state, into work[:, W_CMD].
 
-    ``delayed`` (R, n): the state of sample k - D (the camera's view is
-    computed from it as the kernel computes it); ``z`` (R, 2): the error
-    integral z_k (m s), left as it is; ``current`` (R, n): the state of
-    sample k (read only with Hill-type muscles). Writes ``out`` (R, m), the
-    tensions (N, ideal muscles) or commands (Hill-type), ``desired`` (R, m)
-    the controller's tensions after the limit and pull-only rule, and
-    ``info`` (R, N_CONTROL): v, pull-only clips, and the delayed error
-    (ex, ey) in m, by which the integral steps (z_{k+1} = z_k + Ts e).
+    :func:`musculo.physics.hill._hill_sample` at the current muscle lengths
+    and velocities, as the kernel calls it (not on the first sample).
+    """
+    m = sites.shape[0]
+    q = np.empty(m)
+    W = np.empty((2, m))
+    _geometry(arm, sites, current[0], current[1], q, W)
+    for j in range(m):
+        work[j, W_ACT] = current[4 + j]
+    _hill_sample(
+        hill,
+        s.activation,
+        False,
+        desired,
+        q,
+        W,
+        current[2],
+        current[3],
+        work[:, W_CMD],
+        work[:, W_ACT],
+        rec,
+        rec,
+        rec,
+        0,
+        work,
+    )
+
+
+@jit
+def _control_ideal(s, arm, sites, uf, arm_hat, sites_hat, delayed, z, out, info):
+    """What the controller sends at a sample, for each row r, with ideal muscles: the tensions (N).
+
+    ``delayed`` (R, n): the state of sample k - D; ``z`` (R, 2): the error
+    integral z_k (m s), left as it is. Writes ``out`` (R, m), the tensions
+    after the limit and pull-only rule, and ``info`` (R, N_CONTROL): v,
+    pull-only clips, and the delayed error (ex, ey) in m, by which the
+    integral steps (z_{k+1} = z_k + Ts e).
+    """
+    zz = np.empty(2)
+    for r in range(delayed.shape[0]):
+        zz[0] = z[r, 0]
+        zz[1] = z[r, 1]
+        v, clips, ex, ey = _tensions(s, arm, sites, uf, arm_hat, sites_hat, delayed[r], zz, out[r])
+        info[r, C_V] = v
+        info[r, C_CLIPS] = clips
+        info[r, C_EX] = ex
+        info[r, C_EY] = ey
+
+
+@jit
+def _control_hill(s, arm, sites, uf, arm_hat, sites_hat, hill, delayed, z, current, out, desired, info):
+    """:func:`_control_ideal` with Hill-type muscles: ``out`` holds the commands, ``desired`` the tensions.
+
+    ``current`` (R, n) is the state of sample k, whose muscle lengths and
+    velocities turn the tensions into commands (:func:`_commands`).
     """
     m = sites.shape[0]
     work = np.zeros((m, N_WORK))
@@ -186,9 +224,10 @@ def _control_output(s, arm, sites, uf, arm_hat, sites_hat, hill, delayed, z, cur
     for r in range(delayed.shape[0]):
         zz[0] = z[r, 0]
         zz[1] = z[r, 1]
-        v, clips, ex, ey = _one_output(
-            s, arm, sites, uf, arm_hat, sites_hat, hill, delayed[r], zz, current[r], work, desired[r], rec, out[r]
-        )
+        v, clips, ex, ey = _tensions(s, arm, sites, uf, arm_hat, sites_hat, delayed[r], zz, desired[r])
+        _commands(s, arm, sites, hill, desired[r], current[r], work, rec)
+        for j in range(m):
+            out[r, j] = work[j, W_CMD]
         info[r, C_V] = v
         info[r, C_CLIPS] = clips
         info[r, C_EX] = ex
@@ -197,20 +236,19 @@ def _control_output(s, arm, sites, uf, arm_hat, sites_hat, hill, delayed, z, cur
 
 @jit
 def _iterate(s, arm, sites, uf, arm_hat, sites_hat, hill, history, z0, states, zs):
-    """The kernel's recursion from a given past: fills ``states`` (K, n) and ``zs`` (K, 2).
+    """The kernel's recursion from a given past: fills ``states`` (K, n), ``zs`` (K, 2); returns the rows.
 
     ``history`` (D + 1, n) holds the states of samples -D ... 0, oldest
-    first (D = ``s.delay_samples``); ``z0`` the integral at sample 0. At
-    each sample k the controller sees the state of sample k - D and z_k
-    (:func:`_one_output`, which steps z as the kernel does), then one
-    period of the plant (:func:`_period_map`) gives sample k + 1. Returns
-    the number of samples computed (fewer than K if the state stopped
-    being finite).
+    first (D = ``s.delay_samples``), ``z0`` the integral at sample 0. At
+    sample k the controller sees the state of sample k - D and z_k
+    (:func:`_tensions`, which steps z as the kernel does; with Hill-type
+    muscles :func:`_commands` at the state of sample k), then one period of
+    the plant gives sample k + 1. Stops early if the state is no longer finite.
     """
     n = history.shape[1]
     m = sites.shape[0]
     slots = history.shape[0]
-    line = history.copy()  # ring: entry (k mod slots) holds sample k - D until it is replaced by k + 1
+    line = history.copy()  # entry k mod (D + 1) holds sample k - D until sample k + 1 replaces it
     work = np.zeros((m, N_WORK))
     rec = np.empty((1, m))
     a = np.empty(m)
@@ -218,6 +256,7 @@ def _iterate(s, arm, sites, uf, arm_hat, sites_hat, hill, history, z0, states, z
     u = np.empty((1, m))
     cur = np.empty((1, n))
     nxt = np.empty((1, n))
+    hill_model = s.muscle_model == HILL
     for i in range(n):
         cur[0, i] = history[slots - 1, i]
     for k in range(states.shape[0]):
@@ -226,8 +265,16 @@ def _iterate(s, arm, sites, uf, arm_hat, sites_hat, hill, history, z0, states, z
         zs[k, 0] = z[0]
         zs[k, 1] = z[1]
         put = k % slots
-        _one_output(s, arm, sites, uf, arm_hat, sites_hat, hill, line[put], z, cur[0], work, a, rec, u[0])
-        _period_map(s, arm, sites, hill, cur, u, nxt)
+        _tensions(s, arm, sites, uf, arm_hat, sites_hat, line[put], z, a)
+        if hill_model:
+            _commands(s, arm, sites, hill, a, cur[0], work, rec)
+            for j in range(m):
+                u[0, j] = work[j, W_CMD]
+            _period_hill(s, arm, sites, hill, cur, u, nxt)
+        else:
+            for j in range(m):
+                u[0, j] = a[j]
+            _period_ideal(s, arm, sites, cur, u, nxt)
         finite = True
         for i in range(n):
             line[put, i] = nxt[0, i]  # sample k + 1, seen at sample k + 1 + D
@@ -344,8 +391,12 @@ class BuiltinLoop:
         set_(self, "delay_samples", int(s["delay_samples"]))
         set_(self, "feedback", bool(s["feedback"]))
         set_(self, "integral", np.asarray(s["ki"]) > 0.0 if self.feedback else np.zeros(2, dtype=bool))
-        set_(self, "state_scale", np.ones(self.n_state))
-        scale = 1.0 if run.is_hill else max(1.0, float(np.abs(run.uf).max()))
+        # Hill-type muscles: smaller steps for the speeds and activations, whose curves have a kink in
+        # their second derivative at rest (the force-velocity curve at V = 0; the activation's time
+        # constant switches with the sign of ctrl - act), which a step h turns into an error of order h
+        fine = 1e-2 if run.is_hill else 1.0
+        set_(self, "state_scale", np.concatenate([np.ones(2), np.full(self.n_state - 2, fine)]))
+        scale = 1e-2 if run.is_hill else max(1.0, float(np.abs(run.uf).max()))
         set_(self, "input_scale", np.full(m, scale))
         set_(self, "names", run.scenario.muscles.names)
 
@@ -358,7 +409,10 @@ class BuiltinLoop:
         inputs = np.ascontiguousarray(np.atleast_2d(inputs), dtype=np.float64)
         out = np.empty_like(states)
         r = self.run
-        _period_map(r.settings, r.arm, r.sites, self.hill, states, inputs, out)
+        if self.is_hill:
+            _period_hill(r.settings, r.arm, r.sites, self.hill, states, inputs, out)
+        else:
+            _period_ideal(r.settings, r.arm, r.sites, states, inputs, out)
         return out
 
     def control(self, delayed, z, current):
@@ -370,10 +424,25 @@ class BuiltinLoop:
         desired = np.empty((R, m))
         info = np.empty((R, N_CONTROL))
         r = self.run
-        _control_output(
-            r.settings, r.arm, r.sites, r.uf, r.arm_hat, r.sites_hat, self.hill, delayed, z, current, out,
-            desired, info,
-        )
+        if self.is_hill:
+            _control_hill(
+                r.settings,
+                r.arm,
+                r.sites,
+                r.uf,
+                r.arm_hat,
+                r.sites_hat,
+                self.hill,
+                delayed,
+                z,
+                current,
+                out,
+                desired,
+                info,
+            )
+        else:
+            _control_ideal(r.settings, r.arm, r.sites, r.uf, r.arm_hat, r.sites_hat, delayed, z, out, info)
+            desired[:] = out
         return out, desired, info
 
     def rest_state(self, theta, inputs) -> np.ndarray:
@@ -396,13 +465,24 @@ class BuiltinLoop:
         """
         history = np.ascontiguousarray(history, dtype=np.float64)
         if history.shape != (self.delay_samples + 1, self.n_state):
-            raise ValueError(f"history must be ({self.delay_samples + 1}, {self.n_state}), got {history.shape}")
+            raise ValueError(
+                f"history must be ({self.delay_samples + 1}, {self.n_state}), got {history.shape}"
+            )
         states = np.empty((int(steps), self.n_state))
         zs = np.empty((int(steps), 2))
         r = self.run
         k = _iterate(
-            r.settings, r.arm, r.sites, r.uf, r.arm_hat, r.sites_hat, self.hill, history,
-            np.asarray(z0, dtype=np.float64).copy(), states, zs,
+            r.settings,
+            r.arm,
+            r.sites,
+            r.uf,
+            r.arm_hat,
+            r.sites_hat,
+            self.hill,
+            history,
+            np.asarray(z0, dtype=np.float64).copy(),
+            states,
+            zs,
         )
         return states[:k], zs[:k]
 

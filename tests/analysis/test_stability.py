@@ -1,0 +1,284 @@
+"""Local stability of the sampled, delayed loop (SPEC sec. 10) against independent checks and simulation."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import musculo
+from musculo.analysis.equilibrium import equilibrium
+from musculo.analysis.stability import (
+    _analyse,
+    _hill_sides,
+    chart_axis,
+    delay_margin,
+    linearise,
+    stability,
+    stability_chart,
+)
+from musculo.errors import ParameterError
+from musculo.physics.dynamics import gravity_torque
+from musculo.physics.kinematics import end_point
+from musculo.physics.muscles import moment_arms
+from musculo.sim.prepare import resolve
+
+TS = 1e-3
+
+
+def analysis(name="swing-down", kind="proposed", **over):
+    sc = musculo.load_scenario(name)
+    if over:
+        sc = sc.with_overrides(over, controller=kind)
+    return _analyse(*resolve(sc, kind))
+
+
+@pytest.fixture(scope="module")
+def down():
+    """The paper's swing-down, proposed controller, at T = 0.3 s: analysis and verdict with its margin."""
+    return analysis(), stability("swing-down", margin=True, max_delay=1.0)
+
+
+# -- the equilibrium ---------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["swing-up", "swing-down", "swing-up-limit"])
+def test_equilibrium_with_an_integral_balances_true_gravity_at_x_d(name):
+    """x = x_d and W(theta) alpha = g(theta), true masses: from the physics functions, not the maps."""
+    a = analysis(name)
+    eq, sc = a.equilibrium, a.run.scenario
+    assert eq.found and eq.integral.all()
+    np.testing.assert_allclose(end_point(sc.arm, eq.theta), sc.task.xd, atol=1e-12)
+    torque = moment_arms(sc.arm, sc.muscles, eq.theta) @ eq.output
+    np.testing.assert_allclose(torque, gravity_torque(sc.arm, eq.theta), atol=1e-9)
+    assert np.all(eq.output >= 0.0)
+    if sc.controller("proposed").alpha_max is not None:
+        assert eq.v < 1.0 and eq.output.max() == pytest.approx(130.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", ["swing-up", "swing-down", "swing-up-limit"])
+def test_feedforward_alone_rests_where_the_field_does_and_agrees_on_stability(name):
+    a = analysis(name, "feedforward")
+    field = equilibrium(name, "feedforward")
+    assert a.equilibrium.found and field.found
+    np.testing.assert_allclose(a.equilibrium.theta, field.theta_e, atol=1e-9)
+    r = stability(name, "feedforward")
+    assert r.stable == field.stable and not r.delay_enters and r.dimension == 4
+
+
+def test_hill_rest_holds_each_activation_at_its_command():
+    a = analysis(**{"muscles.hill": {}})
+    eq = a.equilibrium
+    np.testing.assert_array_equal(eq.state[4:], eq.output)
+    nxt = a.loop.period_map(eq.state, eq.output)[0]
+    np.testing.assert_allclose(nxt, eq.state, rtol=0, atol=1e-13)
+
+
+def test_no_steady_integral_when_the_limit_cannot_hold_x_d():
+    limited = musculo.load_scenario("swing-up-limit")
+    with pytest.warns(musculo.SetupWarning):
+        r = stability(limited.with_overrides({"controller.alpha_max": 20.0}))
+    assert not r.found and "no steady integral exists" in r.reason and "alpha_max = 20 N" in r.reason
+    assert "no equilibrium" in r.summary()
+    assert json.loads(json.dumps(r.to_dict()))["found"] is False
+    # above the least holding tension (26.8 N) but too low for the controller's own balance of tensions
+    r = stability(limited.with_overrides({"controller.alpha_max": 30.0}))
+    assert not r.found and "the output limit scales every tension" in r.reason
+    assert stability(limited.with_overrides({"controller.alpha_max": 31.0})).found
+
+
+# -- the linearisation -------------------------------------------------------
+
+
+@pytest.mark.parametrize("over", [{}, {"muscles.hill": {}}], ids=["ideal", "hill"])
+def test_jacobians_at_two_step_sizes_agree(over):
+    a = analysis(**over)
+    loop = next(iter(_hill_sides(a.loop, a.equilibrium).values())) if over else a.loop
+    one = linearise(loop, a.equilibrium)
+    four = linearise(loop, a.equilibrium, scale=4.0)
+    for name in ("A", "B", "C", "C0", "E", "P"):
+        x, y = getattr(one, name), getattr(four, name)
+        scale = max(float(np.abs(x).max()), 1e-300)
+        assert float(np.abs(x - y).max()) <= 1e-6 * scale, name
+    assert one.switching == ()
+
+
+def test_linear_map_is_the_loops_recursion_index_for_index(down):
+    """A perturbation iterated by the nonlinear loop (the kernel's functions) and by the map agree."""
+    a, _ = down
+    eq, loop = a.equilibrium, a.loop
+    D = loop.delay_samples
+    m = a.maps[""]
+    rng = np.random.default_rng(1)
+    history = np.tile(eq.state, (D + 1, 1)) + 1e-7 * rng.standard_normal((D + 1, 4))
+    z0 = eq.z + 1e-7 * rng.standard_normal(2)
+    steps = 2000
+    states, zs = loop.iterate(history, z0, steps)
+    X = np.concatenate([(history[::-1] - eq.state).ravel(), z0 - eq.z])
+    M = m.matrix(D)
+    dev = np.empty((steps, 4))
+    for k in range(steps):
+        dev[k] = X[:4]
+        X = M @ X
+    np.testing.assert_allclose(states - eq.state, dev, rtol=0, atol=1e-4 * float(np.abs(dev).max()))
+
+
+# -- against simulation ------------------------------------------------------
+
+
+def _fitted_rate(states, theta, frequency_hz, start, period=TS):
+    """The decay (or growth) per sample of |theta - theta_e|, from RMS over whole oscillation periods."""
+    err = np.linalg.norm(states[:, :2] - theta, axis=1)
+    K = len(err)
+    P = int(round(4.0 / (frequency_hz * period))) if frequency_hz > 0 else 10_000
+    r1 = np.sqrt(np.mean(err[start : start + P] ** 2))
+    r2 = np.sqrt(np.mean(err[K - P :] ** 2))
+    return (r2 / r1) ** (1.0 / (K - P - start))
+
+
+def test_simulated_decay_matches_decay_time(down):
+    """Preloaded integral, a small perturbation: the error decays with decay_time_s (within 2 %)."""
+    a, r = down
+    eq = a.equilibrium
+    history = np.tile(eq.state, (a.loop.delay_samples + 1, 1))
+    history[-1, :2] += 1e-6
+    states, _ = a.loop.iterate(history, eq.z, 60_000)
+    rho = _fitted_rate(states, eq.theta, r.frequencies_hz[0], 30_000)
+    assert -TS / math.log(rho) == pytest.approx(r.decay_time_s, rel=0.02)
+
+
+@pytest.mark.parametrize("side", [-3, 3], ids=["stable side", "unstable side"])
+def test_a_few_samples_either_side_of_the_margin(down, side):
+    """Decays below the margin, grows above it, each at the rate of the dominant eigenvalue (within 2 %)."""
+    _, r = down
+    D = r.margin.margin_samples + side
+    sc = musculo.load_scenario("swing-down").with_overrides({"controller.delay": D * TS})
+    a = _analyse(*resolve(sc, "proposed"))
+    v = stability(sc)
+    assert v.stable == (side < 0)
+    eq = a.equilibrium
+    history = np.tile(eq.state, (D + 1, 1))
+    history[-1, 0] += 1e-6
+    states, _ = a.loop.iterate(history, eq.z, 200_000)
+    rho = _fitted_rate(states, eq.theta, v.frequencies_hz[0], 100_000)
+    assert (rho < 1.0) == (side < 0)
+    assert math.log(rho) == pytest.approx(math.log(v.spectral_radius), rel=0.02)
+
+
+def test_a_real_run_from_x0_decays_late_at_the_predicted_rate():
+    """simulate() itself (from x0, integral from 0): its last 40 s decay with decay_time_s (within 2 %)."""
+    sc = musculo.load_scenario("swing-down").with_overrides({"task.duration": 80.0})
+    run = musculo.simulate(sc)
+    r = stability(sc)
+    err = np.linalg.norm(run.x - np.asarray(sc.task.xd), axis=1)
+    late = run.t > 40.0
+    slope = np.polyfit(run.t[late], np.log(err[late]), 1)[0]
+    assert -1.0 / slope == pytest.approx(r.decay_time_s, rel=0.02)
+
+
+def test_hill_decays_between_its_two_sides():
+    """The activation's kink: the simulated decay lies between the all-rising and all-falling maps."""
+    a = analysis(**{"muscles.hill": {}})
+    r = stability(musculo.load_scenario("swing-down").with_overrides({"muscles.hill": {}}))
+    assert r.one_sided and set(r.sides) == {"activating", "deactivating"} and r.stable
+    eq = a.equilibrium
+    history = np.tile(eq.state, (a.loop.delay_samples + 1, 1))
+    history[-1, 0] += 1e-4
+    states, _ = a.loop.iterate(history, eq.z, 60_000)
+    rho = _fitted_rate(states, eq.theta, 0.0, 30_000)
+    lo, hi = sorted(r.sides.values())
+    assert lo * (1 - 2e-7) <= rho <= hi * (1 + 2e-7)
+
+
+# -- verdicts, margin, limits ----------------------------------------------
+
+
+def test_the_paper_verdicts(down):
+    _, r = down
+    assert r.stable and r.found and r.delay_samples == 300 and r.dimension == 4 * 301 + 2
+    assert r.decay_time_s == pytest.approx(-TS / math.log(r.spectral_radius))
+    assert r.growth_time_s is None and r.method in ("arnoldi", "dense")
+    assert r.bound >= r.spectral_radius and r.unstable == 0
+    feedback = stability("swing-up", "feedback")
+    assert not feedback.stable and feedback.decay_time_s is None and feedback.growth_time_s > 0
+    assert any("pull-only" in text for text in feedback.limits)
+
+
+def test_margin_windows_and_the_search_bound(down):
+    _, r = down
+    m = r.margin
+    assert m.windows[0] == (0, m.margin_samples) and not m.beyond and not m.returns
+    assert m.searched == 1000 and m.crossings_hz
+    assert delay_margin("swing-down", max_delay=1.0).margin_samples == m.margin_samples
+    for bad in (-1.0, 0.0, math.nan, 1e9, "1"):
+        with pytest.raises(ParameterError) as info:
+            delay_margin("swing-down", max_delay=bad)
+        assert info.value.field == "max_delay"
+
+
+def test_a_limit_at_its_threshold_makes_the_verdict_one_sided():
+    """alpha_max exactly at the largest tension of the unlimited rest: v switches at the equilibrium."""
+    peak = float(analysis().equilibrium.output.max())
+    r = stability(musculo.load_scenario("swing-down").with_overrides({"controller.alpha_max": peak}))
+    assert r.found and r.one_sided and "v (the output limit's scale)" in r.one_sided_reason
+    strict = stability(
+        musculo.load_scenario("swing-down").with_overrides({"controller.alpha_max": peak - 5.0})
+    )
+    assert strict.found and not strict.one_sided and strict.limits and "v = " in strict.limits[0]
+
+
+def test_result_surface(down, tmp_path):
+    _, r = down
+    path = r.save(tmp_path / "out")
+    data = json.loads(path.read_text())
+    assert path.name == "stability.json" and data["stable"] is True
+    assert data["margin"]["margin_samples"] == r.margin.margin_samples
+    assert data["equilibrium"]["theta"] == pytest.approx(list(r.equilibrium.theta))
+    assert "STABLE" in r.summary() and "delay margin" in r.summary()
+    fig = r.plot(path=tmp_path / "s.png")
+    assert fig.axes and (tmp_path / "s.png").stat().st_size > 0
+
+
+# -- chart -------------------------------------------------------------------
+
+
+def test_chart_agrees_with_single_verdicts(tmp_path):
+    ch = stability_chart(
+        "swing-down", x=("controller.delay", [0.3, 0.6]), y=("controller.kp", [22.0, 30.0]), workers=1
+    )
+    assert ch.stable.shape == (2, 2) and ch.own == (0.3, 22.0)
+    for iy, kp in enumerate((22.0, 30.0)):
+        for ix, T in enumerate((0.3, 0.6)):
+            sc = musculo.load_scenario("swing-down").with_overrides(
+                {"controller.kp": [kp, kp], "controller.delay": T}
+            )
+            one = stability(sc)
+            assert ch.stable[iy, ix] == one.stable
+            assert ch.spectral_radius[iy, ix] == pytest.approx(one.spectral_radius, rel=1e-12)
+    rows = ch.save(tmp_path).read_text().splitlines()
+    assert rows[0].startswith("controller.delay,controller.kp,found,stable") and len(rows) == 5
+    ch.plot(path=tmp_path / "chart.png")
+
+
+def test_chart_refuses_what_it_cannot_mean():
+    with pytest.raises(musculo.ScenarioError):
+        stability_chart("swing-down", x=("controller.gian", [1.0]), y=("controller.delay", [0.3]))
+    with pytest.raises(ParameterError) as info:
+        stability_chart("swing-down", x=("controller.delay", [0.3, 0.30005]), y=("controller.kp", [1.0]))
+    assert info.value.field == "controller.delay"
+    with pytest.raises(ParameterError):
+        stability_chart("swing-down", x=("controller.delay", np.zeros(201)), y=("controller.kp", [1.0]))
+    for text in (
+        "controller.delay=0:1",
+        "controller.delay=0:1:0",
+        "controller.delay=0:1:2.5",
+        "x",
+        "k=0:1:1e9",
+    ):
+        with pytest.raises(ParameterError):
+            chart_axis(text)
+    # a set-up refused at one point is a point without a verdict, with the reason
+    ch = stability_chart(
+        "swing-down", x=("controller.gamma", [0.0, 110.0]), y=("controller.delay", [0.3]), workers=1
+    )
+    assert not ch.found[0, 0] and "u_f" in ch.reasons[0, 0] and ch.stable[0, 1]
