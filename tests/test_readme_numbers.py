@@ -10,6 +10,7 @@ this test names the README line to update.
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import musculo
@@ -110,3 +111,54 @@ def test_mass_study_is_the_runs(example, phrase):
     ]
     assert worst == pytest.approx(max(corners))  # the worst case is a corner of the grid
     assert same_as_printed(f"{number(phrase, text):g}", worst)
+
+
+def printed(pattern: str, text: str) -> str:
+    """The one number the regular expression's group captures in ``text``, as printed."""
+    found = re.findall(pattern, prose(text))
+    assert len(found) == 1, f"README: expected one match of {pattern!r}, found {found}"
+    return found[0]
+
+
+def test_stability_section_is_the_analysis():
+    """The local stability numbers: decay times, margins, the frequencies lost to, Hill's sides, the basin."""
+    from musculo.analysis.stability import _analyse
+    from musculo.paper.stability_section import BASIN, basin_runs
+    from musculo.sim.prepare import resolve
+
+    text = prose(section("How late may the camera be?"))
+    rows = dict(
+        (name, (decay, margin))
+        for name, decay, margin in re.findall(
+            r"\| (swing-[a-z-]+)[^|]*\| (\d+\.\d+) s \| (\d+\.\d+) s \|", text
+        )
+    )
+    assert set(rows) == {"swing-up", "swing-down", "swing-up-limit"}
+    results = {name: musculo.stability(name, margin=True) for name in rows}
+    for name, (decay, margin) in rows.items():
+        r = results[name]
+        assert same_as_printed(decay, r.decay_time_s) and same_as_printed(margin, r.margin.margin_s), name
+        assert not r.margin.returns and r.margin.searched_s == number(r"at longer delays up to (\d+) s", text)
+    assert same_as_printed(printed(r"v = (0\.\d+) at rest", text), results["swing-up-limit"].equilibrium.v)
+    assert number(r"(\d+) numbers at T = 0\.3 s", text) == results["swing-down"].dimension
+    lost = printed(r"lost to a (\d+\.\d+) Hz oscillation;", text)
+    assert same_as_printed(lost, results["swing-down"].margin.lost_hz)
+    assert same_as_printed(printed(r"to a (0\.0\d+) Hz one", text), results["swing-up"].margin.lost_hz)
+    # the basin: the runs from x0 just below the local margin
+    runs = dict(basin_runs(results["swing-down"].margin.margin_s))
+    assert BASIN["duration"] == number(r"Run from x0 for (\d+) s", text)
+    came = number(r"every delay up to T = (\d\.\d+) s and swings", text)
+    swings = number(r"swings on at (\d\.\d+) s", text)
+    assert runs[came] and not runs[swings] and round(swings - came, 6) == BASIN["step"]
+    assert all(ok for t, ok in runs.items() if t <= came) and not any(
+        ok for t, ok in runs.items() if t > came
+    )
+    # Hill-type muscles: the margin of the worse side, and the other side's
+    hill_sc = musculo.load_scenario("swing-down").with_overrides({"muscles.hill": {}})
+    hill = musculo.stability(hill_sc, margin=True)
+    assert hill.one_sided and same_as_printed(
+        printed(r"margin is (\d\.\d+) s \(falling side", text), hill.margin.margin_s
+    )
+    a = _analyse(*resolve(hill_sc, "proposed"))
+    rising = int(np.nonzero(a.maps["activating"].unstable_counts(1000))[0][0]) - 1
+    assert same_as_printed(printed(r"(\d\.\d+) s rising", text), rising * 1e-3)

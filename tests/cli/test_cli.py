@@ -435,3 +435,27 @@ def test_readme_quotes_the_reproduction_atlas(reproduction):
     assert len(table) == 2
     for line in table:
         assert line in readme.splitlines(), f"README atlas table: update it from report.md: {line}"
+
+
+def test_reproduce_writes_the_delay_and_stability_section(reproduction):
+    """Each paper scenario's verdict and margin (stability.csv, report), its chart, the basin sentence."""
+    from musculo.analysis.stability import stability
+    from musculo.config import PAPER_SCENARIOS
+    from musculo.paper.stability_section import BASIN, basin_runs
+
+    out = reproduction[0]
+    report = (out / "report.md").read_text()
+    assert "## Delay and stability" in report
+    header, rows = read_csv(out / "stability.csv")
+    assert header[:3] == ["scenario", "delay_s", "stable"] and [r[0] for r in rows] == list(PAPER_SCENARIOS)
+    for name, row in zip(PAPER_SCENARIOS, rows, strict=True):
+        assert (out / f"stability-{name}.png").read_bytes()[:8] == PNG
+        r = stability(name, "proposed", margin=True, max_delay=30.0)
+        cells = dict(zip(header, row, strict=True))
+        assert float(cells["decay_time_s"]) == pytest.approx(r.decay_time_s, rel=1e-9)
+        assert int(cells["margin_samples"]) == r.margin.margin_samples
+        assert f"| {name} | {r.spectral_radius:.7f} | {r.decay_time_s:.2f} s |" in report
+    margin = float(dict(zip(header, rows[PAPER_SCENARIOS.index(BASIN["scenario"])], strict=True))["margin_s"])
+    runs = basin_runs(margin)
+    came = [t for t, ok in runs if ok]
+    assert came and f"at every delay tried up to {max(came):.2f} s" in report

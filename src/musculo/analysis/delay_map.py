@@ -75,7 +75,7 @@ MAX_DEPTH = 48
 #: Initial samples of the half circle per delay sample (8 per turn of lambda^-(D+1)), before refinement.
 SAMPLES_PER_DELAY = 4
 #: Newton iterations polishing an eigenvalue of T(lambda).
-NEWTON_ITER = 40
+NEWTON_ITER = 30
 #: An eigenvalue is accepted when T(lambda)'s smallest singular value is at most this times its largest.
 ROOT_TOL = 1e-9
 
@@ -320,6 +320,13 @@ class Crossing:
         return d[(d > 0) & (d <= upto)]
 
 
+def _safe_trace(T: np.ndarray, dT: np.ndarray) -> complex:
+    try:
+        return complex(np.trace(np.linalg.solve(T, dT)))
+    except np.linalg.LinAlgError:
+        return 0.0j
+
+
 def _order(ev: np.ndarray) -> np.ndarray:
     """Eigenvalues by decreasing modulus, a conjugate pair's positive imaginary part first."""
     key = np.lexsort((-ev.imag, -np.round(np.abs(ev), 12)))
@@ -400,14 +407,7 @@ class DelayMap:
 
     def characteristic(self, lam: complex, delay: int) -> np.ndarray:
         """T(lambda), (p, p) complex: singular exactly at the map's eigenvalues."""
-        n, r, D = self.n, self.r, int(delay)
-        lam = complex(lam)
-        T = np.zeros((n + r, n + r), dtype=complex)
-        T[:n, :n] = lam ** (D + 1) * np.eye(n) - lam**D * self.A - self.K
-        T[:n, n:] = -self.L
-        T[n:, :n] = -self.c * self.P
-        T[n:, n:] = (lam - 1.0) * np.eye(r)
-        return T
+        return self.characteristics([lam], delay)[0]
 
     # -- counting -------------------------------------------------------------
 
@@ -472,37 +472,69 @@ class DelayMap:
         rho = float(abs(ev[0]))
         return Spectrum(ev[: min(k, len(ev))], rho, rho, int(np.sum(np.abs(ev) > 1.0)), "dense", True)
 
-    def is_root(self, lam: complex, delay: int, tol: float = ROOT_TOL) -> bool:
-        """T(lambda) is singular to ``tol`` (its smallest singular value relative to its largest)."""
-        sv = np.linalg.svd(self.characteristic(lam, delay), compute_uv=False)
-        return bool(sv[-1] <= tol * sv[0])
+    def characteristics(self, lams: np.ndarray, delay: int) -> np.ndarray:
+        """T(lambda) for each of ``lams``: (len(lams), p, p) complex."""
+        n, r, D = self.n, self.r, int(delay)
+        lam = np.asarray(lams, dtype=complex).ravel()
+        T = np.zeros((len(lam), n + r, n + r), dtype=complex)
+        T[:, :n, :n] = (lam ** (D + 1))[:, None, None] * np.eye(n) - (lam**D)[:, None, None] * self.A - self.K
+        T[:, :n, n:] = -self.L
+        T[:, n:, :n] = -self.c * self.P
+        T[:, n:, n:] = (lam - 1.0)[:, None, None] * np.eye(r)
+        return T
+
+    def is_root(self, lam, delay: int, tol: float = ROOT_TOL):
+        """T(lambda) is singular to ``tol`` (smallest singular value over largest); one bool per lambda."""
+        sv = np.linalg.svd(self.characteristics(np.atleast_1d(lam), delay), compute_uv=False)
+        ok = sv[:, -1] <= tol * sv[:, 0]
+        return bool(ok[0]) if np.ndim(lam) == 0 else ok
 
     def _polish(self, guesses, D: int) -> np.ndarray:
-        """Newton's method on det T(lambda) from each guess; the distinct roots, conjugates added, ordered."""
+        """Newton's method on det T(lambda) from every guess at once; the distinct roots, conjugates added.
+
+        The step is 1 / tr(T^{-1} dT/dlambda); a guess whose iterate is not
+        a root after :data:`NEWTON_ITER` steps (:meth:`is_root`) is dropped.
+        """
         n, r = self.n, self.r
-        roots = []
-        for g in np.asarray(guesses, dtype=complex):
-            lam = complex(g)
-            for _ in range(NEWTON_ITER):
-                T = self.characteristic(lam, D)
-                dT = np.zeros_like(T)
-                dT[:n, :n] = (D + 1) * lam**D * np.eye(n) - (D * lam ** (D - 1) * self.A if D else 0.0)
-                dT[n:, n:] = np.eye(r)
+        lam = np.asarray(guesses, dtype=complex).ravel().copy()
+        eye = np.eye(n)
+        live = np.ones(len(lam), dtype=bool)
+        for _ in range(NEWTON_ITER):
+            x = lam[live]
+            if not len(x):
+                break
+            T = self.characteristics(x, D)
+            dT = np.zeros_like(T)
+            dT[:, :n, :n] = ((D + 1) * x**D)[:, None, None] * eye
+            if D:
+                dT[:, :n, :n] -= (D * x ** (D - 1))[:, None, None] * self.A
+            dT[:, n:, n:] = np.eye(r)
+            with np.errstate(all="ignore"):
                 try:
-                    step = 1.0 / np.trace(np.linalg.solve(T, dT))
-                except np.linalg.LinAlgError:
-                    break  # T singular: lam is a root
-                lam -= step
-                if not np.isfinite(lam):
-                    break
-                if abs(step) <= 1e-14 * abs(lam):
-                    break
-            if not (np.isfinite(lam) and self.is_root(lam, D)):
-                continue
-            if not any(abs(lam - q) <= 1e-9 * abs(lam) for q in roots):
-                roots.append(lam)
-                if abs(lam.imag) > 1e-12 * abs(lam):
-                    roots.append(lam.conjugate())
+                    trace = np.trace(np.linalg.solve(T, dT), axis1=1, axis2=2)
+                except np.linalg.LinAlgError:  # T exactly singular at some guess: that one is a root
+                    trace = np.array([_safe_trace(t, d) for t, d in zip(T, dT, strict=True)])
+                step = np.where(np.isfinite(trace) & (trace != 0), 1.0 / trace, 0.0)
+            lam[live] = x - step
+            # converged, or thrown far (it will not come back to a root near its guess)
+            done = (
+                ~np.isfinite(lam[live])
+                | (np.abs(step) <= 1e-14 * np.abs(x))
+                | (np.abs(step) > 0.05 * np.abs(x))
+            )
+            idx = np.nonzero(live)[0]
+            live[idx[done]] = False
+        lam = lam[np.isfinite(lam)]
+        if not len(lam):
+            return lam
+        lam = lam[self.is_root(lam, D)]
+        roots: list[complex] = []
+        for z in lam:
+            z = complex(z)
+            if not any(abs(z - q) <= 1e-9 * abs(z) for q in roots):
+                roots.append(z)
+                if abs(z.imag) > 1e-12 * abs(z):
+                    roots.append(z.conjugate())
         return _order(np.array(roots, dtype=complex))
 
     # -- every delay at once -------------------------------------------------

@@ -502,6 +502,9 @@ class DelayMargin:
         delay grows (where the loop's gain crosses 1); none: the delay never
         changes stability.
     period : Ts, s.
+    lost_hz : float or None
+        The frequency (Hz) of the pair that leaves the unit disk just beyond
+        the margin (None if none does in the range).
     """
 
     margin_samples: int | None
@@ -511,6 +514,7 @@ class DelayMargin:
     windows: tuple[tuple[int, int], ...]
     crossings_hz: tuple[float, ...]
     period: float
+    lost_hz: float | None = None
 
     @property
     def margin_s(self) -> float | None:
@@ -528,6 +532,8 @@ class DelayMargin:
             head = f"stable at every delay up to {self.searched_s:g} s ({self.searched} samples) searched"
         else:
             head = f"delay margin {self.margin_s:.4g} s ({self.margin_samples} samples)"
+            if self.lost_hz is not None:
+                head += f", lost to a {self.lost_hz:.3g} Hz oscillation"
         if self.returns:
             later = [w for w in self.windows if self.margin_samples is None or w[0] > self.margin_samples + 1]
             shown = ", ".join(f"{a * self.period:.4g}-{b * self.period:.4g} s" for a, b in later[:4])
@@ -890,14 +896,23 @@ def _margin(a: _Analysis, upto: int) -> DelayMargin:
     period = float(a.run.settings["period"])
     counts = None
     hz: list[float] = []
+    outward: list[tuple[float, float]] = []  # (delay, Hz) of every pair leaving the unit disk
     for m in a.maps.values():
         if a.loop.feedback:
             c = m.unstable_counts(upto)
-            hz += [x.omega / (2 * math.pi * period) for x in m.crossings()]
+            for x in m.crossings():
+                hz.append(x.omega / (2 * math.pi * period))
+                if x.direction > 0:
+                    outward += [(float(d), hz[-1]) for d in x.delays(upto)]
         else:
             c = np.full(upto + 1, int(np.sum(np.abs(m.eigenvalues(0)) > 1.0)))
         counts = c if counts is None else np.maximum(counts, c)
-    return _margin_from_counts(counts, sorted(set(round(h, 12) for h in hz)), period)
+    out = _margin_from_counts(counts, sorted(set(round(h, 12) for h in hz)), period)
+    if out.margin_samples is not None and not out.beyond:
+        beyond = [(d, f) for d, f in outward if out.margin_samples < d <= out.margin_samples + 1]
+        if beyond:
+            out = dataclasses.replace(out, lost_hz=min(beyond)[1])
+    return out
 
 
 def stability(

@@ -13,7 +13,9 @@ with its two controllers and the extra runs the claims need
   ``metrics.json``.
 * what the sections of :data:`SECTIONS` write: the feed-forward's field
   (``field-map.png``, ``field-map.csv``, ``erratum.png``,
-  :mod:`musculo.paper.field_section`).
+  :mod:`musculo.paper.field_section`), delay and stability
+  (``stability.csv``, ``stability-<scenario>.png``,
+  :mod:`musculo.paper.stability_section`).
 
 The command line's ``musculo reproduce`` calls this function.
 """
@@ -40,6 +42,7 @@ from . import claims, tune_section
 from .atlas_section import atlas_section
 from .field_section import field_section
 from .hill_section import hill_section
+from .stability_section import stability_section
 
 __all__ = ["FIGURES", "FIRST_FIGURE", "figure_number", "print_to_stderr", "reproduce", "runs_to_make"]
 
@@ -139,6 +142,7 @@ def _controller_line(result: Result) -> str:
 SECTIONS: tuple[Callable[[Path, Mapping[tuple[str, str], Result], Callable[[str], None]], list[str]], ...] = (
     tune_section.section,
     field_section,
+    stability_section,
     hill_section,
     atlas_section,
 )
