@@ -130,7 +130,7 @@ def test_stability_section_is_the_analysis():
     rows = dict(
         (name, (decay, margin))
         for name, decay, margin in re.findall(
-            r"\| (swing-[a-z-]+)[^|]*\| (\d+\.\d+) s \| (\d+\.\d+) s \|", text
+            r"\| `(swing-[a-z-]+)`[^|]*\| (\d+\.\d+) s \| (\d+\.\d+) s \|", text
         )
     )
     assert set(rows) == {"swing-up", "swing-down", "swing-up-limit"}

@@ -35,6 +35,16 @@ def test_delayed_integrator_boundary(D):
     assert abs(lam ** (D + 1) - lam**D + a) < 1e-12
 
 
+def test_a_loop_gain_above_one_at_every_frequency_adds_a_root_per_sample():
+    """a > 2: |l| = a / (2 sin(w / 2)) > 1 on the whole circle, no crossing, and every root of
+    lambda^{D+1} - lambda^D + a lies outside: D + 1 of them."""
+    m = scalar(2.5)
+    assert m.crossings() == ()
+    counts = m.unstable_counts(12)
+    for D in range(13):
+        assert counts[D] == D + 1 == int(np.sum(np.abs(m.eigenvalues(D)) > 1.0)) == m.count_outside(D)[0]
+
+
 def test_delayed_integrator_margin_over_every_delay():
     """The count at every delay at once: stable exactly while a < 2 sin(pi / (2 (2 D + 1)))."""
     a = 0.01

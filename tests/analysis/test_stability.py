@@ -10,7 +10,6 @@ import musculo
 from musculo.analysis.equilibrium import equilibrium
 from musculo.analysis.stability import (
     _analyse,
-    _hill_sides,
     chart_axis,
     delay_margin,
     linearise,
@@ -93,7 +92,7 @@ def test_no_steady_integral_when_the_limit_cannot_hold_x_d():
 @pytest.mark.parametrize("over", [{}, {"muscles.hill": {}}], ids=["ideal", "hill"])
 def test_jacobians_at_two_step_sizes_agree(over):
     a = analysis(**over)
-    loop = next(iter(_hill_sides(a.loop, a.equilibrium).values())) if over else a.loop
+    loop = next(iter(a.loop.sides(a.equilibrium.state).values()))
     one = linearise(loop, a.equilibrium)
     four = linearise(loop, a.equilibrium, scale=4.0)
     for name in ("A", "B", "C", "C0", "E", "P"):

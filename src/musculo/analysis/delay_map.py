@@ -579,9 +579,17 @@ class DelayMap:
         refined where a modulus near 1 changes fast; each change in the
         number of moduli above 1 is then bisected to rounding.
         """
+        return self._crossings()[0]
+
+    def _crossings(self) -> tuple[tuple[Crossing, ...], int]:
+        """:meth:`crossings`, and how many moduli |l| exceed 1 at every frequency (cached)."""
+        cached = getattr(self, "_crossed", None)
+        if cached is not None:
+            return cached
         U, _, _ = self._low_rank()
         if U.shape[1] == 0:
-            return ()
+            object.__setattr__(self, "_crossed", ((), 0))
+            return (), 0
         grid = [np.geomspace(1e-9, 1e-2, 240), np.linspace(1e-2, math.pi, 1600)]
         for lam in np.linalg.eigvals(self.A):
             theta, gap = abs(float(np.angle(lam))), max(abs(1.0 - abs(lam)), 1e-9)
@@ -601,6 +609,7 @@ class DelayMap:
             w = np.sort(np.concatenate([w, 0.5 * (w[:-1][split] + w[1:][split])]))
         mod = np.abs(self.loop_eigenvalues(w))
         above = np.sum(mod > 1.0, axis=1)
+        everywhere = int(above.min())  # moduli above 1 at every frequency: one more root outside per sample
         out = []
         for j in np.nonzero(np.diff(above))[0]:
             lo, hi = w[j], w[j + 1]
@@ -621,18 +630,22 @@ class DelayMap:
             direction = 1 if above[j + 1] < above[j] else -1
             for _ in range(abs(int(above[j + 1]) - int(above[j]))):
                 out.append(Crossing(float(at), float(np.angle(crossing) % (2 * math.pi)), direction))
-        return tuple(out)
+        object.__setattr__(self, "_crossed", (tuple(out), everywhere))
+        return tuple(out), everywhere
 
     def unstable_counts(self, upto: int) -> np.ndarray:
         """Eigenvalues outside the unit circle at every delay D = 0 ... ``upto`` (int array of upto + 1).
 
         The count at D = 0 (dense, p-dimensional) plus two per crossing
-        (:meth:`crossings`) passed on the way, outwards or inwards.
+        (:meth:`crossings`) passed on the way, outwards or inwards, plus one
+        per sample of delay for each eigenvalue l whose modulus exceeds 1 at
+        every frequency (its arc is the whole circle, with no crossing).
         """
         upto = int(upto)
-        counts = np.zeros(upto + 1, dtype=np.int64)
-        counts[:] = int(np.sum(np.abs(np.linalg.eigvals(self.matrix(0))) > 1.0))
-        for c in self.crossings():
+        crossings, everywhere = self._crossings()
+        at_zero = int(np.sum(np.abs(np.linalg.eigvals(self.matrix(0))) > 1.0))
+        counts = at_zero + everywhere * np.arange(upto + 1, dtype=np.int64)
+        for c in crossings:
             for d in c.delays(upto):
                 counts[int(math.ceil(d)) :] += 2 * c.direction
         return counts

@@ -72,8 +72,7 @@ from ..config.scenario import Scenario
 from ..errors import MusculoError, ParameterError
 from ..files import write_text
 from ..physics.dynamics import gravity_torque
-from ..physics.hill import N_HILL, TAU_ACT, TAU_DEACT, complete
-from ..physics.kinematics import end_point, inverse_kinematics
+from ..physics.kinematics import inverse_kinematics
 from ..physics.muscles import moment_arms
 from ..sim.control import holding_tension
 from ..sim.linear import C_EX, C_EY, C_V, BuiltinLoop, LoopMaps
@@ -115,8 +114,6 @@ N_DOMINANT = 6
 EQ_MAX_ITER = 60
 EQ_TOL_SPEED = 1e-13  # rad/s gained over one period from rest
 EQ_TOL_ERROR = 1e-12  # m, end point from x_d where the integral acts
-#: u_f is raised by this (N) to read the demand below zero through the same control law.
-_DEMAND_SHIFT = 1e4
 
 
 # --------------------------------------------------------------------------
@@ -217,8 +214,6 @@ def loop_equilibrium(loop: LoopMaps, *, start=None, target=None, uf_holds=None) 
     r = int(mask.sum())
     y = np.zeros(2 + r)
     y[:2] = loop.start() if start is None else start
-    if r:
-        y[:2] = loop.start()  # x = x_d exactly where the integral acts in both; a start elsewhere
     h = np.empty(2 + r)
     weight = np.concatenate([np.full(2, 1.0 / loop.period), np.full(r, 1e3)])
 
@@ -268,7 +263,7 @@ def loop_equilibrium(loop: LoopMaps, *, start=None, target=None, uf_holds=None) 
     z = np.zeros(2)
     z[mask] = y[2:]
     state, output, desired, info = _rest(loop, y[:2], z)
-    demand = _demand(loop, state, z)
+    demand = loop.demand(state, z)
     how = (
         "integral at its steady value, x = x_d"
         if mask.all()
@@ -283,8 +278,8 @@ def loop_equilibrium(loop: LoopMaps, *, start=None, target=None, uf_holds=None) 
         ) or "Newton's method on the period map finds no rest with a steady integral near x_d"
     elif not (1e-6 < y[1] < math.pi - 1e-6):
         ok, reason = False, "the rest found lies outside the reachable postures (theta2 in (0, pi))"
-    x = _end(loop, y[:2])
-    xd = _end(loop, loop.start()) if target is None else np.asarray(target, dtype=float)
+    x = loop.end_point(y[:2])
+    xd = loop.end_point(loop.start()) if target is None else np.asarray(target, dtype=float)
     return LoopEquilibrium(
         found=bool(ok),
         reason=reason,
@@ -302,31 +297,6 @@ def loop_equilibrium(loop: LoopMaps, *, start=None, target=None, uf_holds=None) 
         iterations=int(it),
         residual=(float(np.abs(res[:2]).max()), float(np.abs(res[2:]).max()) if r else 0.0),
     )
-
-
-def _end(loop: LoopMaps, theta) -> np.ndarray:
-    if isinstance(loop, BuiltinLoop):
-        return end_point(loop.run.scenario.arm, theta)
-    return np.full(2, np.nan)
-
-
-def _demand(loop: LoopMaps, state: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """alpha_bar = u_f + u_b (N) before the limit and pull-only, from the same control law.
-
-    The law is evaluated with the limit off and u_f raised by a constant
-    large enough that no tension is negative, and the constant taken off
-    again (alpha_bar is affine in u_f; rounding 1e-12 N).
-    """
-    if not isinstance(loop, BuiltinLoop):
-        return np.full(loop.n_input, np.nan)
-    run = loop.run
-    s = run.settings.copy()
-    s["saturation"] = Saturation.NONE
-    s["alpha_max"] = math.inf
-    s["muscle_model"] = 0
-    shifted = dataclasses.replace(run, settings=s, uf=run.uf + _DEMAND_SHIFT)
-    _, desired, _ = BuiltinLoop(shifted).control(state[None, :4], z, state[None, :4])
-    return desired[0] - _DEMAND_SHIFT
 
 
 # --------------------------------------------------------------------------
@@ -370,12 +340,10 @@ class Linearisation:
 def _pattern(loop: LoopMaps, desired: np.ndarray, info: np.ndarray, output: np.ndarray) -> np.ndarray:
     """Which limits act, per row: v < 1, each tension at 0 N or at alpha_max, each command at 0 or 1."""
     cols = [info[:, C_V] < 1.0, desired <= 0.0]
-    if isinstance(loop, BuiltinLoop):
-        s = loop.run.settings
-        if int(s["saturation"]) == Saturation.CLIP:
-            cols.append(desired >= float(s["alpha_max"]))
-        if loop.is_hill:
-            cols += [output <= 0.0, output >= 1.0]
+    if loop.saturation == Saturation.CLIP:
+        cols.append(desired >= loop.alpha_max)
+    if loop.commands:
+        cols += [output <= 0.0, output >= 1.0]
     return np.column_stack(cols)
 
 
@@ -444,15 +412,13 @@ def linearise(loop: LoopMaps, eq: LoopEquilibrium, *, scale: float = 1.0) -> Lin
 
 
 def _limit_name(loop: LoopMaps, column: int) -> str:
-    m = loop.n_input
     names = ["v (the output limit's scale)"] + [f"pull-only on {name}" for name in loop.names]
-    if isinstance(loop, BuiltinLoop):
-        if int(loop.run.settings["saturation"]) == Saturation.CLIP:
-            names += [f"the clip at alpha_max on {name}" for name in loop.names]
-        if loop.is_hill:
-            names += [f"the command of {name} at 0" for name in loop.names]
-            names += [f"the command of {name} at 1" for name in loop.names]
-    return names[column] if column < len(names) else f"limit {column - 1 - m}"
+    if loop.saturation == Saturation.CLIP:
+        names += [f"the clip at alpha_max on {name}" for name in loop.names]
+    if loop.commands:
+        names += [f"the command of {name} at 0" for name in loop.names]
+        names += [f"the command of {name} at 1" for name in loop.names]
+    return names[column]
 
 
 # --------------------------------------------------------------------------
@@ -712,48 +678,24 @@ class StabilityResult:
 # --------------------------------------------------------------------------
 
 
-def _hill_sides(loop: BuiltinLoop, eq: LoopEquilibrium) -> dict[str, BuiltinLoop]:
-    """The loop with one activation time constant per muscle for both directions, at each side of rest.
-
-    At rest act = ctrl, where the rate's slope is 1 / (tau_act (0.5 + 1.5 act))
-    for a rising command and (0.5 + 1.5 act) / tau_deact for a falling one
-    (SPEC sec. 4b). "activating" gives the falling direction the rising
-    slope there (tau_deact -> tau_act (0.5 + 1.5 act)^2), "deactivating"
-    the other way round; every other equation is the kernel's.
-    """
-    p = np.array(loop.hill[:, :N_HILL])
-    act = np.clip(eq.state[4:], 0.0, 1.0)
-    scale = 0.5 + 1.5 * act
-    rising = p.copy()
-    rising[:, TAU_DEACT] = p[:, TAU_ACT] * scale**2
-    falling = p.copy()
-    falling[:, TAU_ACT] = p[:, TAU_DEACT] / scale**2
-    return {
-        "activating": BuiltinLoop(loop.run, complete(rising)),
-        "deactivating": BuiltinLoop(loop.run, complete(falling)),
-    }
-
-
-def _limits(loop: BuiltinLoop, eq: LoopEquilibrium) -> tuple[str, ...]:
+def _limits(loop: LoopMaps, eq: LoopEquilibrium) -> tuple[str, ...]:
     """The limits acting at the equilibrium, each with its margin."""
-    s = loop.run.settings
     names = loop.names
     out = []
-    alpha_max = float(s["alpha_max"])
-    sat = int(s["saturation"])
-    if sat == Saturation.SCALE and eq.v < 1.0:
+    alpha_max = loop.alpha_max
+    if loop.saturation == Saturation.SCALE and eq.v < 1.0:
         j = int(np.argmax(eq.demand))
         out.append(
             f"v = {eq.v:.6f}: the largest demand ({names[j]}, {eq.demand[j]:.4g} N) is above alpha_max "
             f"= {alpha_max:g} N by {eq.demand[j] - alpha_max:.4g} N; every tension is scaled"
         )
-    if sat == Saturation.CLIP:
+    if loop.saturation == Saturation.CLIP:
         for j in np.nonzero(eq.demand >= alpha_max)[0]:
             out.append(f"{names[j]} clipped at alpha_max = {alpha_max:g} N (demand {eq.demand[j]:.4g} N)")
     for j in np.nonzero(eq.tensions <= 0.0)[0]:
-        raw = eq.demand[j] * (eq.v if sat == Saturation.SCALE else 1.0)
+        raw = eq.demand[j] * (eq.v if loop.saturation == Saturation.SCALE else 1.0)
         out.append(f"pull-only holds {names[j]} at 0 N (its demand is {raw:.4g} N)")
-    if loop.is_hill:
+    if loop.commands:
         for j in np.nonzero((eq.output <= 0.0) | (eq.output >= 1.0))[0]:
             out.append(
                 f"the command of {names[j]} is clipped at {eq.output[j]:g} (the tension asked is infeasible)"
@@ -808,7 +750,7 @@ def _analyse(scenario: Scenario, controller: ControllerConfig) -> _Analysis:
     )
     if not eq.found:
         return _Analysis(run, loop, eq, {}, (), "", {})
-    sides = _hill_sides(loop, eq) if loop.is_hill else {"": loop}
+    sides = loop.sides(eq.state)
     maps = {}
     switching: set[str] = set()
     steps: dict[str, float] = {}
@@ -820,7 +762,7 @@ def _analyse(scenario: Scenario, controller: ControllerConfig) -> _Analysis:
     reasons = []
     if switching:
         reasons.append("a limit switches at the equilibrium (" + ", ".join(sorted(switching)) + ")")
-    if loop.is_hill:
+    if len(sides) > 1:
         reasons.append(
             "the Hill activation's time constant switches at ctrl = act (rising: tau_act, falling: "
             "tau_deact); verdict of both sides"

@@ -35,7 +35,7 @@ __all__ = ["BASIN", "CHART", "MAX_DELAY_S", "basin_runs", "stability_rows", "sta
 MAX_DELAY_S = 30.0
 #: The charts: delay (s) against gamma (N), 12 x 12.
 CHART = {
-    "x": ("controller.delay", np.round(np.linspace(0.0, 0.88, 12), 12)),
+    "x": ("controller.delay", np.round(np.linspace(0.0, 0.66, 12), 12)),
     "y": ("controller.gamma", np.linspace(60.0, 280.0, 12)),
 }
 #: The runs from x0 set against the local margin: the scenario, their length (s), the delay step (s),

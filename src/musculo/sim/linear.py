@@ -42,6 +42,7 @@ the built-in arm; a MuJoCo plant implements it with a period map made of
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -52,8 +53,19 @@ from .._jit import jit
 
 # The compiled pieces of the kernel, under their current names, in one place.
 from ..physics.dynamics import _geometry, _rk4_step_at
-from ..physics.hill import N_WORK, W_ACT, W_CMD, _hill_sample, _hill_state, _hill_step
-from ..physics.kinematics import _end_point, _jacobian, inverse_kinematics
+from ..physics.hill import (
+    N_HILL,
+    N_WORK,
+    TAU_ACT,
+    TAU_DEACT,
+    W_ACT,
+    W_CMD,
+    _hill_sample,
+    _hill_state,
+    _hill_step,
+    complete,
+)
+from ..physics.kinematics import _end_point, _jacobian, end_point, inverse_kinematics
 from .control import _believed_jhat, _control_law, _view
 from .prepare import PreparedRun
 from .record import HILL
@@ -64,6 +76,8 @@ __all__ = ["BuiltinLoop", "LoopMaps", "builtin_loop"]
 #: the delayed end-point error (m) the integral sums.
 C_V, C_CLIPS, C_EX, C_EY = range(4)
 N_CONTROL = 4
+#: u_f is raised by this (N) to read the demand below zero through the same control law.
+DEMAND_SHIFT = 1e4
 
 
 # --------------------------------------------------------------------------
@@ -293,11 +307,15 @@ def _iterate(s, arm, sites, uf, arm_hat, sites_hat, hill, history, z0, states, z
 class LoopMaps(Protocol):
     """A sampled, delayed loop as maps over one control period: what stability analysis reads.
 
-    A plant supplies this and the analysis (:mod:`musculo.analysis.stability`)
-    finds the equilibrium and linearises by central differences of these
-    maps alone. The built-in arm's is :class:`BuiltinLoop`; a MuJoCo plant
-    supplies ``period`` from ``mj_step`` (substeps included, the output held)
-    and ``control`` from the same compiled control law.
+    A plant supplies this and the analysis (:mod:`musculo.analysis.stability`:
+    :func:`~musculo.analysis.stability.loop_equilibrium`,
+    :func:`~musculo.analysis.stability.linearise`) finds the equilibrium and
+    linearises by central differences of these maps alone. The built-in
+    arm's is :class:`BuiltinLoop`. A MuJoCo plant supplies ``period_map``
+    from ``mj_step`` (its substeps, the output held, the activations in its
+    ``act``), ``control`` from the same compiled control law on the model's
+    own view (end-point site, tendon moment arms), and ``sides`` by changing
+    its muscles' activation time constants as :meth:`BuiltinLoop.sides` does.
 
     Attributes
     ----------
@@ -321,6 +339,12 @@ class LoopMaps(Protocol):
         The same for the output (N, or 1 for commands).
     names : tuple of str
         One name per muscle.
+    saturation : int
+        The output limit's rule, a :class:`~musculo.sim.record.Saturation` code.
+    alpha_max : float
+        The tension limit, N (inf without one).
+    commands : bool
+        The output is muscle commands in [0, 1] (Hill-type muscles), not tensions.
     """
 
     n_state: int
@@ -332,6 +356,9 @@ class LoopMaps(Protocol):
     state_scale: np.ndarray
     input_scale: np.ndarray
     names: tuple[str, ...]
+    saturation: int
+    alpha_max: float
+    commands: bool
 
     def period_map(self, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         """One period of the plant for each row of ``states`` (R, n) with ``inputs`` (R, m) held."""
@@ -343,12 +370,24 @@ class LoopMaps(Protocol):
         """(output (R, m), desired tensions (R, m) in N, info (R, 4): v, clips, ex, ey)."""
         ...
 
+    def demand(self, state: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """alpha_bar = u_f + u_b (m,) in N before the limit and pull-only, seen at ``state`` with ``z``."""
+        ...
+
     def rest_state(self, theta, inputs) -> np.ndarray:
         """The state at rest at posture ``theta`` (rad) whose activations hold ``inputs``."""
         ...
 
     def start(self) -> np.ndarray:
         """The posture (rad) the equilibrium search starts from: the target's."""
+        ...
+
+    def end_point(self, theta) -> np.ndarray:
+        """The end point (m) at posture ``theta`` (rad)."""
+        ...
+
+    def sides(self, state: np.ndarray) -> dict[str, LoopMaps]:
+        """The loop's smooth one-sided variants at a rest ``state``: ``{"": self}`` where it is smooth."""
         ...
 
 
@@ -377,6 +416,9 @@ class BuiltinLoop:
     state_scale: np.ndarray = field(init=False)
     input_scale: np.ndarray = field(init=False)
     names: tuple[str, ...] = field(init=False)
+    saturation: int = field(init=False)
+    alpha_max: float = field(init=False)
+    commands: bool = field(init=False)
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -399,6 +441,9 @@ class BuiltinLoop:
         scale = 1e-2 if run.is_hill else max(1.0, float(np.abs(run.uf).max()))
         set_(self, "input_scale", np.full(m, scale))
         set_(self, "names", run.scenario.muscles.names)
+        set_(self, "saturation", int(s["saturation"]))
+        set_(self, "alpha_max", float(s["alpha_max"]))
+        set_(self, "commands", bool(run.is_hill))
 
     @property
     def is_hill(self) -> bool:
@@ -455,6 +500,50 @@ class BuiltinLoop:
     def start(self) -> np.ndarray:
         sc = self.run.scenario
         return inverse_kinematics(sc.arm, sc.task.xd, name="task.xd")
+
+    def end_point(self, theta) -> np.ndarray:
+        return end_point(self.run.scenario.arm, theta)
+
+    def demand(self, state, z) -> np.ndarray:
+        """alpha_bar (N) from the same control law with the limit off and u_f raised by a constant.
+
+        With no tension below zero nothing is clipped, and alpha_bar is
+        affine in u_f: the constant (:data:`DEMAND_SHIFT`) is taken off again
+        (rounding about 1e-12 N).
+        """
+        run = self.run
+        s = run.settings.copy()
+        s["saturation"] = 0
+        s["alpha_max"] = math.inf
+        s["muscle_model"] = 0
+        shifted = dataclasses.replace(run, settings=s, uf=run.uf + DEMAND_SHIFT)
+        x = np.asarray(state, dtype=np.float64)[None, :4]
+        out, _, _ = BuiltinLoop(shifted).control(x, z, x)
+        return out[0] - DEMAND_SHIFT
+
+    def sides(self, state) -> dict[str, BuiltinLoop]:
+        """Ideal muscles: ``{"": self}``. Hill-type: the loop with one activation slope per muscle at rest.
+
+        At rest act = ctrl, where the rate's slope is 1 / (tau_act (0.5 +
+        1.5 act)) for a rising command and (0.5 + 1.5 act) / tau_deact for a
+        falling one (SPEC sec. 4b): the loop is not differentiable there.
+        "activating" gives the falling direction the rising slope at this
+        activation (tau_deact -> tau_act (0.5 + 1.5 act)^2), "deactivating"
+        the other way round; every other equation is the kernel's.
+        """
+        if not self.is_hill:
+            return {"": self}
+        p = np.array(self.hill[:, :N_HILL])
+        act = np.clip(np.asarray(state, dtype=np.float64)[4:], 0.0, 1.0)
+        scale = 0.5 + 1.5 * act
+        rising = p.copy()
+        rising[:, TAU_DEACT] = p[:, TAU_ACT] * scale**2
+        falling = p.copy()
+        falling[:, TAU_ACT] = p[:, TAU_DEACT] / scale**2
+        return {
+            "activating": BuiltinLoop(self.run, complete(rising)),
+            "deactivating": BuiltinLoop(self.run, complete(falling)),
+        }
 
     def iterate(self, history, z0, steps: int) -> tuple[np.ndarray, np.ndarray]:
         """The loop's recursion for ``steps`` samples from ``history`` (D + 1, n), oldest first, and ``z0``.
