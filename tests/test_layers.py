@@ -25,8 +25,9 @@ LAYERS = [
     "paper",
     "cli",
 ]
-#: The one import allowed to point upwards: Result.plot hands itself to the plot module.
-UPWARD_ALLOWED = {("sim/result.py", "figures")}
+#: The one kind of import allowed to point upwards: a result's plot() hands itself to the plot module
+#: (Result; StabilityResult and StabilityChart), lazily, inside the method.
+UPWARD_ALLOWED = {("sim/result.py", "figures"), ("analysis/stability.py", "figures")}
 
 
 def loaded_after(module: str) -> set[str]:

@@ -19,6 +19,7 @@ def _loop(name, kind="proposed", **over):
     [
         ("swing-up", "proposed", {}),
         ("swing-up-limit", "proposed", {"sim.substeps": 2}),
+        ("swing-down", "proposed", {"estimate.length": [0.32, 0.23]}),
         ("swing-up-limit", "feedforward", {}),
         ("swing-down", "proposed", {"muscles.hill": {}}),
         ("swing-down", "proposed", {"muscles.hill": {}, "controller.activation": "proportional"}),
