@@ -35,7 +35,11 @@ Three ways to read the spectrum, each used where it is fastest:
   (D block shifts and one p x p solve); the spectral radius so found is
   then certified by :meth:`count_outside` on a circle 1 % (in log rho)
   beyond it. A dense eigen-solve of the N-dimensional map costs O(N^3)
-  (5 s at D = 300 on the machine of the benchmark), this about 10 ms;
+  (10 s at D = 300 on the benchmark's machine), this about 5 ms
+  (benchmarks/README.md, "Local stability"). Arnoldi on M itself converges
+  slowly: half of the eigenvalues of a long delay lie within a few per cent
+  of the dominant modulus. Where guesses are at hand (a chart's previous
+  delay), Newton's method on det T(lambda) replaces Arnoldi, certified alike;
 * :meth:`DelayMap.crossings` and :meth:`DelayMap.unstable_counts`: the
   number of unstable eigenvalues for every delay at once. An eigenvalue
   lies on the unit circle at lambda = e^{i w} only where an eigenvalue l(w)
@@ -44,10 +48,12 @@ Three ways to read the spectrum, each used where it is fastest:
   some |l| crosses 1 do not depend on D; at each, eigenvalues cross the
   circle (a conjugate pair) at the delays tau = D + 1 = (arg l(w_e) + 2 pi k) / w_e,
   outwards where |l| falls through 1 as w grows and inwards where it
-  rises (the argument-principle count split into arcs where |l| > 1). So
-  the count at D = 0 (a dense p-dimensional problem) and the crossings
-  give the count at every D (the delay margin and whether stability
-  returns), checked against :meth:`count_outside` in the tests.
+  rises (the argument-principle count split into arcs where |l| > 1; an
+  |l| above 1 at every frequency, an arc with no end, adds one eigenvalue
+  outside per sample of delay). So the count at D = 0 (a dense
+  p-dimensional problem) and the crossings give the count at every D (the
+  delay margin and whether stability returns), checked against
+  :meth:`count_outside` in the tests.
 
 F = [[A, 0], [c P, I]] and G = [[K, L], [0, 0]] are the parts of T~:
 T~(lambda) = I - lambda^{-1} F - lambda^{-(D+1)} G.
