@@ -33,10 +33,10 @@ __all__ = ["BASIN", "CHART", "MAX_DELAY_S", "basin_runs", "stability_rows", "sta
 
 #: The longest delay the margins are searched to, s.
 MAX_DELAY_S = 30.0
-#: The charts: delay (s) against gamma (N), 12 x 12.
+#: The charts: delay (s) against gamma (N), 10 x 10 (about 1 s each).
 CHART = {
-    "x": ("controller.delay", np.round(np.linspace(0.0, 0.66, 12), 12)),
-    "y": ("controller.gamma", np.linspace(60.0, 280.0, 12)),
+    "x": ("controller.delay", np.round(np.linspace(0.0, 0.63, 10), 12)),
+    "y": ("controller.gamma", np.linspace(60.0, 285.0, 10)),
 }
 #: The runs from x0 set against the local margin: the scenario, their length (s), the delay step (s),
 #: how many steps below the margin, and the end-point error (m) under which a run has come to x_d.
