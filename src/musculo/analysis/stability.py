@@ -45,7 +45,12 @@ falling; SPEC sec. 4b), which holds at every rest. For Hill-type muscles
 both sides are analysed (every activation rising, every one falling: the
 derivative of the rate is taken with one time constant for both
 directions, the same equations otherwise), and the verdict is "stable"
-only when both are. A limit that acts strictly (a muscle held at 0 N whose
+only when both are (the loop itself is piecewise linear there, each muscle
+on its own side: the simulated decays of the tests lie between the two
+sides' rates, which is observed, not proven). For a limit that switches
+at the equilibrium the central differences give the mean of its two
+sides, and the verdict is not decisive; ``one_sided_reason`` says which
+limit. A limit that acts strictly (a muscle held at 0 N whose
 demand is below zero, v < 1 with one largest demand) leaves the map smooth
 near the equilibrium: the verdict is two-sided, and holds for
 perturbations small enough to keep those limits as they are; the result
