@@ -90,3 +90,47 @@ def test_every_output_goes_through_replacing(tmp_path, monkeypatch):
     written = sorted(str(p) for p in tmp_path.rglob("*") if p.is_file())
     assert len(written) == 5
     assert written == sorted(placed)
+
+
+def test_the_lock_file_is_removed_when_the_block_ends(tmp_path):
+    from musculo.files import locked
+
+    path = tmp_path / "rows.csv"
+    with locked(path):
+        assert (tmp_path / "rows.csv.lock").exists()
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(RuntimeError):
+        with locked(path):
+            raise RuntimeError("failed inside")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_locker_whose_lock_file_was_removed_meanwhile_locks_the_new_one(tmp_path, monkeypatch):
+    """B opens the lock file, A finishes and removes it, B locks what it opened: B must lock again."""
+    import os
+
+    from musculo import files
+    from musculo.errors import ResultsFileError
+    from musculo.files import locked
+
+    path = tmp_path / "rows.csv"
+    a = locked(path)
+    a.__enter__()
+    real_open = os.open
+    opened = []
+
+    def open_then_a_finishes(*args, **kwargs):
+        fd = real_open(*args, **kwargs)
+        opened.append(fd)
+        if len(opened) == 1:
+            a.__exit__(None, None, None)  # removes the file B has just opened
+        return fd
+
+    monkeypatch.setattr(files.os, "open", open_then_a_finishes)
+    with locked(path):
+        monkeypatch.setattr(files.os, "open", real_open)
+        assert len(opened) == 2  # B found its file gone and locked the one at the path
+        with pytest.raises(ResultsFileError, match="in use"):  # so a third process is refused
+            with locked(path):
+                pass
+    assert list(tmp_path.iterdir()) == []

@@ -107,7 +107,13 @@ def locked(path: str | Path, *, field: str = "out") -> Iterator[Path]:
 
     The lock is taken on ``path`` + ``".lock"`` (created beside it) with
     ``flock``, so it ends with the process, however it ends. A second process
-    asking for the same file is refused at once, naming ``field``.
+    asking for the same file is refused at once, naming ``field``. When the
+    block ends the lock file is removed, while it is still locked: a process
+    that opened it meanwhile finds, once it holds its lock, that the file
+    at the path is gone or another one, and locks again the one that is
+    there now. So two processes never both believe they hold the lock, and
+    no ``.lock`` file is left beside a finished output (a killed process
+    leaves one, unlocked, which the next run takes over).
 
     Raises
     ------
@@ -116,14 +122,36 @@ def locked(path: str | Path, *, field: str = "out") -> Iterator[Path]:
     """
     path = Path(path)
     lock = path.with_name(path.name + ".lock")
-    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            os.close(fd)
             raise ResultsFileError(
                 f"{path} is in use by another process (lock {lock.name}); wait for it to finish", field=field
             ) from None
+        except BaseException:
+            os.close(fd)
+            raise
+        if _same_file(fd, lock):
+            break
+        os.close(fd)  # the holder before us removed the file we opened: lock the one there now
+    try:
         yield path
     finally:
-        os.close(fd)
+        try:
+            if _same_file(fd, lock):
+                lock.unlink()
+        finally:
+            os.close(fd)
+
+
+def _same_file(fd: int, path: Path) -> bool:
+    """Whether the open file ``fd`` is still the file at ``path``."""
+    try:
+        here = os.stat(path)
+    except FileNotFoundError:
+        return False
+    mine = os.fstat(fd)
+    return (here.st_dev, here.st_ino) == (mine.st_dev, mine.st_ino)

@@ -9,9 +9,25 @@ import math
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import MusculoError, ParameterError
 
-__all__ = ["four", "pair", "scalar", "show", "whole_periods"]
+__all__ = [
+    "MAX_RUNS",
+    "SEED_LIMIT",
+    "four",
+    "pair",
+    "run_count",
+    "scalar",
+    "seed",
+    "show",
+    "whole",
+    "whole_periods",
+]
+
+#: The most runs (or grid points) one job may hold: a sweep, an atlas, a field map, a tuning.
+MAX_RUNS = 1_000_000
+#: Seeds are whole numbers in [0, SEED_LIMIT): what every random generator musculo uses accepts.
+SEED_LIMIT = 2**32
 
 
 def show(value, limit: int = 60) -> str:
@@ -137,3 +153,77 @@ def whole_periods(name: str, value: float, period: float, *, allow_zero: bool) -
             field=name,
         )
     return int(n)
+
+
+def whole(
+    name: str | None,
+    value,
+    *,
+    low: int | None = None,
+    high: int | None = None,
+    error: type[MusculoError] = ParameterError,
+) -> int:
+    """``value`` as a Python int in [``low``, ``high``], or raise ``error`` naming ``name``.
+
+    Accepts ints and numpy integers, never booleans, and a float only when it
+    is a whole number (``1e4``); ``name`` None raises without a field (the
+    caller names it).
+
+    >>> whole("samples", 200, low=1), whole("seed", 1e3, low=0)
+    (200, 1000)
+    """
+    if type(value) is int and (low is None or value >= low) and (high is None or value <= high):
+        return value
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise error(f"expected a whole number, got {show(value)}", field=name)
+    if isinstance(value, (float, np.floating)) and not (math.isfinite(value) and float(value).is_integer()):
+        raise error(f"expected a whole number, got {show(value)}", field=name)
+    n = int(value)
+    if (low is not None and n < low) or (high is not None and n > high):
+        if high is None:
+            where = f">= {low:,}"
+        elif low is None:
+            where = f"<= {high:,}"
+        else:
+            where = f"from {low:,} to {high:,}"
+        raise error(f"must be a whole number {where}, got {show(value)}", field=name)
+    return n
+
+
+def seed(name: str | None, value, *, error: type[MusculoError] = ParameterError) -> int:
+    """A seed: a whole number in [0, 2**32) (numpy's and pycma's generators take all of these)."""
+    if type(value) is int and 0 <= value < SEED_LIMIT:
+        return value
+    try:
+        return whole(name, value, low=0, high=SEED_LIMIT - 1, error=error)
+    except MusculoError as exc:
+        raise error(
+            f"a seed must be a whole number from 0 to 2**32 - 1 ({SEED_LIMIT - 1:,}), got {show(value)}",
+            field=exc.field,
+        ) from None
+
+
+def run_count(
+    name: str | None,
+    count: float,
+    what: str,
+    *,
+    limit: int = MAX_RUNS,
+    error: type[MusculoError] = ParameterError,
+) -> int:
+    """``count`` runs (or points) as an int, or raise naming ``name`` when more than ``limit``.
+
+    Call it with the count computed from the sizes (a product, a float for
+    astronomically many), before anything of that size is allocated.
+
+    >>> run_count("grid", 40 * 40, "a 40 x 40 grid")
+    1600
+    >>> run_count("grid", 2000 * 2000, "a 2000 x 2000 grid")
+    Traceback (most recent call last):
+    ...
+    musculo.errors.ParameterError: grid: a 2000 x 2000 grid would be 4,000,000 runs, more than ...
+    """
+    if not count <= limit:  # NaN too
+        shown = f"{count:,.0f}" if count < 1e12 else f"{count:.3g}"
+        raise error(f"{what} would be {shown} runs, more than the limit of {limit:,}", field=name)
+    return int(count)

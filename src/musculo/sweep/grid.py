@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config.checks import MAX_RUNS, run_count
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..errors import ScenarioError
@@ -40,13 +41,10 @@ __all__ = [
 ]
 
 
-#: The most runs one sweep may hold; a grid is measured before it is expanded.
-MAX_RUNS = 1_000_000
 
-
-def _too_many(n: float, what: str, field: str | None = "--grid") -> ScenarioError:
-    count = f"{n:,.0f}" if n < 1e12 else f"{n:.3g}"
-    return ScenarioError(f"{what} would be {count} runs, more than the limit of {MAX_RUNS:,}", field=field)
+def _bound(n: float, what: str, field: str | None = "--grid") -> None:
+    """Refuse more than :data:`MAX_RUNS` runs (the one bound every job shares), before they are made."""
+    run_count(field, n, what, error=ScenarioError)
 
 
 @dataclass(frozen=True)
@@ -123,8 +121,7 @@ def expand_grid(grid: Grid | Mapping[str, Sequence] | Sequence[Mapping[str, Any]
                 raise ScenarioError(f"grid[{key!r}]: the list of values is empty")
             values.append([v.item() if isinstance(v, np.generic) else v for v in vals])
         size = math.prod(len(v) for v in values)
-        if size > MAX_RUNS:
-            raise _too_many(size, " x ".join(str(len(v)) for v in values) + " (the grid's product)")
+        _bound(size, " x ".join(str(len(v)) for v in values) + " (the grid's product)")
         overrides = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*values)]
         axes = tuple(
             k for k, vals in zip(keys, values, strict=True) if len(vals) > 1 and all(map(_is_number, vals))
@@ -133,8 +130,7 @@ def expand_grid(grid: Grid | Mapping[str, Sequence] | Sequence[Mapping[str, Any]
     if isinstance(grid, (str, bytes)):
         raise ScenarioError(f"expected a mapping or a list of overrides, got {grid!r}", field="grid")
     overrides = list(grid)
-    if len(overrides) > MAX_RUNS:
-        raise _too_many(len(overrides), "the list of overrides", "grid")
+    _bound(len(overrides), "the list of overrides", "grid")
     for i, d in enumerate(overrides):
         if not isinstance(d, Mapping):
             raise ScenarioError(f"grid[{i}]: expected a dict of dotted keys, got {type(d).__name__}")
@@ -255,8 +251,7 @@ def parse_grid_option(text: str) -> tuple[str, list]:
         if not (step > 0 and hi >= lo) or not all(map(math.isfinite, (lo, hi, step))):
             raise ScenarioError(f"--grid {text!r}: need STEP > 0 and STOP >= START")
         n = (hi - lo) / step + 1  # measured before any value is made
-        if not n <= MAX_RUNS:
-            raise _too_many(n, f"{text!r}")
+        _bound(n, f"{text!r}")
         return key, _ratios(lo, hi, step)
     try:
         values = json.loads(f"[{rhs}]")
