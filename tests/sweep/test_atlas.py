@@ -66,11 +66,13 @@ def test_metrics_are_those_of_the_run_itself(tmp_path):
 
 
 def test_resume_after_an_interruption_recomputes_nothing_finished(tmp_path):
-    kw = dict(error_rates=RATES, samples=3, chunk=4, controllers=("proposed",))
+    # 4 distinct runs (the three draws of rate 0 are one run) in two chunks
+    kw = dict(error_rates=RATES, samples=3, chunk=2, controllers=("proposed",))
     whole = run_atlas(BASE, out=tmp_path / "whole", progress=False, **kw)
+    assert whole.runs == 4 and len(whole.rows) == 6
 
     def interrupt(done, total):
-        if done >= 4:
+        if done >= 2:
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
@@ -100,19 +102,24 @@ def test_a_chunk_that_keeps_failing_becomes_failed_rows_and_is_retried_on_resume
         return real(data, kinematics, items, threads=threads)
 
     monkeypatch.setattr(atlas_module, "_chunk_rows", flaky)
-    kw = dict(error_rates=(0.0,), samples=2, chunk=2, out=tmp_path, progress=False)
-    a = run_atlas(BASE, **kw)
+    kw = dict(error_rates=(0.1,), samples=2, chunk=2, progress=False)
+    a = run_atlas(BASE, out=tmp_path / "a", **kw)
     assert calls.count(2) == 3  # tried, then retried twice
     bad = [r for r in a.rows if r["index"] in (2, 3)]
     assert all(not r["diverged"] and not r["success"] for r in bad)
     assert all(r["reason"] == "chunk failed: RuntimeError: worker lost its disk" for r in bad)
     # indices 2, 3: the second draw with each controller
-    assert [s["refused_or_failed"] for s in a.summary[:2]] == [1, 1]
-    assert [s["success_rate"] for s in a.summary[:2]] == [0.5, 0.5]
+    assert [s["failed"] for s in a.summary[:2]] == [1, 1]
+    assert [s["refused"] for s in a.summary[:2]] == [0, 0]
+    # a rate that was not measured is not stated: no permissible rate, the failed runs counted
+    assert not a.complete and a.permissible == {}
+    assert a.failed == {("proposed", 0.3): 1, ("feedforward", 0.3): 1}
+    perm = [s for s in a.summary if s["line"] == "permissible"]
+    assert [(s["error_rate"], s["failed"]) for s in perm] == [(None, 1), (None, 1)]
     monkeypatch.setattr(atlas_module, "_chunk_rows", real)
-    b = run_atlas(BASE, **kw)
-    assert b.computed == (1,)
-    assert all(r["success"] for r in b.rows if r["controller"] == "proposed")
+    b = run_atlas(BASE, out=tmp_path / "a", **kw)
+    assert b.computed == (1,) and b.complete
+    assert b.rows == run_atlas(BASE, out=tmp_path / "whole", **kw).rows
 
 
 def test_kinematics_at_rate_zero_are_the_truth_and_a_large_rate_refuses_unreachable_beliefs(tmp_path):
@@ -136,6 +143,15 @@ def test_bad_arguments_name_the_option(tmp_path):
         ({"error_rates": (0.0, 1.0)}, "error_rates"),
         ({"error_rates": (-0.1,)}, "error_rates"),
         ({"samples": 0}, "samples"),
+        ({"samples": 10**12}, "samples"),  # refused before the draws are made
+        ({"samples": 2.5}, "samples"),
+        ({"seed": 2**32}, "seed"),
+        ({"seed": -1}, "seed"),
+        ({"workers": 0}, "workers"),
+        ({"workers": 1000}, "workers"),
+        ({"scheduler": "inproc://x"}, "scheduler"),
+        ({"scheduler": "tcp://localhost:1", "workers": 1}, "workers"),
+        ({"delays": (20.0,)}, "delays"),  # as long as the run
         ({"delays": (0.3005,)}, "delays"),
         ({"controllers": ("pid",)}, "controller"),
     ]:
@@ -203,3 +219,29 @@ def test_command_line_atlas_writes_table_summary_and_figure(tmp_path, capsys):
         )
         == 2
     )
+
+
+def test_each_distinct_set_up_runs_once_and_its_rows_are_as_if_run_alone(tmp_path, monkeypatch):
+    """Feed-forward ignores the camera (one run for every delay); rate 0 is one draw for every sample."""
+    from musculo.sim import batch
+
+    sc = BASE.with_overrides({"task.duration": 2.0})
+    ran = []
+    real = batch.run_prepared
+
+    def counting(runs, *args, **kwargs):
+        ran.append(len(runs))
+        return real(runs, *args, **kwargs)
+
+    monkeypatch.setattr(batch, "run_prepared", counting)
+    a = run_atlas(sc, error_rates=(0.0, 0.2), samples=3, delays=(0.3, 0.4), out=tmp_path, progress=False)
+    assert len(a.rows) == 2 * 3 * 2 * 2
+    # rate 0: proposed at 2 delays + feed-forward once; rate 0.2: 3 draws x (2 + 1)
+    assert sum(ran) == a.runs == 3 + 3 * 3
+    # every row as the old, one-run-per-row atlas made it: each set-up run on its own
+    names, _ = atlas_parameters(sc, False)
+    items = [(r["index"], r["controller"], r["delay"], tuple(r[n] for n in names)) for r in a.rows]
+    alone = atlas_module._chunk_rows(sc.to_dict(), False, items)
+    assert sum(ran) == a.runs + len(items)
+    for row, ref in zip(a.rows, alone, strict=True):
+        assert {k: row[k] for k in ref} == ref

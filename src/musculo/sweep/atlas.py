@@ -42,16 +42,27 @@ from typing import Any
 
 import numpy as np
 
+from ..config.checks import run_count, whole
+from ..config.checks import seed as check_seed
 from ..config.load import load_scenario, scenario_from_dict
 from ..config.params import Estimate, Muscle, MuscleGeometry
 from ..config.scenario import Scenario
 from ..errors import MusculoError, PlantError, ResultsFileError, ScenarioError
 from ..files import locked, replacing, write_text
 from ..sim.metrics import METRIC_KEYS
-from .cluster import FAILED, run_chunks
+from ..sim.record import check_run_size
+from .cluster import (
+    CONNECT_TIMEOUT,
+    FAILED,
+    check_address,
+    check_connect_timeout,
+    check_workers,
+    connect,
+    run_chunks,
+)
 from .progress import StderrProgress
 
-__all__ = ["SUCCESS_LEVEL", "Atlas", "atlas_parameters", "run_atlas", "success", "summarize"]
+__all__ = ["SUCCESS_LEVEL", "Atlas", "atlas_parameters", "failed", "run_atlas", "success", "summarize"]
 
 #: The success rate a rate must reach to be permissible.
 SUCCESS_LEVEL = 0.95
@@ -196,12 +207,18 @@ SUMMARY_KEYS = (
     "successes",
     "success_rate",
     "diverged",
-    "refused_or_failed",
+    "refused",
+    "failed",
     "sse_p50_m",
     "sse_p90_m",
     "sse_p95_m",
     "sse_max_m",
 )
+
+
+def failed(row: dict) -> bool:
+    """Whether a row stands for a run that never ran: its chunk failed (a rerun retries it)."""
+    return str(row.get("reason") or "").startswith(FAILED)
 
 
 def summarize(
@@ -211,15 +228,19 @@ def summarize(
 
     ``rows`` carry ``success``. Returns the summary lines (``line = "rate"``)
     followed by one ``line = "permissible"`` per controller and delay, and
-    ``{(controller, delay): permissible rate or None}``.
+    ``{(controller, delay): permissible rate or None}`` (None: it fails at
+    the first rate already). A controller and delay with runs that never
+    ran (``failed``: their chunk failed) has no permissible rate: it was
+    not measured, so its ``permissible`` line leaves ``error_rate`` empty
+    and counts the failed runs, and it is not in the returned dict.
     """
     groups: dict[tuple[str, float, float], list[dict]] = {}
     for r in rows:
         groups.setdefault((r["controller"], r["delay"], r["error_rate"]), []).append(r)
-    lines, permissible = [], {}
+    lines, permissible, missing = [], {}, {}
     pairs = sorted({(k[0], k[1]) for k in groups}, key=lambda p: (p[0] != "proposed", p[0], p[1]))
     for kind, delay in pairs:
-        best, ok = None, True
+        best, ok, lost = None, True, 0
         for rate in sorted(rates):
             g = groups.get((kind, delay, rate), [])
             sse = np.array(
@@ -227,6 +248,8 @@ def summarize(
                 dtype=float,
             )
             n_ok = sum(bool(r["success"]) for r in g)
+            n_failed = sum(failed(r) for r in g)
+            lost += n_failed
             q = np.quantile(sse, [0.5, 0.9, 0.95]) if sse.size else [math.nan] * 3
             line = {
                 "line": "rate",
@@ -237,7 +260,8 @@ def summarize(
                 "successes": n_ok,
                 "success_rate": n_ok / len(g) if g else math.nan,
                 "diverged": sum(bool(r["diverged"]) for r in g),
-                "refused_or_failed": sum(bool(r["reason"]) and not r["diverged"] for r in g),
+                "refused": sum(bool(r["reason"]) and not r["diverged"] and not failed(r) for r in g),
+                "failed": n_failed,
                 "sse_p50_m": float(q[0]),
                 "sse_p90_m": float(q[1]),
                 "sse_p95_m": float(q[2]),
@@ -247,11 +271,20 @@ def summarize(
             ok = ok and bool(g) and line["success_rate"] >= SUCCESS_LEVEL
             if ok:
                 best = rate
-        permissible[kind, delay] = best
-    for (kind, delay), rate in permissible.items():
+        if lost:
+            missing[kind, delay] = lost
+        else:
+            permissible[kind, delay] = best
+    for kind, delay in pairs:
         lines.append(
-            {"line": "permissible", "controller": kind, "delay": delay, "error_rate": rate}
+            {
+                "line": "permissible",
+                "controller": kind,
+                "delay": delay,
+                "error_rate": permissible.get((kind, delay)),
+            }
             | dict.fromkeys(SUMMARY_KEYS[4:])
+            | {"failed": missing.get((kind, delay), 0)}
         )
     return lines, permissible
 
@@ -287,11 +320,16 @@ class Atlas:
     summary : list of dict
         The lines of ``summary.csv``.
     permissible : dict
-        ``{(controller, delay): largest permissible rate, or None}``.
+        ``{(controller, delay): largest permissible rate, or None}``; a
+        controller and delay with failed runs is left out (see ``failed``).
     computed : tuple of int
         The chunks this call ran (the others came from part files).
     out : Path
         The output folder.
+    runs : int
+        Distinct runs behind the rows: a draw the controller sees the same
+        way under several delays (the feed-forward, which has no camera) or
+        the identical draws of rate 0 are run once and their row repeated.
     """
 
     rows: list[dict]
@@ -299,6 +337,25 @@ class Atlas:
     permissible: dict
     computed: tuple[int, ...]
     out: Path
+    runs: int = 0
+
+    @property
+    def failed(self) -> dict[tuple[str, float], int]:
+        """``{(controller, delay): rows whose chunk failed}``, for the pairs with any.
+
+        Those rows never ran, so the pair's permissible rate is not known; the
+        same :func:`run_atlas` call again runs them (their part files are dropped).
+        """
+        return {
+            (line["controller"], line["delay"]): line["failed"]
+            for line in self.summary
+            if line["line"] == "permissible" and line["failed"]
+        }
+
+    @property
+    def complete(self) -> bool:
+        """Whether every run ran (no chunk failed)."""
+        return not self.failed
 
 
 def _floats(name: str, values, *, low: float = 0.0) -> tuple[float, ...]:
@@ -346,6 +403,7 @@ def run_atlas(
     scheduler: str | None = None,
     workers: int | None = None,
     progress: Callable[[int, int], Any] | bool = True,
+    connect_timeout: float = CONNECT_TIMEOUT,
 ) -> Atlas:
     """Draw, run and summarise the atlas into the folder ``out`` (see the module docstring).
 
@@ -356,14 +414,15 @@ def run_atlas(
     error_rates : sequence of float
         The rates e (0.1 = 10 %), each >= 0.
     samples : int
-        Draws per rate.
+        Draws per rate; rates x samples x delays x controllers rows are at
+        most :data:`~musculo.config.checks.MAX_RUNS`.
     out : path
         Folder for ``runs.parquet``, ``summary.csv``, the part files and
         ``atlas.json`` (what the atlas is: resuming into a folder of another
         atlas is refused). ``tolerance`` and ``settle_by`` are judged when the
         table is written, so they may change on a resume.
     seed : int
-        Seed of the draws; the same seed gives the same table.
+        Seed of the draws, a whole number in [0, 2**32); the same seed gives the same table.
     controllers : sequence of str
         Controller kinds of the scenario, each run on every draw.
     delays : sequence of float, optional
@@ -376,14 +435,24 @@ def run_atlas(
     kinematics : bool
         Also draw the link lengths and muscle site offsets.
     chunk : int
-        Runs per chunk (one part file each).
+        Distinct runs per chunk (one part file each).
     scheduler : str, optional
         ``tcp://HOST:PORT`` of a running dask scheduler; default the local cores.
+        It is reached (within ``connect_timeout`` s) before anything is
+        written, so one that cannot be reached leaves no file behind.
     workers : int, optional
-        Local threads (default all numba uses); on a cluster each chunk runs on one thread.
+        Local threads, 1 to the cores numba uses (default all); not with a
+        scheduler, whose workers run each chunk on one thread.
     progress : callable or bool
-        ``progress(done, total)`` in runs after each chunk; True prints to
-        standard error, False is silent.
+        ``progress(done, total)`` in distinct runs after each chunk; True
+        prints to standard error, False is silent.
+    connect_timeout : float
+        Seconds to reach the scheduler and hear it answer.
+
+    Each distinct set-up runs once: the feed-forward controller ignores the
+    camera, so its run of a draw is the same under every delay, and every
+    draw of rate 0 is the truth; such rows share one run (``Atlas.runs``
+    counts the runs), and are as they would be run one by one.
     """
     base = load_scenario(scenario)
     rates = _floats("error_rates", error_rates)
@@ -391,11 +460,9 @@ def run_atlas(
         raise ScenarioError(
             f"must be < 1 (a factor 1 + u must stay positive), got {list(rates)}", field="error_rates"
         )
-    for name, value, low in (("samples", samples, 1), ("chunk", chunk, 1)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise ScenarioError(f"must be a whole number >= {low}, got {value!r}", field=name)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(f"must be a whole number >= 0, got {seed!r}", field="seed")
+    samples = whole("samples", samples, low=1, error=ScenarioError)
+    chunk = whole("chunk", chunk, low=1, error=ScenarioError)
+    seed = check_seed("seed", seed, error=ScenarioError)
     kinds = tuple(base.controller(k).kind for k in controllers)
     if not kinds or len(set(kinds)) != len(kinds):
         raise ScenarioError(
@@ -406,94 +473,144 @@ def run_atlas(
     if settle_by is not None and not (math.isfinite(settle_by) and settle_by > 0):
         raise ScenarioError(f"must be > 0, got {settle_by!r}", field="settle_by")
     delay_list = None if delays is None else _floats("delays", delays)
-    if delay_list is not None:
-        for k in kinds:
-            for d in delay_list:
-                try:
-                    dataclasses.replace(base.controller(k), delay=d).delay_samples(base.sim.control_period)
-                except MusculoError as exc:
-                    raise exc.at("delays") from None
+    run_count(
+        "samples",
+        len(rates) * samples * (1 if delay_list is None else len(delay_list)) * len(kinds),
+        f"{len(rates)} rates x {samples} samples"
+        + ("" if delay_list is None else f" x {len(delay_list)} delays")
+        + f" x {len(kinds)} controllers",
+        error=ScenarioError,
+    )
+    _check_delays(base, kinds, delay_list)
+    if scheduler is not None:
+        check_address(scheduler)
+        if workers is not None:
+            raise ScenarioError(
+                "a cluster's workers run each chunk on one thread: give no workers", field="workers"
+            )
+    elif workers is not None:
+        check_workers(workers)
+    check_connect_timeout(connect_timeout)
     _pyarrow()
 
     names, truth = atlas_parameters(base, kinematics)
     U = _draws(base, seed, samples)[:, : len(truth)]
-    labels, items = [], []
+    labels, items, first = [], [], {}
+    runs_of = []  # per row: the index of the row whose run it shares
     for rate in rates:
         for j in range(samples):
             values = truth * (1.0 + rate * U[j])
+            drawn = tuple(values.tolist())
             for d in delay_list if delay_list is not None else (None,):
                 for kind in kinds:
-                    delay = base.controller(kind).delay if d is None else d
+                    ctrl = base.controller(kind)
+                    delay = ctrl.delay if d is None else d
                     index = len(labels)
                     labels.append(
                         {"index": index, "error_rate": rate, "sample": j, "delay": delay, "controller": kind}
-                        | dict(zip(names, values.tolist(), strict=True))
+                        | dict(zip(names, drawn, strict=True))
                     )
-                    items.append((index, kind, delay, tuple(values.tolist())))
-    chunks = [list(range(s, min(s + chunk, len(items)))) for s in range(0, len(items), chunk)]
+                    # what the run depends on: without feedback the camera (its delay) is not used
+                    key = (kind, delay if ctrl.uses_feedback else None, drawn)
+                    runs_of.append(first.setdefault(key, index))
+                    if runs_of[-1] == index:
+                        items.append((index, kind, delay, drawn))
+    chunks = [[it[0] for it in items[s : s + chunk]] for s in range(0, len(items), chunk)]
+    by_index = {it[0]: it for it in items}
 
-    folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
-    data = base.to_dict()
-    manifest = json.dumps(
-        {
-            "scenario": data,
-            "error_rates": list(rates),
-            "samples": samples,
-            "seed": seed,
-            "controllers": list(kinds),
-            "delays": None if delay_list is None else list(delay_list),
-            "kinematics": bool(kinematics),
-            "chunk": chunk,
-        },
-        indent=1,
-        sort_keys=True,
-    )
-    with locked(folder, field="out"):
-        parts = folder / "parts"
-        parts.mkdir(exist_ok=True)
-        mpath = folder / "atlas.json"
-        if mpath.exists() and mpath.read_text(encoding="utf-8") != manifest:
-            raise ResultsFileError(
-                f"{folder} holds an atlas of other settings (see {mpath.name}); "
-                "give a new folder or delete it",
-                field="out",
-            )
-        write_text(mpath, manifest)
-        have = _finished_parts(parts, chunks)
-        todo = [c for c in range(len(chunks)) if c not in have]
+    client = connect(scheduler, timeout=connect_timeout) if scheduler is not None else None
+    try:
+        folder = Path(out)
+        folder.mkdir(parents=True, exist_ok=True)
+        data = base.to_dict()
+        manifest = json.dumps(
+            {
+                "scenario": data,
+                "error_rates": list(rates),
+                "samples": samples,
+                "seed": seed,
+                "controllers": list(kinds),
+                "delays": None if delay_list is None else list(delay_list),
+                "kinematics": bool(kinematics),
+                "chunk": chunk,
+            },
+            indent=1,
+            sort_keys=True,
+        )
+        with locked(folder, field="out"):
+            parts = folder / "parts"
+            mpath = folder / "atlas.json"
+            if mpath.exists() and mpath.read_text(encoding="utf-8") != manifest:
+                raise ResultsFileError(
+                    f"{folder} holds an atlas of other settings (see {mpath.name}); "
+                    "give a new folder or delete it",
+                    field="out",
+                )
+            parts.mkdir(exist_ok=True)
+            write_text(mpath, manifest)
+            have = _finished_parts(parts, chunks)
+            todo = [c for c in range(len(chunks)) if c not in have]
 
-        report = StderrProgress(f"atlas {base.name}") if progress is True else (progress or None)
-        done_runs = sum(len(chunks[c]) for c in have)
-        if report is not None:
-            report(done_runs, len(items))
-        schema = _schema(names, with_success=False)
-        computed = []
-
-        def done(cid: int, rows: list[dict]) -> None:
-            nonlocal done_runs
-            full = [labels[r["index"]] | r for r in rows]
-            gave_up = all(r["reason"].startswith(FAILED) for r in rows)
-            _write_part(parts, cid, full, schema, failed=gave_up)
-            computed.append(cid)
-            done_runs += len(rows)
+            report = StderrProgress(f"atlas {base.name}") if progress is True else (progress or None)
+            done_runs = sum(len(chunks[c]) for c in have)
             if report is not None:
                 report(done_runs, len(items))
+            schema = _schema(names, with_success=False)
+            computed = []
 
-        def failed(cid: int, reason: str) -> list[dict]:
-            empty = dict.fromkeys(METRIC_KEYS)
-            return [{"index": i, **empty, "diverged": False, "reason": reason} for i in chunks[cid]]
+            def done(cid: int, rows: list[dict]) -> None:
+                nonlocal done_runs
+                full = [labels[r["index"]] | r for r in rows]
+                gave_up = all(failed(r) for r in rows)
+                _write_part(parts, cid, full, schema, failed=gave_up)
+                computed.append(cid)
+                done_runs += len(rows)
+                if report is not None:
+                    report(done_runs, len(items))
 
-        tasks = {c: (_chunk_rows, (data, bool(kinematics), [items[i] for i in chunks[c]])) for c in todo}
-        run_chunks(
-            tasks,
-            done,
-            failed,
-            scheduler=scheduler,
-            local_args={"threads": workers},
-            remote_args={"threads": 1},
-        )
-        return _combine(folder, parts, chunks, names, rates, tolerance, settle_by, tuple(sorted(computed)))
+            def failed_rows(cid: int, reason: str) -> list[dict]:
+                empty = dict.fromkeys(METRIC_KEYS)
+                return [{"index": i, **empty, "diverged": False, "reason": reason} for i in chunks[cid]]
+
+            tasks = {
+                c: (_chunk_rows, (data, bool(kinematics), [by_index[i] for i in chunks[c]])) for c in todo
+            }
+            run_chunks(
+                tasks,
+                done,
+                failed_rows,
+                client=client,
+                local_args={"threads": workers},
+                remote_args={"threads": 1},
+            )
+            return _combine(
+                folder,
+                parts,
+                chunks,
+                names,
+                rates,
+                tolerance,
+                settle_by,
+                tuple(sorted(computed)),
+                labels,
+                runs_of,
+            )
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _check_delays(base: Scenario, kinds: Sequence[str], delays: Sequence[float] | None) -> None:
+    """Refuse, before anything runs, a delay no run could use (so no row is refused for its delay)."""
+    period = base.sim.control_period
+    for k in kinds:
+        for d in delays if delays is not None else (None,):
+            ctrl = base.controller(k) if d is None else dataclasses.replace(base.controller(k), delay=d)
+            try:
+                base.check_run(ctrl)
+                check_run_size(base.n_samples() + 1, len(base.muscles), ctrl.delay_samples(period))
+            except MusculoError as exc:
+                raise (exc if delays is None else exc.at("delays")) from None
 
 
 def _finished_parts(parts: Path, chunks: list[list[int]]) -> set[int]:
@@ -528,7 +645,8 @@ def _write_part(parts: Path, cid: int, rows: list[dict], schema, *, failed: bool
         pq.write_table(table, tmp)
 
 
-def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed) -> Atlas:
+def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed, labels, runs_of) -> Atlas:
+    """The rows of every label from the part files (each run's row repeated for the rows that share it)."""
     pa, pq = _pyarrow()
     tables = []
     for cid in range(len(chunks)):
@@ -540,7 +658,12 @@ def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed
         else:  # pragma: no cover - run_chunks reports every chunk
             raise ResultsFileError(f"chunk {cid} has no part file in {parts}", field="out")
     table = pa.concat_tables(tables) if tables else _schema(names, with_success=False).empty_table()
-    rows = table.to_pylist()
+    ran = {r["index"]: r for r in table.to_pylist()}
+    own = ("index", *labels[0]) if labels else ("index",)
+    rows = []
+    for label, shared in zip(labels, runs_of, strict=True):
+        result = {k: v for k, v in ran[shared].items() if k not in own}
+        rows.append(label | result)
     for r in rows:
         r["success"] = success(r, tolerance, settle_by)
     final = pa.Table.from_pylist(rows, schema=_schema(names, with_success=True))
@@ -548,4 +671,6 @@ def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed
         pq.write_table(final, tmp)
     lines, permissible = summarize(rows, rates)
     write_text(folder / "summary.csv", _summary_csv(lines))
-    return Atlas(rows=rows, summary=lines, permissible=permissible, computed=computed, out=folder)
+    return Atlas(
+        rows=rows, summary=lines, permissible=permissible, computed=computed, out=folder, runs=len(ran)
+    )

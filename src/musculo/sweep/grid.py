@@ -41,7 +41,6 @@ __all__ = [
 ]
 
 
-
 def _bound(n: float, what: str, field: str | None = "--grid") -> None:
     """Refuse more than :data:`MAX_RUNS` runs (the one bound every job shares), before they are made."""
     run_count(field, n, what, error=ScenarioError)

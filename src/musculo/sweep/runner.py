@@ -16,18 +16,29 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..config.checks import whole
 from ..config.load import load_scenario, scenario_from_dict
 from ..config.scenario import Scenario
 from ..errors import PlantError, ResultsFileError, ScenarioError
 from ..files import locked
 from ..sim.batch import ROW_KEYS, prepare_runs, run_prepared
 from ..sim.metrics import METRIC_KEYS
-from .cluster import run_chunks
+from .cluster import (
+    CONNECT_TIMEOUT,
+    check_address,
+    check_connect_timeout,
+    check_workers,
+    connect,
+    run_chunks,
+)
 from .grid import Grid, expand_grid, study
 from .progress import StderrProgress
 from .results import HEAD_KEYS, cell, jsonable, open_results, read_results
 
-__all__ = ["run_sweep"]
+__all__ = ["MAX_DASK_TASKS", "run_sweep"]
+
+#: The most chunks the dask backend runs at a time (``workers``).
+MAX_DASK_TASKS = 1024
 
 
 def _run_chunk(runs, workers: int | None):
@@ -46,7 +57,7 @@ def _sweep_chunk(scenario_data: dict, kind: str, overrides: list, *, threads: in
     )
 
 
-def _run_on_cluster(base, kind, g, chunks, scheduler, emit) -> None:
+def _run_on_cluster(base, kind, g, chunks, client, emit) -> None:
     """Run the chunks on a dask cluster; ``emit(indices, rows)`` as each finishes."""
     data = base.to_dict()
     tasks = {c: (_sweep_chunk, (data, kind, [g.overrides[i] for i in idx])) for c, idx in enumerate(chunks)}
@@ -56,7 +67,7 @@ def _run_on_cluster(base, kind, g, chunks, scheduler, emit) -> None:
         return [{**empty, "diverged": False, "reason": reason} for _ in chunks[c]]
 
     run_chunks(
-        tasks, lambda c, rows: emit(chunks[c], rows), failed, scheduler=scheduler, remote_args={"threads": 1}
+        tasks, lambda c, rows: emit(chunks[c], rows), failed, client=client, remote_args={"threads": 1}
     )
 
 
@@ -83,6 +94,7 @@ def run_sweep(
     backend: str = "numba",
     workers: int | None = None,
     scheduler: str | None = None,
+    connect_timeout: float = CONNECT_TIMEOUT,
 ) -> list[dict]:
     """Run every point of ``grid`` and append the rows to ``out`` chunk by chunk.
 
@@ -116,6 +128,10 @@ def run_sweep(
         ``tcp://HOST:PORT`` of a running dask.distributed scheduler: the
         chunks run on its workers (one thread each) whatever ``backend``
         says; see :mod:`musculo.sweep.cluster`.
+    connect_timeout : float
+        Seconds allowed to reach the scheduler and hear it answer; the
+        connection is made before any file is written, so a scheduler that
+        cannot be reached leaves nothing behind.
 
     Returns
     -------
@@ -136,8 +152,7 @@ def run_sweep(
     base = load_scenario(scenario)
     kind = base.controller(controller).kind
     g = study(grid, base) if isinstance(grid, str) else expand_grid(grid)
-    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
-        raise ScenarioError(f"must be a whole number >= 1, got {chunk!r}", field="chunk")
+    whole("chunk", chunk, low=1, error=ScenarioError)
     if backend not in ("numba", "dask"):
         raise ScenarioError(f"must be 'numba' or 'dask', got {backend!r}", field="backend")
     if backend == "dask":
@@ -145,20 +160,35 @@ def run_sweep(
             import dask  # noqa: F401
         except ImportError:
             raise PlantError('needs dask: pip install "musculo[dask]"', field="backend") from None
+    if scheduler is not None:
+        check_address(scheduler)
+        if workers is not None:
+            raise ScenarioError(
+                "a cluster's workers run each chunk on one thread: give no workers", field="workers"
+            )
+    check_connect_timeout(connect_timeout)
+    if workers is not None and backend == "numba":
+        check_workers(workers)
+    elif workers is not None:  # dask: chunks at a time
+        whole("workers", workers, low=1, high=MAX_DASK_TASKS, error=ScenarioError)
     # every override is checked, once, before anything runs or is written
     runs = prepare_runs(base, g.overrides, kind)
-
-    path = Path(out)
-    if path.parent != Path(""):
-        path.parent.mkdir(parents=True, exist_ok=True)
-    # one sweep at a time per results file: a second process is refused at once
-    with locked(path, field="out"):
-        rows = _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, scheduler)
+    client = connect(scheduler, timeout=connect_timeout) if scheduler is not None else None
+    try:
+        path = Path(out)
+        if path.parent != Path(""):
+            path.parent.mkdir(parents=True, exist_ok=True)
+        # one sweep at a time per results file: a second process is refused at once
+        with locked(path, field="out"):
+            rows = _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, client)
+    finally:
+        if client is not None:
+            client.close()
     rows.sort(key=lambda r: r["index"])
     return rows
 
 
-def _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, scheduler) -> list[dict]:
+def _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, client) -> list[dict]:
     table = open_results(path, (*HEAD_KEYS, *g.columns, *ROW_KEYS))
     descr = [_describe(base.name, kind, g, i) for i in range(len(g))]
     have = set()
@@ -186,8 +216,8 @@ def _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, sc
         if report is not None:
             report(done, total)
 
-    if scheduler is not None:
-        _run_on_cluster(base, kind, g, chunks, scheduler, emit)
+    if client is not None:
+        _run_on_cluster(base, kind, g, chunks, client, emit)
     else:
         for idx, rows in (_rows_dask if backend == "dask" else _rows_numba)(runs, chunks, workers):
             emit(idx, rows)
