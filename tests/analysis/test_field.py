@@ -28,9 +28,24 @@ def test_the_grid_holds_only_reachable_targets(swing_up):
 
 @pytest.mark.parametrize("grid", [0, 1, 2.5, True])
 def test_a_grid_below_two_is_refused(swing_up, grid):
-    with pytest.raises(musculo.ParameterError, match=">= 2") as err:
+    with pytest.raises(musculo.ParameterError, match=">= 2|whole number") as err:
         field_map(swing_up, grid=grid)
     assert err.value.field == "grid"
+
+
+@pytest.mark.parametrize("make", [field_map, gamma_map, basin_map])
+def test_a_grid_too_large_to_hold_is_refused_before_it_is_made(swing_up, make):
+    # 100000 x 100000 targets would need some 75 GiB, 1e10 basin runs
+    with pytest.raises(musculo.ParameterError, match="10,000,000,000 runs, more than the limit") as err:
+        make(swing_up, grid=100_000)
+    assert err.value.field == "grid"
+
+
+@pytest.mark.parametrize("duration", [0.5, 1e7, float("nan")])
+def test_a_bad_basin_duration_names_the_duration(swing_up, duration):
+    with pytest.raises(musculo.ParameterError) as err:
+        basin_map(swing_up, grid=2, duration=duration)
+    assert err.value.field == "duration"
 
 
 @pytest.mark.parametrize("kind", ["feedforward", "proposed"])

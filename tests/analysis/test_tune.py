@@ -154,6 +154,10 @@ def test_full_searches_x_and_y_gains_apart():
         (dict(settling_time=0.9, tolerance=0.0), "tolerance"),
         (dict(settling_time=0.9, budget=3), "budget"),
         (dict(settling_time=0.9, seed=-1), "seed"),
+        (dict(settling_time=0.9, seed=2**32), "seed"),  # beyond what the generators take
+        (dict(settling_time=0.9, seed=1e23), "seed"),
+        (dict(settling_time=0.9, seed=0.5), "seed"),
+        (dict(settling_time=0.9, budget=10**12), "budget"),  # refused before the design is drawn
         (dict(settling_time=0.9, controller="feedforward"), "controller"),
         (dict(settling_time=0.9, box=dict(gamma=(5.0, 1.0))), "box.gamma"),
         (dict(settling_time=0.9, box={"gamma": (1.0, 5.0)}), "box"),
@@ -167,6 +171,18 @@ def test_bad_arguments_name_their_field(kwargs, field):
         with pytest.raises(musculo.MusculoError) as info:
             tune("swing-up", **kwargs)
     assert info.value.field == field
+
+
+def test_the_largest_seed_reaches_the_cma_stages():
+    """Each CMA-ES search gets a seed of its own in pycma's range, whatever the seed."""
+    import re
+
+    short = musculo.load_scenario("swing-up").with_overrides({"task.duration": 2.0})
+    try:
+        runs = tune(short, 0.9, seed=2**32 - 1, budget=48).evaluations
+    except TuningError as exc:
+        runs = int(re.search(r"\((\d+) runs;", str(exc)).group(1))
+    assert runs > 17  # past the design (16 points and the scenario's own gains)
 
 
 def test_delayed_feedback_alone_has_no_gamma_to_search_and_no_gains_that_settle():

@@ -22,16 +22,19 @@ import csv
 import dataclasses
 import io
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import prange
 
 from .._jit import jit
+from ..config.checks import run_count, whole
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
 from ..config.task import Task
-from ..errors import ParameterError
+from ..errors import MusculoError, ParameterError
 from ..files import write_text
 from ..physics.dynamics import _gravity
 from ..physics.kinematics import end_point, inverse_kinematics
@@ -60,21 +63,34 @@ from .equilibrium import (
     feedforward_part,
 )
 
-__all__ = ["BasinMap", "FieldMap", "GammaMap", "basin_map", "field_map", "gamma_map", "target_grid"]
+__all__ = [
+    "BasinMap",
+    "FieldMap",
+    "GammaMap",
+    "basin_map",
+    "check_grid",
+    "field_map",
+    "gamma_map",
+    "target_grid",
+]
 
 #: The field.csv columns.
 FIELD_COLUMNS = ("xd_x", "xd_y", "error_m", "eig_min", "eig_max", "stable", "method")
 
 
-def _check_grid(grid, field: str = "grid") -> int:
-    if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or grid < 2:
-        raise ParameterError(f"must be a whole number >= 2, got {grid!r}", field=field)
-    return int(grid)
+def check_grid(grid, field: str = "grid") -> int:
+    """Cells per axis of a map: a whole number >= 2 whose N x N cells are at most MAX_RUNS.
+
+    Checked before anything of that size is allocated.
+    """
+    n = whole(field, grid, low=2)
+    run_count(field, float(n) * n, f"a {n} x {n} grid")
+    return n
 
 
 def target_grid(scenario: Scenario, grid: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cell centres (N,) in m and the reachable targets (T, 2) with their cells (T, 2) = (ix, iy)."""
-    n = _check_grid(grid)
+    n = check_grid(grid)
     inner, outer = scenario.arm.reach
     centres = -outer + (np.arange(n) + 0.5) * (2.0 * outer / n)
     X, Y = np.meshgrid(centres, centres)
@@ -419,7 +435,7 @@ def basin_runs(
     duration: float = 5.0,
 ):
     """The prepared runs of :func:`basin_map` and its equilibrium, θ grid: (runs, eq, theta1, theta2)."""
-    n = _check_grid(grid)
+    n = check_grid(grid)
     sc, ctrl = _resolve(scenario, controller)
     eq = equilibrium(sc, ctrl)
     if not eq.found:
@@ -428,13 +444,16 @@ def basin_runs(
             field="basin",
         )
     ff = feedforward_part(ctrl)
-    # the runs' reference point is x_e: their final error is the distance from the equilibrium
-    base = dataclasses.replace(
-        sc, task=Task(x0=sc.task.x0, xd=tuple(eq.x_e), duration=float(duration)), controllers=(ff,)
-    )
     theta1 = -math.pi + (np.arange(n) + 0.5) * (2.0 * math.pi / n)
     theta2 = (np.arange(n) + 0.5) * (math.pi / n)
-    runs = [prepare(base, ff, uf=eq.uf, theta0=(t1, t2)) for t2 in theta2 for t1 in theta1]
+    try:
+        # the runs' reference point is x_e: their final error is the distance from the equilibrium
+        base = dataclasses.replace(
+            sc, task=Task(x0=sc.task.x0, xd=tuple(eq.x_e), duration=float(duration)), controllers=(ff,)
+        )
+        runs = [prepare(base, ff, uf=eq.uf, theta0=(t1, t2)) for t2 in theta2 for t1 in theta1]
+    except MusculoError as exc:  # the run's length is this function's duration, not the scenario's
+        raise (exc.at("duration") if exc.field == "task.duration" else exc) from None
     return runs, eq, theta1, theta2
 
 
@@ -446,6 +465,7 @@ def basin_map(
     duration: float = 5.0,
     tolerance: float = 1e-3,
     workers: int | None = None,
+    progress: Callable[[int, int], Any] | None = None,
 ) -> BasinMap:
     """Where the arm comes to rest from each initial posture of an N x N grid, feed-forward alone.
 
@@ -453,7 +473,8 @@ def basin_map(
     at rest; each run holds the u_f of the scenario's target for
     ``duration`` s through the batch kernel. A run is in the basin when it
     ends within ``tolerance`` m of x_e and its mean distance over the last
-    second is below it too (it has come to rest there).
+    second is below it too (it has come to rest there). ``progress(done,
+    total)`` is called as the runs finish.
 
     Raises
     ------
@@ -464,7 +485,7 @@ def basin_map(
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 1.0):
         raise ParameterError(f"must be at least 1 s, got {duration!r}", field="duration")
     runs, eq, theta1, theta2 = basin_runs(scenario, controller, grid=grid, duration=duration)
-    rows = run_prepared(runs, workers=workers)
+    rows = run_prepared(runs, workers=workers, progress=progress)
     n2, n1 = len(theta2), len(theta1)
     final = np.array([math.nan if r["final_error_m"] is None else r["final_error_m"] for r in rows])
     steady = np.array(

@@ -43,7 +43,8 @@ from typing import Any
 
 import numpy as np
 
-from ..config.checks import scalar
+from ..config.checks import MAX_RUNS, SEED_LIMIT, scalar, whole
+from ..config.checks import seed as check_seed
 from ..config.controller import ControllerConfig
 from ..config.dump import scenario_toml
 from ..config.load import load_scenario
@@ -350,9 +351,11 @@ def tune(
     tolerance : float
         Largest final error, m.
     seed : int
-        Seed of the search; the same seed and arguments give the same gains.
+        Seed of the search, a whole number in [0, 2**32); the same seed and
+        arguments give the same gains.
     budget : int
-        Most simulations to run.
+        Most simulations to run, from one generation (16) to
+        :data:`~musculo.config.checks.MAX_RUNS`.
     box : SearchBox, optional
         Bounds of the gains; default :class:`SearchBox()`.
     progress : callable, optional
@@ -379,10 +382,8 @@ def tune(
     if not ctrl.uses_feedback:
         raise ParameterError(f"a {ctrl.kind!r} controller has no gains to tune", field="controller")
     tol = scalar("tolerance", tolerance, positive=True)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ParameterError(f"must be a whole number >= 0, got {seed!r}", field="seed")
-    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < POPULATION:
-        raise ParameterError(f"must be a whole number >= {POPULATION}, got {budget!r}", field="budget")
+    seed = check_seed("seed", seed)
+    budget = whole("budget", budget, low=POPULATION, high=MAX_RUNS)
     box = SearchBox() if box is None else box
     if not isinstance(box, SearchBox):
         raise ParameterError(f"expected a SearchBox, got {type(box).__name__}", field="box")
@@ -454,7 +455,8 @@ def tune(
         if stop_at - evaluations < POPULATION:
             continue
         options = {
-            "seed": int(seed) * 1000 + restart + 1,  # cma takes 0 as "seed from the clock"
+            # each search its own seed, in the range cma accepts (and never 0, "seed from the clock")
+            "seed": 1 + (seed * 1000 + restart) % (SEED_LIMIT - 1),
             "popsize": POPULATION,
             "bounds": [0.0, 1.0],
             "verbose": -9,

@@ -198,7 +198,7 @@ def seed(name: str | None, value, *, error: type[MusculoError] = ParameterError)
         return whole(name, value, low=0, high=SEED_LIMIT - 1, error=error)
     except MusculoError as exc:
         raise error(
-            f"a seed must be a whole number from 0 to 2**32 - 1 ({SEED_LIMIT - 1:,}), got {show(value)}",
+            f"must be a whole number from 0 to 2**32 - 1 ({SEED_LIMIT - 1:,}), got {show(value)}",
             field=exc.field,
         ) from None
 
