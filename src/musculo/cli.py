@@ -2,34 +2,49 @@
 
 Subcommands::
 
-    musculo run SCENARIO [--controller KIND] [--out DIR] [--plant builtin|mujoco]
+    musculo run SCENARIO [--controller KIND] [-o DIR] [--plant builtin|mujoco]
                 [--model MJCF] [--end-site NAME] [--allow-horizontal] [--plot]
                 [--check [--tolerance M]]
-    musculo reproduce [--out DIR] [--tune]
+    musculo reproduce [-o DIR] [--tune] [--quiet]
     musculo scenarios
-    musculo export-mjcf SCENARIO -o arm.xml
+    musculo export-mjcf SCENARIO -o FILE.xml
     musculo sweep SCENARIO (--study NAME | --grid KEY=VALUES ...) [--controller KIND]
-                [--out FILE] [--plot] [--chunk N] [--workers N] [--backend numba|dask]
-                [--scheduler tcp://HOST:PORT]
-    musculo animate SCENARIO [--controller KIND ...] [-o FILE.gif] [--fps N] [--speed X]
-    musculo field SCENARIO [--controller feedforward|proposed] [--grid N] [--out DIR]
-                [--gamma-range LO,HI] [--basin] [--basin-grid N] [--basin-duration S]
-    musculo atlas SCENARIO --error-rates 0,0.1,... --samples N [--seed S] [--controller K1,K2]
-                [--delays T1,T2] [--tolerance M] [--settle-by T] [--kinematics] [--out DIR]
-                [--scheduler tcp://HOST:PORT]
-    musculo tune SCENARIO (--settling-time S | --match feedforward) [--controller KIND] [--out DIR]
-                [--seed N] [--budget EVALS] [--full] [--tolerance M] [--quiet]
+                [-o FILE] [--plot] [--chunk N] [--workers N] [--backend numba|dask]
+                [--scheduler tcp://HOST:PORT [--connect-timeout S]] [--quiet]
+    musculo animate SCENARIO [--controller KIND[,KIND] ...] [-o FILE.gif] [--fps N] [--speed X]
+                [--quiet]
+    musculo field SCENARIO [--controller KIND] [--grid N] [-o DIR] [--gamma-range LO,HI]
+                [--basin [--basin-grid N] [--basin-duration S]] [--quiet]
+    musculo atlas SCENARIO --error-rates E1,E2,... --samples N [--seed S]
+                [--controller KIND[,KIND] ...] [--delays T1,T2] [--tolerance M] [--settle-by T]
+                [--kinematics] [-o DIR] [--chunk N] [--workers N]
+                [--scheduler tcp://HOST:PORT [--connect-timeout S]] [--quiet]
+    musculo tune SCENARIO (--settling-time S | --match feedforward) [--controller KIND] [-o DIR]
+                [--seed S] [--budget N] [--full] [--tolerance M] [--quiet]
 
 SCENARIO is a registered name (``musculo scenarios`` lists them) or a TOML
 file. Each subcommand is one ``_add_<name>`` function that builds its parser
 and names the function that runs it; :data:`SUBCOMMANDS` lists them, so a new
-subcommand is one function and one entry there.
+subcommand is one function and one entry there. Options shared by several
+commands are added by one function each (:func:`_add_out`,
+:func:`_add_controller`, :func:`_add_seed`, :func:`_add_cluster`,
+:func:`_add_plant`, :func:`_add_quiet`), so a flag reads and behaves the same
+everywhere: ``-o/--out`` for what a command writes, ``--controller`` for the
+controller kind (repeat it, or separate kinds by commas, where a command
+takes several), ``--quiet`` for the progress lines on standard error. Every
+option's help shows its default; an option that does nothing without
+another (``--tolerance`` without ``--check``, ``--basin-grid`` without
+``--basin``, ``--workers`` with ``--scheduler``...) is an error, as is an
+``--out`` whose suffix the command does not write. Errors name the flag the
+user typed, not the Python parameter behind it.
 
 Exit status: 0 done (a run that diverged says so, and still exits 0);
-1 ``run --check`` found the run diverged or off target; 2 bad input (a TOML
-error, an unknown scenario, a missing file, a set-up that cannot mean
-anything), with one line ``musculo: error: <message>`` on standard error. A
-set-up musculo runs but doubts is one line ``musculo: warning: <message>``.
+1 ``run --check`` found the run diverged or off target, or an atlas has runs
+whose chunk failed (its permissible rates are not stated; the same command
+runs them again); 2 bad input (a TOML error, an unknown scenario, a missing
+file, a set-up that cannot mean anything, a bad option), with one line
+``musculo: error: <message>`` on standard error and nothing written. A set-up
+musculo runs but doubts is one line ``musculo: warning: <message>``.
 """
 
 from __future__ import annotations
@@ -40,6 +55,7 @@ import os
 import sys
 import warnings
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .config.controller import KINDS
@@ -47,24 +63,30 @@ from .errors import MusculoError, MusculoWarning
 from .files import safe_stem
 from .version import __version__
 
-__all__ = ["SUBCOMMANDS", "build_parser", "main"]
+__all__ = ["SUBCOMMANDS", "build_parser", "default_out", "main"]
 
 PROG = "musculo"
 MUJOCO_MISSING = 'mujoco is not installed: pip install "musculo[mujoco]"'
-#: Errors of the user's making: reported in one line, exit status 2.
-USER_ERRORS = (MusculoError, OSError)
 
 
 class UsageError(Exception):
     """A problem with the command's input; the message is shown as is."""
 
 
-#: Exit status of ``run --check`` when the run diverged or missed the tolerance.
+#: Exit status of ``run --check`` when the run diverged or missed the tolerance,
+#: and of an atlas with runs whose chunk failed.
 CHECK_FAILED = 1
 #: The default ``--tolerance``: steady-state error allowed by ``run --check``, m.
 DEFAULT_TOLERANCE = 0.005
 #: Distinct warnings printed per command; the rest are counted.
 MAX_WARNINGS = 5
+#: Where the default output names go.
+DEFAULT_FOLDER = Path("out")
+#: Suffixes of files: an ``--out`` that names a folder must not end in one.
+FILE_SUFFIXES = frozenset(
+    {".csv", ".json", ".jsonl", ".ndjson", ".parquet", ".pq", ".png", ".gif", ".mp4", ".xml", ".mjcf"}
+    | {".toml", ".md", ".txt", ".npz"}
+)
 
 
 def _fail(message: str) -> int:
@@ -80,17 +102,400 @@ def _require_mujoco() -> None:
         raise UsageError(MUJOCO_MISSING) from None
 
 
+def default_out(*parts: str, suffix: str = "") -> Path:
+    """The default output of a command: ``out/PART1-PART2...SUFFIX``, each part a safe stem.
+
+    Every part goes through :func:`musculo.files.safe_stem` (a scenario's
+    name is a label: ``"../../x"`` becomes ``x``), so a default output
+    always lies inside ``out/``.
+
+    >>> default_out("field", "../../../tmp/x")
+    PosixPath('out/field-tmp-x')
+    >>> default_out("sweep", "swing-up", "grid", suffix=".csv")
+    PosixPath('out/sweep-swing-up-grid.csv')
+    """
+    return DEFAULT_FOLDER / ("-".join(safe_stem(p) for p in parts) + suffix)
+
+
 # --------------------------------------------------------------------------
-# the parsers
+# the parser: one-line errors, defaults shown, the options the user gave
 # --------------------------------------------------------------------------
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line naming the flag, raised as :class:`UsageError`."""
+
+    def error(self, message: str):
+        text = " ".join(str(message).split())
+        if text.startswith("argument "):  # "argument -o/--out: ..." -> "--out: ..."
+            name, _, rest = text[len("argument ") :].partition(": ")
+            text = f"{name.split('/')[-1]}: {rest}"
+        raise UsageError(f"{text} (see {self.prog} --help)")
+
+
+@dataclass
+class _Options:
+    """What the options of one subcommand are: defaults, and the flag of each destination."""
+
+    defaults: dict = field(default_factory=dict)
+    flags: dict = field(default_factory=dict)
+    #: errors of a library parameter named otherwise than the flag: {parameter: flag}
+    aliases: dict = field(default_factory=dict)
+
+    def flag(self, name: str | None) -> str | None:
+        if name is None:
+            return None
+        return self.aliases.get(name) or self.flags.get(name)
+
+
+def _options(p) -> _Options:
+    return p.get_default("options_")
+
+
+def _option(p, *flags: str, default=None, shown: str | None = None, help: str, **kwargs):
+    """Add an option; its help ends with its default, which is filled in after parsing.
+
+    The parser's default is None, so the command knows which options were
+    given (:func:`_given`); ``shown`` is how the help names a default that
+    depends on the input (the scenario's first controller, a folder named
+    after the scenario).
+    """
+    if default is not None or shown is not None:
+        said = (
+            shown
+            if shown is not None
+            else (" ".join(map(str, default)) if isinstance(default, list) else default)
+        )
+        help = f"{help} (default: {said})"
+    action = p.add_argument(*flags, default=None, help=help, **kwargs)
+    opts = _options(p)
+    opts.flags[action.dest] = max(flags, key=len)
+    if default is not None:
+        opts.defaults[action.dest] = default
+    return action
+
+
+def _switch(p, flag: str, *, help: str):
+    """A flag that is off unless given."""
+    action = p.add_argument(flag, action="store_true", help=help)
+    _options(p).flags[action.dest] = flag
+    return action
+
+
+def _given(args: argparse.Namespace, dest: str) -> bool:
+    """Whether the user gave the option of ``dest``."""
+    return dest in args.given_
+
+
+def _needs(args: argparse.Namespace, dest: str, *, without: str, because: str = "") -> None:
+    """Refuse option ``dest`` when it does nothing: the option ``without`` was not given."""
+    if _given(args, dest) and not _given(args, without):
+        opts = _options_of(args)
+        raise UsageError(
+            f"{opts.flags[dest]}: does nothing without {opts.flags[without]}"
+            + (f" ({because})" if because else "")
+        )
+
+
+def _excludes(args: argparse.Namespace, dest: str, *, other: str, because: str) -> None:
+    """Refuse option ``dest`` given together with ``other``, which makes it do nothing."""
+    if _given(args, dest) and _given(args, other):
+        opts = _options_of(args)
+        raise UsageError(f"{opts.flags[dest]}: does nothing with {opts.flags[other]} ({because})")
+
+
+def _options_of(args: argparse.Namespace) -> _Options:
+    return args.options_
 
 
 def _command(sub, name: str, *, help: str, description: str, scenario: bool = True):
     """A subcommand's parser; with ``scenario`` its first argument is SCENARIO."""
     p = sub.add_parser(name, help=help, description=description)
+    p.set_defaults(options_=_Options())
     if scenario:
         p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
     return p
+
+
+# --------------------------------------------------------------------------
+# values of options, checked as they are parsed (one line naming the flag)
+# --------------------------------------------------------------------------
+
+
+def _as_number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def _checked(check: Callable, text: str):
+    """``check(value)`` of the number ``text`` (``1e4`` is a whole number); its problem names ``text``."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = _as_number(text)
+    try:
+        return check(value)
+    except MusculoError as exc:
+        problem = exc.problem.rsplit(", got ", 1)[0] if ", got " in exc.problem else exc.problem
+        raise argparse.ArgumentTypeError(f"{problem}, got {text}") from None
+
+
+def _whole(low: int | None = None, high: int | None = None) -> Callable[[str], int]:
+    """A type: a whole number in [low, high]."""
+    from .config.checks import whole
+
+    def parse(text: str) -> int:
+        return _checked(lambda v: whole(None, v, low=low, high=high), text)
+
+    parse.__name__ = "whole number"
+    return parse
+
+
+def _seed(text: str) -> int:
+    from .config.checks import seed
+
+    return _checked(lambda v: seed(None, v), text)
+
+
+def _number(*, low: float | None = None, high: float | None = None, above: float | None = None):
+    """A type: a finite number, >= ``low``, > ``above``, <= ``high``."""
+
+    def parse(text: str) -> float:
+        x = _as_number(text)
+        if not math.isfinite(x):
+            raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+        if above is not None and not x > above:
+            raise argparse.ArgumentTypeError(f"must be > {above:g}, got {text}")
+        if low is not None and not x >= low:
+            raise argparse.ArgumentTypeError(f"must be >= {low:g}, got {text}")
+        if high is not None and not x <= high:
+            raise argparse.ArgumentTypeError(f"must be at most {high:g}, got {text}")
+        return x
+
+    parse.__name__ = "number"
+    return parse
+
+
+def _numbers(text: str) -> list[float]:
+    """A type: numbers separated by commas."""
+    values = []
+    for part in text.split(","):
+        if part.strip():
+            x = _as_number(part)
+            if not math.isfinite(x):
+                raise argparse.ArgumentTypeError(f"expected finite numbers separated by commas, got {text!r}")
+            values.append(x)
+    if not values:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}")
+    return values
+
+
+def _kind(text: str) -> str:
+    if text not in KINDS:
+        raise argparse.ArgumentTypeError(f"unknown kind {text!r}; kinds: {', '.join(KINDS)}")
+    return text
+
+
+def _kinds(text: str) -> list[str]:
+    kinds = [_kind(k.strip()) for k in text.split(",") if k.strip()]
+    if not kinds:
+        raise argparse.ArgumentTypeError(f"expected controller kinds separated by commas, got {text!r}")
+    return kinds
+
+
+def _address(text: str) -> str:
+    from .sweep.cluster import check_address
+
+    try:
+        check_address(text)
+    except MusculoError as exc:
+        raise argparse.ArgumentTypeError(exc.problem) from None
+    return text
+
+
+def _connect_timeout(text: str) -> float:
+    from .sweep.cluster import check_connect_timeout
+
+    try:
+        return check_connect_timeout(_as_number(text))
+    except MusculoError as exc:
+        raise argparse.ArgumentTypeError(exc.problem) from None
+
+
+def _grid_cells(text: str) -> int:
+    from .analysis.field import check_grid
+
+    return _checked(lambda v: check_grid(v, None), text)
+
+
+# --------------------------------------------------------------------------
+# options shared by several commands: one function each
+# --------------------------------------------------------------------------
+
+
+def _add_out(p, *, what: str, shown: str, folder: bool = True):
+    """``-o/--out``: the folder (``folder``) or file the command writes."""
+    _option(p, "-o", "--out", metavar="DIR" if folder else "FILE", type=Path, shown=shown, help=what)
+
+
+def _out_folder(args: argparse.Namespace, *default: str) -> Path:
+    """The folder a command writes: ``--out``, checked, or :func:`default_out` of ``default``."""
+    if not _given(args, "out"):
+        return default_out(*default)
+    out = args.out
+    if out.suffix.lower() in FILE_SUFFIXES:
+        raise UsageError(f"--out: {args.command} writes a folder, got the file name {str(out)!r}")
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: {str(out)!r} is a file, not a folder")
+    return out
+
+
+def _out_file(args: argparse.Namespace, suffixes: Sequence[str], default: Path) -> Path:
+    """The file a command writes: ``--out``, with one of ``suffixes``, or ``default``."""
+    if not _given(args, "out"):
+        return default
+    out = args.out
+    if out.suffix.lower() not in suffixes:
+        raise UsageError(f"--out: {args.command} writes {' or '.join(suffixes)} files, got {str(out)!r}")
+    if out.is_dir():
+        raise UsageError(f"--out: {str(out)!r} is a folder; give a file name ending in {out.suffix}")
+    return out
+
+
+def _add_controller(p, *, many: bool = False, default=None, shown: str | None = None, what: str = ""):
+    """``--controller KIND``; where a command runs several, repeat it or give KIND,KIND."""
+    kinds = ", ".join(KINDS)
+    if many:
+        _option(
+            p,
+            "--controller",
+            action="append",
+            type=_kinds,
+            metavar="KIND[,KIND]",
+            default=default,
+            shown=shown,
+            help=f"controller kinds ({kinds}), repeated or separated by commas{what}",
+        )
+    else:
+        _option(
+            p,
+            "--controller",
+            type=_kind,
+            metavar="KIND",
+            default=default,
+            shown=shown,
+            help=f"controller kind ({kinds}){what}",
+        )
+
+
+def _controllers(args: argparse.Namespace) -> list[str]:
+    """The kinds of a ``many`` ``--controller``, in order, each once."""
+    kinds = [k for group in args.controller for k in group]
+    if len(set(kinds)) != len(kinds):
+        raise UsageError(f"--controller: a kind is given twice in {','.join(kinds)}")
+    return kinds
+
+
+def _add_seed(p, what: str) -> None:
+    _option(p, "--seed", type=_seed, default=0, metavar="S", help=f"{what}, a whole number in [0, 2**32)")
+
+
+def _add_quiet(p) -> None:
+    _switch(p, "--quiet", help="no progress lines on standard error")
+
+
+def _progress(args: argparse.Namespace, label: str) -> Callable[[str], None]:
+    """A sink for progress lines ``LABEL: ...`` on standard error (silent with ``--quiet``)."""
+
+    def say(message: str) -> None:
+        if not args.quiet:
+            print(f"{label}: {message}", file=sys.stderr, flush=True)
+
+    return say
+
+
+def _add_workers(p) -> None:
+    _option(p, "--workers", type=_whole(1), metavar="N", shown="all cores", help="local threads")
+
+
+def _add_cluster(p) -> None:
+    """``--scheduler ADDRESS`` and ``--connect-timeout S``: chunks on a running dask cluster."""
+    from .sweep.cluster import CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT
+
+    _option(
+        p,
+        "--scheduler",
+        type=_address,
+        metavar="ADDRESS",
+        shown="the local cores",
+        help="run the chunks on a running dask scheduler, tcp://HOST:PORT or tls://HOST:PORT",
+    )
+    _option(
+        p,
+        "--connect-timeout",
+        type=_connect_timeout,
+        metavar="S",
+        default=CONNECT_TIMEOUT,
+        shown=f"{CONNECT_TIMEOUT:g}",
+        help=f"with --scheduler: seconds to reach it and hear it answer, at most {MAX_CONNECT_TIMEOUT:g}",
+    )
+
+
+def _check_cluster(args: argparse.Namespace) -> None:
+    _needs(args, "connect_timeout", without="scheduler")
+    _excludes(args, "workers", other="scheduler", because="a cluster's workers run each chunk on one thread")
+
+
+def _add_plant(p) -> None:
+    """``--plant``, ``--model``, ``--end-site``, ``--allow-horizontal``: what integrates the arm."""
+    _option(p, "--plant", choices=("builtin", "mujoco"), default="builtin", help="plant to integrate")
+    _option(
+        p,
+        "--model",
+        metavar="MJCF",
+        shown="the scenario's arm exported",
+        help="with --plant mujoco: your own MJCF model file",
+    )
+    _option(
+        p,
+        "--end-site",
+        metavar="NAME",
+        shown="end_point",
+        help="with --model: the name of the end-point site",
+    )
+    _switch(
+        p,
+        "--allow-horizontal",
+        help="with --model: run it even if its gravity is not in the plane of its hinges",
+    )
+
+
+def _plant(args: argparse.Namespace) -> dict:
+    """The plant options, checked, as keyword arguments of :func:`musculo.simulate`."""
+    if args.plant == "mujoco":
+        _require_mujoco()
+        if args.model is not None and Path(args.model).is_dir():
+            raise UsageError(f"--model: {args.model!r} is a folder, not an MJCF file")
+        if args.model is not None and not Path(args.model).is_file():
+            raise UsageError(f"--model: file {args.model!r} does not exist")
+    elif args.model is not None:
+        raise UsageError("--model: does nothing without --plant mujoco")
+    if args.end_site is not None and args.model is None:
+        raise UsageError("--end-site: does nothing without --model (the exported arm's site is end_point)")
+    if args.allow_horizontal and args.model is None:
+        raise UsageError("--allow-horizontal: does nothing without --plant mujoco --model FILE")
+    return dict(
+        plant=args.plant, model=args.model, end_site=args.end_site, allow_horizontal=args.allow_horizontal
+    )
+
+
+def _plant_name(args: argparse.Namespace) -> tuple[str, ...]:
+    """What a default output name adds for the plant: nothing for the built-in one."""
+    if args.plant == "builtin":
+        return ()
+    return (args.plant,) if args.model is None else (args.plant, Path(args.model).stem)
 
 
 # --------------------------------------------------------------------------
@@ -105,34 +510,18 @@ def _add_run(sub) -> None:
         help="simulate one scenario with one controller",
         description="Simulate SCENARIO and write DIR/trajectory.csv and DIR/metrics.json.",
     )
-    p.add_argument(
-        "--controller",
-        choices=KINDS,
-        help="controller kind (default: the scenario's first controller)",
-    )
-    p.add_argument(
-        "--out", metavar="DIR", type=Path, help="output directory (default: out/SCENARIO-CONTROLLER)"
-    )
-    p.add_argument("--plant", choices=("builtin", "mujoco"), default="builtin", help="plant to integrate")
-    p.add_argument("--model", metavar="MJCF", help="with --plant mujoco: your own MJCF model file")
-    p.add_argument("--end-site", metavar="NAME", help="with --model: the name of the end-point site")
-    p.add_argument(
-        "--allow-horizontal",
-        action="store_true",
-        help="with --model: run it even if its gravity is not in the plane of its hinges",
-    )
-    p.add_argument("--plot", action="store_true", help="also write DIR/trajectory.png")
-    p.add_argument(
-        "--check",
-        action="store_true",
-        help="exit 1 if the run diverged or its steady-state error exceeds --tolerance",
-    )
-    p.add_argument(
+    _add_controller(p, shown="the scenario's first controller")
+    _add_out(p, what="output folder", shown="out/SCENARIO-CONTROLLER, plus -PLANT for another plant")
+    _add_plant(p)
+    _switch(p, "--plot", help="also write DIR/trajectory.png")
+    _switch(p, "--check", help="exit 1 if the run diverged or its steady-state error exceeds --tolerance")
+    _option(
+        p,
         "--tolerance",
         metavar="M",
-        type=float,
+        type=_number(above=0.0),
         default=DEFAULT_TOLERANCE,
-        help=f"with --check: allowed steady-state error in m (default {DEFAULT_TOLERANCE})",
+        help="with --check: allowed steady-state error in m",
     )
     p.set_defaults(func=_cmd_run)
 
@@ -141,30 +530,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .config.load import load_scenario
     from .run import simulate
 
-    if not (math.isfinite(args.tolerance) and args.tolerance > 0):
-        raise UsageError(f"--tolerance: must be a finite number of m > 0, got {args.tolerance!r}")
+    _needs(args, "tolerance", without="check")
     scenario = load_scenario(args.scenario)
     controller = scenario.controller(args.controller)
-    if args.plant == "mujoco":
-        _require_mujoco()
-        if args.model is not None and Path(args.model).is_dir():
-            raise UsageError(f"--model: {args.model!r} is a folder, not an MJCF file")
-        if args.model is not None and not Path(args.model).is_file():
-            raise UsageError(f"--model: file {args.model!r} does not exist")
-    elif args.model is not None or args.end_site is not None:
-        raise UsageError("--model and --end-site need --plant mujoco")
-    if args.allow_horizontal and args.model is None:
-        raise UsageError("--allow-horizontal needs --plant mujoco --model FILE")
-    result = simulate(
-        scenario,
-        controller.kind,
-        plant=args.plant,
-        model=args.model,
-        end_site=args.end_site,
-        allow_horizontal=args.allow_horizontal,
-    )
-    # the name is a label: made safe, it always names a folder inside out/
-    out = args.out if args.out is not None else Path("out") / f"{safe_stem(scenario.name)}-{controller.kind}"
+    plant = _plant(args)
+    out = _out_folder(args, scenario.name, controller.kind, *_plant_name(args))
+    result = simulate(scenario, controller.kind, **plant)
     result.save(out)
     if args.plot:
         result.plot(path=out / "trajectory.png")
@@ -194,31 +565,27 @@ def _check(result, tolerance: float) -> int:
 
 
 def _add_reproduce(sub) -> None:
-    p = sub.add_parser(
+    p = _command(
+        sub,
         "reproduce",
         help="run the paper's scenarios, write Fig. 3-14, metrics and report.md",
         description="Reproduce the paper: every scenario with both controllers, the figures, "
         "a metrics table and a report judging the paper's claims.",
+        scenario=False,
     )
-    p.add_argument(
-        "--out",
-        metavar="DIR",
-        type=Path,
-        default=Path("reproduction"),
-        help="output directory (default: reproduction)",
+    _add_out(p, what="output folder", shown="reproduction")
+    _switch(
+        p, "--tune", help="search the tuned swing-down's gains again instead of taking the registered ones"
     )
-    p.add_argument(
-        "--tune",
-        action="store_true",
-        help="search the tuned swing-down's gains again instead of taking the registered ones",
-    )
+    _add_quiet(p)
     p.set_defaults(func=_cmd_reproduce)
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .paper.reproduce import reproduce
+    from .paper.reproduce import print_to_stderr, reproduce
 
-    print(reproduce(args.out, tune=args.tune))
+    out = _out_folder(args) if _given(args, "out") else Path("reproduction")
+    print(reproduce(out, progress=(lambda _: None) if args.quiet else print_to_stderr, tune=args.tune))
     return 0
 
 
@@ -228,7 +595,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _add_scenarios(sub) -> None:
-    p = sub.add_parser("scenarios", help="list the registered scenarios")
+    p = _command(
+        sub,
+        "scenarios",
+        help="list the registered scenarios",
+        description="List the registered scenarios.",
+        scenario=False,
+    )
     p.set_defaults(func=_cmd_scenarios)
 
 
@@ -249,6 +622,9 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 # export-mjcf
 # --------------------------------------------------------------------------
 
+#: What ``export-mjcf`` writes.
+MJCF_SUFFIXES = (".xml", ".mjcf")
+
 
 def _add_export_mjcf(sub) -> None:
     p = _command(
@@ -257,7 +633,7 @@ def _add_export_mjcf(sub) -> None:
         help="write a scenario's arm and muscles as a MuJoCo MJCF file",
         description="Write SCENARIO's arm (links, joints, six tendons as site-to-site lines) as MJCF.",
     )
-    p.add_argument("-o", "--output", metavar="FILE", type=Path, required=True, help="MJCF file to write")
+    _add_out(p, what="MJCF file to write (.xml)", shown="out/SCENARIO.xml", folder=False)
     p.set_defaults(func=_cmd_export_mjcf)
 
 
@@ -271,16 +647,23 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
         if getattr(exc, "name", None) == "mujoco":
             raise UsageError(MUJOCO_MISSING) from None
         raise
-    if args.output.parent and not args.output.parent.is_dir():
-        raise UsageError(f"-o: directory {str(args.output.parent)!r} does not exist")
-    export_mjcf(scenario, args.output)
-    print(f"wrote {args.output}")
+    out = _out_file(args, MJCF_SUFFIXES, default_out(scenario.name, suffix=".xml"))
+    if _given(args, "out"):
+        if not out.parent.is_dir():
+            raise UsageError(f"--out: folder {str(out.parent)!r} does not exist")
+    else:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    export_mjcf(scenario, out)
+    print(f"wrote {out}")
     return 0
 
 
 # --------------------------------------------------------------------------
 # sweep
 # --------------------------------------------------------------------------
+
+#: What a sweep writes: CSV, JSON lines, Parquet.
+SWEEP_SUFFIXES = (".csv", ".jsonl", ".ndjson", ".parquet", ".pq")
 
 
 def _add_sweep(sub) -> None:
@@ -295,44 +678,36 @@ def _add_sweep(sub) -> None:
         "resumes.",
     )
     what = p.add_mutually_exclusive_group(required=True)
-    what.add_argument("--study", choices=tuple(STUDIES), help="a named study")
-    what.add_argument(
+    study = what.add_argument("--study", choices=tuple(STUDIES), help="a named study")
+    grid = what.add_argument(
         "--grid",
         metavar="KEY=VALUES",
         action="append",
         help="a swept key and its values: 0,0.1,0.2 or START:STOP:STEP or [a,b],[c,d] pairs; "
         "repeat for a cartesian product (e.g. --grid controller.delay=0:0.6:0.05)",
     )
-    p.add_argument(
-        "--controller",
-        choices=KINDS,
-        default="proposed",
-        help="controller kind",
+    _options(p).flags.update({study.dest: "--study", grid.dest: "--grid"})
+    _add_controller(p, shown="the scenario's first controller")
+    _add_out(
+        p, what="results file (.csv, .jsonl or .parquet)", shown="out/sweep-SCENARIO-STUDY.csv", folder=False
     )
-    p.add_argument(
-        "--out", metavar="FILE", type=Path, help="results file (default: out/sweep-SCENARIO-STUDY.csv)"
-    )
-    p.add_argument(
-        "--plot", action="store_true", help="also write FILE.png: final error over the swept columns"
-    )
-    p.add_argument("--chunk", type=int, default=128, metavar="N", help="runs per chunk written at once")
-    p.add_argument("--workers", type=int, metavar="N", help="threads (default: all cores)")
-    p.add_argument("--backend", choices=("numba", "dask"), default="numba", help="how chunks are run")
-    p.add_argument(
-        "--scheduler", metavar="ADDRESS", help="run the chunks on a running dask cluster, tcp://HOST:PORT"
-    )
-    p.add_argument("--quiet", action="store_true", help="no progress lines on standard error")
+    _switch(p, "--plot", help="also write FILE.png: final error over the swept columns")
+    _option(p, "--chunk", type=_whole(1), default=128, metavar="N", help="runs per chunk written at once")
+    _add_workers(p)
+    _option(p, "--backend", choices=("numba", "dask"), default="numba", help="how chunks are run locally")
+    _add_cluster(p)
+    _add_quiet(p)
     p.set_defaults(func=_cmd_sweep)
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    import json
-
     from .config.load import load_scenario
     from .figures.sweep import plot_sweep
     from .sweep.grid import expand_grid, parse_grid_option, study
     from .sweep.runner import run_sweep
 
+    _check_cluster(args)
+    _excludes(args, "backend", other="scheduler", because="the cluster runs the chunks")
     scenario = load_scenario(args.scenario)
     if args.study is not None:
         grid, tag = study(args.study, scenario), args.study
@@ -340,36 +715,37 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         pairs = [parse_grid_option(text) for text in args.grid]
         keys = [k for k, _ in pairs]
         if len(set(keys)) != len(keys):
-            raise UsageError(f"--grid: a key is given twice in {keys}")
+            raise UsageError(f"--grid: a key is given twice in {', '.join(keys)}")
         grid, tag = expand_grid(dict(pairs)), "grid"
-    out = args.out if args.out is not None else Path("out") / f"sweep-{safe_stem(scenario.name)}-{tag}.csv"
+    out = _out_file(args, SWEEP_SUFFIXES, default_out("sweep", scenario.name, tag, suffix=".csv"))
+    # what --plot can draw is known from the grid: checked before anything runs
+    varying = grid.varying() if args.plot else []
     if args.plot and not grid.axes:
         raise UsageError("--plot: the grid has no numeric swept column to plot against")
+    if args.plot and len(grid.axes) == 2 and varying:
+        raise UsageError(
+            f"--plot: a heat map shows two swept columns ({', '.join(grid.axes)}), but "
+            f"{', '.join(varying)} {'varies' if len(varying) == 1 else 'vary'} too; sweep at most two "
+            "columns to plot them"
+        )
+    kind = scenario.controller(args.controller).kind
     rows = run_sweep(
         scenario,
         grid,
-        args.controller,
+        kind,
         out=out,
         chunk=args.chunk,
         progress=not args.quiet,
         backend=args.backend,
         workers=args.workers,
         scheduler=args.scheduler,
+        connect_timeout=args.connect_timeout,
     )
     diverged = sum(bool(r["diverged"]) for r in rows)
     print(f"wrote {out} ({len(rows)} runs, {diverged} diverged)")
     if args.plot:
         png = out.with_suffix(".png")
-
-        # columns that vary at fixed swept values: one curve each
-        def varies(c):
-            seen = {}
-            for r in rows:
-                seen.setdefault(tuple(r[a] for a in grid.axes), set()).add(json.dumps(r.get(c)))
-            return any(len(v) > 1 for v in seen.values())
-
-        varying = [c for c in grid.columns if c not in grid.axes and varies(c)]
-        plot_sweep(rows, grid.axes, path=png, title=f"{scenario.name} / {args.controller}: {tag}", by=varying)
+        plot_sweep(rows, grid.axes, path=png, title=f"{scenario.name} / {kind}: {tag}", by=varying)
         print(f"wrote {png}")
     return 0
 
@@ -377,6 +753,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------
 # animate
 # --------------------------------------------------------------------------
+
+#: What ``animate`` writes.
+ANIMATION_SUFFIXES = (".gif", ".mp4")
+#: The most frames per second of an animation (a GIF's frame delay is counted in 10 ms).
+MAX_FPS = 100
+#: The fastest an animation may play, simulated seconds per second.
+MAX_SPEED = 1000.0
 
 
 def _add_animate(sub) -> None:
@@ -387,17 +770,25 @@ def _add_animate(sub) -> None:
         description="Simulate SCENARIO with one or more controllers and write an animation of the "
         "arm, its muscles coloured by tension, and the target.",
     )
-    p.add_argument(
-        "--controller",
-        action="append",
-        choices=KINDS,
-        help="controller kind; repeat to overlay (default: proposed and feed-forward, "
-        "or the scenario's first controller)",
+    _add_controller(
+        p,
+        many=True,
+        shown="proposed and feedforward, or the scenario's first controller",
+        what=", one panel each",
     )
-    p.add_argument("-o", "--output", type=Path, help="output .gif or .mp4 (default: out/SCENARIO.gif)")
-    p.add_argument("--fps", type=int, default=20, help="frames per second (default 20)")
-    p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second (default 1)")
+    _add_out(p, what="output .gif or .mp4", shown="out/SCENARIO.gif", folder=False)
+    _option(p, "--fps", type=_whole(1, MAX_FPS), default=20, metavar="N", help="frames per second")
+    _option(
+        p,
+        "--speed",
+        type=_number(above=0.0, high=MAX_SPEED),
+        default=1.0,
+        metavar="X",
+        help="simulated seconds per second",
+    )
+    _add_quiet(p)
     p.set_defaults(func=_cmd_animate)
+    _options(p).aliases.update({"path": "--out"})
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
@@ -406,19 +797,25 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     from .run import simulate
 
     scenario = load_scenario(args.scenario)
-    out = args.output if args.output is not None else Path("out") / f"{safe_stem(scenario.name)}.gif"
+    out = _out_file(args, ANIMATION_SUFFIXES, default_out(scenario.name, suffix=".gif"))
     # before anything is simulated or drawn: a named file's folder must exist
-    check_output(out, create=args.output is None)
+    check_output(out, create=not _given(args, "out"))
     kinds = (
-        args.controller
-        or [k for k in ("proposed", "feedforward") if k in scenario.controller_kinds]
+        _controllers(args)
+        if _given(args, "controller")
+        else [k for k in ("proposed", "feedforward") if k in scenario.controller_kinds]
         or [scenario.controller().kind]
     )
-    results = [simulate(scenario, scenario.controller(k).kind) for k in kinds]
+    controllers = [scenario.controller(k) for k in kinds]
+    say = _progress(args, "animate")
+    results = []
+    for c in controllers:
+        say(f"simulating {scenario.name} / {c.kind}")
+        results.append(simulate(scenario, c.kind))
 
     def progress(done: int, total: int) -> None:
         if done == total or done % 50 == 0:
-            print(f"frame {done}/{total}", file=sys.stderr)
+            say(f"frame {done}/{total}")
 
     animate(results, out, fps=args.fps, speed=args.speed, progress=progress)
     print(f"wrote {out}")
@@ -435,7 +832,9 @@ def _gamma_range(text: str) -> tuple[float, float]:
     try:
         lo, hi = (float(p) for p in parts)
     except ValueError:
-        raise UsageError(f"--gamma-range: expected LO,HI in N (e.g. 50,300), got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected LO,HI in N (e.g. 50,300), got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+        raise argparse.ArgumentTypeError(f"must be two numbers 0 <= lo < hi (N), got {text}")
     return lo, hi
 
 
@@ -449,33 +848,42 @@ def _add_field(sub) -> None:
         "and stability (DIR/field.csv, DIR/field.png); optionally the smallest stable gamma per "
         "target and the basin of initial postures that come to rest at the equilibrium.",
     )
-    p.add_argument(
-        "--controller",
-        choices=KINDS,
+    _add_controller(
+        p,
         default="feedforward",
-        help="whose feed-forward: the feed-forward controller or the proposed one's (its gamma); "
+        what=": whose feed-forward, the feed-forward controller's or the proposed one's (its gamma); "
         "the feedback controller has none",
     )
-    p.add_argument(
-        "--grid", type=int, default=50, metavar="N", help="targets per axis of the map (default 50)"
-    )
-    p.add_argument("--out", metavar="DIR", type=Path, help="output directory (default: out/field-SCENARIO)")
-    p.add_argument(
+    _option(p, "--grid", type=_grid_cells, default=50, metavar="N", help="targets per axis of the map")
+    _add_out(p, what="output folder", shown="out/field-SCENARIO")
+    _option(
+        p,
         "--gamma-range",
         metavar="LO,HI",
+        type=_gamma_range,
+        shown="no gamma map",
         help="also map the smallest gamma in [LO, HI] N with a stable equilibrium (DIR/gamma.csv, gamma.png)",
     )
-    p.add_argument(
+    _switch(
+        p,
         "--basin",
-        action="store_true",
         help="also map the initial postures from which the feed-forward alone comes to rest at the "
         "equilibrium (DIR/basin.csv, basin.png)",
     )
-    p.add_argument("--basin-grid", type=int, default=40, metavar="N", help="postures per axis (default 40)")
-    p.add_argument(
-        "--basin-duration", type=float, default=5.0, metavar="S", help="seconds per basin run (default 5)"
+    _option(
+        p, "--basin-grid", type=_grid_cells, default=40, metavar="N", help="with --basin: postures per axis"
     )
+    _option(
+        p,
+        "--basin-duration",
+        type=_number(low=1.0),
+        default=5.0,
+        metavar="S",
+        help="with --basin: seconds per basin run",
+    )
+    _add_quiet(p)
     p.set_defaults(func=_cmd_field)
+    _options(p).aliases.update({"duration": "--basin-duration"})
 
 
 def _cmd_field(args: argparse.Namespace) -> int:
@@ -484,50 +892,60 @@ def _cmd_field(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .analysis.equilibrium import equilibrium, feedforward_part
-    from .analysis.field import _check_grid, basin_map, field_map, gamma_map
+    from .analysis.field import basin_map, check_basin, field_map, gamma_map
     from .config.load import load_scenario
     from .config.registry import PAPER_SCENARIOS
     from .figures.field import plot_basin, plot_field, plot_gamma
     from .files import write_text
+    from .sweep.progress import StderrProgress
 
+    _needs(args, "basin_grid", without="basin")
+    _needs(args, "basin_duration", without="basin")
     scenario = load_scenario(args.scenario)
     feedforward_part(scenario.controller(args.controller))
-    _check_grid(args.grid, "--grid")
+    out = _out_folder(args, "field", scenario.name)
     if args.basin:
-        _check_grid(args.basin_grid, "--basin-grid")
-    gamma_range = _gamma_range(args.gamma_range) if args.gamma_range is not None else None
-    out = args.out if args.out is not None else Path("out") / f"field-{scenario.name}"
-    out.mkdir(parents=True, exist_ok=True)
+        check_basin(scenario, args.controller, grid=args.basin_grid, duration=args.basin_duration)
+    say = _progress(args, "field")
+    # everything is computed before anything is written: a refused input leaves no file
+    say(f"equilibrium of the {args.controller} controller's feed-forward at x_d = {list(scenario.task.xd)} m")
     eq = equilibrium(scenario, args.controller)
-    write_text(out / "equilibrium.json", json.dumps(eq.to_dict(), indent=2) + "\n")
-    print(eq.summary())
+    say(f"map: the equilibrium of each target of a {args.grid} x {args.grid} grid")
+    fmap = field_map(scenario, args.controller, grid=args.grid)
+    gmap = basin = None
+    if args.gamma_range is not None:
+        lo, hi = args.gamma_range
+        say(f"gamma map: the smallest stable gamma in [{lo:g}, {hi:g}] N of each of {len(fmap.xd)} targets")
+        gmap = gamma_map(scenario, args.controller, grid=args.grid, gamma_range=args.gamma_range)
+    if args.basin:
+        n = args.basin_grid
+        say(f"basin: {n * n} runs of {args.basin_duration:g} s from a {n} x {n} grid of initial postures")
+        report = None if args.quiet else StderrProgress("field basin")
+        if report is not None:
+            report(0, n * n)
+        basin = basin_map(scenario, args.controller, grid=n, duration=args.basin_duration, progress=report)
+
     targets: dict[str, tuple[float, float]] = {}  # the paper's targets and this one, each point once
     for name, xd in [(n, load_scenario(n).task.xd) for n in PAPER_SCENARIOS] + [
         (scenario.name, scenario.task.xd)
     ]:
         if xd not in targets.values():
             targets[name] = xd
-    fmap = field_map(scenario, args.controller, grid=args.grid)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "equilibrium.json", json.dumps(eq.to_dict(), indent=2) + "\n")
+    print(eq.summary())
     fmap.write_csv(out / "field.csv")
     plot_field(fmap, reach=scenario.arm.reach, targets=targets, path=out / "field.png")
     print(
         f"map: {int(fmap.stable.sum())} of {len(fmap.xd)} targets stable, "
         f"{int((fmap.found & ~fmap.stable).sum())} unstable, {int((~fmap.found).sum())} without equilibrium"
     )
-    if gamma_range is not None:
-        try:
-            gmap = gamma_map(scenario, args.controller, grid=args.grid, gamma_range=gamma_range)
-        except MusculoError as exc:
-            raise (exc.at("--gamma-range") if exc.field == "gamma_range" else exc) from None
+    if gmap is not None:
         gmap.write_csv(out / "gamma.csv")
         plot_gamma(gmap, reach=scenario.arm.reach, targets=targets, path=out / "gamma.png")
         stable = int((~np.isnan(gmap.gamma_min)).sum())
         print(f"gamma map: {stable} of {len(gmap.xd)} targets stable for some gamma in the range")
-    if args.basin:
-        try:
-            basin = basin_map(scenario, args.controller, grid=args.basin_grid, duration=args.basin_duration)
-        except MusculoError as exc:
-            raise (exc.at("--basin-duration") if exc.field == "duration" else exc) from None
+    if basin is not None:
         lines = ["theta1_rad,theta2_rad,final_distance_m,at_rest,diverged"]
         for i, t2 in enumerate(basin.theta2):
             for j, t1 in enumerate(basin.theta1):
@@ -548,17 +966,9 @@ def _cmd_field(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------
 
 
-def _numbers(option: str, text: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise UsageError(f"{option}: expected numbers separated by commas, got {text!r}") from None
-    if not values:
-        raise UsageError(f"{option}: expected at least one number")
-    return values
-
-
 def _add_atlas(sub) -> None:
+    from .config.checks import MAX_RUNS
+
     p = _command(
         sub,
         "atlas",
@@ -566,28 +976,51 @@ def _add_atlas(sub) -> None:
         description="For each error rate e, draw every parameter the controller estimates as the true "
         "value times (1 + u), u uniform in [-e, e], run each draw with each controller (and delay), "
         "and write DIR/runs.parquet, DIR/summary.csv (success rates, error quantiles, the permissible "
-        "error rate: the largest with >= 95 %% success) and DIR/atlas.png. Running it again resumes.",
+        "error rate: the largest with >= 95 % success) and DIR/atlas.png. Running it again resumes. "
+        "Exit status 1 when runs of a failed chunk are missing (their rates are not stated; the same "
+        "command runs them again).",
     )
-    p.add_argument("--error-rates", required=True, metavar="E1,E2,...", help="error rates, 0.1 = 10 %%")
-    p.add_argument("--samples", required=True, type=int, metavar="N", help="draws per error rate")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
     p.add_argument(
-        "--controller",
-        default="proposed,feedforward",
-        metavar="K1,K2",
-        help="controller kinds, comma-separated (default proposed,feedforward)",
+        "--error-rates", required=True, type=_numbers, metavar="E1,E2,...", help="error rates, 0.1 = 10 %%"
     )
-    p.add_argument("--delays", metavar="T1,T2", help="camera delays in s (default each controller's own)")
-    p.add_argument("--tolerance", type=float, default=0.005, metavar="M", help="steady-state error, m")
-    p.add_argument("--settle-by", type=float, metavar="T", help="a run must settle (5 %%) by T s")
     p.add_argument(
-        "--kinematics", action="store_true", help="also draw the link lengths and muscle site offsets"
+        "--samples", required=True, type=_whole(1, MAX_RUNS), metavar="N", help="draws per error rate"
     )
-    p.add_argument("--out", metavar="DIR", type=Path, help="output folder (default: out/atlas-SCENARIO)")
-    p.add_argument("--chunk", type=int, default=256, metavar="N", help="runs per chunk (one part file)")
-    p.add_argument("--workers", type=int, metavar="N", help="local threads (default: all cores)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler, tcp://HOST:PORT")
-    p.add_argument("--quiet", action="store_true", help="no progress lines on standard error")
+    _options(p).flags.update({"error_rates": "--error-rates", "samples": "--samples"})
+    _add_seed(p, "seed of the draws")
+    _add_controller(p, many=True, default=[["proposed", "feedforward"]], shown="proposed,feedforward")
+    _option(
+        p,
+        "--delays",
+        type=_numbers,
+        metavar="T1,T2",
+        shown="each controller's own",
+        help="camera delays in s",
+    )
+    _option(
+        p,
+        "--tolerance",
+        type=_number(above=0.0),
+        default=0.005,
+        metavar="M",
+        help="largest steady-state error of a successful run, m",
+    )
+    _option(
+        p,
+        "--settle-by",
+        type=_number(above=0.0),
+        metavar="T",
+        shown="no settling time asked",
+        help="a successful run settles (5 %%) by T s",
+    )
+    _switch(p, "--kinematics", help="also draw the link lengths and muscle site offsets")
+    _add_out(p, what="output folder", shown="out/atlas-SCENARIO")
+    _option(
+        p, "--chunk", type=_whole(1), default=256, metavar="N", help="distinct runs per chunk (one part file)"
+    )
+    _add_workers(p)
+    _add_cluster(p)
+    _add_quiet(p)
     p.set_defaults(func=_cmd_atlas)
 
 
@@ -596,20 +1029,18 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     from .figures.atlas import plot_atlas
     from .sweep.atlas import run_atlas
 
+    _check_cluster(args)
     scenario = load_scenario(args.scenario)
-    kinds = [k.strip() for k in args.controller.split(",") if k.strip()]
-    for k in kinds:
-        if k not in KINDS:
-            raise UsageError(f"--controller: unknown kind {k!r}; kinds: {', '.join(KINDS)}")
-    out = args.out if args.out is not None else Path("out") / f"atlas-{scenario.name}"
+    kinds = _controllers(args)
+    out = _out_folder(args, "atlas", scenario.name)
     atlas = run_atlas(
         scenario,
-        error_rates=_numbers("--error-rates", args.error_rates),
+        error_rates=args.error_rates,
         samples=args.samples,
         out=out,
         seed=args.seed,
         controllers=kinds,
-        delays=None if args.delays is None else _numbers("--delays", args.delays),
+        delays=args.delays,
         tolerance=args.tolerance,
         settle_by=args.settle_by,
         kinematics=args.kinematics,
@@ -617,13 +1048,33 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         workers=args.workers,
         progress=not args.quiet,
+        connect_timeout=args.connect_timeout,
     )
     plot_atlas(atlas.summary, path=out / "atlas.png", title=f"{scenario.name}: permissible estimation errors")
-    for (kind, delay), rate in atlas.permissible.items():
-        said = "none (fails at error rate 0)" if rate is None else f"{100 * rate:g} %"
+    missing = atlas.failed
+    for line in atlas.summary:
+        if line["line"] != "permissible":
+            continue
+        kind, delay = line["controller"], line["delay"]
+        if (kind, delay) in missing:
+            said = f"not measured: {missing[kind, delay]} runs failed"
+        else:
+            rate = atlas.permissible[kind, delay]
+            said = "none (fails at error rate 0)" if rate is None else f"{100 * rate:g} %"
         print(f"{kind}, T = {delay:g} s: permissible error rate {said}")
-    failed = sum(bool(r["reason"]) and not r["diverged"] for r in atlas.rows)
-    print(f"wrote {out} ({len(atlas.rows)} runs, {failed} refused or failed)")
+    refused = sum(
+        bool(r["reason"]) and not r["diverged"] and not r["reason"].startswith("chunk") for r in atlas.rows
+    )
+    print(f"wrote {out} ({len(atlas.rows)} rows from {atlas.runs} distinct runs, {refused} refused)")
+    if missing:
+        reason = next(r["reason"] for r in atlas.rows if r["reason"].startswith("chunk failed"))
+        lost = sum(missing.values())
+        print(
+            f"{PROG}: error: atlas incomplete: {lost} of {len(atlas.rows)} rows have no run ({reason}); "
+            "their permissible rates are not stated; run the same command again to run them",
+            file=sys.stderr,
+        )
+        return CHECK_FAILED
     return 0
 
 
@@ -633,42 +1084,52 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
 
 
 def _add_tune(sub) -> None:
-    from .analysis.tune import MATCHES
+    from .analysis.tune import MATCHES, POPULATION
+    from .config.checks import MAX_RUNS
 
     p = _command(
         sub,
         "tune",
-        help="choose gains for a given 5 % settling time with the least peak tension",
+        help="choose gains for a given 5 %% settling time with the least peak tension",
         description="Search gamma, Kp, Kv and Ki of SCENARIO's controller (CMA-ES, runs in parallel) so "
         "that the 5 % settling time to x_d is S within 2 %, the final error is under the tolerance, "
         "and the peak tension is least; write DIR/tuned.toml and DIR/tuning.json. Exit status 2 when "
         "no gains in the search box meet the criteria.",
     )
     target = p.add_mutually_exclusive_group(required=True)
-    target.add_argument("--settling-time", type=float, metavar="S", help="target 5 %% settling time, s")
+    target.add_argument(
+        "--settling-time", type=_number(above=0.0), metavar="S", help="target 5 %% settling time, s"
+    )
     target.add_argument(
         "--match",
         choices=MATCHES,
         help="take the target from this controller's settling time to its own end point",
     )
-    p.add_argument("--controller", choices=KINDS, default="proposed", help="controller kind to tune")
-    p.add_argument("--out", metavar="DIR", type=Path, help="output directory (default: out/tune-SCENARIO)")
-    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the search (default 0)")
-    p.add_argument("--budget", type=int, default=1500, metavar="EVALS", help="most runs (default 1500)")
-    p.add_argument("--full", action="store_true", help="separate x and y entries of Kp, Kv, Ki")
-    p.add_argument(
-        "--tolerance", type=float, default=0.002, metavar="M", help="largest final error, m (default 0.002)"
+    _options(p).flags.update({"settling_time": "--settling-time", "match": "--match"})
+    _add_controller(p, default="proposed", what=" to tune")
+    _add_out(p, what="output folder", shown="out/tune-SCENARIO")
+    _add_seed(p, "seed of the search")
+    _option(
+        p,
+        "--budget",
+        type=_whole(POPULATION, MAX_RUNS),
+        default=1500,
+        metavar="N",
+        help=f"most runs, {POPULATION} to {MAX_RUNS:,}",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress lines on standard error")
+    _switch(p, "--full", help="separate x and y entries of Kp, Kv, Ki")
+    _option(
+        p, "--tolerance", type=_number(above=0.0), default=0.002, metavar="M", help="largest final error, m"
+    )
+    _add_quiet(p)
     p.set_defaults(func=_cmd_tune)
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
     from .analysis.tune import tune
 
-    def progress(line: str) -> None:
-        print(line, file=sys.stderr, flush=True)
-
+    source = Path(args.scenario).stem if args.scenario.lower().endswith(".toml") else args.scenario
+    out = _out_folder(args, "tune", source)
     tuning = tune(
         args.scenario,
         args.settling_time,
@@ -678,10 +1139,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         tolerance=args.tolerance,
         seed=args.seed,
         budget=args.budget,
-        progress=None if args.quiet else progress,
+        progress=None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True)),
     )
-    source = Path(args.scenario).stem if args.scenario.lower().endswith(".toml") else args.scenario
-    out = args.out if args.out is not None else Path("out") / f"tune-{safe_stem(source)}"
     toml, data = tuning.save(out)
     c = tuning.controller
     print(
@@ -717,15 +1176,23 @@ SUBCOMMANDS: tuple[Callable, ...] = (
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand of :data:`SUBCOMMANDS`."""
-    parser = argparse.ArgumentParser(
-        prog=PROG,
-        description="Set-point control of a musculoskeletal arm under gravity.",
-    )
+    parser = _Parser(prog=PROG, description="Set-point control of a musculoskeletal arm under gravity.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     for add in SUBCOMMANDS:
         add(sub)
     return parser
+
+
+def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
+    """Parse ``argv``; note which options were given (``given_``), then fill in their defaults."""
+    args = build_parser().parse_args(argv)
+    opts: _Options = args.options_
+    args.given_ = {dest for dest in opts.flags if getattr(args, dest, None) not in (None, False)}
+    for dest, value in opts.defaults.items():
+        if getattr(args, dest, None) is None:
+            setattr(args, dest, value)
+    return args
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -741,10 +1208,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv : sequence of str, optional
         The arguments after the program name; default ``sys.argv[1:]``.
     """
-    parser = build_parser()
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # usage errors (2), --help and --version (0)
+        args = _parse(argv)
+    except UsageError as exc:  # one line naming the option
+        return _fail(str(exc))
+    except SystemExit as exc:  # --help and --version (0)
         return exc.code if isinstance(exc.code, int) else 2
     with warnings.catch_warnings():
         warnings.simplefilter("always", MusculoWarning)
@@ -780,8 +1248,11 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 1
     except UsageError as exc:
         return _fail(str(exc))
-    except USER_ERRORS as exc:
-        if isinstance(exc, OSError) and exc.filename is not None:
+    except MusculoError as exc:  # named by the flag the user typed, not the Python parameter
+        flag = args.options_.flag(exc.field)
+        return _fail(str(exc.at(flag) if flag else exc))
+    except OSError as exc:
+        if exc.filename is not None:
             return _fail(f"{exc.strerror}: {exc.filename}")
         return _fail(str(exc))
 

@@ -112,7 +112,7 @@ def test_an_unreachable_settling_time_is_reported_not_answered(tmp_path):
     with contextlib.redirect_stderr(err):
         status = main(args)
     assert status == 2
-    assert err.getvalue().splitlines()[-1].startswith("musculo: error: settling_time: no gains")
+    assert err.getvalue().splitlines()[-1].startswith("musculo: error: --settling-time: no gains")
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 

@@ -163,9 +163,10 @@ def test_output_path_that_is_a_file(tmp_path, capsys):
     "args",
     [[], ["run"], ["run", "swing-up", "--controller", "pid"], ["frobnicate"], ["run", "swing-up", "--bogus"]],
 )
-def test_usage_errors_exit_2(capsys, args):
+def test_usage_errors_exit_2_with_one_line_pointing_to_the_help(capsys, args):
     assert main(args) == 2
-    assert "usage: musculo" in capsys.readouterr().err
+    line = one_error_line(capsys.readouterr().err)
+    assert "--help)" in line and "usage:" not in line
 
 
 def test_scenarios_lists_the_registry(capsys):

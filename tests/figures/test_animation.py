@@ -45,8 +45,9 @@ def test_cli_animate(tmp_path, capsys):
     out = tmp_path / "sd.gif"
     assert main(["animate", str(toml), "-o", str(out), "--fps", "4", "--controller", "proposed"]) == 0
     assert Image.open(out).n_frames == 3
+    capsys.readouterr()
     assert main(["animate", str(toml), "-o", str(tmp_path / "x.txt")]) == 2
-    assert "path" in capsys.readouterr().err
+    assert "--out: animate writes .gif or .mp4 files" in capsys.readouterr().err
 
 
 @pytest.fixture

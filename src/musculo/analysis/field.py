@@ -30,7 +30,7 @@ import numpy as np
 from numba import prange
 
 from .._jit import jit
-from ..config.checks import run_count, whole
+from ..config.checks import run_count, show, whole
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
 from ..config.task import Task
@@ -68,6 +68,7 @@ __all__ = [
     "FieldMap",
     "GammaMap",
     "basin_map",
+    "check_basin",
     "check_grid",
     "field_map",
     "gamma_map",
@@ -368,7 +369,7 @@ def gamma_map(
     lo, hi = (float(g) for g in gamma_range)
     if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
         raise ParameterError(
-            f"must be two numbers 0 <= lo < hi (N), got {gamma_range!r}", field="gamma_range"
+            f"must be two numbers 0 <= lo < hi (N), got {show(list(gamma_range))}", field="gamma_range"
         )
     sc, ctrl = _resolve(scenario, controller)
     centres, xd, cells = target_grid(sc, grid)
@@ -427,6 +428,40 @@ class BasinMap:
         return float(self.at_rest.mean())
 
 
+def _basin_base(sc: Scenario, ff: ControllerConfig, xd, duration) -> Scenario:
+    """The scenario of the basin's runs: reference point ``xd``, ``duration`` s, the feed-forward alone."""
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 1.0):
+        raise ParameterError(f"must be at least 1 s, got {duration!r}", field="duration")
+    try:
+        return dataclasses.replace(
+            sc, task=Task(x0=sc.task.x0, xd=tuple(xd), duration=float(duration)), controllers=(ff,)
+        )
+    except MusculoError as exc:  # the run's length is this function's duration, not the scenario's
+        raise (exc.at("duration") if exc.field == "task.duration" else exc) from None
+
+
+def check_basin(
+    scenario: Scenario | str,
+    controller: str | ControllerConfig = "feedforward",
+    *,
+    grid: int = 40,
+    duration: float = 5.0,
+) -> None:
+    """Refuse, at once, a basin :func:`basin_map` could not run: its grid, its runs' length.
+
+    Cheap (no equilibrium, no run): for checking a command's input before its work starts.
+    """
+    check_grid(grid)
+    sc, ctrl = _resolve(scenario, controller)
+    ff = feedforward_part(ctrl)
+    try:
+        prepare(
+            _basin_base(sc, ff, sc.task.xd, duration), ff, uf=np.zeros(len(sc.muscles)), theta0=(0.0, 1.0)
+        )
+    except MusculoError as exc:
+        raise (exc.at("duration") if exc.field == "task.duration" else exc) from None
+
+
 def basin_runs(
     scenario: Scenario | str,
     controller: str | ControllerConfig = "feedforward",
@@ -436,6 +471,7 @@ def basin_runs(
 ):
     """The prepared runs of :func:`basin_map` and its equilibrium, θ grid: (runs, eq, theta1, theta2)."""
     n = check_grid(grid)
+    check_basin(scenario, controller, grid=n, duration=duration)
     sc, ctrl = _resolve(scenario, controller)
     eq = equilibrium(sc, ctrl)
     if not eq.found:
@@ -446,14 +482,9 @@ def basin_runs(
     ff = feedforward_part(ctrl)
     theta1 = -math.pi + (np.arange(n) + 0.5) * (2.0 * math.pi / n)
     theta2 = (np.arange(n) + 0.5) * (math.pi / n)
-    try:
-        # the runs' reference point is x_e: their final error is the distance from the equilibrium
-        base = dataclasses.replace(
-            sc, task=Task(x0=sc.task.x0, xd=tuple(eq.x_e), duration=float(duration)), controllers=(ff,)
-        )
-        runs = [prepare(base, ff, uf=eq.uf, theta0=(t1, t2)) for t2 in theta2 for t1 in theta1]
-    except MusculoError as exc:  # the run's length is this function's duration, not the scenario's
-        raise (exc.at("duration") if exc.field == "task.duration" else exc) from None
+    # the runs' reference point is x_e: their final error is the distance from the equilibrium
+    base = _basin_base(sc, ff, eq.x_e, duration)
+    runs = [prepare(base, ff, uf=eq.uf, theta0=(t1, t2)) for t2 in theta2 for t1 in theta1]
     return runs, eq, theta1, theta2
 
 
@@ -482,8 +513,6 @@ def basin_map(
         For ``grid`` below 2, a controller without feed-forward, or a
         target whose feed-forward holds the arm nowhere near it.
     """
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 1.0):
-        raise ParameterError(f"must be at least 1 s, got {duration!r}", field="duration")
     runs, eq, theta1, theta2 = basin_runs(scenario, controller, grid=grid, duration=duration)
     rows = run_prepared(runs, workers=workers, progress=progress)
     n2, n1 = len(theta2), len(theta1)

@@ -274,7 +274,7 @@ def _target(scenario: Scenario, settling_time, match, kind) -> float:
         raise ParameterError("give either a settling time or a controller to match, not both", field="match")
     if match is not None:
         if match not in MATCHES:
-            raise ParameterError(f"must be one of {MATCHES}, got {match!r}", field="match")
+            raise ParameterError(f"must be one of {', '.join(MATCHES)}, got {match!r}", field="match")
         if match == kind:
             raise ParameterError(f"cannot match the tuned controller {kind!r} itself", field="match")
         ref = simulate(scenario, scenario.controller(match).kind).metrics()

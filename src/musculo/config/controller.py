@@ -68,7 +68,9 @@ class ControllerConfig:
     def __post_init__(self):
         set_ = object.__setattr__
         if self.kind not in KINDS:
-            raise ParameterError(f"must be one of {KINDS}, got {self.kind!r}", field="controller.kind")
+            raise ParameterError(
+                f"must be one of {', '.join(KINDS)}, got {self.kind!r}", field="controller.kind"
+            )
         set_(self, "gamma", scalar("controller.gamma", self.gamma, nonnegative=True))
         for key in ("kp", "kv", "ki"):
             set_(self, key, pair(f"controller.{key}", getattr(self, key), nonnegative=True))
@@ -78,12 +80,14 @@ class ControllerConfig:
         sat = self.saturation if self.saturation is not None else _DEFAULT_SATURATION[self.kind]
         if sat not in SATURATIONS:
             raise ParameterError(
-                f"must be one of {SATURATIONS}, got {self.saturation!r}", field="controller.saturation"
+                f"must be one of {', '.join(SATURATIONS)}, got {self.saturation!r}",
+                field="controller.saturation",
             )
         set_(self, "saturation", sat)
         if self.activation is not None and self.activation not in ACTIVATIONS:
             raise ParameterError(
-                f"must be one of {ACTIVATIONS}, got {self.activation!r}", field="controller.activation"
+                f"must be one of {', '.join(ACTIVATIONS)}, got {self.activation!r}",
+                field="controller.activation",
             )
 
     @property

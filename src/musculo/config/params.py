@@ -128,7 +128,9 @@ class Muscle:
         for key in ("origin_body", "insertion_body"):
             body = getattr(self, key)
             if body not in BODIES:
-                raise ParameterError(f"muscle {self.name!r}: {key} must be one of {BODIES}, got {body!r}")
+                raise ParameterError(
+                    f"muscle {self.name!r}: {key} must be one of {', '.join(BODIES)}, got {body!r}"
+                )
         if self.origin_body == self.insertion_body:
             raise ParameterError(
                 f"muscle {self.name!r}: origin and insertion are on the same body "
@@ -180,7 +182,7 @@ class MuscleGeometry:
             )
         names = [m.name for m in muscles]
         if len(set(names)) != len(names):
-            raise ParameterError(f"names must be unique, got {names}", field="muscles")
+            raise ParameterError(f"names must be unique, got {', '.join(names)}", field="muscles")
         object.__setattr__(self, "muscles", muscles)
         # offsets describe the sites only while they still build them (a
         # dataclasses.replace of the muscles makes explicit sites)

@@ -67,7 +67,7 @@ class Scenario:
             raise ScenarioError("a scenario needs at least one controller", field="controller")
         kinds = [c.kind for c in ctrls]
         if len(set(kinds)) != len(kinds):
-            raise ScenarioError(f"at most one per kind, got {kinds}", field="controllers")
+            raise ScenarioError(f"at most one per kind, got {', '.join(kinds)}", field="controllers")
         object.__setattr__(self, "controllers", ctrls)
         for c in ctrls:
             c.delay_samples(self.sim.control_period)
@@ -121,9 +121,10 @@ class Scenario:
             if c.kind == kind:
                 return c
         if kind not in KINDS:
-            raise ScenarioError(f"unknown kind {kind!r}; known kinds: {KINDS}", field="controller")
+            raise ScenarioError(f"unknown kind {kind!r}; known kinds: {', '.join(KINDS)}", field="controller")
         raise ScenarioError(
-            f"scenario {self.name!r} has no {kind!r} controller; it defines {self.controller_kinds}",
+            f"scenario {self.name!r} has no {kind!r} controller; "
+            f"it defines {', '.join(self.controller_kinds)}",
             field="controller",
         )
 

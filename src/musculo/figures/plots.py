@@ -550,7 +550,7 @@ def plot_results(
     """
     results = _as_list(results)
     if kind not in KINDS:
-        raise ValueError(f"kind: must be one of {KINDS}, got {kind!r}")
+        raise ValueError(f"kind: must be one of {', '.join(KINDS)}, got {kind!r}")
     if title is None:
         sc = results[0].scenario
         title = sc.name + (f"\n{sc.description}" if sc.description else "")

@@ -42,7 +42,7 @@ def plot_sweep(
     data = read_results(rows) if isinstance(rows, (str, Path)) else list(rows)
     axes = list(axes)
     if not 1 <= len(axes) <= 2:
-        raise ScenarioError(f"give one or two swept columns, got {axes}", field="plot")
+        raise ScenarioError(f"give one or two swept columns, got {', '.join(axes) or 'none'}", field="plot")
     for a in [*axes, metric]:
         if not data or a not in data[0]:
             raise ScenarioError(f"no column {a!r} in the results", field="plot")

@@ -86,6 +86,30 @@ class Grid:
     def __len__(self) -> int:
         return len(self.overrides)
 
+    def varying(self) -> list[str]:
+        """The columns other than :attr:`axes` whose value changes at fixed values of the axes.
+
+        A plot over the axes draws one curve per combination of them; a heat
+        map of two axes has no room for any. Known from the grid alone,
+        before anything runs.
+        """
+        rows = [
+            {**(self.labels[i] if self.labels else {}), **{str(k): v for k, v in d.items()}}
+            for i, d in enumerate(self.overrides)
+        ]
+        out = []
+        for c in self.columns:
+            if c in self.axes:
+                continue
+            seen: dict[tuple, set] = {}
+            for r in rows:
+                seen.setdefault(tuple(json.dumps(r.get(a)) for a in self.axes), set()).add(
+                    json.dumps(r.get(c))
+                )
+            if any(len(v) > 1 for v in seen.values()):
+                out.append(c)
+        return out
+
     @property
     def columns(self) -> tuple[str, ...]:
         """The descriptive columns: labels, then every override key in first-seen order."""
@@ -240,15 +264,19 @@ def parse_grid_option(text: str) -> tuple[str, list]:
     key, sep, rhs = text.partition("=")
     key = key.strip()
     if not sep or not key or not rhs.strip():
-        raise ScenarioError(f"--grid {text!r}: expected KEY=VALUES, e.g. controller.delay=0:0.6:0.05")
+        raise ScenarioError(
+            f"expected KEY=VALUES, e.g. controller.delay=0:0.6:0.05, got {text!r}", field="--grid"
+        )
     parts = rhs.split(":")
     if len(parts) == 3 and not rhs.lstrip().startswith("["):
         try:
             lo, hi, step = (float(p) for p in parts)
         except ValueError:
-            raise ScenarioError(f"--grid {text!r}: START:STOP:STEP must be numbers") from None
-        if not (step > 0 and hi >= lo) or not all(map(math.isfinite, (lo, hi, step))):
-            raise ScenarioError(f"--grid {text!r}: need STEP > 0 and STOP >= START")
+            raise ScenarioError(f"{text!r}: START:STOP:STEP must be numbers", field="--grid") from None
+        if not all(map(math.isfinite, (lo, hi, step))):
+            raise ScenarioError(f"{text!r}: START:STOP:STEP must be finite numbers", field="--grid")
+        if not (step > 0 and hi >= lo):
+            raise ScenarioError(f"{text!r}: need STEP > 0 and STOP >= START", field="--grid")
         n = (hi - lo) / step + 1  # measured before any value is made
         _bound(n, f"{text!r}")
         return key, _ratios(lo, hi, step)
@@ -256,6 +284,7 @@ def parse_grid_option(text: str) -> tuple[str, list]:
         values = json.loads(f"[{rhs}]")
     except json.JSONDecodeError:
         raise ScenarioError(
-            f"--grid {text!r}: VALUES must be comma-separated numbers or [a,b] pairs, or START:STOP:STEP"
+            f"{text!r}: VALUES must be comma-separated numbers or [a,b] pairs, or START:STOP:STEP",
+            field="--grid",
         ) from None
     return key, values
