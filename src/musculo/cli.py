@@ -854,7 +854,11 @@ def _add_field(sub) -> None:
         what=": whose feed-forward, the feed-forward controller's or the proposed one's (its gamma); "
         "the feedback controller has none",
     )
-    _option(p, "--grid", type=_grid_cells, default=50, metavar="N", help="targets per axis of the map")
+    from .analysis.field import DEFAULT_GRID
+
+    _option(
+        p, "--grid", type=_grid_cells, default=DEFAULT_GRID, metavar="N", help="targets per axis of the map"
+    )
     _add_out(p, what="output folder", shown="out/field-SCENARIO")
     _option(
         p,

@@ -4,6 +4,7 @@ import contextlib
 import csv
 import io
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -283,6 +284,12 @@ def test_reproduce_writes_figures_tables_and_report(reproduction):
     assert sum(" run " in line for line in lines) == len(expected_runs())
     assert sum(" figure fig" in line for line in lines) == 12
     assert all(line.startswith("[") and " s] " in line for line in lines)
+    # before the first run (which may compile the kernels for tens of seconds), and through the atlas
+    assert "compiled kernels" in lines[0] and " run " not in lines[0]
+    atlas = [line for line in lines if "] atlas swing-up: " in line]
+    assert len(atlas) >= 3 and any(re.search(r"atlas swing-up: (\d+)/\1 runs \(100 %\)", x) for x in atlas)
+    # no lock is left beside a finished output (the atlas locks its folder while it runs)
+    assert not list(out.rglob("*.lock"))
 
 
 def test_reproduce_saves_every_run(reproduction, fresh_runs):

@@ -129,3 +129,29 @@ def test_cli_animate_checks_the_folder_before_simulating(tmp_path, monkeypatch, 
 def test_animation_leaves_no_temporary(runs, tmp_path):
     animate(runs, tmp_path / "a.gif", fps=2)
     assert [p.name for p in tmp_path.iterdir()] == ["a.gif"]
+
+
+def test_arms_are_drawn_in_colours_apart_from_the_tension_map(tmp_path, monkeypatch):
+    """Blue, green and cyan arms against a tension map of yellows, oranges, reds and purples."""
+    from matplotlib import colormaps
+    from matplotlib.colors import to_rgb
+    from matplotlib.figure import Figure
+
+    from musculo.figures.animation import ARM_COLOURS, TENSION_MAP
+
+    sc = musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.4})
+    runs = [musculo.simulate(sc, kind) for kind in ("proposed", "feedforward", "feedback")]
+    seen = {}
+    draw_artist = Figure.draw_artist
+
+    def recording(self, a):
+        if a.get_gid() in ("arm", "camera"):
+            seen.setdefault(a.get_gid(), set()).add(to_rgb(a.get_color()))
+        return draw_artist(self, a)
+
+    monkeypatch.setattr(Figure, "draw_artist", recording)
+    animate(runs, tmp_path / "a.gif", fps=2)
+    assert seen["arm"] == {to_rgb(ARM_COLOURS[k]) for k in ("proposed", "feedforward", "feedback")}
+    tension = colormaps[TENSION_MAP](np.linspace(0.0, 1.0, 256))[:, :3]
+    for colour in seen["arm"] | seen["camera"]:
+        assert np.min(np.linalg.norm(tension - np.array(colour), axis=1)) > 0.35, colour

@@ -28,7 +28,7 @@ def test_figure_without_a_limit_has_no_v_panel(paper_runs):
     assert sum(ax.get_visible() for ax in fig.axes) == 6
 
 
-def test_tension_held_at_the_limit_is_drawn_on_top_and_named(paper_runs):
+def test_tension_held_at_the_limit_is_drawn_under_the_limit_line_and_named(paper_runs):
     runs = _runs(paper_runs, "swing-up-limit")
     limit = runs[0].controller.alpha_max
     held = np.mean(runs[0].alpha[:, 1] >= limit * (1 - 1e-9))
@@ -38,7 +38,10 @@ def test_tension_held_at_the_limit_is_drawn_on_top_and_named(paper_runs):
     proposed = next(line for line in ax.get_lines() if line.get_label() == "proposed")
     feedforward = next(line for line in ax.get_lines() if line.get_label() == "feedforward")
     marks = [line for line in ax.get_lines() if line.get_label().startswith("limit")]
-    assert marks and all(proposed.get_zorder() > m.get_zorder() for m in marks)
+    # the alpha_max line lies above every tension (dotted: the tension shows between its dots)
+    runs_lines = [line for line in ax.get_lines() if line not in marks]
+    assert marks and all(m.get_zorder() > line.get_zorder() for m in marks for line in runs_lines)
+    assert all(m.get_linestyle() not in ("-", "solid") for m in marks)
     assert proposed.get_zorder() > feedforward.get_zorder()
     assert proposed.get_linewidth() < feedforward.get_linewidth()
     words = " ".join(t.get_text() for t in ax.texts)
@@ -79,3 +82,47 @@ def test_zoom_holds_the_swing_down_return_after_its_big_loop(paper_runs):
     assert np.linalg.norm(after - r.scenario.task.xd, axis=1).max() > 0.06
     assert _inside(inset, after).all()
     assert _inside(inset, runs[1].x[-1:]).all()  # the feed-forward run's end, too
+
+
+def test_the_erratum_figure_has_a_colour_bar_of_the_net_torque():
+    import musculo
+    from musculo.figures.field import ErratumPanel, plot_erratum
+    from musculo.paper.field_section import _torque_grid, erratum_cases
+
+    sc = musculo.load_scenario("swing-up")
+    panels = []
+    for name, c in erratum_cases(sc, "feedforward").items():
+        t1, t2, F = _torque_grid(sc.arm, c["terms"], c["tensions"], c["theta_d"], n=9)
+        panels.append(ErratumPanel(name, t1, t2, F, c["theta_d"], c["theta_e"], c["eigs"]))
+    fig = plot_erratum(panels)
+    bars = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]
+    assert len(bars) == 1 and "(N m)" in bars[0].get_ylabel()
+    # one scale for both panels, up to the largest torque drawn
+    top = max(float(np.hypot(*p.torque).max()) for p in panels)
+    assert bars[0].get_ylim()[1] == pytest.approx(top)
+
+
+def test_sweep_axes_carry_units_and_runs_still_moving_are_marked():
+    from musculo.figures.sweep import plot_sweep
+
+    rows = [
+        {"controller.delay": d, "final_error_m": e, "at_rest": rest}
+        for d, e, rest in [(0.1, 0.002, True), (0.2, 0.004, True), (0.3, 0.05, False), (0.4, None, None)]
+    ]
+    fig = plot_sweep(rows, ["controller.delay"])
+    ax = fig.axes[0]
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("delay T (s)", "final error (mm)")
+    moving = [line for line in ax.get_lines() if line.get_gid() == "moving"]
+    assert len(moving) == 1 and list(moving[0].get_xdata()) == [0.3]
+    assert list(moving[0].get_ydata()) == [50.0]  # in mm
+    assert "still moving at the end" in [t.get_text() for t in ax.get_legend().get_texts()]
+
+    grid = [
+        {"controller.delay": d, "mass_ratio": r, "final_error_m": 0.001 * (1 + d + r), "at_rest": d < 0.2}
+        for d in (0.1, 0.2)
+        for r in (0.9, 1.1)
+    ]
+    ax = plot_sweep(grid, ["controller.delay", "mass_ratio"]).axes[0]
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("delay T (s)", "estimated masses / true masses")
+    ringed = next(line for line in ax.get_lines() if line.get_gid() == "moving")
+    assert sorted(zip(ringed.get_xdata(), ringed.get_ydata(), strict=True)) == [(0.2, 0.9), (0.2, 1.1)]

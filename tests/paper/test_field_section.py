@@ -79,3 +79,19 @@ def test_the_field_section_writes_its_figures_and_states_its_numbers(tmp_path, p
         cells = [c.strip() for c in row.strip("|").split("|")]
         assert float(cells[1]) == pytest.approx(final, abs=0.1) and cells[4] == f"{final:.1f}"
     assert len(said) == 2
+
+
+def test_the_report_counts_the_targets_the_readme_quotes(tmp_path, paper_runs):
+    """The field map of the report is the README's: the same grid, the same stable halves."""
+    import re
+    from pathlib import Path
+
+    text = " ".join(" ".join(field_section(tmp_path, paper_runs, lambda _: None)).split())
+    readme = " ".join((Path(__file__).resolve().parents[2] / "README.md").read_text().split())
+    up, n_up, down, n_down = re.search(
+        r"stable at (\d+) of the (\d+) targets above the shoulder's height and at (\d+) of the (\d+) below",
+        readme,
+    ).groups()
+    assert f"stable at {up} of the {n_up} targets, below it at {down} of the {n_down}" in text
+    total = re.search(r"(\d[\d,]*) reachable targets", readme).group(1).replace(",", "")
+    assert f"over {total} targets" in text

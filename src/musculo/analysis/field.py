@@ -64,6 +64,7 @@ from .equilibrium import (
 )
 
 __all__ = [
+    "DEFAULT_GRID",
     "BasinMap",
     "FieldMap",
     "GammaMap",
@@ -75,6 +76,8 @@ __all__ = [
     "target_grid",
 ]
 
+#: Cells per axis of a map unless told otherwise (``musculo field --grid``, the reproduction's map).
+DEFAULT_GRID = 50
 #: The field.csv columns.
 FIELD_COLUMNS = ("xd_x", "xd_y", "error_m", "eig_min", "eig_max", "stable", "method")
 
@@ -219,7 +222,7 @@ class FieldMap:
 
 
 def field_map(
-    scenario: Scenario | str, controller: str | ControllerConfig = "feedforward", *, grid: int = 50
+    scenario: Scenario | str, controller: str | ControllerConfig = "feedforward", *, grid: int = DEFAULT_GRID
 ) -> FieldMap:
     """The equilibrium of the feed-forward of ``controller`` for every target of an N x N grid.
 
@@ -347,7 +350,7 @@ def gamma_map(
     scenario: Scenario | str,
     controller: str | ControllerConfig = "feedforward",
     *,
-    grid: int = 50,
+    grid: int = DEFAULT_GRID,
     gamma_range: tuple[float, float] = (50.0, 300.0),
     steps: int = 26,
     resolution: float = 0.5,

@@ -31,9 +31,15 @@ from ..files import replacing
 from ..physics.muscles import site_positions
 from ..sim.result import Result
 
-__all__ = ["animate", "check_output"]
+__all__ = ["ARM_COLOURS", "TENSION_MAP", "animate", "check_output"]
 
-_COLOURS = ("#1f5fa8", "#d4491a", "#2a9d55", "#7a3ea1")
+#: The colour map of the muscles' tensions.
+TENSION_MAP = "magma_r"
+#: Each controller's arm, in a colour apart from every colour of the tension map (blues and
+#: greens; the map runs from pale yellow through orange and red to purple and black).
+ARM_COLOURS = {"proposed": "#1f5fa8", "feedforward": "#2a9d55", "feedback": "#17becf"}
+#: Arms of further panels (a kind shown twice).
+_MORE_COLOURS = ("#1b7837", "#2c7fb8", "#00a6a6")
 #: Colours of the GIF's one palette (shared by every frame: no per-frame palettes).
 _PALETTE_COLOURS = 96
 
@@ -174,11 +180,15 @@ def _render(results, *, fps, speed, title, progress) -> Iterator[np.ndarray]:
     canvas = FigureCanvasAgg(fig)
     axes = fig.subplots(1, len(results), squeeze=False)[0]
     peak = max(float(np.max(r.alpha)) for r in results)
-    cmap = ScalarMappable(norm=Normalize(vmin=0.0, vmax=max(peak, 1e-9)), cmap="magma_r")
+    cmap = ScalarMappable(norm=Normalize(vmin=0.0, vmax=max(peak, 1e-9)), cmap=TENSION_MAP)
+    used: list[str] = []
     artists = []
     any_seen = False
     for k, ((r, *_, seen), ax) in enumerate(zip(runs, axes, strict=True)):
-        colour = _COLOURS[k % len(_COLOURS)]
+        colour = ARM_COLOURS.get(r.controller.kind)
+        if colour is None or colour in used:
+            colour = _MORE_COLOURS[k % len(_MORE_COLOURS)]
+        used.append(colour)
         ax.set_aspect("equal")
         ax.set_xlim(centre[0] - half, centre[0] + half)
         ax.set_ylim(centre[1] - half, centre[1] + half)
@@ -202,7 +212,7 @@ def _render(results, *, fps, speed, title, progress) -> Iterator[np.ndarray]:
             ax.plot([], [], "-", lw=2.2, solid_capstyle="round", zorder=3, **moving)[0]
             for _ in range(r.alpha.shape[1])
         ]
-        (links,) = ax.plot([], [], "-o", color=colour, lw=5, ms=7, alpha=0.9, zorder=4, **moving)
+        (links,) = ax.plot([], [], "-o", color=colour, lw=5, ms=7, alpha=0.9, zorder=4, gid="arm", **moving)
         clock = ax.text(
             0.03, 0.97, "", transform=ax.transAxes, va="top", family="monospace", fontsize=9, **moving
         )

@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PatchCollection
-from matplotlib.colors import LogNorm
+from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
@@ -240,15 +240,26 @@ def plot_erratum(
     equilibrium from every side it is stable, where they leave it along one
     direction it is a saddle. The stiffness eigenvalues are printed on each.
     """
-    fig = Figure(figsize=(5.0 * len(panels), 4.8), layout="constrained")
+    fig = Figure(figsize=(5.0 * len(panels) + 1.0, 4.8), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    # one colour scale for every panel: the size of the net torque, N m
+    norm = Normalize(0.0, max(float(np.hypot(p.torque[0], p.torque[1]).max()) for p in panels) or 1.0)
+    streams = None
     for ax, p in zip(axes, panels, strict=True):
         t1 = np.degrees(p.theta1)
         t2 = np.degrees(p.theta2)
         speed = np.hypot(p.torque[0], p.torque[1])
-        ax.streamplot(
-            t1, t2, p.torque[0], p.torque[1], color=speed, cmap="viridis", density=1.1, linewidth=0.9
+        streams = ax.streamplot(
+            t1,
+            t2,
+            p.torque[0],
+            p.torque[1],
+            color=speed,
+            cmap="viridis",
+            norm=norm,
+            density=1.1,
+            linewidth=0.9,
         )
         ax.plot(
             *np.degrees(p.theta_d),
@@ -290,6 +301,8 @@ def plot_erratum(
         ax.set_xlim(t1[0], t1[-1])
         ax.set_ylim(t2[0], t2[-1])
         ax.legend(loc="lower right", fontsize=8)
+    if streams is not None:
+        fig.colorbar(streams.lines, ax=list(axes), label="net joint torque |W u_f - g| (N m)", shrink=0.9)
     if title:
         fig.suptitle(title, fontsize=10)
     _save(fig, path)

@@ -53,8 +53,9 @@ KINDS = ("all", "position", "velocity", "tension", "path")
 _COLOURS = {"proposed": "#1f5fa8", "feedforward": "#d9480f", "feedback": "#2b8a3e"}
 _EXTRA = ("#7048e8", "#c2255c", "#5c940d", "#1098ad", "#495057")
 _TARGET = dict(color="black", linestyle="--", linewidth=1.0)
-# under the runs: a tension held at the limit must stay visible on top of it
-_LIMIT = dict(color="#862e9c", linestyle=(0, (1.5, 1.5)), linewidth=1.3, zorder=1.5, alpha=0.8)
+# above the runs, so a tension held at the limit cannot hide it; dotted, so that tension
+# still shows between its dots
+_LIMIT = dict(color="#862e9c", linestyle=(0, (1.5, 1.5)), linewidth=1.3, zorder=3.5, alpha=0.8)
 
 
 def result_label(result: Result) -> str:
@@ -368,9 +369,10 @@ def plot_tension(results, *, title: str | None = None, path: str | Path | None =
     """The muscle tensions alpha_j in N against time in s, one panel per muscle (Fig. 5, 9, 13).
 
     An output limit alpha_max of any of the runs is drawn as a dotted line
-    under the runs' lines, and a last panel shows each run's scale v(t) of
-    eq. 18 (1: not limiting). Where several runs hold the same tension (at
-    alpha_max), the first is drawn narrowest and on top.
+    above the runs' lines (a tension held there shows between its dots), and
+    a last panel shows each run's scale v(t) of eq. 18 (1: not limiting).
+    Where several runs hold the same tension (at alpha_max), the first is
+    drawn narrowest and on top.
     Parameters and return value as for :func:`plot_position`.
     """
     results = _as_list(results)

@@ -20,7 +20,57 @@ from ..errors import ScenarioError
 from ..sweep.results import read_results
 from .plots import save_figure
 
-__all__ = ["plot_sweep"]
+__all__ = ["axis_label", "metric_label", "plot_sweep"]
+
+#: Swept columns: what they are, and their unit (values are SI).
+COLUMN_LABELS = {
+    "controller.delay": ("delay T", "s"),
+    "controller.gamma": ("internal force gamma", "N"),
+    "controller.alpha_max": ("tension limit alpha_max", "N"),
+    "controller.kp": ("K_p", "N/m"),
+    "controller.kv": ("K_v", "N s/m"),
+    "controller.ki": ("K_i", "N/(m s)"),
+    "task.duration": ("duration", "s"),
+    "sim.control_period": ("control period", "s"),
+    "sim.substeps": ("substeps per control period", ""),
+    "sim.max_speed": ("speed limit", "rad/s"),
+    "arm.viscosity": ("joint viscosity", "N m s/rad"),
+    "arm.gravity": ("gravity", "m/s^2"),
+    "mass_ratio": ("estimated masses / true masses", ""),
+    "mass1_ratio": ("estimated mass of link 1 / true mass", ""),
+    "mass2_ratio": ("estimated mass of link 2 / true mass", ""),
+}
+#: Metrics: what they are, the unit they are drawn in, and the factor from SI to it.
+METRIC_LABELS = {
+    "final_error_m": ("final error", "mm", 1e3),
+    "steady_state_error_m": ("steady-state error", "mm", 1e3),
+    "overshoot_m": ("overshoot", "mm", 1e3),
+    "settling_time_s": ("5 % settling time", "s", 1.0),
+    "settling_time_own_s": ("settling time to its own end", "s", 1.0),
+    "peak_force_N": ("peak tension", "N", 1.0),
+    "mean_force_N": ("mean tension", "N", 1.0),
+    "end_speed_m_s": ("end speed", "mm/s", 1e3),
+}
+
+
+def axis_label(column: str) -> str:
+    """The axis label of a swept column, with its unit: ``"delay T (s)"``.
+
+    >>> axis_label("controller.delay"), axis_label("mass1_ratio"), axis_label("arm.mass[0]")
+    ('delay T (s)', 'estimated mass of link 1 / true mass', 'arm.mass[0]')
+    """
+    words, unit = COLUMN_LABELS.get(column, (column, ""))
+    return f"{words} ({unit})" if unit else words
+
+
+def metric_label(metric: str) -> tuple[str, float]:
+    """The axis label of a metric with the unit it is drawn in, and the factor from SI to that unit.
+
+    >>> metric_label("final_error_m")
+    ('final error (mm)', 1000.0)
+    """
+    words, unit, scale = METRIC_LABELS.get(metric, (metric, "", 1.0))
+    return (f"{words} ({unit})" if unit else words), scale
 
 
 def plot_sweep(
@@ -34,10 +84,13 @@ def plot_sweep(
 ):
     """A curve (one axis) or heat map (two axes) of ``metric`` over the swept columns.
 
-    Errors are drawn in mm on a log scale; diverged or never-settling runs
-    (no value) are marked. With one axis, ``by`` names further columns that
-    vary: one curve per combination of their values. Returns the matplotlib
-    Figure; with ``path`` also saves it (PNG).
+    Axes are labelled with their units (:func:`axis_label`, :func:`metric_label`);
+    errors are drawn in mm on a log scale; diverged or never-settling runs
+    (no value) are marked, and so are runs still moving at the end
+    (``at_rest`` false: their final error is one moment of a swing), hollow
+    on a curve, ringed on a heat map. With one axis, ``by`` names further
+    columns that vary: one curve per combination of their values. Returns
+    the matplotlib Figure; with ``path`` also saves it (PNG).
     """
     data = read_results(rows) if isinstance(rows, (str, Path)) else list(rows)
     axes = list(axes)
@@ -46,12 +99,16 @@ def plot_sweep(
     for a in [*axes, metric]:
         if not data or a not in data[0]:
             raise ScenarioError(f"no column {a!r} in the results", field="plot")
-    scale, unit = (1e3, "mm") if metric.endswith("_m") else (1.0, "")
-    label = f"{metric} ({unit})" if unit else metric
+    label, scale = metric_label(metric)
 
     def value(row):
         v = row.get(metric)
         return math.nan if v is None else float(v) * scale
+
+    def moving(row) -> bool:  # at_rest is False, not missing (a diverged run has no value at all)
+        return row.get("at_rest") is False or row.get("at_rest") == "False"
+
+    moving_label = "still moving at the end"
 
     fig = Figure(figsize=(6.4, 4.8), layout="constrained")
     FigureCanvasAgg(fig)
@@ -63,14 +120,28 @@ def plot_sweep(
         curves: dict[str, list] = {}
         for r in data:
             key = ", ".join(f"{b}={json.dumps(r.get(b))}" for b in by)
-            curves.setdefault(key, []).append((float(r[axes[0]]), value(r)))
-        marked = False
+            curves.setdefault(key, []).append((float(r[axes[0]]), value(r), moving(r)))
+        marked = ringed = False
         for key, pts in curves.items():
             pts.sort()
             xs = np.array([p[0] for p in pts])
             ys = np.array([p[1] for p in pts])
+            still = np.array([p[2] for p in pts], dtype=bool)
             ok = np.isfinite(ys) & (ys > 0)
             (line,) = ax.plot(xs[ok], ys[ok], "o-", label=key or label)
+            if (ok & still).any():
+                ax.plot(
+                    xs[ok & still],
+                    ys[ok & still],
+                    "o",
+                    ms=10,
+                    mfc="white",
+                    mec=line.get_color(),
+                    mew=1.5,
+                    label=None if ringed else moving_label,
+                    gid="moving",
+                )
+                ringed = True
             bad = ~np.isfinite(ys)
             if bad.any():
                 top = np.nanmax(ys[ok]) if ok.any() else 1.0
@@ -84,7 +155,7 @@ def plot_sweep(
                 )
                 marked = True
         ax.set_yscale("log")
-        ax.set_xlabel(axes[0])
+        ax.set_xlabel(axis_label(axes[0]))
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
@@ -92,15 +163,33 @@ def plot_sweep(
         xs = sorted({float(r[axes[0]]) for r in data})
         ys = sorted({float(r[axes[1]]) for r in data})
         Z = np.full((len(ys), len(xs)), math.nan)
+        still = []
         for r in data:
             Z[ys.index(float(r[axes[1]])), xs.index(float(r[axes[0]]))] = value(r)
+            if moving(r):
+                still.append((float(r[axes[0]]), float(r[axes[1]])))
         finite = Z[np.isfinite(Z) & (Z > 0)]
         norm = LogNorm(vmin=finite.min(), vmax=finite.max()) if finite.size else None
         ax.set_facecolor("0.75")  # no value: diverged (or never settled)
         mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(Z), norm=norm, cmap="viridis")
         fig.colorbar(mesh, ax=ax, label=label)
-        ax.set_xlabel(axes[0])
-        ax.set_ylabel(axes[1])
+        if still:
+            sx, sy = np.array(still).T
+            ax.plot(
+                sx,
+                sy,
+                "o",
+                ms=6,
+                mfc="none",
+                mec="white",
+                mew=1.2,
+                ls="none",
+                label=moving_label,
+                gid="moving",
+            )
+            ax.legend(loc="upper right", fontsize=8)
+        ax.set_xlabel(axis_label(axes[0]))
+        ax.set_ylabel(axis_label(axes[1]))
         if np.isnan(Z).any():
             ax.text(0.01, 0.01, "grey: diverged / no value", transform=ax.transAxes, fontsize=8)
     if title:

@@ -22,6 +22,7 @@ from ..errors import ResultsFileError
 from ..figures.atlas import plot_atlas
 from ..sim.result import Result
 from ..sweep.atlas import SUCCESS_LEVEL, run_atlas
+from ..sweep.progress import StderrProgress
 
 __all__ = ["ATLAS", "atlas_section"]
 
@@ -56,6 +57,11 @@ def atlas_section(
     a = ATLAS
     scenario = load_scenario(a["scenario"]).with_overrides({"task.duration": a["duration"]})
     folder = out / "atlas-swing-up"
+    rows = len(a["error_rates"]) * a["samples"] * len(a["controllers"])
+    say(
+        f"atlas swing-up: {rows} rows ({len(a['error_rates'])} error rates x {a['samples']} draws x "
+        f"{len(a['controllers'])} controllers, {a['duration']:g} s each; each distinct set-up runs once)"
+    )
 
     def run():
         return run_atlas(
@@ -66,7 +72,7 @@ def atlas_section(
             controllers=a["controllers"],
             tolerance=a["tolerance"],
             out=folder,
-            progress=False,
+            progress=StderrProgress("atlas swing-up", say=say),
         )
 
     try:
@@ -79,7 +85,7 @@ def atlas_section(
         atlas = run()
     figure = "atlas-swing-up.png"
     plot_atlas(atlas.summary, path=out / figure, title="swing-up, 30 s: success against estimation error")
-    say(f"atlas swing-up: {len(atlas.rows)} runs, figure {figure}")
+    say(f"atlas swing-up: {len(atlas.rows)} rows from {atlas.runs} distinct runs, figure {figure}")
     rates = [f"{100 * e:g} %" for e in a["error_rates"]]
     lines = [
         "## Beyond the paper: permissible estimation errors (atlas)",

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis.equilibrium import equilibrium, equilibrium_from_terms, feedforward_tensions
-from ..analysis.field import field_map
+from ..analysis.field import DEFAULT_GRID, field_map
 from ..config.load import load_scenario
 from ..config.params import ArmParameters, MuscleGeometry
 from ..config.registry import PAPER_SCENARIOS
@@ -38,8 +38,9 @@ __all__ = ["ROW5", "erratum_cases", "field_section", "printed_row5_length", "pri
 
 #: Index of muscle 5 (bi-articular, world to link 2) in the paper's arrangement.
 ROW5 = 4
-#: Grid of the workspace map in the report (cells per axis).
-REPORT_GRID = 40
+#: Grid of the workspace map in the report (cells per axis): that of ``musculo field``,
+#: whose numbers the README quotes.
+REPORT_GRID = DEFAULT_GRID
 
 
 def _row5_offsets(muscles: MuscleGeometry) -> tuple[float, float, float, float]:
@@ -165,6 +166,8 @@ def field_section(
     plot_field(fmap, reach=sc.arm.reach, targets=targets, path=out / "field-map.png")
     n = len(fmap.xd)
     stable = int(fmap.stable.sum())
+    above = fmap.xd[:, 1] > 0.0
+    halves = [(int(fmap.stable[h].sum()), int(h.sum())) for h in (above, ~above)]
     say(f"figure field-map.png: {stable} of {n} targets stable under the feed-forward alone")
 
     lines = [
@@ -175,7 +178,10 @@ def field_section(
         f"for each target its own u_f, the static equilibrium W(theta_e) u_f = g(theta_e) with the "
         f"true gravity, the end-point offset and the joint stiffness K. The equilibrium is stable at "
         f"{stable} targets ({100 * stable / n:.0f} %), unstable (hatched) at "
-        f"{int((fmap.found & ~fmap.stable).sum())}; none is found at {int((~fmap.found).sum())}.",
+        f"{int((fmap.found & ~fmap.stable).sum())}; none is found at {int((~fmap.found).sum())}. "
+        f"Above the shoulder's height (x_d,y > 0) it is stable at {halves[0][0]} of the {halves[0][1]} "
+        f"targets, below it at {halves[1][0]} of the {halves[1][1]}. These are the numbers of "
+        f"`musculo field swing-up` (the same {REPORT_GRID} x {REPORT_GRID} grid), which the README quotes.",
         "",
         "| scenario | static offset (mm) | stiffness eigenvalues (N m/rad) | stable | "
         "final error of the 10 s feed-forward run (mm) |",

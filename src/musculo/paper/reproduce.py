@@ -261,7 +261,13 @@ def reproduce(
         progress(f"[{time.perf_counter() - start:6.2f} s] {message}")
 
     results: dict[tuple[str, str], Result] = {}
-    for name, kind in runs_to_make():
+    todo = runs_to_make()
+    # the first run loads the compiled kernels; on a cold numba cache it compiles them first
+    say(
+        f"simulating {len(todo)} paper runs; the first loads the compiled kernels "
+        "(compiling them, once, takes some 20 s on a cold cache)"
+    )
+    for name, kind in todo:
         if tune and (name, kind) == (claims.TUNED_SWING_DOWN, "proposed"):
             result = _retune(out, say, tune if isinstance(tune, Mapping) else {})
         else:

@@ -10,12 +10,21 @@ __all__ = ["StderrProgress"]
 
 
 class StderrProgress:
-    """The default progress report: one line on standard error every ``every`` seconds."""
+    """The default progress report: one line on standard error every ``every`` seconds.
 
-    def __init__(self, label: str = "sweep", every: float = 5.0, stream=None):
+    Called as ``progress(done, total)``; the first call only notes where the
+    job starts (rows found in a results file do not count for the rate), each
+    later one prints ``LABEL: done/total runs (x %), t s, about s left`` when
+    ``every`` seconds have passed, and always at the end. ``say`` (a
+    function of one line) replaces the stream, e.g. the reproduction's
+    progress sink.
+    """
+
+    def __init__(self, label: str = "sweep", every: float = 5.0, stream=None, say=None):
         self.label = label
         self.every = every
         self.stream = stream
+        self.say = say
         self._start = time.monotonic()
         self._last = -math.inf
         self._first_done: int | None = None
@@ -33,8 +42,8 @@ class StderrProgress:
         elapsed = now - self._start
         rate = (done - self._first_done) / elapsed if elapsed > 0 else 0.0
         eta = f", about {(total - done) / rate:.0f} s left" if rate > 0 and done < total else ""
-        print(
-            f"{self.label}: {done}/{total} runs ({100 * done / total:.0f} %), {elapsed:.1f} s{eta}",
-            file=self.stream if self.stream is not None else sys.stderr,
-            flush=True,
-        )
+        line = f"{self.label}: {done}/{total} runs ({100 * done / total:.0f} %), {elapsed:.1f} s{eta}"
+        if self.say is not None:
+            self.say(line)
+        else:
+            print(line, file=self.stream if self.stream is not None else sys.stderr, flush=True)
