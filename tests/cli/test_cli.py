@@ -324,6 +324,27 @@ def test_reproduce_metrics_tables(reproduction):
     assert all(line.count("|") == len(header) + 1 for line in md)
 
 
+def test_report_tables_name_their_units_and_explain_each_metric(reproduction):
+    from musculo.sim.metrics import METRIC_KEYS
+
+    report = (reproduction[0] / "report.md").read_text()
+    section = report.split("## Metrics", 1)[1].split("\n## ", 1)[0]
+    header = next(line for line in section.splitlines() if line.startswith("| scenario |"))
+    cells = [c.strip() for c in header.strip("|").split("|")][2:]
+    assert len(cells) == len(METRIC_KEYS)
+    units = {"_m": "(m)", "_s": "(s)", "_N": "(N)", "_m_s": "(m/s)", "_fraction": "(of "}
+    for key, cell in zip(METRIC_KEYS, cells, strict=True):
+        suffix = next(
+            (u for s, u in sorted(units.items(), key=lambda x: -len(x[0])) if key.endswith(s)), None
+        )
+        assert suffix is None or suffix in cell, (key, cell)
+        assert "_" not in cell, cell  # words, not the CSV's keys
+    # what the less obvious columns count
+    prose = " ".join(section.split())
+    assert "*saturated fraction*: the share of control samples at which the output limit acted" in prose
+    assert "*pull clips*: how many (sample, muscle) tensions" in prose
+
+
 def test_reproduce_report_judges_every_claim(reproduction, fresh_runs):
     out = reproduction[0]
     report = (out / "report.md").read_text()
@@ -333,7 +354,8 @@ def test_reproduce_report_judges_every_claim(reproduction, fresh_runs):
     assert len(rows) == len(checks)
     for row, check in zip(rows, checks, strict=True):
         cells = [c.strip() for c in row.strip("|").split("|")]
-        assert cells[0] == str(check.number)
+        # the second test of claim 6 is told apart from the first
+        assert cells[0] == (str(check.number) if check.gains == "paper" else f"{check.number} (tuned gains)")
         assert cells[1] == check.statement
         assert cells[2] == ("yes" if check.shown else "**no**")
         assert cells[3] == check.evidence

@@ -110,13 +110,55 @@ def _cell(m: Mapping, key: str) -> str:
     return _fmt(m[key])
 
 
-def _metrics_table(results: Mapping[tuple[str, str], Result]) -> str:
-    header = ["scenario", "controller", *METRIC_KEYS]
+#: The report's names of the metrics, with their units (the values are SI, as in metrics.csv).
+METRIC_HEADERS = {
+    "final_error_m": "final error (m)",
+    "steady_state_error_m": "steady-state error (m)",
+    "settling_time_s": "5 % settling (s)",
+    "settling_time_own_s": "settling to own end (s)",
+    "overshoot_m": "overshoot (m)",
+    "peak_force_N": "peak tension (N)",
+    "mean_force_N": "mean tension (N)",
+    "saturated_fraction": "saturated fraction (of samples)",
+    "pull_clips": "pull clips (count)",
+    "diverged": "diverged",
+    "end_speed_m_s": "end speed (m/s)",
+    "at_rest": "at rest",
+    "infeasible_fraction": "infeasible fraction (of sample-muscle pairs)",
+}
+#: What each metric of the report's table is (report.md says it under the table).
+METRIC_MEANINGS = (
+    "*final error*: |x - x_d| at the end of the run; *steady-state error*: its mean over the last second",
+    "*5 % settling*: the time after which |x - x_d| stays within 5 % of |x0 - x_d| (n/a: never); "
+    "*settling to own end*: the same about the run's own end point",
+    "*overshoot*: the largest travel beyond x_d along the line from x0 to x_d",
+    "*peak* and *mean tension*: over all muscles and samples",
+    "*saturated fraction*: the share of control samples at which the output limit acted, the scale v "
+    "of eq. 18 below 1 (0 without a limit, and for the clipped feed-forward, which clips instead of scaling)",
+    "*pull clips*: how many (sample, muscle) tensions the controller asked to be negative and the "
+    "pull-only muscles set to 0",
+    "*end speed*: the mean end-point speed over the last second; *at rest*: at most "
+    f"{1e3 * REST_SPEED_M_S:g} mm/s",
+    "*infeasible fraction*: with Hill-type muscles, the share of (sample, muscle) pairs whose desired "
+    "tension the muscle could not produce there (empty for ideal muscles)",
+)
+
+
+def _metrics_table(
+    results: Mapping[tuple[str, str], Result], headers: Mapping[str, str] | None = None
+) -> str:
+    """One row per run; columns named as in metrics.csv, or by ``headers`` (with their units)."""
+    header = ["scenario", "controller", *((headers or {}).get(k, k) for k in METRIC_KEYS)]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for (name, kind), result in results.items():
         m = result.metrics()
         lines.append("| " + " | ".join([name, kind, *(_cell(m, k) for k in METRIC_KEYS)]) + " |")
     return "\n".join(lines)
+
+
+def _claim_label(check: claims.ClaimCheck) -> str:
+    """A claim's number as the report shows it: ``6``, or ``6 (tuned gains)`` for its second test."""
+    return str(check.number) if check.gains == "paper" else f"{check.number} (tuned gains)"
 
 
 def _controller_line(result: Result) -> str:
@@ -175,18 +217,22 @@ def _report(
         "|---|---|---|---|",
     ]
     for c in checks:
-        lines.append(f"| {c.number} | {c.statement} | {'yes' if c.shown else '**no**'} | {c.evidence} |")
+        lines.append(
+            f"| {_claim_label(c)} | {c.statement} | {'yes' if c.shown else '**no**'} | {c.evidence} |"
+        )
     lines += [
         "",
         "## Metrics",
         "",
-        "Errors in m, times in s, tensions in N, speeds in m/s; `n/a`: the run never settles. "
-        f"*moving* and *not at rest*: the arm has not come to rest (mean end-point speed over the "
-        f"last second above {1e3 * REST_SPEED_M_S:g} mm/s), so its final error is one moment of a "
-        "swing and it has no end of its own to settle to. Each run's "
+        "Errors in m, times in s, tensions in N, speeds in m/s (as in `metrics.csv`); `n/a`: the run "
+        f"never settles. *moving* and *not at rest*: the arm has not come to rest (mean end-point speed "
+        f"over the last second above {1e3 * REST_SPEED_M_S:g} mm/s), so its final error is one moment of "
+        "a swing and it has no end of its own to settle to. Each run's "
         "trajectory and metrics are under `runs/<scenario>-<controller>/`.",
         "",
-        _metrics_table(results),
+        _metrics_table(results, METRIC_HEADERS),
+        "",
+        *[f"- {meaning}." for meaning in METRIC_MEANINGS],
         "",
     ]
     for name in PAPER_SCENARIOS:
