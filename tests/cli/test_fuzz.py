@@ -32,9 +32,10 @@ from musculo.cli import main
 from musculo.config.schema import PAPER_OFFSETS, TYPES
 
 EXAMPLES = int(os.environ.get("MUSCULO_FUZZ_EXAMPLES", "100"))
-#: A field as the user writes it: ``task.duration``, ``controllers.proposed.kp``, ``muscles.sites[2]``.
+#: A field as the user writes it: ``task.duration``, ``controllers.proposed.kp``, ``muscles.sites[2]``,
+#: or the option typed on the command line (``--controller``).
 FIELD = (
-    r"(name|description|base|scenario|\[[\w.]+\]"
+    r"(name|description|base|scenario|\[[\w.]+\]|--[a-z][a-z-]*"
     r"|(task|arm|estimate|sim|controller|controllers|muscles)(\.\w+|\[\d+\])*)"
 )
 #: What a refusal must look like: the field first, or a message that names it (an unknown key, the file).

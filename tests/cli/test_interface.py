@@ -495,5 +495,5 @@ def test_field_says_what_it_does_before_each_long_step_and_is_quiet_with_quiet(t
     steps = [line for line in lines if line.startswith("field: ")]
     assert [s.split(":")[1].split()[0] for s in steps] == ["equilibrium", "map", "basin"]
     assert any(line.startswith("field basin: 4/4 runs") for line in lines)
-    status, _, quiet = run([*argv, "--out", tmp_path / "b", "--quiet"])
+    status, _, quiet = run(["field", "swing-up", "--grid", "2", "--out", tmp_path / "b", "--quiet"])
     assert status == 0 and quiet == ""

@@ -62,8 +62,21 @@ def test_printed_row5_makes_the_swing_up_target_a_saddle_the_corrected_one_a_min
 
 
 def test_the_field_section_writes_its_figures_and_states_its_numbers(tmp_path, paper_runs):
+    import re
+    from pathlib import Path
+
     said = []
     lines = field_section(tmp_path, paper_runs, said.append)
+    # the report's map is the README's: the same grid, the same stable halves
+    prose = " ".join(" ".join(lines).split())
+    readme = " ".join((Path(__file__).resolve().parents[2] / "README.md").read_text().split())
+    up, n_up, down, n_down = re.search(
+        r"stable at (\d+) of the (\d+) targets above the shoulder's height and at (\d+) of the (\d+) below",
+        readme,
+    ).groups()
+    assert f"stable at {up} of the {n_up} targets, below it at {down} of the {n_down}" in prose
+    total = re.search(r"(\d[\d,]*) reachable targets", readme).group(1).replace(",", "")
+    assert f"over {total} targets" in prose
     assert lines[0].startswith("## ")
     for name in ("field-map.png", "erratum.png"):
         assert (tmp_path / name).read_bytes()[:8] == PNG
@@ -79,19 +92,3 @@ def test_the_field_section_writes_its_figures_and_states_its_numbers(tmp_path, p
         cells = [c.strip() for c in row.strip("|").split("|")]
         assert float(cells[1]) == pytest.approx(final, abs=0.1) and cells[4] == f"{final:.1f}"
     assert len(said) == 2
-
-
-def test_the_report_counts_the_targets_the_readme_quotes(tmp_path, paper_runs):
-    """The field map of the report is the README's: the same grid, the same stable halves."""
-    import re
-    from pathlib import Path
-
-    text = " ".join(" ".join(field_section(tmp_path, paper_runs, lambda _: None)).split())
-    readme = " ".join((Path(__file__).resolve().parents[2] / "README.md").read_text().split())
-    up, n_up, down, n_down = re.search(
-        r"stable at (\d+) of the (\d+) targets above the shoulder's height and at (\d+) of the (\d+) below",
-        readme,
-    ).groups()
-    assert f"stable at {up} of the {n_up} targets, below it at {down} of the {n_down}" in text
-    total = re.search(r"(\d[\d,]*) reachable targets", readme).group(1).replace(",", "")
-    assert f"over {total} targets" in text
