@@ -140,7 +140,7 @@ METRIC_MEANINGS = (
     "*end speed*: the mean end-point speed over the last second; *at rest*: at most "
     f"{1e3 * REST_SPEED_M_S:g} mm/s",
     "*infeasible fraction*: with Hill-type muscles, the share of (sample, muscle) pairs whose desired "
-    "tension the muscle could not produce there (empty for ideal muscles)",
+    "tension the muscle could not produce there (n/a for ideal muscles)",
 )
 
 
