@@ -161,11 +161,12 @@ def _option(p, *flags: str, default=None, shown: str | None = None, help: str, *
     after the scenario).
     """
     if default is not None or shown is not None:
-        said = (
-            shown
-            if shown is not None
-            else (" ".join(map(str, default)) if isinstance(default, list) else default)
-        )
+        if shown is not None:
+            said = shown
+        elif isinstance(default, float):
+            said = f"{default:g}"
+        else:
+            said = default
         help = f"{help} (default: {said})"
     action = p.add_argument(*flags, default=None, help=help, **kwargs)
     opts = _options(p)
