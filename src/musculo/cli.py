@@ -1032,7 +1032,7 @@ def _add_atlas(sub) -> None:
 def _cmd_atlas(args: argparse.Namespace) -> int:
     from .config.load import load_scenario
     from .figures.atlas import plot_atlas
-    from .sweep.atlas import run_atlas
+    from .sweep.atlas import failed, run_atlas
 
     _check_cluster(args)
     scenario = load_scenario(args.scenario)
@@ -1067,12 +1067,10 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
             rate = atlas.permissible[kind, delay]
             said = "none (fails at error rate 0)" if rate is None else f"{100 * rate:g} %"
         print(f"{kind}, T = {delay:g} s: permissible error rate {said}")
-    refused = sum(
-        bool(r["reason"]) and not r["diverged"] and not r["reason"].startswith("chunk") for r in atlas.rows
-    )
+    refused = sum(bool(r["reason"]) and not r["diverged"] and not failed(r) for r in atlas.rows)
     print(f"wrote {out} ({len(atlas.rows)} rows from {atlas.runs} distinct runs, {refused} refused)")
     if missing:
-        reason = next(r["reason"] for r in atlas.rows if r["reason"].startswith("chunk failed"))
+        reason = next(r["reason"] for r in atlas.rows if failed(r))
         lost = sum(missing.values())
         print(
             f"{PROG}: error: atlas incomplete: {lost} of {len(atlas.rows)} rows have no run ({reason}); "
