@@ -4,6 +4,7 @@ import contextlib
 import csv
 import io
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -163,9 +164,10 @@ def test_output_path_that_is_a_file(tmp_path, capsys):
     "args",
     [[], ["run"], ["run", "swing-up", "--controller", "pid"], ["frobnicate"], ["run", "swing-up", "--bogus"]],
 )
-def test_usage_errors_exit_2(capsys, args):
+def test_usage_errors_exit_2_with_one_line_pointing_to_the_help(capsys, args):
     assert main(args) == 2
-    assert "usage: musculo" in capsys.readouterr().err
+    line = one_error_line(capsys.readouterr().err)
+    assert "--help)" in line and "usage:" not in line
 
 
 def test_scenarios_lists_the_registry(capsys):
@@ -282,6 +284,12 @@ def test_reproduce_writes_figures_tables_and_report(reproduction):
     assert sum(" run " in line for line in lines) == len(expected_runs())
     assert sum(" figure fig" in line for line in lines) == 12
     assert all(line.startswith("[") and " s] " in line for line in lines)
+    # before the first run (which may compile the kernels for tens of seconds), and through the atlas
+    assert "compiled kernels" in lines[0] and " run " not in lines[0]
+    atlas = [line for line in lines if "] atlas swing-up: " in line]
+    assert len(atlas) >= 3 and any(re.search(r"atlas swing-up: (\d+)/\1 runs \(100 %\)", x) for x in atlas)
+    # no lock is left beside a finished output (the atlas locks its folder while it runs)
+    assert not list(out.rglob("*.lock"))
 
 
 def test_reproduce_saves_every_run(reproduction, fresh_runs):
@@ -316,6 +324,27 @@ def test_reproduce_metrics_tables(reproduction):
     assert all(line.count("|") == len(header) + 1 for line in md)
 
 
+def test_report_tables_name_their_units_and_explain_each_metric(reproduction):
+    from musculo.sim.metrics import METRIC_KEYS
+
+    report = (reproduction[0] / "report.md").read_text()
+    section = report.split("## Metrics", 1)[1].split("\n## ", 1)[0]
+    header = next(line for line in section.splitlines() if line.startswith("| scenario |"))
+    cells = [c.strip() for c in header.strip("|").split("|")][2:]
+    assert len(cells) == len(METRIC_KEYS)
+    units = {"_m": "(m)", "_s": "(s)", "_N": "(N)", "_m_s": "(m/s)", "_fraction": "(of "}
+    for key, cell in zip(METRIC_KEYS, cells, strict=True):
+        suffix = next(
+            (u for s, u in sorted(units.items(), key=lambda x: -len(x[0])) if key.endswith(s)), None
+        )
+        assert suffix is None or suffix in cell, (key, cell)
+        assert "_" not in cell, cell  # words, not the CSV's keys
+    # what the less obvious columns count
+    prose = " ".join(section.split())
+    assert "*saturated fraction*: the share of control samples at which the output limit acted" in prose
+    assert "*pull clips*: how many (sample, muscle) tensions" in prose
+
+
 def test_reproduce_report_judges_every_claim(reproduction, fresh_runs):
     out = reproduction[0]
     report = (out / "report.md").read_text()
@@ -325,7 +354,8 @@ def test_reproduce_report_judges_every_claim(reproduction, fresh_runs):
     assert len(rows) == len(checks)
     for row, check in zip(rows, checks, strict=True):
         cells = [c.strip() for c in row.strip("|").split("|")]
-        assert cells[0] == str(check.number)
+        # the second test of claim 6 is told apart from the first
+        assert cells[0] == (str(check.number) if check.gains == "paper" else f"{check.number} (tuned gains)")
         assert cells[1] == check.statement
         assert cells[2] == ("yes" if check.shown else "**no**")
         assert cells[3] == check.evidence
