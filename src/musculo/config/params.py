@@ -22,7 +22,11 @@ from .checks import four, pair, scalar
 
 __all__ = [
     "BODIES",
+    "COM_REACH",
+    "ESTIMATE_FACTOR",
+    "SITE_REACH",
     "ArmParameters",
+    "check_com",
     "Estimate",
     "Muscle",
     "MuscleGeometry",
@@ -30,6 +34,38 @@ __all__ = [
 
 #: Body names a muscle site may be fixed to, in the order of their index.
 BODIES = ("world", "link1", "link2")
+
+# What an arm can be. Values beyond these bounds describe no arm: they are
+# refused naming the field, before any of them reaches the physics (a site
+# 1e300 m away overflows the moment arms; one 1e10 m away runs, meaninglessly).
+#: A muscle site lies within ``SITE_REACH`` arm spans, SITE_REACH (L1 + L2), of
+#: the joint its body turns about (the shoulder for the world and link 1, the
+#: elbow for link 2). The paper's sites lie within 0.37 m, a third of that
+#: bound (1.098 m).
+SITE_REACH = 2.0
+#: A link's centre of mass lies within ``COM_REACH`` times the link's length of
+#: its proximal joint, on either side: |lg_i| <= COM_REACH L_i; the controller's
+#: believed centres of mass too, against the true link lengths.
+COM_REACH = 1.0
+#: The controller's believed link lengths and masses are at most
+#: ``ESTIMATE_FACTOR`` times the true ones (the atlas draws them within twice).
+ESTIMATE_FACTOR = 10.0
+
+
+def check_com(name: str, com: tuple[float, float], length: tuple[float, float], length_name: str) -> None:
+    """Raise naming ``name`` unless each centre of mass (m) lies within COM_REACH link lengths of its joint.
+
+    ``length_name`` names where the link lengths (m) come from, for the message.
+    """
+    for i in range(2):
+        if abs(com[i]) > COM_REACH * length[i]:
+            raise ParameterError(
+                f"{com[i]:.6g} m puts the centre of mass of link {i + 1} beyond the link's length "
+                f"({length[i]:.6g} m, {length_name}[{i}]); it must lie within "
+                + ("" if COM_REACH == 1 else f"{COM_REACH:g} times ")
+                + "that length of the joint",
+                field=name,
+            )
 
 
 @dataclass(frozen=True)
@@ -44,7 +80,9 @@ class ArmParameters:
         Link masses m1, m2 in kg (muscle mass included).
     com : (float, float)
         Distance of each link's centre of mass from its proximal joint,
-        along the link, lg1, lg2 in m.
+        along the link, lg1, lg2 in m. A scenario's arm needs |lg_i| <= L_i
+        (:data:`COM_REACH`); the record alone does not check it, so that the
+        arm a controller believes (the true one with believed lengths) is one.
     inertia : (float, float)
         Moment of inertia of each link about its centre of mass, I1, I2 in
         kg m^2.
@@ -136,6 +174,18 @@ class Muscle:
             )
         object.__setattr__(self, "origin", pair(f"muscle {self.name!r}: origin", self.origin))
         object.__setattr__(self, "insertion", pair(f"muscle {self.name!r}: insertion", self.insertion))
+
+
+#: For each of the paper's six muscles (in :func:`_paper_muscles`' order), the
+#: offsets (key, index) that place its origin's and its insertion's x and y.
+_PAPER_SITE_OFFSETS = (
+    ((("h", 0), ("d", 0)), (("a", 0), ("s", 0))),
+    ((("h", 1), ("d", 1)), (("a", 1), ("s", 1))),
+    ((("h", 2), ("d", 2)), (("a", 2), ("s", 2))),
+    ((("h", 3), ("d", 3)), (("a", 3), ("s", 3))),
+    ((("u", 0), ("b", 0)), (("u", 2), ("b", 2))),
+    ((("u", 1), ("b", 1)), (("u", 3), ("b", 3))),
+)
 
 
 def _paper_muscles(l1, a, b, d, h, u, s) -> tuple[Muscle, ...]:
@@ -241,6 +291,41 @@ class MuscleGeometry:
             return self
         _, *offsets = self.paper_offsets
         return MuscleGeometry.paper(length1, *offsets)
+
+    def check_reach(self, length: tuple[float, float], *, table: str = "muscles") -> None:
+        """Refuse a site beyond :data:`SITE_REACH` arm spans of the joint its body turns about.
+
+        ``length`` holds the link lengths L1, L2 (m) of the arm the sites are
+        on: for the controller's believed sites, the believed lengths.
+        ``table`` is where the sites were given (``"muscles"`` or
+        ``"estimate.muscles"``). Sites on the world and on link 1 are measured
+        from the shoulder, sites on link 2 from the elbow (the origins of
+        their frames).
+
+        Raises
+        ------
+        ParameterError
+            Naming the paper offset that puts the site there
+            (``muscles.h``), or the explicit site (``muscles.sites[3].origin``).
+        """
+        limit = SITE_REACH * (length[0] + length[1])
+        for j, m in enumerate(self.muscles):
+            for e, (end, body) in enumerate((("origin", m.origin_body), ("insertion", m.insertion_body))):
+                x, y = getattr(m, end)
+                r = math.hypot(x, y)
+                if r <= limit:
+                    continue
+                joint = "elbow" if body == "link2" else "shoulder"
+                problem = (
+                    f"puts the {end} of muscle {m.name!r} {r:.4g} m from the {joint}; a site must lie "
+                    f"within {SITE_REACH:g} (L1 + L2) = {limit:.4g} m of the joint its body turns about"
+                )
+                if self.paper_offsets is not None and j < len(_PAPER_SITE_OFFSETS):
+                    offsets = dict(zip("abdhus", self.paper_offsets[1:], strict=True))
+                    key, i = max(_PAPER_SITE_OFFSETS[j][e], key=lambda ki: abs(offsets[ki[0]][ki[1]]))
+                    value = offsets[key][i]
+                    raise ParameterError(f"{value:.6g} m ({key}[{i}]) {problem}", field=f"{table}.{key}")
+                raise ParameterError(f"{[x, y]} m {problem}", field=f"{table}.sites[{j}].{end}")
 
     def offsets_table(self) -> dict | None:
         """The ``[muscles]`` table of the paper offsets this was built from (None for explicit sites)."""

@@ -17,7 +17,7 @@ from ..errors import MusculoError, ParameterError, ScenarioError
 from .checks import whole_periods
 from .controller import KINDS, ControllerConfig
 from .hill import HillMuscles
-from .params import ArmParameters, Estimate, MuscleGeometry
+from .params import ESTIMATE_FACTOR, ArmParameters, Estimate, MuscleGeometry, check_com
 from .schema import TOP_KEYS, TYPES, scenario_fields
 from .task import SimSettings, Task
 
@@ -80,18 +80,46 @@ class Scenario:
             self.hill.check_count(len(self.muscles))
         self.n_samples()
 
+        check_com("arm.com", self.arm.com, self.arm.length, "arm.length")
+        self.muscles.check_reach(self.arm.length)
         for key in ("x0", "xd"):
             self.arm.check_reach(getattr(self.task, key), name=f"task.{key}")
-        believed = self.estimate.muscles
-        if believed is not None and len(believed) != len(self.muscles):
-            raise ScenarioError(
-                f"the controller must believe in as many muscles as the plant has ({len(self.muscles)}), "
-                f"got {len(believed)}",
-                field="estimate.muscles",
-            )
-        if self.estimate.length is not None:
+        self._check_estimate()
+
+    def _check_estimate(self) -> None:
+        """The controller's beliefs within what an arm can be (see :data:`~musculo.config.params.SITE_REACH`).
+
+        Believed link lengths and masses at most ESTIMATE_FACTOR times the
+        true ones, believed centres of mass within COM_REACH true link
+        lengths of their joints (as the true ones), believed sites within
+        SITE_REACH believed arm spans of their joints.
+        """
+        est = self.estimate
+        for key, true, unit in (("length", self.arm.length, "m"), ("mass", self.arm.mass, "kg")):
+            believed = getattr(est, key)
+            if believed is None:
+                continue
+            for i in range(2):
+                if believed[i] > ESTIMATE_FACTOR * true[i]:
+                    raise ParameterError(
+                        f"{believed[i]:.6g} {unit} ({key} of link {i + 1}) is more than {ESTIMATE_FACTOR:g} times "
+                        f"the arm's own ({true[i]:.6g} {unit}, arm.{key}[{i}]): no estimate of this arm",
+                        field=f"estimate.{key}",
+                    )
+        if est.length is not None:
             # the controller computes theta_d = IK(x_d) with the lengths it believes
             self.controller_arm.check_reach(self.task.xd, name="estimate.length")
+        # against the true links: the atlas's draws (1 + u, |u| < 1) of believed lengths and centres of
+        # mass need not be consistent with each other, and stay within this bound
+        check_com("estimate.com", est.com, self.arm.length, "arm.length")
+        if est.muscles is not None:
+            if len(est.muscles) != len(self.muscles):
+                raise ScenarioError(
+                    f"the controller must believe in as many muscles as the plant has ({len(self.muscles)}), "
+                    f"got {len(est.muscles)}",
+                    field="estimate.muscles",
+                )
+            est.muscles.check_reach(self.controller_arm.length, table="estimate.muscles")
 
     # -- what the controller believes (SPEC sec. 5, estimated kinematics) -----
 

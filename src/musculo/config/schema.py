@@ -332,8 +332,9 @@ def _muscles(data: Mapping, length1: float, table: str = "muscles") -> MuscleGeo
     try:
         return MuscleGeometry.paper(length1=length1, **data)
     except MusculoError as exc:
-        if table != "muscles" and exc.field:
-            raise exc.at(f"{table}.{exc.field}") from None
+        # the offsets report themselves as ``muscles.KEY``: in [estimate.muscles] they are ``estimate.muscles.KEY``
+        if table != "muscles" and exc.field and exc.field.startswith("muscles."):
+            raise exc.at(table + exc.field[len("muscles") :]) from None
         raise
 
 

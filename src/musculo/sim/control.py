@@ -93,7 +93,13 @@ def feedforward_input(
         g_true = (
             gravity_torque(arm, th_d) if controller.alpha_max is not None else None
         )  # for the warning only
-        check_feedforward(uf, W_d, g_hat, controller, muscles.names, g_hold=g_true)
+        try:
+            check_feedforward(uf, W_d, g_hat, controller, muscles.names, g_hold=g_true)
+        except GeometryError as exc:
+            if not estimate.kinematic:
+                raise
+            # the arrangement that cannot hold an internal force is the one the controller believes
+            raise exc.at("estimate.muscles" if estimate.muscles is not None else "estimate.length") from None
     return uf
 
 

@@ -1,0 +1,131 @@
+"""What an arm can be: geometry beyond it is refused, naming the field.
+
+Each refusal is checked as the user meets it (a scenario file through
+``load_scenario``, or one override), and its bound against the values just
+inside it, so that the stated multiple is the one enforced and nothing an
+arm can be is refused.
+"""
+
+import dataclasses
+import glob
+import math
+from pathlib import Path
+
+import pytest
+
+import musculo
+from musculo import MusculoError
+from musculo.config import REGISTRY
+from musculo.config.params import COM_REACH, ESTIMATE_FACTOR, SITE_REACH
+
+ROOT = Path(__file__).resolve().parents[2]
+SPAN = 0.315 + 0.234  # L1 + L2 of the paper's arm, m
+
+
+def refusal(tmp_path, text: str) -> MusculoError:
+    """The error of loading ``base = "swing-up"`` plus ``text``: one line, naming its field."""
+    path = tmp_path / "scenario.toml"
+    path.write_text('base = "swing-up"\n' + text)
+    with pytest.raises(MusculoError) as info:
+        musculo.load_scenario(path)
+    assert "\n" not in str(info.value)
+    return info.value
+
+
+# --------------------------------------------------------------------------
+# geometry
+# --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("[muscles]\nh = 1e300\n", "muscles.h"),  # was: LinAlgError: SVD did not converge
+        ("[muscles]\nh = 1e10\n", "muscles.h"),  # was: a muscle 1e10 m long, 0.60 mm final error
+        ("[muscles]\nh = [0.05, 0.05, 0.05, 0.9]\n", "muscles.h"),  # the elbow extensor, 1.2 m out
+        ("[muscles]\nd = -2.0\n", "muscles.d"),
+        ("[arm]\ncom = [1.0, 1.0]\n", "arm.com"),  # beyond a 0.315 m link
+        ("[arm]\ncom = [0.1, -0.3]\n", "arm.com"),
+        ("[estimate]\ncom = [0.2, 0.3]\n", "estimate.com"),
+        ("[estimate]\nlength = [0.6, 0.6]\ncom = [0.2, 0.31]\n", "estimate.com"),  # the true link's 0.234 m
+        ("[estimate]\nmass = [1e300, 1.0]\n", "estimate.mass"),
+        ("[estimate]\nlength = [1e6, 1e6]\n", "estimate.length"),  # was blamed on `muscles`
+        ("[estimate.muscles]\na = 5.0\n", "estimate.muscles.a"),
+        ("[estimate]\nlength = [2.5, 2.3]\n[estimate.muscles]\na = 5.0\n", None),  # 5 m < 2 x 4.8 m: fine
+    ],
+)
+def test_geometry_beyond_an_arm_is_refused_naming_the_field(tmp_path, text, field):
+    if field is None:
+        path = tmp_path / "scenario.toml"
+        path.write_text('base = "swing-up"\n' + text)
+        musculo.load_scenario(path)
+        return
+    assert refusal(tmp_path, text).field == field
+
+
+def test_explicit_sites_beyond_the_reach_name_the_site(tmp_path):
+    sites = "".join(
+        f'[[muscles.sites]]\norigin_body = "world"\norigin = [{x}, 0.1]\n'
+        f'insertion_body = "{body}"\ninsertion = [0.1, 0.01]\n'
+        for x, body in ((-0.05, "link1"), (0.05, "link1"), (-0.05, "link2"), (5.0, "link2"))
+    )
+    err = refusal(tmp_path, sites)
+    assert err.field == "muscles.sites[3].origin" and "from the shoulder" in err.problem
+
+
+def test_the_stated_multiples_are_the_bounds():
+    """A site at SITE_REACH (L1 + L2) of its joint, a centre of mass at COM_REACH L, ESTIMATE_FACTOR: allowed."""
+    base = musculo.load_scenario("swing-up")
+    limit = SITE_REACH * SPAN
+    # the paper's a offsets place insertions (a, +-s) on link 1 (from the shoulder) and link 2 (from the elbow)
+    inside = math.sqrt(limit**2 - 0.01**2) * (1 - 1e-12)
+    base.with_overrides({"muscles.a": inside})
+    with pytest.raises(MusculoError, match=r"^muscles\.a: .* within 2 \(L1 \+ L2\) = 1\.098 m") as err:
+        base.with_overrides({"muscles.a": inside * (1 + 1e-9)})
+    assert "muscle 'shoulder_flexor'" in err.value.problem
+    base.with_overrides({"arm.com": [COM_REACH * 0.315, -COM_REACH * 0.234]})
+    with pytest.raises(MusculoError, match=r"^arm\.com: .*link 2"):
+        base.with_overrides({"arm.com": [0.1, 0.234 * (1 + 1e-9)]})
+    base.with_overrides({"estimate.mass": [ESTIMATE_FACTOR * 1.439, 0.0]})
+    with pytest.raises(MusculoError, match=r"^estimate\.mass: "):
+        base.with_overrides({"estimate.mass": [1.0, ESTIMATE_FACTOR * 1.089 * (1 + 1e-9)]})
+    # believed sites are measured against the believed arm, believed centres of mass against the true one
+    believed = musculo.MuscleGeometry.paper(length1=2.0, a=7.9)
+    big = dataclasses.replace(base, estimate=musculo.Estimate(length=(2.0, 2.0), muscles=believed))
+    assert big.controller_muscles.muscles[0].insertion == (7.9, 0.01)
+    with pytest.raises(MusculoError, match=r"^estimate\.muscles\.a: "):
+        dataclasses.replace(big, estimate=musculo.Estimate(length=(1.0, 1.0), muscles=believed))
+    with pytest.raises(MusculoError, match=r"^estimate\.com: .*arm\.length\[0\]"):
+        big.with_overrides({"estimate.com": [0.4, 0.1]})
+
+
+def test_every_registered_scenario_and_example_is_within_the_bounds():
+    """Nothing an arm of this package describes is refused, nor what the atlas draws at 50 %."""
+    for name in REGISTRY:
+        musculo.load_scenario(name)
+    examples = glob.glob(str(ROOT / "examples" / "*.toml"))
+    assert len(examples) >= 6
+    for path in examples:
+        musculo.load_scenario(path)
+    base = musculo.load_scenario("swing-up")
+    # the atlas draws believed values as the truth times (1 + u), |u| <= e < 1; at e = 0.5, every corner
+    for s in (0.5, 1.5):
+        for t in (0.5, 1.5):
+            est = dataclasses.replace(
+                base.estimate,
+                mass=(base.estimate.mass[0] * s, base.estimate.mass[1] * t),
+                com=(base.estimate.com[0] * s, base.estimate.com[1] * s),
+                length=(0.315 * t, 0.234 * 1.5),
+            )
+            dataclasses.replace(base, estimate=est)
+
+
+def test_doubled_prefix_and_believed_lengths_name_what_the_user_typed(tmp_path):
+    # the offsets of [estimate.muscles] were reported as estimate.muscles.muscles.h
+    assert refusal(tmp_path, "[estimate.muscles]\nh = nan\n").field == "estimate.muscles.h"
+    assert refusal(tmp_path, "[estimate.muscles]\nh = [1.0, 2.0, 3.0, 4.0, 5.0]\n").field == "estimate.muscles.h"
+    # believed links with which the believed arrangement holds no internal force: the believed lengths
+    sc = musculo.load_scenario("swing-up").with_overrides({"estimate.length": [0.2, 0.4], "task.duration": 0.5})
+    with pytest.raises(MusculoError) as err:
+        musculo.simulate(sc, "proposed")
+    assert err.value.field == "estimate.length" and "internal force" in err.value.problem
