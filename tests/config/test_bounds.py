@@ -1,4 +1,4 @@
-"""What an arm can be: geometry beyond it is refused, naming the field.
+"""What an arm and its muscles can be: geometry and Hill parameters beyond it are refused, naming the field.
 
 Each refusal is checked as the user meets it (a scenario file through
 ``load_scenario``, or one override), and its bound against the values just
@@ -16,6 +16,7 @@ import pytest
 import musculo
 from musculo import MusculoError
 from musculo.config import REGISTRY
+from musculo.config.hill import MAX_FORCE, HillMuscles, muscle_problem
 from musculo.config.params import COM_REACH, ESTIMATE_FACTOR, SITE_REACH
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -129,3 +130,49 @@ def test_doubled_prefix_and_believed_lengths_name_what_the_user_typed(tmp_path):
     with pytest.raises(MusculoError) as err:
         musculo.simulate(sc, "proposed")
     assert err.value.field == "estimate.length" and "internal force" in err.value.problem
+
+
+# --------------------------------------------------------------------------
+# Hill-type muscles
+# --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "text, field, words",
+    [
+        ("range = [-1.0, 0.5]", "muscles.hill.range", "0 < r0 < r1"),
+        ("range = [2.0, 3.0]", "muscles.hill.range", "beyond lmax = 1.6"),
+        ("range = [0.1, 0.3]\nlmin = 0.4", "muscles.hill.range", "below lmin = 0.4"),
+        ("lmin = -5", "muscles.hill.lmin", ">= 0 and < 1"),
+        ("force = 1e300", "muscles.hill.force", "at most"),
+        ("force = [500.0, 500.0, 500.0, 500.0, 500.0, 0.0]", "muscles.hill.force", "> 0"),
+        ("lengthrange = " + str([[-0.1, 0.2]] * 6), "muscles.hill.lengthrange", "0 < lo < hi"),
+        ("fpmax = 1e300", "muscles.hill.fpmax", "at most 100"),
+        ("fvmax = 0.5", "muscles.hill.fvmax", ">= 1"),
+        ("timeconst = [0.0, 0.0]", "muscles.hill.timeconst", "> 0"),
+        ("timeconst = [0.0005, 0.04]", "muscles.hill.timeconst", "raise sim.substeps"),
+    ],
+)
+def test_hill_parameters_that_describe_no_muscle_are_refused(tmp_path, text, field, words):
+    err = refusal(tmp_path, f"[muscles.hill]\n{text}\n")
+    assert err.field == field and words in err.problem
+
+
+def test_hill_bounds_admit_what_a_muscle_can_be(tmp_path):
+    base = musculo.load_scenario("swing-up")
+    HillMuscles(force=MAX_FORCE, lmin=0.0, fpmax=0.0, fvmax=1.0, range=(0.5, 1.7))
+    # a time constant below the control period runs once the integration step is below it
+    fine = base.with_overrides({"muscles.hill.timeconst": [0.0005, 0.04], "sim.substeps": 2})
+    assert fine.hill.timeconst == (0.0005, 0.04)
+    assert muscle_problem(range=(1.5, 2.0), lmax=1.6) is None  # part of it still pulls
+    assert muscle_problem(timeconst=(0.001, 0.001), step=0.001) is None
+    assert muscle_problem(force=math.nextafter(MAX_FORCE, math.inf))[0] == "force"
+
+
+def test_a_length_range_the_arm_never_reaches_is_refused():
+    sc = musculo.load_scenario("swing-up").with_overrides(
+        {"muscles.hill.lengthrange": [[0.01, 0.02]] * 4 + [[0.25, 0.3]] * 2, "task.duration": 0.5}
+    )
+    with pytest.raises(MusculoError, match=r"never brings it into its length range") as err:
+        musculo.simulate(sc, "proposed")
+    assert err.value.field == "muscles.hill.lengthrange" and "'shoulder_flexor'" in err.value.problem

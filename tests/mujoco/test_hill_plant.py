@@ -114,3 +114,42 @@ def test_hill_scenario_on_a_motor_model_is_refused(tmp_path):
     )
     with pytest.raises(musculo.PlantError, match="Hill-type muscles"):
         musculo.simulate(sc, "proposed", plant="mujoco", model=str(path), end_site=END_SITE)
+
+
+@pytest.mark.parametrize(
+    "attribute, value, table",
+    [
+        ("dynprm", "0 0 0", {"timeconst": [0.0, 0.0]}),  # was accepted, and the run diverged
+        ("gainprm", "0.75 1.05 500 200 -5 1.6 1.5 1.3 1.2", {"lmin": -5.0}),
+        ("gainprm", "2 3 500 200 0.5 1.6 1.5 1.3 1.2", {"range": [2.0, 3.0]}),
+        ("gainprm", "0.75 1.05 1e300 200 0.5 1.6 1.5 1.3 1.2", {"force": 1e300}),
+        ("lengthrange", "-0.2 0.1", {"lengthrange": [[-0.2, 0.1]] * 6}),
+    ],
+)
+def test_a_models_muscles_pass_the_checks_of_a_muscles_hill_table(tmp_path, attribute, value, table):
+    """The same parameters refused in a scenario file and in a MuJoCo model, with the same words
+    (one function, musculo.config.hill.muscle_problem, checks both)."""
+    path = tmp_path / "arm.xml"
+    text = export_mjcf(musculo.load_scenario("swing-up").with_overrides({"muscles.hill": {}}))
+    root = ET.fromstring(text)
+    first = root.find("actuator/general")
+    first.set(attribute, value)
+    if attribute == "gainprm":
+        first.set("biasprm", value)
+    path.write_text(ET.tostring(root, encoding="unicode"))
+    with pytest.raises(musculo.PlantError) as err:
+        UserModel(path, END_SITE, timestep=0.001)
+    ((key, given),) = table.items()
+    assert f"muscle actuator 'shoulder_flexor': {key} (" in err.value.problem
+    with pytest.raises(musculo.MusculoError) as ours:
+        musculo.HillMuscles(**table)
+    assert ours.value.field == f"muscles.hill.{key}"
+    assert err.value.problem.endswith(ours.value.problem)
+
+
+def test_a_models_time_constant_shorter_than_its_step_is_refused(tmp_path):
+    path = tmp_path / "arm.xml"
+    path.write_text(export_mjcf(musculo.load_scenario("swing-up").with_overrides({"muscles.hill": {}})))
+    assert UserModel(path, END_SITE, timestep=0.001).is_hill
+    with pytest.raises(musculo.PlantError, match=r"timeconst \(dynprm\[0:2\]\) \[0\.01, 0\.04\] s: .*step"):
+        UserModel(path, END_SITE, timestep=0.02)

@@ -104,6 +104,12 @@ def test_simulate_many_runs_hill_scenarios_as_simulate_does():
         ("[muscles.hill]\ntimeconst = [0.0, 0.04]\n", "muscles.hill.timeconst"),
         ("[muscles.hill]\ntimeconst = [0.01, -0.04]\n", "muscles.hill.timeconst"),
         ("[muscles.hill]\nspeed = 1.0\n", "muscles.hill.speed"),
+        # cannot describe a muscle, though each ran with exit 0
+        ("[muscles.hill]\nrange = [-1.0, 0.5]\n", "muscles.hill.range"),
+        ("[muscles.hill]\nrange = [2.0, 3.0]\n", "muscles.hill.range"),
+        ("[muscles.hill]\nlmin = -5\n", "muscles.hill.lmin"),
+        ("[muscles.hill]\nforce = 1e300\n", "muscles.hill.force"),
+        ("[muscles.hill]\nlengthrange = " + str([[-0.2, 0.1]] * 6) + "\n", "muscles.hill.lengthrange"),
         ('[controller]\nactivation = "inverse"\n', "controller.activation"),
         ('[muscles.hill]\n[controller]\nactivation = "direct"\n', "controller.activation"),
     ],
@@ -124,3 +130,4 @@ def test_infeasible_fraction_counts_the_clipped_inverse_commands():
     assert clipped > 0
     assert r.infeasible == clipped
     assert r.metrics()["infeasible_fraction"] == clipped / r.ctrl.size
+

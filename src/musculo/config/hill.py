@@ -14,10 +14,91 @@ import numpy as np
 from ..errors import ParameterError
 from .checks import _has_text
 
-__all__ = ["ACTIVATIONS", "HillMuscles"]
+__all__ = ["ACTIVATIONS", "KEYS", "MAX_FORCE", "MAX_FORCE_FACTOR", "HillMuscles", "muscle_problem"]
 
 #: How the controller turns desired tensions into muscle commands.
 ACTIVATIONS = ("inverse", "proportional")
+#: The parameters of one Hill-type muscle, as the ``[muscles.hill]`` table names them.
+KEYS = ("force", "lengthrange", "range", "lmin", "lmax", "vmax", "fpmax", "fvmax", "timeconst")
+#: The largest peak isometric force F0 (N) a muscle may have: a hundred times the
+#: strongest human muscle, and far from where products of forces overflow.
+MAX_FORCE = 1e6
+#: ``fpmax`` and ``fvmax`` scale F0 (the passive force at lmax, the force at high
+#: lengthening speed): at most this many F0.
+MAX_FORCE_FACTOR = 100.0
+
+
+def muscle_problem(*, step: float | None = None, **values) -> tuple[str, str] | None:
+    """What makes one muscle's Hill parameters describe no muscle: ``(key, problem)``, or None.
+
+    The one check of Hill-type muscle parameters, for a ``[muscles.hill]``
+    table (:class:`HillMuscles`) and a MuJoCo model's muscle actuators
+    (:mod:`musculo.mujoco.checks`) alike. ``values`` are any of :data:`KEYS`
+    for one muscle (SPEC sec. 4b): ``force`` F0 (N), ``lengthrange`` (lo, hi)
+    (m), ``range`` (r0, r1), ``lmin``, ``lmax``, ``vmax`` (L0/s), ``fpmax``,
+    ``fvmax`` (F0) and ``timeconst`` (tau_act, tau_deact) (s). ``range`` is
+    checked against ``lmin`` and ``lmax`` when they are given too, and the
+    time constants against ``step``, the integration step (s), when given.
+
+    Refused: F0 <= 0 or above :data:`MAX_FORCE`; a length range or a range
+    that is not increasing or holds a length <= 0; lmin outside [0, 1),
+    lmax <= 1; vmax <= 0; fpmax outside [0, MAX_FORCE_FACTOR], fvmax outside
+    [1, MAX_FORCE_FACTOR]; a range wholly at or below lmin or at or above
+    lmax (the force-length curve is zero over all of it: the muscle could
+    never pull actively); a time constant <= 0 or shorter than the
+    integration step (the activation's RK4 step would be unstable).
+    """
+    v = values
+
+    def bad(key, problem):
+        return key, problem
+
+    if "force" in v and not 0 < v["force"] <= MAX_FORCE:
+        return bad("force", f"must be > 0 and at most {MAX_FORCE:g} N (F0), got {v['force']:g}")
+    if "lengthrange" in v:
+        lo, hi = v["lengthrange"]
+        if not 0 < lo < hi:
+            return bad("lengthrange", f"each [lo, hi] needs 0 < lo < hi (muscle lengths, m), got [{lo:g}, {hi:g}]")
+    if "range" in v:
+        r0, r1 = v["range"]
+        if not 0 < r0 < r1:
+            return bad("range", f"needs 0 < r0 < r1 (normalised lengths), got [{r0:g}, {r1:g}]")
+    if "lmin" in v and not 0 <= v["lmin"] < 1:
+        return bad("lmin", f"must be >= 0 and < 1, got {v['lmin']:g}")
+    if "lmax" in v and not v["lmax"] > 1:
+        return bad("lmax", f"must be > 1, got {v['lmax']:g}")
+    if "vmax" in v and not v["vmax"] > 0:
+        return bad("vmax", f"must be > 0 (optimal lengths per second), got {v['vmax']:g}")
+    if "fpmax" in v and not 0 <= v["fpmax"] <= MAX_FORCE_FACTOR:
+        return bad("fpmax", f"must be >= 0 and at most {MAX_FORCE_FACTOR:g} (F0), got {v['fpmax']:g}")
+    if "fvmax" in v and not 1 <= v["fvmax"] <= MAX_FORCE_FACTOR:
+        return bad("fvmax", f"must be >= 1 and at most {MAX_FORCE_FACTOR:g} (F0), got {v['fvmax']:g}")
+    if "range" in v:
+        r0, r1 = v["range"]
+        if "lmax" in v and r0 >= v["lmax"]:
+            return bad(
+                "range",
+                f"[{r0:g}, {r1:g}] lies at or beyond lmax = {v['lmax']:g}, where the force-length curve "
+                "is zero: the muscle could never pull actively",
+            )
+        if "lmin" in v and r1 <= v["lmin"]:
+            return bad(
+                "range",
+                f"[{r0:g}, {r1:g}] lies at or below lmin = {v['lmin']:g}, where the force-length curve "
+                "is zero: the muscle could never pull actively",
+            )
+    if "timeconst" in v:
+        ta, td = v["timeconst"]
+        if not (ta > 0 and td > 0):
+            return bad("timeconst", f"must be > 0 (s), got [{ta:g}, {td:g}]")
+        if step is not None and min(ta, td) < step:
+            return bad(
+                "timeconst",
+                f"[{ta:g}, {td:g}] s: a time constant shorter than the integration step ({step:g} s, "
+                "sim.control_period / sim.substeps) makes the activation's RK4 step unstable; "
+                "raise sim.substeps",
+            )
+    return None
 
 
 def _numbers(name: str, value, *, width: int):
@@ -43,6 +124,11 @@ def _numbers(name: str, value, *, width: int):
     return tuple((float(a), float(b)) for a, b in arr)
 
 
+def _width(key: str) -> int:
+    """1 for the fields holding a number per muscle, 2 for those holding a pair."""
+    return 2 if key in ("lengthrange", "range", "timeconst") else 1
+
+
 def _each(value, width: int):
     """The values of a field as a list (a single value repeated is the caller's job)."""
     if width == 1:
@@ -57,25 +143,31 @@ class HillMuscles:
     Attributes
     ----------
     force : float
-        Peak isometric force F0, N (> 0).
+        Peak isometric force F0, N (0 < F0 <= :data:`MAX_FORCE`).
     lengthrange : list of (lo, hi) or None
-        Each muscle's length range, m (lo < hi); ``None``: its minimum and
-        maximum length over theta1, theta2 in [0, pi] (181 x 181 grid).
+        Each muscle's length range, m (0 < lo < hi); ``None``: its minimum
+        and maximum length over theta1, theta2 in [0, pi] (181 x 181 grid).
+        It must overlap the lengths the muscle takes there; a run whose
+        muscles leave it is warned about (:func:`musculo.physics.hill.check_length_range`).
     range : (float, float)
         Normalised lengths (r0, r1) that ``lengthrange`` maps to
-        (dimensionless, r0 < r1).
+        (dimensionless, 0 < r0 < r1, not wholly outside (lmin, lmax)).
     lmin, lmax : float
         Normalised lengths where the force-length curve falls to zero
-        (lmin < 1 < lmax).
+        (0 <= lmin < 1 < lmax).
     vmax : float
         Shortening velocity at which the force vanishes, in optimal lengths L0
         per second (> 0).
     fpmax : float
-        Passive force at lmax, in units of F0 (>= 0).
+        Passive force at lmax, in units of F0 (0 to :data:`MAX_FORCE_FACTOR`).
     fvmax : float
-        Force at high lengthening velocity, in units of F0 (>= 1).
+        Force at high lengthening velocity, in units of F0 (1 to :data:`MAX_FORCE_FACTOR`).
     timeconst : (float, float)
-        Activation and deactivation time constants (tau_act, tau_deact), s (> 0).
+        Activation and deactivation time constants (tau_act, tau_deact), s
+        (> 0, and in a scenario at least the integration step).
+
+    Every check is :func:`muscle_problem`'s, the same a MuJoCo model's
+    muscle actuators pass.
     """
 
     force: float | tuple[float, ...] = 500.0
@@ -103,42 +195,23 @@ class HillMuscles:
                 )
             set_(self, "lengthrange", lr)
 
-        def check(key, ok, problem):
-            for v in _each(getattr(self, key), 1):
-                if not ok(v):
-                    raise ParameterError(f"{problem}, got {v}", field=f"muscles.hill.{key}")
-
-        check("force", lambda v: v > 0, "must be > 0 (N)")
-        check("lmin", lambda v: v < 1, "must be < 1")
-        check("lmax", lambda v: v > 1, "must be > 1")
-        check("vmax", lambda v: v > 0, "must be > 0")
-        check("fpmax", lambda v: v >= 0, "must be >= 0")
-        check("fvmax", lambda v: v >= 1, "must be >= 1")
-        for lo, hi in _each(self.range, 2):
-            if not lo < hi:
-                raise ParameterError(f"must be increasing, got [{lo}, {hi}]", field="muscles.hill.range")
-        for ta, td in _each(self.timeconst, 2):
-            if not (ta > 0 and td > 0):
-                raise ParameterError(f"must be > 0 (s), got [{ta}, {td}]", field="muscles.hill.timeconst")
-        for lo, hi in self.lengthrange or ():
-            if not lo < hi:
-                raise ParameterError(
-                    f"each [lo, hi] needs lo < hi (m), got [{lo}, {hi}]", field="muscles.hill.lengthrange"
-                )
+        # each value alone here; range against lmin and lmax, per muscle, once the count is known (check)
+        for key in KEYS:
+            value = getattr(self, key)
+            if value is None:
+                continue
+            for one in _each(value, _width(key)):
+                found = muscle_problem(**{key: one})
+                if found:
+                    raise ParameterError(found[1], field=f"muscles.hill.{found[0]}")
+        counts = {len(_each(getattr(self, key), _width(key))) for key in KEYS if getattr(self, key) is not None}
+        if len(counts - {1}) <= 1:  # else the scenario names the list of the wrong length (check_count)
+            self.check(max(counts))
 
     def check_count(self, m: int) -> None:
         """Raise naming the field when a per-muscle list does not hold ``m`` entries."""
-        for key, width in (
-            ("force", 1),
-            ("lengthrange", 2),
-            ("range", 2),
-            ("lmin", 1),
-            ("lmax", 1),
-            ("vmax", 1),
-            ("fpmax", 1),
-            ("fvmax", 1),
-            ("timeconst", 2),
-        ):
+        for key in KEYS:
+            width = _width(key)
             value = getattr(self, key)
             if value is None:
                 continue
@@ -150,6 +223,22 @@ class HillMuscles:
                     f"got {len(values)}",
                     field=f"muscles.hill.{key}",
                 )
+
+    def check(self, m: int, *, step: float | None = None) -> None:
+        """Raise naming the field unless these parameters describe ``m`` muscles (:func:`muscle_problem`).
+
+        The per-muscle lists must hold one value or ``m``; each muscle's
+        range is checked against its lmin and lmax, and, with ``step``, the
+        integration step (s), its time constants against the step.
+        """
+        self.check_count(m)
+        for row in self.per_muscle(m):
+            values = dict(zip(KEYS, (row[0], (row[1], row[2]), (row[3], row[4]), *row[5:10], (row[10], row[11]))))
+            if self.lengthrange is None:
+                del values["lengthrange"]
+            found = muscle_problem(step=step, **values)
+            if found:
+                raise ParameterError(found[1], field=f"muscles.hill.{found[0]}")
 
     def per_muscle(self, m: int) -> list[list[float]]:
         """Rows [F0, lo, hi, r0, r1, lmin, lmax, vmax, fpmax, fvmax, tau_act, tau_deact].

@@ -77,7 +77,7 @@ class Scenario:
                     field="controller.activation",
                 )
         if self.hill is not None:
-            self.hill.check_count(len(self.muscles))
+            self.hill.check(len(self.muscles), step=self.sim.control_period / self.sim.substeps)
         self.n_samples()
 
         check_com("arm.com", self.arm.com, self.arm.length, "arm.length")

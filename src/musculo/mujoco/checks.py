@@ -9,16 +9,33 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config.hill import muscle_problem
 from ..errors import PlantError
 
 __all__ = ["ModelChecks"]
+
+#: Where MJCF keeps each parameter of a muscle actuator (SPEC sec. 4b).
+_MJCF = {
+    "force": "gainprm[2], or scale / acc0 when negative",
+    "lengthrange": "lengthrange",
+    "range": "gainprm[0:2]",
+    "lmin": "gainprm[4]",
+    "lmax": "gainprm[5]",
+    "vmax": "gainprm[6]",
+    "fpmax": "gainprm[7]",
+    "fvmax": "gainprm[8]",
+    "timeconst": "dynprm[0:2]",
+}
 
 
 class ModelChecks:
     """What a planar two-link MuJoCo arm must satisfy (see :class:`UserModel`).
 
     Expects ``_mujoco``, ``model``, ``label`` and, after :meth:`_check_joints`,
-    ``_aux`` (an MjData after ``mj_kinematics``) on the instance.
+    ``_aux`` (an MjData after ``mj_kinematics``) on the instance, and
+    ``_force(i)``, the F0 of muscle actuator i in N. A muscle actuator's
+    parameters pass the checks of a ``[muscles.hill]`` table
+    (:func:`musculo.config.hill.muscle_problem`).
     """
 
     def _name(self, objtype: str, i: int) -> str:
@@ -136,10 +153,20 @@ class ModelChecks:
                     "tension as gain * act + bias with the current activation",
                     field=self.label,
                 )
-            lo, hi = m.actuator_lengthrange[i]
-            if not lo < hi:
+            g = [float(x) for x in m.actuator_gainprm[i]]
+            values = {
+                "force": self._force(i),
+                "lengthrange": tuple(float(x) for x in m.actuator_lengthrange[i]),
+                "range": (g[0], g[1]),
+                **dict(zip(("lmin", "lmax", "vmax", "fpmax", "fvmax"), g[4:9], strict=True)),
+                "timeconst": tuple(float(x) for x in m.actuator_dynprm[i, :2]),
+            }
+            # the checks of a [muscles.hill] table, against the step MuJoCo integrates the activations with
+            found = muscle_problem(step=float(m.opt.timestep), **values)
+            if found:
+                key, problem = found
                 raise PlantError(
-                    f"muscle actuator {name!r} has lengthrange [{lo}, {hi}]; it needs lo < hi",
+                    f"muscle actuator {name!r}: {key} ({_MJCF[key]}) {problem}",
                     field=self.label,
                 )
         return True

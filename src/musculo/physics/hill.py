@@ -25,6 +25,7 @@ are the compiled core and the public ones validate and call them.
 from __future__ import annotations
 
 import math
+import warnings
 from functools import lru_cache
 
 import llvmlite.ir as llvm_ir
@@ -35,7 +36,7 @@ from numba.core.extending import intrinsic, overload
 from .._jit import jit
 from ..config.hill import HillMuscles
 from ..config.params import ArmParameters, MuscleGeometry
-from ..errors import ParameterError
+from ..errors import ParameterError, SetupWarning
 from .dynamics import _accel, _geometry
 
 __all__ = [
@@ -45,6 +46,7 @@ __all__ = [
     "N_PACKED",
     "complete",
     "activation_rate",
+    "check_length_range",
     "default_length_range",
     "hill_parameters",
     "muscle_curves",
@@ -439,6 +441,29 @@ def _length_range(arm, sites, n, out):
                     out[j, 1] = q[j]
 
 
+@jit
+def _length_extremes(arm, sites, theta, out):
+    """Min and max of each muscle's length (m) over the postures ``theta`` (n, 2), rad."""
+    m = sites.shape[0]
+    q = np.empty(m)
+    W = np.empty((2, m))
+    for j in range(m):
+        out[j, 0] = math.inf
+        out[j, 1] = -math.inf
+    for k in range(theta.shape[0]):
+        _geometry(arm, sites, theta[k, 0], theta[k, 1], q, W)
+        for j in range(m):
+            if q[j] < out[j, 0]:
+                out[j, 0] = q[j]
+            if q[j] > out[j, 1]:
+                out[j, 1] = q[j]
+
+
+#: A muscle leaves its length range when it goes beyond it by more than this
+#: share of the range's width: the default range is the extreme of a 181 x 181
+#: grid, which the lengths between its points pass by some 1e-5 of the width.
+LENGTH_RANGE_SLACK = 1e-3
+
 # --------------------------------------------------------------------------
 # public, validated
 # --------------------------------------------------------------------------
@@ -466,14 +491,79 @@ def hill_parameters(hill: HillMuscles, arm: ArmParameters, muscles: MuscleGeomet
 
     Columns :data:`HILL_COLUMNS`, then :data:`DERIVED_COLUMNS`
     (:func:`complete`). A length range not given is :func:`default_length_range`.
+
+    Raises
+    ------
+    ParameterError
+        (field ``muscles.hill.lengthrange``) for a given length range that
+        none of the muscle's lengths over theta1, theta2 in [0, pi] reaches.
     """
     m = len(muscles)
     out = np.empty((m, N_HILL))
-    ranges = default_length_range(arm, muscles) if hill.lengthrange is None else np.array(hill.lengthrange)
+    reach = default_length_range(arm, muscles)
+    ranges = reach if hill.lengthrange is None else np.array(hill.lengthrange)
+    for j in range(m):
+        (lo, hi), (shortest, longest) = ranges[j], reach[j]
+        if hi < shortest or lo > longest:
+            raise ParameterError(
+                f"[{lo:g}, {hi:g}] m for muscle {muscles.names[j]!r}, which is {shortest:.4g} to "
+                f"{longest:.4g} m long over theta1, theta2 in [0, pi]: the arm never brings it into "
+                "its length range",
+                field="muscles.hill.lengthrange",
+            )
     for j, row in enumerate(hill.per_muscle(m)):
         out[j] = row
         out[j, LO], out[j, HI] = ranges[j]
     return complete(out)
+
+
+def check_length_range(params, arm: ArmParameters, muscles: MuscleGeometry, theta) -> None:
+    """Warn when the muscles, at the postures ``theta`` (n, 2) in rad, leave their length ranges.
+
+    ``params`` are the packed parameters the run used (:func:`hill_parameters`).
+    Outside [lo, hi] a muscle's normalised length leaves the range (r0, r1)
+    its curves are placed on; its force is still MuJoCo's, but the set-up
+    no longer means what the table says (and no desired tension need be
+    infeasible there). Checked after a run, from its recorded postures: one
+    pass of the muscle geometry over the samples (the kernel's own
+    geometry), about a millisecond for 10 s at 1 ms; a check before the run
+    would need the joint path, which only the run gives.
+
+    Warns
+    -----
+    SetupWarning
+        (field ``muscles.hill.lengthrange``) naming the muscle that goes
+        furthest beyond its range by more than LENGTH_RANGE_SLACK of its
+        width, the lengths it took and the range, and how many others did.
+    """
+    p = _params(params)
+    th = np.ascontiguousarray(theta, dtype=np.float64)
+    if th.ndim != 2 or th.shape[1] != 2 or th.shape[0] == 0:
+        raise ParameterError(f"expected shape (n, 2), got {th.shape}", field="theta")
+    th = th[np.all(np.isfinite(th), axis=1)]
+    if not len(th):
+        return
+    sites = muscles.packed()
+    if sites.shape[0] != p.shape[0]:
+        raise ParameterError(f"{p.shape[0]} muscles' parameters for {sites.shape[0]} muscles", field="params")
+    seen = np.empty((sites.shape[0], 2))
+    _length_extremes(arm.packed(), sites, th, seen)
+    lo, hi = p[:, LO], p[:, HI]
+    beyond = np.maximum(lo - seen[:, 0], seen[:, 1] - hi) / (hi - lo)
+    out = np.flatnonzero(beyond > LENGTH_RANGE_SLACK)
+    if not len(out):
+        return
+    j = int(out[np.argmax(beyond[out])])
+    others = f" (and {len(out) - 1} other muscle{'s' if len(out) > 2 else ''})" if len(out) > 1 else ""
+    warnings.warn(
+        SetupWarning(
+            f"muscle {muscles.names[j]!r} is {seen[j, 0]:.4g} to {seen[j, 1]:.4g} m long over the run, "
+            f"outside its length range [{lo[j]:.4g}, {hi[j]:.4g}] m{others}: there its normalised length "
+            f"leaves [{p[j, R0]:g}, {p[j, R1]:g}], where the curves are placed",
+            field="muscles.hill.lengthrange",
+        ),
+        stacklevel=3,
+    )
 
 
 def _vector(name, value, m):
