@@ -19,6 +19,26 @@ def paper_runs():
     return runs
 
 
+@pytest.fixture(scope="session")
+def hill_paper_runs():
+    """The runs the claims read with default Hill-type muscles, once per session, per activation mapping.
+
+    ``{mapping: {(scenario, kind): Result}}`` (:func:`musculo.paper.hill_section.hill_runs`); the
+    warnings of the delayed-feedback runs, which leave their length ranges, are tested elsewhere.
+    """
+    import warnings
+
+    from musculo.config.hill import ACTIVATIONS
+    from musculo.paper.hill_section import hill_runs
+
+    out = {}
+    for mapping in ACTIVATIONS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", musculo.SetupWarning)
+            out[mapping] = hill_runs(mapping)
+    return out
+
+
 def _check_csv(path):
     import csv
 

@@ -75,10 +75,10 @@ def test_explicit_sites_beyond_the_reach_name_the_site(tmp_path):
 
 
 def test_the_stated_multiples_are_the_bounds():
-    """A site at SITE_REACH (L1 + L2) of its joint, a centre of mass at COM_REACH L, ESTIMATE_FACTOR: allowed."""
+    """At the bounds (SITE_REACH (L1 + L2), COM_REACH L, ESTIMATE_FACTOR): allowed; beyond: refused."""
     base = musculo.load_scenario("swing-up")
     limit = SITE_REACH * SPAN
-    # the paper's a offsets place insertions (a, +-s) on link 1 (from the shoulder) and link 2 (from the elbow)
+    # the a offsets place insertions (a, +-s) on link 1 (from the shoulder) and link 2 (from the elbow)
     inside = math.sqrt(limit**2 - 0.01**2) * (1 - 1e-12)
     base.with_overrides({"muscles.a": inside})
     with pytest.raises(MusculoError, match=r"^muscles\.a: .* within 2 \(L1 \+ L2\) = 1\.098 m") as err:
@@ -124,9 +124,13 @@ def test_every_registered_scenario_and_example_is_within_the_bounds():
 def test_doubled_prefix_and_believed_lengths_name_what_the_user_typed(tmp_path):
     # the offsets of [estimate.muscles] were reported as estimate.muscles.muscles.h
     assert refusal(tmp_path, "[estimate.muscles]\nh = nan\n").field == "estimate.muscles.h"
-    assert refusal(tmp_path, "[estimate.muscles]\nh = [1.0, 2.0, 3.0, 4.0, 5.0]\n").field == "estimate.muscles.h"
+    assert (
+        refusal(tmp_path, "[estimate.muscles]\nh = [1.0, 2.0, 3.0, 4.0, 5.0]\n").field == "estimate.muscles.h"
+    )
     # believed links with which the believed arrangement holds no internal force: the believed lengths
-    sc = musculo.load_scenario("swing-up").with_overrides({"estimate.length": [0.2, 0.4], "task.duration": 0.5})
+    sc = musculo.load_scenario("swing-up").with_overrides(
+        {"estimate.length": [0.2, 0.4], "task.duration": 0.5}
+    )
     with pytest.raises(MusculoError) as err:
         musculo.simulate(sc, "proposed")
     assert err.value.field == "estimate.length" and "internal force" in err.value.problem

@@ -141,3 +141,29 @@ def test_swing_down_delay_margin_lies_between_half_and_0_55_seconds(delay, stabl
     n = round(10.0 / sc.sim.control_period)
     before, last = e[-2 * n : -n].max(), e[-n:].max()
     assert (last < 0.5 * before) if stable else (last > before and last > 0.05)
+
+
+class _Reading(dict):
+    """A results mapping that records the keys read."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.read = []
+
+    def __getitem__(self, key):
+        self.read.append(key)
+        return super().__getitem__(key)
+
+
+def test_each_claim_names_the_runs_it_reads(paper_runs):
+    """ClaimCheck.runs (what the report flags a judgement by) is what the judgement reads."""
+    results = {key: paper_runs[key] for key in claims.REQUIRED_RUNS}
+    judges = {(n, "paper"): fn for n, _, fn, _ in claims._CLAIMS}
+    judges |= {(n, "tuned"): fn for n, _, fn, _ in claims._TUNED_CLAIMS}
+    checks = claims.evaluate(results)
+    assert len(checks) == len(judges)
+    for check in checks:
+        reading = _Reading(results)
+        judges[check.number, check.gains](reading)
+        assert set(reading.read) == set(check.runs), (check.number, check.gains)
+        assert len(check.runs) == len(set(check.runs))

@@ -131,3 +131,46 @@ def test_infeasible_fraction_counts_the_clipped_inverse_commands():
     assert r.infeasible == clipped
     assert r.metrics()["infeasible_fraction"] == clipped / r.ctrl.size
 
+
+def _lengths_seen(r):
+    """Each muscle's shortest and longest length over the run (m), posture by posture."""
+    q = np.array([musculo.physics.muscle_lengths(r.scenario.arm, r.scenario.muscles, th) for th in r.theta])
+    return q.min(axis=0), q.max(axis=0)
+
+
+def test_a_run_that_leaves_the_length_range_is_warned_about_in_one_line(recwarn):
+    """Length ranges narrower than the lengths the swing-up reaches: a run with 0 % infeasible tensions
+    that no longer means what its table says. Warned once, after the run, naming the field."""
+    ranges = [[0.09, 0.15]] * 4 + [[0.25, 0.3]] * 2
+    sc = _hill(**{"muscles.hill.lengthrange": ranges, "task.duration": 2.0})
+    with pytest.warns(musculo.SetupWarning) as caught:
+        r = musculo.simulate(sc, "proposed")
+    assert len(caught) == 1
+    w = caught[0].message
+    assert w.field == "muscles.hill.lengthrange" and "\n" not in str(w)
+    shortest, longest = _lengths_seen(r)
+    lo, hi = np.array(ranges).T
+    beyond = np.maximum(lo - shortest, longest - hi)
+    assert np.count_nonzero(beyond > 0) == 4
+    # it names the muscle furthest out and counts the others; its lengths are the run's
+    j = int(np.argmax(beyond))
+    name = r.muscle_names[j]
+    assert f"muscle {name!r} is {shortest[j]:.4g} to {longest[j]:.4g} m long" in w.problem
+    assert "(and 3 other muscles)" in w.problem
+    assert r.metrics()["infeasible_fraction"] < 0.1  # what was all that told of it before
+
+
+def test_runs_within_the_default_length_ranges_are_not_warned_about(recwarn):
+    """The default range covers theta in [0, pi]^2: the paper's motions stay in it; delayed feedback
+    alone swings the upper arm round, out of it, and is warned about."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", musculo.SetupWarning)
+        r = musculo.simulate(_hill(**{"task.duration": 3.0}), "proposed")
+    shortest, longest = _lengths_seen(r)
+    lr = musculo.physics.default_length_range(r.scenario.arm, r.scenario.muscles)
+    assert np.all(shortest >= lr[:, 0] - 1e-6) and np.all(longest <= lr[:, 1] + 1e-6)
+    with pytest.warns(musculo.SetupWarning, match="shoulder"):
+        r = musculo.simulate(_hill(**{"task.duration": 6.0}), "feedback")
+    assert np.degrees(r.theta[:, 0]).max() > 180.0

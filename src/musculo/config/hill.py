@@ -58,7 +58,9 @@ def muscle_problem(*, step: float | None = None, **values) -> tuple[str, str] | 
     if "lengthrange" in v:
         lo, hi = v["lengthrange"]
         if not 0 < lo < hi:
-            return bad("lengthrange", f"each [lo, hi] needs 0 < lo < hi (muscle lengths, m), got [{lo:g}, {hi:g}]")
+            return bad(
+                "lengthrange", f"each [lo, hi] needs 0 < lo < hi (muscle lengths, m), got [{lo:g}, {hi:g}]"
+            )
     if "range" in v:
         r0, r1 = v["range"]
         if not 0 < r0 < r1:
@@ -204,7 +206,9 @@ class HillMuscles:
                 found = muscle_problem(**{key: one})
                 if found:
                     raise ParameterError(found[1], field=f"muscles.hill.{found[0]}")
-        counts = {len(_each(getattr(self, key), _width(key))) for key in KEYS if getattr(self, key) is not None}
+        counts = {
+            len(_each(getattr(self, key), _width(key))) for key in KEYS if getattr(self, key) is not None
+        }
         if len(counts - {1}) <= 1:  # else the scenario names the list of the wrong length (check_count)
             self.check(max(counts))
 
@@ -233,7 +237,8 @@ class HillMuscles:
         """
         self.check_count(m)
         for row in self.per_muscle(m):
-            values = dict(zip(KEYS, (row[0], (row[1], row[2]), (row[3], row[4]), *row[5:10], (row[10], row[11]))))
+            pairs = (row[0], (row[1], row[2]), (row[3], row[4]), *row[5:10], (row[10], row[11]))
+            values = dict(zip(KEYS, pairs, strict=True))
             if self.lengthrange is None:
                 del values["lengthrange"]
             found = muscle_problem(step=step, **values)

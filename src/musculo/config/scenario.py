@@ -102,8 +102,9 @@ class Scenario:
             for i in range(2):
                 if believed[i] > ESTIMATE_FACTOR * true[i]:
                     raise ParameterError(
-                        f"{believed[i]:.6g} {unit} ({key} of link {i + 1}) is more than {ESTIMATE_FACTOR:g} times "
-                        f"the arm's own ({true[i]:.6g} {unit}, arm.{key}[{i}]): no estimate of this arm",
+                        f"{believed[i]:.6g} {unit} ({key} of link {i + 1}) is more than "
+                        f"{ESTIMATE_FACTOR:g} times the arm's own ({true[i]:.6g} {unit}, arm.{key}[{i}]): "
+                        "no estimate of this arm",
                         field=f"estimate.{key}",
                     )
         if est.length is not None:

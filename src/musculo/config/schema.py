@@ -332,7 +332,7 @@ def _muscles(data: Mapping, length1: float, table: str = "muscles") -> MuscleGeo
     try:
         return MuscleGeometry.paper(length1=length1, **data)
     except MusculoError as exc:
-        # the offsets report themselves as ``muscles.KEY``: in [estimate.muscles] they are ``estimate.muscles.KEY``
+        # the offsets name themselves ``muscles.KEY``; in [estimate.muscles] they are ``estimate.muscles.KEY``
         if table != "muscles" and exc.field and exc.field.startswith("muscles."):
             raise exc.at(table + exc.field[len("muscles") :]) from None
         raise

@@ -48,7 +48,8 @@ class ClaimCheck:
     """One claim, whether the results show it, and the numbers that decide.
 
     ``gains`` is ``"paper"`` for a judgement on the paper's gains, ``"tuned"``
-    for one on gains tuned as the paper describes its tuning.
+    for one on gains tuned as the paper describes its tuning. ``runs`` are
+    the (scenario, controller) runs the judgement reads.
     """
 
     number: int
@@ -56,6 +57,7 @@ class ClaimCheck:
     shown: bool
     evidence: str
     gains: str = "paper"
+    runs: tuple[tuple[str, str], ...] = ()
 
 
 def _mm(value) -> str:
@@ -174,31 +176,48 @@ def _claim6_tuned(r) -> tuple[bool, str]:
     return shown, f"{evidence}; tuned peak tension {peak:.1f} N vs {paper:.1f} N with the paper's gains"
 
 
+_UP_P, _UP_F = ("swing-up", "proposed"), ("swing-up", "feedforward")
+_DOWN_P, _DOWN_F = ("swing-down", "proposed"), ("swing-down", "feedforward")
+#: (number, statement, judge, the runs it reads), in the paper's order.
 _CLAIMS = (
     (
         1,
         "Swing-up: the proposed controller converges to x_d; "
         "the feed-forward one stops with a visible offset.",
         _claim1,
+        (_UP_P, _UP_F),
     ),
-    (2, "Swing-up: the proposed controller needs smaller muscle forces than the feed-forward one.", _claim2),
+    (
+        2,
+        "Swing-up: the proposed controller needs smaller muscle forces than the feed-forward one.",
+        _claim2,
+        (_UP_P, _UP_F),
+    ),
     (
         3,
         "Swing-down: the feed-forward controller does not reach x_d; "
         "the proposed one does, after an overshoot.",
         _claim3,
+        (_DOWN_P, _DOWN_F),
     ),
     (
         4,
         "Limit: with v every tension stays <= alpha_max and the arm still converges, more slowly; "
         "the clipped feed-forward controller does not converge.",
         _claim4,
+        (("swing-up-limit", "proposed"), _UP_P, ("swing-up-limit", "feedforward")),
     ),
-    (5, "Delayed feedback alone (no feed-forward) does not reach x_d.", _claim5),
+    (
+        5,
+        "Delayed feedback alone (no feed-forward) does not reach x_d.",
+        _claim5,
+        (("swing-up", "feedback"), ("swing-down", "feedback")),
+    ),
     (
         6,
         f"The 5 % settling times of both controllers are about equal (within a factor {SETTLING_FACTOR}).",
         _claim6,
+        (_UP_P, _UP_F, _DOWN_P, _DOWN_F),
     ),
 )
 #: Claim 6 once more, with the swing-down gains tuned as the paper says it chose its gains.
@@ -208,6 +227,7 @@ _TUNED_CLAIMS = (
         f"The 5 % settling times of both controllers are about equal (within a factor {SETTLING_FACTOR}), "
         f"with the swing-down gains tuned to equal settling times ({TUNED_SWING_DOWN}).",
         _claim6_tuned,
+        (_UP_P, _UP_F, (TUNED_SWING_DOWN, "proposed"), _DOWN_F, _DOWN_P),
     ),
 )
 
@@ -222,5 +242,8 @@ def evaluate(results: Mapping[tuple[str, str], Result]) -> list[ClaimCheck]:
     missing = [key for key in REQUIRED_RUNS if key not in results]
     if missing:
         raise KeyError(f"results lack the runs {missing}")
-    paper = [ClaimCheck(n, text, *fn(results)) for n, text, fn in _CLAIMS]
-    return paper + [ClaimCheck(n, text, *fn(results), gains="tuned") for n, text, fn in _TUNED_CLAIMS]
+    paper = [ClaimCheck(n, text, *fn(results), runs=runs) for n, text, fn, runs in _CLAIMS]
+    tuned = [
+        ClaimCheck(n, text, *fn(results), gains="tuned", runs=runs) for n, text, fn, runs in _TUNED_CLAIMS
+    ]
+    return paper + tuned

@@ -4,18 +4,22 @@
 Hill-type muscles (``[muscles.hill]`` with no keys) under both activation
 mappings, and writes into the reproduction folder:
 
-* ``hill-metrics.md``: the paper's runs with ideal and Hill-type muscles;
+* ``hill-metrics.md``: every run the claims need, with ideal and Hill-type
+  muscles, and a note on each Hill-type run whose muscles could not produce
+  the desired tensions (infeasible) or left their length ranges;
 * ``hill-endpoint.png``: the end point's distance to x_d over time, per
   scenario, ideal against both mappings;
 * ``hill-muscles.png``: produced tensions and activations of the swing-up
   with the proposed controller, under both mappings;
 
 and returns its part of ``report.md``: the table, the figures, and the
-paper's claims judged again on the Hill-type runs.
+paper's claims judged again on the Hill-type runs, each judgement that reads
+a run with such a note saying so.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -26,12 +30,13 @@ from matplotlib.figure import Figure
 from ..config.hill import ACTIVATIONS
 from ..config.load import load_scenario
 from ..config.registry import PAPER_CONTROLLERS, PAPER_SCENARIOS
+from ..errors import SetupWarning
 from ..files import replacing, write_text
 from ..run import simulate
 from ..sim.result import Result
 from . import claims
 
-__all__ = ["hill_runs", "hill_section"]
+__all__ = ["hill_notes", "hill_runs", "hill_section"]
 
 _COLOURS = {"ideal": "#495057", "inverse": "#1c7ed6", "proportional": "#e8590c"}
 _COLUMNS = (
@@ -44,32 +49,73 @@ _COLUMNS = (
 )
 
 
+def _hill_scenario(name: str, kind: str, mapping: str):
+    return load_scenario(name).with_overrides(
+        {"muscles.hill": {}, "controller.activation": mapping}, controller=kind
+    )
+
+
 def hill_runs(mapping: str) -> dict[tuple[str, str], Result]:
-    """Every run the claims need, with default Hill-type muscles and activation ``mapping``."""
-    out = {}
+    """Every run the claims need, with default Hill-type muscles and activation ``mapping``.
+
+    A run whose muscles leave their length ranges warns (SetupWarning), as any run does.
+    """
+    return {
+        (name, kind): simulate(_hill_scenario(name, kind, mapping), kind)
+        for name, kind in claims.REQUIRED_RUNS
+    }
+
+
+def _noted_runs(mapping: str) -> tuple[dict[tuple[str, str], Result], dict[tuple[str, str], list[str]]]:
+    """:func:`hill_runs`, with each run's set-up warnings kept for the report instead of printed."""
+    runs, warned = {}, {}
     for name, kind in claims.REQUIRED_RUNS:
-        scenario = load_scenario(name).with_overrides(
-            {"muscles.hill": {}, "controller.activation": mapping}, controller=kind
-        )
-        out[name, kind] = simulate(scenario, kind)
-    return out
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", SetupWarning)
+            runs[name, kind] = simulate(_hill_scenario(name, kind, mapping), kind)
+        warned[name, kind] = []
+        for w in caught:
+            if isinstance(w.message, SetupWarning):
+                warned[name, kind].append(w.message.problem)
+            else:  # not ours to keep
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return runs, warned
+
+
+def hill_notes(result: Result, warned: list[str] = ()) -> list[str]:
+    """What a reader must know before reading a Hill-type run's numbers, as short phrases.
+
+    The share of (sample, muscle) pairs whose desired tension the muscle
+    could not produce (``infeasible_fraction``: all of them, the run is
+    saturated), and the set-up warnings ``warned`` during the run (muscles
+    that left their length ranges).
+    """
+    notes = []
+    frac = result.metrics()["infeasible_fraction"]
+    if frac and frac >= 1.0:
+        notes.append("saturated: every desired tension infeasible")
+    elif frac:
+        notes.append(f"desired tension infeasible on {100 * frac:.1f} % of (sample, muscle) pairs")
+    if any("outside its length range" in w for w in warned):
+        notes.append("muscles left their length ranges (the arm swung beyond the joint range they cover)")
+    return notes
 
 
 def _cell(value, scale: float) -> str:
     return "n/a" if value is None else f"{value * scale:.1f}"
 
 
-def _table(sets: Mapping[str, Mapping[tuple[str, str], Result]]) -> list[str]:
+def _table(sets: Mapping[str, Mapping[tuple[str, str], Result]], notes) -> list[str]:
     lines = [
-        "| scenario | controller | muscles | " + " | ".join(c[1] for c in _COLUMNS) + " |",
-        "|---" * (3 + len(_COLUMNS)) + "|",
+        "| scenario | controller | muscles | " + " | ".join(c[1] for c in _COLUMNS) + " | note |",
+        "|---" * (4 + len(_COLUMNS)) + "|",
     ]
-    for name in PAPER_SCENARIOS:
-        for kind in PAPER_CONTROLLERS:
-            for label, runs in sets.items():
-                m = runs[name, kind].metrics()
-                cells = [_cell(m[key], scale) for key, _, scale in _COLUMNS]
-                lines.append(f"| {name} | {kind} | {label} | " + " | ".join(cells) + " |")
+    for name, kind in claims.REQUIRED_RUNS:
+        for label, runs in sets.items():
+            m = runs[name, kind].metrics()
+            cells = [_cell(m[key], scale) for key, _, scale in _COLUMNS]
+            note = "; ".join(notes.get(label, {}).get((name, kind), ()))
+            lines.append(f"| {name} | {kind} | {label} | " + " | ".join(cells) + f" | {note} |")
     return lines
 
 
@@ -126,10 +172,13 @@ def hill_section(
 ) -> list[str]:
     """The Hill-muscle section of ``report.md`` (see the module docstring); writes its files."""
     sets: dict[str, Mapping[tuple[str, str], Result]] = {"ideal": results}
+    notes: dict[str, dict[tuple[str, str], list[str]]] = {}
     for mapping in ACTIVATIONS:
-        sets[f"Hill, {mapping}"] = hill_runs(mapping)
+        label = f"Hill, {mapping}"
+        sets[label], warned = _noted_runs(mapping)
+        notes[label] = {key: hill_notes(r, warned[key]) for key, r in sets[label].items()}
         say(f"Hill-type muscles, {mapping} mapping: {len(claims.REQUIRED_RUNS)} runs")
-    table = _table(sets)
+    table = _table(sets, notes)
     write_text(out / "hill-metrics.md", "\n".join(table) + "\n")
     _endpoint_figure(sets, out / "hill-endpoint.png")
     _muscle_figure(sets, out / "hill-muscles.png")
@@ -144,7 +193,10 @@ def hill_section(
         "controller unchanged; its desired tensions become muscle commands either through the "
         "muscle's force-length-velocity curves at its current length and velocity (inverse) or "
         "as alpha / F0 (proportional). Infeasible: the share of (sample, muscle) pairs whose "
-        "desired tension lay outside what the muscle could produce there.",
+        "desired tension lay outside what the muscle could produce there; a run in which every "
+        "desired tension was infeasible is saturated: its muscles did not do what the controller "
+        "asked, and its numbers say how the muscles failed, not how the controller works. The note "
+        "column says so for every such run, and a claim judged on one says so in its cell.",
         "",
         *table,
         "",
@@ -159,9 +211,15 @@ def hill_section(
     ]
     for i, check in enumerate(ideal):
         cells = []
-        for checks in judged.values():
+        for label, checks in judged.items():
             c = checks[i]
-            cells.append(("yes" if c.shown else "**no**") + f": {c.evidence}")
+            flagged = [
+                f"{name} / {kind} ({'; '.join(notes[label][name, kind])})"
+                for name, kind in c.runs
+                if notes[label][name, kind]
+            ]
+            warn = f" **Judged on runs with notes:** {', '.join(flagged)}." if flagged else ""
+            cells.append(("yes" if c.shown else "**no**") + f": {c.evidence}.{warn}")
         label = f"claim {check.number}" + (" (tuned gains)" if check.gains == "tuned" else "")
         lines.append(f"| {label} | {'yes' if check.shown else '**no**'} | " + " | ".join(cells) + " |")
     return lines

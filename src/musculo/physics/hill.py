@@ -562,7 +562,7 @@ def check_length_range(params, arm: ArmParameters, muscles: MuscleGeometry, thet
             f"leaves [{p[j, R0]:g}, {p[j, R1]:g}], where the curves are placed",
             field="muscles.hill.lengthrange",
         ),
-        stacklevel=3,
+        stacklevel=4,  # the code that built the Result of the run
     )
 
 

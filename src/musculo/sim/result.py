@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..files import write_text
+from ..physics.hill import check_length_range, hill_parameters
 from .metrics import N_METRICS, _metrics, metrics_dict
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -69,6 +70,13 @@ class Result:
         muscles (SPEC sec. 4b); None for ideal muscles.
     infeasible : number of (sample, muscle) desired tensions a Hill-type
         muscle could not produce at that sample.
+
+    Warns
+    -----
+    SetupWarning
+        When built for a run of the built-in arm with Hill-type muscles whose
+        muscles left their length ranges over the run
+        (:func:`musculo.physics.hill.check_length_range`).
     """
 
     scenario: Scenario
@@ -101,6 +109,11 @@ class Result:
             raise ValueError(
                 f"muscle_names: {len(self.muscle_names)} names for {self.alpha.shape[1]} tension columns"
             )
+        sc = self.scenario
+        if self.plant == "builtin" and self.ctrl is not None and sc.hill is not None:
+            # the muscles of the built-in arm: did the run keep them in their length ranges?
+            params = hill_parameters(sc.hill, sc.arm, sc.muscles)
+            check_length_range(params, sc.arm, sc.muscles, self.theta)
 
     def metrics(self) -> dict:
         """The metrics of SPEC sec. 9, as written to ``metrics.json``.
