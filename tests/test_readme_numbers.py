@@ -110,3 +110,62 @@ def test_mass_study_is_the_runs(example, phrase):
     ]
     assert worst == pytest.approx(max(corners))  # the worst case is a corner of the grid
     assert same_as_printed(f"{number(phrase, text):g}", worst)
+
+
+def test_hill_sentences_are_the_runs(paper_runs, hill_paper_runs):
+    """The Hill-type muscle paragraph: claims, errors, infeasible shares and the saturated tuned run.
+
+    It once said "No desired tension was infeasible with F0 = 500 N", false for the tuned
+    swing-down (every one infeasible, 111 mm off) and for delayed feedback alone.
+    """
+    text = prose(section("Hill-type muscles"))
+    inverse, proportional = hill_paper_runs["inverse"], hill_paper_runs["proportional"]
+    force = musculo.config.HillMuscles().force
+
+    def frac(runs, key):
+        return runs[key].metrics()["infeasible_fraction"]
+
+    def error_mm(runs, key):
+        return runs[key].metrics()["final_error_m"] * 1e3
+
+    def quoted(pattern: str) -> str:
+        """The number the pattern captures, as printed."""
+        found = re.findall(pattern, text)
+        assert len(found) == 1, f"README: expected one match of {pattern!r}, found {found}"
+        return found[0]
+
+    def shown(mapping: str) -> list[str]:
+        return [
+            str(c.number) for c in claims.evaluate(hill_paper_runs[mapping]) if c.gains == "paper" and c.shown
+        ]
+
+    assert re.findall(r"\d", quoted(r"Claims ([\d, and]+) hold, with final errors")) == shown("inverse")
+    assert re.findall(r"\d", quoted(r"only claims ([\d, and]+) survive")) == shown("proportional")
+    up, down = ("swing-up", "proposed"), ("swing-down", "proposed")
+    assert same_as_printed(quoted(r"final errors of (\d+\.\d) mm \(swing-up\)"), error_mm(inverse, up))
+    assert same_as_printed(quoted(r"and (\d+\.\d) mm \(swing-down\) against"), error_mm(inverse, down))
+    assert same_as_printed(quoted(r"\((\d+) mm off on the swing-up"), error_mm(proportional, up))
+    assert same_as_printed(quoted(r"(\d+) mm on the swing-down\)"), error_mm(proportional, down))
+    peak = inverse["swing-up-limit", "proposed"].metrics()["peak_force_N"]
+    assert same_as_printed(quoted(r"peak at (\d+) N over alpha_max"), peak)
+    # no desired tension of the paper's six runs infeasible, under either mapping
+    assert (
+        float(quoted(r"With F0 = (\d+) N no desired tension of the paper's six runs was infeasible")) == force
+    )
+    assert "was infeasible under either mapping" in text
+    six = [(s, c) for s in musculo.config.PAPER_SCENARIOS for c in musculo.config.PAPER_CONTROLLERS]
+    assert len(six) == 6 and all(frac(runs, key) == 0.0 for runs in hill_paper_runs.values() for key in six)
+    # delayed feedback alone, under the inverse mapping
+    for motion in ("swing-up", "swing-down"):
+        assert same_as_printed(quoted(rf"(\d+) % \({motion}\)"), 100 * frac(inverse, (motion, "feedback")))
+    # the tuned swing-down: saturated under either mapping
+    tuned = (claims.TUNED_SWING_DOWN, "proposed")
+    gamma = quoted(r"internal force alone \(gamma = (\d+) N\) exceeds F0")
+    assert same_as_printed(gamma, paper_runs[tuned].controller.gamma) and float(gamma) > force
+    assert "every one of its desired tensions is infeasible under either mapping" in text
+    assert all(frac(runs, tuned) == 1.0 for runs in hill_paper_runs.values())
+    off = quoted(r"the arm ends (\d+) mm off target")
+    assert all(same_as_printed(off, error_mm(runs, tuned)) for runs in hill_paper_runs.values())
+    assert "Claim 6 with tuned gains therefore fails on Hill-type muscles" in text
+    tuned_checks = [c for m in hill_paper_runs.values() for c in claims.evaluate(m) if c.gains == "tuned"]
+    assert tuned_checks and not any(c.shown for c in tuned_checks)
