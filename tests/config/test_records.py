@@ -102,7 +102,9 @@ def test_base_inherits_and_overrides(tmp_path):
 
 def test_base_with_one_controller_merges_that_kind(tmp_path):
     s = load(tmp_path, 'base = "swing-up-limit"\n[controller]\nkind = "feedforward"\ngamma = 140.0\n')
-    assert s.controller_kinds == ("feedforward",)
+    # the file's controller first, the base's others kept (the file changes only what it names)
+    assert s.controller_kinds == ("feedforward", "proposed", "feedback")
+    assert s.controllers[1:] == musculo.REGISTRY["swing-up-limit"]().controllers[::2]
     c = s.controller()
     assert (c.gamma, c.alpha_max, c.saturation) == (140.0, 130.0, "clip")
     # kind omitted: the proposed controller, with the base's gains

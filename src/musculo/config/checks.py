@@ -5,23 +5,46 @@ Plain Python, no numba: the config layer must import quickly and alone.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["four", "pair", "scalar", "show", "whole_periods"]
+__all__ = ["choices", "four", "pair", "scalar", "show", "whole_periods"]
+
+
+def _toml(value) -> str:
+    """``value`` written as in a TOML file: booleans, double-quoted strings, arrays for tuples too."""
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, (np.integer, np.floating)):
+        value = value.item()
+    return repr(value)
 
 
 def show(value, limit: int = 60) -> str:
-    """``value`` as a message shows it: on one line, at most ``limit`` characters, TOML's booleans."""
-    if isinstance(value, (bool, np.bool_)):
-        return "true" if value else "false"
-    if isinstance(value, dict):
-        return "a table"
-    text = " ".join(repr(value).split())
+    """``value`` as a message shows it: as a TOML file writes it, on one line, at most ``limit`` characters.
+
+    Tuples are arrays, strings double-quoted, booleans ``true``/``false``: what the user typed.
+    """
+    text = " ".join(_toml(value).split())
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def choices(options) -> str:
+    """The allowed strings as a file writes them: ``"scale", "clip" or "none"``."""
+    quoted = [_toml(str(o)) for o in options]
+    return quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " or " + quoted[-1]
 
 
 def _not_number(v) -> bool:

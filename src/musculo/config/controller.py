@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import ParameterError
-from .checks import pair, scalar, whole_periods
+from .checks import choices, pair, scalar, show, whole_periods
 from .hill import ACTIVATIONS
 
 __all__ = ["KINDS", "SATURATIONS", "ControllerConfig"]
@@ -68,7 +68,7 @@ class ControllerConfig:
     def __post_init__(self):
         set_ = object.__setattr__
         if self.kind not in KINDS:
-            raise ParameterError(f"must be one of {KINDS}, got {self.kind!r}", field="controller.kind")
+            raise ParameterError(f"must be {choices(KINDS)}, got {show(self.kind)}", field="controller.kind")
         set_(self, "gamma", scalar("controller.gamma", self.gamma, nonnegative=True))
         for key in ("kp", "kv", "ki"):
             set_(self, key, pair(f"controller.{key}", getattr(self, key), nonnegative=True))
@@ -78,12 +78,12 @@ class ControllerConfig:
         sat = self.saturation if self.saturation is not None else _DEFAULT_SATURATION[self.kind]
         if sat not in SATURATIONS:
             raise ParameterError(
-                f"must be one of {SATURATIONS}, got {self.saturation!r}", field="controller.saturation"
+                f"must be {choices(SATURATIONS)}, got {show(self.saturation)}", field="controller.saturation"
             )
         set_(self, "saturation", sat)
         if self.activation is not None and self.activation not in ACTIVATIONS:
             raise ParameterError(
-                f"must be one of {ACTIVATIONS}, got {self.activation!r}", field="controller.activation"
+                f"must be {choices(ACTIVATIONS)}, got {show(self.activation)}", field="controller.activation"
             )
 
     @property

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
-from .checks import _has_text
+from .checks import _has_text, show
 
 __all__ = ["ACTIVATIONS", "KEYS", "MAX_FORCE", "MAX_FORCE_FACTOR", "HillMuscles", "muscle_problem"]
 
@@ -107,18 +107,18 @@ def _numbers(name: str, value, *, width: int):
     """One value (width 1: a number; 2: a pair) or one per muscle, as a float tuple (or tuples)."""
     what = "a number" if width == 1 else "two numbers"
     if _has_text(value) or (isinstance(value, (list, tuple)) and any(_has_text(v) for v in value)):
-        raise ParameterError(f"expected {what} or one per muscle, got {value!r}", field=name)
+        raise ParameterError(f"expected {what} or one per muscle, got {show(value)}", field=name)
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ParameterError(f"expected {what} or one per muscle, got {value!r}", field=name) from None
+        raise ParameterError(f"expected {what} or one per muscle, got {show(value)}", field=name) from None
     if isinstance(value, bool) or not np.all(np.isfinite(arr)):
-        raise ParameterError(f"values must be finite, got {value!r}", field=name)
+        raise ParameterError(f"values must be finite, got {show(value)}", field=name)
     single = arr.ndim == (0 if width == 1 else 1)
     if width == 2 and arr.shape[-1:] != (2,):
-        raise ParameterError(f"expected {what} or one pair per muscle, got {value!r}", field=name)
+        raise ParameterError(f"expected {what} or one pair per muscle, got {show(value)}", field=name)
     if not single and arr.ndim != (1 if width == 1 else 2):
-        raise ParameterError(f"expected {what} or one per muscle, got {value!r}", field=name)
+        raise ParameterError(f"expected {what} or one per muscle, got {show(value)}", field=name)
     if single:
         return float(arr) if width == 1 else (float(arr[0]), float(arr[1]))
     if width == 1:
@@ -192,7 +192,7 @@ class HillMuscles:
             lr = _numbers("muscles.hill.lengthrange", self.lengthrange, width=2)
             if isinstance(lr[0], float):
                 raise ParameterError(
-                    f"expected one [lo, hi] pair per muscle (m), got {self.lengthrange!r}",
+                    f"expected one [lo, hi] pair per muscle (m), got {show(self.lengthrange)}",
                     field="muscles.hill.lengthrange",
                 )
             set_(self, "lengthrange", lr)

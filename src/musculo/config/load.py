@@ -18,11 +18,16 @@ __all__ = ["load_scenario", "scenario_from_dict"]
 def _resolve_base(data: Mapping[str, Any]) -> tuple[dict[str, Any], str | None]:
     """``data`` laid on the registered scenario its ``base`` names (unchanged without one).
 
-    A ``[controller]`` table merges into the base's controller of its kind and
-    replaces the base's other controllers. Also returns the kind of that
-    merged controller (``None`` without one), whose table the result holds as
-    ``controllers.KIND``: errors found there are reported as ``controller.KEY``,
-    the name the user wrote.
+    The file changes only what it names. A ``[controller]`` table merges into
+    the base's controller of its ``kind`` (without one, the base's first
+    controller's kind), key by key; that controller becomes the first, the
+    file's default, and the base's other controllers stay as they are, in
+    their order. ``[controllers.KIND]`` tables merge the same way, each into
+    the base's controller of that kind (a kind the base lacks is added after
+    the base's), and the base's first stays the default. Also returns the
+    kind of the ``[controller]`` table's controller (``None`` without one),
+    whose table the result holds as ``controllers.KIND``: errors found there
+    are reported as ``controller.KEY``, the name the user wrote.
     """
     check_document(data)
     data = dict(data)
@@ -37,9 +42,10 @@ def _resolve_base(data: Mapping[str, Any]) -> tuple[dict[str, Any], str | None]:
     if "controller" not in data:
         return merge(base, data), None
     ctrl = data.pop("controller")
-    kind = ctrl.get("kind", "proposed")
-    data["controllers"] = {kind: merge(base["controllers"].get(kind, {}), ctrl)}
-    base.pop("controllers")
+    controllers = base.pop("controllers")
+    kind = ctrl.get("kind", next(iter(controllers)))
+    merged = merge(controllers.get(kind, {}), ctrl)
+    data["controllers"] = {kind: merged, **{k: c for k, c in controllers.items() if k != kind}}
     return merge(base, data), kind
 
 

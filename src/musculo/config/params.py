@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import GeometryError, ParameterError
-from .checks import four, pair, scalar
+from .checks import choices, four, pair, scalar, show
 
 __all__ = [
     "BODIES",
@@ -166,7 +166,9 @@ class Muscle:
         for key in ("origin_body", "insertion_body"):
             body = getattr(self, key)
             if body not in BODIES:
-                raise ParameterError(f"muscle {self.name!r}: {key} must be one of {BODIES}, got {body!r}")
+                raise ParameterError(
+                    f"muscle {show(self.name)}: {key} must be {choices(BODIES)}, got {show(body)}"
+                )
         if self.origin_body == self.insertion_body:
             raise ParameterError(
                 f"muscle {self.name!r}: origin and insertion are on the same body "
@@ -230,7 +232,7 @@ class MuscleGeometry:
             )
         names = [m.name for m in muscles]
         if len(set(names)) != len(names):
-            raise ParameterError(f"names must be unique, got {names}", field="muscles")
+            raise ParameterError(f"names must be unique, got {show(names)}", field="muscles")
         object.__setattr__(self, "muscles", muscles)
         # offsets describe the sites only while they still build them (a
         # dataclasses.replace of the muscles makes explicit sites)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from ..errors import MusculoError, ParameterError, ScenarioError
-from .checks import whole_periods
+from .checks import show, whole_periods
 from .controller import KINDS, ControllerConfig
 from .hill import HillMuscles
 from .params import ESTIMATE_FACTOR, ArmParameters, Estimate, MuscleGeometry, check_com
@@ -67,7 +67,7 @@ class Scenario:
             raise ScenarioError("a scenario needs at least one controller", field="controller")
         kinds = [c.kind for c in ctrls]
         if len(set(kinds)) != len(kinds):
-            raise ScenarioError(f"at most one per kind, got {kinds}", field="controllers")
+            raise ScenarioError(f"at most one per kind, got {show(kinds)}", field="controllers")
         object.__setattr__(self, "controllers", ctrls)
         for c in ctrls:
             c.delay_samples(self.sim.control_period)
@@ -150,9 +150,12 @@ class Scenario:
             if c.kind == kind:
                 return c
         if kind not in KINDS:
-            raise ScenarioError(f"unknown kind {kind!r}; known kinds: {KINDS}", field="controller")
+            raise ScenarioError(
+                f"unknown kind {show(kind)}; known kinds: {', '.join(KINDS)}", field="controller"
+            )
         raise ScenarioError(
-            f"scenario {self.name!r} has no {kind!r} controller; it defines {self.controller_kinds}",
+            f"scenario {show(self.name)} has no {kind} controller; "
+            f"it defines {', '.join(self.controller_kinds)}",
             field="controller",
         )
 

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import MusculoError, ScenarioError
-from .checks import show
+from .checks import choices, show
 from .controller import ACTIVATIONS, KINDS, SATURATIONS, ControllerConfig
 from .hill import HillMuscles
 from .params import BODIES, ArmParameters, Estimate, Muscle, MuscleGeometry
@@ -84,9 +84,7 @@ class Expect:
 
 
 def _choice(options: tuple[str, ...]) -> Expect:
-    return Expect(
-        "one of " + ", ".join(repr(o) for o in options), lambda v: isinstance(v, str) and v in options
-    )
+    return Expect(choices(options), lambda v: isinstance(v, str) and v in options)
 
 
 NUMBER = Expect("a number", _number)
@@ -346,7 +344,9 @@ def _controllers(data: Mapping) -> tuple[ControllerConfig, ...]:
     ctrls = []
     for kind, ctrl in data["controllers"].items():
         if ctrl.get("kind", kind) != kind:
-            raise ScenarioError(f"must be {kind!r}, got {ctrl['kind']!r}", field=f"controllers.{kind}.kind")
+            raise ScenarioError(
+                f"must be {show(kind)}, got {show(ctrl['kind'])}", field=f"controllers.{kind}.kind"
+            )
         ctrls.append(_build(ControllerConfig, f"controllers.{kind}", {**ctrl, "kind": kind}))
     return tuple(ctrls)
 
