@@ -1,5 +1,18 @@
 """Fixtures shared by the whole suite."""
 
+import contextlib
+import io
+import os
+import queue
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import NamedTuple
+
 import pytest
 
 import musculo
@@ -49,6 +62,50 @@ def _check_csv(path):
     return rows
 
 
+def whole_files(folder):
+    """Check that every file under ``folder`` is whole; return them by suffix (see ``check_whole``)."""
+    import json
+
+    from matplotlib.image import imread
+    from PIL import Image
+
+    from musculo.files import leftovers
+
+    seen = {}
+    for path in sorted(folder.rglob("*")):
+        if not path.is_file():
+            continue
+        if path in leftovers(path.parent):
+            seen.setdefault("tmp", []).append(path)
+            continue
+        assert not path.name.startswith("."), f"stray hidden file {path}"
+        kind = path.suffix.lstrip(".")
+        seen.setdefault(kind, []).append(path)
+        if kind == "csv":
+            rows = _check_csv(path)
+            if path.name == "trajectory.csv":
+                assert len(rows) > 1 and all(len(r) == 16 for r in rows)
+                [float(v) for r in rows[1:] for v in r]
+        elif kind == "json":
+            json.loads(path.read_text(encoding="utf-8"))
+        elif kind == "png":
+            assert imread(path).ndim == 3, path
+        elif kind == "gif":
+            Image.open(path).load()
+        elif kind == "md":
+            text = path.read_text(encoding="utf-8")
+            assert text.strip(), path
+        elif kind == "parquet":
+            import pyarrow.parquet as pq
+
+            pq.read_table(path)
+        elif kind == "lock":
+            pass
+        else:
+            raise AssertionError(f"unexpected file {path}")
+    return seen
+
+
 @pytest.fixture
 def check_whole():
     """``check_whole(folder)``: every file under ``folder`` is whole; returns the files by suffix.
@@ -58,46 +115,133 @@ def check_whole():
     UTF-8 text; Parquet tables read. Temporaries left by a killed write must be hidden ``.tmp``
     files (:func:`musculo.files.leftovers`); they are returned under ``"tmp"``.
     """
-    import json
+    return whole_files
 
-    from matplotlib.image import imread
-    from PIL import Image
 
+# --------------------------------------------------------------------------
+# killing a command at a moment of its own progress
+# --------------------------------------------------------------------------
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+#: The longest wait for one progress line or file of a command, s: ample on a machine four
+#: times slower than a loaded two-core one (a whole reproduction takes about 20 s there).
+PATIENCE = 600.0
+
+
+def command_env():
+    """The environment of a musculo command run from this tree."""
+    return {**os.environ, "PYTHONPATH": str(SRC), "MPLBACKEND": "Agg"}
+
+
+def _writing(folder: Path, before: set) -> bool:
+    """True once a file is being written under ``folder`` (a temporary of musculo.files.replacing),
+    or a folder not in ``before`` appears there (a run's files are about to be written into it)."""
     from musculo.files import leftovers
 
-    def check(folder):
-        seen = {}
-        for path in sorted(folder.rglob("*")):
-            if not path.is_file():
-                continue
-            if path in leftovers(path.parent):
-                seen.setdefault("tmp", []).append(path)
-                continue
-            assert not path.name.startswith("."), f"stray hidden file {path}"
-            kind = path.suffix.lstrip(".")
-            seen.setdefault(kind, []).append(path)
-            if kind == "csv":
-                rows = _check_csv(path)
-                if path.name == "trajectory.csv":
-                    assert len(rows) > 1 and all(len(r) == 16 for r in rows)
-                    [float(v) for r in rows[1:] for v in r]
-            elif kind == "json":
-                json.loads(path.read_text(encoding="utf-8"))
-            elif kind == "png":
-                assert imread(path).ndim == 3, path
-            elif kind == "gif":
-                Image.open(path).load()
-            elif kind == "md":
-                text = path.read_text(encoding="utf-8")
-                assert text.strip(), path
-            elif kind == "parquet":
-                import pyarrow.parquet as pq
+    if not folder.is_dir():
+        return False
+    folders = {folder, *folder.glob("*/"), *folder.glob("*/*/")}
+    return bool(folders - before) or any(leftovers(d) for d in folders)
 
-                pq.read_table(path)
-            elif kind == "lock":
-                pass
-            else:
-                raise AssertionError(f"unexpected file {path}")
-        return seen
 
-    return check
+#: When to kill after the chosen progress line: at once (between two steps), or at the next sign of
+#: a write (a temporary file, or a new run folder: the write of its files begins).
+MOMENTS = ("at once", "writing")
+
+
+class Kill(NamedTuple):
+    """One kill: after which progress line and at what moment (:data:`MOMENTS`), whether the command
+    was still running (killed), and why the folder was not whole afterwards (``problem``)."""
+
+    line: int
+    moment: str
+    killed: bool
+    problem: str  # empty when the folder was whole
+
+
+def kill_at_progress(command, folder: Path, line: int, moment: str, cwd) -> Kill:
+    """Run ``command`` and SIGKILL it at a moment of its own progress, never of the clock: after its
+    ``line``-th progress line on standard error, at once or at the next sign of a write under
+    ``folder`` (``moment``).
+
+    Returns what happened, with the result of checking every file under ``folder`` whole.
+    """
+    if moment not in MOMENTS:
+        raise ValueError(moment)
+    proc = subprocess.Popen(
+        command, cwd=cwd, env=command_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
+    lines: queue.Queue = queue.Queue()
+
+    def read():
+        for text in proc.stderr:
+            lines.put(text)
+        lines.put(None)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        for _ in range(line):
+            if lines.get(timeout=PATIENCE) is None:
+                break
+        else:
+            if moment == "writing":
+                before = {folder, *folder.glob("*/"), *folder.glob("*/*/")} if folder.is_dir() else set()
+                deadline = time.monotonic() + PATIENCE
+                while proc.poll() is None and time.monotonic() < deadline and not _writing(folder, before):
+                    time.sleep(0.0005)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+        reader.join(PATIENCE)
+        proc.stderr.close()
+    try:
+        if folder.exists():
+            whole_files(folder)
+        problem = ""
+    except AssertionError as exc:
+        problem = str(exc) or repr(exc)
+    return Kill(line, moment, proc.returncode == -signal.SIGKILL, problem)
+
+
+class Reproduction(NamedTuple):
+    """``musculo reproduce --out out`` run to the end after ``kills``; its status and output."""
+
+    out: Path
+    status: int
+    stdout: str
+    stderr: str
+    kills: list
+
+
+#: The kills of the reproduction before it runs to the end: (progress lines to wait for, moment).
+#: Its first nine lines are the runs saved, the next ones the figures drawn; the lines are drawn
+#: with a fixed seed so that a run's files, a figure and the gap between two steps are each hit.
+_DRAW = random.Random(9)
+REPRODUCE_KILLS = (
+    (_DRAW.randint(1, 8), "writing"),  # a run's trajectory and metrics being saved
+    (_DRAW.randint(9, 13), "writing"),  # a figure being drawn into its file
+    (_DRAW.randint(1, 14), "at once"),  # between two steps
+)
+
+
+@pytest.fixture(scope="session")
+def reproduction(tmp_path_factory):
+    """``musculo reproduce`` once per session, as a user reruns one that was killed.
+
+    First runs of ``python -m musculo reproduce --out OUT`` are killed, each at a moment of
+    its progress (REPRODUCE_KILLS, :func:`kill_at_progress`; the folder is checked whole after
+    each), then the command runs to the end in this process. tests/paper/test_faults.py
+    judges the kills, tests/cli/test_cli.py the finished reproduction.
+    """
+    from musculo.cli import main
+
+    root = tmp_path_factory.mktemp("reproduction")
+    out = root / "out"
+    command = [sys.executable, "-m", "musculo", "reproduce", "--out", str(out)]
+    kills = [kill_at_progress(command, out, line, moment, root) for line, moment in REPRODUCE_KILLS]
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        status = main(["reproduce", "--out", str(out)])
+    return Reproduction(out, status, stdout.getvalue(), stderr.getvalue(), kills)

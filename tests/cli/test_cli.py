@@ -1,8 +1,6 @@
 """The command line, the reproduction and the figures, mostly in-process via ``musculo.cli.main``."""
 
-import contextlib
 import csv
-import io
 import json
 import shutil
 import subprocess
@@ -247,15 +245,6 @@ def test_console_script_reports_errors_in_one_line(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def reproduction(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reproduction")
-    stdout, stderr = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        status = main(["reproduce", "--out", str(out)])
-    return out, status, stdout.getvalue(), stderr.getvalue()
-
-
-@pytest.fixture(scope="module")
 def fresh_runs(paper_runs):
     return {key: paper_runs[key] for key in claims.REQUIRED_RUNS}
 
@@ -268,7 +257,8 @@ def expected_runs():
 
 
 def test_reproduce_writes_figures_tables_and_report(reproduction):
-    out, status, stdout, stderr = reproduction
+    # the session's reproduction (tests/conftest.py), run to the end where killed runs left off
+    out, status, stdout, stderr = reproduction[:4]
     assert status == 0
     assert stdout.strip().splitlines()[-1] == str(out / "report.md")
     figures = sorted(p.name for p in out.glob("fig*.png"))

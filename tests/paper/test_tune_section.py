@@ -38,12 +38,21 @@ def test_figure_draws_each_run_its_distance_to_the_target_and_largest_tension(pa
 
 
 def test_reproduce_tune_searches_again_and_reports_those_gains(tmp_path):
-    """``musculo reproduce --tune``: a short search in a narrow box (the full one is benchmarked)."""
+    """``musculo reproduce --tune``: a short search in a narrow box (the full one is benchmarked).
+
+    Only the tuned swing-down's section is made: the others do not depend on ``tune``, and a whole
+    reproduction is tested in tests/cli (``musculo reproduce``).
+    """
     from musculo.analysis.tune import SearchBox
 
     box = SearchBox(gamma=(650.0, 850.0), kp=(35.0, 70.0), kv=(1.5, 3.0), ki=(0.04, 0.1))
     said = []
-    report = reproduce.reproduce(tmp_path, said.append, tune={"budget": 48, "box": box}).read_text()
+    tune = {"budget": 48, "box": box}
+    report = reproduce.reproduce(
+        tmp_path, said.append, tune=tune, sections=[tune_section.section]
+    ).read_text()
+    assert "## Claim 6 with gains tuned as the paper describes" in report
+    assert "## Hill-type muscles" not in report  # the sections not asked for
     data = json.loads((tmp_path / "tuning" / "tuning.json").read_text())
     ran = json.loads((tmp_path / "runs" / "swing-down-tuned-proposed" / "metrics.json").read_text())
     assert ran["settling_time_s"] == data["settling_time_s"] and ran["peak_force_N"] == data["peak_force_N"]

@@ -24,17 +24,45 @@ GRID = [
     "estimate.mass=" + ",".join(f"[{m},0.95]" for m in (1.2, 1.4, 1.678, 1.9, 2.1)),
 ]
 N_RUNS = 20
-KILLS = 4
-#: Kill moments, as fractions of the time an uninterrupted sweep takes on this machine.
-WINDOW = (0.3, 0.75)
+#: Kills per test; each comes once the results file holds a few more rows than before it started
+#: (a moment of the sweep's own progress, never of the clock), so it always falls inside the sweep.
+KILLS = 3
+#: The longest wait for a sweep's progress, s: ample on a machine four times slower than a loaded one.
+PATIENCE = 600
 
 
 def _env():
     return {**os.environ, "PYTHONPATH": str(SRC), "MPLBACKEND": "Agg"}
 
 
-def _sweep(out, *extra):
-    return [sys.executable, "-m", "musculo", "sweep", "swing-up", *GRID, "--out", str(out), "--quiet", *extra]
+def _sweep(out, *extra, scenario="swing-up"):
+    return [
+        sys.executable,
+        "-m",
+        "musculo",
+        "sweep",
+        str(scenario),
+        *GRID,
+        "--out",
+        str(out),
+        "--quiet",
+        *extra,
+    ]
+
+
+def _short(tmp_path):
+    """The swing-up run for 2 s: the sweeps' files and faults are the same, the runs five times shorter."""
+    path = tmp_path / "short.toml"
+    path.write_text('base = "swing-up"\n[task]\nduration = 2.0\n')
+    return path
+
+
+def _rows(path) -> int:
+    """Complete result rows in the file so far."""
+    try:
+        return max(0, path.read_bytes().count(b"\n") - 1)
+    except FileNotFoundError:
+        return 0
 
 
 def _check_results_file(path):
@@ -49,36 +77,45 @@ def _check_results_file(path):
     return partial
 
 
-def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_path, check_whole):
-    # the uninterrupted sweep first: the reference file, and how long a sweep takes here
+def _kill_after_rows(command, path, rows: int) -> bool:
+    """Run ``command``; SIGKILL it once ``path`` holds ``rows`` complete rows. True if it was killed."""
+    proc = subprocess.Popen(command, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + PATIENCE
+        while proc.poll() is None and _rows(path) < rows and time.monotonic() < deadline:
+            time.sleep(0.001)
+        if proc.poll() is not None:
+            return False
+        proc.send_signal(signal.SIGKILL)
+        return True
+    finally:
+        proc.wait()
+
+
+def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_path, check_whole, capsys):
+    # the uninterrupted sweep first (in this process: the command's own code): the reference file
+    short = _short(tmp_path)
     whole = tmp_path / "whole.csv"
-    start = time.perf_counter()
-    assert subprocess.run(_sweep(whole), env=_env(), capture_output=True).returncode == 0
-    took = time.perf_counter() - start
+    assert main(_sweep(whole, scenario=short)[3:]) == 0
+    capsys.readouterr()
     out = tmp_path / "killed" / "s.csv"
     out.parent.mkdir()
     rng = random.Random(5)
-    killed = 0
     for _ in range(KILLS):
-        proc = subprocess.Popen(
-            _sweep(out, "--chunk", "2", "--plot"),
-            env=_env(),
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        try:
-            proc.wait(timeout=took * rng.uniform(*WINDOW))
-        except subprocess.TimeoutExpired:
-            proc.send_signal(signal.SIGKILL)
-            proc.wait()
-            killed += 1
-        if out.exists():
-            _check_results_file(out)
+        # a few chunks (of two runs) beyond what the file holds: the sweep is killed inside its run
+        target = _rows(out) + rng.randint(1, 4)
+        assert target < N_RUNS
+        assert _kill_after_rows(_sweep(out, "--chunk", "2", "--plot", scenario=short), out, target)
+        _check_results_file(out)
         png = out.with_suffix(".png")
-        if png.exists():
-            check_whole(png.parent)
-    assert killed >= 1  # a moment fell inside a run, not after it
-    done = subprocess.run(_sweep(out, "--chunk", "2", "--plot"), env=_env(), capture_output=True, text=True)
+        assert not png.exists()  # drawn once every run is in
+    done = subprocess.run(
+        _sweep(out, "--chunk", "2", "--plot", scenario=short),
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=PATIENCE,
+    )
     assert done.returncode == 0, done.stderr
     assert _check_results_file(out) == ""
     files = check_whole(out.parent)
@@ -91,13 +128,18 @@ def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_pa
 
 def test_two_sweeps_on_one_file_run_each_point_once(tmp_path):
     out = tmp_path / "s.csv"
+    short = _short(tmp_path)
     procs = [
         subprocess.Popen(
-            _sweep(out, "--chunk", "1"), env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            _sweep(out, "--chunk", "1", scenario=short),
+            env=_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         for _ in range(2)
     ]
-    results = [(p.wait(timeout=120), p.stderr.read()) for p in procs]
+    results = [(p.wait(timeout=PATIENCE), p.stderr.read()) for p in procs]
     for p in procs:
         p.stdout.close()
         p.stderr.close()

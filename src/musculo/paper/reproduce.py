@@ -228,6 +228,7 @@ def reproduce(
     progress: Callable[[str], None] = print_to_stderr,
     *,
     tune: bool | Mapping[str, Any] = False,
+    sections: Sequence[Callable[..., list[str]]] | None = None,
 ) -> Path:
     """Run the paper's simulations and write figures, metrics and a report.
 
@@ -244,6 +245,11 @@ def reproduce(
         --match feedforward --seed 0``, some seconds) instead of taking the
         registered ``swing-down-tuned``; the search is written to ``out/tuning/``.
         A dict is passed on to :func:`musculo.tune` (``budget``, ``seed``, ``box``...).
+    sections : sequence of callables, optional
+        The report's sections beyond the paper's figures, each as in
+        :data:`SECTIONS`; default all of them. A subset (``()``: none) makes a
+        partial reproduction in a fraction of the time, for a caller that
+        needs only some of it.
 
     Returns
     -------
@@ -287,7 +293,7 @@ def reproduce(
     _write_metrics(out, results)
     checks = claims.evaluate(results)
     extra: list[str] = []
-    for section in SECTIONS:
+    for section in SECTIONS if sections is None else sections:
         extra += ["", *section(out, results, say)]
     report = _report(out, results, checks, figures, extra)
     paper = [c for c in checks if c.gains == "paper"]
