@@ -179,7 +179,7 @@ def test_delayed_feedback_alone_has_no_gamma_to_search_and_no_gains_that_settle(
 def test_match_needs_the_controller_it_matches():
     base = musculo.load_scenario("swing-down")
     alone = dataclasses.replace(base, controllers=(base.controller("proposed"),))
-    with pytest.raises(musculo.MusculoError, match="no 'feedforward' controller"):
+    with pytest.raises(musculo.MusculoError, match="no feedforward controller"):
         tune(alone, match="feedforward", budget=32)
 
 

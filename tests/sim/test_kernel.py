@@ -217,7 +217,7 @@ def test_simulate_accepts_a_controller_config_and_checks_it():
     assert r.controller.kind == "feedforward" and not r.diverged
     with pytest.raises(musculo.MusculoError, match="controller.delay"):
         musculo.simulate("swing-up", ControllerConfig(delay=0.0004))
-    with pytest.raises(ScenarioError, match="no 'proposed'|unknown kind"):
+    with pytest.raises(ScenarioError, match="no proposed controller|unknown kind"):
         musculo.simulate(musculo.Scenario(controllers=(ControllerConfig(kind="feedback"),)), "proposed")
 
 
