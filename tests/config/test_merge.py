@@ -50,6 +50,13 @@ def test_controllers_tables_merge_kind_by_kind(tmp_path, monkeypatch):
     assert sc.controller("feedback") == ControllerConfig(kind="feedback", kp=(2.0, 2.0))
 
 
+def test_an_array_of_controller_tables_is_refused_with_what_to_write(tmp_path):
+    """There are no [[controllers]] lists: several controllers are [controllers.KIND] tables."""
+    with pytest.raises(MusculoError) as err:
+        load(tmp_path, 'base = "swing-up"\n[[controllers]]\nkind = "proposed"\ngamma = 130.0\n')
+    assert err.value.field == "[controllers]" and "[controllers.KIND]" in err.value.problem
+
+
 def test_the_shipped_hill_example_keeps_every_controller_of_its_base():
     """examples/swing-up-hill.toml failed under the field's and the atlas's default controllers."""
     base = musculo.load_scenario("swing-up")

@@ -25,8 +25,8 @@ from musculo.sweep.atlas import run_atlas
 pytest.importorskip("distributed")
 
 SRC = str(Path(musculo.__file__).resolve().parents[1])
-#: Longest wait for any step of the cluster, s.
-WAIT = 90
+#: Longest wait for any step of the cluster, s (ample on a machine four times slower than a loaded one).
+WAIT = 300
 
 
 def _env():
@@ -134,6 +134,8 @@ def cluster(tmp_path):
 
 
 def test_sweep_and_atlas_on_a_cluster_lose_nothing_when_a_worker_dies(cluster, tmp_path):
+    from distributed import Client
+
     address, (w1, _) = cluster
     base = musculo.load_scenario("swing-down").with_overrides({"task.duration": 2.0})
     grid = {"controller.delay": [0.0, 0.1, 0.2, 0.3]}
@@ -165,11 +167,15 @@ def test_sweep_and_atlas_on_a_cluster_lose_nothing_when_a_worker_dies(cluster, t
                 return len(list(parts.glob("chunk-*.parquet"))) if parts.is_dir() else 0
 
             _wait_for(lambda: count() >= 1, "a finished chunk")
-            seen, still = count(), time.monotonic()
-            while time.monotonic() - still < 2.0:  # until w2 has nothing left to run
-                time.sleep(0.1)
-                if count() != seen:
-                    seen, still = count(), time.monotonic()
+            # until w2 has nothing left to run and w1 holds a chunk, as the scheduler sees them
+            with Client(address, timeout=WAIT) as client:
+                names = {info["name"]: a for a, info in client.scheduler_info()["workers"].items()}
+
+                def idle_and_held():
+                    tasks = client.processing()
+                    return not tasks.get(names["w2"]) and bool(tasks.get(names["w1"]))
+
+                _wait_for(idle_and_held, "w2 idle while w1 holds a chunk")
             assert 1 <= count() < 4 and not (out / "runs.parquet").exists()
             os.killpg(w1.pid, signal.SIGKILL)  # a worker dies mid-atlas, holding a chunk
             w1.wait(10)

@@ -187,6 +187,16 @@ TYPES: dict[str, dict[str, Expect]] = {
 
 
 def _table(value, field: str) -> Mapping:
+    if isinstance(value, list) and value and all(isinstance(v, Mapping) for v in value):
+        raise ScenarioError(
+            f"expected a table, got an array of tables ([[{field}]]); "
+            + (
+                "write [controller], or [controllers.KIND] tables"
+                if field == "controllers"
+                else f"write [{field}] once"
+            ),
+            field=f"[{field}]",
+        )
     if not isinstance(value, Mapping):
         raise ScenarioError(f"expected a table, got {show(value)}", field=f"[{field}]")
     return value
