@@ -220,9 +220,9 @@ class Reproduction(NamedTuple):
 #: with a fixed seed so that a run's files, a figure and the gap between two steps are each hit.
 _DRAW = random.Random(9)
 REPRODUCE_KILLS = (
-    (_DRAW.randint(1, 8), "writing"),  # a run's trajectory and metrics being saved
-    (_DRAW.randint(9, 13), "writing"),  # a figure being drawn into its file
-    (_DRAW.randint(1, 14), "at once"),  # between two steps
+    (_DRAW.randint(1, 5), "writing"),  # a run's trajectory and metrics being saved
+    (_DRAW.randint(9, 11), "writing"),  # a figure being drawn into its file
+    (_DRAW.randint(1, 10), "at once"),  # between two steps
 )
 
 

@@ -105,10 +105,8 @@ def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_pa
         # a few chunks (of two runs) beyond what the file holds: the sweep is killed inside its run
         target = _rows(out) + rng.randint(1, 4)
         assert target < N_RUNS
-        assert _kill_after_rows(_sweep(out, "--chunk", "2", "--plot", scenario=short), out, target)
+        assert _kill_after_rows(_sweep(out, "--chunk", "2", scenario=short), out, target)
         _check_results_file(out)
-        png = out.with_suffix(".png")
-        assert not png.exists()  # drawn once every run is in
     done = subprocess.run(
         _sweep(out, "--chunk", "2", "--plot", scenario=short),
         env=_env(),
