@@ -46,7 +46,9 @@ def muscle_problem(*, step: float | None = None, **values) -> tuple[str, str] | 
     [1, MAX_FORCE_FACTOR]; a range wholly at or below lmin or at or above
     lmax (the force-length curve is zero over all of it: the muscle could
     never pull actively); a time constant <= 0 or shorter than the
-    integration step (the activation's RK4 step would be unstable).
+    integration step (the activation's rate reaches 2 / tau, and its RK4 step
+    is stable only for steps up to 2.79 / (2 / tau) = 1.39 tau: the bound
+    keeps a margin).
     """
     v = values
 
@@ -97,8 +99,8 @@ def muscle_problem(*, step: float | None = None, **values) -> tuple[str, str] | 
             return bad(
                 "timeconst",
                 f"[{ta:g}, {td:g}] s: a time constant shorter than the integration step ({step:g} s, "
-                "sim.control_period / sim.substeps) makes the activation's RK4 step unstable; "
-                "raise sim.substeps",
+                "sim.control_period / sim.substeps) is more than the step can follow (the activation's "
+                "RK4 step is unstable beyond 1.39 time constants); raise sim.substeps",
             )
     return None
 
