@@ -407,6 +407,24 @@ def length_range_grid(arm, sites, n, out):
 
 
 @jit
+def length_extremes(arm, sites, theta, out):
+    """Min and max of each muscle's length (m) over the postures ``theta`` (n, 2), rad."""
+    m = sites.shape[0]
+    q = np.empty(m)
+    W = np.empty((2, m))
+    for j in range(m):
+        out[j, 0] = math.inf
+        out[j, 1] = -math.inf
+    for k in range(theta.shape[0]):
+        geometry(arm, sites, theta[k, 0], theta[k, 1], q, W)
+        for j in range(m):
+            if q[j] < out[j, 0]:
+                out[j, 0] = q[j]
+            if q[j] > out[j, 1]:
+                out[j, 1] = q[j]
+
+
+@jit
 def curves_rows(p, length, vel, out):
     for j in range(p.shape[0]):
         out[j, 0], out[j, 1] = curves_at(p, j, length[j], vel[j])
