@@ -10,22 +10,26 @@ Subcommands::
     musculo export-mjcf SCENARIO -o FILE.xml
     musculo sweep SCENARIO (--study NAME | --grid KEY=VALUES ...) [--controller KIND]
                 [-o FILE] [--plot] [--chunk N] [--workers N] [--backend numba|dask]
-                [--scheduler tcp://HOST:PORT [--connect-timeout S]] [--quiet]
+                [--scheduler tcp://HOST:PORT [--connect-timeout S]] [PLANT] [--quiet]
     musculo animate SCENARIO [--controller KIND[,KIND] ...] [-o FILE.gif] [--fps N] [--speed X]
                 [--quiet]
     musculo field SCENARIO [--controller KIND] [--grid N] [-o DIR] [--gamma-range LO,HI]
-                [--basin [--basin-grid N] [--basin-duration S]] [--quiet]
+                [--basin [--basin-grid N] [--basin-duration S] [PLANT]] [--quiet]
     musculo atlas SCENARIO --error-rates E1,E2,... --samples N [--seed S]
                 [--controller KIND[,KIND] ...] [--delays T1,T2] [--tolerance M] [--settle-by T]
                 [--kinematics] [-o DIR] [--chunk N] [--workers N]
-                [--scheduler tcp://HOST:PORT [--connect-timeout S]] [--quiet]
+                [--scheduler tcp://HOST:PORT [--connect-timeout S]] [PLANT] [--quiet]
     musculo tune SCENARIO (--settling-time S | --match feedforward) [--controller KIND] [-o DIR]
-                [--seed S] [--budget N] [--full] [--tolerance M] [--quiet]
+                [--seed S] [--budget N] [--full] [--tolerance M] [PLANT] [--quiet]
     musculo stability SCENARIO [--controller KIND] [-o DIR] [--delay-margin [--max-delay S]]
                 [--chart KEY=A:B:N --chart KEY=A:B:N] [--plot]
 
 SCENARIO is a registered name (``musculo scenarios`` lists them) or a TOML
-file. Each subcommand is one ``_add_<name>`` function that builds its parser
+file. PLANT is ``--plant builtin|mujoco [--model MJCF [--end-site NAME]
+[--allow-horizontal]]``, as for ``run``: every run of the command on that
+plant (MuJoCo: one run per thread, the same compiled loop).
+
+Each subcommand is one ``_add_<name>`` function that builds its parser
 and names the function that runs it; :data:`SUBCOMMANDS` lists them, so a new
 subcommand is one function and one entry there. Options shared by several
 commands are added by one function each (:func:`_add_out`,
@@ -451,9 +455,9 @@ def _check_cluster(args: argparse.Namespace) -> None:
     _excludes(args, "workers", other="scheduler", because="a cluster's workers run each chunk on one thread")
 
 
-def _add_plant(p) -> None:
+def _add_plant(p, what: str = "") -> None:
     """``--plant``, ``--model``, ``--end-site``, ``--allow-horizontal``: what integrates the arm."""
-    _option(p, "--plant", choices=("builtin", "mujoco"), default="builtin", help="plant to integrate")
+    _option(p, "--plant", choices=("builtin", "mujoco"), default="builtin", help=f"plant to integrate{what}")
     _option(
         p,
         "--model",
@@ -699,6 +703,7 @@ def _add_sweep(sub) -> None:
     _add_workers(p)
     _option(p, "--backend", choices=("numba", "dask"), default="numba", help="how chunks are run locally")
     _add_cluster(p)
+    _add_plant(p)
     _add_quiet(p)
     p.set_defaults(func=_cmd_sweep)
 
@@ -711,6 +716,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     _check_cluster(args)
     _excludes(args, "backend", other="scheduler", because="the cluster runs the chunks")
+    plant = _plant(args)
     scenario = load_scenario(args.scenario)
     if args.study is not None:
         grid, tag = study(args.study, scenario), args.study
@@ -720,7 +726,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if len(set(keys)) != len(keys):
             raise UsageError(f"--grid: a key is given twice in {', '.join(keys)}")
         grid, tag = expand_grid(dict(pairs)), "grid"
-    out = _out_file(args, SWEEP_SUFFIXES, default_out("sweep", scenario.name, tag, suffix=".csv"))
+    out = _out_file(
+        args, SWEEP_SUFFIXES, default_out("sweep", scenario.name, tag, *_plant_name(args), suffix=".csv")
+    )
     # what --plot can draw is known from the grid: checked before anything runs
     varying = grid.varying() if args.plot else []
     if args.plot and not grid.axes:
@@ -743,6 +751,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         connect_timeout=args.connect_timeout,
+        **plant,
     )
     diverged = sum(bool(r["diverged"]) for r in rows)
     print(f"wrote {out} ({len(rows)} runs, {diverged} diverged)")
@@ -888,6 +897,7 @@ def _add_field(sub) -> None:
         metavar="S",
         help="with --basin: seconds per basin run",
     )
+    _add_plant(p, what=" for the basin's runs (--basin)")
     _add_quiet(p)
     p.set_defaults(func=_cmd_field)
     _options(p).aliases.update({"duration": "--basin-duration"})
@@ -908,9 +918,11 @@ def _cmd_field(args: argparse.Namespace) -> int:
 
     _needs(args, "basin_grid", without="basin")
     _needs(args, "basin_duration", without="basin")
+    _needs(args, "plant", without="basin", because="the equilibrium and the maps are the built-in arm's")
+    plant = _plant(args)
     scenario = load_scenario(args.scenario)
     feedforward_part(scenario.controller(args.controller))
-    out = _out_folder(args, "field", scenario.name)
+    out = _out_folder(args, "field", scenario.name, *_plant_name(args))
     if args.basin:
         check_basin(scenario, args.controller, grid=args.basin_grid, duration=args.basin_duration)
     say = _progress(args, "field")
@@ -930,7 +942,9 @@ def _cmd_field(args: argparse.Namespace) -> int:
         report = None if args.quiet else StderrProgress("field basin")
         if report is not None:
             report(0, n * n)
-        basin = basin_map(scenario, args.controller, grid=n, duration=args.basin_duration, progress=report)
+        basin = basin_map(
+            scenario, args.controller, grid=n, duration=args.basin_duration, progress=report, **plant
+        )
 
     targets: dict[str, tuple[float, float]] = {}  # the paper's targets and this one, each point once
     for name, xd in [(n, load_scenario(n).task.xd) for n in PAPER_SCENARIOS] + [
@@ -1027,6 +1041,7 @@ def _add_atlas(sub) -> None:
     )
     _add_workers(p)
     _add_cluster(p)
+    _add_plant(p)
     _add_quiet(p)
     p.set_defaults(func=_cmd_atlas)
 
@@ -1037,9 +1052,10 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     from .sweep.atlas import failed, run_atlas
 
     _check_cluster(args)
+    plant = _plant(args)
     scenario = load_scenario(args.scenario)
     kinds = _controllers(args)
-    out = _out_folder(args, "atlas", scenario.name)
+    out = _out_folder(args, "atlas", scenario.name, *_plant_name(args))
     atlas = run_atlas(
         scenario,
         error_rates=args.error_rates,
@@ -1056,6 +1072,7 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
         workers=args.workers,
         progress=not args.quiet,
         connect_timeout=args.connect_timeout,
+        **plant,
     )
     plot_atlas(atlas.summary, path=out / "atlas.png", title=f"{scenario.name}: permissible estimation errors")
     missing = atlas.failed
@@ -1126,6 +1143,7 @@ def _add_tune(sub) -> None:
     _option(
         p, "--tolerance", type=_number(above=0.0), default=0.002, metavar="M", help="largest final error, m"
     )
+    _add_plant(p)
     _add_quiet(p)
     p.set_defaults(func=_cmd_tune)
 
@@ -1133,8 +1151,9 @@ def _add_tune(sub) -> None:
 def _cmd_tune(args: argparse.Namespace) -> int:
     from .analysis.tune import tune
 
+    plant = _plant(args)
     source = Path(args.scenario).stem if args.scenario.lower().endswith(".toml") else args.scenario
-    out = _out_folder(args, "tune", source)
+    out = _out_folder(args, "tune", source, *_plant_name(args))
     tuning = tune(
         args.scenario,
         args.settling_time,
@@ -1145,6 +1164,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         seed=args.seed,
         budget=args.budget,
         progress=None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True)),
+        **plant,
     )
     toml, data = tuning.save(out)
     c = tuning.controller

@@ -280,7 +280,7 @@ def test_an_atlas_with_failed_chunks_states_no_rate_and_exits_1(tmp_path, monkey
 
     real = atlas_module._chunk_rows
 
-    def broken(data, kinematics, items, threads=None):
+    def broken(data, kinematics, items, plant=None, threads=None):
         if any(kind == "proposed" for _, kind, _, _ in items):
             raise RuntimeError("worker lost its disk")
         return real(data, kinematics, items, threads=threads)

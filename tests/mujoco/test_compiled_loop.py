@@ -133,3 +133,26 @@ def test_the_exported_model_is_the_scenarios_arm():
     mj = musculo.simulate(heavy, "proposed", plant="mujoco")
     assert float(np.abs(mj.x - musculo.simulate(heavy, "proposed").x).max()) <= SAME_PLANT
     assert "1.8" in export_mjcf(heavy)
+
+
+def test_a_mujoco_run_lets_other_threads_run():
+    """The compiled loop and mj_step release the GIL: one MjData per thread can run side by side.
+
+    This thread watches the other's record fill: it can see a run half done
+    only if the run let it run meanwhile.
+    """
+    import threading
+
+    sc = musculo.load_scenario("swing-up").with_overrides({"task.duration": 4.0})
+    run = MujocoSource.load().prepare(*resolve(sc, "proposed"))
+    record = run.allocate()
+    run.execute(record)  # compiled or loaded before the watch
+    record.theta[:] = np.nan
+    worker = threading.Thread(target=run.execute, args=(record,))
+    seen_half_done = False
+    worker.start()
+    while worker.is_alive() and not seen_half_done:
+        seen_half_done = not np.isnan(record.theta[10, 0]) and np.isnan(record.theta[-1, 0])
+    worker.join()
+    assert seen_half_done
+    assert not np.isnan(record.theta).any()

@@ -95,11 +95,11 @@ def test_a_chunk_that_keeps_failing_becomes_failed_rows_and_is_retried_on_resume
     real = atlas_module._chunk_rows
     calls = []
 
-    def flaky(data, kinematics, items, threads=None):
+    def flaky(data, kinematics, items, plant=None, threads=None):
         calls.append(items[0][0])
         if items[0][0] == 2:
             raise RuntimeError("worker lost its disk")
-        return real(data, kinematics, items, threads=threads)
+        return real(data, kinematics, items, plant, threads=threads)
 
     monkeypatch.setattr(atlas_module, "_chunk_rows", flaky)
     kw = dict(error_rates=(0.1,), samples=2, chunk=2, progress=False)

@@ -34,12 +34,13 @@ from ..config.checks import run_count, show, whole
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
 from ..config.task import Task
-from ..errors import MusculoError, ParameterError
+from ..errors import MusculoError, ParameterError, PlantError
 from ..files import write_text
 from ..physics._dynamics import gravity_at
 from ..physics._muscles import muscles_at
 from ..physics.kinematics import end_point, inverse_kinematics
 from ..physics.muscles import check_rank
+from ..run import plant_source
 from ..sim.batch import run_prepared
 from ..sim.control import internal_force_feedforward
 from ..sim.prepare import prepare
@@ -472,8 +473,20 @@ def basin_runs(
     *,
     grid: int = 40,
     duration: float = 5.0,
+    plant=None,
 ):
-    """The prepared runs of :func:`basin_map` and its equilibrium, θ grid: (runs, eq, theta1, theta2)."""
+    """The prepared runs of :func:`basin_map` and its equilibrium, θ grid: (runs, eq, theta1, theta2).
+
+    ``plant`` is None (the built-in plant) or a plant source
+    (:func:`musculo.run.plant_source`) whose arm is the scenario's: the
+    exported arm in MuJoCo.
+    """
+    if plant is not None and plant.own_geometry:
+        raise PlantError(
+            f"the basin needs the feed-forward's equilibrium of the plant; that of the model "
+            f"{plant.path!r} is not the scenario arm's: map the basin of the exported arm (no model)",
+            field="model",
+        )
     n = check_grid(grid)
     check_basin(scenario, controller, grid=n, duration=duration)
     sc, ctrl = _resolve(scenario, controller)
@@ -488,7 +501,8 @@ def basin_runs(
     theta2 = (np.arange(n) + 0.5) * (math.pi / n)
     # the runs' reference point is x_e: their final error is the distance from the equilibrium
     base = _basin_base(sc, ff, eq.x_e, duration)
-    runs = [prepare(base, ff, uf=eq.uf, theta0=(t1, t2)) for t2 in theta2 for t1 in theta1]
+    pack = prepare if plant is None else plant.prepare
+    runs = [pack(base, ff, uf=eq.uf, theta0=(t1, t2)) for t2 in theta2 for t1 in theta1]
     return runs, eq, theta1, theta2
 
 
@@ -501,6 +515,10 @@ def basin_map(
     tolerance: float = 1e-3,
     workers: int | None = None,
     progress: Callable[[int, int], Any] | None = None,
+    plant: str = "builtin",
+    model: str | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
 ) -> BasinMap:
     """Where the arm comes to rest from each initial posture of an N x N grid, feed-forward alone.
 
@@ -509,7 +527,9 @@ def basin_map(
     ``duration`` s through the batch kernel. A run is in the basin when it
     ends within ``tolerance`` m of x_e and its mean distance over the last
     second is below it too (it has come to rest there). ``progress(done,
-    total)`` is called as the runs finish.
+    total)`` is called as the runs finish. ``plant`` etc. as for
+    :func:`musculo.simulate`: ``plant="mujoco"`` maps the basin of the
+    scenario's arm exported to MuJoCo, one run per thread.
 
     Raises
     ------
@@ -517,7 +537,8 @@ def basin_map(
         For ``grid`` below 2, a controller without feed-forward, or a
         target whose feed-forward holds the arm nowhere near it.
     """
-    runs, eq, theta1, theta2 = basin_runs(scenario, controller, grid=grid, duration=duration)
+    source = plant_source(plant, model, end_site, allow_horizontal)
+    runs, eq, theta1, theta2 = basin_runs(scenario, controller, grid=grid, duration=duration, plant=source)
     rows = run_prepared(runs, workers=workers, progress=progress)
     n2, n1 = len(theta2), len(theta1)
     final = np.array([math.nan if r["final_error_m"] is None else r["final_error_m"] for r in rows])

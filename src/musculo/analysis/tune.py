@@ -51,9 +51,9 @@ from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..errors import MusculoError, ParameterError
 from ..files import write_text
-from ..run import simulate
+from ..run import plant_source
 from ..sim.batch import ROW_KEYS, run_prepared
-from ..sim.prepare import prepare
+from ..sim.prepare import prepare, resolve
 
 __all__ = ["MATCHES", "SETTLING_TOLERANCE", "SearchBox", "Tuning", "TuningError", "tune"]
 
@@ -269,7 +269,7 @@ class Tuning:
         return toml, data
 
 
-def _target(scenario: Scenario, settling_time, match, kind) -> float:
+def _target(scenario: Scenario, settling_time, match, kind, source=None) -> float:
     if (settling_time is None) == (match is None):
         raise ParameterError("give either a settling time or a controller to match, not both", field="match")
     if match is not None:
@@ -277,7 +277,8 @@ def _target(scenario: Scenario, settling_time, match, kind) -> float:
             raise ParameterError(f"must be one of {', '.join(MATCHES)}, got {match!r}", field="match")
         if match == kind:
             raise ParameterError(f"cannot match the tuned controller {kind!r} itself", field="match")
-        ref = simulate(scenario, scenario.controller(match).kind).metrics()
+        sc, ref_ctrl = resolve(scenario, scenario.controller(match).kind)
+        ref = (prepare(sc, ref_ctrl) if source is None else source.prepare(sc, ref_ctrl)).run().metrics()
         if ref["diverged"] or ref["settling_time_own_s"] is None:
             raise TuningError(
                 f"the {match} controller never settles, so there is no settling time to match", field="match"
@@ -292,7 +293,7 @@ def _target(scenario: Scenario, settling_time, match, kind) -> float:
     return s
 
 
-def _evaluate(base: Scenario, kind: str, space: _Space, points) -> list[dict]:
+def _evaluate(base: Scenario, kind: str, space: _Space, points, source=None) -> list[dict]:
     """One generation: every point as a run, all in one parallel batch.
 
     A point whose gains make a set-up that cannot mean anything (a gamma too
@@ -308,7 +309,8 @@ def _evaluate(base: Scenario, kind: str, space: _Space, points) -> list[dict]:
         )
         sc = dataclasses.replace(base, controllers=controllers)
         try:
-            runs.append(prepare(sc, sc.controller(kind)))
+            ctl = sc.controller(kind)
+            runs.append(prepare(sc, ctl) if source is None else source.prepare(sc, ctl))
             rows.append(None)
         except MusculoError as exc:
             rows.append(
@@ -330,6 +332,10 @@ def tune(
     budget: int = 1500,
     box: SearchBox | None = None,
     progress: Callable[[str], Any] | None = None,
+    plant: str = "builtin",
+    model: str | Path | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
 ) -> Tuning:
     """Gains that settle at a given time with the least peak tension (see the module docstring).
 
@@ -360,6 +366,9 @@ def tune(
         Bounds of the gains; default :class:`SearchBox()`.
     progress : callable, optional
         Receives a line about once a second and one at the end.
+    plant, model, end_site, allow_horizontal
+        The plant of every run, as for :func:`musculo.simulate` (with
+        ``plant="mujoco"``, one MuJoCo run per thread).
 
     Returns
     -------
@@ -387,7 +396,8 @@ def tune(
     box = SearchBox() if box is None else box
     if not isinstance(box, SearchBox):
         raise ParameterError(f"expected a SearchBox, got {type(box).__name__}", field="box")
-    target = _target(base, settling_time, match, ctrl.kind)
+    source = plant_source(plant, model, end_site, allow_horizontal)
+    target = _target(base, settling_time, match, ctrl.kind, source)
     criteria = _Criteria(target, tol, ctrl.alpha_max, base.task.duration)
     space = _Space(box, full, with_gamma=ctrl.uses_feedforward)
 
@@ -417,7 +427,7 @@ def tune(
 
     def run(points) -> list[float]:
         nonlocal evaluations, feasible, best
-        rows = _evaluate(base, ctrl.kind, space, points)
+        rows = _evaluate(base, ctrl.kind, space, points, source)
         ranks = [criteria.rank(r) for r in rows]
         for z, r in zip(points, rows, strict=True):
             history.append({**space.gains(space.values(z)), **r})

@@ -182,8 +182,14 @@ class MujocoSource:
         """The columns that tell this plant's runs apart from the built-in plant's in a results file."""
         return {"plant": self.name, "model": self.path or "exported"}
 
-    def prepare(self, scenario: Scenario, controller: ControllerConfig) -> PreparedRun:
-        """Pack one validated run (a pair from :func:`musculo.sim.prepare.resolve`) on this plant."""
+    def prepare(
+        self, scenario: Scenario, controller: ControllerConfig, *, uf=None, theta0=None
+    ) -> PreparedRun:
+        """Pack one validated run (a pair from :func:`musculo.sim.prepare.resolve`) on this plant.
+
+        ``uf`` (N) and ``theta0`` (rad) replace the run's feed-forward tensions
+        and initial posture, as for :func:`musculo.sim.prepare.prepare`.
+        """
         mujoco = require_mujoco()
         dt = scenario.sim.control_period / scenario.sim.substeps
         if self.path is None:
@@ -201,7 +207,7 @@ class MujocoSource:
                 muscle_names=scenario.muscles.names,
                 ctrl_per_newton=np.full(n, -1.0),
             )
-            return prepare(scenario, controller, plant=plant)
+            return prepare(scenario, controller, uf=uf, theta0=theta0, plant=plant)
         if scenario.estimate.kinematic:
             raise PlantError(
                 "a user's model is its own geometry: believed link lengths or muscle sites describe "
@@ -233,13 +239,12 @@ class MujocoSource:
             tendons=user.tendons,
             site=user.site,
         )
+        if uf is None:
+            uf = user.feedforward(scenario.estimate, controller, scenario.task.xd)
+        if theta0 is None:
+            theta0 = user.inverse_kinematics(scenario.task.x0, name="task.x0")
         return prepare(
-            scenario,
-            controller,
-            uf=user.feedforward(scenario.estimate, controller, scenario.task.xd),
-            theta0=user.inverse_kinematics(scenario.task.x0, name="task.x0"),
-            hill=user.hill if user.is_hill else None,
-            plant=plant,
+            scenario, controller, uf=uf, theta0=theta0, hill=user.hill if user.is_hill else None, plant=plant
         )
 
 

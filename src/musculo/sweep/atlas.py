@@ -49,6 +49,7 @@ from ..config.params import Estimate, Muscle, MuscleGeometry
 from ..config.scenario import Scenario
 from ..errors import MusculoError, PlantError, ResultsFileError, ScenarioError
 from ..files import locked, replacing, write_text
+from ..run import plant_source
 from ..sim.metrics import METRIC_KEYS
 from ..sim.record import check_run_size
 from .cluster import (
@@ -150,12 +151,15 @@ def _draws(scenario: Scenario, seed: int, samples: int) -> np.ndarray:
 # --------------------------------------------------------------------------
 
 
-def _chunk_rows(scenario_data: dict, kinematics: bool, items: Sequence[tuple], *, threads: int | None = None):
+def _chunk_rows(
+    scenario_data: dict, kinematics: bool, items: Sequence[tuple], plant=None, *, threads: int | None = None
+):
     """Run one chunk: ``items`` of (index, kind, delay, drawn values); one row per item.
 
     Rows hold ``index``, the metrics and ``reason``. A draw the controller
     cannot use (e.g. believed links that do not reach x_d) is a row with
-    ``reason = "refused: ..."``, not an error.
+    ``reason = "refused: ..."``, not an error. ``plant`` is None (the
+    built-in plant) or the atlas's plant source, which carries its model.
     """
     from ..sim.batch import run_prepared
     from ..sim.prepare import prepare
@@ -168,7 +172,7 @@ def _chunk_rows(scenario_data: dict, kinematics: bool, items: Sequence[tuple], *
             ctrl = dataclasses.replace(base.controller(kind), delay=delay)
             estimate = _believed_estimate(base, kinematics, np.asarray(values, dtype=np.float64))
             sc = dataclasses.replace(base, estimate=estimate, controllers=(ctrl,))
-            prepared.append(prepare(sc, ctrl))
+            prepared.append(prepare(sc, ctrl) if plant is None else plant.prepare(sc, ctrl))
             where.append(len(rows))
         except MusculoError as exc:
             row["reason"] = f"refused: {exc}"
@@ -404,6 +408,10 @@ def run_atlas(
     workers: int | None = None,
     progress: Callable[[int, int], Any] | bool = True,
     connect_timeout: float = CONNECT_TIMEOUT,
+    plant: str = "builtin",
+    model: str | Path | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
 ) -> Atlas:
     """Draw, run and summarise the atlas into the folder ``out`` (see the module docstring).
 
@@ -448,6 +456,11 @@ def run_atlas(
         prints to standard error, False is silent.
     connect_timeout : float
         Seconds to reach the scheduler and hear it answer.
+    plant, model, end_site, allow_horizontal
+        The plant of every run, as for :func:`musculo.simulate`: with
+        ``plant="mujoco"`` each run steps its own ``MjData`` of the one model
+        (one run per thread; on a cluster the chunks carry the model). The
+        plant is part of what the atlas is (``atlas.json``).
 
     Each distinct set-up runs once: the feed-forward controller ignores the
     camera, so its run of a draw is the same under every delay, and every
@@ -492,6 +505,13 @@ def run_atlas(
         check_workers(workers)
     check_connect_timeout(connect_timeout)
     _pyarrow()
+    source = plant_source(plant, model, end_site, allow_horizontal)
+    if source is not None and source.own_geometry and kinematics:
+        raise ScenarioError(
+            f"the plant is the model {source.path!r}: believed link lengths and muscle sites describe "
+            "the built-in arm; draw no kinematics, or run the exported arm (no model)",
+            field="kinematics",
+        )
 
     names, truth = atlas_parameters(base, kinematics)
     U = _draws(base, seed, samples)[:, : len(truth)]
@@ -533,6 +553,7 @@ def run_atlas(
                 "delays": None if delay_list is None else list(delay_list),
                 "kinematics": bool(kinematics),
                 "chunk": chunk,
+                **({} if source is None else source.describe()),
             },
             indent=1,
             sort_keys=True,
@@ -573,7 +594,8 @@ def run_atlas(
                 return [{"index": i, **empty, "diverged": False, "reason": reason} for i in chunks[cid]]
 
             tasks = {
-                c: (_chunk_rows, (data, bool(kinematics), [by_index[i] for i in chunks[c]])) for c in todo
+                c: (_chunk_rows, (data, bool(kinematics), [by_index[i] for i in chunks[c]], source))
+                for c in todo
             }
             run_chunks(
                 tasks,

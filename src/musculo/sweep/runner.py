@@ -21,6 +21,7 @@ from ..config.load import load_scenario, scenario_from_dict
 from ..config.scenario import Scenario
 from ..errors import PlantError, ResultsFileError, ScenarioError
 from ..files import locked
+from ..run import plant_source
 from ..sim.batch import ROW_KEYS, prepare_runs, run_prepared
 from ..sim.metrics import METRIC_KEYS
 from .cluster import (
@@ -50,17 +51,22 @@ def _rows_numba(runs, chunks, workers):
         yield idx, _run_chunk([runs[i] for i in idx], workers)
 
 
-def _sweep_chunk(scenario_data: dict, kind: str, overrides: list, *, threads: int | None = None):
-    """One chunk on a cluster worker: the rows of ``overrides`` of the scenario ``scenario_data``."""
-    return list(
-        run_prepared(prepare_runs(scenario_from_dict(scenario_data), overrides, kind), workers=threads)
-    )
+def _sweep_chunk(scenario_data: dict, kind: str, overrides: list, plant=None, *, threads: int | None = None):
+    """One chunk on a cluster worker: the rows of ``overrides`` of the scenario ``scenario_data``.
+
+    ``plant`` is None (the built-in plant) or the sweep's plant source, which
+    carries its model with it (:class:`musculo.mujoco.plant.MujocoSource`).
+    """
+    runs = prepare_runs(scenario_from_dict(scenario_data), overrides, kind, plant=plant)
+    return list(run_prepared(runs, workers=threads))
 
 
-def _run_on_cluster(base, kind, g, chunks, client, emit) -> None:
+def _run_on_cluster(base, kind, g, chunks, client, emit, source) -> None:
     """Run the chunks on a dask cluster; ``emit(indices, rows)`` as each finishes."""
     data = base.to_dict()
-    tasks = {c: (_sweep_chunk, (data, kind, [g.overrides[i] for i in idx])) for c, idx in enumerate(chunks)}
+    tasks = {
+        c: (_sweep_chunk, (data, kind, [g.overrides[i] for i in idx], source)) for c, idx in enumerate(chunks)
+    }
 
     def failed(c, reason):
         empty = dict.fromkeys(METRIC_KEYS)
@@ -95,6 +101,10 @@ def run_sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     connect_timeout: float = CONNECT_TIMEOUT,
+    plant: str = "builtin",
+    model: str | Path | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
 ) -> list[dict]:
     """Run every point of ``grid`` and append the rows to ``out`` chunk by chunk.
 
@@ -132,6 +142,11 @@ def run_sweep(
         Seconds allowed to reach the scheduler and hear it answer; the
         connection is made before any file is written, so a scheduler that
         cannot be reached leaves nothing behind.
+    plant, model, end_site, allow_horizontal
+        The plant of every run, as for :func:`musculo.simulate`: with
+        ``plant="mujoco"`` each run steps its own ``MjData`` of the one model
+        (one run per thread; on a cluster the chunks carry the model), and
+        the rows gain the columns ``plant`` and ``model``.
 
     Returns
     -------
@@ -171,8 +186,9 @@ def run_sweep(
         check_workers(workers)
     elif workers is not None:  # dask: chunks at a time
         whole("workers", workers, low=1, high=MAX_DASK_TASKS, error=ScenarioError)
+    source = plant_source(plant, model, end_site, allow_horizontal)
     # every override is checked, once, before anything runs or is written
-    runs = prepare_runs(base, g.overrides, kind)
+    runs = prepare_runs(base, g.overrides, kind, plant=source)
     client = connect(scheduler, timeout=connect_timeout) if scheduler is not None else None
     try:
         path = Path(out)
@@ -180,7 +196,7 @@ def run_sweep(
             path.parent.mkdir(parents=True, exist_ok=True)
         # one sweep at a time per results file: a second process is refused at once
         with locked(path, field="out"):
-            rows = _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, client)
+            rows = _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, client, source)
     finally:
         if client is not None:
             client.close()
@@ -188,9 +204,11 @@ def run_sweep(
     return rows
 
 
-def _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, client) -> list[dict]:
-    table = open_results(path, (*HEAD_KEYS, *g.columns, *ROW_KEYS))
-    descr = [_describe(base.name, kind, g, i) for i in range(len(g))]
+def _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, client, source) -> list[dict]:
+    # a run on another plant says which: a file of the built-in plant's rows is another sweep
+    plant = {} if source is None else source.describe()
+    table = open_results(path, (*HEAD_KEYS, *plant, *g.columns, *ROW_KEYS))
+    descr = [{**_describe(base.name, kind, g, i), **plant} for i in range(len(g))]
     have = set()
     for row in table.existing():
         i = _check_row(row, descr, table, path)
@@ -217,7 +235,7 @@ def _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, cl
             report(done, total)
 
     if client is not None:
-        _run_on_cluster(base, kind, g, chunks, client, emit)
+        _run_on_cluster(base, kind, g, chunks, client, emit, source)
     else:
         for idx, rows in (_rows_dask if backend == "dask" else _rows_numba)(runs, chunks, workers):
             emit(idx, rows)
