@@ -388,22 +388,12 @@ def hill_step(arm, sites, p, state, dt, q, W, trig, work):
 @jit
 def length_range_grid(arm, sites, n, out):
     """Min and max of each muscle's length (m) over theta1, theta2 in [0, pi], n x n grid."""
-    m = sites.shape[0]
-    q = np.empty(m)
-    W = np.empty((2, m))
-    for j in range(m):
-        out[j, 0] = math.inf
-        out[j, 1] = -math.inf
+    theta = np.empty((n * n, 2))
     for a in range(n):
-        th1 = math.pi * a / (n - 1)
         for b in range(n):
-            th2 = math.pi * b / (n - 1)
-            geometry(arm, sites, th1, th2, q, W)
-            for j in range(m):
-                if q[j] < out[j, 0]:
-                    out[j, 0] = q[j]
-                if q[j] > out[j, 1]:
-                    out[j, 1] = q[j]
+            theta[a * n + b, 0] = math.pi * a / (n - 1)
+            theta[a * n + b, 1] = math.pi * b / (n - 1)
+    length_extremes(arm, sites, theta, out)
 
 
 @jit
