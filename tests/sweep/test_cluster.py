@@ -143,6 +143,22 @@ def test_sweep_and_atlas_on_a_cluster_lose_nothing_when_a_worker_dies(cluster, t
     there = run_sweep(base, grid, out=tmp_path / "there.jsonl", chunk=1, progress=False, scheduler=address)
     assert there == here
 
+    # a user's MuJoCo model on the workers (the chunks carry it compiled:
+    # tests/mujoco/test_plant_everywhere.py runs a chunk without the file)
+    pytest.importorskip("mujoco")
+    sys.path.insert(0, str(Path(__file__).parents[1] / "mujoco"))
+    from models import wrapping_arm_xml
+
+    model = tmp_path / "wrapping.xml"
+    model.write_text(wrapping_arm_xml())
+    arm = base.with_overrides({"task.x0": [0.25, -0.2], "task.xd": [0.1, 0.35], "task.duration": 1.0})
+    grid = {"controller.gamma": [100.0, 140.0]}
+    mj = dict(progress=False, chunk=1, plant="mujoco", model=str(model), end_site="tip")
+    here = run_sweep(arm, grid, out=tmp_path / "mj-here.jsonl", **mj)
+    there = run_sweep(arm, grid, out=tmp_path / "mj-there.jsonl", scheduler=address, **mj)
+    assert there == here and {r["plant"] for r in there} == {"mujoco"}
+    assert here[0]["final_error_m"] != here[1]["final_error_m"]
+
     # the same atlas here and, by the command line, on the cluster
     out = tmp_path / "atlas"
     args = ["--error-rates", "0,0.3", "--samples", "4", "--chunk", "4"]
