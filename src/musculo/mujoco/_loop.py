@@ -40,7 +40,7 @@ from ..physics._hill import W_CMD, sampled
 from ..sim._loop import activations, advance, command_muscles, implements, measure, muscle_sample, observe
 from ..sim.record import HILL
 
-__all__ = ["FUNCTIONS", "MujocoPlant", "functions", "mj_step_n"]
+__all__ = ["FUNCTIONS", "MUJOCO_KIND", "MujocoPlant", "functions", "mj_step_n"]
 
 #: MuJoCo's C functions the loop calls, in the order of :func:`functions`.
 FUNCTIONS = (
@@ -53,9 +53,13 @@ FUNCTIONS = (
     "mju_muscleBias",
 )
 STEP, KINEMATICS, COM_POS, TENDON, JAC_SITE, MUSCLE_GAIN, MUSCLE_BIAS = range(len(FUNCTIONS))
+#: The ``kind`` of a MuJoCo plant bundle (the built-in plant's is
+#: :data:`musculo.sim._loop.BUILTIN_KIND`).
+MUJOCO_KIND = 1
 
 #: What the loop reads and writes of one MuJoCo model and its data (one run):
 #:
+#: * ``kind``: :data:`MUJOCO_KIND`, so the loop takes this bundle's steps;
 #: * ``model``, ``data``: addresses of the ``mjModel`` and ``mjData``; ``fn`` the
 #:   addresses of :data:`FUNCTIONS`;
 #: * ``qpos``, ``qvel`` (2,), ``ctrl`` (nu,), ``act`` (na,): views of mjData's arrays;
@@ -73,6 +77,7 @@ STEP, KINEMATICS, COM_POS, TENDON, JAC_SITE, MUSCLE_GAIN, MUSCLE_BIAS = range(le
 MujocoPlant = namedtuple(
     "MujocoPlant",
     [
+        "kind",
         "model",
         "data",
         "fn",

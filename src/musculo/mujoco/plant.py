@@ -35,7 +35,7 @@ from ..errors import PlantError
 from ..sim._loop import closed_loop
 from ..sim.prepare import PreparedRun, prepare
 from ..sim.result import Result
-from ._loop import MujocoPlant, functions
+from ._loop import MUJOCO_KIND, MujocoPlant, functions
 from .mjcf import END_SITE, export_mjcf, prepare_model, require_mujoco
 from .user_model import UserModel
 
@@ -84,6 +84,7 @@ class MujocoRun:
         """The compiled loop's view of this model and ``data`` (an ``MjData`` of it)."""
         m = self.model
         return MujocoPlant(
+            MUJOCO_KIND,
             m._address,
             data._address,
             self._fn,

@@ -5,9 +5,14 @@ At each control sample t_k = k Ts the plant is measured, the controller
 at t_k - T (before t = 0 the arm rests at x0), computes the tensions and
 holds them for one period, during which the plant advances.
 
-:func:`closed_loop` is the one loop. What differs between plants is four
-small steps, each a function of the plant bundle whose implementation numba
-chooses, when it compiles the loop, by the bundle's type (an ``overload``):
+:func:`closed_loop` is the one loop. A plant is a bundle (a named tuple)
+whose first field is its ``kind``. The built-in plant (:data:`BuiltinPlant`,
+kind :data:`BUILTIN_KIND`) is musculo's own arm integrated by classical RK4
+with ``substeps`` steps per period, and its steps are the loop's own
+(:func:`measure`, :func:`command_muscles`, :func:`rk4_period`). Another plant
+supplies four steps, functions of its bundle whose implementation numba
+chooses, when it compiles the loop, by the bundle's type (an ``overload``
+registered with :func:`implements`):
 
 * :func:`observe`: the geometry at the measured posture (muscle lengths q,
   moment arms W and, with feedback, the end point and its Jacobian);
@@ -17,10 +22,10 @@ chooses, when it compiles the loop, by the bundle's type (an ``overload``):
   plant's first integration stage needs;
 * :func:`advance`: the plant over one control period with the output held.
 
-The built-in plant (:data:`BuiltinPlant`) is musculo's own arm integrated by
-classical RK4 with ``substeps`` steps per period: its implementations are
-here. The MuJoCo plant registers its own in :mod:`musculo.mujoco._loop`;
-this layer does not import it.
+The MuJoCo plant registers its steps in :mod:`musculo.mujoco._loop`; this
+layer does not import it. (The built-in steps are not overloads: numba
+compiles an inlined overload once on its own before inlining it, which for
+the RK4 physics trebled the loop's compile time.)
 
 For the built-in plant the geometry of each sample serves the camera and the
 first RK4 stage of that period; with Hill-type muscles one branch turns the
@@ -49,6 +54,7 @@ from .record import FINISHED, HILL, NON_FINITE, PLANT_FAILED, TOO_FAST
 
 __all__ = [
     "BUILTIN",
+    "BUILTIN_KIND",
     "BuiltinPlant",
     "activations",
     "advance",
@@ -59,13 +65,18 @@ __all__ = [
     "measure",
     "muscle_sample",
     "observe",
+    "rk4_period",
 ]
 
-#: The built-in plant: musculo's arm of the run's :class:`~musculo.sim.record.Inputs`,
-#: integrated by RK4. It carries nothing of its own; ``kind`` is 0.
+#: The ``kind`` of the built-in plant's bundle. Every plant bundle's first field
+#: is its ``kind``: with BUILTIN_KIND the loop takes its own steps (musculo's arm of
+#: the run's :class:`~musculo.sim.record.Inputs`, integrated by RK4), with any
+#: other the plant's (:func:`implements`).
+BUILTIN_KIND = 0
+#: The built-in plant: it carries nothing of its own but its ``kind``.
 BuiltinPlant = namedtuple("BuiltinPlant", ["kind"])
 #: The built-in plant's bundle, for calls from Python.
-BUILTIN = BuiltinPlant(0)
+BUILTIN = BuiltinPlant(BUILTIN_KIND)
 
 
 def is_plant(typ, cls) -> bool:
@@ -191,9 +202,17 @@ def command_muscles(s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_re
     )
 
 
+# The built-in plant's steps are the loop's own (:func:`measure`,
+# :func:`command_muscles`, :func:`rk4_period`), taken where ``plant.kind`` is
+# BUILTIN_KIND. The loop still names the stubs for every bundle, so the
+# built-in bundle registers these, which it never reaches: numba compiles an
+# inlined step once apart before it inlines it, and the built-in steps'
+# physics compiled twice more would treble the loop's compile time.
+
+
 @implements(observe, BuiltinPlant)
 def _observe_builtin(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec):
-    return measure(s, arm, sites, state, q, W, xm, Jm)
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
 @implements(activations, BuiltinPlant)
@@ -205,11 +224,23 @@ def _activations_builtin(plant, work):
 def _muscle_sample_builtin(
     plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work
 ):
-    return command_muscles(s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work)
+    return 0
 
 
 @implements(advance, BuiltinPlant)
 def _advance_builtin(plant, s, arm, sites, hill, alpha, state, q, W, trig, work):
+    return True
+
+
+@jit(inline="always")
+def rk4_period(s, arm, sites, hill, alpha, state, q, W, trig, work):
+    """The built-in plant over one control period: ``substeps`` RK4 steps with the output held.
+
+    Ideal muscles integrate [theta, dtheta] with the tensions ``alpha`` (N);
+    Hill-type muscles [theta, dtheta, act] with the commands in ``work``.
+    ``q``, ``W`` and ``trig`` hold the geometry at the sample (the first
+    stage's).
+    """
     substeps = s.substeps
     dt = s.period / substeps
     if s.muscle_model == HILL:
@@ -223,7 +254,6 @@ def _advance_builtin(plant, s, arm, sites, hill, alpha, state, q, W, trig, work)
             if i > 0:
                 trig = geometry(arm, sites, state[0], state[1], q, W)
             rk4_step_at(arm, sites, alpha, state, dt, q, W, trig)
-    return True
 
 
 # --------------------------------------------------------------------------
@@ -299,25 +329,33 @@ def run_loop(inputs, record, plant, scratch):
     hill_model = s.muscle_model == HILL
     a = c.tension
     infeasible = 0
+    own_steps = plant.kind != BUILTIN_KIND
     for k in range(rows):
         theta[k, 0] = state[0]
         theta[k, 1] = state[1]
         dtheta[k, 0] = state[2]
         dtheta[k, 1] = state[3]
-        trig = observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec)
+        if own_steps:
+            trig = observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec)
+        else:
+            trig = measure(s, arm, sites, state, q, W, xm, Jm)
         vk, nc = controller_sample(inputs, c, k, xm, Jm, W, state)
         clips += nc
         v[k] = vk
-        if hill_model:
+        if hill_model and own_steps:
             infeasible += muscle_sample(
                 plant, s, hill, k, a, q, W, state, u, act, alpha, ctrl_rec, act_rec, work
             )
+        elif hill_model:
+            infeasible += command_muscles(s, hill, k, a, q, W, state, u, act, alpha, ctrl_rec, act_rec, work)
         else:
             for j in range(m):
                 alpha[k, j] = a[j]
         if k == rows - 1:
             break
-        if not advance(plant, s, arm, sites, hill, a, state, q, W, trig, work):
+        if not own_steps:
+            rk4_period(s, arm, sites, hill, a, state, q, W, trig, work)
+        elif not advance(plant, s, arm, sites, hill, a, state, q, W, trig, work):
             return PLANT_FAILED, k + 1, clips, infeasible
         if not (
             math.isfinite(state[0])
