@@ -36,6 +36,7 @@ from .errors import (
     PlantError,
     ResultsFileError,
     ScenarioError,
+    SetupNote,
     SetupWarning,
 )
 from .version import __version__
@@ -84,6 +85,7 @@ __all__ = [
     "ResultsFileError",
     "Scenario",
     "ScenarioError",
+    "SetupNote",
     "SetupWarning",
     "SimSettings",
     "Task",

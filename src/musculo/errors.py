@@ -21,6 +21,7 @@ __all__ = [
     "PlantError",
     "ResultsFileError",
     "ScenarioError",
+    "SetupNote",
     "SetupWarning",
 ]
 
@@ -89,3 +90,12 @@ class MusculoWarning(UserWarning):
 
 class SetupWarning(MusculoWarning):
     """A set-up that cannot do what it is meant to (a tension limit below what holding the target needs)."""
+
+
+class SetupNote(MusculoWarning):
+    """What musculo did with a set-up that the user should know, though nothing is wrong.
+
+    A user's MuJoCo model: its timestep and integrator replaced, a length
+    range computed, the masses the controller believes, the internal force
+    chosen. The command line prints each as one line ``musculo: note: ...``.
+    """

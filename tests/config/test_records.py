@@ -212,8 +212,10 @@ def test_unknown_keys_are_named(tmp_path, text, key):
     ],
 )
 def test_bad_values_name_the_field(tmp_path, text, field):
+    """Refused when the file is read, or (the reach, which depends on the plant) before a run."""
     with pytest.raises(musculo.MusculoError) as info:
-        load(tmp_path, text)
+        scenario = load(tmp_path, text)
+        scenario.check_run(scenario.controller())
     message = str(info.value)
     assert field in message
     assert "\n" not in message

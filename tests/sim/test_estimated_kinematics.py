@@ -138,8 +138,8 @@ def test_estimated_kinematics_from_a_file_and_its_errors(tmp_path):
     assert sc.controller_muscles.muscles[2].origin == pytest.approx((0.24, 0.02))
     assert sc.muscles == musculo.MuscleGeometry.paper()  # the plant keeps the truth
     assert musculo.Scenario(**musculo.config.schema.scenario_fields(sc.to_dict())) == sc
-    with pytest.raises(musculo.MusculoError) as err:
-        sc.with_overrides({"estimate.length": [0.1, 0.1]})
+    with pytest.raises(musculo.MusculoError) as err:  # believed links too short: refused before a run
+        musculo.simulate(sc.with_overrides({"estimate.length": [0.1, 0.1]}), "proposed")
     assert err.value.field == "estimate.length"
     with pytest.raises(musculo.MusculoError) as err:
         sc.with_overrides({"estimate.muscles": {"q": 1.0}})

@@ -9,10 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import ParameterError
-from .checks import pair, scalar, whole_periods
+from .checks import pair, scalar, show, whole_periods
 from .hill import ACTIVATIONS
 
-__all__ = ["KINDS", "SATURATIONS", "ControllerConfig"]
+__all__ = ["AUTO", "KINDS", "SATURATIONS", "ControllerConfig"]
 
 #: Controller kinds: the proposed one, feed-forward alone, delayed feedback alone.
 KINDS = ("proposed", "feedforward", "feedback")
@@ -47,6 +47,14 @@ class ControllerConfig:
         eq. 10, 18), ``"clip"`` (element-wise) or ``"none"``. ``None`` picks
         the paper's choice for the kind: scale for the proposed controller,
         clip for feed-forward.
+    internal_force : tuple of float, "auto" or None
+        The internal force k_e of eq. 14 (N, one number per muscle), in
+        place of gamma [1, ..., 1]; or ``"auto"``: the k_e of norm
+        gamma sqrt(m) in the null space of W(theta_d), with every u_f
+        tension positive, that maximises the smallest eigenvalue of the
+        feed-forward's joint stiffness at theta_d
+        (:func:`musculo.sim.control.auto_internal_force`). ``None`` (the
+        default): the paper's gamma [1, ..., 1].
     activation : str or None
         With Hill-type muscles (``[muscles.hill]``, SPEC sec. 4b), how the
         desired tensions become muscle commands: ``"inverse"`` (through the
@@ -64,6 +72,7 @@ class ControllerConfig:
     alpha_max: float | None = None
     saturation: str | None = None
     activation: str | None = None
+    internal_force: tuple[float, ...] | str | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -81,6 +90,8 @@ class ControllerConfig:
                 f"must be one of {SATURATIONS}, got {self.saturation!r}", field="controller.saturation"
             )
         set_(self, "saturation", sat)
+        if self.internal_force is not None:
+            set_(self, "internal_force", _internal_force(self.internal_force))
         if self.activation is not None and self.activation not in ACTIVATIONS:
             raise ParameterError(
                 f"must be one of {ACTIVATIONS}, got {self.activation!r}", field="controller.activation"
@@ -97,3 +108,24 @@ class ControllerConfig:
     def delay_samples(self, period: float) -> int:
         """The delay T as a whole number of control periods of ``period`` s (SPEC sec. 6)."""
         return whole_periods("controller.delay", self.delay, period, allow_zero=True)
+
+
+#: ``internal_force = "auto"``: chosen for the stiffest feed-forward field at theta_d.
+AUTO = "auto"
+
+
+def _internal_force(value):
+    """``"auto"``, or k_e as a tuple of at least 3 finite numbers (N)."""
+    if isinstance(value, str):
+        if value != AUTO:
+            raise ParameterError(
+                f"expected {AUTO!r} or one number per muscle (N), got {value!r}",
+                field="controller.internal_force",
+            )
+        return value
+    if not isinstance(value, (list, tuple)) or len(value) < 3:
+        raise ParameterError(
+            f"expected {AUTO!r} or one number per muscle (N), got {show(value)}",
+            field="controller.internal_force",
+        )
+    return tuple(scalar(f"controller.internal_force[{i}]", v) for i, v in enumerate(value))

@@ -25,6 +25,13 @@ def _resolve_base(data: Mapping[str, Any]) -> tuple[dict[str, Any], str | None]:
     the name the user wrote.
     """
     check_document(data)
+    task = data.get("task", {})
+    for point, angles in (("x0", "theta0"), ("xd", "theta_d")):
+        if point in task and angles in task:
+            raise ScenarioError(
+                f"give the end point task.{point} or the posture task.{angles}, not both",
+                field=f"task.{angles}",
+            )
     data = dict(data)
     if "base" not in data:
         return data, None
@@ -34,6 +41,9 @@ def _resolve_base(data: Mapping[str, Any]) -> tuple[dict[str, Any], str | None]:
             f"unknown scenario {base_name!r}; registered: {', '.join(REGISTRY)}", field="base"
         )
     base = REGISTRY[base_name]().to_dict()
+    for point, angles in (("x0", "theta0"), ("xd", "theta_d")):
+        if point in task or angles in task:  # the file's start or target replaces the base's, either form
+            base["task"].pop(angles if point in task else point, None)
     if "controller" not in data:
         return merge(base, data), None
     ctrl = data.pop("controller")

@@ -287,35 +287,96 @@ class Estimate:
     estimated kinematics) default to the plant's own: omitted, the controller
     knows the arm's geometry exactly.
 
+    On a user's MuJoCo model (:class:`musculo.mujoco.user_model.UserModel`)
+    ``mass`` and ``com`` left at Table 3 (the built-in arm's values) mean the
+    model's own, ``mass_scale`` scales the model's own masses, and ``com``
+    may be a point [x, y, z] per link in its body's frame.
+
     Attributes
     ----------
     mass : (float, float)
         Estimated link masses in kg.
-    com : (float, float)
-        Estimated centre-of-mass distances from the proximal joint in m.
+    com : (float, float) or ((float, float, float), (float, float, float))
+        Estimated centre-of-mass distances from the proximal joint along each
+        link in m; or, for a MuJoCo model only, each link's centre of mass as
+        a point in its body's frame, m.
     length : (float, float) or None
         Believed link lengths L1, L2 in m; None: the true ones.
     muscles : MuscleGeometry or None
         Believed muscle sites (as many muscles as the plant has); None: the
         true ones.
+    mass_scale : (float, float) or None
+        Believed masses as multiples of the true ones (dimensionless); not
+        with ``mass``. None: ``mass``.
     """
 
     mass: tuple[float, float] = (1.678, 0.950)
-    com: tuple[float, float] = (0.158, 0.117)
+    com: tuple = (0.158, 0.117)
     length: tuple[float, float] | None = None
     muscles: MuscleGeometry | None = None
+    mass_scale: tuple[float, float] | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "mass", pair("estimate.mass", self.mass, nonnegative=True))
-        object.__setattr__(self, "com", pair("estimate.com", self.com))
+        object.__setattr__(self, "com", _com("estimate.com", self.com))
         if self.length is not None:
             object.__setattr__(self, "length", pair("estimate.length", self.length, positive=True))
         if self.muscles is not None and not isinstance(self.muscles, MuscleGeometry):
             raise ParameterError(
                 f"must be a MuscleGeometry, got {type(self.muscles).__name__}", field="estimate.muscles"
             )
+        if self.mass_scale is not None:
+            scale = pair("estimate.mass_scale", self.mass_scale, nonnegative=True)
+            object.__setattr__(self, "mass_scale", scale)
+            if self.mass != (1.678, 0.950):
+                raise ParameterError(
+                    "give the believed masses (estimate.mass, kg) or a scale of the true ones, not both",
+                    field="estimate.mass_scale",
+                )
 
     @property
     def kinematic(self) -> bool:
         """Whether the controller has its own link lengths or muscle sites."""
         return self.length is not None or self.muscles is not None
+
+    @property
+    def com_points(self) -> tuple | None:
+        """The centres of mass as [x, y, z] points in the link bodies' frames (m), or None."""
+        return self.com if isinstance(self.com[0], tuple) else None
+
+    def planar(self, arm: ArmParameters) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The believed masses (kg) and centre-of-mass distances (m) of the built-in arm ``arm``.
+
+        ``mass_scale`` times ``arm.mass`` where it is given.
+
+        Raises
+        ------
+        ParameterError
+            For centres of mass given as points (a MuJoCo model's form).
+        """
+        if self.com_points is not None:
+            raise ParameterError(
+                "[x, y, z] points describe a MuJoCo model's bodies; the built-in arm's centres of mass "
+                "are distances along its links (two numbers, m)",
+                field="estimate.com",
+            )
+        if self.mass_scale is None:
+            return self.mass, self.com
+        return (self.mass_scale[0] * arm.mass[0], self.mass_scale[1] * arm.mass[1]), self.com
+
+
+def _com(name: str, value):
+    """Two numbers (m along each link), or two [x, y, z] points (m, a MuJoCo model's body frames)."""
+    if (
+        isinstance(value, (list, tuple, np.ndarray))
+        and len(value) == 2
+        and all(isinstance(v, (list, tuple, np.ndarray)) for v in value)
+    ):
+        points = []
+        for i, v in enumerate(value):
+            arr = np.asarray(v, dtype=float) if not any(isinstance(e, (str, bool)) for e in v) else None
+            if arr is None or arr.shape != (3,) or not np.all(np.isfinite(arr)):
+                raise ParameterError(f"expected a point [x, y, z] (m), got {v!r}", field=f"{name}[{i}]")
+            points.append(tuple(float(a) for a in arr))
+        return tuple(points)
+    return pair(name, value)

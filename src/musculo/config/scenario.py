@@ -71,17 +71,10 @@ class Scenario:
         object.__setattr__(self, "controllers", ctrls)
         for c in ctrls:
             c.delay_samples(self.sim.control_period)
-            if c.activation is not None and self.hill is None:
-                raise ScenarioError(
-                    f"{c.activation!r} needs Hill-type muscles: add a [muscles.hill] table",
-                    field="controller.activation",
-                )
         if self.hill is not None:
             self.hill.check_count(len(self.muscles))
         self.n_samples()
 
-        for key in ("x0", "xd"):
-            self.arm.check_reach(getattr(self.task, key), name=f"task.{key}")
         believed = self.estimate.muscles
         if believed is not None and len(believed) != len(self.muscles):
             raise ScenarioError(
@@ -89,7 +82,25 @@ class Scenario:
                 f"got {len(believed)}",
                 field="estimate.muscles",
             )
-        if self.estimate.length is not None:
+
+    def check_reach(self) -> None:
+        """Refuse a start or target the scenario's own arm cannot reach (SPEC sec. 1).
+
+        Checked where the built-in arm (or its MJCF export) runs the
+        scenario, not when it is built: on a user's MuJoCo model the task is
+        in the model's frame and checked against the model's reach. A
+        posture (``theta0``, ``theta_d``) is reachable by definition.
+
+        Raises
+        ------
+        GeometryError
+            Naming ``task.x0``, ``task.xd``, or ``estimate.length`` when the
+            believed links do not reach x_d.
+        """
+        for key, angles in (("x0", self.task.theta0), ("xd", self.task.theta_d)):
+            if angles is None:
+                self.arm.check_reach(getattr(self.task, key), name=f"task.{key}")
+        if self.estimate.length is not None and self.task.theta_d is None:
             # the controller computes theta_d = IK(x_d) with the lengths it believes
             self.controller_arm.check_reach(self.task.xd, name="estimate.length")
 
@@ -127,18 +138,28 @@ class Scenario:
             field="controller",
         )
 
-    def check_run(self, controller: ControllerConfig) -> None:
+    def check_run(self, controller: ControllerConfig, *, own_arm: bool = True) -> None:
         """Refuse running this scenario with ``controller`` when the pair cannot mean anything.
 
         Checked per run (not per scenario: a file may hold controllers its
         run does not use): a controller with feedback whose delay is as long
-        as the run or longer would never see the arm move.
+        as the run or longer would never see the arm move. With ``own_arm``
+        (the scenario's arm is the plant) also :meth:`check_reach`.
 
         Raises
         ------
         ParameterError
             Naming ``controller.delay``.
+        GeometryError
+            From :meth:`check_reach`.
         """
+        if own_arm:
+            self.check_reach()
+            if controller.activation is not None and self.hill is None:
+                raise ScenarioError(
+                    f"{controller.activation!r} needs Hill-type muscles: add a [muscles.hill] table",
+                    field="controller.activation",
+                )
         if controller.uses_feedback and controller.delay >= self.task.duration:
             raise ParameterError(
                 f"{controller.delay:g} s is as long as the run or longer (task.duration = "
@@ -184,13 +205,17 @@ class Scenario:
                 ]
             }
 
+        task = plain(self.task)
+        for point, angles in (("x0", "theta0"), ("xd", "theta_d")):
+            if angles in task:
+                del task[point]  # the posture takes the point's place
         estimate = plain(self.estimate)
         if self.estimate.muscles is not None:
             estimate["muscles"] = sites(self.estimate.muscles)
         out = {
             "name": self.name,
             "description": self.description,
-            "task": plain(self.task),
+            "task": task,
             "arm": plain(self.arm),
             "muscles": sites(self.muscles),
             "estimate": estimate,
@@ -251,6 +276,10 @@ class Scenario:
             if table is not None and parts[-1] not in allowed:
                 raise ScenarioError(f"unknown key {parts[-1]!r} in override {key!r}", field=str(key))
             node[parts[-1]] = value
+            if parts[0] == "task" and len(parts) == 2:
+                # a point and a posture name the same start or target: the new one replaces the other
+                other = {"x0": "theta0", "theta0": "x0", "xd": "theta_d", "theta_d": "xd"}.get(parts[1])
+                node.pop(other, None)
         try:
             return Scenario(**scenario_fields(data))
         except MusculoError as exc:

@@ -108,6 +108,12 @@ PAIRS = Expect(
     "one [lo, hi] pair per muscle", lambda v: isinstance(v, list) and all(_numbers(p, 2) for p in v)
 )
 
+#: ``estimate.com``: two numbers, or (a MuJoCo model's) two [x, y, z] points.
+COM = Expect(
+    "two numbers, or two [x, y, z] points (m)",
+    lambda v: _numbers(v, 2) or (isinstance(v, list) and len(v) == 2 and all(_numbers(p, 3) for p in v)),
+)
+
 ANY = Expect("a value", lambda v: True)
 #: Expected types read from a record's annotations, for fields the table below does not name.
 _BY_ANNOTATION = {
@@ -130,7 +136,7 @@ def _typed(cls, explicit: dict[str, Expect]) -> dict[str, Expect]:
 #: record's field not named here is typed from its annotation.
 TYPES: dict[str, dict[str, Expect]] = {
     "": {"name": STRING, "description": STRING, "base": STRING},
-    "task": _typed(Task, {"x0": PAIR, "xd": PAIR, "duration": NUMBER}),
+    "task": _typed(Task, {"x0": PAIR, "xd": PAIR, "duration": NUMBER, "theta0": PAIR, "theta_d": PAIR}),
     "arm": _typed(
         ArmParameters,
         {
@@ -146,9 +152,10 @@ TYPES: dict[str, dict[str, Expect]] = {
         Estimate,
         {
             "mass": PAIR,
-            "com": PAIR,
+            "com": COM,
             "length": PAIR,
             "muscles": Expect("a table", lambda v: isinstance(v, Mapping)),
+            "mass_scale": PAIR,
         },
     ),
     "sim": _typed(SimSettings, {"control_period": NUMBER, "substeps": WHOLE, "max_speed": NUMBER}),
@@ -164,6 +171,10 @@ TYPES: dict[str, dict[str, Expect]] = {
             "alpha_max": OPTIONAL_NUMBER,
             "saturation": _choice(SATURATIONS),
             "activation": _choice(ACTIVATIONS),
+            "internal_force": Expect(
+                '"auto" or one number per muscle (N)',
+                lambda v: v == "auto" or (isinstance(v, list) and len(v) >= 3 and all(map(_number, v))),
+            ),
         },
     ),
     "muscles": {key: OFFSETS for key in PAPER_OFFSETS},

@@ -17,6 +17,12 @@ MAX_SUBSTEPS = 10_000
 class Task:
     """Where the arm starts and where it must go.
 
+    The start and the target are end points (``x0``, ``xd``), or postures
+    (``theta0``, ``theta_d``), which then take their place: a run puts the
+    arm at ``theta0`` and ``x0`` becomes the plant's end point there (the
+    same for ``theta_d`` and ``xd``). Points are checked against the reach
+    of the plant that runs them, postures against its joint ranges.
+
     Attributes
     ----------
     x0 : (float, float)
@@ -25,16 +31,23 @@ class Task:
         Desired end-point position in m.
     duration : float
         Simulated time in s.
+    theta0, theta_d : (float, float) or None
+        Initial and desired joint angles in rad, instead of ``x0``, ``xd``.
     """
 
     x0: tuple[float, float] = (-0.2, 0.2)
     xd: tuple[float, float] = (0.0, 0.4)
     duration: float = 10.0
+    theta0: tuple[float, float] | None = None
+    theta_d: tuple[float, float] | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "x0", pair("task.x0", self.x0))
         object.__setattr__(self, "xd", pair("task.xd", self.xd))
         object.__setattr__(self, "duration", scalar("task.duration", self.duration, positive=True))
+        for key in ("theta0", "theta_d"):
+            if getattr(self, key) is not None:
+                object.__setattr__(self, key, pair(f"task.{key}", getattr(self, key)))
 
 
 @dataclass(frozen=True)

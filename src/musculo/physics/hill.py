@@ -62,6 +62,7 @@ __all__ = [
     "muscle_curves",
     "muscle_tension",
     "muscle_command",
+    "muscle_slopes",
 ]
 
 # --------------------------------------------------------------------------
@@ -159,3 +160,42 @@ def muscle_command(params, desired, length, velocity, mapping: str = "inverse") 
     mode = INVERSE if mapping == "inverse" else PROPORTIONAL
     commands_rows(p, mode, _vector("desired", desired, m), active, passive, out)
     return out
+
+
+def muscle_slopes(params, length) -> tuple[np.ndarray, np.ndarray]:
+    """d(F0 FL)/d len and d(F0 FP)/d len of every muscle at its length (m), at rest: N/m.
+
+    The derivatives of the force-length and passive curves of
+    :func:`muscle_curves` (piecewise quadratic in the normalised length L,
+    so their slopes are piecewise linear), divided by L0 = dlen/dL. At a
+    knot the slope of the segment the curves evaluate there is taken.
+    """
+    from ._hill import F0, FPMAX, KA, KB, KL0, LMAX, LMIN
+
+    p = _params(params)
+    m = p.shape[0]
+    lengths = _vector("length", length, m)
+    active = np.empty(m)
+    passive = np.empty(m)
+    for j in range(m):
+        r = p[j]
+        L = r[3] + (lengths[j] - r[LO]) / r[KL0]  # R0 + (len - lo) / L0, as muscle_curves
+        lmin, a, b, lmax = r[LMIN], r[KA], r[KB], r[LMAX]
+        if L <= 1.0:
+            dp = 0.0
+            if L < lmin:
+                da = 0.0
+            elif L <= a:
+                da = (L - lmin) / (a - lmin) ** 2
+            else:
+                da = (1.0 - L) / (1.0 - a) ** 2
+        elif L <= b:
+            x = (L - 1.0) / (b - 1.0)
+            da = -x / (b - 1.0)
+            dp = r[FPMAX] * x / (b - 1.0)
+        else:
+            dp = r[FPMAX] / (b - 1.0)
+            da = -(lmax - L) / (lmax - b) ** 2 if L <= lmax else 0.0
+        active[j] = r[F0] * da / r[KL0]
+        passive[j] = r[F0] * dp / r[KL0]
+    return active, passive

@@ -43,6 +43,7 @@ __all__ = [
     "controller_sample",
     "controller_state",
     "delay_line",
+    "feedforward_output",
     "view",
 ]
 
@@ -209,3 +210,16 @@ def controller_sample(inputs, c, k, xm, Jm, W, state):
             believed_jhat(inputs.arm_hat, inputs.sites_hat, state[0], state[1], c.q, c.W, c.J, jhat)
         ex, ey, vx, vy = camera(c.line, k, s.delay_samples, ex, ey, vx, vy, jhat)
     return control_law(s, inputs.uf, jhat, ex, ey, vx, vy, c.z, c.tension)
+
+
+@jit
+def feedforward_output(s, uf, alpha):
+    """The tensions ``alpha`` the controller of settings ``s`` sends with no feedback: u_f limited.
+
+    The one control law (:func:`control_law`) with a zero feedback term;
+    returns (v, pull-only clips).
+    """
+    m = uf.shape[0]
+    Jhat = np.zeros((m, 2))
+    z = np.zeros(2)
+    return control_law(s, uf, Jhat, 0.0, 0.0, 0.0, 0.0, z, alpha)

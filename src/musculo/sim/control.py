@@ -17,40 +17,295 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..config.controller import ControllerConfig
+from ..config.controller import AUTO, ControllerConfig
 from ..config.params import ArmParameters, Estimate, MuscleGeometry
-from ..errors import GeometryError, ParameterError, SetupWarning
-from ..physics.dynamics import gravity_torque
+from ..errors import GeometryError, ParameterError, SetupNote, SetupWarning
+from ..physics.dynamics import gravity_stiffness, gravity_torque
 from ..physics.kinematics import inverse_kinematics
-from ..physics.muscles import check_rank, moment_arms
+from ..physics.muscles import check_rank, moment_arms, muscle_length_hessians
 
 __all__ = [
+    "InternalForce",
+    "feedforward_part",
+    "auto_internal_force",
     "check_feedforward",
     "feedforward_input",
     "holding_tension",
+    "internal_force",
     "internal_force_feedforward",
     "positive_internal_force",
 ]
 
 
-def internal_force_feedforward(W_d: np.ndarray, g_hat: np.ndarray, gamma: float) -> np.ndarray:
-    """u_f = (I - W+ W) k_e + W+ g_hat with k_e = gamma [1, ..., 1] (eq. 13-14).
+def internal_force_feedforward(W_d: np.ndarray, g_hat: np.ndarray, gamma: float, k_e=None) -> np.ndarray:
+    """u_f = (I - W+ W) k_e + W+ g_hat with k_e = gamma [1, ..., 1] (eq. 13-14), or the ``k_e`` given.
 
     Parameters
     ----------
     W_d : (2, n) moment arms at the desired posture, m.
     g_hat : (2,) estimated gravity torque at the desired posture, N m.
     gamma : internal-force magnitude, N.
+    k_e : (n,) internal force, N, optional; default gamma [1, ..., 1].
 
     Any plant's geometry can supply ``W_d`` and ``g_hat`` (the built-in arm,
     or a MuJoCo model's tendons and gravity forces).
     """
     n = W_d.shape[1]
     W_pinv = W_d.T @ np.linalg.inv(W_d @ W_d.T)
-    return (np.eye(n) - W_pinv @ W_d) @ np.full(n, float(gamma)) + W_pinv @ g_hat
+    k = np.full(n, float(gamma)) if k_e is None else np.asarray(k_e, dtype=float)
+    return (np.eye(n) - W_pinv @ W_d) @ k + W_pinv @ g_hat
+
+
+#: ``internal_force = "auto"`` keeps every u_f tension at least this share of gamma, N/N.
+AUTO_MARGIN = 1e-3
+#: Starting points of the ``"auto"`` search besides the two constructed ones (seeded, fixed).
+AUTO_STARTS = 12
+
+
+@dataclass(frozen=True)
+class InternalForce:
+    """The internal force k_e a controller uses at theta_d (eq. 14), and how it was chosen.
+
+    Attributes
+    ----------
+    k_e : (n,) array, N.
+    how : str
+        ``"gamma"`` (gamma [1, ..., 1]), ``"given"`` (``controller.internal_force``)
+        or ``"auto"``.
+    note : str
+        For ``"auto"``: one line saying what was chosen; else empty.
+    stiffness_eigs : (2,) array or None
+        For ``"auto"``: the eigenvalues of the stiffness at theta_d with it, N m/rad.
+    """
+
+    k_e: np.ndarray
+    how: str
+    note: str = ""
+    stiffness_eigs: np.ndarray | None = None
+
+
+#: The feed-forward's stiffness at theta_d as an affine function of the tensions:
+#: ``(K0, H)`` with K(alpha) = K0 + sum_j alpha_j H[j], N m/rad and m/rad^2.
+StiffnessTerms = tuple[np.ndarray, np.ndarray]
+
+
+def internal_force(
+    W_d: np.ndarray,
+    g_hat: np.ndarray,
+    controller: ControllerConfig,
+    names,
+    stiffness: Callable[[], StiffnessTerms] | None = None,
+) -> InternalForce:
+    """The k_e of ``controller`` at theta_d: gamma [1, ..., 1], ``internal_force`` as given, or ``"auto"``.
+
+    ``stiffness`` gives the stiffness terms at theta_d; it is called for
+    ``"auto"`` only (:func:`auto_internal_force`).
+
+    Raises
+    ------
+    ParameterError
+        (field ``controller.internal_force``) for a vector of the wrong
+        length, or an ``"auto"`` that finds no all-positive u_f.
+    GeometryError
+        (field ``muscles``) when no internal force at all keeps every tension positive.
+    """
+    n = W_d.shape[1]
+    given = controller.internal_force
+    if given is None:
+        return InternalForce(np.full(n, float(controller.gamma)), "gamma")
+    if given == AUTO:
+        if stiffness is None:
+            raise ParameterError(
+                "needs the stiffness of the plant's field", field="controller.internal_force"
+            )
+        return auto_internal_force(W_d, g_hat, controller.gamma, stiffness(), names)
+    if len(given) != n:
+        raise ParameterError(
+            f"{len(given)} numbers for {n} muscles ({', '.join(names)})", field="controller.internal_force"
+        )
+    return InternalForce(np.array(given, dtype=float), "given")
+
+
+def _lambda_min(K: np.ndarray) -> float:
+    return float(np.linalg.eigvalsh(0.5 * (K + K.T))[0])
+
+
+def auto_internal_force(W_d, g_hat, gamma: float, terms: StiffnessTerms, names=None) -> InternalForce:
+    """The internal force of norm gamma sqrt(n) in the null space of W that makes the stiffest field.
+
+    Among k_e = Z c (Z an orthonormal basis of the null space of W_d, |c| =
+    gamma sqrt(n), the norm of the paper's gamma [1, ..., 1]) with every
+    tension of u_f = k_e + W+ g_hat at least AUTO_MARGIN gamma, the one that
+    maximises the smallest eigenvalue of K(u_f) = K0 + sum_j u_f_j H_j (the
+    field's stiffness at theta_d, ``terms``). K is affine in c, its smallest
+    eigenvalue concave; the sphere makes the problem non-convex, so it is
+    solved (SLSQP, as max t subject to K - t I positive semi-definite) from a
+    feasible point built from the least-norm positive u_f, from the paper's
+    direction and from AUTO_STARTS seeded directions, and the best feasible
+    end is kept.
+
+    Raises
+    ------
+    GeometryError
+        (field ``muscles``) when the null space holds no all-positive u_f at all.
+    ParameterError
+        (field ``controller.internal_force``) when none of norm gamma sqrt(n)
+        exists (the least norm that has one is named) or none is found.
+    """
+    from scipy.linalg import null_space
+    from scipy.optimize import linprog, minimize
+
+    W = np.asarray(W_d, dtype=float)
+    n = W.shape[1]
+    K0, H = (np.asarray(t, dtype=float) for t in terms)
+    names = list(names) if names is not None else [f"#{j}" for j in range(n)]
+    W_pinv = W.T @ np.linalg.inv(W @ W.T)
+    b = W_pinv @ np.asarray(g_hat, dtype=float)
+    Z = null_space(W)
+    d = Z.shape[1]
+    radius = float(gamma) * math.sqrt(n)
+    margin = AUTO_MARGIN * float(gamma)
+    Kb = K0 + np.einsum("j,jkl->kl", b, H)
+    G = np.einsum("ji,jkl->ikl", Z, H)  # dK/dc_i
+
+    def stiffness(c):
+        return Kb + np.einsum("i,ikl->kl", c, G)
+
+    # a point with every tension above the margin, in a box: max s subject to Z c + b >= s
+    box = 10.0 * max(radius, float(np.abs(b).max()), 1.0)
+    lp = linprog(
+        np.r_[np.zeros(d), -1.0],
+        A_ub=np.hstack([-Z, np.ones((n, 1))]),
+        b_ub=b,
+        bounds=[(-box, box)] * d + [(None, None)],
+    )
+    if lp.status != 0 or -lp.fun < margin:
+        raise GeometryError(
+            "no internal force in the null space of W at x_d makes every feed-forward tension positive "
+            "(internal_force = 'auto'): another muscle arrangement or target is needed",
+            field="muscles",
+        )
+    positive = {
+        "type": "ineq",
+        "fun": lambda y: Z @ y[:d] + b - margin,
+        "jac": lambda y: np.hstack([Z, np.zeros((n, 1))]),
+    }
+    least = minimize(
+        lambda c: float(c @ c),
+        lp.x[:d],
+        jac=lambda c: 2.0 * c,
+        constraints=[{"type": "ineq", "fun": lambda c: Z @ c + b - margin, "jac": lambda c: Z}],
+        method="SLSQP",
+        options={"maxiter": 500, "ftol": 1e-14},
+    )
+    c_min = least.x if least.success and np.all(Z @ least.x + b >= margin * (1 - 1e-6)) else lp.x[:d]
+    rho = float(np.linalg.norm(c_min))
+    if rho > radius * (1.0 + 1e-9):
+        raise ParameterError(
+            f"no internal force of norm gamma sqrt({n}) = {radius:.4g} N keeps every feed-forward tension "
+            f"positive at x_d; the least that does has norm {rho:.4g} N (controller.gamma >= "
+            f"{rho / math.sqrt(n):.4g} N)",
+            field="controller.internal_force",
+        )
+    starts = []
+    # along a direction every tension grows in (if there is one), out to the sphere
+    up = linprog(
+        np.r_[np.zeros(d), -1.0],
+        A_ub=np.hstack([-Z, np.ones((n, 1))]),
+        b_ub=np.zeros(n),
+        bounds=[(-1.0, 1.0)] * d + [(None, None)],
+    )
+    if up.status == 0 and -up.fun > 1e-12:
+        u = up.x[:d]
+        # |c_min + s u| = radius, s >= 0
+        qa, qb, qc = u @ u, 2.0 * c_min @ u, c_min @ c_min - radius**2
+        s_ = (-qb + math.sqrt(max(qb * qb - 4 * qa * qc, 0.0))) / (2 * qa)
+        starts.append(c_min + s_ * u)
+    paper = Z.T @ np.ones(n)
+    if np.linalg.norm(paper) > 1e-12:
+        starts.append(paper * (radius / np.linalg.norm(paper)))
+    rng = np.random.default_rng(0)
+    for _ in range(AUTO_STARTS):
+        v = rng.standard_normal(d)
+        starts.append(v * (radius / np.linalg.norm(v)))
+
+    def psd(y):
+        K = stiffness(y[:d])
+        t = y[d]
+        return np.array([K[0, 0] - t, K[1, 1] - t, (K[0, 0] - t) * (K[1, 1] - t) - K[0, 1] ** 2])
+
+    sphere = {
+        "type": "eq",
+        "fun": lambda y: np.array([y[:d] @ y[:d] - radius**2]),
+        "jac": lambda y: np.r_[2 * y[:d], 0.0][None, :],
+    }
+    best, best_t = None, -math.inf
+    scale = max(radius, 1.0)
+    for c0 in starts:
+        y0 = np.r_[c0, _lambda_min(stiffness(c0))]
+        res = minimize(
+            lambda y: -y[d],
+            y0,
+            jac=lambda y: np.r_[np.zeros(d), -1.0],
+            constraints=[sphere, positive, {"type": "ineq", "fun": psd}],
+            method="SLSQP",
+            options={"maxiter": 300, "ftol": 1e-12},
+        )
+        for c in (res.x[:d], c0):
+            ok = np.all(Z @ c + b >= margin * (1 - 1e-6)) and abs(np.linalg.norm(c) - radius) <= 1e-7 * scale
+            if ok:
+                t = _lambda_min(stiffness(c))
+                if t > best_t:
+                    best, best_t = c, t
+    if best is None:
+        raise ParameterError(
+            f"found no internal force of norm {radius:.4g} N that keeps every feed-forward tension positive "
+            "at x_d; try another gamma",
+            field="controller.internal_force",
+        )
+    k_e = Z @ best
+    uf = k_e + b
+    eigs = np.linalg.eigvalsh(0.5 * (stiffness(best) + stiffness(best).T))
+    paper_uf = (np.eye(n) - W_pinv @ W) @ np.full(n, float(gamma)) + b
+    paper_eigs = np.linalg.eigvalsh(K0 + np.einsum("j,jkl->kl", paper_uf, H))
+    if np.all(paper_uf >= 0.0):
+        paper = f"the paper's gamma [1, ..., 1]: {np.round(paper_eigs, 3).tolist()}"
+    else:
+        j = int(np.argmin(paper_uf))
+        paper = f"the paper's gamma [1, ..., 1] makes {names[j]!r} push ({paper_uf[j]:.4g} N)"
+    note = (
+        f"internal_force = 'auto' chose k_e = {np.round(k_e, 2).tolist()} N "
+        f"(norm {radius:.4g} N = gamma sqrt({n})): u_f = {np.round(uf, 2).tolist()} N, stiffness "
+        f"eigenvalues at theta_d {np.round(eigs, 3).tolist()} N m/rad ({paper})"
+    )
+    return InternalForce(k_e, "auto", note, eigs)
+
+
+def feedforward_part(controller: ControllerConfig) -> ControllerConfig:
+    """The feed-forward part of ``controller`` as a controller of its own.
+
+    Kind ``"feedforward"`` with the same gamma, internal force, output limit
+    and saturation rule: what the arm gets from u_f when the feedback term is
+    zero.
+
+    Raises
+    ------
+    ParameterError
+        For a controller without feed-forward (``"feedback"``): it has no
+        field of its own, only gravity.
+    """
+    if not controller.uses_feedforward:
+        raise ParameterError(
+            f"the {controller.kind!r} controller has no feed-forward input, so no internal-force field; "
+            "choose 'feedforward' or 'proposed'",
+            field="controller",
+        )
+    return dataclasses.replace(controller, kind="feedforward", saturation=controller.saturation)
 
 
 def feedforward_input(
@@ -61,7 +316,9 @@ def feedforward_input(
     xd,
     *,
     check: bool = True,
-) -> np.ndarray:
+    theta_d=None,
+    details: bool = False,
+):
     """The constant feed-forward tensions u_f in N (eq. 13-15) for the built-in arm.
 
     u_f = (I - W+(th_d) W(th_d)) k_e + W+(th_d) g_hat(th_d), th_d = IK(x_d),
@@ -70,27 +327,40 @@ def feedforward_input(
     ``estimate.length`` and ``estimate.muscles`` where given, else the true
     ``arm`` and ``muscles``. Zero for the feedback-only controller.
 
+    ``theta_d`` (rad), when given, is the target posture itself (``task.theta_d``).
+    With ``details`` the result is (u_f, :class:`InternalForce`): how k_e was chosen.
+
     With ``check`` (the default, as every run uses it) a set-up that cannot
     mean anything is refused or warned about (:func:`check_feedforward`);
     an analysis that maps such set-ups asks for ``check=False``.
     """
     if not controller.uses_feedforward:
-        return np.zeros(len(muscles))
+        zero = np.zeros(len(muscles))
+        return (zero, InternalForce(zero, "none")) if details else zero
     if estimate.length is not None:
         arm = dataclasses.replace(arm, length=estimate.length)
     if estimate.muscles is not None:
         muscles = estimate.muscles
-    th_d = inverse_kinematics(arm, xd, name="task.xd")
+    th_d = inverse_kinematics(arm, xd, name="task.xd") if theta_d is None else np.array(theta_d, dtype=float)
     W_d = moment_arms(arm, muscles, th_d)
     check_rank(W_d, th_d)
-    g_hat = gravity_torque(arm, th_d, mass=estimate.mass, com=estimate.com)
-    uf = internal_force_feedforward(W_d, g_hat, controller.gamma)
+    mass, com = estimate.planar(arm)
+    g_hat = gravity_torque(arm, th_d, mass=mass, com=com)
+
+    def stiffness() -> StiffnessTerms:
+        # what the controller believes: its arm, sites and masses
+        return gravity_stiffness(arm, th_d, mass=mass, com=com), muscle_length_hessians(arm, muscles, th_d)
+
+    chosen = internal_force(W_d, g_hat, controller, muscles.names, stiffness)
+    uf = internal_force_feedforward(W_d, g_hat, controller.gamma, chosen.k_e)
+    if check and chosen.note:
+        warnings.warn(SetupNote(chosen.note, field="controller.internal_force"), stacklevel=2)
     if check:
         g_true = (
             gravity_torque(arm, th_d) if controller.alpha_max is not None else None
         )  # for the warning only
         check_feedforward(uf, W_d, g_hat, controller, muscles.names, g_hold=g_true)
-    return uf
+    return (uf, chosen) if details else uf
 
 
 def positive_internal_force(W_d: np.ndarray) -> bool:
@@ -182,6 +452,11 @@ def check_feedforward(uf, W_d, g_hat, controller: ControllerConfig, names, *, g_
                 "tensions in the null space of W at x_d): another muscle arrangement is needed",
                 field="muscles",
             )
+        if controller.internal_force is not None:
+            raise ParameterError(
+                f"{what} with this k_e; choose another, or internal_force = 'auto'",
+                field="controller.internal_force",
+            )
         n = len(uf)
         W_pinv = W_d.T @ np.linalg.inv(W_d @ W_d.T)
         p = (np.eye(n) - W_pinv @ W_d) @ np.ones(n)  # d u_f / d gamma
@@ -191,12 +466,14 @@ def check_feedforward(uf, W_d, g_hat, controller: ControllerConfig, names, *, g_
             gamma_min = float(np.max(-b[low] / p[low]))
             raise ParameterError(
                 f"{what} (gamma = {controller.gamma:g} N); a gamma above {gamma_min:.4g} N would make "
-                "every u_f tension positive, or use another muscle arrangement",
+                "every u_f tension positive, or choose the internal force (internal_force = 'auto'), or use "
+                "another muscle arrangement",
                 field="controller.gamma",
             )
         raise ParameterError(
             f"{what} (gamma = {controller.gamma:g} N); the internal force gamma (I - W+W) [1..1] does "
-            "not lift that muscle, so no gamma helps: use another muscle arrangement",
+            "not lift that muscle, so no gamma helps, but another internal force in the null space does: "
+            "internal_force = 'auto' chooses one",
             field="controller.gamma",
         )
     if controller.alpha_max is not None:

@@ -20,13 +20,14 @@ from ..config.controller import ControllerConfig
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..physics.hill import N_PACKED, PROPORTIONAL, complete, hill_parameters
-from ..physics.kinematics import end_point_record, inverse_kinematics
+from ..physics.kinematics import end_point, end_point_record, inverse_kinematics
+from ._controller import feedforward_output
 from ._loop import BUILTIN, closed_loop
-from .control import feedforward_input
+from .control import feedforward_input, feedforward_part
 from .record import RUN_DTYPE, Inputs, MuscleModel, Record, Saturation, Status, check_run_size, empty_record
 from .result import Result
 
-__all__ = ["PreparedRun", "prepare", "resolve"]
+__all__ = ["PreparedRun", "feedforward_tensions", "posed", "prepare", "resolve"]
 
 
 def resolve(
@@ -69,6 +70,22 @@ def run_settings(scenario: Scenario, controller: ControllerConfig, theta0) -> np
     # an np.record: its fields are also attributes, as in compiled code, so
     # the kernel runs uncompiled too (NUMBA_DISABLE_JIT=1)
     return rec.reshape(1).view(np.recarray)[0]
+
+
+def feedforward_tensions(
+    scenario: Scenario, controller: ControllerConfig, uf
+) -> tuple[np.ndarray, float, int]:
+    """The tensions alpha (N) the feed-forward part of ``controller`` sends for u_f, with v and clips.
+
+    The one control law with no feedback (its output limit and pull-only
+    rule); ``v`` is the output-limit scale (1 without it), ``clips`` the
+    number of tensions the pull-only rule set to 0.
+    """
+    ff = feedforward_part(controller)
+    alpha = np.empty(len(uf))
+    s = np.array([run_settings(scenario, ff, (0.0, 0.0))], dtype=RUN_DTYPE)
+    v, clips = feedforward_output(s[0], np.ascontiguousarray(uf, dtype=np.float64), alpha)
+    return alpha, float(v), int(clips)
 
 
 def believes_other_kinematics(scenario: Scenario) -> bool:
@@ -215,15 +232,27 @@ def prepare(
         The plant the run steps (see :class:`PreparedRun`); default the
         built-in one.
     """
-    scenario.check_run(controller)
+    own_arm = not getattr(plant, "own_geometry", False)
+    scenario.check_run(controller, own_arm=own_arm)
     n_muscles = len(scenario.muscles) if uf is None else len(uf)
     check_run_size(scenario.n_samples() + 1, n_muscles, controller.delay_samples(scenario.sim.control_period))
+    if own_arm:
+        scenario = posed(scenario)
     if uf is None:
         uf = feedforward_input(
-            scenario.arm, scenario.muscles, scenario.estimate, controller, scenario.task.xd
+            scenario.arm,
+            scenario.muscles,
+            scenario.estimate,
+            controller,
+            scenario.task.xd,
+            theta_d=scenario.task.theta_d,
         )
     if theta0 is None:
-        theta0 = inverse_kinematics(scenario.arm, scenario.task.x0, name="task.x0")
+        theta0 = (
+            np.array(scenario.task.theta0)
+            if scenario.task.theta0 is not None
+            else inverse_kinematics(scenario.arm, scenario.task.x0, name="task.x0")
+        )
     settings = run_settings(scenario, controller, theta0)
     if hill is not None:
         settings["muscle_model"] = MuscleModel.HILL
@@ -239,6 +268,27 @@ def prepare(
         hill=_hill_array(scenario, len(uf), hill),
         plant=plant,
     )
+
+
+def posed(scenario: Scenario, x0=None, xd=None) -> Scenario:
+    """``scenario`` with the end points of its postures: ``task.x0``, ``task.xd`` where they are given as
+    ``theta0``, ``theta_d`` (the scenario's arm's end point there, or the ``x0``, ``xd`` given, m).
+
+    The same scenario when neither posture is given and no point is passed.
+    """
+    task = scenario.task
+    if x0 is None and task.theta0 is not None:
+        x0 = end_point(scenario.arm, task.theta0)
+    if xd is None and task.theta_d is not None:
+        xd = end_point(scenario.arm, task.theta_d)
+    if x0 is None and xd is None:
+        return scenario
+    new = dataclasses.replace(
+        task,
+        x0=task.x0 if x0 is None else tuple(float(v) for v in x0),
+        xd=task.xd if xd is None else tuple(float(v) for v in xd),
+    )
+    return dataclasses.replace(scenario, task=new)
 
 
 def _hill_array(scenario: Scenario, m: int, hill) -> np.ndarray:
