@@ -82,7 +82,11 @@ def test_produced_tension_is_mujocos_actuator_force():
 
 
 def test_user_model_with_muscle_actuators_runs_with_the_models_parameters(tmp_path):
-    sc = musculo.load_scenario("swing-up").with_overrides({"muscles.hill.force": 450.0, "task.duration": 2.0})
+    # an estimate other than Table 3, which on a model would mean "the model's own"
+    est = {"estimate.mass": [1.6, 1.0], "estimate.com": [0.15, 0.12]}
+    sc = musculo.load_scenario("swing-up").with_overrides(
+        {"muscles.hill.force": 450.0, "task.duration": 2.0, **est}
+    )
     path = tmp_path / "arm.xml"
     export_mjcf(sc, path)
     user = UserModel(path, END_SITE)
@@ -100,7 +104,7 @@ def test_user_model_with_muscle_actuators_runs_with_the_models_parameters(tmp_pa
     mj = musculo.simulate(sc, "proposed", plant="mujoco", model=str(path), end_site=END_SITE)
     assert float(np.abs(mj.x - builtin.x).max()) < 1e-9
     # without a [muscles.hill] table the model's muscles still run
-    plain = musculo.load_scenario("swing-up").with_overrides({"task.duration": 2.0})
+    plain = musculo.load_scenario("swing-up").with_overrides({"task.duration": 2.0, **est})
     mj2 = musculo.simulate(plain, "proposed", plant="mujoco", model=str(path), end_site=END_SITE)
     assert mj2.act is not None
     np.testing.assert_array_equal(mj2.x, mj.x)

@@ -174,6 +174,8 @@ def test_exported_arm_as_a_user_model_reproduces_the_builtin_plant(paper_arm):
     musculo's formulas give: the same IK, the same u_f, the same trajectory.
     """
     scenario, path = paper_arm
+    # an estimate other than Table 3 (on a model, Table 3 means "the model's own")
+    scenario = scenario.with_overrides({"estimate.mass": [1.6, 1.0], "estimate.com": [0.15, 0.12]})
     user = UserModel(path, END_SITE)
     ctrl = scenario.controller("proposed")
     for x in (scenario.task.x0, scenario.task.xd):
@@ -181,7 +183,7 @@ def test_exported_arm_as_a_user_model_reproduces_the_builtin_plant(paper_arm):
             user.inverse_kinematics(x), inverse_kinematics(scenario.arm, x), atol=1e-12
         )
     np.testing.assert_allclose(
-        user.feedforward(scenario.estimate, ctrl, scenario.task.xd),
+        user.feedforward(scenario.estimate, ctrl, user.inverse_kinematics(scenario.task.xd))[0],
         feedforward_input(scenario.arm, scenario.muscles, scenario.estimate, ctrl, scenario.task.xd),
         rtol=0,
         atol=1e-9,
@@ -302,7 +304,7 @@ def test_user_model_records_match_mujoco_kinematics(tmp_path):
         (
             dict(joint2='<joint name="elbow_q" type="hinge" axis="0 1 0"/>'),
             "tip",
-            r"'elbow_q' turns about.*x-y",
+            r"'elbow_q' turns about.*90 deg apart.*within 10 deg.*--axis-tolerance",
         ),
         (dict(joint2=""), "tip", r"expected exactly 2 hinge joints.*found 1"),
         (dict(), "hand_tip", r"no site named 'hand_tip'.*tip"),
@@ -360,7 +362,7 @@ def test_gravity_estimate_uses_the_estimated_masses(paper_arm):
     est = dataclasses.replace(scenario.estimate, mass=(2.0, 0.5), com=(0.2, 0.05))
     for theta in np.random.default_rng(3).uniform(-np.pi, np.pi, size=(20, 2)):
         np.testing.assert_allclose(
-            user.gravity_estimate(theta, est.mass, est.com),
+            user.gravity_estimate(theta, est),
             gravity_torque(scenario.arm, theta, mass=est.mass, com=est.com),
             rtol=0,
             atol=1e-12,

@@ -69,7 +69,10 @@ STEP, KINEMATICS, COM_POS, TENDON, JAC_SITE, MUSCLE_GAIN, MUSCLE_BIAS = range(le
 #:   ``rownnz``, ``rowadr``, ``colind``; ``site_xpos`` (nsite, 3); ``jacp`` (3, nv)
 #:   scratch for the site Jacobian;
 #: * ``lengthrange`` (nu, 2), ``gainprm``, ``biasprm`` (nu, 10), ``acc0`` (nu,): the
-#:   actuators' muscle parameters, for MuJoCo's own curves.
+#:   actuators' muscle parameters, for MuJoCo's own curves;
+#: * ``origin`` (3,), ``basis`` (2, 3): a user model's task frame, the end point
+#:   being basis (site_xpos - origin) and its Jacobian basis jacp (the plane of
+#:   motion, the shoulder joint as origin).
 MujocoPlant = namedtuple(
     "MujocoPlant",
     [
@@ -97,6 +100,8 @@ MujocoPlant = namedtuple(
         "gainprm",
         "biasprm",
         "acc0",
+        "origin",
+        "basis",
     ],
 )
 
@@ -260,12 +265,16 @@ def _observe_mujoco(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec)
         start = plant.rowadr[t]
         for i in range(start, start + plant.rownnz[t]):
             W[plant.colind[i], j] = -ten_J[i]
-    xm[0] = plant.site_xpos[plant.site, 0]
-    xm[1] = plant.site_xpos[plant.site, 1]
-    Jm[0, 0] = jacp[0, 0]
-    Jm[0, 1] = jacp[0, 1]
-    Jm[1, 0] = jacp[1, 0]
-    Jm[1, 1] = jacp[1, 1]
+    # the end point and its Jacobian in the task frame: projected onto the plane of motion
+    o = plant.origin
+    E = plant.basis
+    px = plant.site_xpos[plant.site, 0] - o[0]
+    py = plant.site_xpos[plant.site, 1] - o[1]
+    pz = plant.site_xpos[plant.site, 2] - o[2]
+    for r in range(2):
+        xm[r] = E[r, 0] * px + E[r, 1] * py + E[r, 2] * pz
+        for c in range(2):
+            Jm[r, c] = E[r, 0] * jacp[0, c] + E[r, 1] * jacp[1, c] + E[r, 2] * jacp[2, c]
     x_rec[k, 0] = xm[0]
     x_rec[k, 1] = xm[1]
     dx_rec[k, 0] = Jm[0, 0] * state[2] + Jm[0, 1] * state[3]

@@ -2,29 +2,57 @@
 
 :class:`ModelChecks` holds them as methods of :class:`~musculo.mujoco.user_model.UserModel`,
 which calls each once, when it loads a file; each failure is a
-:class:`~musculo.PlantError` naming the model and what is wrong.
+:class:`~musculo.PlantError` naming the model and what is wrong. What a
+check finds but accepts (a tilted elbow, gravity partly out of the plane, a
+task frame other than the world's x-y) is kept as a note or a warning in
+``messages`` for the caller to say.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from ..errors import PlantError
+from ..errors import PlantError, SetupNote, SetupWarning
 
-__all__ = ["ModelChecks"]
+__all__ = ["DEFAULT_AXIS_TOLERANCE", "END_SITES", "GRAVITY_OUT_OF_PLANE", "ModelChecks"]
+
+#: Largest angle (deg) between the two hinge axes of a chain musculo treats as planar.
+DEFAULT_AXIS_TOLERANCE = 10.0
+#: The end-point sites looked for when none is named, in order.
+END_SITES = ("tip", "end_point")
+#: Share of gravity out of the plane of motion above which a model is warned about.
+GRAVITY_OUT_OF_PLANE = 0.01
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    return v / np.linalg.norm(v)
+
+
+def _vec(v, digits: int = 4) -> list[float]:
+    return [float(x) + 0.0 for x in np.round(v, digits)]
 
 
 class ModelChecks:
     """What a planar two-link MuJoCo arm must satisfy (see :class:`UserModel`).
 
-    Expects ``_mujoco``, ``model``, ``label`` and, after :meth:`_check_joints`,
-    ``_aux`` (an MjData after ``mj_kinematics``) on the instance.
+    Expects ``_mujoco``, ``model``, ``label`` and ``messages`` (a list) and,
+    after :meth:`_check_joints`, ``_aux`` (an MjData after ``mj_kinematics``
+    at qpos0) on the instance.
     """
 
     def _name(self, objtype: str, i: int) -> str:
         mj = self._mujoco
         name = mj.mj_id2name(self.model, getattr(mj.mjtObj, objtype), int(i))
         return name if name else f"#{int(i)}"
+
+    def _note(self, text: str, field: str | None = None) -> None:
+        self.messages.append(SetupNote(text, field=field or self.label))
+
+    def _warn(self, text: str, field: str | None = None) -> None:
+        self.messages.append(SetupWarning(text, field=field or self.label))
 
     def _check_joints(self):
         mj = self._mujoco
@@ -48,45 +76,93 @@ class ModelChecks:
                 f"joint {self._name('mjOBJ_JOINT', 0)!r}; the two hinges must form a chain",
                 field=self.label,
             )
-        for j in range(2):
-            if np.any(np.abs(m.jnt_pos[j]) > 1e-12):
-                raise PlantError(
-                    f"joint {self._name('mjOBJ_JOINT', j)!r} is at "
-                    f"{m.jnt_pos[j].tolist()} in the frame of body "
-                    f"{self._name('mjOBJ_BODY', m.jnt_bodyid[j])!r}; each link body's origin must be "
-                    "at its joint (estimate.com is measured from there along the body's x axis)",
-                    field=self.label,
-                )
         self.bodies = (b1, b2)
+        self.joint_names = (self._name("mjOBJ_JOINT", 0), self._name("mjOBJ_JOINT", 1))
 
-    def _check_axes(self):
-        for j in range(2):
-            axis = self._aux.xaxis[j]
-            if abs(abs(axis[2]) - 1.0) > 1e-9:
-                raise PlantError(
-                    f"joint {self._name('mjOBJ_JOINT', j)!r} turns about "
-                    f"{np.round(axis, 6).tolist()} in the world frame; musculo needs planar motion "
-                    "in the x-y plane (hinge axes along z)",
-                    field=self.label,
-                )
-
-    def _check_gravity(self, allow_horizontal: bool):
-        g = np.asarray(self.model.opt.gravity, dtype=float)
-        # the hinges turn about world z (checked before): gravity must lie in x-y
-        if abs(g[2]) > 1e-9 * max(float(np.linalg.norm(g)), 1e-300) and not allow_horizontal:
+    def _check_axes(self, tolerance_deg: float):
+        """The hinges parallel within ``tolerance_deg``; returns the elbow's tilt (deg)."""
+        shoulder, elbow = (_unit(self._aux.xaxis[j]) for j in range(2))
+        tilt = math.degrees(math.acos(min(1.0, abs(float(shoulder @ elbow)))))
+        if tilt > tolerance_deg:
             raise PlantError(
-                f"gravity {g.tolist()} m/s^2 is not in the plane of the hinges (x-y): its {g[2]:g} m/s^2 "
-                "along z does not act on the joints, so the arm would move as a (partly) horizontal arm; "
-                'set <option gravity="0 -9.81 0"/>, or allow it (allow_horizontal=True, --allow-horizontal)',
+                f"joint {self.joint_names[1]!r} turns about {_vec(elbow)} and joint "
+                f"{self.joint_names[0]!r} about {_vec(shoulder)} in the world frame, {tilt:.3g} deg apart; "
+                f"musculo drives a planar chain, hinges parallel within {tolerance_deg:g} deg "
+                "(axis_tolerance, --axis-tolerance)",
                 field=self.label,
             )
+        if tilt > 1e-7:
+            self._note(
+                f"the elbow axis is {tilt:.3g} deg off the shoulder axis; musculo works in the plane "
+                "normal to the shoulder axis, with the end point and its Jacobian projected onto it"
+            )
+        return tilt
 
-    def _find_site(self, end_site: str) -> int:
+    def _task_frame(self, allow_horizontal: bool):
+        """The task frame: origin at the shoulder joint, in the plane normal to its axis.
+
+        Returns (origin (3,), basis (2, 3)): rows e_x, e_y with e_x x e_y the
+        shoulder axis, e_y against gravity's in-plane part (or, for an arm
+        without gravity in its plane, e_x along the world x axis's in-plane part).
+        """
+        normal = _unit(self._aux.xaxis[0])
+        origin = self._aux.xanchor[0].copy()
+        g = np.asarray(self.model.opt.gravity, dtype=float)
+        g_norm = float(np.linalg.norm(g))
+        along = float(g @ normal)
+        g_in = g - along * normal
+        horizontal = g_norm == 0.0 or float(np.linalg.norm(g_in)) < GRAVITY_OUT_OF_PLANE * g_norm
+        if horizontal and g_norm > 0.0 and not allow_horizontal:
+            raise PlantError(
+                f"gravity {g.tolist()} m/s^2 is not in the plane of the hinges (normal {_vec(normal)}): "
+                "it does not act on the joints, so the arm would move as a horizontal arm; "
+                'set e.g. <option gravity="0 -9.81 0"/> for hinges along z, or allow it '
+                "(allow_horizontal=True, --allow-horizontal)",
+                field=self.label,
+            )
+        if horizontal:
+            ref = np.eye(3)[0] if abs(normal[0]) < 0.9 else np.eye(3)[1]
+            e_x = _unit(ref - (ref @ normal) * normal)
+            e_y = np.cross(normal, e_x)
+        else:
+            e_y = -g_in / np.linalg.norm(g_in)
+            e_x = np.cross(e_y, normal)
+            share = abs(along) / g_norm
+            if share > GRAVITY_OUT_OF_PLANE:
+                self._warn(
+                    f"{100 * share:.3g} % of gravity {g.tolist()} m/s^2 lies out of the plane of motion "
+                    f"(normal {_vec(normal)}); MuJoCo applies all of it, the task frame's y axis is its "
+                    "in-plane part"
+                )
+        basis = np.array([e_x, e_y])
+        if np.abs(origin).max() > 1e-12 or np.abs(basis - np.eye(3)[:2]).max() > 1e-12:
+            self._note(
+                f"task frame: origin at the shoulder joint {_vec(origin)} m, x along {_vec(e_x)}, "
+                f"y along {_vec(e_y)} (world); task.x0 and task.xd are in this frame (m)"
+            )
+        return origin, basis
+
+    def _find_site(self, end_site: str | None, has_offset: bool) -> tuple[int, str]:
+        """The end-point site: ``end_site``, else the first of :data:`END_SITES` there is."""
         mj = self._mujoco
         m = self.model
+        names = [self._name("mjOBJ_SITE", i) for i in range(m.nsite)]
+        distal = [n for i, n in enumerate(names) if int(m.body_weldid[m.site_bodyid[i]]) == self.bodies[1]]
+        if end_site is None:
+            for name in END_SITES:
+                if mj.mj_name2id(m, mj.mjtObj.mjOBJ_SITE, name) >= 0:
+                    end_site = name
+                    break
+            else:
+                raise PlantError(
+                    f"has no site named {' or '.join(repr(n) for n in END_SITES)} for the end point; name "
+                    f"one (end_site, --end-site) of the sites that turn with joint {self.joint_names[1]!r}: "
+                    f"{', '.join(distal) or 'none'}, or give a point in that body's frame "
+                    "(end_offset, --end-offset X,Y,Z)",
+                    field=self.label,
+                )
         site = mj.mj_name2id(m, mj.mjtObj.mjOBJ_SITE, end_site)
         if site < 0:
-            names = [self._name("mjOBJ_SITE", i) for i in range(m.nsite)]
             raise PlantError(
                 f"no site named {end_site!r} (end_site, --end-site); "
                 f"its sites are: {', '.join(names) or 'none'}",
@@ -96,10 +172,10 @@ class ModelChecks:
             raise PlantError(
                 f"site {end_site!r} is on body "
                 f"{self._name('mjOBJ_BODY', m.site_bodyid[site])!r}, which does not turn with "
-                f"the elbow joint {self._name('mjOBJ_JOINT', 1)!r}",
+                f"the elbow joint {self.joint_names[1]!r}",
                 field=self.label,
             )
-        return int(site)
+        return int(site), end_site
 
     def _is_muscle(self, i: int) -> bool:
         mj = self._mujoco

@@ -18,11 +18,13 @@ Two kinds of plant model:
   believe other kinematics (``[estimate] length``, ``[estimate.muscles]``)
   exactly as on the built-in plant.
 * a user's planar MJCF model (:class:`~musculo.mujoco.user_model.UserModel`),
-  whose geometry all comes from MuJoCo.
+  whose geometry all comes from MuJoCo, in its own plane of motion.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,11 +33,12 @@ import numpy as np
 
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
-from ..errors import PlantError
+from ..errors import PlantError, SetupNote, SetupWarning
 from ..sim._loop import closed_loop
-from ..sim.prepare import PreparedRun, prepare
+from ..sim.prepare import PreparedRun, feedforward_tensions, posed, prepare
 from ..sim.result import Result
 from ._loop import MujocoPlant, functions
+from .checks import DEFAULT_AXIS_TOLERANCE
 from .mjcf import END_SITE, export_mjcf, prepare_model, require_mujoco
 from .user_model import UserModel
 
@@ -62,7 +65,17 @@ class MujocoRun:
     name = "mujoco"
 
     def __init__(
-        self, mujoco, model, *, own_geometry: bool, muscle_names, ctrl_per_newton, tendons=(), site=0
+        self,
+        mujoco,
+        model,
+        *,
+        own_geometry: bool,
+        muscle_names,
+        ctrl_per_newton,
+        tendons=(),
+        site=0,
+        origin=(0.0, 0.0, 0.0),
+        basis=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
     ):
         self._mujoco = mujoco
         self.model = model
@@ -73,6 +86,8 @@ class MujocoRun:
         self._ctrl_per_newton = np.ascontiguousarray(ctrl_per_newton, dtype=np.float64)
         self._tendons = np.ascontiguousarray(tendons, dtype=np.int64)
         self._site = int(site)
+        self._origin = np.ascontiguousarray(origin, dtype=np.float64)
+        self._basis = np.ascontiguousarray(basis, dtype=np.float64)
         # the warnings after which MuJoCo changes the state or the control itself
         w = mujoco.mjtWarning
         self._watch = np.array(
@@ -108,6 +123,8 @@ class MujocoRun:
             m.actuator_gainprm,
             m.actuator_biasprm,
             m.actuator_acc0,
+            self._origin,
+            self._basis,
         )
 
     def execute(self, inputs, record) -> tuple[int, int, int, int]:
@@ -122,7 +139,8 @@ class MujocoRun:
 class MujocoSource:
     """MuJoCo as the plant of one run or of many (a sweep, the atlas, tuning, basin maps).
 
-    Build it with :meth:`load`, which reads and checks a user's model once;
+    Build it with :meth:`load`, which reads and checks a user's model once
+    (and says once what it found: a SetupNote or SetupWarning per line);
     :meth:`prepare` then packs each run. It pickles with the compiled model
     in it, so the chunks of a sweep on a dask cluster carry the model to the
     workers, which need not see the file.
@@ -133,23 +151,51 @@ class MujocoSource:
         The user's MJCF file; None: each run's scenario arm, exported by
         :func:`musculo.mujoco.mjcf.export_mjcf`.
     end_site : str or None
-        The user model's end-point site (default ``"end_point"``).
+        The user model's end-point site (default ``tip``, else ``end_point``).
     allow_horizontal : bool
-        Run a user model whose gravity is not in the plane of its hinges.
+        Run a user model whose gravity does not act in its plane of motion.
     compiled : mujoco.MjModel or None
-        The user's model as MuJoCo compiled it from ``path``.
+        The user's model as :func:`~musculo.mujoco.model_file.read_model` compiled it.
+    axis_tolerance : float
+        Largest angle between a user model's hinge axes, deg.
+    end_offset : (3,) floats or None
+        A user model's end point in the frame of its elbow's body, m.
+    model_options : bool
+        Keep a user model's timestep and integrator (each control period is
+        then a whole number of its timesteps).
     """
 
     path: str | None = None
     end_site: str | None = None
     allow_horizontal: bool = False
     compiled: Any = None
+    axis_tolerance: float = DEFAULT_AXIS_TOLERANCE
+    end_offset: tuple | None = None
+    model_options: bool = False
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     name = "mujoco"
+    _STATE = (
+        "path",
+        "end_site",
+        "allow_horizontal",
+        "compiled",
+        "axis_tolerance",
+        "end_offset",
+        "model_options",
+    )
 
     @classmethod
-    def load(cls, model: str | Path | None = None, end_site: str | None = None, *, allow_horizontal=False):
+    def load(
+        cls,
+        model: str | Path | None = None,
+        end_site: str | None = None,
+        *,
+        allow_horizontal: bool = False,
+        axis_tolerance: float = DEFAULT_AXIS_TOLERANCE,
+        end_offset=None,
+        model_options: bool = False,
+    ):
         """The source of a user's ``model`` file (checked now), or of the exported arm (``model`` None)."""
         require_mujoco()
         if model is None:
@@ -158,15 +204,37 @@ class MujocoSource:
                     f"the exported arm's end point is {END_SITE!r}; got {end_site!r} without a model",
                     field="end_site",
                 )
-            if allow_horizontal:
-                raise PlantError("only with a user model", field="allow_horizontal")
+            for flag, value, default in (
+                ("allow_horizontal", allow_horizontal, False),
+                ("axis_tolerance", axis_tolerance, DEFAULT_AXIS_TOLERANCE),
+                ("end_offset", end_offset, None),
+                ("model_options", model_options, False),
+            ):
+                if value != default:
+                    raise PlantError("only with a user model", field=flag)
             return cls()
-        site = END_SITE if end_site is None else end_site
-        user = UserModel(model, site, allow_horizontal=allow_horizontal)  # every check, once
-        return cls(str(model), site, bool(allow_horizontal), user.model)
+        user = UserModel(
+            model,
+            end_site,
+            allow_horizontal=allow_horizontal,
+            axis_tolerance=axis_tolerance,
+            end_offset=end_offset,
+        )  # every check, once
+        for message in user.messages:
+            warnings.warn(message, stacklevel=3)
+        offset = None if end_offset is None else tuple(float(v) for v in end_offset)
+        return cls(
+            str(model),
+            user.end_site,
+            bool(allow_horizontal),
+            user.model,
+            float(axis_tolerance),
+            offset,
+            bool(model_options),
+        )
 
     def __getstate__(self):
-        return {k: getattr(self, k) for k in ("path", "end_site", "allow_horizontal", "compiled")}
+        return {k: getattr(self, k) for k in self._STATE}
 
     def __setstate__(self, state):
         for k, v in state.items():
@@ -181,6 +249,25 @@ class MujocoSource:
     def describe(self) -> dict:
         """The columns that tell this plant's runs apart from the built-in plant's in a results file."""
         return {"plant": self.name, "model": self.path or "exported"}
+
+    def user(self, dt: float | None = None) -> UserModel:
+        """The user's model, checked, integrated at ``dt`` (s; None: the file's options), cached."""
+        if self.path is None:
+            raise PlantError("the exported arm is the scenario's own arm", field="model")
+        key = ("user", dt)
+        user = self._cache.get(key)
+        if user is None:
+            user = UserModel(
+                self.path,
+                self.end_site,
+                timestep=dt,
+                allow_horizontal=self.allow_horizontal,
+                compiled=self.compiled,
+                axis_tolerance=self.axis_tolerance,
+                model_options=self.model_options,
+            )
+            self._cache[key] = user
+        return user
 
     def prepare(self, scenario: Scenario, controller: ControllerConfig) -> PreparedRun:
         """Pack one validated run (a pair from :func:`musculo.sim.prepare.resolve`) on this plant."""
@@ -208,22 +295,29 @@ class MujocoSource:
                 "the built-in arm; drop them or run the exported arm (no model)",
                 field="estimate.length, estimate.muscles",
             )
-        user = self._cache.get(("user", dt))
-        if user is None:
-            user = UserModel(
-                self.path,
-                self.end_site,
-                timestep=dt,
-                allow_horizontal=self.allow_horizontal,
-                compiled=self.compiled,
-            )
-            self._cache[("user", dt)] = user
+        scenario = self._with_model_steps(scenario)
+        user = self.user(scenario.sim.control_period / scenario.sim.substeps)
         if scenario.hill is not None and not user.is_hill:
             raise PlantError(
                 "the scenario has Hill-type muscles ([muscles.hill]) but the model's actuators are "
                 "motors; give the model muscle actuators or drop the table",
                 field=user.label,
             )
+        if controller.activation is not None and not user.is_hill:
+            raise PlantError(
+                f"{controller.activation!r} maps tensions to muscle commands; "
+                "the model's actuators are motors",
+                field="controller.activation",
+            )
+        theta0, x0 = user.target(scenario.task, "start")
+        theta_d, xd = user.target(scenario.task, "target")
+        scenario = posed(scenario, x0, xd)
+        uf, _ = user.feedforward(scenario.estimate, controller, theta_d)
+        if controller.uses_feedforward:
+            warnings.warn(
+                SetupNote(user.believed_inertials(scenario.estimate)[2], field="estimate"), stacklevel=2
+            )
+            self._say_field(user, scenario, controller, uf, theta_d)
         plant = MujocoRun(
             mujoco,
             user.model,
@@ -232,14 +326,72 @@ class MujocoSource:
             ctrl_per_newton=user.ctrl_per_newton,
             tendons=user.tendons,
             site=user.site,
+            origin=user.origin,
+            basis=user.basis,
         )
         return prepare(
             scenario,
             controller,
-            uf=user.feedforward(scenario.estimate, controller, scenario.task.xd),
-            theta0=user.inverse_kinematics(scenario.task.x0, name="task.x0"),
+            uf=uf,
+            theta0=theta0,
             hill=user.hill if user.is_hill else None,
             plant=plant,
+        )
+
+    def _with_model_steps(self, scenario: Scenario) -> Scenario:
+        """The scenario with the substeps of the model's own timestep (model_options), or as it is.
+
+        Without ``model_options`` the model's timestep and integrator are
+        replaced (said once); with it each control period is a whole number
+        of the model's timesteps, or the run is refused.
+        """
+        file_dt, integrator = self.compiled.opt.timestep, int(self.compiled.opt.integrator)
+        mujoco = require_mujoco()
+        names = {int(v): k.removeprefix("mjINT_") for k, v in mujoco.mjtIntegrator.__members__.items()}
+        period = scenario.sim.control_period
+        if not self.model_options:
+            dt = period / scenario.sim.substeps
+            if file_dt != dt or integrator != int(mujoco.mjtIntegrator.mjINT_RK4):
+                warnings.warn(
+                    SetupNote(
+                        f"the model's timestep {file_dt:g} s and integrator {names[integrator]} are "
+                        f"replaced by sim.control_period / sim.substeps = {dt:g} s and RK4, as the closed "
+                        "loop integrates "
+                        "(keep them: model_options=True, --model-options)",
+                        field=f"model {self.path!r}",
+                    ),
+                    stacklevel=3,
+                )
+            return scenario
+        n = round(period / file_dt)
+        if n < 1 or abs(n * file_dt - period) > 1e-9 * period:
+            raise PlantError(
+                f"{period:g} s is not a whole number of the model's timestep {file_dt:g} s, which "
+                "model_options (--model-options) keeps",
+                field="sim.control_period",
+            )
+        if n != scenario.sim.substeps:
+            scenario = dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, substeps=int(n)))
+        return scenario
+
+    def _say_field(self, user, scenario, controller, uf, theta_d) -> None:
+        """Warn when the feed-forward's field is not stable at theta_d (its stiffness there)."""
+        from .field import ModelField
+
+        alpha, _, _ = feedforward_tensions(scenario, controller, uf)
+        K = ModelField(user, alpha, controller.activation).stiffness(theta_d)
+        eigs = np.linalg.eigvalsh(K)
+        if eigs[0] > 0.0:
+            return
+        which = "controller.internal_force" if controller.internal_force is not None else "controller.gamma"
+        warnings.warn(
+            SetupWarning(
+                f"the feed-forward's field is not stable at x_d: its joint stiffness there has eigenvalues "
+                f"{np.round(eigs, 3).tolist()} N m/rad (not positive definite), so u_f pushes the arm away "
+                "and only the feedback can hold it (musculo field --model says more)",
+                field=which,
+            ),
+            stacklevel=3,
         )
 
 
@@ -250,6 +402,7 @@ def prepare_mujoco(
     end_site: str | None = None,
     *,
     allow_horizontal: bool = False,
+    **options,
 ) -> PreparedRun:
     """Pack a run whose plant is MuJoCo (``simulate(..., plant="mujoco")``).
 
@@ -260,13 +413,17 @@ def prepare_mujoco(
         A user's MJCF file (see :class:`UserModel`); default: the scenario's
         arm exported by :func:`musculo.mujoco.mjcf.export_mjcf`. With a user
         model the scenario's ``arm`` and ``muscles`` are not used for the
-        plant or the controller (the scenario must still be valid, so its arm
-        must reach ``x0`` and ``xd``); its ``estimate`` gives g_hat.
+        plant or the controller; its task is in the model's task frame and
+        checked against the model's reach and joint ranges; its ``estimate``
+        gives g_hat (:meth:`UserModel.believed_inertials`).
     end_site : str, optional
-        The user model's end-point site; default ``"end_point"``.
+        The user model's end-point site; default ``tip``, else ``end_point``.
     allow_horizontal : bool
-        Run a user model whose gravity is not in the plane of its hinges
+        Run a user model whose gravity does not act in its plane of motion
         (refused by default: see :class:`UserModel`).
+    **options
+        ``axis_tolerance`` (deg), ``end_offset`` (3 floats, m) and
+        ``model_options`` (bool), as for :meth:`MujocoSource.load`.
 
     Returns
     -------
@@ -274,12 +431,12 @@ def prepare_mujoco(
         Its ``plant`` is a :class:`MujocoRun`; :meth:`~PreparedRun.run`
         returns a Result with ``plant = "mujoco"``, ``theta``, ``dtheta``
         MuJoCo's qpos, qvel, and ``x``, ``dx`` from musculo's kinematics for
-        the exported arm, from the MuJoCo site for a user model. A run whose
-        state becomes non-finite, whose joint speed exceeds
+        the exported arm, from the MuJoCo site (task frame) for a user model.
+        A run whose state becomes non-finite, whose joint speed exceeds
         ``sim.max_speed``, or in which MuJoCo reports a bad control, position,
         velocity or acceleration, stops with ``reason`` set; it does not raise.
     """
-    source = MujocoSource.load(model, end_site, allow_horizontal=allow_horizontal)
+    source = MujocoSource.load(model, end_site, allow_horizontal=allow_horizontal, **options)
     return source.prepare(scenario, controller)
 
 
@@ -290,6 +447,9 @@ def simulate_mujoco(
     end_site: str | None = None,
     *,
     allow_horizontal: bool = False,
+    **options,
 ) -> Result:
     """Run the closed loop with MuJoCo as the plant: :func:`prepare_mujoco`, then ``run()``."""
-    return prepare_mujoco(scenario, controller, model, end_site, allow_horizontal=allow_horizontal).run()
+    return prepare_mujoco(
+        scenario, controller, model, end_site, allow_horizontal=allow_horizontal, **options
+    ).run()

@@ -1,9 +1,11 @@
 """A user's planar MuJoCo arm: loaded, checked, and its geometry for the controller.
 
-With a user model all geometry comes from MuJoCo: the end point and its
-Jacobian from a site, W = -ten_J^T from the tendon Jacobian, inverse
-kinematics by a Newton solve on the site position, and g_hat from a copy of
-the model whose link bodies carry the estimated masses.
+With a user model all geometry comes from MuJoCo, in the model's own plane
+of motion (the task frame, :meth:`UserModel.geometry`): the end point and
+its Jacobian from a site, projected onto the plane normal to the shoulder
+axis with the shoulder joint as origin; W = -ten_J^T from the tendon
+Jacobian; inverse kinematics inside the joint ranges; and g_hat from a copy
+of the model whose link bodies carry the masses the controller believes.
 """
 
 from __future__ import annotations
@@ -14,14 +16,22 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config.controller import ControllerConfig
+from ..config.params import Estimate
 from ..errors import GeometryError, PlantError
-from ..physics.muscles import check_rank
-from ..sim.control import check_feedforward, internal_force_feedforward
-from .checks import ModelChecks
-from .mjcf import END_SITE, prepare_model, require_mujoco
+from .checks import DEFAULT_AXIS_TOLERANCE, ModelChecks
+from .mjcf import prepare_model, require_mujoco
+from .model_file import OFFSET_SITE, joint_span, read_model
 
-__all__ = ["UserModel"]
+__all__ = ["ELBOW_GRID", "UserModel"]
+
+#: Elbow angles on which the chain's reach r(theta2) is tabulated (ends included).
+ELBOW_GRID = 721
+#: Inverse kinematics is polished until the end point is this close to the target, m.
+IK_TOLERANCE = 1e-13
+#: Postures within this of a singular elbow (|x| at its extreme) are not reachable, rad.
+SINGULAR_MARGIN = 1e-6
+
+_PAPER_ESTIMATE = Estimate()
 
 
 class UserModel(ModelChecks):
@@ -31,11 +41,19 @@ class UserModel(ModelChecks):
     is wrong:
 
     * exactly two hinge joints, the first (shoulder) on a body fixed to the
-      world, the second (elbow) on a body below it; both axes along the world
-      z axis, so the arm moves in the x-y plane. Task coordinates (``x0``,
-      ``xd``) are world x, y in m.
-    * each joint at the origin of its body.
-    * a site ``end_site`` on the elbow's body (or a body welded to it).
+      world, the second (elbow) on a body below it, their axes parallel
+      within ``axis_tolerance`` degrees. The arm moves in the plane normal to
+      the shoulder axis, whichever way it points; task coordinates (``x0``,
+      ``xd``, m) are in the task frame: origin at the shoulder joint, y
+      against gravity's in-plane part, x completing a right-handed frame
+      with the shoulder axis (so joint angles turn counter-clockwise in it).
+      End point, Jacobian and gravity's direction are projected onto that
+      plane; a tilted elbow is noted, gravity more than 1 % out of the plane
+      is warned about, and gravity along the shoulder axis (a horizontal
+      arm) is refused unless ``allow_horizontal``.
+    * an end point on the elbow's body (or a body welded to it): the site
+      ``end_site``, or a point ``end_offset`` (m) in the frame of the body
+      the elbow turns, or by default a site named ``tip`` or ``end_point``.
     * at least three actuators, each a ``motor`` on a tendon (no actuator
       dynamics, fixed gain, no bias, no control or force limit: the
       controller's tensions are applied unclipped; use ``controller.alpha_max``
@@ -46,79 +64,99 @@ class UserModel(ModelChecks):
       muscles (SPEC sec. 4b) whose F0, length ranges and curve parameters are
       the model's; the controller's inverse mapping evaluates MuJoCo's own
       ``mju_muscleGain`` and ``mju_muscleBias`` (:meth:`muscle_terms`), and
-      MuJoCo integrates the activations.
+      MuJoCo integrates the activations. A length range MuJoCo cannot compute
+      is swept over the joint ranges (:mod:`musculo.mujoco.model_file`).
 
-    Assumed, not checked: each link body's x axis points along the link, so
-    that ``estimate.com`` (m from the joint along x) places the estimated
-    centre of mass (see :meth:`gravity_estimate`).
-
+    Joint ranges are the model's: inverse kinematics takes the branch inside
+    them, and a start or target outside them is an error naming the joint.
     Contacts, joint limits, springs and the other physics of the model are
-    kept as the file gives them.
+    kept as the file gives them; its timestep and integrator are replaced by
+    ``timestep`` and RK4 unless ``model_options``.
 
     Parameters
     ----------
     path : str or Path
         The MJCF file.
-    end_site : str
-        Name of the end-point site.
+    end_site : str, optional
+        Name of the end-point site; default ``tip``, else ``end_point``.
     timestep : float, optional
-        When given, the model is integrated by RK4 at this step (s), as the
-        closed loop needs; otherwise the file's options stay.
+        When given (and not ``model_options``), the model is integrated by
+        RK4 at this step (s), as the closed loop needs; otherwise the file's
+        options stay.
     allow_horizontal : bool
-        A model whose gravity is not in the plane of its hinges (MuJoCo's
-        default ``0 0 -9.81`` with z hinges: a horizontal arm) is refused
-        unless this is True.
+        Run a model whose gravity does not act in its plane of motion.
     compiled : mujoco.MjModel, optional
-        The model already loaded from ``path`` (a copy is checked and used;
-        nothing is read from the file).
+        The model as :func:`~musculo.mujoco.model_file.read_model` made it
+        from ``path`` (a copy is checked and used; nothing is read).
+    axis_tolerance : float
+        Largest angle between the hinge axes, deg.
+    end_offset : (3,) floats, optional
+        The end point in the frame of the elbow's body, m (not with ``end_site``).
+    model_options : bool
+        Keep the file's timestep and integrator.
+
+    Attributes
+    ----------
+    messages : list of SetupNote or SetupWarning
+        What loading found and accepted, for the caller to say once.
+    origin, basis : (3,), (2, 3) arrays
+        The task frame in world coordinates: x_task = basis (p - origin).
+    ranges : tuple of two (lo, hi) or None
+        The joints' ranges (rad), None for an unlimited joint.
     """
 
     def __init__(
         self,
         path: str | Path,
-        end_site: str = END_SITE,
+        end_site: str | None = None,
         timestep: float | None = None,
         *,
         allow_horizontal: bool = False,
         compiled=None,
+        axis_tolerance: float = DEFAULT_AXIS_TOLERANCE,
+        end_offset=None,
+        model_options: bool = False,
     ):
         mujoco = require_mujoco()
         self._mujoco = mujoco
         path = Path(path)
         self.path = str(path)
         self.label = f"model {str(path)!r}"
+        self.messages = []
+        tolerance = _axis_tolerance(axis_tolerance)
+        offset = _offset(end_offset, end_site)
         if compiled is not None:
             # a copy: the timestep below is set on the model itself
             model = copy.copy(compiled)
-        elif not path.is_file():
-            raise PlantError("no such file", field=self.label)
         else:
-            try:
-                model = mujoco.MjModel.from_xml_path(str(path))
-            except ValueError as exc:
-                reason = " ".join(str(exc).split())  # MuJoCo's message spans lines: keep all of it, on one
-                raise PlantError(f"MuJoCo cannot load it: {reason}", field=self.label) from None
+            model, notes = read_model(path, end_offset=offset, label=self.label)
+            for text in notes:
+                self._note(text)
         self.model = model
+        self.file_options = (float(model.opt.timestep), int(model.opt.integrator))
+        self.model_options = bool(model_options)
         if timestep is not None:
-            prepare_model(mujoco, model, timestep)
+            if model_options:
+                model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+            else:
+                prepare_model(mujoco, model, timestep)
         self._check_joints()
         self._aux = mujoco.MjData(model)
         mujoco.mj_kinematics(model, self._aux)
-        self._check_axes()
-        self._check_gravity(allow_horizontal)
-        self.site = self._find_site(end_site)
-        self.end_site = end_site
+        self.tilt_deg = self._check_axes(tolerance)
+        self.origin, self.basis = self._task_frame(allow_horizontal)
+        self.site, self.end_site = self._find_site(OFFSET_SITE if offset is not None else end_site, False)
         self.tendons, self.ctrl_per_newton = self._check_actuators()
         self.n_muscles = len(self.tendons)
         self.is_hill = bool(self.n_muscles) and self._is_muscle(0)
         self.hill = self._hill_parameters() if self.is_hill else None
+        self.ranges = tuple(
+            tuple(float(v) for v in model.jnt_range[j]) if model.jnt_limited[j] else None for j in range(2)
+        )
         self._jacp = np.zeros((3, model.nv))
         self._ten_J = np.zeros((model.ntendon, model.nv))
-        # the shoulder joint's fixed position and the chain's radii (shoulder-elbow,
-        # elbow-end point), m
-        s, e, p = self._anchors()
-        self._shoulder = s
-        self._radii = (float(np.hypot(*(e - s))), float(np.hypot(*(p - e))))
+        self._elbow = self._elbow_curve()
+        self._believed = {}
 
     # -- Hill-type muscles ---------------------------------------------------
 
@@ -167,7 +205,7 @@ class UserModel(ModelChecks):
             passive[i] = -mj.mju_muscleBias(length, lr, acc0, m.actuator_biasprm[i, :9])
         return active, passive
 
-    # -- geometry -------------------------------------------------------------
+    # -- geometry in the task frame --------------------------------------------
 
     def _pose(self, theta):
         mj = self._mujoco
@@ -175,14 +213,25 @@ class UserModel(ModelChecks):
         mj.mj_kinematics(self.model, self._aux)
         mj.mj_comPos(self.model, self._aux)
 
-    def _anchors(self):
-        aux = self._aux
-        return aux.xanchor[0, :2].copy(), aux.xanchor[1, :2].copy(), aux.site_xpos[self.site, :2].copy()
+    def _planar(self, point) -> np.ndarray:
+        return self.basis @ (np.asarray(point, dtype=float) - self.origin)
+
+    def _end(self, theta) -> np.ndarray:
+        """The end point (m, task frame) at ``theta``."""
+        self._aux.qpos[:] = theta
+        self._mujoco.mj_kinematics(self.model, self._aux)
+        return self._planar(self._aux.site_xpos[self.site])
+
+    def end_point(self, theta) -> np.ndarray:
+        """The end point at ``theta`` (rad), m, in the task frame."""
+        return self._end(theta).copy()
 
     def geometry(self, theta, x, J, W):
         """End point ``x`` (m), Jacobian ``J`` (m/rad) and moment arms ``W`` (m) at ``theta``.
 
-        W = -(dq/dtheta)^T = -ten_J^T for the actuated tendons, in actuator order.
+        ``x`` and ``J`` are in the task frame (projected onto the plane of
+        motion); W = -(dq/dtheta)^T = -ten_J^T for the actuated tendons, in
+        actuator order.
         """
         mj = self._mujoco
         m = self.model
@@ -191,103 +240,424 @@ class UserModel(ModelChecks):
         mj.mj_tendon(m, aux)
         mj.mj_jacSite(m, aux, self._jacp, None, self.site)
         mj.mju_sparse2dense(self._ten_J, aux.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
-        x[:] = aux.site_xpos[self.site, :2]
-        J[:] = self._jacp[:2]
+        x[:] = self._planar(aux.site_xpos[self.site])
+        J[:] = self.basis @ self._jacp
         W[:] = -self._ten_J[self.tendons].T
 
-    def inverse_kinematics(self, x, *, name: str = "x") -> np.ndarray:
-        """Joint angles (rad) that put the end site at world (x, y) = ``x`` (m).
+    def lengths(self, theta) -> np.ndarray:
+        """The actuated tendons' lengths (m) at ``theta``."""
+        self._pose(theta)
+        self._mujoco.mj_tendon(self.model, self._aux)
+        return self._aux.ten_length[self.tendons].copy()
 
-        The branch is the one on which the elbow bends counter-clockwise seen
-        from +z (for the built-in arm: theta2 in (0, pi)), found by Newton's
-        method from a few starting postures.
+    # -- reach and inverse kinematics -----------------------------------------
+
+    def _elbow_curve(self):
+        """Elbow angles over its range (rad) and the end point's distance from the shoulder there (m).
+
+        Turning the shoulder rotates the projected end point about the origin
+        (the plane is normal to the shoulder axis, which passes through the
+        origin), so the distance depends on theta2 alone: the reachable set
+        is the annulus between its extremes (a sector of it with a limited
+        shoulder).
+        """
+        grid = np.linspace(*joint_span(self.model, 1), ELBOW_GRID)
+        radius = np.array([float(np.hypot(*self._end((0.0, t2)))) for t2 in grid])
+        return grid, radius
+
+    def _radius(self, t2: float) -> float:
+        return float(np.hypot(*self._end((0.0, t2))))
+
+    @property
+    def reach(self) -> tuple[float, float]:
+        """The smallest and largest distance of the end point from the shoulder joint, m."""
+        r = self._elbow[1]
+        return float(r.min()), float(r.max())
+
+    def _joint_text(self, j: int) -> str:
+        lo, hi = self.ranges[j]
+        return f"joint {self.joint_names[j]!r} (range [{lo:.6g}, {hi:.6g}] rad)"
+
+    def check_posture(self, theta, *, name: str) -> np.ndarray:
+        """``theta`` (rad) as two floats, if each limited joint is inside its range.
 
         Raises
         ------
         GeometryError
-            When ``x`` is outside the open annulus the chain reaches.
+            Naming ``name`` and the joint and its range.
         """
-        target = np.asarray(x, dtype=float)
-        r1, r2 = self._radii
-        r = float(np.hypot(*(target - self._shoulder)))
-        if not (abs(r1 - r2) + 1e-9 < r < r1 + r2 - 1e-9):
-            raise GeometryError(
-                f"{target.tolist()} is at distance {r:.6g} m from the shoulder joint of "
-                f"{self.label}; its site {self.end_site!r} reaches only "
-                f"{abs(r1 - r2):.6g} m < |x| < {r1 + r2:.6g} m",
-                field=name,
-            )
+        from ..config.checks import pair
+
+        q = np.array(pair(name, theta))
+        for j in range(2):
+            rng = self.ranges[j]
+            if rng is not None and not (rng[0] <= q[j] <= rng[1]):
+                raise GeometryError(
+                    f"{q.tolist()} rad puts {self._joint_text(j)} at {q[j]:.6g} rad, outside its range",
+                    field=name,
+                )
+        return q
+
+    def _in_range(self, j: int, q: float):
+        """``q`` (rad) shifted by whole turns into joint j's range, or None.
+
+        An unlimited joint's angle is wrapped to (-pi, pi].
+        """
+        rng = self.ranges[j]
+        if rng is None:
+            return q - 2.0 * math.pi * math.floor((q + math.pi) / (2.0 * math.pi))
+        lo, hi = rng
+        k = math.ceil((lo - q) / (2.0 * math.pi) - 1e-12)
+        shifted = q + 2.0 * math.pi * k
+        return shifted if shifted <= hi + 1e-12 else None
+
+    def _polish(self, target, q) -> np.ndarray | None:
+        """Newton's method on the projected end point from ``q``; None if it does not converge."""
         xm = np.empty(2)
         J = np.empty((2, 2))
         W = np.empty((2, self.n_muscles))
-        for q1 in np.linspace(-math.pi, math.pi, 8, endpoint=False):
-            for q2 in (math.pi / 2, -math.pi / 2):
-                q = np.array([q1, q2])
-                for _ in range(50):
-                    self.geometry(q, xm, J, W)
-                    err = target - xm
-                    if np.hypot(*err) < 1e-13:
-                        break
-                    step = np.linalg.lstsq(J, err, rcond=None)[0]
-                    q += step * min(1.0, 0.5 / max(np.abs(step).max(), 1e-300))
-                else:
-                    continue
-                s, e, p = self._anchors()
-                ue, up = e - s, p - e
-                if ue[0] * up[1] - ue[1] * up[0] > 0.0:
-                    return (q + math.pi) % (2.0 * math.pi) - math.pi
+        q = np.array(q, dtype=float)
+        for _ in range(50):
+            self.geometry(q, xm, J, W)
+            err = target - xm
+            if np.hypot(*err) < IK_TOLERANCE:
+                return q
+            step = np.linalg.lstsq(J, err, rcond=None)[0]
+            q += step * min(1.0, 0.5 / max(np.abs(step).max(), 1e-300))
+        return q if np.hypot(*err) < 1e3 * IK_TOLERANCE else None
+
+    def _counter_clockwise(self, q) -> bool:
+        self._aux.qpos[:] = q
+        self._mujoco.mj_kinematics(self.model, self._aux)
+        e = self._planar(self._aux.xanchor[1])
+        p = self._planar(self._aux.site_xpos[self.site])
+        return bool(e[0] * (p[1] - e[1]) - e[1] * (p[0] - e[0]) > 0.0)
+
+    def inverse_kinematics(self, x, *, name: str = "x") -> np.ndarray:
+        """Joint angles (rad) that put the end point at ``x`` (m, task frame), inside the joint ranges.
+
+        The elbow angle comes from the distance |x| (a root of r(theta2) =
+        |x| on the tabulated curve, refined by bisection), the shoulder angle
+        from the direction; Newton's method polishes both. Of the postures
+        inside the joint ranges, the one on which the elbow bends
+        counter-clockwise in the task frame is taken (for the built-in arm:
+        theta2 in (0, pi)), else the other.
+
+        Raises
+        ------
+        GeometryError
+            When ``x`` is outside the annulus the chain reaches, or every
+            posture reaching it has a joint outside its range (named).
+        """
+        from scipy.optimize import brentq
+
+        from ..config.checks import pair
+
+        target = np.array(pair(name, x))
+        grid, radius = self._elbow
+        rmin, rmax = float(radius.min()), float(radius.max())
+        r = float(np.hypot(*target))
+        if not (rmin + 1e-9 < r < rmax - 1e-9):
+            within = (
+                "" if self.ranges[1] is None else f" with the elbow in its range {list(self.ranges[1])} rad"
+            )
+            raise GeometryError(
+                f"{target.tolist()} is at distance {r:.6g} m from the shoulder joint of {self.label}; "
+                f"its end point {self.end_site!r} reaches only {rmin:.6g} m < |x| < {rmax:.6g} m{within}",
+                field=name,
+            )
+        d = radius - r
+        roots = []
+        for i in range(len(grid) - 1):
+            if d[i] == 0.0:
+                roots.append(float(grid[i]))
+            elif d[i] * d[i + 1] < 0.0:
+                roots.append(brentq(lambda t: self._radius(t) - r, grid[i], grid[i + 1], xtol=1e-15))
+        if d[-1] == 0.0:
+            roots.append(float(grid[-1]))
+        found, outside = [], []
+        for t2 in roots:
+            p = self._end((0.0, t2))
+            t1 = math.atan2(target[1], target[0]) - math.atan2(p[1], p[0])
+            q = self._polish(target, (t1, t2))
+            if q is None:
+                continue
+            a, b = self._in_range(0, q[0]), self._in_range(1, q[1])
+            if a is None or b is None:
+                outside.append((q, 0 if a is None else 1))
+                continue
+            found.append(np.array([a, b]))
+        if found:
+            ccw = [q for q in found if self._counter_clockwise(q)]
+            return (ccw or found)[0]
+        if outside:
+            q, j = outside[0]
+            raise GeometryError(
+                f"{target.tolist()} m needs {self._joint_text(j)} at {q[j]:.6g} rad (posture "
+                f"{np.round(q, 6).tolist()} rad), outside its range"
+                + (" on every branch" if len(outside) > 1 else ""),
+                field=name,
+            )
         raise GeometryError(f"{target.tolist()}: no posture of {self.label} found reaching it", field=name)
 
-    def gravity_estimate(self, theta, mass, com) -> np.ndarray:
-        """g_hat(theta) in N m: gravity torque with the estimated link masses (eq. 15).
+    def branch(self, theta_d) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The reachable postures around ``theta_d``: a (lo, hi) interval per joint, rad.
 
-        Computed by MuJoCo (``qfrc_bias`` at zero velocity) on a copy of the
-        model whose shoulder and elbow bodies carry ``mass`` (kg) at
-        (``com``, 0, 0) in their frames (m), the bodies welded to them no
-        mass, all other bodies their own. This assumes each link body's frame
-        has x along the link with the proximal joint at its origin.
+        A limited joint: its range. An unlimited shoulder: any angle. An
+        unlimited elbow: the branch of theta_d, between the extremes of
+        r(theta2) around it (for the built-in arm (0, pi)), SINGULAR_MARGIN
+        inside.
         """
+        from scipy.optimize import minimize_scalar
+
+        out = [self.ranges[0] or (-math.inf, math.inf)]
+        if self.ranges[1] is not None:
+            out.append(self.ranges[1])
+            return tuple(out)
+        grid, radius = self._elbow
+        t = float(theta_d[1])
+        t = t - 2.0 * math.pi * math.floor((t + math.pi) / (2.0 * math.pi))
+        slope = np.sign(np.diff(radius))
+        turns = [i + 1 for i in range(len(slope) - 1) if slope[i] != slope[i + 1] and slope[i] != 0]
+        edges = [float(grid[0])]
+        for i in turns:
+            kind = 1.0 if slope[i - 1] > 0 else -1.0  # a maximum, or a minimum
+            a, b = float(grid[i - 1]), float(grid[i + 1])
+            res = minimize_scalar(
+                lambda v, k=kind: -k * self._radius(v),
+                bounds=(a, b),
+                method="bounded",
+                options={"xatol": 1e-12},
+            )
+            edges.append(float(res.x))
+        edges.append(float(grid[-1]))
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+            if lo <= t <= hi:
+                if abs(lo + math.pi) < 1e-9 and abs(hi - math.pi) < 1e-9:
+                    break
+                out.append((lo + SINGULAR_MARGIN, hi - SINGULAR_MARGIN))
+                return tuple(out)
+        out.append((-math.inf, math.inf))
+        return tuple(out)
+
+    def target(self, task, which: str) -> tuple[np.ndarray, np.ndarray]:
+        """The posture (rad) and end point (m, task frame) of ``task``'s start or target.
+
+        ``which`` is ``"start"`` (``theta0``, else IK of ``x0``) or
+        ``"target"`` (``theta_d``, else IK of ``xd``).
+        """
+        angles, point, names = (
+            (task.theta0, task.x0, ("task.theta0", "task.x0"))
+            if which == "start"
+            else (task.theta_d, task.xd, ("task.theta_d", "task.xd"))
+        )
+        if angles is not None:
+            q = self.check_posture(angles, name=names[0])
+            return q, self.end_point(q)
+        return self.inverse_kinematics(point, name=names[1]), np.array(point, dtype=float)
+
+    # -- the feed-forward -----------------------------------------------------------
+
+    def moment_arms(self, theta) -> np.ndarray:
+        """W (2, m) at ``theta``, m."""
+        W = np.empty((2, self.n_muscles))
+        self.geometry(theta, np.empty(2), np.empty((2, 2)), W)
+        return W
+
+    def feedforward(self, estimate: Estimate, controller, theta_d, *, check: bool = True):
+        """The feed-forward tensions u_f (N) of eq. 13-15 with this model's geometry, and their k_e.
+
+        u_f = (I - W+ W) k_e + W+ g_hat at ``theta_d`` (rad), as
+        :func:`musculo.sim.control.feedforward_input` computes for the
+        built-in arm, with W from MuJoCo's tendons, g_hat from
+        :meth:`gravity_estimate` and k_e from
+        :func:`musculo.sim.control.internal_force` (for ``"auto"`` with the
+        stiffness of the believed model, :meth:`stiffness_terms`). With
+        ``check`` a u_f that asks a muscle to push is refused and the
+        choice of an ``"auto"`` k_e is said (a SetupNote).
+
+        Returns
+        -------
+        (uf (m,) N, InternalForce)
+        """
+        from ..physics.muscles import check_rank
+        from ..sim.control import InternalForce, check_feedforward, internal_force, internal_force_feedforward
+
+        n = self.n_muscles
+        if not controller.uses_feedforward:
+            return np.zeros(n), InternalForce(np.zeros(n), "none")
+        W = self.moment_arms(theta_d)
+        check_rank(W, theta_d)
+        believed = self.believed_model(estimate)
+        g_hat = self.gravity(theta_d, believed)
+        chosen = internal_force(
+            W, g_hat, controller, self.muscle_names, lambda: self.stiffness_terms(theta_d, believed)
+        )
+        uf = internal_force_feedforward(W, g_hat, controller.gamma, chosen.k_e)
+        if check:
+            if chosen.note:
+                import warnings
+
+                from ..errors import SetupNote
+
+                warnings.warn(SetupNote(chosen.note, field="controller.internal_force"), stacklevel=3)
+            check_feedforward(uf, W, g_hat, controller, self.muscle_names, g_hold=self.gravity(theta_d))
+        return uf, chosen
+
+    def stiffness_terms(self, theta, model=None):
+        """(K0, H) with K(alpha) = K0 + sum_j alpha_j H[j]: the stiffness of tensions alpha at ``theta``.
+
+        H[j] = d2q_j/dtheta2 (m/rad^2), the tendon's length Hessian, and K0 =
+        -d(qfrc_passive - qfrc_bias)/dtheta at rest (N m/rad: gravity and
+        springs) of ``model`` (default this one), both by the five-point
+        central difference of MuJoCo's ten_J and forces with step
+        :data:`musculo.mujoco.field.STEP`. The tensions are taken as produced
+        (ideal muscles; Hill-type muscles under the inverse mapping).
+        """
+        from .field import derivative
+
+        model = self.model if model is None else model
+        data = self._mujoco.MjData(model)
+
+        def grads(q):
+            return -self.moment_arms(q).T  # (m, 2): the rows dq_j/dtheta
+
+        def rest(q):
+            return self._rest_force(model, data, q)
+
+        H = derivative(grads, theta)  # (m, 2, 2)
+        K0 = -derivative(rest, theta)
+        return 0.5 * (K0 + K0.T), 0.5 * (H + np.transpose(H, (0, 2, 1)))
+
+    def _rest_force(self, model, data, theta) -> np.ndarray:
+        """qfrc_passive - qfrc_bias at rest at ``theta`` with no actuation, N m."""
+        mj = self._mujoco
+        data.qpos[:] = theta
+        data.qvel[:] = 0.0
+        data.ctrl[:] = 0.0
+        if data.act.size:
+            data.act[:] = 0.0
+        mj.mj_fwdPosition(model, data)
+        mj.mj_fwdVelocity(model, data)
+        return data.qfrc_passive - data.qfrc_bias
+
+    # -- inertials and gravity --------------------------------------------------
+
+    def link_inertials(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each link's mass (kg) and centre of mass (m, in its body's frame).
+
+        A link is the body its joint turns and every body welded to it.
+        """
+        m = self.model
+        aux = self._aux
+        self._pose(np.zeros(2))
+        mass = np.zeros(2)
+        com = np.zeros((2, 3))
+        for n, link in enumerate(self.bodies):
+            R = aux.xmat[link].reshape(3, 3)
+            for b in range(m.nbody):
+                if int(m.body_weldid[b]) == link:
+                    mass[n] += m.body_mass[b]
+                    com[n] += m.body_mass[b] * (R.T @ (aux.xipos[b] - aux.xpos[link]))
+            if mass[n] > 0.0:
+                com[n] /= mass[n]
+        return mass, com
+
+    def believed_inertials(self, estimate: Estimate) -> tuple[np.ndarray, np.ndarray, str]:
+        """The masses (kg) and centres of mass (m, body frames) the controller believes, and how.
+
+        On a model each of ``estimate.mass`` and ``estimate.com`` left at the
+        paper's Table 3 (the built-in arm's default) means the model's own
+        value; ``mass_scale`` scales the model's own masses; ``com`` as two
+        numbers is (c, 0, 0) in each link body's frame, as two [x, y, z]
+        points those points.
+        """
+        own_mass, own_com = self.link_inertials()
+        said = []
+        if estimate.mass_scale is not None:
+            mass = own_mass * np.array(estimate.mass_scale)
+            said.append(f"masses {np.round(mass, 4).tolist()} kg ({list(estimate.mass_scale)} x the model's)")
+        elif estimate.mass != _PAPER_ESTIMATE.mass:
+            mass = np.array(estimate.mass, dtype=float)
+            said.append(f"masses {list(estimate.mass)} kg")
+        else:
+            mass = own_mass
+            said.append(f"the model's own masses {np.round(mass, 4).tolist()} kg")
+        com_given = estimate.com != _PAPER_ESTIMATE.com
+        if com_given and estimate.com_points is not None:
+            com = np.array(estimate.com_points, dtype=float)
+            said.append(f"centres of mass {com.tolist()} m (body frames)")
+        elif com_given:
+            com = np.array([[c, 0.0, 0.0] for c in estimate.com])
+            said.append(f"centres of mass {com.tolist()} m (body frames)")
+        else:
+            com = own_com
+            said.append(f"the model's own centres of mass {np.round(com, 4).tolist()} m (body frames)")
+        return mass, com, "the controller believes " + " and ".join(said)
+
+    def believed_model(self, estimate: Estimate):
+        """A copy of the model whose links carry the believed inertials (or the model, if they are its own).
+
+        Each link body gets the believed mass at the believed centre of mass;
+        the bodies welded to it no mass; all other bodies their own.
+        """
+        key = ("believed", estimate.mass, estimate.com, estimate.mass_scale)
+        cached = self._believed.get(key)
+        if cached is not None:
+            return cached
+        mass, com, _ = self.believed_inertials(estimate)
+        own_mass, own_com = self.link_inertials()
+        if np.array_equal(mass, own_mass) and np.array_equal(com, own_com):
+            self._believed[key] = self.model
+            return self.model
         mj = self._mujoco
         est = copy.copy(self.model)
         links = self.bodies
         for b in range(est.nbody):
             if b not in links and int(est.body_weldid[b]) in links:
                 est.body_mass[b] = 0.0
-        for b, m_hat, lg_hat in zip(links, mass, com, strict=True):
+        for b, m_hat, c_hat in zip(links, mass, com, strict=True):
             est.body_mass[b] = m_hat
-            est.body_ipos[b] = (lg_hat, 0.0, 0.0)
-        data = mj.MjData(est)
-        mj.mj_setConst(est, data)  # subtree masses follow the new ones
-        data.qpos[:] = theta
-        data.qvel[:] = 0.0
-        mj.mj_forward(est, data)
-        return data.qfrc_bias.copy()
+            # ipos is in the body frame, as the centre of mass is given
+            est.body_ipos[b] = c_hat
+        mj.mj_setConst(est, mj.MjData(est))  # subtree masses follow the new ones
+        self._believed[key] = est
+        return est
 
-    def feedforward(self, estimate, controller: ControllerConfig, xd) -> np.ndarray:
-        """The feed-forward tensions u_f (N) of eq. 13-15 with this model's geometry.
+    def gravity_estimate(self, theta, estimate: Estimate, believed=None) -> np.ndarray:
+        """g_hat(theta) in N m: gravity torque with the believed inertials (eq. 15).
 
-        u_f = (I - W+ W) k_e + W+ g_hat at th_d = IK(x_d), as
-        :func:`musculo.controllers.feedforward_input` computes for the
-        built-in arm, with W from MuJoCo's tendons and g_hat from
-        :meth:`gravity_estimate`.
+        Computed by MuJoCo (``qfrc_bias`` at zero velocity) on
+        :meth:`believed_model` (or ``believed``, one already made).
         """
-        n = self.n_muscles
-        if not controller.uses_feedforward:
-            return np.zeros(n)
-        th_d = self.inverse_kinematics(xd, name="task.xd")
-        W = np.empty((2, n))
-        self.geometry(th_d, np.empty(2), np.empty((2, 2)), W)
-        check_rank(W, th_d)
-        g_hat = self.gravity_estimate(th_d, estimate.mass, estimate.com)
-        uf = internal_force_feedforward(W, g_hat, controller.gamma)
-        check_feedforward(uf, W, g_hat, controller, self.muscle_names, g_hold=self.gravity(th_d))
-        return uf
+        return self.gravity(theta, self.believed_model(estimate) if believed is None else believed)
 
-    def gravity(self, theta) -> np.ndarray:
+    def gravity(self, theta, model=None) -> np.ndarray:
         """The model's own gravity torque at ``theta`` (rad), N m (``qfrc_bias`` at rest)."""
         mj = self._mujoco
-        data = mj.MjData(self.model)
+        model = self.model if model is None else model
+        data = mj.MjData(model)
         data.qpos[:] = theta
         data.qvel[:] = 0.0
-        mj.mj_forward(self.model, data)
+        mj.mj_forward(model, data)
         return data.qfrc_bias.copy()
+
+
+def _axis_tolerance(value) -> float:
+    from ..config.checks import scalar
+
+    tol = scalar("axis_tolerance", value, nonnegative=True)
+    if tol >= 90.0:
+        raise PlantError(f"must be below 90 deg, got {tol:g}", field="axis_tolerance")
+    return tol
+
+
+def _offset(end_offset, end_site):
+    if end_offset is None:
+        return None
+    if end_site is not None:
+        raise PlantError("give an end-point site or an offset, not both", field="end_site, end_offset")
+    arr = np.asarray(end_offset, dtype=float) if not isinstance(end_offset, str) else np.array([np.nan])
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise PlantError(f"expected three finite numbers (m), got {end_offset!r}", field="end_offset")
+    return tuple(float(v) for v in arr)
