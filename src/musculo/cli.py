@@ -43,7 +43,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from .config.controller import KINDS
-from .errors import MusculoError, MusculoWarning
+from .errors import MusculoError, MusculoWarning, SetupNote
 from .files import safe_stem
 from .version import __version__
 
@@ -115,12 +115,7 @@ def _add_run(sub) -> None:
     )
     p.add_argument("--plant", choices=("builtin", "mujoco"), default="builtin", help="plant to integrate")
     p.add_argument("--model", metavar="MJCF", help="with --plant mujoco: your own MJCF model file")
-    p.add_argument("--end-site", metavar="NAME", help="with --model: the name of the end-point site")
-    p.add_argument(
-        "--allow-horizontal",
-        action="store_true",
-        help="with --model: run it even if its gravity is not in the plane of its hinges",
-    )
+    _add_model_flags(p)
     p.add_argument("--plot", action="store_true", help="also write DIR/trajectory.png")
     p.add_argument(
         "--check",
@@ -137,32 +132,103 @@ def _add_run(sub) -> None:
     p.set_defaults(func=_cmd_run)
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from .config.load import load_scenario
-    from .run import simulate
+def _add_model_flags(p) -> None:
+    """The flags that say how to read a user's MuJoCo model (``--model``)."""
+    p.add_argument(
+        "--end-site",
+        metavar="NAME",
+        help="with --model: the end-point site (default: 'tip', else 'end_point')",
+    )
+    p.add_argument(
+        "--end-offset",
+        metavar="X,Y,Z",
+        help="with --model: the end point in the frame of the body the elbow turns, in m "
+        "(instead of --end-site)",
+    )
+    p.add_argument(
+        "--axis-tolerance",
+        metavar="DEG",
+        type=float,
+        help="with --model: largest angle between the two hinge axes (default 10 deg)",
+    )
+    p.add_argument(
+        "--model-options",
+        action="store_true",
+        help="with --model: keep its timestep and integrator (default: Ts / substeps and RK4)",
+    )
+    p.add_argument(
+        "--allow-horizontal",
+        action="store_true",
+        help="with --model: run it even if its gravity does not act in its plane of motion",
+    )
 
-    if not (math.isfinite(args.tolerance) and args.tolerance > 0):
-        raise UsageError(f"--tolerance: must be a finite number of m > 0, got {args.tolerance!r}")
-    scenario = load_scenario(args.scenario)
-    controller = scenario.controller(args.controller)
-    if args.plant == "mujoco":
+
+def _end_offset(text: str | None):
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise UsageError(f"--end-offset: expected X,Y,Z in m (e.g. 0.5,0,0), got {text!r}")
+    return values
+
+
+def _model_settings(args: argparse.Namespace, needs: str = "--plant mujoco --model FILE") -> dict:
+    """The user-model flags as keyword arguments of :func:`musculo.run.plant_source`; checked first.
+
+    Each needs ``--plant mujoco --model FILE``: one line naming the flag otherwise.
+    """
+    given = [
+        flag
+        for flag, value in (
+            ("--end-site", args.end_site),
+            ("--end-offset", args.end_offset),
+            ("--axis-tolerance", args.axis_tolerance),
+            ("--model-options", args.model_options or None),
+            ("--allow-horizontal", args.allow_horizontal or None),
+        )
+        if value is not None
+    ]
+    if getattr(args, "plant", "mujoco") == "mujoco":
         _require_mujoco()
         if args.model is not None and Path(args.model).is_dir():
             raise UsageError(f"--model: {args.model!r} is a folder, not an MJCF file")
         if args.model is not None and not Path(args.model).is_file():
             raise UsageError(f"--model: file {args.model!r} does not exist")
-    elif args.model is not None or args.end_site is not None:
-        raise UsageError("--model and --end-site need --plant mujoco")
-    if args.allow_horizontal and args.model is None:
-        raise UsageError("--allow-horizontal needs --plant mujoco --model FILE")
-    result = simulate(
-        scenario,
-        controller.kind,
-        plant=args.plant,
+    elif args.model is not None:
+        raise UsageError("--model needs --plant mujoco")
+    if given and args.model is None:
+        raise UsageError(f"{given[0]} needs {needs}")
+    if args.end_site is not None and args.end_offset is not None:
+        raise UsageError("--end-offset: give --end-site or --end-offset, not both")
+    return dict(
         model=args.model,
         end_site=args.end_site,
         allow_horizontal=args.allow_horizontal,
+        axis_tolerance=args.axis_tolerance,
+        end_offset=_end_offset(args.end_offset),
+        model_options=args.model_options,
     )
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .config.load import load_scenario
+    from .run import plant_source, simulate
+
+    if not (math.isfinite(args.tolerance) and args.tolerance > 0):
+        raise UsageError(f"--tolerance: must be a finite number of m > 0, got {args.tolerance!r}")
+    scenario = load_scenario(args.scenario)
+    controller = scenario.controller(args.controller)
+    settings = _model_settings(args)
+    source = plant_source(args.plant, **{k: v for k, v in settings.items() if v is not None})
+    if source is not None and source.own_geometry and controller.uses_feedforward:
+        # before the run, what the feed-forward alone does on this model (musculo field --model)
+        from .analysis.equilibrium import equilibrium
+
+        print(equilibrium(scenario, controller, model=source).summary())
+    result = simulate(scenario, controller.kind, plant=source or "builtin")
     # the name is a label: made safe, it always names a folder inside out/
     out = args.out if args.out is not None else Path("out") / f"{safe_stem(scenario.name)}-{controller.kind}"
     result.save(out)
@@ -475,6 +541,13 @@ def _add_field(sub) -> None:
     p.add_argument(
         "--basin-duration", type=float, default=5.0, metavar="S", help="seconds per basin run (default 5)"
     )
+    p.add_argument(
+        "--model",
+        metavar="MJCF",
+        help="the field on your own MuJoCo model (its geometry, gravity and muscles, as "
+        "--plant mujoco runs it)",
+    )
+    _add_model_flags(p)
     p.set_defaults(func=_cmd_field)
 
 
@@ -496,20 +569,33 @@ def _cmd_field(args: argparse.Namespace) -> int:
     if args.basin:
         _check_grid(args.basin_grid, "--basin-grid")
     gamma_range = _gamma_range(args.gamma_range) if args.gamma_range is not None else None
+    source = None
+    if args.model is not None:
+        for flag, given in (("--gamma-range", gamma_range is not None), ("--basin", args.basin)):
+            if given:
+                raise UsageError(f"{flag}: not with --model (the map and equilibrium.json are)")
+    settings = _model_settings(
+        argparse.Namespace(**{**vars(args), "plant": "mujoco" if args.model else None}), needs="--model FILE"
+    )
+    if args.model is not None:
+        from .run import plant_source
+
+        source = plant_source("mujoco", **{k: v for k, v in settings.items() if v is not None})
+    # everything is computed before the folder is made: a refusal writes nothing
+    eq = equilibrium(scenario, args.controller, model=source)
     out = args.out if args.out is not None else Path("out") / f"field-{scenario.name}"
-    out.mkdir(parents=True, exist_ok=True)
-    eq = equilibrium(scenario, args.controller)
-    write_text(out / "equilibrium.json", json.dumps(eq.to_dict(), indent=2) + "\n")
-    print(eq.summary())
     targets: dict[str, tuple[float, float]] = {}  # the paper's targets and this one, each point once
-    for name, xd in [(n, load_scenario(n).task.xd) for n in PAPER_SCENARIOS] + [
-        (scenario.name, scenario.task.xd)
-    ]:
+    paper = [] if source is not None else [(n, load_scenario(n).task.xd) for n in PAPER_SCENARIOS]
+    for name, xd in paper + [(scenario.name, tuple(eq.x_d))]:
         if xd not in targets.values():
             targets[name] = xd
-    fmap = field_map(scenario, args.controller, grid=args.grid)
+    fmap = field_map(scenario, args.controller, grid=args.grid, model=source)
+    reach = source.user(None).reach if source is not None else scenario.arm.reach
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "equilibrium.json", json.dumps(eq.to_dict(), indent=2) + "\n")
+    print(eq.summary())
     fmap.write_csv(out / "field.csv")
-    plot_field(fmap, reach=scenario.arm.reach, targets=targets, path=out / "field.png")
+    plot_field(fmap, reach=reach, targets=targets, path=out / "field.png")
     print(
         f"map: {int(fmap.stable.sum())} of {len(fmap.xd)} targets stable, "
         f"{int((fmap.found & ~fmap.stable).sum())} unstable, {int((~fmap.found).sum())} without equilibrium"
@@ -734,7 +820,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Each warning raised on the way is printed once, as one line
     ``musculo: warning: ...`` on standard error (a
     :class:`~musculo.MusculoWarning` as ``field: problem``, others with their
-    kind first).
+    kind first); a :class:`~musculo.SetupNote` (what was done with a user's
+    model) as ``musculo: note: ...``.
 
     Parameters
     ----------
@@ -749,12 +836,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("always", MusculoWarning)
         shown: list[str] = []
+        noted: list[str] = []
         original = warnings.showwarning
 
         def show(message, category, filename, lineno, file=None, line=None):
             if file is not None:  # written somewhere else on purpose
                 return original(message, category, filename, lineno, file, line)
             text = " ".join(str(message).split())
+            if issubclass(category, SetupNote):  # what was done, not a doubt: never counted, each once
+                if text not in noted:
+                    noted.append(text)
+                    print(f"{PROG}: note: {text}", file=sys.stderr)
+                return None
             if not issubclass(category, MusculoWarning):  # e.g. numpy's: one line too, with its kind
                 text = f"{category.__name__}: {text}"
             if text not in shown:

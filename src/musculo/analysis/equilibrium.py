@@ -37,6 +37,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -50,19 +51,22 @@ from ..physics._dynamics import gravity_at, gravity_potential_at, gravity_stiffn
 from ..physics._muscles import muscle_hessians_at, muscles_at
 from ..physics.dynamics import gravity_stiffness, gravity_torque
 from ..physics.kinematics import end_point, inverse_kinematics, jacobian
-from ..sim._controller import control_law
-from ..sim.control import feedforward_input
-from ..sim.prepare import resolve, run_settings
+from ..sim._controller import feedforward_output as _feedforward_output
+from ..sim.control import feedforward_input, feedforward_part
+from ..sim.prepare import feedforward_tensions, posed, resolve, run_settings
 from ..sim.record import RUN_DTYPE
 
 __all__ = [
+    "BUILTIN_BOUNDS",
     "FOUND",
+    "HillField",
     "SOLVE_REASONS",
     "Equilibrium",
     "equilibrium",
     "equilibrium_from_terms",
     "feedforward_part",
     "feedforward_tensions",
+    "solve_field",
 ]
 
 #: Newton's method stops when |F| (N m) is at most this.
@@ -296,19 +300,6 @@ def _newton(arm, sites, alpha, th1, th2, q, W, hess, out):
 
 
 @jit
-def _feedforward_output(s, uf, alpha):
-    """The tensions the controller of settings ``s`` sends with no feedback: u_f limited.
-
-    The one control law (:func:`musculo.sim._controller.control_law`) with a
-    zero feedback term; returns (v, pull-only clips).
-    """
-    m = uf.shape[0]
-    Jhat = np.zeros((m, 2))
-    z = np.zeros(2)
-    return control_law(s, uf, Jhat, 0.0, 0.0, 0.0, 0.0, z, alpha)
-
-
-@jit
 def _min_eig(k11, k12, k22):
     """Smaller eigenvalue of the symmetric 2x2 [[k11, k12], [k12, k22]]."""
     mean = 0.5 * (k11 + k22)
@@ -347,46 +338,9 @@ def _equilibria(arm, sites, settings, uf, theta0, out, status):
 # --------------------------------------------------------------------------
 
 
-def feedforward_part(controller: ControllerConfig) -> ControllerConfig:
-    """The feed-forward part of ``controller`` as a controller of its own.
-
-    Kind ``"feedforward"`` with the same gamma, output limit and saturation
-    rule: what the arm gets from u_f when the feedback term is zero.
-
-    Raises
-    ------
-    ParameterError
-        For a controller without feed-forward (``"feedback"``): it has no
-        field of its own, only gravity.
-    """
-    if not controller.uses_feedforward:
-        raise ParameterError(
-            f"the {controller.kind!r} controller has no feed-forward input, so no internal-force field; "
-            "choose 'feedforward' or 'proposed'",
-            field="controller",
-        )
-    return dataclasses.replace(controller, kind="feedforward", saturation=controller.saturation)
-
-
 def _settings(scenario: Scenario, ff: ControllerConfig) -> np.ndarray:
     """The one-record settings array the compiled solvers read (limit, saturation rule)."""
     return np.array([run_settings(scenario, ff, (0.0, 0.0))], dtype=RUN_DTYPE)
-
-
-def feedforward_tensions(
-    scenario: Scenario, controller: ControllerConfig, uf
-) -> tuple[np.ndarray, float, int]:
-    """The tensions alpha (N) the feed-forward part of ``controller`` sends for u_f, with v and clips.
-
-    ``v`` is the output-limit scale (1 without it), ``clips`` the number of
-    tensions the pull-only rule set to 0.
-    """
-    ff = feedforward_part(controller)
-    alpha = np.empty(len(uf))
-    v, clips = _feedforward_output(
-        _settings(scenario, ff)[0], np.ascontiguousarray(uf, dtype=np.float64), alpha
-    )
-    return alpha, float(v), int(clips)
 
 
 @dataclass(frozen=True)
@@ -440,6 +394,17 @@ class Equilibrium:
         nearest the target, stable or not) or, where that fails, a descent
         of the potential from theta_d (a minimum the arm can settle in, which
         may lie far from the target).
+    internal_force : (n,) array or None
+        The k_e of u_f (eq. 14), N; ``internal_force_how`` says how it was
+        chosen (``"gamma"``: gamma [1, ..., 1]; ``"given"``; ``"auto"``, with
+        ``note`` saying what was chosen).
+    model : str
+        The user's MuJoCo model whose field this is; empty for the scenario's arm.
+    produced : (n,) array or None
+        With Hill-type muscles: the tensions the muscles produce at theta_e
+        (N), which differ from ``tensions`` where the mapping cannot
+        produce them (proportional mapping, or a command at its bound).
+    muscle_names : tuple of str
     """
 
     found: bool
@@ -464,6 +429,12 @@ class Equilibrium:
     limited: str = ""
     iterations: int = 0
     method: str = ""
+    internal_force: np.ndarray | None = None
+    internal_force_how: str = "gamma"
+    note: str = ""
+    model: str = ""
+    produced: np.ndarray | None = None
+    muscle_names: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for JSON: arrays as lists, SI units."""
@@ -484,11 +455,16 @@ class Equilibrium:
         whose = (
             "feed-forward" if self.controller == "feedforward" else f"feed-forward part of {self.controller}"
         )
-        head = f"{whose} (gamma {self.gamma:g} N), x_d = {self.x_d.round(4).tolist()} m"
+        force = {"given": "internal force given", "auto": "internal force 'auto'"}.get(
+            self.internal_force_how, f"gamma {self.gamma:g} N"
+        )
+        where = f" on {self.model}" if self.model else ""
+        head = f"{whose} ({force}){where}, x_d = {self.x_d.round(4).tolist()} m"
+        first = [head] + ([self.note] if self.note else [])
         if not self.found:
-            return f"{head}\nno equilibrium: {self.reason}"
+            return "\n".join([*first, f"no equilibrium: {self.reason}"])
         lines = [
-            head,
+            *first,
             f"theta_e = {np.degrees(self.theta_e).round(3).tolist()} deg "
             f"(theta_d = {np.degrees(self.theta_d).round(3).tolist()} deg)",
             f"x_e = {self.x_e.round(5).tolist()} m, offset {self.error_m * 1e3:.2f} mm ({self.method})",
@@ -501,6 +477,8 @@ class Equilibrium:
             lines.append(f"pull-only clip active: {', '.join(self.pull_only)} held at 0 N")
         if self.limited:
             lines.append(self.limited)
+        if self.produced is not None:
+            lines.append(f"Hill-type muscles produce {np.round(self.produced, 2).tolist()} N there")
         return "\n".join(lines)
 
 
@@ -522,8 +500,11 @@ def _limit_note(ctrl: ControllerConfig, uf: np.ndarray, v: float) -> str:
 
 
 def _stiffness_record(arm: ArmParameters, theta_e: np.ndarray, K: np.ndarray) -> dict[str, Any]:
+    return _stiffness_from(jacobian(arm, theta_e), K)
+
+
+def _stiffness_from(J: np.ndarray, K: np.ndarray) -> dict[str, Any]:
     eigs = np.linalg.eigvalsh(K)
-    J = jacobian(arm, theta_e)
     Jinv = np.linalg.inv(J)
     Kx = Jinv.T @ K @ Jinv
     Kx = 0.5 * (Kx + Kx.T)
@@ -539,7 +520,12 @@ def _stiffness_record(arm: ArmParameters, theta_e: np.ndarray, K: np.ndarray) ->
 
 
 def equilibrium(
-    scenario: Scenario | str, controller: str | ControllerConfig = "feedforward", *, xd=None
+    scenario: Scenario | str,
+    controller: str | ControllerConfig = "feedforward",
+    *,
+    xd=None,
+    model=None,
+    **model_settings,
 ) -> Equilibrium:
     """The static equilibrium the feed-forward of ``controller`` holds the arm at.
 
@@ -552,6 +538,17 @@ def equilibrium(
         ``"feedforward"`` or ``"proposed"`` (its feed-forward part).
     xd : (2,) array, optional
         Another target end point in m (default the scenario's ``task.xd``).
+    model : str, Path or plant source, optional
+        A user's MuJoCo model (a file, with ``end_site`` and the settings of
+        :func:`musculo.run.plant_source`, or a loaded
+        :class:`~musculo.mujoco.plant.MujocoSource`): the field on that model,
+        from MuJoCo's own forces (:mod:`musculo.mujoco.field`), solved by the
+        same steps as for the built-in arm (:func:`solve_field`).
+
+    With Hill-type muscles (``[muscles.hill]``, or a model's muscle
+    actuators) the tensions are those the muscles produce, at each posture,
+    for the commands the controller's mapping sends for u_f, and K holds the
+    muscles' own force-length stiffness (:class:`HillField`).
 
     Returns
     -------
@@ -574,11 +571,24 @@ def equilibrium(
     (True, 18.6)
     """
     sc, ctrl = _resolve(scenario, controller)
-    target = sc.task.xd if xd is None else sc.arm.check_reach(xd, name="xd")
+    if model is not None:
+        return _model_equilibrium(sc, ctrl, model, xd, model_settings)
+    if model_settings:
+        raise ParameterError("only with a model", field=", ".join(model_settings))
+    if sc.hill is not None:
+        return _hill_equilibrium(sc, ctrl, xd)
+    if xd is None:
+        sc.check_reach()
+        sc = posed(sc)
+        target, given = sc.task.xd, sc.task.theta_d
+    else:
+        target, given = sc.arm.check_reach(xd, name="xd"), None
     ff = feedforward_part(ctrl)
     # the field is mapped where a run would be refused too (a pull-only clip, a low limit)
-    uf = feedforward_input(sc.arm, sc.muscles, sc.estimate, ff, target, check=False)
-    theta_d = inverse_kinematics(sc.arm, target, name="xd")
+    uf, chosen = feedforward_input(
+        sc.arm, sc.muscles, sc.estimate, ff, target, check=False, theta_d=given, details=True
+    )
+    theta_d = inverse_kinematics(sc.arm, target, name="xd") if given is None else np.array(given)
     s = _settings(sc, ff)
     out = np.empty((1, N_OUT))
     status = np.empty(1, dtype=np.int64)
@@ -596,6 +606,10 @@ def equilibrium(
         limited=_limit_note(ff, uf, v),
         iterations=int(row[ITER]),
         method=METHODS[int(row[METHOD])],
+        internal_force=chosen.k_e,
+        internal_force_how=chosen.how,
+        note=chosen.note,
+        muscle_names=sc.muscles.names,
     )
     if int(status[0]) != FOUND:
         return Equilibrium(found=False, reason=SOLVE_REASONS[int(status[0])], **base)
@@ -612,6 +626,331 @@ def equilibrium(
         **_stiffness_record(sc.arm, theta_e, K),
         **base,
     )
+
+
+# --------------------------------------------------------------------------
+# the same solver for fields given as functions: a MuJoCo model, Hill-type muscles
+# --------------------------------------------------------------------------
+
+#: Joint intervals (rad) outside which a posture is not reachable: ((lo1, hi1), (lo2, hi2)).
+Bounds = tuple[tuple[float, float], tuple[float, float]]
+#: The built-in arm's reachable postures, the inverse-kinematics branch theta2 in (0, pi).
+BUILTIN_BOUNDS: Bounds = ((-math.inf, math.inf), (THETA2_MARGIN, math.pi - THETA2_MARGIN))
+
+
+def _inside(bounds: Bounds, th, widen: float = 0.0) -> bool:
+    return all(lo - widen < t < hi + widen for (lo, hi), t in zip(bounds, th, strict=True))
+
+
+def _newton_field(field, th, bounds):
+    """:func:`_newton` for a field object (``torque``, ``stiffness``): (status, theta, F, K, iterations)."""
+    th = np.array(th, dtype=float)
+    F = field.torque(th)
+    K = field.stiffness(th)
+    norm = float(np.hypot(*F))
+    status = NO_CONVERGENCE
+    it = 0
+    while it < MAX_ITER:
+        if not math.isfinite(norm):
+            status = NON_FINITE
+            break
+        if norm <= TOLERANCE:
+            status = FOUND
+            break
+        det = K[0, 0] * K[1, 1] - K[0, 1] * K[0, 1]
+        if det == 0.0 or not math.isfinite(det):
+            status = SINGULAR
+            break
+        d = np.array([K[1, 1] * F[0] - K[0, 1] * F[1], K[0, 0] * F[1] - K[0, 1] * F[0]]) / det
+        size = float(np.hypot(*d))
+        if size > MAX_STEP:
+            d *= MAX_STEP / size
+        step = 1.0
+        accepted = False
+        for _ in range(40):
+            trial = th + step * d
+            Fn = field.torque(trial)
+            nn = float(np.hypot(*Fn))
+            if nn < norm:
+                th, F, norm = trial, Fn, nn
+                K = field.stiffness(th)
+                accepted = True
+                break
+            step *= 0.5
+        it += 1
+        if not accepted:
+            if norm <= ACCEPT:
+                status = FOUND
+            break
+    if status == FOUND and not _inside(bounds, th):
+        status = OUTSIDE
+    return status, th, F, K, it
+
+
+def _descend_field(field, th, bounds):
+    """:func:`_descend` for a field object (``torque``, ``stiffness``, ``potential``)."""
+    th = np.array(th, dtype=float)
+    status = NO_CONVERGENCE
+    it = 0
+    F = field.torque(th)
+    K = field.stiffness(th)
+    norm = float(np.hypot(*F))
+    while it < MAX_DESCENT:
+        if not math.isfinite(norm):
+            status = NON_FINITE
+            break
+        if norm <= TOLERANCE:
+            status = FOUND
+            break
+        lam = _min_eig(K[0, 0], K[0, 1], K[1, 1])
+        scale = abs(K[0, 0]) + abs(K[1, 1]) + 1e-12
+        mu = 0.0 if lam > 1e-8 * scale else 1e-3 * scale - lam
+        a11, a22, k12 = K[0, 0] + mu, K[1, 1] + mu, K[0, 1]
+        det = a11 * a22 - k12 * k12
+        d = np.array([a22 * F[0] - k12 * F[1], a11 * F[1] - k12 * F[0]]) / det
+        size = float(np.hypot(*d))
+        if size > MAX_STEP:
+            d *= MAX_STEP / size
+        slope = float(d @ F)  # -dV along the step, > 0
+        v0 = field.potential(th)
+        step = 1.0
+        accepted = False
+        for _ in range(50):
+            trial = th + step * d
+            if field.potential(trial) < v0 - 1e-4 * step * slope:
+                th = trial
+                accepted = True
+                break
+            step *= 0.5
+        it += 1
+        F = field.torque(th)
+        K = field.stiffness(th)
+        norm = float(np.hypot(*F))
+        if not accepted:
+            status = FOUND if norm <= ACCEPT else NO_CONVERGENCE
+            break
+        if not _inside(bounds, th, widen=0.5):
+            break  # fell out of the reachable postures
+    if not _inside(bounds, th):
+        status = OUTSIDE
+    return status, th, F, K, it
+
+
+def solve_field(field, theta_d, bounds: Bounds = BUILTIN_BOUNDS):
+    """The equilibrium near ``theta_d`` of a field given as functions: the steps of the compiled solver.
+
+    Newton's method on F = 0 from theta_d, else a descent of the potential
+    from there, polished by Newton's method where the descent ends on a
+    plateau; ``bounds`` are the reachable postures. ``field`` has
+    ``torque(theta)`` (F, N m), ``stiffness(theta)`` (K = -dF/dtheta, N m/rad)
+    and ``potential(theta)`` (V with F = -dV/dtheta, J). On the built-in arm
+    with ideal muscles it gives what the compiled solver gives (a test holds
+    the two together).
+
+    Returns
+    -------
+    (status, method, theta, F, K, iterations): a solver status (FOUND, ...),
+    NEWTON or DESCENT, the last iterate (rad), its net torque and stiffness.
+    """
+    first, th, F, K, tried = _newton_field(field, theta_d, bounds)
+    if first == FOUND:
+        return first, NEWTON, th, F, K, tried
+    status, th, F, K, it = _descend_field(field, theta_d, bounds)
+    it += tried  # as the compiled solver counts: Newton's, the descent's, the polish's
+    if status == NO_CONVERGENCE:
+        done = it
+        status, th, F, K, it = _newton_field(field, th, bounds)
+        it += done
+    if status != FOUND and first == OUTSIDE:
+        status = OUTSIDE
+    return status, DESCENT, th, F, K, it
+
+
+_GAUSS = np.polynomial.legendre.leggauss(16)
+
+
+class HillField:
+    """The static field of Hill-type muscles on the built-in arm, for constant desired tensions.
+
+    Each muscle j produces t_j(q) = F0 FL(L) a_j(q) + F0 FP(L) at rest (FV(0)
+    = 1), a_j the activation the mapping holds it at: ``"proportional"``
+    alpha_j / F0, ``"inverse"`` (alpha_j - F0 FP) / (F0 FL), both clipped to
+    [0, 1] (SPEC sec. 4b). So F = W t - g and
+
+        K = sum_j t_j d2q_j/dtheta2 + sum_j (dt_j/dq_j) w_j w_j^T + dg/dtheta,
+
+    the middle term the muscles' own force-length stiffness (analytic,
+    :func:`musculo.physics.hill.muscle_slopes`); under the inverse mapping
+    it vanishes where the command is not at a bound (the mapping holds the
+    tension whatever the length).
+    """
+
+    def __init__(self, arm: ArmParameters, muscles, params, desired, mapping: str | None):
+        self.arm = arm
+        self.muscles = muscles
+        self.params = params
+        self.desired = np.asarray(desired, dtype=float)
+        self.mapping = mapping or "inverse"
+        self._reference = None
+
+    def tensions(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """Produced tensions (N) and their slopes dt/dq (N/m) at the muscle lengths ``q`` (m)."""
+        from ..physics._hill import F0
+        from ..physics.hill import muscle_curves, muscle_slopes
+
+        active, passive = muscle_curves(self.params, q, np.zeros(len(q)))
+        da, dp = muscle_slopes(self.params, q)
+        if self.mapping == "proportional":
+            u = self.desired / self.params[:, F0]
+        else:
+            u = (self.desired - passive) / np.maximum(active, 1e-9)
+        a = np.clip(u, 0.0, 1.0)
+        slope = da * a + dp
+        if self.mapping != "proportional":
+            free = (u > 0.0) & (u < 1.0)
+            slope = np.where(free, 0.0, slope)
+        return active * a + passive, slope
+
+    def torque(self, th) -> np.ndarray:
+        from ..physics.muscles import moment_arms, muscle_lengths
+
+        t, _ = self.tensions(muscle_lengths(self.arm, self.muscles, th))
+        return moment_arms(self.arm, self.muscles, th) @ t - gravity_torque(self.arm, th)
+
+    def stiffness(self, th) -> np.ndarray:
+        from ..physics.muscles import moment_arms, muscle_length_hessians, muscle_lengths
+
+        t, slope = self.tensions(muscle_lengths(self.arm, self.muscles, th))
+        W = moment_arms(self.arm, self.muscles, th)
+        hess = muscle_length_hessians(self.arm, self.muscles, th)
+        K = np.einsum("j,jkl->kl", t, hess) + (W * slope) @ W.T + gravity_stiffness(self.arm, th)
+        return 0.5 * (K + K.T)
+
+    def potential(self, th) -> float:
+        from ..physics.dynamics import energy
+        from ..physics.muscles import muscle_lengths
+
+        q = muscle_lengths(self.arm, self.muscles, th)
+        if self._reference is None:
+            self._reference = q
+        nodes, weights = _GAUSS
+        half, mid = 0.5 * (q - self._reference), 0.5 * (q + self._reference)
+        v = energy(self.arm, th, (0.0, 0.0))
+        for x, w in zip(nodes, weights, strict=True):
+            v += float(w * (half * self.tensions(mid + half * x)[0]).sum())
+        return v
+
+
+def _hill_equilibrium(sc: Scenario, ctrl: ControllerConfig, xd) -> Equilibrium:
+    """:func:`equilibrium` with the scenario's Hill-type muscles on the built-in arm (:class:`HillField`)."""
+    from ..physics.hill import hill_parameters
+
+    if xd is None:
+        sc.check_reach()
+        sc = posed(sc)
+        target, given = sc.task.xd, sc.task.theta_d
+    else:
+        target, given = sc.arm.check_reach(xd, name="xd"), None
+    ff = feedforward_part(ctrl)
+    uf, chosen = feedforward_input(
+        sc.arm, sc.muscles, sc.estimate, ff, target, check=False, theta_d=given, details=True
+    )
+    theta_d = inverse_kinematics(sc.arm, target, name="xd") if given is None else np.array(given)
+    alpha, v, _ = feedforward_tensions(sc, ctrl, uf)
+    params = hill_parameters(sc.hill, sc.arm, sc.muscles)
+    field = HillField(sc.arm, sc.muscles, params, alpha, ctrl.activation)
+    status, method, th, F, K, it = solve_field(field, theta_d, BUILTIN_BOUNDS)
+    from ..physics.muscles import muscle_lengths
+
+    return _assemble(
+        sc.muscles.names, ctrl, ff, target, theta_d, alpha, uf, v, chosen, status, method, th, F, K, it,
+        end=lambda q: end_point(sc.arm, q), jac=lambda q: jacobian(sc.arm, q),
+        produced=lambda q: field.tensions(muscle_lengths(sc.arm, sc.muscles, q))[0],
+    )  # fmt: skip
+
+
+def _model_equilibrium(sc: Scenario, ctrl: ControllerConfig, model, xd, settings) -> Equilibrium:
+    """:func:`equilibrium` on a user's MuJoCo model (:class:`musculo.mujoco.field.ModelField`)."""
+    from ..mujoco.field import ModelField
+    from ..run import plant_source
+
+    source = plant_source("mujoco", model, **settings) if isinstance(model, (str, Path)) else model
+    if not getattr(source, "own_geometry", False):
+        raise ParameterError("expected a user's MuJoCo model file or source", field="model")
+    if sc.estimate.kinematic:
+        raise ParameterError(
+            "a user's model is its own geometry: believed link lengths or muscle sites describe the "
+            "built-in arm",
+            field="estimate.length, estimate.muscles",
+        )
+    user = source.user(None)
+    if xd is None:
+        theta_d, target = user.target(sc.task, "target")
+    else:
+        theta_d, target = user.inverse_kinematics(xd, name="xd"), np.array(xd, dtype=float)
+    ff = feedforward_part(ctrl)
+    uf, chosen = user.feedforward(sc.estimate, ff, theta_d, check=False)
+    alpha, v, _ = feedforward_tensions(sc, ctrl, uf)
+    field = ModelField(user, alpha, ctrl.activation)
+    status, method, th, F, K, it = solve_field(field, theta_d, user.branch(theta_d))
+
+    def jac(q):
+        J = np.empty((2, 2))
+        user.geometry(q, np.empty(2), J, np.empty((2, user.n_muscles)))
+        return J
+
+    return _assemble(
+        user.muscle_names, ctrl, ff, target, theta_d, alpha, uf, v, chosen, status, method, th, F, K, it,
+        end=user.end_point, jac=jac, produced=field.produced if user.is_hill else None, model=source.path,
+    )  # fmt: skip
+
+
+def _assemble(
+    names, ctrl, ff, target, theta_d, alpha, uf, v, chosen, status, method, th, F, K, it, *,
+    end, jac, produced=None, model="",
+) -> Equilibrium:  # fmt: skip
+    """The :class:`Equilibrium` of a :func:`solve_field` result."""
+    base = dict(
+        controller=ctrl.kind,
+        gamma=ctrl.gamma,
+        x_d=np.array(target, dtype=float),
+        theta_d=np.array(theta_d, dtype=float),
+        tensions=alpha,
+        uf=uf,
+        pull_only=tuple(n for n, u in zip(names, uf, strict=True) if u < 0.0),
+        limited=_limit_note(ff, uf, v),
+        iterations=int(it),
+        method=METHODS[int(method)],
+        internal_force=chosen.k_e,
+        internal_force_how=chosen.how,
+        note=chosen.note,
+        model=model or "",
+        muscle_names=tuple(names),
+    )
+    if status != FOUND:
+        return Equilibrium(found=False, reason=_reason(status, model), **base)
+    theta_e = np.array(th, dtype=float)
+    x_e = np.asarray(end(theta_e), dtype=float)
+    return Equilibrium(
+        found=True,
+        reason="",
+        theta_e=theta_e,
+        x_e=x_e,
+        error_m=float(np.hypot(*(x_e - np.asarray(target, dtype=float)))),
+        residual_Nm=float(np.hypot(*F)),
+        produced=None if produced is None else np.asarray(produced(theta_e)),
+        **_stiffness_from(jac(theta_e), K),
+        **base,
+    )
+
+
+def _reason(status: int, model: str) -> str:
+    if status == OUTSIDE and model:
+        return (
+            "the equilibrium found lies outside the reachable postures (the joint ranges, or the "
+            "branch of theta_d for an unlimited elbow)"
+        )
+    return SOLVE_REASONS[int(status)]
 
 
 #: A muscle model as functions of the posture: ``terms(theta) -> (W, hess)``,

@@ -23,6 +23,7 @@ import dataclasses
 import io
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numba import prange
@@ -47,6 +48,7 @@ from .equilibrium import (
     K12,
     K22,
     METHOD,
+    METHODS,
     N_OUT,
     NEWTON,
     TH1,
@@ -99,7 +101,7 @@ def _feedforward_parts(
     arm = scenario.arm.packed()
     sites = scenario.muscles.packed()
     m = sites.shape[0]
-    est = scenario.estimate
+    mass, com = scenario.estimate.planar(scenario.arm)
     T = targets.shape[0]
     theta_d = np.empty((T, 2))
     u0 = np.empty((T, m))
@@ -113,7 +115,7 @@ def _feedforward_parts(
         c12, s12 = math.cos(th[0] + th[1]), math.sin(th[0] + th[1])
         muscles_at(arm, sites, c1, s1, c12, s12, q, W)
         check_rank(W, th)
-        g_hat = np.array(gravity_at(arm, est.mass[0], est.mass[1], est.com[0], est.com[1], c1, c12))
+        g_hat = np.array(gravity_at(arm, mass[0], mass[1], com[0], com[1], c1, c12))
         theta_d[t] = th
         u0[t] = internal_force_feedforward(W, g_hat, 0.0)
         u1[t] = internal_force_feedforward(W, g_hat, 1.0)
@@ -203,14 +205,24 @@ class FieldMap:
 
 
 def field_map(
-    scenario: Scenario | str, controller: str | ControllerConfig = "feedforward", *, grid: int = 50
+    scenario: Scenario | str,
+    controller: str | ControllerConfig = "feedforward",
+    *,
+    grid: int = 50,
+    model=None,
+    **model_settings,
 ) -> FieldMap:
     """The equilibrium of the feed-forward of ``controller`` for every target of an N x N grid.
 
-    Each target x_d has its own u_f (the scenario's estimate and gamma);
-    the equilibrium, offset and stiffness are those of
+    Each target x_d has its own u_f (the scenario's estimate and gamma, or
+    internal force); the equilibrium, offset and stiffness are those of
     :func:`musculo.analysis.equilibrium.equilibrium` for that target (the
-    same compiled solver, all targets in one call).
+    same compiled solver, all targets in one call). With ``model`` (a
+    user's MuJoCo model, as for ``equilibrium``) the grid spans that
+    model's reach, its targets are those its joint ranges reach, and each
+    is :func:`~musculo.analysis.equilibrium.equilibrium` on the model (in
+    Python: about a hundred MuJoCo evaluations per target). With Hill-type
+    muscles each target is solved as ``equilibrium`` solves it.
 
     Raises
     ------
@@ -218,6 +230,8 @@ def field_map(
         For ``grid`` below 2 or a controller without feed-forward.
     """
     sc, ctrl = _resolve(scenario, controller)
+    if model is not None or sc.hill is not None or ctrl.internal_force is not None:
+        return _field_map_by_point(sc, ctrl, grid, model, model_settings)
     centres, xd, cells = target_grid(sc, grid)
     ff = feedforward_part(ctrl)
     theta_d, uf, _, _ = _feedforward_parts(sc, xd, ctrl.gamma)
@@ -245,6 +259,47 @@ def field_map(
         stable=found & (eigs[:, 0] > 0.0),
         newton=found & (out[:, METHOD] == NEWTON),
         pull_only=out[:, CLIPS] > 0,
+    )
+
+
+def _field_map_by_point(sc, ctrl, grid, model, settings) -> FieldMap:
+    """:func:`field_map` one target at a time through :func:`equilibrium` (a model, Hill muscles, k_e)."""
+    from ..errors import GeometryError
+    from ..run import plant_source
+
+    n = _check_grid(grid)
+    source = None
+    if model is not None:
+        source = plant_source("mujoco", model, **settings) if isinstance(model, (str, Path)) else model
+        inner, outer = source.user(None).reach
+    else:
+        inner, outer = sc.arm.reach
+    centres = -outer + (np.arange(n) + 0.5) * (2.0 * outer / n)
+    X, Y = np.meshgrid(centres, centres)
+    r = np.hypot(X, Y)
+    iy, ix = np.nonzero((r > inner + 1e-9) & (r < outer - 1e-9))
+    rows, cells = [], []
+    for i, j in zip(iy, ix, strict=True):
+        try:
+            eq = equilibrium(sc, ctrl, xd=(float(X[i, j]), float(Y[i, j])), model=source)
+        except GeometryError:
+            continue  # beyond the joint ranges: not a target
+        rows.append(eq)
+        cells.append((j, i))
+    found = np.array([e.found for e in rows], dtype=bool)
+    eigs = np.array([e.stiffness_eigs if e.found else (np.nan, np.nan) for e in rows]).reshape(-1, 2)
+    return FieldMap(
+        controller=ctrl.kind,
+        gamma=ctrl.gamma,
+        centres=centres,
+        xd=np.array([e.x_d for e in rows]).reshape(-1, 2),
+        cells=np.array(cells, dtype=np.int64).reshape(-1, 2),
+        found=found,
+        error_m=np.array([e.error_m if e.found else np.nan for e in rows]),
+        eigs=eigs,
+        stable=found & (eigs[:, 0] > 0.0),
+        newton=found & np.array([e.method == METHODS[NEWTON] for e in rows], dtype=bool),
+        pull_only=np.array([bool(e.pull_only) for e in rows], dtype=bool),
     )
 
 
@@ -356,6 +411,12 @@ def gamma_map(
             f"must be two numbers 0 <= lo < hi (N), got {gamma_range!r}", field="gamma_range"
         )
     sc, ctrl = _resolve(scenario, controller)
+    if sc.hill is not None or ctrl.internal_force is not None:
+        what = "Hill-type muscles ([muscles.hill])" if sc.hill is not None else "controller.internal_force"
+        raise ParameterError(
+            f"the gamma map scans ideal tensions along gamma [1, ..., 1]; not with {what}",
+            field="gamma_range",
+        )
     centres, xd, cells = target_grid(sc, grid)
     ff = feedforward_part(ctrl)
     theta_d, _, u0, n_dir = _feedforward_parts(sc, xd, ctrl.gamma)
