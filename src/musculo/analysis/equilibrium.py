@@ -405,6 +405,8 @@ class Equilibrium:
         (N), which differ from ``tensions`` where the mapping cannot
         produce them (proportional mapping, or a command at its bound).
     muscle_names : tuple of str
+    believed : str
+        On a model: what the controller believes of its inertials (g_hat).
     """
 
     found: bool
@@ -435,6 +437,7 @@ class Equilibrium:
     model: str = ""
     produced: np.ndarray | None = None
     muscle_names: tuple[str, ...] = ()
+    believed: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for JSON: arrays as lists, SI units."""
@@ -460,7 +463,7 @@ class Equilibrium:
         )
         where = f" on {self.model}" if self.model else ""
         head = f"{whose} ({force}){where}, x_d = {self.x_d.round(4).tolist()} m"
-        first = [head] + ([self.note] if self.note else [])
+        first = [head] + [line for line in (self.believed, self.note) if line]
         if not self.found:
             return "\n".join([*first, f"no equilibrium: {self.reason}"])
         lines = [
@@ -902,12 +905,13 @@ def _model_equilibrium(sc: Scenario, ctrl: ControllerConfig, model, xd, settings
     return _assemble(
         user.muscle_names, ctrl, ff, target, theta_d, alpha, uf, v, chosen, status, method, th, F, K, it,
         end=user.end_point, jac=jac, produced=field.produced if user.is_hill else None, model=source.path,
+        believed=user.believed_inertials(sc.estimate)[2],
     )  # fmt: skip
 
 
 def _assemble(
     names, ctrl, ff, target, theta_d, alpha, uf, v, chosen, status, method, th, F, K, it, *,
-    end, jac, produced=None, model="",
+    end, jac, produced=None, model="", believed="",
 ) -> Equilibrium:  # fmt: skip
     """The :class:`Equilibrium` of a :func:`solve_field` result."""
     base = dict(
@@ -926,6 +930,7 @@ def _assemble(
         note=chosen.note,
         model=model or "",
         muscle_names=tuple(names),
+        believed=believed,
     )
     if status != FOUND:
         return Equilibrium(found=False, reason=_reason(status, model), **base)

@@ -47,25 +47,46 @@ def joint_span(model, j: int) -> tuple[float, float]:
 
 
 def sweep_length_ranges(mujoco, model, actuators, n: int = LENGTH_RANGE_GRID) -> np.ndarray:
-    """(k, 2) min and max length (m) of each actuator's tendon over an n x n grid of the joint ranges.
+    """(k, 2) min and max length (m) of each actuator's tendon over the joint ranges.
 
-    Each joint spans its range (limited) or [-pi, pi], end points included;
-    the lengths are MuJoCo's (``mj_kinematics``, ``mj_tendon``).
+    Each joint spans its range (limited) or [-pi, pi]. The lengths are
+    MuJoCo's (``mj_kinematics``, ``mj_tendon``) on an n x n grid, end points
+    included; each extreme is then refined around its grid point by three
+    finer 11 x 11 grids (each spanning two cells of the one before), so an
+    extreme inside the ranges (a wrapping tendon's length need not be
+    monotonic) is found to about 1e-4 of a cell.
     """
     data = mujoco.MjData(model)
     tendons = [int(model.actuator_trnid[i, 0]) for i in actuators]
+    spans = [joint_span(model, j) for j in range(2)]
+
+    def lengths(a, b):
+        data.qpos[:2] = (a, b)
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_tendon(model, data)
+        return data.ten_length[tendons].copy()
+
+    grids = [np.linspace(lo, hi, n) for lo, hi in spans]
+    table = np.array([[lengths(a, b) for b in grids[1]] for a in grids[0]])  # (n, n, k)
     out = np.empty((len(tendons), 2))
-    out[:, 0] = np.inf
-    out[:, 1] = -np.inf
-    grids = [np.linspace(*joint_span(model, j), n) for j in range(2)]
-    for a in grids[0]:
-        for b in grids[1]:
-            data.qpos[:2] = (a, b)
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_tendon(model, data)
-            lengths = data.ten_length[tendons]
-            np.minimum(out[:, 0], lengths, out=out[:, 0])
-            np.maximum(out[:, 1], lengths, out=out[:, 1])
+    cell = [(hi - lo) / (n - 1) for lo, hi in spans]
+    for k in range(len(tendons)):
+        for side, pick in ((0, np.argmin), (1, np.argmax)):
+            i, j = np.unravel_index(pick(table[:, :, k]), table.shape[:2])
+            centre, width = [grids[0][i], grids[1][j]], list(cell)
+            best = table[i, j, k]
+            for _ in range(3):
+                axes = [
+                    np.clip(np.linspace(c - w, c + w, 11), lo, hi)
+                    for c, w, (lo, hi) in zip(centre, width, spans, strict=True)
+                ]
+                for a in axes[0]:
+                    for b in axes[1]:
+                        v = lengths(a, b)[k]
+                        if (v < best) if side == 0 else (v > best):
+                            best, centre = v, [a, b]
+                width = [w / 5.0 for w in width]
+            out[k, side] = best
     return out
 
 

@@ -170,6 +170,7 @@ def auto_internal_force(W_d, g_hat, gamma: float, terms: StiffnessTerms, names=N
     d = Z.shape[1]
     radius = float(gamma) * math.sqrt(n)
     margin = AUTO_MARGIN * float(gamma)
+    slack = 1e-7 * max(radius, 1.0)  # the solver's tolerance on the constraints, N
     Kb = K0 + np.einsum("j,jkl->kl", b, H)
     G = np.einsum("ji,jkl->ikl", Z, H)  # dK/dc_i
 
@@ -203,7 +204,8 @@ def auto_internal_force(W_d, g_hat, gamma: float, terms: StiffnessTerms, names=N
         method="SLSQP",
         options={"maxiter": 500, "ftol": 1e-14},
     )
-    c_min = least.x if least.success and np.all(Z @ least.x + b >= margin * (1 - 1e-6)) else lp.x[:d]
+    # SLSQP may stop on a line search at the optimum: its end is used whenever it is feasible
+    c_min = least.x if np.all(Z @ least.x + b >= margin - slack) else lp.x[:d]
     rho = float(np.linalg.norm(c_min))
     if rho > radius * (1.0 + 1e-9):
         raise ParameterError(
@@ -257,7 +259,7 @@ def auto_internal_force(W_d, g_hat, gamma: float, terms: StiffnessTerms, names=N
             options={"maxiter": 300, "ftol": 1e-12},
         )
         for c in (res.x[:d], c0):
-            ok = np.all(Z @ c + b >= margin * (1 - 1e-6)) and abs(np.linalg.norm(c) - radius) <= 1e-7 * scale
+            ok = np.all(Z @ c + b >= margin - slack) and abs(np.linalg.norm(c) - radius) <= 1e-7 * scale
             if ok:
                 t = _lambda_min(stiffness(c))
                 if t > best_t:
