@@ -12,7 +12,9 @@ The ratio of the two medians is the loop's overhead over MuJoCo's own cost
 (target: at most 1.3). Models: the paper's swing-up arm exported to MJCF
 (musculo's geometry), and a user's wrapping-tendon arm with side sites
 (tests/mujoco/models.py, the features of MuJoCo's arm26), with motors and with
-MuJoCo muscles (MuJoCo's geometry and muscle curves). Then
+MuJoCo muscles (MuJoCo's geometry and muscle curves), and the same arm with
+MyoElbow's features (upright in another plane, a tilted elbow, joint ranges:
+the end point projected onto the plane of motion). Then
 ``simulate_many(plant="mujoco")`` on one thread and on all, for the speed-up
 of one MjData per thread.
 
@@ -26,6 +28,7 @@ import statistics
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import mujoco
@@ -37,7 +40,7 @@ from musculo.mujoco.plant import MujocoSource
 from musculo.sim.prepare import resolve
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "mujoco"))
-from models import wrapping_arm_xml  # noqa: E402
+from models import UPRIGHT_YZ, wrapping_arm_xml  # noqa: E402
 
 
 def _cases(folder: Path):
@@ -46,10 +49,24 @@ def _cases(folder: Path):
     motors, muscles = folder / "wrapping-motors.xml", folder / "wrapping-muscles.xml"
     motors.write_text(wrapping_arm_xml())
     muscles.write_text(wrapping_arm_xml(muscles=True))
+    # MyoElbow's features: upright in the world's y-z plane, away from the origin, tilted elbow,
+    # joint ranges, muscles whose length ranges MuJoCo cannot compute
+    upright = folder / "upright-muscles.xml"
+    upright.write_text(
+        wrapping_arm_xml(
+            muscles=True,
+            lengthrange=False,
+            frame=("0.1 0.2 1.0", UPRIGHT_YZ),
+            tilt=6.5,
+            ranges=((-1.0, 2.5), (0.0, 2.3)),
+        )
+    )
+    posed = paper.with_overrides({"task.theta0": [0.3, 0.9], "task.theta_d": [1.0, 1.2]})
     return {
         "exported swing-up arm": (paper, MujocoSource.load()),
         "wrapping arm, motors": (wrap, MujocoSource.load(motors, "tip")),
         "wrapping arm, muscles": (wrap, MujocoSource.load(muscles, "tip")),
+        "upright tilted, muscles": (posed, MujocoSource.load(upright)),
     }
 
 
@@ -94,6 +111,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer rounds (default: 9 rounds, 3 in batch)")
     args = parser.parse_args(argv)
+    warnings.simplefilter("ignore", musculo.MusculoWarning)  # the notes of loading a model
     rounds = 3 if args.quick else 9
     print(f"mujoco {mujoco.__version__}, numba threads {numba.config.NUMBA_NUM_THREADS}")
     with tempfile.TemporaryDirectory() as tmp:

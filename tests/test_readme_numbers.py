@@ -10,6 +10,7 @@ this test names the README line to update.
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import musculo
@@ -110,3 +111,26 @@ def test_mass_study_is_the_runs(example, phrase):
     ]
     assert worst == pytest.approx(max(corners))  # the worst case is a corner of the grid
     assert same_as_printed(f"{number(phrase, text):g}", worst)
+
+
+def test_the_hill_field_of_your_own_model_section_is_the_field():
+    """'Your own model': the swing-up's feed-forward with Hill-type muscles, proportional mapping."""
+    import dataclasses
+
+    text = section("Your own model")
+    offset = number(r"comes to rest (\d+) mm from the ideal equilibrium", text)
+    pattern = r"stiffness eigenvalues (\d+\.\d+) and (\d+\.\d+) N m/rad instead of (\d+\.\d+) and (\d+\.\d+)"
+    hill = re.findall(pattern, prose(text))
+    assert len(hill) == 1
+    sc = musculo.load_scenario("swing-up").with_overrides(
+        {"muscles.hill.force": 500.0, "controller.activation": "proportional"}, controller="feedforward"
+    )
+    ideal = dataclasses.replace(
+        sc, hill=None, controllers=tuple(dataclasses.replace(c, activation=None) for c in sc.controllers)
+    )
+    eq, eq_ideal = musculo.equilibrium(sc, "feedforward"), musculo.equilibrium(ideal, "feedforward")
+    assert same_as_printed(f"{offset:g}", float(np.hypot(*(eq.x_e - eq_ideal.x_e))) * 1e3)
+    for cell, value in zip(hill[0], [*eq.stiffness_eigs, *eq_ideal.stiffness_eigs], strict=True):
+        assert same_as_printed(cell, value)
+    run = musculo.simulate(sc, "feedforward")  # "a 10 s run ends there"
+    assert run.t[-1] == 10.0 and np.hypot(*(run.x[-1] - eq.x_e)) < 1e-6

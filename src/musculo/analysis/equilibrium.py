@@ -855,12 +855,12 @@ def _hill_equilibrium(sc: Scenario, ctrl: ControllerConfig, xd) -> Equilibrium:
     else:
         target, given = sc.arm.check_reach(xd, name="xd"), None
     ff = feedforward_part(ctrl)
+    params = hill_parameters(sc.hill, sc.arm, sc.muscles)
     uf, chosen = feedforward_input(
-        sc.arm, sc.muscles, sc.estimate, ff, target, check=False, theta_d=given, details=True
+        sc.arm, sc.muscles, sc.estimate, ff, target, check=False, theta_d=given, details=True, hill=params
     )
     theta_d = inverse_kinematics(sc.arm, target, name="xd") if given is None else np.array(given)
     alpha, v, _ = feedforward_tensions(sc, ctrl, uf)
-    params = hill_parameters(sc.hill, sc.arm, sc.muscles)
     field = HillField(sc.arm, sc.muscles, params, alpha, ctrl.activation)
     status, method, th, F, K, it = solve_field(field, theta_d, BUILTIN_BOUNDS)
     from ..physics.muscles import muscle_lengths

@@ -491,7 +491,12 @@ class UserModel(ModelChecks):
         believed = self.believed_model(estimate)
         g_hat = self.gravity(theta_d, believed)
         chosen = internal_force(
-            W, g_hat, controller, self.muscle_names, lambda: self.stiffness_terms(theta_d, believed)
+            W,
+            g_hat,
+            controller,
+            self.muscle_names,
+            lambda: self.stiffness_terms(theta_d, believed),
+            (lambda: self.producible(theta_d)) if self.is_hill else None,
         )
         uf = internal_force_feedforward(W, g_hat, controller.gamma, chosen.k_e)
         if check:
@@ -503,6 +508,22 @@ class UserModel(ModelChecks):
                 warnings.warn(SetupNote(chosen.note, field="controller.internal_force"), stacklevel=3)
             check_feedforward(uf, W, g_hat, controller, self.muscle_names, g_hold=self.gravity(theta_d))
         return uf, chosen
+
+    def producible(self, theta) -> tuple[np.ndarray, np.ndarray]:
+        """The least and most tension (N) each muscle actuator produces at ``theta``, at rest.
+
+        F0 FL a + F0 FP at the least and the most activation its ranges allow
+        (``ctrlrange``, ``actrange``; [0, 1] otherwise), by MuJoCo's curves.
+        """
+        active, passive = self.muscle_terms(theta, np.zeros(2))
+        m = self.model
+        lo, hi = np.zeros(self.n_muscles), np.ones(self.n_muscles)
+        for i in range(self.n_muscles):
+            for limited, rng in ((m.actuator_ctrllimited[i], m.actuator_ctrlrange[i]),
+                                 (m.actuator_actlimited[i], m.actuator_actrange[i])):  # fmt: skip
+                if limited:
+                    lo[i], hi[i] = max(lo[i], rng[0]), min(hi[i], rng[1])
+        return active * lo + passive, active * hi + passive
 
     def stiffness_terms(self, theta, model=None):
         """(K0, H) with K(alpha) = K0 + sum_j alpha_j H[j]: the stiffness of tensions alpha at ``theta``.

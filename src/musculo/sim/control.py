@@ -27,7 +27,7 @@ from ..config.params import ArmParameters, Estimate, MuscleGeometry
 from ..errors import GeometryError, ParameterError, SetupNote, SetupWarning
 from ..physics.dynamics import gravity_stiffness, gravity_torque
 from ..physics.kinematics import inverse_kinematics
-from ..physics.muscles import check_rank, moment_arms, muscle_length_hessians
+from ..physics.muscles import check_rank, moment_arms, muscle_length_hessians, muscle_lengths
 
 __all__ = [
     "InternalForce",
@@ -100,11 +100,13 @@ def internal_force(
     controller: ControllerConfig,
     names,
     stiffness: Callable[[], StiffnessTerms] | None = None,
+    bounds: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> InternalForce:
     """The k_e of ``controller`` at theta_d: gamma [1, ..., 1], ``internal_force`` as given, or ``"auto"``.
 
-    ``stiffness`` gives the stiffness terms at theta_d; it is called for
-    ``"auto"`` only (:func:`auto_internal_force`).
+    ``stiffness`` gives the stiffness terms at theta_d, ``bounds`` (Hill-type
+    muscles) the least and most tension each muscle can produce there (N);
+    they are called for ``"auto"`` only (:func:`auto_internal_force`).
 
     Raises
     ------
@@ -123,7 +125,8 @@ def internal_force(
             raise ParameterError(
                 "needs the stiffness of the plant's field", field="controller.internal_force"
             )
-        return auto_internal_force(W_d, g_hat, controller.gamma, stiffness(), names)
+        lower, upper = (None, None) if bounds is None else bounds()
+        return auto_internal_force(W_d, g_hat, controller.gamma, stiffness(), names, lower=lower, upper=upper)
     if len(given) != n:
         raise ParameterError(
             f"{len(given)} numbers for {n} muscles ({', '.join(names)})", field="controller.internal_force"
@@ -135,24 +138,28 @@ def _lambda_min(K: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(0.5 * (K + K.T))[0])
 
 
-def auto_internal_force(W_d, g_hat, gamma: float, terms: StiffnessTerms, names=None) -> InternalForce:
+def auto_internal_force(
+    W_d, g_hat, gamma: float, terms: StiffnessTerms, names=None, *, lower=None, upper=None
+) -> InternalForce:
     """The internal force of norm gamma sqrt(n) in the null space of W that makes the stiffest field.
 
     Among k_e = Z c (Z an orthonormal basis of the null space of W_d, |c| =
     gamma sqrt(n), the norm of the paper's gamma [1, ..., 1]) with every
-    tension of u_f = k_e + W+ g_hat at least AUTO_MARGIN gamma, the one that
-    maximises the smallest eigenvalue of K(u_f) = K0 + sum_j u_f_j H_j (the
-    field's stiffness at theta_d, ``terms``). K is affine in c, its smallest
-    eigenvalue concave; the sphere makes the problem non-convex, so it is
-    solved (SLSQP, as max t subject to K - t I positive semi-definite) from a
-    feasible point built from the least-norm positive u_f, from the paper's
-    direction and from AUTO_STARTS seeded directions, and the best feasible
-    end is kept.
+    tension of u_f = k_e + W+ g_hat at least AUTO_MARGIN gamma above zero (or
+    above ``lower``, and as far below ``upper``: with Hill-type muscles, the
+    tensions they can produce there, from the passive force to full
+    activation), the one that maximises the smallest eigenvalue of K(u_f) =
+    K0 + sum_j u_f_j H_j (the field's stiffness at theta_d, ``terms``). K is
+    affine in c, its smallest eigenvalue concave; the sphere makes the
+    problem non-convex, so it is solved (SLSQP, as max t subject to K - t I
+    positive semi-definite) from a feasible point built from the least-norm
+    feasible u_f, from the paper's direction and from AUTO_STARTS seeded
+    directions, and the best feasible end is kept.
 
     Raises
     ------
     GeometryError
-        (field ``muscles``) when the null space holds no all-positive u_f at all.
+        (field ``muscles``) when the null space holds no such u_f at all.
     ParameterError
         (field ``controller.internal_force``) when none of norm gamma sqrt(n)
         exists (the least norm that has one is named) or none is found.
@@ -171,51 +178,60 @@ def auto_internal_force(W_d, g_hat, gamma: float, terms: StiffnessTerms, names=N
     radius = float(gamma) * math.sqrt(n)
     margin = AUTO_MARGIN * float(gamma)
     slack = 1e-7 * max(radius, 1.0)  # the solver's tolerance on the constraints, N
+    lo = margin + (np.zeros(n) if lower is None else np.asarray(lower, dtype=float))
+    hi = None if upper is None else np.asarray(upper, dtype=float) - margin
+    what = "positive" if lower is None and upper is None else "within what the muscles can produce there"
+    # the constraints as A c <= r: tensions above lo (and below hi)
+    A = -Z if hi is None else np.vstack([-Z, Z])
+    r = (b - lo) if hi is None else np.r_[b - lo, hi - b]
     Kb = K0 + np.einsum("j,jkl->kl", b, H)
     G = np.einsum("ji,jkl->ikl", Z, H)  # dK/dc_i
 
     def stiffness(c):
         return Kb + np.einsum("i,ikl->kl", c, G)
 
-    # a point with every tension above the margin, in a box: max s subject to Z c + b >= s
+    def feasible(c) -> bool:
+        return bool(np.all(A @ c <= r + slack))
+
+    # a point inside the constraints, in a box: max s subject to A c + s <= r
     box = 10.0 * max(radius, float(np.abs(b).max()), 1.0)
     lp = linprog(
         np.r_[np.zeros(d), -1.0],
-        A_ub=np.hstack([-Z, np.ones((n, 1))]),
-        b_ub=b,
+        A_ub=np.hstack([A, np.ones((len(r), 1))]),
+        b_ub=r,
         bounds=[(-box, box)] * d + [(None, None)],
     )
-    if lp.status != 0 or -lp.fun < margin:
+    if lp.status != 0 or -lp.fun < 0.0:
         raise GeometryError(
-            "no internal force in the null space of W at x_d makes every feed-forward tension positive "
+            f"no internal force in the null space of W at x_d keeps every feed-forward tension {what} "
             "(internal_force = 'auto'): another muscle arrangement or target is needed",
             field="muscles",
         )
-    positive = {
+    inside = {
         "type": "ineq",
-        "fun": lambda y: Z @ y[:d] + b - margin,
-        "jac": lambda y: np.hstack([Z, np.zeros((n, 1))]),
+        "fun": lambda y: r - A @ y[:d],
+        "jac": lambda y: np.hstack([-A, np.zeros((len(r), 1))]),
     }
     least = minimize(
         lambda c: float(c @ c),
         lp.x[:d],
         jac=lambda c: 2.0 * c,
-        constraints=[{"type": "ineq", "fun": lambda c: Z @ c + b - margin, "jac": lambda c: Z}],
+        constraints=[{"type": "ineq", "fun": lambda c: r - A @ c, "jac": lambda c: -A}],
         method="SLSQP",
         options={"maxiter": 500, "ftol": 1e-14},
     )
     # SLSQP may stop on a line search at the optimum: its end is used whenever it is feasible
-    c_min = least.x if np.all(Z @ least.x + b >= margin - slack) else lp.x[:d]
+    c_min = least.x if feasible(least.x) else lp.x[:d]
     rho = float(np.linalg.norm(c_min))
     if rho > radius * (1.0 + 1e-9):
         raise ParameterError(
             f"no internal force of norm gamma sqrt({n}) = {radius:.4g} N keeps every feed-forward tension "
-            f"positive at x_d; the least that does has norm {rho:.4g} N (controller.gamma >= "
+            f"{what} at x_d; the least that does has norm {rho:.4g} N (controller.gamma >= "
             f"{rho / math.sqrt(n):.4g} N)",
             field="controller.internal_force",
         )
     starts = []
-    # along a direction every tension grows in (if there is one), out to the sphere
+    # from the least-norm point along a direction in which every tension grows, out to the sphere
     up = linprog(
         np.r_[np.zeros(d), -1.0],
         A_ub=np.hstack([-Z, np.ones((n, 1))]),
@@ -254,19 +270,19 @@ def auto_internal_force(W_d, g_hat, gamma: float, terms: StiffnessTerms, names=N
             lambda y: -y[d],
             y0,
             jac=lambda y: np.r_[np.zeros(d), -1.0],
-            constraints=[sphere, positive, {"type": "ineq", "fun": psd}],
+            constraints=[sphere, inside, {"type": "ineq", "fun": psd}],
             method="SLSQP",
             options={"maxiter": 300, "ftol": 1e-12},
         )
         for c in (res.x[:d], c0):
-            ok = np.all(Z @ c + b >= margin - slack) and abs(np.linalg.norm(c) - radius) <= 1e-7 * scale
+            ok = feasible(c) and abs(np.linalg.norm(c) - radius) <= 1e-7 * scale
             if ok:
                 t = _lambda_min(stiffness(c))
                 if t > best_t:
                     best, best_t = c, t
     if best is None:
         raise ParameterError(
-            f"found no internal force of norm {radius:.4g} N that keeps every feed-forward tension positive "
+            f"found no internal force of norm {radius:.4g} N that keeps every feed-forward tension {what} "
             "at x_d; try another gamma",
             field="controller.internal_force",
         )
@@ -275,11 +291,19 @@ def auto_internal_force(W_d, g_hat, gamma: float, terms: StiffnessTerms, names=N
     eigs = np.linalg.eigvalsh(0.5 * (stiffness(best) + stiffness(best).T))
     paper_uf = (np.eye(n) - W_pinv @ W) @ np.full(n, float(gamma)) + b
     paper_eigs = np.linalg.eigvalsh(K0 + np.einsum("j,jkl->kl", paper_uf, H))
-    if np.all(paper_uf >= 0.0):
+    below = paper_uf - (lo - margin)
+    if np.all(below >= 0.0) and (hi is None or np.all(paper_uf <= hi + margin)):
         paper = f"the paper's gamma [1, ..., 1]: {np.round(paper_eigs, 3).tolist()}"
+    elif np.any(below < 0.0):
+        j = int(np.argmin(below))
+        floor = "push" if lower is None else f"fall below the {lo[j] - margin:.4g} N it produces there"
+        paper = f"the paper's gamma [1, ..., 1] makes {names[j]!r} {floor} ({paper_uf[j]:.4g} N)"
     else:
-        j = int(np.argmin(paper_uf))
-        paper = f"the paper's gamma [1, ..., 1] makes {names[j]!r} push ({paper_uf[j]:.4g} N)"
+        j = int(np.argmax(paper_uf - hi))
+        paper = (
+            f"the paper's gamma [1, ..., 1] asks {names[j]!r} for more than it can produce "
+            f"({paper_uf[j]:.4g} N)"
+        )
     note = (
         f"internal_force = 'auto' chose k_e = {np.round(k_e, 2).tolist()} N "
         f"(norm {radius:.4g} N = gamma sqrt({n})): u_f = {np.round(uf, 2).tolist()} N, stiffness "
@@ -320,6 +344,7 @@ def feedforward_input(
     check: bool = True,
     theta_d=None,
     details: bool = False,
+    hill=None,
 ):
     """The constant feed-forward tensions u_f in N (eq. 13-15) for the built-in arm.
 
@@ -331,6 +356,9 @@ def feedforward_input(
 
     ``theta_d`` (rad), when given, is the target posture itself (``task.theta_d``).
     With ``details`` the result is (u_f, :class:`InternalForce`): how k_e was chosen.
+    ``hill`` (the packed Hill-type muscle parameters, if the muscles are)
+    bounds an ``"auto"`` internal force by the tensions the muscles can
+    produce at theta_d.
 
     With ``check`` (the default, as every run uses it) a set-up that cannot
     mean anything is refused or warned about (:func:`check_feedforward`);
@@ -353,7 +381,15 @@ def feedforward_input(
         # what the controller believes: its arm, sites and masses
         return gravity_stiffness(arm, th_d, mass=mass, com=com), muscle_length_hessians(arm, muscles, th_d)
 
-    chosen = internal_force(W_d, g_hat, controller, muscles.names, stiffness)
+    def producible():
+        from ..physics.hill import muscle_curves
+
+        active, passive = muscle_curves(hill, muscle_lengths(arm, muscles, th_d), np.zeros(len(muscles)))
+        return passive, active + passive
+
+    chosen = internal_force(
+        W_d, g_hat, controller, muscles.names, stiffness, None if hill is None else producible
+    )
     uf = internal_force_feedforward(W_d, g_hat, controller.gamma, chosen.k_e)
     if check and chosen.note:
         warnings.warn(SetupNote(chosen.note, field="controller.internal_force"), stacklevel=2)
@@ -474,8 +510,8 @@ def check_feedforward(uf, W_d, g_hat, controller: ControllerConfig, names, *, g_
             )
         raise ParameterError(
             f"{what} (gamma = {controller.gamma:g} N); the internal force gamma (I - W+W) [1..1] does "
-            "not lift that muscle, so no gamma helps, but another internal force in the null space does: "
-            "internal_force = 'auto' chooses one",
+            "not lift that muscle, so no gamma helps; another internal force in the null space may: "
+            "internal_force = 'auto' looks for one",
             field="controller.gamma",
         )
     if controller.alpha_max is not None:

@@ -246,6 +246,7 @@ def prepare(
             controller,
             scenario.task.xd,
             theta_d=scenario.task.theta_d,
+            hill=None if scenario.hill is None else _hill_array(scenario, len(scenario.muscles), hill),
         )
     if theta0 is None:
         theta0 = (
