@@ -391,3 +391,18 @@ def test_the_field_stiffness_is_minus_the_derivative_of_mujocos_net_torque(model
             [(field.potential(q + h * e) - field.potential(q - h * e)) / (2 * h) for e in np.eye(2)]
         )
         np.testing.assert_allclose(-grad, field.torque(q), rtol=0, atol=1e-4)
+
+
+def test_auto_keeps_hill_tensions_within_what_the_muscles_produce(models):
+    """With muscle actuators 'auto' bounds each u_f by the muscle's least and full-activation
+    tension at theta_d; the muscles then produce u_f, so with the model's own inertials the
+    field's net torque at theta_d is zero (MuJoCo's forces, independent of the choice)."""
+    user = quiet_user(models["myo-muscles"])
+    theta = np.array([1.0, 1.2])
+    ctrl = musculo.ControllerConfig(kind="feedforward", gamma=60.0, internal_force="auto")
+    uf, chosen = user.feedforward(musculo.Estimate(), ctrl, theta, check=False)
+    lower, upper = user.producible(theta)
+    assert np.all(uf >= lower + AUTO_MARGIN * 60.0 - 1e-6) and np.all(uf <= upper - AUTO_MARGIN * 60.0 + 1e-6)
+    field = ModelField(user, uf)
+    np.testing.assert_allclose(field.produced(theta), uf, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(field.torque(theta), 0.0, atol=1e-9)
