@@ -406,3 +406,24 @@ def test_auto_keeps_hill_tensions_within_what_the_muscles_produce(models):
     field = ModelField(user, uf)
     np.testing.assert_allclose(field.produced(theta), uf, rtol=0, atol=1e-9)
     np.testing.assert_allclose(field.torque(theta), 0.0, atol=1e-9)
+
+
+def test_a_models_muscles_take_the_activation_mapping_without_a_hill_table(models):
+    sc = SHORT.with_overrides({"controller.activation": "proportional"})
+    with pytest.raises(musculo.ScenarioError, match="controller.activation.*muscles.hill"):
+        musculo.simulate(sc)  # the built-in arm's muscles are ideal without the table
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prop = musculo.simulate(sc, plant="mujoco", model=str(models["myo-muscles"]))
+        inverse = musculo.simulate(SHORT, plant="mujoco", model=str(models["myo-muscles"]))
+        with pytest.raises(musculo.PlantError, match="controller.activation.*motors"):
+            musculo.simulate(sc, plant="mujoco", model=str(models["myo"]))
+    # the mapping reached the muscles: at t = 0 both runs desire the same tensions u, commanded as
+    # u / F0 (proportional) and (u - F0 FP) / (F0 FL) (inverse, MuJoCo's curves at theta0)
+    user = quiet_user(models["myo-muscles"])
+    desired = prop.ctrl[0] * 400.0
+    active, passive = user.muscle_terms(prop.theta[0], np.zeros(2))
+    free = (prop.ctrl[0] > 0) & (prop.ctrl[0] < 1) & (inverse.ctrl[0] > 0) & (inverse.ctrl[0] < 1)
+    assert free.sum() >= 3
+    np.testing.assert_allclose(inverse.ctrl[0][free], ((desired - passive) / active)[free], rtol=1e-9)
+    assert np.abs(prop.ctrl[0] - inverse.ctrl[0]).max() > 1e-3

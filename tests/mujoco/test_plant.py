@@ -188,10 +188,17 @@ def test_exported_arm_as_a_user_model_reproduces_the_builtin_plant(paper_arm):
         rtol=0,
         atol=1e-9,
     )
-    builtin = musculo.simulate(scenario, "proposed")
-    mj = musculo.simulate(scenario, "proposed", plant="mujoco", model=str(path), end_site=END_SITE)
-    diff = float(np.abs(mj.x - builtin.x).max())
-    assert diff < PLANT_TOLERANCE, f"max end-point difference {diff:.3e} m"
+    # the whole run: the same plant integrated by the same RK4, the controller's geometry from
+    # MuJoCo instead of musculo's formulas (to 1e-9 m over 10 s; measured 1e-15)
+    for name in ("swing-up", "swing-down", "swing-up-limit"):
+        sc = musculo.load_scenario(name).with_overrides(
+            {"estimate.mass": [1.6, 1.0], "estimate.com": [0.15, 0.12]}
+        )
+        for kind in ("proposed", "feedforward"):
+            builtin = musculo.simulate(sc, kind)
+            mj = musculo.simulate(sc, kind, plant="mujoco", model=str(path), end_site=END_SITE)
+            diff = float(np.abs(mj.x - builtin.x).max())
+            assert diff <= 1e-9, f"{name}/{kind}: max end-point difference {diff:.3e} m"
 
 
 def _user_arm_xml(

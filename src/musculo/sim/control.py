@@ -64,7 +64,7 @@ def internal_force_feedforward(W_d: np.ndarray, g_hat: np.ndarray, gamma: float,
 #: ``internal_force = "auto"`` keeps every u_f tension at least this share of gamma, N/N.
 AUTO_MARGIN = 1e-3
 #: Starting points of the ``"auto"`` search besides the two constructed ones (seeded, fixed).
-AUTO_STARTS = 12
+AUTO_STARTS = 6
 
 
 @dataclass(frozen=True)
@@ -257,6 +257,18 @@ def auto_internal_force(
         t = y[d]
         return np.array([K[0, 0] - t, K[1, 1] - t, (K[0, 0] - t) * (K[1, 1] - t) - K[0, 1] ** 2])
 
+    def psd_jac(y):
+        K = stiffness(y[:d])
+        a, c = K[0, 0] - y[d], K[1, 1] - y[d]
+        g11, g22, g12 = G[:, 0, 0], G[:, 1, 1], G[:, 0, 1]
+        return np.array(
+            [
+                np.r_[g11, -1.0],
+                np.r_[g22, -1.0],
+                np.r_[g11 * c + a * g22 - 2.0 * K[0, 1] * g12, -(a + c)],
+            ]
+        )
+
     sphere = {
         "type": "eq",
         "fun": lambda y: np.array([y[:d] @ y[:d] - radius**2]),
@@ -270,7 +282,7 @@ def auto_internal_force(
             lambda y: -y[d],
             y0,
             jac=lambda y: np.r_[np.zeros(d), -1.0],
-            constraints=[sphere, inside, {"type": "ineq", "fun": psd}],
+            constraints=[sphere, inside, {"type": "ineq", "fun": psd, "jac": psd_jac}],
             method="SLSQP",
             options={"maxiter": 300, "ftol": 1e-12},
         )
