@@ -3,8 +3,8 @@
 Subcommands::
 
     musculo run SCENARIO [--controller KIND] [--out DIR] [--plant builtin|mujoco]
-                [--model MJCF] [--end-site NAME] [--allow-horizontal] [--plot]
-                [--check [--tolerance M]]
+                [--model MJCF [--end-site NAME | --end-offset X,Y,Z] [--axis-tolerance DEG]
+                [--model-options] [--allow-horizontal]] [--plot] [--check [--tolerance M]]
     musculo reproduce [--out DIR] [--tune]
     musculo scenarios
     musculo export-mjcf SCENARIO -o arm.xml
@@ -14,6 +14,8 @@ Subcommands::
     musculo animate SCENARIO [--controller KIND ...] [-o FILE.gif] [--fps N] [--speed X]
     musculo field SCENARIO [--controller feedforward|proposed] [--grid N] [--out DIR]
                 [--gamma-range LO,HI] [--basin] [--basin-grid N] [--basin-duration S]
+                [--model MJCF [--end-site NAME | --end-offset X,Y,Z] [--axis-tolerance DEG]
+                [--allow-horizontal]]
     musculo atlas SCENARIO --error-rates 0,0.1,... --samples N [--seed S] [--controller K1,K2]
                 [--delays T1,T2] [--tolerance M] [--settle-by T] [--kinematics] [--out DIR]
                 [--scheduler tcp://HOST:PORT]

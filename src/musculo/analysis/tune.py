@@ -378,6 +378,12 @@ def tune(
     ctrl = base.controller(controller)
     if not ctrl.uses_feedback:
         raise ParameterError(f"a {ctrl.kind!r} controller has no gains to tune", field="controller")
+    if ctrl.internal_force is not None and ctrl.internal_force != "auto":
+        raise ParameterError(
+            "the search tunes gamma, which a given internal force ignores; drop it, or use 'auto' "
+            "(whose norm gamma sets)",
+            field="controller.internal_force",
+        )
     tol = scalar("tolerance", tolerance, positive=True)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError(f"must be a whole number >= 0, got {seed!r}", field="seed")
