@@ -2,9 +2,7 @@
 
 Subcommands::
 
-    musculo run SCENARIO [--controller KIND] [-o DIR] [--plant builtin|mujoco]
-                [--model MJCF] [--end-site NAME] [--allow-horizontal] [--plot]
-                [--check [--tolerance M]]
+    musculo run SCENARIO [--controller KIND] [-o DIR] [PLANT] [--plot] [--check [--tolerance M]]
     musculo reproduce [-o DIR] [--tune] [--quiet]
     musculo scenarios
     musculo export-mjcf SCENARIO -o FILE.xml
@@ -14,7 +12,8 @@ Subcommands::
     musculo animate SCENARIO [--controller KIND[,KIND] ...] [-o FILE.gif] [--fps N] [--speed X]
                 [--quiet]
     musculo field SCENARIO [--controller KIND] [--grid N] [-o DIR] [--gamma-range LO,HI]
-                [--basin [--basin-grid N] [--basin-duration S] [PLANT]] [--quiet]
+                [--basin [--basin-grid N] [--basin-duration S] [--plant mujoco]]
+                [--model MJCF [MODEL]] [--quiet]
     musculo atlas SCENARIO --error-rates E1,E2,... --samples N [--seed S]
                 [--controller KIND[,KIND] ...] [--delays T1,T2] [--tolerance M] [--settle-by T]
                 [--kinematics] [-o DIR] [--chunk N] [--workers N]
@@ -25,9 +24,11 @@ Subcommands::
                 [--chart KEY=A:B:N --chart KEY=A:B:N] [--plot]
 
 SCENARIO is a registered name (``musculo scenarios`` lists them) or a TOML
-file. PLANT is ``--plant builtin|mujoco [--model MJCF [--end-site NAME]
-[--allow-horizontal]]``, as for ``run``: every run of the command on that
-plant (MuJoCo: one run per thread, the same compiled loop).
+file. PLANT is ``--plant builtin|mujoco [--model MJCF [MODEL]]``, as for
+``run``: every run of the command on that plant (MuJoCo: one run per
+thread, the same compiled loop); MODEL is how to read a user's model:
+``[--end-site NAME | --end-offset X,Y,Z] [--axis-tolerance DEG]
+[--model-options] [--allow-horizontal]``.
 
 Each subcommand is one ``_add_<name>`` function that builds its parser
 and names the function that runs it; :data:`SUBCOMMANDS` lists them, so a new
@@ -65,7 +66,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .config.controller import KINDS
-from .errors import MusculoError, MusculoWarning
+from .errors import MusculoError, MusculoWarning, SetupNote
 from .files import safe_stem
 from .version import __version__
 
@@ -455,32 +456,66 @@ def _check_cluster(args: argparse.Namespace) -> None:
     _excludes(args, "workers", other="scheduler", because="a cluster's workers run each chunk on one thread")
 
 
-def _add_plant(p, what: str = "") -> None:
-    """``--plant``, ``--model``, ``--end-site``, ``--allow-horizontal``: what integrates the arm."""
+def _add_plant(p, what: str = "", model_help: str = "with --plant mujoco: your own MJCF model file") -> None:
+    """The plant options: ``--plant``, ``--model`` and how to read the model (:func:`_plant`)."""
+    from .mujoco.checks import DEFAULT_AXIS_TOLERANCE
+
     _option(p, "--plant", choices=("builtin", "mujoco"), default="builtin", help=f"plant to integrate{what}")
-    _option(
-        p,
-        "--model",
-        metavar="MJCF",
-        shown="the scenario's arm exported",
-        help="with --plant mujoco: your own MJCF model file",
-    )
+    _option(p, "--model", metavar="MJCF", shown="the scenario's arm exported", help=model_help)
     _option(
         p,
         "--end-site",
         metavar="NAME",
-        shown="end_point",
+        shown="'tip', else 'end_point'",
         help="with --model: the name of the end-point site",
+    )
+    _option(
+        p,
+        "--end-offset",
+        metavar="X,Y,Z",
+        type=_end_offset,
+        shown="the end site",
+        help="with --model: the end point in the frame of the body the elbow turns, m (not with --end-site)",
+    )
+    _option(
+        p,
+        "--axis-tolerance",
+        metavar="DEG",
+        type=_number(above=0.0, high=90.0),
+        shown=f"{DEFAULT_AXIS_TOLERANCE:g}",
+        help="with --model: the largest angle between the two hinge axes, deg",
+    )
+    _switch(
+        p,
+        "--model-options",
+        help="with --model: keep its timestep and integrator (default: Ts / substeps and RK4)",
     )
     _switch(
         p,
         "--allow-horizontal",
-        help="with --model: run it even if its gravity is not in the plane of its hinges",
+        help="with --model: run it even if its gravity does not act in its plane of motion",
     )
 
 
+def _end_offset(text: str) -> list[float]:
+    """A type: X,Y,Z in m."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z in m (e.g. 0.5,0,0), got {text!r}")
+    return values
+
+
 def _plant(args: argparse.Namespace) -> dict:
-    """The plant options, checked, as keyword arguments of :func:`musculo.simulate`."""
+    """The plant options, checked, as keyword arguments of :func:`musculo.simulate` and the commands.
+
+    ``{"plant": "builtin"}``, or ``{"plant": source}`` with the MuJoCo plant
+    source (:func:`musculo.run.plant_source`), a user's model read and
+    checked once, here.
+    """
+    model_flags = ("end_site", "end_offset", "axis_tolerance", "model_options", "allow_horizontal")
     if args.plant == "mujoco":
         _require_mujoco()
         if args.model is not None and Path(args.model).is_dir():
@@ -489,13 +524,32 @@ def _plant(args: argparse.Namespace) -> dict:
             raise UsageError(f"--model: file {args.model!r} does not exist")
     elif args.model is not None:
         raise UsageError("--model: does nothing without --plant mujoco")
-    if args.end_site is not None and args.model is None:
-        raise UsageError("--end-site: does nothing without --model (the exported arm's site is end_point)")
-    if args.allow_horizontal and args.model is None:
-        raise UsageError("--allow-horizontal: does nothing without --plant mujoco --model FILE")
-    return dict(
-        plant=args.plant, model=args.model, end_site=args.end_site, allow_horizontal=args.allow_horizontal
-    )
+    for dest in model_flags:
+        if _given(args, dest) and args.model is None:
+            raise UsageError(
+                f"{_options_of(args).flags[dest]}: does nothing without --model (the exported arm's site is "
+                "end_point, its hinges parallel)"
+            )
+    if args.end_site is not None and args.end_offset is not None:
+        raise UsageError("--end-offset: give --end-site or --end-offset, not both")
+    if args.plant == "builtin":
+        return {"plant": "builtin"}
+    from .run import plant_source
+
+    settings = {
+        "axis_tolerance": args.axis_tolerance,
+        "end_offset": args.end_offset,
+        "model_options": args.model_options or None,
+    }
+    return {
+        "plant": plant_source(
+            "mujoco",
+            args.model,
+            args.end_site,
+            args.allow_horizontal,
+            **{k: v for k, v in settings.items() if v is not None},
+        )
+    }
 
 
 def _plant_name(args: argparse.Namespace) -> tuple[str, ...]:
@@ -542,6 +596,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     controller = scenario.controller(args.controller)
     plant = _plant(args)
     out = _out_folder(args, scenario.name, controller.kind, *_plant_name(args))
+    source = plant["plant"]
+    if not isinstance(source, str) and source.own_geometry and controller.uses_feedforward:
+        # before the run, what the feed-forward alone does on this model (musculo field --model)
+        from .analysis.equilibrium import equilibrium
+
+        print(equilibrium(scenario, controller, model=source).summary())
     result = simulate(scenario, controller.kind, **plant)
     result.save(out)
     if args.plot:
@@ -897,7 +957,12 @@ def _add_field(sub) -> None:
         metavar="S",
         help="with --basin: seconds per basin run",
     )
-    _add_plant(p, what=" for the basin's runs (--basin)")
+    _add_plant(
+        p,
+        what=" for the basin's runs (--basin); with --model the field is the model's",
+        model_help="the field on your own MuJoCo model (its geometry, gravity and muscles, as "
+        "--plant mujoco runs it)",
+    )
     _add_quiet(p)
     p.set_defaults(func=_cmd_field)
     _options(p).aliases.update({"duration": "--basin-duration"})
@@ -918,7 +983,19 @@ def _cmd_field(args: argparse.Namespace) -> int:
 
     _needs(args, "basin_grid", without="basin")
     _needs(args, "basin_duration", without="basin")
-    _needs(args, "plant", without="basin", because="the equilibrium and the maps are the built-in arm's")
+    if args.model is not None:
+        # the field of a user's model: it is run by MuJoCo, and only its equilibrium and map are drawn
+        for dest in ("gamma_range", "basin"):
+            if _given(args, dest):
+                raise UsageError(
+                    f"{_options_of(args).flags[dest]}: not with --model (the gamma map and the basin are "
+                    "the built-in arm's)"
+                )
+        if _given(args, "plant") and args.plant != "mujoco":
+            raise UsageError("--plant: a --model is run by --plant mujoco")
+        args.plant = "mujoco"
+    else:
+        _needs(args, "plant", without="basin", because="the equilibrium and the maps are the built-in arm's")
     plant = _plant(args)
     scenario = load_scenario(args.scenario)
     feedforward_part(scenario.controller(args.controller))
@@ -926,11 +1003,16 @@ def _cmd_field(args: argparse.Namespace) -> int:
     if args.basin:
         check_basin(scenario, args.controller, grid=args.basin_grid, duration=args.basin_duration)
     say = _progress(args, "field")
+    source = plant["plant"]
+    model = None if isinstance(source, str) or not source.own_geometry else source
+    if model is None:
+        scenario.check_reach()  # the built-in arm's reach, before the first progress line
     # everything is computed before anything is written: a refused input leaves no file
     say(f"equilibrium of the {args.controller} controller's feed-forward at x_d = {list(scenario.task.xd)} m")
-    eq = equilibrium(scenario, args.controller)
+    eq = equilibrium(scenario, args.controller, model=model)
     say(f"map: the equilibrium of each target of a {args.grid} x {args.grid} grid")
-    fmap = field_map(scenario, args.controller, grid=args.grid)
+    fmap = field_map(scenario, args.controller, grid=args.grid, model=model)
+    reach = model.user(None).reach if model is not None else scenario.arm.reach
     gmap = basin = None
     if args.gamma_range is not None:
         lo, hi = args.gamma_range
@@ -947,16 +1029,15 @@ def _cmd_field(args: argparse.Namespace) -> int:
         )
 
     targets: dict[str, tuple[float, float]] = {}  # the paper's targets and this one, each point once
-    for name, xd in [(n, load_scenario(n).task.xd) for n in PAPER_SCENARIOS] + [
-        (scenario.name, scenario.task.xd)
-    ]:
+    paper = [] if source is not None else [(n, load_scenario(n).task.xd) for n in PAPER_SCENARIOS]
+    for name, xd in paper + [(scenario.name, tuple(eq.x_d))]:
         if xd not in targets.values():
             targets[name] = xd
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "equilibrium.json", json.dumps(eq.to_dict(), indent=2) + "\n")
     print(eq.summary())
     fmap.write_csv(out / "field.csv")
-    plot_field(fmap, reach=scenario.arm.reach, targets=targets, path=out / "field.png")
+    plot_field(fmap, reach=reach, targets=targets, path=out / "field.png")
     print(
         f"map: {int(fmap.stable.sum())} of {len(fmap.xd)} targets stable, "
         f"{int((fmap.found & ~fmap.stable).sum())} unstable, {int((~fmap.found).sum())} without equilibrium"
@@ -1308,7 +1389,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Each warning raised on the way is printed once, as one line
     ``musculo: warning: ...`` on standard error (a
     :class:`~musculo.MusculoWarning` as ``field: problem``, others with their
-    kind first).
+    kind first); a :class:`~musculo.SetupNote` (what was done with a user's
+    model) as ``musculo: note: ...``.
 
     Parameters
     ----------
@@ -1324,12 +1406,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("always", MusculoWarning)
         shown: list[str] = []
+        noted: list[str] = []
         original = warnings.showwarning
 
         def show(message, category, filename, lineno, file=None, line=None):
             if file is not None:  # written somewhere else on purpose
                 return original(message, category, filename, lineno, file, line)
             text = " ".join(str(message).split())
+            if issubclass(category, SetupNote):  # what was done, not a doubt: never counted, each once
+                if text not in noted:
+                    noted.append(text)
+                    print(f"{PROG}: note: {text}", file=sys.stderr)
+                return None
             if not issubclass(category, MusculoWarning):  # e.g. numpy's: one line too, with its kind
                 text = f"{category.__name__}: {text}"
             if text not in shown:

@@ -71,19 +71,12 @@ class Scenario:
         object.__setattr__(self, "controllers", ctrls)
         for c in ctrls:
             c.delay_samples(self.sim.control_period)
-            if c.activation is not None and self.hill is None:
-                raise ScenarioError(
-                    f"{c.activation!r} needs Hill-type muscles: add a [muscles.hill] table",
-                    field="controller.activation",
-                )
         if self.hill is not None:
             self.hill.check(len(self.muscles), step=self.sim.control_period / self.sim.substeps)
         self.n_samples()
 
         check_com("arm.com", self.arm.com, self.arm.length, "arm.length")
         self.muscles.check_reach(self.arm.length)
-        for key in ("x0", "xd"):
-            self.arm.check_reach(getattr(self.task, key), name=f"task.{key}")
         self._check_estimate()
 
     def _check_estimate(self) -> None:
@@ -91,8 +84,9 @@ class Scenario:
 
         Believed link lengths and masses at most ESTIMATE_FACTOR times the
         true ones, believed centres of mass within COM_REACH true link
-        lengths of their joints (as the true ones), believed sites within
-        SITE_REACH believed arm spans of their joints.
+        lengths of their joints (as the true ones; centres of mass given as
+        points in a MuJoCo model's body frames are the model's business),
+        believed sites within SITE_REACH believed arm spans of their joints.
         """
         est = self.estimate
         for key, true, unit in (("length", self.arm.length, "m"), ("mass", self.arm.mass, "kg")):
@@ -107,12 +101,10 @@ class Scenario:
                         "no estimate of this arm",
                         field=f"estimate.{key}",
                     )
-        if est.length is not None:
-            # the controller computes theta_d = IK(x_d) with the lengths it believes
-            self.controller_arm.check_reach(self.task.xd, name="estimate.length")
         # against the true links: the atlas's draws (1 + u, |u| < 1) of believed lengths and centres of
         # mass need not be consistent with each other, and stay within this bound
-        check_com("estimate.com", est.com, self.arm.length, "arm.length")
+        if est.com_points is None:
+            check_com("estimate.com", est.com, self.arm.length, "arm.length")
         if est.muscles is not None:
             if len(est.muscles) != len(self.muscles):
                 raise ScenarioError(
@@ -121,6 +113,27 @@ class Scenario:
                     field="estimate.muscles",
                 )
             est.muscles.check_reach(self.controller_arm.length, table="estimate.muscles")
+
+    def check_reach(self) -> None:
+        """Refuse a start or target the scenario's own arm cannot reach (SPEC sec. 1).
+
+        Checked where the built-in arm (or its MJCF export) runs the
+        scenario, not when it is built: on a user's MuJoCo model the task is
+        in the model's frame and checked against the model's reach. A
+        posture (``theta0``, ``theta_d``) is reachable by definition.
+
+        Raises
+        ------
+        GeometryError
+            Naming ``task.x0``, ``task.xd``, or ``estimate.length`` when the
+            believed links do not reach x_d.
+        """
+        for key, angles in (("x0", self.task.theta0), ("xd", self.task.theta_d)):
+            if angles is None:
+                self.arm.check_reach(getattr(self.task, key), name=f"task.{key}")
+        if self.estimate.length is not None and self.task.theta_d is None:
+            # the controller computes theta_d = IK(x_d) with the lengths it believes
+            self.controller_arm.check_reach(self.task.xd, name="estimate.length")
 
     # -- what the controller believes (SPEC sec. 5, estimated kinematics) -----
 
@@ -159,18 +172,28 @@ class Scenario:
             field="controller",
         )
 
-    def check_run(self, controller: ControllerConfig) -> None:
+    def check_run(self, controller: ControllerConfig, *, own_arm: bool = True) -> None:
         """Refuse running this scenario with ``controller`` when the pair cannot mean anything.
 
         Checked per run (not per scenario: a file may hold controllers its
         run does not use): a controller with feedback whose delay is as long
-        as the run or longer would never see the arm move.
+        as the run or longer would never see the arm move. With ``own_arm``
+        (the scenario's arm is the plant) also :meth:`check_reach`.
 
         Raises
         ------
         ParameterError
             Naming ``controller.delay``.
+        GeometryError
+            From :meth:`check_reach`.
         """
+        if own_arm:
+            self.check_reach()
+            if controller.activation is not None and self.hill is None:
+                raise ScenarioError(
+                    f"{controller.activation!r} needs Hill-type muscles: add a [muscles.hill] table",
+                    field="controller.activation",
+                )
         if controller.uses_feedback and controller.delay >= self.task.duration:
             raise ParameterError(
                 f"{controller.delay:g} s is as long as the run or longer (task.duration = "
@@ -216,13 +239,17 @@ class Scenario:
                 ]
             }
 
+        task = plain(self.task)
+        for point, angles in (("x0", "theta0"), ("xd", "theta_d")):
+            if angles in task:
+                del task[point]  # the posture takes the point's place
         estimate = plain(self.estimate)
         if self.estimate.muscles is not None:
             estimate["muscles"] = sites(self.estimate.muscles)
         out = {
             "name": self.name,
             "description": self.description,
-            "task": plain(self.task),
+            "task": task,
             "arm": plain(self.arm),
             "muscles": sites(self.muscles),
             "estimate": estimate,
@@ -283,6 +310,10 @@ class Scenario:
             if table is not None and parts[-1] not in allowed:
                 raise ScenarioError(f"unknown key {parts[-1]!r} in override {key!r}", field=str(key))
             node[parts[-1]] = value
+            if parts[0] == "task" and len(parts) == 2:
+                # a point and a posture name the same start or target: the new one replaces the other
+                other = {"x0": "theta0", "theta0": "x0", "xd": "theta_d", "theta_d": "xd"}.get(parts[1])
+                node.pop(other, None)
         try:
             return Scenario(**scenario_fields(data))
         except MusculoError as exc:

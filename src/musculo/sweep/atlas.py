@@ -506,6 +506,8 @@ def run_atlas(
     check_connect_timeout(connect_timeout)
     _pyarrow()
     source = plant_source(plant, model, end_site, allow_horizontal)
+    if source is None or not source.own_geometry:
+        base.check_reach()  # the scenario's own arm runs it: a target out of its reach is refused at once
     if source is not None and source.own_geometry and kinematics:
         raise ScenarioError(
             f"the plant is the model {source.path!r}: believed link lengths and muscle sites describe "
