@@ -53,6 +53,22 @@ class ControllerConfig:
         force-length-velocity curves at the current length and velocity) or
         ``"proportional"`` (alpha / F0). ``None``: ``"inverse"``; setting it
         without Hill muscles is an error.
+    camera_period : float or None
+        Time between two camera frames Tc, in s (SPEC sec. 11): a whole
+        number of control periods; the controller acts on the newest frame
+        taken at or before t - T and holds it until the next. ``None``: one
+        frame per control period (sec. 6).
+    camera_noise : float
+        Standard deviation of the Gaussian noise on each frame's end point,
+        in m (independent in x and y; 0: none). A noisy camera's velocity is
+        the difference of its successive frames over Tc, unless
+        ``camera_velocity_noise`` is given.
+    camera_velocity_noise : float or None
+        Standard deviation of the Gaussian noise on each frame's end-point
+        velocity, in m/s, for a camera that measures the velocity itself (its
+        noise then independent of the position's). ``None``: the velocity
+        is the exact one for a noiseless camera, the frames' difference for
+        a noisy one.
     """
 
     kind: str = "proposed"
@@ -64,6 +80,9 @@ class ControllerConfig:
     alpha_max: float | None = None
     saturation: str | None = None
     activation: str | None = None
+    camera_period: float | None = None
+    camera_noise: float = 0.0
+    camera_velocity_noise: float | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -85,6 +104,15 @@ class ControllerConfig:
             raise ParameterError(
                 f"must be one of {ACTIVATIONS}, got {self.activation!r}", field="controller.activation"
             )
+        if self.camera_period is not None:
+            set_(self, "camera_period", scalar("controller.camera_period", self.camera_period, positive=True))
+        set_(self, "camera_noise", scalar("controller.camera_noise", self.camera_noise, nonnegative=True))
+        if self.camera_velocity_noise is not None:
+            set_(
+                self,
+                "camera_velocity_noise",
+                scalar("controller.camera_velocity_noise", self.camera_velocity_noise, nonnegative=True),
+            )
 
     @property
     def uses_feedback(self) -> bool:
@@ -93,6 +121,22 @@ class ControllerConfig:
     @property
     def uses_feedforward(self) -> bool:
         return self.kind != "feedback"
+
+    @property
+    def noisy_camera(self) -> bool:
+        """True when the camera's frames carry noise (SPEC sec. 11)."""
+        return self.camera_noise > 0.0 or bool(self.camera_velocity_noise)
+
+    @property
+    def velocity_from_frames(self) -> bool:
+        """True when the camera's velocity is the difference of its noisy frames (SPEC sec. 11)."""
+        return self.camera_noise > 0.0 and self.camera_velocity_noise is None
+
+    def frame_samples(self, period: float) -> int:
+        """The camera period Tc in control periods of ``period`` s (1 without ``camera_period``)."""
+        if self.camera_period is None:
+            return 1
+        return whole_periods("controller.camera_period", self.camera_period, period, allow_zero=False)
 
     def delay_samples(self, period: float) -> int:
         """The delay T as a whole number of control periods of ``period`` s (SPEC sec. 6)."""

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from ..errors import MusculoError, ParameterError, ScenarioError
-from .checks import whole_periods
+from .checks import scalar, whole_periods
 from .controller import KINDS, ControllerConfig
 from .hill import HillMuscles
 from .params import ArmParameters, Estimate, MuscleGeometry
@@ -22,6 +22,11 @@ from .schema import TOP_KEYS, TYPES, scenario_fields
 from .task import SimSettings, Task
 
 __all__ = ["Scenario"]
+
+#: Keys that :meth:`Scenario.to_dict` leaves out at their defaults (the camera
+#: and noise of SPEC sec. 11), so that a scenario that does not use them has the
+#: dict form, and the files, it had before they existed.
+_LEFT_OUT_AT_DEFAULT = frozenset({"camera_noise", "seed"})
 
 
 @dataclass(frozen=True)
@@ -37,7 +42,10 @@ class Scenario:
     ``controllers`` holds at most one :class:`ControllerConfig` per kind;
     :meth:`controller` picks one. The first is the default. ``hill``, when
     given, makes every muscle a Hill-type muscle (SPEC sec. 4b); ``None``
-    keeps the paper's ideal tension sources.
+    keeps the paper's ideal tension sources. ``muscle_noise`` (``[muscles]
+    noise``, dimensionless, 0 to 1) is the signal-dependent noise of the
+    tensions: each commanded tension alpha_i gets Gaussian noise of standard
+    deviation ``muscle_noise * |alpha_i|`` per sample (SPEC sec. 11).
     """
 
     name: str = "custom"
@@ -49,6 +57,7 @@ class Scenario:
     sim: SimSettings = field(default_factory=SimSettings)
     description: str = ""
     hill: HillMuscles | None = None
+    muscle_noise: float = 0.0
 
     def __post_init__(self):
         for key in ("name", "description"):
@@ -78,7 +87,16 @@ class Scenario:
                 )
         if self.hill is not None:
             self.hill.check_count(len(self.muscles))
+        noise = scalar("muscles.noise", self.muscle_noise, nonnegative=True)
+        if noise > 1.0:
+            raise ParameterError(
+                f"must be at most 1 (a standard deviation as large as the tension), got {noise!r}",
+                field="muscles.noise",
+            )
+        object.__setattr__(self, "muscle_noise", noise)
         self.n_samples()
+        for c in ctrls:
+            c.frame_samples(self.sim.control_period)
 
         for key in ("x0", "xd"):
             self.arm.check_reach(getattr(self.task, key), name=f"task.{key}")
@@ -145,6 +163,13 @@ class Scenario:
                 f"{self.task.duration:g} s): the {controller.kind} controller would never see the arm move",
                 field="controller.delay",
             )
+        tc = controller.camera_period
+        if controller.uses_feedback and tc is not None and controller.delay + tc > self.task.duration:
+            raise ParameterError(
+                f"{tc:g} s: the camera's second frame would reach the controller only after the run "
+                f"(delay {controller.delay:g} s + camera period > task.duration = {self.task.duration:g} s)",
+                field="controller.camera_period",
+            )
 
     def n_samples(self) -> int:
         """Number of control periods in the run (rows recorded = this + 1)."""
@@ -165,7 +190,7 @@ class Scenario:
             out = {}
             for f in fields(obj):
                 value = getattr(obj, f.name)
-                if value is None:
+                if value is None or (f.name in _LEFT_OUT_AT_DEFAULT and value == f.default):
                     continue
                 out[f.name] = list(value) if isinstance(value, tuple) else value
             return out
@@ -204,6 +229,8 @@ class Scenario:
             out["muscles"] = self.muscles.offsets_table()
         if self.hill is not None:
             out.setdefault("muscles", {})["hill"] = self.hill.to_dict()
+        if self.muscle_noise:
+            out.setdefault("muscles", {})["noise"] = self.muscle_noise
         return out
 
     def with_overrides(self, overrides: Mapping[str, Any], controller: str | None = None) -> Scenario:
@@ -246,7 +273,8 @@ class Scenario:
             allowed = (
                 TOP_KEYS
                 if table == ""
-                else set(TYPES.get(table, ())) | ({"sites", "hill"} if table == "muscles" else set())
+                else set(TYPES.get(table, ()))
+                | ({"sites", "hill", *TYPES["muscles.extra"]} if table == "muscles" else set())
             )
             if table is not None and parts[-1] not in allowed:
                 raise ScenarioError(f"unknown key {parts[-1]!r} in override {key!r}", field=str(key))

@@ -151,7 +151,9 @@ TYPES: dict[str, dict[str, Expect]] = {
             "muscles": Expect("a table", lambda v: isinstance(v, Mapping)),
         },
     ),
-    "sim": _typed(SimSettings, {"control_period": NUMBER, "substeps": WHOLE, "max_speed": NUMBER}),
+    "sim": _typed(
+        SimSettings, {"control_period": NUMBER, "substeps": WHOLE, "max_speed": NUMBER, "seed": WHOLE}
+    ),
     "controller": _typed(
         ControllerConfig,
         {
@@ -164,9 +166,14 @@ TYPES: dict[str, dict[str, Expect]] = {
             "alpha_max": OPTIONAL_NUMBER,
             "saturation": _choice(SATURATIONS),
             "activation": _choice(ACTIVATIONS),
+            "camera_period": NUMBER,
+            "camera_noise": NUMBER,
+            "camera_velocity_noise": NUMBER,
         },
     ),
     "muscles": {key: OFFSETS for key in PAPER_OFFSETS},
+    #: keys of ``[muscles]`` beside the geometry: the noise of the tensions (SPEC sec. 11)
+    "muscles.extra": {"noise": NUMBER},
     "muscles.hill": {
         "force": ONE_OR_EACH,
         "lengthrange": PAIRS,
@@ -257,6 +264,10 @@ def _check_muscles(data, table: str) -> None:
     muscles = dict(_table(data, table))
     if table == "muscles" and "hill" in muscles:
         _check_table(muscles.pop("hill"), "muscles.hill", TYPES["muscles.hill"])
+    if table == "muscles":
+        for key, expect in TYPES["muscles.extra"].items():
+            if key in muscles:
+                expect.check(f"muscles.{key}", muscles.pop(key))
     if "sites" in muscles:
         if set(muscles) - {"sites"}:
             raise ScenarioError(
@@ -272,7 +283,7 @@ def _check_muscles(data, table: str) -> None:
             if missing:
                 raise ScenarioError(f"missing {', '.join(missing)}", field=where)
     else:
-        also = "hill, " if table == "muscles" else ""
+        also = "hill, noise, " if table == "muscles" else ""
         hint = f"allowed in [{table}]: {also}sites, or {', '.join(PAPER_OFFSETS)} (m)"
         _check_table(muscles, table, TYPES["muscles"], hint)
 
@@ -280,8 +291,10 @@ def _check_muscles(data, table: str) -> None:
 def _build(cls, section: str, data: Mapping):
     """The record of one table that :func:`check_document` has passed."""
     values = dict(data)
-    if cls is SimSettings and "substeps" in values:
-        values["substeps"] = int(values["substeps"])  # a whole number, maybe written 2.0
+    if cls is SimSettings:
+        for key in ("substeps", "seed"):
+            if key in values:
+                values[key] = int(values[key])  # a whole number, maybe written 2.0
     if cls is ControllerConfig and "alpha_max" in values and values["alpha_max"] is not None:
         if isinstance(values["alpha_max"], float) and math.isinf(values["alpha_max"]):
             values["alpha_max"] = None  # alpha_max = inf means no limit
@@ -322,9 +335,9 @@ def _hill(data: Mapping) -> HillMuscles:
 def _muscles(data: Mapping, length1: float, table: str = "muscles") -> MuscleGeometry | None:
     """A checked ``[muscles]`` or ``[estimate.muscles]`` table: sites, or paper offsets about ``length1``.
 
-    Its ``hill`` key aside; None when nothing but that is given (the paper's geometry).
+    Its ``hill`` and ``noise`` keys aside; None when nothing but those is given (the paper's geometry).
     """
-    data = {k: v for k, v in data.items() if k != "hill"}
+    data = {k: v for k, v in data.items() if k not in ("hill", *TYPES["muscles.extra"])}
     if not data:
         return None
     if "sites" in data:
@@ -378,6 +391,7 @@ def scenario_fields(data: Mapping[str, Any], *, name: str | None = None) -> dict
         controllers=_controllers(data),
         muscles=_muscles(data["muscles"], sections["arm"].length[0]) if "muscles" in data else None,
         hill=_hill(data["muscles"]["hill"]) if "hill" in data.get("muscles", {}) else None,
+        muscle_noise=data.get("muscles", {}).get("noise", 0.0),
         **sections,
     )
 
@@ -386,14 +400,15 @@ def merge(base: dict, over: Mapping) -> dict:
     """``over`` laid on ``base`` table by table.
 
     A ``muscles`` table replaces the base's whole, unless it holds only a
-    ``hill`` table, which then replaces the base's ``hill`` alone.
+    ``hill`` table and a ``noise``, which then replace the base's alone.
     """
     out = copy.deepcopy(base)
     for key, value in over.items():
-        if key == "muscles" and isinstance(value, Mapping) and set(value) == {"hill"}:
+        if key == "muscles" and isinstance(value, Mapping) and value and set(value) <= {"hill", "noise"}:
             out.setdefault("muscles", {})
             if isinstance(out["muscles"], dict):
-                out["muscles"]["hill"] = copy.deepcopy(value["hill"])
+                for part in value:
+                    out["muscles"][part] = copy.deepcopy(value[part])
                 continue
         if isinstance(value, Mapping) and isinstance(out.get(key), dict) and key != "muscles":
             out[key] = merge(out[key], value)

@@ -7,10 +7,12 @@ from dataclasses import dataclass
 from ..errors import ParameterError
 from .checks import pair, scalar, show
 
-__all__ = ["MAX_SUBSTEPS", "SimSettings", "Task"]
+__all__ = ["MAX_SEED", "MAX_SUBSTEPS", "SimSettings", "Task"]
 
 #: The most RK4 steps per control period (a bound on the work of one sample).
 MAX_SUBSTEPS = 10_000
+#: Seeds are whole numbers from 0 to this (TOML's largest integer).
+MAX_SEED = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -50,11 +52,17 @@ class SimSettings:
         dt = Ts / substeps.
     max_speed : float
         A joint speed above this (rad/s) marks the run as diverged.
+    seed : int
+        Fixes every random draw of the run (camera and muscle noise, SPEC
+        sec. 11), 0 to :data:`MAX_SEED`: the same seed gives the same run,
+        on either plant. Without noise nothing is drawn and the seed changes
+        nothing.
     """
 
     control_period: float = 0.001
     substeps: int = 1
     max_speed: float = 100.0
+    seed: int = 0
 
     def __post_init__(self):
         object.__setattr__(
@@ -68,3 +76,8 @@ class SimSettings:
                 f"must be a whole number from 1 to {MAX_SUBSTEPS}, got {show(n)}", field="sim.substeps"
             )
         object.__setattr__(self, "max_speed", scalar("sim.max_speed", self.max_speed, positive=True))
+        seed = self.seed
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+            raise ParameterError(
+                f"must be a whole number from 0 to 2**63 - 1, got {show(seed)}", field="sim.seed"
+            )
