@@ -1,20 +1,31 @@
-"""One controller sample, compiled once, for every plant (SPEC sec. 5-6, eq. 10-18).
+"""One controller sample, compiled once, for every plant (SPEC sec. 5-6, 11; eq. 10-18).
 
-At control sample k the controller sees the posture the plant measured now,
-stores that view in the camera's delay line and acts on the view of
-D = T / Ts samples earlier:
+At control sample k the plant has measured the posture; the camera takes a
+frame of it every ``frame_samples`` samples (every sample by default), stores
+it in its delay line, and the controller acts on the newest frame taken at
+least D = T / Ts samples earlier:
 
-* :func:`view` is what the camera sees at a posture (end-point error,
-  velocity, J_hat), and :func:`believed_jhat` J_hat when the controller
-  believes other kinematics than the plant's (SPEC sec. 5);
-* :func:`camera` is the delay line: it stores that view at a sample and hands
-  back the one of D samples earlier (before t = T, the rest posture);
-* :func:`control_law` turns the delayed view and the error integral into
-  tensions, with the output limit v, the clip and the pull-only rule, and
-  steps the integral;
-* :func:`controller_sample` is those four in order, the one entry every
-  plant's loop (:func:`musculo.sim._loop.closed_loop`) calls. Its state
-  between samples is one :class:`ControllerState`.
+* :func:`view` is what the camera sees at a posture (end point, velocity,
+  J_hat), and :func:`believed_jhat` J_hat when the controller believes other
+  kinematics than the plant's (SPEC sec. 5);
+* :func:`camera` is the camera and its delay line (:func:`take_frame`,
+  :func:`frame_seen`): a frame with its noise (:func:`noisy_frame`, SPEC
+  sec. 11), and the frame the controller acts on (before t = T, the rest
+  posture);
+* :func:`control_law` turns the seen frame and the error integral into
+  tensions (:func:`desired_tensions`), with the output limit v, the clip and
+  the pull-only rule (:func:`limit_tensions`), and steps the integral
+  (:func:`integrate`); the muscles' noise (:func:`noisy_tensions`) enters
+  between the first two;
+* :func:`controller_sample` is those in order, the one entry every plant's
+  loop (:func:`musculo.sim._loop.closed_loop`) calls. Its state between
+  samples is one :class:`ControllerState`.
+
+A run without the camera and noise of SPEC sec. 11 (frame_samples 1, no
+noise) takes the same arithmetic as before they existed, to the bit, and
+draws nothing. The noise is a function of (seed, sample, draw)
+(:mod:`musculo.sim._random`): per sample the frame's end point takes draws
+0 and 1, its velocity 2 and 3, the tensions 4, 5, ... (frame, then muscles).
 
 With Hill-type muscles the desired tensions then become muscle commands
 (:func:`musculo.physics._hill.hill_sample`, or
@@ -33,7 +44,8 @@ from .._jit import jit
 from ..physics._dynamics import geometry
 from ..physics._kinematics import jacobian_at
 from ..physics._muscles import force_to_tension_at
-from .record import CLIP, SCALE
+from ._random import normal_pair
+from .record import CLIP, SCALE, VIEW_WIDTH
 
 __all__ = [
     "ControllerState",
@@ -43,6 +55,13 @@ __all__ = [
     "controller_sample",
     "controller_state",
     "delay_line",
+    "desired_tensions",
+    "frame_seen",
+    "integrate",
+    "limit_tensions",
+    "noisy_frame",
+    "noisy_tensions",
+    "take_frame",
     "view",
 ]
 
@@ -50,8 +69,9 @@ __all__ = [
 #: ``line`` the camera's delay line (:func:`delay_line`); ``z`` (2,) the end-point
 #: error integral, m s; ``jhat`` (m, 2) J_hat of the view acted on; ``tension``
 #: (m,) the tensions of the last sample, N; ``q`` (m,), ``W`` (2, m), ``J`` (2, 2)
-#: scratch for the believed kinematics.
-ControllerState = namedtuple("ControllerState", ["line", "z", "jhat", "tension", "q", "W", "J"])
+#: scratch for the believed kinematics; ``last`` (2,) the (noisy) end point of the
+#: camera's last frame, m, for a velocity from its frames.
+ControllerState = namedtuple("ControllerState", ["line", "z", "jhat", "tension", "q", "W", "J", "last"])
 
 
 @jit
@@ -66,38 +86,43 @@ def controller_state(s, n_muscles):
         np.empty(m),
         np.empty((2, m)),
         np.empty((2, 2)),
+        np.zeros(2),
     )
 
 
 @jit
 def delay_line(s, n_muscles):
-    """An empty delay line for a run of settings ``s``: D + 1 entries with feedback, else one.
+    """An empty delay line for a run of settings ``s``: the frames still to be acted on, with feedback.
 
-    Each entry: end-point error (2), velocity (2), J_hat row by row (n x 2).
+    ceil(D / P) + 1 frames (D = T / Ts, P = Tc / Ts): D + 1 with a frame
+    every sample; one without feedback. Each frame (a row):
+    :data:`~musculo.sim.record.VIEW_WIDTH` numbers, the end point (2), its
+    velocity (2) and the posture (2), then J_hat row by row (n x 2).
     """
-    slots = s.delay_samples + 1 if s.feedback else 1
-    return np.zeros((slots, 4 + 2 * n_muscles))
+    if s.feedback:
+        P = s.frame_samples
+        slots = (s.delay_samples + P - 1) // P + 1
+    else:
+        slots = 1
+    return np.zeros((slots, VIEW_WIDTH + 2 * n_muscles))
 
 
-# The per-sample helpers allocate nothing: compiled without reference counting
-# (see musculo.physics._kinematics). They are called, not inlined: numba's IR
-# inlining of them made the kernel a third slower.
+# The per-sample helpers allocate nothing and are IR-inlined into the loop,
+# which is compiled without reference counting (see musculo.sim._loop.run_loop).
 
 
 @jit(inline="always")
-def view(s, xm, Jm, W, dth1, dth2, Jhat):
-    """What the camera sees at a posture: returns (ex, ey, vx, vy), writes J_hat.
+def view(xm, Jm, W, dth1, dth2, Jhat):
+    """What the camera sees at a posture: returns the end-point velocity (vx, vy), writes J_hat.
 
-    The end-point error x - x_d (m) and velocity J dtheta (m/s) from the end
-    point ``xm``, its Jacobian ``Jm`` and the speeds; J_hat = W+ J^T into
-    ``Jhat``, all at the current (undelayed) posture.
+    The velocity J dtheta (m/s) from the end point's Jacobian ``Jm`` and the
+    speeds; J_hat = W+ J^T into ``Jhat``, all at the current (undelayed)
+    posture. The end point itself is ``xm`` (m).
     """
     force_to_tension_at(W, Jm, Jhat)
-    ex = xm[0] - s.xd[0]
-    ey = xm[1] - s.xd[1]
     vx = Jm[0, 0] * dth1 + Jm[0, 1] * dth2
     vy = Jm[1, 0] * dth1 + Jm[1, 1] * dth2
-    return ex, ey, vx, vy
+    return vx, vy
 
 
 @jit(inline="always")
@@ -114,46 +139,120 @@ def believed_jhat(arm_hat, sites_hat, th1, th2, q, W, Jm, Jhat):
 
 
 @jit(inline="always")
-def camera(line, k, delay, ex, ey, vx, vy, Jhat):
-    """The camera's delay line at sample ``k`` (SPEC sec. 6): store a view, return an old one.
-
-    Stores the view of sample k (``ex, ey, vx, vy`` and ``Jhat``) in entry
-    k mod (D + 1) of ``line`` (D = ``delay`` samples), then returns the view
-    of sample k - D, its J_hat written into ``Jhat``. Before t = T the
-    controller sees sample 0, the arm resting at x0: the history is constant.
-    """
-    slots = line.shape[0]
-    m = Jhat.shape[0]
-    put = k % slots
-    line[put, 0] = ex
-    line[put, 1] = ey
-    line[put, 2] = vx
-    line[put, 3] = vy
-    for j in range(m):
-        line[put, 4 + 2 * j] = Jhat[j, 0]
-        line[put, 5 + 2 * j] = Jhat[j, 1]
-    get = (k - delay) % slots if k >= delay else 0
-    for j in range(m):
-        Jhat[j, 0] = line[get, 4 + 2 * j]
-        Jhat[j, 1] = line[get, 5 + 2 * j]
-    return line[get, 0], line[get, 1], line[get, 2], line[get, 3]
+def frame_due(s, k):
+    """Whether the camera takes a frame at sample ``k`` (every ``s.frame_samples`` samples)."""
+    P = s.frame_samples
+    return P == 1 or k % P == 0
 
 
 @jit(inline="always")
-def control_law(s, uf, Jhat, ex, ey, vx, vy, z, alpha):
-    """One controller sample: writes tensions into ``alpha``, steps ``z``; returns (v, clips).
+def noisy_frame(s, c, k, x, y, vx, vy):
+    """The frame of sample ``k`` as a camera with noise reports it (SPEC sec. 11): (x, y, vx, vy).
+
+    The end point (m) gets N(0, camera_noise^2) in x and y (draws 0, 1 of
+    sample k). Its velocity (m/s) is then, with ``velocity_from_frames``,
+    the difference to the camera's last frame (``c.last``) over Tc, zero at
+    the first frame (the history is at rest); otherwise the measured one
+    with N(0, velocity_noise^2) (draws 2, 3), if any.
+    """
+    seed = s.seed
+    if s.camera_noise > 0.0:
+        nx, ny = normal_pair(seed, k, 0)
+        x += s.camera_noise * nx
+        y += s.camera_noise * ny
+    last = c.last
+    if s.velocity_from_frames:
+        if k == 0:
+            vx = 0.0
+            vy = 0.0
+        else:
+            tc = s.period * s.frame_samples
+            vx = (x - last[0]) / tc
+            vy = (y - last[1]) / tc
+    elif s.velocity_noise > 0.0:
+        nx, ny = normal_pair(seed, k, 1)
+        vx += s.velocity_noise * nx
+        vy += s.velocity_noise * ny
+    last[0] = x
+    last[1] = y
+    return x, y, vx, vy
+
+
+@jit(inline="always")
+def take_frame(s, c, k, x, y, vx, vy, th1, th2, Jhat):
+    """Store the frame of sample ``k`` (a frame sample) in the delay line ``c.line``.
+
+    ``(x, y)`` the end point (m), ``(vx, vy)`` its velocity (m/s), ``(th1, th2)``
+    the posture (rad) and ``Jhat`` J_hat there; with noise (SPEC sec. 11) the
+    end point and velocity as :func:`noisy_frame` makes them. Frame
+    j = k / P goes to row j mod (rows of the line).
+    """
+    if s.camera_noise > 0.0 or s.velocity_noise > 0.0:
+        x, y, vx, vy = noisy_frame(s, c, k, x, y, vx, vy)
+    line = c.line
+    P = s.frame_samples
+    j = k if P == 1 else k // P
+    put = j % line.shape[0]
+    line[put, 0] = x
+    line[put, 1] = y
+    line[put, 2] = vx
+    line[put, 3] = vy
+    line[put, 4] = th1
+    line[put, 5] = th2
+    for i in range(Jhat.shape[0]):
+        line[put, VIEW_WIDTH + 2 * i] = Jhat[i, 0]
+        line[put, VIEW_WIDTH + 1 + 2 * i] = Jhat[i, 1]
+
+
+@jit(inline="always")
+def frame_seen(s, c, k, Jhat):
+    """The frame the controller acts on at sample ``k``: returns (x, y, vx, vy, th1, th2), writes J_hat.
+
+    The newest frame taken at or before t_k - T (sample k - D), held between
+    frames; before t = T, the first frame (the arm resting at x0: the
+    history is constant). Its J_hat is written into ``Jhat``.
+    """
+    line = c.line
+    D = s.delay_samples
+    P = s.frame_samples
+    j = 0
+    if k >= D:
+        j = k - D if P == 1 else (k - D) // P
+    get = j % line.shape[0]
+    for i in range(Jhat.shape[0]):
+        Jhat[i, 0] = line[get, VIEW_WIDTH + 2 * i]
+        Jhat[i, 1] = line[get, VIEW_WIDTH + 1 + 2 * i]
+    return line[get, 0], line[get, 1], line[get, 2], line[get, 3], line[get, 4], line[get, 5]
+
+
+@jit(inline="always")
+def camera(inputs, c, k, xm, Jm, W, state):
+    """The camera at sample ``k`` (SPEC sec. 6, 11): a frame if one is due, and the frame acted on.
+
+    The plant measured the end point ``xm`` (m), its Jacobian ``Jm``, the
+    moment arms ``W`` and ``state`` [th1, th2, dth1, dth2] now. Returns the
+    seen frame's end-point error x - x_d (m) and velocity (m/s), its J_hat
+    in ``c.jhat``.
+    """
+    s = inputs.settings
+    jhat = c.jhat
+    if frame_due(s, k):
+        vx, vy = view(xm, Jm, W, state[2], state[3], jhat)
+        if s.believed:
+            believed_jhat(inputs.arm_hat, inputs.sites_hat, state[0], state[1], c.q, c.W, c.J, jhat)
+        take_frame(s, c, k, xm[0], xm[1], vx, vy, state[0], state[1], jhat)
+    x, y, vx, vy, _, _ = frame_seen(s, c, k, jhat)
+    return x - s.xd[0], y - s.xd[1], vx, vy
+
+
+@jit(inline="always")
+def desired_tensions(s, uf, Jhat, ex, ey, vx, vy, z, alpha):
+    """alpha_bar = u_f - J_hat (Kp dx + Kv dx' + Ki z) (eq. 11, 16) into ``alpha``; returns its largest.
 
     ``(ex, ey)`` is the delayed end-point error x(t-T) - x_d (m), ``(vx, vy)``
     the delayed end-point velocity (m/s), ``Jhat`` the (n, 2) J_hat at the
-    delayed posture, ``z`` the error integral (m s); the gains and the limit
-    are fields of the settings record ``s``.
-
-    alpha_bar = u_f - J_hat (Kp dx + Kv dx' + Ki z) (eq. 11, 16). Output limit
-    (eq. 10, 18): with SCALE, if max alpha_bar >= alpha_max every tension is
-    scaled by v = alpha_max / max alpha_bar; with CLIP each is clipped at
-    alpha_max. Pull only (eq. 12): negative tensions become 0 and are
-    counted in ``clips``. Then the integral takes its left-sum step,
-    z_{k+1} = z_k + Ts (x(t_k - T) - x_d): sample k used z_k.
+    delayed posture, ``z`` the error integral (m s); the gains are fields of
+    the settings record ``s``.
     """
     f0 = s.kp[0] * ex + s.kv[0] * vx + s.ki[0] * z[0]
     f1 = s.kp[1] * ey + s.kv[1] * vy + s.ki[1] * z[1]
@@ -164,6 +263,40 @@ def control_law(s, uf, Jhat, ex, ey, vx, vy, z, alpha):
         alpha[j] = a
         if a > peak:
             peak = a
+    return peak
+
+
+@jit(inline="always")
+def noisy_tensions(s, k, alpha):
+    """The muscles' noise (SPEC sec. 11): alpha_i += N(0, (c alpha_i)^2), c = ``s.muscle_noise``.
+
+    Draws 4, 5, ... of sample ``k``, one per muscle. Returns the largest
+    tension after it.
+    """
+    c = s.muscle_noise
+    n = alpha.shape[0]
+    for i in range(0, n, 2):
+        a, b = normal_pair(s.seed, k, 2 + i // 2)
+        alpha[i] += c * alpha[i] * a
+        if i + 1 < n:
+            alpha[i + 1] += c * alpha[i + 1] * b
+    peak = -math.inf
+    for i in range(n):
+        if alpha[i] > peak:
+            peak = alpha[i]
+    return peak
+
+
+@jit(inline="always")
+def limit_tensions(s, alpha, peak):
+    """The output limit and pull only on ``alpha`` (largest ``peak``); returns (v, clips).
+
+    Output limit (eq. 10, 18): with SCALE, if max alpha_bar >= alpha_max every
+    tension is scaled by v = alpha_max / max alpha_bar; with CLIP each is
+    clipped at alpha_max. Pull only (eq. 12): negative tensions become 0 and
+    are counted in ``clips``.
+    """
+    n = alpha.shape[0]
     alpha_max = s.alpha_max
     v = 1.0
     if s.saturation == SCALE:
@@ -180,8 +313,27 @@ def control_law(s, uf, Jhat, ex, ey, vx, vy, z, alpha):
         if alpha[j] < 0.0:
             alpha[j] = 0.0
             clips += 1
+    return v, clips
+
+
+@jit(inline="always")
+def integrate(s, z, ex, ey):
+    """The integral's left-sum step, z_{k+1} = z_k + Ts (x(t_k - T) - x_d): sample k used z_k."""
     z[0] += s.period * ex
     z[1] += s.period * ey
+
+
+@jit(inline="always")
+def control_law(s, uf, Jhat, ex, ey, vx, vy, z, alpha):
+    """One controller sample: writes tensions into ``alpha``, steps ``z``; returns (v, clips).
+
+    :func:`desired_tensions`, :func:`limit_tensions`, :func:`integrate`: the
+    delayed error ``(ex, ey)`` (m), velocity ``(vx, vy)`` (m/s), J_hat
+    ``Jhat`` and integral ``z`` (m s) to the tensions (N), without noise.
+    """
+    peak = desired_tensions(s, uf, Jhat, ex, ey, vx, vy, z, alpha)
+    v, clips = limit_tensions(s, alpha, peak)
+    integrate(s, z, ex, ey)
     return v, clips
 
 
@@ -195,17 +347,19 @@ def controller_sample(inputs, c, k, xm, Jm, W, state):
     [th1, th2, dth1, dth2] (rad, rad/s), the end point ``xm`` (m), its
     Jacobian ``Jm`` (m/rad) and the moment arms ``W`` (m); ``xm`` and ``Jm``
     are read only with feedback. Without feedback the controller sees
-    nothing and J_hat stays zero: alpha = u_f, limited.
+    nothing and J_hat stays zero: alpha = u_f (with the muscles' noise), limited.
 
     Inlined into its caller, which is compiled without reference counting
     (:func:`musculo.sim._loop.run_loop`): there the bundles cost nothing.
     """
     s = inputs.settings
-    jhat = c.jhat
     ex = ey = vx = vy = 0.0
     if s.feedback:
-        ex, ey, vx, vy = view(s, xm, Jm, W, state[2], state[3], jhat)
-        if s.believed:
-            believed_jhat(inputs.arm_hat, inputs.sites_hat, state[0], state[1], c.q, c.W, c.J, jhat)
-        ex, ey, vx, vy = camera(c.line, k, s.delay_samples, ex, ey, vx, vy, jhat)
-    return control_law(s, inputs.uf, jhat, ex, ey, vx, vy, c.z, c.tension)
+        ex, ey, vx, vy = camera(inputs, c, k, xm, Jm, W, state)
+    alpha = c.tension
+    peak = desired_tensions(s, inputs.uf, c.jhat, ex, ey, vx, vy, c.z, alpha)
+    if s.muscle_noise > 0.0:
+        peak = noisy_tensions(s, k, alpha)
+    v, clips = limit_tensions(s, alpha, peak)
+    integrate(s, c.z, ex, ey)
+    return v, clips

@@ -66,6 +66,16 @@ def run_settings(scenario: Scenario, controller: ControllerConfig, theta0) -> np
     rec["believed"] = controller.uses_feedback and believes_other_kinematics(scenario)
     rec["muscle_model"] = MuscleModel.IDEAL if scenario.hill is None else MuscleModel.HILL
     rec["activation"] = PROPORTIONAL if controller.activation == "proportional" else 0
+    # the camera and the noise of SPEC sec. 11 (a frame every sample, none drawn, by
+    # default); without feedback the controller sees nothing, so has no camera
+    rec["frame_samples"] = 1
+    if controller.uses_feedback:
+        rec["frame_samples"] = controller.frame_samples(scenario.sim.control_period)
+        rec["camera_noise"] = controller.camera_noise
+        rec["velocity_noise"] = controller.camera_velocity_noise or 0.0
+        rec["velocity_from_frames"] = controller.velocity_from_frames
+    rec["muscle_noise"] = scenario.muscle_noise
+    rec["seed"] = scenario.sim.seed
     # an np.record: its fields are also attributes, as in compiled code, so
     # the kernel runs uncompiled too (NUMBA_DISABLE_JIT=1)
     return rec.reshape(1).view(np.recarray)[0]

@@ -27,10 +27,12 @@ __all__ = [
     "Record",
     "MuscleModel",
     "STATUS_REASONS",
+    "VIEW_WIDTH",
     "Saturation",
     "Status",
     "check_run_size",
     "empty_record",
+    "plain_camera",
     "run_bytes",
 ]
 
@@ -46,6 +48,9 @@ def _limit() -> int:
     return value
 
 
+#: Numbers of one camera frame besides J_hat: end point (2), velocity (2), posture (2).
+VIEW_WIDTH = 6
+
 #: The most memory one run may allocate, in bytes: 2 GiB unless the environment
 #: variable ``MUSCULO_MAX_RUN_BYTES`` says otherwise. A run that would need more
 #: is refused before anything is allocated, with the size it would need.
@@ -58,9 +63,10 @@ def run_bytes(rows: int, n_muscles: int, delay_samples: int) -> int:
     The record and the :class:`~musculo.Result` built from it (t, theta, dtheta,
     x, dx, alpha, v: 10 + m columns; the MuJoCo plant records the same), the
     table :meth:`~musculo.Result.save` writes from (as many again), and the
-    camera's delay line of D + 1 views of 4 + 2 m numbers; float64 each.
+    camera's delay line of at most D + 1 frames of :data:`VIEW_WIDTH` + 2 m
+    numbers; float64 each.
     """
-    return 8 * (rows * 2 * (10 + n_muscles) + (delay_samples + 1) * (4 + 2 * n_muscles))
+    return 8 * (rows * 2 * (10 + n_muscles) + (delay_samples + 1) * (VIEW_WIDTH + 2 * n_muscles))
 
 
 def check_run_size(rows: int, n_muscles: int, delay_samples: int, limit: int | None = None) -> int:
@@ -73,7 +79,7 @@ def check_run_size(rows: int, n_muscles: int, delay_samples: int, limit: int | N
     limit = MAX_RUN_BYTES if limit is None else limit
     need = run_bytes(rows, n_muscles, delay_samples)
     if need > limit:
-        line = 8 * (delay_samples + 1) * (4 + 2 * n_muscles)
+        line = 8 * (delay_samples + 1) * (VIEW_WIDTH + 2 * n_muscles)
         field = "controller.delay" if 2 * line > need else "task.duration"
         raise ParameterError(
             f"the run would need {need / 2**30:.3g} GiB ({rows} samples of {n_muscles} muscles, "
@@ -104,9 +110,32 @@ RUN_DTYPE = np.dtype(
         ("believed", np.bool_),  # J_hat from the believed arm and sites (estimated kinematics)
         ("muscle_model", np.int64),  # IDEAL or HILL (SPEC sec. 4b)
         ("activation", np.int64),  # Hill commands: 0 inverse, 1 proportional
+        # a camera like a camera (SPEC sec. 11); a run without these is the
+        # camera of sec. 6 (frame_samples 1, no noise: nothing is drawn), see
+        # :func:`plain_camera`
+        ("frame_samples", np.int64),  # camera period Tc / Ts: a frame every this many samples
+        ("camera_noise", np.float64),  # m, standard deviation of a frame's end point (x and y)
+        ("velocity_noise", np.float64),  # m/s, of a frame's velocity when measured (not from frames)
+        ("velocity_from_frames", np.bool_),  # velocity = difference of successive noisy frames / Tc
+        ("muscle_noise", np.float64),  # standard deviation of each tension relative to it
+        ("seed", np.uint64),  # sim.seed: the noise is a function of (seed, sample, draw)
     ],
     align=True,
 )
+
+
+def plain_camera(settings) -> bool:
+    """True when a run's camera is that of SPEC sec. 6: a frame every sample, nothing drawn.
+
+    Otherwise the run uses sec. 11 (a frame period, camera or muscle noise),
+    which only the one compiled controller sample implements.
+    """
+    return (
+        int(settings["frame_samples"]) == 1
+        and float(settings["camera_noise"]) == 0.0
+        and float(settings["velocity_noise"]) == 0.0
+        and float(settings["muscle_noise"]) == 0.0
+    )
 
 
 #: What one run reads, as the compiled loop takes it (numba accepts named tuples):
