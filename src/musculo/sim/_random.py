@@ -41,7 +41,9 @@ _TWO_M53 = 1.0 / 9007199254740992.0  # 2^-53
 _TWO_PI = 2.0 * math.pi
 
 # uncompiled, numpy warns on every wrapping product: the wrapping is the point
-warnings.filterwarnings("ignore", message="overflow encountered in scalar", category=RuntimeWarning, module=__name__)
+warnings.filterwarnings(
+    "ignore", message="overflow encountered in scalar", category=RuntimeWarning, module=__name__
+)
 
 
 @jit(inline="always")
@@ -77,6 +79,6 @@ def normal_pair(seed, k, p):
 
 @jit(inline="always")
 def normal(seed, k, j):
-    """Standard normal draw ``j`` of sample ``k`` of ``seed``: one of :func:`normal_pair` ``(seed, k, j // 2)``."""
+    """Standard normal draw ``j`` of sample ``k`` of ``seed``: one of :func:`normal_pair` (k, j // 2)."""
     c, s = normal_pair(seed, k, j // 2)
     return c if j % 2 == 0 else s
