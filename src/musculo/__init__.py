@@ -46,6 +46,7 @@ _LAZY = {
     "simulate": "musculo.run",
     "simulate_many": "musculo.run",
     "Result": "musculo.sim.result",
+    "Controller": "musculo.sim.realtime",
     "feedforward_input": "musculo.sim.control",
     "equilibrium": "musculo.analysis.equilibrium",
     "run_atlas": "musculo.sweep.atlas",
@@ -70,6 +71,7 @@ def __dir__():
 __all__ = [
     "REGISTRY",
     "ArmParameters",
+    "Controller",
     "ControllerConfig",
     "Estimate",
     "GeometryError",

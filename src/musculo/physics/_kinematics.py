@@ -20,7 +20,7 @@ import numpy as np
 from .._jit import jit
 from ..config.params import L1, L2
 
-__all__ = ["end_point_at", "end_point_rows", "jacobian_at"]
+__all__ = ["end_point_at", "end_point_rows", "inverse_kinematics_at", "jacobian_at"]
 
 
 @jit(_nrt=False)
@@ -37,6 +37,22 @@ def jacobian_at(arm, c1, s1, c12, s12, out):
     out[0, 1] = -arm[L2] * s12
     out[1, 0] = arm[L1] * c1 + arm[L2] * c12
     out[1, 1] = arm[L2] * c12
+
+
+@jit(inline="always")
+def inverse_kinematics_at(arm, x, y):
+    """Joint angles (th1, th2) reaching the end point (x, y), m, on the branch th2 in [0, pi].
+
+    No check of reach: outside the annulus the elbow's cosine is clipped to
+    [-1, 1] (the caller checks; :func:`musculo.physics.kinematics.inverse_kinematics`).
+    """
+    l1 = arm[L1]
+    l2 = arm[L2]
+    r2 = x * x + y * y
+    c2 = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
+    th2 = math.acos(min(1.0, max(-1.0, c2)))
+    th1 = math.atan2(y, x) - math.atan2(l2 * math.sin(th2), l1 + l2 * math.cos(th2))
+    return th1, th2
 
 
 @jit

@@ -18,7 +18,7 @@ import numpy as np
 from ..config.checks import pair
 from ..config.params import ArmParameters
 from ..errors import ParameterError
-from ._kinematics import end_point_at, end_point_rows, jacobian_at
+from ._kinematics import end_point_at, end_point_rows, inverse_kinematics_at, jacobian_at
 
 __all__ = ["end_point", "end_point_record", "inverse_kinematics", "jacobian"]
 
@@ -55,13 +55,8 @@ def inverse_kinematics(arm: ArmParameters, x, *, name: str = "x") -> np.ndarray:
         its border the arm is singular, beyond it out of reach. ``name`` is
         the field reported in the message.
     """
-    xv = np.array(arm.check_reach(x, name=name))
-    l1, l2 = arm.length
-    r2 = float(xv @ xv)
-    c2 = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
-    th2 = math.acos(min(1.0, max(-1.0, c2)))
-    th1 = math.atan2(xv[1], xv[0]) - math.atan2(l2 * math.sin(th2), l1 + l2 * math.cos(th2))
-    return np.array([th1, th2])
+    x1, x2 = arm.check_reach(x, name=name)
+    return np.array(inverse_kinematics_at(arm.packed(), x1, x2))
 
 
 def end_point_record(arm: ArmParameters, theta, dtheta) -> tuple[np.ndarray, np.ndarray]:
