@@ -8,7 +8,10 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "musculo"
-#: Bottom to top; a module may import only from its own layer or below.
+#: Bottom to top; a module may import only from its own layer or below. ``envs``
+#: (the Gymnasium environments) sits just above ``run``: it steps the built-in
+#: plant and the controller of ``sim``, and nothing of musculo needs it, so that
+#: gymnasium stays an optional extra.
 LAYERS = [
     "errors",
     "version",
@@ -19,6 +22,7 @@ LAYERS = [
     "sim",
     "mujoco",
     "run",
+    "envs",
     "sweep",
     "analysis",
     "figures",
@@ -44,7 +48,7 @@ def test_config_layer_loads_no_numba():
 @pytest.mark.parametrize("module", ["musculo.sim", "musculo"])
 def test_sim_layer_loads_neither_matplotlib_nor_mujoco(module):
     mods = loaded_after(module)
-    assert not any(m.split(".")[0] in ("matplotlib", "mujoco") for m in mods)
+    assert not any(m.split(".")[0] in ("matplotlib", "mujoco", "gymnasium") for m in mods)
 
 
 def _layer(path: Path) -> str:

@@ -231,8 +231,8 @@ def camera(inputs, c, k, xm, Jm, W, state):
 
     The plant measured the end point ``xm`` (m), its Jacobian ``Jm``, the
     moment arms ``W`` and ``state`` [th1, th2, dth1, dth2] now. Returns the
-    seen frame's end-point error x - x_d (m) and velocity (m/s), its J_hat
-    in ``c.jhat``.
+    seen frame (:func:`frame_seen`): its end point (m), velocity (m/s) and
+    posture (rad), its J_hat in ``c.jhat``.
     """
     s = inputs.settings
     jhat = c.jhat
@@ -241,8 +241,7 @@ def camera(inputs, c, k, xm, Jm, W, state):
         if s.believed:
             believed_jhat(inputs.arm_hat, inputs.sites_hat, state[0], state[1], c.q, c.W, c.J, jhat)
         take_frame(s, c, k, xm[0], xm[1], vx, vy, state[0], state[1], jhat)
-    x, y, vx, vy, _, _ = frame_seen(s, c, k, jhat)
-    return x - s.xd[0], y - s.xd[1], vx, vy
+    return frame_seen(s, c, k, jhat)
 
 
 @jit(inline="always")
@@ -355,7 +354,9 @@ def controller_sample(inputs, c, k, xm, Jm, W, state):
     s = inputs.settings
     ex = ey = vx = vy = 0.0
     if s.feedback:
-        ex, ey, vx, vy = camera(inputs, c, k, xm, Jm, W, state)
+        x, y, vx, vy, _, _ = camera(inputs, c, k, xm, Jm, W, state)
+        ex = x - s.xd[0]
+        ey = y - s.xd[1]
     alpha = c.tension
     peak = desired_tensions(s, inputs.uf, c.jhat, ex, ey, vx, vy, c.z, alpha)
     if s.muscle_noise > 0.0:

@@ -35,7 +35,10 @@ from .record import CLIP, HILL, RUN_DTYPE
 
 __all__ = [
     "BAD_INPUT",
+    "JOINT",
     "OK",
+    "TASK",
+    "TASK_POSTURE",
     "SLOTS",
     "TOO_SOON",
     "UNREACHABLE",
@@ -98,6 +101,11 @@ SLOTS = (
 #: The table's last entry: the number of muscles.
 MUSCLES = len(SLOTS)
 
+#: What the caller measured: the posture and joint speeds; the end point and its
+#: velocity (the posture from the believed arm's inverse kinematics); the end
+#: point, its velocity and the posture (a camera that reports all three).
+JOINT, TASK, TASK_POSTURE = range(3)
+
 #: What a step returns: done; a measurement that is not finite; a step less than
 #: half a control period after the previous one (or before it); an end point the
 #: believed arm cannot reach (a task-space step).
@@ -126,7 +134,7 @@ def viewed(address, shape, dtype):
 
 
 @jit(inline="always")
-def _step(table_address, t, a, b, c, d, task, lengths, velocities):
+def _step(table_address, t, a, b, c, d, e, f, mode, lengths, velocities):
     """One sample of the Controller (see :func:`controller_step`); Hill commands if ``lengths`` has rows."""
     f8 = np.float64
     tab = viewed(table_address, MUSCLES + 1, np.int64)
@@ -145,11 +153,17 @@ def _step(table_address, t, a, b, c, d, task, lengths, velocities):
     W = viewed(tab[WM], (2, m), f8)
     J = viewed(tab[JB], (2, 2), f8)
     if not (
-        math.isfinite(t) and math.isfinite(a) and math.isfinite(b) and math.isfinite(c) and math.isfinite(d)
+        math.isfinite(t)
+        and math.isfinite(a)
+        and math.isfinite(b)
+        and math.isfinite(c)
+        and math.isfinite(d)
+        and math.isfinite(e)
+        and math.isfinite(f)
     ):
         return BAD_INPUT
-    if task and s.feedback:
-        # the camera reports the end point: the posture will come from the believed arm
+    if mode == TASK and s.feedback:
+        # the posture will come from the believed arm: it must reach the end point
         r = math.sqrt(a * a + b * b)
         if not (abs(arm_hat[L1] - arm_hat[L2]) + 1e-9 < r < arm_hat[L1] + arm_hat[L2] - 1e-9):
             return UNREACHABLE
@@ -165,7 +179,7 @@ def _step(table_address, t, a, b, c, d, task, lengths, velocities):
             z[1] += (n - 1.0) * period * clock[2]
     ex = ey = vx = vy = 0.0
     if s.feedback:
-        if task:
+        if mode == TASK:
             th1, th2 = inverse_kinematics_at(arm_hat, a, b)
             believed_jhat(arm_hat, sites_hat, th1, th2, q, W, J, jhat)
             ex = a - s.xd[0]
@@ -173,16 +187,24 @@ def _step(table_address, t, a, b, c, d, task, lengths, velocities):
             vx = c
             vy = d
         else:
+            # as the simulated camera sees a posture (the camera of musculo.sim._controller)
+            th1, th2, w1, w2 = (a, b, c, d) if mode == JOINT else (e, f, 0.0, 0.0)
             xm = viewed(tab[XM], 2, f8)
             Jm = viewed(tab[JMAT], (2, 2), f8)
-            c1, s1, _, _, c12, s12 = geometry(arm, sites, a, b, q, W)
+            c1, s1, _, _, c12, s12 = geometry(arm, sites, th1, th2, q, W)
             end_point_at(arm, c1, s1, c12, s12, xm)
             jacobian_at(arm, c1, s1, c12, s12, Jm)
-            vx, vy = view(xm, Jm, W, c, d, jhat)
+            vx, vy = view(xm, Jm, W, w1, w2, jhat)
             if s.believed:
-                believed_jhat(arm_hat, sites_hat, a, b, q, W, J, jhat)
-            ex = xm[0] - s.xd[0]
-            ey = xm[1] - s.xd[1]
+                believed_jhat(arm_hat, sites_hat, th1, th2, q, W, J, jhat)
+            if mode == JOINT:
+                ex = xm[0] - s.xd[0]
+                ey = xm[1] - s.xd[1]
+            else:
+                ex = a - s.xd[0]
+                ey = b - s.xd[1]
+                vx = c
+                vy = d
     peak = desired_tensions(s, uf, jhat, ex, ey, vx, vy, z, alpha)
     pull_only = viewed(tab[PULL_ONLY], m, np.bool_)
     clipped = viewed(tab[CLIPPED], m, np.bool_)
@@ -210,19 +232,20 @@ def _step(table_address, t, a, b, c, d, task, lengths, velocities):
 
 
 @jit
-def controller_step(table_address, t, a, b, c, d, task):
+def controller_step(table_address, t, a, b, c, d, e, f, mode):
     """One controller sample on the arrays of the address table at ``table_address``; returns a code.
 
-    ``t`` (s) the sample's time; with ``task`` False, ``(a, b)`` the measured
-    posture (rad) and ``(c, d)`` the joint speeds (rad/s); with ``task`` True,
-    the measured end point (m) and its velocity (m/s). Writes the tensions,
-    v, the pull-only and clip flags; steps the integral and the clock.
-    Returns :data:`OK` or why nothing was done.
+    ``t`` (s) the sample's time; ``mode`` what was measured: :data:`JOINT`,
+    ``(a, b)`` the posture (rad) and ``(c, d)`` the joint speeds (rad/s);
+    :data:`TASK`, ``(a, b)`` the end point (m) and ``(c, d)`` its velocity
+    (m/s); :data:`TASK_POSTURE`, those and ``(e, f)`` the posture. Writes the
+    tensions, v, the pull-only and clip flags; steps the integral and the
+    clock. Returns :data:`OK` or why nothing was done.
     """
-    return _step(table_address, t, a, b, c, d, task, _NO_MUSCLES, _NO_MUSCLES)
+    return _step(table_address, t, a, b, c, d, e, f, mode, _NO_MUSCLES, _NO_MUSCLES)
 
 
 @jit
-def controller_step_hill(table_address, t, a, b, c, d, task, lengths, velocities):
+def controller_step_hill(table_address, t, a, b, c, d, e, f, mode, lengths, velocities):
     """:func:`controller_step`, then the Hill-type muscles' commands at ``lengths`` (m) and ``velocities``."""
-    return _step(table_address, t, a, b, c, d, task, lengths, velocities)
+    return _step(table_address, t, a, b, c, d, e, f, mode, lengths, velocities)

@@ -22,9 +22,12 @@ from ..config.scenario import Scenario
 from ..errors import GeometryError, ParameterError
 from ._realtime import (
     BAD_INPUT,
+    JOINT,
     MUSCLES,
     OK,
     SLOTS,
+    TASK,
+    TASK_POSTURE,
     TOO_SOON,
     UNREACHABLE,
     controller_step,
@@ -232,33 +235,41 @@ class Controller:
         th1, th2 = theta
         w1, w2 = dtheta
         if lengths is None:
-            code = controller_step(self._address, t, th1, th2, w1, w2, False)
+            code = controller_step(self._address, t, th1, th2, w1, w2, 0.0, 0.0, JOINT)
         else:
-            code = self._step_hill(t, th1, th2, w1, w2, False, lengths, velocities)
+            code = self._step_hill(t, th1, th2, w1, w2, 0.0, 0.0, JOINT, lengths, velocities)
         if code != OK:
             self._refuse(code, t, "theta, dtheta")
         return self._out
 
-    def step_task(self, t: float, x, dx, lengths=None, velocities=None) -> ControllerOutput:
+    def step_task(self, t: float, x, dx, theta=None, lengths=None, velocities=None) -> ControllerOutput:
         """One sample from a camera that reports the end point ``x`` (m) and its velocity ``dx`` (m/s).
 
-        J_hat = W+ J^T needs a posture: it is the inverse kinematics of ``x``
-        on the arm the controller believes (``estimate.length``, else the
-        scenario's), elbow on the branch theta2 in (0, pi) as everywhere in
-        musculo, with the muscle sites it believes. Otherwise as :meth:`step`;
-        an ``x`` that arm cannot reach raises :class:`~musculo.GeometryError`.
+        J_hat = W+ J^T needs a posture. A camera that reports it too gives
+        ``theta`` (rad), and J_hat is taken there as :meth:`step` takes it.
+        Without it, the posture is the inverse kinematics of ``x`` on the arm
+        the controller believes (``estimate.length``, else the scenario's),
+        elbow on the branch theta2 in (0, pi) as everywhere in musculo, with
+        the muscle sites it believes; an ``x`` that arm cannot reach raises
+        :class:`~musculo.GeometryError`. Otherwise as :meth:`step`.
         """
         a, b = x
         c, d = dx
-        if lengths is None:
-            code = controller_step(self._address, t, a, b, c, d, True)
+        if theta is None:
+            e = f = 0.0
+            mode = TASK
         else:
-            code = self._step_hill(t, a, b, c, d, True, lengths, velocities)
+            e, f = theta
+            mode = TASK_POSTURE
+        if lengths is None:
+            code = controller_step(self._address, t, a, b, c, d, e, f, mode)
+        else:
+            code = self._step_hill(t, a, b, c, d, e, f, mode, lengths, velocities)
         if code != OK:
-            self._refuse(code, t, "x, dx")
+            self._refuse(code, t, "x, dx" if theta is None else "x, dx, theta")
         return self._out
 
-    def _step_hill(self, t, a, b, c, d, task, lengths, velocities):
+    def _step_hill(self, t, a, b, c, d, e, f, mode, lengths, velocities):
         if not self._hill:
             raise ParameterError("only with Hill-type muscles ([muscles.hill])", field="lengths")
         m = self.n_muscles
@@ -269,7 +280,7 @@ class Controller:
                 f"expected {m} finite muscle lengths and {m} velocities, got shapes {q.shape} and {dq.shape}",
                 field="lengths, velocities",
             )
-        return controller_step_hill(self._address, t, a, b, c, d, task, q, dq)
+        return controller_step_hill(self._address, t, a, b, c, d, e, f, mode, q, dq)
 
     def _refuse(self, code: int, t, what: str) -> None:
         if code == BAD_INPUT:
