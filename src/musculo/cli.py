@@ -583,6 +583,13 @@ def _add_atlas(sub) -> None:
     p.add_argument(
         "--kinematics", action="store_true", help="also draw the link lengths and muscle site offsets"
     )
+    p.add_argument(
+        "--noise-seeds",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run each set-up with N noise seeds (a scenario with camera or muscle noise; default 1)",
+    )
     p.add_argument("--out", metavar="DIR", type=Path, help="output folder (default: out/atlas-SCENARIO)")
     p.add_argument("--chunk", type=int, default=256, metavar="N", help="runs per chunk (one part file)")
     p.add_argument("--workers", type=int, metavar="N", help="local threads (default: all cores)")
@@ -613,6 +620,7 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
         tolerance=args.tolerance,
         settle_by=args.settle_by,
         kinematics=args.kinematics,
+        noise_seeds=args.noise_seeds,
         chunk=args.chunk,
         scheduler=args.scheduler,
         workers=args.workers,

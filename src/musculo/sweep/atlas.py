@@ -6,7 +6,9 @@ lengths and the muscle site offsets) is the TRUE value times (1 + u), u
 uniform in [-e, e]. The draws depend on the seed alone: one matrix U of
 uniforms in [-1, 1] per seed, scaled by e, so every rate, delay and
 controller sees the same standardised draws (and rate 0 is the truth
-itself). Each draw runs with each controller and camera delay.
+itself). Each draw runs with each controller and camera delay and, for a
+scenario with noise (SPEC sec. 11), with each of ``noise_seeds`` seeds
+(``sim.seed`` 0, 1, ...), so that a success rate counts the noise too.
 
 A run **succeeds** when it does not diverge, its steady-state error (the
 mean over the last second, SPEC sec. 9) is under ``tolerance`` and, with
@@ -151,12 +153,14 @@ def _chunk_rows(scenario_data: dict, kinematics: bool, items: Sequence[tuple], *
 
     base = scenario_from_dict(scenario_data)
     prepared, where, rows = [], [], []
-    for index, kind, delay, values in items:
+    for index, kind, delay, values, *noise in items:
         row = {"index": int(index), **dict.fromkeys(METRIC_KEYS), "diverged": False, "reason": ""}
         try:
             ctrl = dataclasses.replace(base.controller(kind), delay=delay)
             estimate = _believed_estimate(base, kinematics, np.asarray(values, dtype=np.float64))
             sc = dataclasses.replace(base, estimate=estimate, controllers=(ctrl,))
+            if noise:  # (noise seed,): the run's sim.seed
+                sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, seed=int(noise[0])))
             prepared.append(prepare(sc, ctrl))
             where.append(len(rows))
         except MusculoError as exc:
@@ -311,7 +315,7 @@ def _floats(name: str, values, *, low: float = 0.0) -> tuple[float, ...]:
     return out
 
 
-def _schema(names: Sequence[str], *, with_success: bool):
+def _schema(names: Sequence[str], *, with_success: bool, noise: bool = False):
     pa, _ = _pyarrow()
     fields = [
         ("index", pa.int64()),
@@ -319,6 +323,7 @@ def _schema(names: Sequence[str], *, with_success: bool):
         ("sample", pa.int64()),
         ("delay", pa.float64()),
         ("controller", pa.string()),
+        *([("noise_seed", pa.int64())] if noise else []),
         *[(n, pa.float64()) for n in names],
         *[(k, pa.float64()) for k in METRIC_KEYS if k not in ("pull_clips", "diverged")],
         ("pull_clips", pa.int64()),
@@ -342,6 +347,7 @@ def run_atlas(
     tolerance: float = 0.005,
     settle_by: float | None = None,
     kinematics: bool = False,
+    noise_seeds: int = 1,
     chunk: int = 256,
     scheduler: str | None = None,
     workers: int | None = None,
@@ -375,6 +381,11 @@ def run_atlas(
         Latest 5 % settling time of a successful run, s.
     kinematics : bool
         Also draw the link lengths and muscle site offsets.
+    noise_seeds : int
+        Run each set-up (draw, controller, delay) with this many noise seeds,
+        ``sim.seed`` = 0 ... N - 1 (a column ``noise_seed``); more than one
+        needs a scenario with noise (``controller.camera_noise``,
+        ``camera_velocity_noise`` or ``muscles.noise``).
     chunk : int
         Runs per chunk (one part file each).
     scheduler : str, optional
@@ -396,7 +407,18 @@ def run_atlas(
             raise ScenarioError(f"must be a whole number >= {low}, got {value!r}", field=name)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ScenarioError(f"must be a whole number >= 0, got {seed!r}", field="seed")
+    if isinstance(noise_seeds, bool) or not isinstance(noise_seeds, int) or not 1 <= noise_seeds <= 10_000:
+        raise ScenarioError(
+            f"must be a whole number from 1 to 10000, got {noise_seeds!r}", field="noise_seeds"
+        )
     kinds = tuple(base.controller(k).kind for k in controllers)
+    if noise_seeds > 1 and not (base.muscle_noise or any(base.controller(k).noisy_camera for k in kinds)):
+        raise ScenarioError(
+            f"{noise_seeds} noise seeds, but the scenario has no noise (controller.camera_noise, "
+            "camera_velocity_noise, muscles.noise): every seed would give the same run",
+            field="noise_seeds",
+        )
+    seeds = (None,) if noise_seeds == 1 else tuple(range(noise_seeds))
     if not kinds or len(set(kinds)) != len(kinds):
         raise ScenarioError(
             f"expected distinct controller kinds, got {list(controllers)}", field="controller"
@@ -424,12 +446,20 @@ def run_atlas(
             for d in delay_list if delay_list is not None else (None,):
                 for kind in kinds:
                     delay = base.controller(kind).delay if d is None else d
-                    index = len(labels)
-                    labels.append(
-                        {"index": index, "error_rate": rate, "sample": j, "delay": delay, "controller": kind}
-                        | dict(zip(names, values.tolist(), strict=True))
-                    )
-                    items.append((index, kind, delay, tuple(values.tolist())))
+                    for noise in seeds:
+                        index = len(labels)
+                        label = {
+                            "index": index,
+                            "error_rate": rate,
+                            "sample": j,
+                            "delay": delay,
+                            "controller": kind,
+                        }
+                        if noise is not None:
+                            label["noise_seed"] = noise
+                        labels.append(label | dict(zip(names, values.tolist(), strict=True)))
+                        item = (index, kind, delay, tuple(values.tolist()))
+                        items.append(item if noise is None else (*item, noise))
     chunks = [list(range(s, min(s + chunk, len(items)))) for s in range(0, len(items), chunk)]
 
     folder = Path(out)
@@ -445,7 +475,9 @@ def run_atlas(
             "delays": None if delay_list is None else list(delay_list),
             "kinematics": bool(kinematics),
             "chunk": chunk,
-        },
+        }
+        # left out when 1, so that an atlas from before noise seeds resumes
+        | ({"noise_seeds": noise_seeds} if noise_seeds > 1 else {}),
         indent=1,
         sort_keys=True,
     )
@@ -467,7 +499,7 @@ def run_atlas(
         done_runs = sum(len(chunks[c]) for c in have)
         if report is not None:
             report(done_runs, len(items))
-        schema = _schema(names, with_success=False)
+        schema = _schema(names, with_success=False, noise=noise_seeds > 1)
         computed = []
 
         def done(cid: int, rows: list[dict]) -> None:
@@ -493,7 +525,17 @@ def run_atlas(
             local_args={"threads": workers},
             remote_args={"threads": 1},
         )
-        return _combine(folder, parts, chunks, names, rates, tolerance, settle_by, tuple(sorted(computed)))
+        return _combine(
+            folder,
+            parts,
+            chunks,
+            names,
+            rates,
+            tolerance,
+            settle_by,
+            tuple(sorted(computed)),
+            noise_seeds > 1,
+        )
 
 
 def _finished_parts(parts: Path, chunks: list[list[int]]) -> set[int]:
@@ -528,7 +570,7 @@ def _write_part(parts: Path, cid: int, rows: list[dict], schema, *, failed: bool
         pq.write_table(table, tmp)
 
 
-def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed) -> Atlas:
+def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed, noise=False) -> Atlas:
     pa, pq = _pyarrow()
     tables = []
     for cid in range(len(chunks)):
@@ -539,11 +581,13 @@ def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed
                 break
         else:  # pragma: no cover - run_chunks reports every chunk
             raise ResultsFileError(f"chunk {cid} has no part file in {parts}", field="out")
-    table = pa.concat_tables(tables) if tables else _schema(names, with_success=False).empty_table()
+    table = (
+        pa.concat_tables(tables) if tables else _schema(names, with_success=False, noise=noise).empty_table()
+    )
     rows = table.to_pylist()
     for r in rows:
         r["success"] = success(r, tolerance, settle_by)
-    final = pa.Table.from_pylist(rows, schema=_schema(names, with_success=True))
+    final = pa.Table.from_pylist(rows, schema=_schema(names, with_success=True, noise=noise))
     with replacing(folder / "runs.parquet") as tmp:
         pq.write_table(final, tmp)
     lines, permissible = summarize(rows, rates)
