@@ -107,6 +107,22 @@ def test_step_task_equals_step_at_the_same_posture():
         np.testing.assert_allclose(ta, tb, rtol=0, atol=1e-9)  # IK round trip: rounding only
 
 
+def test_step_task_with_the_posture_is_step():
+    """A camera that reports end point, velocity and posture: J_hat at that posture, as step() takes it."""
+    a = musculo.Controller("swing-up-limit", "proposed")
+    b = musculo.Controller("swing-up-limit", "proposed")
+    sc = a.scenario
+    rng = np.random.default_rng(2)
+    for k in range(50):
+        th = a.theta0 + rng.normal(0, 0.3, 2)
+        w = rng.normal(0, 2.0, 2)
+        x, v = end_point(sc.arm, th), jacobian(sc.arm, th) @ w
+        ta = a.step(k * 1e-3, th, w).tension.copy()
+        tb = b.step_task(k * 1e-3, x, v, theta=th).tension.copy()
+        np.testing.assert_allclose(ta, tb, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.integral, b.integral, rtol=1e-14, atol=0)
+
+
 def test_time_integral_reset_and_missed_samples():
     ctl = musculo.Controller("swing-up", "proposed")
     th = ctl.theta0 + 0.05  # off target: a constant error
