@@ -194,6 +194,16 @@ def test_without_the_new_settings_every_run_is_the_old_one_bit_for_bit(paper_run
             assert np.array_equal(getattr(r, field), getattr(ref, field)), field
 
 
+def test_a_settings_record_without_the_camera_fields_is_the_camera_of_sec_6(paper_runs):
+    # a record made by np.zeros (as a lower-level caller may make one) has frame_samples 0
+    run = prepare(*resolve("swing-up-limit", "proposed"))
+    run.settings["frame_samples"] = 0
+    assert plain_camera(run.settings)
+    r = run.run()
+    ref = paper_runs["swing-up-limit", "proposed"]
+    assert np.array_equal(r.alpha, ref.alpha) and np.array_equal(r.theta, ref.theta)
+
+
 def test_the_seed_fixes_the_run_and_another_seed_gives_another():
     over = {"controller.camera_noise": 0.002, "muscles.noise": 0.05}
     a = musculo.simulate(_scenario(**over, **{"sim.seed": 1}), "proposed")

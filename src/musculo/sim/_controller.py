@@ -99,11 +99,13 @@ def delay_line(s, n_muscles):
     :data:`~musculo.sim.record.VIEW_WIDTH` numbers, the end point (2), its
     velocity (2) and the posture (2), then J_hat row by row (n x 2).
     """
-    if s.feedback:
-        P = s.frame_samples
-        slots = (s.delay_samples + P - 1) // P + 1
-    else:
+    P = s.frame_samples
+    if not s.feedback:
         slots = 1
+    elif P <= 1:
+        slots = s.delay_samples + 1
+    else:
+        slots = (s.delay_samples + P - 1) // P + 1
     return np.zeros((slots, VIEW_WIDTH + 2 * n_muscles))
 
 
@@ -140,9 +142,12 @@ def believed_jhat(arm_hat, sites_hat, th1, th2, q, W, Jm, Jhat):
 
 @jit(inline="always")
 def frame_due(s, k):
-    """Whether the camera takes a frame at sample ``k`` (every ``s.frame_samples`` samples)."""
+    """Whether the camera takes a frame at sample ``k`` (every ``s.frame_samples`` samples).
+
+    ``frame_samples`` 0 (a record made by ``np.zeros``) or 1: every sample.
+    """
     P = s.frame_samples
-    return P == 1 or k % P == 0
+    return P <= 1 or k % P == 0
 
 
 @jit(inline="always")
@@ -191,7 +196,7 @@ def take_frame(s, c, k, x, y, vx, vy, th1, th2, Jhat):
         x, y, vx, vy = noisy_frame(s, c, k, x, y, vx, vy)
     line = c.line
     P = s.frame_samples
-    j = k if P == 1 else k // P
+    j = k if P <= 1 else k // P
     put = j % line.shape[0]
     line[put, 0] = x
     line[put, 1] = y
@@ -217,7 +222,7 @@ def frame_seen(s, c, k, Jhat):
     P = s.frame_samples
     j = 0
     if k >= D:
-        j = k - D if P == 1 else (k - D) // P
+        j = k - D if P <= 1 else (k - D) // P
     get = j % line.shape[0]
     for i in range(Jhat.shape[0]):
         Jhat[i, 0] = line[get, VIEW_WIDTH + 2 * i]

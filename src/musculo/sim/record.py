@@ -113,7 +113,7 @@ RUN_DTYPE = np.dtype(
         # a camera like a camera (SPEC sec. 11); a run without these is the
         # camera of sec. 6 (frame_samples 1, no noise: nothing is drawn), see
         # :func:`plain_camera`
-        ("frame_samples", np.int64),  # camera period Tc / Ts: a frame every this many samples
+        ("frame_samples", np.int64),  # camera period Tc / Ts: a frame every this many samples (0 as 1)
         ("camera_noise", np.float64),  # m, standard deviation of a frame's end point (x and y)
         ("velocity_noise", np.float64),  # m/s, of a frame's velocity when measured (not from frames)
         ("velocity_from_frames", np.bool_),  # velocity = difference of successive noisy frames / Tc
@@ -131,7 +131,7 @@ def plain_camera(settings) -> bool:
     which only the one compiled controller sample implements.
     """
     return (
-        int(settings["frame_samples"]) == 1
+        int(settings["frame_samples"]) <= 1
         and float(settings["camera_noise"]) == 0.0
         and float(settings["velocity_noise"]) == 0.0
         and float(settings["muscle_noise"]) == 0.0
