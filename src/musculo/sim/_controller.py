@@ -114,17 +114,19 @@ def delay_line(s, n_muscles):
 
 
 @jit(inline="always")
-def view(xm, Jm, W, dth1, dth2, Jhat):
-    """What the camera sees at a posture: returns the end-point velocity (vx, vy), writes J_hat.
+def view(s, xm, Jm, W, dth1, dth2, Jhat):
+    """What the camera sees at a posture: returns (ex, ey, vx, vy), writes J_hat.
 
-    The velocity J dtheta (m/s) from the end point's Jacobian ``Jm`` and the
-    speeds; J_hat = W+ J^T into ``Jhat``, all at the current (undelayed)
-    posture. The end point itself is ``xm`` (m).
+    The end-point error x - x_d (m) and velocity J dtheta (m/s) from the end
+    point ``xm``, its Jacobian ``Jm`` and the speeds; J_hat = W+ J^T into
+    ``Jhat``, all at the current (undelayed) posture.
     """
     force_to_tension_at(W, Jm, Jhat)
+    ex = xm[0] - s.xd[0]
+    ey = xm[1] - s.xd[1]
     vx = Jm[0, 0] * dth1 + Jm[0, 1] * dth2
     vy = Jm[1, 0] * dth1 + Jm[1, 1] * dth2
-    return vx, vy
+    return ex, ey, vx, vy
 
 
 @jit(inline="always")
@@ -242,7 +244,8 @@ def camera(inputs, c, k, xm, Jm, W, state):
     s = inputs.settings
     jhat = c.jhat
     if frame_due(s, k):
-        vx, vy = view(xm, Jm, W, state[2], state[3], jhat)
+        # a frame holds the end point itself; the error is taken when it is seen
+        _, _, vx, vy = view(s, xm, Jm, W, state[2], state[3], jhat)
         if s.believed:
             believed_jhat(inputs.arm_hat, inputs.sites_hat, state[0], state[1], c.q, c.W, c.J, jhat)
         take_frame(s, c, k, xm[0], xm[1], vx, vy, state[0], state[1], jhat)

@@ -194,13 +194,10 @@ def _step(table_address, t, a, b, c, d, e, f, mode, lengths, velocities):
             c1, s1, _, _, c12, s12 = geometry(arm, sites, th1, th2, q, W)
             end_point_at(arm, c1, s1, c12, s12, xm)
             jacobian_at(arm, c1, s1, c12, s12, Jm)
-            vx, vy = view(xm, Jm, W, w1, w2, jhat)
+            ex, ey, vx, vy = view(s, xm, Jm, W, w1, w2, jhat)
             if s.believed:
                 believed_jhat(arm_hat, sites_hat, th1, th2, q, W, J, jhat)
-            if mode == JOINT:
-                ex = xm[0] - s.xd[0]
-                ey = xm[1] - s.xd[1]
-            else:
+            if mode == TASK_POSTURE:
                 ex = a - s.xd[0]
                 ey = b - s.xd[1]
                 vx = c
