@@ -49,6 +49,7 @@ _LAZY = {
     "Controller": "musculo.sim.realtime",
     "feedforward_input": "musculo.sim.control",
     "equilibrium": "musculo.analysis.equilibrium",
+    "stability": "musculo.analysis.stability",
     "run_atlas": "musculo.sweep.atlas",
     "tune": "musculo.analysis.tune",
 }
@@ -96,5 +97,6 @@ __all__ = [
     "run_atlas",
     "simulate",
     "simulate_many",
+    "stability",
     "tune",
 ]

@@ -1,9 +1,8 @@
 """The command line, the reproduction and the figures, mostly in-process via ``musculo.cli.main``."""
 
-import contextlib
 import csv
-import io
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -163,9 +162,10 @@ def test_output_path_that_is_a_file(tmp_path, capsys):
     "args",
     [[], ["run"], ["run", "swing-up", "--controller", "pid"], ["frobnicate"], ["run", "swing-up", "--bogus"]],
 )
-def test_usage_errors_exit_2(capsys, args):
+def test_usage_errors_exit_2_with_one_line_pointing_to_the_help(capsys, args):
     assert main(args) == 2
-    assert "usage: musculo" in capsys.readouterr().err
+    line = one_error_line(capsys.readouterr().err)
+    assert "--help)" in line and "usage:" not in line
 
 
 def test_scenarios_lists_the_registry(capsys):
@@ -247,15 +247,6 @@ def test_console_script_reports_errors_in_one_line(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def reproduction(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reproduction")
-    stdout, stderr = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        status = main(["reproduce", "--out", str(out)])
-    return out, status, stdout.getvalue(), stderr.getvalue()
-
-
-@pytest.fixture(scope="module")
 def fresh_runs(paper_runs):
     return {key: paper_runs[key] for key in claims.REQUIRED_RUNS}
 
@@ -268,7 +259,8 @@ def expected_runs():
 
 
 def test_reproduce_writes_figures_tables_and_report(reproduction):
-    out, status, stdout, stderr = reproduction
+    # the session's reproduction (tests/conftest.py), run to the end where killed runs left off
+    out, status, stdout, stderr = reproduction[:4]
     assert status == 0
     assert stdout.strip().splitlines()[-1] == str(out / "report.md")
     figures = sorted(p.name for p in out.glob("fig*.png"))
@@ -282,6 +274,12 @@ def test_reproduce_writes_figures_tables_and_report(reproduction):
     assert sum(" run " in line for line in lines) == len(expected_runs())
     assert sum(" figure fig" in line for line in lines) == 12
     assert all(line.startswith("[") and " s] " in line for line in lines)
+    # before the first run (which may compile the kernels for tens of seconds), and through the atlas
+    assert "compiled kernels" in lines[0] and " run " not in lines[0]
+    atlas = [line for line in lines if "] atlas swing-up: " in line]
+    assert len(atlas) >= 3 and any(re.search(r"atlas swing-up: (\d+)/\1 runs \(100 %\)", x) for x in atlas)
+    # no lock is left beside a finished output (the atlas locks its folder while it runs)
+    assert not list(out.rglob("*.lock"))
 
 
 def test_reproduce_saves_every_run(reproduction, fresh_runs):
@@ -316,6 +314,27 @@ def test_reproduce_metrics_tables(reproduction):
     assert all(line.count("|") == len(header) + 1 for line in md)
 
 
+def test_report_tables_name_their_units_and_explain_each_metric(reproduction):
+    from musculo.sim.metrics import METRIC_KEYS
+
+    report = (reproduction[0] / "report.md").read_text()
+    section = report.split("## Metrics", 1)[1].split("\n## ", 1)[0]
+    header = next(line for line in section.splitlines() if line.startswith("| scenario |"))
+    cells = [c.strip() for c in header.strip("|").split("|")][2:]
+    assert len(cells) == len(METRIC_KEYS)
+    units = {"_m": "(m)", "_s": "(s)", "_N": "(N)", "_m_s": "(m/s)", "_fraction": "(of "}
+    for key, cell in zip(METRIC_KEYS, cells, strict=True):
+        suffix = next(
+            (u for s, u in sorted(units.items(), key=lambda x: -len(x[0])) if key.endswith(s)), None
+        )
+        assert suffix is None or suffix in cell, (key, cell)
+        assert "_" not in cell, cell  # words, not the CSV's keys
+    # what the less obvious columns count
+    prose = " ".join(section.split())
+    assert "*saturated fraction*: the share of control samples at which the output limit acted" in prose
+    assert "*pull clips*: how many (sample, muscle) tensions" in prose
+
+
 def test_reproduce_report_judges_every_claim(reproduction, fresh_runs):
     out = reproduction[0]
     report = (out / "report.md").read_text()
@@ -325,7 +344,8 @@ def test_reproduce_report_judges_every_claim(reproduction, fresh_runs):
     assert len(rows) == len(checks)
     for row, check in zip(rows, checks, strict=True):
         cells = [c.strip() for c in row.strip("|").split("|")]
-        assert cells[0] == str(check.number)
+        # the second test of claim 6 is told apart from the first
+        assert cells[0] == (str(check.number) if check.gains == "paper" else f"{check.number} (tuned gains)")
         assert cells[1] == check.statement
         assert cells[2] == ("yes" if check.shown else "**no**")
         assert cells[3] == check.evidence
@@ -435,3 +455,27 @@ def test_readme_quotes_the_reproduction_atlas(reproduction):
     assert len(table) == 2
     for line in table:
         assert line in readme.splitlines(), f"README atlas table: update it from report.md: {line}"
+
+
+def test_reproduce_writes_the_delay_and_stability_section(reproduction):
+    """Each paper scenario's verdict and margin (stability.csv, report), its chart, the basin sentence."""
+    from musculo.analysis.stability import stability
+    from musculo.config import PAPER_SCENARIOS
+    from musculo.paper.stability_section import BASIN, basin_runs
+
+    out = reproduction[0]
+    report = (out / "report.md").read_text()
+    assert "## Delay and stability" in report
+    header, rows = read_csv(out / "stability.csv")
+    assert header[:3] == ["scenario", "delay_s", "stable"] and [r[0] for r in rows] == list(PAPER_SCENARIOS)
+    for name, row in zip(PAPER_SCENARIOS, rows, strict=True):
+        assert (out / f"stability-{name}.png").read_bytes()[:8] == PNG
+        r = stability(name, "proposed", margin=True, max_delay=30.0)
+        cells = dict(zip(header, row, strict=True))
+        assert float(cells["decay_time_s"]) == pytest.approx(r.decay_time_s, rel=1e-9)
+        assert int(cells["margin_samples"]) == r.margin.margin_samples
+        assert f"| {name} | {r.spectral_radius:.7f} | {r.decay_time_s:.2f} s |" in report
+    margin = float(dict(zip(header, rows[PAPER_SCENARIOS.index(BASIN["scenario"])], strict=True))["margin_s"])
+    runs = basin_runs(margin)
+    came = [t for t, ok in runs if ok]
+    assert came and f"at every delay tried up to {max(came):.2f} s" in report

@@ -84,14 +84,14 @@ def test_a_draw_is_a_function_of_seed_sample_and_draw_alone():
 def test_uncompiled_draws_equal_the_compiled_ones():
     code = (
         "import numpy as np; from musculo.sim._random import normal; "
-        "print(repr([float(normal(np.uint64(s), k, j)) for s in (0, 9, 2**63 - 1) for k in (0, 1, 999) "
+        "print(repr([float(normal(np.uint64(s), k, j)) for s in (0, 9, 2**64 - 1) for k in (0, 1, 999) "
         "for j in range(5)]))"
     )
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
     out = subprocess.run([sys.executable, "-W", "error", "-c", code], env=env, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     expected = [
-        float(normal(np.uint64(s), k, j)) for s in (0, 9, 2**63 - 1) for k in (0, 1, 999) for j in range(5)
+        float(normal(np.uint64(s), k, j)) for s in (0, 9, 2**64 - 1) for k in (0, 1, 999) for j in range(5)
     ]
     assert eval(out.stdout) == expected
 
@@ -157,7 +157,7 @@ CAMERAS = {
         "controller.camera_period": 0.004,
         "controller.camera_noise": 0.001,
         "muscles.noise": 0.05,
-        "sim.seed": 2**63 - 1,
+        "sim.seed": 2**32 - 1,
     },
 }
 
@@ -279,7 +279,7 @@ def test_the_uncompiled_loop_draws_the_same_noise_bit_for_bit(tmp_path):
         ({"muscles.noise": 1.5}, "muscles.noise"),
         ({"muscles.noise": True}, "muscles.noise"),
         ({"sim.seed": -1}, "sim.seed"),
-        ({"sim.seed": 2**63}, "sim.seed"),
+        ({"sim.seed": 2**32}, "sim.seed"),
         ({"sim.seed": 1.5}, "sim.seed"),
     ],
 )

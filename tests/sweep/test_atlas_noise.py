@@ -82,4 +82,4 @@ def test_the_command_line_takes_noise_seeds(tmp_path, capsys):
         )
         == 2
     )
-    assert "noise_seeds" in capsys.readouterr().err
+    assert "--noise-seeds: 2 noise seeds, but the scenario has no noise" in capsys.readouterr().err

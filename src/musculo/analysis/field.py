@@ -22,21 +22,25 @@ import csv
 import dataclasses
 import io
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import prange
 
 from .._jit import jit
+from ..config.checks import run_count, show, whole
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
 from ..config.task import Task
-from ..errors import ParameterError
+from ..errors import MusculoError, ParameterError, PlantError
 from ..files import write_text
 from ..physics._dynamics import gravity_at
 from ..physics._muscles import muscles_at
 from ..physics.kinematics import end_point, inverse_kinematics
 from ..physics.muscles import check_rank
+from ..run import plant_source
 from ..sim.batch import run_prepared
 from ..sim.control import internal_force_feedforward
 from ..sim.prepare import prepare
@@ -61,21 +65,38 @@ from .equilibrium import (
     feedforward_part,
 )
 
-__all__ = ["BasinMap", "FieldMap", "GammaMap", "basin_map", "field_map", "gamma_map", "target_grid"]
+__all__ = [
+    "DEFAULT_GRID",
+    "BasinMap",
+    "FieldMap",
+    "GammaMap",
+    "basin_map",
+    "check_basin",
+    "check_grid",
+    "field_map",
+    "gamma_map",
+    "target_grid",
+]
 
+#: Cells per axis of a map unless told otherwise (``musculo field --grid``, the reproduction's map).
+DEFAULT_GRID = 50
 #: The field.csv columns.
 FIELD_COLUMNS = ("xd_x", "xd_y", "error_m", "eig_min", "eig_max", "stable", "method")
 
 
-def _check_grid(grid, field: str = "grid") -> int:
-    if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or grid < 2:
-        raise ParameterError(f"must be a whole number >= 2, got {grid!r}", field=field)
-    return int(grid)
+def check_grid(grid, field: str = "grid") -> int:
+    """Cells per axis of a map: a whole number >= 2 whose N x N cells are at most MAX_RUNS.
+
+    Checked before anything of that size is allocated.
+    """
+    n = whole(field, grid, low=2)
+    run_count(field, float(n) * n, f"a {n} x {n} grid")
+    return n
 
 
 def target_grid(scenario: Scenario, grid: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cell centres (N,) in m and the reachable targets (T, 2) with their cells (T, 2) = (ix, iy)."""
-    n = _check_grid(grid)
+    n = check_grid(grid)
     inner, outer = scenario.arm.reach
     centres = -outer + (np.arange(n) + 0.5) * (2.0 * outer / n)
     X, Y = np.meshgrid(centres, centres)
@@ -203,7 +224,7 @@ class FieldMap:
 
 
 def field_map(
-    scenario: Scenario | str, controller: str | ControllerConfig = "feedforward", *, grid: int = 50
+    scenario: Scenario | str, controller: str | ControllerConfig = "feedforward", *, grid: int = DEFAULT_GRID
 ) -> FieldMap:
     """The equilibrium of the feed-forward of ``controller`` for every target of an N x N grid.
 
@@ -331,7 +352,7 @@ def gamma_map(
     scenario: Scenario | str,
     controller: str | ControllerConfig = "feedforward",
     *,
-    grid: int = 50,
+    grid: int = DEFAULT_GRID,
     gamma_range: tuple[float, float] = (50.0, 300.0),
     steps: int = 26,
     resolution: float = 0.5,
@@ -353,7 +374,7 @@ def gamma_map(
     lo, hi = (float(g) for g in gamma_range)
     if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
         raise ParameterError(
-            f"must be two numbers 0 <= lo < hi (N), got {gamma_range!r}", field="gamma_range"
+            f"must be two numbers 0 <= lo < hi (N), got {show(list(gamma_range))}", field="gamma_range"
         )
     sc, ctrl = _resolve(scenario, controller)
     centres, xd, cells = target_grid(sc, grid)
@@ -412,15 +433,62 @@ class BasinMap:
         return float(self.at_rest.mean())
 
 
+def _basin_base(sc: Scenario, ff: ControllerConfig, xd, duration) -> Scenario:
+    """The scenario of the basin's runs: reference point ``xd``, ``duration`` s, the feed-forward alone."""
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 1.0):
+        raise ParameterError(f"must be at least 1 s, got {duration!r}", field="duration")
+    try:
+        return dataclasses.replace(
+            sc, task=Task(x0=sc.task.x0, xd=tuple(xd), duration=float(duration)), controllers=(ff,)
+        )
+    except MusculoError as exc:  # the run's length is this function's duration, not the scenario's
+        raise (exc.at("duration") if exc.field == "task.duration" else exc) from None
+
+
+def check_basin(
+    scenario: Scenario | str,
+    controller: str | ControllerConfig = "feedforward",
+    *,
+    grid: int = 40,
+    duration: float = 5.0,
+) -> None:
+    """Refuse, at once, a basin :func:`basin_map` could not run: its grid, its runs' length.
+
+    Cheap (no equilibrium, no run): for checking a command's input before its work starts.
+    """
+    check_grid(grid)
+    sc, ctrl = _resolve(scenario, controller)
+    ff = feedforward_part(ctrl)
+    try:
+        prepare(
+            _basin_base(sc, ff, sc.task.xd, duration), ff, uf=np.zeros(len(sc.muscles)), theta0=(0.0, 1.0)
+        )
+    except MusculoError as exc:
+        raise (exc.at("duration") if exc.field == "task.duration" else exc) from None
+
+
 def basin_runs(
     scenario: Scenario | str,
     controller: str | ControllerConfig = "feedforward",
     *,
     grid: int = 40,
     duration: float = 5.0,
+    plant=None,
 ):
-    """The prepared runs of :func:`basin_map` and its equilibrium, θ grid: (runs, eq, theta1, theta2)."""
-    n = _check_grid(grid)
+    """The prepared runs of :func:`basin_map` and its equilibrium, θ grid: (runs, eq, theta1, theta2).
+
+    ``plant`` is None (the built-in plant) or a plant source
+    (:func:`musculo.run.plant_source`) whose arm is the scenario's: the
+    exported arm in MuJoCo.
+    """
+    if plant is not None and plant.own_geometry:
+        raise PlantError(
+            f"the basin needs the feed-forward's equilibrium of the plant; that of the model "
+            f"{plant.path!r} is not the scenario arm's: map the basin of the exported arm (no model)",
+            field="model",
+        )
+    n = check_grid(grid)
+    check_basin(scenario, controller, grid=n, duration=duration)
     sc, ctrl = _resolve(scenario, controller)
     eq = equilibrium(sc, ctrl)
     if not eq.found:
@@ -429,13 +497,12 @@ def basin_runs(
             field="basin",
         )
     ff = feedforward_part(ctrl)
-    # the runs' reference point is x_e: their final error is the distance from the equilibrium
-    base = dataclasses.replace(
-        sc, task=Task(x0=sc.task.x0, xd=tuple(eq.x_e), duration=float(duration)), controllers=(ff,)
-    )
     theta1 = -math.pi + (np.arange(n) + 0.5) * (2.0 * math.pi / n)
     theta2 = (np.arange(n) + 0.5) * (math.pi / n)
-    runs = [prepare(base, ff, uf=eq.uf, theta0=(t1, t2)) for t2 in theta2 for t1 in theta1]
+    # the runs' reference point is x_e: their final error is the distance from the equilibrium
+    base = _basin_base(sc, ff, eq.x_e, duration)
+    pack = prepare if plant is None else plant.prepare
+    runs = [pack(base, ff, uf=eq.uf, theta0=(t1, t2)) for t2 in theta2 for t1 in theta1]
     return runs, eq, theta1, theta2
 
 
@@ -447,6 +514,11 @@ def basin_map(
     duration: float = 5.0,
     tolerance: float = 1e-3,
     workers: int | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+    plant: str = "builtin",
+    model: str | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
 ) -> BasinMap:
     """Where the arm comes to rest from each initial posture of an N x N grid, feed-forward alone.
 
@@ -454,7 +526,10 @@ def basin_map(
     at rest; each run holds the u_f of the scenario's target for
     ``duration`` s through the batch kernel. A run is in the basin when it
     ends within ``tolerance`` m of x_e and its mean distance over the last
-    second is below it too (it has come to rest there).
+    second is below it too (it has come to rest there). ``progress(done,
+    total)`` is called as the runs finish. ``plant`` etc. as for
+    :func:`musculo.simulate`: ``plant="mujoco"`` maps the basin of the
+    scenario's arm exported to MuJoCo, one run per thread.
 
     Raises
     ------
@@ -462,10 +537,9 @@ def basin_map(
         For ``grid`` below 2, a controller without feed-forward, or a
         target whose feed-forward holds the arm nowhere near it.
     """
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 1.0):
-        raise ParameterError(f"must be at least 1 s, got {duration!r}", field="duration")
-    runs, eq, theta1, theta2 = basin_runs(scenario, controller, grid=grid, duration=duration)
-    rows = run_prepared(runs, workers=workers)
+    source = plant_source(plant, model, end_site, allow_horizontal)
+    runs, eq, theta1, theta2 = basin_runs(scenario, controller, grid=grid, duration=duration, plant=source)
+    rows = run_prepared(runs, workers=workers, progress=progress)
     n2, n1 = len(theta2), len(theta1)
     final = np.array([math.nan if r["final_error_m"] is None else r["final_error_m"] for r in rows])
     steady = np.array(

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import MusculoError, ScenarioError
-from .checks import show
+from .checks import choices, show
 from .controller import ACTIVATIONS, KINDS, SATURATIONS, ControllerConfig
 from .hill import HillMuscles
 from .params import BODIES, ArmParameters, Estimate, Muscle, MuscleGeometry
@@ -84,9 +84,7 @@ class Expect:
 
 
 def _choice(options: tuple[str, ...]) -> Expect:
-    return Expect(
-        "one of " + ", ".join(repr(o) for o in options), lambda v: isinstance(v, str) and v in options
-    )
+    return Expect(choices(options), lambda v: isinstance(v, str) and v in options)
 
 
 NUMBER = Expect("a number", _number)
@@ -196,6 +194,16 @@ TYPES: dict[str, dict[str, Expect]] = {
 
 
 def _table(value, field: str) -> Mapping:
+    if isinstance(value, list) and value and all(isinstance(v, Mapping) for v in value):
+        raise ScenarioError(
+            f"expected a table, got an array of tables ([[{field}]]); "
+            + (
+                "write [controller], or [controllers.KIND] tables"
+                if field == "controllers"
+                else f"write [{field}] once"
+            ),
+            field=f"[{field}]",
+        )
     if not isinstance(value, Mapping):
         raise ScenarioError(f"expected a table, got {show(value)}", field=f"[{field}]")
     return value
@@ -345,8 +353,9 @@ def _muscles(data: Mapping, length1: float, table: str = "muscles") -> MuscleGeo
     try:
         return MuscleGeometry.paper(length1=length1, **data)
     except MusculoError as exc:
-        if table != "muscles" and exc.field:
-            raise exc.at(f"{table}.{exc.field}") from None
+        # the offsets name themselves ``muscles.KEY``; in [estimate.muscles] they are ``estimate.muscles.KEY``
+        if table != "muscles" and exc.field and exc.field.startswith("muscles."):
+            raise exc.at(table + exc.field[len("muscles") :]) from None
         raise
 
 
@@ -358,7 +367,9 @@ def _controllers(data: Mapping) -> tuple[ControllerConfig, ...]:
     ctrls = []
     for kind, ctrl in data["controllers"].items():
         if ctrl.get("kind", kind) != kind:
-            raise ScenarioError(f"must be {kind!r}, got {ctrl['kind']!r}", field=f"controllers.{kind}.kind")
+            raise ScenarioError(
+                f"must be {show(kind)}, got {show(ctrl['kind'])}", field=f"controllers.{kind}.kind"
+            )
         ctrls.append(_build(ControllerConfig, f"controllers.{kind}", {**ctrl, "kind": kind}))
     return tuple(ctrls)
 

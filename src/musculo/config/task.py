@@ -6,13 +6,12 @@ from dataclasses import dataclass
 
 from ..errors import ParameterError
 from .checks import pair, scalar, show
+from .checks import seed as check_seed
 
-__all__ = ["MAX_SEED", "MAX_SUBSTEPS", "SimSettings", "Task"]
+__all__ = ["MAX_SUBSTEPS", "SimSettings", "Task"]
 
 #: The most RK4 steps per control period (a bound on the work of one sample).
 MAX_SUBSTEPS = 10_000
-#: Seeds are whole numbers from 0 to this (TOML's largest integer).
-MAX_SEED = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -54,7 +53,7 @@ class SimSettings:
         A joint speed above this (rad/s) marks the run as diverged.
     seed : int
         Fixes every random draw of the run (camera and muscle noise, SPEC
-        sec. 11), 0 to :data:`MAX_SEED`: the same seed gives the same run,
+        sec. 11), a whole number in [0, 2**32): the same seed gives the same run,
         on either plant. Without noise nothing is drawn and the seed changes
         nothing.
     """
@@ -76,8 +75,4 @@ class SimSettings:
                 f"must be a whole number from 1 to {MAX_SUBSTEPS}, got {show(n)}", field="sim.substeps"
             )
         object.__setattr__(self, "max_speed", scalar("sim.max_speed", self.max_speed, positive=True))
-        seed = self.seed
-        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
-            raise ParameterError(
-                f"must be a whole number from 0 to 2**63 - 1, got {show(seed)}", field="sim.seed"
-            )
+        object.__setattr__(self, "seed", check_seed("sim.seed", self.seed))

@@ -37,7 +37,8 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from ..config.checks import scalar
+from ..config.checks import SEED_LIMIT, scalar
+from ..config.checks import seed as check_seed
 from ..config.controller import ControllerConfig
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
@@ -204,13 +205,9 @@ class EnvSetup:
             choice = rng.integers(len(self.targets), size=k) if len(self.targets) > 1 else np.zeros(k, int)
         if "noise_seed" in options:
             seed = options["noise_seed"]
-            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
-                raise ScenarioError(
-                    f"must be a whole number from 0 to 2**63 - 1, got {seed!r}", field="options.noise_seed"
-                )
-            seeds = np.full(k, seed, dtype=np.uint64)
+            seeds = np.full(k, check_seed("options.noise_seed", seed, error=ScenarioError), dtype=np.uint64)
         else:
-            seeds = rng.integers(0, 2**63 - 1, size=k, dtype=np.int64).astype(np.uint64)
+            seeds = rng.integers(0, SEED_LIMIT, size=k, dtype=np.int64).astype(np.uint64)
         arms.settings[which] = self.prototypes[choice]
         arms.settings["seed"][which] = seeds
         arms.reset[which] = True

@@ -44,17 +44,31 @@ from typing import Any
 
 import numpy as np
 
+from ..config.checks import run_count, whole
+from ..config.checks import seed as check_seed
 from ..config.load import load_scenario, scenario_from_dict
 from ..config.params import Estimate, Muscle, MuscleGeometry
 from ..config.scenario import Scenario
 from ..errors import MusculoError, PlantError, ResultsFileError, ScenarioError
 from ..files import locked, replacing, write_text
+from ..run import plant_source
 from ..sim.metrics import METRIC_KEYS
-from .cluster import FAILED, run_chunks
+from ..sim.record import check_run_size
+from .cluster import (
+    CONNECT_TIMEOUT,
+    FAILED,
+    check_address,
+    check_connect_timeout,
+    check_workers,
+    connect,
+    run_chunks,
+)
 from .progress import StderrProgress
 
-__all__ = ["SUCCESS_LEVEL", "Atlas", "atlas_parameters", "run_atlas", "success", "summarize"]
+__all__ = ["SUCCESS_LEVEL", "Atlas", "atlas_parameters", "failed", "run_atlas", "success", "summarize"]
 
+#: The most noise seeds an atlas runs each set-up with.
+MAX_NOISE_SEEDS = 10_000
 #: The success rate a rate must reach to be permissible.
 SUCCESS_LEVEL = 0.95
 #: Columns describing a run, before its drawn values.
@@ -141,12 +155,15 @@ def _draws(scenario: Scenario, seed: int, samples: int) -> np.ndarray:
 # --------------------------------------------------------------------------
 
 
-def _chunk_rows(scenario_data: dict, kinematics: bool, items: Sequence[tuple], *, threads: int | None = None):
+def _chunk_rows(
+    scenario_data: dict, kinematics: bool, items: Sequence[tuple], plant=None, *, threads: int | None = None
+):
     """Run one chunk: ``items`` of (index, kind, delay, drawn values); one row per item.
 
     Rows hold ``index``, the metrics and ``reason``. A draw the controller
     cannot use (e.g. believed links that do not reach x_d) is a row with
-    ``reason = "refused: ..."``, not an error.
+    ``reason = "refused: ..."``, not an error. ``plant`` is None (the
+    built-in plant) or the atlas's plant source, which carries its model.
     """
     from ..sim.batch import run_prepared
     from ..sim.prepare import prepare
@@ -161,7 +178,7 @@ def _chunk_rows(scenario_data: dict, kinematics: bool, items: Sequence[tuple], *
             sc = dataclasses.replace(base, estimate=estimate, controllers=(ctrl,))
             if noise:  # (noise seed,): the run's sim.seed
                 sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, seed=int(noise[0])))
-            prepared.append(prepare(sc, ctrl))
+            prepared.append(prepare(sc, ctrl) if plant is None else plant.prepare(sc, ctrl))
             where.append(len(rows))
         except MusculoError as exc:
             row["reason"] = f"refused: {exc}"
@@ -200,12 +217,18 @@ SUMMARY_KEYS = (
     "successes",
     "success_rate",
     "diverged",
-    "refused_or_failed",
+    "refused",
+    "failed",
     "sse_p50_m",
     "sse_p90_m",
     "sse_p95_m",
     "sse_max_m",
 )
+
+
+def failed(row: dict) -> bool:
+    """Whether a row stands for a run that never ran: its chunk failed (a rerun retries it)."""
+    return str(row.get("reason") or "").startswith(FAILED)
 
 
 def summarize(
@@ -215,15 +238,19 @@ def summarize(
 
     ``rows`` carry ``success``. Returns the summary lines (``line = "rate"``)
     followed by one ``line = "permissible"`` per controller and delay, and
-    ``{(controller, delay): permissible rate or None}``.
+    ``{(controller, delay): permissible rate or None}`` (None: it fails at
+    the first rate already). A controller and delay with runs that never
+    ran (``failed``: their chunk failed) has no permissible rate: it was
+    not measured, so its ``permissible`` line leaves ``error_rate`` empty
+    and counts the failed runs, and it is not in the returned dict.
     """
     groups: dict[tuple[str, float, float], list[dict]] = {}
     for r in rows:
         groups.setdefault((r["controller"], r["delay"], r["error_rate"]), []).append(r)
-    lines, permissible = [], {}
+    lines, permissible, missing = [], {}, {}
     pairs = sorted({(k[0], k[1]) for k in groups}, key=lambda p: (p[0] != "proposed", p[0], p[1]))
     for kind, delay in pairs:
-        best, ok = None, True
+        best, ok, lost = None, True, 0
         for rate in sorted(rates):
             g = groups.get((kind, delay, rate), [])
             sse = np.array(
@@ -231,6 +258,8 @@ def summarize(
                 dtype=float,
             )
             n_ok = sum(bool(r["success"]) for r in g)
+            n_failed = sum(failed(r) for r in g)
+            lost += n_failed
             q = np.quantile(sse, [0.5, 0.9, 0.95]) if sse.size else [math.nan] * 3
             line = {
                 "line": "rate",
@@ -241,7 +270,8 @@ def summarize(
                 "successes": n_ok,
                 "success_rate": n_ok / len(g) if g else math.nan,
                 "diverged": sum(bool(r["diverged"]) for r in g),
-                "refused_or_failed": sum(bool(r["reason"]) and not r["diverged"] for r in g),
+                "refused": sum(bool(r["reason"]) and not r["diverged"] and not failed(r) for r in g),
+                "failed": n_failed,
                 "sse_p50_m": float(q[0]),
                 "sse_p90_m": float(q[1]),
                 "sse_p95_m": float(q[2]),
@@ -251,11 +281,20 @@ def summarize(
             ok = ok and bool(g) and line["success_rate"] >= SUCCESS_LEVEL
             if ok:
                 best = rate
-        permissible[kind, delay] = best
-    for (kind, delay), rate in permissible.items():
+        if lost:
+            missing[kind, delay] = lost
+        else:
+            permissible[kind, delay] = best
+    for kind, delay in pairs:
         lines.append(
-            {"line": "permissible", "controller": kind, "delay": delay, "error_rate": rate}
+            {
+                "line": "permissible",
+                "controller": kind,
+                "delay": delay,
+                "error_rate": permissible.get((kind, delay)),
+            }
             | dict.fromkeys(SUMMARY_KEYS[4:])
+            | {"failed": missing.get((kind, delay), 0)}
         )
     return lines, permissible
 
@@ -291,11 +330,16 @@ class Atlas:
     summary : list of dict
         The lines of ``summary.csv``.
     permissible : dict
-        ``{(controller, delay): largest permissible rate, or None}``.
+        ``{(controller, delay): largest permissible rate, or None}``; a
+        controller and delay with failed runs is left out (see ``failed``).
     computed : tuple of int
         The chunks this call ran (the others came from part files).
     out : Path
         The output folder.
+    runs : int
+        Distinct runs behind the rows: a draw the controller sees the same
+        way under several delays (the feed-forward, which has no camera) or
+        the identical draws of rate 0 are run once and their row repeated.
     """
 
     rows: list[dict]
@@ -303,6 +347,25 @@ class Atlas:
     permissible: dict
     computed: tuple[int, ...]
     out: Path
+    runs: int = 0
+
+    @property
+    def failed(self) -> dict[tuple[str, float], int]:
+        """``{(controller, delay): rows whose chunk failed}``, for the pairs with any.
+
+        Those rows never ran, so the pair's permissible rate is not known; the
+        same :func:`run_atlas` call again runs them (their part files are dropped).
+        """
+        return {
+            (line["controller"], line["delay"]): line["failed"]
+            for line in self.summary
+            if line["line"] == "permissible" and line["failed"]
+        }
+
+    @property
+    def complete(self) -> bool:
+        """Whether every run ran (no chunk failed)."""
+        return not self.failed
 
 
 def _floats(name: str, values, *, low: float = 0.0) -> tuple[float, ...]:
@@ -352,6 +415,11 @@ def run_atlas(
     scheduler: str | None = None,
     workers: int | None = None,
     progress: Callable[[int, int], Any] | bool = True,
+    connect_timeout: float = CONNECT_TIMEOUT,
+    plant: str = "builtin",
+    model: str | Path | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
 ) -> Atlas:
     """Draw, run and summarise the atlas into the folder ``out`` (see the module docstring).
 
@@ -362,14 +430,15 @@ def run_atlas(
     error_rates : sequence of float
         The rates e (0.1 = 10 %), each >= 0.
     samples : int
-        Draws per rate.
+        Draws per rate; rates x samples x delays x controllers rows are at
+        most :data:`~musculo.config.checks.MAX_RUNS`.
     out : path
         Folder for ``runs.parquet``, ``summary.csv``, the part files and
         ``atlas.json`` (what the atlas is: resuming into a folder of another
         atlas is refused). ``tolerance`` and ``settle_by`` are judged when the
         table is written, so they may change on a resume.
     seed : int
-        Seed of the draws; the same seed gives the same table.
+        Seed of the draws, a whole number in [0, 2**32); the same seed gives the same table.
     controllers : sequence of str
         Controller kinds of the scenario, each run on every draw.
     delays : sequence of float, optional
@@ -385,16 +454,32 @@ def run_atlas(
         Run each set-up (draw, controller, delay) with this many noise seeds,
         ``sim.seed`` = 0 ... N - 1 (a column ``noise_seed``); more than one
         needs a scenario with noise (``controller.camera_noise``,
-        ``camera_velocity_noise`` or ``muscles.noise``).
+        ``camera_velocity_noise`` or ``muscles.noise``). A run that draws no
+        noise (the feed-forward controller under camera noise alone) runs once.
     chunk : int
-        Runs per chunk (one part file each).
+        Distinct runs per chunk (one part file each).
     scheduler : str, optional
         ``tcp://HOST:PORT`` of a running dask scheduler; default the local cores.
+        It is reached (within ``connect_timeout`` s) before anything is
+        written, so one that cannot be reached leaves no file behind.
     workers : int, optional
-        Local threads (default all numba uses); on a cluster each chunk runs on one thread.
+        Local threads, 1 to the cores numba uses (default all); not with a
+        scheduler, whose workers run each chunk on one thread.
     progress : callable or bool
-        ``progress(done, total)`` in runs after each chunk; True prints to
-        standard error, False is silent.
+        ``progress(done, total)`` in distinct runs after each chunk; True
+        prints to standard error, False is silent.
+    connect_timeout : float
+        Seconds to reach the scheduler and hear it answer.
+    plant, model, end_site, allow_horizontal
+        The plant of every run, as for :func:`musculo.simulate`: with
+        ``plant="mujoco"`` each run steps its own ``MjData`` of the one model
+        (one run per thread; on a cluster the chunks carry the model). The
+        plant is part of what the atlas is (``atlas.json``).
+
+    Each distinct set-up runs once: the feed-forward controller ignores the
+    camera, so its run of a draw is the same under every delay, and every
+    draw of rate 0 is the truth; such rows share one run (``Atlas.runs``
+    counts the runs), and are as they would be run one by one.
     """
     base = load_scenario(scenario)
     rates = _floats("error_rates", error_rates)
@@ -402,140 +487,188 @@ def run_atlas(
         raise ScenarioError(
             f"must be < 1 (a factor 1 + u must stay positive), got {list(rates)}", field="error_rates"
         )
-    for name, value, low in (("samples", samples, 1), ("chunk", chunk, 1)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise ScenarioError(f"must be a whole number >= {low}, got {value!r}", field=name)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(f"must be a whole number >= 0, got {seed!r}", field="seed")
-    if isinstance(noise_seeds, bool) or not isinstance(noise_seeds, int) or not 1 <= noise_seeds <= 10_000:
-        raise ScenarioError(
-            f"must be a whole number from 1 to 10000, got {noise_seeds!r}", field="noise_seeds"
-        )
+    samples = whole("samples", samples, low=1, error=ScenarioError)
+    chunk = whole("chunk", chunk, low=1, error=ScenarioError)
+    seed = check_seed("seed", seed, error=ScenarioError)
     kinds = tuple(base.controller(k).kind for k in controllers)
-    if noise_seeds > 1 and not (base.muscle_noise or any(base.controller(k).noisy_camera for k in kinds)):
+    if not kinds or len(set(kinds)) != len(kinds):
+        raise ScenarioError(
+            f"expected distinct controller kinds, got {list(controllers)}", field="controller"
+        )
+    noise_seeds = whole("noise_seeds", noise_seeds, low=1, high=MAX_NOISE_SEEDS, error=ScenarioError)
+    if noise_seeds > 1 and not any(_draws_noise(base, base.controller(k)) for k in kinds):
         raise ScenarioError(
             f"{noise_seeds} noise seeds, but the scenario has no noise (controller.camera_noise, "
             "camera_velocity_noise, muscles.noise): every seed would give the same run",
             field="noise_seeds",
         )
     seeds = (None,) if noise_seeds == 1 else tuple(range(noise_seeds))
-    if not kinds or len(set(kinds)) != len(kinds):
-        raise ScenarioError(
-            f"expected distinct controller kinds, got {list(controllers)}", field="controller"
-        )
     if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and tolerance > 0):
         raise ScenarioError(f"must be > 0, got {tolerance!r}", field="tolerance")
     if settle_by is not None and not (math.isfinite(settle_by) and settle_by > 0):
         raise ScenarioError(f"must be > 0, got {settle_by!r}", field="settle_by")
     delay_list = None if delays is None else _floats("delays", delays)
-    if delay_list is not None:
-        for k in kinds:
-            for d in delay_list:
-                try:
-                    dataclasses.replace(base.controller(k), delay=d).delay_samples(base.sim.control_period)
-                except MusculoError as exc:
-                    raise exc.at("delays") from None
+    run_count(
+        "samples",
+        len(rates) * samples * (1 if delay_list is None else len(delay_list)) * len(kinds) * noise_seeds,
+        f"{len(rates)} rates x {samples} samples"
+        + ("" if delay_list is None else f" x {len(delay_list)} delays")
+        + f" x {len(kinds)} controllers"
+        + ("" if noise_seeds == 1 else f" x {noise_seeds} noise seeds"),
+        error=ScenarioError,
+    )
+    _check_delays(base, kinds, delay_list)
+    if scheduler is not None:
+        check_address(scheduler)
+        if workers is not None:
+            raise ScenarioError(
+                "a cluster's workers run each chunk on one thread: give no workers", field="workers"
+            )
+    elif workers is not None:
+        check_workers(workers)
+    check_connect_timeout(connect_timeout)
     _pyarrow()
+    source = plant_source(plant, model, end_site, allow_horizontal)
+    if source is not None and source.own_geometry and kinematics:
+        raise ScenarioError(
+            f"the plant is the model {source.path!r}: believed link lengths and muscle sites describe "
+            "the built-in arm; draw no kinematics, or run the exported arm (no model)",
+            field="kinematics",
+        )
 
     names, truth = atlas_parameters(base, kinematics)
     U = _draws(base, seed, samples)[:, : len(truth)]
-    labels, items = [], []
+    labels, items, first = [], [], {}
+    runs_of = []  # per row: the index of the row whose run it shares
     for rate in rates:
         for j in range(samples):
             values = truth * (1.0 + rate * U[j])
+            drawn = tuple(values.tolist())
             for d in delay_list if delay_list is not None else (None,):
                 for kind in kinds:
-                    delay = base.controller(kind).delay if d is None else d
+                    ctrl = base.controller(kind)
+                    delay = ctrl.delay if d is None else d
+                    noisy = _draws_noise(base, ctrl)
                     for noise in seeds:
                         index = len(labels)
-                        label = {
-                            "index": index,
-                            "error_rate": rate,
-                            "sample": j,
-                            "delay": delay,
-                            "controller": kind,
-                        }
+                        label = {"index": index, "error_rate": rate, "sample": j, "delay": delay}
+                        label["controller"] = kind
                         if noise is not None:
                             label["noise_seed"] = noise
-                        labels.append(label | dict(zip(names, values.tolist(), strict=True)))
-                        item = (index, kind, delay, tuple(values.tolist()))
-                        items.append(item if noise is None else (*item, noise))
-    chunks = [list(range(s, min(s + chunk, len(items)))) for s in range(0, len(items), chunk)]
+                        labels.append(label | dict(zip(names, drawn, strict=True)))
+                        # what the run depends on: without feedback the camera (its delay) is not
+                        # used; a run that draws no noise is the same under every seed
+                        key = (kind, delay if ctrl.uses_feedback else None, drawn, noise if noisy else None)
+                        runs_of.append(first.setdefault(key, index))
+                        if runs_of[-1] == index:
+                            item = (index, kind, delay, drawn)
+                            items.append(item if noise is None else (*item, noise))
+    chunks = [[it[0] for it in items[s : s + chunk]] for s in range(0, len(items), chunk)]
+    by_index = {it[0]: it for it in items}
 
-    folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
-    data = base.to_dict()
-    manifest = json.dumps(
-        {
-            "scenario": data,
-            "error_rates": list(rates),
-            "samples": samples,
-            "seed": seed,
-            "controllers": list(kinds),
-            "delays": None if delay_list is None else list(delay_list),
-            "kinematics": bool(kinematics),
-            "chunk": chunk,
-        }
-        # left out when 1, so that an atlas from before noise seeds resumes
-        | ({"noise_seeds": noise_seeds} if noise_seeds > 1 else {}),
-        indent=1,
-        sort_keys=True,
-    )
-    with locked(folder, field="out"):
-        parts = folder / "parts"
-        parts.mkdir(exist_ok=True)
-        mpath = folder / "atlas.json"
-        if mpath.exists() and mpath.read_text(encoding="utf-8") != manifest:
-            raise ResultsFileError(
-                f"{folder} holds an atlas of other settings (see {mpath.name}); "
-                "give a new folder or delete it",
-                field="out",
-            )
-        write_text(mpath, manifest)
-        have = _finished_parts(parts, chunks)
-        todo = [c for c in range(len(chunks)) if c not in have]
+    client = connect(scheduler, timeout=connect_timeout) if scheduler is not None else None
+    try:
+        folder = Path(out)
+        folder.mkdir(parents=True, exist_ok=True)
+        data = base.to_dict()
+        manifest = json.dumps(
+            {
+                "scenario": data,
+                "error_rates": list(rates),
+                "samples": samples,
+                "seed": seed,
+                "controllers": list(kinds),
+                "delays": None if delay_list is None else list(delay_list),
+                "kinematics": bool(kinematics),
+                "chunk": chunk,
+                **({} if source is None else source.describe()),
+                # left out when 1, so that an atlas from before noise seeds resumes
+                **({"noise_seeds": noise_seeds} if noise_seeds > 1 else {}),
+            },
+            indent=1,
+            sort_keys=True,
+        )
+        with locked(folder, field="out"):
+            parts = folder / "parts"
+            mpath = folder / "atlas.json"
+            if mpath.exists() and mpath.read_text(encoding="utf-8") != manifest:
+                raise ResultsFileError(
+                    f"{folder} holds an atlas of other settings (see {mpath.name}); "
+                    "give a new folder or delete it",
+                    field="out",
+                )
+            parts.mkdir(exist_ok=True)
+            write_text(mpath, manifest)
+            have = _finished_parts(parts, chunks)
+            todo = [c for c in range(len(chunks)) if c not in have]
 
-        report = StderrProgress(f"atlas {base.name}") if progress is True else (progress or None)
-        done_runs = sum(len(chunks[c]) for c in have)
-        if report is not None:
-            report(done_runs, len(items))
-        schema = _schema(names, with_success=False, noise=noise_seeds > 1)
-        computed = []
-
-        def done(cid: int, rows: list[dict]) -> None:
-            nonlocal done_runs
-            full = [labels[r["index"]] | r for r in rows]
-            gave_up = all(r["reason"].startswith(FAILED) for r in rows)
-            _write_part(parts, cid, full, schema, failed=gave_up)
-            computed.append(cid)
-            done_runs += len(rows)
+            report = StderrProgress(f"atlas {base.name}") if progress is True else (progress or None)
+            done_runs = sum(len(chunks[c]) for c in have)
             if report is not None:
                 report(done_runs, len(items))
+            schema = _schema(names, with_success=False, noise=noise_seeds > 1)
+            computed = []
 
-        def failed(cid: int, reason: str) -> list[dict]:
-            empty = dict.fromkeys(METRIC_KEYS)
-            return [{"index": i, **empty, "diverged": False, "reason": reason} for i in chunks[cid]]
+            def done(cid: int, rows: list[dict]) -> None:
+                nonlocal done_runs
+                full = [labels[r["index"]] | r for r in rows]
+                gave_up = all(failed(r) for r in rows)
+                _write_part(parts, cid, full, schema, failed=gave_up)
+                computed.append(cid)
+                done_runs += len(rows)
+                if report is not None:
+                    report(done_runs, len(items))
 
-        tasks = {c: (_chunk_rows, (data, bool(kinematics), [items[i] for i in chunks[c]])) for c in todo}
-        run_chunks(
-            tasks,
-            done,
-            failed,
-            scheduler=scheduler,
-            local_args={"threads": workers},
-            remote_args={"threads": 1},
-        )
-        return _combine(
-            folder,
-            parts,
-            chunks,
-            names,
-            rates,
-            tolerance,
-            settle_by,
-            tuple(sorted(computed)),
-            noise_seeds > 1,
-        )
+            def failed_rows(cid: int, reason: str) -> list[dict]:
+                empty = dict.fromkeys(METRIC_KEYS)
+                return [{"index": i, **empty, "diverged": False, "reason": reason} for i in chunks[cid]]
+
+            tasks = {
+                c: (_chunk_rows, (data, bool(kinematics), [by_index[i] for i in chunks[c]], source))
+                for c in todo
+            }
+            run_chunks(
+                tasks,
+                done,
+                failed_rows,
+                client=client,
+                local_args={"threads": workers},
+                remote_args={"threads": 1},
+            )
+            return _combine(
+                folder,
+                parts,
+                chunks,
+                names,
+                rates,
+                tolerance,
+                settle_by,
+                tuple(sorted(computed)),
+                labels,
+                runs_of,
+                noise_seeds > 1,
+            )
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _draws_noise(scenario: Scenario, controller) -> bool:
+    """Whether a run of ``controller`` draws noise (SPEC sec. 11): its camera's, or the muscles'."""
+    return bool(scenario.muscle_noise) or (controller.uses_feedback and controller.noisy_camera)
+
+
+def _check_delays(base: Scenario, kinds: Sequence[str], delays: Sequence[float] | None) -> None:
+    """Refuse, before anything runs, a delay no run could use (so no row is refused for its delay)."""
+    period = base.sim.control_period
+    for k in kinds:
+        for d in delays if delays is not None else (None,):
+            ctrl = base.controller(k) if d is None else dataclasses.replace(base.controller(k), delay=d)
+            try:
+                base.check_run(ctrl)
+                check_run_size(base.n_samples() + 1, len(base.muscles), ctrl.delay_samples(period))
+            except MusculoError as exc:
+                raise (exc if delays is None else exc.at("delays")) from None
 
 
 def _finished_parts(parts: Path, chunks: list[list[int]]) -> set[int]:
@@ -570,7 +703,10 @@ def _write_part(parts: Path, cid: int, rows: list[dict], schema, *, failed: bool
         pq.write_table(table, tmp)
 
 
-def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed, noise=False) -> Atlas:
+def _combine(
+    folder, parts, chunks, names, rates, tolerance, settle_by, computed, labels, runs_of, noise=False
+) -> Atlas:
+    """The rows of every label from the part files (each run's row repeated for the rows that share it)."""
     pa, pq = _pyarrow()
     tables = []
     for cid in range(len(chunks)):
@@ -584,7 +720,12 @@ def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed
     table = (
         pa.concat_tables(tables) if tables else _schema(names, with_success=False, noise=noise).empty_table()
     )
-    rows = table.to_pylist()
+    ran = {r["index"]: r for r in table.to_pylist()}
+    own = ("index", *labels[0]) if labels else ("index",)
+    rows = []
+    for label, shared in zip(labels, runs_of, strict=True):
+        result = {k: v for k, v in ran[shared].items() if k not in own}
+        rows.append(label | result)
     for r in rows:
         r["success"] = success(r, tolerance, settle_by)
     final = pa.Table.from_pylist(rows, schema=_schema(names, with_success=True, noise=noise))
@@ -592,4 +733,6 @@ def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed
         pq.write_table(final, tmp)
     lines, permissible = summarize(rows, rates)
     write_text(folder / "summary.csv", _summary_csv(lines))
-    return Atlas(rows=rows, summary=lines, permissible=permissible, computed=computed, out=folder)
+    return Atlas(
+        rows=rows, summary=lines, permissible=permissible, computed=computed, out=folder, runs=len(ran)
+    )
