@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from ..errors import ParameterError
 from .checks import pair, scalar, show
+from .checks import seed as check_seed
 
 __all__ = ["MAX_SUBSTEPS", "SimSettings", "Task"]
 
@@ -63,11 +64,17 @@ class SimSettings:
         dt = Ts / substeps.
     max_speed : float
         A joint speed above this (rad/s) marks the run as diverged.
+    seed : int
+        Fixes every random draw of the run (camera and muscle noise, SPEC
+        sec. 11), a whole number in [0, 2**32): the same seed gives the same run,
+        on either plant. Without noise nothing is drawn and the seed changes
+        nothing.
     """
 
     control_period: float = 0.001
     substeps: int = 1
     max_speed: float = 100.0
+    seed: int = 0
 
     def __post_init__(self):
         object.__setattr__(
@@ -81,3 +88,4 @@ class SimSettings:
                 f"must be a whole number from 1 to {MAX_SUBSTEPS}, got {show(n)}", field="sim.substeps"
             )
         object.__setattr__(self, "max_speed", scalar("sim.max_speed", self.max_speed, positive=True))
+        object.__setattr__(self, "seed", check_seed("sim.seed", self.seed))
