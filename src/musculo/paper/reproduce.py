@@ -22,6 +22,7 @@ The command line's ``musculo reproduce`` calls this function.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import sys
@@ -39,6 +40,7 @@ from ..sim.metrics import METRIC_KEYS, REST_SPEED_M_S
 from ..sim.result import Result
 from ..version import __version__
 from . import claims, tune_section
+from ._warm import Warmer
 from .atlas_section import atlas_section
 from .field_section import field_section
 from .hill_section import hill_section
@@ -316,13 +318,19 @@ def reproduce(
     def say(message: str) -> None:
         progress(f"[{time.perf_counter() - start:6.2f} s] {message}")
 
-    results: dict[tuple[str, str], Result] = {}
     todo = runs_to_make()
     # the first run loads the compiled kernels; on a cold numba cache it compiles them first
     say(
         f"simulating {len(todo)} paper runs; the first loads the compiled kernels "
-        "(compiling them, once, takes some 20 s on a cold cache)"
+        "(compiling them, once, takes some 25 s on a cold cache)"
     )
+    # the later sections' kernels compile in a second process meanwhile (none: no process)
+    with Warmer() if sections is None or sections else contextlib.nullcontext() as warmer:
+        return _reproduce(out, say, todo, tune, sections, warmer)
+
+
+def _reproduce(out, say, todo, tune, sections, warmer) -> Path:
+    results: dict[tuple[str, str], Result] = {}
     for name, kind in todo:
         if tune and (name, kind) == (claims.TUNED_SWING_DOWN, "proposed"):
             result = _retune(out, say, tune if isinstance(tune, Mapping) else {})
@@ -330,6 +338,8 @@ def reproduce(
             result = simulate(name, kind)
         result.save(out / "runs" / f"{name}-{kind}")
         results[name, kind] = result
+        if warmer is not None:
+            warmer.loop_ready()
         m = result.metrics()
         status = "DIVERGED" if result.diverged else f"final error {_fmt(m['final_error_m'])} m"
         if m["at_rest"] is False:

@@ -26,7 +26,7 @@ from ..analysis.stability import stability, stability_chart
 from ..config.load import load_scenario
 from ..config.registry import PAPER_SCENARIOS
 from ..files import write_text
-from ..sim.batch import simulate_many
+from ..run import simulate
 from ..sim.result import Result
 
 __all__ = ["BASIN", "CHART", "MAX_DELAY_S", "basin_runs", "stability_rows", "stability_section"]
@@ -82,9 +82,10 @@ def basin_runs(margin_s: float) -> list[tuple[float, bool]]:
     delays = [round(top - i * b["step"], 12) for i in range(b["steps"])][::-1]
     delays = [round(round(t / period) * period, 12) for t in delays if t > 0]
     base = load_scenario(b["scenario"]).with_overrides({"task.duration": b["duration"]})
-    rows = simulate_many(base, [{"controller.delay": t} for t in delays], "proposed")
     out = []
-    for t, row in zip(delays, rows, strict=True):
+    for t in delays:
+        # four runs of a fraction of a second each: one by one (the batch would compile for them)
+        row = simulate(base.with_overrides({"controller.delay": t}), "proposed").metrics()
         came = (
             not row["diverged"]
             and row["final_error_m"] is not None

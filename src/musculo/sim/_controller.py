@@ -153,7 +153,11 @@ def frame_due(s, k):
     return P <= 1 or k % P == 0
 
 
-@jit(inline="always")
+# The noisy camera and muscles are calls, not inlined: they run only when the
+# noise is on, and their draws inlined into the loop would double its compile time.
+
+
+@jit(_nrt=False)
 def noisy_frame(s, c, k, x, y, vx, vy):
     """The frame of sample ``k`` as a camera with noise reports it (SPEC sec. 11): (x, y, vx, vy).
 
@@ -274,7 +278,7 @@ def desired_tensions(s, uf, Jhat, ex, ey, vx, vy, z, alpha):
     return peak
 
 
-@jit(inline="always")
+@jit(_nrt=False)
 def noisy_tensions(s, k, alpha):
     """The muscles' noise (SPEC sec. 11): alpha_i += N(0, (c alpha_i)^2), c = ``s.muscle_noise``.
 

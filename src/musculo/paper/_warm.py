@@ -1,0 +1,155 @@
+"""Compile the later sections' kernels in a second process while this one runs the paper.
+
+numba compiles in one thread of one process, and on a cold cache
+``musculo reproduce`` spends most of its time compiling: the closed loop for
+the paper's runs, then, section by section, the equilibrium solver, the
+stability maps, the batch and the Hill-type muscles' checks. Their machine
+code is cached on disk (:mod:`musculo._jit`), and a function finds it there
+whenever it is first called. So :class:`Warmer` starts a second Python process
+that calls those kernels on small problems while the reproduction compiles
+and runs the paper's own (:data:`BEFORE`), and, once the reproduction says the
+closed loop is compiled (:meth:`Warmer.loop_ready`), the kernels that call the
+closed loop (:data:`AFTER`): on two cores the cold reproduction takes about
+two thirds of the time. On a warm cache the second process only loads.
+
+The process writes nothing but numba's cache (whose files numba writes to a
+temporary name and renames into place), prints nothing, and ends when the
+reproduction does, killed or not.
+Its failures are its own: the reproduction then compiles what it needs itself.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+import threading
+import time
+
+__all__ = ["AFTER", "BEFORE", "Warmer", "main"]
+
+#: What the second process compiles on its own, in the order the reproduction needs it: first the
+#: closed loop's own compiled calls, which the reproduction's compile of the loop then finds cached.
+BEFORE = ("loop parts", "field", "stability")
+#: What it compiles once the closed loop is in the cache (these call it).
+AFTER = ("batch", "hill")
+
+
+def _loop_parts() -> None:
+    import numpy as np
+
+    from ..config.load import load_scenario
+    from ..physics._hill import N_WORK, hill_state, hill_step
+    from ..sim._controller import controller_state, noisy_frame, noisy_tensions
+    from ..sim.prepare import prepare, resolve
+
+    # the arguments' types are the loop's (their values do not matter)
+    run = prepare(*resolve(load_scenario("swing-up").with_overrides({"muscles.hill": {}}), "proposed"))
+    s, m = run.settings, run.n_muscles
+    state, q, W, work = np.zeros(4), np.zeros(m), np.zeros((2, m)), np.zeros((m, N_WORK))
+    hill_state(run.hill, q, W, 0.0, 0.0, work)
+    hill_step(run.arm, run.sites, run.hill, state, 1e-3, q, W, (1.0, 0.0, 1.0, 0.0, 1.0, 0.0), work)
+    c = controller_state(s, m)
+    noisy_frame(s, c, 0, 0.0, 0.0, 0.0, 0.0)
+    noisy_tensions(s, 0, c.tension)
+
+
+def _field() -> None:
+    from ..analysis.field import field_map
+    from .field_section import erratum_cases
+
+    field_map("swing-up", "feedforward", grid=3)
+    erratum_cases()
+
+
+def _stability() -> None:
+    from ..analysis.stability import stability, stability_chart
+
+    stability("swing-up", "proposed", margin=True, max_delay=0.32)
+    stability_chart(
+        "swing-up", "proposed", x=("controller.delay", [0.0, 0.3]), y=("controller.gamma", [90.0])
+    )
+
+
+def _batch() -> None:
+    from ..sim.batch import simulate_many
+
+    simulate_many("swing-up", [{"task.duration": 0.5}, {"task.duration": 0.5, "controller.gamma": 90.0}])
+
+
+def _hill() -> None:
+    from ..config.load import load_scenario
+    from ..run import simulate
+
+    hill = load_scenario("swing-up").with_overrides({"muscles.hill": {}, "task.duration": 0.5})
+    simulate(hill, "proposed")
+
+
+STEPS = {"loop parts": _loop_parts, "field": _field, "stability": _stability, "batch": _batch, "hill": _hill}
+
+
+def _end_with(parent: int) -> None:
+    """End this process as soon as ``parent`` (the reproduction's process) is gone."""
+    while os.getppid() == parent:
+        time.sleep(0.2)
+    os._exit(0)
+
+
+def main() -> int:
+    """The second process: :data:`BEFORE`, then, after a line on standard input, :data:`AFTER`.
+
+    It ends when its parent does (a killed reproduction leaves no process behind).
+    """
+    import warnings
+
+    warnings.simplefilter("ignore")
+    threading.Thread(target=_end_with, args=(os.getppid(),), daemon=True).start()
+    for name in BEFORE:
+        with contextlib.suppress(Exception):
+            STEPS[name]()
+    if not sys.stdin.readline():  # the reproduction ended (or was killed) first
+        return 0
+    for name in AFTER:
+        with contextlib.suppress(Exception):
+            STEPS[name]()
+    return 0
+
+
+class Warmer:
+    """The second process of a reproduction (see the module docstring); a context manager."""
+
+    def __init__(self) -> None:
+        self._process: subprocess.Popen | None = None
+        self._told = False
+
+    def __enter__(self) -> Warmer:
+        try:
+            self._process = subprocess.Popen(
+                [sys.executable, "-c", "import sys; from musculo.paper._warm import main; sys.exit(main())"],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                text=True,
+            )
+        except OSError:
+            self._process = None
+        return self
+
+    def loop_ready(self) -> None:
+        """Tell the process that the closed loop's machine code is in the cache (once; again: nothing)."""
+        if self._process is not None and not self._told:
+            self._told = True
+            with contextlib.suppress(OSError, ValueError):
+                self._process.stdin.write("ready\n")
+                self._process.stdin.flush()
+
+    def __exit__(self, *exc) -> None:
+        if self._process is None:
+            return
+        with contextlib.suppress(OSError, ValueError):
+            self._process.stdin.close()
+        # whatever it is still compiling, the reproduction no longer needs
+        self._process.terminate()
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            self._process.wait(timeout=10)

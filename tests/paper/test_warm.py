@@ -1,0 +1,89 @@
+"""The second process of a cold reproduction (musculo.paper._warm): what it runs, and that it ends."""
+
+import io
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from musculo.paper import _warm
+
+
+@pytest.fixture
+def steps(monkeypatch):
+    done = []
+
+    def step(name):
+        def run():
+            done.append(name)
+            if name == "field":
+                raise RuntimeError("a failed step is the process's own")
+
+        return run
+
+    monkeypatch.setattr(_warm, "STEPS", {name: step(name) for name in (*_warm.BEFORE, *_warm.AFTER)})
+    return done
+
+
+def test_the_steps_that_call_the_loop_wait_until_it_is_compiled(monkeypatch, steps):
+    monkeypatch.setattr(sys, "stdin", io.StringIO(""))  # the reproduction ended first
+    assert _warm.main() == 0
+    assert steps == list(_warm.BEFORE)
+    steps.clear()
+    monkeypatch.setattr(sys, "stdin", io.StringIO("ready\n"))
+    assert _warm.main() == 0
+    assert steps == [*_warm.BEFORE, *_warm.AFTER]
+
+
+def test_the_second_process_ends_with_the_reproduction():
+    with _warm.Warmer() as warmer:
+        process = warmer._process
+        assert process is not None and process.poll() is None
+        warmer.loop_ready()
+        warmer.loop_ready()  # a second time: nothing
+    assert process.poll() is not None
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, ended but not yet reaped by whoever adopted it, does not)."""
+    if os.path.isdir("/proc"):
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+        except FileNotFoundError:
+            return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_a_killed_reproduction_leaves_no_second_process(tmp_path):
+    # a parent that starts the second process, says its pid and waits to be killed
+    parent = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time\n"
+            "from musculo.paper._warm import Warmer\n"
+            "w = Warmer().__enter__()\n"
+            "print(w._process.pid, flush=True)\n"
+            "time.sleep(600)\n",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    child = int(parent.stdout.readline())
+    parent.send_signal(signal.SIGKILL)
+    parent.wait()
+    for _ in range(600):  # the child checks for its parent every 0.2 s
+        if not _alive(child):
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(child, signal.SIGKILL)
+        pytest.fail("the second process outlived its killed parent by a minute")
