@@ -77,7 +77,6 @@ from ..config.scenario import Scenario
 from ..errors import MusculoError, ParameterError
 from ..files import write_text
 from ..physics.dynamics import gravity_torque
-from ..physics.kinematics import inverse_kinematics
 from ..physics.muscles import moment_arms
 from ..sim.control import holding_tension
 from ..sim.linear import C_EX, C_EY, C_V, BuiltinLoop, LoopMaps
@@ -191,13 +190,20 @@ def _residuals(loop: LoopMaps, ys: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.hstack([nxt[:, 2:4], err])
 
 
-def _start(scenario: Scenario, controller: ControllerConfig, loop: LoopMaps, mask) -> np.ndarray:
-    """The posture Newton's method starts from: theta_d, or the feed-forward field's equilibrium."""
+def _start(scenario: Scenario, controller: ControllerConfig, loop: LoopMaps, mask, source=None) -> np.ndarray:
+    """The posture Newton's method starts from: theta_d, or the feed-forward field's equilibrium.
+
+    The field is that of the plant's arm: the built-in one (also the
+    exported arm's), or a user's MuJoCo model (``source``).
+    """
     if mask.any() or not controller.uses_feedforward:
         return loop.start()
     from .equilibrium import equilibrium
 
-    eq = equilibrium(scenario, controller)
+    own = source is not None and source.own_geometry
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the run's own set-up said it already
+        eq = equilibrium(scenario, controller, model=source if own else None)
     return eq.theta_e if eq.found else loop.start()
 
 
@@ -708,13 +714,22 @@ def _limits(loop: LoopMaps, eq: LoopEquilibrium) -> tuple[str, ...]:
     return tuple(out)
 
 
-def _holding_reason(run, v_last: float) -> str:
-    """Why Newton's method found no steady integral, when the output limit explains it."""
+def _holding_reason(run, loop: LoopMaps, v_last: float) -> str:
+    """Why Newton's method found no steady integral, when the output limit explains it.
+
+    The least peak tension that holds x_d against the plant's own gravity
+    (the built-in arm's, or a user model's).
+    """
     sc, ctrl = run.scenario, run.controller
     if ctrl.alpha_max is None:
         return ""
-    theta_d = inverse_kinematics(sc.arm, sc.task.xd, name="task.xd")
-    need = holding_tension(moment_arms(sc.arm, sc.muscles, theta_d), gravity_torque(sc.arm, theta_d))
+    theta_d = loop.start()
+    user = getattr(loop, "user", None)
+    if user is not None:
+        W, g = user.moment_arms(theta_d), user.gravity(theta_d)
+    else:
+        W, g = moment_arms(sc.arm, sc.muscles, theta_d), gravity_torque(sc.arm, theta_d)
+    need = holding_tension(W, g)
     if need > ctrl.alpha_max:
         return (
             f"no steady integral exists: holding x_d against gravity needs a peak tension of {need:.4g} N "
@@ -735,7 +750,7 @@ class _Analysis:
     """What does not depend on the delay: the equilibrium, the linear map(s), the limits."""
 
     run: Any
-    loop: BuiltinLoop
+    loop: LoopMaps
     equilibrium: LoopEquilibrium
     maps: dict[str, DelayMap]
     limits: tuple[str, ...]
@@ -743,15 +758,20 @@ class _Analysis:
     steps: dict[str, float]
 
 
-def _analyse(scenario: Scenario, controller: ControllerConfig) -> _Analysis:
-    run = prepare(scenario, controller)
-    loop = BuiltinLoop(run)
+def _analyse(scenario: Scenario, controller: ControllerConfig, source=None) -> _Analysis:
+    """Equilibrium and linear maps of one run: on the built-in plant, or on ``source`` (a MuJoCo source)."""
+    if source is None:
+        run = prepare(scenario, controller)
+        loop = BuiltinLoop(run)
+    else:
+        run = source.prepare(scenario, controller)
+        loop = source.loop(run)
     mask = np.asarray(loop.integral)
     eq = loop_equilibrium(
         loop,
-        start=_start(scenario, controller, loop, mask),
-        target=np.asarray(scenario.task.xd),
-        uf_holds=lambda v: _holding_reason(run, v),
+        start=_start(run.scenario, controller, loop, mask, source),
+        target=np.asarray(run.scenario.task.xd),
+        uf_holds=lambda v: _holding_reason(run, loop, v),
     )
     if not eq.found:
         return _Analysis(run, loop, eq, {}, (), "", {})
@@ -767,6 +787,7 @@ def _analyse(scenario: Scenario, controller: ControllerConfig) -> _Analysis:
     reasons = []
     if switching:
         reasons.append("a limit switches at the equilibrium (" + ", ".join(sorted(switching)) + ")")
+    reasons += list(loop.kinks(eq.state))
     if len(sides) > 1:
         reasons.append(
             "the Hill activation's time constant switches at ctrl = act (rising: tau_act, falling: "

@@ -23,6 +23,7 @@ Two kinds of plant model:
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import warnings
 from dataclasses import dataclass, field
@@ -94,6 +95,17 @@ class MujocoRun:
             [int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL), int(w.mjWARN_BADQACC), int(w.mjWARN_BADCTRL)],
             dtype=np.int64,
         )
+
+    @property
+    def mujoco(self):
+        """The ``mujoco`` module this plant's model belongs to."""
+        return self._mujoco
+
+    def with_model(self, model) -> MujocoRun:
+        """This plant with another compiled model of its layout (e.g. other activation time constants)."""
+        out = copy.copy(self)
+        out.model = model
+        return out
 
     def bundle(self, data) -> MujocoPlant:
         """The compiled loop's view of this model and ``data`` (an ``MjData`` of it)."""
@@ -346,6 +358,26 @@ class MujocoSource:
             hill=user.hill if user.is_hill else None,
             plant=plant,
         )
+
+    def loop(self, run: PreparedRun):
+        """The loop's maps of a ``run`` this source prepared, for the stability analysis.
+
+        A :class:`~musculo.mujoco.linear.MujocoLoop`: the period map of
+        ``mj_step`` and the control law on the plant's own measurement; for a
+        user's model its inverse kinematics and end point are the model's.
+        """
+        from .linear import MujocoLoop
+
+        user = None
+        if self.own_geometry:
+            user = self.user(float(run.settings["period"]) / int(run.settings["substeps"]))
+        return MujocoLoop(run, user=user)
+
+    def fresh(self) -> MujocoSource:
+        """A copy with caches of its own (compiled models, the checked user model), for another thread."""
+        out = copy.copy(self)
+        object.__setattr__(out, "_cache", {})
+        return out
 
     def _with_model_steps(self, scenario: Scenario) -> Scenario:
         """The scenario with the substeps of the model's own timestep (model_options), or as it is.

@@ -35,9 +35,12 @@ Ideal and Hill-type muscles have separate compiled functions, so that
 analysing the paper's ideal arm compiles no Hill code.
 
 :class:`LoopMaps` is the interface an analysis reads (the period map, the
-control law, the state's layout). :class:`BuiltinLoop` implements it for
-the built-in arm; a MuJoCo plant implements it with a period map made of
-``mj_step`` calls and the same control law.
+control law, the state's layout). :class:`PreparedLoop` holds what every
+plant's loop of one prepared run shares (the layout, the rest state, the
+demand); :class:`BuiltinLoop` implements the rest for the built-in arm, and
+:class:`musculo.mujoco.linear.MujocoLoop` for a MuJoCo model, with a period
+map made of ``mj_step`` calls and the same control law on the model's own
+measurement (:func:`control_at_view` is the part both share).
 """
 
 from __future__ import annotations
@@ -71,7 +74,7 @@ from ._controller import believed_jhat, control_law, view
 from .prepare import PreparedRun
 from .record import HILL
 
-__all__ = ["BuiltinLoop", "LoopMaps", "builtin_loop"]
+__all__ = ["BuiltinLoop", "LoopMaps", "PreparedLoop", "builtin_loop", "control_at_view"]
 
 #: Columns of the control maps' ``info`` rows: v, pull-only clips,
 #: the delayed end-point error (m) the integral sums.
@@ -144,15 +147,34 @@ def _period_hill(s, arm, sites, hill, states, inputs, out):
             out[r, 4 + j] = work[j, W_ACT]
 
 
+@jit(inline="always")
+def control_at_view(s, uf, arm_hat, sites_hat, seen, xm, Jm, q, W, Jhat, z, desired):
+    """The control law on the view of a measured state: tensions into ``desired``, ``z`` stepped in place.
+
+    ``seen`` (th1, th2, dth1, dth2, ...) is the state the camera saw and
+    ``xm``, ``Jm``, ``W`` the plant's measurement there (end point, its
+    Jacobian, moment arms); :func:`musculo.sim._controller.view` and, for
+    believed kinematics, :func:`~musculo.sim._controller.believed_jhat`
+    (``q``, ``W``, ``Jm`` are then overwritten), then
+    :func:`~musculo.sim._controller.control_law`, as the kernel's
+    controller sample takes them. Every plant's control map calls this
+    (the built-in :func:`_tensions`, MuJoCo's in :mod:`musculo.mujoco.linear`).
+    Returns (v, clips, ex, ey).
+    """
+    ex, ey, vx, vy = view(s, xm, Jm, W, seen[2], seen[3], Jhat)
+    if s.believed:
+        believed_jhat(arm_hat, sites_hat, seen[0], seen[1], q, W, Jm, Jhat)
+    v, clips = control_law(s, uf, Jhat, ex, ey, vx, vy, z, desired)
+    return v, clips, ex, ey
+
+
 @jit
 def _tensions(s, arm, sites, uf, arm_hat, sites_hat, delayed, z, desired):
     """The controller's tensions (N) from the delayed state and the integral ``z``, stepped in place.
 
     The camera's view of ``delayed`` is computed as the kernel computes it
     at that sample (its :func:`musculo.physics.dynamics.geometry`,
-    end point, Jacobian, :func:`musculo.sim.control.view` and, for
-    believed kinematics, :func:`musculo.sim.control.believed_jhat`);
-    then :func:`musculo.sim.control.control_law`. Returns (v, clips, ex, ey).
+    end point, Jacobian), then :func:`control_at_view`. Returns (v, clips, ex, ey).
     """
     m = sites.shape[0]
     q = np.empty(m)
@@ -160,16 +182,13 @@ def _tensions(s, arm, sites, uf, arm_hat, sites_hat, delayed, z, desired):
     Jm = np.empty((2, 2))
     Jhat = np.zeros((m, 2))
     xm = np.empty(2)
-    ex = ey = vx = vy = 0.0
     if s.feedback:
         c1, s1, _, _, c12, s12 = geometry(arm, sites, delayed[0], delayed[1], q, W)
         end_point_at(arm, c1, s1, c12, s12, xm)
         jacobian_at(arm, c1, s1, c12, s12, Jm)
-        ex, ey, vx, vy = view(s, xm, Jm, W, delayed[2], delayed[3], Jhat)
-        if s.believed:
-            believed_jhat(arm_hat, sites_hat, delayed[0], delayed[1], q, W, Jm, Jhat)
-    v, clips = control_law(s, uf, Jhat, ex, ey, vx, vy, z, desired)
-    return v, clips, ex, ey
+        return control_at_view(s, uf, arm_hat, sites_hat, delayed, xm, Jm, q, W, Jhat, z, desired)
+    v, clips = control_law(s, uf, Jhat, 0.0, 0.0, 0.0, 0.0, z, desired)
+    return v, clips, 0.0, 0.0
 
 
 @jit
@@ -312,7 +331,8 @@ class LoopMaps(Protocol):
     :func:`~musculo.analysis.stability.loop_equilibrium`,
     :func:`~musculo.analysis.stability.linearise`) finds the equilibrium and
     linearises by central differences of these maps alone. The built-in
-    arm's is :class:`BuiltinLoop`. A MuJoCo plant supplies ``period_map``
+    arm's is :class:`BuiltinLoop`. A MuJoCo plant's
+    (:class:`musculo.mujoco.linear.MujocoLoop`) supplies ``period_map``
     from ``mj_step`` (its substeps, the output held, the activations in its
     ``act``), ``control`` from the same compiled control law on the model's
     own view (end-point site, tendon moment arms), and ``sides`` by changing
@@ -391,10 +411,19 @@ class LoopMaps(Protocol):
         """The loop's smooth one-sided variants at a rest ``state``: ``{"": self}`` where it is smooth."""
         ...
 
+    def kinks(self, state: np.ndarray) -> tuple[str, ...]:
+        """Why the plant itself is not smooth at a rest ``state`` (one sentence each), beyond the limits
+        the control law's stencil finds and the kinks :meth:`sides` resolves; () where it is."""
+        ...
+
 
 @dataclass(frozen=True, eq=False)
-class BuiltinLoop:
-    """:class:`LoopMaps` of the built-in arm: the compiled pieces of the kernel, for one prepared run.
+class PreparedLoop:
+    """What every plant's :class:`LoopMaps` of one prepared run shares: the layout, the rest, the demand.
+
+    A plant's loop (:class:`BuiltinLoop`, the MuJoCo plant's
+    :class:`musculo.mujoco.linear.MujocoLoop`) adds ``period_map``,
+    ``control``, ``start``, ``end_point`` and ``sides``.
 
     Attributes
     ----------
@@ -441,7 +470,8 @@ class BuiltinLoop:
         set_(self, "state_scale", np.concatenate([np.ones(2), np.full(self.n_state - 2, fine)]))
         scale = 1e-2 if run.is_hill else max(1.0, float(np.abs(run.uf).max()))
         set_(self, "input_scale", np.full(m, scale))
-        set_(self, "names", run.scenario.muscles.names)
+        names = run.scenario.muscles.names if run.plant is None else tuple(run.plant.muscle_names)
+        set_(self, "names", names)
         set_(self, "saturation", int(s["saturation"]))
         set_(self, "alpha_max", float(s["alpha_max"]))
         set_(self, "commands", bool(run.is_hill))
@@ -449,6 +479,44 @@ class BuiltinLoop:
     @property
     def is_hill(self) -> bool:
         return self.run.is_hill
+
+    def rest_state(self, theta, inputs) -> np.ndarray:
+        state = np.zeros(self.n_state)
+        state[:2] = theta
+        if self.is_hill:
+            state[4:] = inputs  # at rest each activation equals its command
+        return state
+
+    def kinks(self, state) -> tuple[str, ...]:
+        """The built-in arm is smooth at rest (its Hill activation's switch is :meth:`sides`'): ()."""
+        return ()
+
+    def demand(self, state, z) -> np.ndarray:
+        """alpha_bar (N) from the same control law with the limit off and u_f raised by a constant.
+
+        With no tension below zero nothing is clipped, and alpha_bar is
+        affine in u_f: the constant (:data:`DEMAND_SHIFT`) is taken off again
+        (rounding about 1e-12 N).
+        """
+        run = self.run
+        s = run.settings.copy()
+        s["saturation"] = 0
+        s["alpha_max"] = math.inf
+        s["muscle_model"] = 0
+        shifted = dataclasses.replace(run, settings=s, uf=run.uf + DEMAND_SHIFT)
+        x = np.asarray(state, dtype=np.float64)[None, :4]
+        out, _, _ = dataclasses.replace(self, run=shifted).control(x, z, x)
+        return out[0] - DEMAND_SHIFT
+
+
+@dataclass(frozen=True, eq=False)
+class BuiltinLoop(PreparedLoop):
+    """:class:`LoopMaps` of the built-in arm: the compiled pieces of the kernel, for one prepared run.
+
+    Attributes
+    ----------
+    run, hill : as for :class:`PreparedLoop`.
+    """
 
     def period_map(self, states, inputs) -> np.ndarray:
         states = np.ascontiguousarray(np.atleast_2d(states), dtype=np.float64)
@@ -491,36 +559,12 @@ class BuiltinLoop:
             desired[:] = out
         return out, desired, info
 
-    def rest_state(self, theta, inputs) -> np.ndarray:
-        state = np.zeros(self.n_state)
-        state[:2] = theta
-        if self.is_hill:
-            state[4:] = inputs  # at rest each activation equals its command
-        return state
-
     def start(self) -> np.ndarray:
         sc = self.run.scenario
         return inverse_kinematics(sc.arm, sc.task.xd, name="task.xd")
 
     def end_point(self, theta) -> np.ndarray:
         return end_point(self.run.scenario.arm, theta)
-
-    def demand(self, state, z) -> np.ndarray:
-        """alpha_bar (N) from the same control law with the limit off and u_f raised by a constant.
-
-        With no tension below zero nothing is clipped, and alpha_bar is
-        affine in u_f: the constant (:data:`DEMAND_SHIFT`) is taken off again
-        (rounding about 1e-12 N).
-        """
-        run = self.run
-        s = run.settings.copy()
-        s["saturation"] = 0
-        s["alpha_max"] = math.inf
-        s["muscle_model"] = 0
-        shifted = dataclasses.replace(run, settings=s, uf=run.uf + DEMAND_SHIFT)
-        x = np.asarray(state, dtype=np.float64)[None, :4]
-        out, _, _ = BuiltinLoop(shifted).control(x, z, x)
-        return out[0] - DEMAND_SHIFT
 
     def sides(self, state) -> dict[str, BuiltinLoop]:
         """Ideal muscles: ``{"": self}``. Hill-type: the loop with one activation slope per muscle at rest.
