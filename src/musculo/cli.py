@@ -21,7 +21,7 @@ Subcommands::
     musculo tune SCENARIO (--settling-time S | --match feedforward) [--controller KIND] [-o DIR]
                 [--seed S] [--budget N] [--full] [--tolerance M] [PLANT] [--quiet]
     musculo stability SCENARIO [--controller KIND] [-o DIR] [--delay-margin [--max-delay S]]
-                [--chart KEY=A:B:N --chart KEY=A:B:N] [--plot]
+                [--chart KEY=A:B:N --chart KEY=A:B:N [--time-limit S]] [PLANT] [--plot]
 
 SCENARIO is a registered name (``musculo scenarios`` lists them) or a TOML
 file. PLANT is ``--plant builtin|mujoco [--model MJCF [MODEL]]``, as for
@@ -1268,7 +1268,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _add_stability(sub) -> None:
-    from .analysis.stability import DEFAULT_MAX_DELAY_S, MAX_CHART_AXIS
+    from .analysis.stability import CHART_TIME_LIMIT_S, DEFAULT_MAX_DELAY_S, MAX_CHART_AXIS
 
     p = _command(
         sub,
@@ -1277,11 +1277,13 @@ def _add_stability(sub) -> None:
         description="Find SCENARIO's closed-loop equilibrium (the integral at its steady value), "
         "linearise one control period of the same equations the simulation integrates, and read the "
         "eigenvalues of the map over the state, the D delayed samples and the integral: stable or not, "
-        "the decay time -Ts / ln rho, the dominant modes, the limits acting there. Writes "
-        "DIR/stability.json.",
+        "the decay time -Ts / ln rho, the dominant modes, the limits acting there. With --plant mujoco "
+        "the period map is mj_step over the substeps (the scenario's arm exported, or --model in its own "
+        "plane of motion). Writes DIR/stability.json.",
     )
     _add_controller(p, shown="the scenario's first controller")
-    _add_out(p, what="output folder", shown="out/stability-SCENARIO-KIND")
+    _add_out(p, what="output folder", shown="out/stability-SCENARIO-KIND, plus -PLANT for another plant")
+    _add_plant(p, what=" and linearise")
     _switch(
         p,
         "--delay-margin",
@@ -1307,6 +1309,14 @@ def _add_stability(sub) -> None:
         "DIR/chart.csv and DIR/chart.png",
         shown="no chart",
     )
+    _option(
+        p,
+        "--time-limit",
+        type=_number(above=0.0),
+        default=CHART_TIME_LIMIT_S,
+        metavar="S",
+        help="with --chart: refuse a chart whose first rows or points, timed, predict more than S seconds",
+    )
     _switch(p, "--plot", help="also write DIR/stability.png: the dominant eigenvalues")
     p.set_defaults(func=_cmd_stability)
 
@@ -1316,6 +1326,8 @@ def _cmd_stability(args: argparse.Namespace) -> int:
     from .config.load import load_scenario
 
     _needs(args, "max_delay", without="delay_margin")
+    _needs(args, "time_limit", without="chart")
+    plant = _plant(args)
     scenario = load_scenario(args.scenario)
     controller = scenario.controller(args.controller)
     axes = []
@@ -1323,12 +1335,21 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         if len(args.chart) != 2:
             raise UsageError(f"--chart: give exactly two axes (X and Y), got {len(args.chart)}")
         axes = check_chart(scenario, controller.kind, *(chart_axis(text) for text in args.chart))
-    out = _out_folder(args, "stability", scenario.name, controller.kind)
+    out = _out_folder(args, "stability", scenario.name, controller.kind, *_plant_name(args))
     try:
-        result = stability(scenario, controller.kind, margin=args.delay_margin, max_delay=args.max_delay)
+        result = stability(
+            scenario, controller.kind, margin=args.delay_margin, max_delay=args.max_delay, **plant
+        )
+        chart = (
+            stability_chart(
+                scenario, controller.kind, x=axes[0], y=axes[1], time_limit=args.time_limit, **plant
+            )
+            if axes
+            else None
+        )
     except MusculoError as exc:
-        raise (exc.at("--max-delay") if exc.field == "max_delay" else exc) from None
-    chart = stability_chart(scenario, controller.kind, x=axes[0], y=axes[1]) if axes else None
+        flag = {"max_delay": "--max-delay", "time_limit": "--time-limit"}.get(exc.field)
+        raise (exc.at(flag) if flag else exc) from None
     # everything is computed before anything is written
     out.mkdir(parents=True, exist_ok=True)
     result.save(out)

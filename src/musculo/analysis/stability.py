@@ -78,6 +78,7 @@ from ..errors import MusculoError, ParameterError
 from ..files import write_text
 from ..physics.dynamics import gravity_torque
 from ..physics.muscles import moment_arms
+from ..run import plant_source
 from ..sim.control import holding_tension
 from ..sim.linear import C_EX, C_EY, C_V, BuiltinLoop, LoopMaps
 from ..sim.prepare import prepare, resolve
@@ -85,6 +86,7 @@ from ..sim.record import Saturation
 from .delay_map import DelayMap, Spectrum
 
 __all__ = [
+    "CHART_TIME_LIMIT_S",
     "DEFAULT_MAX_DELAY_S",
     "MAX_DELAY_SAMPLES",
     "STEPS",
@@ -597,6 +599,11 @@ class StabilityResult:
         The central-difference steps.
     margin : DelayMargin or None
         With ``margin=True``.
+    plant : str
+        ``"builtin"`` or ``"mujoco"``: whose period map was linearised.
+    model : str
+        With ``plant="mujoco"``: the user's model file, or ``"exported"``
+        (the scenario's arm exported to MJCF).
     """
 
     scenario: str
@@ -624,10 +631,14 @@ class StabilityResult:
     bound: float | None = None
     steps: dict[str, float] = field(default_factory=dict)
     margin: DelayMargin | None = None
+    plant: str = "builtin"
+    model: str = ""
 
     def summary(self) -> str:
         """A few lines for the terminal."""
         head = f"{self.scenario} / {self.controller}, T = {self.delay_s:g} s ({self.delay_samples} samples)"
+        if self.plant != "builtin":
+            head += f", plant {self.plant} ({self.model or 'exported'})"
         eq = self.equilibrium
         if not self.found:
             return f"{head}\nno equilibrium: {self.reason}"
@@ -756,6 +767,7 @@ class _Analysis:
     limits: tuple[str, ...]
     one_sided_reason: str
     steps: dict[str, float]
+    plant: dict[str, str] = field(default_factory=lambda: {"plant": "builtin", "model": ""})
 
 
 def _analyse(scenario: Scenario, controller: ControllerConfig, source=None) -> _Analysis:
@@ -773,8 +785,9 @@ def _analyse(scenario: Scenario, controller: ControllerConfig, source=None) -> _
         target=np.asarray(run.scenario.task.xd),
         uf_holds=lambda v: _holding_reason(run, loop, v),
     )
+    plant = {"plant": "builtin", "model": ""} if source is None else source.describe()
     if not eq.found:
-        return _Analysis(run, loop, eq, {}, (), "", {})
+        return _Analysis(run, loop, eq, {}, (), "", {}, plant)
     sides = loop.sides(eq.state)
     maps = {}
     switching: set[str] = set()
@@ -793,7 +806,7 @@ def _analyse(scenario: Scenario, controller: ControllerConfig, source=None) -> _
             "the Hill activation's time constant switches at ctrl = act (rising: tau_act, falling: "
             "tau_deact); verdict of both sides"
         )
-    return _Analysis(run, loop, eq, maps, _limits(loop, eq), "; ".join(reasons), steps)
+    return _Analysis(run, loop, eq, maps, _limits(loop, eq), "; ".join(reasons), steps, plant)
 
 
 def _result(a: _Analysis, delay: int, margin: DelayMargin | None = None, guesses=None) -> StabilityResult:
@@ -806,6 +819,7 @@ def _result(a: _Analysis, delay: int, margin: DelayMargin | None = None, guesses
         delay_s=delay * period,
         period_s=period,
         equilibrium=a.equilibrium,
+        **a.plant,
     )
     if not a.equilibrium.found:
         return StabilityResult(found=False, reason=a.equilibrium.reason, **base)
@@ -889,14 +903,19 @@ def stability(
     *,
     margin: bool = False,
     max_delay: float | None = None,
+    plant: str = "builtin",
+    model: str | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
+    **model_settings,
 ) -> StabilityResult:
     """The local stability of ``scenario``'s closed loop at its equilibrium (see the module docstring).
 
     Parameters
     ----------
     scenario : Scenario or str
-        A scenario, a registered name or a TOML path; the built-in plant,
-        ideal or Hill-type muscles.
+        A scenario, a registered name or a TOML path; ideal or Hill-type
+        muscles.
     controller : str or ControllerConfig, optional
         The controller (default the scenario's first).
     margin : bool
@@ -904,6 +923,12 @@ def stability(
     max_delay : float, optional
         With ``margin``: the longest delay searched, s (default
         :data:`DEFAULT_MAX_DELAY_S`).
+    plant, model, end_site, allow_horizontal, **model_settings
+        The plant whose loop is linearised, as for :func:`musculo.simulate`
+        (:func:`musculo.run.plant_source`): the built-in arm, or with
+        ``plant="mujoco"`` a MuJoCo model (the scenario's arm exported, or a
+        user's ``model`` in its own plane of motion), whose period map is
+        ``mj_step`` over the substeps (:mod:`musculo.mujoco.linear`).
 
     Returns
     -------
@@ -919,10 +944,11 @@ def stability(
     >>> musculo.stability("swing-down", margin=True, max_delay=2.0).margin.margin_samples  # 1 ms samples
     565
     """
+    source = plant_source(plant, model, end_site, allow_horizontal, **model_settings)
     sc, ctrl = resolve(scenario, controller)
     period = sc.sim.control_period
     upto = _max_samples(max_delay, period) if margin else 0
-    a = _analyse(sc, ctrl)
+    a = _analyse(sc, ctrl, source)
     D = ctrl.delay_samples(period)
     found = a.equilibrium.found
     return _result(a, D, _margin(a, upto) if margin and found else None)
@@ -933,8 +959,15 @@ def delay_margin(
     controller: str | ControllerConfig | None = None,
     *,
     max_delay: float | None = None,
+    plant: str = "builtin",
+    model: str | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
+    **model_settings,
 ) -> DelayMargin:
     """The delays (whole samples, up to ``max_delay`` s) at which the scenario's equilibrium is stable.
+
+    ``plant``, ``model`` and the rest choose the plant as for :func:`stability`.
 
     The equilibrium and its linearisation do not depend on the delay (at
     rest the delayed view is the current one); the number of unstable
@@ -950,9 +983,10 @@ def delay_margin(
         more than :data:`MAX_DELAY_SAMPLES` periods; or (field ``equilibrium``)
         when the loop has no equilibrium.
     """
+    source = plant_source(plant, model, end_site, allow_horizontal, **model_settings)
     sc, ctrl = resolve(scenario, controller)
     upto = _max_samples(max_delay, sc.sim.control_period)
-    a = _analyse(sc, ctrl)
+    a = _analyse(sc, ctrl, source)
     if not a.equilibrium.found:
         raise ParameterError(f"no equilibrium: {a.equilibrium.reason}", field="equilibrium")
     return _margin(a, upto)
@@ -964,6 +998,8 @@ def delay_margin(
 
 #: The most values one chart axis may hold (checked before anything is computed).
 MAX_CHART_AXIS = 200
+#: The longest a chart may take by default, s (:func:`stability_chart`'s ``time_limit``).
+CHART_TIME_LIMIT_S = 300.0
 #: The chart.csv columns after the two axes.
 CHART_COLUMNS = (
     "found",
@@ -998,6 +1034,10 @@ class StabilityChart:
         (iy, ix) -> why a point has no verdict (no equilibrium, or the set-up refused).
     own : (float, float) or None
         The scenario's own values of the two keys.
+    plant, model : str
+        As in :class:`StabilityResult`.
+    elapsed_s : float
+        How long the chart took, s.
     """
 
     scenario: str
@@ -1015,19 +1055,25 @@ class StabilityChart:
     one_sided: np.ndarray
     reasons: dict = field(default_factory=dict)
     own: tuple[float, float] | None = None
+    plant: str = "builtin"
+    model: str = ""
+    elapsed_s: float = 0.0
 
     def summary(self) -> str:
         total = self.found.size
         stable = int(self.stable.sum())
         none = int((~self.found).sum())
+        on = "" if self.plant == "builtin" else f" on {self.plant} ({self.model or 'exported'})"
         text = (
-            f"{self.scenario} / {self.controller}: {len(self.x)} x {len(self.y)} chart over {self.x_key} and "
-            f"{self.y_key}: {stable} of {total} points stable, {total - stable - none} unstable, "
+            f"{self.scenario} / {self.controller}{on}: {len(self.x)} x {len(self.y)} chart over {self.x_key} "
+            f"and {self.y_key}: {stable} of {total} points stable, {total - stable - none} unstable, "
             f"{none} without a verdict"
         )
         if stable:
             d = self.decay_time_s[self.stable]
             text += f"; decay times {np.nanmin(d):.3g} - {np.nanmax(d):.3g} s"
+        if self.elapsed_s:
+            text += f" (computed in {self.elapsed_s:.3g} s)"
         return text
 
     def rows(self) -> list[dict[str, Any]]:
@@ -1057,6 +1103,9 @@ class StabilityChart:
             "x_key": self.x_key,
             "y_key": self.y_key,
             "own": None if self.own is None else list(self.own),
+            "plant": self.plant,
+            "model": self.model,
+            "elapsed_s": self.elapsed_s,
             "rows": [{k: _plain(v) for k, v in row.items()} for row in self.rows()],
         }
 
@@ -1165,6 +1214,12 @@ def stability_chart(
     x: tuple[str, Any],
     y: tuple[str, Any],
     workers: int | None = None,
+    time_limit: float | None = CHART_TIME_LIMIT_S,
+    plant: str = "builtin",
+    model: str | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
+    **model_settings,
 ) -> StabilityChart:
     """:func:`stability` at every point of a grid over two scalar overrides.
 
@@ -1178,7 +1233,17 @@ def stability_chart(
         command line's ``KEY=A:B:N``.
     workers : int, optional
         Threads (default: the cores, at most 2 per row of work); the compiled
-        parts release the interpreter.
+        parts release the interpreter. On MuJoCo each thread has its own
+        copy of the plant source (its models and data).
+    time_limit : float or None
+        The longest the chart may take, s (None: no limit). The first job
+        (a row of a chart over the delay, else a point) is timed before the
+        others start, and a second one too if the first alone predicts more
+        (it may have compiled); if the faster of them times the jobs left,
+        over the threads, exceeds the limit, the chart is refused with its
+        estimate (a ParameterError, field ``time_limit``).
+    plant, model, end_site, allow_horizontal, **model_settings
+        The plant, as for :func:`stability`.
 
     Notes
     -----
@@ -1190,11 +1255,27 @@ def stability_chart(
     that has no equilibrium gets no verdict, and its reason.
     """
     import os
+    import threading
+    import time
     from concurrent.futures import ThreadPoolExecutor
 
+    limit = _time_limit(time_limit)
+    source = plant_source(plant, model, end_site, allow_horizontal, **model_settings)
     sc, ctrl = resolve(scenario, controller)
     kind = ctrl.kind
     (xk, xv), (yk, yv) = check_chart(sc, kind, x, y)
+    started = time.perf_counter()
+    local = threading.local()
+
+    def own_source():
+        """This thread's copy of the plant source (None: the built-in plant)."""
+        if source is None:
+            return None
+        mine = getattr(local, "source", None)
+        if mine is None:
+            mine = local.source = source.fresh()
+        return mine
+
     delay_key = "controller.delay"
     if delay_key in (xk, yk):
         outer_key, outer = (yk, yv) if xk == delay_key else (xk, xv)
@@ -1238,7 +1319,7 @@ def stability_chart(
                 warnings.simplefilter("ignore")
                 variant = sc.with_overrides(over, controller=kind)
                 vc = variant.controller(kind)
-                a = _analyse(variant, vc)
+                a = _analyse(variant, vc, own_source())
         except MusculoError as exc:
             for i in range(len(delays)):
                 put(*where(i_outer, i), None, str(exc))
@@ -1261,16 +1342,39 @@ def stability_chart(
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 variant = sc.with_overrides(over, controller=kind)
-                put(iy, ix, stability(variant, kind))
+                mine = own_source()
+                put(iy, ix, stability(variant, kind, plant="builtin" if mine is None else mine))
         except MusculoError as exc:
             put(iy, ix, None, str(exc))
 
-    threads = workers if workers is not None else min(2, os.cpu_count() or 1)
-    with ThreadPoolExecutor(max_workers=max(1, int(threads))) as pool:
-        if outer_key is not None:
-            list(pool.map(row, range(len(outer))))
-        else:
-            list(pool.map(lambda ij: point(*ij), [(iy, ix) for iy in range(ny) for ix in range(nx)]))
+    if outer_key is not None:
+        jobs = [lambda i=i: row(i) for i in range(len(outer))]
+    else:
+        jobs = [lambda iy=iy, ix=ix: point(iy, ix) for iy in range(ny) for ix in range(nx)]
+    threads = max(1, int(workers if workers is not None else min(2, os.cpu_count() or 1)))
+    # time the first job (and a second, if the first may have compiled) before the others start
+    done = 0
+    fastest = math.inf
+    while done < min(2, len(jobs)):
+        t0 = time.perf_counter()
+        jobs[done]()
+        fastest = min(fastest, time.perf_counter() - t0)
+        done += 1
+        left = len(jobs) - done
+        estimate = fastest * math.ceil(left / min(threads, max(left, 1)))
+        if limit is None or estimate <= limit:
+            break
+        if done == 2:
+            used = min(threads, left)
+            raise ParameterError(
+                f"this {nx} x {ny} chart would take about {estimate + time.perf_counter() - started:.3g} s "
+                f"({len(jobs)} {'rows' if outer_key is not None else 'points'} of {fastest:.3g} s each, "
+                f"measured, on {used} thread{'s' if used > 1 else ''}), more than the limit of {limit:g} s; "
+                "give fewer values, or a longer time limit",
+                field="time_limit",
+            )
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        list(pool.map(lambda job: job(), jobs[done:]))
     own = (_own(sc, kind, xk), _own(sc, kind, yk))
     return StabilityChart(
         scenario=sc.name,
@@ -1288,7 +1392,18 @@ def stability_chart(
         one_sided=one_sided,
         reasons=reasons,
         own=None if None in own else (own[0], own[1]),
+        plant=source.describe()["plant"] if source is not None else "builtin",
+        model=source.describe()["model"] if source is not None else "",
+        elapsed_s=time.perf_counter() - started,
     )
+
+
+def _time_limit(value) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+        raise ParameterError(f"must be a number of s > 0, or None, got {value!r}", field="time_limit")
+    return float(value)
 
 
 def check_chart(scenario: Scenario, kind: str, x, y) -> tuple[tuple[str, np.ndarray], tuple[str, np.ndarray]]:
