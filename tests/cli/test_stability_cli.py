@@ -66,6 +66,19 @@ def test_stability_default_folder_and_an_unstable_controller(tmp_path, monkeypat
         (["--delay-margin", "--max-delay", "-1"], "--max-delay"),
         (["--delay-margin", "--max-delay", "1e12"], "--max-delay"),
         (["--controller", "nonsense"], "invalid choice"),
+        (["--time-limit", "5"], "--time-limit: does nothing without --chart"),
+        (["--model", "arm.xml"], "--model: does nothing without --plant mujoco"),
+        (
+            [
+                "--chart",
+                "controller.delay=0:0.6:4",
+                "--chart",
+                "controller.kp=10:30:3",
+                "--time-limit",
+                "1e-6",
+            ],
+            "--time-limit: this 4 x 3 chart would take about",
+        ),
     ],
 )
 def test_stability_refuses_in_one_line(tmp_path, argv, field):
@@ -74,3 +87,24 @@ def test_stability_refuses_in_one_line(tmp_path, argv, field):
     if field != "invalid choice":
         assert field in one_error_line(stderr)
         assert not (tmp_path / "x").exists()  # refused before anything is computed or written
+
+
+def test_stability_on_mujoco_gives_the_builtin_verdict_and_chart(tmp_path, monkeypatch):
+    """--plant mujoco: the exported arm's verdict, margin and chart, in the plant's default folder."""
+    pytest.importorskip("mujoco")
+    monkeypatch.chdir(tmp_path)
+    status, stdout, stderr = run(
+        ["stability", "swing-down", "--plant", "mujoco", "--delay-margin", "--max-delay", "1",
+         "--chart", "controller.delay=0.3,0.6", "--chart", "controller.kp=22,30"]
+    )  # fmt: skip
+    assert status == 0, stderr
+    folder = tmp_path / "out" / "stability-swing-down-proposed-mujoco"
+    data = json.loads((folder / "stability.json").read_text())
+    ref = musculo.stability("swing-down", margin=True, max_delay=1.0)
+    assert data["plant"] == "mujoco" and data["model"] == "exported"
+    assert abs(data["spectral_radius"] - ref.spectral_radius) < 1e-9
+    assert data["margin"]["margin_samples"] == ref.margin.margin_samples
+    with open(folder / "chart.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert len(rows) == 5 and [r[3] for r in rows[1:]] == ["True", "False", "True", "False"]
+    assert "plant mujoco (exported)" in stdout and "on mujoco (exported)" in stdout
