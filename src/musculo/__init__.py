@@ -47,6 +47,7 @@ _LAZY = {
     "simulate": "musculo.run",
     "simulate_many": "musculo.run",
     "Result": "musculo.sim.result",
+    "Controller": "musculo.sim.realtime",
     "feedforward_input": "musculo.sim.control",
     "equilibrium": "musculo.analysis.equilibrium",
     "stability": "musculo.analysis.stability",
@@ -72,6 +73,7 @@ def __dir__():
 __all__ = [
     "REGISTRY",
     "ArmParameters",
+    "Controller",
     "ControllerConfig",
     "Estimate",
     "GeometryError",

@@ -1116,6 +1116,14 @@ def _add_atlas(sub) -> None:
         help="a successful run settles (5 %%) by T s",
     )
     _switch(p, "--kinematics", help="also draw the link lengths and muscle site offsets")
+    _option(
+        p,
+        "--noise-seeds",
+        type=_whole(1, 10_000),
+        default=1,
+        metavar="N",
+        help="run each set-up with N noise seeds (a scenario with camera or muscle noise)",
+    )
     _add_out(p, what="output folder", shown="out/atlas-SCENARIO")
     _option(
         p, "--chunk", type=_whole(1), default=256, metavar="N", help="distinct runs per chunk (one part file)"
@@ -1148,6 +1156,7 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
         tolerance=args.tolerance,
         settle_by=args.settle_by,
         kinematics=args.kinematics,
+        noise_seeds=args.noise_seeds,
         chunk=args.chunk,
         scheduler=args.scheduler,
         workers=args.workers,

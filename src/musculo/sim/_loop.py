@@ -65,6 +65,9 @@ __all__ = [
     "measure",
     "muscle_sample",
     "observe",
+    "plant_advance",
+    "plant_muscle_sample",
+    "plant_observe",
     "rk4_period",
 ]
 
@@ -257,6 +260,36 @@ def rk4_period(s, arm, sites, hill, alpha, state, q, W, trig, work):
 
 
 # --------------------------------------------------------------------------
+# any plant's steps: the loop's own for the built-in plant, else the plant's
+# --------------------------------------------------------------------------
+
+
+@jit(inline="always")
+def plant_observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec):
+    """:func:`observe` for any plant bundle: :func:`measure` for the built-in one."""
+    if plant.kind == BUILTIN_KIND:
+        return measure(s, arm, sites, state, q, W, xm, Jm)
+    return observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec)
+
+
+@jit(inline="always")
+def plant_muscle_sample(plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work):
+    """:func:`muscle_sample` for any plant bundle: :func:`command_muscles` for the built-in one."""
+    if plant.kind == BUILTIN_KIND:
+        return command_muscles(s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work)
+    return muscle_sample(plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work)
+
+
+@jit(inline="always")
+def plant_advance(plant, s, arm, sites, hill, alpha, state, q, W, trig, work):
+    """:func:`advance` for any plant bundle: :func:`rk4_period` for the built-in one (never fails)."""
+    if plant.kind == BUILTIN_KIND:
+        rk4_period(s, arm, sites, hill, alpha, state, q, W, trig, work)
+        return True
+    return advance(plant, s, arm, sites, hill, alpha, state, q, W, trig, work)
+
+
+# --------------------------------------------------------------------------
 # the loop
 # --------------------------------------------------------------------------
 
@@ -329,33 +362,25 @@ def run_loop(inputs, record, plant, scratch):
     hill_model = s.muscle_model == HILL
     a = c.tension
     infeasible = 0
-    own_steps = plant.kind != BUILTIN_KIND
     for k in range(rows):
         theta[k, 0] = state[0]
         theta[k, 1] = state[1]
         dtheta[k, 0] = state[2]
         dtheta[k, 1] = state[3]
-        if own_steps:
-            trig = observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec)
-        else:
-            trig = measure(s, arm, sites, state, q, W, xm, Jm)
+        trig = plant_observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec)
         vk, nc = controller_sample(inputs, c, k, xm, Jm, W, state)
         clips += nc
         v[k] = vk
-        if hill_model and own_steps:
-            infeasible += muscle_sample(
+        if hill_model:
+            infeasible += plant_muscle_sample(
                 plant, s, hill, k, a, q, W, state, u, act, alpha, ctrl_rec, act_rec, work
             )
-        elif hill_model:
-            infeasible += command_muscles(s, hill, k, a, q, W, state, u, act, alpha, ctrl_rec, act_rec, work)
         else:
             for j in range(m):
                 alpha[k, j] = a[j]
         if k == rows - 1:
             break
-        if not own_steps:
-            rk4_period(s, arm, sites, hill, a, state, q, W, trig, work)
-        elif not advance(plant, s, arm, sites, hill, a, state, q, W, trig, work):
+        if not plant_advance(plant, s, arm, sites, hill, a, state, q, W, trig, work):
             return PLANT_FAILED, k + 1, clips, infeasible
         if not (
             math.isfinite(state[0])

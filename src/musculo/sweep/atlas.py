@@ -6,7 +6,9 @@ lengths and the muscle site offsets) is the TRUE value times (1 + u), u
 uniform in [-e, e]. The draws depend on the seed alone: one matrix U of
 uniforms in [-1, 1] per seed, scaled by e, so every rate, delay and
 controller sees the same standardised draws (and rate 0 is the truth
-itself). Each draw runs with each controller and camera delay.
+itself). Each draw runs with each controller and camera delay and, for a
+scenario with noise (SPEC sec. 11), with each of ``noise_seeds`` seeds
+(``sim.seed`` 0, 1, ...), so that a success rate counts the noise too.
 
 A run **succeeds** when it does not diverge, its steady-state error (the
 mean over the last second, SPEC sec. 9) is under ``tolerance`` and, with
@@ -65,6 +67,8 @@ from .progress import StderrProgress
 
 __all__ = ["SUCCESS_LEVEL", "Atlas", "atlas_parameters", "failed", "run_atlas", "success", "summarize"]
 
+#: The most noise seeds an atlas runs each set-up with.
+MAX_NOISE_SEEDS = 10_000
 #: The success rate a rate must reach to be permissible.
 SUCCESS_LEVEL = 0.95
 #: Columns describing a run, before its drawn values.
@@ -166,12 +170,14 @@ def _chunk_rows(
 
     base = scenario_from_dict(scenario_data)
     prepared, where, rows = [], [], []
-    for index, kind, delay, values in items:
+    for index, kind, delay, values, *noise in items:
         row = {"index": int(index), **dict.fromkeys(METRIC_KEYS), "diverged": False, "reason": ""}
         try:
             ctrl = dataclasses.replace(base.controller(kind), delay=delay)
             estimate = _believed_estimate(base, kinematics, np.asarray(values, dtype=np.float64))
             sc = dataclasses.replace(base, estimate=estimate, controllers=(ctrl,))
+            if noise:  # (noise seed,): the run's sim.seed
+                sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, seed=int(noise[0])))
             prepared.append(prepare(sc, ctrl) if plant is None else plant.prepare(sc, ctrl))
             where.append(len(rows))
         except MusculoError as exc:
@@ -372,7 +378,7 @@ def _floats(name: str, values, *, low: float = 0.0) -> tuple[float, ...]:
     return out
 
 
-def _schema(names: Sequence[str], *, with_success: bool):
+def _schema(names: Sequence[str], *, with_success: bool, noise: bool = False):
     pa, _ = _pyarrow()
     fields = [
         ("index", pa.int64()),
@@ -380,6 +386,7 @@ def _schema(names: Sequence[str], *, with_success: bool):
         ("sample", pa.int64()),
         ("delay", pa.float64()),
         ("controller", pa.string()),
+        *([("noise_seed", pa.int64())] if noise else []),
         *[(n, pa.float64()) for n in names],
         *[(k, pa.float64()) for k in METRIC_KEYS if k not in ("pull_clips", "diverged")],
         ("pull_clips", pa.int64()),
@@ -403,6 +410,7 @@ def run_atlas(
     tolerance: float = 0.005,
     settle_by: float | None = None,
     kinematics: bool = False,
+    noise_seeds: int = 1,
     chunk: int = 256,
     scheduler: str | None = None,
     workers: int | None = None,
@@ -442,6 +450,12 @@ def run_atlas(
         Latest 5 % settling time of a successful run, s.
     kinematics : bool
         Also draw the link lengths and muscle site offsets.
+    noise_seeds : int
+        Run each set-up (draw, controller, delay) with this many noise seeds,
+        ``sim.seed`` = 0 ... N - 1 (a column ``noise_seed``); more than one
+        needs a scenario with noise (``controller.camera_noise``,
+        ``camera_velocity_noise`` or ``muscles.noise``). A run that draws no
+        noise (the feed-forward controller under camera noise alone) runs once.
     chunk : int
         Distinct runs per chunk (one part file each).
     scheduler : str, optional
@@ -481,6 +495,14 @@ def run_atlas(
         raise ScenarioError(
             f"expected distinct controller kinds, got {list(controllers)}", field="controller"
         )
+    noise_seeds = whole("noise_seeds", noise_seeds, low=1, high=MAX_NOISE_SEEDS, error=ScenarioError)
+    if noise_seeds > 1 and not any(_draws_noise(base, base.controller(k)) for k in kinds):
+        raise ScenarioError(
+            f"{noise_seeds} noise seeds, but the scenario has no noise (controller.camera_noise, "
+            "camera_velocity_noise, muscles.noise): every seed would give the same run",
+            field="noise_seeds",
+        )
+    seeds = (None,) if noise_seeds == 1 else tuple(range(noise_seeds))
     if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and tolerance > 0):
         raise ScenarioError(f"must be > 0, got {tolerance!r}", field="tolerance")
     if settle_by is not None and not (math.isfinite(settle_by) and settle_by > 0):
@@ -488,10 +510,11 @@ def run_atlas(
     delay_list = None if delays is None else _floats("delays", delays)
     run_count(
         "samples",
-        len(rates) * samples * (1 if delay_list is None else len(delay_list)) * len(kinds),
+        len(rates) * samples * (1 if delay_list is None else len(delay_list)) * len(kinds) * noise_seeds,
         f"{len(rates)} rates x {samples} samples"
         + ("" if delay_list is None else f" x {len(delay_list)} delays")
-        + f" x {len(kinds)} controllers",
+        + f" x {len(kinds)} controllers"
+        + ("" if noise_seeds == 1 else f" x {noise_seeds} noise seeds"),
         error=ScenarioError,
     )
     _check_delays(base, kinds, delay_list)
@@ -527,16 +550,21 @@ def run_atlas(
                 for kind in kinds:
                     ctrl = base.controller(kind)
                     delay = ctrl.delay if d is None else d
-                    index = len(labels)
-                    labels.append(
-                        {"index": index, "error_rate": rate, "sample": j, "delay": delay, "controller": kind}
-                        | dict(zip(names, drawn, strict=True))
-                    )
-                    # what the run depends on: without feedback the camera (its delay) is not used
-                    key = (kind, delay if ctrl.uses_feedback else None, drawn)
-                    runs_of.append(first.setdefault(key, index))
-                    if runs_of[-1] == index:
-                        items.append((index, kind, delay, drawn))
+                    noisy = _draws_noise(base, ctrl)
+                    for noise in seeds:
+                        index = len(labels)
+                        label = {"index": index, "error_rate": rate, "sample": j, "delay": delay}
+                        label["controller"] = kind
+                        if noise is not None:
+                            label["noise_seed"] = noise
+                        labels.append(label | dict(zip(names, drawn, strict=True)))
+                        # what the run depends on: without feedback the camera (its delay) is not
+                        # used; a run that draws no noise is the same under every seed
+                        key = (kind, delay if ctrl.uses_feedback else None, drawn, noise if noisy else None)
+                        runs_of.append(first.setdefault(key, index))
+                        if runs_of[-1] == index:
+                            item = (index, kind, delay, drawn)
+                            items.append(item if noise is None else (*item, noise))
     chunks = [[it[0] for it in items[s : s + chunk]] for s in range(0, len(items), chunk)]
     by_index = {it[0]: it for it in items}
 
@@ -556,6 +584,8 @@ def run_atlas(
                 "kinematics": bool(kinematics),
                 "chunk": chunk,
                 **({} if source is None else source.describe()),
+                # left out when 1, so that an atlas from before noise seeds resumes
+                **({"noise_seeds": noise_seeds} if noise_seeds > 1 else {}),
             },
             indent=1,
             sort_keys=True,
@@ -578,7 +608,7 @@ def run_atlas(
             done_runs = sum(len(chunks[c]) for c in have)
             if report is not None:
                 report(done_runs, len(items))
-            schema = _schema(names, with_success=False)
+            schema = _schema(names, with_success=False, noise=noise_seeds > 1)
             computed = []
 
             def done(cid: int, rows: list[dict]) -> None:
@@ -618,10 +648,16 @@ def run_atlas(
                 tuple(sorted(computed)),
                 labels,
                 runs_of,
+                noise_seeds > 1,
             )
     finally:
         if client is not None:
             client.close()
+
+
+def _draws_noise(scenario: Scenario, controller) -> bool:
+    """Whether a run of ``controller`` draws noise (SPEC sec. 11): its camera's, or the muscles'."""
+    return bool(scenario.muscle_noise) or (controller.uses_feedback and controller.noisy_camera)
 
 
 def _check_delays(base: Scenario, kinds: Sequence[str], delays: Sequence[float] | None) -> None:
@@ -669,7 +705,9 @@ def _write_part(parts: Path, cid: int, rows: list[dict], schema, *, failed: bool
         pq.write_table(table, tmp)
 
 
-def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed, labels, runs_of) -> Atlas:
+def _combine(
+    folder, parts, chunks, names, rates, tolerance, settle_by, computed, labels, runs_of, noise=False
+) -> Atlas:
     """The rows of every label from the part files (each run's row repeated for the rows that share it)."""
     pa, pq = _pyarrow()
     tables = []
@@ -681,7 +719,9 @@ def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed
                 break
         else:  # pragma: no cover - run_chunks reports every chunk
             raise ResultsFileError(f"chunk {cid} has no part file in {parts}", field="out")
-    table = pa.concat_tables(tables) if tables else _schema(names, with_success=False).empty_table()
+    table = (
+        pa.concat_tables(tables) if tables else _schema(names, with_success=False, noise=noise).empty_table()
+    )
     ran = {r["index"]: r for r in table.to_pylist()}
     own = ("index", *labels[0]) if labels else ("index",)
     rows = []
@@ -690,7 +730,7 @@ def _combine(folder, parts, chunks, names, rates, tolerance, settle_by, computed
         rows.append(label | result)
     for r in rows:
         r["success"] = success(r, tolerance, settle_by)
-    final = pa.Table.from_pylist(rows, schema=_schema(names, with_success=True))
+    final = pa.Table.from_pylist(rows, schema=_schema(names, with_success=True, noise=noise))
     with replacing(folder / "runs.parquet") as tmp:
         pq.write_table(final, tmp)
     lines, permissible = summarize(rows, rates)
