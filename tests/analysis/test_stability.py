@@ -238,6 +238,43 @@ def test_result_surface(down, tmp_path):
     assert fig.axes and (tmp_path / "s.png").stat().st_size > 0
 
 
+@pytest.mark.parametrize(
+    "over, field",
+    [
+        ({"controller.camera_period": 0.02}, "controller.camera_period"),
+        ({"controller.camera_noise": 0.002}, "controller.camera_noise"),
+        ({"controller.camera_velocity_noise": 0.01}, "controller.camera_velocity_noise"),
+        ({"muscles.noise": 0.05}, "muscles.noise"),
+    ],
+)
+def test_a_camera_period_or_noise_is_refused_naming_its_field(over, field):
+    """The map takes a frame every sample and draws nothing (SPEC sec. 6): sec. 11's camera is refused."""
+    sc = musculo.load_scenario("swing-down").with_overrides(over)
+    for call in (
+        lambda: stability(sc),
+        lambda: delay_margin(sc, max_delay=1.0),
+        lambda: stability_chart(sc, x=("controller.delay", [0.3]), y=("controller.kp", [22.0])),
+    ):
+        with pytest.raises(ParameterError) as info:
+            call()
+        assert info.value.field == field and "\n" not in str(info.value)
+    with pytest.raises(ParameterError) as info:  # a chart over the camera period: refused at once
+        stability_chart(
+            "swing-down", x=("controller.camera_period", [0.001, 0.01]), y=("controller.kp", [22.0])
+        )
+    assert info.value.field == "controller.camera_period"
+
+
+def test_a_camera_period_of_one_sample_is_the_plain_camera(down):
+    """Tc = Ts is sec. 6's camera: the same verdict to the bit; without feedback there is no camera."""
+    _, r = down
+    same = stability(musculo.load_scenario("swing-down").with_overrides({"controller.camera_period": TS}))
+    assert same.spectral_radius == r.spectral_radius and same.decay_time_s == r.decay_time_s
+    noisy = musculo.load_scenario("swing-down").with_overrides({"controller.camera_noise": 0.002})
+    ff = stability(noisy, "feedforward")
+    assert ff.found and ff.spectral_radius == stability("swing-down", "feedforward").spectral_radius
+
+
 # -- chart -------------------------------------------------------------------
 
 

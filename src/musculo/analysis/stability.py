@@ -56,6 +56,10 @@ near the equilibrium: the verdict is two-sided, and holds for
 perturbations small enough to keep those limits as they are; the result
 lists them with their margins.
 
+The map is that of SPEC sec. 6: a camera frame at every sample, no noise.
+A camera period longer than Ts or camera or muscle noise (sec. 11) is
+refused, naming its field (:func:`check_plain_camera`).
+
 decay_time_s is -Ts / ln rho for rho < 1 and None otherwise (an unstable
 loop has growth_time_s = Ts / ln rho instead; a JSON file cannot hold inf).
 """
@@ -98,6 +102,7 @@ __all__ = [
     "StabilityResult",
     "chart_axis",
     "check_chart",
+    "check_plain_camera",
     "delay_margin",
     "linearise",
     "loop_equilibrium",
@@ -770,8 +775,50 @@ class _Analysis:
     plant: dict[str, str] = field(default_factory=lambda: {"plant": "builtin", "model": ""})
 
 
+def check_plain_camera(scenario: Scenario, controller: ControllerConfig) -> None:
+    """Refuse a loop whose camera or muscles are those of SPEC sec. 11: the map is that of sec. 6.
+
+    The period map and control law (:mod:`musculo.sim.linear`) take a frame
+    at every sample and draw no noise: a camera period Tc > Ts makes the loop
+    periodic over Tc / Ts samples (not one map), and noise leaves no
+    equilibrium. Without feedback the controller has no camera, so only the
+    muscles' noise counts.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``controller.camera_period``, ``controller.camera_noise``,
+        ``controller.camera_velocity_noise`` or ``muscles.noise``.
+    """
+    period = scenario.sim.control_period
+    if controller.uses_feedback:
+        frames = controller.frame_samples(period)
+        if frames > 1:
+            raise ParameterError(
+                f"a frame every {frames} control periods ({controller.camera_period:g} s): the stability "
+                f"analysis's map takes one every period (Ts = {period:g} s); leave it unset",
+                field="controller.camera_period",
+            )
+        for key in ("camera_noise", "camera_velocity_noise"):
+            value = getattr(controller, key)
+            if value:
+                raise ParameterError(
+                    f"{value:g}: the stability analysis linearises the noiseless loop; set it to 0",
+                    field=f"controller.{key}",
+                )
+    if scenario.muscle_noise:
+        raise ParameterError(
+            f"{scenario.muscle_noise:g}: the stability analysis linearises the noiseless loop; set it to 0",
+            field="muscles.noise",
+        )
+
+
 def _analyse(scenario: Scenario, controller: ControllerConfig, source=None) -> _Analysis:
-    """Equilibrium and linear maps of one run: on the built-in plant, or on ``source`` (a MuJoCo source)."""
+    """Equilibrium and linear maps of one run: on the built-in plant, or on ``source`` (a MuJoCo source).
+
+    Refuses the camera and noise of SPEC sec. 11 (:func:`check_plain_camera`).
+    """
+    check_plain_camera(scenario, controller)
     if source is None:
         run = prepare(scenario, controller)
         loop = BuiltinLoop(run)
@@ -1411,8 +1458,9 @@ def check_chart(scenario: Scenario, kind: str, x, y) -> tuple[tuple[str, np.ndar
 
     Every value of each axis (with the other axis at its first) must make a
     scenario, so an unknown key or a value a run would refuse (a negative
-    delay, one that is not a whole number of periods) is reported at once,
-    before anything is computed.
+    delay, one that is not a whole number of periods; a camera period or
+    noise, :func:`check_plain_camera`) is reported at once, before anything
+    is computed.
     """
     axes = []
     for name, (key, values) in (("x", x), ("y", y)):
@@ -1426,7 +1474,8 @@ def check_chart(scenario: Scenario, kind: str, x, y) -> tuple[tuple[str, np.ndar
     for key, vals, other, first in ((xk, xv, yk, yv[0]), (yk, yv, xk, xv[0])):
         for v in vals:
             over = {key: _override(scenario, kind, key, v), other: _override(scenario, kind, other, first)}
-            scenario.with_overrides(over, controller=kind)
+            variant = scenario.with_overrides(over, controller=kind)
+            check_plain_camera(variant, variant.controller(kind))
     return (xk, xv), (yk, yv)
 
 
