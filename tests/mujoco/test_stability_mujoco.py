@@ -205,6 +205,29 @@ def test_a_users_model_decays_at_the_predicted_rate(motors):
     assert fitted_decay_time(states, eq.theta, 8_000) == pytest.approx(r.decay_time_s, rel=0.02)
 
 
+@pytest.mark.parametrize("plant", ["user's motors", "exported arm"])
+def test_a_mujoco_run_from_theta0_decays_late_at_the_predicted_rate(motors, sources, plant):
+    """simulate() itself on MuJoCo (from rest at theta0, the integral from 0): its tail decays with
+    the verdict's decay_time_s, within 1 % (measured: 0.06 % for the fixture, 0.03 % for the arm)."""
+    if plant == "exported arm":
+        sc = musculo.load_scenario("swing-down").with_overrides({"task.duration": 80.0})
+        source, late_from = MujocoSource.load(), 40.0
+        r = stability(sc, plant=source)
+    else:
+        sc = fixture_scenario(**{"task.duration": 12.0})
+        source, late_from = sources["motors"], 6.0
+        r = motors[1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        run = musculo.simulate(sc, plant=source)
+    assert run.status == 0 and r.stable and r.frequencies_hz[0] == 0.0  # a real slowest mode
+    err = np.linalg.norm(run.theta - r.equilibrium.theta, axis=1)
+    late = run.t > late_from
+    assert err[late][-1] < 1e-2 * err[0]  # the run came to the equilibrium the analysis found
+    slope = np.polyfit(run.t[late], np.log(err[late]), 1)[0]
+    assert -1.0 / slope == pytest.approx(r.decay_time_s, rel=0.01)
+
+
 @pytest.mark.parametrize("side", [-3, 3], ids=["stable side", "unstable side"])
 def test_a_users_model_a_few_samples_either_side_of_its_margin(motors, sources, side):
     """Decays below the margin, grows above it, at the rate of the dominant eigenvalue (within 2 %)."""
@@ -258,6 +281,20 @@ def test_a_constraint_acting_at_the_equilibrium_makes_the_verdict_one_sided(tmp_
         r = stability(fixture_scenario(), plant="mujoco", model=str(path))
     assert r.found and r.one_sided and "MuJoCo constraint rows act at the equilibrium" in r.one_sided_reason
     assert "LIMIT_JOINT" in r.one_sided_reason
+
+
+@pytest.mark.parametrize(
+    "over, field",
+    [
+        ({"controller.camera_period": 0.01}, "controller.camera_period"),
+        ({"muscles.noise": 0.1}, "muscles.noise"),
+    ],
+)
+def test_a_camera_period_or_noise_is_refused_on_mujoco_too(sources, over, field):
+    """The maps take a frame every sample and draw nothing: sec. 11's camera, named, before any step."""
+    with pytest.raises(ParameterError) as info:
+        stability(fixture_scenario(**over), plant=sources["muscles"])
+    assert info.value.field == field
 
 
 def test_a_model_that_sleeps_is_refused(tmp_path):
