@@ -245,3 +245,14 @@ def reproduction(tmp_path_factory):
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
         status = main(["reproduce", "--out", str(out)])
     return Reproduction(out, status, stdout.getvalue(), stderr.getvalue(), kills)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (``-n``), every test of the one session's reproduction runs on one worker.
+
+    The reproduction (:func:`reproduction`) is the suite's longest fixture; a
+    group keeps the other worker free for the rest instead of making it again.
+    """
+    for item in items:
+        if "reproduction" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("reproduction"))

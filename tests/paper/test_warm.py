@@ -38,7 +38,18 @@ def test_the_steps_that_call_the_loop_wait_until_it_is_compiled(monkeypatch, ste
     assert steps == [*_warm.BEFORE, *_warm.AFTER]
 
 
-def test_the_second_process_ends_with_the_reproduction():
+def test_a_warm_cache_needs_no_second_process():
+    import musculo
+
+    musculo.simulate_many("swing-up", [{"task.duration": 0.5}])  # the batch's kernel, now cached
+    assert _warm.cached()
+    with _warm.Warmer() as warmer:
+        assert warmer._process is None
+        warmer.loop_ready()
+
+
+def test_the_second_process_ends_with_the_reproduction(monkeypatch):
+    monkeypatch.setattr(_warm, "cached", lambda: False)
     with _warm.Warmer() as warmer:
         process = warmer._process
         assert process is not None and process.poll() is None
@@ -69,8 +80,9 @@ def test_a_killed_reproduction_leaves_no_second_process(tmp_path):
             sys.executable,
             "-c",
             "import sys, time\n"
-            "from musculo.paper._warm import Warmer\n"
-            "w = Warmer().__enter__()\n"
+            "from musculo.paper import _warm\n"
+            "_warm.cached = lambda: False\n"
+            "w = _warm.Warmer().__enter__()\n"
             "print(w._process.pid, flush=True)\n"
             "time.sleep(600)\n",
         ],

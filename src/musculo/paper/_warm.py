@@ -27,7 +27,7 @@ import sys
 import threading
 import time
 
-__all__ = ["AFTER", "BEFORE", "Warmer", "main"]
+__all__ = ["AFTER", "BEFORE", "Warmer", "cached", "main"]
 
 #: What the second process compiles on its own, in the order the reproduction needs it: first the
 #: closed loop's own compiled calls, which the reproduction's compile of the loop then finds cached.
@@ -116,6 +116,20 @@ def main() -> int:
     return 0
 
 
+def cached() -> bool:
+    """Whether the cache already holds what the second process would compile (its last kernel).
+
+    numba names no public way to ask; if its cache's layout is not the one
+    read here, the answer is False and the second process runs (and only loads).
+    """
+    try:
+        from ..sim.batch import batch_kernel
+
+        return os.path.exists(batch_kernel()._cache._cache_file._index_path)
+    except Exception:
+        return False
+
+
 class Warmer:
     """The second process of a reproduction (see the module docstring); a context manager."""
 
@@ -124,6 +138,8 @@ class Warmer:
         self._told = False
 
     def __enter__(self) -> Warmer:
+        if cached():
+            return self
         try:
             self._process = subprocess.Popen(
                 [sys.executable, "-c", "import sys; from musculo.paper._warm import main; sys.exit(main())"],

@@ -324,8 +324,8 @@ def reproduce(
         f"simulating {len(todo)} paper runs; the first loads the compiled kernels "
         "(compiling them, once, takes some 25 s on a cold cache)"
     )
-    # the later sections' kernels compile in a second process meanwhile (none: no process)
-    with Warmer() if sections is None or sections else contextlib.nullcontext() as warmer:
+    # the later sections' kernels compile in a second process meanwhile (for all of them)
+    with Warmer() if sections is None else contextlib.nullcontext() as warmer:
         return _reproduce(out, say, todo, tune, sections, warmer)
 
 

@@ -42,7 +42,7 @@ from .prepare import PreparedRun, prepare
 from .record import FINISHED, HILL, RUN_DTYPE, Inputs, Record, Status, empty_record
 from .result import Result
 
-__all__ = ["BatchResult", "prepare_runs", "run_prepared", "simulate_many"]
+__all__ = ["BatchResult", "batch_kernel", "prepare_runs", "run_prepared", "simulate_many"]
 
 #: Columns of every row besides the override keys: the metrics and the reason.
 ROW_KEYS = (*METRIC_KEYS, "reason")
@@ -128,6 +128,11 @@ def _run_one(block, out, r):
                 for j in range(m):
                     traj.ctrl[o + i, j] = record.ctrl[i, j]
                     traj.act[o + i, j] = record.act[i, j]
+
+
+def batch_kernel():
+    """The compiled kernel of the built-in plant's batch (a numba dispatcher), for a look at its cache."""
+    return _batch
 
 
 class BatchResult(list):
