@@ -20,9 +20,11 @@ from __future__ import annotations
 
 import hashlib
 import re
+import warnings
 from pathlib import Path
 
 from numba import njit
+from numba.core.errors import NumbaIRAssumptionWarning
 
 from .files import write_text
 
@@ -62,6 +64,12 @@ def _drop_stale_cache(package: Path = Path(__file__).parent) -> bool:
 
 
 _drop_stale_cache()
+
+# numba's own pedantic check of its SSA pass, which flags names its inliner made for
+# the MuJoCo loop's nested helpers (the code is right; it asks for a bug report)
+warnings.filterwarnings(
+    "ignore", message=r"(?s).*variable '.*' is not in scope", category=NumbaIRAssumptionWarning
+)
 
 
 def jit(func=None, **options):
