@@ -313,6 +313,10 @@ def test_chart_refuses_what_it_cannot_mean():
     ):
         with pytest.raises(ParameterError):
             chart_axis(text)
+    # too many values: the bound is what the message says, not "expected numbers"
+    for text in ("k=0:1:100000", "k=" + ",".join(["1"] * 100000)):
+        with pytest.raises(ParameterError, match="1 to 200"):
+            chart_axis(text)
     # a set-up refused at one point is a point without a verdict, with the reason
     ch = stability_chart(
         "swing-down", x=("controller.gamma", [0.0, 110.0]), y=("controller.delay", [0.3]), workers=1

@@ -1217,6 +1217,8 @@ def chart_axis(text: str, field: str = "--chart") -> tuple[str, np.ndarray]:
             values = np.array([float(v) for v in items])
         else:
             raise ValueError
+    except ParameterError:  # a ValueError too: its own message, not the generic one
+        raise
     except ValueError:
         raise ParameterError(
             f"{text!r}: expected KEY=A:B:N or KEY=v1,v2,... with numbers", field=field
