@@ -180,3 +180,22 @@ def test_bad_input_names_its_field():
     assert err.value.field == "lengths, velocities"
     with pytest.raises(musculo.ScenarioError):
         musculo.Controller("swing-up", "nonsense")
+
+
+def test_a_measurement_of_the_wrong_shape_or_type_is_one_error_and_any_number_type_is_a_float():
+    ctl = musculo.Controller("swing-up", "proposed")
+    for theta, dtheta in (([0.5, 1.5, 0.0], [0, 0]), ([0.5], [0, 0]), ("ab", [0, 0]), ([0.5, None], [0, 0])):
+        with pytest.raises(ParameterError) as err:
+            ctl.step(0.0, theta, dtheta)
+        assert err.value.field == "t, theta, dtheta" and ctl.steps == 0
+    with pytest.raises(ParameterError) as err:
+        ctl.step_task(0.0, "ab", [0, 0])
+    assert err.value.field == "t, x, dx" and ctl.steps == 0
+    with pytest.raises(ParameterError):
+        ctl.step("soon", ctl.theta0, [0, 0])
+    # ints and float32 are the floats they hold (and compile nothing new)
+    th = np.asarray(ctl.theta0, dtype=np.float32)
+    first = list(ctl.step(0, th, [0, 0]).tension)
+    ctl.reset()
+    again = list(ctl.step(0.0, [float(th[0]), float(th[1])], [0.0, 0.0]).tension)
+    assert first == again

@@ -38,6 +38,13 @@ from .prepare import prepare, resolve
 __all__ = ["Controller", "ControllerOutput"]
 
 
+def _shape_error(t, *named) -> ParameterError:
+    """The error for a time that is not a number or a measurement that is not two numbers each."""
+    shown = ", ".join(f"{name} = {value!r}" for name, value in named if value is not None)
+    fields = ", ".join(["t", *(name for name, value in named if value is not None)])
+    return ParameterError(f"expected a time and two numbers each, got t = {t!r}, {shown}", field=fields)
+
+
 class ControllerOutput:
     """What one :meth:`Controller.step` returns; the same object, overwritten by the next step.
 
@@ -232,8 +239,14 @@ class Controller:
             a control period after the previous step, or muscle lengths of
             the wrong shape; nothing is changed then.
         """
-        th1, th2 = theta
-        w1, w2 = dtheta
+        try:
+            # plain floats: another type (an int, a float32) would compile the step again
+            t = float(t)
+            th1, th2 = theta
+            w1, w2 = dtheta
+            th1, th2, w1, w2 = float(th1), float(th2), float(w1), float(w2)
+        except (TypeError, ValueError):
+            raise _shape_error(t, ("theta", theta), ("dtheta", dtheta)) from None
         if lengths is None:
             code = controller_step(self._address, t, th1, th2, w1, w2, 0.0, 0.0, JOINT)
         else:
@@ -253,14 +266,20 @@ class Controller:
         the muscle sites it believes; an ``x`` that arm cannot reach raises
         :class:`~musculo.GeometryError`. Otherwise as :meth:`step`.
         """
-        a, b = x
-        c, d = dx
-        if theta is None:
-            e = f = 0.0
-            mode = TASK
-        else:
-            e, f = theta
-            mode = TASK_POSTURE
+        try:
+            t = float(t)
+            a, b = x
+            c, d = dx
+            a, b, c, d = float(a), float(b), float(c), float(d)
+            if theta is None:
+                e = f = 0.0
+                mode = TASK
+            else:
+                e, f = theta
+                e, f = float(e), float(f)
+                mode = TASK_POSTURE
+        except (TypeError, ValueError):
+            raise _shape_error(t, ("x", x), ("dx", dx), ("theta", theta)) from None
         if lengths is None:
             code = controller_step(self._address, t, a, b, c, d, e, f, mode)
         else:
