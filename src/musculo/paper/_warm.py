@@ -138,7 +138,9 @@ class Warmer:
         self._told = False
 
     def __enter__(self) -> Warmer:
-        if cached():
+        from numba import config
+
+        if config.DISABLE_JIT or cached():  # nothing to compile, or nothing left to
             return self
         try:
             self._process = subprocess.Popen(
