@@ -31,7 +31,14 @@ LAYERS = [
 ]
 #: The one kind of import allowed to point upwards: a result's plot() hands itself to the plot module
 #: (Result; StabilityResult and StabilityChart), lazily, inside the method.
-UPWARD_ALLOWED = {("sim/result.py", "figures"), ("analysis/stability.py", "figures")}
+# a result's plot() draws it with the figures layer, imported when called
+UPWARD_ALLOWED = {
+    ("sim/result.py", "figures"),
+    ("analysis/stability.py", "figures"),
+    ("sweep/atlas.py", "figures"),
+    ("analysis/field.py", "figures"),
+    ("analysis/tune.py", "figures"),
+}
 
 
 def loaded_after(module: str) -> set[str]:

@@ -1137,7 +1137,6 @@ def _add_atlas(sub) -> None:
 
 def _cmd_atlas(args: argparse.Namespace) -> int:
     from .config.load import load_scenario
-    from .figures.atlas import plot_atlas
     from .sweep.atlas import failed, run_atlas
 
     _check_cluster(args)
@@ -1164,20 +1163,11 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
         connect_timeout=args.connect_timeout,
         **plant,
     )
-    plot_atlas(atlas.summary, path=out / "atlas.png", title=f"{scenario.name}: permissible estimation errors")
+    atlas.plot(path=out / "atlas.png", title=f"{scenario.name}: permissible estimation errors")
     missing = atlas.failed
-    for line in atlas.summary:
-        if line["line"] != "permissible":
-            continue
-        kind, delay = line["controller"], line["delay"]
-        if (kind, delay) in missing:
-            said = f"not measured: {missing[kind, delay]} runs failed"
-        else:
-            rate = atlas.permissible[kind, delay]
-            said = "none (fails at error rate 0)" if rate is None else f"{100 * rate:g} %"
-        print(f"{kind}, T = {delay:g} s: permissible error rate {said}")
-    refused = sum(bool(r["reason"]) and not r["diverged"] and not failed(r) for r in atlas.rows)
-    print(f"wrote {out} ({len(atlas.rows)} rows from {atlas.runs} distinct runs, {refused} refused)")
+    *rates, counts = atlas.summary().split("\n")
+    print("\n".join(rates))
+    print(f"wrote {out} ({counts})")
     if missing:
         reason = next(r["reason"] for r in atlas.rows if failed(r))
         lost = sum(missing.values())

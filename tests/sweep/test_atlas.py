@@ -1,6 +1,7 @@
 """The atlas of permissible estimation errors: draws, success, part files, resuming."""
 
 import csv
+import json
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -109,17 +110,32 @@ def test_a_chunk_that_keeps_failing_becomes_failed_rows_and_is_retried_on_resume
     assert all(not r["diverged"] and not r["success"] for r in bad)
     assert all(r["reason"] == "chunk failed: RuntimeError: worker lost its disk" for r in bad)
     # indices 2, 3: the second draw with each controller
-    assert [s["failed"] for s in a.summary[:2]] == [1, 1]
-    assert [s["refused"] for s in a.summary[:2]] == [0, 0]
+    assert [s["failed"] for s in a.table[:2]] == [1, 1]
+    assert [s["refused"] for s in a.table[:2]] == [0, 0]
     # a rate that was not measured is not stated: no permissible rate, the failed runs counted
     assert not a.complete and a.permissible == {}
     assert a.failed == {("proposed", 0.3): 1, ("feedforward", 0.3): 1}
-    perm = [s for s in a.summary if s["line"] == "permissible"]
+    perm = [s for s in a.table if s["line"] == "permissible"]
     assert [(s["error_rate"], s["failed"]) for s in perm] == [(None, 1), (None, 1)]
+    # its summary says so, and so does its plain data
+    assert "proposed, T = 0.3 s: permissible error rate not measured: 1 runs failed" in a.summary()
+    assert a.to_dict()["complete"] is False and a.to_dict()["failed"][0]["rows"] == 1
     monkeypatch.setattr(atlas_module, "_chunk_rows", real)
     b = run_atlas(BASE, out=tmp_path / "a", **kw)
     assert b.computed == (1,) and b.complete
     assert b.rows == run_atlas(BASE, out=tmp_path / "whole", **kw).rows
+    # the surface of every result: summary(), to_dict(), save(), plot()
+    rate = b.permissible["proposed", 0.3]
+    said = "none (fails at error rate 0)" if rate is None else f"{100 * rate:g} %"
+    assert f"proposed, T = 0.3 s: permissible error rate {said}" in b.summary().splitlines()
+    assert b.summary().splitlines()[-1] == f"{len(b.rows)} rows from {b.runs} distinct runs, 0 refused"
+    data = b.to_dict()
+    assert data["complete"] and data["rows"] == len(b.rows) and data["table"] == b.table
+    saved = b.save(tmp_path / "copy")
+    assert (saved / "summary.csv").read_text() == (tmp_path / "a" / "summary.csv").read_text()
+    assert json.loads((saved / "atlas-result.json").read_text())["runs"] == b.runs
+    fig = b.plot(path=tmp_path / "atlas.png")
+    assert (tmp_path / "atlas.png").read_bytes()[:4] == b"\x89PNG" and fig.axes
 
 
 def test_kinematics_at_rate_zero_are_the_truth_and_a_large_rate_refuses_unreachable_beliefs(tmp_path):

@@ -42,7 +42,7 @@ def test_each_setup_runs_with_each_noise_seed_and_the_summary_counts_them_all(tm
         "proposed",
     )
     assert musculo.simulate(sc, "proposed").metrics()["steady_state_error_m"] == r["steady_state_error_m"]
-    line = next(s for s in a.summary if s["line"] == "rate" and s["error_rate"] == 0.2)
+    line = next(s for s in a.table if s["line"] == "rate" and s["error_rate"] == 0.2)
     assert line["runs"] == 6 and line["successes"] == sum(
         bool(r["success"]) for r in rows if r["error_rate"] == 0.2
     )

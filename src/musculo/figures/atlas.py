@@ -23,7 +23,7 @@ def plot_atlas(
 ) -> Figure:
     """Success rate (%) over the error rate (%), one curve per controller and delay.
 
-    ``summary`` is :attr:`musculo.sweep.atlas.Atlas.summary` (its ``rate``
+    ``summary`` is :attr:`musculo.sweep.atlas.Atlas.table` (its ``rate``
     lines); the 95 % level that defines the permissible rate is drawn dashed
     and each curve's permissible rate is marked. Returns the Figure; with
     ``path`` also writes it (PNG).

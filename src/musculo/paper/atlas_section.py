@@ -19,7 +19,6 @@ from pathlib import Path
 
 from ..config.load import load_scenario
 from ..errors import ResultsFileError
-from ..figures.atlas import plot_atlas
 from ..sim.result import Result
 from ..sweep.atlas import SUCCESS_LEVEL, run_atlas
 from ..sweep.progress import StderrProgress
@@ -84,7 +83,7 @@ def atlas_section(
         shutil.rmtree(folder)
         atlas = run()
     figure = "atlas-swing-up.png"
-    plot_atlas(atlas.summary, path=out / figure, title="swing-up, 30 s: success against estimation error")
+    atlas.plot(path=out / figure, title="swing-up, 30 s: success against estimation error")
     say(f"atlas swing-up: {len(atlas.rows)} rows from {atlas.runs} distinct runs, figure {figure}")
     rates = [f"{100 * e:g} %" for e in a["error_rates"]]
     lines = [
@@ -105,7 +104,7 @@ def atlas_section(
     for (kind, delay), best in atlas.permissible.items():
         cells = [
             f"{100 * s['success_rate']:.0f} %"
-            for s in atlas.summary
+            for s in atlas.table
             if s["line"] == "rate" and s["controller"] == kind and s["delay"] == delay
         ]
         said = "none" if best is None else f"{100 * best:g} %"

@@ -327,8 +327,9 @@ class Atlas:
     ----------
     rows : list of dict
         One per run, in index order: labels, drawn values, metrics, ``reason``, ``success``.
-    summary : list of dict
-        The lines of ``summary.csv``.
+    table : list of dict
+        The lines of ``summary.csv`` (``line = "rate"``: one per controller,
+        delay and error rate; ``line = "permissible"``: one per controller and delay).
     permissible : dict
         ``{(controller, delay): largest permissible rate, or None}``; a
         controller and delay with failed runs is left out (see ``failed``).
@@ -343,7 +344,7 @@ class Atlas:
     """
 
     rows: list[dict]
-    summary: list[dict]
+    table: list[dict]
     permissible: dict
     computed: tuple[int, ...]
     out: Path
@@ -358,7 +359,7 @@ class Atlas:
         """
         return {
             (line["controller"], line["delay"]): line["failed"]
-            for line in self.summary
+            for line in self.table
             if line["line"] == "permissible" and line["failed"]
         }
 
@@ -366,6 +367,58 @@ class Atlas:
     def complete(self) -> bool:
         """Whether every run ran (no chunk failed)."""
         return not self.failed
+
+    @property
+    def refused(self) -> int:
+        """Rows whose set-up was refused (the reason says why), not run."""
+        return sum(bool(r["reason"]) and not r["diverged"] and not failed(r) for r in self.rows)
+
+    def summary(self) -> str:
+        """A line per controller and delay: its permissible rate or why it is unknown; then the counts."""
+        missing = self.failed
+        lines = []
+        for line in self.table:
+            if line["line"] != "permissible":
+                continue
+            kind, delay = line["controller"], line["delay"]
+            if (kind, delay) in missing:
+                said = f"not measured: {missing[kind, delay]} runs failed"
+            else:
+                rate = self.permissible[kind, delay]
+                said = "none (fails at error rate 0)" if rate is None else f"{100 * rate:g} %"
+            lines.append(f"{kind}, T = {delay:g} s: permissible error rate {said}")
+        lines.append(f"{len(self.rows)} rows from {self.runs} distinct runs, {self.refused} refused")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for JSON: the rates and counts (the rows are in ``runs.parquet``)."""
+        return {
+            "out": str(self.out),
+            "rows": len(self.rows),
+            "runs": self.runs,
+            "refused": self.refused,
+            "complete": self.complete,
+            "permissible": [
+                {"controller": kind, "delay_s": delay, "rate": rate}
+                for (kind, delay), rate in self.permissible.items()
+            ],
+            "failed": [{"controller": k, "delay_s": d, "rows": n} for (k, d), n in self.failed.items()],
+            "table": self.table,
+        }
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``summary.csv`` and ``atlas-result.json`` (:meth:`to_dict`) into ``folder``; returns it."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_text(folder / "summary.csv", _summary_csv(self.table))
+        write_text(folder / "atlas-result.json", json.dumps(self.to_dict(), indent=1, default=str) + "\n")
+        return folder
+
+    def plot(self, *, path: str | Path | None = None, title: str | None = None):
+        """The success rate against the error rate (:func:`musculo.figures.atlas.plot_atlas`)."""
+        from ..figures.atlas import plot_atlas
+
+        return plot_atlas(self.table, path=path, title=title)
 
 
 def _floats(name: str, values, *, low: float = 0.0) -> tuple[float, ...]:
@@ -736,5 +789,5 @@ def _combine(
     lines, permissible = summarize(rows, rates)
     write_text(folder / "summary.csv", _summary_csv(lines))
     return Atlas(
-        rows=rows, summary=lines, permissible=permissible, computed=computed, out=folder, runs=len(ran)
+        rows=rows, table=lines, permissible=permissible, computed=computed, out=folder, runs=len(ran)
     )
