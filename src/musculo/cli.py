@@ -971,13 +971,10 @@ def _add_field(sub) -> None:
 def _cmd_field(args: argparse.Namespace) -> int:
     import json
 
-    import numpy as np
-
     from .analysis.equilibrium import equilibrium, feedforward_part
     from .analysis.field import basin_map, check_basin, field_map, gamma_map
     from .config.load import load_scenario
     from .config.registry import PAPER_SCENARIOS
-    from .figures.field import plot_basin, plot_field, plot_gamma
     from .files import write_text
     from .sweep.progress import StderrProgress
 
@@ -1012,7 +1009,6 @@ def _cmd_field(args: argparse.Namespace) -> int:
     eq = equilibrium(scenario, args.controller, model=model)
     say(f"map: the equilibrium of each target of a {args.grid} x {args.grid} grid")
     fmap = field_map(scenario, args.controller, grid=args.grid, model=model)
-    reach = model.user(None).reach if model is not None else scenario.arm.reach
     gmap = basin = None
     if args.gamma_range is not None:
         lo, hi = args.gamma_range
@@ -1037,28 +1033,16 @@ def _cmd_field(args: argparse.Namespace) -> int:
     write_text(out / "equilibrium.json", json.dumps(eq.to_dict(), indent=2) + "\n")
     print(eq.summary())
     fmap.write_csv(out / "field.csv")
-    plot_field(fmap, reach=reach, targets=targets, path=out / "field.png")
-    print(
-        f"map: {int(fmap.stable.sum())} of {len(fmap.xd)} targets stable, "
-        f"{int((fmap.found & ~fmap.stable).sum())} unstable, {int((~fmap.found).sum())} without equilibrium"
-    )
+    fmap.plot(targets=targets, path=out / "field.png")
+    print(f"map: {fmap.summary()}")
     if gmap is not None:
         gmap.write_csv(out / "gamma.csv")
-        plot_gamma(gmap, reach=scenario.arm.reach, targets=targets, path=out / "gamma.png")
-        stable = int((~np.isnan(gmap.gamma_min)).sum())
-        print(f"gamma map: {stable} of {len(gmap.xd)} targets stable for some gamma in the range")
+        gmap.plot(targets=targets, path=out / "gamma.png")
+        print(gmap.summary())
     if basin is not None:
-        lines = ["theta1_rad,theta2_rad,final_distance_m,at_rest,diverged"]
-        for i, t2 in enumerate(basin.theta2):
-            for j, t1 in enumerate(basin.theta1):
-                d = basin.final_distance_m[i, j]
-                lines.append(
-                    f"{t1!r},{t2!r},{'' if np.isnan(d) else repr(float(d))},"
-                    f"{bool(basin.at_rest[i, j])},{bool(basin.diverged[i, j])}"
-                )
-        write_text(out / "basin.csv", "\n".join(lines) + "\n")
-        plot_basin(basin, path=out / "basin.png")
-        print(f"basin: {100 * basin.fraction:.1f} % of the initial postures come to rest at theta_e")
+        write_text(out / "basin.csv", basin.csv())
+        basin.plot(path=out / "basin.png")
+        print(basin.summary())
     print(f"wrote {out}")
     return 0
 

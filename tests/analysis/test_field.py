@@ -1,5 +1,7 @@
 """Maps over targets, gamma and initial postures, each checked against single solves or simulations."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -73,10 +75,30 @@ def test_the_map_writes_its_rows(swing_up, tmp_path):
     assert float(first[0]) == fmap.xd[0, 0] and first[5] in ("True", "False")
     img = fmap.image(fmap.error_m)
     assert img.shape == (6, 6) and np.isnan(img).sum() >= 36 - len(fmap.xd)
+    # the surface of every result: summary(), to_dict(), save(), plot()
+    n_stable, n = int(fmap.stable.sum()), len(fmap.xd)
+    head = f"the feedforward controller's feed-forward (gamma = {fmap.gamma:g} N): {n_stable} of {n} "
+    assert fmap.summary().startswith(head)
+    data = fmap.to_dict()
+    assert (
+        data["stable"] == n_stable and len(data["rows"]) == n and data["reach_m"] == list(swing_up.arm.reach)
+    )
+    assert all(r["error_m"] is None for r, ok in zip(data["rows"], fmap.found, strict=True) if not ok)
+    saved = fmap.save(tmp_path / "copy")
+    assert (saved / "field.csv").read_text() == (tmp_path / "field.csv").read_text()
+    assert json.loads((saved / "field.json").read_text()) == json.loads(json.dumps(data))
+    fig = fmap.plot(path=tmp_path / "field.png")
+    assert (tmp_path / "field.png").read_bytes()[:4] == b"\x89PNG" and fig.axes
 
 
 def test_the_smallest_stable_gamma_is_stable_and_just_below_it_is_not(swing_up):
     gmap = gamma_map(swing_up, grid=7, gamma_range=(50.0, 300.0), steps=11, resolution=0.5)
+    some = int((~np.isnan(gmap.gamma_min)).sum())
+    assert gmap.summary().startswith(
+        f"gamma map: {some} of {len(gmap.xd)} targets stable for a gamma in [50, 300] N"
+    )
+    data = gmap.to_dict()
+    assert [t["gamma_min_N"] is None for t in data["targets"]] == list(np.isnan(gmap.gamma_min))
     checked = 0
     for t, g in enumerate(gmap.gamma_min):
         if np.isnan(g) or g <= 50.0:
@@ -104,6 +126,10 @@ def test_the_basin_agrees_with_single_simulations_from_its_postures():
     basin = basin_map(sc, "feedforward", grid=3, duration=3.0)
     eq = basin.equilibrium
     assert basin.at_rest.shape == (3, 3)
+    assert basin.summary().startswith(f"basin: {100 * basin.fraction:.1f} % of the 9 initial postures")
+    lines = basin.csv().splitlines()
+    assert len(lines) == 10 and lines[1].split(",")[3] == str(bool(basin.at_rest[0, 0]))
+    assert basin.to_dict()["at_rest"] == basin.at_rest.tolist()
     for i, t2 in enumerate(basin.theta2):
         for j, t1 in enumerate(basin.theta1):
             # the same start through the ordinary entry point: x0 = x(theta0) on the IK branch

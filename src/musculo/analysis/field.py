@@ -21,6 +21,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -169,6 +170,7 @@ class FieldMap:
         equilibrium); else by the descent of the potential.
     pull_only : (T,) bool
         Some u_f entry is negative and held at 0 N.
+    reach : (inner, outer) radii of the annulus of targets, m (the arm's or the model's).
     """
 
     controller: str
@@ -182,6 +184,7 @@ class FieldMap:
     stable: np.ndarray
     newton: np.ndarray
     pull_only: np.ndarray
+    reach: tuple[float, float] = (0.0, 0.0)
 
     def image(self, values) -> np.ndarray:
         """``values`` (T,) as an (N, N) image, rows along y; NaN outside the annulus."""
@@ -223,6 +226,46 @@ class FieldMap:
                 ]
             )
         write_text(path, buf.getvalue())
+
+    def summary(self) -> str:
+        """How many targets the feed-forward alone holds: stable, unstable, without an equilibrium."""
+        stable, unstable = int(self.stable.sum()), int((self.found & ~self.stable).sum())
+        return (
+            f"the {self.controller} controller's feed-forward (gamma = {self.gamma:g} N): "
+            f"{stable} of {len(self.xd)} targets stable, {unstable} unstable, "
+            f"{int((~self.found).sum())} without equilibrium"
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for JSON: the counts and one row per target (:meth:`rows`, NaN as None)."""
+        return {
+            "controller": self.controller,
+            "gamma_N": self.gamma,
+            "reach_m": list(self.reach),
+            "targets": len(self.xd),
+            "stable": int(self.stable.sum()),
+            "found": int(self.found.sum()),
+            "rows": [{k: _plain(v) for k, v in r.items()} for r in self.rows()],
+        }
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``field.csv`` and ``field.json`` (:meth:`to_dict`) into ``folder``; returns it."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        self.write_csv(folder / "field.csv")
+        write_text(folder / "field.json", json.dumps(self.to_dict(), indent=1) + "\n")
+        return folder
+
+    def plot(self, *, targets=None, path: str | Path | None = None, title: str | None = None):
+        """The offset map (:func:`musculo.figures.field.plot_field`) over this map's annulus."""
+        from ..figures.field import plot_field
+
+        return plot_field(self, reach=self.reach, targets=targets, path=path, title=title)
+
+
+def _plain(v):
+    """A float NaN as None (JSON has no NaN); other values as they are."""
+    return None if isinstance(v, float) and math.isnan(v) else v
 
 
 def field_map(
@@ -280,6 +323,7 @@ def field_map(
         stable=found & (eigs[:, 0] > 0.0),
         newton=found & (out[:, METHOD] == NEWTON),
         pull_only=out[:, CLIPS] > 0,
+        reach=tuple(sc.arm.reach),
     )
 
 
@@ -321,6 +365,7 @@ def _field_map_by_point(sc, ctrl, grid, model, settings) -> FieldMap:
         stable=found & (eigs[:, 0] > 0.0),
         newton=found & np.array([e.method == METHODS[NEWTON] for e in rows], dtype=bool),
         pull_only=np.array([bool(e.pull_only) for e in rows], dtype=bool),
+        reach=(inner, outer),
     )
 
 
@@ -387,6 +432,7 @@ class GammaMap:
     xd: np.ndarray
     cells: np.ndarray
     gamma_min: np.ndarray
+    reach: tuple[float, float] = (0.0, 0.0)
 
     def image(self, values=None) -> np.ndarray:
         """``values`` (default ``gamma_min``) as an (N, N) image, NaN outside the annulus."""
@@ -401,6 +447,42 @@ class GammaMap:
         for (x, y), g in zip(self.xd, self.gamma_min, strict=True):
             lines.append(f"{x!r},{y!r},{'' if math.isnan(g) else repr(float(g))}")
         write_text(path, "\n".join(lines) + "\n")
+
+    def summary(self) -> str:
+        """How many targets some gamma in the range makes stable, and the range of the smallest."""
+        ok = ~np.isnan(self.gamma_min)
+        lo, hi = self.gamma_range
+        n = len(self.xd)
+        line = f"gamma map: {int(ok.sum())} of {n} targets stable for a gamma in [{lo:g}, {hi:g}] N"
+        if ok.any():
+            line += f" (smallest {np.nanmin(self.gamma_min):.4g} to {np.nanmax(self.gamma_min):.4g} N)"
+        return line
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for JSON: the range, and per target its smallest stable gamma (None: none)."""
+        return {
+            "controller": self.controller,
+            "gamma_range_N": list(self.gamma_range),
+            "reach_m": list(self.reach),
+            "targets": [
+                {"xd_x": float(x), "xd_y": float(y), "gamma_min_N": _plain(float(g))}
+                for (x, y), g in zip(self.xd, self.gamma_min, strict=True)
+            ],
+        }
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``gamma.csv`` and ``gamma.json`` (:meth:`to_dict`) into ``folder``; returns it."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        self.write_csv(folder / "gamma.csv")
+        write_text(folder / "gamma.json", json.dumps(self.to_dict(), indent=1) + "\n")
+        return folder
+
+    def plot(self, *, targets=None, path: str | Path | None = None, title: str | None = None):
+        """The smallest stable gamma per target (:func:`musculo.figures.field.plot_gamma`)."""
+        from ..figures.field import plot_gamma
+
+        return plot_gamma(self, reach=self.reach, targets=targets, path=path, title=title)
 
 
 def gamma_map(
@@ -453,7 +535,7 @@ def gamma_map(
         float(resolution),
         out,
     )
-    return GammaMap(ctrl.kind, (lo, hi), centres, xd, cells, out)
+    return GammaMap(ctrl.kind, (lo, hi), centres, xd, cells, out, reach=tuple(sc.arm.reach))
 
 
 # --------------------------------------------------------------------------
@@ -492,6 +574,55 @@ class BasinMap:
     def fraction(self) -> float:
         """Share of the initial postures in the basin."""
         return float(self.at_rest.mean())
+
+    def summary(self) -> str:
+        """The share of initial postures that come to rest at theta_e, and how many runs diverged."""
+        return (
+            f"basin: {100 * self.fraction:.1f} % of the {self.at_rest.size} initial postures come to rest "
+            f"at theta_e within {self.tolerance_m:g} m in {self.duration:g} s; "
+            f"{int(self.diverged.sum())} diverged"
+        )
+
+    def csv(self) -> str:
+        """Columns ``theta1_rad, theta2_rad, final_distance_m, at_rest, diverged``, one row per posture."""
+        lines = ["theta1_rad,theta2_rad,final_distance_m,at_rest,diverged"]
+        for i, t2 in enumerate(self.theta2):
+            for j, t1 in enumerate(self.theta1):
+                d = self.final_distance_m[i, j]
+                lines.append(
+                    f"{t1!r},{t2!r},{'' if np.isnan(d) else repr(float(d))},"
+                    f"{bool(self.at_rest[i, j])},{bool(self.diverged[i, j])}"
+                )
+        return "\n".join(lines) + "\n"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for JSON: the grid, the verdicts and the equilibrium judged against."""
+        eq = self.equilibrium
+        return {
+            "theta1_rad": [float(v) for v in self.theta1],
+            "theta2_rad": [float(v) for v in self.theta2],
+            "fraction": self.fraction,
+            "at_rest": self.at_rest.tolist(),
+            "diverged": self.diverged.tolist(),
+            "final_distance_m": [[_plain(float(v)) for v in row] for row in self.final_distance_m],
+            "duration_s": self.duration,
+            "tolerance_m": self.tolerance_m,
+            "equilibrium": eq.to_dict() if hasattr(eq, "to_dict") else None,
+        }
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``basin.csv`` and ``basin.json`` (:meth:`to_dict`) into ``folder``; returns it."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_text(folder / "basin.csv", self.csv())
+        write_text(folder / "basin.json", json.dumps(self.to_dict(), indent=1) + "\n")
+        return folder
+
+    def plot(self, *, path: str | Path | None = None, title: str | None = None):
+        """The basin over the initial postures (:func:`musculo.figures.field.plot_basin`)."""
+        from ..figures.field import plot_basin
+
+        return plot_basin(self, path=path, title=title)
 
 
 def _basin_base(sc: Scenario, ff: ControllerConfig, xd, duration) -> Scenario:

@@ -35,6 +35,7 @@ def _unit(v) -> np.ndarray:
 def _vec(v, digits: int = 4) -> list[float]:
     return [float(x) + 0.0 for x in np.round(v, digits)]
 
+
 #: Where MJCF keeps each parameter of a muscle actuator (SPEC sec. 4b).
 _MJCF = {
     "force": "gainprm[2], or scale / acc0 when negative",
