@@ -1231,16 +1231,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         **plant,
     )
     toml, data = tuning.save(out)
-    c = tuning.controller
-    print(
-        f"{c.kind}: gamma = {c.gamma:.4g} N, Kp = {c.kp[0]:.4g}/{c.kp[1]:.4g} N/m, "
-        f"Kv = {c.kv[0]:.4g}/{c.kv[1]:.4g} N s/m, Ki = {c.ki[0]:.4g}/{c.ki[1]:.4g} N/(m s)"
-    )
-    print(
-        f"settling {tuning.settling_time_s:.3f} s (target {tuning.target_s:.3f} s), final error "
-        f"{tuning.final_error_m * 1e3:.2f} mm, peak tension {tuning.peak_force_N:.1f} N, "
-        f"{tuning.evaluations} runs in {tuning.wall_time_s:.1f} s"
-    )
+    print(tuning.summary())
     print(f"wrote {toml} and {data}")
     return 0
 

@@ -54,6 +54,20 @@ def test_swing_up_tuned_to_0_9_s_settles_then_and_converges(swing_up_09):
     assert c.kp[0] == c.kp[1] and c.kv[0] == c.kv[1] and c.ki[0] == c.ki[1]
 
 
+def test_the_tuning_has_the_surface_of_every_result(swing_up_09, tmp_path):
+    tuning, _ = swing_up_09
+    gains, reach = tuning.summary().splitlines()
+    assert gains.startswith(f"proposed: gamma = {tuning.controller.gamma:.4g} N")
+    assert f"settling {tuning.settling_time_s:.3f} s (target 0.900 s)" in reach
+    assert reach.endswith(f"{tuning.evaluations} runs in {tuning.wall_time_s:.1f} s")
+    assert tuning.to_dict()["evaluations"] == tuning.evaluations
+    fig = tuning.plot(path=tmp_path / "search.png")
+    assert (tmp_path / "search.png").read_bytes()[:4] == b"\x89PNG"
+    settled = [h["settling_time_s"] for h in tuning.history if h["settling_time_s"] is not None]
+    drawn = [ln for ln in fig.axes[0].get_lines() if ln.get_label() == "run"][0]
+    assert list(drawn.get_ydata()) == settled and len(tuning.history) == tuning.evaluations
+
+
 def test_the_same_seed_gives_the_same_gains(swing_up_09):
     again = tune("swing-up", 0.9, seed=0, budget=64)
     assert again.controller == swing_up_09[0].controller

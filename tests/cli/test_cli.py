@@ -88,6 +88,7 @@ def test_run_toml_writes_trajectory_and_metrics(tmp_path, short_toml, capsys):
     assert (meta["scenario"], meta["controller"], meta["plant"], meta["reason"]) == (
         "short", "proposed", "builtin", "",
     )  # fmt: skip
+    assert meta == json.loads(json.dumps(expected.to_dict()))  # the result's plain data, as written
 
 
 def test_run_default_directory_controller_and_plot(tmp_path, monkeypatch, capsys):

@@ -233,6 +233,24 @@ class Tuning:
     def peak_force_N(self) -> float:
         return self.metrics["peak_force_N"]
 
+    def summary(self) -> str:
+        """Two lines for a terminal: the gains found, and what they reach at what cost."""
+        c = self.controller
+        ts = "n/a" if self.settling_time_s is None else f"{self.settling_time_s:.3f} s"
+        return (
+            f"{c.kind}: gamma = {c.gamma:.4g} N, Kp = {c.kp[0]:.4g}/{c.kp[1]:.4g} N/m, "
+            f"Kv = {c.kv[0]:.4g}/{c.kv[1]:.4g} N s/m, Ki = {c.ki[0]:.4g}/{c.ki[1]:.4g} N/(m s)\n"
+            f"settling {ts} (target {self.target_s:.3f} s), final error "
+            f"{self.final_error_m * 1e3:.2f} mm, peak tension {self.peak_force_N:.1f} N, "
+            f"{self.evaluations} runs in {self.wall_time_s:.1f} s"
+        )
+
+    def plot(self, *, path: str | Path | None = None, title: str | None = None):
+        """The search, run by run (:func:`musculo.figures.tune.plot_search`)."""
+        from ..figures.tune import plot_search
+
+        return plot_search(self, path=path, title=title)
+
     def to_dict(self) -> dict[str, Any]:
         """The content of ``tuning.json``: gains, what they reach, and the search's cost."""
         c = self.controller

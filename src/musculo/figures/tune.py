@@ -20,9 +20,10 @@ from matplotlib.figure import Figure
 from ..files import replacing
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ..analysis.tune import Tuning
     from ..sim.result import Result
 
-__all__ = ["plot_tuned"]
+__all__ = ["plot_search", "plot_tuned"]
 
 _COLOURS = ("#1f5fa8", "#2b8a3e", "#d9480f", "#7048e8", "#c2255c")
 
@@ -79,6 +80,42 @@ def plot_tuned(
     fig.legend(handles, names, loc="outside lower center", ncol=len(handles), frameon=False)
     if title:
         fig.suptitle(title, fontsize="large", fontweight="bold")
+    if path is not None:
+        out = Path(path)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with replacing(out) as tmp:
+            fig.savefig(tmp, format=out.suffix.lstrip(".") or "png")
+    return fig
+
+
+def plot_search(tuning: Tuning, *, path: str | Path | None = None, title: str | None = None) -> Figure:
+    """The search of a :class:`~musculo.analysis.tune.Tuning`: each run's settling time (s) in order.
+
+    A run that never settled (or diverged) is a cross at the top; the dashed
+    line is the target settling time, the ring the gains chosen. Empty when
+    the tuning carries no history (one read back from ``tuning.json``).
+    """
+    fig = Figure(figsize=(7.0, 3.6), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    times = [h.get("settling_time_s") for h in tuning.history]
+    settled = [(i + 1, ts) for i, ts in enumerate(times) if ts is not None]
+    if settled:
+        ax.plot(*zip(*settled, strict=True), "o", color=_COLOURS[0], markersize=3, label="run")
+    top = max([ts for _, ts in settled] + [tuning.target_s, tuning.settling_time_s or 0.0]) * 1.1
+    never = [i + 1 for i, ts in enumerate(times) if ts is None]
+    if never:
+        ax.plot(never, [top] * len(never), "x", color=_COLOURS[2], markersize=4, label="did not settle")
+    ax.axhline(tuning.target_s, color="black", linestyle="--", linewidth=1.0, label="target")
+    if tuning.settling_time_s is not None:
+        ax.axhline(tuning.settling_time_s, color=_COLOURS[1], linewidth=1.0, label="chosen")
+    ax.set_xlabel("run of the search")
+    ax.set_ylabel("5 % settling time (s)")
+    ax.set_ylim(0.0, top * 1.05)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right", frameon=False, fontsize="small")
+    if title:
+        ax.set_title(title, loc="left")
     if path is not None:
         out = Path(path)
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -171,15 +171,21 @@ class Result:
         writer.writerow(trajectory_columns(self.alpha.shape[1], hill=self.ctrl is not None))
         writer.writerows((self.table() + 0.0).tolist())  # + 0.0 turns -0.0 into 0.0
         write_text(out / "trajectory.csv", buf.getvalue())
-        meta = {
+        write_text(out / "metrics.json", json.dumps(self.to_dict(), indent=2) + "\n")
+        return out
+
+    def to_dict(self) -> dict:
+        """Plain data for JSON, the content of ``metrics.json``: the metrics, the reason and what ran.
+
+        The time series are :meth:`table` (``trajectory.csv``).
+        """
+        return {
             **{k: v + 0.0 if isinstance(v, float) else v for k, v in self.metrics().items()},
             "reason": self.reason,
             "scenario": self.scenario.name,
             "controller": self.controller.kind,
             "plant": self.plant,
         }
-        write_text(out / "metrics.json", json.dumps(meta, indent=2) + "\n")
-        return out
 
     def summary(self) -> str:
         """A few lines for a terminal."""
