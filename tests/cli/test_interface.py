@@ -128,6 +128,9 @@ def test_tune_names_its_default_folder_after_the_file_through_the_same_stem(deep
             saved.append(Path(out))
             return out / "tuned.toml", out / "tuning.json"
 
+        def summary(self):
+            return "proposed: tuned"
+
     monkeypatch.setattr(tune_module, "tune", lambda *a, **k: Found())
     weird = cwd / "...toml"  # a file whose stem is ".."
     weird.write_text(EVIL)

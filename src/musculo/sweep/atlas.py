@@ -37,6 +37,7 @@ import io
 import json
 import math
 import re
+from collections import namedtuple
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -534,6 +535,46 @@ def run_atlas(
     draw of rate 0 is the truth; such rows share one run (``Atlas.runs``
     counts the runs), and are as they would be run one by one.
     """
+    p = _validate(
+        scenario,
+        error_rates=error_rates,
+        samples=samples,
+        seed=seed,
+        controllers=controllers,
+        delays=delays,
+        tolerance=tolerance,
+        settle_by=settle_by,
+        kinematics=kinematics,
+        noise_seeds=noise_seeds,
+        chunk=chunk,
+        scheduler=scheduler,
+        workers=workers,
+        connect_timeout=connect_timeout,
+        source=plant_source(plant, model, end_site, allow_horizontal),
+    )
+    rows = _lay_out(p)
+    return _run(p, rows, Path(out), progress)
+
+
+#: A validated atlas (:func:`_validate`): what :func:`run_atlas` was given, checked, in SI units.
+AtlasPlan = namedtuple(
+    "AtlasPlan",
+    [
+        "base", "rates", "samples", "seed", "kinds", "seeds", "noise_seeds", "tolerance", "settle_by",
+        "delays", "kinematics", "chunk", "scheduler", "workers", "connect_timeout", "source",
+    ],
+)  # fmt: skip
+#: The rows of an atlas (:func:`_lay_out`): ``names`` of the drawn parameters, ``labels`` one per
+#: row, ``runs_of`` per row the row whose run it shares, ``items`` the distinct runs and
+#: ``chunks`` their row indices, chunk by chunk.
+AtlasRows = namedtuple("AtlasRows", ["names", "labels", "runs_of", "items", "chunks"])
+
+
+def _validate(
+    scenario, *, error_rates, samples, seed, controllers, delays, tolerance, settle_by, kinematics,
+    noise_seeds, chunk, scheduler, workers, connect_timeout, source,
+) -> AtlasPlan:  # fmt: skip
+    """Check every argument of :func:`run_atlas` before anything runs or is written."""
     base = load_scenario(scenario)
     rates = _floats("error_rates", error_rates)
     if any(r >= 1.0 for r in rates):
@@ -581,7 +622,6 @@ def run_atlas(
         check_workers(workers)
     check_connect_timeout(connect_timeout)
     _pyarrow()
-    source = plant_source(plant, model, end_site, allow_horizontal)
     if source is None or not source.own_geometry:
         base.check_reach()  # the scenario's own arm runs it: a target out of its reach is refused at once
     if source is not None and source.own_geometry and kinematics:
@@ -591,6 +631,16 @@ def run_atlas(
             field="kinematics",
         )
 
+    return AtlasPlan(
+        base, rates, samples, seed, kinds, seeds, noise_seeds, tolerance, settle_by, delay_list,
+        bool(kinematics), chunk, scheduler, workers, connect_timeout, source,
+    )  # fmt: skip
+
+
+def _lay_out(p: AtlasPlan) -> AtlasRows:
+    """The atlas's rows, and the distinct runs behind them, in chunks."""
+    base, rates, samples, kinds, seeds = p.base, p.rates, p.samples, p.kinds, p.seeds
+    delay_list, kinematics, seed, chunk = p.delays, p.kinematics, p.seed, p.chunk
     names, truth = atlas_parameters(base, kinematics)
     U = _draws(base, seed, samples)[:, : len(truth)]
     labels, items, first = [], [], {}
@@ -619,11 +669,20 @@ def run_atlas(
                             item = (index, kind, delay, drawn)
                             items.append(item if noise is None else (*item, noise))
     chunks = [[it[0] for it in items[s : s + chunk]] for s in range(0, len(items), chunk)]
-    by_index = {it[0]: it for it in items}
+    return AtlasRows(names, labels, runs_of, items, chunks)
 
+
+def _run(p: AtlasPlan, layout: AtlasRows, folder: Path, progress) -> Atlas:
+    """Run the chunks not yet in ``folder/parts`` (locally or on the cluster), then assemble the atlas."""
+    base, rates, samples, seed, kinds = p.base, p.rates, p.samples, p.seed, p.kinds
+    delay_list, kinematics, chunk, source = p.delays, p.kinematics, p.chunk, p.source
+    noise_seeds = p.noise_seeds
+    scheduler, workers, connect_timeout = p.scheduler, p.workers, p.connect_timeout
+    tolerance, settle_by = p.tolerance, p.settle_by
+    names, labels, runs_of, items, chunks = layout
+    by_index = {it[0]: it for it in items}
     client = connect(scheduler, timeout=connect_timeout) if scheduler is not None else None
     try:
-        folder = Path(out)
         folder.mkdir(parents=True, exist_ok=True)
         data = base.to_dict()
         manifest = json.dumps(
