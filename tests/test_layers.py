@@ -34,6 +34,7 @@ LAYERS = [
 # a result's plot() draws it with the figures layer, imported when called
 UPWARD_ALLOWED = {
     ("sim/result.py", "figures"),
+    ("sim/batch.py", "figures"),
     ("analysis/stability.py", "figures"),
     ("sweep/atlas.py", "figures"),
     ("analysis/field.py", "figures"),

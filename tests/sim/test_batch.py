@@ -121,3 +121,18 @@ def test_to_frame_has_one_row_per_override(batch):
     assert isinstance(frame, pd.DataFrame)
     assert list(frame["final_error_m"].isna()) == [row["final_error_m"] is None for row in batch]
     assert "estimate.mass" in frame.columns and "reason" in frame.columns
+
+
+def test_the_batch_has_the_surface_of_every_result(batch, tmp_path):
+    keys = batch.keys()
+    assert keys[:2] == ["estimate.mass", "controller.delay"] and "reason" not in keys
+    line = batch.summary()
+    assert line.startswith(f"{len(OVERRIDES)} runs: 1 diverged")
+    errors = sorted(r["final_error_m"] for r in batch if r["final_error_m"] is not None)
+    assert f"({errors[0] * 1e3:.3g} to {errors[-1] * 1e3:.3g} mm)" in line
+    assert batch.to_dict()["rows"][DIVERGING]["diverged"] is True
+    lines = (batch.save(tmp_path) / "rows.csv").read_text().splitlines()
+    assert len(lines) == len(OVERRIDES) + 1 and lines[0].split(",")[: len(keys)] == keys
+    # no override key with numbers that vary in every row: the metric over the run
+    fig = batch.plot(path=tmp_path / "rows.png")
+    assert (tmp_path / "rows.png").read_bytes()[:4] == b"\x89PNG" and fig.axes[0].get_xlabel()

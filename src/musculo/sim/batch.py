@@ -25,6 +25,7 @@ from collections import namedtuple
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numba
@@ -35,6 +36,7 @@ from .._jit import jit
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..errors import MusculoError, ScenarioError
+from ..files import write_text
 from ..physics._kinematics import end_point_rows
 from ._loop import BuiltinPlant, closed_loop
 from .metrics import METRIC_KEYS, N_METRICS, _metrics, metrics_dict
@@ -162,6 +164,62 @@ class BatchResult(list):
         except ImportError:  # pragma: no cover - pandas is installed in the tests
             raise ImportError('BatchResult.to_frame needs pandas: pip install "musculo[pandas]"') from None
         return pd.DataFrame(list(self))
+
+    def keys(self) -> list[str]:
+        """The override keys of the rows (the columns besides the metrics and the reason), in order."""
+        seen: dict[str, None] = {}
+        for row in self:
+            seen.update((k, None) for k in row if k not in ROW_KEYS)
+        return list(seen)
+
+    def summary(self) -> str:
+        """One line: how many runs, how many diverged or still move, and the spread of the final error."""
+        errors = sorted(r["final_error_m"] for r in self if r["final_error_m"] is not None)
+        diverged = sum(bool(r["diverged"]) for r in self)
+        moving = sum(r["at_rest"] is False for r in self)
+        line = f"{len(self)} runs: {diverged} diverged, {moving} still moving at the end"
+        if errors:
+            mid = errors[len(errors) // 2]
+            line += (
+                f"; final error median {mid * 1e3:.3g} mm "
+                f"({errors[0] * 1e3:.3g} to {errors[-1] * 1e3:.3g} mm)"
+            )
+        return line
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for JSON: the rows, and the name of each run's scenario."""
+        return {"rows": [dict(r) for r in self], "scenarios": [s.name for s in self.scenarios]}
+
+    def save(self, folder) -> Path:
+        """Write ``rows.csv`` (a line per run: its override keys, metrics and reason) into ``folder``."""
+        import csv
+        import io
+
+        out = Path(folder)
+        out.mkdir(parents=True, exist_ok=True)
+        columns = [*self.keys(), *ROW_KEYS]
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(columns)
+        for row in self:
+            w.writerow(["" if row.get(k) is None else row.get(k) for k in columns])
+        write_text(out / "rows.csv", buf.getvalue())
+        return out
+
+    def plot(self, *, metric: str = "final_error_m", path=None, title: str | None = None):
+        """``metric`` over the first one or two override keys with numbers that vary (else over the run).
+
+        :func:`musculo.figures.sweep.plot_sweep`; returns the Figure.
+        """
+        from ..figures.sweep import plot_sweep
+
+        varying = [
+            k
+            for k in self.keys()
+            if all(isinstance(r.get(k), (int, float)) for r in self) and len({r.get(k) for r in self}) > 1
+        ]
+        rows = list(self) if varying else [{"run": i, **r} for i, r in enumerate(self)]
+        return plot_sweep(rows, varying[:2] or ["run"], metric=metric, path=path, title=title)
 
 
 def _check_overrides(overrides) -> list[Mapping[str, Any]]:
