@@ -8,11 +8,10 @@ The right-hand side and the classical RK4 step the closed loop integrates;
 
 from __future__ import annotations
 
-import math
-
 from .._jit import jit
 from ..config.params import B1, B2, I1, I2, L1, LG1, LG2, M1, M2, G
 from ._muscles import muscles_at
+from ._trig import angles, sincos
 
 __all__ = [
     "accel",
@@ -23,6 +22,8 @@ __all__ = [
     "gravity_potential_at",
     "gravity_stiffness_at",
     "inertia_at",
+    "rk4_point",
+    "rk4_stage",
     "rk4_step",
     "rk4_step_at",
 ]
@@ -85,16 +86,15 @@ def geometry(arm, sites, th1, th2, q, W):
     """Trigonometry of a posture and its muscles: writes ``q`` (m) and ``W`` (m).
 
     Returns (c1, s1, c2, s2, c12, s12), the cosines and sines of theta1,
-    theta2 and theta1 + theta2 (the last by angle addition).
+    theta2 and theta1 + theta2 (the last by angle addition,
+    :func:`~musculo.physics._trig.angles`;
+    cos and sin by :func:`musculo.physics._trig.sincos`).
     """
-    c1 = math.cos(th1)
-    s1 = math.sin(th1)
-    c2 = math.cos(th2)
-    s2 = math.sin(th2)
-    c12 = c1 * c2 - s1 * s2
-    s12 = s1 * c2 + c1 * s2
-    muscles_at(arm, sites, c1, s1, c12, s12, q, W)
-    return c1, s1, c2, s2, c12, s12
+    c1, s1 = sincos(th1)
+    c2, s2 = sincos(th2)
+    trig = angles(c1, s1, c2, s2)
+    muscles_at(arm, sites, trig[0], trig[1], trig[4], trig[5], q, W)
+    return trig
 
 
 @jit(inline="always")
@@ -124,6 +124,20 @@ def rk4_step(arm, sites, alpha, state, dt, q, W):
 
 
 @jit(inline="always")
+def rk4_stage(stage, dt):
+    """(c, weight) of RK4 stage 2, 3 or 4 (``stage`` 0, 1, 2): its point t + c k, its weight in the sum."""
+    if stage < 2:
+        return 0.5 * dt, 2.0
+    return dt, 1.0
+
+
+@jit(inline="always")
+def rk4_point(t1, t2, w1, w2, v1, v2, a1, a2, c):
+    """The state (p1, p2, v1, v2) at which an RK4 stage evaluates, from the last stage's (v, a)."""
+    return t1 + c * v1, t2 + c * v2, w1 + c * a1, w2 + c * a2
+
+
+@jit(inline="always")
 def rk4_step_at(arm, sites, alpha, state, dt, q, W, trig):
     """:func:`rk4_step` when ``W`` and ``trig`` already hold the geometry at ``state``.
 
@@ -135,17 +149,12 @@ def rk4_step_at(arm, sites, alpha, state, dt, q, W, trig):
     # stages 2-4 as one loop, so the right-hand side is compiled once; the
     # weighted sums are accumulated in the order of the textbook formula
     # w + 2 k2 + 2 k3 + k4, which keeps every rounding as it was
-    h = 0.5 * dt
     v1, v2 = w1, w2
     sum_v1, sum_v2 = w1, w2
     sum_a1, sum_a2 = a1, a2
     for stage in range(3):
-        c = h if stage < 2 else dt
-        weight = 2.0 if stage < 2 else 1.0
-        p1 = t1 + c * v1
-        p2 = t2 + c * v2
-        v1 = w1 + c * a1
-        v2 = w2 + c * a2
+        c, weight = rk4_stage(stage, dt)
+        p1, p2, v1, v2 = rk4_point(t1, t2, w1, w2, v1, v2, a1, a2, c)
         a1, a2 = derivative(arm, sites, alpha, p1, p2, v1, v2, q, W)
         sum_v1 += weight * v1
         sum_v2 += weight * v2

@@ -13,45 +13,65 @@ which would otherwise count references on every array at every call.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .._jit import jit
 from ..config.params import L1, L2
+from ._trig import angles, sincos_rows
 
-__all__ = ["end_point_at", "end_point_rows", "jacobian_at"]
+__all__ = ["end_point_at", "end_point_of", "end_point_rows", "jacobian_at", "jacobian_of", "moving_end_point"]
+
+
+@jit(inline="always")
+def end_point_of(arm, c1, s1, c12, s12):
+    """End-point position (x, y) in m (eq. 1) from the link angles' cosines and sines."""
+    return arm[L1] * c1 + arm[L2] * c12, arm[L1] * s1 + arm[L2] * s12
+
+
+@jit(inline="always")
+def jacobian_of(arm, c1, s1, c12, s12):
+    """End-point Jacobian J (eq. 2) as (J00, J01, J10, J11), m/rad."""
+    return -arm[L1] * s1 - arm[L2] * s12, -arm[L2] * s12, arm[L1] * c1 + arm[L2] * c12, arm[L2] * c12
 
 
 @jit(_nrt=False)
 def end_point_at(arm, c1, s1, c12, s12, out):
-    """End-point position (eq. 1) from the link angles' cosines and sines."""
-    out[0] = arm[L1] * c1 + arm[L2] * c12
-    out[1] = arm[L1] * s1 + arm[L2] * s12
+    """End-point position (eq. 1) from the link angles' cosines and sines, into ``out`` (2,)."""
+    out[0], out[1] = end_point_of(arm, c1, s1, c12, s12)
 
 
 @jit(_nrt=False)
 def jacobian_at(arm, c1, s1, c12, s12, out):
     """End-point Jacobian J (eq. 2), written into the 2x2 ``out``."""
-    out[0, 0] = -arm[L1] * s1 - arm[L2] * s12
-    out[0, 1] = -arm[L2] * s12
-    out[1, 0] = arm[L1] * c1 + arm[L2] * c12
-    out[1, 1] = arm[L2] * c12
+    out[0, 0], out[0, 1], out[1, 0], out[1, 1] = jacobian_of(arm, c1, s1, c12, s12)
 
 
 @jit
 def end_point_rows(arm, theta, dtheta, x, dx):
-    """End-point position and velocity for every recorded row."""
-    Jm = np.empty((2, 2))
-    xm = np.empty(2)
-    for i in range(theta.shape[0]):
-        c1 = math.cos(theta[i, 0])
-        s1 = math.sin(theta[i, 0])
-        c12 = math.cos(theta[i, 0] + theta[i, 1])
-        s12 = math.sin(theta[i, 0] + theta[i, 1])
-        end_point_at(arm, c1, s1, c12, s12, xm)
-        jacobian_at(arm, c1, s1, c12, s12, Jm)
-        x[i, 0] = xm[0]
-        x[i, 1] = xm[1]
-        dx[i, 0] = Jm[0, 0] * dtheta[i, 0] + Jm[0, 1] * dtheta[i, 1]
-        dx[i, 1] = Jm[1, 0] * dtheta[i, 0] + Jm[1, 1] * dtheta[i, 1]
+    """End-point position and velocity for every recorded row.
+
+    The trigonometry is the closed loop's (:func:`musculo.physics._dynamics.geometry`:
+    cos and sin of theta1 and theta2, theta1 + theta2 by angle addition), so
+    these are the end points the camera saw; the cosines and sines come first,
+    for all rows at once (:func:`musculo.physics._trig.sincos_rows`, vector code).
+    """
+    n = theta.shape[0]
+    t = np.empty((6, n))
+    for i in range(n):
+        t[0, i] = theta[i, 0]
+        t[1, i] = theta[i, 1]
+    sincos_rows(t[0], t[2], t[3])
+    sincos_rows(t[1], t[4], t[5])
+    for i in range(n):
+        c1, s1, _, _, c12, s12 = angles(t[2, i], t[3, i], t[4, i], t[5, i])
+        x[i, 0], x[i, 1], dx[i, 0], dx[i, 1] = moving_end_point(
+            arm, c1, s1, c12, s12, dtheta[i, 0], dtheta[i, 1]
+        )
+
+
+@jit(inline="always")
+def moving_end_point(arm, c1, s1, c12, s12, dth1, dth2):
+    """(x, y, dx, dy): the end point (m) and its velocity J dtheta (m/s) at a posture's trigonometry."""
+    x, y = end_point_of(arm, c1, s1, c12, s12)
+    j00, j01, j10, j11 = jacobian_of(arm, c1, s1, c12, s12)
+    return x, y, j00 * dth1 + j01 * dth2, j10 * dth1 + j11 * dth2

@@ -19,11 +19,14 @@ from ..config.params import L1
 
 __all__ = [
     "force_to_tension_at",
+    "muscle_at",
+    "muscle_between",
     "muscle_hessians_at",
     "muscles_at",
     "site_at",
     "site_curvature_at",
     "site_positions_rows",
+    "tension_map",
 ]
 
 
@@ -49,26 +52,47 @@ def site_at(body, lx, ly, c1, s1, c12, s12, ex, ey):
 
 
 @jit(inline="always")
-def muscles_at(arm, sites, c1, s1, c12, s12, q, W):
-    """Muscle lengths q (eq. 4) and moment arms W = -(dq/dtheta)^T (eq. 5).
+def muscle_at(site, c1, s1, c12, s12, ex, ey):
+    """Length q_j (eq. 4) and moment arms (W_1j, W_2j) = -dq_j/dtheta (eq. 5) of one muscle.
+
+    ``site`` is the muscle's row of the packed sites (six numbers; a view
+    of any layout), ``(ex, ey)`` the elbow. Returns (q_j, W_1j, W_2j) in m
+    (see :func:`muscle_between`).
+    """
+    return muscle_between(site[0], site[1], site[2], site[3], site[4], site[5], c1, s1, c12, s12, ex, ey)
+
+
+@jit(inline="always")
+def muscle_between(body0, x0, y0, body1, x1, y1, c1, s1, c12, s12, ex, ey):
+    """(q_j, W_1j, W_2j) of the muscle from site (x0, y0) on ``body0`` to (x1, y1) on ``body1``.
 
     Each site's world position and its derivative with respect to theta come
     from the body it is fixed to (:func:`site_at`); dq_j/dtheta is the unit
-    vector along the muscle dotted with the relative site velocity. Writes
-    ``q`` (n,) in m and ``W`` (2, n) in m.
+    vector along the muscle dotted with the relative site velocity. With the
+    bodies constants, the compiled code keeps only their branch of
+    :func:`site_at`.
+    """
+    px, py, a1x, a1y, a2x, a2y = site_at(body0, x0, y0, c1, s1, c12, s12, ex, ey)
+    qx, qy, b1x, b1y, b2x, b2y = site_at(body1, x1, y1, c1, s1, c12, s12, ex, ey)
+    # vector insertion -> origin and its derivative (origin minus insertion)
+    dx = px - qx
+    dy = py - qy
+    length = math.sqrt(dx * dx + dy * dy)
+    w1 = -(dx * (a1x - b1x) + dy * (a1y - b1y)) / length
+    w2 = -(dx * (a2x - b2x) + dy * (a2y - b2y)) / length
+    return length, w1, w2
+
+
+@jit(inline="always")
+def muscles_at(arm, sites, c1, s1, c12, s12, q, W):
+    """Muscle lengths q (eq. 4) and moment arms W = -(dq/dtheta)^T (eq. 5), muscle by muscle.
+
+    Writes ``q`` (n,) in m and ``W`` (2, n) in m (see :func:`muscle_at`).
     """
     ex = arm[L1] * c1
     ey = arm[L1] * s1
     for j in range(sites.shape[0]):
-        px, py, a1x, a1y, a2x, a2y = site_at(sites[j, 0], sites[j, 1], sites[j, 2], c1, s1, c12, s12, ex, ey)
-        qx, qy, b1x, b1y, b2x, b2y = site_at(sites[j, 3], sites[j, 4], sites[j, 5], c1, s1, c12, s12, ex, ey)
-        # vector insertion -> origin and its derivative (origin minus insertion)
-        dx = px - qx
-        dy = py - qy
-        length = math.sqrt(dx * dx + dy * dy)
-        q[j] = length
-        W[0, j] = -(dx * (a1x - b1x) + dy * (a1y - b1y)) / length
-        W[1, j] = -(dx * (a2x - b2x) + dy * (a2y - b2y)) / length
+        q[j], W[0, j], W[1, j] = muscle_at(sites[j], c1, s1, c12, s12, ex, ey)
 
 
 @jit(inline="always")
@@ -148,6 +172,20 @@ def site_positions_rows(arm, sites, theta, out):
                 out[i, j, 2 * end + 1] = p[1]
 
 
+@jit(inline="always")
+def tension_map(a00, a01, a11, j00, j01, j10, j11):
+    """(W W^T)^-1 J^T as (m00, m01, m10, m11), and det(W W^T), from W W^T = [[a00, a01], [a01, a11]]."""
+    det = a00 * a11 - a01 * a01
+    inv00 = a11 / det
+    inv01 = -a01 / det
+    inv11 = a00 / det
+    m00 = inv00 * j00 + inv01 * j01
+    m01 = inv00 * j10 + inv01 * j11
+    m10 = inv01 * j00 + inv11 * j01
+    m11 = inv01 * j10 + inv11 * j11
+    return m00, m01, m10, m11, det
+
+
 @jit(_nrt=False)
 def force_to_tension_at(W, Jm, Jhat):
     """J_hat = W+ J^T with W+ = W^T (W W^T)^-1 (eq. 7-9); writes (n, 2) ``Jhat``.
@@ -162,15 +200,7 @@ def force_to_tension_at(W, Jm, Jhat):
         a00 += W[0, j] * W[0, j]
         a01 += W[0, j] * W[1, j]
         a11 += W[1, j] * W[1, j]
-    det = a00 * a11 - a01 * a01
-    inv00 = a11 / det
-    inv01 = -a01 / det
-    inv11 = a00 / det
-    # M = (W W^T)^-1 J^T
-    m00 = inv00 * Jm[0, 0] + inv01 * Jm[0, 1]
-    m01 = inv00 * Jm[1, 0] + inv01 * Jm[1, 1]
-    m10 = inv01 * Jm[0, 0] + inv11 * Jm[0, 1]
-    m11 = inv01 * Jm[1, 0] + inv11 * Jm[1, 1]
+    m00, m01, m10, m11, det = tension_map(a00, a01, a11, Jm[0, 0], Jm[0, 1], Jm[1, 0], Jm[1, 1])
     for j in range(n):
         Jhat[j, 0] = W[0, j] * m00 + W[1, j] * m10
         Jhat[j, 1] = W[0, j] * m01 + W[1, j] * m11

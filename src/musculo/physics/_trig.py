@@ -10,7 +10,8 @@ same bits, and a loop over runs computes, lane by lane, what one run does.
 * Range reduction (Cody-Waite): k = round(x 2/pi) and
   r = x - k pi/2 with pi/2 in four parts, the first three of 33 bits so that
   k P_i is exact for |k| < 2^20, the differences carried exactly
-  (two-sum) as r = hi + lo. Valid for |x| <= :data:`TRIG_RANGE`; beyond it
+  (two-sum) as r = hi + lo, in as few dependent steps as that allows (the
+  loop's RK4 stages wait on every sine). Valid for |x| <= :data:`TRIG_RANGE`; beyond it
   (a run far diverged) :func:`sincos` calls the C library, which reduces any
   finite argument correctly. Non-finite x gives NaN.
 * Kernels on [-pi/4, pi/4]: the minimax polynomials of fdlibm
@@ -35,7 +36,7 @@ import math
 
 from .._jit import jit
 
-__all__ = ["TRIG_RANGE", "beyond_range", "sincos", "sincos_near", "sincos_rows"]
+__all__ = ["TRIG_RANGE", "angles", "beyond_range", "sincos", "sincos_near", "sincos_rows"]
 
 #: Largest |x| (rad) :func:`sincos_near` reduces: 2^18, so |k| <= 166,886 < 2^20.
 TRIG_RANGE = 262144.0
@@ -81,11 +82,16 @@ def sincos_near(x):
     does both for one argument.
     """
     k = (x * _TWO_OVER_PI + _ROUND) - _ROUND
-    # r = x - k pi/2: the first difference is exact (Sterbenz), the next two
-    # are carried exactly, the last part's product is far below an ulp of r
-    s, e1 = _two_sum(x - k * _P1, -(k * _P2))
-    s, e2 = _two_sum(s, -(k * _P3))
-    hi, lo = _two_sum(s, (e1 + e2) - k * _P4)
+    # r = x - k pi/2 = (x - k P1) - c with c = k (P2 + P3 + P4) = c_hi + c_lo: x - k P1 is
+    # exact (Sterbenz), k P2 and k P3 are exact and P2 > P3 (fast two-sum); the
+    # difference is carried exactly, the last part's rounding is far below an ulp of r.
+    # (c is computed beside x - k P1, so hi comes after four operations.)
+    a = k * _P2
+    b = k * _P3
+    c_hi = a + b
+    c_lo = ((a - c_hi) + b) + k * _P4
+    hi, e = _two_sum(x - k * _P1, -c_hi)
+    lo = e - c_lo
     # the kernels on [-pi/4, pi/4] (fdlibm __kernel_sin with tail, __kernel_cos)
     z = hi * hi
     w = z * z
@@ -108,6 +114,12 @@ def sincos_near(x):
     # sin(-0) = -0 (the two-sums above round -0 + 0 to +0)
     sn = sn if x != 0.0 else x
     return cs, sn
+
+
+@jit(inline="always")
+def angles(c1, s1, c2, s2):
+    """(c1, s1, c2, s2, c12, s12): a posture's trigonometry, theta1 + theta2 by angle addition."""
+    return c1, s1, c2, s2, c1 * c2 - s1 * s2, s1 * c2 + c1 * s2
 
 
 @jit(inline="always")

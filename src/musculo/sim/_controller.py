@@ -93,11 +93,25 @@ def view(s, xm, Jm, W, dth1, dth2, Jhat):
     ``Jhat``, all at the current (undelayed) posture.
     """
     force_to_tension_at(W, Jm, Jhat)
-    ex = xm[0] - s.xd[0]
-    ey = xm[1] - s.xd[1]
-    vx = Jm[0, 0] * dth1 + Jm[0, 1] * dth2
-    vy = Jm[1, 0] * dth1 + Jm[1, 1] * dth2
-    return ex, ey, vx, vy
+    return seen(xm[0], xm[1], s.xd[0], s.xd[1], Jm[0, 0], Jm[0, 1], Jm[1, 0], Jm[1, 1], dth1, dth2)
+
+
+@jit(inline="always")
+def seen(x, y, xd, yd, j00, j01, j10, j11, dth1, dth2):
+    """(ex, ey, vx, vy): the end-point error x - x_d (m) and velocity J dtheta (m/s) of a view."""
+    return x - xd, y - yd, j00 * dth1 + j01 * dth2, j10 * dth1 + j11 * dth2
+
+
+@jit(inline="always")
+def pid(kp, kv, ki, e, v, z):
+    """One axis of the PID force Kp e + Kv v + Ki z (N)."""
+    return kp * e + kv * v + ki * z
+
+
+@jit(inline="always")
+def tension_of(uf, jh0, jh1, f0, f1):
+    """One muscle's alpha_bar = u_f - J_hat (f0, f1) (eq. 11, 16), N."""
+    return uf - (jh0 * f0 + jh1 * f1)
 
 
 @jit(inline="always")
@@ -155,12 +169,12 @@ def control_law(s, uf, Jhat, ex, ey, vx, vy, z, alpha):
     counted in ``clips``. Then the integral takes its left-sum step,
     z_{k+1} = z_k + Ts (x(t_k - T) - x_d): sample k used z_k.
     """
-    f0 = s.kp[0] * ex + s.kv[0] * vx + s.ki[0] * z[0]
-    f1 = s.kp[1] * ey + s.kv[1] * vy + s.ki[1] * z[1]
+    f0 = pid(s.kp[0], s.kv[0], s.ki[0], ex, vx, z[0])
+    f1 = pid(s.kp[1], s.kv[1], s.ki[1], ey, vy, z[1])
     n = uf.shape[0]
     peak = -math.inf
     for j in range(n):
-        a = uf[j] - (Jhat[j, 0] * f0 + Jhat[j, 1] * f1)
+        a = tension_of(uf[j], Jhat[j, 0], Jhat[j, 1], f0, f1)
         alpha[j] = a
         if a > peak:
             peak = a
