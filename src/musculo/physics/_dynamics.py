@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from .._jit import jit
 from ..config.params import B1, B2, I1, I2, L1, LG1, LG2, M1, M2, G
-from ._muscles import muscles_at
-from ._trig import angles, sincos
+from ._muscles import muscles_at, muscles_lanes
+from ._trig import angles, beyond_range, sincos, sincos_near
 
 __all__ = [
     "accel",
@@ -26,6 +26,9 @@ __all__ = [
     "rk4_stage",
     "rk4_step",
     "rk4_step_at",
+    "rk4_step_lanes",
+    "geometry_lanes",
+    "trig_lanes",
 ]
 
 
@@ -165,3 +168,130 @@ def rk4_step_at(arm, sites, alpha, state, dt, q, W, trig):
     state[1] = t2 + s * sum_v2
     state[2] = w1 + s * sum_a1
     state[3] = w2 + s * sum_a2
+
+
+# --------------------------------------------------------------------------
+# the same, for n runs side by side (the batch's lanes)
+# --------------------------------------------------------------------------
+# Every array below has the runs on its last axis (``x[..., l]`` is run l's),
+# and every loop over runs is innermost, with the same arithmetic per run as
+# the functions above (the same helpers), so that LLVM compiles each such
+# loop to vector code and each run gets the bits it gets alone. Loops over
+# muscles stay outside the loops over runs.
+
+
+@jit(inline="always")
+def trig_lanes(th1, th2, trig, n):
+    """The trigonometry (:func:`~musculo.physics._trig.angles`) of runs 0..n-1 into ``trig`` (6, n).
+
+    One pass of the polynomial for every run (vector code), then the rare
+    runs with an angle beyond its range (a run far diverged) again one by
+    one: the bits of :func:`geometry`'s trigonometry.
+    """
+    big = False
+    for l in range(n):
+        c1, s1 = sincos_near(th1[l])
+        c2, s2 = sincos_near(th2[l])
+        trig[0, l], trig[1, l], trig[2, l], trig[3, l], trig[4, l], trig[5, l] = angles(c1, s1, c2, s2)
+        big |= beyond_range(th1[l]) | beyond_range(th2[l])
+    if big:
+        for l in range(n):
+            if beyond_range(th1[l]) or beyond_range(th2[l]):
+                c1, s1 = sincos(th1[l])
+                c2, s2 = sincos(th2[l])
+                trig[0, l], trig[1, l], trig[2, l], trig[3, l], trig[4, l], trig[5, l] = angles(
+                    c1, s1, c2, s2
+                )
+
+
+@jit(inline="always")
+def geometry_lanes(arm, sites, th1, th2, trig, W, n):
+    """:func:`geometry` of runs 0..n-1: ``trig`` (6, n) and the moment arms ``W`` (2, m, n).
+
+    ``arm`` (11, n) and ``sites`` (m, 6, n) are the runs' packed arm and
+    sites, whose muscles' sites sit on the same bodies in every run
+    (:func:`~musculo.physics._muscles.muscles_lanes`). (The lengths q are not
+    kept: ideal muscles do not need them.)
+    """
+    trig_lanes(th1, th2, trig, n)
+    muscles_lanes(arm, sites, trig, W, W[0], W[0, 0], W[0, 0], n, False)  # (alpha, tau unused)
+
+
+@jit(inline="always")
+def _accel_lanes(arm, trig, tau1, tau2, dth1, dth2, a1, a2, n):
+    """:func:`accel` of runs 0..n-1 at ``trig`` with joint torques ``tau1``, ``tau2``, into a1, a2."""
+    for l in range(n):
+        a1[l], a2[l] = accel(
+            arm[:, l], trig[3, l], trig[2, l], trig[0, l], trig[4, l], dth1[l], dth2[l], tau1[l], tau2[l]
+        )
+
+
+@jit(inline="always")
+def _derivative_lanes(arm, sites, alpha, th1, th2, dth1, dth2, trig, tau1, tau2, a1, a2, n):
+    """:func:`derivative` of runs 0..n-1: the torques W alpha muscle by muscle, W itself not kept."""
+    trig_lanes(th1, th2, trig, n)
+    for l in range(n):
+        tau1[l] = 0.0
+        tau2[l] = 0.0
+    muscles_lanes(arm, sites, trig, sites, alpha, tau1, tau2, n, True)  # (no W: sites unwritten)
+    _accel_lanes(arm, trig, tau1, tau2, dth1, dth2, a1, a2, n)
+
+
+#: Rows of the (N_RK4_WORK, n) scratch of :func:`rk4_step_lanes`.
+N_RK4_WORK = 12
+
+
+@jit(inline="always")
+def rk4_step_lanes(arm, sites, alpha, state, dt, W, trig, work, n):
+    """:func:`rk4_step_at` for runs 0..n-1: ``state`` (4, n), tensions ``alpha`` (m, n) held.
+
+    On entry ``W`` (2, m, n) and ``trig`` (6, n) hold the geometry at the
+    state (:func:`geometry_lanes`); ``work`` is (N_RK4_WORK, n) scratch.
+    """
+    a1, a2, p1, p2, v1, v2, sum_v1, sum_v2, sum_a1, sum_a2, tau1, tau2 = (
+        work[0],
+        work[1],
+        work[2],
+        work[3],
+        work[4],
+        work[5],
+        work[6],
+        work[7],
+        work[8],
+        work[9],
+        work[10],
+        work[11],
+    )
+    for l in range(n):
+        tau1[l] = 0.0
+        tau2[l] = 0.0
+    for j in range(alpha.shape[0]):
+        for l in range(n):
+            tau1[l] += W[0, j, l] * alpha[j, l]
+            tau2[l] += W[1, j, l] * alpha[j, l]
+    _accel_lanes(arm, trig, tau1, tau2, state[2], state[3], a1, a2, n)
+    for l in range(n):
+        v1[l] = state[2, l]
+        v2[l] = state[3, l]
+        sum_v1[l] = state[2, l]
+        sum_v2[l] = state[3, l]
+        sum_a1[l] = a1[l]
+        sum_a2[l] = a2[l]
+    for stage in range(3):
+        c, weight = rk4_stage(stage, dt)
+        for l in range(n):
+            p1[l], p2[l], v1[l], v2[l] = rk4_point(
+                state[0, l], state[1, l], state[2, l], state[3, l], v1[l], v2[l], a1[l], a2[l], c
+            )
+        _derivative_lanes(arm, sites, alpha, p1, p2, v1, v2, trig, tau1, tau2, a1, a2, n)
+        for l in range(n):
+            sum_v1[l] += weight * v1[l]
+            sum_v2[l] += weight * v2[l]
+            sum_a1[l] += weight * a1[l]
+            sum_a2[l] += weight * a2[l]
+    s = dt / 6.0
+    for l in range(n):
+        state[0, l] = state[0, l] + s * sum_v1[l]
+        state[1, l] = state[1, l] + s * sum_v2[l]
+        state[2, l] = state[2, l] + s * sum_a1[l]
+        state[3, l] = state[3, l] + s * sum_a2[l]

@@ -19,9 +19,11 @@ from ..config.params import L1
 
 __all__ = [
     "force_to_tension_at",
+    "force_to_tension_lanes",
     "muscle_at",
     "muscle_between",
     "muscle_hessians_at",
+    "muscles_lanes",
     "muscles_at",
     "site_at",
     "site_curvature_at",
@@ -205,3 +207,80 @@ def force_to_tension_at(W, Jm, Jhat):
         Jhat[j, 0] = W[0, j] * m00 + W[1, j] * m10
         Jhat[j, 1] = W[0, j] * m01 + W[1, j] * m11
     return det
+
+
+@jit(inline="always")
+def force_to_tension_lanes(W, Jm, Jhat, work, n):
+    """:func:`force_to_tension_at` of runs 0..n-1 side by side (runs on the last axis).
+
+    ``W`` (2, m, n), ``Jm`` (4, n) with rows J00, J01, J10, J11; writes
+    ``Jhat`` (m, 2, n); ``work`` (7, n) scratch. Each run gets the bits of
+    :func:`force_to_tension_at`; the loops over runs are innermost (vector code).
+    """
+    a00, a01, a11, m00, m01, m10, m11 = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    for l in range(n):
+        a00[l] = 0.0
+        a01[l] = 0.0
+        a11[l] = 0.0
+    for j in range(W.shape[1]):
+        for l in range(n):
+            a00[l] += W[0, j, l] * W[0, j, l]
+            a01[l] += W[0, j, l] * W[1, j, l]
+            a11[l] += W[1, j, l] * W[1, j, l]
+    for l in range(n):
+        m00[l], m01[l], m10[l], m11[l], _ = tension_map(
+            a00[l], a01[l], a11[l], Jm[0, l], Jm[1, l], Jm[2, l], Jm[3, l]
+        )
+    for j in range(W.shape[1]):
+        for l in range(n):
+            Jhat[j, 0, l] = W[0, j, l] * m00[l] + W[1, j, l] * m10[l]
+            Jhat[j, 1, l] = W[0, j, l] * m01[l] + W[1, j, l] * m11[l]
+
+
+@jit(inline="always")
+def _muscle_lanes(body0, body1, arm, sites, j, trig, W, alpha, tau1, tau2, n, torques):
+    """Muscle j of runs 0..n-1 (sites on ``body0``, ``body1`` in every run): W, or its torques."""
+    for l in range(n):
+        c1 = trig[0, l]
+        s1 = trig[1, l]
+        l1 = arm[L1, l]
+        _, w1, w2 = muscle_between(
+            body0, sites[j, 1, l], sites[j, 2, l], body1, sites[j, 4, l], sites[j, 5, l],
+            c1, s1, trig[4, l], trig[5, l], l1 * c1, l1 * s1,
+        )  # fmt: skip
+        if torques:
+            tau1[l] += w1 * alpha[j, l]
+            tau2[l] += w2 * alpha[j, l]
+        else:
+            W[0, j, l] = w1
+            W[1, j, l] = w2
+
+
+@jit(inline="always")
+def muscles_lanes(arm, sites, trig, W, alpha, tau1, tau2, n, torques):
+    """:func:`muscles_at` of runs 0..n-1 (runs on the last axis) whose sites sit on the same bodies.
+
+    ``arm`` (11, n), ``sites`` (m, 6, n), ``trig`` (6, n) the rows of
+    :func:`musculo.physics._trig.angles`. With ``torques`` False writes
+    the moment arms ``W`` (2, m, n) (``alpha``, ``tau1``, ``tau2`` unused);
+    with ``torques`` True (a constant at the call) adds W alpha to ``tau1``,
+    ``tau2`` (n,) instead, muscle by muscle as
+    :func:`musculo.physics._dynamics.accel_at` does, and writes no W (which
+    must still be a 3-d array). The lengths are not kept.
+
+    Every run's muscle j must have its sites on the same two bodies (the
+    batch groups runs so): the loop over runs is compiled for the bodies of
+    run 0, so that the three muscle kinds of the paper's arm run without
+    :func:`site_at`'s other branches (vector code, half the time).
+    """
+    for j in range(sites.shape[0]):
+        body0 = sites[j, 0, 0]
+        body1 = sites[j, 3, 0]
+        if body0 == 0.0 and body1 == 1.0:
+            _muscle_lanes(0.0, 1.0, arm, sites, j, trig, W, alpha, tau1, tau2, n, torques)
+        elif body0 == 1.0 and body1 == 2.0:
+            _muscle_lanes(1.0, 2.0, arm, sites, j, trig, W, alpha, tau1, tau2, n, torques)
+        elif body0 == 0.0 and body1 == 2.0:
+            _muscle_lanes(0.0, 2.0, arm, sites, j, trig, W, alpha, tau1, tau2, n, torques)
+        else:
+            _muscle_lanes(body0, body1, arm, sites, j, trig, W, alpha, tau1, tau2, n, torques)

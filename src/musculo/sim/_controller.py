@@ -30,19 +30,22 @@ from collections import namedtuple
 import numpy as np
 
 from .._jit import jit
-from ..physics._dynamics import geometry
-from ..physics._kinematics import jacobian_at
-from ..physics._muscles import force_to_tension_at
+from ..physics._dynamics import geometry, geometry_lanes
+from ..physics._kinematics import jacobian_at, jacobian_of
+from ..physics._muscles import force_to_tension_at, force_to_tension_lanes
 from .record import CLIP, SCALE
 
 __all__ = [
     "ControllerState",
+    "LaneControllerState",
     "believed_jhat",
     "camera",
     "control_law",
+    "controller_lanes",
     "controller_sample",
     "controller_state",
     "delay_line",
+    "lane_controller_state",
     "view",
 ]
 
@@ -223,3 +226,130 @@ def controller_sample(inputs, c, k, xm, Jm, W, state):
             believed_jhat(inputs.arm_hat, inputs.sites_hat, state[0], state[1], c.q, c.W, c.J, jhat)
         ex, ey, vx, vy = camera(c.line, k, s.delay_samples, ex, ey, vx, vy, jhat)
     return control_law(s, inputs.uf, jhat, ex, ey, vx, vy, c.z, c.tension)
+
+
+# --------------------------------------------------------------------------
+# the same, for n runs side by side (the batch's lanes)
+# --------------------------------------------------------------------------
+# Arrays with the runs on the last axis; the per-run arithmetic is that of
+# the functions above, through the same helpers, with the loops over runs
+# innermost (vector code): see musculo.physics._dynamics.geometry_lanes.
+
+#: What the controllers of n runs keep between samples, runs on the last axis:
+#: ``line`` (D + 1 or 1, 4 + 2 m, n) the delay lines (each entry a view: ex, ey,
+#: vx, vy, then J_hat row by row); ``z`` (2, n); ``jhat`` (m, 2, n) and ``seen``
+#: (4, n) zeros, the view without feedback; ``tension`` (m, n), N; ``v`` (n,)
+#: the output-limit factor and ``clips`` (n,) the pull-only clips of the last
+#: sample; ``work`` (9, n), ``trig`` (6, n), ``W`` (2, m, n), ``J`` (4, n)
+#: scratch (the believed kinematics).
+LaneControllerState = namedtuple(
+    "LaneControllerState", ["line", "z", "jhat", "tension", "v", "clips", "seen", "work", "trig", "W", "J"]
+)
+
+
+@jit
+def lane_controller_state(s, n_muscles, n):
+    """A fresh :class:`LaneControllerState` for ``n`` runs of shared settings ``s``."""
+    m = n_muscles
+    slots = s.delay_samples + 1 if s.feedback else 1
+    return LaneControllerState(
+        np.zeros((slots, 4 + 2 * m, n)),
+        np.zeros((2, n)),
+        np.zeros((m, 2, n)),
+        np.empty((m, n)),
+        np.empty(n),
+        np.zeros(n, dtype=np.int64),
+        np.zeros((4, n)),
+        np.empty((9, n)),
+        np.empty((6, n)),
+        np.empty((2, m, n)),
+        np.empty((4, n)),
+    )
+
+
+@jit(inline="always")
+def controller_lanes(lanes, c, k, xm, Jm, W, state, n):
+    """:func:`controller_sample` of runs 0..n-1 at sample ``k``: tensions into ``c.tension``.
+
+    ``lanes`` is the runs' :class:`~musculo.sim.record.Lanes` (the settings
+    they share, and per run on the last axis the rest); ``c`` their
+    :class:`LaneControllerState`; ``xm`` (2, n), ``Jm`` (4, n), ``W``
+    (2, m, n) and ``state`` (4, n) what the plant measured. Writes ``c.v``
+    and ``c.clips`` (the pull-only clips of this sample).
+    """
+    s = lanes.settings
+    m = W.shape[1]
+    e = c.seen  # zeros: without feedback the controller sees nothing
+    jhat = c.jhat
+    if s.feedback:
+        # the camera's delay line (camera()) holds the views themselves: the view
+        # of this sample is written into its slot, the control law reads the
+        # view of D samples ago from its slot
+        slots = c.line.shape[0]
+        now = c.line[k % slots]
+        jhat_now = now[4:].reshape((m, 2, n))
+        for l in range(n):
+            now[0, l], now[1, l], now[2, l], now[3, l] = seen(
+                xm[0, l], xm[1, l], lanes.xd[0, l], lanes.xd[1, l],
+                Jm[0, l], Jm[1, l], Jm[2, l], Jm[3, l], state[2, l], state[3, l],
+            )  # fmt: skip
+        if s.believed:
+            geometry_lanes(lanes.arm_hat, lanes.sites_hat, state[0], state[1], c.trig, c.W, n)
+            J = c.J
+            trig = c.trig
+            for l in range(n):
+                J[0, l], J[1, l], J[2, l], J[3, l] = jacobian_of(
+                    lanes.arm_hat[:, l], trig[0, l], trig[1, l], trig[4, l], trig[5, l]
+                )
+            force_to_tension_lanes(c.W, J, jhat_now, c.work, n)
+        else:
+            force_to_tension_lanes(W, Jm, jhat_now, c.work, n)
+        delay = s.delay_samples
+        then = c.line[(k - delay) % slots if k >= delay else 0]
+        e = then[:4]
+        jhat = then[4:].reshape((m, 2, n))
+    _control_law_lanes(s, lanes, jhat, e, c, n)
+
+
+@jit(inline="always")
+def _control_law_lanes(s, lanes, jhat, e, c, n):
+    """:func:`control_law` of runs 0..n-1 (the limit's kind shared, its value per run)."""
+    alpha = c.tension
+    z = c.z
+    v = c.v
+    clips = c.clips
+    f0, f1, peak = c.work[0], c.work[1], c.work[2]
+    kp, kv, ki = lanes.kp, lanes.kv, lanes.ki
+    m = alpha.shape[0]
+    for l in range(n):
+        f0[l] = pid(kp[0, l], kv[0, l], ki[0, l], e[0, l], e[2, l], z[0, l])
+        f1[l] = pid(kp[1, l], kv[1, l], ki[1, l], e[1, l], e[3, l], z[1, l])
+        peak[l] = -math.inf
+    for j in range(m):
+        for l in range(n):
+            a = tension_of(lanes.uf[j, l], jhat[j, 0, l], jhat[j, 1, l], f0[l], f1[l])
+            alpha[j, l] = a
+            peak[l] = a if a > peak[l] else peak[l]
+    alpha_max = lanes.alpha_max
+    saturation = s.saturation
+    # the limit, then the pull-only rule, one muscle at a time (each tension
+    # goes through the same operations, in the same order, as in control_law)
+    for l in range(n):
+        clips[l] = 0
+        v[l] = 1.0
+        if saturation == SCALE:
+            v[l] = alpha_max[l] / peak[l] if peak[l] >= alpha_max[l] else 1.0
+    for j in range(m):
+        for l in range(n):
+            a = alpha[j, l]
+            if saturation == SCALE:
+                a *= v[l]  # a * 1.0 is a: scaling every run, limited or not, changes no bit
+            elif saturation == CLIP:
+                a = alpha_max[l] if a > alpha_max[l] else a
+            negative = a < 0.0
+            alpha[j, l] = 0.0 if negative else a
+            clips[l] += negative
+    period = s.period
+    for l in range(n):
+        z[0, l] += period * e[0, l]
+        z[1, l] += period * e[1, l]

@@ -41,21 +41,25 @@ from numba.core import types
 from numba.core.extending import overload
 
 from .._jit import jit
-from ..physics._dynamics import geometry, rk4_step_at
+from ..physics._dynamics import N_RK4_WORK, geometry, geometry_lanes, rk4_step_at, rk4_step_lanes
 from ..physics._hill import N_WORK, W_ACT, W_CMD, hill_sample, hill_state, hill_step
-from ..physics._kinematics import end_point_at, jacobian_at
-from ._controller import controller_sample, controller_state
+from ..physics._kinematics import end_point_at, end_point_of, jacobian_at, jacobian_of, moving_end_point
+from ._controller import controller_lanes, controller_sample, controller_state, lane_controller_state
 from .record import FINISHED, HILL, NON_FINITE, PLANT_FAILED, TOO_FAST
 
 __all__ = [
     "BUILTIN",
     "BuiltinPlant",
+    "LaneOut",
+    "LaneRecord",
     "activations",
     "advance",
     "closed_loop",
     "command_muscles",
     "implements",
     "is_plant",
+    "lane_loop",
+    "lane_scratch",
     "measure",
     "muscle_sample",
     "observe",
@@ -329,3 +333,171 @@ def run_loop(inputs, record, plant, scratch):
         if abs(state[2]) > max_speed or abs(state[3]) > max_speed:
             return TOO_FAST, k + 1, clips, infeasible
     return FINISHED, rows, clips, infeasible
+
+
+# --------------------------------------------------------------------------
+# the same loop for n runs side by side (the batch's lanes)
+# --------------------------------------------------------------------------
+
+#: Where :func:`lane_loop` writes its runs' rows: ``theta``, ``dtheta`` (T, 2),
+#: the end point ``x`` and its velocity ``dx`` (T, 2) (those of
+#: :func:`~musculo.physics._kinematics.end_point_rows`), ``alpha`` (T, m), ``v``
+#: (T,) as in a :class:`~musculo.sim.record.Record`, run l's rows from
+#: ``offset[l]`` on. An array of no rows is not written.
+LaneRecord = namedtuple("LaneRecord", ["theta", "dtheta", "x", "dx", "alpha", "v", "offset"])
+#: What :func:`lane_loop` returns per run (n,): ``status``, ``used`` (rows), ``clips``.
+LaneOut = namedtuple("LaneOut", ["status", "used", "clips"])
+#: The lane loop's working arrays (runs on the last axis): ``state`` (4, n),
+#: ``trig`` (6, n), ``W`` (2, m, n), ``xm`` (2, n), ``Jm`` (4, n), ``work``
+#: (N_RK4_WORK, n), ``live`` (n,), ``limit`` (n,) the rows each run records,
+#: ``recent`` (RECENT, 9 + m, n) the last samples' rows (theta, dtheta, x, dx, v, alpha), ``controller`` a
+#: :class:`~musculo.sim._controller.LaneControllerState`.
+LaneScratch = namedtuple(
+    "LaneScratch", ["state", "trig", "W", "xm", "Jm", "work", "live", "limit", "recent", "controller"]
+)
+#: Samples the lane loop keeps, run by run, before it copies them to each run's
+#: rows: writing every sample straight to the runs' own records touches a page
+#: per run and array at each sample (the address translation's cache misses
+#: cost more than the RK4 stage), these few pages stay in that cache.
+RECENT = 32
+
+
+@jit
+def lane_scratch(s, n_muscles, n):
+    """The :class:`LaneScratch` of ``n`` runs of ``n_muscles`` muscles and shared settings ``s``."""
+    m = n_muscles
+    return LaneScratch(
+        np.empty((4, n)),
+        np.empty((6, n)),
+        np.empty((2, m, n)),
+        np.empty((2, n)),
+        np.empty((4, n)),
+        np.empty((N_RK4_WORK, n)),
+        np.empty(n, dtype=np.bool_),
+        np.empty(n, dtype=np.int64),
+        np.empty((RECENT, 9 + m, n)),
+        lane_controller_state(s, m, n),
+    )
+
+
+@jit(inline="always")
+def _keep_rows(recent, first, last, limit, record, n):
+    """Copy samples ``first``..``last`` of ``recent`` to each run's rows, those below its ``limit``."""
+    theta, dtheta, x, dx, alpha, v, offset = record
+    m = alpha.shape[1]
+    angles = theta.shape[0] > 0
+    ends = x.shape[0] > 0
+    for l in range(n):
+        for k in range(first, min(last + 1, limit[l])):
+            row = recent[k - first]
+            o = offset[l] + k
+            if angles:
+                theta[o, 0] = row[0, l]
+                theta[o, 1] = row[1, l]
+                dtheta[o, 0] = row[2, l]
+                dtheta[o, 1] = row[3, l]
+            if ends:
+                x[o, 0] = row[4, l]
+                x[o, 1] = row[5, l]
+                dx[o, 0] = row[6, l]
+                dx[o, 1] = row[7, l]
+            v[o] = row[8, l]
+            for j in range(m):
+                alpha[o, j] = row[9 + j, l]
+
+
+@jit(_nrt=False)
+def lane_loop(lanes, record, out, scratch, n):
+    """:func:`closed_loop` of runs 0..n-1 side by side on the built-in plant, ideal muscles.
+
+    ``lanes`` is a :class:`~musculo.sim.record.Lanes` of runs that share the
+    ``"shared"`` fields of :data:`~musculo.sim.record.LANE_FIELDS`; each run
+    l writes its rows into ``record`` (a :class:`LaneRecord`) and its status,
+    rows and clips into ``out`` (a :class:`LaneOut`), the numbers
+    :func:`closed_loop` gives it alone, to the bit. A run that ends (its
+    last sample, or a divergence) stops writing; its lane goes on from its
+    rest posture, unread, until every run of the block has ended.
+
+    The steps are those of :func:`run_loop` for :data:`BuiltinPlant` and ideal
+    muscles, each over all runs (:func:`~musculo.physics._dynamics.geometry_lanes`,
+    :func:`~musculo.sim._controller.controller_lanes`,
+    :func:`~musculo.physics._dynamics.rk4_step_lanes`).
+    """
+    s = lanes.settings
+    arm = lanes.arm
+    theta0 = lanes.theta0
+    state, trig, W, xm, Jm, work, live, limit, recent, c = scratch
+    m = lanes.uf.shape[0]
+    rows = 0
+    for l in range(n):
+        state[0, l] = theta0[0, l]
+        state[1, l] = theta0[1, l]
+        state[2, l] = 0.0
+        state[3, l] = 0.0
+        live[l] = True
+        limit[l] = lanes.rows[l]
+        out.clips[l] = 0
+        rows = max(rows, lanes.rows[l])
+    running = n
+    substeps = s.substeps
+    dt = s.period / substeps
+    for k in range(rows):
+        slot = k % RECENT
+        row = recent[slot]
+        for i in range(4):
+            for l in range(n):
+                row[i, l] = state[i, l]
+        geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, n)
+        for l in range(n):
+            c1, s1, c12, s12 = trig[0, l], trig[1, l], trig[4, l], trig[5, l]
+            row[4, l], row[5, l], row[6, l], row[7, l] = moving_end_point(
+                arm[:, l], c1, s1, c12, s12, state[2, l], state[3, l]
+            )
+        if s.feedback:
+            for l in range(n):
+                c1, s1, c12, s12 = trig[0, l], trig[1, l], trig[4, l], trig[5, l]
+                xm[0, l], xm[1, l] = end_point_of(arm[:, l], c1, s1, c12, s12)
+                Jm[0, l], Jm[1, l], Jm[2, l], Jm[3, l] = jacobian_of(arm[:, l], c1, s1, c12, s12)
+        controller_lanes(lanes, c, k, xm, Jm, W, state, n)
+        for l in range(n):
+            row[8, l] = c.v[l]
+        for j in range(m):
+            for l in range(n):
+                row[9 + j, l] = c.tension[j, l]
+        for l in range(n):
+            if live[l]:
+                out.clips[l] += c.clips[l]
+                if k == lanes.rows[l] - 1:
+                    out.status[l] = FINISHED
+                    out.used[l] = k + 1
+                    live[l] = False
+                    running -= 1
+        if running == 0 or slot == RECENT - 1:
+            _keep_rows(recent, k - slot, k, limit, record, n)
+        if running == 0:
+            break
+        for i in range(substeps):
+            if i > 0:
+                geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, n)
+            rk4_step_lanes(arm, lanes.sites, c.tension, state, dt, W, trig, work, n)
+        for l in range(n):
+            if live[l]:
+                th1, th2, w1, w2 = state[0, l], state[1, l], state[2, l], state[3, l]
+                if not (
+                    math.isfinite(th1) and math.isfinite(th2) and math.isfinite(w1) and math.isfinite(w2)
+                ):
+                    out.status[l] = NON_FINITE
+                elif abs(w1) > lanes.max_speed[l] or abs(w2) > lanes.max_speed[l]:
+                    out.status[l] = TOO_FAST
+                else:
+                    continue
+                out.used[l] = k + 1
+                limit[l] = k + 1
+                live[l] = False
+                running -= 1
+            if not live[l]:
+                # an ended run's lane goes on, unread, from its rest posture
+                state[0, l] = theta0[0, l]
+                state[1, l] = theta0[1, l]
+                state[2, l] = 0.0
+                state[3, l] = 0.0

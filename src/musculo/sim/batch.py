@@ -30,16 +30,28 @@ from typing import Any
 import numba
 import numpy as np
 from numba import prange
+from numba.core.extending import overload
 
 from .._jit import jit
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..errors import MusculoError, ScenarioError
 from ..physics._kinematics import end_point_rows
-from ._loop import BuiltinPlant, closed_loop
+from ._loop import BuiltinPlant, LaneOut, LaneRecord, closed_loop, lane_loop, lane_scratch
 from .metrics import METRIC_KEYS, N_METRICS, _metrics, metrics_dict
 from .prepare import PreparedRun, prepare
-from .record import FINISHED, HILL, RUN_DTYPE, Inputs, Record, Status, empty_record
+from .record import (
+    FINISHED,
+    HILL,
+    LANE_FIELDS,
+    RUN_DTYPE,
+    Inputs,
+    Lanes,
+    Record,
+    Status,
+    empty_record,
+    lane_shape,
+)
 from .result import Result
 
 __all__ = ["BatchResult", "prepare_runs", "run_prepared", "simulate_many"]
@@ -106,14 +118,8 @@ def _run_one(block, out, r):
     theta = record.theta
     dtheta = record.dtheta
     alpha = record.alpha
-    x = np.empty((nr, 2))
-    dx = np.empty((nr, 2))
-    end_point_rows(block.arm[r], theta[:nr], dtheta[:nr], x, dx)
-    _metrics(x, dx, alpha, record.v, nr, s.period, s.x0, s.xd, st != FINISHED, out.metrics[r])
-    out.status[r] = st
-    out.used[r] = nr
-    out.clips[r] = nc
-    out.infeasible[r] = ni
+    x, dx = _end_points(block.arm[r], theta[:nr], dtheta[:nr])
+    _finish(s, x, dx, alpha[:nr], record.v[:nr], st, nc, ni, out, r)
     if out.keep:
         o = out.offset[r]
         for i in range(nr):
@@ -128,6 +134,102 @@ def _run_one(block, out, r):
                 for j in range(m):
                     traj.ctrl[o + i, j] = record.ctrl[i, j]
                     traj.act[o + i, j] = record.act[i, j]
+
+
+@jit
+def _end_points(arm, theta, dtheta):
+    """The end point and its velocity (n, 2) of recorded rows (as :meth:`PreparedRun.result` has them)."""
+    x = np.empty((theta.shape[0], 2))
+    dx = np.empty((theta.shape[0], 2))
+    end_point_rows(arm, theta, dtheta, x, dx)
+    return x, dx
+
+
+@jit
+def _finish(s, x, dx, alpha, v, st, nc, ni, out, r):
+    """Run r's metrics and counts into ``out``, from its recorded rows (the end point ``x``, ``dx``)."""
+    nr = x.shape[0]
+    _metrics(x, dx, alpha, v, nr, s.period, s.x0, s.xd, st != FINISHED, out.metrics[r])
+    out.status[r] = st
+    out.used[r] = nr
+    out.clips[r] = nc
+    out.infeasible[r] = ni
+
+
+#: Runs of one shape packed for :func:`_lanes`, block by block (first axis B):
+#: ``count`` (B,) runs in each block, ``run`` (B, LANES) their indices in the
+#: part (``-1`` where none), ``settings`` (B,) the shared settings of each
+#: block (its first run's), ``arrays`` the other fields of
+#: :class:`~musculo.sim.record.Lanes`, in order, each with the blocks on its
+#: first axis.
+LaneBlocks = namedtuple("LaneBlocks", ["count", "run", "settings", "arrays"])
+
+
+def block_of(arrays, b):
+    """The tuple of every array of the tuple ``arrays`` at index ``b`` of its first axis."""
+    return tuple(x[b] for x in arrays)
+
+
+@overload(block_of, inline="always")
+def _block_of(arrays, b):
+    # compiled: the same, written out array by array
+    items = "".join(f"arrays[{i}][b], " for i in range(len(arrays)))
+    scope = {}
+    exec(f"def impl(arrays, b):\n    return ({items})", scope)
+    return scope["impl"]
+
+
+@jit
+def _lane_block(packed, block, out, b):
+    """Block b of ``packed``: :func:`musculo.sim._loop.lane_loop`, then each run's metrics."""
+    n = packed.count[b]
+    runs = packed.run[b]
+    s = packed.settings[b]
+    lanes = Lanes(s, *block_of(packed.arrays, b))
+    m = lanes.uf.shape[0]
+    offset = np.empty(n, dtype=np.int64)
+    total = 0
+    for l in range(n):
+        offset[l] = out.offset[runs[l]] if out.keep else total
+        total += block.settings[runs[l]].rows
+    if out.keep:
+        # the runs' rows straight into the trajectories; the end points from them afterwards
+        traj = out.traj
+        none = traj.theta[:0]
+        record = LaneRecord(traj.theta, traj.dtheta, none, none, traj.alpha, traj.v, offset)
+    else:
+        none = np.empty((0, 2))
+        record = LaneRecord(
+            none,
+            none,
+            np.empty((total, 2)),
+            np.empty((total, 2)),
+            np.empty((total, m)),
+            np.empty(total),
+            offset,
+        )
+    ends = LaneOut(np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64))
+    lane_loop(lanes, record, ends, lane_scratch(s, m, n), n)
+    for l in range(n):
+        r = runs[l]
+        o = offset[l]
+        e = o + ends.used[l]
+        if out.keep:
+            x, dx = _end_points(block.arm[r], record.theta[o:e], record.dtheta[o:e])
+        else:
+            x, dx = record.x[o:e], record.dx[o:e]
+        _finish(
+            block.settings[r],
+            x,
+            dx,
+            record.alpha[o:e],
+            record.v[o:e],
+            ends.status[l],
+            ends.clips[l],
+            0,
+            out,
+            r,
+        )
 
 
 class BatchResult(list):
@@ -242,8 +344,50 @@ def _threads(workers: int | None):
         numba.set_num_threads(old_threads)
 
 
-def _run_block(block: list[PreparedRun], keep: bool):
-    """Pack one block of runs (same number of muscles) and run it; returns its :data:`BlockOut`."""
+#: Runs side by side in one lane block, at most: the lane loop's loops over runs
+#: compile to vector code of 4 doubles, unrolled four times, so a block needs
+#: 20 runs or more to run mostly in it; 32 keeps a block's arrays in the cache.
+LANES = 32
+#: Fewest runs of one shape that run in lanes; fewer run one by one.
+LANE_MIN = 20
+
+
+def _pack_lanes(packed: Block, width: int = LANES) -> LaneBlocks:
+    """The runs of one shape (a packed :data:`Block`) as :data:`LaneBlocks` of at most ``width``.
+
+    Runs of similar length share a block (a block runs until its longest run
+    ends), longest first; the blocks are filled evenly. A lane past a block's
+    count holds a copy of the block's first run and is not run.
+    """
+    runs = packed.settings
+    R = runs.shape[0]
+    B = -(-R // width)
+    order = np.argsort(-runs["rows"], kind="stable")
+    run = np.full((B, width), -1, dtype=np.int64)
+    count = np.array([R // B + (b < R % B) for b in range(B)], dtype=np.int64)
+    start = 0
+    for b in range(B):
+        run[b, : count[b]] = order[start : start + count[b]]
+        start += count[b]
+    take = np.where(run >= 0, run, run[:, :1])
+
+    def lanes_of(per_run: np.ndarray) -> np.ndarray:
+        # (R, ...) -> (B, ..., width): each block's runs on the last axis
+        return np.ascontiguousarray(np.moveaxis(per_run[take], 1, -1))
+
+    arrays = tuple(
+        lanes_of(runs[name] if name in LANE_FIELDS else getattr(packed, name)) for name in Lanes._fields[1:]
+    )
+    return LaneBlocks(count, run, runs[take[:, 0]], arrays)
+
+
+def _run_block(block: list[PreparedRun], keep: bool, pool: ThreadPoolExecutor | None = None):
+    """Pack one block of runs (same number of muscles) and run it; returns its :data:`BlockOut`.
+
+    With a thread ``pool`` the runs share their shape (:func:`~musculo.sim.record.lane_shape`)
+    and run side by side, a lane block per thread at a time (:func:`_lane_block`,
+    which releases the GIL); else one by one in numba's parallel loop (:func:`_batch`).
+    """
     R = len(block)
     m = block[0].n_muscles
     runs = np.array([b.settings for b in block], dtype=RUN_DTYPE)
@@ -267,7 +411,18 @@ def _run_block(block: list[PreparedRun], keep: bool):
         offset,
         traj,
     )
-    _batch(packed, out)
+    if pool is None:
+        _batch(packed, out)
+    else:
+        lanes = _pack_lanes(packed)
+        # longest blocks first (the packing's order), each to the next free thread;
+        # with one thread, in this one
+        blocks = range(len(lanes.count))
+        if pool._max_workers == 1:
+            for b in blocks:
+                _lane_block(lanes, packed, out, b)
+        else:
+            list(pool.map(lambda b: _lane_block(lanes, packed, out, b), blocks))
     return out
 
 
@@ -380,23 +535,30 @@ def run_prepared(
     infeasible = np.zeros(n, dtype=np.int64)
     results: list[Result | None] = [None] * n
     with _threads(workers) as nthreads:
-        # built-in runs with the same number of muscles share one packed block;
+        # built-in runs of one shape run side by side in lanes; the others with
+        # the same number of muscles share one packed block and run one by one;
         # runs on another plant (a MuJoCo model) run one per thread
-        groups: dict[int, list[int]] = {}
+        groups: dict[tuple, list[int]] = {}
         others = []
         for i, r in enumerate(runs):
             if r.plant is None:
-                groups.setdefault(r.n_muscles, []).append(i)
+                groups.setdefault((r.n_muscles, lane_shape(r.settings, r.sites, r.sites_hat)), []).append(i)
             else:
                 others.append(i)
-        # without a progress callback or trajectories one call per group
-        # balances best; otherwise blocks of a few runs per thread
-        size = n if progress is None and not trajectories else max(8 * nthreads, 1)
+        for key, idx in list(groups.items()):
+            if key[1] is not None and len(idx) < LANE_MIN:
+                groups.setdefault((key[0], None), []).extend(groups.pop(key))
         done = 0
-        for idx in groups.values():
+        pool = ThreadPoolExecutor(max_workers=nthreads)
+        for (_, shape), idx in groups.items():
+            lanes = shape is not None
+            # without a progress callback or trajectories one call per group
+            # balances best; otherwise parts of a few runs (blocks) per thread
+            size = n if progress is None and not trajectories else (4 * LANES if lanes else 8) * nthreads
             for start in range(0, len(idx), size):
                 part = idx[start : start + size]
-                out = _run_block([runs[i] for i in part], trajectories)
+                side_by_side = lanes and len(part) >= LANE_MIN
+                out = _run_block([runs[i] for i in part], trajectories, pool if side_by_side else None)
                 metrics[part] = out.metrics
                 status[part] = out.status
                 used[part] = out.used
@@ -416,6 +578,7 @@ def run_prepared(
                 done += len(part)
                 if progress is not None:
                     progress(done, n)
+        pool.shutdown()
         if others:
             with ThreadPoolExecutor(max_workers=nthreads) as pool:
                 for i, (result, st, nr, nc, ni) in zip(

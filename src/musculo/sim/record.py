@@ -18,12 +18,15 @@ from enum import IntEnum
 import numpy as np
 
 from .._jit import jit
+from ..config.params import INSERTION_BODY, ORIGIN_BODY
 from ..errors import MusculoError, ParameterError
 
 __all__ = [
+    "LANE_FIELDS",
     "MAX_RUN_BYTES",
     "RUN_DTYPE",
     "Inputs",
+    "Lanes",
     "Record",
     "MuscleModel",
     "STATUS_REASONS",
@@ -31,6 +34,7 @@ __all__ = [
     "Status",
     "check_run_size",
     "empty_record",
+    "lane_shape",
     "run_bytes",
 ]
 
@@ -109,6 +113,75 @@ RUN_DTYPE = np.dtype(
 )
 
 
+#: How the batch's lane loop (:func:`musculo.sim._loop.lane_loop`, many runs side
+#: by side) reads each field of :data:`RUN_DTYPE`, defined here beside it so that
+#: a new field is placed once:
+#:
+#: * ``"lane"``: its own value per run, laid out across the lanes (a field of :class:`Lanes`);
+#: * ``"shared"``: one value for all the runs of a lane group, part of the group's shape;
+#: * ``"unread"``: the lane loop does not read it (the metrics read ``x0`` per run
+#:   afterwards; ``activation`` is for Hill-type muscles only);
+#: * a value: the lane loop implements only that value; a run with another runs
+#:   in the one-run loop (:func:`musculo.sim._loop.closed_loop`).
+#:
+#: A test checks that every field is placed; a field placed as ``"shared"`` or as
+#: a value needs nothing else; a ``"lane"`` field needs the lane loop to read it.
+LANE_FIELDS = {
+    "x0": "unread",
+    "xd": "lane",
+    "theta0": "lane",
+    "kp": "lane",
+    "kv": "lane",
+    "ki": "lane",
+    "period": "shared",
+    "substeps": "shared",
+    "delay_samples": "shared",
+    "rows": "lane",
+    "alpha_max": "lane",
+    "saturation": "shared",
+    "feedback": "shared",
+    "max_speed": "lane",
+    "believed": "shared",
+    "muscle_model": 0,  # MuscleModel.IDEAL: Hill-type muscles run one by one
+    "activation": "unread",
+}
+
+
+def _field_bytes(name: str) -> slice:
+    dtype, offset = RUN_DTYPE.fields[name][:2]
+    return slice(offset, offset + dtype.itemsize)
+
+
+# where each field's bytes are in a record, and the values the lane loop requires
+_SHARED = tuple(_field_bytes(f) for f, how in LANE_FIELDS.items() if how == "shared")
+_REQUIRED = tuple(
+    (_field_bytes(f), np.array(how, dtype=RUN_DTYPE.fields[f][0]).tobytes())
+    for f, how in LANE_FIELDS.items()
+    if how not in ("lane", "shared", "unread")
+)
+
+
+def lane_shape(settings, sites: np.ndarray, sites_hat: np.ndarray) -> tuple | None:
+    """The shape of a run for the lane loop: runs of equal shape can run side by side.
+
+    The values of the ``"shared"`` fields of :data:`LANE_FIELDS` and the
+    bodies the muscles' sites sit on (in ``sites`` and the believed
+    ``sites_hat``, packed), as bytes, or None if the run needs a value the
+    lane loop does not implement (then it runs alone). ``settings`` is one
+    record of :data:`RUN_DTYPE`.
+    """
+    raw = settings.tobytes()
+    if any(raw[where] != value for where, value in _REQUIRED):
+        return None
+    return (
+        *[raw[where] for where in _SHARED],
+        sites[:, ORIGIN_BODY].tobytes(),
+        sites[:, INSERTION_BODY].tobytes(),
+        sites_hat[:, ORIGIN_BODY].tobytes(),
+        sites_hat[:, INSERTION_BODY].tobytes(),
+    )
+
+
 #: What one run reads, as the compiled loop takes it (numba accepts named tuples):
 #: ``settings`` one record of :data:`RUN_DTYPE`; ``arm`` (11,) and ``sites``
 #: (m, 6) the packed plant (:meth:`~musculo.ArmParameters.packed`,
@@ -118,6 +191,25 @@ RUN_DTYPE = np.dtype(
 #: (m, N_PACKED) the packed Hill-type muscle parameters
 #: (:func:`musculo.physics.hill.hill_parameters`; read only for HILL muscles).
 Inputs = namedtuple("Inputs", ["settings", "arm", "sites", "uf", "arm_hat", "sites_hat", "hill"])
+
+#: What the lane loop reads for n runs side by side: ``settings`` one record of
+#: :data:`RUN_DTYPE` whose ``"shared"`` fields (:data:`LANE_FIELDS`) hold for
+#: them all, then each ``"lane"`` field with the runs on its last axis (``xd``
+#: (2, n), ``rows`` (n,), ...), and the packed arrays of :class:`Inputs` the
+#: same way: ``arm`` (11, n), ``sites`` (m, 6, n), ``uf`` (m, n), ``arm_hat``,
+#: ``sites_hat``.
+Lanes = namedtuple(
+    "Lanes",
+    [
+        "settings",
+        *(f for f, how in LANE_FIELDS.items() if how == "lane"),
+        "arm",
+        "sites",
+        "uf",
+        "arm_hat",
+        "sites_hat",
+    ],
+)
 
 #: What one run writes, one row per control sample (t = 0 included), SI units:
 #: ``theta``, ``dtheta`` (rows, 2) the posture (rad) and joint speeds (rad/s);

@@ -1,0 +1,136 @@
+"""Lane benchmark: the batch's cost per run-step against one ``simulate()`` step, in one process.
+
+2,000 varied swing-ups (10 s at 1 ms, 10,000 control steps each): the
+estimated masses off by up to 40 %, the gains by up to 30 %, the target by up
+to 2 cm, half with the proposed controller and half feed-forward only. Each
+round, interleaved, measures:
+
+1. ``musculo.simulate()`` of some of those runs, one after another: its cost
+   per control step (CPU time of this thread, ``time.thread_time``);
+2. ``run_prepared`` of all the runs (validated beforehand) on one thread:
+   CPU time per run-step; the runs of one shape run side by side in lanes;
+3. the same on all cores: wall time x cores per run-step (the cost per core);
+4. the same batch with lanes switched off (every run alone, today's path
+   before lanes), on one thread.
+
+It prints the medians over the rounds and the ratios of (2), (3) and (4) to
+(1); the README quotes the ratios. The machine may be shared: the ratios of
+one round are of numbers measured seconds apart, and the median of the
+rounds is what counts.
+
+Run ``python benchmarks/lanes.py`` (``--runs N``, ``--rounds N``, ``--quick``
+for 400 runs and 3 rounds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import numba
+import numpy as np
+
+import musculo
+from musculo.sim import batch
+from musculo.sim.batch import prepare_runs, run_prepared
+
+
+def overrides(n: int, seed: int = 0) -> list[dict]:
+    """``n`` varied swing-ups (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    base = musculo.load_scenario("swing-up")
+    kp, kv, ki = (np.asarray(getattr(base.controller("proposed"), g)) for g in ("kp", "kv", "ki"))
+    out = []
+    for _ in range(n):
+        u = rng.uniform(-1.0, 1.0, 9)
+        out.append(
+            {
+                "estimate.mass": [1.5 * (1 + 0.4 * u[0]), 1.0 * (1 + 0.4 * u[1])],
+                "controller.kp": (kp * (1 + 0.3 * u[2])).tolist(),
+                "controller.kv": (kv * (1 + 0.3 * u[3])).tolist(),
+                "controller.ki": (ki * (1 + 0.3 * u[4])).tolist(),
+                "task.xd": (np.asarray(base.task.xd) + 0.02 * u[5:7]).tolist(),
+            }
+        )
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=2000)
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--quick", action="store_true", help="400 runs, 3 rounds")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.runs, args.rounds = 400, 3
+    items = overrides(args.runs)
+    half = args.runs // 2
+    runs = prepare_runs("swing-up", items[:half], "proposed") + prepare_runs(
+        "swing-up", items[half:], "feedforward"
+    )
+    steps = sum(r.rows - 1 for r in runs)
+    singles = [
+        (musculo.load_scenario("swing-up").with_overrides(items[i]), c)
+        for i, c in ((0, "proposed"), (1, "feedforward"))
+    ]
+    cores = numba.config.NUMBA_NUM_THREADS
+    print(f"nproc {os.cpu_count()}, numba threads {cores}; {len(runs)} runs, {steps} run-steps")
+
+    def one_simulate():
+        t0 = time.thread_time()
+        n = 0
+        for sc, c in singles * 3:
+            r = musculo.simulate(sc, c)
+            n += len(r.t) - 1
+        return (time.thread_time() - t0) / n
+
+    def batch_one(lanes=True):
+        keep = batch.LANE_MIN
+        if not lanes:
+            batch.LANE_MIN = 1 << 62
+        try:
+            t0 = time.thread_time()
+            run_prepared(runs, workers=1)
+            return (time.thread_time() - t0) / steps
+        finally:
+            batch.LANE_MIN = keep
+
+    def batch_all():
+        t0 = time.perf_counter()
+        run_prepared(runs, workers=cores)
+        return (time.perf_counter() - t0) * cores / steps
+
+    t0 = time.perf_counter()
+    one_simulate(), run_prepared(runs[:40] + runs[-40:], workers=1), batch_one(False) if False else None
+    print(f"warm-up (compilation or cache load): {time.perf_counter() - t0:.1f} s")
+    rounds = {k: [] for k in ("simulate", "lanes1", "lanesN", "scalar1")}
+    for _ in range(args.rounds):
+        rounds["simulate"].append(one_simulate())
+        rounds["lanes1"].append(batch_one())
+        rounds["lanesN"].append(batch_all())
+        rounds["scalar1"].append(batch_one(lanes=False))
+    med = {k: statistics.median(v) * 1e6 for k, v in rounds.items()}
+    ratio = {
+        k: statistics.median([b / a for a, b in zip(rounds["simulate"], v, strict=True)])
+        for k, v in rounds.items()
+    }
+    print(
+        f"median of {args.rounds} rounds, microseconds per control step (ratio to simulate(), median of rounds):"
+    )
+    print(f"  (1) simulate(), one run after another              {med['simulate']:.3f} us")
+    print(
+        f"  (2) batch in lanes, one thread (CPU time)          {med['lanes1']:.3f} us   {ratio['lanes1']:.2f} x"
+    )
+    print(
+        f"  (3) batch in lanes, {cores} threads (wall x cores)        {med['lanesN']:.3f} us   {ratio['lanesN']:.2f} x"
+    )
+    print(
+        f"  (4) batch without lanes, one thread (CPU time)     {med['scalar1']:.3f} us   {ratio['scalar1']:.2f} x"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,152 @@
+"""The batch's lanes: runs of one shape side by side, each with simulate()'s numbers to the bit.
+
+The lane loop (:func:`musculo.sim._loop.lane_loop`) is a second loop over the
+same per-run arithmetic as :func:`musculo.sim._loop.closed_loop`; these tests
+pin the two together: random batches of varied runs (gains, estimates,
+targets, lengths, diverging runs, every controller and limit kind, believed
+kinematics, substeps) against one-by-one ``simulate()``, array by array and
+metric by metric, and the lanes' trigonometry against the one-run one for
+angles beyond the polynomial's range and not finite.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import musculo
+from musculo.physics._dynamics import trig_lanes
+from musculo.physics._trig import TRIG_RANGE, angles, sincos
+from musculo.sim import batch as batch_module
+from musculo.sim.batch import LANE_MIN, prepare_runs, simulate_many
+from musculo.sim.metrics import METRIC_KEYS
+from musculo.sim.record import LANE_FIELDS, RUN_DTYPE, Lanes, Status, lane_shape
+
+RNG = np.random.default_rng(20260519)
+UP = musculo.load_scenario("swing-up")
+KP, KV, KI = (np.asarray(getattr(UP.controller("proposed"), g)) for g in ("kp", "kv", "ki"))
+
+
+def varied(n: int, durations=(0.6, 0.8, 1.0)) -> list[dict]:
+    """``n`` random swing-ups: estimates, gains and target off, three lengths."""
+    out = []
+    for i in range(n):
+        u = RNG.uniform(-1.0, 1.0, 8)
+        out.append(
+            {
+                "task.duration": durations[i % len(durations)],
+                "estimate.mass": [1.5 * (1 + 0.4 * u[0]), 1.0 + 0.4 * u[1]],
+                "controller.kp": (KP * (1 + 0.3 * u[2])).tolist(),
+                "controller.kv": (KV * (1 + 0.3 * u[3])).tolist(),
+                "controller.ki": (KI * (1 + 0.5 * u[4])).tolist(),
+                "task.xd": (np.asarray(UP.task.xd) + 0.02 * u[5:7]).tolist(),
+            }
+        )
+    return out
+
+
+@pytest.fixture
+def lane_blocks(monkeypatch):
+    """Counts the lane blocks the batch runs (so a test knows its runs went side by side)."""
+    seen = []
+    real = batch_module._lane_block
+
+    def counting(lanes, packed, out, b):
+        seen.append(int(lanes.count[b]))
+        return real(lanes, packed, out, b)
+
+    monkeypatch.setattr(batch_module, "_lane_block", counting)
+    return seen
+
+
+def assert_same(rows, results, scenario, overrides, kind):
+    """Every row and trajectory of the batch is simulate()'s of that override, to the bit."""
+    for i, (d, row, got) in enumerate(zip(overrides, rows, results, strict=True)):
+        ref = musculo.simulate(scenario.with_overrides(d, controller=kind), kind)
+        for name in ("t", "theta", "dtheta", "x", "dx", "alpha", "v"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=f"run {i}: {name}")
+        assert {k: row[k] for k in METRIC_KEYS} == ref.metrics(), f"run {i}"
+        assert (got.status, got.pull_clips, row["reason"]) == (ref.status, ref.pull_clips, ref.reason)
+
+
+def test_random_batch_with_diverging_and_shorter_runs_equals_simulate(lane_blocks):
+    overrides = varied(40)
+    # far too stiff for the delay: these diverge, at different samples
+    for i, kp in ((3, 3e4), (17, 1e6), (28, 6e4)):
+        overrides[i]["controller.kp"] = [kp, kp]
+    # unbounded, run 17 spins up to angles beyond the polynomial's range, then overflows
+    overrides[17]["sim.max_speed"] = 1e300
+    overrides[9]["sim.max_speed"] = 4.0  # stopped for speed while it swings up
+    b = simulate_many(UP, overrides, "proposed", trajectories=True)
+    assert sum(lane_blocks) == 40 and all(n >= LANE_MIN for n in lane_blocks)
+    assert {Status.from_reason(row["reason"]) for row in b} == {
+        Status.FINISHED,
+        Status.TOO_FAST,
+        Status.NON_FINITE,
+    }
+    assert np.abs(b.results[17].theta).max() > TRIG_RANGE
+    assert len({len(r.t) for r in b.results}) >= 5  # three lengths and the early ends
+    assert_same(b, b.results, UP, overrides, "proposed")
+
+
+@pytest.mark.parametrize(
+    ("scenario", "kind", "extra"),
+    [
+        ("swing-up", "feedforward", {}),  # no feedback: J_hat stays 0
+        ("swing-up-limit", "proposed", {}),  # the output limit scales (eq. 18)
+        ("swing-up-limit", "proposed", {"controller.saturation": "clip"}),
+        ("swing-down", "proposed", {"sim.substeps": 2, "controller.delay": 0.1}),
+        ("swing-up", "proposed", {"estimate.length": [0.33, 0.22]}),  # believed kinematics
+    ],
+)
+def test_every_shape_in_lanes_equals_simulate(lane_blocks, scenario, kind, extra):
+    sc = musculo.load_scenario(scenario)
+    overrides = [d | extra for d in varied(LANE_MIN + 2, durations=(0.6, 0.5))]
+    b = simulate_many(sc, overrides, kind, trajectories=True)
+    assert lane_blocks == [LANE_MIN + 2]
+    assert_same(b, b.results, sc, overrides, kind)
+
+
+def test_mixed_batch_groups_by_shape_and_keeps_the_order(lane_blocks):
+    """Two shapes in lanes (two delays), a small group and Hill muscles one by one, interleaved."""
+    overrides = varied(2 * LANE_MIN + 16, durations=(0.6,))
+    for i, d in enumerate(overrides):
+        d["controller.delay"] = (0.3, 0.2)[i % 2]
+        if i % 9 == 4:
+            d["controller.delay"] = 0.1  # a group too small for lanes
+        if i % 11 == 5:
+            d["muscles.hill"] = {}  # Hill-type muscles never run in lanes
+    shapes = {
+        lane_shape(r.settings, r.sites, r.sites_hat) for r in prepare_runs(UP, overrides, "proposed")
+    }
+    assert None in shapes and len(shapes) == 4
+    rows = simulate_many(UP, overrides, "proposed", trajectories=True)
+    assert len(lane_blocks) == 2 and sum(lane_blocks) < len(overrides)
+    assert_same(rows, rows.results, UP, overrides, "proposed")
+    # and without trajectories, on one thread, the same rows
+    assert [dict(r) for r in simulate_many(UP, overrides, "proposed", workers=1)] == [dict(r) for r in rows]
+
+
+def test_every_settings_field_has_its_place_in_the_lanes():
+    """A new field of RUN_DTYPE must be placed in LANE_FIELDS (lane, shared, unread or a value)."""
+    assert set(LANE_FIELDS) == set(RUN_DTYPE.names)
+    lane = [f for f, how in LANE_FIELDS.items() if how == "lane"]
+    assert Lanes._fields == ("settings", *lane, "arm", "sites", "uf", "arm_hat", "sites_hat")
+    variants = [{}, {"controller.delay": 0.2}, {"muscles.hill": {}}, {"estimate.mass": [2.0, 1.0]}]
+    runs = prepare_runs(UP, variants)
+    keys = [lane_shape(r.settings, r.sites, r.sites_hat) for r in runs]
+    assert keys[0] == keys[3] != keys[1] and keys[2] is None
+
+
+def test_lane_trigonometry_is_the_one_run_trigonometry_bit_for_bit():
+    """Angles of every kind side by side: the polynomial's, beyond its range (libm), not finite."""
+    n = 37  # the vector loops' remainders too
+    th1 = RNG.uniform(-4.0, 4.0, n)
+    th2 = RNG.uniform(-4.0, 4.0, n)
+    th1[[3, 11, 30]] = [3.0 * TRIG_RANGE, -1e12, math.nan]
+    th2[[3, 20, 31]] = [5.0, math.inf, -2.5 * TRIG_RANGE]
+    trig = np.empty((6, n))
+    trig_lanes(th1, th2, trig, n)
+    for l in range(n):
+        alone = angles(*sincos(float(th1[l])), *sincos(float(th2[l])))
+        np.testing.assert_array_equal(trig[:, l], alone, err_msg=f"lane {l}")
