@@ -10,6 +10,7 @@ this test names the README line to update.
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import musculo
@@ -110,3 +111,136 @@ def test_mass_study_is_the_runs(example, phrase):
     ]
     assert worst == pytest.approx(max(corners))  # the worst case is a corner of the grid
     assert same_as_printed(f"{number(phrase, text):g}", worst)
+
+
+def printed(pattern: str, text: str) -> str:
+    """The one number the regular expression's group captures in ``text``, as printed."""
+    found = re.findall(pattern, prose(text))
+    assert len(found) == 1, f"README: expected one match of {pattern!r}, found {found}"
+    return found[0]
+
+
+def test_stability_section_is_the_analysis():
+    """The local stability numbers: decay times, margins, the frequencies lost to, Hill's sides, the basin."""
+    from musculo.analysis.stability import _analyse
+    from musculo.paper.stability_section import BASIN, basin_runs
+    from musculo.sim.prepare import resolve
+
+    text = prose(section("How late may the camera be?"))
+    rows = dict(
+        (name, (decay, margin))
+        for name, decay, margin in re.findall(
+            r"\| `(swing-[a-z-]+)`[^|]*\| (\d+\.\d+) s \| (\d+\.\d+) s \|", text
+        )
+    )
+    assert set(rows) == {"swing-up", "swing-down", "swing-up-limit"}
+    results = {name: musculo.stability(name, margin=True) for name in rows}
+    for name, (decay, margin) in rows.items():
+        r = results[name]
+        assert same_as_printed(decay, r.decay_time_s) and same_as_printed(margin, r.margin.margin_s), name
+        assert not r.margin.returns and r.margin.searched_s == number(r"at longer delays up to (\d+) s", text)
+    assert same_as_printed(printed(r"v = (0\.\d+) at rest", text), results["swing-up-limit"].equilibrium.v)
+    assert number(r"(\d+) numbers at T = 0\.3 s", text) == results["swing-down"].dimension
+    lost = printed(r"lost to a (\d+\.\d+) Hz oscillation;", text)
+    assert same_as_printed(lost, results["swing-down"].margin.lost_hz)
+    assert same_as_printed(printed(r"to a (0\.0\d+) Hz one", text), results["swing-up"].margin.lost_hz)
+    # the basin: the runs from x0 just below the local margin
+    runs = dict(basin_runs(results["swing-down"].margin.margin_s))
+    assert BASIN["duration"] == number(r"Run from x0 for (\d+) s", text)
+    came = number(r"every delay up to T = (\d\.\d+) s and swings", text)
+    swings = number(r"swings on at (\d\.\d+) s", text)
+    assert runs[came] and not runs[swings] and round(swings - came, 6) == BASIN["step"]
+    assert all(ok for t, ok in runs.items() if t <= came) and not any(
+        ok for t, ok in runs.items() if t > came
+    )
+    # Hill-type muscles: the margin of the worse side, and the other side's
+    hill_sc = musculo.load_scenario("swing-down").with_overrides({"muscles.hill": {}})
+    hill = musculo.stability(hill_sc, margin=True)
+    assert hill.one_sided and same_as_printed(
+        printed(r"margin is (\d\.\d+) s \(falling side", text), hill.margin.margin_s
+    )
+    a = _analyse(*resolve(hill_sc, "proposed"))
+    rising = int(np.nonzero(a.maps["activating"].unstable_counts(1000))[0][0]) - 1
+    assert same_as_printed(printed(r"(\d\.\d+) s rising", text), rising * 1e-3)
+
+
+def test_hill_sentences_are_the_runs(paper_runs, hill_paper_runs):
+    """The Hill-type muscle paragraph: claims, errors, infeasible shares and the saturated tuned run.
+
+    It once said "No desired tension was infeasible with F0 = 500 N", false for the tuned
+    swing-down (every one infeasible, 111 mm off) and for delayed feedback alone.
+    """
+    text = prose(section("Hill-type muscles"))
+    inverse, proportional = hill_paper_runs["inverse"], hill_paper_runs["proportional"]
+    force = musculo.config.HillMuscles().force
+
+    def frac(runs, key):
+        return runs[key].metrics()["infeasible_fraction"]
+
+    def error_mm(runs, key):
+        return runs[key].metrics()["final_error_m"] * 1e3
+
+    def quoted(pattern: str) -> str:
+        """The number the pattern captures, as printed."""
+        found = re.findall(pattern, text)
+        assert len(found) == 1, f"README: expected one match of {pattern!r}, found {found}"
+        return found[0]
+
+    def shown(mapping: str) -> list[str]:
+        return [
+            str(c.number) for c in claims.evaluate(hill_paper_runs[mapping]) if c.gains == "paper" and c.shown
+        ]
+
+    assert re.findall(r"\d", quoted(r"Claims ([\d, and]+) hold, with final errors")) == shown("inverse")
+    assert re.findall(r"\d", quoted(r"only claims ([\d, and]+) survive")) == shown("proportional")
+    up, down = ("swing-up", "proposed"), ("swing-down", "proposed")
+    assert same_as_printed(quoted(r"final errors of (\d+\.\d) mm \(swing-up\)"), error_mm(inverse, up))
+    assert same_as_printed(quoted(r"and (\d+\.\d) mm \(swing-down\) against"), error_mm(inverse, down))
+    assert same_as_printed(quoted(r"\((\d+) mm off on the swing-up"), error_mm(proportional, up))
+    assert same_as_printed(quoted(r"(\d+) mm on the swing-down\)"), error_mm(proportional, down))
+    peak = inverse["swing-up-limit", "proposed"].metrics()["peak_force_N"]
+    assert same_as_printed(quoted(r"peak at (\d+) N over alpha_max"), peak)
+    # no desired tension of the paper's six runs infeasible, under either mapping
+    assert (
+        float(quoted(r"With F0 = (\d+) N no desired tension of the paper's six runs was infeasible")) == force
+    )
+    assert "was infeasible under either mapping" in text
+    six = [(s, c) for s in musculo.config.PAPER_SCENARIOS for c in musculo.config.PAPER_CONTROLLERS]
+    assert len(six) == 6 and all(frac(runs, key) == 0.0 for runs in hill_paper_runs.values() for key in six)
+    # delayed feedback alone, under the inverse mapping
+    for motion in ("swing-up", "swing-down"):
+        assert same_as_printed(quoted(rf"(\d+) % \({motion}\)"), 100 * frac(inverse, (motion, "feedback")))
+    # the tuned swing-down: saturated under either mapping
+    tuned = (claims.TUNED_SWING_DOWN, "proposed")
+    gamma = quoted(r"internal force alone \(gamma = (\d+) N\) exceeds F0")
+    assert same_as_printed(gamma, paper_runs[tuned].controller.gamma) and float(gamma) > force
+    assert "every one of its desired tensions is infeasible under either mapping" in text
+    assert all(frac(runs, tuned) == 1.0 for runs in hill_paper_runs.values())
+    off = quoted(r"the arm ends (\d+) mm off target")
+    assert all(same_as_printed(off, error_mm(runs, tuned)) for runs in hill_paper_runs.values())
+    assert "Claim 6 with tuned gains therefore fails on Hill-type muscles" in text
+    tuned_checks = [c for m in hill_paper_runs.values() for c in claims.evaluate(m) if c.gains == "tuned"]
+    assert tuned_checks and not any(c.shown for c in tuned_checks)
+
+
+def test_the_hill_field_of_your_own_model_section_is_the_field():
+    """'Your own model': the swing-up's feed-forward with Hill-type muscles, proportional mapping."""
+    import dataclasses
+
+    text = section("Your own model")
+    offset = number(r"comes to rest (\d+) mm from the ideal equilibrium", text)
+    pattern = r"stiffness eigenvalues (\d+\.\d+) and (\d+\.\d+) N m/rad instead of (\d+\.\d+) and (\d+\.\d+)"
+    hill = re.findall(pattern, prose(text))
+    assert len(hill) == 1
+    sc = musculo.load_scenario("swing-up").with_overrides(
+        {"muscles.hill.force": 500.0, "controller.activation": "proportional"}, controller="feedforward"
+    )
+    ideal = dataclasses.replace(
+        sc, hill=None, controllers=tuple(dataclasses.replace(c, activation=None) for c in sc.controllers)
+    )
+    eq, eq_ideal = musculo.equilibrium(sc, "feedforward"), musculo.equilibrium(ideal, "feedforward")
+    assert same_as_printed(f"{offset:g}", float(np.hypot(*(eq.x_e - eq_ideal.x_e))) * 1e3)
+    for cell, value in zip(hill[0], [*eq.stiffness_eigs, *eq_ideal.stiffness_eigs], strict=True):
+        assert same_as_printed(cell, value)
+    run = musculo.simulate(sc, "feedforward")  # "a 10 s run ends there"
+    assert run.t[-1] == 10.0 and np.hypot(*(run.x[-1] - eq.x_e)) < 1e-6

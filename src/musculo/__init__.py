@@ -36,6 +36,7 @@ from .errors import (
     PlantError,
     ResultsFileError,
     ScenarioError,
+    SetupNote,
     SetupWarning,
 )
 from .version import __version__
@@ -46,8 +47,10 @@ _LAZY = {
     "simulate": "musculo.run",
     "simulate_many": "musculo.run",
     "Result": "musculo.sim.result",
+    "Controller": "musculo.sim.realtime",
     "feedforward_input": "musculo.sim.control",
     "equilibrium": "musculo.analysis.equilibrium",
+    "stability": "musculo.analysis.stability",
     "run_atlas": "musculo.sweep.atlas",
     "tune": "musculo.analysis.tune",
 }
@@ -70,6 +73,7 @@ def __dir__():
 __all__ = [
     "REGISTRY",
     "ArmParameters",
+    "Controller",
     "ControllerConfig",
     "Estimate",
     "GeometryError",
@@ -84,6 +88,7 @@ __all__ = [
     "ResultsFileError",
     "Scenario",
     "ScenarioError",
+    "SetupNote",
     "SetupWarning",
     "SimSettings",
     "Task",
@@ -94,5 +99,6 @@ __all__ = [
     "run_atlas",
     "simulate",
     "simulate_many",
+    "stability",
     "tune",
 ]

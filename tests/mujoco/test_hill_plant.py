@@ -82,7 +82,11 @@ def test_produced_tension_is_mujocos_actuator_force():
 
 
 def test_user_model_with_muscle_actuators_runs_with_the_models_parameters(tmp_path):
-    sc = musculo.load_scenario("swing-up").with_overrides({"muscles.hill.force": 450.0, "task.duration": 2.0})
+    # an estimate other than Table 3, which on a model would mean "the model's own"
+    est = {"estimate.mass": [1.6, 1.0], "estimate.com": [0.15, 0.12]}
+    sc = musculo.load_scenario("swing-up").with_overrides(
+        {"muscles.hill.force": 450.0, "task.duration": 2.0, **est}
+    )
     path = tmp_path / "arm.xml"
     export_mjcf(sc, path)
     user = UserModel(path, END_SITE)
@@ -100,7 +104,7 @@ def test_user_model_with_muscle_actuators_runs_with_the_models_parameters(tmp_pa
     mj = musculo.simulate(sc, "proposed", plant="mujoco", model=str(path), end_site=END_SITE)
     assert float(np.abs(mj.x - builtin.x).max()) < 1e-9
     # without a [muscles.hill] table the model's muscles still run
-    plain = musculo.load_scenario("swing-up").with_overrides({"task.duration": 2.0})
+    plain = musculo.load_scenario("swing-up").with_overrides({"task.duration": 2.0, **est})
     mj2 = musculo.simulate(plain, "proposed", plant="mujoco", model=str(path), end_site=END_SITE)
     assert mj2.act is not None
     np.testing.assert_array_equal(mj2.x, mj.x)
@@ -114,3 +118,42 @@ def test_hill_scenario_on_a_motor_model_is_refused(tmp_path):
     )
     with pytest.raises(musculo.PlantError, match="Hill-type muscles"):
         musculo.simulate(sc, "proposed", plant="mujoco", model=str(path), end_site=END_SITE)
+
+
+@pytest.mark.parametrize(
+    "attribute, value, table",
+    [
+        ("dynprm", "0 0 0", {"timeconst": [0.0, 0.0]}),  # was accepted, and the run diverged
+        ("gainprm", "0.75 1.05 500 200 -5 1.6 1.5 1.3 1.2", {"lmin": -5.0}),
+        ("gainprm", "2 3 500 200 0.5 1.6 1.5 1.3 1.2", {"range": [2.0, 3.0]}),
+        ("gainprm", "0.75 1.05 1e300 200 0.5 1.6 1.5 1.3 1.2", {"force": 1e300}),
+        ("lengthrange", "-0.2 0.1", {"lengthrange": [[-0.2, 0.1]] * 6}),
+    ],
+)
+def test_a_models_muscles_pass_the_checks_of_a_muscles_hill_table(tmp_path, attribute, value, table):
+    """The same parameters refused in a scenario file and in a MuJoCo model, with the same words
+    (one function, musculo.config.hill.muscle_problem, checks both)."""
+    path = tmp_path / "arm.xml"
+    text = export_mjcf(musculo.load_scenario("swing-up").with_overrides({"muscles.hill": {}}))
+    root = ET.fromstring(text)
+    first = root.find("actuator/general")
+    first.set(attribute, value)
+    if attribute == "gainprm":
+        first.set("biasprm", value)
+    path.write_text(ET.tostring(root, encoding="unicode"))
+    with pytest.raises(musculo.PlantError) as err:
+        UserModel(path, END_SITE, timestep=0.001)
+    ((key, given),) = table.items()
+    assert f"muscle actuator 'shoulder_flexor': {key} (" in err.value.problem
+    with pytest.raises(musculo.MusculoError) as ours:
+        musculo.HillMuscles(**table)
+    assert ours.value.field == f"muscles.hill.{key}"
+    assert err.value.problem.endswith(ours.value.problem)
+
+
+def test_a_models_time_constant_shorter_than_its_step_is_refused(tmp_path):
+    path = tmp_path / "arm.xml"
+    path.write_text(export_mjcf(musculo.load_scenario("swing-up").with_overrides({"muscles.hill": {}})))
+    assert UserModel(path, END_SITE, timestep=0.001).is_hill
+    with pytest.raises(musculo.PlantError, match=r"timeconst \(dynprm\[0:2\]\) \[0\.01, 0\.04\] s: .*step"):
+        UserModel(path, END_SITE, timestep=0.02)

@@ -25,8 +25,8 @@ from musculo.sweep.atlas import run_atlas
 pytest.importorskip("distributed")
 
 SRC = str(Path(musculo.__file__).resolve().parents[1])
-#: Longest wait for any step of the cluster, s.
-WAIT = 90
+#: Longest wait for any step of the cluster, s (ample on a machine four times slower than a loaded one).
+WAIT = 300
 
 
 def _env():
@@ -134,12 +134,30 @@ def cluster(tmp_path):
 
 
 def test_sweep_and_atlas_on_a_cluster_lose_nothing_when_a_worker_dies(cluster, tmp_path):
+    from distributed import Client
+
     address, (w1, _) = cluster
     base = musculo.load_scenario("swing-down").with_overrides({"task.duration": 2.0})
     grid = {"controller.delay": [0.0, 0.1, 0.2, 0.3]}
     here = run_sweep(base, grid, out=tmp_path / "here.jsonl", chunk=1, progress=False)
     there = run_sweep(base, grid, out=tmp_path / "there.jsonl", chunk=1, progress=False, scheduler=address)
     assert there == here
+
+    # a user's MuJoCo model on the workers (the chunks carry it compiled:
+    # tests/mujoco/test_plant_everywhere.py runs a chunk without the file)
+    pytest.importorskip("mujoco")
+    sys.path.insert(0, str(Path(__file__).parents[1] / "mujoco"))
+    from models import wrapping_arm_xml
+
+    model = tmp_path / "wrapping.xml"
+    model.write_text(wrapping_arm_xml())
+    arm = base.with_overrides({"task.x0": [0.25, -0.2], "task.xd": [0.1, 0.35], "task.duration": 1.0})
+    grid = {"controller.gamma": [100.0, 140.0]}
+    mj = dict(progress=False, chunk=1, plant="mujoco", model=str(model), end_site="tip")
+    here = run_sweep(arm, grid, out=tmp_path / "mj-here.jsonl", **mj)
+    there = run_sweep(arm, grid, out=tmp_path / "mj-there.jsonl", scheduler=address, **mj)
+    assert there == here and {r["plant"] for r in there} == {"mujoco"}
+    assert here[0]["final_error_m"] != here[1]["final_error_m"]
 
     # the same atlas here and, by the command line, on the cluster
     out = tmp_path / "atlas"
@@ -165,11 +183,15 @@ def test_sweep_and_atlas_on_a_cluster_lose_nothing_when_a_worker_dies(cluster, t
                 return len(list(parts.glob("chunk-*.parquet"))) if parts.is_dir() else 0
 
             _wait_for(lambda: count() >= 1, "a finished chunk")
-            seen, still = count(), time.monotonic()
-            while time.monotonic() - still < 2.0:  # until w2 has nothing left to run
-                time.sleep(0.1)
-                if count() != seen:
-                    seen, still = count(), time.monotonic()
+            # until w2 has nothing left to run and w1 holds a chunk, as the scheduler sees them
+            with Client(address, timeout=WAIT) as client:
+                names = {info["name"]: a for a, info in client.scheduler_info()["workers"].items()}
+
+                def idle_and_held():
+                    tasks = client.processing()
+                    return not tasks.get(names["w2"]) and bool(tasks.get(names["w1"]))
+
+                _wait_for(idle_and_held, "w2 idle while w1 holds a chunk")
             assert 1 <= count() < 4 and not (out / "runs.parquet").exists()
             os.killpg(w1.pid, signal.SIGKILL)  # a worker dies mid-atlas, holding a chunk
             w1.wait(10)

@@ -43,16 +43,17 @@ from typing import Any
 
 import numpy as np
 
-from ..config.checks import scalar
+from ..config.checks import MAX_RUNS, SEED_LIMIT, scalar, whole
+from ..config.checks import seed as check_seed
 from ..config.controller import ControllerConfig
 from ..config.dump import scenario_toml
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..errors import MusculoError, ParameterError
 from ..files import write_text
-from ..run import simulate
+from ..run import plant_source
 from ..sim.batch import ROW_KEYS, run_prepared
-from ..sim.prepare import prepare
+from ..sim.prepare import prepare, resolve
 
 __all__ = ["MATCHES", "SETTLING_TOLERANCE", "SearchBox", "Tuning", "TuningError", "tune"]
 
@@ -268,15 +269,16 @@ class Tuning:
         return toml, data
 
 
-def _target(scenario: Scenario, settling_time, match, kind) -> float:
+def _target(scenario: Scenario, settling_time, match, kind, source=None) -> float:
     if (settling_time is None) == (match is None):
         raise ParameterError("give either a settling time or a controller to match, not both", field="match")
     if match is not None:
         if match not in MATCHES:
-            raise ParameterError(f"must be one of {MATCHES}, got {match!r}", field="match")
+            raise ParameterError(f"must be one of {', '.join(MATCHES)}, got {match!r}", field="match")
         if match == kind:
             raise ParameterError(f"cannot match the tuned controller {kind!r} itself", field="match")
-        ref = simulate(scenario, scenario.controller(match).kind).metrics()
+        sc, ref_ctrl = resolve(scenario, scenario.controller(match).kind)
+        ref = (prepare(sc, ref_ctrl) if source is None else source.prepare(sc, ref_ctrl)).run().metrics()
         if ref["diverged"] or ref["settling_time_own_s"] is None:
             raise TuningError(
                 f"the {match} controller never settles, so there is no settling time to match", field="match"
@@ -291,7 +293,7 @@ def _target(scenario: Scenario, settling_time, match, kind) -> float:
     return s
 
 
-def _evaluate(base: Scenario, kind: str, space: _Space, points) -> list[dict]:
+def _evaluate(base: Scenario, kind: str, space: _Space, points, source=None) -> list[dict]:
     """One generation: every point as a run, all in one parallel batch.
 
     A point whose gains make a set-up that cannot mean anything (a gamma too
@@ -307,7 +309,8 @@ def _evaluate(base: Scenario, kind: str, space: _Space, points) -> list[dict]:
         )
         sc = dataclasses.replace(base, controllers=controllers)
         try:
-            runs.append(prepare(sc, sc.controller(kind)))
+            ctl = sc.controller(kind)
+            runs.append(prepare(sc, ctl) if source is None else source.prepare(sc, ctl))
             rows.append(None)
         except MusculoError as exc:
             rows.append(
@@ -329,6 +332,10 @@ def tune(
     budget: int = 1500,
     box: SearchBox | None = None,
     progress: Callable[[str], Any] | None = None,
+    plant: str = "builtin",
+    model: str | Path | None = None,
+    end_site: str | None = None,
+    allow_horizontal: bool = False,
 ) -> Tuning:
     """Gains that settle at a given time with the least peak tension (see the module docstring).
 
@@ -350,13 +357,18 @@ def tune(
     tolerance : float
         Largest final error, m.
     seed : int
-        Seed of the search; the same seed and arguments give the same gains.
+        Seed of the search, a whole number in [0, 2**32); the same seed and
+        arguments give the same gains.
     budget : int
-        Most simulations to run.
+        Most simulations to run, from one generation (16) to
+        :data:`~musculo.config.checks.MAX_RUNS`.
     box : SearchBox, optional
         Bounds of the gains; default :class:`SearchBox()`.
     progress : callable, optional
         Receives a line about once a second and one at the end.
+    plant, model, end_site, allow_horizontal
+        The plant of every run, as for :func:`musculo.simulate` (with
+        ``plant="mujoco"``, one MuJoCo run per thread).
 
     Returns
     -------
@@ -378,15 +390,20 @@ def tune(
     ctrl = base.controller(controller)
     if not ctrl.uses_feedback:
         raise ParameterError(f"a {ctrl.kind!r} controller has no gains to tune", field="controller")
+    if ctrl.internal_force is not None and ctrl.internal_force != "auto":
+        raise ParameterError(
+            "the search tunes gamma, which a given internal force ignores; drop it, or use 'auto' "
+            "(whose norm gamma sets)",
+            field="controller.internal_force",
+        )
     tol = scalar("tolerance", tolerance, positive=True)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ParameterError(f"must be a whole number >= 0, got {seed!r}", field="seed")
-    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < POPULATION:
-        raise ParameterError(f"must be a whole number >= {POPULATION}, got {budget!r}", field="budget")
+    seed = check_seed("seed", seed)
+    budget = whole("budget", budget, low=POPULATION, high=MAX_RUNS)
     box = SearchBox() if box is None else box
     if not isinstance(box, SearchBox):
         raise ParameterError(f"expected a SearchBox, got {type(box).__name__}", field="box")
-    target = _target(base, settling_time, match, ctrl.kind)
+    source = plant_source(plant, model, end_site, allow_horizontal)
+    target = _target(base, settling_time, match, ctrl.kind, source)
     criteria = _Criteria(target, tol, ctrl.alpha_max, base.task.duration)
     space = _Space(box, full, with_gamma=ctrl.uses_feedforward)
 
@@ -416,7 +433,7 @@ def tune(
 
     def run(points) -> list[float]:
         nonlocal evaluations, feasible, best
-        rows = _evaluate(base, ctrl.kind, space, points)
+        rows = _evaluate(base, ctrl.kind, space, points, source)
         ranks = [criteria.rank(r) for r in rows]
         for z, r in zip(points, rows, strict=True):
             history.append({**space.gains(space.values(z)), **r})
@@ -454,7 +471,8 @@ def tune(
         if stop_at - evaluations < POPULATION:
             continue
         options = {
-            "seed": int(seed) * 1000 + restart + 1,  # cma takes 0 as "seed from the clock"
+            # each search its own seed, in the range cma accepts (and never 0, "seed from the clock")
+            "seed": 1 + (seed * 1000 + restart) % (SEED_LIMIT - 1),
             "popsize": POPULATION,
             "bounds": [0.0, 1.0],
             "verbose": -9,

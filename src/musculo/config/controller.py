@@ -9,10 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import ParameterError
-from .checks import pair, scalar, whole_periods
+from .checks import choices, pair, scalar, show, whole_periods
 from .hill import ACTIVATIONS
 
-__all__ = ["KINDS", "SATURATIONS", "ControllerConfig"]
+__all__ = ["AUTO", "KINDS", "SATURATIONS", "ControllerConfig"]
 
 #: Controller kinds: the proposed one, feed-forward alone, delayed feedback alone.
 KINDS = ("proposed", "feedforward", "feedback")
@@ -47,12 +47,36 @@ class ControllerConfig:
         eq. 10, 18), ``"clip"`` (element-wise) or ``"none"``. ``None`` picks
         the paper's choice for the kind: scale for the proposed controller,
         clip for feed-forward.
+    internal_force : tuple of float, "auto" or None
+        The internal force k_e of eq. 14 (N, one number per muscle), in
+        place of gamma [1, ..., 1]; or ``"auto"``: the k_e of norm
+        gamma sqrt(m) in the null space of W(theta_d), with every u_f
+        tension positive, that maximises the smallest eigenvalue of the
+        feed-forward's joint stiffness at theta_d
+        (:func:`musculo.sim.control.auto_internal_force`). ``None`` (the
+        default): the paper's gamma [1, ..., 1].
     activation : str or None
         With Hill-type muscles (``[muscles.hill]``, SPEC sec. 4b), how the
         desired tensions become muscle commands: ``"inverse"`` (through the
         force-length-velocity curves at the current length and velocity) or
         ``"proportional"`` (alpha / F0). ``None``: ``"inverse"``; setting it
         without Hill muscles is an error.
+    camera_period : float or None
+        Time between two camera frames Tc, in s (SPEC sec. 11): a whole
+        number of control periods; the controller acts on the newest frame
+        taken at or before t - T and holds it until the next. ``None``: one
+        frame per control period (sec. 6).
+    camera_noise : float
+        Standard deviation of the Gaussian noise on each frame's end point,
+        in m (independent in x and y; 0: none). A noisy camera's velocity is
+        the difference of its successive frames over Tc, unless
+        ``camera_velocity_noise`` is given.
+    camera_velocity_noise : float or None
+        Standard deviation of the Gaussian noise on each frame's end-point
+        velocity, in m/s, for a camera that measures the velocity itself (its
+        noise then independent of the position's). ``None``: the velocity
+        is the exact one for a noiseless camera, the frames' difference for
+        a noisy one.
     """
 
     kind: str = "proposed"
@@ -64,11 +88,15 @@ class ControllerConfig:
     alpha_max: float | None = None
     saturation: str | None = None
     activation: str | None = None
+    internal_force: tuple[float, ...] | str | None = None
+    camera_period: float | None = None
+    camera_noise: float = 0.0
+    camera_velocity_noise: float | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
         if self.kind not in KINDS:
-            raise ParameterError(f"must be one of {KINDS}, got {self.kind!r}", field="controller.kind")
+            raise ParameterError(f"must be {choices(KINDS)}, got {show(self.kind)}", field="controller.kind")
         set_(self, "gamma", scalar("controller.gamma", self.gamma, nonnegative=True))
         for key in ("kp", "kv", "ki"):
             set_(self, key, pair(f"controller.{key}", getattr(self, key), nonnegative=True))
@@ -78,12 +106,23 @@ class ControllerConfig:
         sat = self.saturation if self.saturation is not None else _DEFAULT_SATURATION[self.kind]
         if sat not in SATURATIONS:
             raise ParameterError(
-                f"must be one of {SATURATIONS}, got {self.saturation!r}", field="controller.saturation"
+                f"must be {choices(SATURATIONS)}, got {show(self.saturation)}", field="controller.saturation"
             )
         set_(self, "saturation", sat)
+        if self.internal_force is not None:
+            set_(self, "internal_force", _internal_force(self.internal_force))
         if self.activation is not None and self.activation not in ACTIVATIONS:
             raise ParameterError(
-                f"must be one of {ACTIVATIONS}, got {self.activation!r}", field="controller.activation"
+                f"must be {choices(ACTIVATIONS)}, got {show(self.activation)}", field="controller.activation"
+            )
+        if self.camera_period is not None:
+            set_(self, "camera_period", scalar("controller.camera_period", self.camera_period, positive=True))
+        set_(self, "camera_noise", scalar("controller.camera_noise", self.camera_noise, nonnegative=True))
+        if self.camera_velocity_noise is not None:
+            set_(
+                self,
+                "camera_velocity_noise",
+                scalar("controller.camera_velocity_noise", self.camera_velocity_noise, nonnegative=True),
             )
 
     @property
@@ -94,6 +133,43 @@ class ControllerConfig:
     def uses_feedforward(self) -> bool:
         return self.kind != "feedback"
 
+    @property
+    def noisy_camera(self) -> bool:
+        """True when the camera's frames carry noise (SPEC sec. 11)."""
+        return self.camera_noise > 0.0 or bool(self.camera_velocity_noise)
+
+    @property
+    def velocity_from_frames(self) -> bool:
+        """True when the camera's velocity is the difference of its noisy frames (SPEC sec. 11)."""
+        return self.camera_noise > 0.0 and self.camera_velocity_noise is None
+
+    def frame_samples(self, period: float) -> int:
+        """The camera period Tc in control periods of ``period`` s (1 without ``camera_period``)."""
+        if self.camera_period is None:
+            return 1
+        return whole_periods("controller.camera_period", self.camera_period, period, allow_zero=False)
+
     def delay_samples(self, period: float) -> int:
         """The delay T as a whole number of control periods of ``period`` s (SPEC sec. 6)."""
         return whole_periods("controller.delay", self.delay, period, allow_zero=True)
+
+
+#: ``internal_force = "auto"``: chosen for the stiffest feed-forward field at theta_d.
+AUTO = "auto"
+
+
+def _internal_force(value):
+    """``"auto"``, or k_e as a tuple of at least 3 finite numbers (N)."""
+    if isinstance(value, str):
+        if value != AUTO:
+            raise ParameterError(
+                f"expected {AUTO!r} or one number per muscle (N), got {value!r}",
+                field="controller.internal_force",
+            )
+        return value
+    if not isinstance(value, (list, tuple)) or len(value) < 3:
+        raise ParameterError(
+            f"expected {AUTO!r} or one number per muscle (N), got {show(value)}",
+            field="controller.internal_force",
+        )
+    return tuple(scalar(f"controller.internal_force[{i}]", v) for i, v in enumerate(value))

@@ -14,14 +14,19 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from ..errors import MusculoError, ParameterError, ScenarioError
-from .checks import whole_periods
+from .checks import scalar, show, whole_periods
 from .controller import KINDS, ControllerConfig
 from .hill import HillMuscles
-from .params import ArmParameters, Estimate, MuscleGeometry
+from .params import ESTIMATE_FACTOR, ArmParameters, Estimate, MuscleGeometry, check_com
 from .schema import TOP_KEYS, TYPES, scenario_fields
 from .task import SimSettings, Task
 
 __all__ = ["Scenario"]
+
+#: Keys that :meth:`Scenario.to_dict` leaves out at their defaults (the camera
+#: and noise of SPEC sec. 11), so that a scenario that does not use them has the
+#: dict form, and the files, it had before they existed.
+_LEFT_OUT_AT_DEFAULT = frozenset({"camera_noise", "seed"})
 
 
 @dataclass(frozen=True)
@@ -37,7 +42,10 @@ class Scenario:
     ``controllers`` holds at most one :class:`ControllerConfig` per kind;
     :meth:`controller` picks one. The first is the default. ``hill``, when
     given, makes every muscle a Hill-type muscle (SPEC sec. 4b); ``None``
-    keeps the paper's ideal tension sources.
+    keeps the paper's ideal tension sources. ``muscle_noise`` (``[muscles]
+    noise``, dimensionless, 0 to 1) is the signal-dependent noise of the
+    tensions: each commanded tension alpha_i gets Gaussian noise of standard
+    deviation ``muscle_noise * |alpha_i|`` per sample (SPEC sec. 11).
     """
 
     name: str = "custom"
@@ -49,6 +57,7 @@ class Scenario:
     sim: SimSettings = field(default_factory=SimSettings)
     description: str = ""
     hill: HillMuscles | None = None
+    muscle_noise: float = 0.0
 
     def __post_init__(self):
         for key in ("name", "description"):
@@ -67,29 +76,80 @@ class Scenario:
             raise ScenarioError("a scenario needs at least one controller", field="controller")
         kinds = [c.kind for c in ctrls]
         if len(set(kinds)) != len(kinds):
-            raise ScenarioError(f"at most one per kind, got {kinds}", field="controllers")
+            raise ScenarioError(f"at most one per kind, got {show(kinds)}", field="controllers")
         object.__setattr__(self, "controllers", ctrls)
         for c in ctrls:
             c.delay_samples(self.sim.control_period)
-            if c.activation is not None and self.hill is None:
-                raise ScenarioError(
-                    f"{c.activation!r} needs Hill-type muscles: add a [muscles.hill] table",
-                    field="controller.activation",
-                )
         if self.hill is not None:
-            self.hill.check_count(len(self.muscles))
-        self.n_samples()
-
-        for key in ("x0", "xd"):
-            self.arm.check_reach(getattr(self.task, key), name=f"task.{key}")
-        believed = self.estimate.muscles
-        if believed is not None and len(believed) != len(self.muscles):
-            raise ScenarioError(
-                f"the controller must believe in as many muscles as the plant has ({len(self.muscles)}), "
-                f"got {len(believed)}",
-                field="estimate.muscles",
+            self.hill.check(len(self.muscles), step=self.sim.control_period / self.sim.substeps)
+        noise = scalar("muscles.noise", self.muscle_noise, nonnegative=True)
+        if noise > 1.0:
+            raise ParameterError(
+                f"must be at most 1 (a standard deviation as large as the tension), got {noise!r}",
+                field="muscles.noise",
             )
-        if self.estimate.length is not None:
+        object.__setattr__(self, "muscle_noise", noise)
+        self.n_samples()
+        for c in ctrls:
+            c.frame_samples(self.sim.control_period)
+
+        check_com("arm.com", self.arm.com, self.arm.length, "arm.length")
+        self.muscles.check_reach(self.arm.length)
+        self._check_estimate()
+
+    def _check_estimate(self) -> None:
+        """The controller's beliefs within what an arm can be (see :data:`~musculo.config.params.SITE_REACH`).
+
+        Believed link lengths and masses at most ESTIMATE_FACTOR times the
+        true ones, believed centres of mass within COM_REACH true link
+        lengths of their joints (as the true ones; centres of mass given as
+        points in a MuJoCo model's body frames are the model's business),
+        believed sites within SITE_REACH believed arm spans of their joints.
+        """
+        est = self.estimate
+        for key, true, unit in (("length", self.arm.length, "m"), ("mass", self.arm.mass, "kg")):
+            believed = getattr(est, key)
+            if believed is None:
+                continue
+            for i in range(2):
+                if believed[i] > ESTIMATE_FACTOR * true[i]:
+                    raise ParameterError(
+                        f"{believed[i]:.6g} {unit} ({key} of link {i + 1}) is more than "
+                        f"{ESTIMATE_FACTOR:g} times the arm's own ({true[i]:.6g} {unit}, arm.{key}[{i}]): "
+                        "no estimate of this arm",
+                        field=f"estimate.{key}",
+                    )
+        # against the true links: the atlas's draws (1 + u, |u| < 1) of believed lengths and centres of
+        # mass need not be consistent with each other, and stay within this bound
+        if est.com_points is None:
+            check_com("estimate.com", est.com, self.arm.length, "arm.length")
+        if est.muscles is not None:
+            if len(est.muscles) != len(self.muscles):
+                raise ScenarioError(
+                    f"the controller must believe in as many muscles as the plant has ({len(self.muscles)}), "
+                    f"got {len(est.muscles)}",
+                    field="estimate.muscles",
+                )
+            est.muscles.check_reach(self.controller_arm.length, table="estimate.muscles")
+
+    def check_reach(self) -> None:
+        """Refuse a start or target the scenario's own arm cannot reach (SPEC sec. 1).
+
+        Checked where the built-in arm (or its MJCF export) runs the
+        scenario, not when it is built: on a user's MuJoCo model the task is
+        in the model's frame and checked against the model's reach. A
+        posture (``theta0``, ``theta_d``) is reachable by definition.
+
+        Raises
+        ------
+        GeometryError
+            Naming ``task.x0``, ``task.xd``, or ``estimate.length`` when the
+            believed links do not reach x_d.
+        """
+        for key, angles in (("x0", self.task.theta0), ("xd", self.task.theta_d)):
+            if angles is None:
+                self.arm.check_reach(getattr(self.task, key), name=f"task.{key}")
+        if self.estimate.length is not None and self.task.theta_d is None:
             # the controller computes theta_d = IK(x_d) with the lengths it believes
             self.controller_arm.check_reach(self.task.xd, name="estimate.length")
 
@@ -121,29 +181,49 @@ class Scenario:
             if c.kind == kind:
                 return c
         if kind not in KINDS:
-            raise ScenarioError(f"unknown kind {kind!r}; known kinds: {KINDS}", field="controller")
+            raise ScenarioError(
+                f"unknown kind {show(kind)}; known kinds: {', '.join(KINDS)}", field="controller"
+            )
         raise ScenarioError(
-            f"scenario {self.name!r} has no {kind!r} controller; it defines {self.controller_kinds}",
+            f"scenario {show(self.name)} has no {kind} controller; "
+            f"it defines {', '.join(self.controller_kinds)}",
             field="controller",
         )
 
-    def check_run(self, controller: ControllerConfig) -> None:
+    def check_run(self, controller: ControllerConfig, *, own_arm: bool = True) -> None:
         """Refuse running this scenario with ``controller`` when the pair cannot mean anything.
 
         Checked per run (not per scenario: a file may hold controllers its
         run does not use): a controller with feedback whose delay is as long
-        as the run or longer would never see the arm move.
+        as the run or longer would never see the arm move. With ``own_arm``
+        (the scenario's arm is the plant) also :meth:`check_reach`.
 
         Raises
         ------
         ParameterError
             Naming ``controller.delay``.
+        GeometryError
+            From :meth:`check_reach`.
         """
+        if own_arm:
+            self.check_reach()
+            if controller.activation is not None and self.hill is None:
+                raise ScenarioError(
+                    f"{controller.activation!r} needs Hill-type muscles: add a [muscles.hill] table",
+                    field="controller.activation",
+                )
         if controller.uses_feedback and controller.delay >= self.task.duration:
             raise ParameterError(
                 f"{controller.delay:g} s is as long as the run or longer (task.duration = "
                 f"{self.task.duration:g} s): the {controller.kind} controller would never see the arm move",
                 field="controller.delay",
+            )
+        tc = controller.camera_period
+        if controller.uses_feedback and tc is not None and controller.delay + tc > self.task.duration:
+            raise ParameterError(
+                f"{tc:g} s: the camera's second frame would reach the controller only after the run "
+                f"(delay {controller.delay:g} s + camera period > task.duration = {self.task.duration:g} s)",
+                field="controller.camera_period",
             )
 
     def n_samples(self) -> int:
@@ -165,7 +245,7 @@ class Scenario:
             out = {}
             for f in fields(obj):
                 value = getattr(obj, f.name)
-                if value is None:
+                if value is None or (f.name in _LEFT_OUT_AT_DEFAULT and value == f.default):
                     continue
                 out[f.name] = list(value) if isinstance(value, tuple) else value
             return out
@@ -184,13 +264,17 @@ class Scenario:
                 ]
             }
 
+        task = plain(self.task)
+        for point, angles in (("x0", "theta0"), ("xd", "theta_d")):
+            if angles in task:
+                del task[point]  # the posture takes the point's place
         estimate = plain(self.estimate)
         if self.estimate.muscles is not None:
             estimate["muscles"] = sites(self.estimate.muscles)
         out = {
             "name": self.name,
             "description": self.description,
-            "task": plain(self.task),
+            "task": task,
             "arm": plain(self.arm),
             "muscles": sites(self.muscles),
             "estimate": estimate,
@@ -204,6 +288,8 @@ class Scenario:
             out["muscles"] = self.muscles.offsets_table()
         if self.hill is not None:
             out.setdefault("muscles", {})["hill"] = self.hill.to_dict()
+        if self.muscle_noise:
+            out.setdefault("muscles", {})["noise"] = self.muscle_noise
         return out
 
     def with_overrides(self, overrides: Mapping[str, Any], controller: str | None = None) -> Scenario:
@@ -246,11 +332,16 @@ class Scenario:
             allowed = (
                 TOP_KEYS
                 if table == ""
-                else set(TYPES.get(table, ())) | ({"sites", "hill"} if table == "muscles" else set())
+                else set(TYPES.get(table, ()))
+                | ({"sites", "hill", *TYPES["muscles.extra"]} if table == "muscles" else set())
             )
             if table is not None and parts[-1] not in allowed:
                 raise ScenarioError(f"unknown key {parts[-1]!r} in override {key!r}", field=str(key))
             node[parts[-1]] = value
+            if parts[0] == "task" and len(parts) == 2:
+                # a point and a posture name the same start or target: the new one replaces the other
+                other = {"x0": "theta0", "theta0": "x0", "xd": "theta_d", "theta_d": "xd"}.get(parts[1])
+                node.pop(other, None)
         try:
             return Scenario(**scenario_fields(data))
         except MusculoError as exc:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import MusculoError, ScenarioError
-from .checks import show
+from .checks import choices, show
 from .controller import ACTIVATIONS, KINDS, SATURATIONS, ControllerConfig
 from .hill import HillMuscles
 from .params import BODIES, ArmParameters, Estimate, Muscle, MuscleGeometry
@@ -84,9 +84,7 @@ class Expect:
 
 
 def _choice(options: tuple[str, ...]) -> Expect:
-    return Expect(
-        "one of " + ", ".join(repr(o) for o in options), lambda v: isinstance(v, str) and v in options
-    )
+    return Expect(choices(options), lambda v: isinstance(v, str) and v in options)
 
 
 NUMBER = Expect("a number", _number)
@@ -106,6 +104,12 @@ PAIR_OR_EACH = Expect(
 )
 PAIRS = Expect(
     "one [lo, hi] pair per muscle", lambda v: isinstance(v, list) and all(_numbers(p, 2) for p in v)
+)
+
+#: ``estimate.com``: two numbers, or (a MuJoCo model's) two [x, y, z] points.
+COM = Expect(
+    "two numbers, or two [x, y, z] points (m)",
+    lambda v: _numbers(v, 2) or (isinstance(v, list) and len(v) == 2 and all(_numbers(p, 3) for p in v)),
 )
 
 ANY = Expect("a value", lambda v: True)
@@ -130,7 +134,7 @@ def _typed(cls, explicit: dict[str, Expect]) -> dict[str, Expect]:
 #: record's field not named here is typed from its annotation.
 TYPES: dict[str, dict[str, Expect]] = {
     "": {"name": STRING, "description": STRING, "base": STRING},
-    "task": _typed(Task, {"x0": PAIR, "xd": PAIR, "duration": NUMBER}),
+    "task": _typed(Task, {"x0": PAIR, "xd": PAIR, "duration": NUMBER, "theta0": PAIR, "theta_d": PAIR}),
     "arm": _typed(
         ArmParameters,
         {
@@ -146,12 +150,15 @@ TYPES: dict[str, dict[str, Expect]] = {
         Estimate,
         {
             "mass": PAIR,
-            "com": PAIR,
+            "com": COM,
             "length": PAIR,
             "muscles": Expect("a table", lambda v: isinstance(v, Mapping)),
+            "mass_scale": PAIR,
         },
     ),
-    "sim": _typed(SimSettings, {"control_period": NUMBER, "substeps": WHOLE, "max_speed": NUMBER}),
+    "sim": _typed(
+        SimSettings, {"control_period": NUMBER, "substeps": WHOLE, "max_speed": NUMBER, "seed": WHOLE}
+    ),
     "controller": _typed(
         ControllerConfig,
         {
@@ -164,9 +171,18 @@ TYPES: dict[str, dict[str, Expect]] = {
             "alpha_max": OPTIONAL_NUMBER,
             "saturation": _choice(SATURATIONS),
             "activation": _choice(ACTIVATIONS),
+            "internal_force": Expect(
+                '"auto" or one number per muscle (N)',
+                lambda v: v == "auto" or (isinstance(v, list) and len(v) >= 3 and all(map(_number, v))),
+            ),
+            "camera_period": NUMBER,
+            "camera_noise": NUMBER,
+            "camera_velocity_noise": NUMBER,
         },
     ),
     "muscles": {key: OFFSETS for key in PAPER_OFFSETS},
+    #: keys of ``[muscles]`` beside the geometry: the noise of the tensions (SPEC sec. 11)
+    "muscles.extra": {"noise": NUMBER},
     "muscles.hill": {
         "force": ONE_OR_EACH,
         "lengthrange": PAIRS,
@@ -189,6 +205,16 @@ TYPES: dict[str, dict[str, Expect]] = {
 
 
 def _table(value, field: str) -> Mapping:
+    if isinstance(value, list) and value and all(isinstance(v, Mapping) for v in value):
+        raise ScenarioError(
+            f"expected a table, got an array of tables ([[{field}]]); "
+            + (
+                "write [controller], or [controllers.KIND] tables"
+                if field == "controllers"
+                else f"write [{field}] once"
+            ),
+            field=f"[{field}]",
+        )
     if not isinstance(value, Mapping):
         raise ScenarioError(f"expected a table, got {show(value)}", field=f"[{field}]")
     return value
@@ -257,6 +283,10 @@ def _check_muscles(data, table: str) -> None:
     muscles = dict(_table(data, table))
     if table == "muscles" and "hill" in muscles:
         _check_table(muscles.pop("hill"), "muscles.hill", TYPES["muscles.hill"])
+    if table == "muscles":
+        for key, expect in TYPES["muscles.extra"].items():
+            if key in muscles:
+                expect.check(f"muscles.{key}", muscles.pop(key))
     if "sites" in muscles:
         if set(muscles) - {"sites"}:
             raise ScenarioError(
@@ -272,7 +302,7 @@ def _check_muscles(data, table: str) -> None:
             if missing:
                 raise ScenarioError(f"missing {', '.join(missing)}", field=where)
     else:
-        also = "hill, " if table == "muscles" else ""
+        also = "hill, noise, " if table == "muscles" else ""
         hint = f"allowed in [{table}]: {also}sites, or {', '.join(PAPER_OFFSETS)} (m)"
         _check_table(muscles, table, TYPES["muscles"], hint)
 
@@ -280,8 +310,10 @@ def _check_muscles(data, table: str) -> None:
 def _build(cls, section: str, data: Mapping):
     """The record of one table that :func:`check_document` has passed."""
     values = dict(data)
-    if cls is SimSettings and "substeps" in values:
-        values["substeps"] = int(values["substeps"])  # a whole number, maybe written 2.0
+    if cls is SimSettings:
+        for key in ("substeps", "seed"):
+            if key in values:
+                values[key] = int(values[key])  # a whole number, maybe written 2.0
     if cls is ControllerConfig and "alpha_max" in values and values["alpha_max"] is not None:
         if isinstance(values["alpha_max"], float) and math.isinf(values["alpha_max"]):
             values["alpha_max"] = None  # alpha_max = inf means no limit
@@ -322,9 +354,9 @@ def _hill(data: Mapping) -> HillMuscles:
 def _muscles(data: Mapping, length1: float, table: str = "muscles") -> MuscleGeometry | None:
     """A checked ``[muscles]`` or ``[estimate.muscles]`` table: sites, or paper offsets about ``length1``.
 
-    Its ``hill`` key aside; None when nothing but that is given (the paper's geometry).
+    Its ``hill`` and ``noise`` keys aside; None when nothing but those is given (the paper's geometry).
     """
-    data = {k: v for k, v in data.items() if k != "hill"}
+    data = {k: v for k, v in data.items() if k not in ("hill", *TYPES["muscles.extra"])}
     if not data:
         return None
     if "sites" in data:
@@ -332,8 +364,9 @@ def _muscles(data: Mapping, length1: float, table: str = "muscles") -> MuscleGeo
     try:
         return MuscleGeometry.paper(length1=length1, **data)
     except MusculoError as exc:
-        if table != "muscles" and exc.field:
-            raise exc.at(f"{table}.{exc.field}") from None
+        # the offsets name themselves ``muscles.KEY``; in [estimate.muscles] they are ``estimate.muscles.KEY``
+        if table != "muscles" and exc.field and exc.field.startswith("muscles."):
+            raise exc.at(table + exc.field[len("muscles") :]) from None
         raise
 
 
@@ -345,7 +378,9 @@ def _controllers(data: Mapping) -> tuple[ControllerConfig, ...]:
     ctrls = []
     for kind, ctrl in data["controllers"].items():
         if ctrl.get("kind", kind) != kind:
-            raise ScenarioError(f"must be {kind!r}, got {ctrl['kind']!r}", field=f"controllers.{kind}.kind")
+            raise ScenarioError(
+                f"must be {show(kind)}, got {show(ctrl['kind'])}", field=f"controllers.{kind}.kind"
+            )
         ctrls.append(_build(ControllerConfig, f"controllers.{kind}", {**ctrl, "kind": kind}))
     return tuple(ctrls)
 
@@ -378,6 +413,7 @@ def scenario_fields(data: Mapping[str, Any], *, name: str | None = None) -> dict
         controllers=_controllers(data),
         muscles=_muscles(data["muscles"], sections["arm"].length[0]) if "muscles" in data else None,
         hill=_hill(data["muscles"]["hill"]) if "hill" in data.get("muscles", {}) else None,
+        muscle_noise=data.get("muscles", {}).get("noise", 0.0),
         **sections,
     )
 
@@ -386,14 +422,15 @@ def merge(base: dict, over: Mapping) -> dict:
     """``over`` laid on ``base`` table by table.
 
     A ``muscles`` table replaces the base's whole, unless it holds only a
-    ``hill`` table, which then replaces the base's ``hill`` alone.
+    ``hill`` table and a ``noise``, which then replace the base's alone.
     """
     out = copy.deepcopy(base)
     for key, value in over.items():
-        if key == "muscles" and isinstance(value, Mapping) and set(value) == {"hill"}:
+        if key == "muscles" and isinstance(value, Mapping) and value and set(value) <= {"hill", "noise"}:
             out.setdefault("muscles", {})
             if isinstance(out["muscles"], dict):
-                out["muscles"]["hill"] = copy.deepcopy(value["hill"])
+                for part in value:
+                    out["muscles"][part] = copy.deepcopy(value[part])
                 continue
         if isinstance(value, Mapping) and isinstance(out.get(key), dict) and key != "muscles":
             out[key] = merge(out[key], value)

@@ -30,11 +30,13 @@ __all__ = [
     "Record",
     "MuscleModel",
     "STATUS_REASONS",
+    "VIEW_WIDTH",
     "Saturation",
     "Status",
     "check_run_size",
     "empty_record",
     "lane_shape",
+    "plain_camera",
     "run_bytes",
 ]
 
@@ -50,6 +52,9 @@ def _limit() -> int:
     return value
 
 
+#: Numbers of one camera frame besides J_hat: end point (2), velocity (2), posture (2).
+VIEW_WIDTH = 6
+
 #: The most memory one run may allocate, in bytes: 2 GiB unless the environment
 #: variable ``MUSCULO_MAX_RUN_BYTES`` says otherwise. A run that would need more
 #: is refused before anything is allocated, with the size it would need.
@@ -62,9 +67,10 @@ def run_bytes(rows: int, n_muscles: int, delay_samples: int) -> int:
     The record and the :class:`~musculo.Result` built from it (t, theta, dtheta,
     x, dx, alpha, v: 10 + m columns; the MuJoCo plant records the same), the
     table :meth:`~musculo.Result.save` writes from (as many again), and the
-    camera's delay line of D + 1 views of 4 + 2 m numbers; float64 each.
+    camera's delay line of at most D + 1 frames of :data:`VIEW_WIDTH` + 2 m
+    numbers; float64 each.
     """
-    return 8 * (rows * 2 * (10 + n_muscles) + (delay_samples + 1) * (4 + 2 * n_muscles))
+    return 8 * (rows * 2 * (10 + n_muscles) + (delay_samples + 1) * (VIEW_WIDTH + 2 * n_muscles))
 
 
 def check_run_size(rows: int, n_muscles: int, delay_samples: int, limit: int | None = None) -> int:
@@ -77,7 +83,7 @@ def check_run_size(rows: int, n_muscles: int, delay_samples: int, limit: int | N
     limit = MAX_RUN_BYTES if limit is None else limit
     need = run_bytes(rows, n_muscles, delay_samples)
     if need > limit:
-        line = 8 * (delay_samples + 1) * (4 + 2 * n_muscles)
+        line = 8 * (delay_samples + 1) * (VIEW_WIDTH + 2 * n_muscles)
         field = "controller.delay" if 2 * line > need else "task.duration"
         raise ParameterError(
             f"the run would need {need / 2**30:.3g} GiB ({rows} samples of {n_muscles} muscles, "
@@ -108,9 +114,32 @@ RUN_DTYPE = np.dtype(
         ("believed", np.bool_),  # J_hat from the believed arm and sites (estimated kinematics)
         ("muscle_model", np.int64),  # IDEAL or HILL (SPEC sec. 4b)
         ("activation", np.int64),  # Hill commands: 0 inverse, 1 proportional
+        # a camera like a camera (SPEC sec. 11); a run without these is the
+        # camera of sec. 6 (frame_samples 1, no noise: nothing is drawn), see
+        # :func:`plain_camera`
+        ("frame_samples", np.int64),  # camera period Tc / Ts: a frame every this many samples (0 as 1)
+        ("camera_noise", np.float64),  # m, standard deviation of a frame's end point (x and y)
+        ("velocity_noise", np.float64),  # m/s, of a frame's velocity when measured (not from frames)
+        ("velocity_from_frames", np.bool_),  # velocity = difference of successive noisy frames / Tc
+        ("muscle_noise", np.float64),  # standard deviation of each tension relative to it
+        ("seed", np.uint64),  # sim.seed: the noise is a function of (seed, sample, draw)
     ],
     align=True,
 )
+
+
+def plain_camera(settings) -> bool:
+    """True when a run's camera is that of SPEC sec. 6: a frame every sample, nothing drawn.
+
+    Otherwise the run uses sec. 11 (a frame period, camera or muscle noise),
+    which only the one compiled controller sample implements.
+    """
+    return (
+        int(settings["frame_samples"]) <= 1
+        and float(settings["camera_noise"]) == 0.0
+        and float(settings["velocity_noise"]) == 0.0
+        and float(settings["muscle_noise"]) == 0.0
+    )
 
 
 #: How the batch's lane loop (:func:`musculo.sim._loop.lane_loop`, many runs side
@@ -122,7 +151,10 @@ RUN_DTYPE = np.dtype(
 #: * ``"unread"``: the lane loop does not read it (the metrics read ``x0`` per run
 #:   afterwards; ``activation`` is for Hill-type muscles only);
 #: * a value: the lane loop implements only that value; a run with another runs
-#:   in the one-run loop (:func:`musculo.sim._loop.closed_loop`).
+#:   in the one-run loop (:func:`musculo.sim._loop.closed_loop`);
+#: * ``"plain"``: the lane loop implements only the camera of SPEC sec. 6
+#:   (:func:`plain_camera`: a frame every sample, no noise, nothing drawn); a
+#:   run with the camera or noise of sec. 11 runs in the one-run loop.
 #:
 #: A test checks that every field is placed; a field placed as ``"shared"`` or as
 #: a value needs nothing else; a ``"lane"`` field needs the lane loop to read it.
@@ -144,6 +176,12 @@ LANE_FIELDS = {
     "believed": "shared",
     "muscle_model": 0,  # MuscleModel.IDEAL: Hill-type muscles run one by one
     "activation": "unread",
+    "frame_samples": "plain",
+    "camera_noise": "plain",
+    "velocity_noise": "plain",
+    "velocity_from_frames": "plain",  # read only with noise
+    "muscle_noise": "plain",
+    "seed": "plain",  # read only with noise
 }
 
 
@@ -157,7 +195,7 @@ _SHARED = tuple(_field_bytes(f) for f, how in LANE_FIELDS.items() if how == "sha
 _REQUIRED = tuple(
     (_field_bytes(f), np.array(how, dtype=RUN_DTYPE.fields[f][0]).tobytes())
     for f, how in LANE_FIELDS.items()
-    if how not in ("lane", "shared", "unread")
+    if how not in ("lane", "shared", "unread", "plain")
 )
 
 
@@ -170,6 +208,8 @@ def lane_shape(settings, sites: np.ndarray, sites_hat: np.ndarray) -> tuple | No
     lane loop does not implement (then it runs alone). ``settings`` is one
     record of :data:`RUN_DTYPE`.
     """
+    if not plain_camera(settings):
+        return None
     raw = settings.tobytes()
     if any(raw[where] != value for where, value in _REQUIRED):
         return None
