@@ -9,9 +9,12 @@ round, interleaved, measures:
    per control step (CPU time of this thread, ``time.thread_time``);
 2. ``run_prepared`` of all the runs (validated beforehand) on one thread:
    CPU time per run-step; the runs of one shape run side by side in lanes;
-3. the same on all cores: wall time x cores per run-step (the cost per core);
-4. the same batch with lanes switched off (every run alone, today's path
-   before lanes), on one thread.
+3. the same on all cores: wall time x cores per run-step (the cost per core
+   when the cores are the batch's alone), and the CPU time of all its
+   threads per run-step (``time.process_time``; what a core spends per
+   run-step even when another process shares the machine);
+4. the same batch with lanes switched off (every run alone, the path of the
+   runs the lanes cannot take), on one thread.
 
 It prints the medians over the rounds and the ratios of (2), (3) and (4) to
 (1); the README quotes the ratios. The machine may be shared: the ratios of
@@ -98,37 +101,37 @@ def main(argv=None) -> int:
             batch.LANE_MIN = keep
 
     def batch_all():
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         run_prepared(runs, workers=cores)
-        return (time.perf_counter() - t0) * cores / steps
+        return (time.perf_counter() - t0) * cores / steps, (time.process_time() - c0) / steps
 
     t0 = time.perf_counter()
-    one_simulate(), run_prepared(runs[:40] + runs[-40:], workers=1), batch_one(False) if False else None
+    one_simulate(), run_prepared(runs[:40] + runs[-40:], workers=1)
     print(f"warm-up (compilation or cache load): {time.perf_counter() - t0:.1f} s")
-    rounds = {k: [] for k in ("simulate", "lanes1", "lanesN", "scalar1")}
+    rounds = {k: [] for k in ("simulate", "lanes1", "lanesN", "lanesCPU", "scalar1")}
     for _ in range(args.rounds):
         rounds["simulate"].append(one_simulate())
         rounds["lanes1"].append(batch_one())
-        rounds["lanesN"].append(batch_all())
+        wall, cpu = batch_all()
+        rounds["lanesN"].append(wall)
+        rounds["lanesCPU"].append(cpu)
         rounds["scalar1"].append(batch_one(lanes=False))
     med = {k: statistics.median(v) * 1e6 for k, v in rounds.items()}
     ratio = {
         k: statistics.median([b / a for a, b in zip(rounds["simulate"], v, strict=True)])
         for k, v in rounds.items()
     }
-    print(
-        f"median of {args.rounds} rounds, microseconds per control step (ratio to simulate(), median of rounds):"
+    print(f"median of {args.rounds} rounds, us per control step (ratio to simulate(), median of rounds):")
+    lines = (
+        ("simulate", "(1) simulate(), one run after another"),
+        ("lanes1", "(2) batch in lanes, one thread (CPU time)"),
+        ("lanesN", f"(3) batch in lanes, {cores} threads (wall x cores)"),
+        ("lanesCPU", f"    the same, CPU time of its {cores} threads"),
+        ("scalar1", "(4) batch without lanes, one thread (CPU time)"),
     )
-    print(f"  (1) simulate(), one run after another              {med['simulate']:.3f} us")
-    print(
-        f"  (2) batch in lanes, one thread (CPU time)          {med['lanes1']:.3f} us   {ratio['lanes1']:.2f} x"
-    )
-    print(
-        f"  (3) batch in lanes, {cores} threads (wall x cores)        {med['lanesN']:.3f} us   {ratio['lanesN']:.2f} x"
-    )
-    print(
-        f"  (4) batch without lanes, one thread (CPU time)     {med['scalar1']:.3f} us   {ratio['scalar1']:.2f} x"
-    )
+    for key, label in lines:
+        tail = "" if key == "simulate" else f"   {ratio[key]:.2f} x"
+        print(f"  {label:<50} {med[key]:.3f} us{tail}")
     return 0
 
 

@@ -108,17 +108,19 @@ def test_every_shape_in_lanes_equals_simulate(lane_blocks, scenario, kind, extra
 
 
 def test_mixed_batch_groups_by_shape_and_keeps_the_order(lane_blocks):
-    """Two shapes in lanes (two delays), a small group and Hill muscles one by one, interleaved."""
-    overrides = varied(2 * LANE_MIN + 16, durations=(0.6,))
+    """Two shapes in lanes (two delays), a small group, Hill muscles, a camera period and noise one by one."""
+    overrides = varied(2 * LANE_MIN + 18, durations=(0.6,))
     for i, d in enumerate(overrides):
         d["controller.delay"] = (0.3, 0.2)[i % 2]
         if i % 9 == 4:
             d["controller.delay"] = 0.1  # a group too small for lanes
         if i % 11 == 5:
             d["muscles.hill"] = {}  # Hill-type muscles never run in lanes
-    shapes = {
-        lane_shape(r.settings, r.sites, r.sites_hat) for r in prepare_runs(UP, overrides, "proposed")
-    }
+    # the camera and noise of SPEC sec. 11 never run in lanes
+    overrides[7]["controller.camera_period"] = 0.02
+    overrides[13] |= {"controller.camera_noise": 0.001, "sim.seed": 3}
+    overrides[21] |= {"muscles.noise": 0.05, "sim.seed": 4}
+    shapes = {lane_shape(r.settings, r.sites, r.sites_hat) for r in prepare_runs(UP, overrides, "proposed")}
     assert None in shapes and len(shapes) == 4
     rows = simulate_many(UP, overrides, "proposed", trajectories=True)
     assert len(lane_blocks) == 2 and sum(lane_blocks) < len(overrides)
@@ -132,10 +134,21 @@ def test_every_settings_field_has_its_place_in_the_lanes():
     assert set(LANE_FIELDS) == set(RUN_DTYPE.names)
     lane = [f for f, how in LANE_FIELDS.items() if how == "lane"]
     assert Lanes._fields == ("settings", *lane, "arm", "sites", "uf", "arm_hat", "sites_hat")
-    variants = [{}, {"controller.delay": 0.2}, {"muscles.hill": {}}, {"estimate.mass": [2.0, 1.0]}]
+    variants = [
+        {},
+        {"controller.delay": 0.2},
+        {"muscles.hill": {}},
+        {"estimate.mass": [2.0, 1.0]},
+        {"controller.camera_period": 0.02},
+        {"controller.camera_noise": 0.001},
+        {"controller.camera_velocity_noise": 0.05},
+        {"muscles.noise": 0.05},
+        {"controller.camera_period": 0.001, "sim.seed": 9},  # the plain camera: a frame every sample
+    ]
     runs = prepare_runs(UP, variants)
     keys = [lane_shape(r.settings, r.sites, r.sites_hat) for r in runs]
-    assert keys[0] == keys[3] != keys[1] and keys[2] is None
+    assert keys[0] == keys[3] == keys[8] != keys[1]
+    assert keys[2] is None and all(k is None for k in keys[4:8])
 
 
 def test_lane_trigonometry_is_the_one_run_trigonometry_bit_for_bit():

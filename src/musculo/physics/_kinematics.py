@@ -13,6 +13,8 @@ which would otherwise count references on every array at every call.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .._jit import jit

@@ -54,7 +54,7 @@ from .record import (
 )
 from .result import Result
 
-__all__ = ["BatchResult", "batch_kernel", "prepare_runs", "run_prepared", "simulate_many"]
+__all__ = ["BatchResult", "batch_kernel", "lane_kernel", "prepare_runs", "run_prepared", "simulate_many"]
 
 #: Columns of every row besides the override keys: the metrics and the reason.
 ROW_KEYS = (*METRIC_KEYS, "reason")
@@ -139,6 +139,11 @@ def _run_one(block, out, r):
 def batch_kernel():
     """The compiled kernel of the built-in plant's batch (a numba dispatcher), for a look at its cache."""
     return _batch
+
+
+def lane_kernel():
+    """The compiled kernel of the batch's lanes (a numba dispatcher), for a look at its cache."""
+    return _lane_block
 
 
 @jit
