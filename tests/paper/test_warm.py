@@ -40,10 +40,8 @@ def test_the_steps_that_call_the_loop_wait_until_it_is_compiled(monkeypatch, ste
 
 def test_a_warm_cache_needs_no_second_process():
     import musculo
-    from musculo.sim.batch import LANE_MIN
 
     musculo.simulate_many("swing-up", [{"task.duration": 0.5}])  # the batch's kernel, now cached
-    musculo.simulate_many("swing-up", [{"task.duration": 0.4}] * LANE_MIN)  # and the lanes'
     assert _warm.cached()
     with _warm.Warmer() as warmer:
         assert warmer._process is None

@@ -3,7 +3,7 @@
 numba compiles in one thread of one process, and on a cold cache
 ``musculo reproduce`` spends most of its time compiling: the closed loop for
 the paper's runs, then, section by section, the equilibrium solver, the
-stability maps, the batch (one run at a time and in lanes) and the Hill-type muscles' checks. Their machine
+stability maps, the batch and the Hill-type muscles' checks. Their machine
 code is cached on disk (:mod:`musculo._jit`), and a function finds it there
 whenever it is first called. So :class:`Warmer` starts a second Python process
 that calls those kernels on small problems while the reproduction compiles
@@ -73,11 +73,9 @@ def _stability() -> None:
 
 
 def _batch() -> None:
-    from ..sim.batch import LANE_MIN, simulate_many
+    from ..sim.batch import simulate_many
 
     simulate_many("swing-up", [{"task.duration": 0.5}, {"task.duration": 0.5, "controller.gamma": 90.0}])
-    # enough runs of one shape for the lanes (musculo.sim._loop.lane_loop), a few samples each
-    simulate_many("swing-up", [{"task.duration": 0.4}] * LANE_MIN)
 
 
 def _hill() -> None:
@@ -125,9 +123,9 @@ def cached() -> bool:
     read here, the answer is False and the second process runs (and only loads).
     """
     try:
-        from ..sim.batch import batch_kernel, lane_kernel
+        from ..sim.batch import batch_kernel
 
-        return all(os.path.exists(k()._cache._cache_file._index_path) for k in (batch_kernel, lane_kernel))
+        return os.path.exists(batch_kernel()._cache._cache_file._index_path)
     except Exception:
         return False
 

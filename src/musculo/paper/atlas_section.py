@@ -73,6 +73,9 @@ def atlas_section(
             tolerance=a["tolerance"],
             out=folder,
             progress=StderrProgress("atlas swing-up", say=say),
+            # the same rows; from a cold cache compiling the lanes (~30 s of CPU)
+            # would cost more than they save on this small atlas (~2 s)
+            lanes=False,
         )
 
     try:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from .._jit import jit
 from ..config.params import B1, B2, I1, I2, L1, LG1, LG2, M1, M2, G
 from ._muscles import muscles_at, muscles_lanes
-from ._trig import angles, beyond_range, sincos, sincos_near
+from ._trig import angles, beyond_range, posture_trig, sincos, sincos_near
 
 __all__ = [
     "accel",
@@ -93,9 +93,7 @@ def geometry(arm, sites, th1, th2, q, W):
     :func:`~musculo.physics._trig.angles`;
     cos and sin by :func:`musculo.physics._trig.sincos`).
     """
-    c1, s1 = sincos(th1)
-    c2, s2 = sincos(th2)
-    trig = angles(c1, s1, c2, s2)
+    trig = posture_trig(th1, th2)
     muscles_at(arm, sites, trig[0], trig[1], trig[4], trig[5], q, W)
     return trig
 
@@ -180,7 +178,7 @@ def rk4_step_at(arm, sites, alpha, state, dt, q, W, trig):
 # muscles stay outside the loops over runs.
 
 
-@jit(inline="always")
+@jit(_nrt=False)
 def trig_lanes(th1, th2, trig, n):
     """The trigonometry (:func:`~musculo.physics._trig.angles`) of runs 0..n-1 into ``trig`` (6, n).
 
@@ -204,7 +202,7 @@ def trig_lanes(th1, th2, trig, n):
                 )
 
 
-@jit(inline="always")
+@jit(_nrt=False)
 def geometry_lanes(arm, sites, th1, th2, trig, W, n):
     """:func:`geometry` of runs 0..n-1: ``trig`` (6, n) and the moment arms ``W`` (2, m, n).
 
@@ -226,7 +224,7 @@ def _accel_lanes(arm, trig, tau1, tau2, dth1, dth2, a1, a2, n):
         )
 
 
-@jit(inline="always")
+@jit(_nrt=False)
 def _derivative_lanes(arm, sites, alpha, th1, th2, dth1, dth2, trig, tau1, tau2, a1, a2, n):
     """:func:`derivative` of runs 0..n-1: the torques W alpha muscle by muscle, W itself not kept."""
     trig_lanes(th1, th2, trig, n)
@@ -241,7 +239,7 @@ def _derivative_lanes(arm, sites, alpha, th1, th2, dth1, dth2, trig, tau1, tau2,
 N_RK4_WORK = 12
 
 
-@jit(inline="always")
+@jit(_nrt=False)
 def rk4_step_lanes(arm, sites, alpha, state, dt, W, trig, work, n):
     """:func:`rk4_step_at` for runs 0..n-1: ``state`` (4, n), tensions ``alpha`` (m, n) held.
 

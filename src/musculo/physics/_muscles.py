@@ -209,7 +209,7 @@ def force_to_tension_at(W, Jm, Jhat):
     return det
 
 
-@jit(inline="always")
+@jit(_nrt=False)
 def force_to_tension_lanes(W, Jm, Jhat, work, n):
     """:func:`force_to_tension_at` of runs 0..n-1 side by side (runs on the last axis).
 

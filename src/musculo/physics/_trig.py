@@ -36,7 +36,7 @@ import math
 
 from .._jit import jit
 
-__all__ = ["TRIG_RANGE", "angles", "beyond_range", "sincos", "sincos_near", "sincos_rows"]
+__all__ = ["TRIG_RANGE", "angles", "beyond_range", "posture_trig", "sincos", "sincos_near", "sincos_rows"]
 
 #: Largest |x| (rad) :func:`sincos_near` reduces: 2^18, so |k| <= 166,886 < 2^20.
 TRIG_RANGE = 262144.0
@@ -135,6 +135,19 @@ def sincos(x):
     if beyond_range(x):
         return math.cos(x), math.sin(x)
     return sincos_near(x)
+
+
+@jit(_nrt=False)
+def posture_trig(th1, th2):
+    """(c1, s1, c2, s2, c12, s12) of the posture (th1, th2): :func:`angles` of :func:`sincos` of each.
+
+    A call, not inlined: the closed loop takes a posture's trigonometry in
+    several places, and each inlined copy of the polynomials would add to its
+    compile time (LLVM inlines the compiled call; the arithmetic is the same).
+    """
+    c1, s1 = sincos(th1)
+    c2, s2 = sincos(th2)
+    return angles(c1, s1, c2, s2)
 
 
 @jit

@@ -448,7 +448,7 @@ def lane_controller_state(s, n_muscles, n):
     )
 
 
-@jit(inline="always")
+@jit(_nrt=False)
 def controller_lanes(lanes, c, k, xm, Jm, W, state, n):
     """:func:`controller_sample` of runs 0..n-1 at sample ``k``: tensions into ``c.tension``.
 

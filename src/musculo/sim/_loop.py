@@ -443,7 +443,7 @@ def lane_scratch(s, n_muscles, n):
     )
 
 
-@jit(inline="always")
+@jit(_nrt=False)
 def _keep_rows(recent, first, last, limit, record, n):
     """Copy samples ``first``..``last`` of ``recent`` to each run's rows, those below its ``limit``."""
     theta, dtheta, x, dx, alpha, v, offset = record

@@ -54,7 +54,7 @@ from .record import (
 )
 from .result import Result
 
-__all__ = ["BatchResult", "batch_kernel", "lane_kernel", "prepare_runs", "run_prepared", "simulate_many"]
+__all__ = ["BatchResult", "batch_kernel", "prepare_runs", "run_prepared", "simulate_many"]
 
 #: Columns of every row besides the override keys: the metrics and the reason.
 ROW_KEYS = (*METRIC_KEYS, "reason")
@@ -139,11 +139,6 @@ def _run_one(block, out, r):
 def batch_kernel():
     """The compiled kernel of the built-in plant's batch (a numba dispatcher), for a look at its cache."""
     return _batch
-
-
-def lane_kernel():
-    """The compiled kernel of the batch's lanes (a numba dispatcher), for a look at its cache."""
-    return _lane_block
 
 
 @jit
@@ -534,8 +529,13 @@ def run_prepared(
     trajectories: bool = False,
     workers: int | None = None,
     progress: Callable[[int, int], Any] | None = None,
+    lanes: bool = True,
 ) -> BatchResult:
-    """Run prepared runs in parallel (see :func:`simulate_many`); row i starts with ``labels[i]``."""
+    """Run prepared runs in parallel (see :func:`simulate_many`); row i starts with ``labels[i]``.
+
+    With ``lanes`` False every run goes one by one (the same numbers, to the
+    bit): a small batch on a cold cache then does not compile the lanes' kernel.
+    """
     items = [{}] * len(runs) if labels is None else list(labels)
     n = len(runs)
     metrics = np.full((n, N_METRICS), math.nan)
@@ -552,7 +552,8 @@ def run_prepared(
         others = []
         for i, r in enumerate(runs):
             if r.plant is None:
-                groups.setdefault((r.n_muscles, lane_shape(r.settings, r.sites, r.sites_hat)), []).append(i)
+                shape = lane_shape(r.settings, r.sites, r.sites_hat) if lanes else None
+                groups.setdefault((r.n_muscles, shape), []).append(i)
             else:
                 others.append(i)
         for key, idx in list(groups.items()):
@@ -561,13 +562,13 @@ def run_prepared(
         done = 0
         pool = ThreadPoolExecutor(max_workers=nthreads)
         for (_, shape), idx in groups.items():
-            lanes = shape is not None
+            in_lanes = shape is not None
             # without a progress callback or trajectories one call per group
             # balances best; otherwise parts of a few runs (blocks) per thread
-            size = n if progress is None and not trajectories else (4 * LANES if lanes else 8) * nthreads
+            size = n if progress is None and not trajectories else (4 * LANES if in_lanes else 8) * nthreads
             for start in range(0, len(idx), size):
                 part = idx[start : start + size]
-                side_by_side = lanes and len(part) >= LANE_MIN
+                side_by_side = in_lanes and len(part) >= LANE_MIN
                 out = _run_block([runs[i] for i in part], trajectories, pool if side_by_side else None)
                 metrics[part] = out.metrics
                 status[part] = out.status

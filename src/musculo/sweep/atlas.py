@@ -156,7 +156,13 @@ def _draws(scenario: Scenario, seed: int, samples: int) -> np.ndarray:
 
 
 def _chunk_rows(
-    scenario_data: dict, kinematics: bool, items: Sequence[tuple], plant=None, *, threads: int | None = None
+    scenario_data: dict,
+    kinematics: bool,
+    items: Sequence[tuple],
+    plant=None,
+    *,
+    threads: int | None = None,
+    lanes: bool = True,
 ):
     """Run one chunk: ``items`` of (index, kind, delay, drawn values); one row per item.
 
@@ -184,7 +190,7 @@ def _chunk_rows(
             row["reason"] = f"refused: {exc}"
         rows.append(row)
     if prepared:
-        for i, out in zip(where, run_prepared(prepared, workers=threads), strict=True):
+        for i, out in zip(where, run_prepared(prepared, workers=threads, lanes=lanes), strict=True):
             rows[i].update(out)
     return rows
 
@@ -418,6 +424,7 @@ def run_atlas(
     connect_timeout: float = CONNECT_TIMEOUT,
     plant: str = "builtin",
     model: str | Path | None = None,
+    lanes: bool = True,
     end_site: str | None = None,
     allow_horizontal: bool = False,
 ) -> Atlas:
@@ -475,6 +482,9 @@ def run_atlas(
         ``plant="mujoco"`` each run steps its own ``MjData`` of the one model
         (one run per thread; on a cluster the chunks carry the model). The
         plant is part of what the atlas is (``atlas.json``).
+    lanes : bool
+        Whether runs of one shape may run side by side in the batch's lanes
+        (:func:`musculo.sim.run_prepared`); the rows are the same either way.
 
     Each distinct set-up runs once: the feed-forward controller ignores the
     camera, so its run of a draw is the same under every delay, and every
@@ -634,8 +644,8 @@ def run_atlas(
                 done,
                 failed_rows,
                 client=client,
-                local_args={"threads": workers},
-                remote_args={"threads": 1},
+                local_args={"threads": workers, "lanes": lanes},
+                remote_args={"threads": 1, "lanes": lanes},
             )
             return _combine(
                 folder,
