@@ -163,3 +163,12 @@ def test_lane_trigonometry_is_the_one_run_trigonometry_bit_for_bit():
     for l in range(n):
         alone = angles(*sincos(float(th1[l])), *sincos(float(th2[l])))
         np.testing.assert_array_equal(trig[:, l], alone, err_msg=f"lane {l}")
+
+
+def test_lanes_switched_off_give_the_same_rows_one_by_one(lane_blocks):
+    runs = prepare_runs(UP, varied(LANE_MIN, durations=(0.4,)), "proposed")
+    one_by_one = batch_module.run_prepared(runs, lanes=False)
+    assert lane_blocks == []
+    side_by_side = batch_module.run_prepared(runs)
+    assert lane_blocks == [LANE_MIN]
+    assert [dict(r) for r in one_by_one] == [dict(r) for r in side_by_side]

@@ -635,6 +635,7 @@ def run_atlas(
                 empty = dict.fromkeys(METRIC_KEYS)
                 return [{"index": i, **empty, "diverged": False, "reason": reason} for i in chunks[cid]]
 
+            switch = {} if lanes else {"lanes": False}  # (named only when off)
             tasks = {
                 c: (_chunk_rows, (data, bool(kinematics), [by_index[i] for i in chunks[c]], source))
                 for c in todo
@@ -644,8 +645,8 @@ def run_atlas(
                 done,
                 failed_rows,
                 client=client,
-                local_args={"threads": workers, "lanes": lanes},
-                remote_args={"threads": 1, "lanes": lanes},
+                local_args={"threads": workers, **switch},
+                remote_args={"threads": 1, **switch},
             )
             return _combine(
                 folder,
