@@ -8,6 +8,14 @@ builds and validates every variant first, then runs them all with a numba
 :func:`musculo.sim.metrics._metrics` for each run: the physics is the same code
 as :func:`musculo.simulate`, and so are the numbers, to the last bit.
 
+Runs that share their shape (:func:`~musculo.sim.record.lane_shape`: ideal
+muscles, the camera of SPEC sec. 6, the same delay, periods and limit kind),
+:data:`LANE_MIN` or more of them, run side by side instead, blocks of up to
+:data:`LANES` on each thread (:func:`_lane_block`,
+:func:`musculo.sim._loop.lane_loop`): the same per-run arithmetic with the
+loops over runs innermost, which LLVM turns into vector code; each run gets
+the numbers :func:`musculo.simulate` gives it, to the bit.
+
 Each run's record is allocated inside the parallel loop and dropped once its
 metrics are written, so without ``trajectories`` memory grows with the number
 of runs, not with runs x samples.
