@@ -41,17 +41,19 @@ from collections import namedtuple
 import numpy as np
 
 from .._jit import jit
-from ..physics._dynamics import geometry
-from ..physics._kinematics import jacobian_at
-from ..physics._muscles import force_to_tension_at
+from ..physics._dynamics import geometry, geometry_lanes
+from ..physics._kinematics import jacobian_at, jacobian_of
+from ..physics._muscles import force_to_tension_at, force_to_tension_lanes
 from ._random import normal_pair
 from .record import CLIP, SCALE, VIEW_WIDTH
 
 __all__ = [
     "ControllerState",
+    "LaneControllerState",
     "believed_jhat",
     "camera",
     "control_law",
+    "controller_lanes",
     "controller_sample",
     "controller_state",
     "delay_line",
@@ -59,6 +61,7 @@ __all__ = [
     "feedforward_output",
     "frame_seen",
     "integrate",
+    "lane_controller_state",
     "limit_tensions",
     "noisy_frame",
     "noisy_tensions",
@@ -123,11 +126,25 @@ def view(s, xm, Jm, W, dth1, dth2, Jhat):
     ``Jhat``, all at the current (undelayed) posture.
     """
     force_to_tension_at(W, Jm, Jhat)
-    ex = xm[0] - s.xd[0]
-    ey = xm[1] - s.xd[1]
-    vx = Jm[0, 0] * dth1 + Jm[0, 1] * dth2
-    vy = Jm[1, 0] * dth1 + Jm[1, 1] * dth2
-    return ex, ey, vx, vy
+    return seen(xm[0], xm[1], s.xd[0], s.xd[1], Jm[0, 0], Jm[0, 1], Jm[1, 0], Jm[1, 1], dth1, dth2)
+
+
+@jit(inline="always")
+def seen(x, y, xd, yd, j00, j01, j10, j11, dth1, dth2):
+    """(ex, ey, vx, vy): the end-point error x - x_d (m) and velocity J dtheta (m/s) of a view."""
+    return x - xd, y - yd, j00 * dth1 + j01 * dth2, j10 * dth1 + j11 * dth2
+
+
+@jit(inline="always")
+def pid(kp, kv, ki, e, v, z):
+    """One axis of the PID force Kp e + Kv v + Ki z (N)."""
+    return kp * e + kv * v + ki * z
+
+
+@jit(inline="always")
+def tension_of(uf, jh0, jh1, f0, f1):
+    """One muscle's alpha_bar = u_f - J_hat (f0, f1) (eq. 11, 16), N."""
+    return uf - (jh0 * f0 + jh1 * f1)
 
 
 @jit(inline="always")
@@ -266,12 +283,12 @@ def desired_tensions(s, uf, Jhat, ex, ey, vx, vy, z, alpha):
     delayed posture, ``z`` the error integral (m s); the gains are fields of
     the settings record ``s``.
     """
-    f0 = s.kp[0] * ex + s.kv[0] * vx + s.ki[0] * z[0]
-    f1 = s.kp[1] * ey + s.kv[1] * vy + s.ki[1] * z[1]
+    f0 = pid(s.kp[0], s.kv[0], s.ki[0], ex, vx, z[0])
+    f1 = pid(s.kp[1], s.kv[1], s.ki[1], ey, vy, z[1])
     n = uf.shape[0]
     peak = -math.inf
     for j in range(n):
-        a = uf[j] - (Jhat[j, 0] * f0 + Jhat[j, 1] * f1)
+        a = tension_of(uf[j], Jhat[j, 0], Jhat[j, 1], f0, f1)
         alpha[j] = a
         if a > peak:
             peak = a
@@ -390,3 +407,130 @@ def feedforward_output(s, uf, alpha):
     Jhat = np.zeros((m, 2))
     z = np.zeros(2)
     return control_law(s, uf, Jhat, 0.0, 0.0, 0.0, 0.0, z, alpha)
+
+
+# --------------------------------------------------------------------------
+# the same, for n runs side by side (the batch's lanes)
+# --------------------------------------------------------------------------
+# Arrays with the runs on the last axis; the per-run arithmetic is that of
+# the functions above, through the same helpers, with the loops over runs
+# innermost (vector code): see musculo.physics._dynamics.geometry_lanes.
+
+#: What the controllers of n runs keep between samples, runs on the last axis:
+#: ``line`` (D + 1 or 1, 4 + 2 m, n) the delay lines (each entry a view: ex, ey,
+#: vx, vy, then J_hat row by row); ``z`` (2, n); ``jhat`` (m, 2, n) and ``seen``
+#: (4, n) zeros, the view without feedback; ``tension`` (m, n), N; ``v`` (n,)
+#: the output-limit factor and ``clips`` (n,) the pull-only clips of the last
+#: sample; ``work`` (9, n), ``trig`` (6, n), ``W`` (2, m, n), ``J`` (4, n)
+#: scratch (the believed kinematics).
+LaneControllerState = namedtuple(
+    "LaneControllerState", ["line", "z", "jhat", "tension", "v", "clips", "seen", "work", "trig", "W", "J"]
+)
+
+
+@jit
+def lane_controller_state(s, n_muscles, n):
+    """A fresh :class:`LaneControllerState` for ``n`` runs of shared settings ``s``."""
+    m = n_muscles
+    slots = s.delay_samples + 1 if s.feedback else 1
+    return LaneControllerState(
+        np.zeros((slots, 4 + 2 * m, n)),
+        np.zeros((2, n)),
+        np.zeros((m, 2, n)),
+        np.empty((m, n)),
+        np.empty(n),
+        np.zeros(n, dtype=np.int64),
+        np.zeros((4, n)),
+        np.empty((9, n)),
+        np.empty((6, n)),
+        np.empty((2, m, n)),
+        np.empty((4, n)),
+    )
+
+
+@jit(_nrt=False)
+def controller_lanes(lanes, c, k, xm, Jm, W, state, n):
+    """:func:`controller_sample` of runs 0..n-1 at sample ``k``: tensions into ``c.tension``.
+
+    ``lanes`` is the runs' :class:`~musculo.sim.record.Lanes` (the settings
+    they share, and per run on the last axis the rest); ``c`` their
+    :class:`LaneControllerState`; ``xm`` (2, n), ``Jm`` (4, n), ``W``
+    (2, m, n) and ``state`` (4, n) what the plant measured. Writes ``c.v``
+    and ``c.clips`` (the pull-only clips of this sample).
+    """
+    s = lanes.settings
+    m = W.shape[1]
+    e = c.seen  # zeros: without feedback the controller sees nothing
+    jhat = c.jhat
+    if s.feedback:
+        # the camera's delay line (camera()) holds the views themselves: the view
+        # of this sample is written into its slot, the control law reads the
+        # view of D samples ago from its slot
+        slots = c.line.shape[0]
+        now = c.line[k % slots]
+        jhat_now = now[4:].reshape((m, 2, n))
+        for l in range(n):
+            now[0, l], now[1, l], now[2, l], now[3, l] = seen(
+                xm[0, l], xm[1, l], lanes.xd[0, l], lanes.xd[1, l],
+                Jm[0, l], Jm[1, l], Jm[2, l], Jm[3, l], state[2, l], state[3, l],
+            )  # fmt: skip
+        if s.believed:
+            geometry_lanes(lanes.arm_hat, lanes.sites_hat, state[0], state[1], c.trig, c.W, n)
+            J = c.J
+            trig = c.trig
+            for l in range(n):
+                J[0, l], J[1, l], J[2, l], J[3, l] = jacobian_of(
+                    lanes.arm_hat[:, l], trig[0, l], trig[1, l], trig[4, l], trig[5, l]
+                )
+            force_to_tension_lanes(c.W, J, jhat_now, c.work, n)
+        else:
+            force_to_tension_lanes(W, Jm, jhat_now, c.work, n)
+        delay = s.delay_samples
+        then = c.line[(k - delay) % slots if k >= delay else 0]
+        e = then[:4]
+        jhat = then[4:].reshape((m, 2, n))
+    _control_law_lanes(s, lanes, jhat, e, c, n)
+
+
+@jit(inline="always")
+def _control_law_lanes(s, lanes, jhat, e, c, n):
+    """:func:`control_law` of runs 0..n-1 (the limit's kind shared, its value per run)."""
+    alpha = c.tension
+    z = c.z
+    v = c.v
+    clips = c.clips
+    f0, f1, peak = c.work[0], c.work[1], c.work[2]
+    kp, kv, ki = lanes.kp, lanes.kv, lanes.ki
+    m = alpha.shape[0]
+    for l in range(n):
+        f0[l] = pid(kp[0, l], kv[0, l], ki[0, l], e[0, l], e[2, l], z[0, l])
+        f1[l] = pid(kp[1, l], kv[1, l], ki[1, l], e[1, l], e[3, l], z[1, l])
+        peak[l] = -math.inf
+    for j in range(m):
+        for l in range(n):
+            a = tension_of(lanes.uf[j, l], jhat[j, 0, l], jhat[j, 1, l], f0[l], f1[l])
+            alpha[j, l] = a
+            peak[l] = a if a > peak[l] else peak[l]
+    alpha_max = lanes.alpha_max
+    saturation = s.saturation
+    # the limit, then the pull-only rule, one muscle at a time (each tension
+    # goes through the same operations, in the same order, as in control_law)
+    for l in range(n):
+        clips[l] = 0
+        v[l] = 1.0
+        if saturation == SCALE:
+            v[l] = alpha_max[l] / peak[l] if peak[l] >= alpha_max[l] else 1.0
+    for j in range(m):
+        for l in range(n):
+            a = alpha[j, l]
+            if saturation == SCALE:
+                a *= v[l]  # a * 1.0 is a: scaling every run, limited or not, changes no bit
+            elif saturation == CLIP:
+                a = alpha_max[l] if a > alpha_max[l] else a
+            negative = a < 0.0
+            alpha[j, l] = 0.0 if negative else a
+            clips[l] += negative
+    period = s.period
+    for l in range(n):
+        z[0, l] += period * e[0, l]
+        z[1, l] += period * e[1, l]
