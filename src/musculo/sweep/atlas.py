@@ -563,7 +563,7 @@ def run_atlas(
         source=plant_source(plant, model, end_site, allow_horizontal),
     )
     rows = _lay_out(p)
-    return _run(p, rows, Path(out), progress)
+    return _run(p, rows, Path(out), progress, lanes=bool(lanes))
 
 
 #: A validated atlas (:func:`_validate`): what :func:`run_atlas` was given, checked, in SI units.
@@ -682,7 +682,7 @@ def _lay_out(p: AtlasPlan) -> AtlasRows:
     return AtlasRows(names, labels, runs_of, items, chunks)
 
 
-def _run(p: AtlasPlan, layout: AtlasRows, folder: Path, progress) -> Atlas:
+def _run(p: AtlasPlan, layout: AtlasRows, folder: Path, progress, *, lanes: bool = True) -> Atlas:
     """Run the chunks not yet in ``folder/parts`` (locally or on the cluster), then assemble the atlas."""
     base, rates, samples, seed, kinds = p.base, p.rates, p.samples, p.seed, p.kinds
     delay_list, kinematics, chunk, source = p.delays, p.kinematics, p.chunk, p.source
