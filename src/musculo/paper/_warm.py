@@ -10,12 +10,12 @@ that calls those kernels on small problems while the reproduction compiles
 and runs the paper's own (:data:`BEFORE`), and, once the reproduction says the
 closed loop is compiled (:meth:`Warmer.loop_ready`), the kernels that call the
 closed loop (:data:`AFTER`): on two cores the cold reproduction takes about
-two thirds of the time. On a warm cache the second process only loads.
+half the time (80 s without it, under 50 s with it). On a warm cache
+(:func:`cached`) there is no second process.
 
 The process writes nothing but numba's cache (whose files numba writes to a
 temporary name and renames into place), prints nothing, and ends when the
-reproduction does, killed or not.
-Its failures are its own: the reproduction then compiles what it needs itself.
+reproduction does, killed or not. Its failures are its own: the reproduction then compiles what it needs itself.
 """
 
 from __future__ import annotations
