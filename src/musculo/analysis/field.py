@@ -250,11 +250,7 @@ class FieldMap:
 
     def save(self, folder: str | Path) -> Path:
         """Write ``field.csv`` and ``field.json`` (:meth:`to_dict`) into ``folder``; returns it."""
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        self.write_csv(folder / "field.csv")
-        write_text(folder / "field.json", json.dumps(self.to_dict(), indent=1) + "\n")
-        return folder
+        return _save_map(folder, "field", self.write_csv, self.to_dict())
 
     def plot(self, *, targets=None, path: str | Path | None = None, title: str | None = None):
         """The offset map (:func:`musculo.figures.field.plot_field`) over this map's annulus."""
@@ -266,6 +262,15 @@ class FieldMap:
 def _plain(v):
     """A float NaN as None (JSON has no NaN); other values as they are."""
     return None if isinstance(v, float) and math.isnan(v) else v
+
+
+def _save_map(folder: str | Path, stem: str, write_csv: Callable[[Path], Any], data: dict) -> Path:
+    """A map's ``save``: ``folder/STEM.csv`` by ``write_csv`` and ``folder/STEM.json`` of ``data``."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_csv(folder / f"{stem}.csv")
+    write_text(folder / f"{stem}.json", json.dumps(data, indent=1) + "\n")
+    return folder
 
 
 def field_map(
@@ -472,11 +477,7 @@ class GammaMap:
 
     def save(self, folder: str | Path) -> Path:
         """Write ``gamma.csv`` and ``gamma.json`` (:meth:`to_dict`) into ``folder``; returns it."""
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        self.write_csv(folder / "gamma.csv")
-        write_text(folder / "gamma.json", json.dumps(self.to_dict(), indent=1) + "\n")
-        return folder
+        return _save_map(folder, "gamma", self.write_csv, self.to_dict())
 
     def plot(self, *, targets=None, path: str | Path | None = None, title: str | None = None):
         """The smallest stable gamma per target (:func:`musculo.figures.field.plot_gamma`)."""
@@ -612,11 +613,7 @@ class BasinMap:
 
     def save(self, folder: str | Path) -> Path:
         """Write ``basin.csv`` and ``basin.json`` (:meth:`to_dict`) into ``folder``; returns it."""
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        write_text(folder / "basin.csv", self.csv())
-        write_text(folder / "basin.json", json.dumps(self.to_dict(), indent=1) + "\n")
-        return folder
+        return _save_map(folder, "basin", lambda path: write_text(path, self.csv()), self.to_dict())
 
     def plot(self, *, path: str | Path | None = None, title: str | None = None):
         """The basin over the initial postures (:func:`musculo.figures.field.plot_basin`)."""

@@ -18,6 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..files import replacing
+from .plots import save_figure
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..analysis.tune import Tuning
@@ -117,8 +118,5 @@ def plot_search(tuning: Tuning, *, path: str | Path | None = None, title: str | 
     if title:
         ax.set_title(title, loc="left")
     if path is not None:
-        out = Path(path)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with replacing(out) as tmp:
-            fig.savefig(tmp, format=out.suffix.lstrip(".") or "png")
+        save_figure(fig, path)
     return fig

@@ -15,7 +15,8 @@ half the time (80 s without it, under 50 s with it). On a warm cache
 
 The process writes nothing but numba's cache (whose files numba writes to a
 temporary name and renames into place), prints nothing, and ends when the
-reproduction does, killed or not. Its failures are its own: the reproduction then compiles what it needs itself.
+reproduction does, killed or not. Its failures are its own: the reproduction
+then compiles what it needs itself.
 """
 
 from __future__ import annotations

@@ -28,6 +28,8 @@ the cores as the built-in runs do.
 
 from __future__ import annotations
 
+import csv
+import io
 import math
 from collections import namedtuple
 from collections.abc import Callable, Mapping, Sequence
@@ -302,9 +304,6 @@ class BatchResult(list):
 
     def save(self, folder) -> Path:
         """Write ``rows.csv`` (a line per run: its override keys, metrics and reason) into ``folder``."""
-        import csv
-        import io
-
         out = Path(folder)
         out.mkdir(parents=True, exist_ok=True)
         columns = [*self.keys(), *ROW_KEYS]
