@@ -87,6 +87,9 @@ def test_random_batch_with_diverging_and_shorter_runs_equals_simulate(lane_block
     assert np.abs(b.results[17].theta).max() > TRIG_RANGE
     assert len({len(r.t) for r in b.results}) >= 5  # three lengths and the early ends
     assert_same(b, b.results, UP, overrides, "proposed")
+    # without trajectories the lanes sum the metrics as they go, and keep only the end points:
+    # the same rows (two blocks of 20 runs, each computed as 32 lanes)
+    assert [dict(r) for r in simulate_many(UP, overrides, "proposed")] == [dict(r) for r in b]
 
 
 @pytest.mark.parametrize(

@@ -50,6 +50,7 @@ from ..physics._dynamics import N_RK4_WORK, geometry, geometry_lanes, rk4_step_a
 from ..physics._hill import N_WORK, W_ACT, W_CMD, hill_sample, hill_state, hill_step
 from ..physics._kinematics import end_point_at, end_point_of, jacobian_at, jacobian_of, moving_end_point
 from ._controller import controller_lanes, controller_sample, controller_state, lane_controller_state
+from .metrics import metrics_frame, path_row, tension_row
 from .record import FINISHED, HILL, NON_FINITE, PLANT_FAILED, TOO_FAST
 
 __all__ = [
@@ -58,6 +59,8 @@ __all__ = [
     "BuiltinPlant",
     "LaneOut",
     "LaneRecord",
+    "N_SUMS",
+    "SUM_ROWS",
     "activations",
     "advance",
     "closed_loop",
@@ -414,10 +417,18 @@ LaneOut = namedtuple("LaneOut", ["status", "used", "clips"])
 #: ``trig`` (6, n), ``W`` (2, m, n), ``xm`` (2, n), ``Jm`` (4, n), ``work``
 #: (N_RK4_WORK, n), ``live`` (n,), ``limit`` (n,) the rows each run records,
 #: ``recent`` (RECENT, 9 + m, n) the last samples' rows (theta, dtheta, x, dx, v, alpha), ``controller`` a
-#: :class:`~musculo.sim._controller.LaneControllerState`.
+#: :class:`~musculo.sim._controller.LaneControllerState`, ``sums`` (N_SUMS, n)
+#: each run's running metrics (rows of :data:`SUM_ROWS`, see
+#: :func:`musculo.sim.metrics.path_row`), ``frame`` (5, n) what they need
+#: (:func:`musculo.sim.metrics.metrics_frame`: nx, ny, e0, band, first row of
+#: the last second).
 LaneScratch = namedtuple(
-    "LaneScratch", ["state", "trig", "W", "xm", "Jm", "work", "live", "limit", "recent", "controller"]
+    "LaneScratch",
+    ["state", "trig", "W", "xm", "Jm", "work", "live", "limit", "recent", "controller", "sums", "frame"],
 )
+#: The running metrics of each lane, in the rows of ``LaneScratch.sums``.
+SUM_ROWS = ("total", "peak", "saturated", "far", "best", "error", "speed")
+N_SUMS = len(SUM_ROWS)
 #: Samples the lane loop keeps, run by run, before it copies them to each run's
 #: rows: writing every sample straight to the runs' own records touches a page
 #: per run and array at each sample (the address translation's cache misses
@@ -440,6 +451,8 @@ def lane_scratch(s, n_muscles, n):
         np.empty(n, dtype=np.int64),
         np.empty((RECENT, 9 + m, n)),
         lane_controller_state(s, m, n),
+        np.empty((N_SUMS, n)),
+        np.empty((5, n)),
     )
 
 
@@ -450,6 +463,8 @@ def _keep_rows(recent, first, last, limit, record, n):
     m = alpha.shape[1]
     angles = theta.shape[0] > 0
     ends = x.shape[0] > 0
+    speeds = dx.shape[0] > 0
+    tensions = v.shape[0] > 0
     for l in range(n):
         for k in range(first, min(last + 1, limit[l])):
             row = recent[k - first]
@@ -462,11 +477,37 @@ def _keep_rows(recent, first, last, limit, record, n):
             if ends:
                 x[o, 0] = row[4, l]
                 x[o, 1] = row[5, l]
+            if speeds:
                 dx[o, 0] = row[6, l]
                 dx[o, 1] = row[7, l]
-            v[o] = row[8, l]
-            for j in range(m):
-                alpha[o, j] = row[9 + j, l]
+            if tensions:
+                v[o] = row[8, l]
+                for j in range(m):
+                    alpha[o, j] = row[9 + j, l]
+
+
+@jit(inline="always")
+def _add_rows(k, row, c, xd, live, sums, frame, w):
+    """Sample k's row (end point, velocity, v and tensions in ``row``) added to each live lane's metrics."""
+    total, peak, saturated, far, best, error, speed = (
+        sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], sums[6]
+    )  # fmt: skip
+    for j in range(c.tension.shape[0]):
+        for l in range(w):
+            t, p = tension_row(c.tension[j, l], total[l], peak[l])
+            total[l] = t if live[l] else total[l]
+            peak[l] = p if live[l] else peak[l]
+    for l in range(w):
+        f, b, e, v = path_row(
+            k, frame[4, l], row[4, l], row[5, l], row[6, l], row[7, l], xd[0, l], xd[1, l],
+            frame[0, l], frame[1, l], frame[3, l], far[l], best[l], error[l], speed[l],
+        )  # fmt: skip
+        on = live[l]
+        saturated[l] += 1.0 if on and c.v[l] < 1.0 else 0.0
+        far[l] = f if on else far[l]
+        best[l] = b if on else best[l]
+        error[l] = e if on else error[l]
+        speed[l] = v if on else speed[l]
 
 
 @jit(_nrt=False)
@@ -481,26 +522,44 @@ def lane_loop(lanes, record, out, scratch, n):
     last sample, or a divergence) stops writing; its lane goes on from its
     rest posture, unread, until every run of the block has ended.
 
+    The lanes computed are those of ``scratch`` (its width, ``n`` or more):
+    lanes past ``n`` are padding (copies of a run, never read), so that every
+    loop over lanes runs whole vectors.
+
     The steps are those of :func:`run_loop` for :data:`BuiltinPlant` and ideal
-    muscles, each over all runs (:func:`~musculo.physics._dynamics.geometry_lanes`,
+    muscles, each over all lanes (:func:`~musculo.physics._dynamics.geometry_lanes`,
     :func:`~musculo.sim._controller.controller_lanes`,
     :func:`~musculo.physics._dynamics.rk4_step_lanes`).
     """
     s = lanes.settings
     arm = lanes.arm
     theta0 = lanes.theta0
-    state, trig, W, xm, Jm, work, live, limit, recent, c = scratch
+    state, trig, W, xm, Jm, work, live, limit, recent, c, sums, frame = scratch
     m = lanes.uf.shape[0]
+    w = state.shape[1]
     rows = 0
-    for l in range(n):
+    for l in range(w):
         state[0, l] = theta0[0, l]
         state[1, l] = theta0[1, l]
         state[2, l] = 0.0
         state[3, l] = 0.0
-        live[l] = True
-        limit[l] = lanes.rows[l]
-        out.clips[l] = 0
-        rows = max(rows, lanes.rows[l])
+        live[l] = l < n
+        limit[l] = 0
+        if l < n:
+            limit[l] = lanes.rows[l]
+            out.clips[l] = 0
+            rows = max(rows, lanes.rows[l])
+        frame[0, l], frame[1, l], frame[2, l], frame[3, l], first = metrics_frame(
+            lanes.x0[:, l], lanes.xd[:, l], lanes.rows[l], s.period
+        )
+        frame[4, l] = first
+        sums[0, l] = 0.0
+        sums[1, l] = -math.inf
+        sums[2, l] = 0.0
+        sums[3, l] = -1.0
+        sums[4, l] = 0.0
+        sums[5, l] = 0.0
+        sums[6, l] = 0.0
     running = n
     substeps = s.substeps
     dt = s.period / substeps
@@ -508,25 +567,26 @@ def lane_loop(lanes, record, out, scratch, n):
         slot = k % RECENT
         row = recent[slot]
         for i in range(4):
-            for l in range(n):
+            for l in range(w):
                 row[i, l] = state[i, l]
-        geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, n)
-        for l in range(n):
+        geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, w)
+        for l in range(w):
             c1, s1, c12, s12 = trig[0, l], trig[1, l], trig[4, l], trig[5, l]
             row[4, l], row[5, l], row[6, l], row[7, l] = moving_end_point(
                 arm[:, l], c1, s1, c12, s12, state[2, l], state[3, l]
             )
         if s.feedback:
-            for l in range(n):
+            for l in range(w):
                 c1, s1, c12, s12 = trig[0, l], trig[1, l], trig[4, l], trig[5, l]
                 xm[0, l], xm[1, l] = end_point_of(arm[:, l], c1, s1, c12, s12)
                 Jm[0, l], Jm[1, l], Jm[2, l], Jm[3, l] = jacobian_of(arm[:, l], c1, s1, c12, s12)
-        controller_lanes(lanes, c, k, xm, Jm, W, state, n)
-        for l in range(n):
+        controller_lanes(lanes, c, k, xm, Jm, W, state, w)
+        for l in range(w):
             row[8, l] = c.v[l]
         for j in range(m):
-            for l in range(n):
+            for l in range(w):
                 row[9 + j, l] = c.tension[j, l]
+        _add_rows(k, row, c, lanes.xd, live, sums, frame, w)
         for l in range(n):
             if live[l]:
                 out.clips[l] += c.clips[l]
@@ -541,9 +601,9 @@ def lane_loop(lanes, record, out, scratch, n):
             break
         for i in range(substeps):
             if i > 0:
-                geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, n)
-            rk4_step_lanes(arm, lanes.sites, c.tension, state, dt, W, trig, work, n)
-        for l in range(n):
+                geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, w)
+            rk4_step_lanes(arm, lanes.sites, c.tension, state, dt, W, trig, work, w)
+        for l in range(w):
             if live[l]:
                 th1, th2, w1, w2 = state[0, l], state[1, l], state[2, l], state[3, l]
                 if not (

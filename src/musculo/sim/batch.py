@@ -14,7 +14,11 @@ muscles, the camera of SPEC sec. 6, the same delay, periods and limit kind),
 :data:`LANES` on each thread (:func:`_lane_block`,
 :func:`musculo.sim._loop.lane_loop`): the same per-run arithmetic with the
 loops over runs innermost, which LLVM turns into vector code; each run gets
-the numbers :func:`musculo.simulate` gives it, to the bit.
+the numbers :func:`musculo.simulate` gives it, to the bit. A block computes
+whole vectors (:data:`LANE_VECTOR`), padded with copies of a run, and sums
+its runs' metrics sample by sample as it goes
+(:func:`musculo.sim.metrics.path_row`, the helpers :func:`_metrics` uses), so
+without ``trajectories`` it keeps nothing of a run but its end points.
 
 Each run's record is allocated inside the parallel loop and dropped once its
 metrics are written, so without ``trajectories`` memory grows with the number
@@ -50,7 +54,7 @@ from ..errors import MusculoError, ScenarioError
 from ..files import write_text
 from ..physics._kinematics import end_point_rows
 from ._loop import BuiltinPlant, LaneOut, LaneRecord, closed_loop, lane_loop, lane_scratch
-from .metrics import METRIC_KEYS, N_METRICS, _metrics, metrics_dict
+from .metrics import METRIC_KEYS, N_METRICS, _metrics, final_error, metrics_dict, metrics_end, own_settling
 from .prepare import PreparedRun, prepare
 from .record import (
     FINISHED,
@@ -198,7 +202,13 @@ def _block_of(arrays, b):
 
 @jit
 def _lane_block(packed, block, out, b):
-    """Block b of ``packed``: :func:`musculo.sim._loop.lane_loop`, then each run's metrics."""
+    """Block b of ``packed``: :func:`musculo.sim._loop.lane_loop`, then each run's metrics.
+
+    The metrics were summed in the loop, sample by sample
+    (:func:`musculo.sim.metrics.path_row`), so the runs' rows are not kept
+    but their end points (for the settling time to a run's own end), unless
+    ``out.keep`` asks for the trajectories.
+    """
     n = packed.count[b]
     runs = packed.run[b]
     s = packed.settings[b]
@@ -216,37 +226,35 @@ def _lane_block(packed, block, out, b):
         record = LaneRecord(traj.theta, traj.dtheta, none, none, traj.alpha, traj.v, offset)
     else:
         none = np.empty((0, 2))
-        record = LaneRecord(
-            none,
-            none,
-            np.empty((total, 2)),
-            np.empty((total, 2)),
-            np.empty((total, m)),
-            np.empty(total),
-            offset,
-        )
+        record = LaneRecord(none, none, np.empty((total, 2)), none, np.empty((0, m)), np.empty(0), offset)
+    # whole vectors: the lanes past the runs are padding (copies of the first run)
+    width = min(lanes.uf.shape[1], -(-n // LANE_VECTOR) * LANE_VECTOR)
     ends = LaneOut(np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64))
-    lane_loop(lanes, record, ends, lane_scratch(s, m, n), n)
+    scratch = lane_scratch(s, m, width)
+    lane_loop(lanes, record, ends, scratch, n)
+    sums, frame = scratch.sums, scratch.frame
     for l in range(n):
         r = runs[l]
         o = offset[l]
-        e = o + ends.used[l]
-        if out.keep:
-            x, dx = _end_points(block.arm[r], record.theta[o:e], record.dtheta[o:e])
-        else:
-            x, dx = record.x[o:e], record.dx[o:e]
-        _finish(
-            block.settings[r],
-            x,
-            dx,
-            record.alpha[o:e],
-            record.v[o:e],
-            ends.status[l],
-            ends.clips[l],
-            0,
-            out,
-            r,
-        )
+        used = ends.used[l]
+        diverged = ends.status[l] != FINISHED
+        metrics = out.metrics[r]
+        at_rest = metrics_end(
+            used, m, s.period, frame[2, l], sums[0, l], sums[1, l], sums[2, l], diverged,
+            frame[4, l], sums[3, l], sums[4, l], sums[5, l], sums[6, l], metrics,
+        )  # fmt: skip
+        if used > 0 and not diverged:
+            if out.keep:
+                x, _ = _end_points(block.arm[r], record.theta[o : o + used], record.dtheta[o : o + used])
+            else:
+                x = record.x[o : o + used]
+            final_error(x, used, lanes.xd[:, l], metrics)
+            if at_rest:
+                own_settling(x, used, lanes.x0[:, l], s.period, metrics)
+        out.status[r] = ends.status[l]
+        out.used[r] = used
+        out.clips[r] = ends.clips[l]
+        out.infeasible[r] = 0
 
 
 class BatchResult(list):
@@ -418,6 +426,11 @@ def _threads(workers: int | None):
 #: compile to vector code of 4 doubles, unrolled four times, so a block needs
 #: 20 runs or more to run mostly in it; 32 keeps a block's arrays in the cache.
 LANES = 32
+#: Lanes a block computes come in multiples of this (the runs, then padding):
+#: the loops over lanes compile to vector code of 4 doubles unrolled four
+#: times, and a block of 31 runs left 15 to the scalar remainder (a block
+#: of 31 took 18 % longer than one of 32).
+LANE_VECTOR = 16
 #: Fewest runs of one shape that run in lanes; fewer run one by one.
 LANE_MIN = 20
 

@@ -61,6 +61,107 @@ def _settling_index(x, n, cx, cy, e0):
     return last + 1
 
 
+# The metrics are sums and extremes over the rows, taken row by row by the
+# helpers below, each quantity in the order of the rows: the one-run metrics
+# (:func:`_metrics`, a pass over a recorded run) and the batch's lanes (the
+# same helpers at every sample, over many runs side by side, with no record
+# but the end points) get the same bits.
+
+
+@jit(inline="always")
+def metrics_frame(x0, xd, n, period):
+    """What the row helpers need of a run: (nx, ny) = xd - x0, e0 = |xd - x0|, the band, the first row
+    of the last second.
+
+    ``n`` is the number of rows the run records; the last-second means start at
+    the returned row (every row if the run is shorter than a second).
+    """
+    nx = xd[0] - x0[0]
+    ny = xd[1] - x0[1]
+    e0 = math.sqrt(nx * nx + ny * ny)
+    return nx, ny, e0, 0.05 * e0, max(0, n - 1 - int(round(1.0 / period)))
+
+
+@jit(inline="always")
+def tension_row(a, total, peak):
+    """One tension ``a`` (N) added to the running sum and maximum."""
+    return total + a, (a if a > peak else peak)
+
+
+@jit(inline="always")
+def path_row(i, first, px, py, vx, vy, xd0, xd1, nx, ny, band, far, best, error, speed):
+    """Row i (end point ``(px, py)``, velocity ``(vx, vy)``) added to the running path metrics.
+
+    ``far`` is the last row outside the band about x_d, ``best`` the largest
+    travel past x_d along xd - x0 (times e0), ``error`` and ``speed`` the sums
+    of |x - x_d| and |dx| from row ``first`` on.
+    """
+    ex = px - xd0
+    ey = py - xd1
+    d = math.sqrt(ex * ex + ey * ey)
+    if d > band:
+        far = i
+    s = ex * nx + ey * ny
+    if s > best:
+        best = s
+    if i >= first:
+        error += d
+        speed += math.sqrt(vx * vx + vy * vy)
+    return far, best, error, speed
+
+
+@jit(inline="always")
+def metrics_end(n, m, period, e0, total, peak, saturated, diverged, first, far, best, error, speed, out):
+    """Write the metrics of the running sums into ``out`` (the own-end settling time excepted).
+
+    ``saturated`` counts the rows whose v < 1. Returns whether the run is at
+    rest at its end (then :func:`own_settling` gives ``out[3]``).
+    """
+    for k in range(out.shape[0]):
+        out[k] = math.nan
+    if n == 0:
+        return False
+    out[5] = peak
+    out[6] = total / (n * m)
+    out[7] = saturated / n
+    if diverged:
+        return False
+    out[1] = error / (n - first)
+    out[_END_SPEED] = speed / (n - first)
+    at_rest = out[_END_SPEED] <= REST_SPEED_M_S
+    out[_AT_REST] = 1.0 if at_rest else 0.0
+    if e0 > 0.0:
+        i = far + 1
+        out[2] = i * period if i < n else math.nan
+        # a largest travel s / e0 is the largest s over e0: the division rounds monotonically
+        out[4] = best / e0
+    else:
+        out[2] = 0.0
+        out[4] = 0.0
+    return at_rest
+
+
+@jit(inline="always")
+def own_settling(x, n, x0, period, out):
+    """The final error and the settling time to the run's own end (``out[0]``, ``out[3]``) from its path x."""
+    fx = x[n - 1, 0]
+    fy = x[n - 1, 1]
+    e0own = math.sqrt((x0[0] - fx) ** 2 + (x0[1] - fy) ** 2)
+    if e0own > 0.0:
+        i = _settling_index(x, n, fx, fy, e0own)
+        out[3] = i * period if i < n else math.nan
+    else:
+        out[3] = 0.0
+
+
+@jit(inline="always")
+def final_error(x, n, xd, out):
+    """|x - x_d| at the last row into ``out[0]``."""
+    ex = x[n - 1, 0] - xd[0]
+    ey = x[n - 1, 1] - xd[1]
+    out[0] = math.sqrt(ex * ex + ey * ey)
+
+
 @jit
 def _metrics(x, dx, alpha, v, n, period, x0, xd, diverged, out):
     """Write the metrics of the first ``n`` rows into ``out`` (see METRIC_KEYS).
@@ -70,71 +171,31 @@ def _metrics(x, dx, alpha, v, n, period, x0, xd, diverged, out):
     time is NaN when the run never settles; the settling time to its own end
     also when the arm is not at rest at the end.
     """
-    for k in range(out.shape[0]):
-        out[k] = math.nan
-    if n == 0:
-        return
-    # tensions
-    peak = -math.inf
-    total = 0.0
+    nx, ny, e0, band, first = metrics_frame(x0, xd, n, period)
     m = alpha.shape[1]
+    total = 0.0
+    peak = -math.inf
     saturated = 0
+    far = -1
+    best = 0.0
+    error = 0.0
+    speed = 0.0
     for i in range(n):
         for j in range(m):
-            a = alpha[i, j]
-            total += a
-            if a > peak:
-                peak = a
-        if v[i] < 1.0:
-            saturated += 1
-    out[5] = peak
-    out[6] = total / (n * m)
-    out[7] = saturated / n
-    if diverged:
+            total, peak = tension_row(alpha[i, j], total, peak)
+        saturated += v[i] < 1.0
+        far, best, error, speed = path_row(
+            i, first, x[i, 0], x[i, 1], dx[i, 0], dx[i, 1], xd[0], xd[1], nx, ny, band,
+            far, best, error, speed,
+        )  # fmt: skip
+    at_rest = metrics_end(
+        n, m, period, e0, total, peak, saturated, diverged, first, far, best, error, speed, out
+    )  # fmt: skip
+    if n == 0 or diverged:
         return
-    ex = x[n - 1, 0] - xd[0]
-    ey = x[n - 1, 1] - xd[1]
-    out[0] = math.sqrt(ex * ex + ey * ey)
-    # mean error over the last second (all rows if the run is shorter)
-    first = max(0, n - 1 - int(round(1.0 / period)))
-    acc = 0.0
-    for i in range(first, n):
-        ex = x[i, 0] - xd[0]
-        ey = x[i, 1] - xd[1]
-        acc += math.sqrt(ex * ex + ey * ey)
-    out[1] = acc / (n - first)
-    # mean end-point speed over the same last second
-    acc = 0.0
-    for i in range(first, n):
-        acc += math.sqrt(dx[i, 0] * dx[i, 0] + dx[i, 1] * dx[i, 1])
-    out[_END_SPEED] = acc / (n - first)
-    at_rest = out[_END_SPEED] <= REST_SPEED_M_S
-    out[_AT_REST] = 1.0 if at_rest else 0.0
-    nx = xd[0] - x0[0]
-    ny = xd[1] - x0[1]
-    e0 = math.sqrt(nx * nx + ny * ny)
-    if e0 > 0.0:
-        i = _settling_index(x, n, xd[0], xd[1], e0)
-        out[2] = i * period if i < n else math.nan
-        best = 0.0
-        for i in range(n):
-            s = ((x[i, 0] - xd[0]) * nx + (x[i, 1] - xd[1]) * ny) / e0
-            if s > best:
-                best = s
-        out[4] = best
-    else:
-        out[2] = 0.0
-        out[4] = 0.0
-    if not at_rest:
-        return
-    fx = x[n - 1, 0]
-    fy = x[n - 1, 1]
-    e0own = math.sqrt((x0[0] - fx) ** 2 + (x0[1] - fy) ** 2)
-    if e0own > 0.0:
-        i = _settling_index(x, n, fx, fy, e0own)
-        out[3] = i * period if i < n else math.nan
-    else:
-        out[3] = 0.0
+    final_error(x, n, xd, out)
+    if at_rest:
+        own_settling(x, n, x0, period, out)
 
 
 def metrics_dict(

@@ -148,8 +148,8 @@ def plain_camera(settings) -> bool:
 #:
 #: * ``"lane"``: its own value per run, laid out across the lanes (a field of :class:`Lanes`);
 #: * ``"shared"``: one value for all the runs of a lane group, part of the group's shape;
-#: * ``"unread"``: the lane loop does not read it (the metrics read ``x0`` per run
-#:   afterwards; ``activation`` is for Hill-type muscles only);
+#: * ``"unread"``: the lane loop does not read it (``activation`` is for Hill-type
+#:   muscles only);
 #: * a value: the lane loop implements only that value; a run with another runs
 #:   in the one-run loop (:func:`musculo.sim._loop.closed_loop`);
 #: * ``"plain"``: the lane loop implements only the camera of SPEC sec. 6
@@ -159,7 +159,7 @@ def plain_camera(settings) -> bool:
 #: A test checks that every field is placed; a field placed as ``"shared"`` or as
 #: a value needs nothing else; a ``"lane"`` field needs the lane loop to read it.
 LANE_FIELDS = {
-    "x0": "unread",
+    "x0": "lane",
     "xd": "lane",
     "theta0": "lane",
     "kp": "lane",
