@@ -56,9 +56,65 @@ def internal_force_feedforward(W_d: np.ndarray, g_hat: np.ndarray, gamma: float,
     or a MuJoCo model's tendons and gravity forces).
     """
     n = W_d.shape[1]
-    W_pinv = W_d.T @ np.linalg.inv(W_d @ W_d.T)
+    W_pinv, null = _projections(np.ascontiguousarray(W_d, dtype=np.float64))
     k = np.full(n, float(gamma)) if k_e is None else np.asarray(k_e, dtype=float)
-    return (np.eye(n) - W_pinv @ W_d) @ k + W_pinv @ g_hat
+    return null @ k + W_pinv @ g_hat
+
+
+def _projections(W_d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """W+ = W^T (W W^T)^-1 and the null-space projector I - W+ W of a (2, n) ``W_d``, remembered.
+
+    The runs of a sweep or an atlas share their target and kinematics (only
+    their estimated masses differ), so most of them ask for the W_d of the run
+    before: the same arrays, computed once.
+    """
+    key = (W_d.shape, W_d.tobytes())
+    hit = _PROJECTIONS.get(key)
+    if hit is None:
+        n = W_d.shape[1]
+        W_pinv = W_d.T @ np.linalg.inv(W_d @ W_d.T)
+        null = np.eye(n) - W_pinv @ W_d
+        W_pinv.setflags(write=False)
+        null.setflags(write=False)
+        hit = _PROJECTIONS[key] = (W_pinv, null)
+        if len(_PROJECTIONS) > _REMEMBERED:
+            del _PROJECTIONS[next(iter(_PROJECTIONS))]
+    return hit
+
+
+def _target_geometry(
+    arm: ArmParameters, muscles: MuscleGeometry, xd, theta_d
+) -> tuple[np.ndarray, np.ndarray]:
+    """(theta_d, W_d) of the target on ``arm`` with ``muscles``, checked (reach, rank), remembered.
+
+    An unreachable target or a singular W_d raises every time (nothing is
+    remembered of it); arguments that are not hashable are not remembered.
+    """
+    try:
+        key = (arm, muscles, xd, theta_d)
+        hit = _TARGETS.get(key)
+    except TypeError:  # an array for xd: computed each time
+        key, hit = None, None
+    if hit is None:
+        th_d = (
+            inverse_kinematics(arm, xd, name="task.xd") if theta_d is None else np.array(theta_d, dtype=float)
+        )
+        W_d = moment_arms(arm, muscles, th_d)
+        check_rank(W_d, th_d)
+        if key is None:
+            return th_d, W_d
+        th_d.setflags(write=False)
+        W_d.setflags(write=False)
+        hit = _TARGETS[key] = (th_d, W_d)
+        if len(_TARGETS) > _REMEMBERED:
+            del _TARGETS[next(iter(_TARGETS))]
+    return hit
+
+
+#: How many targets and projections are remembered (the oldest is forgotten first).
+_REMEMBERED = 64
+_PROJECTIONS: dict = {}
+_TARGETS: dict = {}
 
 
 #: ``internal_force = "auto"`` keeps every u_f tension at least this share of gamma, N/N.
@@ -383,9 +439,7 @@ def feedforward_input(
         arm = dataclasses.replace(arm, length=estimate.length)
     if estimate.muscles is not None:
         muscles = estimate.muscles
-    th_d = inverse_kinematics(arm, xd, name="task.xd") if theta_d is None else np.array(theta_d, dtype=float)
-    W_d = moment_arms(arm, muscles, th_d)
-    check_rank(W_d, th_d)
+    th_d, W_d = _target_geometry(arm, muscles, xd, theta_d)
     mass, com = estimate.planar(arm)
     g_hat = gravity_torque(arm, th_d, mass=mass, com=com)
 
