@@ -124,11 +124,16 @@ class ArmParameters:
         """The parameters as the flat float64 array the compiled kernels read.
 
         Layout :data:`ARM_LAYOUT`: ``[L1, L2, m1, m2, lg1, lg2, I1, I2, b1, b2, g]``.
+        A new array each call (built once per arm, then copied).
         """
-        return np.array(
-            [*self.length, *self.mass, *self.com, *self.inertia, *self.viscosity, self.gravity],
-            dtype=np.float64,
-        )
+        built = self.__dict__.get("_packed")
+        if built is None:
+            built = np.array(
+                [*self.length, *self.mass, *self.com, *self.inertia, *self.viscosity, self.gravity],
+                dtype=np.float64,
+            )
+            object.__setattr__(self, "_packed", built)
+        return built.copy()
 
     @property
     def reach(self) -> tuple[float, float]:
@@ -352,17 +357,21 @@ class MuscleGeometry:
         """The sites as the (n, 6) float64 array the compiled kernels read.
 
         Columns :data:`SITE_LAYOUT`: ``[origin_body, ox, oy, insertion_body,
-        ix, iy]``, bodies as their index in :data:`BODIES`.
+        ix, iy]``, bodies as their index in :data:`BODIES`. A new array each
+        call (built once per geometry, then copied).
         """
-        out = np.empty((len(self.muscles), 6), dtype=np.float64)
-        for j, m in enumerate(self.muscles):
-            out[j] = (
-                BODIES.index(m.origin_body),
-                *m.origin,
-                BODIES.index(m.insertion_body),
-                *m.insertion,
-            )
-        return out
+        built = self.__dict__.get("_packed")
+        if built is None:
+            built = np.empty((len(self.muscles), 6), dtype=np.float64)
+            for j, m in enumerate(self.muscles):
+                built[j] = (
+                    BODIES.index(m.origin_body),
+                    *m.origin,
+                    BODIES.index(m.insertion_body),
+                    *m.insertion,
+                )
+            object.__setattr__(self, "_packed", built)
+        return built.copy()
 
 
 @dataclass(frozen=True)

@@ -49,37 +49,46 @@ def resolve(
 
 def run_settings(scenario: Scenario, controller: ControllerConfig, theta0) -> np.void:
     """The settings record of one run (see :data:`RUN_DTYPE`)."""
-    rec = np.zeros((), dtype=RUN_DTYPE)
-    rec["x0"] = scenario.task.x0
-    rec["xd"] = scenario.task.xd
-    rec["theta0"] = theta0
-    if controller.uses_feedback:
-        rec["kp"], rec["kv"], rec["ki"] = controller.kp, controller.kv, controller.ki
-    rec["period"] = scenario.sim.control_period
-    rec["substeps"] = scenario.sim.substeps
-    rec["delay_samples"] = controller.delay_samples(scenario.sim.control_period)
-    rec["rows"] = scenario.n_samples() + 1
+    sim = scenario.sim
+    period = sim.control_period
+    feedback = controller.uses_feedback
     limited = controller.alpha_max is not None
-    rec["alpha_max"] = float(controller.alpha_max) if limited else math.inf
-    rec["saturation"] = Saturation[controller.saturation.upper()] if limited else Saturation.NONE
-    rec["feedback"] = controller.uses_feedback
-    rec["max_speed"] = scenario.sim.max_speed
-    rec["believed"] = controller.uses_feedback and believes_other_kinematics(scenario)
-    rec["muscle_model"] = MuscleModel.IDEAL if scenario.hill is None else MuscleModel.HILL
-    rec["activation"] = PROPORTIONAL if controller.activation == "proportional" else 0
-    # the camera and the noise of SPEC sec. 11 (a frame every sample, none drawn, by
-    # default); without feedback the controller sees nothing, so has no camera
-    rec["frame_samples"] = 1
-    if controller.uses_feedback:
-        rec["frame_samples"] = controller.frame_samples(scenario.sim.control_period)
-        rec["camera_noise"] = controller.camera_noise
-        rec["velocity_noise"] = controller.camera_velocity_noise or 0.0
-        rec["velocity_from_frames"] = controller.velocity_from_frames
-    rec["muscle_noise"] = scenario.muscle_noise
-    rec["seed"] = scenario.sim.seed
-    # an np.record: its fields are also attributes, as in compiled code, so
-    # the kernel runs uncompiled too (NUMBA_DISABLE_JIT=1)
-    return rec.reshape(1).view(np.recarray)[0]
+    zeros = (0.0, 0.0)
+    values = {
+        "x0": scenario.task.x0,
+        "xd": scenario.task.xd,
+        "theta0": tuple(theta0),
+        "kp": controller.kp if feedback else zeros,
+        "kv": controller.kv if feedback else zeros,
+        "ki": controller.ki if feedback else zeros,
+        "period": period,
+        "substeps": sim.substeps,
+        "delay_samples": controller.delay_samples(period),
+        "rows": scenario.n_samples() + 1,
+        "alpha_max": float(controller.alpha_max) if limited else math.inf,
+        "saturation": Saturation[controller.saturation.upper()] if limited else Saturation.NONE,
+        "feedback": feedback,
+        "max_speed": sim.max_speed,
+        "believed": feedback and believes_other_kinematics(scenario),
+        "muscle_model": MuscleModel.IDEAL if scenario.hill is None else MuscleModel.HILL,
+        "activation": PROPORTIONAL if controller.activation == "proportional" else 0,
+        # the camera and the noise of SPEC sec. 11 (a frame every sample, none drawn, by
+        # default); without feedback the controller sees nothing, so has no camera
+        "frame_samples": controller.frame_samples(period) if feedback else 1,
+        "camera_noise": controller.camera_noise if feedback else 0.0,
+        "velocity_noise": (controller.camera_velocity_noise or 0.0) if feedback else 0.0,
+        "velocity_from_frames": controller.velocity_from_frames if feedback else False,
+        "muscle_noise": scenario.muscle_noise,
+        "seed": sim.seed,
+    }
+    # every field by its name, at once (a record filled field by field took 25 us, this 6);
+    # an np.record: its fields are also attributes, as in compiled code, so the
+    # kernel runs uncompiled too (NUMBA_DISABLE_JIT=1)
+    return np.array([tuple(values[name] for name in RUN_DTYPE.names)], dtype=_RECORD)[0]
+
+
+#: :data:`RUN_DTYPE` as a dtype of np.record (fields as attributes).
+_RECORD = np.dtype((np.record, RUN_DTYPE))
 
 
 def feedforward_tensions(
