@@ -22,7 +22,8 @@ one round are of numbers measured seconds apart, and the median of the
 rounds is what counts.
 
 Run ``python benchmarks/lanes.py`` (``--runs N``, ``--rounds N``, ``--quick``
-for 400 runs and 3 rounds).
+for 400 runs and 3 rounds; ``--hill`` for the same runs with the default
+Hill-type muscles, ``[muscles.hill]`` with no keys, SPEC sec. 4b).
 """
 
 from __future__ import annotations
@@ -40,8 +41,8 @@ from musculo.sim import batch
 from musculo.sim.batch import prepare_runs, run_prepared
 
 
-def overrides(n: int, seed: int = 0) -> list[dict]:
-    """``n`` varied swing-ups (see the module docstring)."""
+def overrides(n: int, seed: int = 0, hill: bool = False) -> list[dict]:
+    """``n`` varied swing-ups (see the module docstring), with Hill-type muscles if ``hill``."""
     rng = np.random.default_rng(seed)
     base = musculo.load_scenario("swing-up")
     kp, kv, ki = (np.asarray(getattr(base.controller("proposed"), g)) for g in ("kp", "kv", "ki"))
@@ -56,6 +57,7 @@ def overrides(n: int, seed: int = 0) -> list[dict]:
                 "controller.ki": (ki * (1 + 0.3 * u[4])).tolist(),
                 "task.xd": (np.asarray(base.task.xd) + 0.02 * u[5:7]).tolist(),
             }
+            | ({"muscles.hill": {}} if hill else {})
         )
     return out
 
@@ -65,10 +67,11 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", type=int, default=2000)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--quick", action="store_true", help="400 runs, 3 rounds")
+    parser.add_argument("--hill", action="store_true", help="Hill-type muscles (SPEC sec. 4b)")
     args = parser.parse_args(argv)
     if args.quick:
         args.runs, args.rounds = 400, 3
-    items = overrides(args.runs)
+    items = overrides(args.runs, hill=args.hill)
     half = args.runs // 2
     runs = prepare_runs("swing-up", items[:half], "proposed") + prepare_runs(
         "swing-up", items[half:], "feedforward"
@@ -79,7 +82,8 @@ def main(argv=None) -> int:
         for i, c in ((0, "proposed"), (1, "feedforward"))
     ]
     cores = numba.config.NUMBA_NUM_THREADS
-    print(f"nproc {os.cpu_count()}, numba threads {cores}; {len(runs)} runs, {steps} run-steps")
+    muscles = "Hill-type" if args.hill else "ideal"
+    print(f"nproc {os.cpu_count()}, numba threads {cores}; {len(runs)} runs, {steps} run-steps; {muscles}")
 
     def one_simulate():
         t0 = time.thread_time()
