@@ -4,9 +4,10 @@ The lane loop (:func:`musculo.sim._loop.lane_loop`) is a second loop over the
 same per-run arithmetic as :func:`musculo.sim._loop.closed_loop`; these tests
 pin the two together: random batches of varied runs (gains, estimates,
 targets, lengths, diverging runs, every controller and limit kind, believed
-kinematics, substeps) against one-by-one ``simulate()``, array by array and
-metric by metric, and the lanes' trigonometry against the one-run one for
-angles beyond the polynomial's range and not finite.
+kinematics, substeps, ideal and Hill-type muscles under both activation
+mappings) against one-by-one ``simulate()``, array by array and metric by
+metric, and the lanes' trigonometry against the one-run one for angles beyond
+the polynomial's range and not finite.
 """
 
 import math
@@ -65,8 +66,19 @@ def assert_same(rows, results, scenario, overrides, kind):
         ref = musculo.simulate(scenario.with_overrides(d, controller=kind), kind)
         for name in ("t", "theta", "dtheta", "x", "dx", "alpha", "v"):
             np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=f"run {i}: {name}")
+        for name in ("ctrl", "act"):  # Hill-type muscles' commands and activations, else None
+            assert (getattr(got, name) is None) == (getattr(ref, name) is None), f"run {i}: {name}"
+            if ref.ctrl is not None:
+                np.testing.assert_array_equal(
+                    getattr(got, name), getattr(ref, name), err_msg=f"run {i}: {name}"
+                )
         assert {k: row[k] for k in METRIC_KEYS} == ref.metrics(), f"run {i}"
-        assert (got.status, got.pull_clips, row["reason"]) == (ref.status, ref.pull_clips, ref.reason)
+        assert (got.status, got.pull_clips, got.infeasible, row["reason"]) == (
+            ref.status,
+            ref.pull_clips,
+            ref.infeasible,
+            ref.reason,
+        ), f"run {i}"
 
 
 def test_random_batch_with_diverging_and_shorter_runs_equals_simulate(lane_blocks):
@@ -110,21 +122,48 @@ def test_every_shape_in_lanes_equals_simulate(lane_blocks, scenario, kind, extra
     assert_same(b, b.results, sc, overrides, kind)
 
 
+@pytest.mark.parametrize(
+    ("activation", "extra"),
+    [
+        ("inverse", {}),
+        ("proportional", {"sim.substeps": 2}),
+        ("inverse", {"estimate.length": [0.33, 0.22]}),  # believed kinematics
+    ],
+)
+def test_hill_muscles_in_lanes_equal_simulate(lane_blocks, activation, extra):
+    """Hill-type muscles side by side: activations, commands, infeasible counts, a run stopped early."""
+    overrides = [
+        d | extra | {"muscles.hill": {}, "controller.activation": activation}
+        for d in varied(LANE_MIN + 2, durations=(0.6, 0.5))
+    ]
+    overrides[5]["sim.max_speed"] = 1.0  # stopped for speed while it swings up
+    overrides[7]["controller.kp"] = [3e4, 3e4]  # asks for more than the muscles can give
+    b = simulate_many(UP, overrides, "proposed", trajectories=True)
+    assert lane_blocks == [LANE_MIN + 2]
+    assert Status.from_reason(b[5]["reason"]) != Status.FINISHED
+    assert sum(r.infeasible for r in b.results) > 0  # the count is exercised
+    assert_same(b, b.results, UP, overrides, "proposed")
+    # without trajectories the same rows
+    assert [dict(r) for r in simulate_many(UP, overrides, "proposed")] == [dict(r) for r in b]
+
+
 def test_mixed_batch_groups_by_shape_and_keeps_the_order(lane_blocks):
-    """Two shapes in lanes (two delays), a small group, Hill muscles, a camera period and noise one by one."""
+    """Two shapes in lanes (two delays); small groups (Hill muscles too), camera period, noise one by one."""
     overrides = varied(2 * LANE_MIN + 18, durations=(0.6,))
     for i, d in enumerate(overrides):
         d["controller.delay"] = (0.3, 0.2)[i % 2]
         if i % 9 == 4:
             d["controller.delay"] = 0.1  # a group too small for lanes
         if i % 11 == 5:
-            d["muscles.hill"] = {}  # Hill-type muscles never run in lanes
+            d["muscles.hill"] = {}  # Hill-type muscles: their own shapes, groups too small for lanes
     # the camera and noise of SPEC sec. 11 never run in lanes
     overrides[7]["controller.camera_period"] = 0.02
     overrides[13] |= {"controller.camera_noise": 0.001, "sim.seed": 3}
     overrides[21] |= {"muscles.noise": 0.05, "sim.seed": 4}
-    shapes = {lane_shape(r.settings, r.sites, r.sites_hat) for r in prepare_runs(UP, overrides, "proposed")}
-    assert None in shapes and len(shapes) == 4
+    runs = prepare_runs(UP, overrides, "proposed")
+    shapes = {lane_shape(r.settings, r.sites, r.sites_hat) for r in runs}
+    hill = {lane_shape(r.settings, r.sites, r.sites_hat) for r in runs if r.is_hill}
+    assert None in shapes and None not in hill and len(shapes - hill) == 4 and len(hill) == 3
     rows = simulate_many(UP, overrides, "proposed", trajectories=True)
     assert len(lane_blocks) == 2 and sum(lane_blocks) < len(overrides)
     assert_same(rows, rows.results, UP, overrides, "proposed")
@@ -136,11 +175,12 @@ def test_every_settings_field_has_its_place_in_the_lanes():
     """A new field of RUN_DTYPE must be placed in LANE_FIELDS (lane, shared, unread or a value)."""
     assert set(LANE_FIELDS) == set(RUN_DTYPE.names)
     lane = [f for f, how in LANE_FIELDS.items() if how == "lane"]
-    assert Lanes._fields == ("settings", *lane, "arm", "sites", "uf", "arm_hat", "sites_hat")
+    assert Lanes._fields == ("settings", *lane, "arm", "sites", "uf", "arm_hat", "sites_hat", "hill")
     variants = [
         {},
         {"controller.delay": 0.2},
         {"muscles.hill": {}},
+        {"muscles.hill": {}, "controller.activation": "proportional"},
         {"estimate.mass": [2.0, 1.0]},
         {"controller.camera_period": 0.02},
         {"controller.camera_noise": 0.001},
@@ -150,8 +190,9 @@ def test_every_settings_field_has_its_place_in_the_lanes():
     ]
     runs = prepare_runs(UP, variants)
     keys = [lane_shape(r.settings, r.sites, r.sites_hat) for r in runs]
-    assert keys[0] == keys[3] == keys[8] != keys[1]
-    assert keys[2] is None and all(k is None for k in keys[4:8])
+    assert keys[0] == keys[4] == keys[9] != keys[1]
+    assert None not in keys[2:4] and len({keys[0], keys[2], keys[3]}) == 3  # Hill-type: by activation mapping
+    assert all(k is None for k in keys[5:9])
 
 
 def test_lane_trigonometry_is_the_one_run_trigonometry_bit_for_bit():

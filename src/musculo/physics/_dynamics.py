@@ -16,6 +16,7 @@ from ._trig import angles, beyond_range, posture_trig, sincos, sincos_near
 __all__ = [
     "accel",
     "accel_at",
+    "accel_lanes",
     "derivative",
     "geometry",
     "gravity_at",
@@ -28,6 +29,7 @@ __all__ = [
     "rk4_step_at",
     "rk4_step_lanes",
     "geometry_lanes",
+    "geometry_lengths_lanes",
     "trig_lanes",
 ]
 
@@ -212,11 +214,20 @@ def geometry_lanes(arm, sites, th1, th2, trig, W, n):
     kept: ideal muscles do not need them.)
     """
     trig_lanes(th1, th2, trig, n)
-    muscles_lanes(arm, sites, trig, W, W[0], W[0, 0], W[0, 0], n, False)  # (alpha, tau unused)
+    muscles_lanes(
+        arm, sites, trig, W, W[0], W[0], W[0, 0], W[0, 0], n, False, False
+    )  # (q, alpha, tau unused)
+
+
+@jit(_nrt=False)
+def geometry_lengths_lanes(arm, sites, th1, th2, trig, q, W, n):
+    """:func:`geometry_lanes` with the muscle lengths ``q`` (m, n), m, kept: :func:`geometry`'s q and W."""
+    trig_lanes(th1, th2, trig, n)
+    muscles_lanes(arm, sites, trig, W, q, W[0], W[0, 0], W[0, 0], n, False, True)  # (alpha, tau unused)
 
 
 @jit(inline="always")
-def _accel_lanes(arm, trig, tau1, tau2, dth1, dth2, a1, a2, n):
+def accel_lanes(arm, trig, tau1, tau2, dth1, dth2, a1, a2, n):
     """:func:`accel` of runs 0..n-1 at ``trig`` with joint torques ``tau1``, ``tau2``, into a1, a2."""
     for l in range(n):
         a1[l], a2[l] = accel(
@@ -231,8 +242,8 @@ def _derivative_lanes(arm, sites, alpha, th1, th2, dth1, dth2, trig, tau1, tau2,
     for l in range(n):
         tau1[l] = 0.0
         tau2[l] = 0.0
-    muscles_lanes(arm, sites, trig, sites, alpha, tau1, tau2, n, True)  # (no W: sites unwritten)
-    _accel_lanes(arm, trig, tau1, tau2, dth1, dth2, a1, a2, n)
+    muscles_lanes(arm, sites, trig, sites, alpha, alpha, tau1, tau2, n, True, False)  # (no W, q: unwritten)
+    accel_lanes(arm, trig, tau1, tau2, dth1, dth2, a1, a2, n)
 
 
 #: Rows of the (N_RK4_WORK, n) scratch of :func:`rk4_step_lanes`.
@@ -267,7 +278,7 @@ def rk4_step_lanes(arm, sites, alpha, state, dt, W, trig, work, n):
         for l in range(n):
             tau1[l] += W[0, j, l] * alpha[j, l]
             tau2[l] += W[1, j, l] * alpha[j, l]
-    _accel_lanes(arm, trig, tau1, tau2, state[2], state[3], a1, a2, n)
+    accel_lanes(arm, trig, tau1, tau2, state[2], state[3], a1, a2, n)
     for l in range(n):
         v1[l] = state[2, l]
         v2[l] = state[3, l]

@@ -17,7 +17,7 @@ from numba.core import types as nb_types
 from numba.core.extending import intrinsic, overload
 
 from .._jit import jit
-from ._dynamics import accel, geometry
+from ._dynamics import accel, accel_lanes, geometry, geometry_lengths_lanes, rk4_point, rk4_stage
 
 #: Columns of the packed Hill parameters, one row per muscle (N, m, dimensionless, s).
 HILL_COLUMNS = (
@@ -106,53 +106,90 @@ def quotient_compiled(n, d, inv):
 
 
 @jit(inline="always")
-def curves_at(p, j, length, vel):
-    """(F0 FL(L) FV(V), F0 FP(L)) of muscle j at ``length`` (m) and ``vel`` (m/s), in N.
+def curve_constants(p, j):
+    """What muscle j's curves read of the packed parameters ``p`` (m, N_PACKED), loaded at once.
 
-    The active force at full activation and the passive force: the negatives
-    of MuJoCo's mju_muscleGain and mju_muscleBias, term for term; each
-    division by a constant other than L0 is a product with its reciprocal
-    (:func:`complete`), which changes the result by a few units in the last
-    place (the normalised length L, on which the steep passive force hangs,
-    is computed exactly as MuJoCo does). FL and FP share one test of L
-    against their knots, and F0 fpmax / 2 and F0 fpmax are constants of the
-    run: the products are those of MuJoCo's expressions, in their order.
+    (F0, LO, R0, KL0, INV_L0, INV_V, KY, FVMAX, INV_Y, LMIN, KA, INV_A,
+    INV_1A, KB, INV_B1, KFP2, KFP, LMAX, INV_LB), for :func:`curves_of`.
     """
-    L = p[j, R0] + quotient(length - p[j, LO], p[j, KL0], p[j, INV_L0])
-    V = vel * p[j, INV_V]
+    return (
+        p[j, F0], p[j, LO], p[j, R0], p[j, KL0], p[j, INV_L0], p[j, INV_V], p[j, KY], p[j, FVMAX],
+        p[j, INV_Y], p[j, LMIN], p[j, KA], p[j, INV_A], p[j, INV_1A], p[j, KB], p[j, INV_B1],
+        p[j, KFP2], p[j, KFP], p[j, LMAX], p[j, INV_LB],
+    )  # fmt: skip
+
+
+@jit(inline="always")
+def lane_curve_constants(p, i):
+    """:func:`curve_constants` of entry i of ``p`` (N_PACKED, m n): the lanes' layout, muscle by run."""
+    return (
+        p[F0, i], p[LO, i], p[R0, i], p[KL0, i], p[INV_L0, i], p[INV_V, i], p[KY, i], p[FVMAX, i],
+        p[INV_Y, i], p[LMIN, i], p[KA, i], p[INV_A, i], p[INV_1A, i], p[KB, i], p[INV_B1, i],
+        p[KFP2, i], p[KFP, i], p[LMAX, i], p[INV_LB, i],
+    )  # fmt: skip
+
+
+@jit(inline="always")
+def curves_of(k, length, vel):
+    """(F0 FL(L) FV(V), F0 FP(L)) of a muscle with constants ``k`` (:func:`curve_constants`), in N.
+
+    ``length`` in m, ``vel`` in m/s. The active force at full activation and
+    the passive force: the negatives of MuJoCo's mju_muscleGain and
+    mju_muscleBias, term for term; each division by a constant other than L0
+    is a product with its reciprocal (:func:`complete`), which changes the
+    result by a few units in the last place (the normalised length L, on
+    which the steep passive force hangs, is computed exactly as MuJoCo does).
+    FL and FP share one test of L against their knots, and F0 fpmax / 2 and
+    F0 fpmax are constants of the run: the products are those of MuJoCo's
+    expressions, in their order.
+
+    The constants arrive loaded, so that the branches below only choose
+    between values: a loop over runs side by side then compiles to vector
+    code (a branch that loads cannot be turned into a selection).
+    """
+    f0, lo, r0, kl0, inv_l0, inv_v, ky, fvmax, inv_y, lmin = k[:10]
+    ka, inv_a, inv_1a, kb, inv_b1, kfp2, kfp, lmax, inv_lb = k[10:]
+    L = r0 + quotient(length - lo, kl0, inv_l0)
+    V = vel * inv_v
     if V <= -1.0:
         FV = 0.0
     elif V <= 0.0:
         FV = (V + 1.0) * (V + 1.0)
     else:
-        y = p[j, KY]
+        y = ky
         if V <= y:
-            FV = p[j, FVMAX] - (y - V) * (y - V) * p[j, INV_Y]
+            FV = fvmax - (y - V) * (y - V) * inv_y
         else:
-            FV = p[j, FVMAX]
+            FV = fvmax
     if L <= 1.0:
         passive = 0.0
-        if L < p[j, LMIN]:
+        if L < lmin:
             FL = 0.0
-        elif L <= p[j, KA]:
-            x = (L - p[j, LMIN]) * p[j, INV_A]
+        elif L <= ka:
+            x = (L - lmin) * inv_a
             FL = 0.5 * x * x
         else:
-            x = (1.0 - L) * p[j, INV_1A]
+            x = (1.0 - L) * inv_1a
             FL = 1.0 - 0.5 * x * x
-    elif L <= p[j, KB]:
-        x = (L - 1.0) * p[j, INV_B1]
+    elif L <= kb:
+        x = (L - 1.0) * inv_b1
         FL = 1.0 - 0.5 * x * x
-        passive = p[j, KFP2] * x * x
+        passive = kfp2 * x * x
     else:
-        x = (L - p[j, KB]) * p[j, INV_B1]
-        passive = p[j, KFP] * (0.5 + x)
-        if L <= p[j, LMAX]:
-            x = (p[j, LMAX] - L) * p[j, INV_LB]
+        x = (L - kb) * inv_b1
+        passive = kfp * (0.5 + x)
+        if L <= lmax:
+            x = (lmax - L) * inv_lb
             FL = 0.5 * x * x
         else:
             FL = 0.0
-    return p[j, F0] * FL * FV, passive
+    return f0 * FL * FV, passive
+
+
+@jit(inline="always")
+def curves_at(p, j, length, vel):
+    """(F0 FL(L) FV(V), F0 FP(L)) of muscle j at ``length`` (m), ``vel`` (m/s), in N (:func:`curves_of`)."""
+    return curves_of(curve_constants(p, j), length, vel)
 
 
 def complete(params) -> np.ndarray:
@@ -189,8 +226,8 @@ def complete(params) -> np.ndarray:
 
 
 @jit(inline="always")
-def rate_held(p, j, ctrlclamp, act):
-    """d act/dt (1/s) of muscle j for a command already in [0, 1] (see :func:`rate`).
+def rate_of(inv_ta, inv_td, ctrlclamp, act):
+    """d act/dt (1/s) for a command already in [0, 1], given 1/tau_act and 1/tau_deact (1/s).
 
     tau = tau_act (0.5 + 1.5 act) if ctrl > act, else tau_deact / (0.5 + 1.5
     act), act clamped to [0, 1] in tau; the time constants enter as their
@@ -200,8 +237,20 @@ def rate_held(p, j, ctrlclamp, act):
     dctrl = ctrlclamp - act
     scale = 0.5 + 1.5 * actclamp
     if dctrl > 0.0:
-        return dctrl * p[j, INV_TA] / scale
-    return dctrl * scale * p[j, INV_TD]
+        return dctrl * inv_ta / scale
+    return dctrl * scale * inv_td
+
+
+@jit(inline="always")
+def rate_held(p, j, ctrlclamp, act):
+    """d act/dt (1/s) of muscle j for a command already in [0, 1] (:func:`rate_of`; see :func:`rate`)."""
+    return rate_of(p[j, INV_TA], p[j, INV_TD], ctrlclamp, act)
+
+
+@jit(inline="always")
+def lane_rate_held(p, i, ctrlclamp, act):
+    """:func:`rate_held` of entry i of ``p`` (N_PACKED, m n) (see :func:`lane_curve_constants`)."""
+    return rate_of(p[INV_TA, i], p[INV_TD, i], ctrlclamp, act)
 
 
 @jit(inline="always")
@@ -383,6 +432,187 @@ def hill_step(arm, sites, p, state, dt, q, W, trig, work):
     state[3] = w2 + s * sum_a2
     for j in range(m):
         work[j, W_ACT] = min(max(work[j, W_ACT] + s * work[j, W_TOTAL], 0.0), 1.0)
+
+
+# --------------------------------------------------------------------------
+# the same, for n runs side by side (the batch's lanes)
+# --------------------------------------------------------------------------
+# As in musculo.physics._dynamics: the runs on the last axis, every loop over
+# runs innermost, the arithmetic per run that of the functions above (the same
+# helpers), so that each run gets the bits it gets alone. The lanes' arrays
+# are C-ordered with exactly n runs: the parameters ``p`` (N_PACKED, m, n), the
+# scratch ``work`` (N_LANE_WORK, m, n) (per muscle and run the columns of the
+# one-run scratch, then the muscle's velocity), the lengths ``q`` (m, n) and
+# moment arms ``W`` (2, m, n). What is computed muscle by muscle and run by
+# run runs as one loop over the m n pairs (:func:`_flat`): a loop over the n
+# runs of one muscle is too short for the vector code LLVM makes of it, which
+# first tests that the many arrays it reads and writes do not overlap.
+
+#: Rows of the lanes' (N_LANE_WORK, m, n) muscle scratch: those of the one-run
+#: scratch (W_TENSION ... W_ACT), then W_VEL, each muscle's velocity (m/s).
+W_VEL = N_WORK
+N_LANE_WORK = N_WORK + 1
+
+
+@jit(inline="always")
+def _flat(a):
+    """A C-ordered array (m, n) as (m n,): the same memory."""
+    return a.reshape(a.shape[0] * a.shape[1])
+
+
+@jit(inline="always")
+def _flat_rows(a):
+    """A C-ordered array (k, m, n) as (k, m n): the same memory."""
+    return a.reshape((a.shape[0], a.shape[1] * a.shape[2]))
+
+
+@jit(inline="always")
+def _velocities(W, w1, w2, work, m, n):
+    """Each muscle's velocity -W^T dtheta (m/s) of runs 0..n-1 into ``work[W_VEL]``."""
+    for j in range(m):
+        for l in range(n):
+            work[W_VEL, j, l] = -(W[0, j, l] * w1[l] + W[1, j, l] * w2[l])
+
+
+@jit(_nrt=False)
+def hill_sample_lanes(p, mode, first, desired, q, W, w1, w2, work, produced, flags, bad):
+    """:func:`hill_sample` of the n runs of the lanes: commands, activations, first RK4 stage in ``work``.
+
+    ``desired`` (m, n) are the controllers' tensions (N), ``q`` and ``W`` the
+    muscle geometry at the sample, ``w1``, ``w2`` (n,) the joint speeds
+    (rad/s). Writes the produced tensions (N) to ``produced`` (m, n) and
+    each run's number of infeasible muscles to ``bad`` (n,) (``flags`` (m, n)
+    is integer scratch).
+    """
+    m, n = q.shape
+    _velocities(W, w1, w2, work, m, n)
+    pf, wf, qf, df, tf, ff = (
+        _flat_rows(p),
+        _flat_rows(work),
+        _flat(q),
+        _flat(desired),
+        _flat(produced),
+        _flat(flags),
+    )
+    for i in range(m * n):
+        active, passive = curves_of(lane_curve_constants(pf, i), qf[i], wf[W_VEL, i])
+        uj, b = command(mode, pf[F0, i], df[i], active, passive)
+        wf[W_CMD, i] = uj
+        aj = uj if first else wf[W_ACT, i]
+        wf[W_ACT, i] = aj
+        tf[i] = active * aj + passive
+        ff[i] = b
+    for i in range(m * n):
+        wf[W_TENSION, i] = tf[i]
+        r = lane_rate_held(pf, i, wf[W_CMD, i], wf[W_ACT, i])
+        wf[W_RATE, i] = r
+        wf[W_TOTAL, i] = r
+    for l in range(n):
+        bad[l] = 0
+    for j in range(m):
+        for l in range(n):
+            bad[l] += flags[j, l]
+
+
+@jit(_nrt=False)
+def hill_state_lanes(p, q, W, w1, w2, work):
+    """:func:`hill_state` of the n runs of the lanes (see :func:`hill_sample_lanes`)."""
+    m, n = q.shape
+    _velocities(W, w1, w2, work, m, n)
+    pf, wf, qf = _flat_rows(p), _flat_rows(work), _flat(q)
+    for i in range(m * n):
+        active, passive = curves_of(lane_curve_constants(pf, i), qf[i], wf[W_VEL, i])
+        aj = wf[W_ACT, i]
+        wf[W_TENSION, i] = active * aj + passive
+        r = lane_rate_held(pf, i, wf[W_CMD, i], aj)
+        wf[W_RATE, i] = r
+        wf[W_TOTAL, i] = r
+
+
+@jit(_nrt=False)
+def hill_stage_lanes(p, q, W, v1, v2, c, weight, work, tau1, tau2):
+    """The muscles' part of an RK4 stage of :func:`hill_step` for the n runs of the lanes.
+
+    At the stage's geometry ``q``, ``W`` and joint speeds ``v1``, ``v2``
+    (n,), with activations act + c rate: the joint torques into ``tau1``,
+    ``tau2`` (n,), the stage's rates into ``work`` and, times ``weight``,
+    into the rates' RK4 sum. The stage's tensions are left in
+    ``work[W_TENSION]`` (N), summed into the torques muscle by muscle, as
+    :func:`hill_step` sums them.
+    """
+    m, n = q.shape
+    _velocities(W, v1, v2, work, m, n)
+    pf, wf, qf = _flat_rows(p), _flat_rows(work), _flat(q)
+    for i in range(m * n):
+        stage = wf[W_ACT, i] + c * wf[W_RATE, i]
+        active, passive = curves_of(lane_curve_constants(pf, i), qf[i], wf[W_VEL, i])
+        wf[W_TENSION, i] = active * stage + passive
+        r = lane_rate_held(pf, i, wf[W_CMD, i], stage)
+        wf[W_RATE, i] = r
+        wf[W_TOTAL, i] += weight * r
+    for l in range(n):
+        tau1[l] = 0.0
+        tau2[l] = 0.0
+    for j in range(m):
+        for l in range(n):
+            tau1[l] += W[0, j, l] * work[W_TENSION, j, l]
+            tau2[l] += W[1, j, l] * work[W_TENSION, j, l]
+
+
+#: Rows of the (N_HILL_RK4_WORK, n) scratch of :func:`hill_step_lanes`.
+N_HILL_RK4_WORK = 12
+
+
+@jit(_nrt=False)
+def hill_step_lanes(arm, sites, p, state, dt, q, W, trig, work, rk):
+    """:func:`hill_step` of the n runs of the lanes: ``state`` (4, n), commands held.
+
+    On entry ``q``, ``W`` and ``trig`` (6, n) hold the geometry at the state
+    and ``work`` its first stage (:func:`hill_sample_lanes` or
+    :func:`hill_state_lanes`); ``rk`` is (N_HILL_RK4_WORK, n) scratch.
+    """
+    a1, a2, p1, p2, v1, v2, sum_v1, sum_v2, sum_a1, sum_a2, tau1, tau2 = (
+        rk[0], rk[1], rk[2], rk[3], rk[4], rk[5], rk[6], rk[7], rk[8], rk[9], rk[10], rk[11]
+    )  # fmt: skip
+    m, n = q.shape
+    for l in range(n):
+        tau1[l] = 0.0
+        tau2[l] = 0.0
+    for j in range(m):
+        for l in range(n):
+            tau1[l] += W[0, j, l] * work[W_TENSION, j, l]
+            tau2[l] += W[1, j, l] * work[W_TENSION, j, l]
+    accel_lanes(arm, trig, tau1, tau2, state[2], state[3], a1, a2, n)
+    for l in range(n):
+        v1[l] = state[2, l]
+        v2[l] = state[3, l]
+        sum_v1[l] = state[2, l]
+        sum_v2[l] = state[3, l]
+        sum_a1[l] = a1[l]
+        sum_a2[l] = a2[l]
+    for st in range(3):
+        c, weight = rk4_stage(st, dt)
+        for l in range(n):
+            p1[l], p2[l], v1[l], v2[l] = rk4_point(
+                state[0, l], state[1, l], state[2, l], state[3, l], v1[l], v2[l], a1[l], a2[l], c
+            )
+        geometry_lengths_lanes(arm, sites, p1, p2, trig, q, W, n)
+        hill_stage_lanes(p, q, W, v1, v2, c, weight, work, tau1, tau2)
+        accel_lanes(arm, trig, tau1, tau2, v1, v2, a1, a2, n)
+        for l in range(n):
+            sum_v1[l] += weight * v1[l]
+            sum_v2[l] += weight * v2[l]
+            sum_a1[l] += weight * a1[l]
+            sum_a2[l] += weight * a2[l]
+    s = dt / 6.0
+    for l in range(n):
+        state[0, l] = state[0, l] + s * sum_v1[l]
+        state[1, l] = state[1, l] + s * sum_v2[l]
+        state[2, l] = state[2, l] + s * sum_a1[l]
+        state[3, l] = state[3, l] + s * sum_a2[l]
+    wf = _flat_rows(work)
+    for i in range(m * n):
+        wf[W_ACT, i] = min(max(wf[W_ACT, i] + s * wf[W_TOTAL, i], 0.0), 1.0)
 
 
 @jit

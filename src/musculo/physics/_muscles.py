@@ -238,13 +238,13 @@ def force_to_tension_lanes(W, Jm, Jhat, work, n):
 
 
 @jit(inline="always")
-def _muscle_lanes(body0, body1, arm, sites, j, trig, W, alpha, tau1, tau2, n, torques):
-    """Muscle j of runs 0..n-1 (sites on ``body0``, ``body1`` in every run): W, or its torques."""
+def _muscle_lanes(body0, body1, arm, sites, j, trig, W, q, alpha, tau1, tau2, n, torques, lengths):
+    """Muscle j of runs 0..n-1 (sites on ``body0``, ``body1`` in every run): W (and q), or its torques."""
     for l in range(n):
         c1 = trig[0, l]
         s1 = trig[1, l]
         l1 = arm[L1, l]
-        _, w1, w2 = muscle_between(
+        length, w1, w2 = muscle_between(
             body0, sites[j, 1, l], sites[j, 2, l], body1, sites[j, 4, l], sites[j, 5, l],
             c1, s1, trig[4, l], trig[5, l], l1 * c1, l1 * s1,
         )  # fmt: skip
@@ -254,10 +254,12 @@ def _muscle_lanes(body0, body1, arm, sites, j, trig, W, alpha, tau1, tau2, n, to
         else:
             W[0, j, l] = w1
             W[1, j, l] = w2
+            if lengths:
+                q[j, l] = length
 
 
 @jit(inline="always")
-def muscles_lanes(arm, sites, trig, W, alpha, tau1, tau2, n, torques):
+def muscles_lanes(arm, sites, trig, W, q, alpha, tau1, tau2, n, torques, lengths):
     """:func:`muscles_at` of runs 0..n-1 (runs on the last axis) whose sites sit on the same bodies.
 
     ``arm`` (11, n), ``sites`` (m, 6, n), ``trig`` (6, n) the rows of
@@ -266,7 +268,9 @@ def muscles_lanes(arm, sites, trig, W, alpha, tau1, tau2, n, torques):
     with ``torques`` True (a constant at the call) adds W alpha to ``tau1``,
     ``tau2`` (n,) instead, muscle by muscle as
     :func:`musculo.physics._dynamics.accel_at` does, and writes no W (which
-    must still be a 3-d array). The lengths are not kept.
+    must still be a 3-d array). With ``lengths`` True (and ``torques``
+    False; a constant at the call) also the lengths ``q`` (m, n), m, which
+    ideal muscles do not need (``q`` is then unwritten, any 2-d array).
 
     Every run's muscle j must have its sites on the same two bodies (the
     batch groups runs so): the loop over runs is compiled for the bodies of
@@ -277,10 +281,10 @@ def muscles_lanes(arm, sites, trig, W, alpha, tau1, tau2, n, torques):
         body0 = sites[j, 0, 0]
         body1 = sites[j, 3, 0]
         if body0 == 0.0 and body1 == 1.0:
-            _muscle_lanes(0.0, 1.0, arm, sites, j, trig, W, alpha, tau1, tau2, n, torques)
+            _muscle_lanes(0.0, 1.0, arm, sites, j, trig, W, q, alpha, tau1, tau2, n, torques, lengths)
         elif body0 == 1.0 and body1 == 2.0:
-            _muscle_lanes(1.0, 2.0, arm, sites, j, trig, W, alpha, tau1, tau2, n, torques)
+            _muscle_lanes(1.0, 2.0, arm, sites, j, trig, W, q, alpha, tau1, tau2, n, torques, lengths)
         elif body0 == 0.0 and body1 == 2.0:
-            _muscle_lanes(0.0, 2.0, arm, sites, j, trig, W, alpha, tau1, tau2, n, torques)
+            _muscle_lanes(0.0, 2.0, arm, sites, j, trig, W, q, alpha, tau1, tau2, n, torques, lengths)
         else:
-            _muscle_lanes(body0, body1, arm, sites, j, trig, W, alpha, tau1, tau2, n, torques)
+            _muscle_lanes(body0, body1, arm, sites, j, trig, W, q, alpha, tau1, tau2, n, torques, lengths)

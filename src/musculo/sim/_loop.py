@@ -46,8 +46,27 @@ from numba.core import types
 from numba.core.extending import overload
 
 from .._jit import jit
-from ..physics._dynamics import N_RK4_WORK, geometry, geometry_lanes, rk4_step_at, rk4_step_lanes
-from ..physics._hill import N_WORK, W_ACT, W_CMD, hill_sample, hill_state, hill_step
+from ..physics._dynamics import (
+    N_RK4_WORK,
+    geometry,
+    geometry_lanes,
+    geometry_lengths_lanes,
+    rk4_step_at,
+    rk4_step_lanes,
+)
+from ..physics._hill import (
+    N_HILL_RK4_WORK,
+    N_LANE_WORK,
+    N_WORK,
+    W_ACT,
+    W_CMD,
+    hill_sample,
+    hill_sample_lanes,
+    hill_state,
+    hill_state_lanes,
+    hill_step,
+    hill_step_lanes,
+)
 from ..physics._kinematics import end_point_at, end_point_of, jacobian_at, jacobian_of, moving_end_point
 from ._controller import controller_lanes, controller_sample, controller_state, lane_controller_state
 from .metrics import metrics_frame, path_row, tension_row
@@ -408,23 +427,48 @@ def run_loop(inputs, record, plant, scratch):
 #: Where :func:`lane_loop` writes its runs' rows: ``theta``, ``dtheta`` (T, 2),
 #: the end point ``x`` and its velocity ``dx`` (T, 2) (those of
 #: :func:`~musculo.physics._kinematics.end_point_rows`), ``alpha`` (T, m), ``v``
-#: (T,) as in a :class:`~musculo.sim.record.Record`, run l's rows from
-#: ``offset[l]`` on. An array of no rows is not written.
-LaneRecord = namedtuple("LaneRecord", ["theta", "dtheta", "x", "dx", "alpha", "v", "offset"])
-#: What :func:`lane_loop` returns per run (n,): ``status``, ``used`` (rows), ``clips``.
-LaneOut = namedtuple("LaneOut", ["status", "used", "clips"])
+#: (T,), ``ctrl`` and ``act`` (T, m) (Hill-type muscles) as in a
+#: :class:`~musculo.sim.record.Record`, run l's rows from ``offset[l]`` on. An
+#: array of no rows is not written.
+LaneRecord = namedtuple("LaneRecord", ["theta", "dtheta", "x", "dx", "alpha", "v", "ctrl", "act", "offset"])
+#: What :func:`lane_loop` returns per run (n,): ``status``, ``used`` (rows),
+#: ``clips`` and ``infeasible`` (the counts :func:`closed_loop` returns).
+LaneOut = namedtuple("LaneOut", ["status", "used", "clips", "infeasible"])
 #: The lane loop's working arrays (runs on the last axis): ``state`` (4, n),
 #: ``trig`` (6, n), ``W`` (2, m, n), ``xm`` (2, n), ``Jm`` (4, n), ``work``
 #: (N_RK4_WORK, n), ``live`` (n,), ``limit`` (n,) the rows each run records,
-#: ``recent`` (RECENT, 9 + m, n) the last samples' rows (theta, dtheta, x, dx, v, alpha), ``controller`` a
+#: ``recent`` (RECENT, 9 + m, n) the last samples' rows (theta, dtheta, x, dx,
+#: v, alpha; with Hill-type muscles 9 + 3 m: then ctrl and act), ``controller`` a
 #: :class:`~musculo.sim._controller.LaneControllerState`, ``sums`` (N_SUMS, n)
 #: each run's running metrics (rows of :data:`SUM_ROWS`, see
 #: :func:`musculo.sim.metrics.path_row`), ``frame`` (5, n) what they need
 #: (:func:`musculo.sim.metrics.metrics_frame`: nx, ny, e0, band, first row of
-#: the last second).
+#: the last second); for Hill-type muscles (else of no muscles) ``q`` (m, n)
+#: the lengths, ``muscles`` (N_LANE_WORK, m, n) their scratch
+#: (:func:`~musculo.physics._hill.hill_sample_lanes`), ``produced`` (m, n) the
+#: tensions they produce, ``flags`` (m, n) which are infeasible at the sample
+#: and ``bad`` (n,) how many.
 LaneScratch = namedtuple(
     "LaneScratch",
-    ["state", "trig", "W", "xm", "Jm", "work", "live", "limit", "recent", "controller", "sums", "frame"],
+    [
+        "state",
+        "trig",
+        "W",
+        "xm",
+        "Jm",
+        "work",
+        "live",
+        "limit",
+        "recent",
+        "controller",
+        "sums",
+        "frame",
+        "q",
+        "muscles",
+        "produced",
+        "flags",
+        "bad",
+    ],
 )
 #: The running metrics of each lane, in the rows of ``LaneScratch.sums``.
 SUM_ROWS = ("total", "peak", "saturated", "far", "best", "error", "speed")
@@ -440,31 +484,38 @@ RECENT = 32
 def lane_scratch(s, n_muscles, n):
     """The :class:`LaneScratch` of ``n`` runs of ``n_muscles`` muscles and shared settings ``s``."""
     m = n_muscles
+    mh = m if s.muscle_model == HILL else 0
     return LaneScratch(
         np.empty((4, n)),
         np.empty((6, n)),
         np.empty((2, m, n)),
         np.empty((2, n)),
         np.empty((4, n)),
-        np.empty((N_RK4_WORK, n)),
+        np.empty((max(N_RK4_WORK, N_HILL_RK4_WORK), n)),
         np.empty(n, dtype=np.bool_),
         np.empty(n, dtype=np.int64),
-        np.empty((RECENT, 9 + m, n)),
+        np.empty((RECENT, 9 + m + 2 * mh, n)),
         lane_controller_state(s, m, n),
         np.empty((N_SUMS, n)),
         np.empty((5, n)),
+        np.empty((mh, n)),
+        np.zeros((N_LANE_WORK, mh, n)),
+        np.empty((mh, n)),
+        np.empty((mh, n), dtype=np.int64),
+        np.zeros(n, dtype=np.int64),
     )
 
 
 @jit(_nrt=False)
 def _keep_rows(recent, first, last, limit, record, n):
     """Copy samples ``first``..``last`` of ``recent`` to each run's rows, those below its ``limit``."""
-    theta, dtheta, x, dx, alpha, v, offset = record
+    theta, dtheta, x, dx, alpha, v, ctrl, act, offset = record
     m = alpha.shape[1]
     angles = theta.shape[0] > 0
     ends = x.shape[0] > 0
     speeds = dx.shape[0] > 0
     tensions = v.shape[0] > 0
+    commands = ctrl.shape[0] > 0
     for l in range(n):
         for k in range(first, min(last + 1, limit[l])):
             row = recent[k - first]
@@ -484,40 +535,44 @@ def _keep_rows(recent, first, last, limit, record, n):
                 v[o] = row[8, l]
                 for j in range(m):
                     alpha[o, j] = row[9 + j, l]
+            if commands:
+                for j in range(m):
+                    ctrl[o, j] = row[9 + m + j, l]
+                    act[o, j] = row[9 + 2 * m + j, l]
 
 
 @jit(inline="always")
-def _add_rows(k, row, c, xd, live, sums, frame, w):
-    """Sample k's row (end point, velocity, v and tensions in ``row``) added to each live lane's metrics."""
+def _add_rows(k, row, tension, v, xd, live, sums, frame, w):
+    """Sample k's end point and velocity (in ``row``), ``tension`` (m, w) and ``v`` into the metrics."""
     total, peak, saturated, far, best, error, speed = (
         sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], sums[6]
     )  # fmt: skip
-    for j in range(c.tension.shape[0]):
+    for j in range(tension.shape[0]):
         for l in range(w):
-            t, p = tension_row(c.tension[j, l], total[l], peak[l])
+            t, p = tension_row(tension[j, l], total[l], peak[l])
             total[l] = t if live[l] else total[l]
             peak[l] = p if live[l] else peak[l]
     for l in range(w):
-        f, b, e, v = path_row(
+        f, b, e, sp = path_row(
             k, frame[4, l], row[4, l], row[5, l], row[6, l], row[7, l], xd[0, l], xd[1, l],
             frame[0, l], frame[1, l], frame[3, l], far[l], best[l], error[l], speed[l],
         )  # fmt: skip
         on = live[l]
-        saturated[l] += 1.0 if on and c.v[l] < 1.0 else 0.0
+        saturated[l] += 1.0 if on and v[l] < 1.0 else 0.0
         far[l] = f if on else far[l]
         best[l] = b if on else best[l]
         error[l] = e if on else error[l]
-        speed[l] = v if on else speed[l]
+        speed[l] = sp if on else speed[l]
 
 
 @jit(_nrt=False)
 def lane_loop(lanes, record, out, scratch, n):
-    """:func:`closed_loop` of runs 0..n-1 side by side on the built-in plant, ideal muscles.
+    """:func:`closed_loop` of runs 0..n-1 side by side on the built-in plant.
 
     ``lanes`` is a :class:`~musculo.sim.record.Lanes` of runs that share the
     ``"shared"`` fields of :data:`~musculo.sim.record.LANE_FIELDS`; each run
     l writes its rows into ``record`` (a :class:`LaneRecord`) and its status,
-    rows and clips into ``out`` (a :class:`LaneOut`), the numbers
+    rows and counts into ``out`` (a :class:`LaneOut`), the numbers
     :func:`closed_loop` gives it alone, to the bit. A run that ends (its
     last sample, or a divergence) stops writing; its lane goes on from its
     rest posture, unread, until every run of the block has ended.
@@ -526,17 +581,23 @@ def lane_loop(lanes, record, out, scratch, n):
     lanes past ``n`` are padding (copies of a run, never read), so that every
     loop over lanes runs whole vectors.
 
-    The steps are those of :func:`run_loop` for :data:`BuiltinPlant` and ideal
-    muscles, each over all lanes (:func:`~musculo.physics._dynamics.geometry_lanes`,
+    The steps are those of :func:`run_loop` for :data:`BuiltinPlant`, each
+    over all lanes (:func:`~musculo.physics._dynamics.geometry_lanes`,
     :func:`~musculo.sim._controller.controller_lanes`,
-    :func:`~musculo.physics._dynamics.rk4_step_lanes`).
+    :func:`~musculo.physics._dynamics.rk4_step_lanes`; for Hill-type muscles
+    :func:`~musculo.physics._hill.hill_sample_lanes`,
+    :func:`~musculo.physics._hill.hill_step_lanes`).
     """
     s = lanes.settings
     arm = lanes.arm
     theta0 = lanes.theta0
-    state, trig, W, xm, Jm, work, live, limit, recent, c, sums, frame = scratch
+    state, trig, W, xm, Jm, work, live, limit, recent, c, sums, frame, q, muscles, produced, flags, bad = (
+        scratch
+    )
     m = lanes.uf.shape[0]
     w = state.shape[1]
+    hill_model = s.muscle_model == HILL
+    tension = produced if hill_model else c.tension
     rows = 0
     for l in range(w):
         state[0, l] = theta0[0, l]
@@ -548,6 +609,7 @@ def lane_loop(lanes, record, out, scratch, n):
         if l < n:
             limit[l] = lanes.rows[l]
             out.clips[l] = 0
+            out.infeasible[l] = 0
             rows = max(rows, lanes.rows[l])
         frame[0, l], frame[1, l], frame[2, l], frame[3, l], first = metrics_frame(
             lanes.x0[:, l], lanes.xd[:, l], lanes.rows[l], s.period
@@ -569,7 +631,10 @@ def lane_loop(lanes, record, out, scratch, n):
         for i in range(4):
             for l in range(w):
                 row[i, l] = state[i, l]
-        geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, w)
+        if hill_model:
+            geometry_lengths_lanes(arm, lanes.sites, state[0], state[1], trig, q, W, w)
+        else:
+            geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, w)
         for l in range(w):
             c1, s1, c12, s12 = trig[0, l], trig[1, l], trig[4, l], trig[5, l]
             row[4, l], row[5, l], row[6, l], row[7, l] = moving_end_point(
@@ -581,15 +646,35 @@ def lane_loop(lanes, record, out, scratch, n):
                 xm[0, l], xm[1, l] = end_point_of(arm[:, l], c1, s1, c12, s12)
                 Jm[0, l], Jm[1, l], Jm[2, l], Jm[3, l] = jacobian_of(arm[:, l], c1, s1, c12, s12)
         controller_lanes(lanes, c, k, xm, Jm, W, state, w)
+        if hill_model:
+            hill_sample_lanes(
+                lanes.hill,
+                s.activation,
+                k == 0,
+                c.tension,
+                q,
+                W,
+                state[2],
+                state[3],
+                muscles,
+                produced,
+                flags,
+                bad,
+            )
+            for j in range(m):
+                for l in range(w):
+                    row[9 + m + j, l] = muscles[W_CMD, j, l]
+                    row[9 + 2 * m + j, l] = muscles[W_ACT, j, l]
         for l in range(w):
             row[8, l] = c.v[l]
         for j in range(m):
             for l in range(w):
-                row[9 + j, l] = c.tension[j, l]
-        _add_rows(k, row, c, lanes.xd, live, sums, frame, w)
+                row[9 + j, l] = tension[j, l]
+        _add_rows(k, row, tension, c.v, lanes.xd, live, sums, frame, w)
         for l in range(n):
             if live[l]:
                 out.clips[l] += c.clips[l]
+                out.infeasible[l] += bad[l]
                 if k == lanes.rows[l] - 1:
                     out.status[l] = FINISHED
                     out.used[l] = k + 1
@@ -599,10 +684,17 @@ def lane_loop(lanes, record, out, scratch, n):
             _keep_rows(recent, k - slot, k, limit, record, n)
         if running == 0:
             break
-        for i in range(substeps):
-            if i > 0:
-                geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, w)
-            rk4_step_lanes(arm, lanes.sites, c.tension, state, dt, W, trig, work, w)
+        if hill_model:
+            for i in range(substeps):
+                if i > 0:
+                    geometry_lengths_lanes(arm, lanes.sites, state[0], state[1], trig, q, W, w)
+                    hill_state_lanes(lanes.hill, q, W, state[2], state[3], muscles)
+                hill_step_lanes(arm, lanes.sites, lanes.hill, state, dt, q, W, trig, muscles, work)
+        else:
+            for i in range(substeps):
+                if i > 0:
+                    geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, w)
+                rk4_step_lanes(arm, lanes.sites, c.tension, state, dt, W, trig, work, w)
         for l in range(w):
             if live[l]:
                 th1, th2, w1, w2 = state[0, l], state[1, l], state[2, l], state[3, l]
@@ -624,3 +716,5 @@ def lane_loop(lanes, record, out, scratch, n):
                 state[1, l] = theta0[1, l]
                 state[2, l] = 0.0
                 state[3, l] = 0.0
+                for j in range(muscles.shape[1]):
+                    muscles[W_ACT, j, l] = 0.0

@@ -8,8 +8,9 @@ builds and validates every variant first, then runs them all with a numba
 :func:`musculo.sim.metrics._metrics` for each run: the physics is the same code
 as :func:`musculo.simulate`, and so are the numbers, to the last bit.
 
-Runs that share their shape (:func:`~musculo.sim.record.lane_shape`: ideal
-muscles, the camera of SPEC sec. 6, the same delay, periods and limit kind),
+Runs that share their shape (:func:`~musculo.sim.record.lane_shape`: the
+same muscle model and activation mapping, the camera of SPEC sec. 6, the same
+delay, periods and limit kind),
 :data:`LANE_MIN` or more of them, run side by side instead, blocks of up to
 :data:`LANES` on each thread (:func:`_lane_block`,
 :func:`musculo.sim._loop.lane_loop`): the same per-run arithmetic with the
@@ -177,8 +178,8 @@ def _finish(s, x, dx, alpha, v, st, nc, ni, out, r):
     out.infeasible[r] = ni
 
 
-#: Runs of one shape packed for :func:`_lanes`, block by block (first axis B):
-#: ``count`` (B,) runs in each block, ``run`` (B, LANES) their indices in the
+#: Runs of one shape packed for :func:`_lane_block`, block by block (first axis B):
+#: ``count`` (B,) runs in each block, ``run`` (B, lanes) their indices in the
 #: part (``-1`` where none), ``settings`` (B,) the shared settings of each
 #: block (its first run's), ``arrays`` the other fields of
 #: :class:`~musculo.sim.record.Lanes`, in order, each with the blocks on its
@@ -223,13 +224,25 @@ def _lane_block(packed, block, out, b):
         # the runs' rows straight into the trajectories; the end points from them afterwards
         traj = out.traj
         none = traj.theta[:0]
-        record = LaneRecord(traj.theta, traj.dtheta, none, none, traj.alpha, traj.v, offset)
+        commands = traj.ctrl if s.muscle_model == HILL else traj.ctrl[:0]
+        activations = traj.act if s.muscle_model == HILL else traj.act[:0]
+        record = LaneRecord(
+            traj.theta, traj.dtheta, none, none, traj.alpha, traj.v, commands, activations, offset
+        )
     else:
         none = np.empty((0, 2))
-        record = LaneRecord(none, none, np.empty((total, 2)), none, np.empty((0, m)), np.empty(0), offset)
+        nothing = np.empty((0, m))
+        record = LaneRecord(
+            none, none, np.empty((total, 2)), none, nothing, np.empty(0), nothing, nothing, offset
+        )
     # whole vectors: the lanes past the runs are padding (copies of the first run)
-    width = min(lanes.uf.shape[1], -(-n // LANE_VECTOR) * LANE_VECTOR)
-    ends = LaneOut(np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64))
+    width = lanes.uf.shape[1]
+    ends = LaneOut(
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+    )
     scratch = lane_scratch(s, m, width)
     lane_loop(lanes, record, ends, scratch, n)
     sums, frame = scratch.sums, scratch.frame
@@ -254,7 +267,7 @@ def _lane_block(packed, block, out, b):
         out.status[r] = ends.status[l]
         out.used[r] = used
         out.clips[r] = ends.clips[l]
-        out.infeasible[r] = 0
+        out.infeasible[r] = ends.infeasible[l]
 
 
 class BatchResult(list):
@@ -435,32 +448,40 @@ LANE_VECTOR = 16
 LANE_MIN = 20
 
 
-def _pack_lanes(packed: Block, width: int = LANES) -> LaneBlocks:
-    """The runs of one shape (a packed :data:`Block`) as :data:`LaneBlocks` of at most ``width``.
+def _pack_lanes(packed: Block, most: int = LANES) -> LaneBlocks:
+    """The runs of one shape (a packed :data:`Block`) as :data:`LaneBlocks` of at most ``most``.
 
     Runs of similar length share a block (a block runs until its longest run
-    ends), longest first; the blocks are filled evenly. A lane past a block's
-    count holds a copy of the block's first run and is not run.
+    ends), longest first; the blocks are filled evenly. Every block has the
+    same number of lanes, the most runs of a block rounded up to whole
+    vectors (:data:`LANE_VECTOR`): a lane past a block's count holds a copy
+    of the block's first run and is computed, never read. The Hill-type
+    parameters are laid out (N_PACKED, m, lanes) (see
+    :mod:`musculo.physics._hill`), the other arrays as their runs' with the
+    lanes last.
     """
     runs = packed.settings
     R = runs.shape[0]
-    B = -(-R // width)
+    B = -(-R // most)
     order = np.argsort(-runs["rows"], kind="stable")
-    run = np.full((B, width), -1, dtype=np.int64)
     count = np.array([R // B + (b < R % B) for b in range(B)], dtype=np.int64)
+    width = min(most, -(-int(count.max()) // LANE_VECTOR) * LANE_VECTOR)
+    run = np.full((B, width), -1, dtype=np.int64)
     start = 0
     for b in range(B):
         run[b, : count[b]] = order[start : start + count[b]]
         start += count[b]
     take = np.where(run >= 0, run, run[:, :1])
 
-    def lanes_of(per_run: np.ndarray) -> np.ndarray:
+    def lanes_of(values: np.ndarray) -> np.ndarray:
         # (R, ...) -> (B, ..., width): each block's runs on the last axis
-        return np.ascontiguousarray(np.moveaxis(per_run[take], 1, -1))
+        return np.ascontiguousarray(np.moveaxis(values[take], 1, -1))
 
-    arrays = tuple(
-        lanes_of(runs[name] if name in LANE_FIELDS else getattr(packed, name)) for name in Lanes._fields[1:]
-    )
+    per_run = {
+        name: runs[name] if name in LANE_FIELDS else getattr(packed, name) for name in Lanes._fields[1:]
+    }
+    per_run["hill"] = np.swapaxes(per_run["hill"], 1, 2)  # (R, N_PACKED, m)
+    arrays = tuple(lanes_of(a) for a in per_run.values())
     return LaneBlocks(count, run, runs[take[:, 0]], arrays)
 
 

@@ -148,8 +148,7 @@ def plain_camera(settings) -> bool:
 #:
 #: * ``"lane"``: its own value per run, laid out across the lanes (a field of :class:`Lanes`);
 #: * ``"shared"``: one value for all the runs of a lane group, part of the group's shape;
-#: * ``"unread"``: the lane loop does not read it (``activation`` is for Hill-type
-#:   muscles only);
+#: * ``"unread"``: the lane loop does not read it;
 #: * a value: the lane loop implements only that value; a run with another runs
 #:   in the one-run loop (:func:`musculo.sim._loop.closed_loop`);
 #: * ``"plain"``: the lane loop implements only the camera of SPEC sec. 6
@@ -174,8 +173,8 @@ LANE_FIELDS = {
     "feedback": "shared",
     "max_speed": "lane",
     "believed": "shared",
-    "muscle_model": 0,  # MuscleModel.IDEAL: Hill-type muscles run one by one
-    "activation": "unread",
+    "muscle_model": "shared",
+    "activation": "shared",  # read only for Hill-type muscles
     "frame_samples": "plain",
     "camera_noise": "plain",
     "velocity_noise": "plain",
@@ -237,7 +236,7 @@ Inputs = namedtuple("Inputs", ["settings", "arm", "sites", "uf", "arm_hat", "sit
 #: them all, then each ``"lane"`` field with the runs on its last axis (``xd``
 #: (2, n), ``rows`` (n,), ...), and the packed arrays of :class:`Inputs` the
 #: same way: ``arm`` (11, n), ``sites`` (m, 6, n), ``uf`` (m, n), ``arm_hat``,
-#: ``sites_hat``.
+#: ``sites_hat``, ``hill`` (m, N_PACKED, n).
 Lanes = namedtuple(
     "Lanes",
     [
@@ -248,6 +247,7 @@ Lanes = namedtuple(
         "uf",
         "arm_hat",
         "sites_hat",
+        "hill",
     ],
 )
 
