@@ -52,9 +52,9 @@ def lane_blocks(monkeypatch):
     seen = []
     real = batch_module._lane_block
 
-    def counting(lanes, packed, out, b):
+    def counting(lanes, packed, out, b, muscles):
         seen.append(int(lanes.count[b]))
-        return real(lanes, packed, out, b)
+        return real(lanes, packed, out, b, muscles)
 
     monkeypatch.setattr(batch_module, "_lane_block", counting)
     return seen

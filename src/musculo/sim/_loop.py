@@ -87,7 +87,15 @@ __all__ = [
     "implements",
     "is_plant",
     "lane_loop",
+    "HILL_LANES",
+    "HillLanes",
+    "IDEAL_LANES",
+    "IdealLanes",
+    "lane_advance",
+    "lane_geometry",
+    "lane_muscles",
     "lane_scratch",
+    "lane_tension",
     "measure",
     "muscle_sample",
     "observe",
@@ -480,6 +488,100 @@ N_SUMS = len(SUM_ROWS)
 RECENT = 32
 
 
+#: The muscles of a lane block, a bundle whose type chooses the lane loop's
+#: muscle steps (:func:`lane_geometry`, :func:`lane_muscles`,
+#: :func:`lane_tension`, :func:`lane_advance`, registered with :func:`implements` as a plant's steps
+#: are), so that a batch of ideal muscles does not compile the Hill-type steps
+#: and a batch of Hill-type muscles not the ideal ones.
+IdealLanes = namedtuple("IdealLanes", ["kind"])
+HillLanes = namedtuple("HillLanes", ["kind"])
+#: The bundles, for calls from Python.
+IDEAL_LANES = IdealLanes(0)
+HILL_LANES = HillLanes(1)
+
+
+def lane_geometry(muscles, arm, sites, th1, th2, trig, q, W, w):
+    """The geometry of lanes 0..w-1 at (th1, th2): ``trig``, ``W`` and, if the muscles need them, ``q``."""
+    return _UNCOMPILED["lane_geometry", type(muscles)](muscles, arm, sites, th1, th2, trig, q, W, w)
+
+
+def lane_muscles(muscles, lanes, c, k, q, W, state, scratch, row, w):
+    """The muscles of lanes 0..w-1 at sample ``k``, after the controllers (``c``, their state).
+
+    Hill-type muscles write the tensions they produce (N) to
+    ``scratch.produced``, their commands and activations to ``row`` and
+    their infeasible counts to ``scratch.bad``; ideal muscles do nothing.
+    """
+    return _UNCOMPILED["lane_muscles", type(muscles)](muscles, lanes, c, k, q, W, state, scratch, row, w)
+
+
+def lane_tension(muscles, desired, produced):
+    """The (m, w) tensions the muscles pull with (N): the controllers' ``desired`` or those ``produced``."""
+    return _UNCOMPILED["lane_tension", type(muscles)](muscles, desired, produced)
+
+
+def lane_advance(muscles, lanes, c, state, dt, q, W, trig, scratch, w):
+    """Lanes 0..w-1 over one control period: ``substeps`` RK4 steps of length ``dt`` (s), output held."""
+    return _UNCOMPILED["lane_advance", type(muscles)](muscles, lanes, c, state, dt, q, W, trig, scratch, w)
+
+
+@implements(lane_geometry, IdealLanes)
+def _lane_geometry_ideal(muscles, arm, sites, th1, th2, trig, q, W, w):
+    geometry_lanes(arm, sites, th1, th2, trig, W, w)
+
+
+@implements(lane_geometry, HillLanes)
+def _lane_geometry_hill(muscles, arm, sites, th1, th2, trig, q, W, w):
+    geometry_lengths_lanes(arm, sites, th1, th2, trig, q, W, w)
+
+
+@implements(lane_muscles, IdealLanes)
+def _lane_muscles_ideal(muscles, lanes, c, k, q, W, state, scratch, row, w):
+    pass
+
+
+@implements(lane_tension, IdealLanes)
+def _lane_tension_ideal(muscles, desired, produced):
+    return desired
+
+
+@implements(lane_tension, HillLanes)
+def _lane_tension_hill(muscles, desired, produced):
+    return produced
+
+
+@implements(lane_muscles, HillLanes)
+def _lane_muscles_hill(muscles, lanes, c, k, q, W, state, scratch, row, w):
+    work, produced = scratch.muscles, scratch.produced
+    hill_sample_lanes(
+        lanes.hill, lanes.settings.activation, k == 0, c.tension, q, W, state[2], state[3],
+        work, produced, scratch.flags, scratch.bad,
+    )  # fmt: skip
+    m = produced.shape[0]
+    for j in range(m):
+        for l in range(w):
+            row[9 + m + j, l] = work[W_CMD, j, l]
+            row[9 + 2 * m + j, l] = work[W_ACT, j, l]
+
+
+@implements(lane_advance, IdealLanes)
+def _lane_advance_ideal(muscles, lanes, c, state, dt, q, W, trig, scratch, w):
+    for i in range(lanes.settings.substeps):
+        if i > 0:
+            geometry_lanes(lanes.arm, lanes.sites, state[0], state[1], trig, W, w)
+        rk4_step_lanes(lanes.arm, lanes.sites, c.tension, state, dt, W, trig, scratch.work, w)
+
+
+@implements(lane_advance, HillLanes)
+def _lane_advance_hill(muscles, lanes, c, state, dt, q, W, trig, scratch, w):
+    arm, sites, hill, work = lanes.arm, lanes.sites, lanes.hill, scratch.muscles
+    for i in range(lanes.settings.substeps):
+        if i > 0:
+            geometry_lengths_lanes(arm, sites, state[0], state[1], trig, q, W, w)
+            hill_state_lanes(hill, q, W, state[2], state[3], work)
+        hill_step_lanes(arm, sites, hill, state, dt, q, W, trig, work, scratch.work)
+
+
 @jit
 def lane_scratch(s, n_muscles, n):
     """The :class:`LaneScratch` of ``n`` runs of ``n_muscles`` muscles and shared settings ``s``."""
@@ -566,7 +668,7 @@ def _add_rows(k, row, tension, v, xd, live, sums, frame, w):
 
 
 @jit(_nrt=False)
-def lane_loop(lanes, record, out, scratch, n):
+def lane_loop(lanes, record, out, scratch, n, muscles):
     """:func:`closed_loop` of runs 0..n-1 side by side on the built-in plant.
 
     ``lanes`` is a :class:`~musculo.sim.record.Lanes` of runs that share the
@@ -586,18 +688,16 @@ def lane_loop(lanes, record, out, scratch, n):
     :func:`~musculo.sim._controller.controller_lanes`,
     :func:`~musculo.physics._dynamics.rk4_step_lanes`; for Hill-type muscles
     :func:`~musculo.physics._hill.hill_sample_lanes`,
-    :func:`~musculo.physics._hill.hill_step_lanes`).
+    :func:`~musculo.physics._hill.hill_step_lanes`), the muscles' steps
+    chosen by the type of ``muscles`` (:data:`IDEAL_LANES` or
+    :data:`HILL_LANES`, which must match the runs' muscle model).
     """
     s = lanes.settings
     arm = lanes.arm
     theta0 = lanes.theta0
-    state, trig, W, xm, Jm, work, live, limit, recent, c, sums, frame, q, muscles, produced, flags, bad = (
-        scratch
-    )
+    state, trig, W, xm, Jm, _, live, limit, recent, c, sums, frame, q, hill_work, produced, _, bad = scratch
     m = lanes.uf.shape[0]
     w = state.shape[1]
-    hill_model = s.muscle_model == HILL
-    tension = produced if hill_model else c.tension
     rows = 0
     for l in range(w):
         state[0, l] = theta0[0, l]
@@ -623,18 +723,14 @@ def lane_loop(lanes, record, out, scratch, n):
         sums[5, l] = 0.0
         sums[6, l] = 0.0
     running = n
-    substeps = s.substeps
-    dt = s.period / substeps
+    dt = s.period / s.substeps
     for k in range(rows):
         slot = k % RECENT
         row = recent[slot]
         for i in range(4):
             for l in range(w):
                 row[i, l] = state[i, l]
-        if hill_model:
-            geometry_lengths_lanes(arm, lanes.sites, state[0], state[1], trig, q, W, w)
-        else:
-            geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, w)
+        lane_geometry(muscles, arm, lanes.sites, state[0], state[1], trig, q, W, w)
         for l in range(w):
             c1, s1, c12, s12 = trig[0, l], trig[1, l], trig[4, l], trig[5, l]
             row[4, l], row[5, l], row[6, l], row[7, l] = moving_end_point(
@@ -646,25 +742,8 @@ def lane_loop(lanes, record, out, scratch, n):
                 xm[0, l], xm[1, l] = end_point_of(arm[:, l], c1, s1, c12, s12)
                 Jm[0, l], Jm[1, l], Jm[2, l], Jm[3, l] = jacobian_of(arm[:, l], c1, s1, c12, s12)
         controller_lanes(lanes, c, k, xm, Jm, W, state, w)
-        if hill_model:
-            hill_sample_lanes(
-                lanes.hill,
-                s.activation,
-                k == 0,
-                c.tension,
-                q,
-                W,
-                state[2],
-                state[3],
-                muscles,
-                produced,
-                flags,
-                bad,
-            )
-            for j in range(m):
-                for l in range(w):
-                    row[9 + m + j, l] = muscles[W_CMD, j, l]
-                    row[9 + 2 * m + j, l] = muscles[W_ACT, j, l]
+        lane_muscles(muscles, lanes, c, k, q, W, state, scratch, row, w)
+        tension = lane_tension(muscles, c.tension, produced)
         for l in range(w):
             row[8, l] = c.v[l]
         for j in range(m):
@@ -684,17 +763,7 @@ def lane_loop(lanes, record, out, scratch, n):
             _keep_rows(recent, k - slot, k, limit, record, n)
         if running == 0:
             break
-        if hill_model:
-            for i in range(substeps):
-                if i > 0:
-                    geometry_lengths_lanes(arm, lanes.sites, state[0], state[1], trig, q, W, w)
-                    hill_state_lanes(lanes.hill, q, W, state[2], state[3], muscles)
-                hill_step_lanes(arm, lanes.sites, lanes.hill, state, dt, q, W, trig, muscles, work)
-        else:
-            for i in range(substeps):
-                if i > 0:
-                    geometry_lanes(arm, lanes.sites, state[0], state[1], trig, W, w)
-                rk4_step_lanes(arm, lanes.sites, c.tension, state, dt, W, trig, work, w)
+        lane_advance(muscles, lanes, c, state, dt, q, W, trig, scratch, w)
         for l in range(w):
             if live[l]:
                 th1, th2, w1, w2 = state[0, l], state[1, l], state[2, l], state[3, l]
@@ -716,5 +785,5 @@ def lane_loop(lanes, record, out, scratch, n):
                 state[1, l] = theta0[1, l]
                 state[2, l] = 0.0
                 state[3, l] = 0.0
-                for j in range(muscles.shape[1]):
-                    muscles[W_ACT, j, l] = 0.0
+                for j in range(hill_work.shape[1]):
+                    hill_work[W_ACT, j, l] = 0.0

@@ -54,7 +54,16 @@ from ..config.scenario import Scenario
 from ..errors import MusculoError, ScenarioError
 from ..files import write_text
 from ..physics._kinematics import end_point_rows
-from ._loop import BuiltinPlant, LaneOut, LaneRecord, closed_loop, lane_loop, lane_scratch
+from ._loop import (
+    HILL_LANES,
+    IDEAL_LANES,
+    BuiltinPlant,
+    LaneOut,
+    LaneRecord,
+    closed_loop,
+    lane_loop,
+    lane_scratch,
+)
 from .metrics import METRIC_KEYS, N_METRICS, _metrics, final_error, metrics_dict, metrics_end, own_settling
 from .prepare import PreparedRun, prepare
 from .record import (
@@ -202,8 +211,11 @@ def _block_of(arrays, b):
 
 
 @jit
-def _lane_block(packed, block, out, b):
+def _lane_block(packed, block, out, b, muscles):
     """Block b of ``packed``: :func:`musculo.sim._loop.lane_loop`, then each run's metrics.
+
+    ``muscles`` is the block's :data:`~musculo.sim._loop.IDEAL_LANES` or
+    :data:`~musculo.sim._loop.HILL_LANES` (each compiles its own kernel).
 
     The metrics were summed in the loop, sample by sample
     (:func:`musculo.sim.metrics.path_row`), so the runs' rows are not kept
@@ -244,7 +256,7 @@ def _lane_block(packed, block, out, b):
         np.empty(n, dtype=np.int64),
     )
     scratch = lane_scratch(s, m, width)
-    lane_loop(lanes, record, ends, scratch, n)
+    lane_loop(lanes, record, ends, scratch, n, muscles)
     sums, frame = scratch.sums, scratch.frame
     for l in range(n):
         r = runs[l]
@@ -519,14 +531,15 @@ def _run_block(block: list[PreparedRun], keep: bool, pool: ThreadPoolExecutor | 
         _batch(packed, out)
     else:
         lanes = _pack_lanes(packed)
+        muscles = HILL_LANES if runs[0]["muscle_model"] == HILL else IDEAL_LANES
         # longest blocks first (the packing's order), each to the next free thread;
         # with one thread, in this one
         blocks = range(len(lanes.count))
         if pool._max_workers == 1:
             for b in blocks:
-                _lane_block(lanes, packed, out, b)
+                _lane_block(lanes, packed, out, b, muscles)
         else:
-            list(pool.map(lambda b: _lane_block(lanes, packed, out, b), blocks))
+            list(pool.map(lambda b: _lane_block(lanes, packed, out, b, muscles), blocks))
     return out
 
 
