@@ -27,6 +27,10 @@ __all__ = [
     "rk4_stage",
     "rk4_step",
     "rk4_step_at",
+    "rk4_add_lanes",
+    "rk4_finish_lanes",
+    "rk4_point_lanes",
+    "rk4_start_lanes",
     "rk4_step_lanes",
     "geometry_lanes",
     "geometry_lengths_lanes",
@@ -246,31 +250,22 @@ def _derivative_lanes(arm, sites, alpha, th1, th2, dth1, dth2, trig, tau1, tau2,
     accel_lanes(arm, trig, tau1, tau2, dth1, dth2, a1, a2, n)
 
 
-#: Rows of the (N_RK4_WORK, n) scratch of :func:`rk4_step_lanes`.
+#: Rows of the (N_RK4_WORK, n) scratch of :func:`rk4_step_lanes` (and of
+#: :func:`musculo.physics._hill.hill_step_lanes`): a1, a2, p1, p2, v1, v2, the
+#: sums of v1, v2, a1, a2, and tau1, tau2.
 N_RK4_WORK = 12
 
 
-@jit(_nrt=False)
-def rk4_step_lanes(arm, sites, alpha, state, dt, W, trig, work, n):
-    """:func:`rk4_step_at` for runs 0..n-1: ``state`` (4, n), tensions ``alpha`` (m, n) held.
+@jit(inline="always")
+def rk4_start_lanes(arm, trig, W, alpha, state, work, n):
+    """The first RK4 stage of runs 0..n-1 at ``state`` with tensions ``alpha`` (m, n), into ``work``.
 
-    On entry ``W`` (2, m, n) and ``trig`` (6, n) hold the geometry at the
-    state (:func:`geometry_lanes`); ``work`` is (N_RK4_WORK, n) scratch.
+    The torques W alpha muscle by muscle, the accelerations, and the sums'
+    first terms; ``W`` and ``trig`` hold the geometry at the state.
     """
-    a1, a2, p1, p2, v1, v2, sum_v1, sum_v2, sum_a1, sum_a2, tau1, tau2 = (
-        work[0],
-        work[1],
-        work[2],
-        work[3],
-        work[4],
-        work[5],
-        work[6],
-        work[7],
-        work[8],
-        work[9],
-        work[10],
-        work[11],
-    )
+    a1, a2, v1, v2, sum_v1, sum_v2, sum_a1, sum_a2, tau1, tau2 = (
+        work[0], work[1], work[4], work[5], work[6], work[7], work[8], work[9], work[10], work[11]
+    )  # fmt: skip
     for l in range(n):
         tau1[l] = 0.0
         tau2[l] = 0.0
@@ -286,21 +281,65 @@ def rk4_step_lanes(arm, sites, alpha, state, dt, W, trig, work, n):
         sum_v2[l] = state[3, l]
         sum_a1[l] = a1[l]
         sum_a2[l] = a2[l]
-    for stage in range(3):
-        c, weight = rk4_stage(stage, dt)
-        for l in range(n):
-            p1[l], p2[l], v1[l], v2[l] = rk4_point(
-                state[0, l], state[1, l], state[2, l], state[3, l], v1[l], v2[l], a1[l], a2[l], c
-            )
-        _derivative_lanes(arm, sites, alpha, p1, p2, v1, v2, trig, tau1, tau2, a1, a2, n)
-        for l in range(n):
-            sum_v1[l] += weight * v1[l]
-            sum_v2[l] += weight * v2[l]
-            sum_a1[l] += weight * a1[l]
-            sum_a2[l] += weight * a2[l]
+
+
+@jit(inline="always")
+def rk4_point_lanes(state, work, c, n):
+    """The point (p1, p2, v1, v2) in ``work`` at which the next stage evaluates (:func:`rk4_point`)."""
+    a1, a2, p1, p2, v1, v2 = work[0], work[1], work[2], work[3], work[4], work[5]
+    for l in range(n):
+        p1[l], p2[l], v1[l], v2[l] = rk4_point(
+            state[0, l], state[1, l], state[2, l], state[3, l], v1[l], v2[l], a1[l], a2[l], c
+        )
+
+
+@jit(inline="always")
+def rk4_add_lanes(work, weight, n):
+    """A stage's (v, a) in ``work``, times ``weight``, added to the sums."""
+    a1, a2, v1, v2, sum_v1, sum_v2, sum_a1, sum_a2 = (
+        work[0], work[1], work[4], work[5], work[6], work[7], work[8], work[9]
+    )  # fmt: skip
+    for l in range(n):
+        sum_v1[l] += weight * v1[l]
+        sum_v2[l] += weight * v2[l]
+        sum_a1[l] += weight * a1[l]
+        sum_a2[l] += weight * a2[l]
+
+
+@jit(inline="always")
+def rk4_finish_lanes(state, work, dt, n):
+    """The step of length ``dt`` (s) from the sums in ``work`` applied to ``state``; returns dt / 6."""
+    sum_v1, sum_v2, sum_a1, sum_a2 = work[6], work[7], work[8], work[9]
     s = dt / 6.0
     for l in range(n):
         state[0, l] = state[0, l] + s * sum_v1[l]
         state[1, l] = state[1, l] + s * sum_v2[l]
         state[2, l] = state[2, l] + s * sum_a1[l]
         state[3, l] = state[3, l] + s * sum_a2[l]
+    return s
+
+
+@jit(_nrt=False)
+def rk4_step_lanes(arm, sites, alpha, state, dt, W, trig, work, n):
+    """:func:`rk4_step_at` for runs 0..n-1: ``state`` (4, n), tensions ``alpha`` (m, n) held.
+
+    On entry ``W`` (2, m, n) and ``trig`` (6, n) hold the geometry at the
+    state (:func:`geometry_lanes`); ``work`` is (N_RK4_WORK, n) scratch.
+    """
+    a1, a2, p1, p2, v1, v2, tau1, tau2 = (
+        work[0],
+        work[1],
+        work[2],
+        work[3],
+        work[4],
+        work[5],
+        work[10],
+        work[11],
+    )
+    rk4_start_lanes(arm, trig, W, alpha, state, work, n)
+    for stage in range(3):
+        c, weight = rk4_stage(stage, dt)
+        rk4_point_lanes(state, work, c, n)
+        _derivative_lanes(arm, sites, alpha, p1, p2, v1, v2, trig, tau1, tau2, a1, a2, n)
+        rk4_add_lanes(work, weight, n)
+    rk4_finish_lanes(state, work, dt, n)

@@ -17,7 +17,17 @@ from numba.core import types as nb_types
 from numba.core.extending import intrinsic, overload
 
 from .._jit import jit
-from ._dynamics import accel, accel_lanes, geometry, geometry_lengths_lanes, rk4_point, rk4_stage
+from ._dynamics import (
+    accel,
+    accel_lanes,
+    geometry,
+    geometry_lengths_lanes,
+    rk4_add_lanes,
+    rk4_finish_lanes,
+    rk4_point_lanes,
+    rk4_stage,
+    rk4_start_lanes,
+)
 
 #: Columns of the packed Hill parameters, one row per muscle (N, m, dimensionless, s).
 HILL_COLUMNS = (
@@ -559,57 +569,27 @@ def hill_stage_lanes(p, q, W, v1, v2, c, weight, work, tau1, tau2):
             tau2[l] += W[1, j, l] * work[W_TENSION, j, l]
 
 
-#: Rows of the (N_HILL_RK4_WORK, n) scratch of :func:`hill_step_lanes`.
-N_HILL_RK4_WORK = 12
-
-
 @jit(_nrt=False)
 def hill_step_lanes(arm, sites, p, state, dt, q, W, trig, work, rk):
     """:func:`hill_step` of the n runs of the lanes: ``state`` (4, n), commands held.
 
     On entry ``q``, ``W`` and ``trig`` (6, n) hold the geometry at the state
     and ``work`` its first stage (:func:`hill_sample_lanes` or
-    :func:`hill_state_lanes`); ``rk`` is (N_HILL_RK4_WORK, n) scratch.
+    :func:`hill_state_lanes`); ``rk`` is (N_RK4_WORK, n) scratch (the steps
+    of :func:`~musculo.physics._dynamics.rk4_step_lanes`, the stages'
+    derivatives with the activations).
     """
-    a1, a2, p1, p2, v1, v2, sum_v1, sum_v2, sum_a1, sum_a2, tau1, tau2 = (
-        rk[0], rk[1], rk[2], rk[3], rk[4], rk[5], rk[6], rk[7], rk[8], rk[9], rk[10], rk[11]
-    )  # fmt: skip
+    a1, a2, p1, p2, v1, v2, tau1, tau2 = rk[0], rk[1], rk[2], rk[3], rk[4], rk[5], rk[10], rk[11]
     m, n = q.shape
-    for l in range(n):
-        tau1[l] = 0.0
-        tau2[l] = 0.0
-    for j in range(m):
-        for l in range(n):
-            tau1[l] += W[0, j, l] * work[W_TENSION, j, l]
-            tau2[l] += W[1, j, l] * work[W_TENSION, j, l]
-    accel_lanes(arm, trig, tau1, tau2, state[2], state[3], a1, a2, n)
-    for l in range(n):
-        v1[l] = state[2, l]
-        v2[l] = state[3, l]
-        sum_v1[l] = state[2, l]
-        sum_v2[l] = state[3, l]
-        sum_a1[l] = a1[l]
-        sum_a2[l] = a2[l]
+    rk4_start_lanes(arm, trig, W, work[W_TENSION], state, rk, n)
     for st in range(3):
         c, weight = rk4_stage(st, dt)
-        for l in range(n):
-            p1[l], p2[l], v1[l], v2[l] = rk4_point(
-                state[0, l], state[1, l], state[2, l], state[3, l], v1[l], v2[l], a1[l], a2[l], c
-            )
+        rk4_point_lanes(state, rk, c, n)
         geometry_lengths_lanes(arm, sites, p1, p2, trig, q, W, n)
         hill_stage_lanes(p, q, W, v1, v2, c, weight, work, tau1, tau2)
         accel_lanes(arm, trig, tau1, tau2, v1, v2, a1, a2, n)
-        for l in range(n):
-            sum_v1[l] += weight * v1[l]
-            sum_v2[l] += weight * v2[l]
-            sum_a1[l] += weight * a1[l]
-            sum_a2[l] += weight * a2[l]
-    s = dt / 6.0
-    for l in range(n):
-        state[0, l] = state[0, l] + s * sum_v1[l]
-        state[1, l] = state[1, l] + s * sum_v2[l]
-        state[2, l] = state[2, l] + s * sum_a1[l]
-        state[3, l] = state[3, l] + s * sum_a2[l]
+        rk4_add_lanes(rk, weight, n)
+    s = rk4_finish_lanes(state, rk, dt, n)
     wf = _flat_rows(work)
     for i in range(m * n):
         wf[W_ACT, i] = min(max(wf[W_ACT, i] + s * wf[W_TOTAL, i], 0.0), 1.0)

@@ -55,7 +55,6 @@ from ..physics._dynamics import (
     rk4_step_lanes,
 )
 from ..physics._hill import (
-    N_HILL_RK4_WORK,
     N_LANE_WORK,
     N_WORK,
     W_ACT,
@@ -593,7 +592,7 @@ def lane_scratch(s, n_muscles, n):
         np.empty((2, m, n)),
         np.empty((2, n)),
         np.empty((4, n)),
-        np.empty((max(N_RK4_WORK, N_HILL_RK4_WORK), n)),
+        np.empty((N_RK4_WORK, n)),
         np.empty(n, dtype=np.bool_),
         np.empty(n, dtype=np.int64),
         np.empty((RECENT, 9 + m + 2 * mh, n)),
