@@ -33,6 +33,13 @@ desired tensions into muscle commands at the sample and integrates
 [theta, dtheta, act] instead (:func:`musculo.physics._hill.hill_sample`,
 :func:`~musculo.physics._hill.hill_step`); the ideal muscles' path is the
 paper's.
+
+:func:`lane_loop` is the same loop for many runs of the built-in plant side
+by side (the batch's lanes), each with the bits :func:`closed_loop` gives it;
+its muscle steps (:func:`lane_geometry`, :func:`lane_muscles`,
+:func:`lane_tension`, :func:`lane_advance`) are chosen the same way, by the
+type of a muscles bundle (:data:`IDEAL_LANES`, :data:`HILL_LANES`), so each
+muscle model compiles only its own.
 """
 
 from __future__ import annotations
