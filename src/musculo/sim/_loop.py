@@ -82,6 +82,10 @@ __all__ = [
     "BUILTIN",
     "BUILTIN_KIND",
     "BuiltinPlant",
+    "HILL_LANES",
+    "HillLanes",
+    "IDEAL_LANES",
+    "IdealLanes",
     "LaneOut",
     "LaneRecord",
     "N_SUMS",
@@ -92,13 +96,9 @@ __all__ = [
     "command_muscles",
     "implements",
     "is_plant",
-    "lane_loop",
-    "HILL_LANES",
-    "HillLanes",
-    "IDEAL_LANES",
-    "IdealLanes",
     "lane_advance",
     "lane_geometry",
+    "lane_loop",
     "lane_muscles",
     "lane_scratch",
     "lane_tension",
@@ -496,9 +496,9 @@ RECENT = 32
 
 #: The muscles of a lane block, a bundle whose type chooses the lane loop's
 #: muscle steps (:func:`lane_geometry`, :func:`lane_muscles`,
-#: :func:`lane_tension`, :func:`lane_advance`, registered with :func:`implements` as a plant's steps
-#: are), so that a batch of ideal muscles does not compile the Hill-type steps
-#: and a batch of Hill-type muscles not the ideal ones.
+#: :func:`lane_tension`, :func:`lane_advance`, registered with
+#: :func:`implements` as a plant's steps are), so that a batch of ideal
+#: muscles does not compile the Hill-type steps, nor the other way round.
 IdealLanes = namedtuple("IdealLanes", ["kind"])
 HillLanes = namedtuple("HillLanes", ["kind"])
 #: The bundles, for calls from Python.
