@@ -116,27 +116,25 @@ def quotient_compiled(n, d, inv):
 
 
 @jit(inline="always")
-def curve_constants(p, j):
-    """What muscle j's curves read of the packed parameters ``p`` (m, N_PACKED), loaded at once.
+def lane_curve_constants(p, i):
+    """What the curves of entry i of ``p`` (N_PACKED, k) read, loaded at once, for :func:`curves_of`.
 
     (F0, LO, R0, KL0, INV_L0, INV_V, KY, FVMAX, INV_Y, LMIN, KA, INV_A,
-    INV_1A, KB, INV_B1, KFP2, KFP, LMAX, INV_LB), for :func:`curves_of`.
+    INV_1A, KB, INV_B1, KFP2, KFP, LMAX, INV_LB). ``p`` has the parameters
+    on its first axis: the lanes' layout (N_PACKED, m n), muscle by run, or
+    a run's (m, N_PACKED) transposed (:func:`curve_constants`).
     """
-    return (
-        p[j, F0], p[j, LO], p[j, R0], p[j, KL0], p[j, INV_L0], p[j, INV_V], p[j, KY], p[j, FVMAX],
-        p[j, INV_Y], p[j, LMIN], p[j, KA], p[j, INV_A], p[j, INV_1A], p[j, KB], p[j, INV_B1],
-        p[j, KFP2], p[j, KFP], p[j, LMAX], p[j, INV_LB],
-    )  # fmt: skip
-
-
-@jit(inline="always")
-def lane_curve_constants(p, i):
-    """:func:`curve_constants` of entry i of ``p`` (N_PACKED, m n): the lanes' layout, muscle by run."""
     return (
         p[F0, i], p[LO, i], p[R0, i], p[KL0, i], p[INV_L0, i], p[INV_V, i], p[KY, i], p[FVMAX, i],
         p[INV_Y, i], p[LMIN, i], p[KA, i], p[INV_A, i], p[INV_1A, i], p[KB, i], p[INV_B1, i],
         p[KFP2, i], p[KFP, i], p[LMAX, i], p[INV_LB, i],
     )  # fmt: skip
+
+
+@jit(inline="always")
+def curve_constants(p, j):
+    """:func:`lane_curve_constants` of muscle j of a run's packed parameters ``p`` (m, N_PACKED)."""
+    return lane_curve_constants(p.T, j)
 
 
 @jit(inline="always")
@@ -252,15 +250,15 @@ def rate_of(inv_ta, inv_td, ctrlclamp, act):
 
 
 @jit(inline="always")
-def rate_held(p, j, ctrlclamp, act):
-    """d act/dt (1/s) of muscle j for a command already in [0, 1] (:func:`rate_of`; see :func:`rate`)."""
-    return rate_of(p[j, INV_TA], p[j, INV_TD], ctrlclamp, act)
+def lane_rate_held(p, i, ctrlclamp, act):
+    """:func:`rate_of` of entry i of ``p`` (N_PACKED, k) (see :func:`lane_curve_constants`)."""
+    return rate_of(p[INV_TA, i], p[INV_TD, i], ctrlclamp, act)
 
 
 @jit(inline="always")
-def lane_rate_held(p, i, ctrlclamp, act):
-    """:func:`rate_held` of entry i of ``p`` (N_PACKED, m n) (see :func:`lane_curve_constants`)."""
-    return rate_of(p[INV_TA, i], p[INV_TD, i], ctrlclamp, act)
+def rate_held(p, j, ctrlclamp, act):
+    """d act/dt (1/s) of muscle j for a command already in [0, 1] (:func:`rate_of`; see :func:`rate`)."""
+    return lane_rate_held(p.T, j, ctrlclamp, act)
 
 
 @jit(inline="always")
