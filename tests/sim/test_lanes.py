@@ -172,8 +172,9 @@ def test_mixed_batch_groups_by_shape_and_keeps_the_order(lane_blocks):
 
 
 def test_every_settings_field_has_its_place_in_the_lanes():
-    """A new field of RUN_DTYPE must be placed in LANE_FIELDS (lane, shared, unread or a value)."""
+    """A new field of RUN_DTYPE must be placed in LANE_FIELDS: lane, shared or plain."""
     assert set(LANE_FIELDS) == set(RUN_DTYPE.names)
+    assert set(LANE_FIELDS.values()) <= {"lane", "shared", "plain"}
     lane = [f for f, how in LANE_FIELDS.items() if how == "lane"]
     assert Lanes._fields == ("settings", *lane, "arm", "sites", "uf", "arm_hat", "sites_hat", "hill")
     variants = [

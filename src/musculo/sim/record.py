@@ -148,15 +148,13 @@ def plain_camera(settings) -> bool:
 #:
 #: * ``"lane"``: its own value per run, laid out across the lanes (a field of :class:`Lanes`);
 #: * ``"shared"``: one value for all the runs of a lane group, part of the group's shape;
-#: * ``"unread"``: the lane loop does not read it;
-#: * a value: the lane loop implements only that value; a run with another runs
-#:   in the one-run loop (:func:`musculo.sim._loop.closed_loop`);
 #: * ``"plain"``: the lane loop implements only the camera of SPEC sec. 6
 #:   (:func:`plain_camera`: a frame every sample, no noise, nothing drawn); a
-#:   run with the camera or noise of sec. 11 runs in the one-run loop.
+#:   run with the camera or noise of sec. 11 runs in the one-run loop
+#:   (:func:`musculo.sim._loop.closed_loop`).
 #:
-#: A test checks that every field is placed; a field placed as ``"shared"`` or as
-#: a value needs nothing else; a ``"lane"`` field needs the lane loop to read it.
+#: A test checks that every field is placed; a field placed as ``"shared"``
+#: needs nothing else; a ``"lane"`` field needs the lane loop to read it.
 LANE_FIELDS = {
     "x0": "lane",
     "xd": "lane",
@@ -189,13 +187,8 @@ def _field_bytes(name: str) -> slice:
     return slice(offset, offset + dtype.itemsize)
 
 
-# where each field's bytes are in a record, and the values the lane loop requires
+# where each shared field's bytes are in a record
 _SHARED = tuple(_field_bytes(f) for f, how in LANE_FIELDS.items() if how == "shared")
-_REQUIRED = tuple(
-    (_field_bytes(f), np.array(how, dtype=RUN_DTYPE.fields[f][0]).tobytes())
-    for f, how in LANE_FIELDS.items()
-    if how not in ("lane", "shared", "unread", "plain")
-)
 
 
 def lane_shape(settings, sites: np.ndarray, sites_hat: np.ndarray) -> tuple | None:
@@ -203,15 +196,13 @@ def lane_shape(settings, sites: np.ndarray, sites_hat: np.ndarray) -> tuple | No
 
     The values of the ``"shared"`` fields of :data:`LANE_FIELDS` and the
     bodies the muscles' sites sit on (in ``sites`` and the believed
-    ``sites_hat``, packed), as bytes, or None if the run needs a value the
-    lane loop does not implement (then it runs alone). ``settings`` is one
+    ``sites_hat``, packed), as bytes, or None if the run's camera is not the
+    plain one (:func:`plain_camera`; then it runs alone). ``settings`` is one
     record of :data:`RUN_DTYPE`.
     """
     if not plain_camera(settings):
         return None
     raw = settings.tobytes()
-    if any(raw[where] != value for where, value in _REQUIRED):
-        return None
     return (
         *[raw[where] for where in _SHARED],
         sites[:, ORIGIN_BODY].tobytes(),
@@ -236,7 +227,8 @@ Inputs = namedtuple("Inputs", ["settings", "arm", "sites", "uf", "arm_hat", "sit
 #: them all, then each ``"lane"`` field with the runs on its last axis (``xd``
 #: (2, n), ``rows`` (n,), ...), and the packed arrays of :class:`Inputs` the
 #: same way: ``arm`` (11, n), ``sites`` (m, 6, n), ``uf`` (m, n), ``arm_hat``,
-#: ``sites_hat``, ``hill`` (m, N_PACKED, n).
+#: ``sites_hat``, and ``hill`` (N_PACKED, m, n): the parameters first, the
+#: layout of :mod:`musculo.physics._hill`'s lane functions.
 Lanes = namedtuple(
     "Lanes",
     [
