@@ -40,8 +40,8 @@ import numpy as np
 
 import musculo
 from musculo.config import PAPER_CONTROLLERS, PAPER_SCENARIOS
+from musculo.control.feedforward import feedforward_input
 from musculo.sim.batch import _run_block, _threads, prepare_runs
-from musculo.sim.control import feedforward_input
 from musculo.sim.prepare import prepare, resolve
 
 SCENARIO = "swing-up"

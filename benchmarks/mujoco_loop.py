@@ -35,7 +35,7 @@ import mujoco
 import numba
 
 import musculo
-from musculo.mujoco._loop import STEP, functions, mj_step_n
+from musculo.mujoco._plant_steps import STEP, functions, mj_step_n
 from musculo.mujoco.plant import MujocoSource
 from musculo.sim.prepare import resolve
 
@@ -97,12 +97,12 @@ def per_sample(scenario, source, rounds: int) -> tuple[float, float]:
 def batch(scenario, source, runs: int, rounds: int) -> tuple[float, float]:
     """Median wall seconds of ``runs`` MuJoCo runs on one thread and on all."""
     overrides = [{"estimate.mass": [1.5 + 0.01 * i, 1.0]} for i in range(runs)]
-    musculo.sim.batch.simulate_many(scenario, overrides[:2], plant=source)
+    musculo.simulate_many(scenario, overrides[:2], plant=source)
     one, every = [], []
     for _ in range(rounds):
         for workers, out in ((1, one), (None, every)):
             t = time.perf_counter()
-            musculo.sim.batch.simulate_many(scenario, overrides, plant=source, workers=workers)
+            musculo.simulate_many(scenario, overrides, plant=source, workers=workers)
             out.append(time.perf_counter() - t)
     return statistics.median(one), statistics.median(every)
 

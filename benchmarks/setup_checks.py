@@ -23,7 +23,7 @@ from unittest import mock
 from musculo.sim.batch import prepare_runs
 
 # the modules themselves (musculo.sim exports functions of the same names)
-control = importlib.import_module("musculo.sim.control")
+control = importlib.import_module("musculo.control.feedforward")
 prepare = importlib.import_module("musculo.sim.prepare")
 
 

@@ -41,7 +41,7 @@ def hill_paper_runs():
     """
     import warnings
 
-    from musculo.config.hill import ACTIVATIONS
+    from musculo.config.hill_params import ACTIVATIONS
     from musculo.paper.hill_section import hill_runs
 
     out = {}

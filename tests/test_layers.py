@@ -8,7 +8,9 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "musculo"
-#: Bottom to top; a module may import only from its own layer or below. ``envs``
+#: Bottom to top; a module may import only from its own layer or below. ``control``
+#: (what the controller computes before a run: u_f and the internal force) sits on
+#: the physics and under the simulation that packs it. ``envs``
 #: (the Gymnasium environments) sits just above ``run``: it steps the built-in
 #: plant and the controller of ``sim``, and nothing of musculo needs it, so that
 #: gymnasium stays an optional extra.
@@ -19,6 +21,7 @@ LAYERS = [
     "_jit",
     "config",
     "physics",
+    "control",
     "sim",
     "mujoco",
     "run",

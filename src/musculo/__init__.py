@@ -44,11 +44,12 @@ from .version import __version__
 # The simulation entry points load numba (and compile on first use); they are
 # imported when first asked for, so that ``import musculo.config`` stays light.
 _LAZY = {
-    "simulate": "musculo.run",
-    "simulate_many": "musculo.run",
+    "Plant": "musculo.run.plant",
+    "simulate": "musculo.run.simulation",
+    "simulate_many": "musculo.run.simulation",
     "Result": "musculo.sim.result",
     "Controller": "musculo.sim.realtime",
-    "feedforward_input": "musculo.sim.control",
+    "feedforward_input": "musculo.control.feedforward",
     "equilibrium": "musculo.analysis.equilibrium",
     "stability": "musculo.analysis.stability",
     "run_atlas": "musculo.sweep.atlas",
@@ -83,6 +84,7 @@ __all__ = [
     "MusculoError",
     "MusculoWarning",
     "ParameterError",
+    "Plant",
     "PlantError",
     "Result",
     "ResultsFileError",

@@ -458,7 +458,7 @@ def _check_cluster(args: argparse.Namespace) -> None:
 
 def _add_plant(p, what: str = "", model_help: str = "with --plant mujoco: your own MJCF model file") -> None:
     """The plant options: ``--plant``, ``--model`` and how to read the model (:func:`_plant`)."""
-    from .mujoco.checks import DEFAULT_AXIS_TOLERANCE
+    from .mujoco.model_checks import DEFAULT_AXIS_TOLERANCE
 
     _option(p, "--plant", choices=("builtin", "mujoco"), default="builtin", help=f"plant to integrate{what}")
     _option(p, "--model", metavar="MJCF", shown="the scenario's arm exported", help=model_help)
@@ -508,13 +508,13 @@ def _end_offset(text: str) -> list[float]:
     return values
 
 
-def _plant(args: argparse.Namespace) -> dict:
-    """The plant options, checked, as keyword arguments of :func:`musculo.simulate` and the commands.
+def _plant(args: argparse.Namespace):
+    """The plant of ``--plant/--model/--end-site/...``, checked, as one :class:`musculo.Plant`.
 
-    ``{"plant": "builtin"}``, or ``{"plant": source}`` with the MuJoCo plant
-    source (:func:`musculo.run.plant_source`), a user's model read and
-    checked once, here.
+    A user's model is read and checked once, here.
     """
+    from .run.plant import Plant
+
     model_flags = ("end_site", "end_offset", "axis_tolerance", "model_options", "allow_horizontal")
     if args.plant == "mujoco":
         _require_mujoco()
@@ -533,30 +533,18 @@ def _plant(args: argparse.Namespace) -> dict:
     if args.end_site is not None and args.end_offset is not None:
         raise UsageError("--end-offset: give --end-site or --end-offset, not both")
     if args.plant == "builtin":
-        return {"plant": "builtin"}
-    from .run import plant_source
-
+        return Plant.builtin()
     settings = {
         "axis_tolerance": args.axis_tolerance,
         "end_offset": args.end_offset,
         "model_options": args.model_options or None,
     }
-    return {
-        "plant": plant_source(
-            "mujoco",
-            args.model,
-            args.end_site,
-            args.allow_horizontal,
-            **{k: v for k, v in settings.items() if v is not None},
-        )
-    }
-
-
-def _plant_name(args: argparse.Namespace) -> tuple[str, ...]:
-    """What a default output name adds for the plant: nothing for the built-in one."""
-    if args.plant == "builtin":
-        return ()
-    return (args.plant,) if args.model is None else (args.plant, Path(args.model).stem)
+    return Plant.mujoco(
+        args.model,
+        end_site=args.end_site,
+        allow_horizontal=bool(args.allow_horizontal),
+        **{k: v for k, v in settings.items() if v is not None},
+    )
 
 
 # --------------------------------------------------------------------------
@@ -595,14 +583,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     controller = scenario.controller(args.controller)
     plant = _plant(args)
-    out = _out_folder(args, scenario.name, controller.kind, *_plant_name(args))
-    source = plant["plant"]
-    if not isinstance(source, str) and source.own_geometry and controller.uses_feedforward:
+    out = _out_folder(args, scenario.name, controller.kind, *plant.label())
+    if plant.own_geometry and controller.uses_feedforward:
         # before the run, what the feed-forward alone does on this model (musculo field --model)
         from .analysis.equilibrium import equilibrium
 
-        print(equilibrium(scenario, controller, model=source).summary())
-    result = simulate(scenario, controller.kind, **plant)
+        print(equilibrium(scenario, controller, plant=plant).summary())
+    result = simulate(scenario, controller.kind, plant=plant)
     result.save(out)
     if args.plot:
         result.plot(path=out / "trajectory.png")
@@ -787,7 +774,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             raise UsageError(f"--grid: a key is given twice in {', '.join(keys)}")
         grid, tag = expand_grid(dict(pairs)), "grid"
     out = _out_file(
-        args, SWEEP_SUFFIXES, default_out("sweep", scenario.name, tag, *_plant_name(args), suffix=".csv")
+        args, SWEEP_SUFFIXES, default_out("sweep", scenario.name, tag, *plant.label(), suffix=".csv")
     )
     # what --plot can draw is known from the grid: checked before anything runs
     varying = grid.varying() if args.plot else []
@@ -811,7 +798,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         connect_timeout=args.connect_timeout,
-        **plant,
+        plant=plant,
     )
     diverged = sum(bool(r["diverged"]) for r in rows)
     print(f"wrote {out} ({len(rows)} runs, {diverged} diverged)")
@@ -996,19 +983,18 @@ def _cmd_field(args: argparse.Namespace) -> int:
     plant = _plant(args)
     scenario = load_scenario(args.scenario)
     feedforward_part(scenario.controller(args.controller))
-    out = _out_folder(args, "field", scenario.name, *_plant_name(args))
+    out = _out_folder(args, "field", scenario.name, *plant.label())
     if args.basin:
         check_basin(scenario, args.controller, grid=args.basin_grid, duration=args.basin_duration)
     say = _progress(args, "field")
-    source = plant["plant"]
-    model = None if isinstance(source, str) or not source.own_geometry else source
-    if model is None:
+    model = plant if plant.own_geometry else "builtin"
+    if not plant.own_geometry:
         scenario.check_reach()  # the built-in arm's reach, before the first progress line
     # everything is computed before anything is written: a refused input leaves no file
     say(f"equilibrium of the {args.controller} controller's feed-forward at x_d = {list(scenario.task.xd)} m")
-    eq = equilibrium(scenario, args.controller, model=model)
+    eq = equilibrium(scenario, args.controller, plant=model)
     say(f"map: the equilibrium of each target of a {args.grid} x {args.grid} grid")
-    fmap = field_map(scenario, args.controller, grid=args.grid, model=model)
+    fmap = field_map(scenario, args.controller, grid=args.grid, plant=model)
     gmap = basin = None
     if args.gamma_range is not None:
         lo, hi = args.gamma_range
@@ -1021,11 +1007,11 @@ def _cmd_field(args: argparse.Namespace) -> int:
         if report is not None:
             report(0, n * n)
         basin = basin_map(
-            scenario, args.controller, grid=n, duration=args.basin_duration, progress=report, **plant
+            scenario, args.controller, grid=n, duration=args.basin_duration, progress=report, plant=plant
         )
 
     targets: dict[str, tuple[float, float]] = {}  # the paper's targets and this one, each point once
-    paper = [] if source is not None else [(n, load_scenario(n).task.xd) for n in PAPER_SCENARIOS]
+    paper = [(n, load_scenario(n).task.xd) for n in PAPER_SCENARIOS] if plant.is_builtin else []
     for name, xd in paper + [(scenario.name, tuple(eq.x_d))]:
         if xd not in targets.values():
             targets[name] = xd
@@ -1127,7 +1113,7 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
     plant = _plant(args)
     scenario = load_scenario(args.scenario)
     kinds = _controllers(args)
-    out = _out_folder(args, "atlas", scenario.name, *_plant_name(args))
+    out = _out_folder(args, "atlas", scenario.name, *plant.label())
     atlas = run_atlas(
         scenario,
         error_rates=args.error_rates,
@@ -1145,7 +1131,7 @@ def _cmd_atlas(args: argparse.Namespace) -> int:
         workers=args.workers,
         progress=not args.quiet,
         connect_timeout=args.connect_timeout,
-        **plant,
+        plant=plant,
     )
     atlas.plot(path=out / "atlas.png", title=f"{scenario.name}: permissible estimation errors")
     missing = atlas.failed
@@ -1217,7 +1203,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
     plant = _plant(args)
     source = Path(args.scenario).stem if args.scenario.lower().endswith(".toml") else args.scenario
-    out = _out_folder(args, "tune", source, *_plant_name(args))
+    out = _out_folder(args, "tune", source, *plant.label())
     tuning = tune(
         args.scenario,
         args.settling_time,
@@ -1228,7 +1214,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         seed=args.seed,
         budget=args.budget,
         progress=None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True)),
-        **plant,
+        plant=plant,
     )
     toml, data = tuning.save(out)
     print(tuning.summary())
@@ -1309,14 +1295,14 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         if len(args.chart) != 2:
             raise UsageError(f"--chart: give exactly two axes (X and Y), got {len(args.chart)}")
         axes = check_chart(scenario, controller.kind, *(chart_axis(text) for text in args.chart))
-    out = _out_folder(args, "stability", scenario.name, controller.kind, *_plant_name(args))
+    out = _out_folder(args, "stability", scenario.name, controller.kind, *plant.label())
     try:
         result = stability(
-            scenario, controller.kind, margin=args.delay_margin, max_delay=args.max_delay, **plant
+            scenario, controller.kind, margin=args.delay_margin, max_delay=args.max_delay, plant=plant
         )
         chart = (
             stability_chart(
-                scenario, controller.kind, x=axes[0], y=axes[1], time_limit=args.time_limit, **plant
+                scenario, controller.kind, x=axes[0], y=axes[1], time_limit=args.time_limit, plant=plant
             )
             if axes
             else None

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import musculo
+from musculo import Plant  # noqa: E402
 from musculo.analysis.equilibrium import HillField, equilibrium
 from musculo.analysis.field import field_map, gamma_map
 from musculo.cli import main
@@ -53,7 +54,7 @@ def _exported(tmp_path, scenario):
 def test_the_exported_arm_as_a_model_has_the_builtin_field(tmp_path, name, kind, overrides, method):
     sc = musculo.load_scenario(name).with_overrides({**ESTIMATE, **overrides})
     builtin = equilibrium(sc, kind)
-    model = equilibrium(sc, kind, model=_exported(tmp_path, sc))
+    model = equilibrium(sc, kind, plant=Plant.mujoco(_exported(tmp_path, sc)))
     assert (
         builtin.found and model.found and model.method.startswith(method) and builtin.method == model.method
     )
@@ -164,7 +165,7 @@ def test_a_models_muscles_give_the_builtin_hill_field(tmp_path):
     """MuJoCo's muscle actuators on the exported arm: the same Hill field as musculo's curves."""
     sc = _hill("proportional").with_overrides(ESTIMATE)
     builtin = equilibrium(sc, "feedforward")
-    model = equilibrium(sc, "feedforward", model=_exported(tmp_path, sc))
+    model = equilibrium(sc, "feedforward", plant=Plant.mujoco(_exported(tmp_path, sc)))
     np.testing.assert_allclose(model.theta_e, builtin.theta_e, rtol=0, atol=SAME_FIELD)
     np.testing.assert_allclose(model.stiffness_eigs, builtin.stiffness_eigs, rtol=0, atol=SAME_FIELD)
     np.testing.assert_allclose(model.produced, builtin.produced, rtol=0, atol=1e-8)

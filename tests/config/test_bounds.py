@@ -16,7 +16,7 @@ import pytest
 import musculo
 from musculo import MusculoError
 from musculo.config import REGISTRY
-from musculo.config.hill import MAX_FORCE, HillMuscles, muscle_problem
+from musculo.config.hill_params import MAX_FORCE, HillMuscles, muscle_problem
 from musculo.config.params import COM_REACH, ESTIMATE_FACTOR, SITE_REACH
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -12,7 +12,8 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 import musculo  # noqa: E402
-from musculo.mujoco._loop import STEP, functions, mj_step_n  # noqa: E402
+from musculo import Plant  # noqa: E402
+from musculo.mujoco._plant_steps import STEP, functions, mj_step_n  # noqa: E402
 from musculo.mujoco.mjcf import export_mjcf  # noqa: E402
 from musculo.mujoco.plant import MujocoSource  # noqa: E402
 from musculo.sim.prepare import resolve  # noqa: E402
@@ -59,12 +60,12 @@ def test_a_users_model_is_its_own_geometry(tmp_path):
         {"estimate.length": [0.33, 0.22], "task.duration": 0.1}
     )
     with pytest.raises(musculo.PlantError) as err:
-        musculo.simulate(sc, "proposed", plant="mujoco", model=str(path), end_site="tip")
+        musculo.simulate(sc, "proposed", plant=Plant.mujoco(str(path), end_site="tip"))
     assert err.value.field == "estimate.length, estimate.muscles"
     with pytest.raises(musculo.ScenarioError) as err:
         musculo.simulate_many(
-            "swing-up", [{"arm.mass": [1.0, 1.0]}], plant="mujoco", model=str(path), end_site="tip"
-        )
+            "swing-up", [{"arm.mass": [1.0, 1.0]}], plant=Plant.mujoco(str(path), end_site="tip"
+        ))
     assert err.value.field == "overrides[0].arm.mass"
 
 
@@ -82,13 +83,13 @@ def test_simulate_many_on_mujoco_equals_simulate_run_by_run(tmp_path, user):
         {"controller.kp": [50.0, 50.0]}
     ]
     rows = musculo.simulate_many(
-        sc, overrides, trajectories=True, workers=2, plant="mujoco", model=model, end_site=site
-    )
+        sc, overrides, trajectories=True, workers=2, plant=Plant.mujoco(model, end_site=site
+    ))
     assert [r.plant for r in rows.results] == ["mujoco"] * len(overrides)
     for override, row, got in zip(overrides, rows, rows.results, strict=True):
         one = musculo.simulate(
-            sc.with_overrides(override), "proposed", plant="mujoco", model=model, end_site=site
-        )
+            sc.with_overrides(override), "proposed", plant=Plant.mujoco(model, end_site=site
+        ))
         for key in ("theta", "x", "alpha", "v") + (("ctrl", "act") if user else ()):
             assert np.array_equal(getattr(got, key), getattr(one, key)), key
         expect = one.metrics()

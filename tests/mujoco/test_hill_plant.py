@@ -8,6 +8,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 import musculo  # noqa: E402
+from musculo import Plant  # noqa: E402
 from musculo.mujoco.mjcf import END_SITE, export_mjcf  # noqa: E402
 from musculo.mujoco.user_model import UserModel  # noqa: E402
 from musculo.physics.hill import hill_parameters, muscle_curves  # noqa: E402
@@ -101,11 +102,11 @@ def test_user_model_with_muscle_actuators_runs_with_the_models_parameters(tmp_pa
     np.testing.assert_allclose(active, ours[0], rtol=0, atol=1e-9)
     np.testing.assert_allclose(passive, ours[1], rtol=0, atol=1e-9)
     builtin = musculo.simulate(sc, "proposed")
-    mj = musculo.simulate(sc, "proposed", plant="mujoco", model=str(path), end_site=END_SITE)
+    mj = musculo.simulate(sc, "proposed", plant=Plant.mujoco(str(path), end_site=END_SITE))
     assert float(np.abs(mj.x - builtin.x).max()) < 1e-9
     # without a [muscles.hill] table the model's muscles still run
     plain = musculo.load_scenario("swing-up").with_overrides({"task.duration": 2.0, **est})
-    mj2 = musculo.simulate(plain, "proposed", plant="mujoco", model=str(path), end_site=END_SITE)
+    mj2 = musculo.simulate(plain, "proposed", plant=Plant.mujoco(str(path), end_site=END_SITE))
     assert mj2.act is not None
     np.testing.assert_array_equal(mj2.x, mj.x)
 
@@ -117,7 +118,7 @@ def test_hill_scenario_on_a_motor_model_is_refused(tmp_path):
         {"muscles.hill.force": 500.0, "task.duration": 0.1, "controller.delay": 0.05}
     )
     with pytest.raises(musculo.PlantError, match="Hill-type muscles"):
-        musculo.simulate(sc, "proposed", plant="mujoco", model=str(path), end_site=END_SITE)
+        musculo.simulate(sc, "proposed", plant=Plant.mujoco(str(path), end_site=END_SITE))
 
 
 @pytest.mark.parametrize(
@@ -132,7 +133,7 @@ def test_hill_scenario_on_a_motor_model_is_refused(tmp_path):
 )
 def test_a_models_muscles_pass_the_checks_of_a_muscles_hill_table(tmp_path, attribute, value, table):
     """The same parameters refused in a scenario file and in a MuJoCo model, with the same words
-    (one function, musculo.config.hill.muscle_problem, checks both)."""
+    (one function, musculo.config.hill_params.muscle_problem, checks both)."""
     path = tmp_path / "arm.xml"
     text = export_mjcf(musculo.load_scenario("swing-up").with_overrides({"muscles.hill": {}}))
     root = ET.fromstring(text)

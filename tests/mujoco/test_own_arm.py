@@ -13,11 +13,13 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 import musculo  # noqa: E402
-from musculo.mujoco.field import ModelField, derivative  # noqa: E402
+from musculo import Plant  # noqa: E402
+from musculo.control.feedforward import internal_force_feedforward  # noqa: E402
+from musculo.control.internal_force import AUTO_MARGIN  # noqa: E402
 from musculo.mujoco.model_file import LENGTH_RANGE_GRID, sweep_length_ranges  # noqa: E402
+from musculo.mujoco.model_forces import ModelField, derivative  # noqa: E402
 from musculo.mujoco.plant import MujocoSource  # noqa: E402
 from musculo.mujoco.user_model import UserModel  # noqa: E402
-from musculo.sim.control import AUTO_MARGIN, internal_force_feedforward  # noqa: E402
 from musculo.sim.prepare import resolve  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -76,8 +78,8 @@ def test_the_same_arm_in_another_plane_elsewhere_runs_the_same(models):
     arm is the same physics: in the task frame every sample agrees with the flat arm's to rounding."""
     with warnings.catch_warnings(record=True) as said:
         warnings.simplefilter("always")
-        flat = musculo.simulate(SHORT, "proposed", plant="mujoco", model=str(models["flat"]))
-        up = musculo.simulate(SHORT, "proposed", plant="mujoco", model=str(models["upright"]))
+        flat = musculo.simulate(SHORT, "proposed", plant=Plant.mujoco(str(models["flat"])))
+        up = musculo.simulate(SHORT, "proposed", plant=Plant.mujoco(str(models["upright"])))
     assert np.abs(up.x - flat.x).max() < 1e-12 and np.abs(up.theta - flat.theta).max() < 1e-12
     assert up.scenario.task.xd == pytest.approx(flat.scenario.task.xd, abs=1e-14)
     frame = [str(w.message) for w in said if "task frame" in str(w.message)]
@@ -97,7 +99,7 @@ def test_a_tilted_elbow_projects_the_end_point_and_its_jacobian_onto_the_plane(m
     x, J, W = np.empty(2), np.empty((2, 2)), np.empty((2, 6))
     user.geometry(q, x, J, W)
     np.testing.assert_allclose(derivative(user.end_point, q), J, rtol=0, atol=1e-10)
-    r = musculo.simulate(SHORT, "proposed", plant="mujoco", model=str(models["myo"]))
+    r = musculo.simulate(SHORT, "proposed", plant=Plant.mujoco(str(models["myo"])))
     for k in (0, 150, len(r.t) - 1):
         np.testing.assert_allclose(r.x[k], user.end_point(r.theta[k]), rtol=0, atol=1e-14)
 
@@ -151,7 +153,7 @@ def test_inverse_kinematics_takes_the_branch_inside_the_joint_ranges(tmp_path, m
         quiet_user(narrow).inverse_kinematics(x, name="task.xd")
     assert err.value.field == "task.xd" and "joint 'shoulder' (range [-0.5, 0.5] rad)" in str(err.value)
     with pytest.raises(musculo.GeometryError, match=r"task.theta0.*joint 'elbow' \(range \[0, 2\] rad\)"):
-        musculo.simulate(SHORT.with_overrides({"task.theta0": [0.2, 2.2]}), plant="mujoco", model=str(narrow))
+        musculo.simulate(SHORT.with_overrides({"task.theta0": [0.2, 2.2]}), plant=Plant.mujoco(str(narrow)))
 
 
 def test_reach_comes_from_the_model_not_from_the_builtin_arm(models):
@@ -162,11 +164,11 @@ def test_reach_comes_from_the_model_not_from_the_builtin_arm(models):
         musculo.simulate(sc)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = musculo.simulate(sc, plant="mujoco", model=str(models["flat"]))
+        r = musculo.simulate(sc, plant=Plant.mujoco(str(models["flat"])))
     assert r.x[0] == pytest.approx((0.3, 0.2), abs=1e-12) and r.scenario.task.xd == (0.0, 0.45)
     beyond = sc.with_overrides({"task.xd": [0.56, 0.0]})
     with pytest.raises(musculo.GeometryError, match=r"task.xd.*reaches only 0.0\d+ m < \|x\| < 0.55 m"):
-        musculo.simulate(beyond, plant="mujoco", model=str(models["flat"]))
+        musculo.simulate(beyond, plant=Plant.mujoco(str(models["flat"])))
 
 
 def test_the_end_point_is_a_site_an_offset_or_refused_with_the_choices(tmp_path, models):
@@ -226,15 +228,15 @@ def test_length_ranges_mujoco_cannot_compute_are_swept_over_the_joint_ranges(mod
 def test_the_models_timestep_is_replaced_or_kept(models):
     with warnings.catch_warnings(record=True) as said:
         warnings.simplefilter("always")
-        musculo.simulate(SHORT, plant="mujoco", model=str(models["flat"]))
+        musculo.simulate(SHORT, plant=Plant.mujoco(str(models["flat"])))
     assert any("timestep 0.002 s and integrator EULER are replaced" in str(w.message) for w in said)
     kept = SHORT.with_overrides({"sim.control_period": 0.002})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = musculo.simulate(kept, plant="mujoco", model=str(models["flat"]), model_options=True)
+        r = musculo.simulate(kept, plant=Plant.mujoco(str(models["flat"]), model_options=True))
     assert r.scenario.sim.substeps == 1 and len(r.t) == 201
     with pytest.raises(musculo.PlantError) as err:
-        musculo.simulate(SHORT, plant="mujoco", model=str(models["flat"]), model_options=True)
+        musculo.simulate(SHORT, plant=Plant.mujoco(str(models["flat"]), model_options=True))
     assert err.value.field == "sim.control_period" and "timestep 0.002 s" in str(err.value)
 
 
@@ -278,7 +280,7 @@ def test_believed_masses_from_a_file(tmp_path, models):
     assert "x0" not in sc.to_dict()["task"]  # the posture took its place
     with warnings.catch_warnings(record=True) as said:
         warnings.simplefilter("always")
-        musculo.simulate(sc, plant="mujoco", model=str(models["myo"]))
+        musculo.simulate(sc, plant=Plant.mujoco(str(models["myo"])))
     said = [str(w.message) for w in said if str(w.message).startswith("estimate:")]
     assert said and "masses [1.68, 0.88] kg ([1.2, 0.8] x the model's)" in said[0]
 
@@ -414,10 +416,10 @@ def test_a_models_muscles_take_the_activation_mapping_without_a_hill_table(model
         musculo.simulate(sc)  # the built-in arm's muscles are ideal without the table
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        prop = musculo.simulate(sc, plant="mujoco", model=str(models["myo-muscles"]))
-        inverse = musculo.simulate(SHORT, plant="mujoco", model=str(models["myo-muscles"]))
+        prop = musculo.simulate(sc, plant=Plant.mujoco(str(models["myo-muscles"])))
+        inverse = musculo.simulate(SHORT, plant=Plant.mujoco(str(models["myo-muscles"])))
         with pytest.raises(musculo.PlantError, match="controller.activation.*motors"):
-            musculo.simulate(sc, plant="mujoco", model=str(models["myo"]))
+            musculo.simulate(sc, plant=Plant.mujoco(str(models["myo"])))
     # the mapping reached the muscles: at t = 0 both runs desire the same tensions u, commanded as
     # u / F0 (proportional) and (u - F0 FP) / (F0 FL) (inverse, MuJoCo's curves at theta0)
     user = quiet_user(models["myo-muscles"])

@@ -10,6 +10,8 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 import musculo  # noqa: E402
+from musculo import Plant  # noqa: E402
+from musculo.control import feedforward_input  # noqa: E402
 from musculo.mujoco.mjcf import END_SITE, export_mjcf, require_mujoco  # noqa: E402
 from musculo.mujoco.user_model import UserModel  # noqa: E402
 from musculo.physics import (  # noqa: E402  # noqa: E402
@@ -20,7 +22,6 @@ from musculo.physics import (  # noqa: E402  # noqa: E402
     moment_arms,
     muscle_lengths,
 )
-from musculo.sim import feedforward_input  # noqa: E402
 
 #: Agreement of the two plants' end points at every sample, m.
 PLANT_TOLERANCE = 1e-4
@@ -196,7 +197,7 @@ def test_exported_arm_as_a_user_model_reproduces_the_builtin_plant(paper_arm):
         )
         for kind in ("proposed", "feedforward"):
             builtin = musculo.simulate(sc, kind)
-            mj = musculo.simulate(sc, kind, plant="mujoco", model=str(path), end_site=END_SITE)
+            mj = musculo.simulate(sc, kind, plant=Plant.mujoco(str(path), end_site=END_SITE))
             diff = float(np.abs(mj.x - builtin.x).max())
             assert diff <= 1e-9, f"{name}/{kind}: max end-point difference {diff:.3e} m"
 
@@ -272,8 +273,8 @@ def test_user_model_with_its_own_geometry_reaches_the_target(tmp_path):
     scenario = musculo.load_scenario("swing-up").with_overrides(
         {"estimate.mass": [1.3, 0.85], "estimate.com": [0.14, 0.12]}
     )
-    proposed = musculo.simulate(scenario, "proposed", plant="mujoco", model=str(path), end_site="tip")
-    feedforward = musculo.simulate(scenario, "feedforward", plant="mujoco", model=str(path), end_site="tip")
+    proposed = musculo.simulate(scenario, "proposed", plant=Plant.mujoco(str(path), end_site="tip"))
+    feedforward = musculo.simulate(scenario, "feedforward", plant=Plant.mujoco(str(path), end_site="tip"))
     assert proposed.alpha.shape == (10001, 5)
     assert not proposed.diverged
     # the record is MuJoCo's site: the initial posture puts it at x0
@@ -288,7 +289,7 @@ def test_user_model_records_match_mujoco_kinematics(tmp_path):
     path = tmp_path / "user_arm.xml"
     path.write_text(_user_arm_xml())
     scenario = musculo.load_scenario("swing-down").with_overrides({"task.duration": 0.5})
-    result = musculo.simulate(scenario, "proposed", plant="mujoco", model=str(path), end_site="tip")
+    result = musculo.simulate(scenario, "proposed", plant=Plant.mujoco(str(path), end_site="tip"))
     model = mujoco.MjModel.from_xml_path(str(path))
     data = mujoco.MjData(model)
     site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tip")
@@ -338,18 +339,18 @@ def test_bad_user_models_give_clear_errors(tmp_path, kwargs, end_site, message):
     path = tmp_path / "bad.xml"
     path.write_text(_user_arm_xml(**kwargs))
     with pytest.raises(musculo.PlantError, match=message):
-        musculo.simulate("swing-up", "proposed", plant="mujoco", model=str(path), end_site=end_site)
+        musculo.simulate("swing-up", "proposed", plant=Plant.mujoco(str(path), end_site=end_site))
 
 
 def test_unloadable_or_missing_user_model(tmp_path):
     with pytest.raises(musculo.PlantError, match="no such file"):
-        musculo.simulate("swing-up", plant="mujoco", model=str(tmp_path / "none.xml"), end_site="tip")
+        musculo.simulate("swing-up", plant=Plant.mujoco(str(tmp_path / "none.xml"), end_site="tip"))
     bad = tmp_path / "broken.xml"
     bad.write_text("<mujoco><worldbody><body></mujoco>")
     with pytest.raises(musculo.PlantError, match="MuJoCo cannot load it"):
-        musculo.simulate("swing-up", plant="mujoco", model=str(bad), end_site="tip")
+        musculo.simulate("swing-up", plant=Plant.mujoco(str(bad), end_site="tip"))
     with pytest.raises(musculo.PlantError, match="end_site"):
-        musculo.simulate("swing-up", plant="mujoco", end_site="tip")
+        musculo.simulate("swing-up", plant=Plant.mujoco(end_site="tip"))
 
 
 def test_target_out_of_the_user_models_reach(tmp_path):
@@ -357,7 +358,7 @@ def test_target_out_of_the_user_models_reach(tmp_path):
     path = tmp_path / "short.xml"
     path.write_text(_user_arm_xml(length=(0.2, 0.15)))
     with pytest.raises(musculo.GeometryError, match=r"task.xd.*reaches only"):
-        musculo.simulate("swing-up", "proposed", plant="mujoco", model=str(path), end_site="tip")
+        musculo.simulate("swing-up", "proposed", plant=Plant.mujoco(str(path), end_site="tip"))
 
 
 def test_gravity_estimate_uses_the_estimated_masses(paper_arm):

@@ -16,10 +16,10 @@ import pytest
 pytest.importorskip("mujoco")
 
 import musculo  # noqa: E402
+from musculo import Plant  # noqa: E402
 from musculo.analysis.field import basin_map  # noqa: E402
 from musculo.analysis.tune import tune  # noqa: E402
 from musculo.cli import main  # noqa: E402
-from musculo.run import plant_source  # noqa: E402
 from musculo.sweep import runner  # noqa: E402
 from musculo.sweep.atlas import run_atlas  # noqa: E402
 from musculo.sweep.runner import run_sweep  # noqa: E402
@@ -68,7 +68,7 @@ def test_a_sweep_chunk_carries_a_users_model_to_a_worker(tmp_path):
     path = tmp_path / "w.xml"
     path.write_text(wrapping_arm_xml())
     sc = SHORT.with_overrides({"task.x0": [0.25, -0.2], "task.xd": [0.1, 0.35]})
-    source = plant_source("mujoco", path, "tip")
+    source = Plant.mujoco(path, end_site="tip").source
     overrides = [{"controller.kp": [kp, kp]} for kp in (1.0, 3.0)]
     here = runner._sweep_chunk(sc.to_dict(), "proposed", overrides, source)
     shipped = pickle.loads(pickle.dumps((runner._sweep_chunk, sc.to_dict(), "proposed", overrides, source)))
@@ -107,7 +107,7 @@ def test_the_basin_on_mujoco_is_the_builtin_basin(tmp_path):
     path = tmp_path / "w.xml"
     path.write_text(wrapping_arm_xml())
     with pytest.raises(musculo.PlantError) as err:
-        basin_map("swing-up", plant="mujoco", model=str(path), end_site="tip", **kw)
+        basin_map("swing-up", plant=Plant.mujoco(str(path), end_site="tip"), **kw)
     assert err.value.field == "model"
 
 

@@ -13,6 +13,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 import musculo  # noqa: E402
+from musculo import Plant  # noqa: E402
 from musculo.analysis.stability import _analyse, linearise, stability, stability_chart  # noqa: E402
 from musculo.errors import ParameterError  # noqa: E402
 from musculo.mujoco.plant import MujocoSource  # noqa: E402
@@ -278,7 +279,7 @@ def test_a_constraint_acting_at_the_equilibrium_makes_the_verdict_one_sided(tmp_
     path.write_text(text.replace('<joint name="elbow"', '<joint name="elbow" margin="0.1"'))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = stability(fixture_scenario(), plant="mujoco", model=str(path))
+        r = stability(fixture_scenario(), plant=Plant.mujoco(str(path)))
     assert r.found and r.one_sided and "MuJoCo constraint rows act at the equilibrium" in r.one_sided_reason
     assert "LIMIT_JOINT" in r.one_sided_reason
 

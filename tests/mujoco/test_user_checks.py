@@ -3,6 +3,7 @@
 import pytest
 
 import musculo
+from musculo import Plant  # noqa: E402
 from musculo.cli import main
 
 pytest.importorskip("mujoco")
@@ -48,14 +49,15 @@ def test_gravity_out_of_the_hinge_plane_is_refused_unless_allowed(tmp_path):
     path = tmp_path / "flat.xml"
     path.write_text(ARM.format(option=""))  # MuJoCo's default gravity, 0 0 -9.81, with z hinges
     with pytest.raises(musculo.PlantError, match=r"not in the plane of the hinges.*allow_horizontal"):
-        musculo.simulate(SHORT, plant="mujoco", model=str(path), end_site="tip")
-    flat = musculo.simulate(SHORT, plant="mujoco", model=str(path), end_site="tip", allow_horizontal=True)
+        musculo.simulate(SHORT, plant=Plant.mujoco(str(path), end_site="tip"))
+    flat = musculo.simulate(SHORT, plant=Plant.mujoco(str(path), end_site="tip", allow_horizontal=True))
     assert len(flat.t) == 301
     upright = tmp_path / "upright.xml"
     upright.write_text(ARM.format(option='<option gravity="0 -9.81 0"/>'))
-    assert len(musculo.simulate(SHORT, plant="mujoco", model=str(upright), end_site="tip").t) == 301
-    with pytest.raises(musculo.PlantError, match="allow_horizontal"):
-        musculo.simulate(SHORT, allow_horizontal=True)
+    assert len(musculo.simulate(SHORT, plant=Plant.mujoco(str(upright), end_site="tip")).t) == 301
+    for no_model in (lambda: Plant(allow_horizontal=True), lambda: Plant.mujoco(allow_horizontal=True)):
+        with pytest.raises(musculo.PlantError, match="allow_horizontal"):
+            no_model()
 
 
 def test_the_cli_asks_for_allow_horizontal(tmp_path, capsys):
@@ -85,7 +87,7 @@ def test_a_load_error_keeps_all_of_mujocos_message_on_one_line(tmp_path, capsys)
         lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
     assert len(lines) > 1  # MuJoCo's own message spans lines
     with pytest.raises(musculo.PlantError) as info:
-        musculo.simulate(SHORT, plant="mujoco", model=str(bad), end_site="tip")
+        musculo.simulate(SHORT, plant=Plant.mujoco(str(bad), end_site="tip"))
     message = str(info.value)
     assert "\n" not in message and all(line in message for line in lines)
     assert main(["run", "swing-up", "--plant", "mujoco", "--model", str(bad), "--end-site", "tip"]) == 2

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import musculo
-from musculo.config.hill import HillMuscles
+from musculo.config.hill_params import HillMuscles
 from musculo.physics._hill import HI, LO, R0, R1, VMAX
 from musculo.physics.hill import (
     activation_rate,

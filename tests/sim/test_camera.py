@@ -17,9 +17,9 @@ from scipy import stats
 import musculo
 from musculo import MusculoError
 from musculo._jit import jit
+from musculo.control.feedforward import feedforward_input
 from musculo.physics import end_point, force_to_tension, jacobian
 from musculo.sim._random import normal, normal_pair
-from musculo.sim.control import feedforward_input
 from musculo.sim.prepare import prepare, resolve
 from musculo.sim.record import plain_camera
 

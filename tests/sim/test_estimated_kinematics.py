@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import musculo
+from musculo.control.feedforward import feedforward_input
 from musculo.physics import (
     end_point,
     force_to_tension,
@@ -22,7 +23,6 @@ from musculo.physics import (
 )
 from musculo.run import simulate
 from musculo.sim.batch import run_prepared
-from musculo.sim.control import feedforward_input
 from musculo.sim.prepare import prepare, resolve
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference_trajectories.npz"

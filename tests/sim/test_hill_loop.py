@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import musculo
+from musculo import simulate_many
 from musculo.cli import main
-from musculo.sim.batch import simulate_many
 
 HILL = {"muscles.hill.force": 500.0}
 

@@ -16,9 +16,9 @@ import pytest
 
 import musculo
 from musculo import ControllerConfig, ScenarioError
+from musculo.control.feedforward import feedforward_input
 from musculo.physics import end_point, force_to_tension, jacobian
-from musculo.sim._controller import control_law
-from musculo.sim.control import feedforward_input
+from musculo.sim._control_law import control_law
 from musculo.sim.record import RUN_DTYPE, Saturation
 
 REFERENCE = Path(__file__).resolve().parents[1] / "data" / "reference_trajectories.npz"

@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 
 import musculo
+from musculo import simulate_many
 from musculo.physics._dynamics import trig_lanes
 from musculo.physics._trig import TRIG_RANGE, angles, sincos
 from musculo.sim import batch as batch_module
-from musculo.sim.batch import LANE_MIN, prepare_runs, simulate_many
+from musculo.sim.batch import LANE_MIN, prepare_runs
 from musculo.sim.metrics import METRIC_KEYS
 from musculo.sim.record import LANE_FIELDS, RUN_DTYPE, Lanes, Status, lane_shape
 

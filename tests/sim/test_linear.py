@@ -1,10 +1,10 @@
-"""The loop's maps (musculo.sim.linear) are the kernel's: from its start they are the run, bit for bit."""
+"""The loop's maps (musculo.sim.loop_maps) are the kernel's: from its start they are the run, bit for bit."""
 
 import numpy as np
 import pytest
 
 import musculo
-from musculo.sim.linear import BuiltinLoop
+from musculo.sim.loop_maps import BuiltinLoop
 from musculo.sim.prepare import prepare, resolve
 
 

@@ -9,11 +9,11 @@ from scipy.optimize import linprog
 
 import musculo
 from musculo import MuscleGeometry, SetupWarning
+from musculo.control.feedforward import holding_tension, positive_internal_force
 from musculo.physics.dynamics import gravity_torque
 from musculo.physics.kinematics import inverse_kinematics
 from musculo.physics.muscles import moment_arms
 from musculo.sim.batch import prepare_runs
-from musculo.sim.control import holding_tension, positive_internal_force
 from musculo.sim.prepare import prepare, resolve
 from musculo.sim.record import check_run_size, run_bytes
 

@@ -19,6 +19,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import musculo
+from musculo import Plant  # noqa: E402
 from musculo.sweep import run_sweep
 from musculo.sweep.atlas import run_atlas
 
@@ -153,7 +154,7 @@ def test_sweep_and_atlas_on_a_cluster_lose_nothing_when_a_worker_dies(cluster, t
     model.write_text(wrapping_arm_xml())
     arm = base.with_overrides({"task.x0": [0.25, -0.2], "task.xd": [0.1, 0.35], "task.duration": 1.0})
     grid = {"controller.gamma": [100.0, 140.0]}
-    mj = dict(progress=False, chunk=1, plant="mujoco", model=str(model), end_site="tip")
+    mj = dict(progress=False, chunk=1, plant=Plant.mujoco(str(model), end_site="tip"))
     here = run_sweep(arm, grid, out=tmp_path / "mj-here.jsonl", **mj)
     there = run_sweep(arm, grid, out=tmp_path / "mj-there.jsonl", scheduler=address, **mj)
     assert there == here and {r["plant"] for r in there} == {"mujoco"}

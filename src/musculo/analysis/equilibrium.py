@@ -3,7 +3,7 @@
 The feed-forward input u_f (eq. 13-15) is a constant vector of tensions. Held
 alone, it makes the joint torque W(theta) alpha, alpha the tensions the
 controller actually sends (u_f after the output limit and the pull-only rule,
-:func:`musculo.sim._controller.control_law`). With the *true* gravity torque
+:func:`musculo.sim._control_law.control_law`). With the *true* gravity torque
 g(theta) the arm can rest where
 
     F(theta) = W(theta) alpha - g(theta) = 0,
@@ -37,7 +37,6 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -46,13 +45,14 @@ from .._jit import jit
 from ..config.controller import ControllerConfig
 from ..config.params import LG1, LG2, M1, M2, ArmParameters
 from ..config.scenario import Scenario
+from ..control.feedforward import feedforward_input, feedforward_part
 from ..errors import ParameterError
 from ..physics._dynamics import gravity_at, gravity_potential_at, gravity_stiffness_at
 from ..physics._muscles import muscle_hessians_at, muscles_at
 from ..physics.dynamics import gravity_stiffness, gravity_torque
 from ..physics.kinematics import end_point, inverse_kinematics, jacobian
-from ..sim._controller import feedforward_output as _feedforward_output
-from ..sim.control import feedforward_input, feedforward_part
+from ..run.plant import Plant
+from ..sim._control_law import feedforward_output as _feedforward_output
 from ..sim.prepare import feedforward_tensions, posed, resolve, run_settings
 from ..sim.record import RUN_DTYPE
 
@@ -527,8 +527,7 @@ def equilibrium(
     controller: str | ControllerConfig = "feedforward",
     *,
     xd=None,
-    model=None,
-    **model_settings,
+    plant: Plant | str = "builtin",
 ) -> Equilibrium:
     """The static equilibrium the feed-forward of ``controller`` holds the arm at.
 
@@ -541,12 +540,12 @@ def equilibrium(
         ``"feedforward"`` or ``"proposed"`` (its feed-forward part).
     xd : (2,) array, optional
         Another target end point in m (default the scenario's ``task.xd``).
-    model : str, Path or plant source, optional
-        A user's MuJoCo model (a file, with ``end_site`` and the settings of
-        :func:`musculo.run.plant_source`, or a loaded
-        :class:`~musculo.mujoco.plant.MujocoSource`): the field on that model,
-        from MuJoCo's own forces (:mod:`musculo.mujoco.field`), solved by the
-        same steps as for the built-in arm (:func:`solve_field`).
+    plant : Plant or {"builtin", "mujoco"}
+        On a user's MuJoCo model (``Plant.mujoco("arm.xml")``): the field on
+        that model, from MuJoCo's own forces (:mod:`musculo.mujoco.model_forces`),
+        solved by the same steps as for the built-in arm (:func:`solve_field`).
+        The built-in arm and the scenario's arm exported to MuJoCo share one
+        field: the scenario's.
 
     With Hill-type muscles (``[muscles.hill]``, or a model's muscle
     actuators) the tensions are those the muscles produce, at each posture,
@@ -574,10 +573,9 @@ def equilibrium(
     (True, 18.6)
     """
     sc, ctrl = _resolve(scenario, controller)
-    if model is not None:
-        return _model_equilibrium(sc, ctrl, model, xd, model_settings)
-    if model_settings:
-        raise ParameterError("only with a model", field=", ".join(model_settings))
+    plant = Plant.of(plant)
+    if plant.own_geometry:
+        return _model_equilibrium(sc, ctrl, plant.source, xd)
     if sc.hill is not None:
         return _hill_equilibrium(sc, ctrl, xd)
     if xd is None:
@@ -872,14 +870,10 @@ def _hill_equilibrium(sc: Scenario, ctrl: ControllerConfig, xd) -> Equilibrium:
     )  # fmt: skip
 
 
-def _model_equilibrium(sc: Scenario, ctrl: ControllerConfig, model, xd, settings) -> Equilibrium:
-    """:func:`equilibrium` on a user's MuJoCo model (:class:`musculo.mujoco.field.ModelField`)."""
-    from ..mujoco.field import ModelField
-    from ..run import plant_source
+def _model_equilibrium(sc: Scenario, ctrl: ControllerConfig, source, xd) -> Equilibrium:
+    """:func:`equilibrium` on a user's MuJoCo model (:class:`musculo.mujoco.model_forces.ModelField`)."""
+    from ..mujoco.model_forces import ModelField
 
-    source = plant_source("mujoco", model, **settings) if isinstance(model, (str, Path)) else model
-    if not getattr(source, "own_geometry", False):
-        raise ParameterError("expected a user's MuJoCo model file or source", field="model")
     if sc.estimate.kinematic:
         raise ParameterError(
             "a user's model is its own geometry: believed link lengths or muscle sites describe the "

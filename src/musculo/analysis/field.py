@@ -36,15 +36,15 @@ from ..config.checks import run_count, show, whole
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
 from ..config.task import Task
+from ..control.feedforward import internal_force_feedforward
 from ..errors import MusculoError, ParameterError, PlantError
 from ..files import write_text
 from ..physics._dynamics import gravity_at
 from ..physics._muscles import muscles_at
 from ..physics.kinematics import end_point, inverse_kinematics
 from ..physics.muscles import check_rank
-from ..run import plant_source
+from ..run.plant import Plant
 from ..sim.batch import run_prepared
-from ..sim.control import internal_force_feedforward
 from ..sim.prepare import prepare
 from .equilibrium import (
     CLIPS,
@@ -117,7 +117,7 @@ def _feedforward_parts(
     u_f is linear in gamma (eq. 14): u0 is u_f at gamma 0 (the gravity
     compensation W+ g_hat), n = (I - W+ W) [1, ..., 1]. Built from the same
     compiled geometry and the same formula as
-    :func:`musculo.sim.control.feedforward_input`, so u_f at ``gamma`` is
+    :func:`musculo.control.feedforward.feedforward_input`, so u_f at ``gamma`` is
     the same to the last bit.
     """
     arm = scenario.arm.packed()
@@ -278,16 +278,15 @@ def field_map(
     controller: str | ControllerConfig = "feedforward",
     *,
     grid: int = DEFAULT_GRID,
-    model=None,
-    **model_settings,
+    plant: Plant | str = "builtin",
 ) -> FieldMap:
     """The equilibrium of the feed-forward of ``controller`` for every target of an N x N grid.
 
     Each target x_d has its own u_f (the scenario's estimate and gamma, or
     internal force); the equilibrium, offset and stiffness are those of
     :func:`musculo.analysis.equilibrium.equilibrium` for that target (the
-    same compiled solver, all targets in one call). With ``model`` (a
-    user's MuJoCo model, as for ``equilibrium``) the grid spans that
+    same compiled solver, all targets in one call). On a user's MuJoCo
+    model (``plant``, as for ``equilibrium``) the grid spans that
     model's reach, its targets are those its joint ranges reach, and each
     is :func:`~musculo.analysis.equilibrium.equilibrium` on the model (in
     Python: about a hundred MuJoCo evaluations per target). With Hill-type
@@ -299,8 +298,9 @@ def field_map(
         For ``grid`` below 2 or a controller without feed-forward.
     """
     sc, ctrl = _resolve(scenario, controller)
-    if model is not None or sc.hill is not None or ctrl.internal_force is not None:
-        return _field_map_by_point(sc, ctrl, grid, model, model_settings)
+    plant = Plant.of(plant)
+    if plant.own_geometry or sc.hill is not None or ctrl.internal_force is not None:
+        return _field_map_by_point(sc, ctrl, grid, plant)
     centres, xd, cells = target_grid(sc, grid)
     ff = feedforward_part(ctrl)
     theta_d, uf, _, _ = _feedforward_parts(sc, xd, ctrl.gamma)
@@ -332,16 +332,13 @@ def field_map(
     )
 
 
-def _field_map_by_point(sc, ctrl, grid, model, settings) -> FieldMap:
+def _field_map_by_point(sc, ctrl, grid, plant: Plant) -> FieldMap:
     """:func:`field_map` one target at a time through :func:`equilibrium` (a model, Hill muscles, k_e)."""
     from ..errors import GeometryError
-    from ..run import plant_source
 
     n = check_grid(grid)
-    source = None
-    if model is not None:
-        source = plant_source("mujoco", model, **settings) if isinstance(model, (str, Path)) else model
-        inner, outer = source.user(None).reach
+    if plant.own_geometry:
+        inner, outer = plant.source.user(None).reach
     else:
         inner, outer = sc.arm.reach
     centres = -outer + (np.arange(n) + 0.5) * (2.0 * outer / n)
@@ -351,7 +348,7 @@ def _field_map_by_point(sc, ctrl, grid, model, settings) -> FieldMap:
     rows, cells = [], []
     for i, j in zip(iy, ix, strict=True):
         try:
-            eq = equilibrium(sc, ctrl, xd=(float(X[i, j]), float(Y[i, j])), model=source)
+            eq = equilibrium(sc, ctrl, xd=(float(X[i, j]), float(Y[i, j])), plant=plant)
         except GeometryError:
             continue  # beyond the joint ranges: not a target
         rows.append(eq)
@@ -662,18 +659,18 @@ def basin_runs(
     *,
     grid: int = 40,
     duration: float = 5.0,
-    plant=None,
+    plant: Plant | str = "builtin",
 ):
     """The prepared runs of :func:`basin_map` and its equilibrium, θ grid: (runs, eq, theta1, theta2).
 
-    ``plant`` is None (the built-in plant) or a plant source
-    (:func:`musculo.run.plant_source`) whose arm is the scenario's: the
+    ``plant`` is one whose arm is the scenario's: the built-in arm, or the
     exported arm in MuJoCo.
     """
-    if plant is not None and plant.own_geometry:
+    plant = Plant.of(plant)
+    if plant.own_geometry:
         raise PlantError(
             f"the basin needs the feed-forward's equilibrium of the plant; that of the model "
-            f"{plant.path!r} is not the scenario arm's: map the basin of the exported arm (no model)",
+            f"{plant.model!r} is not the scenario arm's: map the basin of the exported arm (no model)",
             field="model",
         )
     n = check_grid(grid)
@@ -690,8 +687,7 @@ def basin_runs(
     theta2 = (np.arange(n) + 0.5) * (math.pi / n)
     # the runs' reference point is x_e: their final error is the distance from the equilibrium
     base = _basin_base(sc, ff, eq.x_e, duration)
-    pack = prepare if plant is None else plant.prepare
-    runs = [pack(base, ff, uf=eq.uf, theta0=(t1, t2)) for t2 in theta2 for t1 in theta1]
+    runs = [plant.prepare(base, ff, uf=eq.uf, theta0=(t1, t2)) for t2 in theta2 for t1 in theta1]
     return runs, eq, theta1, theta2
 
 
@@ -704,10 +700,7 @@ def basin_map(
     tolerance: float = 1e-3,
     workers: int | None = None,
     progress: Callable[[int, int], Any] | None = None,
-    plant: str = "builtin",
-    model: str | None = None,
-    end_site: str | None = None,
-    allow_horizontal: bool = False,
+    plant: Plant | str = "builtin",
 ) -> BasinMap:
     """Where the arm comes to rest from each initial posture of an N x N grid, feed-forward alone.
 
@@ -716,8 +709,8 @@ def basin_map(
     ``duration`` s through the batch kernel. A run is in the basin when it
     ends within ``tolerance`` m of x_e and its mean distance over the last
     second is below it too (it has come to rest there). ``progress(done,
-    total)`` is called as the runs finish. ``plant`` etc. as for
-    :func:`musculo.simulate`: ``plant="mujoco"`` maps the basin of the
+    total)`` is called as the runs finish. ``plant`` as for
+    :func:`musculo.simulate`: ``"mujoco"`` maps the basin of the
     scenario's arm exported to MuJoCo, one run per thread.
 
     Raises
@@ -726,8 +719,7 @@ def basin_map(
         For ``grid`` below 2, a controller without feed-forward, or a
         target whose feed-forward holds the arm nowhere near it.
     """
-    source = plant_source(plant, model, end_site, allow_horizontal)
-    runs, eq, theta1, theta2 = basin_runs(scenario, controller, grid=grid, duration=duration, plant=source)
+    runs, eq, theta1, theta2 = basin_runs(scenario, controller, grid=grid, duration=duration, plant=plant)
     rows = run_prepared(runs, workers=workers, progress=progress)
     n2, n1 = len(theta2), len(theta1)
     final = np.array([math.nan if r["final_error_m"] is None else r["final_error_m"] for r in rows])

@@ -20,7 +20,7 @@ stability and give the decay rate, with no approximation of the delay.
    activations of Hill-type muscles at their commands. Where no steady
    integral exists (an output limit too low to hold x_d), the result says so.
 2. **Linearisation** (:func:`linearise`): central differences of the
-   compiled period map and control law (:mod:`musculo.sim.linear`, built
+   compiled period map and control law (:mod:`musculo.sim.loop_maps`, built
    from the kernel's own functions), one coordinate at a time with the
    steps of :data:`STEPS`: A = dPhi/ds, B = dPhi/du, C = du/ds_{k-D},
    C0 = du/ds_k (Hill commands read the current muscle lengths and
@@ -78,13 +78,13 @@ import numpy as np
 
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
+from ..control.feedforward import holding_tension
 from ..errors import MusculoError, ParameterError
 from ..files import write_text
 from ..physics.dynamics import gravity_torque
 from ..physics.muscles import moment_arms
-from ..run import plant_source
-from ..sim.control import holding_tension
-from ..sim.linear import C_EX, C_EY, C_V, BuiltinLoop, LoopMaps
+from ..run.plant import Plant
+from ..sim.loop_maps import C_EX, C_EY, C_V, BuiltinLoop, LoopMaps
 from ..sim.prepare import prepare, resolve
 from ..sim.record import Saturation
 from .delay_map import DelayMap, Spectrum
@@ -110,7 +110,7 @@ __all__ = [
     "stability_chart",
 ]
 
-#: Central-difference steps, relative to each coordinate's scale (:class:`~musculo.sim.linear.LoopMaps`):
+#: Central-difference steps, relative to each coordinate's scale (:class:`~musculo.sim.loop_maps.LoopMaps`):
 #: theta (rad), dtheta (rad/s), activations, the output (N or command), the integral (m s).
 STEPS = {"state": 1e-5, "input": 1e-5, "integral": 1e-5}
 #: Smallest scale of the integral's step, m s.
@@ -210,7 +210,7 @@ def _start(scenario: Scenario, controller: ControllerConfig, loop: LoopMaps, mas
     own = source is not None and source.own_geometry
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the run's own set-up said it already
-        eq = equilibrium(scenario, controller, model=source if own else None)
+        eq = equilibrium(scenario, controller, plant=Plant.of(source) if own else "builtin")
     return eq.theta_e if eq.found else loop.start()
 
 
@@ -778,7 +778,7 @@ class _Analysis:
 def check_plain_camera(scenario: Scenario, controller: ControllerConfig) -> None:
     """Refuse a loop whose camera or muscles are those of SPEC sec. 11: the map is that of sec. 6.
 
-    The period map and control law (:mod:`musculo.sim.linear`) take a frame
+    The period map and control law (:mod:`musculo.sim.loop_maps`) take a frame
     at every sample and draw no noise: a camera period Tc > Ts makes the loop
     periodic over Tc / Ts samples (not one map), and noise leaves no
     equilibrium. Without feedback the controller has no camera, so only the
@@ -950,11 +950,7 @@ def stability(
     *,
     margin: bool = False,
     max_delay: float | None = None,
-    plant: str = "builtin",
-    model: str | None = None,
-    end_site: str | None = None,
-    allow_horizontal: bool = False,
-    **model_settings,
+    plant: Plant | str = "builtin",
 ) -> StabilityResult:
     """The local stability of ``scenario``'s closed loop at its equilibrium (see the module docstring).
 
@@ -970,12 +966,11 @@ def stability(
     max_delay : float, optional
         With ``margin``: the longest delay searched, s (default
         :data:`DEFAULT_MAX_DELAY_S`).
-    plant, model, end_site, allow_horizontal, **model_settings
-        The plant whose loop is linearised, as for :func:`musculo.simulate`
-        (:func:`musculo.run.plant_source`): the built-in arm, or with
-        ``plant="mujoco"`` a MuJoCo model (the scenario's arm exported, or a
-        user's ``model`` in its own plane of motion), whose period map is
-        ``mj_step`` over the substeps (:mod:`musculo.mujoco.linear`).
+    plant : Plant or {"builtin", "mujoco"}
+        The plant whose loop is linearised, as for :func:`musculo.simulate`:
+        the built-in arm, or a MuJoCo model (the scenario's arm exported, or
+        a user's model in its own plane of motion), whose period map is
+        ``mj_step`` over the substeps (:mod:`musculo.mujoco.plant_maps`).
 
     Returns
     -------
@@ -991,7 +986,7 @@ def stability(
     >>> musculo.stability("swing-down", margin=True, max_delay=2.0).margin.margin_samples  # 1 ms samples
     565
     """
-    source = plant_source(plant, model, end_site, allow_horizontal, **model_settings)
+    source = Plant.of(plant).source
     sc, ctrl = resolve(scenario, controller)
     period = sc.sim.control_period
     upto = _max_samples(max_delay, period) if margin else 0
@@ -1006,15 +1001,11 @@ def delay_margin(
     controller: str | ControllerConfig | None = None,
     *,
     max_delay: float | None = None,
-    plant: str = "builtin",
-    model: str | None = None,
-    end_site: str | None = None,
-    allow_horizontal: bool = False,
-    **model_settings,
+    plant: Plant | str = "builtin",
 ) -> DelayMargin:
     """The delays (whole samples, up to ``max_delay`` s) at which the scenario's equilibrium is stable.
 
-    ``plant``, ``model`` and the rest choose the plant as for :func:`stability`.
+    ``plant`` is the plant, as for :func:`stability`.
 
     The equilibrium and its linearisation do not depend on the delay (at
     rest the delayed view is the current one); the number of unstable
@@ -1030,7 +1021,7 @@ def delay_margin(
         more than :data:`MAX_DELAY_SAMPLES` periods; or (field ``equilibrium``)
         when the loop has no equilibrium.
     """
-    source = plant_source(plant, model, end_site, allow_horizontal, **model_settings)
+    source = Plant.of(plant).source
     sc, ctrl = resolve(scenario, controller)
     upto = _max_samples(max_delay, sc.sim.control_period)
     a = _analyse(sc, ctrl, source)
@@ -1264,11 +1255,7 @@ def stability_chart(
     y: tuple[str, Any],
     workers: int | None = None,
     time_limit: float | None = CHART_TIME_LIMIT_S,
-    plant: str = "builtin",
-    model: str | None = None,
-    end_site: str | None = None,
-    allow_horizontal: bool = False,
-    **model_settings,
+    plant: Plant | str = "builtin",
 ) -> StabilityChart:
     """:func:`stability` at every point of a grid over two scalar overrides.
 
@@ -1291,7 +1278,7 @@ def stability_chart(
         (it may have compiled); if the faster of them times the jobs left,
         over the threads, exceeds the limit, the chart is refused with its
         estimate (a ParameterError, field ``time_limit``).
-    plant, model, end_site, allow_horizontal, **model_settings
+    plant : Plant or {"builtin", "mujoco"}
         The plant, as for :func:`stability`.
 
     Notes
@@ -1309,7 +1296,7 @@ def stability_chart(
     from concurrent.futures import ThreadPoolExecutor
 
     limit = _time_limit(time_limit)
-    source = plant_source(plant, model, end_site, allow_horizontal, **model_settings)
+    source = Plant.of(plant).source
     sc, ctrl = resolve(scenario, controller)
     kind = ctrl.kind
     (xk, xv), (yk, yv) = check_chart(sc, kind, x, y)
@@ -1392,7 +1379,7 @@ def stability_chart(
                 warnings.simplefilter("ignore")
                 variant = sc.with_overrides(over, controller=kind)
                 mine = own_source()
-                put(iy, ix, stability(variant, kind, plant="builtin" if mine is None else mine))
+                put(iy, ix, stability(variant, kind, plant=Plant.of(mine)))
         except MusculoError as exc:
             put(iy, ix, None, str(exc))
 

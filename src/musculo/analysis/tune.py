@@ -51,7 +51,7 @@ from ..config.load import load_scenario
 from ..config.scenario import Scenario
 from ..errors import MusculoError, ParameterError
 from ..files import write_text
-from ..run import plant_source
+from ..run.plant import Plant
 from ..sim.batch import ROW_KEYS, run_prepared
 from ..sim.prepare import prepare, resolve
 
@@ -350,10 +350,7 @@ def tune(
     budget: int = 1500,
     box: SearchBox | None = None,
     progress: Callable[[str], Any] | None = None,
-    plant: str = "builtin",
-    model: str | Path | None = None,
-    end_site: str | None = None,
-    allow_horizontal: bool = False,
+    plant: Plant | str = "builtin",
 ) -> Tuning:
     """Gains that settle at a given time with the least peak tension (see the module docstring).
 
@@ -384,9 +381,9 @@ def tune(
         Bounds of the gains; default :class:`SearchBox()`.
     progress : callable, optional
         Receives a line about once a second and one at the end.
-    plant, model, end_site, allow_horizontal
-        The plant of every run, as for :func:`musculo.simulate` (with
-        ``plant="mujoco"``, one MuJoCo run per thread).
+    plant : Plant or {"builtin", "mujoco"}
+        The plant of every run, as for :func:`musculo.simulate` (on MuJoCo,
+        one run per thread).
 
     Returns
     -------
@@ -420,7 +417,7 @@ def tune(
     box = SearchBox() if box is None else box
     if not isinstance(box, SearchBox):
         raise ParameterError(f"expected a SearchBox, got {type(box).__name__}", field="box")
-    source = plant_source(plant, model, end_site, allow_horizontal)
+    source = Plant.of(plant).source
     target = _target(base, settling_time, match, ctrl.kind, source)
     criteria = _Criteria(target, tol, ctrl.alpha_max, base.task.duration)
     space = _Space(box, full, with_gamma=ctrl.uses_feedforward)

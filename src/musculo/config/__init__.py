@@ -8,7 +8,7 @@ muscles, estimate), :mod:`.hill` (Hill-type muscles), :mod:`.controller`,
 """
 
 from .controller import KINDS, SATURATIONS, ControllerConfig
-from .hill import ACTIVATIONS, HillMuscles
+from .hill_params import ACTIVATIONS, HillMuscles
 from .load import load_scenario, scenario_from_dict
 from .params import BODIES, ArmParameters, Estimate, Muscle, MuscleGeometry
 from .registry import PAPER_CONTROLLERS, PAPER_SCENARIOS, REGISTRY, register

@@ -1,6 +1,6 @@
 """A controller as data: its kind, gains, delay and output limit (SPEC sec. 5).
 
-What the controller computes is in :mod:`musculo.sim.control`; this record
+What the controller computes is in :mod:`musculo.control.feedforward`; this record
 only holds and checks its settings.
 """
 
@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from ..errors import ParameterError
 from .checks import choices, pair, scalar, show, whole_periods
-from .hill import ACTIVATIONS
+from .hill_params import ACTIVATIONS
 
 __all__ = ["AUTO", "KINDS", "SATURATIONS", "ControllerConfig"]
 
@@ -53,7 +53,7 @@ class ControllerConfig:
         gamma sqrt(m) in the null space of W(theta_d), with every u_f
         tension positive, that maximises the smallest eigenvalue of the
         feed-forward's joint stiffness at theta_d
-        (:func:`musculo.sim.control.auto_internal_force`). ``None`` (the
+        (:func:`musculo.control.internal_force.auto_internal_force`). ``None`` (the
         default): the paper's gamma [1, ..., 1].
     activation : str or None
         With Hill-type muscles (``[muscles.hill]``, SPEC sec. 4b), how the

@@ -16,7 +16,7 @@ from typing import Any
 from ..errors import MusculoError, ParameterError, ScenarioError
 from .checks import scalar, show, whole_periods
 from .controller import KINDS, ControllerConfig
-from .hill import HillMuscles
+from .hill_params import HillMuscles
 from .params import ESTIMATE_FACTOR, ArmParameters, Estimate, MuscleGeometry, check_com
 from .schema import TOP_KEYS, TYPES, scenario_fields
 from .task import SimSettings, Task

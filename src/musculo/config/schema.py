@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import MusculoError, ScenarioError
 from .checks import choices, show
 from .controller import ACTIVATIONS, KINDS, SATURATIONS, ControllerConfig
-from .hill import HillMuscles
+from .hill_params import HillMuscles
 from .params import BODIES, ArmParameters, Estimate, Muscle, MuscleGeometry
 from .task import SimSettings, Task
 

@@ -3,7 +3,7 @@
 No second plant or camera: each arm is advanced by the built-in plant's
 :func:`~musculo.sim._loop.plant_advance` (RK4, the action held over the period),
 measured by its :func:`~musculo.sim._loop.plant_observe`, and seen through the one
-camera of :mod:`musculo.sim._controller` (:func:`~musculo.sim._controller.camera`:
+camera of :mod:`musculo.sim._control_law` (:func:`~musculo.sim._control_law.camera`:
 the delay line, the frame period and the camera's noise of SPEC sec. 6 and
 11), exactly as in :func:`musculo.sim._loop.closed_loop`. What a closed loop's
 controller sample computes from the seen frame, a policy computes here: the
@@ -23,7 +23,7 @@ from numba import prange
 
 from .._jit import jit
 from ..physics._hill import W_ACT, W_CMD, hill_state
-from ..sim._controller import ControllerState, camera
+from ..sim._control_law import ControllerState, camera
 from ..sim._loop import BuiltinPlant, plant_advance, plant_observe
 from ..sim._random import normal_pair
 from ..sim.record import HILL, Inputs
@@ -38,7 +38,7 @@ __all__ = ["Arms", "EnvParams", "N_CAMERA", "observation_size", "step_arm", "ste
 #:   what the camera's J_hat believes, shared by every arm;
 #: * ``state`` (N, 4) [th1, th2, dth1, dth2]; ``k`` (N,) the sample;
 #:   ``line``, ``last``, ``jhat``, ``cq``, ``cW``, ``cJ``: each arm's camera
-#:   (the :class:`~musculo.sim._controller.ControllerState` arrays it uses);
+#:   (the :class:`~musculo.sim._control_law.ControllerState` arrays it uses);
 #: * ``q`` (N, m), ``W`` (N, 2, m), ``trig`` (N, 6), ``xm`` (N, 2), ``Jm`` (N, 2, 2):
 #:   the geometry at the sample, which the next period's first RK4 stage uses;
 #: * ``work`` (N, m, N_WORK): Hill-type muscles' commands and activations;

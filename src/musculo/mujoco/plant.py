@@ -7,7 +7,7 @@ controller sample, zero-order hold over the control period Ts and record as
 the built-in plant, one row per control sample including t = 0. MuJoCo
 integrates with its classical RK4 at timestep Ts / ``sim.substeps``:
 ``substeps`` calls of ``mj_step`` per sample, made from compiled code
-(:mod:`musculo.mujoco._loop`).
+(:mod:`musculo.mujoco._plant_steps`).
 
 Two kinds of plant model:
 
@@ -38,9 +38,9 @@ from ..errors import PlantError, SetupNote, SetupWarning
 from ..sim._loop import closed_loop
 from ..sim.prepare import PreparedRun, feedforward_tensions, posed, prepare
 from ..sim.result import Result
-from ._loop import MUJOCO_KIND, MujocoPlant, functions
-from .checks import DEFAULT_AXIS_TOLERANCE
+from ._plant_steps import MUJOCO_KIND, MujocoPlant, functions
 from .mjcf import END_SITE, export_mjcf, prepare_model, require_mujoco
+from .model_checks import DEFAULT_AXIS_TOLERANCE
 from .user_model import UserModel
 
 __all__ = ["MujocoRun", "MujocoSource", "prepare_mujoco", "simulate_mujoco"]
@@ -362,11 +362,11 @@ class MujocoSource:
     def loop(self, run: PreparedRun):
         """The loop's maps of a ``run`` this source prepared, for the stability analysis.
 
-        A :class:`~musculo.mujoco.linear.MujocoLoop`: the period map of
+        A :class:`~musculo.mujoco.plant_maps.MujocoLoop`: the period map of
         ``mj_step`` and the control law on the plant's own measurement; for a
         user's model its inverse kinematics and end point are the model's.
         """
-        from .linear import MujocoLoop
+        from .plant_maps import MujocoLoop
 
         user = None
         if self.own_geometry:
@@ -417,7 +417,7 @@ class MujocoSource:
 
     def _say_field(self, user, scenario, controller, uf, theta_d) -> None:
         """Warn when the feed-forward's field is not stable at theta_d (its stiffness there)."""
-        from .field import ModelField
+        from .model_forces import ModelField
 
         alpha, _, _ = feedforward_tensions(scenario, controller, uf)
         K = ModelField(user, alpha, controller.activation).stiffness(theta_d)

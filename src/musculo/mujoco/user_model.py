@@ -18,8 +18,8 @@ import numpy as np
 
 from ..config.params import Estimate
 from ..errors import GeometryError, PlantError
-from .checks import DEFAULT_AXIS_TOLERANCE, ModelChecks
 from .mjcf import prepare_model, require_mujoco
+from .model_checks import DEFAULT_AXIS_TOLERANCE, ModelChecks
 from .model_file import OFFSET_SITE, joint_span, read_model
 
 __all__ = ["ELBOW_GRID", "UserModel"]
@@ -468,10 +468,10 @@ class UserModel(ModelChecks):
         """The feed-forward tensions u_f (N) of eq. 13-15 with this model's geometry, and their k_e.
 
         u_f = (I - W+ W) k_e + W+ g_hat at ``theta_d`` (rad), as
-        :func:`musculo.sim.control.feedforward_input` computes for the
+        :func:`musculo.control.feedforward.feedforward_input` computes for the
         built-in arm, with W from MuJoCo's tendons, g_hat from
         :meth:`gravity_estimate` and k_e from
-        :func:`musculo.sim.control.internal_force` (for ``"auto"`` with the
+        :func:`musculo.control.feedforward.internal_force` (for ``"auto"`` with the
         stiffness of the believed model, :meth:`stiffness_terms`). With
         ``check`` a u_f that asks a muscle to push is refused and the
         choice of an ``"auto"`` k_e is said (a SetupNote).
@@ -480,8 +480,9 @@ class UserModel(ModelChecks):
         -------
         (uf (m,) N, InternalForce)
         """
+        from ..control.feedforward import check_feedforward, internal_force_feedforward
+        from ..control.internal_force import InternalForce, internal_force
         from ..physics.muscles import check_rank
-        from ..sim.control import InternalForce, check_feedforward, internal_force, internal_force_feedforward
 
         n = self.n_muscles
         if not controller.uses_feedforward:
@@ -532,10 +533,10 @@ class UserModel(ModelChecks):
         -d(qfrc_passive - qfrc_bias)/dtheta at rest (N m/rad: gravity and
         springs) of ``model`` (default this one), both by the five-point
         central difference of MuJoCo's ten_J and forces with step
-        :data:`musculo.mujoco.field.STEP`. The tensions are taken as produced
+        :data:`musculo.mujoco.model_forces.STEP`. The tensions are taken as produced
         (ideal muscles; Hill-type muscles under the inverse mapping).
         """
-        from .field import derivative
+        from .model_forces import derivative
 
         model = self.model if model is None else model
         data = self._mujoco.MjData(model)

@@ -42,7 +42,7 @@ def _loop_parts() -> None:
 
     from ..config.load import load_scenario
     from ..physics._hill import N_WORK, hill_state, hill_step
-    from ..sim._controller import controller_state, noisy_frame, noisy_tensions
+    from ..sim._control_law import controller_state, noisy_frame, noisy_tensions
     from ..sim.prepare import prepare, resolve
 
     # the arguments' types are the loop's (their values do not matter)
@@ -74,7 +74,7 @@ def _stability() -> None:
 
 
 def _batch() -> None:
-    from ..sim.batch import simulate_many
+    from ..run.simulation import simulate_many
 
     simulate_many("swing-up", [{"task.duration": 0.5}, {"task.duration": 0.5, "controller.gamma": 90.0}])
 

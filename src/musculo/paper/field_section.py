@@ -27,11 +27,11 @@ from ..config.load import load_scenario
 from ..config.params import ArmParameters, MuscleGeometry
 from ..config.registry import PAPER_SCENARIOS
 from ..config.scenario import Scenario
+from ..control.feedforward import internal_force_feedforward
 from ..figures.field import ErratumPanel, plot_erratum, plot_field
 from ..physics.dynamics import gravity_torque
 from ..physics.kinematics import inverse_kinematics
 from ..physics.muscles import moment_arms, muscle_length_hessians
-from ..sim.control import internal_force_feedforward
 from ..sim.result import Result
 
 __all__ = ["ROW5", "erratum_cases", "field_section", "printed_row5_length", "printed_row5_terms"]

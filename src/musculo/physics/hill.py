@@ -32,7 +32,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..config.hill import HillMuscles
+from ..config.hill_params import HillMuscles
 from ..config.params import ArmParameters, MuscleGeometry
 from ..errors import ParameterError, SetupWarning
 from ._hill import (

@@ -1,15 +1,18 @@
-"""The simulation layer: the control law, the compiled kernel, batches, metrics, results.
+"""The simulation layer: the kernel's record, the compiled closed loop, batches, metrics, results.
 
-Bottom to top: :mod:`.record` (the kernel's settings record and status
-codes), :mod:`.metrics`, :mod:`.result`, :mod:`.control` (u_f, the camera's
-delay line, the control law), :mod:`.kernel` (the closed loop),
-:mod:`.prepare` (scenario to kernel inputs), :mod:`.batch` (many runs in
-parallel), :mod:`.realtime` (the controller alone, stepped by the caller).
-Loads neither matplotlib nor mujoco.
+Bottom to top: :mod:`.record` (the kernel's settings record, status codes
+and bundles), :mod:`.metrics`, :mod:`.result`, :mod:`._control_law` (one
+compiled controller sample: the camera's delay line, the control law, the
+limit), :mod:`._loop` (the closed loop every plant runs), :mod:`.prepare`
+(scenario to kernel inputs), :mod:`.batch` (many prepared runs in
+parallel, in SIMD lanes where they can), :mod:`.loop_maps` (the loop as maps
+of a state, for the stability analysis), :mod:`.realtime` (the controller
+alone, stepped by the caller). What the controller computes before a run
+(u_f) is :mod:`musculo.control`; :func:`musculo.simulate_many` runs a
+scenario's overrides. Loads neither matplotlib nor mujoco.
 """
 
-from .batch import BatchResult, prepare_runs, run_prepared, simulate_many
-from .control import feedforward_input, internal_force_feedforward
+from .batch import BatchResult, prepare_runs, run_prepared
 from .prepare import PreparedRun, prepare, resolve
 from .realtime import Controller, ControllerOutput
 from .record import RUN_DTYPE, STATUS_REASONS, Saturation, Status
@@ -25,11 +28,8 @@ __all__ = [
     "Result",
     "Saturation",
     "Status",
-    "feedforward_input",
-    "internal_force_feedforward",
     "prepare",
     "prepare_runs",
     "resolve",
     "run_prepared",
-    "simulate_many",
 ]

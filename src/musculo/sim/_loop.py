@@ -1,7 +1,7 @@
 """The closed loop, compiled once for every plant: sampled controller, camera delay, plant (SPEC sec. 6).
 
 At each control sample t_k = k Ts the plant is measured, the controller
-(:func:`musculo.sim._controller.controller_sample`) sees the state measured
+(:func:`musculo.sim._control_law.controller_sample`) sees the state measured
 at t_k - T (before t = 0 the arm rests at x0), computes the tensions and
 holds them for one period, during which the plant advances.
 
@@ -22,7 +22,7 @@ registered with :func:`implements`):
   plant's first integration stage needs;
 * :func:`advance`: the plant over one control period with the output held.
 
-The MuJoCo plant registers its steps in :mod:`musculo.mujoco._loop`; this
+The MuJoCo plant registers its steps in :mod:`musculo.mujoco._plant_steps`; this
 layer does not import it. (The built-in steps are not overloads: numba
 compiles an inlined overload once on its own before inlining it, which for
 the RK4 physics trebled the loop's compile time.)
@@ -74,7 +74,7 @@ from ..physics._hill import (
     hill_step_lanes,
 )
 from ..physics._kinematics import end_point_at, end_point_of, jacobian_at, jacobian_of, moving_end_point
-from ._controller import controller_lanes, controller_sample, controller_state, lane_controller_state
+from ._control_law import controller_lanes, controller_sample, controller_state, lane_controller_state
 from .metrics import metrics_frame, path_row, tension_row
 from .record import FINISHED, HILL, NON_FINITE, PLANT_FAILED, TOO_FAST
 
@@ -343,7 +343,7 @@ def closed_loop(inputs, record, plant):
     inputs : :class:`musculo.sim.record.Inputs` of the run.
     record : :class:`musculo.sim.record.Record`, (rows, ...) arrays to fill.
     plant : a plant bundle: :data:`BuiltinPlant`, or one a plant package
-        defines together with its steps (:mod:`musculo.mujoco._loop`).
+        defines together with its steps (:mod:`musculo.mujoco._plant_steps`).
 
     Returns
     -------
@@ -374,7 +374,7 @@ def closed_loop(inputs, record, plant):
 #: ``Jm`` (2, 2) the geometry at the sample; ``work`` (m, N_WORK) the Hill-type
 #: muscles' scratch, ``u`` (m,) their commands (a column of ``work``) and ``act`` (m,)
 #: their activations (:func:`activations`); ``controller`` a
-#: :class:`~musculo.sim._controller.ControllerState`.
+#: :class:`~musculo.sim._control_law.ControllerState`.
 Scratch = namedtuple("Scratch", ["state", "q", "W", "xm", "Jm", "work", "u", "act", "controller"])
 
 
@@ -453,7 +453,7 @@ LaneOut = namedtuple("LaneOut", ["status", "used", "clips", "infeasible"])
 #: (N_RK4_WORK, n), ``live`` (n,), ``limit`` (n,) the rows each run records,
 #: ``recent`` (RECENT, 9 + m, n) the last samples' rows (theta, dtheta, x, dx,
 #: v, alpha; with Hill-type muscles 9 + 3 m: then ctrl and act), ``controller`` a
-#: :class:`~musculo.sim._controller.LaneControllerState`, ``sums`` (N_SUMS, n)
+#: :class:`~musculo.sim._control_law.LaneControllerState`, ``sums`` (N_SUMS, n)
 #: each run's running metrics (rows of :data:`SUM_ROWS`, see
 #: :func:`musculo.sim.metrics.path_row`), ``frame`` (5, n) what they need
 #: (:func:`musculo.sim.metrics.metrics_frame`: nx, ny, e0, band, first row of
@@ -691,7 +691,7 @@ def lane_loop(lanes, record, out, scratch, n, muscles):
 
     The steps are those of :func:`run_loop` for :data:`BuiltinPlant`, each
     over all lanes (:func:`~musculo.physics._dynamics.geometry_lanes`,
-    :func:`~musculo.sim._controller.controller_lanes`,
+    :func:`~musculo.sim._control_law.controller_lanes`,
     :func:`~musculo.physics._dynamics.rk4_step_lanes`; for Hill-type muscles
     :func:`~musculo.physics._hill.hill_sample_lanes`,
     :func:`~musculo.physics._hill.hill_step_lanes`), the muscles' steps

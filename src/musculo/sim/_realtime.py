@@ -1,9 +1,9 @@
 """The compiled step of :class:`musculo.sim.realtime.Controller`: one controller sample, no simulation.
 
-The step is the one control law of :mod:`musculo.sim._controller`
-(:func:`~musculo.sim._controller.view`, :func:`~musculo.sim._controller.believed_jhat`,
-:func:`~musculo.sim._controller.desired_tensions`,
-:func:`~musculo.sim._controller.limit_tensions`, :func:`~musculo.sim._controller.integrate`)
+The step is the one control law of :mod:`musculo.sim._control_law`
+(:func:`~musculo.sim._control_law.view`, :func:`~musculo.sim._control_law.believed_jhat`,
+:func:`~musculo.sim._control_law.desired_tensions`,
+:func:`~musculo.sim._control_law.limit_tensions`, :func:`~musculo.sim._control_law.integrate`)
 on a measurement the caller hands in, without the camera's delay line: the
 measurement is already as late as the world made it.
 
@@ -30,7 +30,7 @@ from ..config.params import ARM_LAYOUT, L1, L2, SITE_LAYOUT
 from ..physics._dynamics import geometry
 from ..physics._hill import F0, N_PACKED, command, curves_at
 from ..physics._kinematics import end_point_at, inverse_kinematics_at, jacobian_at
-from ._controller import believed_jhat, desired_tensions, integrate, limit_tensions, view
+from ._control_law import believed_jhat, desired_tensions, integrate, limit_tensions, view
 from .record import CLIP, HILL, RUN_DTYPE
 
 __all__ = [
@@ -187,7 +187,7 @@ def _step(table_address, t, a, b, c, d, e, f, mode, lengths, velocities):
             vx = c
             vy = d
         else:
-            # as the simulated camera sees a posture (the camera of musculo.sim._controller)
+            # as the simulated camera sees a posture (the camera of musculo.sim._control_law)
             th1, th2, w1, w2 = (a, b, c, d) if mode == JOINT else (e, f, 0.0, 0.0)
             xm = viewed(tab[XM], 2, f8)
             Jm = viewed(tab[JMAT], (2, 2), f8)

@@ -1,8 +1,8 @@
 """Many closed-loop runs at once, in parallel on all cores.
 
-:func:`simulate_many` takes one scenario and a list of overrides keyed like
-the TOML file (``{"estimate.mass": [1.5, 1.0], "controller.delay": 0.25}``),
-builds and validates every variant first, then runs them all with a numba
+:func:`prepare_runs` takes one scenario and a list of overrides keyed like
+the TOML file (``{"estimate.mass": [1.5, 1.0], "controller.delay": 0.25}``)
+and builds and validates every variant first; :func:`run_prepared` runs them all with a numba
 ``prange`` over runs in :func:`_batch`, which calls the one kernel
 :func:`musculo.sim._loop.closed_loop` and the compiled metrics
 :func:`musculo.sim.metrics._metrics` for each run: the physics is the same code
@@ -80,7 +80,7 @@ from .record import (
 )
 from .result import Result
 
-__all__ = ["BatchResult", "batch_kernel", "prepare_runs", "run_prepared", "simulate_many"]
+__all__ = ["BatchResult", "batch_kernel", "check_overrides", "prepare_runs", "run_prepared"]
 
 #: Columns of every row besides the override keys: the metrics and the reason.
 ROW_KEYS = (*METRIC_KEYS, "reason")
@@ -364,7 +364,8 @@ class BatchResult(list):
         return plot_sweep(rows, varying[:2] or ["run"], metric=metric, path=path, title=title)
 
 
-def _check_overrides(overrides) -> list[Mapping[str, Any]]:
+def check_overrides(overrides) -> list[Mapping[str, Any]]:
+    """``overrides`` as a list of dicts, or a ScenarioError naming ``overrides`` or ``overrides[i]``."""
     if isinstance(overrides, Mapping) or isinstance(overrides, (str, bytes)):
         raise ScenarioError("expected a list of dicts of dotted keys, got a single value", field="overrides")
     try:
@@ -406,7 +407,7 @@ def prepare_runs(
     kind = base.controller(controller).kind
     own = bool(getattr(plant, "own_geometry", False))
     runs = []
-    for i, override in enumerate(_check_overrides(overrides)):
+    for i, override in enumerate(check_overrides(overrides)):
         if own:
             for key in override:
                 if str(key).split(".")[0] in ("arm", "muscles"):
@@ -575,65 +576,6 @@ def _run_on_plant(run: PreparedRun, metrics_out: np.ndarray):
     return result, st, nr, nc, ni
 
 
-def simulate_many(
-    scenario: Scenario | str,
-    overrides: Sequence[Mapping[str, Any]],
-    controller: str = "proposed",
-    *,
-    trajectories: bool = False,
-    workers: int | None = None,
-    progress: Callable[[int, int], Any] | None = None,
-    plant: Any = None,
-) -> BatchResult:
-    """Simulate one scenario once per override, in parallel; one metrics row per override.
-
-    Parameters
-    ----------
-    scenario : Scenario or str
-        The base scenario: a :class:`~musculo.Scenario`, a registered name or
-        a TOML path.
-    overrides : list of dict
-        One dict per run, keyed like the TOML file with dotted names
-        (``"estimate.mass"``, ``"controller.kp"``, ``"task.x0"``,
-        ``"arm.mass"``, ``"controller.delay"`` in s, ...); ``controller.KEY``
-        addresses the controller of kind ``controller``. ``{}`` is the base
-        scenario itself.
-    controller : str
-        The controller kind every run uses: ``"proposed"``, ``"feedforward"``
-        or ``"feedback"``.
-    trajectories : bool
-        Also return every run's full :class:`~musculo.Result` in
-        ``.results`` (memory: runs x samples).
-    workers : int, optional
-        Number of threads (cores); default all that numba uses.
-    progress : callable, optional
-        Called as ``progress(done, total)`` after each block of runs.
-    plant : optional
-        None for the built-in plant, or a plant source (see
-        :func:`prepare_runs`); :func:`musculo.simulate_many` takes
-        ``plant="mujoco", model=...`` and builds it.
-
-    Returns
-    -------
-    BatchResult
-        A list with one dict per override, in order: the override's keys and
-        values, the metrics of :meth:`musculo.Result.metrics` and ``reason``.
-        A diverged run has ``diverged=True`` and its ``reason``; it does not
-        stop the others. The metrics equal those of
-        ``simulate(scenario.with_overrides(d, controller), controller)``.
-
-    Raises
-    ------
-    ScenarioError
-        Before any run starts, for the first bad override (unknown key, wrong
-        shape, a delay that is negative or not a whole number of periods, an
-        unreachable target...), naming its index in the list and the key.
-    """
-    items = _check_overrides(overrides)
-    runs = prepare_runs(scenario, items, controller, plant=plant)
-    return run_prepared(runs, items, trajectories=trajectories, workers=workers, progress=progress)
-
-
 def run_prepared(
     runs: Sequence[PreparedRun],
     labels: Sequence[Mapping[str, Any]] | None = None,
@@ -643,7 +585,7 @@ def run_prepared(
     progress: Callable[[int, int], Any] | None = None,
     lanes: bool = True,
 ) -> BatchResult:
-    """Run prepared runs in parallel (see :func:`simulate_many`); row i starts with ``labels[i]``.
+    """Run prepared runs in parallel (see :func:`musculo.simulate_many`); row i starts with ``labels[i]``.
 
     With ``lanes`` False every run goes one by one (the same numbers, to the
     bit): a small batch on a cold cache then does not compile the lanes' kernel.

@@ -19,11 +19,11 @@ import numpy as np
 from ..config.controller import ControllerConfig
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
+from ..control.feedforward import feedforward_input, feedforward_part
 from ..physics.hill import N_PACKED, PROPORTIONAL, complete, hill_parameters
 from ..physics.kinematics import end_point, end_point_record, inverse_kinematics
-from ._controller import feedforward_output
+from ._control_law import feedforward_output
 from ._loop import BUILTIN, closed_loop
-from .control import feedforward_input, feedforward_part
 from .record import RUN_DTYPE, Inputs, MuscleModel, Record, Saturation, Status, check_run_size, empty_record
 from .result import Result
 
@@ -241,7 +241,7 @@ def prepare(
     ----------
     scenario, controller : a pair from :func:`resolve`.
     uf : (m,) array, optional
-        Feed-forward tensions in N; default :func:`~musculo.sim.control.feedforward_input`.
+        Feed-forward tensions in N; default :func:`~musculo.control.feedforward.feedforward_input`.
     theta0 : (2,) array, optional
         Initial posture in rad; default the inverse kinematics of ``task.x0``.
     hill : (m, N_HILL) or (m, N_PACKED) array, optional

@@ -9,7 +9,7 @@ control period, with the newest measurement its camera delivered::
         send(out.tension)                       # N, one per muscle
 
 Each call is one sample of the one compiled control law
-(:mod:`musculo.sim._controller`), the same arithmetic as a simulated run's,
+(:mod:`musculo.sim._control_law`), the same arithmetic as a simulated run's,
 with no simulation inside and no delay of its own (:mod:`musculo.sim._realtime`).
 """
 

@@ -52,7 +52,7 @@ from ..config.params import Estimate, Muscle, MuscleGeometry
 from ..config.scenario import Scenario
 from ..errors import MusculoError, PlantError, ResultsFileError, ScenarioError
 from ..files import locked, replacing, write_text
-from ..run import plant_source
+from ..run.plant import Plant
 from ..sim.metrics import METRIC_KEYS
 from ..sim.record import check_run_size
 from .cluster import (
@@ -476,11 +476,8 @@ def run_atlas(
     workers: int | None = None,
     progress: Callable[[int, int], Any] | bool = True,
     connect_timeout: float = CONNECT_TIMEOUT,
-    plant: str = "builtin",
-    model: str | Path | None = None,
+    plant: Plant | str = "builtin",
     lanes: bool = True,
-    end_site: str | None = None,
-    allow_horizontal: bool = False,
 ) -> Atlas:
     """Draw, run and summarise the atlas into the folder ``out`` (see the module docstring).
 
@@ -531,11 +528,11 @@ def run_atlas(
         prints to standard error, False is silent.
     connect_timeout : float
         Seconds to reach the scheduler and hear it answer.
-    plant, model, end_site, allow_horizontal
-        The plant of every run, as for :func:`musculo.simulate`: with
-        ``plant="mujoco"`` each run steps its own ``MjData`` of the one model
-        (one run per thread; on a cluster the chunks carry the model). The
-        plant is part of what the atlas is (``atlas.json``).
+    plant : Plant or {"builtin", "mujoco"}
+        The plant of every run, as for :func:`musculo.simulate`: on MuJoCo
+        each run steps its own ``MjData`` of the one model (one run per
+        thread; on a cluster the chunks carry the model). The plant is part
+        of what the atlas is (``atlas.json``).
     lanes : bool
         Whether runs of one shape may run side by side in the batch's lanes
         (:func:`musculo.sim.run_prepared`); the rows are the same either way.
@@ -560,7 +557,7 @@ def run_atlas(
         scheduler=scheduler,
         workers=workers,
         connect_timeout=connect_timeout,
-        source=plant_source(plant, model, end_site, allow_horizontal),
+        source=Plant.of(plant).source,
     )
     rows = _lay_out(p)
     return _run(p, rows, Path(out), progress, lanes=bool(lanes))

@@ -21,7 +21,7 @@ from ..config.load import load_scenario, scenario_from_dict
 from ..config.scenario import Scenario
 from ..errors import PlantError, ResultsFileError, ScenarioError
 from ..files import locked
-from ..run import plant_source
+from ..run.plant import Plant
 from ..sim.batch import ROW_KEYS, prepare_runs, run_prepared
 from ..sim.metrics import METRIC_KEYS
 from .cluster import (
@@ -101,10 +101,7 @@ def run_sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     connect_timeout: float = CONNECT_TIMEOUT,
-    plant: str = "builtin",
-    model: str | Path | None = None,
-    end_site: str | None = None,
-    allow_horizontal: bool = False,
+    plant: Plant | str = "builtin",
 ) -> list[dict]:
     """Run every point of ``grid`` and append the rows to ``out`` chunk by chunk.
 
@@ -129,7 +126,7 @@ def run_sweep(
         ``progress(done, total)`` after each chunk; ``True`` prints a line to
         standard error every few seconds, ``False`` is silent.
     backend : {"numba", "dask"}
-        ``"numba"`` runs each chunk on all cores with :func:`simulate_many`;
+        ``"numba"`` runs each chunk on all cores with :func:`musculo.simulate_many`;
         ``"dask"`` runs chunks as ``dask.delayed`` tasks (``pip install
         musculo[dask]``; a running ``dask.distributed`` client is used).
     workers : int, optional
@@ -142,11 +139,11 @@ def run_sweep(
         Seconds allowed to reach the scheduler and hear it answer; the
         connection is made before any file is written, so a scheduler that
         cannot be reached leaves nothing behind.
-    plant, model, end_site, allow_horizontal
-        The plant of every run, as for :func:`musculo.simulate`: with
-        ``plant="mujoco"`` each run steps its own ``MjData`` of the one model
-        (one run per thread; on a cluster the chunks carry the model), and
-        the rows gain the columns ``plant`` and ``model``.
+    plant : Plant or {"builtin", "mujoco"}
+        The plant of every run, as for :func:`musculo.simulate`: on MuJoCo
+        each run steps its own ``MjData`` of the one model (one run per
+        thread; on a cluster the chunks carry the model), and the rows gain
+        the columns ``plant`` and ``model``.
 
     Returns
     -------
@@ -186,7 +183,7 @@ def run_sweep(
         check_workers(workers)
     elif workers is not None:  # dask: chunks at a time
         whole("workers", workers, low=1, high=MAX_DASK_TASKS, error=ScenarioError)
-    source = plant_source(plant, model, end_site, allow_horizontal)
+    source = Plant.of(plant).source
     # every override is checked, once, before anything runs or is written
     runs = prepare_runs(base, g.overrides, kind, plant=source)
     client = connect(scheduler, timeout=connect_timeout) if scheduler is not None else None

@@ -1,11 +1,11 @@
 """The closed loop with MuJoCo as the plant, as the two maps over one control period stability reads.
 
-:mod:`musculo.sim.linear` writes the sampled, delayed loop as a period map
-and a control law over a state vector (:class:`~musculo.sim.linear.LoopMaps`),
+:mod:`musculo.sim.loop_maps` writes the sampled, delayed loop as a period map
+and a control law over a state vector (:class:`~musculo.sim.loop_maps.LoopMaps`),
 so that :mod:`musculo.analysis.stability` can find its equilibrium and
 differentiate it. :class:`MujocoLoop` is that interface for a MuJoCo model
 (the scenario's arm exported, or a user's), built ONLY from the MuJoCo
-plant's own compiled steps (:mod:`musculo.mujoco._loop`), which the
+plant's own compiled steps (:mod:`musculo.mujoco._plant_steps`), which the
 simulation runs:
 
 * :meth:`MujocoLoop.period_map` (:func:`_period`): the state (theta,
@@ -19,7 +19,7 @@ simulation runs:
   model MuJoCo's end-point site projected onto the plane of motion, its
   Jacobian, the tendons' lengths and moment arms; for the exported arm
   musculo's geometry at that posture, as in a run), then the control law
-  (:func:`musculo.sim.linear.control_at_view`, the built-in loop's too);
+  (:func:`musculo.sim.loop_maps.control_at_view`, the built-in loop's too);
   with muscles the plant's :func:`~musculo.sim._loop.muscle_sample` at the
   current state turns the tensions into commands;
 * :meth:`MujocoLoop.iterate` (:func:`_iterate`): the recursion of those two
@@ -56,9 +56,9 @@ from .._jit import jit
 from ..errors import PlantError
 from ..physics._hill import N_WORK, W_CMD
 from ..physics.kinematics import end_point, inverse_kinematics
-from ..sim._controller import control_law
+from ..sim._control_law import control_law
 from ..sim._loop import advance, muscle_sample, observe
-from ..sim.linear import C_CLIPS, C_EX, C_EY, C_V, N_CONTROL, PreparedLoop, control_at_view
+from ..sim.loop_maps import C_CLIPS, C_EX, C_EY, C_V, N_CONTROL, PreparedLoop, control_at_view
 from ..sim.prepare import PreparedRun
 from ..sim.record import HILL
 
@@ -193,7 +193,7 @@ def _control(inputs, plant, delayed, z, current, out, desired, info):
 
 @jit
 def _iterate(inputs, plant, warmstart, history, z0, states, zs):
-    """The loop's recursion from a given past, as :func:`musculo.sim.linear._iterate` on the built-in arm.
+    """The loop's recursion from a given past, as :func:`musculo.sim.loop_maps._iterate` on the built-in arm.
 
     ``history`` (D + 1, n) holds the states of samples -D ... 0, oldest
     first, ``z0`` the integral at sample 0; fills ``states`` (K, n) and
@@ -235,14 +235,14 @@ def _iterate(inputs, plant, warmstart, history, z0, states, zs):
 
 @dataclass(frozen=True, eq=False)
 class MujocoLoop(PreparedLoop):
-    """:class:`~musculo.sim.linear.LoopMaps` of a MuJoCo plant: its compiled steps, for one prepared run.
+    """:class:`~musculo.sim.loop_maps.LoopMaps` of a MuJoCo plant: its compiled steps, for one prepared run.
 
     Attributes
     ----------
     run : a :class:`~musculo.sim.prepare.PreparedRun` whose ``plant`` is a
         :class:`~musculo.mujoco.plant.MujocoRun` (from
         :meth:`~musculo.mujoco.plant.MujocoSource.prepare`).
-    hill : as for :class:`~musculo.sim.linear.PreparedLoop`.
+    hill : as for :class:`~musculo.sim.loop_maps.PreparedLoop`.
     user : :class:`~musculo.mujoco.user_model.UserModel` or None
         A user's model, whose inverse kinematics and end point
         :meth:`start` and :meth:`end_point` are; None for the exported arm
@@ -306,7 +306,7 @@ class MujocoLoop(PreparedLoop):
     def iterate(self, history, z0, steps: int) -> tuple[np.ndarray, np.ndarray]:
         """The loop's recursion for ``steps`` samples from ``history`` (D + 1, n), oldest first, and ``z0``.
 
-        As :meth:`musculo.sim.linear.BuiltinLoop.iterate`: returns (states (K, n),
+        As :meth:`musculo.sim.loop_maps.BuiltinLoop.iterate`: returns (states (K, n),
         integrals (K, 2)), K <= ``steps``; row 0 is the last row of ``history``.
         """
         history = np.ascontiguousarray(history, dtype=np.float64)
@@ -342,7 +342,7 @@ class MujocoLoop(PreparedLoop):
         tau_act (0.5 + 1.5 act) for a rising command and tau_deact /
         (0.5 + 1.5 act) for a falling one (``dynprm`` [0] and [1]), switched
         at ctrl = act, where every rest lies. As
-        :meth:`musculo.sim.linear.BuiltinLoop.sides`: "activating" gives the
+        :meth:`musculo.sim.loop_maps.BuiltinLoop.sides`: "activating" gives the
         falling direction the rising slope at this activation (``dynprm[1]``
         -> tau_act (0.5 + 1.5 act)^2), "deactivating" the other way round,
         each in a copy of the model. A muscle whose ``dynprm[2]``

@@ -8,7 +8,7 @@
   :func:`positive_internal_force`).
 
 What it computes at every sample is compiled, in
-:mod:`musculo.sim._controller`: one controller sample that every plant's
+:mod:`musculo.sim._control_law`: one controller sample that every plant's
 loop calls.
 """
 
@@ -17,26 +17,22 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
-from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from ..config.controller import AUTO, ControllerConfig
+from ..config.controller import ControllerConfig
 from ..config.params import ArmParameters, Estimate, MuscleGeometry
 from ..errors import GeometryError, ParameterError, SetupNote, SetupWarning
 from ..physics.dynamics import gravity_stiffness, gravity_torque
 from ..physics.kinematics import inverse_kinematics
 from ..physics.muscles import check_rank, moment_arms, muscle_length_hessians, muscle_lengths
+from .internal_force import InternalForce, StiffnessTerms, internal_force
 
 __all__ = [
-    "InternalForce",
     "feedforward_part",
-    "auto_internal_force",
     "check_feedforward",
     "feedforward_input",
     "holding_tension",
-    "internal_force",
     "internal_force_feedforward",
     "positive_internal_force",
 ]
@@ -115,269 +111,6 @@ def _target_geometry(
 _REMEMBERED = 64
 _PROJECTIONS: dict = {}
 _TARGETS: dict = {}
-
-
-#: ``internal_force = "auto"`` keeps every u_f tension at least this share of gamma, N/N.
-AUTO_MARGIN = 1e-3
-#: Starting points of the ``"auto"`` search besides the two constructed ones (seeded, fixed).
-AUTO_STARTS = 6
-
-
-@dataclass(frozen=True)
-class InternalForce:
-    """The internal force k_e a controller uses at theta_d (eq. 14), and how it was chosen.
-
-    Attributes
-    ----------
-    k_e : (n,) array, N.
-    how : str
-        ``"gamma"`` (gamma [1, ..., 1]), ``"given"`` (``controller.internal_force``)
-        or ``"auto"``.
-    note : str
-        For ``"auto"``: one line saying what was chosen; else empty.
-    stiffness_eigs : (2,) array or None
-        For ``"auto"``: the eigenvalues of the stiffness at theta_d with it, N m/rad.
-    """
-
-    k_e: np.ndarray
-    how: str
-    note: str = ""
-    stiffness_eigs: np.ndarray | None = None
-
-
-#: The feed-forward's stiffness at theta_d as an affine function of the tensions:
-#: ``(K0, H)`` with K(alpha) = K0 + sum_j alpha_j H[j], N m/rad and m/rad^2.
-StiffnessTerms = tuple[np.ndarray, np.ndarray]
-
-
-def internal_force(
-    W_d: np.ndarray,
-    g_hat: np.ndarray,
-    controller: ControllerConfig,
-    names,
-    stiffness: Callable[[], StiffnessTerms] | None = None,
-    bounds: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None,
-) -> InternalForce:
-    """The k_e of ``controller`` at theta_d: gamma [1, ..., 1], ``internal_force`` as given, or ``"auto"``.
-
-    ``stiffness`` gives the stiffness terms at theta_d, ``bounds`` (Hill-type
-    muscles) the least and most tension each muscle can produce there (N);
-    they are called for ``"auto"`` only (:func:`auto_internal_force`).
-
-    Raises
-    ------
-    ParameterError
-        (field ``controller.internal_force``) for a vector of the wrong
-        length, or an ``"auto"`` that finds no all-positive u_f.
-    GeometryError
-        (field ``muscles``) when no internal force at all keeps every tension positive.
-    """
-    n = W_d.shape[1]
-    given = controller.internal_force
-    if given is None:
-        return InternalForce(np.full(n, float(controller.gamma)), "gamma")
-    if given == AUTO:
-        if stiffness is None:
-            raise ParameterError(
-                "needs the stiffness of the plant's field", field="controller.internal_force"
-            )
-        lower, upper = (None, None) if bounds is None else bounds()
-        return auto_internal_force(W_d, g_hat, controller.gamma, stiffness(), names, lower=lower, upper=upper)
-    if len(given) != n:
-        raise ParameterError(
-            f"{len(given)} numbers for {n} muscles ({', '.join(names)})", field="controller.internal_force"
-        )
-    return InternalForce(np.array(given, dtype=float), "given")
-
-
-def _lambda_min(K: np.ndarray) -> float:
-    return float(np.linalg.eigvalsh(0.5 * (K + K.T))[0])
-
-
-def auto_internal_force(
-    W_d, g_hat, gamma: float, terms: StiffnessTerms, names=None, *, lower=None, upper=None
-) -> InternalForce:
-    """The internal force of norm gamma sqrt(n) in the null space of W that makes the stiffest field.
-
-    Among k_e = Z c (Z an orthonormal basis of the null space of W_d, |c| =
-    gamma sqrt(n), the norm of the paper's gamma [1, ..., 1]) with every
-    tension of u_f = k_e + W+ g_hat at least AUTO_MARGIN gamma above zero (or
-    above ``lower``, and as far below ``upper``: with Hill-type muscles, the
-    tensions they can produce there, from the passive force to full
-    activation), the one that maximises the smallest eigenvalue of K(u_f) =
-    K0 + sum_j u_f_j H_j (the field's stiffness at theta_d, ``terms``). K is
-    affine in c, its smallest eigenvalue concave; the sphere makes the
-    problem non-convex, so it is solved (SLSQP, as max t subject to K - t I
-    positive semi-definite) from a feasible point built from the least-norm
-    feasible u_f, from the paper's direction and from AUTO_STARTS seeded
-    directions, and the best feasible end is kept.
-
-    Raises
-    ------
-    GeometryError
-        (field ``muscles``) when the null space holds no such u_f at all.
-    ParameterError
-        (field ``controller.internal_force``) when none of norm gamma sqrt(n)
-        exists (the least norm that has one is named) or none is found.
-    """
-    from scipy.linalg import null_space
-    from scipy.optimize import linprog, minimize
-
-    W = np.asarray(W_d, dtype=float)
-    n = W.shape[1]
-    K0, H = (np.asarray(t, dtype=float) for t in terms)
-    names = list(names) if names is not None else [f"#{j}" for j in range(n)]
-    W_pinv = W.T @ np.linalg.inv(W @ W.T)
-    b = W_pinv @ np.asarray(g_hat, dtype=float)
-    Z = null_space(W)
-    d = Z.shape[1]
-    radius = float(gamma) * math.sqrt(n)
-    margin = AUTO_MARGIN * float(gamma)
-    slack = 1e-7 * max(radius, 1.0)  # the solver's tolerance on the constraints, N
-    lo = margin + (np.zeros(n) if lower is None else np.asarray(lower, dtype=float))
-    hi = None if upper is None else np.asarray(upper, dtype=float) - margin
-    what = "positive" if lower is None and upper is None else "within what the muscles can produce there"
-    # the constraints as A c <= r: tensions above lo (and below hi)
-    A = -Z if hi is None else np.vstack([-Z, Z])
-    r = (b - lo) if hi is None else np.r_[b - lo, hi - b]
-    Kb = K0 + np.einsum("j,jkl->kl", b, H)
-    G = np.einsum("ji,jkl->ikl", Z, H)  # dK/dc_i
-
-    def stiffness(c):
-        return Kb + np.einsum("i,ikl->kl", c, G)
-
-    def feasible(c) -> bool:
-        return bool(np.all(A @ c <= r + slack))
-
-    # a point inside the constraints, in a box: max s subject to A c + s <= r
-    box = 10.0 * max(radius, float(np.abs(b).max()), 1.0)
-    lp = linprog(
-        np.r_[np.zeros(d), -1.0],
-        A_ub=np.hstack([A, np.ones((len(r), 1))]),
-        b_ub=r,
-        bounds=[(-box, box)] * d + [(None, None)],
-    )
-    if lp.status != 0 or -lp.fun < 0.0:
-        raise GeometryError(
-            f"no internal force in the null space of W at x_d keeps every feed-forward tension {what} "
-            "(internal_force = 'auto'): another muscle arrangement or target is needed",
-            field="muscles",
-        )
-    inside = {
-        "type": "ineq",
-        "fun": lambda y: r - A @ y[:d],
-        "jac": lambda y: np.hstack([-A, np.zeros((len(r), 1))]),
-    }
-    least = minimize(
-        lambda c: float(c @ c),
-        lp.x[:d],
-        jac=lambda c: 2.0 * c,
-        constraints=[{"type": "ineq", "fun": lambda c: r - A @ c, "jac": lambda c: -A}],
-        method="SLSQP",
-        options={"maxiter": 500, "ftol": 1e-14},
-    )
-    # SLSQP may stop on a line search at the optimum: its end is used whenever it is feasible
-    c_min = least.x if feasible(least.x) else lp.x[:d]
-    rho = float(np.linalg.norm(c_min))
-    if rho > radius * (1.0 + 1e-9):
-        raise ParameterError(
-            f"no internal force of norm gamma sqrt({n}) = {radius:.4g} N keeps every feed-forward tension "
-            f"{what} at x_d; the least that does has norm {rho:.4g} N (controller.gamma >= "
-            f"{rho / math.sqrt(n):.4g} N)",
-            field="controller.internal_force",
-        )
-    starts = []
-    # from the least-norm point along a direction in which every tension grows, out to the sphere
-    up = linprog(
-        np.r_[np.zeros(d), -1.0],
-        A_ub=np.hstack([-Z, np.ones((n, 1))]),
-        b_ub=np.zeros(n),
-        bounds=[(-1.0, 1.0)] * d + [(None, None)],
-    )
-    if up.status == 0 and -up.fun > 1e-12:
-        u = up.x[:d]
-        # |c_min + s u| = radius, s >= 0
-        qa, qb, qc = u @ u, 2.0 * c_min @ u, c_min @ c_min - radius**2
-        s_ = (-qb + math.sqrt(max(qb * qb - 4 * qa * qc, 0.0))) / (2 * qa)
-        starts.append(c_min + s_ * u)
-    paper = Z.T @ np.ones(n)
-    if np.linalg.norm(paper) > 1e-12:
-        starts.append(paper * (radius / np.linalg.norm(paper)))
-    rng = np.random.default_rng(0)
-    for _ in range(AUTO_STARTS):
-        v = rng.standard_normal(d)
-        starts.append(v * (radius / np.linalg.norm(v)))
-
-    def psd(y):
-        K = stiffness(y[:d])
-        t = y[d]
-        return np.array([K[0, 0] - t, K[1, 1] - t, (K[0, 0] - t) * (K[1, 1] - t) - K[0, 1] ** 2])
-
-    def psd_jac(y):
-        K = stiffness(y[:d])
-        a, c = K[0, 0] - y[d], K[1, 1] - y[d]
-        g11, g22, g12 = G[:, 0, 0], G[:, 1, 1], G[:, 0, 1]
-        return np.array(
-            [
-                np.r_[g11, -1.0],
-                np.r_[g22, -1.0],
-                np.r_[g11 * c + a * g22 - 2.0 * K[0, 1] * g12, -(a + c)],
-            ]
-        )
-
-    sphere = {
-        "type": "eq",
-        "fun": lambda y: np.array([y[:d] @ y[:d] - radius**2]),
-        "jac": lambda y: np.r_[2 * y[:d], 0.0][None, :],
-    }
-    best, best_t = None, -math.inf
-    scale = max(radius, 1.0)
-    for c0 in starts:
-        y0 = np.r_[c0, _lambda_min(stiffness(c0))]
-        res = minimize(
-            lambda y: -y[d],
-            y0,
-            jac=lambda y: np.r_[np.zeros(d), -1.0],
-            constraints=[sphere, inside, {"type": "ineq", "fun": psd, "jac": psd_jac}],
-            method="SLSQP",
-            options={"maxiter": 300, "ftol": 1e-12},
-        )
-        for c in (res.x[:d], c0):
-            ok = feasible(c) and abs(np.linalg.norm(c) - radius) <= 1e-7 * scale
-            if ok:
-                t = _lambda_min(stiffness(c))
-                if t > best_t:
-                    best, best_t = c, t
-    if best is None:
-        raise ParameterError(
-            f"found no internal force of norm {radius:.4g} N that keeps every feed-forward tension {what} "
-            "at x_d; try another gamma",
-            field="controller.internal_force",
-        )
-    k_e = Z @ best
-    uf = k_e + b
-    eigs = np.linalg.eigvalsh(0.5 * (stiffness(best) + stiffness(best).T))
-    paper_uf = (np.eye(n) - W_pinv @ W) @ np.full(n, float(gamma)) + b
-    paper_eigs = np.linalg.eigvalsh(K0 + np.einsum("j,jkl->kl", paper_uf, H))
-    below = paper_uf - (lo - margin)
-    if np.all(below >= 0.0) and (hi is None or np.all(paper_uf <= hi + margin)):
-        paper = f"the paper's gamma [1, ..., 1]: {np.round(paper_eigs, 3).tolist()}"
-    elif np.any(below < 0.0):
-        j = int(np.argmin(below))
-        floor = "push" if lower is None else f"fall below the {lo[j] - margin:.4g} N it produces there"
-        paper = f"the paper's gamma [1, ..., 1] makes {names[j]!r} {floor} ({paper_uf[j]:.4g} N)"
-    else:
-        j = int(np.argmax(paper_uf - hi))
-        paper = (
-            f"the paper's gamma [1, ..., 1] asks {names[j]!r} for more than it can produce "
-            f"({paper_uf[j]:.4g} N)"
-        )
-    note = (
-        f"internal_force = 'auto' chose k_e = {np.round(k_e, 2).tolist()} N "
-        f"(norm {radius:.4g} N = gamma sqrt({n})): u_f = {np.round(uf, 2).tolist()} N, stiffness "
-        f"eigenvalues at theta_d {np.round(eigs, 3).tolist()} N m/rad ({paper})"
-    )
-    return InternalForce(k_e, "auto", note, eigs)
 
 
 def feedforward_part(controller: ControllerConfig) -> ControllerConfig:

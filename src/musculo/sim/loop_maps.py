@@ -38,7 +38,7 @@ analysing the paper's ideal arm compiles no Hill code.
 control law, the state's layout). :class:`PreparedLoop` holds what every
 plant's loop of one prepared run shares (the layout, the rest state, the
 demand); :class:`BuiltinLoop` implements the rest for the built-in arm, and
-:class:`musculo.mujoco.linear.MujocoLoop` for a MuJoCo model, with a period
+:class:`musculo.mujoco.plant_maps.MujocoLoop` for a MuJoCo model, with a period
 map made of ``mj_step`` calls and the same control law on the model's own
 measurement (:func:`control_at_view` is the part both share).
 """
@@ -70,7 +70,7 @@ from ..physics._hill import (
 )
 from ..physics._kinematics import end_point_at, jacobian_at
 from ..physics.kinematics import end_point, inverse_kinematics
-from ._controller import believed_jhat, control_law, view
+from ._control_law import believed_jhat, control_law, view
 from .prepare import PreparedRun
 from .record import HILL
 
@@ -153,12 +153,12 @@ def control_at_view(s, uf, arm_hat, sites_hat, seen, xm, Jm, q, W, Jhat, z, desi
 
     ``seen`` (th1, th2, dth1, dth2, ...) is the state the camera saw and
     ``xm``, ``Jm``, ``W`` the plant's measurement there (end point, its
-    Jacobian, moment arms); :func:`musculo.sim._controller.view` and, for
-    believed kinematics, :func:`~musculo.sim._controller.believed_jhat`
+    Jacobian, moment arms); :func:`musculo.sim._control_law.view` and, for
+    believed kinematics, :func:`~musculo.sim._control_law.believed_jhat`
     (``q``, ``W``, ``Jm`` are then overwritten), then
-    :func:`~musculo.sim._controller.control_law`, as the kernel's
+    :func:`~musculo.sim._control_law.control_law`, as the kernel's
     controller sample takes them. Every plant's control map calls this
-    (the built-in :func:`_tensions`, MuJoCo's in :mod:`musculo.mujoco.linear`).
+    (the built-in :func:`_tensions`, MuJoCo's in :mod:`musculo.mujoco.plant_maps`).
     Returns (v, clips, ex, ey).
     """
     ex, ey, vx, vy = view(s, xm, Jm, W, seen[2], seen[3], Jhat)
@@ -332,7 +332,7 @@ class LoopMaps(Protocol):
     :func:`~musculo.analysis.stability.linearise`) finds the equilibrium and
     linearises by central differences of these maps alone. The built-in
     arm's is :class:`BuiltinLoop`. A MuJoCo plant's
-    (:class:`musculo.mujoco.linear.MujocoLoop`) supplies ``period_map``
+    (:class:`musculo.mujoco.plant_maps.MujocoLoop`) supplies ``period_map``
     from ``mj_step`` (its substeps, the output held, the activations in its
     ``act``), ``control`` from the same compiled control law on the model's
     own view (end-point site, tendon moment arms), and ``sides`` by changing
@@ -422,7 +422,7 @@ class PreparedLoop:
     """What every plant's :class:`LoopMaps` of one prepared run shares: the layout, the rest, the demand.
 
     A plant's loop (:class:`BuiltinLoop`, the MuJoCo plant's
-    :class:`musculo.mujoco.linear.MujocoLoop`) adds ``period_map``,
+    :class:`musculo.mujoco.plant_maps.MujocoLoop`) adds ``period_map``,
     ``control``, ``start``, ``end_point`` and ``sides``.
 
     Attributes

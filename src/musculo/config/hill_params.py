@@ -33,7 +33,7 @@ def muscle_problem(*, step: float | None = None, **values) -> tuple[str, str] | 
 
     The one check of Hill-type muscle parameters, for a ``[muscles.hill]``
     table (:class:`HillMuscles`) and a MuJoCo model's muscle actuators
-    (:mod:`musculo.mujoco.checks`) alike. ``values`` are any of :data:`KEYS`
+    (:mod:`musculo.mujoco.model_checks`) alike. ``values`` are any of :data:`KEYS`
     for one muscle (SPEC sec. 4b): ``force`` F0 (N), ``lengthrange`` (lo, hi)
     (m), ``range`` (r0, r1), ``lmin``, ``lmax``, ``vmax`` (L0/s), ``fpmax``,
     ``fvmax`` (F0) and ``timeconst`` (tau_act, tau_deact) (s). ``range`` is

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..config.hill import muscle_problem
+from ..config.hill_params import muscle_problem
 from ..errors import PlantError, SetupNote, SetupWarning
 
 __all__ = ["DEFAULT_AXIS_TOLERANCE", "END_SITES", "GRAVITY_OUT_OF_PLANE", "ModelChecks"]
@@ -57,7 +57,7 @@ class ModelChecks:
     after :meth:`_check_joints`, ``_aux`` (an MjData after ``mj_kinematics``
     at qpos0) on the instance, and ``_force(i)``, the F0 of muscle actuator i
     in N. A muscle actuator's parameters pass the checks of a
-    ``[muscles.hill]`` table (:func:`musculo.config.hill.muscle_problem`).
+    ``[muscles.hill]`` table (:func:`musculo.config.hill_params.muscle_problem`).
     """
 
     def _name(self, objtype: str, i: int) -> str:

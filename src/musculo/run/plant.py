@@ -1,0 +1,249 @@
+"""What is simulated: one :class:`Plant` value, built and checked once.
+
+A plant is the built-in arm (the compiled model of :mod:`musculo.physics`)
+or a MuJoCo model: the scenario's arm exported to MJCF, or a user's model
+file with its end point, its tolerances and options. Every function that
+runs, analyses or sweeps takes one (``plant=``): :func:`musculo.simulate`,
+:func:`musculo.simulate_many`, :func:`musculo.equilibrium`,
+:func:`musculo.stability`, :func:`musculo.tune`, :func:`musculo.run_atlas`,
+the sweeps, the field's maps. A user's model is read and checked when the
+value is made, and never again; the value pickles with the compiled model in
+it, so a dask worker that never saw the file can run it.
+
+>>> from musculo import Plant
+>>> Plant.builtin().summary()
+'the built-in arm'
+>>> Plant.of("builtin") == Plant.builtin()
+True
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import PlantError
+from ..mujoco.model_checks import DEFAULT_AXIS_TOLERANCE
+
+__all__ = ["KINDS", "Plant"]
+
+#: The kinds of plant.
+KINDS = ("builtin", "mujoco")
+
+
+@dataclass(frozen=True)
+class Plant:
+    """What a run simulates. Build it with :meth:`builtin`, :meth:`mujoco` or :meth:`of`.
+
+    Attributes
+    ----------
+    kind : {"builtin", "mujoco"}
+        The built-in compiled arm, or MuJoCo stepping a model.
+    model : str or None
+        With ``kind="mujoco"``: a user's MJCF file; None, the scenario's own
+        arm exported to MJCF (:func:`musculo.mujoco.mjcf.export_mjcf`).
+    end_site : str or None
+        A user model's end-point site (default ``tip``, else ``end_point``).
+    allow_horizontal : bool
+        Run a user model whose gravity is not in its plane of motion.
+    axis_tolerance : float
+        Largest angle between a user model's hinge axes, deg.
+    end_offset : (3,) floats or None
+        A user model's end point in the frame of its elbow's body, m.
+    model_options : bool
+        Keep a user model's timestep and integrator.
+    source : object
+        What the lower layers run: None for the built-in arm, else the
+        loaded :class:`~musculo.mujoco.plant.MujocoSource` (not compared).
+    """
+
+    kind: str = "builtin"
+    model: str | None = None
+    end_site: str | None = None
+    allow_horizontal: bool = False
+    axis_tolerance: float = DEFAULT_AXIS_TOLERANCE
+    end_offset: tuple[float, float, float] | None = None
+    model_options: bool = False
+    source: Any = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        if not isinstance(self.kind, str) or self.kind not in KINDS:
+            raise PlantError(f"must be 'builtin' or 'mujoco', got {self.kind!r}", field="plant")
+        model = self.model
+        if model is not None:
+            if not isinstance(model, (str, Path)):
+                raise PlantError(
+                    f"expected a path to an MJCF file, got {type(model).__name__}", field="model"
+                )
+            object.__setattr__(self, "model", str(model))
+        if self.end_site is not None and not isinstance(self.end_site, str):
+            raise PlantError(f"expected a site's name, got {type(self.end_site).__name__}", field="end_site")
+        for name in ("allow_horizontal", "model_options"):
+            if not isinstance(getattr(self, name), bool):
+                raise PlantError(f"expected true or false, got {getattr(self, name)!r}", field=name)
+        tol = self.axis_tolerance
+        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol):
+            raise PlantError(f"expected a number of degrees, got {tol!r}", field="axis_tolerance")
+        object.__setattr__(self, "axis_tolerance", float(tol))
+        if self.end_offset is not None:
+            object.__setattr__(self, "end_offset", _offset(self.end_offset))
+        user = [
+            name
+            for name, value, default in (
+                ("end_site", self.end_site, None),
+                ("allow_horizontal", self.allow_horizontal, False),
+                ("axis_tolerance", self.axis_tolerance, DEFAULT_AXIS_TOLERANCE),
+                ("end_offset", self.end_offset, None),
+                ("model_options", self.model_options, False),
+            )
+            if value != default
+        ]
+        if self.kind == "builtin":
+            if self.model is not None:
+                raise PlantError("a model file is run by the MuJoCo plant (Plant.mujoco)", field="model")
+            if user:
+                raise PlantError("only with a user's MuJoCo model (Plant.mujoco(model, ...))", field=user[0])
+            return
+        if self.model is None and user:
+            raise PlantError("only with a user's model (Plant.mujoco(model, ...))", field=user[0])
+        if self.source is None:
+            from ..mujoco.plant import MujocoSource
+
+            source = MujocoSource.load(
+                self.model,
+                self.end_site,
+                allow_horizontal=self.allow_horizontal,
+                axis_tolerance=self.axis_tolerance,
+                end_offset=self.end_offset,
+                model_options=self.model_options,
+            )  # every check of a user's model, once
+            object.__setattr__(self, "source", source)
+            if self.model is not None and self.end_site is None and self.end_offset is None:
+                object.__setattr__(self, "end_site", source.end_site)
+
+    @classmethod
+    def builtin(cls) -> Plant:
+        """The built-in compiled arm."""
+        return cls()
+
+    @classmethod
+    def mujoco(
+        cls,
+        model: str | Path | None = None,
+        *,
+        end_site: str | None = None,
+        allow_horizontal: bool = False,
+        axis_tolerance: float = DEFAULT_AXIS_TOLERANCE,
+        end_offset=None,
+        model_options: bool = False,
+    ) -> Plant:
+        """MuJoCo as the plant: a user's ``model`` file (read and checked now), or the exported arm.
+
+        Raises
+        ------
+        PlantError
+            For a model musculo cannot drive, naming what is wrong; for a
+            setting given without a model.
+        """
+        return cls(
+            "mujoco",
+            model,
+            end_site,
+            allow_horizontal,
+            axis_tolerance,
+            None if end_offset is None else _offset(end_offset),
+            model_options,
+        )
+
+    @classmethod
+    def of(cls, value: Plant | str | None) -> Plant:
+        """``value`` as a plant: a Plant as it is, ``"builtin"`` (or None), ``"mujoco"`` (the exported arm).
+
+        A loaded :class:`~musculo.mujoco.plant.MujocoSource` is wrapped as it is.
+
+        Raises
+        ------
+        PlantError
+            For anything else.
+        """
+        if isinstance(value, Plant):
+            return value
+        if value is None or value == "builtin":
+            return _BUILTIN
+        if value == "mujoco":
+            return cls("mujoco")
+        if isinstance(value, str):
+            raise PlantError(f"must be 'builtin' or 'mujoco', got {value!r}", field="plant")
+        if getattr(value, "name", None) == "mujoco" and hasattr(value, "prepare"):
+            return cls(
+                "mujoco",
+                value.path,
+                value.end_site,
+                value.allow_horizontal,
+                value.axis_tolerance,
+                value.end_offset,
+                value.model_options,
+                source=value,
+            )
+        raise PlantError(
+            f"expected a Plant, 'builtin' or 'mujoco', got {type(value).__name__}", field="plant"
+        )
+
+    @property
+    def is_builtin(self) -> bool:
+        """True for the built-in compiled arm."""
+        return self.kind == "builtin"
+
+    @property
+    def own_geometry(self) -> bool:
+        """True for a user's model: the scenario's ``arm`` and ``muscles`` are not the plant."""
+        return self.model is not None
+
+    def prepare(self, scenario, controller, *, uf=None, theta0=None):
+        """Pack one validated run (a pair from :func:`musculo.sim.prepare.resolve`) on this plant.
+
+        ``uf`` (N) and ``theta0`` (rad) replace the run's feed-forward
+        tensions and initial posture, as for :func:`musculo.sim.prepare.prepare`.
+        """
+        if self.source is None:
+            from ..sim.prepare import prepare
+
+            return prepare(scenario, controller, uf=uf, theta0=theta0)
+        return self.source.prepare(scenario, controller, uf=uf, theta0=theta0)
+
+    def describe(self) -> dict:
+        """The columns that tell this plant's runs apart in a results file (none for the built-in arm)."""
+        return {} if self.source is None else self.source.describe()
+
+    def label(self) -> tuple[str, ...]:
+        """What a default output name adds for this plant: nothing for the built-in arm."""
+        if self.is_builtin:
+            return ()
+        return (self.kind,) if self.model is None else (self.kind, Path(self.model).stem)
+
+    def summary(self) -> str:
+        """One line: which plant this is."""
+        if self.is_builtin:
+            return "the built-in arm"
+        if self.model is None:
+            return "MuJoCo, the scenario's arm exported to MJCF"
+        if self.end_offset is None:
+            end = f"end site {self.end_site!r}"
+        else:
+            end = f"end offset {list(self.end_offset)} m"
+        return f"MuJoCo, the model {self.model} ({end})"
+
+
+def _offset(value) -> tuple[float, float, float]:
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        out = ()
+    if len(out) != 3 or not all(math.isfinite(v) for v in out):
+        raise PlantError(f"expected three finite numbers X, Y, Z in m, got {value!r}", field="end_offset")
+    return out  # type: ignore[return-value]
+
+
+_BUILTIN = Plant()
