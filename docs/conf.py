@@ -136,14 +136,26 @@ def write_api_pages() -> None:
     documented: dict[int, str] = {}  # each object is described once, where it is first listed
     for package, title in PACKAGES:
         names = public_names(package)
-        again = [n for n in names if _kind(package, n) == "callable" and id(_object(package, n)) in documented]
+        again = [
+            n for n in names if _kind(package, n) == "callable" and id(_object(package, n)) in documented
+        ]
         names = [n for n in names if n not in again]
         callables = [n for n in names if _kind(package, n) == "callable"]
         documented.update({id(_object(package, n)): f"{package}.{n}" for n in callables})
         data = [n for n in names if _kind(package, n) == "data"]
         head = f"``{package}``"
-        lines = [f".. Written by docs/conf.py from {package}'s public names; do not edit.", "", head,
-                 "=" * len(head), "", f".. automodule:: {package}", "   :no-members:", "", title + ".", ""]
+        lines = [
+            f".. Written by docs/conf.py from {package}'s public names; do not edit.",
+            "",
+            head,
+            "=" * len(head),
+            "",
+            f".. automodule:: {package}",
+            "   :no-members:",
+            "",
+            title + ".",
+            "",
+        ]
         if callables:
             lines += [".. autosummary::", "   :toctree: generated", "   :nosignatures:", ""]
             lines += [f"   {n}" for n in callables] + [""]
@@ -153,17 +165,27 @@ def write_api_pages() -> None:
         if data:
             lines += ["Constants", "---------", ""]
             for n in data:
-                lines += [f".. py:data:: {package}.{n}", f"   :type: {type(_object(package, n)).__name__}", ""]
+                kind = type(_object(package, n)).__name__
+                lines += [f".. py:data:: {package}.{n}", f"   :type: {kind}", ""]
                 lines += [f"   {line}" for line in constant_doc(package, n)] + [""]
         page = out / f"{package}.rst"
         text = "\n".join(lines)
         if not page.exists() or page.read_text() != text:
             page.write_text(text)
         toc.append(f"   {package}")
-    index = ["API reference", "=============", "",
-             "Every public name of each package, as its ``__all__`` lists it. Docstrings cite the",
-             "specification as \"SPEC sec. N\" (:doc:`../specification`).", "",
-             ".. toctree::", "   :maxdepth: 1", "", *toc, ""]
+    index = [
+        "API reference",
+        "=============",
+        "",
+        "Every public name of each package, as its ``__all__`` lists it. Docstrings cite the",
+        'specification as "SPEC sec. N" (:doc:`../specification`).',
+        "",
+        ".. toctree::",
+        "   :maxdepth: 1",
+        "",
+        *toc,
+        "",
+    ]
     text = "\n".join(index)
     if not (out / "index.rst").exists() or (out / "index.rst").read_text() != text:
         (out / "index.rst").write_text(text)

@@ -1,4 +1,4 @@
-"""The examples in docstrings and in the README run and say what they show."""
+"""The examples in docstrings, in the README and in the pages of docs/ run and say what they show."""
 
 import doctest
 import importlib
@@ -10,7 +10,13 @@ import pytest
 
 import musculo
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+#: the README and every page of the manual (docs/SPEC.md is the specification, not a page of examples)
+PAGES = [
+    README,
+    *sorted(p for p in (ROOT / "docs").rglob("*.md") if p.name != "SPEC.md" and "_build" not in p.parts),
+]
 
 
 def _modules_with_examples():
@@ -40,15 +46,29 @@ def test_the_package_and_its_layers_carry_examples():
     assert {"musculo", "musculo.figures.plots", "musculo.sweep.grid"} <= set(MODULES)
 
 
-def readme_python_blocks() -> list[str]:
-    return re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), flags=re.S)
+def python_blocks(page: Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), flags=re.S)
 
 
-def test_readme_python_blocks_run(tmp_path, monkeypatch):
-    """The README's ```python blocks run as they stand, in order, in one namespace, in a fresh folder."""
-    blocks = readme_python_blocks()
-    assert blocks
+def test_the_readme_and_the_pages_carry_python_examples():
+    with_blocks = {p.relative_to(ROOT).as_posix() for p in PAGES if python_blocks(p)}
+    assert {
+        "README.md",
+        "docs/getting-started.md",
+        "docs/tutorials/lab-and-learning.md",
+        "docs/analyses/field.md",
+        "docs/analyses/stability.md",
+        "docs/analyses/sweeps.md",
+    } <= with_blocks
+
+
+@pytest.mark.parametrize(
+    "page", [p for p in PAGES if python_blocks(p)], ids=lambda p: p.relative_to(ROOT).as_posix()
+)
+def test_python_blocks_run(page, tmp_path, monkeypatch):
+    """A page's ```python blocks run as they stand, in order, in one namespace, in a fresh folder."""
+    blocks = python_blocks(page)
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
     for block in blocks:
-        exec(compile(block, str(README), "exec"), namespace)
+        exec(compile(block, str(page), "exec"), namespace)

@@ -1,10 +1,10 @@
-"""Every number in the README's prose that comes from a run is the run's number.
+"""Every number in the README and the manual's pages (docs/) that comes from a run is the run's number.
 
 The sentences about the reproduction are checked against the paper runs
 (the ``paper_runs`` fixture; the metrics table itself is checked against
 ``musculo reproduce``'s output in tests/cli/test_cli.py), the section beyond
 the paper against short batches of its 30 s examples. Change a run and
-this test names the README line to update.
+this test names the page and line to update.
 """
 
 import re
@@ -19,13 +19,39 @@ from musculo.sweep.grid import mass_error_study
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
+#: the README and the manual's pages, by path (docs/SPEC.md is the specification: it quotes no run)
+PAGES = {
+    p.relative_to(ROOT).as_posix(): p.read_text(encoding="utf-8")
+    for p in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    if p.name != "SPEC.md" and "_build" not in p.parts
+}
 UP30, DOWN30 = str(ROOT / "examples" / "swing-up-30s.toml"), str(ROOT / "examples" / "swing-down-30s.toml")
 
 
-def section(title: str) -> str:
-    start = README.index(f"## {title}")
-    end = README.find("\n## ", start + 3)
-    return README[start : end if end > 0 else None]
+def headings(text: str) -> list[tuple[int, int, str]]:
+    """(offset, level, title) of each Markdown heading of ``text``, outside fenced code blocks."""
+    found, fenced, offset = [], False, 0
+    for line in text.splitlines(keepends=True):
+        if line.startswith("```"):
+            fenced = not fenced
+        elif not fenced and (m := re.match(r"(#+) (.*)", line)):
+            found.append((offset, len(m.group(1)), m.group(2)))
+        offset += len(line)
+    return found
+
+
+def section(page: str, title: str) -> str:
+    """The section of ``page`` (the README or a page of docs/) whose heading starts with ``title``.
+
+    It runs to the next heading of its level or above.
+    """
+    text = PAGES[page]
+    marks = headings(text)
+    found = [i for i, (_, _, name) in enumerate(marks) if name.startswith(title)]
+    assert len(found) == 1, f"{page}: expected one heading '{title}', found {len(found)}"
+    start, level, _ = marks[found[0]]
+    end = next((at for at, lv, _ in marks[found[0] + 1 :] if lv <= level), None)
+    return text[start:end]
 
 
 def prose(text: str) -> str:
@@ -36,7 +62,7 @@ def prose(text: str) -> str:
 def number(pattern: str, text: str) -> float:
     """The one number the regular expression's group captures in ``text``."""
     found = re.findall(pattern, prose(text))
-    assert len(found) == 1, f"README: expected one match of {pattern!r}, found {found}"
+    assert len(found) == 1, f"expected one match of {pattern!r}, found {found}"
     return float(found[0])
 
 
@@ -47,7 +73,7 @@ def same_as_printed(cell: str, value: float) -> bool:
 
 
 def test_sentences_about_the_reproduction_are_the_runs(paper_runs):
-    text = section("The reproduction")
+    text = section("docs/getting-started.md", "The reproduction")
     checks = [c for c in claims.evaluate(paper_runs) if c.gains == "paper"]
     words = ["zero", "one", "two", "three", "four", "five", "six", "seven"]
     shown = re.findall(r"[Tt]his version shows (\w+) of (\w+):", prose(text))
@@ -63,7 +89,7 @@ def test_sentences_about_the_reproduction_are_the_runs(paper_runs):
 
 
 def test_delay_margins_are_the_runs():
-    text = section("Beyond the paper")
+    text = section("docs/analyses/sweeps.md", "Beyond the paper")
     down = musculo.load_scenario(DOWN30)
     gains = re.findall(r"swing-down gains \(Kp (\S+), Kv (\S+), Ki (\S+)\)", prose(text))
     c = down.controller("proposed")
@@ -94,7 +120,7 @@ def test_delay_margins_are_the_runs():
     [(DOWN30, r"swing-down ends within (\d+\.\d+) mm"), (UP30, r"within (\d+) mm \(worst corner\)")],
 )
 def test_mass_study_is_the_runs(example, phrase):
-    text = section("Beyond the paper")
+    text = section("docs/analyses/sweeps.md", "Beyond the paper")
     full = mass_error_study(example)
     n = round(len(full.overrides) ** 0.5)
     assert re.findall(r"\((\d+) x (\d+) grid", prose(text)) == [(str(n), str(n))]
@@ -116,7 +142,7 @@ def test_mass_study_is_the_runs(example, phrase):
 def printed(pattern: str, text: str) -> str:
     """The one number the regular expression's group captures in ``text``, as printed."""
     found = re.findall(pattern, prose(text))
-    assert len(found) == 1, f"README: expected one match of {pattern!r}, found {found}"
+    assert len(found) == 1, f"expected one match of {pattern!r}, found {found}"
     return found[0]
 
 
@@ -126,7 +152,7 @@ def test_stability_section_is_the_analysis():
     from musculo.paper.stability_section import BASIN, basin_runs
     from musculo.sim.prepare import resolve
 
-    text = prose(section("How late may the camera be?"))
+    text = prose(section("docs/analyses/stability.md", "How late may the camera be?"))
     rows = dict(
         (name, (decay, margin))
         for name, decay, margin in re.findall(
@@ -170,7 +196,7 @@ def test_hill_sentences_are_the_runs(paper_runs, hill_paper_runs):
     It once said "No desired tension was infeasible with F0 = 500 N", false for the tuned
     swing-down (every one infeasible, 111 mm off) and for delayed feedback alone.
     """
-    text = prose(section("Hill-type muscles"))
+    text = prose(section("docs/analyses/hill.md", "Hill-type muscles"))
     inverse, proportional = hill_paper_runs["inverse"], hill_paper_runs["proportional"]
     force = musculo.config.HillMuscles().force
 
@@ -183,7 +209,7 @@ def test_hill_sentences_are_the_runs(paper_runs, hill_paper_runs):
     def quoted(pattern: str) -> str:
         """The number the pattern captures, as printed."""
         found = re.findall(pattern, text)
-        assert len(found) == 1, f"README: expected one match of {pattern!r}, found {found}"
+        assert len(found) == 1, f"expected one match of {pattern!r}, found {found}"
         return found[0]
 
     def shown(mapping: str) -> list[str]:
@@ -227,7 +253,7 @@ def test_the_hill_field_of_your_own_model_section_is_the_field():
     """'Your own model': the swing-up's feed-forward with Hill-type muscles, proportional mapping."""
     import dataclasses
 
-    text = section("Your own model")
+    text = section("docs/tutorials/own-model.md", "Your own model")
     offset = number(r"comes to rest (\d+) mm from the ideal equilibrium", text)
     pattern = r"stiffness eigenvalues (\d+\.\d+) and (\d+\.\d+) N m/rad instead of (\d+\.\d+) and (\d+\.\d+)"
     hill = re.findall(pattern, prose(text))
@@ -244,3 +270,21 @@ def test_the_hill_field_of_your_own_model_section_is_the_field():
         assert same_as_printed(cell, value)
     run = musculo.simulate(sc, "feedforward")  # "a 10 s run ends there"
     assert run.t[-1] == 10.0 and np.hypot(*(run.x[-1] - eq.x_e)) < 1e-6
+
+
+def test_the_readme_quotes_the_field_page():
+    """The README's sentence on the feed-forward's field says what docs/analyses/field.md says.
+
+    The field section of the reproduction checks the README's numbers (tests/paper/test_field_section.py);
+    the page must carry the same ones.
+    """
+    page = prose(section("docs/analyses/field.md", "Where the feed-forward alone holds the arm"))
+    readme = prose(section("README.md", "Beyond the paper"))
+    halves = (
+        r"stable at (\d+) of the (\d+) targets above the shoulder's height and at (\d+) of the (\d+) below"
+    )
+    grid = r"(\d+) × (\d+) grid"
+    reachable = r"(\d[\d,]*) reachable targets"
+    for pattern in (halves, grid, reachable):
+        quoted = re.findall(pattern, readme)
+        assert len(quoted) == 1 and quoted[0] in re.findall(pattern, page), pattern

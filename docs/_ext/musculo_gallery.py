@@ -26,7 +26,7 @@ class FigureScraper:
             if isinstance(v, Figure) and (block_vars["src_file"], id(v)) not in self.seen
         ]
         paths = []
-        for fig, path in zip(figures, block_vars["image_path_iterator"]):
+        for fig, path in zip(figures, block_vars["image_path_iterator"], strict=False):
             fig.savefig(path, dpi=80)
             self.seen.add((block_vars["src_file"], id(fig)))
             paths.append(path)

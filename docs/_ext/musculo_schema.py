@@ -110,8 +110,11 @@ def schema_tables() -> list[str]:
         for key, expect in keys.items():
             meaning = _PLAIN.get((table, key)) or about.get(key)
             if not meaning:
-                raise ValueError(f"musculo_schema: no description of '{table}.{key}' in the record's docstring")
-            default = _default(defaults[key]) if key in defaults else "required" if table == "muscles.sites" else ""
+                raise ValueError(f"musculo_schema: '{table}.{key}' has no description in its record")
+            if key in defaults:
+                default = _default(defaults[key])
+            else:
+                default = "required" if table == "muscles.sites" and key != "name" else ""
             lines += [
                 f"   * - ``{key}``",
                 f"     - {_cell(expect.what)}",
@@ -124,10 +127,10 @@ def schema_tables() -> list[str]:
         "~~~~~~~~~~~~~~~~~~",
         "",
         f"- Top-level keys (``TOP_KEYS``): {', '.join(f'``{k}``' for k in sorted(schema.TOP_KEYS))}.",
-        f"- Tables that hold one record each (``SECTIONS``): "
+        "- Tables that hold one record each (``SECTIONS``): "
         + ", ".join(f"``[{k}]`` (:class:`~{v.__module__}.{v.__name__}`)" for k, v in schema.SECTIONS.items())
         + ".",
-        f"- The paper's offsets a ``[muscles]`` table may give instead of sites (``PAPER_OFFSETS``): "
+        "- The paper's offsets a ``[muscles]`` table may give instead of sites (``PAPER_OFFSETS``): "
         + ", ".join(f"``{k}``" for k in schema.PAPER_OFFSETS)
         + ".",
         "",
@@ -146,7 +149,8 @@ class ScenarioSchema(SphinxDirective):
         self.env.note_dependency(schema.__file__)
         container = nodes.section()
         container.document = self.state.document
-        nested_parse_with_titles(self.state, StringList(schema_tables(), source="musculo.config.schema"), container)
+        text = StringList(schema_tables(), source="musculo.config.schema")
+        nested_parse_with_titles(self.state, text, container)
         return container.children
 
 
