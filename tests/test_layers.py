@@ -38,7 +38,7 @@ LAYERS = [
 UPWARD_ALLOWED = {
     ("sim/result.py", "figures"),
     ("sim/batch.py", "figures"),
-    ("analysis/stability.py", "figures"),
+    ("analysis/stability/_surface.py", "figures"),
     ("sweep/atlas.py", "figures"),
     ("analysis/field.py", "figures"),
     ("analysis/tune.py", "figures"),

@@ -10,7 +10,8 @@ import musculo
 from musculo.analysis.equilibrium import equilibrium
 from musculo.analysis.stability import (
     _analyse,
-    chart_axis,
+    chart_estimate,
+    check_chart,
     delay_margin,
     linearise,
     stability,
@@ -227,15 +228,43 @@ def test_a_limit_at_its_threshold_makes_the_verdict_one_sided():
 
 
 def test_result_surface(down, tmp_path):
+    """Every result: summary(), to_dict(), save(folder) -> the folder (created), plot(path) -> a Figure."""
     _, r = down
-    path = r.save(tmp_path / "out")
-    data = json.loads(path.read_text())
-    assert path.name == "stability.json" and data["stable"] is True
+    folder = r.save(tmp_path / "out")
+    data = json.loads((folder / "stability.json").read_text())
+    assert folder == tmp_path / "out" and data["stable"] is True
     assert data["margin"]["margin_samples"] == r.margin.margin_samples
     assert data["equilibrium"]["theta"] == pytest.approx(list(r.equilibrium.theta))
     assert "STABLE" in r.summary() and "delay margin" in r.summary()
+    for value, name in ((r.margin, "margin.json"), (r.equilibrium, "equilibrium.json")):
+        assert value.save(tmp_path / name) == tmp_path / name
+        assert json.loads((tmp_path / name / name).read_text()) == json.loads(json.dumps(value.to_dict()))
+        assert value.summary() and "\n" not in value.summary()
+        fig = value.plot(path=tmp_path / f"{name}.png")
+        assert fig.axes and (tmp_path / f"{name}.png").stat().st_size > 0
+    assert r.margin.summary() in r.summary() and r.equilibrium.summary() in r.summary()
     fig = r.plot(path=tmp_path / "s.png")
     assert fig.axes and (tmp_path / "s.png").stat().st_size > 0
+
+
+def test_printed_numbers_are_true_and_rounded(down):
+    """The margin is 565 samples of 1 ms: 0.565 s, not 0.5650000000000001; a growing mode is said to grow."""
+    _, r = down
+    assert r.margin.margin_s == 0.565 and repr(r.margin.margin_s) == "0.565"
+    assert r.to_dict()["margin"]["margin_s"] == 0.565 and r.margin.searched_s == 1.0
+    feedback = stability("swing-up", "feedback")
+    text = feedback.summary()
+    assert "inf" not in text and "growing, growth time" in text
+    lam = feedback.eigenvalues[0]
+    assert f"growth time {feedback.period_s / math.log(abs(lam)):.4g} s" in text
+
+
+def test_no_equilibrium_names_no_python_variable():
+    """delay_margin without an equilibrium: no single input is to blame, so no field (not "equilibrium")."""
+    limited = musculo.load_scenario("swing-up-limit").with_overrides({"controller.alpha_max": 20.0})
+    with pytest.warns(musculo.SetupWarning), pytest.raises(ParameterError) as info:
+        delay_margin(limited, max_delay=1.0)
+    assert info.value.field is None and str(info.value).startswith("no equilibrium: no steady integral")
 
 
 @pytest.mark.parametrize(
@@ -291,7 +320,7 @@ def test_chart_agrees_with_single_verdicts(tmp_path):
             one = stability(sc)
             assert ch.stable[iy, ix] == one.stable
             assert ch.spectral_radius[iy, ix] == pytest.approx(one.spectral_radius, rel=1e-12)
-    rows = ch.save(tmp_path).read_text().splitlines()
+    rows = (ch.save(tmp_path) / "chart.csv").read_text().splitlines()
     assert rows[0].startswith("controller.delay,controller.kp,found,stable") and len(rows) == 5
     ch.plot(path=tmp_path / "chart.png")
 
@@ -302,23 +331,78 @@ def test_chart_refuses_what_it_cannot_mean():
     with pytest.raises(ParameterError) as info:
         stability_chart("swing-down", x=("controller.delay", [0.3, 0.30005]), y=("controller.kp", [1.0]))
     assert info.value.field == "controller.delay"
-    with pytest.raises(ParameterError):
-        stability_chart("swing-down", x=("controller.delay", np.zeros(201)), y=("controller.kp", [1.0]))
-    for text in (
-        "controller.delay=0:1",
-        "controller.delay=0:1:0",
-        "controller.delay=0:1:2.5",
-        "x",
-        "k=0:1:1e9",
-    ):
-        with pytest.raises(ParameterError):
-            chart_axis(text)
-    # too many values: the bound is what the message says, not "expected numbers"
-    for text in ("k=0:1:100000", "k=" + ",".join(["1"] * 100000)):
-        with pytest.raises(ParameterError, match="1 to 200"):
-            chart_axis(text)
     # a set-up refused at one point is a point without a verdict, with the reason
     ch = stability_chart(
         "swing-down", x=("controller.gamma", [0.0, 110.0]), y=("controller.delay", [0.3]), workers=1
     )
     assert not ch.found[0, 0] and "u_f" in ch.reasons[0, 0] and ch.stable[0, 1]
+
+
+@pytest.mark.parametrize(
+    "x, field, says",
+    [
+        (("controller.delay", np.zeros(201)), "controller.delay", "1 to 200"),
+        (("controller.delay", range(10**12)), "controller.delay", "1,000,000,000,000 values"),
+        (("controller.delay", []), "controller.delay", "1 to 200"),
+        (("controller.delay", [0.3, math.nan]), "controller.delay", "finite"),
+        (("controller.delay", ["a"]), "controller.delay", "numbers"),
+        (("controller.kp", [1.0]), "controller.kp", "two different keys"),
+        ("controller.delay=0:1:3", "x", r"a pair \(key, values\)"),
+    ],
+)
+def test_chart_axes_are_bounded_before_they_are_read_and_name_the_key(x, field, says):
+    """The count is checked before any array is made (a range of 10^12 values is not read), and the
+    error names the key the user gave, not the Python argument."""
+    sc = musculo.load_scenario("swing-down")
+    with pytest.raises(ParameterError, match=says) as info:
+        check_chart(sc, "proposed", x, ("controller.kp", [22.0]))
+    assert info.value.field == field and "\n" not in str(info.value)
+
+
+def test_chart_has_no_time_limit_of_its_own_and_reports_progress(monkeypatch):
+    """No default budget; progress in the calling thread; no warnings filter touched in a worker thread."""
+    import inspect
+    import threading
+    import warnings
+
+    assert inspect.signature(stability_chart).parameters["time_limit"].default is None
+    entered = []
+    original = warnings.catch_warnings
+
+    class Recording(original):
+        def __enter__(self):
+            entered.append(threading.current_thread() is threading.main_thread())
+            return super().__enter__()
+
+    monkeypatch.setattr(warnings, "catch_warnings", Recording)
+    calls = []
+    axes = dict(x=("controller.delay", [0.3]), y=("controller.kp", [22.0, 26.0, 30.0]), workers=2)
+    ch = stability_chart(
+        "swing-down", **axes, progress=lambda done, total: calls.append((done, total, threading.get_ident()))
+    )
+    assert ch.found.all() and entered and all(entered)
+    assert [c[:2] for c in calls] == [(1, 3), (2, 3), (3, 3)]
+    assert {c[2] for c in calls} == {threading.get_ident()}
+
+
+def test_a_charts_set_up_notes_are_said_once():
+    """Every row's set-up warns alike (alpha_max cannot hold x_d): the chart says it once, not never."""
+    import warnings
+
+    limited = musculo.load_scenario("swing-up-limit").with_overrides({"controller.alpha_max": 20.0})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ch = stability_chart(limited, x=("controller.delay", [0.3, 0.6]), y=("controller.kp", [22.0, 30.0]))
+    assert not ch.found.any() and "no steady integral" in ch.reasons[0, 0]
+    said = [str(w.message) for w in caught if issubclass(w.category, musculo.SetupWarning)]
+    assert len(said) == 1 and "alpha_max" in said[0]
+
+
+def test_chart_estimate_times_its_jobs():
+    est = chart_estimate(
+        "swing-down", x=("controller.delay", [0.3, 0.6]), y=("controller.kp", [22.0, 26.0, 30.0]), workers=1
+    )
+    assert (est.nx, est.ny, est.jobs, est.per, est.threads) == (2, 3, 3, "rows", 1)
+    assert est.seconds == 3 * est.job_s and est.job_s > 0
+    assert est.summary().startswith("a 2 x 3 chart: 3 rows of about")
+    assert json.loads(json.dumps(est.to_dict()))["jobs"] == 3

@@ -313,6 +313,6 @@ def test_a_model_that_sleeps_is_refused(tmp_path):
 
 def test_the_result_file_names_the_plant(motors, tmp_path):
     _, r = motors
-    data = json.loads(r.save(tmp_path).read_text())
+    data = json.loads((r.save(tmp_path) / "stability.json").read_text())
     assert data["plant"] == "mujoco" and data["model"].endswith("motors.xml")
     assert data["margin"]["margin_samples"] == r.margin.margin_samples

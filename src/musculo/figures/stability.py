@@ -1,4 +1,4 @@
-"""Figures of the local stability analysis: the spectrum near the unit circle, the chart.
+"""Figures of the local stability analysis: the spectrum near the unit circle, the margin, the chart.
 
 Plain matplotlib ``Figure`` objects, no pyplot, like every figure of musculo.
 The data come from :mod:`musculo.analysis.stability`; nothing is computed
@@ -16,16 +16,61 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from ..analysis.stability import StabilityChart, StabilityResult
+from ..analysis.stability import DelayMargin, LoopEquilibrium, StabilityChart, StabilityResult
 from ..files import replacing
 
-__all__ = ["plot_chart", "plot_stability"]
+__all__ = ["plot_chart", "plot_equilibrium", "plot_margin", "plot_stability"]
 
 
 def _save(fig: Figure, path: str | Path | None) -> None:
     if path is not None:
         with replacing(path) as tmp:
             fig.savefig(tmp, dpi=120, format="png")
+
+
+def _draw_margin(ax, margin: DelayMargin, delay_s: float | None = None) -> None:
+    """The stable windows over the delays searched on ``ax``, and the loop's own delay (s) if given."""
+    period = margin.period
+    for a, b in margin.windows:
+        ax.axvspan(a * period, (b + 1) * period, color="#2f9e44", alpha=0.25, linewidth=0)
+    if delay_s is not None:
+        ax.axvline(delay_s, color="#e8590c", linewidth=1.5, label=f"T = {delay_s:g} s")
+    ax.set_xlim(0.0, margin.searched_s)
+    ax.set_yticks([])
+    ax.set_xlabel("delay T (s)")
+    ax.set_title(margin.summary().split(";")[0], loc="left")
+    handles = [Patch(color="#2f9e44", alpha=0.25, label="stable"), *ax.get_legend_handles_labels()[0]]
+    ax.legend(handles=handles, loc="upper right", frameon=False)
+
+
+def plot_margin(margin: DelayMargin, *, path: str | Path | None = None) -> Figure:
+    """The delays (s) at which the equilibrium is stable, over the range searched."""
+    fig = Figure(figsize=(6.0, 2.4), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
+    _draw_margin(fig.subplots(), margin)
+    _save(fig, path)
+    return fig
+
+
+def plot_equilibrium(eq: LoopEquilibrium, *, path: str | Path | None = None) -> Figure:
+    """The tension each muscle holds at the loop's equilibrium (N) beside its demand u_f + u_b."""
+    fig = Figure(figsize=(6.0, 3.6), dpi=110, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    where = np.arange(len(eq.tensions))
+    ax.bar(where - 0.2, eq.demand, width=0.4, color="0.7", label="demand u_f + u_b")
+    ax.bar(where + 0.2, eq.tensions, width=0.4, color="#1c7ed6", label="held (after the limits)")
+    ax.axhline(0.0, color="0.3", linewidth=1.0)
+    ax.set_xticks(where, [f"muscle {j + 1}" for j in where])
+    ax.set_ylabel("tension (N)")
+    if eq.found:
+        th = np.degrees(eq.theta).round(2).tolist()
+        ax.set_title(f"at rest at theta = {th} deg, {1e3 * eq.error_m:.3g} mm from x_d", loc="left")
+    else:
+        ax.set_title(f"no equilibrium (last iterate): {eq.reason}"[:90], loc="left")
+    ax.legend(loc="upper right", frameon=False)
+    _save(fig, path)
+    return fig
 
 
 def plot_stability(result: StabilityResult, *, path: str | Path | None = None) -> Figure:
@@ -64,17 +109,7 @@ def plot_stability(result: StabilityResult, *, path: str | Path | None = None) -
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right", frameon=False)
     if margin is not None:
-        ax2 = axes[1]
-        period = margin.period
-        for a, b in margin.windows:
-            ax2.axvspan(a * period, (b + 1) * period, color="#2f9e44", alpha=0.25, linewidth=0)
-        ax2.axvline(result.delay_s, color="#e8590c", linewidth=1.5, label=f"T = {result.delay_s:g} s")
-        ax2.set_xlim(0.0, margin.searched_s)
-        ax2.set_yticks([])
-        ax2.set_xlabel("delay T (s)")
-        ax2.set_title(margin.describe().split(";")[0], loc="left")
-        handles = [Patch(color="#2f9e44", alpha=0.25, label="stable"), *ax2.get_legend_handles_labels()[0]]
-        ax2.legend(handles=handles, loc="upper right", frameon=False)
+        _draw_margin(axes[1], margin, result.delay_s)
     _save(fig, path)
     return fig
 
