@@ -109,3 +109,27 @@ def test_every_delay_count_against_the_direct_count(arm_maps):
         assert m.count_outside(D) == (counts[D], True), D
     for D in (margin, margin + 1):
         assert (m.dominant(D).radius < 1.0) == (D <= margin)
+
+
+def test_an_uncertified_spectrum_is_solved_densely_only_while_the_matrix_is_small(monkeypatch):
+    """x_{k+1} = -0.95 x_k + 0.01 x_{k-D}: its dominant eigenvalues lie near -1, far from Arnoldi's shift,
+    so the certificate fails. At D = 400 the dense solve decides; at D = 4000 (N = 4001) the map is not
+    made dense (a matrix growing as N^2): refused, and the verdict names the delay."""
+    from musculo.analysis import delay_map
+    from musculo.analysis.stability.margin import spectra
+    from musculo.errors import ParameterError
+
+    m = DelayMap(np.array([[-0.95]]), np.array([[0.01]]), np.zeros((1, 0)), np.zeros((0, 1)), 1.0)
+    small = m.dominant(400)
+    assert small.method == "dense" and small.radius == pytest.approx(abs(m.eigenvalues(400)[0]), rel=1e-12)
+    assert m.size(4000) > delay_map.DENSE_FALLBACK_LIMIT
+
+    def no_dense(self, D, k):
+        raise AssertionError(f"dense solve of {self.size(D)} numbers")
+
+    monkeypatch.setattr(DelayMap, "_dense_spectrum", no_dense)
+    with pytest.raises(delay_map.SpectrumError, match="4,001 numbers"):
+        m.dominant(4000)
+    with pytest.raises(ParameterError) as info:
+        spectra({"": m}, 4000, 1e-3)
+    assert info.value.field == "controller.delay" and info.value.problem.startswith("4 s: ")

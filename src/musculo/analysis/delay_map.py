@@ -68,10 +68,13 @@ import numpy as np
 
 from .._jit import jit
 
-__all__ = ["Crossing", "DelayMap", "Spectrum"]
+__all__ = ["Crossing", "DelayMap", "Spectrum", "SpectrumError"]
 
 #: Largest map solved densely by :meth:`DelayMap.dominant` (N x N).
 DENSE_LIMIT = 160
+#: Largest map :meth:`DelayMap.dominant` solves densely when the fast methods' certificate fails
+#: (an N x N matrix: 72 MB and some seconds at this size; the cost grows as N^2 in memory, N^3 in time).
+DENSE_FALLBACK_LIMIT = 3000
 #: Eigenvalues the shift-invert Arnoldi iteration asks for.
 ARNOLDI_K = 8
 #: Relative change of det T~ between neighbouring samples above which the circle is sampled finer.
@@ -300,6 +303,10 @@ class Spectrum:
     certified: bool
 
 
+class SpectrumError(ArithmeticError):
+    """The dominant eigenvalues of a map too large to solve densely could not be certified."""
+
+
 @dataclass(frozen=True)
 class Crossing:
     """Where eigenvalues cross the unit circle as the delay grows: a frequency with |l| = 1.
@@ -441,7 +448,14 @@ class DelayMap:
         :meth:`count_outside` (no eigenvalue beyond rho exp(0.01 |ln rho|)).
         If the certificate fails for the guesses, Arnoldi is tried; if it
         fails for Arnoldi (an eigenvalue far from lambda = 1 dominates), the
-        dense solve decides.
+        dense solve decides, for maps of at most :data:`DENSE_FALLBACK_LIMIT`
+        dimensions.
+
+        Raises
+        ------
+        SpectrumError
+            When the certificate fails for a larger map (before its dense
+            matrix is allocated).
         """
         D = int(delay)
         N = self.size(D)
@@ -471,6 +485,11 @@ class DelayMap:
                     unstable, ok = self.count_outside(D, 1.0)
                 if ok and (unstable > 0) == (rho > 1.0):
                     return Spectrum(ev[:k], rho, bound, int(unstable), method, True)
+        if N > DENSE_FALLBACK_LIMIT:
+            raise SpectrumError(
+                f"the fast methods find no certified dominant eigenvalues of the map of {N:,} numbers at "
+                f"D = {D:,}, and a dense solve of more than {DENSE_FALLBACK_LIMIT:,} is not attempted"
+            )
         return self._dense_spectrum(D, k)
 
     def _dense_spectrum(self, D: int, k: int) -> Spectrum:

@@ -21,7 +21,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...sim.record import MAX_RUN_BYTES
-from ..delay_map import ARNOLDI_K, DelayMap, Spectrum
+from ..delay_map import ARNOLDI_K, DelayMap, Spectrum, SpectrumError
 from ._surface import draw, plain, save_text, seconds
 
 __all__ = ["DEFAULT_MAX_DELAY_S", "MAX_DELAY_SAMPLES", "DelayMargin", "search_margin", "spectra"]
@@ -205,11 +205,18 @@ def spectra(maps: dict[str, DelayMap], delay: int, period: float, guesses=None) 
     Raises
     ------
     ParameterError
-        For a map too large to read (:func:`check_map_size`).
+        (field ``controller.delay``) For a map too large to read
+        (:func:`check_map_size`), or too large to solve densely where the
+        fast methods' certificate fails.
     """
     for m in maps.values():
         check_map_size(m, delay, period)
-    return {name: m.dominant(delay, guesses=guesses) for name, m in maps.items()}
+    try:
+        return {name: m.dominant(delay, guesses=guesses) for name, m in maps.items()}
+    except SpectrumError as exc:
+        raise ParameterError(
+            f"{seconds(delay, period):g} s: {exc}; a shorter delay can be read", field="controller.delay"
+        ) from None
 
 
 def search_margin(maps: dict[str, DelayMap], feedback: bool, period: float, upto: int) -> DelayMargin:
