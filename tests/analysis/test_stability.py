@@ -343,6 +343,7 @@ def test_chart_refuses_what_it_cannot_mean():
     [
         (("controller.delay", np.zeros(201)), "controller.delay", "1 to 200"),
         (("controller.delay", range(10**12)), "controller.delay", "1,000,000,000,000 values"),
+        (("controller.delay", np.zeros((15, 15))), "controller.delay", "225 values"),
         (("controller.delay", []), "controller.delay", "1 to 200"),
         (("controller.delay", [0.3, math.nan]), "controller.delay", "finite"),
         (("controller.delay", ["a"]), "controller.delay", "numbers"),

@@ -277,7 +277,10 @@ def _axis(name: str, axis) -> tuple[str, np.ndarray]:
     key, values = str(axis[0]), axis[1]
     if isinstance(values, (int, float, np.number)) and not isinstance(values, bool):
         values = [values]
-    size = len(values) if hasattr(values, "__len__") and not isinstance(values, (str, bytes)) else None
+    if isinstance(values, np.ndarray):
+        size = int(values.size)
+    else:
+        size = len(values) if hasattr(values, "__len__") and not isinstance(values, (str, bytes)) else None
     if size is None or not 1 <= size <= MAX_CHART_AXIS:
         shown = "no sequence" if size is None else f"{size:,} values"
         raise ParameterError(f"give 1 to {MAX_CHART_AXIS} finite values, got {shown}", field=key)
