@@ -123,3 +123,24 @@ def wrapping_arm_xml(
   <actuator>{actuators}</actuator>
 </mujoco>
 """
+
+
+def walled_arm_xml(xml: str, shoulder: float, *, depth: float = 0.003, at: float = 0.2) -> str:
+    """The exported arm ``xml`` with a world box ``wall`` that presses on link 1 above it.
+
+    With the shoulder at ``shoulder`` (rad) the box's face is ``depth`` (m)
+    inside link 1's capsule (radius 0.012 m), ``at`` m along the link, on the
+    side the shoulder turns towards: the contact pushes the shoulder back
+    (clockwise). Only link 1 and the box collide.
+    """
+    c, s = math.cos(shoulder), math.sin(shoulder)
+    half = 0.02
+    reach = 0.012 - depth + half
+    x, y = at * c - s * reach, at * s + c * reach
+    wall = (
+        f'<geom name="wall" type="box" contype="1" conaffinity="1" size="{half} 0.03 0.03" '
+        f'pos="{x!r} {y!r} 0" euler="0 0 {math.degrees(shoulder)!r}"/>\n    '
+    )
+    xml = xml.replace('<geom name="link1" type="capsule"', '<geom name="link1" contype="1" conaffinity="1" '
+                      'type="capsule"')  # fmt: skip
+    return xml.replace('<body name="link1"', wall + '<body name="link1"', 1)

@@ -416,11 +416,26 @@ class MujocoSource:
         return scenario
 
     def _say_field(self, user, scenario, controller, uf, theta_d) -> None:
-        """Warn when the feed-forward's field is not stable at theta_d (its stiffness there)."""
+        """Warn when contacts act at theta_d, and when the feed-forward's field is not stable there.
+
+        The contacts' line names each pair (bodies and geoms) and their
+        torque: the arm comes to rest where they and the field balance
+        (:mod:`musculo.mujoco.model_forces`), not at theta_d.
+        """
         from .model_forces import ModelField
 
         alpha, _, _ = feedforward_tensions(scenario, controller, uf)
-        K = ModelField(user, alpha, controller.activation).stiffness(theta_d)
+        field = ModelField(user, alpha, controller.activation)
+        contacts = field.contact_text(theta_d)
+        if contacts:
+            warnings.warn(
+                SetupWarning(
+                    contacts + f"; the arm rests where they balance it (musculo field --model {self.path})",
+                    field=f"model {self.path!r}",
+                ),
+                stacklevel=3,
+            )
+        K = field.stiffness(theta_d)
         eigs = np.linalg.eigvalsh(K)
         if eigs[0] > 0.0:
             return

@@ -534,7 +534,12 @@ class UserModel(ModelChecks):
         springs) of ``model`` (default this one), both by the five-point
         central difference of MuJoCo's ten_J and forces with step
         :data:`musculo.mujoco.model_forces.STEP`. The tensions are taken as produced
-        (ideal muscles; Hill-type muscles under the inverse mapping).
+        (ideal muscles; Hill-type muscles under the inverse mapping). Where
+        constraints act at ``theta`` (contacts, limits) K0 adds their
+        stiffness, -d(qfrc_constraint)/dtheta at rest with the force that
+        holds the arm at ``theta`` applied (as the feed-forward does), so
+        that ``"auto"`` counts the contacts' stiffness as the field does
+        (:mod:`musculo.mujoco.model_forces`).
         """
         from .model_forces import derivative
 
@@ -549,7 +554,33 @@ class UserModel(ModelChecks):
 
         H = derivative(grads, theta)  # (m, 2, 2)
         K0 = -derivative(rest, theta)
+        Kc = self._constraint_stiffness(model, theta)
+        if Kc is not None:
+            K0 = K0 + Kc
         return 0.5 * (K0 + K0.T), 0.5 * (H + np.transpose(H, (0, 2, 1)))
+
+    def _constraint_stiffness(self, model, theta) -> np.ndarray | None:
+        """-d(qfrc_constraint)/dtheta (N m/rad) at rest, the arm held at ``theta``; None where none acts."""
+        from .model_forces import STEP, can_constrain, constraint_force, derivative, solver_model
+
+        if not can_constrain(model):
+            return None
+        mj = self._mujoco
+        solver = solver_model(model)
+        data = mj.MjData(solver)
+        held = -self._rest_force(solver, data, theta)
+        acted = []
+
+        def force(q):
+            self._rest_force(solver, data, q)
+            mj.mj_fwdActuation(solver, data)
+            data.qfrc_applied[:] = held
+            out = constraint_force(mj, solver, data)
+            acted.append(out is not None)
+            return np.zeros(model.nv) if out is None else out
+
+        K = -derivative(force, theta, STEP)
+        return K if any(acted) else None
 
     def _rest_force(self, model, data, theta) -> np.ndarray:
         """qfrc_passive - qfrc_bias at rest at ``theta`` with no actuation, N m."""

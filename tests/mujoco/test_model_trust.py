@@ -1,0 +1,92 @@
+"""A user's model is analysed as the plant runs it, and what the user writes is used as written.
+
+Contacts at the target enter the feed-forward's static field (its
+equilibrium is where the run comes to rest); the believed inertials the
+scenario writes are used; ``[arm]`` and an end offset the model cannot have
+are refused in one line naming them.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import musculo
+from musculo import Plant
+from musculo.physics.kinematics import inverse_kinematics
+
+pytest.importorskip("mujoco")
+pytest.importorskip("musculo.mujoco.plant")
+
+from musculo.mujoco.mjcf import export_mjcf  # noqa: E402
+
+from .models import walled_arm_xml  # noqa: E402
+
+#: The field's equilibrium and the run's resting end point agree within this, m (the run rests to
+#: |dtheta| ~ 1e-8 rad/s after 3 s; the solvers' tolerances are far below it).
+REST_TOLERANCE = 1e-6
+
+
+@pytest.fixture(scope="module")
+def walled(tmp_path_factory):
+    """The swing-up arm exported, a wall pressing 3 mm into link 1 at theta_d; the run starts at x_d."""
+    scenario = musculo.load_scenario("swing-up")
+    theta_d = inverse_kinematics(scenario.arm, scenario.task.xd)
+    path = tmp_path_factory.mktemp("walled") / "walled.xml"
+    path.write_text(walled_arm_xml(export_mjcf(scenario), float(theta_d[0])))
+    scenario = scenario.with_overrides({"task.x0": list(scenario.task.xd), "task.duration": 3.0})
+    return scenario, Plant.mujoco(str(path))
+
+
+def _settled(result) -> np.ndarray:
+    assert not result.reason
+    assert np.abs(result.dtheta[-1]).max() < 1e-6  # at rest
+    return result.x[-1]
+
+
+@pytest.mark.parametrize("internal_force", [None, "auto"])
+def test_contacts_at_the_target_enter_the_field(walled, internal_force):
+    """The wall pushes the arm 32 mm off x_d; the field's equilibrium is where the run rests.
+
+    Ignoring the contact, the field said offset 0.00 mm (theta_e = theta_d).
+    """
+    scenario, plant = walled
+    if internal_force is not None:
+        scenario = scenario.with_overrides({"controllers.feedforward.internal_force": internal_force})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        eq = musculo.equilibrium(scenario, "feedforward", plant=plant)
+        result = musculo.simulate(scenario, "feedforward", plant=plant)
+    rest = _settled(result)
+    assert np.hypot(*(rest - np.array(scenario.task.xd))) > 0.02  # the run drifts off x_d
+    assert eq.found and eq.error_m > 0.02
+    np.testing.assert_allclose(eq.x_e, rest, atol=REST_TOLERANCE)
+    assert eq.stable
+
+
+def test_the_run_names_the_contacts_that_act_at_the_target(walled):
+    scenario, plant = walled
+    scenario = scenario.with_overrides({"task.duration": 0.02})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        musculo.simulate(scenario, "feedforward", plant=plant)
+    lines = [str(w.message) for w in caught if "contact" in str(w.message)]
+    assert len(lines) == 1 and "\n" not in lines[0]
+    assert "1 contact acts at theta_d: link1/world (geoms 'link1', 'wall')" in lines[0]
+
+
+def test_a_model_without_contacts_keeps_its_field_bit_for_bit(walled, tmp_path):
+    """Where no constraint acts the field is the smooth forces' sum, as before."""
+    from musculo.mujoco.model_forces import ModelField
+
+    scenario, _ = walled
+    path = tmp_path / "arm.xml"
+    path.write_text(export_mjcf(scenario))
+    user = Plant.mujoco(str(path)).source.user(None)
+    field = ModelField(user, np.linspace(10.0, 60.0, 6))
+    theta = np.array([0.9, 1.4])
+    d = field.data
+    field._set(theta)
+    expected = d.qfrc_actuator + d.qfrc_passive - d.qfrc_bias
+    assert field.torque(theta).tobytes() == expected.tobytes()
+    assert field.contacts(theta) == []
