@@ -1,6 +1,7 @@
 """Maps over targets, gamma and initial postures, each checked against single solves or simulations."""
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -145,3 +146,75 @@ def test_the_basin_agrees_with_single_simulations_from_its_postures():
                 and run.metrics()["steady_state_error_m"] is not None
                 and np.hypot(*(run.x[-1001:] - eq.x_e).T).mean() < 1e-3
             )
+
+
+def test_a_target_without_internal_force_is_a_cell_of_the_map_not_its_end(swing_up, tmp_path):
+    """With 'auto' at gamma 20 N some targets have no internal force keeping every tension pulling.
+
+    Each is a cell of the map with its reason (naming its target); the others are as equilibrium
+    gives them. The map used to stop at the first such target.
+    """
+    sc = swing_up.with_overrides(
+        {"controllers.feedforward.internal_force": "auto", "controllers.feedforward.gamma": 20.0}
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fmap = field_map(sc, grid=6)
+    bad = fmap.infeasible
+    assert 0 < bad.sum() < len(fmap.xd)
+    assert not fmap.found[bad].any() and np.isnan(fmap.error_m[bad]).all()
+    for t in np.nonzero(bad)[0]:
+        assert f"at x_d = {[round(float(v), 4) for v in fmap.xd[t]]} m" in fmap.reasons[t]
+        with pytest.raises(musculo.MusculoError):
+            equilibrium(sc, xd=tuple(fmap.xd[t]))
+    good = int(np.nonzero(~bad)[0][0])
+    one = equilibrium(sc, xd=tuple(fmap.xd[good]))
+    assert fmap.error_m[good] == one.error_m
+    assert f"{int(bad.sum())} without a feed-forward" in fmap.summary()
+    assert "0 without equilibrium" in fmap.summary()
+    fmap.save(tmp_path)
+    methods = [line.split(",")[-1] for line in (tmp_path / "field.csv").read_text().splitlines()[1:]]
+    assert methods.count("infeasible") == int(bad.sum())
+    data = json.loads((tmp_path / "field.json").read_text())
+    assert data["infeasible"] == int(bad.sum())
+    assert [bool(r.get("reason")) for r in data["rows"]] == bad.tolist()
+
+
+def _small_basin():
+    from musculo.analysis.field import BasinMap
+
+    return BasinMap(
+        theta1=np.array([-1.0, 0.5]),
+        theta2=np.array([0.4, 2.0]),
+        at_rest=np.array([[True, False], [False, True]]),
+        final_distance_m=np.array([[1e-4, np.nan], [0.3, 2e-4]]),
+        diverged=np.array([[False, True], [False, False]]),
+        equilibrium=None,
+        duration=5.0,
+        tolerance_m=1e-3,
+    )
+
+
+def test_every_map_writes_its_csv_and_saves_into_a_folder_alike(tmp_path):
+    basin = _small_basin()
+    written = basin.write_csv(tmp_path / "b.csv")
+    assert written == tmp_path / "b.csv"
+    assert written.read_text() == (
+        "theta1_rad,theta2_rad,final_distance_m,at_rest,diverged\n"
+        "-1.0,0.4,0.0001,True,False\n0.5,0.4,,False,True\n-1.0,2.0,0.3,False,False\n0.5,2.0,0.0002,True,False\n"
+    )
+    assert basin.save(tmp_path / "saved") == tmp_path / "saved"
+    assert (tmp_path / "saved" / "basin.csv").read_text() == written.read_text()
+    import inspect
+
+    from musculo.analysis.field import FieldMap, GammaMap
+
+    for cls in (FieldMap, GammaMap, type(basin)):
+        assert list(inspect.signature(cls.save).parameters) == ["self", "folder"]
+        assert list(inspect.signature(cls.write_csv).parameters) == ["self", "path"]
+
+
+def test_the_gamma_map_writes_plain_numbers(swing_up, tmp_path):
+    gmap = gamma_map(swing_up, grid=4, steps=3)
+    rows = gmap.write_csv(tmp_path / "g.csv").read_text().splitlines()[1:]
+    assert [float(r.split(",")[0]) for r in rows] == gmap.xd[:, 0].tolist()

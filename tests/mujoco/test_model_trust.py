@@ -6,13 +6,16 @@ scenario writes are used; ``[arm]`` and an end offset the model cannot have
 are refused in one line naming them.
 """
 
+import dataclasses
 import warnings
 
 import numpy as np
 import pytest
 
 import musculo
+import musculo.physics.dynamics
 from musculo import Plant
+from musculo.config.params import Estimate
 from musculo.physics.kinematics import inverse_kinematics
 
 pytest.importorskip("mujoco")
@@ -90,3 +93,51 @@ def test_a_model_without_contacts_keeps_its_field_bit_for_bit(walled, tmp_path):
     expected = d.qfrc_actuator + d.qfrc_passive - d.qfrc_bias
     assert field.torque(theta).tobytes() == expected.tobytes()
     assert field.contacts(theta) == []
+
+
+@dataclasses.dataclass(frozen=True)
+class WrittenEstimate(Estimate):
+    """An estimate that records which of its keys the user wrote (as a scenario file's table does)."""
+
+    written: frozenset = frozenset()
+
+
+def test_an_estimate_the_user_writes_is_used_as_written(tmp_path):
+    """Table 3's own numbers, written, are believed on the exported arm (whose masses are 1.439, 1.089 kg)."""
+    scenario = musculo.load_scenario("swing-up")
+    path = tmp_path / "arm.xml"
+    path.write_text(export_mjcf(scenario))
+    user = Plant.mujoco(str(path)).source.user(None)
+    own_mass, own_com = user.link_inertials()
+    table3 = {"mass": (1.678, 0.950), "com": (0.158, 0.117)}
+    both = WrittenEstimate(**table3, written=frozenset({"mass", "com"}))
+    mass, com, said = user.believed_inertials(both)
+    assert mass.tolist() == [1.678, 0.950]
+    assert com.tolist() == [[0.158, 0.0, 0.0], [0.117, 0.0, 0.0]]
+    assert "model's own" not in said
+    theta = np.array([0.7, 1.2])
+    np.testing.assert_allclose(
+        user.gravity_estimate(theta, both),
+        musculo.physics.dynamics.gravity_torque(scenario.arm, theta, mass=(1.678, 0.950), com=(0.158, 0.117)),
+        rtol=1e-12,
+    )
+    # only what is left out defaults to the model's own
+    mass, com, _ = user.believed_inertials(WrittenEstimate(**table3, written=frozenset({"com"})))
+    assert mass.tolist() == own_mass.tolist() and com[:, 0].tolist() == [0.158, 0.117]
+    mass, com, _ = user.believed_inertials(WrittenEstimate(**table3))
+    assert mass.tolist() == own_mass.tolist() and com.tolist() == own_com.tolist()
+
+
+def test_an_arm_table_on_a_users_model_is_refused_by_every_entry_point(walled):
+    """The model is the plant: [arm] would change nothing, and is refused in one line naming arm.KEY."""
+    from musculo.analysis.field import field_map
+
+    scenario, plant = walled
+    heavy = scenario.with_overrides({"arm.mass": [2.0, 1.0]})
+    for run in (
+        lambda: musculo.simulate(heavy, "feedforward", plant=plant),
+        lambda: field_map(heavy, "feedforward", grid=4, plant=plant),
+    ):
+        with pytest.raises(musculo.PlantError) as err:
+            run()
+        assert err.value.field == "arm.mass" and "\n" not in str(err.value)

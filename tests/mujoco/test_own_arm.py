@@ -159,9 +159,14 @@ def test_inverse_kinematics_takes_the_branch_inside_the_joint_ranges(tmp_path, m
 def test_reach_comes_from_the_model_not_from_the_builtin_arm(models):
     """A target beyond the scenario's (built-in) arm but inside the model's reach runs on the model;
     one beyond the model's reach is refused naming the model's own reach."""
-    sc = SHORT.with_overrides({"arm.length": [0.2, 0.2], "task.x0": [0.3, 0.2], "task.xd": [0.0, 0.45]})
+    short = SHORT.with_overrides({"arm.length": [0.2, 0.2], "task.x0": [0.3, 0.2], "task.xd": [0.0, 0.45]})
     with pytest.raises(musculo.GeometryError, match="task.xd.*the arm reaches only 0 m < |x| < 0.4 m"):
-        musculo.simulate(sc)
+        musculo.simulate(short)
+    # on the model the scenario's [arm] would change nothing: refused, naming the key
+    with pytest.raises(musculo.PlantError) as err:
+        musculo.simulate(short, plant=Plant.mujoco(str(models["flat"])))
+    assert err.value.field == "arm.length" and "\n" not in str(err.value)
+    sc = SHORT.with_overrides({"task.x0": [0.3, 0.2], "task.xd": [0.0, 0.45]})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         r = musculo.simulate(sc, plant=Plant.mujoco(str(models["flat"])))

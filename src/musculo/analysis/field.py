@@ -171,6 +171,11 @@ class FieldMap:
     pull_only : (T,) bool
         Some u_f entry is negative and held at 0 N.
     reach : (inner, outer) radii of the annulus of targets, m (the arm's or the model's).
+    reasons : (T,) tuple of str, or ()
+        Why no feed-forward exists at a target (e.g. no internal force of
+        ``internal_force = "auto"`` keeps every tension pulling there), ""
+        where one does; () where every target has one. Such a target is a
+        cell of the map (:attr:`infeasible`), without an equilibrium.
     """
 
     controller: str
@@ -185,6 +190,14 @@ class FieldMap:
     newton: np.ndarray
     pull_only: np.ndarray
     reach: tuple[float, float] = (0.0, 0.0)
+    reasons: tuple = ()
+
+    @property
+    def infeasible(self) -> np.ndarray:
+        """(T,) bool: the targets at which no feed-forward exists (:attr:`reasons`)."""
+        if not self.reasons:
+            return np.zeros(len(self.xd), dtype=bool)
+        return np.array([bool(r) for r in self.reasons], dtype=bool)
 
     def image(self, values) -> np.ndarray:
         """``values`` (T,) as an (N, N) image, rows along y; NaN outside the annulus."""
@@ -196,8 +209,11 @@ class FieldMap:
     def rows(self) -> list[dict]:
         """One dict per target, keyed by :data:`FIELD_COLUMNS`."""
         out = []
+        infeasible = self.infeasible
         for t in range(len(self.xd)):
             method = ("newton" if self.newton[t] else "descent") if self.found[t] else "none"
+            if infeasible[t]:
+                method = "infeasible"
             out.append(
                 dict(
                     xd_x=float(self.xd[t, 0]),
@@ -211,8 +227,11 @@ class FieldMap:
             )
         return out
 
-    def write_csv(self, path) -> None:
-        """Write :meth:`rows` as CSV (empty cells where no equilibrium was found)."""
+    def write_csv(self, path: str | Path) -> Path:
+        """Write :meth:`rows` as CSV (empty cells where no equilibrium was found); returns ``path``.
+
+        Method ``infeasible``: no feed-forward at that target (:attr:`reasons`).
+        """
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(FIELD_COLUMNS)
@@ -226,19 +245,31 @@ class FieldMap:
                 ]
             )
         write_text(path, buf.getvalue())
+        return Path(path)
 
     def summary(self) -> str:
-        """How many targets the feed-forward alone holds: stable, unstable, without an equilibrium."""
+        """How many targets the feed-forward alone holds: stable, unstable, without an equilibrium.
+
+        Targets without a feed-forward (:attr:`infeasible`) are counted apart, with their first reason.
+        """
         stable, unstable = int(self.stable.sum()), int((self.found & ~self.stable).sum())
-        return (
+        infeasible = self.infeasible
+        line = (
             f"the {self.controller} controller's feed-forward (gamma = {self.gamma:g} N): "
             f"{stable} of {len(self.xd)} targets stable, {unstable} unstable, "
-            f"{int((~self.found).sum())} without equilibrium"
+            f"{int((~self.found & ~infeasible).sum())} without equilibrium"
         )
+        if infeasible.any():
+            first = next(r for r in self.reasons if r)
+            line += f", {int(infeasible.sum())} without a feed-forward (e.g. {first})"
+        return line
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain data for JSON: the counts and one row per target (:meth:`rows`, NaN as None)."""
-        return {
+        """Plain data for JSON: the counts and one row per target (:meth:`rows`, NaN as None).
+
+        With targets without a feed-forward: their count (``infeasible``) and each one's ``reason``.
+        """
+        out = {
             "controller": self.controller,
             "gamma_N": self.gamma,
             "reach_m": list(self.reach),
@@ -247,6 +278,13 @@ class FieldMap:
             "found": int(self.found.sum()),
             "rows": [{k: _plain(v) for k, v in r.items()} for r in self.rows()],
         }
+        infeasible = self.infeasible
+        if infeasible.any():
+            out["infeasible"] = int(infeasible.sum())
+            for row, reason in zip(out["rows"], self.reasons, strict=True):
+                if reason:
+                    row["reason"] = reason
+        return out
 
     def save(self, folder: str | Path) -> Path:
         """Write ``field.csv`` and ``field.json`` (:meth:`to_dict`) into ``folder``; returns it."""
@@ -333,11 +371,19 @@ def field_map(
 
 
 def _field_map_by_point(sc, ctrl, grid, plant: Plant) -> FieldMap:
-    """:func:`field_map` one target at a time through :func:`equilibrium` (a model, Hill muscles, k_e)."""
+    """:func:`field_map` one target at a time through :func:`equilibrium` (a model, Hill muscles, k_e).
+
+    A target beyond the joint ranges is not a target; one at which no
+    feed-forward exists (:func:`_cell_infeasible`) is a cell of the map
+    with its reason.
+    """
     from ..errors import GeometryError
 
     n = check_grid(grid)
     if plant.own_geometry:
+        from ..mujoco.plant import written_arm
+
+        written_arm(sc, plant.model)
         inner, outer = plant.source.user(None).reach
     else:
         inner, outer = sc.arm.reach
@@ -345,30 +391,62 @@ def _field_map_by_point(sc, ctrl, grid, plant: Plant) -> FieldMap:
     X, Y = np.meshgrid(centres, centres)
     r = np.hypot(X, Y)
     iy, ix = np.nonzero((r > inner + 1e-9) & (r < outer - 1e-9))
-    rows, cells = [], []
+    rows, cells, reasons = [], [], []
     for i, j in zip(iy, ix, strict=True):
+        xd = (float(X[i, j]), float(Y[i, j]))
         try:
-            eq = equilibrium(sc, ctrl, xd=(float(X[i, j]), float(Y[i, j])), plant=plant)
-        except GeometryError:
-            continue  # beyond the joint ranges: not a target
+            eq = equilibrium(sc, ctrl, xd=xd, plant=plant)
+        except MusculoError as exc:
+            if not _cell_infeasible(exc):
+                if isinstance(exc, GeometryError):
+                    continue  # beyond the joint ranges: not a target
+                raise
+            rows.append(None)
+            cells.append((j, i))
+            reasons.append(_cell_reason(exc, xd))
+            continue
         rows.append(eq)
         cells.append((j, i))
-    found = np.array([e.found for e in rows], dtype=bool)
-    eigs = np.array([e.stiffness_eigs if e.found else (np.nan, np.nan) for e in rows]).reshape(-1, 2)
+        reasons.append("")
+    nan2 = (np.nan, np.nan)
+    found = np.array([e is not None and e.found for e in rows], dtype=bool)
+    eigs = np.array([e.stiffness_eigs if e is not None and e.found else nan2 for e in rows]).reshape(-1, 2)
+    xd = [e.x_d if e is not None else (X[i, j], Y[i, j]) for e, (j, i) in zip(rows, cells, strict=True)]
     return FieldMap(
         controller=ctrl.kind,
         gamma=ctrl.gamma,
         centres=centres,
-        xd=np.array([e.x_d for e in rows]).reshape(-1, 2),
+        xd=np.array(xd, dtype=float).reshape(-1, 2),
         cells=np.array(cells, dtype=np.int64).reshape(-1, 2),
         found=found,
-        error_m=np.array([e.error_m if e.found else np.nan for e in rows]),
+        error_m=np.array([e.error_m if e is not None and e.found else np.nan for e in rows]),
         eigs=eigs,
         stable=found & (eigs[:, 0] > 0.0),
-        newton=found & np.array([e.method == METHODS[NEWTON] for e in rows], dtype=bool),
-        pull_only=np.array([bool(e.pull_only) for e in rows], dtype=bool),
+        newton=found & np.array([e is not None and e.method == METHODS[NEWTON] for e in rows], dtype=bool),
+        pull_only=np.array([e is not None and bool(e.pull_only) for e in rows], dtype=bool),
         reach=(inner, outer),
+        reasons=tuple(reasons) if any(reasons) else (),
     )
+
+
+#: The fields of the errors that say no feed-forward exists at one target (a cell of the map, not
+#: the end of it): ``internal_force = "auto"`` finding no internal force there, W losing rank there.
+_CELL_FIELDS = ("controller.internal_force", "muscles")
+
+
+def _cell_infeasible(exc: MusculoError) -> bool:
+    """Whether ``exc``, raised for one target of a map, says that target has no feed-forward."""
+    from ..errors import GeometryError
+
+    if exc.field not in _CELL_FIELDS:
+        return False
+    return isinstance(exc, GeometryError) or "at x_d" in exc.problem
+
+
+def _cell_reason(exc: MusculoError, xd) -> str:
+    """The reason of an infeasible cell: the error's problem, said of the target ``xd`` (m)."""
+    where = f"at x_d = {[round(v, 4) for v in xd]} m"
+    return exc.problem.replace("at x_d", where)
 
 
 # --------------------------------------------------------------------------
@@ -443,12 +521,13 @@ class GammaMap:
         img[self.cells[:, 1], self.cells[:, 0]] = self.gamma_min if values is None else values
         return img
 
-    def write_csv(self, path) -> None:
-        """Columns ``xd_x, xd_y, gamma_min_N`` (empty: no gamma in the range is stable)."""
+    def write_csv(self, path: str | Path) -> Path:
+        """Columns ``xd_x, xd_y, gamma_min_N`` (empty: no gamma in the range is stable); returns ``path``."""
         lines = ["xd_x,xd_y,gamma_min_N"]
         for (x, y), g in zip(self.xd, self.gamma_min, strict=True):
-            lines.append(f"{x!r},{y!r},{'' if math.isnan(g) else repr(float(g))}")
+            lines.append(f"{float(x)!r},{float(y)!r},{'' if math.isnan(g) else repr(float(g))}")
         write_text(path, "\n".join(lines) + "\n")
+        return Path(path)
 
     def summary(self) -> str:
         """How many targets some gamma in the range makes stable, and the range of the smallest."""
@@ -581,14 +660,22 @@ class BasinMap:
             f"{int(self.diverged.sum())} diverged"
         )
 
+    def write_csv(self, path: str | Path) -> Path:
+        """Write :meth:`csv` to ``path`` (as the other maps write theirs); returns ``path``."""
+        write_text(path, self.csv())
+        return Path(path)
+
     def csv(self) -> str:
-        """Columns ``theta1_rad, theta2_rad, final_distance_m, at_rest, diverged``, one row per posture."""
+        """Columns ``theta1_rad, theta2_rad, final_distance_m, at_rest, diverged``, one row per posture.
+
+        Numbers as Python writes a float (``repr``), as in the other maps' files.
+        """
         lines = ["theta1_rad,theta2_rad,final_distance_m,at_rest,diverged"]
         for i, t2 in enumerate(self.theta2):
             for j, t1 in enumerate(self.theta1):
                 d = self.final_distance_m[i, j]
                 lines.append(
-                    f"{t1!r},{t2!r},{'' if np.isnan(d) else repr(float(d))},"
+                    f"{float(t1)!r},{float(t2)!r},{'' if np.isnan(d) else repr(float(d))},"
                     f"{bool(self.at_rest[i, j])},{bool(self.diverged[i, j])}"
                 )
         return "\n".join(lines) + "\n"
@@ -610,7 +697,7 @@ class BasinMap:
 
     def save(self, folder: str | Path) -> Path:
         """Write ``basin.csv`` and ``basin.json`` (:meth:`to_dict`) into ``folder``; returns it."""
-        return _save_map(folder, "basin", lambda path: write_text(path, self.csv()), self.to_dict())
+        return _save_map(folder, "basin", self.write_csv, self.to_dict())
 
     def plot(self, *, path: str | Path | None = None, title: str | None = None):
         """The basin over the initial postures (:func:`musculo.figures.field.plot_basin`)."""

@@ -83,11 +83,15 @@ def plot_field(
 ) -> Figure:
     """The end-point offset of the feed-forward's equilibrium over the workspace.
 
-    Colour: |x_e - x_d| in mm (log scale) for each target; hatched red: the
-    equilibrium is unstable (K not positive definite); grey: no equilibrium
-    in the reachable postures. ``reach`` is the annulus (inner, outer) in m,
-    ``targets`` named points to mark (the paper's targets). Returns the
-    Figure; with ``path`` also writes a PNG.
+    Colour: |x_e - x_d| in mm (log scale) for each target, an offset below
+    the scale's floor (0.1 mm, or the least offset), an exact 0 included, in
+    its lowest colour; hatched red: the equilibrium is unstable (K not
+    positive definite); grey: no equilibrium in the reachable postures;
+    dark grey crossed: no feed-forward at the target (the map's
+    ``infeasible`` cells, e.g. no internal force for ``"auto"``). ``reach``
+    is the annulus (inner, outer) in m, ``targets`` named points to mark
+    (the paper's targets). Returns the Figure; with ``path`` also writes a
+    PNG.
     """
     fig = Figure(figsize=(7.0, 6.0), layout="constrained")
     FigureCanvasAgg(fig)
@@ -99,19 +103,29 @@ def plot_field(
     norm = LogNorm(
         vmin=max(0.1, float(finite.min())) if finite.size else 0.1, vmax=max(1.0, float(finite.max()))
     )
+    # a log scale masks offsets <= 0 as it masks missing data: an exact 0 (the best case) is drawn
+    # in the scale's lowest colour, as every offset below its floor is
+    err = np.where(err <= 0.0, norm.vmin, err)
     mesh = ax.pcolormesh(edges, edges, np.ma.masked_invalid(err), norm=norm, cmap="viridis")
     fig.colorbar(mesh, ax=ax, label="offset |x_e - x_d| (mm)")
-    none = fmap.image(~fmap.found) == 1.0
+    infeasible = fmap.infeasible
+    none = fmap.image(~fmap.found & ~infeasible) == 1.0
     ax.pcolormesh(edges, edges, np.ma.masked_where(~none, none.astype(float)), cmap="Greys", vmin=0, vmax=2.5)
     unstable = fmap.image(fmap.found & ~fmap.stable) == 1.0
     _hatch_cells(ax, c, c, unstable, color="crimson")
+    if infeasible.any():
+        cut = fmap.image(infeasible) == 1.0
+        cut_img = np.ma.masked_where(~cut, cut.astype(float))
+        ax.pcolormesh(edges, edges, cut_img, cmap="Greys", vmin=0, vmax=1.6)
+        _hatch_cells(ax, c, c, cut, hatch="xx", color="white")
     _workspace(ax, reach, targets or {})
     n_t = len(fmap.xd)
     ax.set_title(
         title
         or f"{_whose(fmap.controller)} (gamma {fmap.gamma:g} N): offset of its equilibrium\n"
         f"hatched red: unstable ({int((fmap.found & ~fmap.stable).sum())} of {n_t} targets), "
-        f"grey: none found ({int((~fmap.found).sum())})",
+        f"grey: none found ({int((~fmap.found & ~infeasible).sum())})"
+        + (f", dark crossed: no feed-forward ({int(infeasible.sum())})" if infeasible.any() else ""),
         fontsize=9,
     )
     _save(fig, path)

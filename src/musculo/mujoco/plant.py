@@ -43,7 +43,7 @@ from .mjcf import END_SITE, export_mjcf, prepare_model, require_mujoco
 from .model_checks import DEFAULT_AXIS_TOLERANCE
 from .user_model import UserModel
 
-__all__ = ["MujocoRun", "MujocoSource", "prepare_mujoco", "simulate_mujoco"]
+__all__ = ["MujocoRun", "MujocoSource", "prepare_mujoco", "simulate_mujoco", "written_arm"]
 
 
 class MujocoRun:
@@ -308,6 +308,7 @@ class MujocoSource:
                 ctrl_per_newton=np.full(n, -1.0),
             )
             return prepare(scenario, controller, uf=uf, theta0=theta0, plant=plant)
+        written_arm(scenario, self.path)
         if scenario.estimate.kinematic:
             raise PlantError(
                 "a user's model is its own geometry: believed link lengths or muscle sites describe "
@@ -448,6 +449,39 @@ class MujocoSource:
                 field=which,
             ),
             stacklevel=3,
+        )
+
+
+def written_arm(scenario: Scenario, path: str) -> None:
+    """Refuse a scenario whose ``[arm]`` is not the default arm's, on a user's model at ``path``.
+
+    On a user's model the model is the plant: the scenario's link lengths,
+    masses, inertias, viscosities and gravity describe the built-in arm and
+    would change nothing. The arm counts as written where it differs from
+    :class:`~musculo.config.params.ArmParameters`' defaults (every
+    registered scenario's arm), or where the scenario records the keys its
+    ``[arm]`` table named (``scenario.written``, a set of dotted keys).
+
+    Raises
+    ------
+    PlantError
+        Naming ``arm.KEY``, the first key written.
+    """
+    from ..config.params import ArmParameters
+
+    recorded = getattr(scenario, "written", None)
+    default = ArmParameters()
+    keys = [f.name for f in dataclasses.fields(ArmParameters)]
+    if recorded is not None:
+        given = [k for k in keys if f"arm.{k}" in recorded]
+    else:
+        given = [k for k in keys if getattr(scenario.arm, k) != getattr(default, k)]
+    if given:
+        raise PlantError(
+            f"the plant is the model {path!r}, whose own links, masses and joints move the arm: the "
+            f"scenario's [arm] describes the built-in arm and would change nothing; drop it "
+            f"(or run the built-in or exported arm)",
+            field=f"arm.{given[0]}",
         )
 
 

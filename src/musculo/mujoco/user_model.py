@@ -22,7 +22,7 @@ from .mjcf import prepare_model, require_mujoco
 from .model_checks import DEFAULT_AXIS_TOLERANCE, ModelChecks
 from .model_file import OFFSET_SITE, joint_span, read_model
 
-__all__ = ["ELBOW_GRID", "UserModel"]
+__all__ = ["ELBOW_GRID", "UserModel", "written"]
 
 #: Elbow angles on which the chain's reach r(theta2) is tabulated (ends included).
 ELBOW_GRID = 721
@@ -619,24 +619,24 @@ class UserModel(ModelChecks):
     def believed_inertials(self, estimate: Estimate) -> tuple[np.ndarray, np.ndarray, str]:
         """The masses (kg) and centres of mass (m, body frames) the controller believes, and how.
 
-        On a model each of ``estimate.mass`` and ``estimate.com`` left at the
-        paper's Table 3 (the built-in arm's default) means the model's own
-        value; ``mass_scale`` scales the model's own masses; ``com`` as two
-        numbers is (c, 0, 0) in each link body's frame, as two [x, y, z]
-        points those points.
+        On a model each of ``estimate.mass`` and ``estimate.com`` the user
+        wrote is used as written; one left out (:func:`written`) means the
+        model's own value; ``mass_scale`` scales the model's own masses;
+        ``com`` as two numbers is (c, 0, 0) in each link body's frame, as two
+        [x, y, z] points those points.
         """
         own_mass, own_com = self.link_inertials()
         said = []
         if estimate.mass_scale is not None:
             mass = own_mass * np.array(estimate.mass_scale)
             said.append(f"masses {np.round(mass, 4).tolist()} kg ({list(estimate.mass_scale)} x the model's)")
-        elif estimate.mass != _PAPER_ESTIMATE.mass:
+        elif written(estimate, "mass"):
             mass = np.array(estimate.mass, dtype=float)
             said.append(f"masses {list(estimate.mass)} kg")
         else:
             mass = own_mass
             said.append(f"the model's own masses {np.round(mass, 4).tolist()} kg")
-        com_given = estimate.com != _PAPER_ESTIMATE.com
+        com_given = written(estimate, "com")
         if com_given and estimate.com_points is not None:
             com = np.array(estimate.com_points, dtype=float)
             said.append(f"centres of mass {com.tolist()} m (body frames)")
@@ -654,7 +654,8 @@ class UserModel(ModelChecks):
         Each link body gets the believed mass at the believed centre of mass;
         the bodies welded to it no mass; all other bodies their own.
         """
-        key = ("believed", estimate.mass, estimate.com, estimate.mass_scale)
+        key = ("believed", estimate.mass, estimate.com, estimate.mass_scale, written(estimate, "mass"),
+               written(estimate, "com"))  # fmt: skip
         cached = self._believed.get(key)
         if cached is not None:
             return cached
@@ -694,6 +695,29 @@ class UserModel(ModelChecks):
         data.qvel[:] = 0.0
         mj.mj_forward(model, data)
         return data.qfrc_bias.copy()
+
+
+def written(estimate: Estimate, key: str) -> bool:
+    """Whether the user wrote ``estimate.KEY`` (``"mass"`` or ``"com"``), rather than leaving it out.
+
+    The estimate's ``written`` (the keys its ``[estimate]`` table named, when
+    the configuration records them) decides; without that record a value
+    other than the paper's Table 3 (the built-in arm's default) counts as
+    written.
+
+    Parameters
+    ----------
+    estimate : Estimate
+    key : {"mass", "com"}
+
+    Returns
+    -------
+    bool
+    """
+    keys = getattr(estimate, "written", None)
+    if keys is not None:
+        return key in keys
+    return getattr(estimate, key) != getattr(_PAPER_ESTIMATE, key)
 
 
 def _axis_tolerance(value) -> float:
