@@ -141,3 +141,29 @@ def test_an_arm_table_on_a_users_model_is_refused_by_every_entry_point(walled):
         with pytest.raises(musculo.PlantError) as err:
             run()
         assert err.value.field == "arm.mass" and "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "offset, words",
+    [
+        ("1e9,0,0", "more than 10 times the upper link"),  # the final error was 6.8e11 mm
+        ("0,0,0", "from the elbow's axis"),  # on the elbow's axis: J loses rank (numpy's LinAlgError)
+        ("0,0,0.3", "from the elbow's axis"),  # along the axis, out of the plane: the same point
+    ],
+)
+def test_an_end_offset_the_task_cannot_use_is_refused_in_one_line(tmp_path, capsys, offset, words):
+    from musculo.cli import main
+
+    from .models import wrapping_arm_xml
+
+    path = tmp_path / "arm.xml"
+    path.write_text(wrapping_arm_xml(tip=False))
+    out = tmp_path / "out"
+    args = ["run", "swing-up", "--plant", "mujoco", "--model", str(path), "--end-offset", offset]
+    assert main([*args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--end-offset" in err and words in err
+    assert not out.exists()
+    with pytest.raises(musculo.PlantError) as info:
+        Plant.mujoco(str(path), end_offset=[float(v) for v in offset.split(",")])
+    assert info.value.field == "end_offset"

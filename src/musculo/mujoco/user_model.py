@@ -31,6 +31,11 @@ IK_TOLERANCE = 1e-13
 #: Postures within this of a singular elbow (|x| at its extreme) are not reachable, rad.
 SINGULAR_MARGIN = 1e-6
 
+#: The end point must be at least this share of the upper link's length from the elbow's axis.
+END_AXIS_SHARE = 1e-3
+#: An end offset is at most this many times the upper link's length (shoulder to elbow joint) long.
+END_OFFSET_REACH = 10.0
+
 _PAPER_ESTIMATE = Estimate()
 
 
@@ -146,6 +151,7 @@ class UserModel(ModelChecks):
         self.tilt_deg = self._check_axes(tolerance)
         self.origin, self.basis = self._task_frame(allow_horizontal)
         self.site, self.end_site = self._find_site(OFFSET_SITE if offset is not None else end_site, False)
+        self._check_end(offset)
         self.tendons, self.ctrl_per_newton = self._check_actuators()
         self.n_muscles = len(self.tendons)
         self.is_hill = bool(self.n_muscles) and self._is_muscle(0)
@@ -157,6 +163,46 @@ class UserModel(ModelChecks):
         self._ten_J = np.zeros((model.ntendon, model.nv))
         self._elbow = self._elbow_curve()
         self._believed = {}
+
+    def _check_end(self, offset) -> None:
+        """Refuse an end point the task cannot use: one on the elbow's axis, or an offset far off the model.
+
+        The end point, projected onto the plane of motion, must be at least
+        :data:`END_AXIS_SHARE` of the upper link's length (the projected
+        distance from the shoulder to the elbow axis) from the elbow axis:
+        on it, turning the elbow does not move the end point, the task
+        Jacobian loses rank everywhere and no target is reached. An
+        ``end_offset`` is at most :data:`END_OFFSET_REACH` times the upper
+        link's length (shoulder to elbow joint) long: a forearm, not a point
+        far off the model.
+        """
+        m = self.model
+        field = "end_offset" if offset is not None else "end_site"
+        self._aux.qpos[:] = 0.0
+        self._mujoco.mj_kinematics(m, self._aux)
+        anchors = self._aux.xanchor
+        elbow = self._planar(anchors[1])
+        end = self._planar(self._aux.site_xpos[self.site])
+        upper = float(np.hypot(*elbow))
+        forearm = float(np.hypot(*(end - elbow)))
+        if offset is not None:
+            size = float(np.linalg.norm(anchors[1] - anchors[0]))
+            length = float(np.linalg.norm(offset))
+            if length > END_OFFSET_REACH * size:
+                raise PlantError(
+                    f"{list(offset)} m is {length:.4g} m from the elbow's body, more than "
+                    f"{END_OFFSET_REACH:g} times the upper link of {self.label} "
+                    f"({size:.4g} m, shoulder to elbow)",
+                    field="end_offset",
+                )
+        if forearm <= END_AXIS_SHARE * max(upper, 1e-12):
+            what = f"{list(offset)} m" if offset is not None else f"the site {self.end_site!r}"
+            raise PlantError(
+                f"{what} puts the end point {forearm:.3g} m from the elbow's axis (the upper link is "
+                f"{upper:.4g} m): turning the elbow would not move it, and no target could be reached; "
+                "give a point along the forearm",
+                field=field,
+            )
 
     # -- Hill-type muscles ---------------------------------------------------
 
