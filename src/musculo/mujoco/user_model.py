@@ -75,8 +75,10 @@ class UserModel(ModelChecks):
     Joint ranges are the model's: inverse kinematics takes the branch inside
     them, and a start or target outside them is an error naming the joint.
     Contacts, joint limits, springs and the other physics of the model are
-    kept as the file gives them; its timestep and integrator are replaced by
-    ``timestep`` and RK4 unless ``model_options``.
+    kept as the file gives them (the feed-forward's static field includes
+    the constraint forces that act at rest: :mod:`musculo.mujoco.model_forces`);
+    its timestep and integrator are replaced by ``timestep`` and RK4 unless
+    ``model_options``.
 
     Parameters
     ----------
