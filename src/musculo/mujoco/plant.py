@@ -43,7 +43,7 @@ from .mjcf import END_SITE, export_mjcf, prepare_model, require_mujoco
 from .model_checks import DEFAULT_AXIS_TOLERANCE
 from .user_model import UserModel
 
-__all__ = ["MujocoRun", "MujocoSource", "prepare_mujoco", "simulate_mujoco"]
+__all__ = ["MujocoRun", "MujocoSource", "prepare_mujoco", "simulate_mujoco", "written_arm"]
 
 
 class MujocoRun:
@@ -308,6 +308,7 @@ class MujocoSource:
                 ctrl_per_newton=np.full(n, -1.0),
             )
             return prepare(scenario, controller, uf=uf, theta0=theta0, plant=plant)
+        written_arm(scenario, self.path)
         if scenario.estimate.kinematic:
             raise PlantError(
                 "a user's model is its own geometry: believed link lengths or muscle sites describe "
@@ -416,11 +417,26 @@ class MujocoSource:
         return scenario
 
     def _say_field(self, user, scenario, controller, uf, theta_d) -> None:
-        """Warn when the feed-forward's field is not stable at theta_d (its stiffness there)."""
+        """Warn when contacts act at theta_d, and when the feed-forward's field is not stable there.
+
+        The contacts' line names each pair (bodies and geoms) and their
+        torque: the arm comes to rest where they and the field balance
+        (:mod:`musculo.mujoco.model_forces`), not at theta_d.
+        """
         from .model_forces import ModelField
 
         alpha, _, _ = feedforward_tensions(scenario, controller, uf)
-        K = ModelField(user, alpha, controller.activation).stiffness(theta_d)
+        field = ModelField(user, alpha, controller.activation)
+        contacts = field.contact_text(theta_d)
+        if contacts:
+            warnings.warn(
+                SetupWarning(
+                    contacts + f"; the arm rests where they balance it (musculo field --model {self.path})",
+                    field=f"model {self.path!r}",
+                ),
+                stacklevel=3,
+            )
+        K = field.stiffness(theta_d)
         eigs = np.linalg.eigvalsh(K)
         if eigs[0] > 0.0:
             return
@@ -433,6 +449,39 @@ class MujocoSource:
                 field=which,
             ),
             stacklevel=3,
+        )
+
+
+def written_arm(scenario: Scenario, path: str) -> None:
+    """Refuse a scenario whose ``[arm]`` is not the default arm's, on a user's model at ``path``.
+
+    On a user's model the model is the plant: the scenario's link lengths,
+    masses, inertias, viscosities and gravity describe the built-in arm and
+    would change nothing. The arm counts as written where it differs from
+    :class:`~musculo.config.params.ArmParameters`' defaults (every
+    registered scenario's arm), or where the scenario records the keys its
+    ``[arm]`` table named (``scenario.written``, a set of dotted keys).
+
+    Raises
+    ------
+    PlantError
+        Naming ``arm.KEY``, the first key written.
+    """
+    from ..config.params import ArmParameters
+
+    recorded = getattr(scenario, "written", None)
+    default = ArmParameters()
+    keys = [f.name for f in dataclasses.fields(ArmParameters)]
+    if recorded is not None:
+        given = [k for k in keys if f"arm.{k}" in recorded]
+    else:
+        given = [k for k in keys if getattr(scenario.arm, k) != getattr(default, k)]
+    if given:
+        raise PlantError(
+            f"the plant is the model {path!r}, whose own links, masses and joints move the arm: the "
+            f"scenario's [arm] describes the built-in arm and would change nothing; drop it "
+            f"(or run the built-in or exported arm)",
+            field=f"arm.{given[0]}",
         )
 
 

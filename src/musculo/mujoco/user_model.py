@@ -22,7 +22,7 @@ from .mjcf import prepare_model, require_mujoco
 from .model_checks import DEFAULT_AXIS_TOLERANCE, ModelChecks
 from .model_file import OFFSET_SITE, joint_span, read_model
 
-__all__ = ["ELBOW_GRID", "UserModel"]
+__all__ = ["ELBOW_GRID", "UserModel", "written"]
 
 #: Elbow angles on which the chain's reach r(theta2) is tabulated (ends included).
 ELBOW_GRID = 721
@@ -30,6 +30,11 @@ ELBOW_GRID = 721
 IK_TOLERANCE = 1e-13
 #: Postures within this of a singular elbow (|x| at its extreme) are not reachable, rad.
 SINGULAR_MARGIN = 1e-6
+
+#: The end point must be at least this share of the upper link's length from the elbow's axis.
+END_AXIS_SHARE = 1e-3
+#: An end offset is at most this many times the upper link's length (shoulder to elbow joint) long.
+END_OFFSET_REACH = 10.0
 
 _PAPER_ESTIMATE = Estimate()
 
@@ -70,8 +75,10 @@ class UserModel(ModelChecks):
     Joint ranges are the model's: inverse kinematics takes the branch inside
     them, and a start or target outside them is an error naming the joint.
     Contacts, joint limits, springs and the other physics of the model are
-    kept as the file gives them; its timestep and integrator are replaced by
-    ``timestep`` and RK4 unless ``model_options``.
+    kept as the file gives them (the feed-forward's static field includes
+    the constraint forces that act at rest: :mod:`musculo.mujoco.model_forces`);
+    its timestep and integrator are replaced by ``timestep`` and RK4 unless
+    ``model_options``.
 
     Parameters
     ----------
@@ -146,6 +153,7 @@ class UserModel(ModelChecks):
         self.tilt_deg = self._check_axes(tolerance)
         self.origin, self.basis = self._task_frame(allow_horizontal)
         self.site, self.end_site = self._find_site(OFFSET_SITE if offset is not None else end_site, False)
+        self._check_end(offset)
         self.tendons, self.ctrl_per_newton = self._check_actuators()
         self.n_muscles = len(self.tendons)
         self.is_hill = bool(self.n_muscles) and self._is_muscle(0)
@@ -157,6 +165,46 @@ class UserModel(ModelChecks):
         self._ten_J = np.zeros((model.ntendon, model.nv))
         self._elbow = self._elbow_curve()
         self._believed = {}
+
+    def _check_end(self, offset) -> None:
+        """Refuse an end point the task cannot use: one on the elbow's axis, or an offset far off the model.
+
+        The end point, projected onto the plane of motion, must be at least
+        :data:`END_AXIS_SHARE` of the upper link's length (the projected
+        distance from the shoulder to the elbow axis) from the elbow axis:
+        on it, turning the elbow does not move the end point, the task
+        Jacobian loses rank everywhere and no target is reached. An
+        ``end_offset`` is at most :data:`END_OFFSET_REACH` times the upper
+        link's length (shoulder to elbow joint) long: a forearm, not a point
+        far off the model.
+        """
+        m = self.model
+        field = "end_offset" if offset is not None else "end_site"
+        self._aux.qpos[:] = 0.0
+        self._mujoco.mj_kinematics(m, self._aux)
+        anchors = self._aux.xanchor
+        elbow = self._planar(anchors[1])
+        end = self._planar(self._aux.site_xpos[self.site])
+        upper = float(np.hypot(*elbow))
+        forearm = float(np.hypot(*(end - elbow)))
+        if offset is not None:
+            size = float(np.linalg.norm(anchors[1] - anchors[0]))
+            length = float(np.linalg.norm(offset))
+            if length > END_OFFSET_REACH * size:
+                raise PlantError(
+                    f"{list(offset)} m is {length:.4g} m from the elbow's body, more than "
+                    f"{END_OFFSET_REACH:g} times the upper link of {self.label} "
+                    f"({size:.4g} m, shoulder to elbow)",
+                    field="end_offset",
+                )
+        if forearm <= END_AXIS_SHARE * max(upper, 1e-12):
+            what = f"{list(offset)} m" if offset is not None else f"the site {self.end_site!r}"
+            raise PlantError(
+                f"{what} puts the end point {forearm:.3g} m from the elbow's axis (the upper link is "
+                f"{upper:.4g} m): turning the elbow would not move it, and no target could be reached; "
+                "give a point along the forearm",
+                field=field,
+            )
 
     # -- Hill-type muscles ---------------------------------------------------
 
@@ -534,7 +582,12 @@ class UserModel(ModelChecks):
         springs) of ``model`` (default this one), both by the five-point
         central difference of MuJoCo's ten_J and forces with step
         :data:`musculo.mujoco.model_forces.STEP`. The tensions are taken as produced
-        (ideal muscles; Hill-type muscles under the inverse mapping).
+        (ideal muscles; Hill-type muscles under the inverse mapping). Where
+        constraints act at ``theta`` (contacts, limits) K0 adds their
+        stiffness, -d(qfrc_constraint)/dtheta at rest with the force that
+        holds the arm at ``theta`` applied (as the feed-forward does), so
+        that ``"auto"`` counts the contacts' stiffness as the field does
+        (:mod:`musculo.mujoco.model_forces`).
         """
         from .model_forces import derivative
 
@@ -549,7 +602,33 @@ class UserModel(ModelChecks):
 
         H = derivative(grads, theta)  # (m, 2, 2)
         K0 = -derivative(rest, theta)
+        Kc = self._constraint_stiffness(model, theta)
+        if Kc is not None:
+            K0 = K0 + Kc
         return 0.5 * (K0 + K0.T), 0.5 * (H + np.transpose(H, (0, 2, 1)))
+
+    def _constraint_stiffness(self, model, theta) -> np.ndarray | None:
+        """-d(qfrc_constraint)/dtheta (N m/rad) at rest, the arm held at ``theta``; None where none acts."""
+        from .model_forces import STEP, can_constrain, constraint_force, derivative, solver_model
+
+        if not can_constrain(model):
+            return None
+        mj = self._mujoco
+        solver = solver_model(model)
+        data = mj.MjData(solver)
+        held = -self._rest_force(solver, data, theta)
+        acted = []
+
+        def force(q):
+            self._rest_force(solver, data, q)
+            mj.mj_fwdActuation(solver, data)
+            data.qfrc_applied[:] = held
+            out = constraint_force(mj, solver, data)
+            acted.append(out is not None)
+            return np.zeros(model.nv) if out is None else out
+
+        K = -derivative(force, theta, STEP)
+        return K if any(acted) else None
 
     def _rest_force(self, model, data, theta) -> np.ndarray:
         """qfrc_passive - qfrc_bias at rest at ``theta`` with no actuation, N m."""
@@ -588,24 +667,24 @@ class UserModel(ModelChecks):
     def believed_inertials(self, estimate: Estimate) -> tuple[np.ndarray, np.ndarray, str]:
         """The masses (kg) and centres of mass (m, body frames) the controller believes, and how.
 
-        On a model each of ``estimate.mass`` and ``estimate.com`` left at the
-        paper's Table 3 (the built-in arm's default) means the model's own
-        value; ``mass_scale`` scales the model's own masses; ``com`` as two
-        numbers is (c, 0, 0) in each link body's frame, as two [x, y, z]
-        points those points.
+        On a model each of ``estimate.mass`` and ``estimate.com`` the user
+        wrote is used as written; one left out (:func:`written`) means the
+        model's own value; ``mass_scale`` scales the model's own masses;
+        ``com`` as two numbers is (c, 0, 0) in each link body's frame, as two
+        [x, y, z] points those points.
         """
         own_mass, own_com = self.link_inertials()
         said = []
         if estimate.mass_scale is not None:
             mass = own_mass * np.array(estimate.mass_scale)
             said.append(f"masses {np.round(mass, 4).tolist()} kg ({list(estimate.mass_scale)} x the model's)")
-        elif estimate.mass != _PAPER_ESTIMATE.mass:
+        elif written(estimate, "mass"):
             mass = np.array(estimate.mass, dtype=float)
             said.append(f"masses {list(estimate.mass)} kg")
         else:
             mass = own_mass
             said.append(f"the model's own masses {np.round(mass, 4).tolist()} kg")
-        com_given = estimate.com != _PAPER_ESTIMATE.com
+        com_given = written(estimate, "com")
         if com_given and estimate.com_points is not None:
             com = np.array(estimate.com_points, dtype=float)
             said.append(f"centres of mass {com.tolist()} m (body frames)")
@@ -623,7 +702,8 @@ class UserModel(ModelChecks):
         Each link body gets the believed mass at the believed centre of mass;
         the bodies welded to it no mass; all other bodies their own.
         """
-        key = ("believed", estimate.mass, estimate.com, estimate.mass_scale)
+        key = ("believed", estimate.mass, estimate.com, estimate.mass_scale, written(estimate, "mass"),
+               written(estimate, "com"))  # fmt: skip
         cached = self._believed.get(key)
         if cached is not None:
             return cached
@@ -663,6 +743,29 @@ class UserModel(ModelChecks):
         data.qvel[:] = 0.0
         mj.mj_forward(model, data)
         return data.qfrc_bias.copy()
+
+
+def written(estimate: Estimate, key: str) -> bool:
+    """Whether the user wrote ``estimate.KEY`` (``"mass"`` or ``"com"``), rather than leaving it out.
+
+    The estimate's ``written`` (the keys its ``[estimate]`` table named, when
+    the configuration records them) decides; without that record a value
+    other than the paper's Table 3 (the built-in arm's default) counts as
+    written.
+
+    Parameters
+    ----------
+    estimate : Estimate
+    key : {"mass", "com"}
+
+    Returns
+    -------
+    bool
+    """
+    keys = getattr(estimate, "written", None)
+    if keys is not None:
+        return key in keys
+    return getattr(estimate, key) != getattr(_PAPER_ESTIMATE, key)
 
 
 def _axis_tolerance(value) -> float:
