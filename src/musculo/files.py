@@ -25,7 +25,16 @@ from pathlib import Path
 
 from .errors import ResultsFileError
 
-__all__ = ["leftovers", "locked", "remove_leftovers", "replacing", "safe_stem", "write_bytes", "write_text"]
+__all__ = [
+    "leftovers",
+    "leftovers_of",
+    "locked",
+    "remove_leftovers",
+    "replacing",
+    "safe_stem",
+    "write_bytes",
+    "write_text",
+]
 
 #: Names :func:`replacing` gives its temporaries: ``.<name>.<8 random>.tmp<suffix>``.
 _TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}\.tmp(\.[^.]*)?$")
@@ -87,6 +96,17 @@ def remove_leftovers(folder: str | Path) -> list[Path]:
     for p in gone:
         p.unlink(missing_ok=True)
     return gone
+
+
+def leftovers_of(path: str | Path) -> list[Path]:
+    """The temporaries :func:`replacing` made for ``path`` that a killed process left beside it.
+
+    Only those of this one file (``.<name>.<8 random>.tmp<suffix>``); call
+    it, and delete them, only while holding :func:`locked` on ``path``, so
+    that no other process is writing one of them.
+    """
+    path = Path(path)
+    return [p for p in leftovers(path.parent) if _TEMPORARY.match(p.name).group("name") == path.name]
 
 
 def write_bytes(path: str | Path, data: bytes) -> Path:

@@ -4,7 +4,9 @@ Only reads :class:`~musculo.Result` objects; the site positions come from
 :func:`musculo.physics.muscles.site_positions`, the same geometry the
 simulation uses. Writes an animated GIF (Pillow, which matplotlib already
 needs) or, where ffmpeg is installed, an MP4, through
-:func:`musculo.files.replacing`: the file appears whole or not at all.
+:func:`musculo.files.replacing`: the file appears whole or not at all. The
+file is locked while it is written (:func:`musculo.files.locked`); under the
+lock, the temporaries a killed process left for the same file are removed.
 
 The figure is laid out and drawn once; each frame restores that background
 and draws only the moving artists (arm, muscles, path, clock) onto it, so a
@@ -27,7 +29,7 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from ..errors import ParameterError
-from ..files import replacing
+from ..files import leftovers_of, locked, replacing
 from ..physics.muscles import site_positions
 from ..sim.result import Result
 
@@ -120,6 +122,13 @@ def animate(
     -------
     Path
         The file written.
+
+    Raises
+    ------
+    ParameterError
+        A bad ``fps``, ``speed`` or ``path`` (:func:`check_output`).
+    ResultsFileError
+        Field ``path``: another process is writing the same file.
     """
     results = [results] if isinstance(results, Result) else list(results)
     if not results:
@@ -131,11 +140,14 @@ def animate(
     path = check_output(path)
     frames = _render(results, fps=fps, speed=speed, title=title, progress=progress)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with replacing(path) as tmp:
-        if path.suffix.lower() == ".gif":
-            _write_gif(frames, tmp, fps)
-        else:
-            _write_mp4(frames, tmp, fps)
+    with locked(path, field="path"):
+        for left in leftovers_of(path):  # of a process killed while it wrote this file
+            left.unlink(missing_ok=True)
+        with replacing(path) as tmp:
+            if path.suffix.lower() == ".gif":
+                _write_gif(frames, tmp, fps)
+            else:
+                _write_mp4(frames, tmp, fps)
     return path
 
 
