@@ -25,6 +25,7 @@ import numpy as np
 
 from ..config.checks import MAX_RUNS, run_count
 from ..config.load import load_scenario
+from ..config.ranges import parse_axis
 from ..config.scenario import Scenario
 from ..errors import ScenarioError
 
@@ -258,33 +259,17 @@ def study(name: str, scenario: Scenario) -> Grid:
 def parse_grid_option(text: str) -> tuple[str, list]:
     """Parse ``KEY=VALUES`` from the command line into ``(key, [values])``.
 
-    VALUES is a comma-separated list of JSON values (``0,0.1,0.2`` or
-    ``[1.5,1.0],[1.7,0.95]``) or an inclusive range ``START:STOP:STEP``.
+    VALUES is in the grammar of :mod:`musculo.config.ranges`: ``A..B+S``
+    (from A in steps of S up to B), ``A..B/N`` (N values from A to B, both
+    included), or comma-separated JSON values (``0,0.1,0.2`` or
+    ``[1.5,1.0],[1.7,0.95]``); a range holds at most :data:`MAX_RUNS` values.
+
+    >>> parse_grid_option("controller.delay=0..0.1+0.05")
+    ('controller.delay', [0.0, 0.05, 0.1])
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``--grid``: a malformed text, a range too large, the old ``START:STOP:STEP``.
     """
-    key, sep, rhs = text.partition("=")
-    key = key.strip()
-    if not sep or not key or not rhs.strip():
-        raise ScenarioError(
-            f"expected KEY=VALUES, e.g. controller.delay=0:0.6:0.05, got {text!r}", field="--grid"
-        )
-    parts = rhs.split(":")
-    if len(parts) == 3 and not rhs.lstrip().startswith("["):
-        try:
-            lo, hi, step = (float(p) for p in parts)
-        except ValueError:
-            raise ScenarioError(f"{text!r}: START:STOP:STEP must be numbers", field="--grid") from None
-        if not all(map(math.isfinite, (lo, hi, step))):
-            raise ScenarioError(f"{text!r}: START:STOP:STEP must be finite numbers", field="--grid")
-        if not (step > 0 and hi >= lo):
-            raise ScenarioError(f"{text!r}: need STEP > 0 and STOP >= START", field="--grid")
-        n = (hi - lo) / step + 1  # measured before any value is made
-        _bound(n, f"{text!r}")
-        return key, _ratios(lo, hi, step)
-    try:
-        values = json.loads(f"[{rhs}]")
-    except json.JSONDecodeError:
-        raise ScenarioError(
-            f"{text!r}: VALUES must be comma-separated numbers or [a,b] pairs, or START:STOP:STEP",
-            field="--grid",
-        ) from None
-    return key, values
+    return parse_axis(text, "--grid", limit=MAX_RUNS, items="json", old="step")
