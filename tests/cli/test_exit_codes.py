@@ -68,8 +68,9 @@ def test_a_folder_given_as_scenario_is_called_a_folder(tmp_path, capsys):
 @pytest.mark.parametrize(
     "grids",
     [
-        ["controller.delay=0:0.6:1e-9"],
-        ["controller.delay=0:0.6:0.001", "controller.gamma=100:150:0.01", "task.duration=1:2:0.5"],
+        ["controller.delay=0..0.6+1e-9"],
+        ["controller.delay=0..0.6/1e9"],
+        ["controller.delay=0..0.6+0.001", "controller.gamma=100..150+0.01", "task.duration=1..2+0.5"],
     ],
 )
 def test_a_grid_too_large_is_refused_before_it_is_built(tmp_path, capsys, grids):
@@ -161,6 +162,7 @@ def test_every_warning_is_one_line(monkeypatch, capsys):
 
     import musculo.cli as cli
     from musculo import SetupWarning
+    from musculo.cli import scenarios
 
     def noisy(args):
         warnings.warn("overflow\n  in a multi-line message", RuntimeWarning, stacklevel=1)
@@ -170,7 +172,7 @@ def test_every_warning_is_one_line(monkeypatch, capsys):
             warnings.warn(SetupWarning(f"number {i}", field="x"), stacklevel=1)
         return 0
 
-    monkeypatch.setattr(cli, "_cmd_scenarios", noisy)
+    monkeypatch.setattr(scenarios, "execute", noisy)
     assert main(["scenarios"]) == 0
     lines = capsys.readouterr().err.strip().splitlines()
     assert lines[:2] == [

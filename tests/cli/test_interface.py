@@ -251,7 +251,7 @@ def test_cluster_options_that_do_nothing_are_errors(tmp_path):
         (["tune", "swing-up", "--settling-time", "0.9", "--budget", "1e12"], "--budget"),
         (["atlas", "swing-up", "--error-rates", "0", "--samples", "1e12"], "--samples"),
         (["atlas", "swing-up", "--error-rates", "0,0.1", "--samples", "600000"], "--samples"),
-        (["sweep", "swing-up", "--grid", "controller.delay=0:0.6:1e-9"], "--grid"),
+        (["sweep", "swing-up", "--grid", "controller.delay=0..0.6+1e-9"], "--grid"),
     ],
 )
 def test_work_too_large_is_refused_naming_the_flag_and_the_limit(tmp_path, argv, flag):
@@ -440,7 +440,7 @@ def test_one_vocabulary_and_every_default_shown():
             [],
         ),
         (["animate", "swing-up", "--fps", "1000"], "--fps", ["from 1 to 100"]),
-        (["sweep", "swing-up", "--grid", "controller.delay=nan:1:0.1"], "--grid", ["finite"]),
+        (["sweep", "swing-up", "--grid", "controller.delay=nan..1+0.1"], "--grid", ["finite"]),
     ],
 )
 def test_errors_name_the_flag_the_user_typed(tmp_path, argv, flag, words):

@@ -31,7 +31,7 @@ def test_stability_writes_the_verdict_margin_and_chart(tmp_path):
     out = tmp_path / "s"
     status, stdout, stderr = run(
         ["stability", "swing-down", "-o", str(out), "--delay-margin", "--max-delay", "1", "--plot",
-         "--chart", "controller.delay=0.2:0.8:3", "--chart", "controller.kp=10:30:2"]
+         "--chart", "controller.delay=0.2..0.8/3", "--chart", "controller.kp=10..30/2"]
     )  # fmt: skip
     assert status == 0, stderr
     data = json.loads((out / "stability.json").read_text())
@@ -58,11 +58,14 @@ def test_stability_default_folder_and_an_unstable_controller(tmp_path, monkeypat
 @pytest.mark.parametrize(
     "argv, field",
     [
-        (["--chart", "controller.delay=0:1:3"], "--chart: give exactly two axes"),
-        (["--chart", "controller.delay=0:1:3", "--chart", "controller.delay=0:1:2"], "both axes"),
-        (["--chart", "controller.delay=0:0.6:999", "--chart", "controller.kp=1:2:2"], "--chart"),
-        (["--chart", "controller.gian=0:1:2", "--chart", "controller.kp=1:2:2"], "controller.gian"),
-        (["--chart", "controller.delay=-1:0:2", "--chart", "controller.kp=1:2:2"], "controller.delay"),
+        (["--chart", "controller.delay=0..1/3"], "--chart: give exactly two axes"),
+        (
+            ["--chart", "controller.delay=0..1/3", "--chart", "controller.delay=0..1/2"],
+            "--chart: both axes override 'controller.delay'",
+        ),
+        (["--chart", "controller.delay=0..0.6/999", "--chart", "controller.kp=1..2/2"], "--chart"),
+        (["--chart", "controller.gian=0..1/2", "--chart", "controller.kp=1..2/2"], "controller.gian"),
+        (["--chart", "controller.delay=-1..0/2", "--chart", "controller.kp=1..2/2"], "controller.delay"),
         (["--delay-margin", "--max-delay", "-1"], "--max-delay"),
         (["--delay-margin", "--max-delay", "1e12"], "--max-delay"),
         (["--controller", "nonsense"], "invalid choice"),
@@ -71,9 +74,9 @@ def test_stability_default_folder_and_an_unstable_controller(tmp_path, monkeypat
         (
             [
                 "--chart",
-                "controller.delay=0:0.6:4",
+                "controller.delay=0..0.6/4",
                 "--chart",
-                "controller.kp=10:30:3",
+                "controller.kp=10..30/3",
                 "--time-limit",
                 "1e-6",
             ],

@@ -1,0 +1,117 @@
+"""``musculo atlas``: permissible estimation errors, from random draws of every estimate."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .outputs import keeps
+from .parsing import CHECK_FAILED, PROG, number, numbers, option, pick, required, switch, whole
+from .shared import (
+    add_cluster,
+    add_controller,
+    add_out,
+    add_plant,
+    add_seed,
+    add_workers,
+    check_cluster,
+    controllers,
+    out_folder,
+    plant,
+)
+
+
+def _rates(text: str) -> list[float]:
+    """A type: error rates, numbers >= 0 separated by commas (``-0.1,0.1`` is read, and refused)."""
+    rates = numbers(text)
+    if any(r < 0 for r in rates):
+        raise argparse.ArgumentTypeError(f"must be >= 0 (a rate e draws u in [-e, e]), got {text}")
+    return rates
+
+
+NAME = "atlas"
+HELP = "permissible estimation errors: random draws of every estimate, success rates"
+DESCRIPTION = (
+    "For each error rate e, draw every parameter the controller estimates as the true "
+    "value times (1 + u), u uniform in [-e, e], run each draw with each controller (and delay), "
+    "and write DIR/runs.parquet, DIR/summary.csv (success rates, error quantiles, the permissible "
+    "error rate: the largest with >= 95 % success) and DIR/atlas.png. Running it again resumes. "
+    "Exit status 1 when runs of a failed chunk are missing (their rates are not stated; the same "
+    "command runs them again)."
+)
+
+
+def add(p) -> None:
+    """The options of ``musculo atlas``."""
+    from ..config.checks import MAX_RUNS
+
+    required(p, "--error-rates", type=_rates, metavar="E1,E2,...", help="error rates, 0.1 = 10 %%")
+    required(p, "--samples", type=whole(1, MAX_RUNS), metavar="N", help="draws per error rate")
+    add_seed(p, "seed of the draws")
+    add_controller(p, many=True, default=[["proposed", "feedforward"]], shown="proposed,feedforward")
+    option(
+        p, "--delays", type=numbers, metavar="T1,T2", shown="each controller's own", help="camera delays in s"
+    )
+    positive = number(above=0.0)
+    success = "largest steady-state error of a successful run, m"
+    option(p, "--tolerance", type=positive, default=0.005, metavar="M", help=success)
+    option(
+        p,
+        "--settle-by",
+        type=positive,
+        metavar="T",
+        shown="no settling time asked",
+        help="a successful run settles (5 %%) by T s",
+    )
+    switch(p, "--kinematics", help="also draw the link lengths and muscle site offsets")
+    option(
+        p,
+        "--noise-seeds",
+        type=whole(1, 10_000),
+        default=1,
+        metavar="N",
+        help="run each set-up with N noise seeds (a scenario with camera or muscle noise)",
+    )
+    add_out(p, what="output folder", shown="out/atlas-SCENARIO")
+    option(
+        p, "--chunk", type=whole(1), default=256, metavar="N", help="distinct runs per chunk (one part file)"
+    )
+    add_workers(p)
+    add_cluster(p)
+    add_plant(p)
+
+
+def execute(args: argparse.Namespace) -> int:
+    from ..config.load import load_scenario
+    from ..sweep.atlas import failed, run_atlas
+
+    check_cluster(args)
+    the_plant = plant(args)
+    scenario = load_scenario(args.scenario)
+    kinds = controllers(args)
+    out = out_folder(args, "atlas", scenario.name, *the_plant.label())
+    keeps(args, f"the rows written so far are kept in {out}; run the same command to resume")
+    atlas = run_atlas(
+        scenario,
+        out=out,
+        controllers=kinds,
+        progress=not args.quiet,
+        plant=the_plant,
+        **pick(args, "error_rates", "samples", "seed", "delays", "tolerance", "settle_by", "kinematics"),
+        **pick(args, "noise_seeds", "chunk", "scheduler", "workers", "connect_timeout"),
+    )
+    atlas.plot(path=out / "atlas.png", title=f"{scenario.name}: permissible estimation errors")
+    missing = atlas.failed
+    *rates, counts = atlas.summary().split("\n")
+    print("\n".join(rates))
+    print(f"wrote {out} ({counts})")
+    if missing:
+        reason = next(r["reason"] for r in atlas.rows if failed(r))
+        lost = sum(missing.values())
+        print(
+            f"{PROG}: error: atlas incomplete: {lost} of {len(atlas.rows)} rows have no run ({reason}); "
+            "their permissible rates are not stated; run the same command again to run them",
+            file=sys.stderr,
+        )
+        return CHECK_FAILED
+    return 0

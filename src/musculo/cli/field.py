@@ -1,0 +1,187 @@
+"""``musculo field``: where the feed-forward alone holds the arm, and the maps around it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from .outputs import claimed, keeps, outputs
+from .parsing import UsageError, checked, flag_of, given, needs, number, option, options, switch
+from .shared import add_controller, add_out, add_plant, out_folder, plant, progress
+
+#: What ``field`` writes into its folder, by the option that asks for it (None: always).
+OUTPUTS = {
+    None: ("equilibrium.json", "field.csv", "field.png"),
+    "gamma_range": ("gamma.csv", "gamma.png"),
+    "basin": ("basin.csv", "basin.png"),
+}
+
+
+def _gamma_range(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        lo, hi = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LO,HI in N (e.g. 50,300), got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+        raise argparse.ArgumentTypeError(f"must be two numbers 0 <= lo < hi (N), got {text}")
+    return lo, hi
+
+
+def _grid_cells(text: str) -> int:
+    from ..analysis.field import check_grid
+
+    return checked(lambda v: check_grid(v, None), text)
+
+
+NAME = "field"
+HELP = "where the feed-forward alone holds the arm: equilibrium, stiffness, workspace map"
+DESCRIPTION = (
+    "The static equilibrium of SCENARIO's feed-forward for its target "
+    "(DIR/equilibrium.json), and a map over an N x N grid of targets of the offset, stiffness "
+    "and stability (DIR/field.csv, DIR/field.png); optionally the smallest stable gamma per "
+    "target and the basin of initial postures that come to rest at the equilibrium."
+)
+
+
+def add(p) -> None:
+    """The options of ``musculo field``."""
+    from ..analysis.field import DEFAULT_GRID
+
+    add_controller(
+        p,
+        default="feedforward",
+        what=": whose feed-forward, the feed-forward controller's or the proposed one's (its gamma); "
+        "the feedback controller has none",
+    )
+    option(
+        p, "--grid", type=_grid_cells, default=DEFAULT_GRID, metavar="N", help="targets per axis of the map"
+    )
+    add_out(p, what="output folder", shown="out/field-SCENARIO")
+    option(
+        p,
+        "--gamma-range",
+        metavar="LO,HI",
+        type=_gamma_range,
+        shown="no gamma map",
+        help="also map the smallest gamma in [LO, HI] N with a stable equilibrium (DIR/gamma.csv, gamma.png)",
+    )
+    switch(
+        p,
+        "--basin",
+        help="also map the initial postures from which the feed-forward alone comes to rest at the "
+        "equilibrium (DIR/basin.csv, basin.png)",
+    )
+    option(
+        p, "--basin-grid", type=_grid_cells, default=40, metavar="N", help="with --basin: postures per axis"
+    )
+    duration = number(low=1.0)
+    option(
+        p,
+        "--basin-duration",
+        type=duration,
+        default=5.0,
+        metavar="S",
+        help="with --basin: seconds per basin run",
+    )
+    add_plant(
+        p,
+        what=" for the basin's runs (--basin); with --model the field is the model's",
+        model_help="the field on your own MuJoCo model (its geometry, gravity and muscles, as "
+        "--plant mujoco runs it)",
+    )
+    options(p).aliases.update({"duration": "--basin-duration"})
+
+
+def _check_model(args: argparse.Namespace) -> None:
+    """The field of a user's model: run by MuJoCo, and only its equilibrium and map are drawn."""
+    if args.model is not None:
+        for dest in ("gamma_range", "basin"):
+            if given(args, dest):
+                raise UsageError(
+                    f"{flag_of(args, dest)}: not with --model (the gamma map and the basin are "
+                    "the built-in arm's)"
+                )
+        if given(args, "plant") and args.plant != "mujoco":
+            raise UsageError("--plant: a --model is run by --plant mujoco")
+        args.plant = "mujoco"
+    else:
+        needs(args, "plant", without="basin", because="the equilibrium and the maps are the built-in arm's")
+
+
+def execute(args: argparse.Namespace) -> int:
+    from ..analysis.equilibrium import equilibrium, feedforward_part
+    from ..analysis.field import basin_map, check_basin, field_map, gamma_map
+    from ..config.load import load_scenario
+    from ..config.registry import PAPER_SCENARIOS
+    from ..files import write_text
+    from ..sweep.progress import StderrProgress
+
+    needs(args, "basin_grid", without="basin")
+    needs(args, "basin_duration", without="basin")
+    _check_model(args)
+    the_plant = plant(args)
+    scenario = load_scenario(args.scenario)
+    feedforward_part(scenario.controller(args.controller))
+    out = out_folder(args, "field", scenario.name, *the_plant.label())
+    if args.basin:
+        check_basin(scenario, args.controller, grid=args.basin_grid, duration=args.basin_duration)
+    say = progress(args, "field")
+    model = the_plant if the_plant.own_geometry else "builtin"
+    if not the_plant.own_geometry:
+        scenario.check_reach()  # the built-in arm's reach, before the first progress line
+    with claimed(out, folder=True):
+        # everything is computed before anything is written: a refused input leaves no file
+        xd = list(scenario.task.xd)
+        say(f"equilibrium of the {args.controller} controller's feed-forward at x_d = {xd} m")
+        eq = equilibrium(scenario, args.controller, plant=model)
+        say(f"map: the equilibrium of each target of a {args.grid} x {args.grid} grid")
+        fmap = field_map(scenario, args.controller, grid=args.grid, plant=model)
+        gmap = basin = None
+        if args.gamma_range is not None:
+            lo, hi = args.gamma_range
+            say(
+                f"gamma map: the smallest stable gamma in [{lo:g}, {hi:g}] N of each of {len(fmap.xd)} "
+                "targets"
+            )
+            gmap = gamma_map(scenario, args.controller, grid=args.grid, gamma_range=args.gamma_range)
+        if args.basin:
+            n = args.basin_grid
+            say(f"basin: {n * n} runs of {args.basin_duration:g} s from a {n} x {n} grid of initial postures")
+            report = None if args.quiet else StderrProgress("field basin")
+            if report is not None:
+                report(0, n * n)
+            basin = basin_map(
+                scenario,
+                args.controller,
+                grid=n,
+                duration=args.basin_duration,
+                progress=report,
+                plant=the_plant,
+            )
+
+        targets: dict[str, tuple[float, float]] = {}  # the paper's targets and this one, each point once
+        paper = [(n, load_scenario(n).task.xd) for n in PAPER_SCENARIOS] if the_plant.is_builtin else []
+        for name, xd in paper + [(scenario.name, tuple(eq.x_d))]:
+            if xd not in targets.values():
+                targets[name] = xd
+        keeps(args, f"{out} may hold part of this command's files; run the same command again")
+        out.mkdir(parents=True, exist_ok=True)
+        asked = [None, *(dest for dest in ("gamma_range", "basin") if getattr(args, dest))]
+        outputs(out, sum(OUTPUTS.values(), ()), sum((OUTPUTS[dest] for dest in asked), ()))
+        write_text(out / "equilibrium.json", json.dumps(eq.to_dict(), indent=2) + "\n")
+        print(eq.summary())
+        fmap.write_csv(out / "field.csv")
+        fmap.plot(targets=targets, path=out / "field.png")
+        print(f"map: {fmap.summary()}")
+        if gmap is not None:
+            gmap.write_csv(out / "gamma.csv")
+            gmap.plot(targets=targets, path=out / "gamma.png")
+            print(gmap.summary())
+        if basin is not None:
+            write_text(out / "basin.csv", basin.csv())
+            basin.plot(path=out / "basin.png")
+            print(basin.summary())
+    print(f"wrote {out}")
+    return 0

@@ -1,0 +1,77 @@
+"""``musculo run``: simulate one scenario with one controller."""
+
+from __future__ import annotations
+
+import argparse
+
+from .outputs import claimed, keeps, outputs
+from .parsing import CHECK_FAILED, needs, number, option, switch
+from .shared import add_controller, add_out, add_plant, out_folder, plant
+
+#: The default ``--tolerance``: steady-state error allowed by ``run --check``, m.
+DEFAULT_TOLERANCE = 0.005
+#: What ``run`` writes into its folder.
+OUTPUTS = ("trajectory.csv", "metrics.json", "trajectory.png")
+
+
+NAME = "run"
+HELP = "simulate one scenario with one controller"
+DESCRIPTION = "Simulate SCENARIO and write DIR/trajectory.csv and DIR/metrics.json."
+
+
+def add(p) -> None:
+    """The options of ``musculo run``."""
+    add_controller(p, shown="the scenario's first controller")
+    add_out(p, what="output folder", shown="out/SCENARIO-CONTROLLER, plus -PLANT for another plant")
+    add_plant(p)
+    switch(p, "--plot", help="also write DIR/trajectory.png")
+    switch(p, "--check", help="exit 1 if the run diverged or its steady-state error exceeds --tolerance")
+    option(
+        p,
+        "--tolerance",
+        metavar="M",
+        type=number(above=0.0),
+        default=DEFAULT_TOLERANCE,
+        help="with --check: allowed steady-state error in m",
+    )
+
+
+def execute(args: argparse.Namespace) -> int:
+    from ..config.load import load_scenario
+    from ..run import simulate
+
+    needs(args, "tolerance", without="check")
+    scenario = load_scenario(args.scenario)
+    controller = scenario.controller(args.controller)
+    the_plant = plant(args)
+    out = out_folder(args, scenario.name, controller.kind, *the_plant.label())
+    with claimed(out, folder=True):
+        if the_plant.own_geometry and controller.uses_feedforward:
+            # before the run, what the feed-forward alone does on this model (musculo field --model)
+            from ..analysis.equilibrium import equilibrium
+
+            print(equilibrium(scenario, controller, plant=the_plant).summary())
+        result = simulate(scenario, controller.kind, plant=the_plant)
+        keeps(args, f"{out} may hold part of this run's files; run the same command again")
+        outputs(out, OUTPUTS, OUTPUTS if args.plot else OUTPUTS[:2])
+        result.save(out)
+        if args.plot:
+            result.plot(path=out / "trajectory.png")
+    print(result.summary())
+    print(f"wrote {out}")
+    if args.check:
+        return check(result, args.tolerance)
+    return 0
+
+
+def check(result, tolerance: float) -> int:
+    """``run --check``: 0 when the run finished within ``tolerance`` m of x_d (steady state), else 1."""
+    error = result.metrics()["steady_state_error_m"]
+    if result.diverged or error is None:
+        print(f"check: FAILED: the run diverged ({result.reason})")
+        return CHECK_FAILED
+    if not error <= tolerance:
+        print(f"check: FAILED: steady-state error {1e3 * error:.3g} mm > tolerance {1e3 * tolerance:.3g} mm")
+        return CHECK_FAILED
+    print(f"check: ok: steady-state error {1e3 * error:.3g} mm <= tolerance {1e3 * tolerance:.3g} mm")
+    return 0

@@ -1,0 +1,70 @@
+"""``musculo tune``: gains for a given settling time with the least peak tension."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .outputs import claimed, keeps
+from .parsing import number, option, options, pick, switch, whole
+from .shared import add_controller, add_out, add_plant, add_seed, out_folder, plant
+
+NAME = "tune"
+HELP = "choose gains for a given 5 %% settling time with the least peak tension"
+DESCRIPTION = (
+    "Search gamma, Kp, Kv and Ki of SCENARIO's controller (CMA-ES, runs in parallel) so "
+    "that the 5 % settling time to x_d is S within 2 %, the final error is under the tolerance, "
+    "and the peak tension is least; write DIR/tuned.toml and DIR/tuning.json. Exit status 2 when "
+    "no gains in the search box meet the criteria."
+)
+
+
+def add(p) -> None:
+    """The options of ``musculo tune``."""
+    from ..analysis.tune import MATCHES, POPULATION
+    from ..config.checks import MAX_RUNS
+
+    target = p.add_mutually_exclusive_group(required=True)
+    target.add_argument(
+        "--settling-time", type=number(above=0.0), metavar="S", help="target 5 %% settling time, s"
+    )
+    target.add_argument(
+        "--match",
+        choices=MATCHES,
+        help="take the target from this controller's settling time to its own end point",
+    )
+    options(p).flags.update({"settling_time": "--settling-time", "match": "--match"})
+    add_controller(p, default="proposed", what=" to tune")
+    add_out(p, what="output folder", shown="out/tune-SCENARIO")
+    add_seed(p, "seed of the search")
+    budget = whole(POPULATION, MAX_RUNS)
+    option(
+        p, "--budget", type=budget, default=1500, metavar="N", help=f"most runs, {POPULATION} to {MAX_RUNS:,}"
+    )
+    switch(p, "--full", help="separate x and y entries of Kp, Kv, Ki")
+    option(
+        p, "--tolerance", type=number(above=0.0), default=0.002, metavar="M", help="largest final error, m"
+    )
+    add_plant(p)
+
+
+def execute(args: argparse.Namespace) -> int:
+    from ..analysis.tune import tune
+
+    the_plant = plant(args)
+    source = Path(args.scenario).stem if args.scenario.lower().endswith(".toml") else args.scenario
+    out = out_folder(args, "tune", source, *the_plant.label())
+    with claimed(out, folder=True):
+        tuning = tune(
+            args.scenario,
+            args.settling_time,
+            progress=None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True)),
+            plant=the_plant,
+            **pick(args, "match", "controller", "full", "tolerance", "seed", "budget"),
+        )
+        keeps(args, f"{out} may hold part of this command's files; run the same command again")
+        toml, data = tuning.save(out)
+    print(tuning.summary())
+    print(f"wrote {toml} and {data}")
+    return 0
