@@ -148,6 +148,20 @@ def test_run_without_plot_removes_the_plot_of_the_run_before(tmp_path, short):
     assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "notes.txt", "trajectory.csv"]
 
 
+def test_stability_without_plot_or_chart_removes_those_of_the_run_before(tmp_path, short):
+    out = tmp_path / "s"
+    chart = ["--chart", "controller.delay=0.1..0.2/2", "--chart", "controller.gamma=120,130"]
+    assert run(["stability", short, "--out", out, "--plot", *chart, "--quiet"])[0] == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "chart.csv",
+        "chart.png",
+        "stability.json",
+        "stability.png",
+    ]
+    assert run(["stability", short, "--out", out, "--quiet"])[0] == 0
+    assert sorted(p.name for p in out.iterdir()) == ["stability.json"]
+
+
 def test_animate_removes_the_temporaries_a_killed_animate_left(tmp_path, short):
     out = tmp_path / "a.gif"
     killed = tmp_path / ".a.gif.k1ll3d00.tmp.gif"  # what replacing() leaves when the process is killed
