@@ -73,7 +73,7 @@ def main(argv=None) -> int:
     verdict = "stable" if r.stable else "UNSTABLE"
     print(
         f"verdict: {verdict}, rho {r.spectral_radius:.9f}, decay {r.decay_time_s:.4g} s, "
-        f"map of {r.dimension}, {r.method}; margin {warm['margin'].margin.describe()}"
+        f"map of {r.dimension}, {r.method}; margin {warm['margin'].margin.summary()}"
     )
     print(chart.summary())
     if "dense" in warm:

@@ -116,6 +116,7 @@ def execute(args: argparse.Namespace) -> int:
     from ..config.load import load_scenario
     from ..config.registry import PAPER_SCENARIOS
     from ..files import write_text
+    from ..sim.prepare import posed
     from ..sweep.progress import StderrProgress
 
     needs(args, "basin_grid", without="basin")
@@ -133,7 +134,11 @@ def execute(args: argparse.Namespace) -> int:
         scenario.check_reach()  # the built-in arm's reach, before the first progress line
     with claimed(out, folder=True):
         # everything is computed before anything is written: a refused input leaves no file
-        xd = list(scenario.task.xd)
+        if the_plant.own_geometry:
+            target = the_plant.source.user(None).target(scenario.task, "target")[1]
+        else:
+            target = posed(scenario).task.xd  # theta_d given: its end point, not the base's x_d
+        xd = [round(float(v), 4) for v in target]
         say(f"equilibrium of the {args.controller} controller's feed-forward at x_d = {xd} m")
         eq = equilibrium(scenario, args.controller, plant=model)
         say(f"map: the equilibrium of each target of a {args.grid} x {args.grid} grid")
@@ -180,7 +185,7 @@ def execute(args: argparse.Namespace) -> int:
             gmap.plot(targets=targets, path=out / "gamma.png")
             print(gmap.summary())
         if basin is not None:
-            write_text(out / "basin.csv", basin.csv())
+            basin.write_csv(out / "basin.csv")
             basin.plot(path=out / "basin.png")
             print(basin.summary())
     print(f"wrote {out}")

@@ -28,7 +28,7 @@ DESCRIPTION = (
 
 def add(p) -> None:
     """The options of ``musculo stability``."""
-    from ..analysis.stability import CHART_TIME_LIMIT_S, DEFAULT_MAX_DELAY_S, MAX_CHART_AXIS
+    from ..analysis.stability import DEFAULT_MAX_DELAY_S, MAX_CHART_AXIS
 
     add_controller(p, shown="the scenario's first controller")
     add_out(p, what="output folder", shown="out/stability-SCENARIO-KIND, plus -PLANT for another plant")
@@ -62,9 +62,10 @@ def add(p) -> None:
         p,
         "--time-limit",
         type=positive,
-        default=CHART_TIME_LIMIT_S,
         metavar="S",
-        help="with --chart: refuse a chart whose first rows or points, timed, predict more than S seconds",
+        help="with --chart: refuse a chart whose first rows or points, timed, predict more than S seconds "
+        "(without it a chart runs to the end, saying on standard error how far it is and how long is left)",
+        shown="no limit",
     )
     switch(p, "--plot", help="also write DIR/stability.png: the dominant eigenvalues")
 
@@ -87,6 +88,7 @@ def chart_axes(args: argparse.Namespace) -> list[tuple[str, list[float]]]:
 def execute(args: argparse.Namespace) -> int:
     from ..analysis.stability import check_chart, stability, stability_chart
     from ..config.load import load_scenario
+    from ..sweep.progress import StderrProgress
 
     needs(args, "max_delay", without="delay_margin")
     needs(args, "time_limit", without="chart")
@@ -110,6 +112,7 @@ def execute(args: argparse.Namespace) -> int:
                     y=axes[1],
                     time_limit=args.time_limit,
                     plant=the_plant,
+                    progress=None if args.quiet else StderrProgress("stability chart", unit="points"),
                 )
                 if axes
                 else None

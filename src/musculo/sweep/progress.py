@@ -17,11 +17,12 @@ class StderrProgress:
     later one prints ``LABEL: done/total runs (x %), t s, about s left`` when
     ``every`` seconds have passed, and always at the end. ``say`` (a
     function of one line) replaces the stream, e.g. the reproduction's
-    progress sink.
+    progress sink; ``unit`` names what is counted (a chart counts points).
     """
 
-    def __init__(self, label: str = "sweep", every: float = 5.0, stream=None, say=None):
+    def __init__(self, label: str = "sweep", every: float = 5.0, stream=None, say=None, unit: str = "runs"):
         self.label = label
+        self.unit = unit
         self.every = every
         self.stream = stream
         self.say = say
@@ -42,7 +43,7 @@ class StderrProgress:
         elapsed = now - self._start
         rate = (done - self._first_done) / elapsed if elapsed > 0 else 0.0
         eta = f", about {(total - done) / rate:.0f} s left" if rate > 0 and done < total else ""
-        line = f"{self.label}: {done}/{total} runs ({100 * done / total:.0f} %), {elapsed:.1f} s{eta}"
+        line = f"{self.label}: {done}/{total} {self.unit} ({100 * done / total:.0f} %), {elapsed:.1f} s{eta}"
         if self.say is not None:
             self.say(line)
         else:

@@ -66,7 +66,6 @@ from ...sim.prepare import resolve
 from .analyse import analyse as _analyse
 from .analyse import check_plain_camera
 from .chart import (
-    CHART_TIME_LIMIT_S,
     MAX_CHART_AXIS,
     ChartEstimate,
     StabilityChart,
@@ -80,7 +79,6 @@ from .margin import DEFAULT_MAX_DELAY_S, MAX_DELAY_SAMPLES, DelayMargin, max_sam
 from .result import StabilityResult, verdict
 
 __all__ = [
-    "CHART_TIME_LIMIT_S",
     "DEFAULT_MAX_DELAY_S",
     "MAX_CHART_AXIS",
     "MAX_DELAY_SAMPLES",

@@ -41,7 +41,6 @@ from .result import StabilityResult, verdict
 
 __all__ = [
     "CHART_COLUMNS",
-    "CHART_TIME_LIMIT_S",
     "MAX_CHART_AXIS",
     "ChartEstimate",
     "StabilityChart",
@@ -52,8 +51,6 @@ __all__ = [
 
 #: The most values one chart axis may hold (checked before anything is computed).
 MAX_CHART_AXIS = 200
-#: A time limit for a command line to offer, s; :func:`stability_chart` has none unless given one.
-CHART_TIME_LIMIT_S = 300.0
 #: The chart.csv columns after the two axes.
 CHART_COLUMNS = (
     "found",
