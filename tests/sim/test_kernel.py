@@ -303,3 +303,15 @@ def test_a_diverged_run_has_no_end_speed():
     )
     assert r.diverged
     assert r.metrics()["end_speed_m_s"] is None and r.metrics()["at_rest"] is None
+
+
+def test_a_task_with_no_step_has_no_settling_time_to_its_target():
+    """x0 == x_d: the 5 % band of a step of length 0 has width 0, so there is no settling time (not 0 s)."""
+    sc = musculo.load_scenario("swing-up")
+    r = musculo.simulate(sc.with_overrides({"task.xd": list(sc.task.x0), "task.duration": 0.6}), "proposed")
+    m = r.metrics()
+    assert np.linalg.norm(r.x - np.array(sc.task.x0), axis=1).max() > 1e-4  # the arm does drift
+    assert m["settling_time_s"] is None and m["overshoot_m"] is None
+    assert m["final_error_m"] > 0.0 and m["peak_force_N"] > 0.0
+    text = r.summary()
+    assert "settling time (5%) none (no step" in text and "overshoot          none (no step" in text

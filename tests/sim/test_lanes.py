@@ -218,3 +218,22 @@ def test_lanes_switched_off_give_the_same_rows_one_by_one(lane_blocks):
     side_by_side = batch_module.run_prepared(runs)
     assert lane_blocks == [LANE_MIN]
     assert [dict(r) for r in one_by_one] == [dict(r) for r in side_by_side]
+
+
+def test_runs_with_no_step_have_no_settling_time_in_lanes_as_in_simulate(lane_blocks):
+    """x0 == x_d (and a step below NO_STEP_M): no settling time to x_d, no overshoot, lanes as simulate()."""
+    overrides = varied(LANE_MIN + 2, durations=(0.6, 0.5))
+    x0 = list(UP.task.x0)
+    for i in range(0, LANE_MIN + 2, 3):
+        overrides[i]["task.xd"] = x0
+    overrides[4]["task.xd"] = [x0[0] + 3e-7, x0[1]]
+    b = simulate_many(UP, overrides, "proposed", trajectories=True)
+    assert lane_blocks == [LANE_MIN + 2]
+    assert_same(b, b.results, UP, overrides, "proposed")
+    for i, row in enumerate(b):
+        still = i % 3 == 0 or i == 4
+        assert (row["overshoot_m"] is None) == still, i  # a short run may also never settle: not asked
+        if still:
+            assert row["settling_time_s"] is None, i
+        assert row["final_error_m"] is not None and row["peak_force_N"] is not None
+    assert [dict(r) for r in simulate_many(UP, overrides, "proposed")] == [dict(r) for r in b]

@@ -8,6 +8,12 @@ A run whose arm still moves at its end (``at_rest`` false: mean end-point
 speed over the last second above :data:`REST_SPEED_M_S`) has no "own end" to
 settle to: its ``settling_time_own_s`` is NaN, and its final error is the
 error of one moment of a swing, not of a resting arm.
+
+A run with no step to make (``|x0 - x_d|`` below :data:`NO_STEP_M`, such as
+``x0 == x_d``) has no settling time to the target and no overshoot: their
+band and direction are fractions of a step of length 0, so every drift would
+be outside the band and no direction is "past" x_d. Both are NaN (None in
+:meth:`musculo.Result.metrics`), and the summary says "no step".
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ import numpy as np
 
 from .._jit import jit
 
-__all__ = ["METRIC_KEYS", "N_METRICS", "REST_SPEED_M_S"]
+__all__ = ["METRIC_KEYS", "NO_STEP_M", "N_METRICS", "REST_SPEED_M_S", "has_step"]
 
 #: Keys of :meth:`musculo.Result.metrics`, in the order of the compiled array
 #: (``pull_clips``, ``diverged`` and ``infeasible_fraction`` come from the run itself).
@@ -46,6 +52,26 @@ _AT_REST = METRIC_KEYS.index("at_rest")
 #: paper's runs that settle end below 0.7 mm/s (the integral's creep); delayed
 #: feedback alone still swings at 0.3 m/s (swing-up) and 2.7 m/s (swing-down).
 REST_SPEED_M_S = 5e-3
+#: Shortest step |x0 - x_d| (m) that has a 5 % settling time and an overshoot:
+#: 1 um, whose band (50 nm) is still far above the integration's rounding; the
+#: paper's steps are 0.28 m and 0.33 m. A shorter step, x0 == x_d among them,
+#: has neither (NaN): the band of a step of length 0 has width 0.
+NO_STEP_M = 1e-6
+
+
+def has_step(x0, xd) -> bool:
+    """Whether the task x0 -> x_d (m) is a step with a settling time (|x0 - x_d| >= :data:`NO_STEP_M`).
+
+    Parameters
+    ----------
+    x0, xd : array_like, shape (2,)
+        Start and target end points, m.
+
+    Returns
+    -------
+    bool
+    """
+    return math.hypot(float(xd[0]) - float(x0[0]), float(xd[1]) - float(x0[1])) >= NO_STEP_M
 
 
 @jit
@@ -114,8 +140,9 @@ def path_row(i, first, px, py, vx, vy, xd0, xd1, nx, ny, band, far, best, error,
 def metrics_end(n, m, period, e0, total, peak, saturated, diverged, first, far, best, error, speed, out):
     """Write the metrics of the running sums into ``out`` (the own-end settling time excepted).
 
-    ``saturated`` counts the rows whose v < 1. Returns whether the run is at
-    rest at its end (then :func:`own_settling` gives ``out[3]``).
+    ``saturated`` counts the rows whose v < 1. A step shorter than
+    :data:`NO_STEP_M` leaves the settling time and the overshoot NaN. Returns
+    whether the run is at rest at its end (then :func:`own_settling` gives ``out[3]``).
     """
     for k in range(out.shape[0]):
         out[k] = math.nan
@@ -130,14 +157,12 @@ def metrics_end(n, m, period, e0, total, peak, saturated, diverged, first, far, 
     out[_END_SPEED] = speed / (n - first)
     at_rest = out[_END_SPEED] <= REST_SPEED_M_S
     out[_AT_REST] = 1.0 if at_rest else 0.0
-    if e0 > 0.0:
+    if e0 >= NO_STEP_M:
         i = far + 1
         out[2] = i * period if i < n else math.nan
         # a largest travel s / e0 is the largest s over e0: the division rounds monotonically
         out[4] = best / e0
-    else:
-        out[2] = 0.0
-        out[4] = 0.0
+    # else no step: no settling time to the target, no overshoot (NaN, module docstring)
     return at_rest
 
 
@@ -169,7 +194,8 @@ def _metrics(x, dx, alpha, v, n, period, x0, xd, diverged, out):
     Errors, settling times, overshoot, end speed and ``at_rest`` (1.0 or
     0.0) are NaN for a diverged run: its end point means nothing. A settling
     time is NaN when the run never settles; the settling time to its own end
-    also when the arm is not at rest at the end.
+    also when the arm is not at rest at the end; the settling time to x_d and
+    the overshoot also when there is no step (|x0 - x_d| < :data:`NO_STEP_M`).
     """
     nx, ny, e0, band, first = metrics_frame(x0, xd, n, period)
     m = alpha.shape[1]

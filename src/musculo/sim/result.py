@@ -13,7 +13,7 @@ import numpy as np
 
 from ..files import write_text
 from ..physics.hill import check_length_range, hill_parameters
-from .metrics import N_METRICS, _metrics, metrics_dict
+from .metrics import N_METRICS, NO_STEP_M, _metrics, has_step, metrics_dict
 from .record import Status
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -135,7 +135,9 @@ class Result:
         ``infeasible_fraction`` (Hill-type muscles only). A value that does
         not exist (a run that never settles, the error of a diverged run, the
         settling to its own end of an arm still moving, the infeasible
-        fraction of ideal muscles) is ``None``.
+        fraction of ideal muscles, the settling time to x_d and the overshoot
+        of a task with no step, ``|x0 - x_d|`` below
+        :data:`~musculo.sim.metrics.NO_STEP_M`) is ``None``.
         """
         if not self._metrics_cache:
             out = np.empty(N_METRICS)
@@ -194,12 +196,15 @@ class Result:
         def fmt(value, unit, scale=1.0, digits=2):
             return "n/a" if value is None else f"{value * scale:.{digits}f} {unit}"
 
+        task = self.scenario.task
+        step = has_step(task.x0, task.xd)
+        no_step = f"none (no step: |x0 - x_d| < {NO_STEP_M * 1e6:g} um)"
         lines = [
             f"{self.scenario.name} / {self.controller.kind} ({self.plant} plant): "
             + ("DIVERGED: " + self.reason if self.diverged else f"{self.t[-1]:.3f} s simulated"),
             f"  final error        {fmt(m['final_error_m'], 'mm', 1e3)}",
             f"  steady-state error {fmt(m['steady_state_error_m'], 'mm', 1e3)}",
-            f"  settling time (5%) {fmt(m['settling_time_s'], 's')} to target, "
+            f"  settling time (5%) {fmt(m['settling_time_s'], 's') if step else no_step} to target, "
             + (
                 f"{fmt(m['settling_time_own_s'], 's')} to own final position"
                 if m["at_rest"] is not False
@@ -207,7 +212,7 @@ class Result:
             ),
             f"  end speed          {fmt(m['end_speed_m_s'], 'mm/s', 1e3)} over the last second"
             + (" (NOT AT REST)" if m["at_rest"] is False else ""),
-            f"  overshoot          {fmt(m['overshoot_m'], 'mm', 1e3)}",
+            f"  overshoot          {fmt(m['overshoot_m'], 'mm', 1e3) if step else no_step}",
             f"  tension            peak {fmt(m['peak_force_N'], 'N', digits=1)}, "
             f"mean {fmt(m['mean_force_N'], 'N', digits=1)}",
             f"  v < 1 on {100 * (m['saturated_fraction'] or 0):.1f} % of samples; "
