@@ -233,3 +233,27 @@ def test_bad_actions_and_options_name_their_field():
     with pytest.raises(ScenarioError) as err:
         vec.step(np.zeros((3, 6)))
     assert err.value.field == "actions"
+
+
+def test_a_step_after_the_episode_ended_or_before_a_reset_is_refused_as_gymnasium_does():
+    """The single environment does not restart by itself: a step after truncation would begin at x0."""
+    from gymnasium.error import ResetNeeded
+
+    env = MusculoEnv(scenario=short(duration=0.5))
+    with pytest.raises(ResetNeeded, match=r"^step: Cannot call env\.step\(\) before calling env\.reset\(\)$"):
+        env.step(np.zeros(6))
+    env.reset(seed=0)
+    for k in range(500):
+        _, _, terminated, truncated, _ = env.step(np.zeros(6))
+        assert not terminated and truncated == (k == 499)
+    for _ in range(2):
+        with pytest.raises(ResetNeeded) as err:
+            env.step(np.zeros(6))
+        assert isinstance(err.value, ScenarioError) and err.value.field == "step"
+        assert "after the episode has terminated or been truncated" in str(err.value)
+    env.reset(seed=1)
+    _, _, terminated, truncated, _ = env.step(np.zeros(6))  # a new episode steps again
+    assert not (terminated or truncated)
+    vec = MusculoVectorEnv(2, scenario=short(duration=0.5), workers=1)
+    with pytest.raises(ResetNeeded):
+        vec.step(np.zeros((2, 6)))

@@ -21,12 +21,12 @@ try:
 except ImportError:  # pragma: no cover - the extra is installed in the tests
     raise ImportError('musculo.envs needs gymnasium: pip install "musculo[gym]"') from None
 
-from .env import EnvSetup, MusculoEnv
+from .env import EnvSetup, MusculoEnv, ResetNeeded
 from .policy import PaperPolicy
 from .tasks import TASKS, EnvTask
 from .vector import MusculoVectorEnv
 
-__all__ = ["IDS", "TASKS", "EnvSetup", "EnvTask", "MusculoEnv", "MusculoVectorEnv", "PaperPolicy"]
+__all__ = ["IDS", "TASKS", "EnvSetup", "EnvTask", "MusculoEnv", "MusculoVectorEnv", "PaperPolicy", "ResetNeeded"]
 
 #: The registered Gymnasium ids, by task name.
 IDS = {name: f"musculo/{name}-v0" for name in TASKS}

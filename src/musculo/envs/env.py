@@ -23,6 +23,10 @@ control period Ts (1 ms) while the built-in plant integrates.
   faster than ``sim.max_speed``); its last reward is then minus the steps
   left, counting this one, and the observation the last finite one.
   **Truncation**: the episode's time, ``task.duration`` / Ts steps, is up.
+  A step before the first reset, or after a step that terminated or
+  truncated the episode, raises :class:`ResetNeeded` (Gymnasium's
+  ``ResetNeeded`` and a :class:`~musculo.errors.ScenarioError`): the single
+  environment does not start a new episode by itself.
 
 The compiled step is :mod:`musculo.envs._kernel`: the built-in plant's
 steps and the one camera of the closed loop.
@@ -49,7 +53,7 @@ from ..sim.record import MAX_RUN_BYTES, RUN_DTYPE, VIEW_WIDTH
 from ._kernel import Arms, EnvParams, observation_size, step_arm
 from .tasks import TASKS, EnvTask
 
-__all__ = ["DEFAULT_EFFORT", "DEFAULT_MAX_TENSION", "EnvSetup", "MusculoEnv"]
+__all__ = ["DEFAULT_EFFORT", "DEFAULT_MAX_TENSION", "EnvSetup", "MusculoEnv", "ResetNeeded"]
 
 #: The action bound of a scenario whose controller sets no alpha_max, N.
 DEFAULT_MAX_TENSION = 500.0
@@ -57,6 +61,18 @@ DEFAULT_MAX_TENSION = 500.0
 DEFAULT_EFFORT = 0.1
 #: The most arms one vector environment may hold.
 MAX_ARMS = 1 << 20
+
+
+class ResetNeeded(ScenarioError, gymnasium.error.ResetNeeded):
+    """A step the environment cannot take before a reset: Gymnasium's error, with musculo's ``field``."""
+
+
+#: Gymnasium's words (its OrderEnforcing wrapper) for a step before the first reset.
+STEP_BEFORE_RESET = "Cannot call env.step() before calling env.reset()"
+#: The same for a step after the episode ended.
+STEP_AFTER_END = (
+    "Cannot call env.step() after the episode has terminated or been truncated: call env.reset() first"
+)
 
 
 class EnvSetup:
@@ -251,6 +267,7 @@ class MusculoEnv(gymnasium.Env):
         self._terminated = np.zeros(1, dtype=np.bool_)
         self._truncated = np.zeros(1, dtype=np.bool_)
         self._one = np.zeros(1, dtype=np.int64)
+        self._refusal: str | None = STEP_BEFORE_RESET  # why a step cannot be taken now, None if it can
 
     @property
     def scenario(self) -> Scenario:
@@ -280,11 +297,24 @@ class MusculoEnv(gymnasium.Env):
         super().reset(seed=seed)
         self.setup.begin(self._arms, self._one, self.np_random, options)
         self._step()
+        self._refusal = None
         s = self._arms.settings[0]
         info = {"target": np.array(s["xd"]), "noise_seed": int(s["seed"])}
         return self._obs[0].copy(), info
 
     def step(self, action):
+        """One control period under ``action``: (observation, reward, terminated, truncated, info).
+
+        Raises
+        ------
+        ResetNeeded
+            Before the first :meth:`reset`, and after a step that terminated
+            or truncated the episode (``field`` ``"step"``).
+        ScenarioError
+            An action of the wrong shape or not finite (``field`` ``"action"``).
+        """
+        if self._refusal is not None:
+            raise ResetNeeded(self._refusal, field="step")
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self._action.shape[1:] or not np.all(np.isfinite(a)):
             raise ScenarioError(
@@ -293,6 +323,8 @@ class MusculoEnv(gymnasium.Env):
             )
         self._action[0] = a
         self._step()
+        if self._terminated[0] or self._truncated[0]:
+            self._refusal = STEP_AFTER_END
         return (
             self._obs[0].copy(),
             float(self._reward[0]),

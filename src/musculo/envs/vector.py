@@ -23,7 +23,7 @@ from gymnasium.vector.utils import batch_space
 from ..config.scenario import Scenario
 from ..errors import ScenarioError
 from ._kernel import step_arms, step_range
-from .env import DEFAULT_EFFORT, DEFAULT_MAX_TENSION, EnvSetup
+from .env import DEFAULT_EFFORT, DEFAULT_MAX_TENSION, STEP_BEFORE_RESET, EnvSetup, ResetNeeded
 from .tasks import EnvTask
 
 __all__ = ["MusculoVectorEnv"]
@@ -96,7 +96,7 @@ class MusculoVectorEnv(VectorEnv):
 
     def step(self, actions):
         if not self._started:
-            raise ScenarioError("call reset() before the first step", field="step")
+            raise ResetNeeded(STEP_BEFORE_RESET, field="step")
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != self._actions.shape:
             raise ScenarioError(f"expected shape {self._actions.shape}, got {a.shape}", field="actions")
