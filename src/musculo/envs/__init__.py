@@ -26,7 +26,16 @@ from .policy import PaperPolicy
 from .tasks import TASKS, EnvTask
 from .vector import MusculoVectorEnv
 
-__all__ = ["IDS", "TASKS", "EnvSetup", "EnvTask", "MusculoEnv", "MusculoVectorEnv", "PaperPolicy", "ResetNeeded"]
+__all__ = [
+    "IDS",
+    "TASKS",
+    "EnvSetup",
+    "EnvTask",
+    "MusculoEnv",
+    "MusculoVectorEnv",
+    "PaperPolicy",
+    "ResetNeeded",
+]
 
 #: The registered Gymnasium ids, by task name.
 IDS = {name: f"musculo/{name}-v0" for name in TASKS}
