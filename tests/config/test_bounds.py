@@ -180,3 +180,57 @@ def test_a_length_range_the_arm_never_reaches_is_refused():
     with pytest.raises(MusculoError, match=r"never brings it into its length range") as err:
         musculo.simulate(sc, "proposed")
     assert err.value.field == "muscles.hill.lengthrange" and "'shoulder_flexor'" in err.value.problem
+
+
+# --------------------------------------------------------------------------
+# the controller's forces and settings that mean nothing
+# --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "field"),
+    [
+        ("[controllers.proposed]\ngamma = 1e300\n", "controllers.proposed.gamma"),
+        ("[controllers.proposed]\nalpha_max = 2e6\n", "controllers.proposed.alpha_max"),
+        (
+            "[controllers.proposed]\ninternal_force = [1, 1, 1, 1, 1, -3e6]\n",
+            "controllers.proposed.internal_force[5]",
+        ),
+        ('[controllers.proposed]\nsaturation = "clip"\n', "controllers.proposed.saturation"),
+        (
+            "[controllers.feedback]\ninternal_force = [10, 10, 10, 10, 10, 10]\n",
+            "controllers.feedback.internal_force",
+        ),
+    ],
+)
+def test_controller_forces_beyond_a_muscle_and_settings_that_do_nothing_are_refused(tmp_path, text, field):
+    err = refusal(tmp_path, text)
+    assert err.field == field, str(err)
+
+
+def test_the_force_bound_admits_what_a_muscle_can_give_and_every_override_path_checks_it():
+    from musculo.config.checks import MAX_FORCE_N
+
+    assert MAX_FORCE_N == MAX_FORCE == 1e6
+    up = musculo.load_scenario("swing-up")
+    assert up.with_overrides({"controller.gamma": MAX_FORCE_N}).controller().gamma == MAX_FORCE_N
+    limited = up.with_overrides({"controller.alpha_max": 130.0, "controller.saturation": "clip"})
+    assert limited.controller().saturation == "clip"
+    for key, value in (("controller.gamma", 1e300), ("controller.alpha_max", math.nextafter(1e6, 2e6))):
+        with pytest.raises(MusculoError) as err:
+            up.with_overrides({key: value})
+        assert err.value.field == key
+    with pytest.raises(MusculoError) as err:
+        up.with_overrides({"controller.saturation": "clip"})
+    assert err.value.field == "controller.saturation" and "alpha_max" in str(err.value)
+    # the feed-forward's own "clip" without a limit still round-trips
+    ff = up.with_overrides({"controller.gamma": 140.0}, controller="feedforward").controller("feedforward")
+    assert (ff.gamma, ff.saturation, ff.alpha_max) == (140.0, "clip", None)
+
+
+def test_a_summary_shows_a_huge_tension_in_a_few_digits():
+    r = musculo.simulate(musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.4}), "proposed")
+    huge = dataclasses.replace(r, alpha=r.alpha * 1e300, _metrics_cache={})
+    line = next(ln for ln in huge.summary().splitlines() if "tension" in ln)
+    assert "e+302 N" in line and len(line) < 80, line
+    assert r.summary() == dataclasses.replace(r, _metrics_cache={}).summary()  # ordinary numbers unchanged

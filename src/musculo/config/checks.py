@@ -13,9 +13,11 @@ import numpy as np
 from ..errors import MusculoError, ParameterError
 
 __all__ = [
+    "MAX_FORCE_N",
     "MAX_RUNS",
     "SEED_LIMIT",
     "choices",
+    "force",
     "four",
     "pair",
     "run_count",
@@ -28,6 +30,11 @@ __all__ = [
 
 #: The most runs (or grid points) one job may hold: a sweep, an atlas, a field map, a tuning.
 MAX_RUNS = 1_000_000
+#: The largest muscle force (N) a set-up may name: a Hill-type muscle's F0, a
+#: controller's gamma, alpha_max and each internal force k_e_i. A hundred times
+#: the strongest human muscle, and far from where products of forces overflow;
+#: the paper's forces are 125-150 N, and gamma = 1e300 diverges at t = 0.
+MAX_FORCE_N = 1e6
 #: Seeds are whole numbers in [0, SEED_LIMIT): what every random generator musculo uses accepts.
 SEED_LIMIT = 2**32
 
@@ -131,6 +138,33 @@ def scalar(name: str, value, *, positive: bool = False, nonnegative: bool = Fals
         raise ParameterError(f"must be > 0, got {x}", field=name)
     if nonnegative and x < 0:
         raise ParameterError(f"must be >= 0, got {x}", field=name)
+    return x
+
+
+def force(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> float:
+    """``value`` (N) as a finite float of magnitude at most :data:`MAX_FORCE_N`, or raise naming ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The field's dotted name.
+    value : float
+        The force, N.
+    positive, nonnegative : bool
+        Refuse values <= 0 (< 0).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ParameterError
+        Not a finite number, of the wrong sign, or larger than :data:`MAX_FORCE_N`.
+    """
+    x = scalar(name, value, positive=positive, nonnegative=nonnegative)
+    if abs(x) > MAX_FORCE_N:
+        raise ParameterError(f"must be at most {MAX_FORCE_N:.0e} N in magnitude, got {x:.6g} N", field=name)
     return x
 
 

@@ -9,16 +9,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import ParameterError
-from .checks import choices, pair, scalar, show, whole_periods
+from .checks import choices, force, pair, scalar, show, whole_periods
 from .hill_params import ACTIVATIONS
 
-__all__ = ["AUTO", "KINDS", "SATURATIONS", "ControllerConfig"]
+__all__ = ["AUTO", "KINDS", "SATURATIONS", "ControllerConfig", "default_saturation"]
 
 #: Controller kinds: the proposed one, feed-forward alone, delayed feedback alone.
 KINDS = ("proposed", "feedforward", "feedback")
 #: Output-limit policies: scale by v (eq. 10, 18), clip element-wise, none.
 SATURATIONS = ("scale", "clip", "none")
 _DEFAULT_SATURATION = {"proposed": "scale", "feedforward": "clip", "feedback": "scale"}
+
+
+def default_saturation(kind: str) -> str:
+    """The output-limit policy a controller of ``kind`` takes when none is given (the paper's choice)."""
+    return _DEFAULT_SATURATION[kind]
 
 
 @dataclass(frozen=True)
@@ -32,8 +37,9 @@ class ControllerConfig:
         (u_f alone) or ``"feedback"`` (delayed PID alone: no internal force,
         no gravity compensation; the paper's unstable baseline).
     gamma : float
-        Internal-force magnitude, k_e = gamma [1, ..., 1] (eq. 14), in N.
-        Ignored (taken as 0) by ``"feedback"``.
+        Internal-force magnitude, k_e = gamma [1, ..., 1] (eq. 14), in N, at
+        most :data:`~musculo.config.checks.MAX_FORCE_N`. Ignored (taken as 0)
+        by ``"feedback"``.
     kp, kv, ki : (float, float)
         Diagonals of K_p (N/m), K_v (N s/m), K_i (N/(m s)) (eq. 16).
         Ignored by ``"feedforward"``.
@@ -41,7 +47,8 @@ class ControllerConfig:
         Measurement delay T of the camera, in s (a whole number of control
         periods).
     alpha_max : float or None
-        Maximum muscle tension in N; ``None`` means no limit.
+        Maximum muscle tension in N, at most
+        :data:`~musculo.config.checks.MAX_FORCE_N`; ``None`` means no limit.
     saturation : str or None
         How ``alpha_max`` is enforced: ``"scale"`` (alpha = v alpha_bar,
         eq. 10, 18), ``"clip"`` (element-wise) or ``"none"``. ``None`` picks
@@ -54,7 +61,9 @@ class ControllerConfig:
         tension positive, that maximises the smallest eigenvalue of the
         feed-forward's joint stiffness at theta_d
         (:func:`musculo.control.internal_force.auto_internal_force`). ``None`` (the
-        default): the paper's gamma [1, ..., 1].
+        default): the paper's gamma [1, ..., 1]. Each number at most
+        :data:`~musculo.config.checks.MAX_FORCE_N` in magnitude; refused on a
+        ``"feedback"`` controller, which has no feed-forward to add it to.
     activation : str or None
         With Hill-type muscles (``[muscles.hill]``, SPEC sec. 4b), how the
         desired tensions become muscle commands: ``"inverse"`` (through the
@@ -97,12 +106,12 @@ class ControllerConfig:
         set_ = object.__setattr__
         if self.kind not in KINDS:
             raise ParameterError(f"must be {choices(KINDS)}, got {show(self.kind)}", field="controller.kind")
-        set_(self, "gamma", scalar("controller.gamma", self.gamma, nonnegative=True))
+        set_(self, "gamma", force("controller.gamma", self.gamma, nonnegative=True))
         for key in ("kp", "kv", "ki"):
             set_(self, key, pair(f"controller.{key}", getattr(self, key), nonnegative=True))
         set_(self, "delay", scalar("controller.delay", self.delay, nonnegative=True))
         if self.alpha_max is not None:
-            set_(self, "alpha_max", scalar("controller.alpha_max", self.alpha_max, positive=True))
+            set_(self, "alpha_max", force("controller.alpha_max", self.alpha_max, positive=True))
         sat = self.saturation if self.saturation is not None else _DEFAULT_SATURATION[self.kind]
         if sat not in SATURATIONS:
             raise ParameterError(
@@ -110,6 +119,12 @@ class ControllerConfig:
             )
         set_(self, "saturation", sat)
         if self.internal_force is not None:
+            if self.kind == "feedback":
+                raise ParameterError(
+                    "the feedback controller has no feed-forward to add an internal force to: remove it "
+                    "(or use the proposed or feedforward controller)",
+                    field="controller.internal_force",
+                )
             set_(self, "internal_force", _internal_force(self.internal_force))
         if self.activation is not None and self.activation not in ACTIVATIONS:
             raise ParameterError(
@@ -172,4 +187,4 @@ def _internal_force(value):
             f"expected {AUTO!r} or one number per muscle (N), got {show(value)}",
             field="controller.internal_force",
         )
-    return tuple(scalar(f"controller.internal_force[{i}]", v) for i, v in enumerate(value))
+    return tuple(force(f"controller.internal_force[{i}]", v) for i, v in enumerate(value))

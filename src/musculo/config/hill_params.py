@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
-from .checks import _has_text, show
+from .checks import MAX_FORCE_N, _has_text, show
 
 __all__ = ["ACTIVATIONS", "KEYS", "MAX_FORCE", "MAX_FORCE_FACTOR", "HillMuscles", "muscle_problem"]
 
@@ -20,9 +20,9 @@ __all__ = ["ACTIVATIONS", "KEYS", "MAX_FORCE", "MAX_FORCE_FACTOR", "HillMuscles"
 ACTIVATIONS = ("inverse", "proportional")
 #: The parameters of one Hill-type muscle, as the ``[muscles.hill]`` table names them.
 KEYS = ("force", "lengthrange", "range", "lmin", "lmax", "vmax", "fpmax", "fvmax", "timeconst")
-#: The largest peak isometric force F0 (N) a muscle may have: a hundred times the
-#: strongest human muscle, and far from where products of forces overflow.
-MAX_FORCE = 1e6
+#: The largest peak isometric force F0 (N) a muscle may have: the bound of every
+#: force of a set-up (:data:`musculo.config.checks.MAX_FORCE_N`).
+MAX_FORCE = MAX_FORCE_N
 #: ``fpmax`` and ``fvmax`` scale F0 (the passive force at lmax, the force at high
 #: lengthening speed): at most this many F0.
 MAX_FORCE_FACTOR = 100.0

@@ -15,7 +15,7 @@ from typing import Any
 
 from ..errors import MusculoError, ParameterError, ScenarioError
 from .checks import scalar, show, whole_periods
-from .controller import KINDS, ControllerConfig
+from .controller import KINDS, ControllerConfig, default_saturation
 from .hill_params import HillMuscles
 from .params import ESTIMATE_FACTOR, ArmParameters, Estimate, MuscleGeometry, check_com
 from .schema import TOP_KEYS, TYPES, scenario_fields
@@ -247,6 +247,8 @@ class Scenario:
                 value = getattr(obj, f.name)
                 if value is None or (f.name in _LEFT_OUT_AT_DEFAULT and value == f.default):
                     continue
+                if f.name == "saturation" and obj.alpha_max is None and value == default_saturation(obj.kind):
+                    continue  # the kind's own, with no limit to enforce (a file's "clip" there is refused)
                 out[f.name] = list(value) if isinstance(value, tuple) else value
             return out
 

@@ -317,6 +317,11 @@ def _build(cls, section: str, data: Mapping):
     if cls is ControllerConfig and "alpha_max" in values and values["alpha_max"] is not None:
         if isinstance(values["alpha_max"], float) and math.isinf(values["alpha_max"]):
             values["alpha_max"] = None  # alpha_max = inf means no limit
+    if cls is ControllerConfig and values.get("saturation") == "clip" and values.get("alpha_max") is None:
+        raise ScenarioError(
+            '"clip" clips nothing without a tension limit: set alpha_max (N), or remove saturation',
+            field=f"{section}.saturation",
+        )
     try:
         return cls(**values)
     except MusculoError as exc:

@@ -194,7 +194,11 @@ class Result:
         m = self.metrics()
 
         def fmt(value, unit, scale=1.0, digits=2):
-            return "n/a" if value is None else f"{value * scale:.{digits}f} {unit}"
+            if value is None:
+                return "n/a"
+            shown = value * scale
+            # a huge number (a run that blows up) to 4 significant digits, not hundreds of them
+            return f"{shown:.{digits}f} {unit}" if abs(shown) < 1e9 else f"{shown:.4g} {unit}"
 
         task = self.scenario.task
         step = has_step(task.x0, task.xd)
