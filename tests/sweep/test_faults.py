@@ -169,3 +169,30 @@ def test_resume_refuses_a_file_that_holds_a_run_twice(tmp_path):
     with pytest.raises(musculo.ResultsFileError, match=r"s\.csv holds run 1 twice") as err:
         run_sweep(base, grid, out=path, progress=False)
     assert err.value.field == "out"
+
+
+@pytest.mark.parametrize(
+    ("name", "damage", "line", "words"),
+    [
+        ("r.csv", lambda lines: b"".join(lines[:2]) + b"\x89PNG\xff\xfe\n" + b"".join(lines[2:]), 3, "UTF-8"),
+        ("r.csv", lambda lines: b"".join(lines[:2]) + lines[2][:30] + b"\n" + lines[3], 3, "cells"),
+        ("r.jsonl", lambda lines: lines[0] + b'{"index": 1, "sce\n' + lines[2], 2, "not a JSON row"),
+        ("r.jsonl", lambda lines: lines[0] + b"[1, 2]\n" + lines[2], 2, "object"),
+    ],
+)
+def test_a_damaged_results_file_is_refused_naming_the_file_and_the_line(tmp_path, name, damage, line, words):
+    """Reading it and resuming a sweep on it: one line, and the file left as it was."""
+    base = musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.3}, controller="proposed")
+    grid = {"controller.delay": [0.0, 0.1, 0.2]}
+    path = tmp_path / name
+    run_sweep(base, grid, out=path, progress=False)
+    path.write_bytes(damage(path.read_bytes().splitlines(keepends=True)))
+    before = path.read_bytes()
+    with pytest.raises(musculo.ResultsFileError) as err:
+        read_results(path)
+    assert f"{path}, line {line}: " in str(err.value) and words in str(err.value)
+    assert "\n" not in str(err.value)
+    with pytest.raises(musculo.ResultsFileError) as err:
+        run_sweep(base, grid, out=path, progress=False)
+    assert err.value.field == "out" and f"{path}, line {line}: " in str(err.value)
+    assert path.read_bytes() == before

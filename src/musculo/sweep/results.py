@@ -110,28 +110,39 @@ class ResultsFile:
         return buf.getvalue()
 
     def existing(self) -> list[dict]:
-        """Rows already written; drops a last line cut short by an interruption."""
+        """Rows already written; drops a last line cut short by an interruption.
+
+        Raises
+        ------
+        ResultsFileError
+            (``field`` ``"out"``) The file holds another sweep's columns, or
+            is damaged: the message names the file and the line. The file is
+            then left as it is.
+        """
         if not self.path.exists() or self.path.stat().st_size == 0:
             return []
         raw = self.path.read_bytes()
-        if not raw.endswith(b"\n"):
-            keep = raw.rfind(b"\n") + 1
+        keep = len(raw) if raw.endswith(b"\n") else raw.rfind(b"\n") + 1
+        # the whole lines are checked first: a damaged file or another sweep's is refused untouched
+        rows = self._rows(raw[:keep])
+        if keep < len(raw):
             with self.path.open("r+b") as fh:
                 fh.truncate(keep)
-            raw = raw[:keep]
-        text = raw.decode("utf-8")
+        return rows
+
+    def _rows(self, raw: bytes) -> list[dict]:
         if self.jsonl:
-            return [json.loads(line) for line in text.splitlines() if line.strip()]
-        lines = list(csv.reader(io.StringIO(text)))
+            return _json_lines(self.path, raw, "out")
+        lines = _csv_rows(self.path, raw, "out")
         if not lines:
             return []
-        if lines[0] != self.columns:
+        if lines[0][1] != self.columns:
             raise ResultsFileError(
-                f"{self.path} holds a sweep with other columns ({', '.join(lines[0][:6])}, ...); "
+                f"{self.path} holds a sweep with other columns ({', '.join(lines[0][1][:6])}, ...); "
                 "give a new file or delete it",
                 field="out",
             )
-        return [dict(zip(self.columns, line, strict=True)) for line in lines[1:]]
+        return [dict(zip(self.columns, cells, strict=True)) for _, cells in lines[1:]]
 
     def append(self, rows: Sequence[Mapping[str, Any]]) -> None:
         new = not self.path.exists() or self.path.stat().st_size == 0
@@ -223,15 +234,102 @@ def open_results(path: Path, columns: Sequence[str]) -> ResultsFile | ParquetRes
 
 
 def read_results(path: str | Path) -> list[dict]:
-    """The rows of a results file written by :func:`run_sweep`, values parsed."""
+    """The rows of a results file written by :func:`run_sweep`, values parsed.
+
+    Parameters
+    ----------
+    path : str or Path
+        A CSV, JSON-lines (``.jsonl``, ``.ndjson``) or Parquet file.
+
+    Returns
+    -------
+    list of dict
+        One dict per row, keyed by the header's columns.
+
+    Raises
+    ------
+    ResultsFileError
+        The file does not exist, or is damaged: text that is not UTF-8, a
+        line that is not JSON, a CSV row of another length than the header
+        (the message names the file and the line), an unreadable Parquet file.
+    """
     path = Path(path)
     if not path.is_file():
         raise ResultsFileError(f"results file {str(path)!r} does not exist")
     if _is_parquet(path):
         _, pq = _pyarrow()
-        return pq.read_table(path).to_pylist()
-    text = path.read_text(encoding="utf-8")
+        try:
+            return pq.read_table(path).to_pylist()
+        except Exception as exc:  # pyarrow raises several types for a damaged file
+            raise ResultsFileError(f"{path} is not a readable Parquet file ({exc})") from None
+    raw = path.read_bytes()
     if path.suffix.lower() in (".jsonl", ".ndjson"):
-        return [json.loads(line) for line in text.splitlines() if line.strip()]
-    reader = csv.DictReader(io.StringIO(text))
-    return [{k: _parsecell(v) for k, v in row.items()} for row in reader]
+        return _json_lines(path, raw, None)
+    lines = _csv_rows(path, raw, None)
+    if not lines:
+        return []
+    header = lines[0][1]
+    return [{k: _parsecell(v) for k, v in zip(header, cells, strict=True)} for _, cells in lines[1:]]
+
+
+def _text(path: Path, raw: bytes, field: str | None) -> str:
+    """``raw`` as UTF-8 text, or a :class:`ResultsFileError` naming the file and the line."""
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise ResultsFileError(
+            f"{path}, line {line}: not UTF-8 text, so not a results file musculo wrote; "
+            "give a new file or delete it",
+            field=field,
+        ) from None
+
+
+def _json_lines(path: Path, raw: bytes, field: str | None) -> list[dict]:
+    """The rows of a JSON-lines file (blank lines skipped), or an error naming the file and the line."""
+    rows = []
+    for number, line in enumerate(_text(path, raw, field).splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise ResultsFileError(
+                f"{path}, line {number}: not a JSON row ({exc.msg}); give a new file or delete it",
+                field=field,
+            ) from None
+        if not isinstance(row, dict):
+            raise ResultsFileError(
+                f"{path}, line {number}: a JSON row is an object {{...}}, got {type(row).__name__}; "
+                "give a new file or delete it",
+                field=field,
+            )
+        rows.append(row)
+    return rows
+
+
+def _csv_rows(path: Path, raw: bytes, field: str | None) -> list[tuple[int, list[str]]]:
+    """(line number, cells) of each row of a CSV file, the header first; every row as long as it.
+
+    Blank lines are skipped. Raises :class:`ResultsFileError` naming the file
+    and the line for text that is not UTF-8 or not CSV, and for a row with
+    more or fewer cells than the header (a line cut short in the middle).
+    """
+    reader = csv.reader(io.StringIO(_text(path, raw, field), newline=""))
+    rows: list[tuple[int, list[str]]] = []
+    try:
+        for cells in reader:
+            if not cells:
+                continue
+            if rows and len(cells) != len(rows[0][1]):
+                raise ResultsFileError(
+                    f"{path}, line {reader.line_num}: {len(cells)} cells where the header has "
+                    f"{len(rows[0][1])} (a damaged row); give a new file or delete it",
+                    field=field,
+                )
+            rows.append((reader.line_num, cells))
+    except csv.Error as exc:
+        raise ResultsFileError(
+            f"{path}, line {reader.line_num}: not CSV ({exc}); give a new file or delete it", field=field
+        ) from None
+    return rows
