@@ -1,6 +1,7 @@
 """Set-ups that cannot mean anything are refused, or warned about loudly, once per run and cheaply."""
 
 import dataclasses
+import os
 import warnings
 
 import numpy as np
@@ -133,3 +134,31 @@ def test_a_run_too_large_is_refused_before_it_allocates():
     # a sweep refuses it before anything runs, naming the run
     with pytest.raises(musculo.ScenarioError, match=r"overrides\[1\]\.task\.duration"):
         prepare_runs("swing-up", [{}, {"task.duration": 1e7}])
+
+
+@pytest.mark.parametrize("text", ["abc", "-4.66e-09", "-5", "0", "1.5", "nan", "inf"])
+def test_a_memory_limit_that_is_no_number_of_bytes_is_refused_when_a_run_is_sized(monkeypatch, text):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[2] / "src"
+    env = {**os.environ, "PYTHONPATH": str(src), "MUSCULO_MAX_RUN_BYTES": text}
+    command = [sys.executable, "-m", "musculo", "--help"]
+    done = subprocess.run(command, env=env, capture_output=True, text=True)
+    assert done.returncode == 0 and "usage" in done.stdout and done.stderr == ""
+    monkeypatch.setenv("MUSCULO_MAX_RUN_BYTES", text)
+    sc = musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.5})
+    with pytest.raises(musculo.MusculoError) as info:
+        prepare(*resolve(sc, "proposed"))
+    assert info.value.field == "MUSCULO_MAX_RUN_BYTES" and "positive whole number of bytes" in str(info.value)
+
+
+def test_a_memory_limit_given_in_bytes_is_the_limit(monkeypatch):
+    sc = musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.5})
+    need = run_bytes(501, 6, 300)
+    monkeypatch.setenv("MUSCULO_MAX_RUN_BYTES", f"{need}")
+    prepare(*resolve(sc, "proposed"))
+    monkeypatch.setenv("MUSCULO_MAX_RUN_BYTES", f"{need - 1:.0f}.0")
+    with pytest.raises(musculo.ParameterError, match="task.duration"):
+        prepare(*resolve(sc, "proposed"))

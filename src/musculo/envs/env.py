@@ -49,7 +49,7 @@ from ..config.scenario import Scenario
 from ..errors import MusculoError, ScenarioError
 from ..physics._hill import N_WORK
 from ..sim.prepare import prepare, resolve
-from ..sim.record import MAX_RUN_BYTES, RUN_DTYPE, VIEW_WIDTH
+from ..sim.record import RUN_DTYPE, VIEW_WIDTH, max_run_bytes
 from ._kernel import Arms, EnvParams, observation_size, step_arm
 from .tasks import TASKS, EnvTask
 
@@ -168,10 +168,11 @@ class EnvSetup:
         P = int(s0["frame_samples"])
         slots = (int(s0["delay_samples"]) + P - 1) // P + 1
         need = 8 * n * (slots * (VIEW_WIDTH + 2 * m) + m * (N_WORK + 6) + 40)
-        if need > MAX_RUN_BYTES:
+        limit = max_run_bytes()
+        if need > limit:
             raise ScenarioError(
                 f"{n} arms with a delay line of {slots} frames would need {need / 2**30:.3g} GiB, more than "
-                f"the limit of {MAX_RUN_BYTES / 2**30:.3g} GiB (MUSCULO_MAX_RUN_BYTES)",
+                f"the limit of {limit / 2**30:.3g} GiB (MUSCULO_MAX_RUN_BYTES)",
                 field="num_envs",
             )
         p = self.packed

@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections import namedtuple
 from enum import IntEnum
@@ -23,7 +24,7 @@ from ..errors import MusculoError, ParameterError
 
 __all__ = [
     "LANE_FIELDS",
-    "MAX_RUN_BYTES",
+    "DEFAULT_MAX_RUN_BYTES",
     "RUN_DTYPE",
     "Inputs",
     "Lanes",
@@ -36,29 +37,61 @@ __all__ = [
     "check_run_size",
     "empty_record",
     "lane_shape",
+    "max_run_bytes",
     "plain_camera",
     "run_bytes",
 ]
 
 
-def _limit() -> int:
-    text = os.environ.get("MUSCULO_MAX_RUN_BYTES", "")
+def max_run_bytes() -> int:
+    """The most memory one run may allocate, in bytes: ``MUSCULO_MAX_RUN_BYTES``, else 2 GiB.
+
+    Read when a run is sized, not when musculo is imported: a bad value stops
+    the runs it would limit, never ``musculo --help``.
+
+    Returns
+    -------
+    int
+        :data:`DEFAULT_MAX_RUN_BYTES` when the variable is unset or empty.
+
+    Raises
+    ------
+    MusculoError
+        (``field`` ``"MUSCULO_MAX_RUN_BYTES"``) A value that is not a positive
+        whole number of bytes (``abc``, ``-5``, ``0``, ``1.5``).
+    """
+    text = os.environ.get("MUSCULO_MAX_RUN_BYTES", "").strip()
+    if not text:
+        return DEFAULT_MAX_RUN_BYTES
     try:
-        value = int(float(text)) if text.strip() else 2 * 1024**3
+        value = int(text)
     except ValueError:
+        try:
+            number = float(text)
+        except ValueError:
+            number = math.nan
+        value = int(number) if math.isfinite(number) and number.is_integer() else None
+    if value is None or value <= 0:
         raise MusculoError(
-            f"must be a number of bytes, got {text!r}", field="MUSCULO_MAX_RUN_BYTES"
-        ) from None
+            f"must be a positive whole number of bytes (e.g. {DEFAULT_MAX_RUN_BYTES}), got {text!r}",
+            field="MUSCULO_MAX_RUN_BYTES",
+        )
     return value
 
+
+def __getattr__(name: str):
+    if name == "MAX_RUN_BYTES":  # the limit in force, read now (see max_run_bytes)
+        return max_run_bytes()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 #: Numbers of one camera frame besides J_hat: end point (2), velocity (2), posture (2).
 VIEW_WIDTH = 6
 
-#: The most memory one run may allocate, in bytes: 2 GiB unless the environment
-#: variable ``MUSCULO_MAX_RUN_BYTES`` says otherwise. A run that would need more
-#: is refused before anything is allocated, with the size it would need.
-MAX_RUN_BYTES = _limit()
+#: The most memory one run may allocate, in bytes, unless the environment
+#: variable ``MUSCULO_MAX_RUN_BYTES`` says otherwise (:func:`max_run_bytes`). A
+#: run that would need more is refused before anything is allocated, with the
+#: size it would need.
+DEFAULT_MAX_RUN_BYTES = 2 * 1024**3
 
 
 def run_bytes(rows: int, n_muscles: int, delay_samples: int) -> int:
@@ -76,11 +109,11 @@ def run_bytes(rows: int, n_muscles: int, delay_samples: int) -> int:
 def check_run_size(rows: int, n_muscles: int, delay_samples: int, limit: int | None = None) -> int:
     """Raise :class:`~musculo.ParameterError` if a run would allocate more than ``limit`` bytes.
 
-    ``limit`` defaults to :data:`MAX_RUN_BYTES`. The error names
+    ``limit`` defaults to :func:`max_run_bytes`. The error names
     ``task.duration`` (or ``controller.delay`` when the delay line is the
     larger part) and says how much the run would need. Returns the bytes.
     """
-    limit = MAX_RUN_BYTES if limit is None else limit
+    limit = max_run_bytes() if limit is None else limit
     need = run_bytes(rows, n_muscles, delay_samples)
     if need > limit:
         line = 8 * (delay_samples + 1) * (VIEW_WIDTH + 2 * n_muscles)
