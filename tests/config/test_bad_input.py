@@ -1,6 +1,7 @@
 """Bad scenario files: every value type-checked against the schema, the field named as the user typed it."""
 
 import dataclasses
+import os
 import typing
 
 import numpy as np
@@ -10,6 +11,7 @@ import musculo
 from musculo import MuscleGeometry, MusculoError, ScenarioError
 from musculo.config import schema
 from musculo.config.checks import four, pair, scalar
+from musculo.config.load import scenario_from_dict
 
 
 def load_bytes(tmp_path, data: bytes):
@@ -157,3 +159,41 @@ def test_replace_and_with_overrides_give_the_same_muscles():
     sites = MuscleGeometry(base.muscles.muscles)
     fixed = dataclasses.replace(base, muscles=sites, arm=dataclasses.replace(base.arm, length=(0.35, 0.234)))
     assert fixed.muscles.muscles[2].origin == (0.265, 0.02)
+
+
+@pytest.mark.parametrize("depth", [17, 500, 100_000])
+def test_arrays_nested_too_deeply_are_refused_naming_the_file(tmp_path, depth):
+    path = tmp_path / "deep.toml"
+    path.write_text('base = "swing-up"\n[task]\nxd = ' + "[" * depth + "]" * depth + "\n")
+    with pytest.raises(musculo.ScenarioError) as err:
+        musculo.load_scenario(path)
+    assert str(err.value) == (
+        f"{path}: arrays or tables nested too deeply (a scenario nests at most 16 levels)"
+    )
+    xd = [1.0]
+    for _ in range(16):
+        xd = [xd]
+    nested = {"task": {"xd": xd}}
+    with pytest.raises(musculo.ScenarioError) as err:
+        scenario_from_dict(nested)
+    assert err.value.field == "scenario" and "nested too deeply" in str(err.value)
+
+
+def test_a_byte_order_mark_is_not_part_of_the_toml(tmp_path):
+    text = 'base = "swing-up"\n[task]\nduration = 2.0\n'
+    plain, marked = tmp_path / "plain.toml", tmp_path / "marked.toml"
+    plain.write_text(text, encoding="utf-8")
+    marked.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    want = musculo.load_scenario(plain).to_dict() | {"name": "marked"}
+    assert musculo.load_scenario(marked).to_dict() == want
+
+
+def test_a_device_or_a_pipe_is_not_a_scenario_file(tmp_path):
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    for path in ("/dev/null", str(fifo)):
+        with pytest.raises(musculo.ScenarioError, match=r"is not a regular file") as err:
+            musculo.load_scenario(path)
+        assert "does not exist" not in str(err.value)
+    with pytest.raises(musculo.ScenarioError, match="does not exist"):
+        musculo.load_scenario(tmp_path / "missing.toml")

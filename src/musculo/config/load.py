@@ -10,7 +10,7 @@ from typing import Any
 from ..errors import MusculoError, ScenarioError
 from .registry import REGISTRY
 from .scenario import Scenario
-from .schema import check_document, merge, scenario_fields
+from .schema import MAX_NESTING, check_document, merge, nesting, scenario_fields
 
 __all__ = ["load_scenario", "scenario_from_dict"]
 
@@ -78,7 +78,27 @@ def scenario_from_dict(data: Mapping[str, Any], *, name: str | None = None) -> S
 
 
 def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
-    """A registered scenario by name, or a scenario read from a TOML file (UTF-8)."""
+    """A registered scenario by name, or a scenario read from a TOML file (UTF-8).
+
+    Parameters
+    ----------
+    name_or_path : str, Path or Scenario
+        A registered name, or the path of a TOML file (UTF-8, a leading
+        byte-order mark ignored); a Scenario is returned as it is.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        An unknown name; a path that does not exist, is a folder or is not a
+        regular file (``/dev/null``, a pipe); a file that is not UTF-8 or not
+        TOML, or nests arrays or tables more than
+        :data:`~musculo.config.schema.MAX_NESTING` levels deep (the message
+        names the file); any invalid key or value, naming it.
+    """
     if isinstance(name_or_path, Scenario):
         return name_or_path
     key = str(name_or_path)
@@ -88,19 +108,30 @@ def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
     if path.suffix.lower() == ".toml" or path.exists():
         if path.is_dir():
             raise ScenarioError(f"scenario {key!r} is a folder, not a TOML file")
-        if not path.is_file():
+        if not path.exists():
             raise ScenarioError(f"scenario file {key!r} does not exist")
+        if not path.is_file():
+            raise ScenarioError(
+                f"scenario {key!r} is not a regular file (a device, a pipe or a socket); give a TOML file"
+            )
         try:
             text = path.read_bytes().decode("utf-8")
         except UnicodeDecodeError as exc:
             raise ScenarioError(
                 f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); TOML files are UTF-8"
             ) from None
+        text = text.removeprefix("\ufeff")  # a byte-order mark some editors write: not part of the TOML
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             reason = " ".join(str(exc).split())
             raise ScenarioError(f"{path}: not valid TOML: {reason}") from None
+        except RecursionError:
+            data = None  # tomllib recurses into nested arrays
+        if data is None or nesting(data) > MAX_NESTING:
+            raise ScenarioError(
+                f"{path}: arrays or tables nested too deeply (a scenario nests at most {MAX_NESTING} levels)"
+            )
         check_document(data)
         return scenario_from_dict(data, name=data.get("name", path.stem))
     raise ScenarioError(

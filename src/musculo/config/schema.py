@@ -29,6 +29,7 @@ from .params import BODIES, ArmParameters, Estimate, Muscle, MuscleGeometry
 from .task import SimSettings, Task
 
 __all__ = [
+    "MAX_NESTING",
     "PAPER_OFFSETS",
     "SECTIONS",
     "TOP_KEYS",
@@ -36,6 +37,7 @@ __all__ = [
     "Expect",
     "check_document",
     "merge",
+    "nesting",
     "scenario_fields",
 ]
 
@@ -229,6 +231,31 @@ def _check_table(data, where: str, types: Mapping[str, Expect], hint: str | None
         types[key].check(f"{where}.{key}", value)
 
 
+#: The deepest nesting of tables and arrays a scenario may have: the deepest a
+#: scenario needs is 5 (``estimate.muscles.sites[i].origin = [x, y]``); a
+#: deeper file is refused before its values are read.
+MAX_NESTING = 16
+
+
+def nesting(data: Any) -> int:
+    """How deeply tables and arrays nest in ``data`` (a number or string: 0), counted without recursion."""
+    deepest = 0
+    todo = [(data, 0)]
+    while todo:
+        value, depth = todo.pop()
+        if isinstance(value, Mapping):
+            children = value.values()
+        elif isinstance(value, (list, tuple)):
+            children = value
+        else:
+            continue
+        deepest = max(deepest, depth + 1)
+        if deepest > MAX_NESTING:
+            return deepest
+        todo.extend((child, depth + 1) for child in children)
+    return deepest
+
+
 def check_document(data: Any) -> None:
     """Check a parsed scenario file's structure and the type of every value, before any is used.
 
@@ -240,10 +267,16 @@ def check_document(data: Any) -> None:
     ------
     ScenarioError
         For the first unknown key, table that is not a table, or value of the
-        wrong type, naming it.
+        wrong type, naming it; for tables and arrays nested more than
+        :data:`MAX_NESTING` levels deep (``field`` ``"scenario"``).
     """
     if not isinstance(data, Mapping):
         raise ScenarioError("expected a table at the top level", field="scenario")
+    if nesting(data) > MAX_NESTING:
+        raise ScenarioError(
+            f"arrays or tables nested too deeply (a scenario nests at most {MAX_NESTING} levels)",
+            field="scenario",
+        )
     for key in data:
         if key not in TOP_KEYS:
             raise ScenarioError(
