@@ -197,3 +197,11 @@ def test_a_device_or_a_pipe_is_not_a_scenario_file(tmp_path):
         assert "does not exist" not in str(err.value)
     with pytest.raises(musculo.ScenarioError, match="does not exist"):
         musculo.load_scenario(tmp_path / "missing.toml")
+
+
+def test_overrides_that_are_not_a_mapping_are_refused_naming_them():
+    sc = musculo.load_scenario("swing-up")
+    for bad in ([("task.duration", 1.0)], "task.duration=1", None):
+        with pytest.raises(musculo.ScenarioError) as err:
+            sc.with_overrides(bad)
+        assert err.value.field == "overrides"

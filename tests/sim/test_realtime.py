@@ -199,3 +199,33 @@ def test_a_measurement_of_the_wrong_shape_or_type_is_one_error_and_any_number_ty
     ctl.reset()
     again = list(ctl.step(0.0, [float(th[0]), float(th[1])], [0.0, 0.0]).tension)
     assert first == again
+
+
+def test_text_booleans_and_times_beyond_the_bound_are_refused_naming_the_argument():
+    from musculo.sim.realtime import MAX_TIME_S
+
+    ctl = musculo.Controller("swing-up", "proposed")
+    th0 = list(ctl.theta0)
+    for args, field in (
+        (("0.1", th0, [0.0, 0.0]), "t"),
+        ((True, th0, [0.0, 0.0]), "t"),
+        ((0.0, [str(th0[0]), th0[1]], [0.0, 0.0]), "theta"),
+        ((0.0, th0, [False, 0.0]), "dtheta"),
+        ((0.0, th0, np.array([True, False])), "dtheta"),
+        ((np.nextafter(MAX_TIME_S, 2e9), th0, [0.0, 0.0]), "t"),
+        ((-1e16, th0, [0.0, 0.0]), "t"),
+    ):
+        with pytest.raises(ParameterError) as err:
+            ctl.step(*args)
+        assert err.value.field == field and ctl.steps == 0, args
+    with pytest.raises(ParameterError) as err:
+        ctl.step_task(0.0, ["0.3", 0.2], [0.0, 0.0])
+    assert err.value.field == "x"
+    with pytest.raises(ParameterError) as err:
+        ctl.step(1e16, th0, [0.0, 0.0])
+    assert "half a control period" not in str(err.value) and "beyond the largest time" in str(err.value)
+    # at the bound, steps a period apart are steps a period apart
+    ctl.step(MAX_TIME_S - 1e-3, th0, [0.0, 0.0])
+    ctl.step(MAX_TIME_S, th0, [0.0, 0.0])
+    assert ctl.steps == 2
+

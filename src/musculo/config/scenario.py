@@ -299,8 +299,15 @@ class Scenario:
 
         Keys are those of the TOML file; ``controller.KEY`` addresses the
         controller of kind ``controller`` (default: the first). Unknown keys
-        are an error naming the key.
+        are an error naming the key; ``overrides`` that is not a mapping (a
+        list of pairs) an error naming ``overrides``.
         """
+        if not isinstance(overrides, Mapping):
+            raise ScenarioError(
+                f"expected a mapping of dotted keys to values, e.g. {{'task.duration': 2.0}}, got "
+                f"{type(overrides).__name__} {show(overrides)}",
+                field="overrides",
+            )
         data = self.to_dict()
         kind = self.controller(controller).kind
         for key, value in overrides.items():

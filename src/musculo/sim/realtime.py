@@ -35,7 +35,53 @@ from ._realtime import (
 )
 from .prepare import prepare, resolve
 
-__all__ = ["Controller", "ControllerOutput"]
+__all__ = ["MAX_TIME_S", "Controller", "ControllerOutput"]
+
+#: The largest |t| (s) a step takes: about 32 years of running. There a float64
+#: still resolves 0.12 us, far below half a control period, so the periods
+#: since the previous step are counted exactly; past about 9e15 s a whole
+#: millisecond is lost in the rounding.
+MAX_TIME_S = 1e9
+
+
+def _plain(name: str, value, count: int):
+    """``value`` as ``count`` Python floats (a number for 1), or a ParameterError naming ``name``.
+
+    Text (``"0.1"``) and booleans are refused: float() would take them. Another
+    shape or type returns None (the caller's message says what was expected).
+    """
+    if count > 1 and isinstance(value, (str, bytes)):
+        return None  # not two of anything
+    items = [value] if count == 1 else value
+    try:
+        items = list(items)
+    except TypeError:
+        return None
+    if len(items) != count:
+        return None
+    for v in items:
+        if isinstance(v, (str, bytes, bool, np.bool_)) or (
+            isinstance(v, np.ndarray) and v.dtype.kind in "bUSO"
+        ):
+            raise ParameterError(f"expected numbers, got {value!r} (text and booleans are not)", field=name)
+    try:
+        return [float(v) for v in items]
+    except (TypeError, ValueError):
+        return None
+
+
+def _time(t) -> float:
+    """The step's time ``t`` (s) as a float, refused naming ``t`` beyond :data:`MAX_TIME_S`."""
+    got = _plain("t", t, 1)
+    if got is None:
+        raise ParameterError(f"expected a time in s, got {t!r}", field="t")
+    if abs(got[0]) > MAX_TIME_S:  # NaN is the kernel's to refuse, with the measurement
+        raise ParameterError(
+            f"t = {got[0]!r} s is beyond the largest time a step takes, {MAX_TIME_S:g} s (about 32 years); "
+            "count time from the start of the run",
+            field="t",
+        )
+    return got[0]
 
 
 def _shape_error(t, *named) -> ParameterError:
@@ -235,18 +281,18 @@ class Controller:
         Raises
         ------
         ParameterError
-            For a measurement or time that is not finite, ``t`` less than half
-            a control period after the previous step, or muscle lengths of
-            the wrong shape; nothing is changed then.
+            For a measurement or time that is not finite or is given as text
+            or a boolean (naming the argument), ``|t|`` beyond
+            :data:`MAX_TIME_S`, ``t`` less than half a control period after
+            the previous step, or muscle lengths of the wrong shape; nothing
+            is changed then.
         """
-        try:
-            # plain floats: another type (an int, a float32) would compile the step again
-            t = float(t)
-            th1, th2 = theta
-            w1, w2 = dtheta
-            th1, th2, w1, w2 = float(th1), float(th2), float(w1), float(w2)
-        except (TypeError, ValueError):
-            raise _shape_error(t, ("theta", theta), ("dtheta", dtheta)) from None
+        # plain floats: another type (an int, a float32) would compile the step again
+        t = _time(t)
+        angles, speeds = _plain("theta", theta, 2), _plain("dtheta", dtheta, 2)
+        if angles is None or speeds is None:
+            raise _shape_error(t, ("theta", theta), ("dtheta", dtheta))
+        (th1, th2), (w1, w2) = angles, speeds
         if lengths is None:
             code = controller_step(self._address, t, th1, th2, w1, w2, 0.0, 0.0, JOINT)
         else:
@@ -266,20 +312,13 @@ class Controller:
         the muscle sites it believes; an ``x`` that arm cannot reach raises
         :class:`~musculo.GeometryError`. Otherwise as :meth:`step`.
         """
-        try:
-            t = float(t)
-            a, b = x
-            c, d = dx
-            a, b, c, d = float(a), float(b), float(c), float(d)
-            if theta is None:
-                e = f = 0.0
-                mode = TASK
-            else:
-                e, f = theta
-                e, f = float(e), float(f)
-                mode = TASK_POSTURE
-        except (TypeError, ValueError):
-            raise _shape_error(t, ("x", x), ("dx", dx), ("theta", theta)) from None
+        t = _time(t)
+        point, speed = _plain("x", x, 2), _plain("dx", dx, 2)
+        angles = [0.0, 0.0] if theta is None else _plain("theta", theta, 2)
+        if point is None or speed is None or angles is None:
+            raise _shape_error(t, ("x", x), ("dx", dx), ("theta", theta))
+        (a, b), (c, d), (e, f) = point, speed, angles
+        mode = TASK if theta is None else TASK_POSTURE
         if lengths is None:
             code = controller_step(self._address, t, a, b, c, d, e, f, mode)
         else:
