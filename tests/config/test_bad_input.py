@@ -205,3 +205,12 @@ def test_overrides_that_are_not_a_mapping_are_refused_naming_them():
         with pytest.raises(musculo.ScenarioError) as err:
             sc.with_overrides(bad)
         assert err.value.field == "overrides"
+
+
+def test_controller_beside_controllers_says_what_to_write_instead(tmp_path):
+    err = error_of(tmp_path, b'[controller]\ngamma = 100.0\n[controllers.feedforward]\ngamma = 150.0\n')
+    assert err.field == "[controller]"
+    assert "rename it [controllers.KIND] for its kind (e.g. [controllers.proposed])" in str(err)
+    text = b"[controllers.proposed]\ngamma = 100.0\n[controllers.feedforward]\ngamma = 150.0\n"
+    fixed = load_bytes(tmp_path, text)
+    assert [(c.kind, c.gamma) for c in fixed.controllers] == [("proposed", 100.0), ("feedforward", 150.0)]

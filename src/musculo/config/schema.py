@@ -287,7 +287,9 @@ def check_document(data: Any) -> None:
             expect.check(key, data[key])
     if "controller" in data and "controllers" in data:
         raise ScenarioError(
-            "give either [controller] or [controllers.KIND] tables, not both", field="[controller]"
+            "cannot stand beside [controllers.KIND] tables: rename it [controllers.KIND] for its kind "
+            "(e.g. [controllers.proposed]), or keep [controller] alone",
+            field="[controller]",
         )
     for key, cls in SECTIONS.items():
         if key in data:
