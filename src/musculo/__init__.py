@@ -38,6 +38,7 @@ from .errors import (
     ScenarioError,
     SetupNote,
     SetupWarning,
+    TuningError,
 )
 from .version import __version__
 
@@ -94,6 +95,7 @@ __all__ = [
     "SetupWarning",
     "SimSettings",
     "Task",
+    "TuningError",
     "__version__",
     "equilibrium",
     "feedforward_input",

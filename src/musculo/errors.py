@@ -23,6 +23,7 @@ __all__ = [
     "ScenarioError",
     "SetupNote",
     "SetupWarning",
+    "TuningError",
 ]
 
 
@@ -74,6 +75,14 @@ class PlantError(MusculoError):
 
 class ResultsFileError(MusculoError):
     """A results file cannot be used: written by another sweep, in use, damaged."""
+
+
+class TuningError(MusculoError):
+    """A tuning found no gains in its search box that meet its criteria within its budget.
+
+    ``field`` names the criterion that could not be met (``"settling_time"``,
+    or ``"match"`` when the controller to match never settles).
+    """
 
 
 class MusculoWarning(UserWarning):

@@ -56,3 +56,16 @@ def test_registered_run(runs, case):
     np.testing.assert_array_equal(table, second.table())
     assert first.pull_clips == second.pull_clips
     assert first.metrics() == second.metrics()
+
+
+def test_tuning_error_is_a_musculo_error_of_the_package_and_registering_twice_names_the_field():
+    from musculo.analysis.tune import TuningError as FromTune
+    from musculo.config.registry import register
+    from musculo.errors import TuningError
+
+    assert FromTune is TuningError is musculo.TuningError and "TuningError" in musculo.__all__
+    err = TuningError("no gains settle", field="settling_time")
+    assert isinstance(err, musculo.MusculoError) and str(err) == "settling_time: no gains settle"
+    with pytest.raises(musculo.ScenarioError) as info:
+        register("swing-up")(lambda: None)
+    assert info.value.field == "name"

@@ -6,6 +6,7 @@ SPEC sec. 5-6; the kernel is also pinned to a stored run of the same code
 executed uncompiled.
 """
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -315,3 +316,11 @@ def test_a_task_with_no_step_has_no_settling_time_to_its_target():
     assert m["final_error_m"] > 0.0 and m["peak_force_N"] > 0.0
     text = r.summary()
     assert "settling time (5%) none (no step" in text and "overshoot          none (no step" in text
+
+
+def test_a_result_with_the_wrong_number_of_muscle_names_names_the_field():
+    r = musculo.simulate(musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.4}), "proposed")
+    with pytest.raises(musculo.ParameterError) as err:
+        dataclasses.replace(r, muscle_names=("a", "b"), _metrics_cache={})
+    assert err.value.field == "muscle_names"
+    assert str(err.value) == "muscle_names: 2 names for 6 tension columns"

@@ -49,7 +49,7 @@ from ..config.controller import ControllerConfig
 from ..config.dump import scenario_toml
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
-from ..errors import MusculoError, ParameterError
+from ..errors import MusculoError, ParameterError, TuningError
 from ..files import write_text
 from ..run.plant import Plant
 from ..sim.batch import ROW_KEYS, run_prepared
@@ -77,10 +77,6 @@ POLISH_SHARE = 0.34
 POLISH_SIGMA = 0.03
 #: Rank offset of a candidate that misses a criterion (above any peak tension in N).
 _MISS = 1e9
-
-
-class TuningError(MusculoError):
-    """No gains in the search box meet the criteria within the budget."""
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from ..errors import ScenarioError
 from .controller import ControllerConfig
 from .scenario import Scenario
 from .task import Task
@@ -23,7 +24,7 @@ def register(name: str):
 
     def deco(factory: Callable[[], Scenario]):
         if name in REGISTRY:
-            raise ValueError(f"scenario {name!r} is registered twice")
+            raise ScenarioError(f"scenario {name!r} is registered twice", field="name")
         REGISTRY[name] = factory
         return factory
 

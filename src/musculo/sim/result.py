@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..files import write_text
 from ..physics.hill import check_length_range, hill_parameters
 from .metrics import N_METRICS, NO_STEP_M, _metrics, has_step, metrics_dict
@@ -114,8 +115,9 @@ class Result:
         if not self.muscle_names:
             object.__setattr__(self, "muscle_names", self.scenario.muscles.names)
         if len(self.muscle_names) != self.alpha.shape[1]:
-            raise ValueError(
-                f"muscle_names: {len(self.muscle_names)} names for {self.alpha.shape[1]} tension columns"
+            raise ParameterError(
+                f"{len(self.muscle_names)} names for {self.alpha.shape[1]} tension columns",
+                field="muscle_names",
             )
         sc = self.scenario
         if self.plant == "builtin" and self.ctrl is not None and sc.hill is not None:
