@@ -1,6 +1,7 @@
 """Robustness sweeps: grids, the results file written chunk by chunk, resuming."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -149,8 +150,47 @@ def test_dask_backend_writes_the_same_file(tmp_path):
 
 def test_default_progress_prints_to_stderr(tmp_path, capsys):
     run_sweep(BASE, {"controller.delay": [0.0, 0.1]}, out=tmp_path / "s.csv")
-    err = capsys.readouterr().err
-    assert "2/2 runs" in err
+    lines = capsys.readouterr().err.splitlines()
+    # the end only (a short sweep prepares and runs within the first few seconds), its rate not yet known
+    assert len(lines) == 1 and re.fullmatch(r"sweep custom: 2/2 runs \(100 %\), \d+\.\d s", lines[0]), lines
+
+
+def test_a_large_sweep_says_it_prepares_before_it_runs(tmp_path, capsys, monkeypatch):
+    from musculo.sweep import runner
+
+    monkeypatch.setattr(runner, "PREPARE_NOTE_RUNS", 3)
+    monkeypatch.setattr(runner.StderrProgress, "__init__", _every_call(runner.StderrProgress.__init__))
+    run_sweep(BASE, {"controller.delay": [0.0, 0.1, 0.2]}, out=tmp_path / "s.csv", chunk=1)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "sweep custom: preparing 3 runs (about 3.6e-05 GB) before the first one runs"
+    assert [ln.split(" runs")[0] for ln in lines[1:5]] == [
+        f"sweep custom: prepared: {k}/3" for k in (1, 2, 3)
+    ] + ["sweep custom: 1/3"]
+
+
+def _every_call(init):
+    """StderrProgress.__init__ with ``every`` 0: a line at every call (no clock in the test)."""
+
+    def patched(self, label="sweep", every=5.0, stream=None, say=None, final=True):
+        init(self, label, 0.0, stream, say, final)
+
+    return patched
+
+
+def test_a_sweep_too_large_to_prepare_is_refused_naming_the_grid_before_any_file(tmp_path, monkeypatch):
+    from musculo.sim import batch
+
+    grid = {"controller.delay": [0.0, 0.1, 0.2]}
+    monkeypatch.setattr(batch, "MAX_PREPARED_BYTES", 2 * batch.PREPARED_RUN_BYTES)
+    with pytest.raises(musculo.ScenarioError) as err:
+        run_sweep(BASE, grid, out=tmp_path / "s.csv", progress=False)
+    assert err.value.field == "grid" and "3 runs" in str(err.value) and "at most 2 runs" in str(err.value)
+    assert not (tmp_path / "s.csv").exists()
+    with pytest.raises(musculo.ScenarioError) as err:
+        musculo.simulate_many(BASE, [{"controller.delay": d} for d in grid["controller.delay"]])
+    assert err.value.field == "overrides"
+    monkeypatch.undo()
+    assert batch.MAX_PREPARED_BYTES // batch.PREPARED_RUN_BYTES == 357_913  # the stated bound
 
 
 def test_heat_map_shows_the_metric_of_each_grid_point(tmp_path):

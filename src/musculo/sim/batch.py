@@ -80,7 +80,61 @@ from .record import (
 )
 from .result import Result
 
-__all__ = ["BatchResult", "batch_kernel", "check_overrides", "prepare_runs", "run_prepared"]
+__all__ = [
+    "MAX_PREPARED_BYTES",
+    "PREPARED_RUN_BYTES",
+    "BatchResult",
+    "batch_kernel",
+    "check_overrides",
+    "check_prepared_size",
+    "prepare_runs",
+    "run_prepared",
+]
+
+#: What one prepared run holds in memory, bytes, at most: its settings record,
+#: packed arm, sites, u_f and scenario (measured 8.8 kB of objects for the
+#: built-in arm, 9.2 kB with Hill-type muscles; about 12 kB of process memory,
+#: 1.2 GB per 100,000 runs).
+PREPARED_RUN_BYTES = 12_000
+#: The most memory the prepared runs of one batch or sweep may take, bytes
+#: (4 GiB: about 358,000 runs, some 90 s of preparing on one core). Every run
+#: is checked and packed before the first one runs, so a larger job would take
+#: minutes and gigabytes before it says anything: split it.
+MAX_PREPARED_BYTES = 4 * 1024**3
+
+
+def check_prepared_size(count: int, field: str, what: str) -> int:
+    """Refuse ``count`` prepared runs whose estimated memory exceeds :data:`MAX_PREPARED_BYTES`.
+
+    Parameters
+    ----------
+    count : int
+        The number of runs to prepare.
+    field : str
+        The input to name (``"grid"``, ``"overrides"``).
+    what : str
+        The job in words, for the message (``"the grid 'mass-errors'"``).
+
+    Returns
+    -------
+    int
+        The estimated bytes, :data:`PREPARED_RUN_BYTES` per run.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``field`` when the estimate exceeds :data:`MAX_PREPARED_BYTES`.
+    """
+    need = count * PREPARED_RUN_BYTES
+    if need > MAX_PREPARED_BYTES:
+        most = MAX_PREPARED_BYTES // PREPARED_RUN_BYTES
+        raise ScenarioError(
+            f"{what} has {count:,} runs, whose preparing would take about {need / 1e9:.3g} GB "
+            f"({PREPARED_RUN_BYTES / 1e3:g} kB each) before the first one runs, more than the limit of "
+            f"{MAX_PREPARED_BYTES / 2**30:g} GiB: split it into jobs of at most {most:,} runs",
+            field=field,
+        )
+    return need
 
 #: Columns of every row besides the override keys: the metrics and the reason.
 ROW_KEYS = (*METRIC_KEYS, "reason")
@@ -388,6 +442,7 @@ def prepare_runs(
     controller: str = "proposed",
     *,
     plant: Any = None,
+    progress: Callable[[int, int], Any] | None = None,
 ) -> list[PreparedRun]:
     """Validate and pack every override before anything runs.
 
@@ -397,17 +452,41 @@ def prepare_runs(
     of the scenario's ``arm`` or ``muscles`` is refused, as it would change
     nothing.
 
+    Parameters
+    ----------
+    scenario : Scenario or str
+        The base scenario.
+    overrides : sequence of mapping
+        One mapping of dotted keys per run.
+    controller : str
+        The controller kind.
+    plant : plant source, optional
+        See above.
+    progress : callable, optional
+        Called as ``progress(done, total)`` with the runs prepared so far:
+        once with 0 before the first, then after each run.
+
+    Returns
+    -------
+    list of PreparedRun
+
     Raises
     ------
     ScenarioError
         For the first bad override, its field ``overrides[i].KEY`` naming
-        its index in the list and the key as given.
+        its index in the list and the key as given; naming ``overrides`` when
+        the runs would take more than :data:`MAX_PREPARED_BYTES` to prepare.
     """
     base = load_scenario(scenario)
     kind = base.controller(controller).kind
     own = bool(getattr(plant, "own_geometry", False))
+    checked = check_overrides(overrides)
+    check_prepared_size(len(checked), "overrides", "the batch")
+    total = len(checked)
+    if progress is not None:
+        progress(0, total)
     runs = []
-    for i, override in enumerate(check_overrides(overrides)):
+    for i, override in enumerate(checked):
         if own:
             for key in override:
                 if str(key).split(".")[0] in ("arm", "muscles"):
@@ -423,6 +502,8 @@ def prepare_runs(
         except MusculoError as exc:
             where = f"overrides[{i}].{exc.field}" if exc.field else f"overrides[{i}]"
             raise ScenarioError(exc.problem, field=where) from None
+        if progress is not None:
+            progress(i + 1, total)
     return runs
 
 

@@ -17,11 +17,14 @@ class StderrProgress:
     later one prints ``LABEL: done/total runs (x %), t s, about s left`` when
     ``every`` seconds have passed, and always at the end. ``say`` (a
     function of one line) replaces the stream, e.g. the reproduction's
-    progress sink.
+    progress sink. With ``final`` false the end is printed only when an
+    earlier line was: a short step (a sweep's preparing) stays silent.
     """
 
-    def __init__(self, label: str = "sweep", every: float = 5.0, stream=None, say=None):
+    def __init__(self, label: str = "sweep", every: float = 5.0, stream=None, say=None, final: bool = True):
         self.label = label
+        self.final = final
+        self._printed = False
         self.every = every
         self.stream = stream
         self.say = say
@@ -38,11 +41,14 @@ class StderrProgress:
             return
         if done < total and now - self._last < self.every:
             return
+        if done >= total and not self.final and not self._printed and now - self._last < self.every:
+            return
         self._last = now
         elapsed = now - self._start
         rate = (done - self._first_done) / elapsed if elapsed > 0 else 0.0
         eta = f", about {(total - done) / rate:.0f} s left" if rate > 0 and done < total else ""
         line = f"{self.label}: {done}/{total} runs ({100 * done / total:.0f} %), {elapsed:.1f} s{eta}"
+        self._printed = True
         if self.say is not None:
             self.say(line)
         else:

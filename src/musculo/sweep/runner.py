@@ -12,6 +12,7 @@ gives the same file as an uninterrupted run.
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,7 @@ from ..config.scenario import Scenario
 from ..errors import PlantError, ResultsFileError, ScenarioError
 from ..files import locked
 from ..run.plant import Plant
-from ..sim.batch import ROW_KEYS, prepare_runs, run_prepared
+from ..sim.batch import PREPARED_RUN_BYTES, ROW_KEYS, check_prepared_size, prepare_runs, run_prepared
 from ..sim.metrics import METRIC_KEYS
 from .cluster import (
     CONNECT_TIMEOUT,
@@ -40,6 +41,10 @@ __all__ = ["MAX_DASK_TASKS", "run_sweep"]
 
 #: The most chunks the dask backend runs at a time (``workers``).
 MAX_DASK_TASKS = 1024
+#: From this many runs on, the default progress says at once that the runs are
+#: being prepared (about 2.5 s and 120 MB per 10,000), then reports every few
+#: seconds as it goes.
+PREPARE_NOTE_RUNS = 10_000
 
 
 def _run_chunk(runs, workers: int | None):
@@ -124,7 +129,9 @@ def run_sweep(
         Runs per chunk; each finished chunk is appended at once.
     progress : callable or bool
         ``progress(done, total)`` after each chunk; ``True`` prints a line to
-        standard error every few seconds, ``False`` is silent.
+        standard error every few seconds, while the runs are prepared too
+        (from :data:`PREPARE_NOTE_RUNS` runs on, a first line at once);
+        ``False`` is silent.
     backend : {"numba", "dask"}
         ``"numba"`` runs each chunk on all cores with :func:`musculo.simulate_many`;
         ``"dask"`` runs chunks as ``dask.delayed`` tasks (``pip install
@@ -155,7 +162,8 @@ def run_sweep(
     ------
     ScenarioError
         Before anything runs: a bad override (naming its index and key), bad
-        arguments.
+        arguments, a grid whose prepared runs would take more than
+        :data:`musculo.sim.batch.MAX_PREPARED_BYTES` (naming ``grid``).
     ResultsFileError
         Before anything runs: the results file is in use by another sweep
         (its lock, ``out`` + ``.lock``, is held), holds rows of another sweep,
@@ -184,8 +192,19 @@ def run_sweep(
     elif workers is not None:  # dask: chunks at a time
         whole("workers", workers, low=1, high=MAX_DASK_TASKS, error=ScenarioError)
     source = Plant.of(plant).source
+    check_prepared_size(len(g), "grid", f"the grid {g.name!r}")
     # every override is checked, once, before anything runs or is written
-    runs = prepare_runs(base, g.overrides, kind, plant=source)
+    preparing = None
+    if progress is True:
+        preparing = StderrProgress(f"sweep {g.name}: prepared", final=False)
+        if len(g) >= PREPARE_NOTE_RUNS:
+            print(
+                f"sweep {g.name}: preparing {len(g):,} runs "
+                f"(about {len(g) * PREPARED_RUN_BYTES / 1e9:.2g} GB) before the first one runs",
+                file=sys.stderr,
+                flush=True,
+            )
+    runs = prepare_runs(base, g.overrides, kind, plant=source, progress=preparing)
     client = connect(scheduler, timeout=connect_timeout) if scheduler is not None else None
     try:
         path = Path(out)
