@@ -343,9 +343,6 @@ def run_case(data: bytes, args: list[str], default_out: bool):
         return "ran"
 
 
-OUTCOMES: dict[str, int] = {}
-
-
 @settings(
     max_examples=EXAMPLES,
     deadline=timedelta(seconds=20),
@@ -354,15 +351,31 @@ OUTCOMES: dict[str, int] = {}
 )
 @given(cases())
 def test_random_scenario_files_run_or_are_refused_naming_the_field(case):
-    outcome = run_case(*case)
-    OUTCOMES[outcome] = OUTCOMES.get(outcome, 0) + 1
+    run_case(*case)
 
 
 def test_the_fuzz_reaches_every_outcome():
-    """The generator is not all refusals: runs that finish and runs that are refused both occur."""
-    if not OUTCOMES:
-        pytest.skip("the fuzz test did not run in this session")
-    assert OUTCOMES.get("ran", 0) > 0 and OUTCOMES.get("refused", 0) > 0, OUTCOMES
+    """The generator is not all refusals: runs that finish and runs that are refused both occur.
+
+    Its own examples, drawn the same way every time (``derandomize``), so
+    that it holds whichever tests ran before it, in this process or another.
+    """
+    outcomes: dict[str, int] = {}
+
+    @settings(
+        max_examples=40,
+        derandomize=True,
+        deadline=None,
+        database=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much],
+    )
+    @given(cases())
+    def count(case):
+        outcome = run_case(*case)
+        outcomes[outcome] = outcomes.get(outcome, 0) + 1
+
+    count()
+    assert outcomes.get("ran", 0) > 0 and outcomes.get("refused", 0) > 0, outcomes
 
 
 # -- sweeps: random --grid options ---------------------------------------------------

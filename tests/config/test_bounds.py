@@ -104,8 +104,15 @@ def test_every_registered_scenario_and_example_is_within_the_bounds():
     """Nothing an arm of this package describes is refused, nor what the atlas draws at 50 %."""
     for name in REGISTRY:
         musculo.load_scenario(name)
-    examples = glob.glob(str(ROOT / "examples" / "*.toml"))
-    assert len(examples) >= 6
+    examples = sorted(glob.glob(str(ROOT / "examples" / "*.toml")))
+    assert [Path(p).stem for p in examples] == [
+        "swing-down-30s",
+        "swing-down-exact-estimate",
+        "swing-up-30s",
+        "swing-up-hill",
+        "swing-up-limit",
+        "swing-up-longer-moment-arms",
+    ]
     for path in examples:
         musculo.load_scenario(path)
     base = musculo.load_scenario("swing-up")

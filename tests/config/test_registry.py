@@ -15,8 +15,10 @@ def runs(paper_runs):
 
 
 def test_registry_holds_the_paper_scenarios():
-    assert {"swing-up", "swing-down", "swing-up-limit"} <= set(musculo.REGISTRY)
-    assert len(CASES) >= 6
+    scenarios = ("swing-up", "swing-down", "swing-up-limit", "swing-down-tuned")
+    assert tuple(musculo.REGISTRY) == scenarios
+    # each with the three controllers of the paper, in its order
+    assert CASES == [(name, kind) for name in scenarios for kind in ("proposed", "feedforward", "feedback")]
 
 
 @pytest.mark.parametrize("case", CASES, ids=[f"{s}-{c}" for s, c in CASES])

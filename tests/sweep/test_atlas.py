@@ -135,7 +135,16 @@ def test_a_chunk_that_keeps_failing_becomes_failed_rows_and_is_retried_on_resume
     assert (saved / "summary.csv").read_text() == (tmp_path / "a" / "summary.csv").read_text()
     assert json.loads((saved / "atlas-result.json").read_text())["runs"] == b.runs
     fig = b.plot(path=tmp_path / "atlas.png")
-    assert (tmp_path / "atlas.png").read_bytes()[:4] == b"\x89PNG" and fig.axes
+    assert (tmp_path / "atlas.png").read_bytes()[:4] == b"\x89PNG"
+    # one curve per controller, its success rate at each error rate, labelled with its permissible rate
+    (ax,) = fig.axes
+    rates = [s for s in b.table if s["line"] == "rate"]
+    curves = {line.get_label(): line for line in ax.get_lines() if not line.get_label().startswith("_")}
+    for kind in ("proposed", "feedforward"):
+        rate = b.permissible[kind, 0.3]
+        label = f"{kind} (permissible {100 * rate:g} %)" if rate is not None else f"{kind} (none permissible)"
+        mine = [s for s in rates if s["controller"] == kind]
+        assert list(curves[label].get_ydata()) == [100 * s["success_rate"] for s in mine], label
 
 
 def test_kinematics_at_rate_zero_are_the_truth_and_a_large_rate_refuses_unreachable_beliefs(tmp_path):

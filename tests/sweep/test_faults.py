@@ -27,7 +27,8 @@ N_RUNS = 20
 #: Kills per test; each comes once the results file holds a few more rows than before it started
 #: (a moment of the sweep's own progress, never of the clock), so it always falls inside the sweep.
 KILLS = 3
-#: The longest wait for a sweep's progress, s: ample on a machine four times slower than a loaded one.
+#: The longest a test that waits for a sweep's progress may take, s (pytest-timeout fails it then):
+#: ample on a machine four times slower than a loaded one.
 PATIENCE = 600
 
 
@@ -81,8 +82,8 @@ def _kill_after_rows(command, path, rows: int) -> bool:
     """Run ``command``; SIGKILL it once ``path`` holds ``rows`` complete rows. True if it was killed."""
     proc = subprocess.Popen(command, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + PATIENCE
-        while proc.poll() is None and _rows(path) < rows and time.monotonic() < deadline:
+        # a sweep that hangs is the test's timeout to catch, not a moment to kill at
+        while proc.poll() is None and _rows(path) < rows:
             time.sleep(0.001)
         if proc.poll() is not None:
             return False
@@ -92,6 +93,7 @@ def _kill_after_rows(command, path, rows: int) -> bool:
         proc.wait()
 
 
+@pytest.mark.timeout(PATIENCE)
 def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_path, check_whole, capsys):
     # the uninterrupted sweep first (in this process: the command's own code): the reference file
     short = _short(tmp_path)
@@ -112,7 +114,6 @@ def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_pa
         env=_env(),
         capture_output=True,
         text=True,
-        timeout=PATIENCE,
     )
     assert done.returncode == 0, done.stderr
     assert _check_results_file(out) == ""
@@ -124,6 +125,7 @@ def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_pa
     assert sorted(rows, key=lambda r: r["index"]) == read_results(whole)
 
 
+@pytest.mark.timeout(PATIENCE)
 def test_two_sweeps_on_one_file_run_each_point_once(tmp_path):
     out = tmp_path / "s.csv"
     short = _short(tmp_path)
@@ -137,7 +139,7 @@ def test_two_sweeps_on_one_file_run_each_point_once(tmp_path):
         )
         for _ in range(2)
     ]
-    results = [(p.wait(timeout=PATIENCE), p.stderr.read()) for p in procs]
+    results = [(p.wait(), p.stderr.read()) for p in procs]
     for p in procs:
         p.stdout.close()
         p.stderr.close()
