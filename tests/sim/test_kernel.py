@@ -6,6 +6,7 @@ SPEC sec. 5-6; the kernel is also pinned to a stored run of the same code
 executed uncompiled.
 """
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -303,3 +304,23 @@ def test_a_diverged_run_has_no_end_speed():
     )
     assert r.diverged
     assert r.metrics()["end_speed_m_s"] is None and r.metrics()["at_rest"] is None
+
+
+def test_a_task_with_no_step_has_no_settling_time_to_its_target():
+    """x0 == x_d: the 5 % band of a step of length 0 has width 0, so there is no settling time (not 0 s)."""
+    sc = musculo.load_scenario("swing-up")
+    r = musculo.simulate(sc.with_overrides({"task.xd": list(sc.task.x0), "task.duration": 0.6}), "proposed")
+    m = r.metrics()
+    assert np.linalg.norm(r.x - np.array(sc.task.x0), axis=1).max() > 1e-4  # the arm does drift
+    assert m["settling_time_s"] is None and m["overshoot_m"] is None
+    assert m["final_error_m"] > 0.0 and m["peak_force_N"] > 0.0
+    text = r.summary()
+    assert "settling time (5%) none (no step" in text and "overshoot          none (no step" in text
+
+
+def test_a_result_with_the_wrong_number_of_muscle_names_names_the_field():
+    r = musculo.simulate(musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.4}), "proposed")
+    with pytest.raises(musculo.ParameterError) as err:
+        dataclasses.replace(r, muscle_names=("a", "b"), _metrics_cache={})
+    assert err.value.field == "muscle_names"
+    assert str(err.value) == "muscle_names: 2 names for 6 tension columns"

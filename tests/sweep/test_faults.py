@@ -27,7 +27,8 @@ N_RUNS = 20
 #: Kills per test; each comes once the results file holds a few more rows than before it started
 #: (a moment of the sweep's own progress, never of the clock), so it always falls inside the sweep.
 KILLS = 3
-#: The longest wait for a sweep's progress, s: ample on a machine four times slower than a loaded one.
+#: The longest a test that waits for a sweep's progress may take, s (pytest-timeout fails it then):
+#: ample on a machine four times slower than a loaded one.
 PATIENCE = 600
 
 
@@ -81,8 +82,8 @@ def _kill_after_rows(command, path, rows: int) -> bool:
     """Run ``command``; SIGKILL it once ``path`` holds ``rows`` complete rows. True if it was killed."""
     proc = subprocess.Popen(command, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + PATIENCE
-        while proc.poll() is None and _rows(path) < rows and time.monotonic() < deadline:
+        # a sweep that hangs is the test's timeout to catch, not a moment to kill at
+        while proc.poll() is None and _rows(path) < rows:
             time.sleep(0.001)
         if proc.poll() is not None:
             return False
@@ -92,6 +93,7 @@ def _kill_after_rows(command, path, rows: int) -> bool:
         proc.wait()
 
 
+@pytest.mark.timeout(PATIENCE)
 def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_path, check_whole, capsys):
     # the uninterrupted sweep first (in this process: the command's own code): the reference file
     short = _short(tmp_path)
@@ -112,7 +114,6 @@ def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_pa
         env=_env(),
         capture_output=True,
         text=True,
-        timeout=PATIENCE,
     )
     assert done.returncode == 0, done.stderr
     assert _check_results_file(out) == ""
@@ -124,6 +125,7 @@ def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_pa
     assert sorted(rows, key=lambda r: r["index"]) == read_results(whole)
 
 
+@pytest.mark.timeout(PATIENCE)
 def test_two_sweeps_on_one_file_run_each_point_once(tmp_path):
     out = tmp_path / "s.csv"
     short = _short(tmp_path)
@@ -137,7 +139,7 @@ def test_two_sweeps_on_one_file_run_each_point_once(tmp_path):
         )
         for _ in range(2)
     ]
-    results = [(p.wait(timeout=PATIENCE), p.stderr.read()) for p in procs]
+    results = [(p.wait(), p.stderr.read()) for p in procs]
     for p in procs:
         p.stdout.close()
         p.stderr.close()
@@ -169,3 +171,30 @@ def test_resume_refuses_a_file_that_holds_a_run_twice(tmp_path):
     with pytest.raises(musculo.ResultsFileError, match=r"s\.csv holds run 1 twice") as err:
         run_sweep(base, grid, out=path, progress=False)
     assert err.value.field == "out"
+
+
+@pytest.mark.parametrize(
+    ("name", "damage", "line", "words"),
+    [
+        ("r.csv", lambda lines: b"".join(lines[:2]) + b"\x89PNG\xff\xfe\n" + b"".join(lines[2:]), 3, "UTF-8"),
+        ("r.csv", lambda lines: b"".join(lines[:2]) + lines[2][:30] + b"\n" + lines[3], 3, "cells"),
+        ("r.jsonl", lambda lines: lines[0] + b'{"index": 1, "sce\n' + lines[2], 2, "not a JSON row"),
+        ("r.jsonl", lambda lines: lines[0] + b"[1, 2]\n" + lines[2], 2, "object"),
+    ],
+)
+def test_a_damaged_results_file_is_refused_naming_the_file_and_the_line(tmp_path, name, damage, line, words):
+    """Reading it and resuming a sweep on it: one line, and the file left as it was."""
+    base = musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.3}, controller="proposed")
+    grid = {"controller.delay": [0.0, 0.1, 0.2]}
+    path = tmp_path / name
+    run_sweep(base, grid, out=path, progress=False)
+    path.write_bytes(damage(path.read_bytes().splitlines(keepends=True)))
+    before = path.read_bytes()
+    with pytest.raises(musculo.ResultsFileError) as err:
+        read_results(path)
+    assert f"{path}, line {line}: " in str(err.value) and words in str(err.value)
+    assert "\n" not in str(err.value)
+    with pytest.raises(musculo.ResultsFileError) as err:
+        run_sweep(base, grid, out=path, progress=False)
+    assert err.value.field == "out" and f"{path}, line {line}: " in str(err.value)
+    assert path.read_bytes() == before
