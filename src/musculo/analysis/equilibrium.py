@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import namedtuple
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -47,12 +48,34 @@ from ..config.params import LG1, LG2, M1, M2, ArmParameters
 from ..config.scenario import Scenario
 from ..control.feedforward import feedforward_input, feedforward_part
 from ..errors import ParameterError
+from ..physics import _rest_solver as rest_solver
 from ..physics._dynamics import gravity_at, gravity_potential_at, gravity_stiffness_at
 from ..physics._muscles import muscle_hessians_at, muscles_at
+from ..physics._rest_solver import (
+    DESCENT,  # noqa: F401  (re-exported: analysis.field reads the method codes here)
+    FOUND,
+    HALVINGS,
+    MAX_ITER,
+    MAX_STEP,
+    NEWTON,  # noqa: F401
+    NO_CONVERGENCE,
+    NON_FINITE,
+    OUTSIDE,
+    SINGULAR,
+    WIDEN,
+    FieldProblem,
+    field_converged,
+    field_direction,
+    field_stalled,
+    field_within,
+    min_eig,
+    solve,
+)
 from ..physics.dynamics import gravity_stiffness, gravity_torque
 from ..physics.kinematics import end_point, inverse_kinematics, jacobian
 from ..run.plant import Plant
 from ..sim._control_law import feedforward_output as _feedforward_output
+from ..sim._loop import implements
 from ..sim.prepare import feedforward_tensions, posed, resolve, run_settings
 from ..sim.record import RUN_DTYPE
 
@@ -69,24 +92,11 @@ __all__ = [
     "solve_field",
 ]
 
-#: Newton's method stops when |F| (N m) is at most this.
-TOLERANCE = 1e-12
-#: ... or accepts a point whose |F| stalled below this (rounding of the torque sum).
-ACCEPT = 1e-10
-#: Iterations of Newton's method before it gives up.
-MAX_ITER = 60
 #: Postures within this of a straight (theta2 = 0) or fully folded (pi) elbow are singular, rad.
 THETA2_MARGIN = 1e-6
-#: Longest Newton step, rad: keeps the iterate from jumping across the workspace.
-MAX_STEP = 0.5
-#: Steps of the potential's descent before it gives up.
-MAX_DESCENT = 400
 #: How the equilibrium was found: Newton's method from theta_d, or descending V from it.
-NEWTON, DESCENT = 0, 1
 METHODS = ("newton from theta_d", "descent of the potential from theta_d")
 
-# how a solve ended, as the compiled solver codes it
-FOUND, NO_CONVERGENCE, SINGULAR, NON_FINITE, OUTSIDE = range(5)
 #: What each solver status means (empty: an equilibrium was found).
 SOLVE_REASONS = {
     FOUND: "",
@@ -101,210 +111,128 @@ SOLVE_REASONS = {
 TH1, TH2, F1, F2, K11, K12, K22, ITER, V, CLIPS, METHOD = range(11)
 N_OUT = 11
 
+#: Joint intervals (rad) outside which a posture is not reachable: ((lo1, hi1), (lo2, hi2)).
+Bounds = tuple[tuple[float, float], tuple[float, float]]
+#: The built-in arm's reachable postures, the inverse-kinematics branch theta2 in (0, pi).
+BUILTIN_BOUNDS: Bounds = ((-math.inf, math.inf), (THETA2_MARGIN, math.pi - THETA2_MARGIN))
+# the same as arrays for the compiled field, and where its descent may pass: theta2 within WIDEN of (0, pi)
+_REACH = np.array(BUILTIN_BOUNDS)
+_PASSABLE = np.array(((-math.inf, math.inf), (-WIDEN, math.pi + WIDEN)))
+
+_min_eig = min_eig  # the name analysis.field imports
+
 
 # --------------------------------------------------------------------------
-# compiled core
+# compiled core: the built-in arm's field as a problem of the shared solver
 # --------------------------------------------------------------------------
 
 
-@jit
-def _static(arm, sites, alpha, th1, th2, q, W, hess):
-    """Net torque F = W alpha - g (N m) and stiffness K = -dF/dtheta (N m/rad) at a posture.
+class BuiltinField(namedtuple("BuiltinField", ["arm", "sites", "alpha", "q", "W", "hess", "k"])):
+    """The field of the built-in arm holding constant tensions ``alpha`` (N): the true gravity, ideal muscles.
 
-    Returns (F1, F2, K11, K12, K22); true masses and centres of mass.
+    A problem of :mod:`musculo.physics._rest_solver` (its steps are
+    registered below for compiled code; as methods they serve uncompiled
+    runs). ``q`` (m,), ``W`` (2, m) and ``hess`` (m, 2, 2) are scratch for
+    the muscle geometry, ``k`` (3,) the kept stiffness (k11, k12, k22), N
+    m/rad. Postures are (theta1, theta2) in rad.
     """
-    c1 = math.cos(th1)
-    s1 = math.sin(th1)
-    c12 = math.cos(th1 + th2)
-    s12 = math.sin(th1 + th2)
-    muscles_at(arm, sites, c1, s1, c12, s12, q, W)
-    muscle_hessians_at(arm, sites, c1, s1, c12, s12, hess)
-    g1, g2 = gravity_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], c1, c12)
-    k11, k12, k22 = gravity_stiffness_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
-    f1 = -g1
-    f2 = -g2
-    for j in range(alpha.shape[0]):
-        f1 += W[0, j] * alpha[j]
-        f2 += W[1, j] * alpha[j]
-        k11 += alpha[j] * hess[j, 0, 0]
-        k12 += alpha[j] * hess[j, 0, 1]
-        k22 += alpha[j] * hess[j, 1, 1]
-    return f1, f2, k11, k12, k22
+
+    __slots__ = ()
+
+    def residual(self, y):
+        """F = W alpha - g (N m) at ``y``."""
+        arm = self.arm
+        c1 = math.cos(y[0])
+        s1 = math.sin(y[0])
+        c12 = math.cos(y[0] + y[1])
+        s12 = math.sin(y[0] + y[1])
+        muscles_at(arm, self.sites, c1, s1, c12, s12, self.q, self.W)
+        g1, g2 = gravity_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], c1, c12)
+        r = np.empty(2)
+        r[0] = -g1
+        r[1] = -g2
+        for j in range(self.alpha.shape[0]):
+            r[0] += self.W[0, j] * self.alpha[j]
+            r[1] += self.W[1, j] * self.alpha[j]
+        return r
+
+    def linearise(self, y):
+        """K = -dF/dtheta (N m/rad) at ``y`` into ``k``: analytic, from the sites' second derivatives."""
+        arm = self.arm
+        c1 = math.cos(y[0])
+        s1 = math.sin(y[0])
+        c12 = math.cos(y[0] + y[1])
+        s12 = math.sin(y[0] + y[1])
+        muscle_hessians_at(arm, self.sites, c1, s1, c12, s12, self.hess)
+        k11, k12, k22 = gravity_stiffness_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
+        for j in range(self.alpha.shape[0]):
+            k11 += self.alpha[j] * self.hess[j, 0, 0]
+            k12 += self.alpha[j] * self.hess[j, 0, 1]
+            k22 += self.alpha[j] * self.hess[j, 1, 1]
+        self.k[0] = k11
+        self.k[1] = k12
+        self.k[2] = k22
+
+    def stiffness_terms(self):
+        return self.k[0], self.k[1], self.k[2]
+
+    def direction(self, r, d):
+        return field_direction(self.k[0], self.k[1], self.k[2], r, d, True)
+
+    def merit(self, r):
+        return math.sqrt(r[0] * r[0] + r[1] * r[1])
+
+    def step_size(self, d):
+        return math.sqrt(d[0] * d[0] + d[1] * d[1])
+
+    def converged(self, r, size):
+        return field_converged(size)
+
+    def stalled(self, r, size):
+        return field_stalled(size)
+
+    def within(self, y, wide):
+        return field_within(_PASSABLE if wide else _REACH, y)
+
+    def potential(self, y):
+        """V(theta) = sum_j alpha_j q_j + gravitational potential (J): F = -dV/dtheta."""
+        arm = self.arm
+        c1 = math.cos(y[0])
+        s1 = math.sin(y[0])
+        c12 = math.cos(y[0] + y[1])
+        s12 = math.sin(y[0] + y[1])
+        muscles_at(arm, self.sites, c1, s1, c12, s12, self.q, self.W)
+        v = gravity_potential_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
+        for j in range(self.alpha.shape[0]):
+            v += self.alpha[j] * self.q[j]
+        return v
 
 
-@jit
-def _potential(arm, sites, alpha, th1, th2, q, W):
-    """V(theta) = sum_j alpha_j q_j + gravitational potential (J): F = -dV/dtheta."""
-    c1 = math.cos(th1)
-    s1 = math.sin(th1)
-    c12 = math.cos(th1 + th2)
-    s12 = math.sin(th1 + th2)
-    muscles_at(arm, sites, c1, s1, c12, s12, q, W)
-    v = gravity_potential_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
-    for j in range(alpha.shape[0]):
-        v += alpha[j] * q[j]
-    return v
-
-
-@jit(inline="always")
-def _write_point(out, th1, th2, f1, f2, k11, k12, k22):
-    """A solver's last iterate into ``out``: the posture, the net torque F and the stiffness K."""
-    out[TH1] = th1
-    out[TH2] = th2
-    out[F1] = f1
-    out[F2] = f2
-    out[K11] = k11
-    out[K12] = k12
-    out[K22] = k22
-
-
-@jit
-def _descend(arm, sites, alpha, th1, th2, q, W, hess, out):
-    """Find a minimum of the potential V from (th1, th2): where the viscous arm can come to rest.
-
-    Newton's step on the gradient, with K shifted by mu I where it is not
-    positive definite (so the step always goes downhill), and halved until V
-    decreases by a fraction of its slope (Armijo). Near a minimum K is
-    positive definite and the steps are Newton's. Writes ``out`` as
-    :func:`_newton`; returns a solver status.
-    """
-    status = NO_CONVERGENCE
-    it = 0
-    f1, f2, k11, k12, k22 = _static(arm, sites, alpha, th1, th2, q, W, hess)
-    norm = math.sqrt(f1 * f1 + f2 * f2)
-    while it < MAX_DESCENT:
-        if not math.isfinite(norm):
-            status = NON_FINITE
-            break
-        if norm <= TOLERANCE:
-            status = FOUND
-            break
-        lam = _min_eig(k11, k12, k22)
-        scale = abs(k11) + abs(k22) + 1e-12
-        mu = 0.0 if lam > 1e-8 * scale else 1e-3 * scale - lam
-        a11 = k11 + mu
-        a22 = k22 + mu
-        det = a11 * a22 - k12 * k12
-        d1 = (a22 * f1 - k12 * f2) / det
-        d2 = (a11 * f2 - k12 * f1) / det
-        size = math.sqrt(d1 * d1 + d2 * d2)
-        if size > MAX_STEP:
-            d1 *= MAX_STEP / size
-            d2 *= MAX_STEP / size
-        slope = d1 * f1 + d2 * f2  # -dV along the step, > 0
-        v0 = _potential(arm, sites, alpha, th1, th2, q, W)
-        step = 1.0
-        accepted = False
-        for _ in range(50):
-            n1 = th1 + step * d1
-            n2 = th2 + step * d2
-            vn = _potential(arm, sites, alpha, n1, n2, q, W)
-            if vn < v0 - 1e-4 * step * slope:
-                th1, th2 = n1, n2
-                accepted = True
-                break
-            step *= 0.5
-        it += 1
-        f1, f2, k11, k12, k22 = _static(arm, sites, alpha, th1, th2, q, W, hess)
-        norm = math.sqrt(f1 * f1 + f2 * f2)
-        if not accepted:
-            # V is flat to rounding here: an equilibrium if F is small (or after the polish below)
-            status = FOUND if norm <= ACCEPT else NO_CONVERGENCE
-            break
-        if not (-0.5 < th2 < math.pi + 0.5):
-            break  # fell out of the reachable postures
-    if not (THETA2_MARGIN < th2 < math.pi - THETA2_MARGIN):
-        status = OUTSIDE
-    _write_point(out, th1, th2, f1, f2, k11, k12, k22)
-    out[ITER] += it
-    return status
+for _step in rest_solver.STEPS:
+    implements(getattr(rest_solver, _step), BuiltinField)(getattr(BuiltinField, _step))
 
 
 @jit
 def _solve(arm, sites, alpha, th1, th2, q, W, hess, out):
-    """The equilibrium near theta_d: Newton's method, else the descent of V; returns (status, method).
+    """The equilibrium near (th1, th2): :func:`musculo.physics._rest_solver.solve`; returns (status, method).
 
-    Newton's method on F = 0 finds the equilibrium nearest the target, stable
-    or not. Where it fails (the field near theta_d has no zero: the
-    equilibrium there has vanished) or ends beyond the reachable postures,
-    the potential is descended from theta_d to the minimum the arm can
-    settle in.
+    Writes the last iterate, its net torque F, stiffness K and the number
+    of iterations into ``out`` (columns TH1 ... ITER).
     """
-    first = _newton(arm, sites, alpha, th1, th2, q, W, hess, out)
-    if first == FOUND:
-        return first, NEWTON
-    status = _descend(arm, sites, alpha, th1, th2, q, W, hess, out)
-    if status == NO_CONVERGENCE:
-        # the descent ends where V is flat to rounding: Newton's method polishes the point
-        done = out[ITER]
-        status = _newton(arm, sites, alpha, out[TH1], out[TH2], q, W, hess, out)
-        out[ITER] += done
-    if status != FOUND and first == OUTSIDE:
-        status = OUTSIDE  # the one equilibrium seen lies beyond the reachable postures
-    return status, DESCENT
-
-
-@jit
-def _newton(arm, sites, alpha, th1, th2, q, W, hess, out):
-    """Solve F(theta) = 0 from (th1, th2) by damped Newton; returns a solver status.
-
-    The step K^-1 F (F = -K dtheta to first order) is shortened to at most
-    MAX_STEP and halved until |F| decreases. Writes the last iterate, F, K
-    and the number of iterations into ``out`` (columns TH1 ... ITER).
-    """
-    f1, f2, k11, k12, k22 = _static(arm, sites, alpha, th1, th2, q, W, hess)
-    norm = math.sqrt(f1 * f1 + f2 * f2)
-    status = NO_CONVERGENCE
-    it = 0
-    while it < MAX_ITER:
-        if not math.isfinite(norm):
-            status = NON_FINITE
-            break
-        if norm <= TOLERANCE:
-            status = FOUND
-            break
-        det = k11 * k22 - k12 * k12
-        if det == 0.0 or not math.isfinite(det):
-            status = SINGULAR
-            break
-        d1 = (k22 * f1 - k12 * f2) / det
-        d2 = (k11 * f2 - k12 * f1) / det
-        size = math.sqrt(d1 * d1 + d2 * d2)
-        if size > MAX_STEP:
-            d1 *= MAX_STEP / size
-            d2 *= MAX_STEP / size
-        step = 1.0
-        accepted = False
-        for _ in range(40):
-            n1 = th1 + step * d1
-            n2 = th2 + step * d2
-            r = _static(arm, sites, alpha, n1, n2, q, W, hess)
-            nn = math.sqrt(r[0] * r[0] + r[1] * r[1])
-            if nn < norm:
-                th1, th2 = n1, n2
-                f1, f2, k11, k12, k22 = r
-                norm = nn
-                accepted = True
-                break
-            step *= 0.5
-        it += 1
-        if not accepted:
-            if norm <= ACCEPT:
-                status = FOUND
-            break
-    if status == FOUND and not (THETA2_MARGIN < th2 < math.pi - THETA2_MARGIN):
-        status = OUTSIDE
-    _write_point(out, th1, th2, f1, f2, k11, k12, k22)
+    p = BuiltinField(arm, sites, alpha, q, W, hess, np.empty(3))
+    y = np.empty(2)
+    y[0] = th1
+    y[1] = th2
+    status, method, y, r, it = solve(p, y)
+    out[TH1] = y[0]
+    out[TH2] = y[1]
+    out[F1] = r[0]
+    out[F2] = r[1]
+    out[K11] = p.k[0]
+    out[K12] = p.k[1]
+    out[K22] = p.k[2]
     out[ITER] = it
-    return status
-
-
-@jit
-def _min_eig(k11, k12, k22):
-    """Smaller eigenvalue of the symmetric 2x2 [[k11, k12], [k12, k22]]."""
-    mean = 0.5 * (k11 + k22)
-    half = 0.5 * (k11 - k22)
-    return mean - math.sqrt(half * half + k12 * k12)
+    return status, method
 
 
 @jit
@@ -320,18 +248,14 @@ def _equilibria(arm, sites, settings, uf, theta0, out, status):
     """
     m = sites.shape[0]
     for t in range(uf.shape[0]):
-        s = settings[0]
-        q = np.empty(m)
-        W = np.empty((2, m))
-        hess = np.empty((m, 2, 2))
         alpha = np.empty(m)
-        v, clips = _feedforward_output(s, uf[t], alpha)
+        v, clips = _feedforward_output(settings[0], uf[t], alpha)
+        q, W, hess = np.empty(m), np.empty((2, m)), np.empty((m, 2, 2))
         st, method = _solve(arm, sites, alpha, theta0[t, 0], theta0[t, 1], q, W, hess, out[t])
         status[t] = st
         out[t, METHOD] = method
         out[t, V] = v
         out[t, CLIPS] = clips
-
 
 # --------------------------------------------------------------------------
 # public
@@ -633,138 +557,35 @@ def equilibrium(
 # the same solver for fields given as functions: a MuJoCo model, Hill-type muscles
 # --------------------------------------------------------------------------
 
-#: Joint intervals (rad) outside which a posture is not reachable: ((lo1, hi1), (lo2, hi2)).
-Bounds = tuple[tuple[float, float], tuple[float, float]]
-#: The built-in arm's reachable postures, the inverse-kinematics branch theta2 in (0, pi).
-BUILTIN_BOUNDS: Bounds = ((-math.inf, math.inf), (THETA2_MARGIN, math.pi - THETA2_MARGIN))
-
-
-def _inside(bounds: Bounds, th, widen: float = 0.0) -> bool:
-    return all(lo - widen < t < hi + widen for (lo, hi), t in zip(bounds, th, strict=True))
-
-
-def _newton_field(field, th, bounds):
-    """:func:`_newton` for a field object (``torque``, ``stiffness``): (status, theta, F, K, iterations)."""
-    th = np.array(th, dtype=float)
-    F = field.torque(th)
-    K = field.stiffness(th)
-    norm = float(np.hypot(*F))
-    status = NO_CONVERGENCE
-    it = 0
-    while it < MAX_ITER:
-        if not math.isfinite(norm):
-            status = NON_FINITE
-            break
-        if norm <= TOLERANCE:
-            status = FOUND
-            break
-        det = K[0, 0] * K[1, 1] - K[0, 1] * K[0, 1]
-        if det == 0.0 or not math.isfinite(det):
-            status = SINGULAR
-            break
-        d = np.array([K[1, 1] * F[0] - K[0, 1] * F[1], K[0, 0] * F[1] - K[0, 1] * F[0]]) / det
-        size = float(np.hypot(*d))
-        if size > MAX_STEP:
-            d *= MAX_STEP / size
-        step = 1.0
-        accepted = False
-        for _ in range(40):
-            trial = th + step * d
-            Fn = field.torque(trial)
-            nn = float(np.hypot(*Fn))
-            if nn < norm:
-                th, F, norm = trial, Fn, nn
-                K = field.stiffness(th)
-                accepted = True
-                break
-            step *= 0.5
-        it += 1
-        if not accepted:
-            if norm <= ACCEPT:
-                status = FOUND
-            break
-    if status == FOUND and not _inside(bounds, th):
-        status = OUTSIDE
-    return status, th, F, K, it
-
-
-def _descend_field(field, th, bounds):
-    """:func:`_descend` for a field object (``torque``, ``stiffness``, ``potential``)."""
-    th = np.array(th, dtype=float)
-    status = NO_CONVERGENCE
-    it = 0
-    F = field.torque(th)
-    K = field.stiffness(th)
-    norm = float(np.hypot(*F))
-    while it < MAX_DESCENT:
-        if not math.isfinite(norm):
-            status = NON_FINITE
-            break
-        if norm <= TOLERANCE:
-            status = FOUND
-            break
-        lam = _min_eig(K[0, 0], K[0, 1], K[1, 1])
-        scale = abs(K[0, 0]) + abs(K[1, 1]) + 1e-12
-        mu = 0.0 if lam > 1e-8 * scale else 1e-3 * scale - lam
-        a11, a22, k12 = K[0, 0] + mu, K[1, 1] + mu, K[0, 1]
-        det = a11 * a22 - k12 * k12
-        d = np.array([a22 * F[0] - k12 * F[1], a11 * F[1] - k12 * F[0]]) / det
-        size = float(np.hypot(*d))
-        if size > MAX_STEP:
-            d *= MAX_STEP / size
-        slope = float(d @ F)  # -dV along the step, > 0
-        v0 = field.potential(th)
-        step = 1.0
-        accepted = False
-        for _ in range(50):
-            trial = th + step * d
-            if field.potential(trial) < v0 - 1e-4 * step * slope:
-                th = trial
-                accepted = True
-                break
-            step *= 0.5
-        it += 1
-        F = field.torque(th)
-        K = field.stiffness(th)
-        norm = float(np.hypot(*F))
-        if not accepted:
-            status = FOUND if norm <= ACCEPT else NO_CONVERGENCE
-            break
-        if not _inside(bounds, th, widen=0.5):
-            break  # fell out of the reachable postures
-    if not _inside(bounds, th):
-        status = OUTSIDE
-    return status, th, F, K, it
-
-
 def solve_field(field, theta_d, bounds: Bounds = BUILTIN_BOUNDS):
-    """The equilibrium near ``theta_d`` of a field given as functions: the steps of the compiled solver.
+    """The equilibrium near ``theta_d`` of a field given as functions: the compiled solver's steps, in Python.
 
-    Newton's method on F = 0 from theta_d, else a descent of the potential
-    from there, polished by Newton's method where the descent ends on a
-    plateau; ``bounds`` are the reachable postures. ``field`` has
-    ``torque(theta)`` (F, N m), ``stiffness(theta)`` (K = -dF/dtheta, N m/rad)
-    and ``potential(theta)`` (V with F = -dV/dtheta, J). On the built-in arm
-    with ideal muscles it gives what the compiled solver gives (a test holds
-    the two together).
+    :func:`musculo.physics._rest_solver.solve` on a
+    :class:`~musculo.physics._rest_solver.FieldProblem`: Newton's method on
+    F = 0 from theta_d, else a descent of the potential from there,
+    polished by Newton's method where the descent ends on a plateau. On the
+    built-in arm with ideal muscles it gives what the compiled solver gives
+    (a test holds the two together).
+
+    Parameters
+    ----------
+    field : object
+        With ``torque(theta)`` (F, N m), ``stiffness(theta)`` (K =
+        -dF/dtheta, symmetric, N m/rad) and ``potential(theta)`` (V with F =
+        -dV/dtheta, J); ``theta`` a (2,) array in rad.
+    theta_d : (2,) array
+        The start, rad.
+    bounds : ((lo1, hi1), (lo2, hi2))
+        The reachable postures, rad.
 
     Returns
     -------
     (status, method, theta, F, K, iterations): a solver status (FOUND, ...),
     NEWTON or DESCENT, the last iterate (rad), its net torque and stiffness.
     """
-    first, th, F, K, tried = _newton_field(field, theta_d, bounds)
-    if first == FOUND:
-        return first, NEWTON, th, F, K, tried
-    status, th, F, K, it = _descend_field(field, theta_d, bounds)
-    it += tried  # as the compiled solver counts: Newton's, the descent's, the polish's
-    if status == NO_CONVERGENCE:
-        done = it
-        status, th, F, K, it = _newton_field(field, th, bounds)
-        it += done
-    if status != FOUND and first == OUTSIDE:
-        status = OUTSIDE
-    return status, DESCENT, th, F, K, it
+    problem = FieldProblem(field, bounds)
+    status, method, th, F, it = solve(problem, np.array(theta_d, dtype=float))
+    return status, method, th, F, problem.K, it
 
 
 _GAUSS = np.polynomial.legendre.leggauss(16)
@@ -957,45 +778,63 @@ def _reason(status: int, model: str) -> str:
 MuscleTerms = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
+class _TermsProblem(FieldProblem):
+    """Muscles given as formulas (:data:`MuscleTerms`) holding ``alpha`` under the arm's true gravity.
+
+    F and K come from one evaluation of ``terms``; the Newton direction is
+    ``np.linalg.solve(K, F)``.
+    """
+
+    def __init__(self, arm: ArmParameters, terms: MuscleTerms, alpha):
+        super().__init__(None, BUILTIN_BOUNDS)
+        self.arm, self.terms, self.alpha = arm, terms, alpha
+        self._at = self._K_at = None
+
+    def residual(self, y):
+        W, hess = self.terms(y)
+        self._at = y
+        self._K_at = np.einsum("j,jkl->kl", self.alpha, hess) + gravity_stiffness(self.arm, y)
+        return W @ self.alpha - gravity_torque(self.arm, y)
+
+    def linearise(self, y):
+        if y is not self._at:
+            self.residual(y)
+        self.K = self._K_at
+
+    def direction(self, r, d):
+        d[:] = np.linalg.solve(self.K, r)
+        return True
+
+
 def equilibrium_from_terms(
     arm: ArmParameters, terms: MuscleTerms, alpha, theta0
 ) -> tuple[np.ndarray | None, np.ndarray | None, float]:
     """Newton's method as :func:`equilibrium`, for muscles given as formulas, not sites.
 
-    ``terms`` gives W and the length Hessians at a posture (see
-    :data:`MuscleTerms`); ``alpha`` are the constant tensions (N), ``theta0``
-    the start (rad); gravity is the arm's true one. Returns (theta_e,
-    K, |F|) with theta_e and K None when no equilibrium with theta2 in
-    (0, pi) is found. Slower than the compiled solver: for single points.
+    Parameters
+    ----------
+    arm : ArmParameters
+        Its true gravity acts.
+    terms : MuscleTerms
+        W and the length Hessians at a posture (see :data:`MuscleTerms`).
+    alpha : (n,) array
+        The constant tensions, N.
+    theta0 : (2,) array
+        The start, rad.
+
+    Returns
+    -------
+    (theta_e, K, |F|)
+        The posture (rad), its stiffness (N m/rad) and net torque (N m);
+        theta_e and K None when no equilibrium with theta2 in (0, pi) is
+        found (|F| above the stall tolerance where the steps end). Slower
+        than the compiled solver: for single points.
     """
-    alpha = np.asarray(alpha, dtype=np.float64)
-
-    def field(th):
-        W, hess = terms(th)
-        F = W @ alpha - gravity_torque(arm, th)
-        K = np.einsum("j,jkl->kl", alpha, hess) + gravity_stiffness(arm, th)
-        return F, K
-
-    th = np.array(theta0, dtype=np.float64)
-    F, K = field(th)
+    problem = _TermsProblem(arm, terms, np.asarray(alpha, dtype=np.float64))
+    _, th, F, _, _ = rest_solver.newton(
+        problem, np.array(theta0, dtype=np.float64), MAX_ITER, HALVINGS, MAX_STEP
+    )
     norm = float(np.hypot(*F))
-    for _ in range(MAX_ITER):
-        if norm <= TOLERANCE or not math.isfinite(norm):
-            break
-        d = np.linalg.solve(K, F)
-        size = float(np.hypot(*d))
-        if size > MAX_STEP:
-            d *= MAX_STEP / size
-        step = 1.0
-        for _ in range(40):
-            F_new, K_new = field(th + step * d)
-            if float(np.hypot(*F_new)) < norm:
-                th, F, K = th + step * d, F_new, K_new
-                norm = float(np.hypot(*F))
-                break
-            step *= 0.5
-        else:
-            break
-    if not (norm <= ACCEPT and THETA2_MARGIN < th[1] < math.pi - THETA2_MARGIN):
+    if not (field_stalled(norm) and problem.within(th, False)):
         return None, None, norm
-    return th, K, norm
+    return th, problem.K, norm
