@@ -257,6 +257,7 @@ def _equilibria(arm, sites, settings, uf, theta0, out, status):
         out[t, V] = v
         out[t, CLIPS] = clips
 
+
 # --------------------------------------------------------------------------
 # public
 # --------------------------------------------------------------------------
@@ -556,6 +557,7 @@ def equilibrium(
 # --------------------------------------------------------------------------
 # the same solver for fields given as functions: a MuJoCo model, Hill-type muscles
 # --------------------------------------------------------------------------
+
 
 def solve_field(field, theta_d, bounds: Bounds = BUILTIN_BOUNDS):
     """The equilibrium near ``theta_d`` of a field given as functions: the compiled solver's steps, in Python.

@@ -58,7 +58,7 @@ from ..physics._hill import N_WORK, W_CMD
 from ..physics.kinematics import end_point, inverse_kinematics
 from ..sim._control_law import control_law
 from ..sim._loop import advance, muscle_sample, observe
-from ..sim.loop_maps import C_CLIPS, C_EX, C_EY, C_V, N_CONTROL, PreparedLoop, control_at_view
+from ..sim.loop_maps import C_CLIPS, C_EX, C_EY, C_V, PreparedLoop, control_at_view
 from ..sim.prepare import PreparedRun
 from ..sim.record import HILL
 
@@ -284,41 +284,14 @@ class MujocoLoop(PreparedLoop):
 
     # -- the maps ------------------------------------------------------------
 
-    def period_map(self, states, inputs) -> np.ndarray:
-        states = np.ascontiguousarray(np.atleast_2d(states), dtype=np.float64)
-        inputs = np.ascontiguousarray(np.atleast_2d(inputs), dtype=np.float64)
-        out = np.empty_like(states)
+    def _period(self, states, inputs, out) -> None:
         _period(self.run.inputs, self._bundle, self._data.qacc_warmstart, states, inputs, out)
-        return out
 
-    def control(self, delayed, z, current):
-        delayed = np.ascontiguousarray(np.atleast_2d(delayed), dtype=np.float64)
-        R = delayed.shape[0]
-        z = np.ascontiguousarray(np.broadcast_to(z, (R, 2)), dtype=np.float64)
-        current = np.ascontiguousarray(np.broadcast_to(current, delayed.shape), dtype=np.float64)
-        m = self.n_input
-        out = np.empty((R, m))
-        desired = np.empty((R, m))
-        info = np.empty((R, N_CONTROL))
+    def _control(self, delayed, z, current, out, desired, info) -> None:
         _control(self.run.inputs, self._bundle, delayed, z, current, out, desired, info)
-        return out, desired, info
 
-    def iterate(self, history, z0, steps: int) -> tuple[np.ndarray, np.ndarray]:
-        """The loop's recursion for ``steps`` samples from ``history`` (D + 1, n), oldest first, and ``z0``.
-
-        As :meth:`musculo.sim.loop_maps.BuiltinLoop.iterate`: returns (states (K, n),
-        integrals (K, 2)), K <= ``steps``; row 0 is the last row of ``history``.
-        """
-        history = np.ascontiguousarray(history, dtype=np.float64)
-        if history.shape != (self.delay_samples + 1, self.n_state):
-            raise ValueError(
-                f"history must be ({self.delay_samples + 1}, {self.n_state}), got {history.shape}"
-            )
-        states = np.empty((int(steps), self.n_state))
-        zs = np.empty((int(steps), 2))
-        z = np.asarray(z0, dtype=np.float64).copy()
-        k = _iterate(self.run.inputs, self._bundle, self._data.qacc_warmstart, history, z, states, zs)
-        return states[:k], zs[:k]
+    def _recursion(self, history, z, states, zs) -> int:
+        return _iterate(self.run.inputs, self._bundle, self._data.qacc_warmstart, history, z, states, zs)
 
     # -- the task ------------------------------------------------------------
 

@@ -26,7 +26,7 @@ the arm):
   ideal muscles, the commands in [0, 1] for Hill-type ones; also the
   desired tensions, v, the pull-only clips and the delayed end-point error
   the integral sums;
-* :meth:`BuiltinLoop.iterate` (compiled: :func:`_iterate`): the kernel's
+* :meth:`PreparedLoop.iterate` (compiled: :func:`_iterate`): the kernel's
   recursion from any history of D + 1 states and any integral (the kernel
   itself always starts at rest at x0 with z = 0), for checking a
   linearisation against the nonlinear loop.
@@ -422,8 +422,10 @@ class PreparedLoop:
     """What every plant's :class:`LoopMaps` of one prepared run shares: the layout, the rest, the demand.
 
     A plant's loop (:class:`BuiltinLoop`, the MuJoCo plant's
-    :class:`musculo.mujoco.plant_maps.MujocoLoop`) adds ``period_map``,
-    ``control``, ``start``, ``end_point`` and ``sides``.
+    :class:`musculo.mujoco.plant_maps.MujocoLoop`) adds its compiled
+    steps (``_period``, ``_control``, ``_recursion``: the arrays' shapes and
+    checks of :meth:`period_map`, :meth:`control` and :meth:`iterate` are
+    here), ``start``, ``end_point`` and ``sides``.
 
     Attributes
     ----------
@@ -491,6 +493,77 @@ class PreparedLoop:
         """The built-in arm is smooth at rest (its Hill activation's switch is :meth:`sides`'): ()."""
         return ()
 
+    # -- the maps: the shape of their arrays here, the plant's compiled steps in _period, _control and
+    # _recursion
+
+    def period_map(self, states, inputs) -> np.ndarray:
+        """One period of the plant for each row of ``states`` (R, n) with ``inputs`` (R, m) held."""
+        states = np.ascontiguousarray(np.atleast_2d(states), dtype=np.float64)
+        inputs = np.ascontiguousarray(np.atleast_2d(inputs), dtype=np.float64)
+        out = np.empty_like(states)
+        self._period(states, inputs, out)
+        return out
+
+    def control(self, delayed, z, current):
+        """(output (R, m), desired tensions (R, m) in N, info (R, 4): v, clips, ex, ey) for each row
+        of ``delayed`` (R, n), the integral ``z`` (2,) or (R, 2) and the state ``current`` of the sample."""
+        delayed = np.ascontiguousarray(np.atleast_2d(delayed), dtype=np.float64)
+        R, m = delayed.shape[0], self.n_input
+        z = np.ascontiguousarray(np.broadcast_to(z, (R, 2)), dtype=np.float64)
+        current = np.ascontiguousarray(np.broadcast_to(current, delayed.shape), dtype=np.float64)
+        out = np.empty((R, m))
+        desired = np.empty((R, m))
+        info = np.empty((R, N_CONTROL))
+        self._control(delayed, z, current, out, desired, info)
+        return out, desired, info
+
+    def iterate(self, history, z0, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """The loop's recursion for ``steps`` samples from ``history``, oldest first, and ``z0``.
+
+        Parameters
+        ----------
+        history : (D + 1, n) array
+            The states of samples -D ... 0 (rad, rad/s, activations).
+        z0 : (2,) array
+            The error integral at sample 0, m s.
+        steps : int
+            How many samples to return.
+
+        Returns
+        -------
+        (states (K, n), integrals (K, 2))
+            K <= ``steps`` (shorter if the state stopped being finite, or
+            the plant reported a bad state); row 0 is the last row of
+            ``history``.
+
+        Raises
+        ------
+        ValueError
+            For a ``history`` of another shape.
+        """
+        history = np.ascontiguousarray(history, dtype=np.float64)
+        if history.shape != (self.delay_samples + 1, self.n_state):
+            raise ValueError(
+                f"history must be ({self.delay_samples + 1}, {self.n_state}), got {history.shape}"
+            )
+        states = np.empty((int(steps), self.n_state))
+        zs = np.empty((int(steps), 2))
+        k = self._recursion(history, np.asarray(z0, dtype=np.float64).copy(), states, zs)
+        return states[:k], zs[:k]
+
+    def _period(self, states, inputs, out) -> None:
+        """The plant's compiled period map: ``out[r]`` one period after ``states[r]``, ``inputs[r]`` held."""
+        raise NotImplementedError
+
+    def _control(self, delayed, z, current, out, desired, info) -> None:
+        """The plant's compiled control map into ``out``, ``desired`` and ``info`` (``z`` left as it is)."""
+        raise NotImplementedError
+
+    def _recursion(self, history, z, states, zs) -> int:
+        """The plant's compiled recursion: fills ``states`` and ``zs`` from ``history`` and ``z``
+        (stepped in place); returns the rows filled."""
+        raise NotImplementedError
+
     def demand(self, state, z) -> np.ndarray:
         """alpha_bar (N) from the same control law with the limit off and u_f raised by a constant.
 
@@ -518,46 +591,21 @@ class BuiltinLoop(PreparedLoop):
     run, hill : as for :class:`PreparedLoop`.
     """
 
-    def period_map(self, states, inputs) -> np.ndarray:
-        states = np.ascontiguousarray(np.atleast_2d(states), dtype=np.float64)
-        inputs = np.ascontiguousarray(np.atleast_2d(inputs), dtype=np.float64)
-        out = np.empty_like(states)
+    def _period(self, states, inputs, out) -> None:
         r = self.run
         if self.is_hill:
             _period_hill(r.settings, r.arm, r.sites, self.hill, states, inputs, out)
         else:
             _period_ideal(r.settings, r.arm, r.sites, states, inputs, out)
-        return out
 
-    def control(self, delayed, z, current):
-        delayed = np.ascontiguousarray(np.atleast_2d(delayed), dtype=np.float64)
-        z = np.ascontiguousarray(np.broadcast_to(z, (delayed.shape[0], 2)), dtype=np.float64)
-        current = np.ascontiguousarray(np.broadcast_to(current, delayed.shape), dtype=np.float64)
-        R, m = delayed.shape[0], self.n_input
-        out = np.empty((R, m))
-        desired = np.empty((R, m))
-        info = np.empty((R, N_CONTROL))
+    def _control(self, delayed, z, current, out, desired, info) -> None:
         r = self.run
+        args = (r.settings, r.arm, r.sites, r.uf, r.arm_hat, r.sites_hat)
         if self.is_hill:
-            _control_hill(
-                r.settings,
-                r.arm,
-                r.sites,
-                r.uf,
-                r.arm_hat,
-                r.sites_hat,
-                self.hill,
-                delayed,
-                z,
-                current,
-                out,
-                desired,
-                info,
-            )
+            _control_hill(*args, self.hill, delayed, z, current, out, desired, info)
         else:
-            _control_ideal(r.settings, r.arm, r.sites, r.uf, r.arm_hat, r.sites_hat, delayed, z, out, info)
+            _control_ideal(*args, delayed, z, out, info)
             desired[:] = out
-        return out, desired, info
 
     def start(self) -> np.ndarray:
         sc = self.run.scenario
@@ -590,35 +638,11 @@ class BuiltinLoop(PreparedLoop):
             "deactivating": BuiltinLoop(self.run, complete(falling)),
         }
 
-    def iterate(self, history, z0, steps: int) -> tuple[np.ndarray, np.ndarray]:
-        """The loop's recursion for ``steps`` samples from ``history`` (D + 1, n), oldest first, and ``z0``.
-
-        Returns (states (K, n), integrals (K, 2)), K <= ``steps`` (shorter
-        if the state stopped being finite); row 0 is the last row of
-        ``history``.
-        """
-        history = np.ascontiguousarray(history, dtype=np.float64)
-        if history.shape != (self.delay_samples + 1, self.n_state):
-            raise ValueError(
-                f"history must be ({self.delay_samples + 1}, {self.n_state}), got {history.shape}"
-            )
-        states = np.empty((int(steps), self.n_state))
-        zs = np.empty((int(steps), 2))
+    def _recursion(self, history, z, states, zs) -> int:
         r = self.run
-        k = _iterate(
-            r.settings,
-            r.arm,
-            r.sites,
-            r.uf,
-            r.arm_hat,
-            r.sites_hat,
-            self.hill,
-            history,
-            np.asarray(z0, dtype=np.float64).copy(),
-            states,
-            zs,
+        return _iterate(
+            r.settings, r.arm, r.sites, r.uf, r.arm_hat, r.sites_hat, self.hill, history, z, states, zs
         )
-        return states[:k], zs[:k]
 
 
 def builtin_loop(run: PreparedRun, hill: np.ndarray | None = None) -> BuiltinLoop:
