@@ -127,6 +127,12 @@ _min_eig = min_eig  # the name analysis.field imports
 # --------------------------------------------------------------------------
 
 
+@jit(inline="always")
+def _trig(y):
+    """(cos theta1, sin theta1, cos(theta1 + theta2), sin(theta1 + theta2)) of the posture ``y`` (rad)."""
+    return math.cos(y[0]), math.sin(y[0]), math.cos(y[0] + y[1]), math.sin(y[0] + y[1])
+
+
 class BuiltinField(namedtuple("BuiltinField", ["arm", "sites", "alpha", "q", "W", "hess", "k"])):
     """The field of the built-in arm holding constant tensions ``alpha`` (N): the true gravity, ideal muscles.
 
@@ -142,10 +148,7 @@ class BuiltinField(namedtuple("BuiltinField", ["arm", "sites", "alpha", "q", "W"
     def residual(self, y):
         """F = W alpha - g (N m) at ``y``."""
         arm = self.arm
-        c1 = math.cos(y[0])
-        s1 = math.sin(y[0])
-        c12 = math.cos(y[0] + y[1])
-        s12 = math.sin(y[0] + y[1])
+        c1, s1, c12, s12 = _trig(y)
         muscles_at(arm, self.sites, c1, s1, c12, s12, self.q, self.W)
         g1, g2 = gravity_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], c1, c12)
         r = np.empty(2)
@@ -159,10 +162,7 @@ class BuiltinField(namedtuple("BuiltinField", ["arm", "sites", "alpha", "q", "W"
     def linearise(self, y):
         """K = -dF/dtheta (N m/rad) at ``y`` into ``k``: analytic, from the sites' second derivatives."""
         arm = self.arm
-        c1 = math.cos(y[0])
-        s1 = math.sin(y[0])
-        c12 = math.cos(y[0] + y[1])
-        s12 = math.sin(y[0] + y[1])
+        c1, s1, c12, s12 = _trig(y)
         muscle_hessians_at(arm, self.sites, c1, s1, c12, s12, self.hess)
         k11, k12, k22 = gravity_stiffness_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
         for j in range(self.alpha.shape[0]):
@@ -197,10 +197,7 @@ class BuiltinField(namedtuple("BuiltinField", ["arm", "sites", "alpha", "q", "W"
     def potential(self, y):
         """V(theta) = sum_j alpha_j q_j + gravitational potential (J): F = -dV/dtheta."""
         arm = self.arm
-        c1 = math.cos(y[0])
-        s1 = math.sin(y[0])
-        c12 = math.cos(y[0] + y[1])
-        s12 = math.sin(y[0] + y[1])
+        c1, s1, c12, s12 = _trig(y)
         muscles_at(arm, self.sites, c1, s1, c12, s12, self.q, self.W)
         v = gravity_potential_at(arm, arm[M1], arm[M2], arm[LG1], arm[LG2], s1, s12)
         for j in range(self.alpha.shape[0]):
@@ -427,10 +424,6 @@ def _limit_note(ctrl: ControllerConfig, uf: np.ndarray, v: float) -> str:
     return ""
 
 
-def _stiffness_record(arm: ArmParameters, theta_e: np.ndarray, K: np.ndarray) -> dict[str, Any]:
-    return _stiffness_from(jacobian(arm, theta_e), K)
-
-
 def _stiffness_from(J: np.ndarray, K: np.ndarray) -> dict[str, Any]:
     eigs = np.linalg.eigvalsh(K)
     Jinv = np.linalg.inv(J)
@@ -503,55 +496,37 @@ def equilibrium(
         return _model_equilibrium(sc, ctrl, plant.source, xd)
     if sc.hill is not None:
         return _hill_equilibrium(sc, ctrl, xd)
+    sc, target, given, theta_d = _target(sc, xd)
+    ff = feedforward_part(ctrl)
+    # the field is mapped where a run would be refused too (a pull-only clip, a low limit)
+    uf, chosen = feedforward_input(
+        sc.arm, sc.muscles, sc.estimate, ff, target, check=False, theta_d=given, details=True
+    )
+    out = np.empty((1, N_OUT))
+    status = np.empty(1, dtype=np.int64)
+    _equilibria(
+        sc.arm.packed(), sc.muscles.packed(), _settings(sc, ff), uf[None, :], theta_d[None, :], out, status
+    )
+    alpha, v, _ = feedforward_tensions(sc, ctrl, uf)
+    row = out[0]
+    K = np.array([[row[K11], row[K12]], [row[K12], row[K22]]])
+    return _assemble(
+        sc.muscles.names, ctrl, ff, target, theta_d, alpha, uf, v, chosen, int(status[0]), row[METHOD],
+        row[[TH1, TH2]], row[[F1, F2]], K, row[ITER],
+        end=lambda q: end_point(sc.arm, q), jac=lambda q: jacobian(sc.arm, q),
+    )  # fmt: skip
+
+
+def _target(sc: Scenario, xd):
+    """(scenario, x_d (m), the posture given for it or None, theta_d (rad)): the task's target, or ``xd``."""
     if xd is None:
         sc.check_reach()
         sc = posed(sc)
         target, given = sc.task.xd, sc.task.theta_d
     else:
         target, given = sc.arm.check_reach(xd, name="xd"), None
-    ff = feedforward_part(ctrl)
-    # the field is mapped where a run would be refused too (a pull-only clip, a low limit)
-    uf, chosen = feedforward_input(
-        sc.arm, sc.muscles, sc.estimate, ff, target, check=False, theta_d=given, details=True
-    )
     theta_d = inverse_kinematics(sc.arm, target, name="xd") if given is None else np.array(given)
-    s = _settings(sc, ff)
-    out = np.empty((1, N_OUT))
-    status = np.empty(1, dtype=np.int64)
-    _equilibria(sc.arm.packed(), sc.muscles.packed(), s, uf[None, :], theta_d[None, :], out, status)
-    alpha, v, _ = feedforward_tensions(sc, ctrl, uf)
-    row = out[0]
-    base = dict(
-        controller=ctrl.kind,
-        gamma=ctrl.gamma,
-        x_d=np.array(target),
-        theta_d=theta_d,
-        tensions=alpha,
-        uf=uf,
-        pull_only=tuple(n for n, u in zip(sc.muscles.names, uf, strict=True) if u < 0.0),
-        limited=_limit_note(ff, uf, v),
-        iterations=int(row[ITER]),
-        method=METHODS[int(row[METHOD])],
-        internal_force=chosen.k_e,
-        internal_force_how=chosen.how,
-        note=chosen.note,
-        muscle_names=sc.muscles.names,
-    )
-    if int(status[0]) != FOUND:
-        return Equilibrium(found=False, reason=SOLVE_REASONS[int(status[0])], **base)
-    theta_e = row[[TH1, TH2]].copy()
-    K = np.array([[row[K11], row[K12]], [row[K12], row[K22]]])
-    x_e = end_point(sc.arm, theta_e)
-    return Equilibrium(
-        found=True,
-        reason="",
-        theta_e=theta_e,
-        x_e=x_e,
-        error_m=float(np.hypot(*(x_e - target))),
-        residual_Nm=float(np.hypot(row[F1], row[F2])),
-        **_stiffness_record(sc.arm, theta_e, K),
-        **base,
-    )
+    return sc, target, given, theta_d
 
 
 # --------------------------------------------------------------------------
@@ -669,18 +644,12 @@ def _hill_equilibrium(sc: Scenario, ctrl: ControllerConfig, xd) -> Equilibrium:
     """:func:`equilibrium` with the scenario's Hill-type muscles on the built-in arm (:class:`HillField`)."""
     from ..physics.hill import hill_parameters
 
-    if xd is None:
-        sc.check_reach()
-        sc = posed(sc)
-        target, given = sc.task.xd, sc.task.theta_d
-    else:
-        target, given = sc.arm.check_reach(xd, name="xd"), None
+    sc, target, given, theta_d = _target(sc, xd)
     ff = feedforward_part(ctrl)
     params = hill_parameters(sc.hill, sc.arm, sc.muscles)
     uf, chosen = feedforward_input(
         sc.arm, sc.muscles, sc.estimate, ff, target, check=False, theta_d=given, details=True, hill=params
     )
-    theta_d = inverse_kinematics(sc.arm, target, name="xd") if given is None else np.array(given)
     alpha, v, _ = feedforward_tensions(sc, ctrl, uf)
     field = HillField(sc.arm, sc.muscles, params, alpha, ctrl.activation)
     status, method, th, F, K, it = solve_field(field, theta_d, BUILTIN_BOUNDS)
@@ -693,16 +662,18 @@ def _hill_equilibrium(sc: Scenario, ctrl: ControllerConfig, xd) -> Equilibrium:
     )  # fmt: skip
 
 
+#: Why a user's model refuses a believed kinematics.
+_OWN_GEOMETRY = (
+    "a user's model is its own geometry: believed link lengths or muscle sites describe the built-in arm"
+)
+
+
 def _model_equilibrium(sc: Scenario, ctrl: ControllerConfig, source, xd) -> Equilibrium:
     """:func:`equilibrium` on a user's MuJoCo model (:class:`musculo.mujoco.model_forces.ModelField`)."""
     from ..mujoco.model_forces import ModelField
 
     if sc.estimate.kinematic:
-        raise ParameterError(
-            "a user's model is its own geometry: believed link lengths or muscle sites describe the "
-            "built-in arm",
-            field="estimate.length, estimate.muscles",
-        )
+        raise ParameterError(_OWN_GEOMETRY, field="estimate.length, estimate.muscles")
     user = source.user(None)
     if xd is None:
         theta_d, target = user.target(sc.task, "target")

@@ -207,6 +207,24 @@ def field_within(bounds, y):
 
 
 @register_jitable
+def _tested(p, r, size):
+    """What the test of a point says: NON_FINITE, FOUND (converged), or NO_CONVERGENCE (go on)."""
+    if not math.isfinite(size):
+        return NON_FINITE
+    if converged(p, r, size):
+        return FOUND
+    return NO_CONVERGENCE
+
+
+@register_jitable
+def _cut(p, d, max_step):
+    """Shorten the step ``d`` in place to :func:`step_size` ``max_step``."""
+    length = step_size(p, d)
+    if length > max_step:
+        d *= max_step / length
+
+
+@register_jitable
 def newton(p, y, max_iter, halvings, max_step):
     """Solve residual(y) = 0 from ``y`` by damped Newton; returns (status, y, r, iterations, checks).
 
@@ -227,18 +245,14 @@ def newton(p, y, max_iter, halvings, max_step):
     checks = 0
     while it < max_iter:
         checks += 1
-        if not math.isfinite(size):
-            status = NON_FINITE
-            break
-        if converged(p, r, size):
-            status = FOUND
+        ended = _tested(p, r, size)
+        if ended != NO_CONVERGENCE:
+            status = ended
             break
         if not direction(p, r, d):
             status = SINGULAR
             break
-        length = step_size(p, d)
-        if length > max_step:
-            d *= max_step / length
+        _cut(p, d, max_step)
         step = 1.0
         accepted = False
         for _ in range(halvings):
@@ -278,20 +292,16 @@ def descend(p, y):
     size = merit(p, r)
     d = np.empty(2)
     while it < MAX_DESCENT:
-        if not math.isfinite(size):
-            status = NON_FINITE
-            break
-        if converged(p, r, size):
-            status = FOUND
+        ended = _tested(p, r, size)
+        if ended != NO_CONVERGENCE:
+            status = ended
             break
         k11, k12, k22 = stiffness_terms(p)
         lam = min_eig(k11, k12, k22)
         scale = abs(k11) + abs(k22) + 1e-12
         mu = 0.0 if lam > 1e-8 * scale else 1e-3 * scale - lam
         field_direction(k11 + mu, k12, k22 + mu, r, d, False)
-        length = step_size(p, d)
-        if length > MAX_STEP:
-            d *= MAX_STEP / length
+        _cut(p, d, MAX_STEP)
         slope = d[0] * r[0] + d[1] * r[1]  # -dV along the step, > 0
         v0 = potential(p, y)
         step = 1.0
