@@ -42,6 +42,7 @@ UPWARD_ALLOWED = {
     ("sweep/atlas.py", "figures"),
     ("analysis/field.py", "figures"),
     ("analysis/tune.py", "figures"),
+    ("analysis/equilibrium.py", "figures"),
 }
 
 

@@ -208,3 +208,92 @@ def test_without_internal_force_the_arm_falls_to_where_the_solve_says():
     theta = simulate_from(sc, ctrl, eq, eq.theta_d, 20.0)
     wrapped = (theta[-1] - eq.theta_e + np.pi) % (2 * np.pi) - np.pi  # theta1 may end one turn away
     assert np.abs(wrapped).max() < 1e-6
+
+
+# --------------------------------------------------------------------------
+# one solver: the compiled built-in field's steps, run as Python, give the same bits
+# --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("name", "kind", "xd"),
+    [
+        ("swing-up", "feedforward", None),
+        ("swing-down", "proposed", None),  # Newton fails near x_d: the descent
+        ("swing-up", "feedforward", LOW_TARGET),
+    ],
+)
+def test_the_solver_run_as_python_takes_the_compiled_steps_to_the_bit(name, kind, xd):
+    """The built-in field's problem, solved by the shared solver uncompiled, against the compiled solve."""
+    from musculo.analysis.equilibrium import METHODS, BuiltinField
+    from musculo.physics import _rest_solver as rest_solver
+
+    eq = equilibrium(name, kind, xd=xd)
+    sc = musculo.load_scenario(name)
+    m = len(sc.muscles.names)
+    problem = BuiltinField(
+        sc.arm.packed(), sc.muscles.packed(), eq.tensions, np.empty(m), np.empty((2, m)), np.empty((m, 2, 2)),
+        np.empty(3),
+    )  # fmt: skip
+    status, method, theta, F, iterations = rest_solver.solve(problem, np.array(eq.theta_d, dtype=float))
+    assert status == rest_solver.FOUND and eq.method == METHODS[method]
+    np.testing.assert_array_equal(theta, eq.theta_e)
+    np.testing.assert_array_equal(problem.k[[0, 1, 2]], eq.stiffness[[0, 0, 1], [0, 1, 1]])
+    assert float(np.hypot(*F)) == eq.residual_Nm and iterations == eq.iterations
+
+
+# --------------------------------------------------------------------------
+# save and plot
+# --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("xd", [None, LOW_TARGET])
+def test_save_writes_the_dict_as_json_whole_and_returns_the_folder(tmp_path, xd):
+    import json
+
+    from musculo.files import leftovers
+
+    eq = equilibrium("swing-up", "proposed", xd=xd)
+    folder = tmp_path / "new" / "eq"
+    assert eq.save(folder) == folder
+    assert sorted(p.name for p in folder.iterdir()) == ["equilibrium.json"] and leftovers(folder) == []
+    text = (folder / "equilibrium.json").read_text()
+    assert text == json.dumps(eq.to_dict(), indent=2) + "\n"
+    assert json.loads(text)["theta_e"] == eq.theta_e.tolist()
+    eq.save(folder)  # again over the same file
+    assert sorted(p.name for p in folder.iterdir()) == ["equilibrium.json"]
+
+
+def test_plot_draws_the_arm_at_theta_e_ending_at_x_e_and_its_stiffness_ellipse(tmp_path):
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Ellipse
+
+    from musculo.config.params import L1
+
+    sc = musculo.load_scenario("swing-up")
+    eq = equilibrium(sc, "feedforward")
+    fig = eq.plot(tmp_path / "eq.png")
+    assert isinstance(fig, Figure) and (tmp_path / "eq.png").stat().st_size > 0
+    lines = {line.get_label(): line.get_xydata() for line in fig.axes[0].get_lines()}
+    arm_e, arm_d = lines["theta_e"], lines["theta_d"]
+    np.testing.assert_allclose(arm_e[-1], eq.x_e, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(arm_d[-1], eq.x_d, rtol=0, atol=1e-15)
+    # the elbow lies on the upper link's direction at its length, for each posture
+    l1 = sc.arm.packed()[L1]
+    for arm, theta in ((arm_e, eq.theta_e), (arm_d, eq.theta_d)):
+        np.testing.assert_allclose(arm[1], l1 * np.array([np.cos(theta[0]), np.sin(theta[0])]), atol=1e-12)
+    (ellipse,) = [p for p in fig.axes[0].patches if isinstance(p, Ellipse)]
+    np.testing.assert_allclose(ellipse.center, eq.x_e, rtol=0, atol=1e-15)
+    assert ellipse.angle == pytest.approx(np.degrees(eq.ellipse_angle))
+    assert ellipse.height / ellipse.width == pytest.approx(eq.ellipse_axes[0] / eq.ellipse_axes[1])
+
+
+def test_plot_of_no_equilibrium_draws_the_target_alone():
+    sc = musculo.load_scenario("swing-up").with_overrides(
+        {"controller.gamma": 0.0, "estimate.mass": [0.0, 0.0]}, controller="feedforward"
+    )
+    eq = equilibrium(sc, "feedforward")
+    ax = eq.plot().axes[0]
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert "theta_d" in labels and "theta_e" not in labels and "x_e" not in labels
+    assert not ax.patches and "no equilibrium" in ax.get_title()

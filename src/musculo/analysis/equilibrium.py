@@ -34,10 +34,12 @@ to remove the offset |x_e - x_d|.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from collections import namedtuple
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -48,6 +50,7 @@ from ..config.params import LG1, LG2, M1, M2, ArmParameters
 from ..config.scenario import Scenario
 from ..control.feedforward import feedforward_input, feedforward_part
 from ..errors import ParameterError
+from ..files import write_text
 from ..physics import _rest_solver as rest_solver
 from ..physics._dynamics import gravity_at, gravity_potential_at, gravity_stiffness_at
 from ..physics._muscles import muscle_hessians_at, muscles_at
@@ -374,6 +377,42 @@ class Equilibrium:
             return v
 
         return {f.name: plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``equilibrium.json`` (:meth:`to_dict`, indented by two) into ``folder``, atomically.
+
+        Parameters
+        ----------
+        folder : str or Path
+            Created if it does not exist.
+
+        Returns
+        -------
+        Path
+            ``folder``.
+        """
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_text(folder / "equilibrium.json", json.dumps(self.to_dict(), indent=2) + "\n")
+        return folder
+
+    def plot(self, path: str | Path | None = None):
+        """The arm at theta_d and at theta_e, and the stiffness ellipse at x_e.
+
+        Drawn by :func:`musculo.figures.equilibrium.plot_equilibrium`.
+
+        Parameters
+        ----------
+        path : str or Path, optional
+            Where to save the figure (its suffix names the format).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from ..figures.equilibrium import plot_equilibrium
+
+        return plot_equilibrium(self, path=path)
 
     def summary(self) -> str:
         """A few lines for the terminal."""
