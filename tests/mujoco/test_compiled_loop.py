@@ -117,15 +117,19 @@ def test_a_source_carries_its_model_compiled(tmp_path):
 
 
 def test_a_control_mujoco_refuses_ends_the_run(tmp_path):
-    """MuJoCo zeroes a huge control and goes on; the run ends there, saying why."""
+    """MuJoCo zeroes a huge control and goes on; the run ends there, saying why.
+
+    A force bound keeps gamma at most 1e6 N, so the huge control comes from
+    a feedback gain instead (the proposed controller's first sample).
+    """
     sc = musculo.load_scenario("swing-up").with_overrides(
-        {"controller.gamma": 1e11, "task.duration": 0.5}, controller="feedforward"
+        {"controller.kp": [1e12, 1e12], "task.duration": 0.5}, controller="proposed"
     )
-    r = musculo.simulate(sc, "feedforward", plant="mujoco")
+    r = musculo.simulate(sc, "proposed", plant="mujoco")
     assert r.status is Status.PLANT_FAILED and r.diverged
     assert len(r.t) == 1 and "MuJoCo" in r.reason
     # the built-in plant takes the same tensions and goes on (or diverges) by itself
-    assert musculo.simulate(sc, "feedforward").status is not Status.PLANT_FAILED
+    assert musculo.simulate(sc, "proposed").status is not Status.PLANT_FAILED
 
 
 def test_the_exported_model_is_the_scenarios_arm():

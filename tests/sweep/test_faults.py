@@ -19,7 +19,7 @@ from musculo.sweep import read_results, run_sweep
 SRC = Path(__file__).resolve().parents[2] / "src"
 GRID = [
     "--grid",
-    "controller.delay=0.1:0.4:0.1",
+    "controller.delay=0.1..0.4+0.1",
     "--grid",
     "estimate.mass=" + ",".join(f"[{m},0.95]" for m in (1.2, 1.4, 1.678, 1.9, 2.1)),
 ]

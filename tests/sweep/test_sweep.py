@@ -50,7 +50,7 @@ def test_mapping_grid_is_the_cartesian_product_first_key_slowest():
 
 
 def test_grid_option_parses_lists_pairs_and_ranges():
-    assert parse_grid_option("controller.delay=0:0.1:0.05") == ("controller.delay", [0.0, 0.05, 0.1])
+    assert parse_grid_option("controller.delay=0..0.1+0.05") == ("controller.delay", [0.0, 0.05, 0.1])
     assert parse_grid_option("controller.delay=0,0.3") == ("controller.delay", [0, 0.3])
     assert parse_grid_option("estimate.mass=[1.5,1.0],[1.7,0.95]") == (
         "estimate.mass",
@@ -216,7 +216,7 @@ def test_command_line_sweep_writes_results_and_plot(tmp_path, capsys):
         "sweep",
         "swing-up",
         "--grid",
-        "controller.delay=0:0.1:0.05",
+        "controller.delay=0..0.1+0.05",
         "--out",
         str(out),
         "--plot",

@@ -332,6 +332,10 @@ class Equilibrium:
     muscle_names : tuple of str
     believed : str
         On a model: what the controller believes of its inertials (g_hat).
+    contacts : str
+        On a model: the contacts that act at theta_d and their torque, which
+        the field includes (:meth:`musculo.mujoco.model_forces.ModelField.contact_text`);
+        empty where none act (and then left out of :meth:`to_dict`).
     """
 
     found: bool
@@ -363,6 +367,7 @@ class Equilibrium:
     produced: np.ndarray | None = None
     muscle_names: tuple[str, ...] = ()
     believed: str = ""
+    contacts: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for JSON: arrays as lists, SI units."""
@@ -376,7 +381,11 @@ class Equilibrium:
                 return list(v)
             return v
 
-        return {f.name: plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        return {
+            f.name: plain(getattr(self, f.name))
+            for f in dataclasses.fields(self)
+            if f.name != "contacts" or self.contacts
+        }
 
     def save(self, folder: str | Path) -> Path:
         """Write ``equilibrium.json`` (:meth:`to_dict`, indented by two) into ``folder``, atomically.
@@ -424,7 +433,7 @@ class Equilibrium:
         )
         where = f" on {self.model}" if self.model else ""
         head = f"{whose} ({force}){where}, x_d = {self.x_d.round(4).tolist()} m"
-        first = [head] + [line for line in (self.believed, self.note) if line]
+        first = [head] + [line for line in (self.believed, self.contacts, self.note) if line]
         if not self.found:
             return "\n".join([*first, f"no equilibrium: {self.reason}"])
         lines = [
@@ -710,7 +719,9 @@ _OWN_GEOMETRY = (
 def _model_equilibrium(sc: Scenario, ctrl: ControllerConfig, source, xd) -> Equilibrium:
     """:func:`equilibrium` on a user's MuJoCo model (:class:`musculo.mujoco.model_forces.ModelField`)."""
     from ..mujoco.model_forces import ModelField
+    from ..mujoco.plant import written_arm
 
+    written_arm(sc, source.path)  # the model is the plant: a scenario's [arm] would change nothing
     if sc.estimate.kinematic:
         raise ParameterError(_OWN_GEOMETRY, field="estimate.length, estimate.muscles")
     user = source.user(None)
@@ -732,13 +743,13 @@ def _model_equilibrium(sc: Scenario, ctrl: ControllerConfig, source, xd) -> Equi
     return _assemble(
         user.muscle_names, ctrl, ff, target, theta_d, alpha, uf, v, chosen, status, method, th, F, K, it,
         end=user.end_point, jac=jac, produced=field.produced if user.is_hill else None, model=source.path,
-        believed=user.believed_inertials(sc.estimate)[2],
+        believed=user.believed_inertials(sc.estimate)[2], contacts=field.contact_text(theta_d),
     )  # fmt: skip
 
 
 def _assemble(
     names, ctrl, ff, target, theta_d, alpha, uf, v, chosen, status, method, th, F, K, it, *,
-    end, jac, produced=None, model="", believed="",
+    end, jac, produced=None, model="", believed="", contacts="",
 ) -> Equilibrium:  # fmt: skip
     """The :class:`Equilibrium` of a :func:`solve_field` result."""
     base = dict(
@@ -758,6 +769,7 @@ def _assemble(
         model=model or "",
         muscle_names=tuple(names),
         believed=believed,
+        contacts=contacts,
     )
     if status != FOUND:
         return Equilibrium(found=False, reason=_reason(status, model), **base)

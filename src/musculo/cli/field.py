@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
 from .outputs import claimed, keeps, outputs
@@ -115,7 +114,6 @@ def execute(args: argparse.Namespace) -> int:
     from ..analysis.field import basin_map, check_basin, field_map, gamma_map
     from ..config.load import load_scenario
     from ..config.registry import PAPER_SCENARIOS
-    from ..files import write_text
     from ..sim.prepare import posed
     from ..sweep.progress import StderrProgress
 
@@ -175,7 +173,7 @@ def execute(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
         asked = [None, *(dest for dest in ("gamma_range", "basin") if getattr(args, dest))]
         outputs(out, sum(OUTPUTS.values(), ()), sum((OUTPUTS[dest] for dest in asked), ()))
-        write_text(out / "equilibrium.json", json.dumps(eq.to_dict(), indent=2) + "\n")
+        eq.save(out)
         print(eq.summary())
         fmap.write_csv(out / "field.csv")
         fmap.plot(targets=targets, path=out / "field.png")

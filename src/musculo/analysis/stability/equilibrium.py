@@ -27,6 +27,7 @@ import numpy as np
 from ...config.controller import ControllerConfig
 from ...config.scenario import Scenario
 from ...control.feedforward import holding_tension
+from ...physics import _rest_solver as rest_solver
 from ...physics.dynamics import gravity_torque
 from ...physics.muscles import moment_arms
 from ...run.plant import Plant
@@ -186,6 +187,65 @@ def holding_reason(run, loop: LoopMaps, v_last: float) -> str:
     return ""
 
 
+class _LoopProblem:
+    """The loop's rest as a problem of :func:`musculo.physics._rest_solver.newton` (run as Python).
+
+    The unknowns are the posture and the integral's steady components, y =
+    (theta, z[mask]); the residual is the period map's drift there
+    (:func:`_residuals`), its Jacobian a central difference (:data:`STEPS`)
+    taken where the solver asks for a direction. The merit weighs speeds by
+    the period and the integral by 1e3; a step is cut to 0.5 rad in theta.
+    """
+
+    def __init__(self, loop: LoopMaps, mask: np.ndarray):
+        self.loop, self.mask = loop, mask
+        self.n = 2 + int(mask.sum())
+        self.weight = np.concatenate([np.full(2, 1.0 / loop.period), np.full(self.n - 2, 1e3)])
+        self.at = None
+
+    def residual(self, y):
+        return _residuals(self.loop, y[None], self.mask)[0]
+
+    def linearise(self, y):
+        self.at = y  # the stencil is taken when a direction is asked for
+
+    def direction(self, res, d):
+        y, n = self.at, self.n
+        h = np.empty(n)
+        h[:2] = STEPS["state"]
+        h[2:] = STEPS["integral"] * np.maximum(np.abs(y[2:]), INTEGRAL_SCALE)
+        stencil = np.repeat(y[None], 2 * n, axis=0)
+        for i in range(n):
+            stencil[2 * i, i] += h[i]
+            stencil[2 * i + 1, i] -= h[i]
+        rows = _residuals(self.loop, stencil, self.mask)
+        J = ((rows[0::2] - rows[1::2]) / (2.0 * h)[:, None]).T
+        try:
+            step = np.linalg.solve(J, res)
+        except np.linalg.LinAlgError:
+            return False
+        if not np.all(np.isfinite(step)):
+            return False
+        d[:] = -step
+        return True
+
+    def merit(self, res):
+        return float(np.linalg.norm(res * self.weight))
+
+    def step_size(self, d):
+        return float(np.abs(d[:2]).max())
+
+    def converged(self, res, size):
+        return bool(np.all(np.abs(res[:2]) <= EQ_TOL_SPEED) and np.all(np.abs(res[2:]) <= EQ_TOL_ERROR))
+
+    def stalled(self, res, size):
+        # no decrease: accept only a point already at rounding
+        return bool(size < 1e-6 * (1.0 + size) and np.all(np.abs(res[:2]) <= 1e3 * EQ_TOL_SPEED))
+
+    def within(self, y, wide):
+        return True  # the reachable postures are judged with the reason below
+
+
 def loop_equilibrium(loop: LoopMaps, *, start=None, target=None, uf_holds=None) -> LoopEquilibrium:
     """The closed loop's equilibrium by Newton's method on ``loop``'s maps (see the module docstring).
 
@@ -209,52 +269,9 @@ def loop_equilibrium(loop: LoopMaps, *, start=None, target=None, uf_holds=None) 
     r = int(mask.sum())
     y = np.zeros(2 + r)
     y[:2] = loop.start() if start is None else start
-    h = np.empty(2 + r)
-    weight = np.concatenate([np.full(2, 1.0 / loop.period), np.full(r, 1e3)])
-
-    def merit(res):
-        return float(np.linalg.norm(res * weight))
-
-    res = _residuals(loop, y[None], mask)[0]
-    it = 0
-    ok = False
-    while it < EQ_MAX_ITER:
-        it += 1
-        if not np.all(np.isfinite(res)):
-            break
-        if np.all(np.abs(res[:2]) <= EQ_TOL_SPEED) and np.all(np.abs(res[2:]) <= EQ_TOL_ERROR):
-            ok = True
-            break
-        h[:2] = STEPS["state"]
-        h[2:] = STEPS["integral"] * np.maximum(np.abs(y[2:]), INTEGRAL_SCALE)
-        stencil = np.repeat(y[None], 2 * (2 + r), axis=0)
-        for i in range(2 + r):
-            stencil[2 * i, i] += h[i]
-            stencil[2 * i + 1, i] -= h[i]
-        rows = _residuals(loop, stencil, mask)
-        J = ((rows[0::2] - rows[1::2]) / (2.0 * h)[:, None]).T
-        try:
-            step = np.linalg.solve(J, res)
-        except np.linalg.LinAlgError:
-            break
-        if not np.all(np.isfinite(step)):
-            break
-        size = float(np.abs(step[:2]).max())
-        if size > 0.5:
-            step *= 0.5 / size
-        base = merit(res)
-        lam = 1.0
-        for _ in range(30):
-            trial = y - lam * step
-            tres = _residuals(loop, trial[None], mask)[0]
-            if np.all(np.isfinite(tres)) and merit(tres) < base:
-                break
-            lam *= 0.5
-        else:
-            # no decrease: accept only a point already at rounding
-            ok = merit(res) < 1e-6 * (1.0 + base) and np.all(np.abs(res[:2]) <= 1e3 * EQ_TOL_SPEED)
-            break
-        y, res = trial, tres
+    # the one damped Newton of the static fields, on the period map's residuals
+    status, y, res, _, it = rest_solver.newton(_LoopProblem(loop, mask), y, EQ_MAX_ITER, 30, 0.5)
+    ok = status == rest_solver.FOUND
     z = np.zeros(2)
     z[mask] = y[2:]
     state, output, desired, info = _rest(loop, y[:2], z)
