@@ -16,6 +16,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "musculo"
 #: gymnasium stays an optional extra.
 LAYERS = [
     "errors",
+    "protocol",
     "version",
     "files",
     "_jit",

@@ -36,8 +36,8 @@ def converges(result, tolerance=0.002) -> bool:
 def swing_up_09(tmp_path_factory) -> tuple[Tuning, musculo.Scenario]:
     tuning = tune("swing-up", 0.9, seed=0, budget=64)
     out = tmp_path_factory.mktemp("tune-swing-up")
-    toml, _ = tuning.save(out)
-    return tuning, musculo.load_scenario(toml)
+    assert tuning.save(out) == out
+    return tuning, musculo.load_scenario(out / "tuned.toml")
 
 
 def test_swing_up_tuned_to_0_9_s_settles_then_and_converges(swing_up_09):

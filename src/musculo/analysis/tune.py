@@ -265,9 +265,9 @@ class Tuning:
             "settings": self.settings,
         }
 
-    def save(self, out_dir: str | Path) -> tuple[Path, Path]:
-        """Write ``out_dir/tuned.toml`` (a complete scenario file) and ``out_dir/tuning.json``."""
-        out = Path(out_dir)
+    def save(self, folder: str | Path) -> Path:
+        """Write ``tuned.toml`` (a complete scenario file) and ``tuning.json`` into ``folder``; returns it."""
+        out = Path(folder)
         out.mkdir(parents=True, exist_ok=True)
         s = self.settings
         how = f"musculo tune {s.get('source', self.scenario.name)}" + (
@@ -278,9 +278,9 @@ class Tuning:
             f"5 % settling time {self.settling_time_s:.3f} s (target {self.target_s:.3f} s), "
             f"final error {self.final_error_m * 1e3:.2f} mm, peak tension {self.peak_force_N:.1f} N."
         )
-        toml = write_text(out / "tuned.toml", scenario_toml(self.scenario, header))
-        data = write_text(out / "tuning.json", json.dumps(self.to_dict(), indent=2) + "\n")
-        return toml, data
+        write_text(out / "tuned.toml", scenario_toml(self.scenario, header))
+        write_text(out / "tuning.json", json.dumps(self.to_dict(), indent=2) + "\n")
+        return out
 
 
 def _target(scenario: Scenario, settling_time, match, kind, source=None) -> float:

@@ -64,7 +64,7 @@ def execute(args: argparse.Namespace) -> int:
             **pick(args, "match", "controller", "full", "tolerance", "seed", "budget"),
         )
         keeps(args, f"{out} may hold part of this command's files; run the same command again")
-        toml, data = tuning.save(out)
+        tuning.save(out)
     print(tuning.summary())
-    print(f"wrote {toml} and {data}")
+    print(f"wrote {out / 'tuned.toml'} and {out / 'tuning.json'}")
     return 0

@@ -166,9 +166,9 @@ class Result:
             cols += [self.ctrl, self.act]
         return np.column_stack(cols)
 
-    def save(self, directory: str | Path) -> Path:
-        """Write ``trajectory.csv`` and ``metrics.json`` into ``directory`` (created)."""
-        out = Path(directory)
+    def save(self, folder: str | Path) -> Path:
+        """Write ``trajectory.csv`` and ``metrics.json`` into ``folder`` (created); returns the folder."""
+        out = Path(folder)
         out.mkdir(parents=True, exist_ok=True)
         buf = io.StringIO(newline="")
         writer = csv.writer(buf, lineterminator="\n")  # not csv's default "\r\n"
@@ -232,8 +232,8 @@ class Result:
             )
         return "\n".join(lines)
 
-    def plot(self, **kwargs):
-        """Plot this result (see :func:`musculo.figures.plots.plot_results`)."""
+    def plot(self, path: str | Path | None = None, **kwargs):
+        """Plot this result, saved to ``path`` when given (see :func:`musculo.figures.plots.plot_results`)."""
         from ..figures.plots import plot_results
 
-        return plot_results([self], **kwargs)
+        return plot_results([self], path=path, **kwargs)
