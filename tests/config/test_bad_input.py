@@ -127,7 +127,8 @@ def test_huge_numbers_are_refused_not_overflowed(tmp_path):
 def test_the_schema_types_every_field_of_every_record():
     """TYPES names each record field, no more: a new field cannot escape the type check."""
     for section, cls in {**schema.SECTIONS, "controller": musculo.ControllerConfig}.items():
-        assert set(schema.TYPES[section]) == {f.name for f in dataclasses.fields(cls)}, section
+        in_file = {f.name for f in dataclasses.fields(cls) if f.metadata.get("file", True)}
+        assert set(schema.TYPES[section]) == in_file, section
         # each typed for real: a field whose annotation the schema cannot read needs an entry
         untyped = [k for k, expect in schema.TYPES[section].items() if expect is schema.ANY]
         assert not untyped, (section, untyped)

@@ -252,3 +252,23 @@ def test_overrides_reach_the_paper_muscles_and_refuse_unknown_paths():
     for key in ("nothing.mass", "task.x0.first", "controllers.pid.gamma"):
         with pytest.raises(musculo.ScenarioError, match=re.escape(repr(key))):
             base.with_overrides({key: 1.0}, "proposed")
+
+
+def test_an_estimate_remembers_what_was_written_through_its_dict_form():
+    """Left out stays left out (a user model's own inertials); written stays written, Table 3 or not."""
+    from musculo.config.load import scenario_from_dict
+
+    base = musculo.load_scenario("swing-up")
+    assert base.estimate.written == frozenset()
+    assert "mass" not in base.to_dict()["estimate"] and "com" not in base.to_dict()["estimate"]
+    table3 = base.with_overrides({"estimate.mass": [1.678, 0.95]})
+    assert table3.estimate == base.estimate and table3.estimate.written == {"mass"}
+    again = scenario_from_dict(table3.to_dict())
+    assert again.estimate.written == {"mass"} and again == table3
+    assert again.with_overrides({"controller.gamma": 100.0}).estimate.written == {"mass"}
+    other = musculo.Estimate(mass=(1.5, 1.0))
+    assert other.written == {"mass"}  # differs from Table 3: written, even from Python
+    assert musculo.Estimate(written=frozenset({"com"})).written == {"com"}
+    with pytest.raises(musculo.ParameterError, match="estimate.written"):
+        musculo.Estimate(written=frozenset({"length"}))
+    assert "written" not in musculo.config.schema.TYPES["estimate"]  # no key of the file

@@ -6,7 +6,6 @@ scenario writes are used; ``[arm]`` and an end offset the model cannot have
 are refused in one line naming them.
 """
 
-import dataclasses
 import warnings
 
 import numpy as np
@@ -95,13 +94,6 @@ def test_a_model_without_contacts_keeps_its_field_bit_for_bit(walled, tmp_path):
     assert field.contacts(theta) == []
 
 
-@dataclasses.dataclass(frozen=True)
-class WrittenEstimate(Estimate):
-    """An estimate that records which of its keys the user wrote (as a scenario file's table does)."""
-
-    written: frozenset = frozenset()
-
-
 def test_an_estimate_the_user_writes_is_used_as_written(tmp_path):
     """Table 3's own numbers, written, are believed on the exported arm (whose masses are 1.439, 1.089 kg)."""
     scenario = musculo.load_scenario("swing-up")
@@ -110,7 +102,7 @@ def test_an_estimate_the_user_writes_is_used_as_written(tmp_path):
     user = Plant.mujoco(str(path)).source.user(None)
     own_mass, own_com = user.link_inertials()
     table3 = {"mass": (1.678, 0.950), "com": (0.158, 0.117)}
-    both = WrittenEstimate(**table3, written=frozenset({"mass", "com"}))
+    both = Estimate(**table3, written=frozenset({"mass", "com"}))
     mass, com, said = user.believed_inertials(both)
     assert mass.tolist() == [1.678, 0.950]
     assert com.tolist() == [[0.158, 0.0, 0.0], [0.117, 0.0, 0.0]]
@@ -122,10 +114,29 @@ def test_an_estimate_the_user_writes_is_used_as_written(tmp_path):
         rtol=1e-12,
     )
     # only what is left out defaults to the model's own
-    mass, com, _ = user.believed_inertials(WrittenEstimate(**table3, written=frozenset({"com"})))
+    mass, com, _ = user.believed_inertials(Estimate(**table3, written=frozenset({"com"})))
     assert mass.tolist() == own_mass.tolist() and com[:, 0].tolist() == [0.158, 0.117]
-    mass, com, _ = user.believed_inertials(WrittenEstimate(**table3))
+    mass, com, _ = user.believed_inertials(Estimate(**table3))
     assert mass.tolist() == own_mass.tolist() and com.tolist() == own_com.tolist()
+
+
+def test_a_scenario_file_that_writes_table_3_is_run_with_it(tmp_path):
+    """Written in the file, Table 3 is believed on a model too: the run ends as on the built-in arm."""
+    scenario = musculo.load_scenario("swing-up")
+    path = tmp_path / "arm.xml"
+    path.write_text(export_mjcf(scenario))
+    written = tmp_path / "written.toml"
+    written.write_text('base = "swing-up"\n[estimate]\nmass = [1.678, 0.950]\ncom = [0.158, 0.117]\n')
+    left_out = tmp_path / "left-out.toml"
+    left_out.write_text('base = "swing-up"\n')
+    assert musculo.load_scenario(written).estimate.written == {"mass", "com"}
+    assert musculo.load_scenario(left_out).estimate.written == frozenset()
+    plant = Plant.mujoco(str(path))
+    on_model = musculo.simulate(str(written), "proposed", plant=plant).metrics()["final_error_m"]
+    builtin = musculo.simulate(str(written), "proposed").metrics()["final_error_m"]
+    own = musculo.simulate(str(left_out), "proposed", plant=plant).metrics()["final_error_m"]
+    assert abs(on_model - builtin) < 1e-6  # the same belief on the same arm: the same end, to rounding
+    assert abs(own - builtin) > 1e-3  # left out, the model's own inertials are believed: another end
 
 
 def test_an_arm_table_on_a_users_model_is_refused_by_every_entry_point(walled):

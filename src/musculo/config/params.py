@@ -374,6 +374,12 @@ class MuscleGeometry:
         return built.copy()
 
 
+#: The estimates whose being left out means something of its own on a user's model (its own inertials).
+WRITABLE_ESTIMATES = ("mass", "com")
+#: Table 3 of the paper: the estimated masses (kg) and centres of mass (m), the defaults.
+_TABLE3 = ((1.678, 0.950), (0.158, 0.117))
+
+
 @dataclass(frozen=True)
 class Estimate:
     """What the controller believes: masses and centres of mass (Table 3), and kinematics.
@@ -384,9 +390,10 @@ class Estimate:
     knows the arm's geometry exactly.
 
     On a user's MuJoCo model (:class:`musculo.mujoco.user_model.UserModel`)
-    ``mass`` and ``com`` left at Table 3 (the built-in arm's values) mean the
-    model's own, ``mass_scale`` scales the model's own masses, and ``com``
-    may be a point [x, y, z] per link in its body's frame.
+    ``mass`` and ``com`` left out mean the model's own, ``mass_scale``
+    scales the model's own masses, and ``com`` may be a point [x, y, z] per
+    link in its body's frame; what the user wrote is used as written.
+    Whether a value was written is :attr:`written`.
 
     Attributes
     ----------
@@ -404,6 +411,12 @@ class Estimate:
     mass_scale : (float, float) or None
         Believed masses as multiples of the true ones (dimensionless); not
         with ``mass``. None: ``mass``.
+    written : frozenset of {"mass", "com"}
+        Which of ``mass`` and ``com`` the user gave: those a scenario file's
+        ``[estimate]`` table or an override names, and any that differs from
+        Table 3 (a value given in Python equal to Table 3 counts as left out
+        unless ``written`` names it). Not compared; a scenario's dict form
+        leaves out what was not written.
     """
 
     mass: tuple[float, float] = (1.678, 0.950)
@@ -411,10 +424,18 @@ class Estimate:
     length: tuple[float, float] | None = None
     muscles: MuscleGeometry | None = None
     mass_scale: tuple[float, float] | None = None
+    written: frozenset = field(default=frozenset(), compare=False, repr=False, metadata={"file": False})
 
     def __post_init__(self):
         object.__setattr__(self, "mass", pair("estimate.mass", self.mass, nonnegative=True))
         object.__setattr__(self, "com", _com("estimate.com", self.com))
+        given = self.written
+        if isinstance(given, str) or not all(k in WRITABLE_ESTIMATES for k in given):
+            raise ParameterError(
+                f"expected a set of {', '.join(WRITABLE_ESTIMATES)}, got {given!r}", field="estimate.written"
+            )
+        differs = {k for k, v in zip(WRITABLE_ESTIMATES, _TABLE3, strict=True) if getattr(self, k) != v}
+        object.__setattr__(self, "written", frozenset(given) | differs)
         if self.length is not None:
             object.__setattr__(self, "length", pair("estimate.length", self.length, positive=True))
         if self.muscles is not None and not isinstance(self.muscles, MuscleGeometry):

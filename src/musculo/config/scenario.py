@@ -17,7 +17,7 @@ from ..errors import MusculoError, ParameterError, ScenarioError
 from .checks import scalar, show, whole_periods
 from .controller import KINDS, ControllerConfig, default_saturation
 from .hill_params import HillMuscles
-from .params import ESTIMATE_FACTOR, ArmParameters, Estimate, MuscleGeometry, check_com
+from .params import ESTIMATE_FACTOR, WRITABLE_ESTIMATES, ArmParameters, Estimate, MuscleGeometry, check_com
 from .schema import TOP_KEYS, TYPES, scenario_fields
 from .task import SimSettings, Task
 
@@ -271,6 +271,10 @@ class Scenario:
             if angles in task:
                 del task[point]  # the posture takes the point's place
         estimate = plain(self.estimate)
+        estimate.pop("written", None)
+        for key in WRITABLE_ESTIMATES:  # left out stays left out (on a user's model: its own)
+            if key not in self.estimate.written:
+                estimate.pop(key, None)
         if self.estimate.muscles is not None:
             estimate["muscles"] = sites(self.estimate.muscles)
         out = {

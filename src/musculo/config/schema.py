@@ -25,7 +25,7 @@ from ..errors import MusculoError, ScenarioError
 from .checks import choices, show
 from .controller import ACTIVATIONS, KINDS, SATURATIONS, ControllerConfig
 from .hill_params import HillMuscles
-from .params import BODIES, ArmParameters, Estimate, Muscle, MuscleGeometry
+from .params import BODIES, WRITABLE_ESTIMATES, ArmParameters, Estimate, Muscle, MuscleGeometry
 from .task import SimSettings, Task
 
 __all__ = [
@@ -128,7 +128,11 @@ _BY_ANNOTATION = {
 
 def _typed(cls, explicit: dict[str, Expect]) -> dict[str, Expect]:
     """``explicit`` for the fields it names, the annotation's type for the others (in field order)."""
-    return {f.name: explicit.get(f.name, _BY_ANNOTATION.get(str(f.type), ANY)) for f in fields(cls)}
+    return {
+        f.name: explicit.get(f.name, _BY_ANNOTATION.get(str(f.type), ANY))
+        for f in fields(cls)
+        if f.metadata.get("file", True)  # a record's bookkeeping is no key of the file
+    }
 
 
 #: The expected type of every key, table by table (``controller`` also stands
@@ -442,6 +446,10 @@ def scenario_fields(data: Mapping[str, Any], *, name: str | None = None) -> dict
         tables["estimate"] = dict(tables["estimate"])
         believed = tables["estimate"].pop("muscles")
     sections = {key: _build(cls, key, tables[key]) for key, cls in SECTIONS.items()}
+    # what the [estimate] table names is written, even where it equals Table 3
+    named = frozenset(k for k in WRITABLE_ESTIMATES if k in tables["estimate"])
+    if named:
+        sections["estimate"] = replace(sections["estimate"], written=sections["estimate"].written | named)
     if believed is not None:
         # the paper offsets are placed about the link length the controller believes
         est = sections["estimate"]

@@ -36,7 +36,6 @@ END_AXIS_SHARE = 1e-3
 #: An end offset is at most this many times the upper link's length (shoulder to elbow joint) long.
 END_OFFSET_REACH = 10.0
 
-_PAPER_ESTIMATE = Estimate()
 
 
 class UserModel(ModelChecks):
@@ -748,10 +747,9 @@ class UserModel(ModelChecks):
 def written(estimate: Estimate, key: str) -> bool:
     """Whether the user wrote ``estimate.KEY`` (``"mass"`` or ``"com"``), rather than leaving it out.
 
-    The estimate's ``written`` (the keys its ``[estimate]`` table named, when
-    the configuration records them) decides; without that record a value
-    other than the paper's Table 3 (the built-in arm's default) counts as
-    written.
+    :attr:`musculo.config.params.Estimate.written` decides: the keys a
+    scenario file's ``[estimate]`` table or an override named, and any value
+    other than Table 3.
 
     Parameters
     ----------
@@ -762,10 +760,7 @@ def written(estimate: Estimate, key: str) -> bool:
     -------
     bool
     """
-    keys = getattr(estimate, "written", None)
-    if keys is not None:
-        return key in keys
-    return getattr(estimate, key) != getattr(_PAPER_ESTIMATE, key)
+    return key in estimate.written
 
 
 def _axis_tolerance(value) -> float:
