@@ -1,4 +1,4 @@
-"""Every result type follows one protocol: summary() -> str, to_dict() -> dict, save(folder) -> folder, plot(path=)."""
+"""Every result type follows one protocol: summary(), to_dict(), save(folder) -> folder, plot(path=None)."""
 
 import inspect
 import json

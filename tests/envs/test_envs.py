@@ -257,3 +257,16 @@ def test_a_step_after_the_episode_ended_or_before_a_reset_is_refused_as_gymnasiu
     vec = MusculoVectorEnv(2, scenario=short(duration=0.5), workers=1)
     with pytest.raises(ResetNeeded):
         vec.step(np.zeros((2, 6)))
+
+
+def test_an_environment_takes_the_plant_and_refuses_one_it_cannot_step():
+    """The environments step the built-in arm: "builtin" or its Plant runs, MuJoCo is refused naming plant."""
+    from musculo import Plant, PlantError
+
+    env = MusculoEnv("CenterOut", plant=Plant.builtin())
+    assert env.setup.scenario.name
+    for plant in ("mujoco", Plant.of("mujoco")):
+        with pytest.raises(PlantError, match="plant: an environment steps the built-in arm"):
+            MusculoEnv("CenterOut", plant=plant)
+        with pytest.raises(PlantError, match="plant"):
+            MusculoVectorEnv(2, "CenterOut", plant=plant)

@@ -229,3 +229,20 @@ def test_text_booleans_and_times_beyond_the_bound_are_refused_naming_the_argumen
     ctl.step(MAX_TIME_S, th0, [0.0, 0.0])
     assert ctl.steps == 2
 
+
+
+def test_the_controller_takes_the_plant_and_refuses_a_model_with_its_own_geometry(tmp_path):
+    """The exported arm shares the scenario's geometry: the same tensions; a user's model is refused."""
+    from musculo import Plant, PlantError
+
+    plain = musculo.Controller("swing-up", "proposed")
+    on_mujoco = musculo.Controller("swing-up", "proposed", plant=Plant.of("mujoco"))
+    theta, dtheta = plain.theta0, np.zeros(2)
+    a, b = plain.step(0.0, theta, dtheta), on_mujoco.step(0.0, theta, dtheta)
+    assert a.tension.tobytes() == b.tension.tobytes()
+    path = tmp_path / "arm.xml"
+    path.write_text(export_mjcf(musculo.load_scenario("swing-up")))
+    with pytest.raises(PlantError, match=r"^plant: the real-time controller measures with the scenario"):
+        musculo.Controller("swing-up", "proposed", plant=Plant.mujoco(str(path)))
+    with pytest.raises(PlantError, match="plant"):
+        musculo.Controller("swing-up", "proposed", plant="lab")

@@ -46,8 +46,9 @@ from ..config.checks import seed as check_seed
 from ..config.controller import ControllerConfig
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
-from ..errors import MusculoError, ScenarioError
+from ..errors import MusculoError, PlantError, ScenarioError
 from ..physics._hill import N_WORK
+from ..run.plant import Plant
 from ..sim.prepare import prepare, resolve
 from ..sim.record import RUN_DTYPE, VIEW_WIDTH, max_run_bytes
 from ._kernel import Arms, EnvParams, observation_size, step_arm
@@ -95,6 +96,9 @@ class EnvSetup:
         The weight of the effort term of the reward (>= 0).
     max_tension : float
         The action bound in N when the controller sets no ``alpha_max``.
+    plant : Plant or str
+        The built-in arm, the only plant an environment steps (in one
+        compiled step for all its arms); any other is refused naming ``plant``.
     """
 
     def __init__(
@@ -105,7 +109,14 @@ class EnvSetup:
         proprioception: bool = False,
         effort: float = DEFAULT_EFFORT,
         max_tension: float = DEFAULT_MAX_TENSION,
+        plant: Plant | str = "builtin",
     ):
+        if not Plant.of(plant).is_builtin:
+            raise PlantError(
+                "an environment steps the built-in arm, all its arms in one compiled step; "
+                "step a MuJoCo plant with simulate() or the real-time Controller",
+                field="plant",
+            )
         if isinstance(task, str):
             if task not in TASKS:
                 raise ScenarioError(f"unknown task {task!r}; tasks: {', '.join(TASKS)}", field="task")
@@ -252,12 +263,13 @@ class MusculoEnv(gymnasium.Env):
         effort: float = DEFAULT_EFFORT,
         max_tension: float = DEFAULT_MAX_TENSION,
         render_mode: str | None = None,
+        plant: Plant | str = "builtin",
     ):
         if render_mode is not None:
             raise ScenarioError(
                 "musculo's environments do not render; animate a run instead", field="render_mode"
             )
-        self.setup = EnvSetup(task, scenario, controller, proprioception, effort, max_tension)
+        self.setup = EnvSetup(task, scenario, controller, proprioception, effort, max_tension, plant)
         self.observation_space = self.setup.observation_space
         self.action_space = self.setup.action_space
         self._arms = self.setup.arms(1)

@@ -22,6 +22,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..config.scenario import Scenario
 from ..errors import ScenarioError
+from ..run.plant import Plant
 from ._kernel import step_arms, step_range
 from .env import DEFAULT_EFFORT, DEFAULT_MAX_TENSION, STEP_BEFORE_RESET, EnvSetup, ResetNeeded
 from .tasks import EnvTask
@@ -54,6 +55,7 @@ class MusculoVectorEnv(VectorEnv):
         max_tension: float = DEFAULT_MAX_TENSION,
         workers: int | None = None,
         render_mode: str | None = None,
+        plant: Plant | str = "builtin",
     ):
         if render_mode is not None:
             raise ScenarioError("musculo's environments do not render", field="render_mode")
@@ -65,7 +67,7 @@ class MusculoVectorEnv(VectorEnv):
                 field="workers",
             )
         self.workers = workers
-        self.setup = EnvSetup(task, scenario, controller, proprioception, effort, max_tension)
+        self.setup = EnvSetup(task, scenario, controller, proprioception, effort, max_tension, plant)
         self._arms = self.setup.arms(num_envs)
         self.num_envs = num_envs
         self.single_observation_space = self.setup.observation_space

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
-from ..errors import GeometryError, ParameterError
+from ..errors import GeometryError, ParameterError, PlantError
 from ._realtime import (
     BAD_INPUT,
     JOINT,
@@ -133,6 +133,19 @@ class ControllerOutput:
         return f"ControllerOutput(tension={self.tension.tolist()}, v={self.v})"
 
 
+def _check_plant(plant) -> None:
+    """Refuse a plant whose geometry is not the scenario's (a user's MuJoCo model), naming ``plant``."""
+    kind = plant if isinstance(plant, str) else getattr(plant, "kind", None)
+    if kind not in ("builtin", "mujoco"):
+        raise PlantError(f"expected a Plant, 'builtin' or 'mujoco', got {plant!r}", field="plant")
+    if getattr(plant, "own_geometry", False):
+        raise PlantError(
+            f"the real-time controller measures with the scenario's arm; the model {plant.model!r} has its "
+            "own geometry, which it does not compute: step it in simulate() instead",
+            field="plant",
+        )
+
+
 class Controller:
     """The controller of a scenario, stepped one sample at a time by the caller (SPEC sec. 5).
 
@@ -143,6 +156,18 @@ class Controller:
     controller : str or ControllerConfig, optional
         The kind (``"proposed"``, ``"feedforward"``, ``"feedback"``) or a
         :class:`ControllerConfig`; default the scenario's first controller.
+    plant : Plant or {"builtin", "mujoco"}
+        The plant it controls (:class:`musculo.Plant`): the built-in arm or
+        the scenario's arm in MuJoCo, which share the scenario's geometry. A
+        user's MuJoCo model is refused: its moment arms and end point come
+        from MuJoCo at each posture, which this controller does not compute.
+
+    Raises
+    ------
+    PlantError
+        For a plant it cannot control (a user's model), naming ``plant``.
+    ScenarioError, ParameterError, GeometryError
+        For a scenario or controller that cannot run, as :func:`musculo.simulate`.
 
     What the controller takes from the scenario: the target x_d, u_f from its
     estimate (eq. 13-15), the gains, the limit and its saturation, the
@@ -176,7 +201,10 @@ class Controller:
     (1, 0.0)
     """
 
-    def __init__(self, scenario: Scenario | str, controller: str | ControllerConfig | None = None):
+    def __init__(
+        self, scenario: Scenario | str, controller: str | ControllerConfig | None = None, *, plant="builtin"
+    ):
+        _check_plant(plant)
         sc, ctrl = resolve(scenario, controller)
         run = prepare(sc, ctrl)
         self.scenario = sc
