@@ -349,7 +349,7 @@ def test_auto_chooses_the_stiffest_positive_internal_force_of_the_papers_norm(mo
 
 
 def test_auto_refuses_a_gamma_too_small_for_positive_tensions_naming_the_least(models):
-    """The refusal names the least gamma; just above it 'auto' finds one."""
+    """The refusal names the least gamma, rounded up: at that gamma itself 'auto' finds one."""
     user = quiet_user(models["flat"])
     theta = np.array([1.0, 1.2])
     ctrl = musculo.ControllerConfig(kind="feedforward", gamma=1.0, internal_force="auto")
@@ -358,7 +358,7 @@ def test_auto_refuses_a_gamma_too_small_for_positive_tensions_naming_the_least(m
     assert err.value.field == "controller.internal_force"
     least = float(str(err.value).split("controller.gamma >= ")[1].split(" N")[0])
     ok, _ = user.feedforward(
-        musculo.Estimate(), dataclasses.replace(ctrl, gamma=least * 1.01), theta, check=False
+        musculo.Estimate(), dataclasses.replace(ctrl, gamma=least), theta, check=False
     )
     assert ok.min() > 0.0
 

@@ -102,6 +102,29 @@ def internal_force(
     return InternalForce(np.array(given, dtype=float), "given")
 
 
+def _least_gamma(rho, n, lower, upper, b, least_norm, start) -> str:
+    """The least gamma whose own sphere holds a feasible internal force, rounded up to 4 digits.
+
+    The margin every tension keeps grows with gamma (:data:`AUTO_MARGIN`), so
+    rho / sqrt(n) alone can fail again by a hair: it is raised to the point
+    where the least norm at gamma's own margin fits in gamma's sphere.
+    """
+    gamma = rho / math.sqrt(n)
+    for _ in range(8):
+        margin = AUTO_MARGIN * gamma
+        lo = margin + (np.zeros(n) if lower is None else np.asarray(lower, dtype=float))
+        bound = (b - lo) if upper is None else np.r_[b - lo, np.asarray(upper, dtype=float) - margin - b]
+        c = least_norm(bound, start)
+        if c is None:
+            break
+        need = float(np.linalg.norm(c)) / math.sqrt(n)
+        if need <= gamma:
+            break
+        gamma, start = need * (1.0 + 1e-9), c
+    digits = 3 - math.floor(math.log10(gamma)) if gamma > 0 else 0
+    return f"{math.ceil(gamma * 10**digits) / 10**digits:g}"
+
+
 def _lambda_min(K: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(0.5 * (K + K.T))[0])
 
@@ -180,22 +203,27 @@ def auto_internal_force(
         "fun": lambda y: r - A @ y[:d],
         "jac": lambda y: np.hstack([-A, np.zeros((len(r), 1))]),
     }
-    least = minimize(
-        lambda c: float(c @ c),
-        lp.x[:d],
-        jac=lambda c: 2.0 * c,
-        constraints=[{"type": "ineq", "fun": lambda c: r - A @ c, "jac": lambda c: -A}],
-        method="SLSQP",
-        options={"maxiter": 500, "ftol": 1e-14},
-    )
+    def least_norm(bound, start):
+        """The feasible c of least norm for the constraints A c <= bound, or None."""
+        least = minimize(
+            lambda c: float(c @ c),
+            start,
+            jac=lambda c: 2.0 * c,
+            constraints=[{"type": "ineq", "fun": lambda c: bound - A @ c, "jac": lambda c: -A}],
+            method="SLSQP",
+            options={"maxiter": 500, "ftol": 1e-14},
+        )
+        return least.x if bool(np.all(A @ least.x <= bound + slack)) else None
+
     # SLSQP may stop on a line search at the optimum: its end is used whenever it is feasible
-    c_min = least.x if feasible(least.x) else lp.x[:d]
+    c_min = least_norm(r, lp.x[:d])
+    c_min = lp.x[:d] if c_min is None else c_min
     rho = float(np.linalg.norm(c_min))
     if rho > radius * (1.0 + 1e-9):
         raise ParameterError(
             f"no internal force of norm gamma sqrt({n}) = {radius:.4g} N keeps every feed-forward tension "
             f"{what} at x_d; the least that does has norm {rho:.4g} N (controller.gamma >= "
-            f"{rho / math.sqrt(n):.4g} N)",
+            f"{_least_gamma(rho, n, lower, upper, b, least_norm, c_min)} N)",
             field="controller.internal_force",
         )
     starts = []
