@@ -50,7 +50,9 @@ def test_gravity_out_of_the_hinge_plane_is_refused_unless_allowed(tmp_path):
     path.write_text(ARM.format(option=""))  # MuJoCo's default gravity, 0 0 -9.81, with z hinges
     with pytest.raises(musculo.PlantError, match=r"not in the plane of the hinges.*allow_horizontal"):
         musculo.simulate(SHORT, plant=Plant.mujoco(str(path), end_site="tip"))
-    flat = musculo.simulate(SHORT, plant=Plant.mujoco(str(path), end_site="tip", allow_horizontal=True))
+    with pytest.warns(musculo.SetupNote, match=r"along the shoulder axis .*: a horizontal arm"):
+        flat_plant = Plant.mujoco(str(path), end_site="tip", allow_horizontal=True)
+    flat = musculo.simulate(SHORT, plant=flat_plant)
     assert len(flat.t) == 301
     upright = tmp_path / "upright.xml"
     upright.write_text(ARM.format(option='<option gravity="0 -9.81 0"/>'))

@@ -137,6 +137,11 @@ class ModelChecks:
                 "(allow_horizontal=True, --allow-horizontal)",
                 field=self.label,
             )
+        if horizontal and g_norm > 0.0:
+            self._note(
+                f"gravity {g.tolist()} m/s^2 is along the shoulder axis {_vec(normal)}: a horizontal arm "
+                "(allow_horizontal): gravity does not act on the joints, so g_hat and the holding are 0"
+            )
         if horizontal:
             ref = np.eye(3)[0] if abs(normal[0]) < 0.9 else np.eye(3)[1]
             e_x = _unit(ref - (ref @ normal) * normal)
