@@ -89,7 +89,11 @@ def test_the_map_writes_its_rows(swing_up, tmp_path):
     assert (saved / "field.csv").read_text() == (tmp_path / "field.csv").read_text()
     assert json.loads((saved / "field.json").read_text()) == json.loads(json.dumps(data))
     fig = fmap.plot(path=tmp_path / "field.png")
-    assert (tmp_path / "field.png").read_bytes()[:4] == b"\x89PNG" and fig.axes
+    assert (tmp_path / "field.png").read_bytes()[:4] == b"\x89PNG"
+    offsets = fig.axes[0].collections[0].get_array()  # the first map: the offset |x_e - x_d|, mm
+    assert offsets.shape == (len(fmap.centres), len(fmap.centres))  # one cell a target of the grid
+    assert np.ma.count(offsets) == int(fmap.found.sum())  # the targets with an equilibrium, and only they
+    assert np.ma.max(offsets) == pytest.approx(1e3 * np.nanmax(fmap.error_m))
 
 
 def test_the_smallest_stable_gamma_is_stable_and_just_below_it_is_not(swing_up):

@@ -393,15 +393,21 @@ def test_figures_show_what_the_results_hold():
     main_ax = fig.axes[0]
     np.testing.assert_array_equal(main_ax.get_lines()[0].get_xydata(), runs[0].x)
     assert (main_ax.get_xlabel(), main_ax.get_ylabel()) == ("x (m)", "y (m)")
-    with pytest.raises(ValueError, match="kind"):
+    with pytest.raises(musculo.ParameterError, match="^kind: must be one of"):
         plot_results(runs, kind="phase")
 
 
 def test_result_plot_writes_the_overview(tmp_path):
     path = tmp_path / "deep" / "overview.png"
-    fig = musculo.simulate("swing-up").plot(path=path)
+    result = musculo.simulate("swing-up")
+    fig = result.plot(path=path)
     assert path.read_bytes()[:8] == PNG
-    assert len(fig.axes) >= 6
+    assert len(fig.axes) == 6
+    first = [np.asarray(ax.get_lines()[0].get_ydata()) for ax in fig.axes]
+    np.testing.assert_array_equal(first[0], result.x[:, 0])  # x(t), then y(t), the speeds, the path
+    np.testing.assert_array_equal(first[1], result.x[:, 1])
+    np.testing.assert_array_equal(first[2], result.dx[:, 0])
+    np.testing.assert_array_equal(first[5], result.alpha[:, 0])  # the tensions, muscle 1 first
     assert Path(path).stat().st_size > 10_000
 
 

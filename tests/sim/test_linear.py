@@ -65,5 +65,5 @@ def test_control_output_is_the_recorded_output():
 
 def test_iterate_checks_the_history_shape():
     _, _, loop = _loop("swing-up")
-    with pytest.raises(ValueError, match="history must be"):
+    with pytest.raises(musculo.ParameterError, match="^history: must be"):
         loop.iterate(np.zeros((3, 4)), np.zeros(2), 10)

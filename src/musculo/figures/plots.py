@@ -27,6 +27,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
+from ..errors import ParameterError
 from ..files import replacing
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -71,7 +72,7 @@ def _as_list(results: Result | Iterable[Result]) -> list:
         return [results]
     out = list(results)
     if not out:
-        raise ValueError("results: nothing to plot")
+        raise ParameterError("nothing to plot", field="results")
     return out
 
 
@@ -314,7 +315,9 @@ def save_figure(fig: Figure, path: str | Path, **kwargs) -> Path:
     out = Path(path)
     fmt = out.suffix.lstrip(".").lower()
     if not fmt:
-        raise ValueError(f"path: needs a suffix naming the format (.png, .pdf, .svg), got {str(out)!r}")
+        raise ParameterError(
+            f"needs a suffix naming the format (.png, .pdf, .svg), got {str(out)!r}", field="path"
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
     with replacing(out) as tmp:
         fig.savefig(tmp, format=fmt, **kwargs)
@@ -552,7 +555,7 @@ def plot_results(
     """
     results = _as_list(results)
     if kind not in KINDS:
-        raise ValueError(f"kind: must be one of {', '.join(KINDS)}, got {kind!r}")
+        raise ParameterError(f"must be one of {', '.join(KINDS)}, got {kind!r}", field="kind")
     if title is None:
         sc = results[0].scenario
         title = sc.name + (f"\n{sc.description}" if sc.description else "")

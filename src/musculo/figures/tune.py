@@ -17,6 +17,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ..errors import ParameterError
 from ..files import replacing
 from .plots import save_figure
 
@@ -53,7 +54,7 @@ def plot_tuned(
     """
     results = list(results)
     if not results or len(labels) != len(results):
-        raise ValueError("plot_tuned: give one label per result, and at least one result")
+        raise ParameterError("give one label per result, and at least one result", field="labels")
     task = results[0].scenario.task
     e0 = float(np.hypot(*np.subtract(task.xd, task.x0)))
     fig = Figure(figsize=(7.5, 5.4), dpi=110, layout="constrained")

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config.registry import PAPER_CONTROLLERS, PAPER_SCENARIOS
+from ..errors import ParameterError
 from ..sim.result import Result
 
 __all__ = ["ClaimCheck", "REQUIRED_RUNS", "TUNED_SWING_DOWN", "evaluate", "REACHED_M", "OFFSET_M"]
@@ -241,7 +242,7 @@ def evaluate(results: Mapping[tuple[str, str], Result]) -> list[ClaimCheck]:
     """
     missing = [key for key in REQUIRED_RUNS if key not in results]
     if missing:
-        raise KeyError(f"results lack the runs {missing}")
+        raise ParameterError(f"lack the runs {missing}", field="results")
     paper = [ClaimCheck(n, text, *fn(results), runs=runs) for n, text, fn, runs in _CLAIMS]
     tuned = [
         ClaimCheck(n, text, *fn(results), gains="tuned", runs=runs) for n, text, fn, runs in _TUNED_CLAIMS

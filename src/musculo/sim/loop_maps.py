@@ -53,6 +53,7 @@ from typing import Protocol
 import numpy as np
 
 from .._jit import jit
+from ..errors import ParameterError
 
 # The compiled pieces of the kernel, in one place.
 from ..physics._dynamics import geometry, rk4_step_at
@@ -538,13 +539,13 @@ class PreparedLoop:
 
         Raises
         ------
-        ValueError
-            For a ``history`` of another shape.
+        ParameterError
+            For a ``history`` of another shape (a ValueError too).
         """
         history = np.ascontiguousarray(history, dtype=np.float64)
         if history.shape != (self.delay_samples + 1, self.n_state):
-            raise ValueError(
-                f"history must be ({self.delay_samples + 1}, {self.n_state}), got {history.shape}"
+            raise ParameterError(
+                f"must be ({self.delay_samples + 1}, {self.n_state}), got {history.shape}", field="history"
             )
         states = np.empty((int(steps), self.n_state))
         zs = np.empty((int(steps), 2))

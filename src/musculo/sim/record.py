@@ -331,7 +331,7 @@ class Status(IntEnum):
         for member in cls:
             if member.reason == reason:
                 return member
-        raise ValueError(f"no run status has the reason {reason!r}")
+        raise ParameterError(f"no run status has the reason {reason!r}", field="reason")
 
 
 #: What each status means, as ``Result.reason`` says it (empty: finished).

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ParameterError
-from ...sim.record import MAX_RUN_BYTES
+from ...sim.record import max_run_bytes
 from ..delay_map import ARNOLDI_K, DelayMap, Spectrum, SpectrumError
 from ._surface import draw, plain, save_text, seconds
 
@@ -172,14 +172,15 @@ def check_map_size(m: DelayMap, delay: int, period: float) -> None:
     ParameterError
         (field ``controller.delay``) When the dominant eigenvalues of the
         n (D + 1) + r dimensional map would need more than
-        :data:`musculo.sim.record.MAX_RUN_BYTES` (the memory one run may take).
+        :func:`musculo.sim.record.max_run_bytes` (the memory one run may take).
     """
     need = 8 * SPECTRUM_VECTORS * m.size(delay)
-    if need > MAX_RUN_BYTES:
+    limit = max_run_bytes()
+    if need > limit:
         raise ParameterError(
             f"{seconds(delay, period):g} s is {delay:,} control periods: its map of {m.size(delay):,} "
             f"numbers would need {need / 2**30:.3g} GiB to read, more than the "
-            f"{MAX_RUN_BYTES / 2**30:.3g} GiB a run may take (MUSCULO_MAX_RUN_BYTES)",
+            f"{limit / 2**30:.3g} GiB a run may take (MUSCULO_MAX_RUN_BYTES)",
             field="controller.delay",
         )
 
