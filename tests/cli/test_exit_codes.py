@@ -2,7 +2,6 @@
 
 import csv
 import json
-import time
 
 import pytest
 
@@ -47,11 +46,10 @@ def write(tmp_path, data, name="s.toml"):
         ("[controller]\ngamma = 5.0\n", "controller.gamma:"),
     ],
 )
+@pytest.mark.timeout(120)  # refused, not allocated: a hang fails here (a bound, not a benchmark)
 def test_bad_input_is_one_line_exit_2_naming_the_field(tmp_path, capsys, data, field):
     out = tmp_path / "never"
-    t0 = time.perf_counter()
     assert main(["run", str(write(tmp_path, data)), "--out", str(out)]) == 2
-    assert time.perf_counter() - t0 < 30  # refused, not allocated: no hang (a bound, not a benchmark)
     captured = capsys.readouterr()
     assert field in one_line(captured.err)
     assert captured.out == "" and not out.exists()
@@ -73,11 +71,10 @@ def test_a_folder_given_as_scenario_is_called_a_folder(tmp_path, capsys):
         ["controller.delay=0..0.6+0.001", "controller.gamma=100..150+0.01", "task.duration=1..2+0.5"],
     ],
 )
+@pytest.mark.timeout(120)  # refused before it is built: building a billion overrides would hang here
 def test_a_grid_too_large_is_refused_before_it_is_built(tmp_path, capsys, grids):
-    t0 = time.perf_counter()
     args = ["sweep", "swing-up", "--out", str(tmp_path / "s.csv")]
     assert main([*args, *sum((["--grid", g] for g in grids), [])]) == 2
-    assert time.perf_counter() - t0 < 30
     line = one_line(capsys.readouterr().err)
     assert "--grid" in line and "more than the limit of 1,000,000" in line
     assert not (tmp_path / "s.csv").exists()

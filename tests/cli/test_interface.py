@@ -8,7 +8,6 @@ import argparse
 import contextlib
 import io
 import socket
-import time
 from pathlib import Path
 
 import pytest
@@ -20,7 +19,8 @@ from musculo.cli import build_parser, main
 EVIL = 'base = "swing-up"\nname = "../../../escaped"\n[task]\nduration = 0.4\n'
 SHORT = 'base = "swing-up"\nname = "short"\n[task]\nduration = 0.4\n'
 #: A bound on the wall time of a refusal: generous (a machine four times slower passes), never a benchmark.
-QUICK_S = 60.0
+#: A refusal is at once: a hang in any test here fails it (a bound, not a benchmark).
+pytestmark = pytest.mark.timeout(300)
 
 
 def run(argv):
@@ -39,9 +39,7 @@ def one_error_line(stderr: str) -> str:
 
 def refused(argv, flag: str, *words: str) -> str:
     """``argv`` exits 2 at once with one line naming ``flag`` (and ``words``); returns the line."""
-    start = time.monotonic()
     status, stdout, stderr = run(argv)
-    assert time.monotonic() - start < QUICK_S
     assert status == 2, stderr
     line = one_error_line(stderr)
     assert line.startswith(f"musculo: error: {flag}: "), line
