@@ -111,7 +111,7 @@ def test_claims_module_agrees(runs):
     assert [c.number for c in checks] == [1, 2, 3, 4, 5, 6, 6]
     assert [c.gains for c in checks] == ["paper"] * 6 + ["tuned"]
     assert all(c.shown for c in checks[:5]), [(c.number, c.evidence) for c in checks if not c.shown]
-    with pytest.raises(KeyError, match="lack"):
+    with pytest.raises(musculo.ParameterError, match="^results: lack the runs"):
         claims.evaluate({})
 
 
