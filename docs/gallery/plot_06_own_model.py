@@ -79,7 +79,7 @@ ax.set_aspect("equal")
 ax.set_xlabel("x (m)")
 ax.set_ylabel("y (m)")
 ax.legend()
-ax.set_title(plant.label())
+ax.set_title(f"MuJoCo, {plant.label()[1]}.xml: {1e3 * run.metrics()['final_error_m']:.1f} mm off x_d")
 
 # %%
 # The run's metrics, as for the built-in arm:
