@@ -208,8 +208,10 @@ class BuiltinField(namedtuple("BuiltinField", ["arm", "sites", "alpha", "q", "W"
         return v
 
 
+# calls, not inlined: the solver calls each step from several places, and inlining them
+# all tripled the time a cold cache takes to compile the field (24 s against 8 s)
 for _step in rest_solver.STEPS:
-    implements(getattr(rest_solver, _step), BuiltinField)(getattr(BuiltinField, _step))
+    implements(getattr(rest_solver, _step), BuiltinField, inline="never")(getattr(BuiltinField, _step))
 
 
 @jit

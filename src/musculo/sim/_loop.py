@@ -136,13 +136,14 @@ def is_plant(typ, cls) -> bool:
 _UNCOMPILED: dict = {}
 
 
-def implements(step, cls):
+def implements(step, cls, inline: str = "always"):
     """Register the decorated function as ``step`` of the plant bundles of named-tuple class ``cls``.
 
     Compiled, numba inlines it wherever ``step`` is called on such a bundle
-    (an ``overload`` chosen by the bundle's type); uncompiled, the stub calls
-    it. A plant package defines its bundle class and registers its four
-    steps with this.
+    (an ``overload`` chosen by the bundle's type; ``inline="never"``: a call,
+    for steps called from many places whose inlining would cost more to
+    compile than it saves); uncompiled, the stub calls it. A plant package
+    defines its bundle class and registers its four steps with this.
     """
 
     def register(impl):
@@ -152,7 +153,7 @@ def implements(step, cls):
             return impl if is_plant(args[0], cls) else None
 
         typer.__signature__ = inspect.signature(impl)
-        overload(step, inline="always")(typer)
+        overload(step, inline=inline)(typer)
         return impl
 
     return register
