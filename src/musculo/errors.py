@@ -58,23 +58,53 @@ def _rebuild(cls, problem, field):
 
 
 class ParameterError(MusculoError):
-    """A parameter has a value the model cannot use (a wrong type, shape, sign)."""
+    """A parameter has a value the model cannot use (a wrong type, shape, sign).
+
+    Parameters
+    ----------
+    problem, field : str
+        As for :class:`MusculoError`: what is wrong, and the offending input.
+    """
 
 
 class GeometryError(MusculoError):
-    """A posture or target the model cannot use (out of reach, singular)."""
+    """A posture or target the model cannot use (out of reach, singular).
+
+    Parameters
+    ----------
+    problem, field : str
+        As for :class:`MusculoError`: what is wrong, and the offending input.
+    """
 
 
 class ScenarioError(MusculoError):
-    """A scenario or configuration file is invalid (an unknown key, a bad table)."""
+    """A scenario or configuration file is invalid (an unknown key, a bad table).
+
+    Parameters
+    ----------
+    problem, field : str
+        As for :class:`MusculoError`: what is wrong, and the offending input.
+    """
 
 
 class PlantError(MusculoError):
-    """A plant cannot run: a MuJoCo model that is not a planar two-link arm, a missing extra."""
+    """A plant cannot run: a MuJoCo model that is not a planar two-link arm, a missing extra.
+
+    Parameters
+    ----------
+    problem, field : str
+        As for :class:`MusculoError`: what is wrong, and the offending input.
+    """
 
 
 class ResultsFileError(MusculoError):
-    """A results file cannot be used: written by another sweep, in use, damaged."""
+    """A results file cannot be used: written by another sweep, in use, damaged.
+
+    Parameters
+    ----------
+    problem, field : str
+        As for :class:`MusculoError`: what is wrong, and the offending input.
+    """
 
 
 class TuningError(MusculoError):
@@ -82,6 +112,11 @@ class TuningError(MusculoError):
 
     ``field`` names the criterion that could not be met (``"settling_time"``,
     or ``"match"`` when the controller to match never settles).
+
+    Parameters
+    ----------
+    problem, field : str
+        As for :class:`MusculoError`: what is wrong, and the offending input.
     """
 
 
@@ -89,6 +124,11 @@ class MusculoWarning(UserWarning):
     """A set-up musculo runs but doubts; ``field`` names the input, as for the errors.
 
     The command line prints each as one line ``musculo: warning: field: problem``.
+
+    Parameters
+    ----------
+    problem, field : str
+        As for :class:`MusculoError`: what is wrong, and the offending input.
     """
 
     def __init__(self, problem: str, *, field: str | None = None):
@@ -98,7 +138,13 @@ class MusculoWarning(UserWarning):
 
 
 class SetupWarning(MusculoWarning):
-    """A set-up that cannot do what it is meant to (a tension limit below what holding the target needs)."""
+    """A set-up that cannot do what it is meant to (a tension limit below what holding the target needs).
+
+    Parameters
+    ----------
+    problem, field : str
+        As for :class:`MusculoError`: what is wrong, and the offending input.
+    """
 
 
 class SetupNote(MusculoWarning):
@@ -107,4 +153,9 @@ class SetupNote(MusculoWarning):
     A user's MuJoCo model: its timestep and integrator replaced, a length
     range computed, the masses the controller believes, the internal force
     chosen. The command line prints each as one line ``musculo: note: ...``.
+
+    Parameters
+    ----------
+    problem, field : str
+        As for :class:`MusculoError`: what is wrong, and the offending input.
     """

@@ -330,6 +330,25 @@ def field_map(
     Python: about a hundred MuJoCo evaluations per target). With Hill-type
     muscles each target is solved as ``equilibrium`` solves it.
 
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A scenario, a registered name or a TOML path.
+    controller : str or ControllerConfig
+        ``"feedforward"`` or ``"proposed"`` (its feed-forward part).
+    grid : int
+        N: cells per side of the grid of targets over the reach (at least 2,
+        bounded by :data:`~musculo.config.checks.MAX_RUNS`).
+    plant : Plant or {"builtin", "mujoco"}
+        Whose field (:class:`musculo.Plant`); a user's model maps its own reach.
+
+    Returns
+    -------
+    FieldMap
+        Per target: found, offset ``|x_e - x_d|`` (m), stiffness
+        eigenvalues (N m/rad), stable; a target where no internal force is
+        feasible is a cell with its reason.
+
     Raises
     ------
     ParameterError
@@ -504,7 +523,26 @@ def _gamma_scan(arm, sites, settings, u0, n_dir, theta_d, gammas, resolution, ou
 
 @dataclass(frozen=True)
 class GammaMap:
-    """The smallest stable gamma (N) per target: ``gamma_min`` (T,), NaN where none in the range."""
+    """The smallest stable gamma (N) per target: ``gamma_min`` (T,), NaN where none in the range.
+
+    Attributes
+    ----------
+    controller : str
+        The kind whose feed-forward was mapped.
+    gamma_range : (float, float)
+        The range of gamma scanned, N.
+    centres : (N,) array
+        The grid's cell centres along x and along y, m.
+    xd : (T, 2) array
+        The targets in the reachable annulus, m.
+    cells : (T, 2) int array
+        Each target's cell (column, row) in the N x N grid.
+    gamma_min : (T,) array
+        The smallest gamma in the range at which the target's own equilibrium
+        is stable, N; NaN where none is.
+    reach : (float, float)
+        Inner and outer radii of the annulus of targets, m.
+    """
 
     controller: str
     gamma_range: tuple[float, float]
@@ -578,6 +616,27 @@ def gamma_map(
     values of gamma are scanned, then the first change to stable is
     bisected to ``resolution`` N; stability need not be monotonic in
     gamma, and a stable window narrower than the scan's step can be missed.
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A scenario, a registered name or a TOML path (ideal muscles, gamma
+        [1, ..., 1]).
+    controller : str or ControllerConfig
+        ``"feedforward"`` or ``"proposed"`` (its feed-forward part).
+    grid : int
+        N: cells per side of the grid of targets (at least 2).
+    gamma_range : (float, float)
+        lo, hi: the gammas scanned, N, 0 <= lo < hi.
+    steps : int
+        Values of gamma scanned evenly over the range.
+    resolution : float
+        Width the first change to stable is bisected to, N.
+
+    Returns
+    -------
+    GammaMap
+        The smallest stable gamma per target (N), NaN where none in the range.
 
     Raises
     ------
@@ -799,6 +858,32 @@ def basin_map(
     total)`` is called as the runs finish. ``plant`` as for
     :func:`musculo.simulate`: ``"mujoco"`` maps the basin of the
     scenario's arm exported to MuJoCo, one run per thread.
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A scenario, a registered name or a TOML path.
+    controller : str or ControllerConfig
+        ``"feedforward"`` or ``"proposed"`` (its feed-forward part).
+    grid : int
+        N: initial postures per joint (N x N runs).
+    duration : float
+        Length of each run, s (at least 1).
+    tolerance : float
+        Distance from x_e within which a run has come to rest there, m.
+    workers : int, optional
+        Threads; default the cores numba uses.
+    progress : callable, optional
+        ``progress(done, total)`` as the runs finish.
+    plant : Plant or {"builtin", "mujoco"}
+        The built-in arm or the scenario's arm in MuJoCo (a user's model is
+        refused: its equilibrium is not the scenario arm's).
+
+    Returns
+    -------
+    BasinMap
+        Per initial posture: at rest at x_e, the final distance from it (m),
+        diverged; and the equilibrium x_e.
 
     Raises
     ------

@@ -66,6 +66,33 @@ def scenario_from_dict(data: Mapping[str, Any], *, name: str | None = None) -> S
     define several. ``base = "NAME"`` starts from a registered scenario, whose
     values the file then overrides. Every value's type is checked against
     :data:`musculo.config.schema.TYPES` before it is used.
+
+    Parameters
+    ----------
+    data : mapping
+        The nested tables and values of a scenario file (``arm``, ``task``,
+        ``controller`` or ``controllers``, ``base``, ...), keyed as in TOML.
+    name : str, optional
+        The scenario's name; default the data's ``name`` (after ``base`` is
+        resolved), else ``"custom"``.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario.
+
+    Raises
+    ------
+    ScenarioError
+        For data that is not a table, an unknown key, a table that is not a
+        table or a value of the wrong type, naming it; for both ``task.x0``
+        and ``task.theta0`` (or ``task.xd`` and ``task.theta_d``), naming the
+        angles; for a ``base`` that is not a registered scenario (field
+        ``base``).
+    ParameterError, GeometryError
+        From the checks of the records (a value out of range, a target out
+        of reach, ...), naming the field; a key of a ``[controller]`` table
+        is named ``controller.KEY``, as the file wrote it.
     """
     resolved, kind = _resolve_base(data)
     try:

@@ -171,6 +171,27 @@ class Muscle:
     Each site is fixed to a body (``"world"``, ``"link1"`` or ``"link2"``) and
     given in that body's own frame (x along the link, origin at the body's
     proximal joint), in m.
+
+    Attributes
+    ----------
+    name : str
+        The muscle's name (unique within a :class:`MuscleGeometry`).
+    origin_body : {"world", "link1", "link2"}
+        The body the origin site is fixed to.
+    origin : tuple of float
+        The origin site (x, y) in ``origin_body``'s frame, m.
+    insertion_body : {"world", "link1", "link2"}
+        The body the insertion site is fixed to; not ``origin_body``.
+    insertion : tuple of float
+        The insertion site (x, y) in ``insertion_body``'s frame, m.
+
+    Raises
+    ------
+    ParameterError
+        For a body that is not one of ``"world"``, ``"link1"``, ``"link2"``;
+        for an origin and insertion on the same body (such a muscle spans no
+        joint); for a site that is not two finite numbers, naming
+        ``muscle 'NAME': origin`` or ``insertion``.
     """
 
     name: str

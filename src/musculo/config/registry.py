@@ -20,7 +20,27 @@ REGISTRY: dict[str, Callable[[], Scenario]] = {}
 
 
 def register(name: str):
-    """Decorator adding a scenario factory to :data:`REGISTRY`."""
+    """Decorator adding a scenario factory to :data:`REGISTRY`.
+
+    Parameters
+    ----------
+    name : str
+        The name the scenario is registered under (as given to
+        :func:`~musculo.config.load.load_scenario` and the command line).
+
+    Returns
+    -------
+    callable
+        The decorator: it takes a factory (a function of no arguments
+        returning a :class:`~musculo.Scenario`), registers it
+        under ``name`` and returns it unchanged.
+
+    Raises
+    ------
+    ScenarioError
+        (field ``name``) raised by the decorator, when it is applied, if
+        ``name`` is registered already.
+    """
 
     def deco(factory: Callable[[], Scenario]):
         if name in REGISTRY:

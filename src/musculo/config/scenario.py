@@ -46,6 +46,27 @@ class Scenario:
     noise``, dimensionless, 0 to 1) is the signal-dependent noise of the
     tensions: each commanded tension alpha_i gets Gaussian noise of standard
     deviation ``muscle_noise * |alpha_i|`` per sample (SPEC sec. 11).
+
+    Attributes
+    ----------
+    name, description : str
+        A one-line label, and any text.
+    task : Task
+        Start, target and duration (m, rad, s).
+    arm : ArmParameters
+        The true links: lengths, masses, centres of mass, inertias, viscosity, gravity.
+    muscles : MuscleGeometry or None
+        The true muscle sites; None: the paper's Table 2.
+    estimate : Estimate
+        What the controller believes: masses, centres of mass, kinematics.
+    controllers : tuple of ControllerConfig
+        At most one per kind; the first is the default.
+    sim : SimSettings
+        Control period (s), substeps, divergence bound (rad/s), seed.
+    hill : HillMuscles or None
+        Hill-type muscles (SPEC sec. 4b); None: ideal tension sources.
+    muscle_noise : float
+        Signal-dependent noise of the tensions, dimensionless, 0 to 1.
     """
 
     name: str = "custom"

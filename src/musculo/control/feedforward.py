@@ -41,15 +41,24 @@ __all__ = [
 def internal_force_feedforward(W_d: np.ndarray, g_hat: np.ndarray, gamma: float, k_e=None) -> np.ndarray:
     """u_f = (I - W+ W) k_e + W+ g_hat with k_e = gamma [1, ..., 1] (eq. 13-14), or the ``k_e`` given.
 
-    Parameters
-    ----------
-    W_d : (2, n) moment arms at the desired posture, m.
-    g_hat : (2,) estimated gravity torque at the desired posture, N m.
-    gamma : internal-force magnitude, N.
-    k_e : (n,) internal force, N, optional; default gamma [1, ..., 1].
-
     Any plant's geometry can supply ``W_d`` and ``g_hat`` (the built-in arm,
     or a MuJoCo model's tendons and gravity forces).
+
+    Parameters
+    ----------
+    W_d : (2, n) array
+        Moment arms at the desired posture, m.
+    g_hat : (2,) array
+        Estimated gravity torque at the desired posture, N m.
+    gamma : float
+        Internal-force magnitude, N.
+    k_e : (n,) array, optional
+        Internal force, N; default gamma [1, ..., 1].
+
+    Returns
+    -------
+    (n,) ndarray
+        The feed-forward tensions u_f, N.
     """
     n = W_d.shape[1]
     W_pinv, null = _projections(np.ascontiguousarray(W_d, dtype=np.float64))
@@ -120,6 +129,17 @@ def feedforward_part(controller: ControllerConfig) -> ControllerConfig:
     and saturation rule: what the arm gets from u_f when the feedback term is
     zero.
 
+    Parameters
+    ----------
+    controller : ControllerConfig
+        A controller with a feed-forward input (``"feedforward"`` or
+        ``"proposed"``).
+
+    Returns
+    -------
+    ControllerConfig
+        A copy of ``controller`` of kind ``"feedforward"``.
+
     Raises
     ------
     ParameterError
@@ -164,6 +184,61 @@ def feedforward_input(
     With ``check`` (the default, as every run uses it) a set-up that cannot
     mean anything is refused or warned about (:func:`check_feedforward`);
     an analysis that maps such set-ups asks for ``check=False``.
+
+    Parameters
+    ----------
+    arm : ArmParameters
+        The true arm (its link lengths are replaced by ``estimate.length``
+        where that is given).
+    muscles : MuscleGeometry
+        The true muscle sites (replaced by ``estimate.muscles`` where given).
+    estimate : Estimate
+        What the controller believes: masses (kg), centres of mass (m) and
+        optionally link lengths and muscle sites.
+    controller : ControllerConfig
+        Gives ``gamma`` (N), ``internal_force``, ``alpha_max`` (N) and whether
+        the controller has a feed-forward input at all.
+    xd : (2,) array_like
+        Target end point x_d, m; unused when ``theta_d`` is given.
+    check : bool, default True
+        Refuse or warn about a meaningless set-up (:func:`check_feedforward`)
+        and warn with the note of an ``"auto"`` internal force.
+    theta_d : (2,) array_like, optional
+        Target posture, rad; default the inverse kinematics of ``xd`` on the
+        arm the controller believes.
+    details : bool, default False
+        Also return the :class:`InternalForce` chosen.
+    hill : (n, N_PACKED) array, optional
+        Packed Hill-type muscle parameters; None for ideal muscles.
+
+    Returns
+    -------
+    (n,) ndarray or tuple of (ndarray, InternalForce)
+        u_f in N (zeros for the feedback-only controller); with ``details``,
+        ``(u_f, internal force)`` (``how = "none"`` without feed-forward).
+
+    Raises
+    ------
+    GeometryError
+        (field ``task.xd``) when ``xd`` is out of reach of the believed arm or
+        on the border of its workspace; (field ``muscles``) when the moment
+        arms W are singular at theta_d, or, from :func:`internal_force` and
+        with ``check`` from :func:`check_feedforward`, when no all-positive
+        internal force exists there. With an estimate of its own kinematics
+        the error of :func:`check_feedforward` names ``estimate.muscles`` or
+        ``estimate.length`` instead.
+    ParameterError
+        (field ``controller.internal_force``) from :func:`internal_force`: a
+        ``k_e`` of the wrong length, or an ``"auto"`` that finds none; with
+        ``check``, from :func:`check_feedforward`: a u_f that asks a muscle
+        to push (field ``controller.gamma`` or ``controller.internal_force``).
+
+    Warns
+    -----
+    SetupNote
+        With ``check``, what an ``"auto"`` internal force chose.
+    SetupWarning
+        With ``check``, when ``alpha_max`` cannot hold the target.
     """
     if not controller.uses_feedforward:
         zero = np.zeros(len(muscles))

@@ -134,8 +134,8 @@ def auto_internal_force(
 ) -> InternalForce:
     """The internal force of norm gamma sqrt(n) in the null space of W that makes the stiffest field.
 
-    Among k_e = Z c (Z an orthonormal basis of the null space of W_d, |c| =
-    gamma sqrt(n), the norm of the paper's gamma [1, ..., 1]) with every
+    Among k_e = Z c (Z an orthonormal basis of the null space of W_d,
+    ``|c| = gamma sqrt(n)``, the norm of the paper's gamma [1, ..., 1]) with every
     tension of u_f = k_e + W+ g_hat at least AUTO_MARGIN gamma above zero (or
     above ``lower``, and as far below ``upper``: with Hill-type muscles, the
     tensions they can produce there, from the passive force to full
@@ -146,6 +146,33 @@ def auto_internal_force(
     positive semi-definite) from a feasible point built from the least-norm
     feasible u_f, from the paper's direction and from AUTO_STARTS seeded
     directions, and the best feasible end is kept.
+
+    Parameters
+    ----------
+    W_d : (2, n) array_like
+        Moment arms at theta_d, m.
+    g_hat : (2,) array_like
+        Estimated gravity torque at theta_d, N m.
+    gamma : float
+        The internal-force magnitude of the paper, N: k_e has norm
+        gamma sqrt(n), and every tension keeps a margin of
+        :data:`AUTO_MARGIN` gamma.
+    terms : StiffnessTerms
+        ``(K0, H)``: K0 (2, 2) in N m/rad and H (n, 2, 2) in m/rad^2, with the
+        field's stiffness K(alpha) = K0 + sum_j alpha_j H[j].
+    names : sequence of str, optional
+        The muscles' names, for the note and the messages; default ``#0``,
+        ``#1``, ...
+    lower, upper : (n,) array_like, optional
+        The least and most tension each muscle can produce at theta_d, N
+        (Hill-type muscles); default 0 and no upper bound.
+
+    Returns
+    -------
+    InternalForce
+        ``how = "auto"``, ``k_e`` (n,) in N, a ``note`` comparing the choice
+        with the paper's gamma [1, ..., 1], and ``stiffness_eigs`` (2,), the
+        eigenvalues of the stiffness's symmetric part with it, N m/rad.
 
     Raises
     ------

@@ -58,6 +58,20 @@ def check_output(path: str | Path, *, create: bool = True) -> Path:
     path must not be a folder, and its folder must exist (or, with
     ``create``, be creatable: no file in the way) and be writable.
 
+    Parameters
+    ----------
+    path : str or Path
+        The file the animation is to be written to: ``.gif``, or ``.mp4`` (any case).
+    create : bool, default True
+        True: a folder that does not exist yet will do if it can be created (its nearest
+        existing ancestor is a writable folder); False: the folder must exist. Nothing
+        is created here either way.
+
+    Returns
+    -------
+    Path
+        ``path`` as a :class:`~pathlib.Path`.
+
     Raises
     ------
     ParameterError

@@ -27,6 +27,26 @@ def plot_atlas(
     lines); the 95 % level that defines the permissible rate is drawn dashed
     and each curve's permissible rate is marked. Returns the Figure; with
     ``path`` also writes it (PNG).
+
+    Parameters
+    ----------
+    summary : sequence of mapping
+        The lines of the atlas's table, each with ``"line"`` (``"rate"`` or
+        ``"permissible"``; other lines are ignored), ``"controller"``, ``"delay"`` (s)
+        and ``"error_rate"``, and for a ``rate`` line ``"success_rate"``; rates are
+        fractions (0.05: 5 %).
+    path : str or Path, optional
+        Where to write the figure: always PNG (120 dpi), whatever the suffix, replaced
+        whole (:func:`musculo.files.replacing`); its folder must exist. None: not written.
+    title : str, optional
+        Axes title; None: none.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes: successful runs (%) against the error rate of every estimate (%),
+        one curve per controller (and delay, when there are several). Plain
+        matplotlib, no pyplot.
     """
     curves: dict[tuple[str, float], list[tuple[float, float]]] = {}
     permissible = {}

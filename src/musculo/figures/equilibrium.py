@@ -33,6 +33,25 @@ def link_lengths(theta, x) -> np.ndarray:
 
     Solves x = l1 u(theta1) + l2 u(theta1 + theta2), u(a) = (cos a, sin a);
     singular for a straight or fully folded elbow (theta2 = 0 or pi).
+
+    Parameters
+    ----------
+    theta : sequence of float
+        The posture (theta1, theta2) in rad: the shoulder angle, and the elbow angle
+        relative to the upper link.
+    x : sequence of float
+        The end point (x, y) in m, the shoulder at the origin.
+
+    Returns
+    -------
+    numpy.ndarray
+        The lengths (l1, l2) in m, shape (2,); not checked to be positive.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        The system is exactly singular (theta2 = 0, say); near a singular posture the
+        lengths are merely inaccurate.
     """
     th1, th2 = (float(t) for t in theta)
     return np.linalg.solve(np.column_stack([_unit(th1), _unit(th1 + th2)]), np.asarray(x, dtype=float))
@@ -61,14 +80,23 @@ def plot_equilibrium(eq: Equilibrium, *, path: str | Path | None = None) -> Figu
     Parameters
     ----------
     eq : Equilibrium
+        The static equilibrium (:class:`musculo.analysis.Equilibrium`, from
+        :func:`musculo.equilibrium`): theta_d, theta_e in rad, x_d, x_e in m, and the
+        stiffness ellipse (N/m) of a stable one.
     path : str or Path, optional
-        Where to save the figure (its suffix names the format).
+        Where to save the figure (:func:`~musculo.figures.plots.save_figure`: its suffix
+        names the format, its folder is created); None: not written.
 
     Returns
     -------
-    Figure
+    matplotlib.figure.Figure
         One axes in m; the arm at theta_e is the line labelled
         ``"theta_e"``, whose last point is x_e.
+
+    Raises
+    ------
+    ParameterError
+        ``path`` has no suffix (field ``path``).
     """
     fig = Figure(figsize=(5.6, 5.2), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)

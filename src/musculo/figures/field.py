@@ -83,7 +83,7 @@ def plot_field(
 ) -> Figure:
     """The end-point offset of the feed-forward's equilibrium over the workspace.
 
-    Colour: |x_e - x_d| in mm (log scale) for each target, an offset below
+    Colour: ``|x_e - x_d|`` in mm (log scale) for each target, an offset below
     the scale's floor (0.1 mm, or the least offset), an exact 0 included, in
     its lowest colour; hatched red: the equilibrium is unstable (K not
     positive definite); grey: no equilibrium in the reachable postures;
@@ -92,6 +92,30 @@ def plot_field(
     is the annulus (inner, outer) in m, ``targets`` named points to mark
     (the paper's targets). Returns the Figure; with ``path`` also writes a
     PNG.
+
+    Parameters
+    ----------
+    fmap : FieldMap
+        The map over the targets (:class:`musculo.analysis.FieldMap`, from
+        :func:`musculo.analysis.field_map`).
+    reach : tuple of float
+        The workspace annulus (inner, outer) in m, drawn as two circles around the
+        shoulder at the origin; the axes span ``-1.02 outer`` to ``1.02 outer``.
+    targets : dict of str to (float, float), optional
+        Named points (x, y) in m to mark with a star and their name (the paper's
+        targets); None: none.
+    path : str or Path, optional
+        Where to write the figure: always PNG (120 dpi), whatever the suffix, replaced
+        whole (:func:`musculo.files.replacing`); its folder must exist. None: not written.
+    title : str, optional
+        Axes title; None: one naming the controller and its gamma (N) and counting
+        the unstable, not found and infeasible targets.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes over the target plane (x, y in m) with a colour bar of the offset
+        in mm. Plain matplotlib, no pyplot.
     """
     fig = Figure(figsize=(7.0, 6.0), layout="constrained")
     FigureCanvasAgg(fig)
@@ -143,6 +167,29 @@ def plot_gamma(
     """The smallest internal force gamma (N) at which each target's own equilibrium is stable.
 
     Hatched: no gamma in the range makes it stable.
+
+    Parameters
+    ----------
+    gmap : GammaMap
+        The map over the targets (:class:`musculo.analysis.GammaMap`, from
+        :func:`musculo.analysis.gamma_map`); its ``gamma_range`` (N) sets the colour scale.
+    reach : tuple of float
+        The workspace annulus (inner, outer) in m, drawn as two circles around the
+        shoulder at the origin; the axes span ``-1.02 outer`` to ``1.02 outer``.
+    targets : dict of str to (float, float), optional
+        Named points (x, y) in m to mark with a star and their name (the paper's
+        targets); None: none.
+    path : str or Path, optional
+        Where to write the figure: always PNG (120 dpi), whatever the suffix, replaced
+        whole (:func:`musculo.files.replacing`); its folder must exist. None: not written.
+    title : str, optional
+        Axes title; None: one naming the range searched (N) and the controller.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes over the target plane (x, y in m) with a colour bar of the smallest
+        stable gamma in N (linear, over ``gmap.gamma_range``). Plain matplotlib, no pyplot.
     """
     fig = Figure(figsize=(7.0, 6.0), layout="constrained")
     FigureCanvasAgg(fig)
@@ -172,6 +219,25 @@ def plot_basin(basin: BasinMap, *, path: str | Path | None = None, title: str | 
     Colour: the distance of the run's final end point from x_e (mm, log);
     outlined in white: the basin (at rest within the tolerance); x: runs that
     diverged. theta_e and theta_d are marked.
+
+    Parameters
+    ----------
+    basin : BasinMap
+        The runs from a grid of initial postures (:class:`musculo.analysis.BasinMap`,
+        from :func:`musculo.analysis.basin_map`): joint angles in rad (drawn in deg),
+        final distances in m (drawn in mm), the tolerance in m and the run length in s.
+    path : str or Path, optional
+        Where to write the figure: always PNG (120 dpi), whatever the suffix, replaced
+        whole (:func:`musculo.files.replacing`); its folder must exist. None: not written.
+    title : str, optional
+        Axes title; None: one giving the basin's share of the initial postures (%), the
+        tolerance (mm) and the length of the runs (s).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes over the initial (theta1, theta2) in deg with a colour bar of the final
+        distance from x_e in mm (log scale). Plain matplotlib, no pyplot.
     """
     fig = Figure(figsize=(7.0, 4.6), layout="constrained")
     FigureCanvasAgg(fig)
@@ -253,6 +319,25 @@ def plot_erratum(
     Streamlines of W alpha - g over the joint plane: where they run into the
     equilibrium from every side it is stable, where they leave it along one
     direction it is a saddle. The stiffness eigenvalues are printed on each.
+
+    Parameters
+    ----------
+    panels : sequence of ErratumPanel
+        One :class:`~musculo.figures.field.ErratumPanel` per geometry, drawn side by
+        side in this order (at least one): the grid in rad (drawn in deg), the torque
+        in N m, the stiffness eigenvalues in N m/rad (needed where ``theta_e`` is given;
+        ``eigs[0] > 0``: stable).
+    path : str or Path, optional
+        Where to write the figure: always PNG (120 dpi), whatever the suffix, replaced
+        whole (:func:`musculo.files.replacing`); its folder must exist. None: not written.
+    title : str, optional
+        Figure title above the panels; None: none.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes per panel over (theta1, theta2) in deg, and one colour bar of the size
+        of the net joint torque in N m, shared by all panels. Plain matplotlib, no pyplot.
     """
     fig = Figure(figsize=(5.0 * len(panels) + 1.0, 4.8), layout="constrained")
     FigureCanvasAgg(fig)

@@ -60,7 +60,19 @@ _LIMIT = dict(color="#862e9c", linestyle=(0, (1.5, 1.5)), linewidth=1.3, zorder=
 
 
 def result_label(result: Result) -> str:
-    """Legend label of a result: its controller kind, and the plant if not built-in."""
+    """Legend label of a result: its controller kind, and the plant if not built-in.
+
+    Parameters
+    ----------
+    result : Result
+        The run (:class:`musculo.Result`); its ``controller.kind`` and ``plant`` are read.
+
+    Returns
+    -------
+    str
+        The controller kind (``"proposed"``, say), followed by the plant in parentheses
+        (``"proposed (PLANT)"``) when ``result.plant`` is not ``"builtin"``.
+    """
     label = result.controller.kind
     if result.plant != "builtin":
         label += f" ({result.plant})"
@@ -204,12 +216,24 @@ _ZOOM_MIN_M = 0.012
 def final_loop(result: Result) -> np.ndarray:
     """The end-point samples (k, 2) of a run's final loop into x_d.
 
-    With e(t) = |x(t) - x_d| and the settling band 0.05 e0 of SPEC sec. 9, the
+    With e(t) = ``|x(t) - x_d|`` and the settling band 0.05 e0 of SPEC sec. 9, the
     final loop starts at the last turning point (local maximum of e) outside
     the band: where the arm last swung back towards x_d from afar (the tip of
     the overshoot). A run that never swings out of the band after passing
     x_d starts at its first pass (the first local minimum of e); one that
     approaches without passing has only its end point.
+
+    Parameters
+    ----------
+    result : Result
+        The run (:class:`musculo.Result`): its end-point path ``result.x`` (n, 2) in m,
+        and its task's start ``x0`` and target ``xd`` (m), which set e0 = ``|x0 - x_d|``.
+
+    Returns
+    -------
+    numpy.ndarray
+        The end-point samples (k, 2) in m, the tail of ``result.x`` from the start of
+        the final loop to the end of the run; k >= 1 (k = 1: only the last sample).
     """
     xd = np.asarray(result.scenario.task.xd)
     e = np.linalg.norm(result.x - xd, axis=1)
@@ -311,6 +335,28 @@ def save_figure(fig: Figure, path: str | Path, **kwargs) -> Path:
     The format comes from ``path``'s suffix (PNG, PDF, SVG), given to
     ``savefig`` explicitly rather than read from the temporary's name; the
     folder is created. Other keyword arguments go to ``savefig``.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure to save.
+    path : str or Path
+        The file to write; its suffix (``.png``, ``.pdf``, ``.svg``, or any other format
+        ``savefig`` knows, case-insensitive) names the format. Its folder is created if
+        missing; an existing file is replaced only once the new one is complete.
+    **kwargs
+        Passed on to ``fig.savefig`` (``dpi=120``, say); not ``format``, which comes from
+        the suffix.
+
+    Returns
+    -------
+    Path
+        ``path`` as a :class:`~pathlib.Path`: the file written.
+
+    Raises
+    ------
+    ParameterError
+        ``path`` has no suffix to name the format (field ``path``).
     """
     out = Path(path)
     fmt = out.suffix.lstrip(".").lower()
@@ -335,16 +381,25 @@ def plot_position(results, *, title: str | None = None, path: str | Path | None 
 
     Parameters
     ----------
-    results : Result or sequence of Result
-        Runs to overlay, one line per run.
+    results : Result or iterable of Result
+        Runs to overlay (:class:`musculo.Result`), one line per run, coloured by
+        controller kind (:func:`result_label` in the legend); the targets x_d are dashed.
     title : str, optional
-        Figure title.
+        Figure title; None: none.
     path : str or Path, optional
-        Where to save the figure (format from the suffix).
+        Where to save the figure (:func:`save_figure`: its suffix names the format, its
+        folder is created); None: not written.
 
     Returns
     -------
     matplotlib.figure.Figure
+        Two panels sharing the time axis (s): x and y of the end point (m). Plain
+        matplotlib, no pyplot.
+
+    Raises
+    ------
+    ParameterError
+        ``results`` is empty (field ``results``), or ``path`` has no suffix (field ``path``).
     """
     return _two_panels(_draw_position, results, title, path)
 
@@ -352,7 +407,27 @@ def plot_position(results, *, title: str | None = None, path: str | Path | None 
 def plot_velocity(results, *, title: str | None = None, path: str | Path | None = None) -> Figure:
     """End-point velocity components in m/s against time in s (paper Fig. 4, 8, 12).
 
-    Parameters and return value as for :func:`plot_position`.
+    Parameters
+    ----------
+    results : Result or iterable of Result
+        Runs to overlay (:class:`musculo.Result`), one line per run, coloured by
+        controller kind (:func:`result_label` in the legend).
+    title : str, optional
+        Figure title; None: none.
+    path : str or Path, optional
+        Where to save the figure (:func:`save_figure`: its suffix names the format, its
+        folder is created); None: not written.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two panels sharing the time axis (s): the x and y components of the end-point
+        velocity (m/s), with the zero line. Plain matplotlib, no pyplot.
+
+    Raises
+    ------
+    ParameterError
+        ``results`` is empty (field ``results``), or ``path`` has no suffix (field ``path``).
     """
     return _two_panels(_draw_velocity, results, title, path)
 
@@ -376,7 +451,29 @@ def plot_tension(results, *, title: str | None = None, path: str | Path | None =
     a last panel shows each run's scale v(t) of eq. 18 (1: not limiting).
     Where several runs hold the same tension (at alpha_max), the first is
     drawn narrowest and on top.
-    Parameters and return value as for :func:`plot_position`.
+
+    Parameters
+    ----------
+    results : Result or iterable of Result
+        Runs to overlay (:class:`musculo.Result`), one line per run and muscle; the
+        muscle names come from the first run.
+    title : str, optional
+        Figure title; None: none.
+    path : str or Path, optional
+        Where to save the figure (:func:`save_figure`: its suffix names the format, its
+        folder is created); None: not written.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per muscle (tension in N against time in s, two columns, one shared
+        tension scale), and below them the panel of v (dimensionless) when any run has
+        an ``alpha_max``. Plain matplotlib, no pyplot.
+
+    Raises
+    ------
+    ParameterError
+        ``results`` is empty (field ``results``), or ``path`` has no suffix (field ``path``).
     """
     results = _as_list(results)
     styles = _styles(results)
@@ -468,7 +565,30 @@ def plot_path(results, *, title: str | None = None, path: str | Path | None = No
     """The end-point path in the x-y plane, in m (paper Fig. 6, 10, 14).
 
     The start x0 is a square, the target x_d a cross, each run's final
-    position a dot. Parameters and return value as for :func:`plot_position`.
+    position a dot.
+
+    Parameters
+    ----------
+    results : Result or iterable of Result
+        Runs to overlay (:class:`musculo.Result`), one path per run, coloured by
+        controller kind (:func:`result_label` in the legend).
+    title : str, optional
+        Figure title; None: none.
+    path : str or Path, optional
+        Where to save the figure (:func:`save_figure`: its suffix names the format, its
+        folder is created); None: not written.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One square axes, x and y in m on equal scales; when the final loops into x_d
+        (:func:`final_loop`) are small at that scale, an inset zooms on them (its width
+        in mm in its title). Plain matplotlib, no pyplot.
+
+    Raises
+    ------
+    ParameterError
+        ``results`` is empty (field ``results``), or ``path`` has no suffix (field ``path``).
     """
     results = _as_list(results)
     styles = _styles(results)
@@ -552,6 +672,13 @@ def plot_results(
     Returns
     -------
     matplotlib.figure.Figure
+        The figure of ``kind`` (plain matplotlib, no pyplot).
+
+    Raises
+    ------
+    ParameterError
+        ``kind`` is not one of ``KINDS`` (field ``kind``), ``results`` is empty (field
+        ``results``), or ``path`` has no suffix (field ``path``).
     """
     results = _as_list(results)
     if kind not in KINDS:

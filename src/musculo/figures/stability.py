@@ -44,7 +44,24 @@ def _draw_margin(ax, margin: DelayMargin, delay_s: float | None = None) -> None:
 
 
 def plot_margin(margin: DelayMargin, *, path: str | Path | None = None) -> Figure:
-    """The delays (s) at which the equilibrium is stable, over the range searched."""
+    """The delays (s) at which the equilibrium is stable, over the range searched.
+
+    Parameters
+    ----------
+    margin : DelayMargin
+        The delay margin (:class:`musculo.analysis.stability.DelayMargin`, from
+        :func:`musculo.analysis.stability.delay_margin`): its stable windows of whole
+        control periods, the period (s) and the delay range searched (s).
+    path : str or Path, optional
+        Where to write the figure: always PNG (120 dpi), whatever the suffix, replaced
+        whole (:func:`musculo.files.replacing`); its folder must exist. None: not written.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes over the delay T from 0 to ``margin.searched_s`` (s), the stable
+        windows shaded green, titled with the margin's summary. Plain matplotlib, no pyplot.
+    """
     fig = Figure(figsize=(6.0, 2.4), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)
     _draw_margin(fig.subplots(), margin)
@@ -53,7 +70,25 @@ def plot_margin(margin: DelayMargin, *, path: str | Path | None = None) -> Figur
 
 
 def plot_equilibrium(eq: LoopEquilibrium, *, path: str | Path | None = None) -> Figure:
-    """The tension each muscle holds at the loop's equilibrium (N) beside its demand u_f + u_b."""
+    """The tension each muscle holds at the loop's equilibrium (N) beside its demand u_f + u_b.
+
+    Parameters
+    ----------
+    eq : LoopEquilibrium
+        The closed loop's equilibrium (:class:`musculo.analysis.stability.LoopEquilibrium`):
+        the ``tensions`` held and the ``demand`` (N) of each muscle, and, when ``found``,
+        the posture (rad, drawn in deg) and its offset from x_d (m, drawn in mm); else the
+        ``reason`` there is none.
+    path : str or Path, optional
+        Where to write the figure: always PNG (120 dpi), whatever the suffix, replaced
+        whole (:func:`musculo.files.replacing`); its folder must exist. None: not written.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes of bars in N, demand (grey) beside tension held (blue) for each muscle,
+        titled with where the loop rests or why it does not. Plain matplotlib, no pyplot.
+    """
     fig = Figure(figsize=(6.0, 3.6), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
@@ -77,8 +112,27 @@ def plot_stability(result: StabilityResult, *, path: str | Path | None = None) -
     """The dominant eigenvalues as decay rate (1/s) against frequency (Hz), and the margin over the delay.
 
     An eigenvalue lambda of the map over one period Ts is drawn at
-    (arg lambda / (2 pi Ts), ln|lambda| / Ts): the continuous-time exponent
+    (arg lambda / (2 pi Ts), ``ln|lambda| / Ts``): the continuous-time exponent
     it stands for, so the unit circle is the horizontal line at 0.
+
+    Parameters
+    ----------
+    result : StabilityResult
+        The local stability analysis (:class:`musculo.analysis.stability.StabilityResult`,
+        from :func:`musculo.stability`): the dominant eigenvalues of the map over one
+        control period Ts (s), their frequencies (Hz), the loop's delay (s) and, if
+        computed, its delay margin (None: no margin panel).
+    path : str or Path, optional
+        Where to write the figure: always PNG (120 dpi), whatever the suffix, replaced
+        whole (:func:`musculo.files.replacing`); its folder must exist. None: not written.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The spectrum (decay rate in 1/s against frequency in Hz, each eigenvalue labelled
+        with its decay time in s), beside the margin over the delay (s) when
+        ``result.margin`` is not None. Without an equilibrium: one empty axes giving the
+        reason. Plain matplotlib, no pyplot.
     """
     margin = result.margin
     fig = Figure(figsize=(10.0 if margin is not None else 6.0, 4.2), dpi=110, layout="constrained")
@@ -123,7 +177,26 @@ def _edges(values: np.ndarray) -> np.ndarray:
 
 
 def plot_chart(chart: StabilityChart, *, path: str | Path | None = None) -> Figure:
-    """The stable region with the decay time as colour (log scale), unstable grey, no verdict white."""
+    """The stable region with the decay time as colour (log scale), unstable grey, no verdict white.
+
+    Parameters
+    ----------
+    chart : StabilityChart
+        The verdicts over a grid of two swept quantities
+        (:class:`musculo.analysis.stability.StabilityChart`, from
+        :func:`musculo.analysis.stability.stability_chart`): ``x_key`` and ``y_key``
+        name them (their values in their own units), the decay times are in s, and
+        ``own`` (None: not marked) is the scenario's own point.
+    path : str or Path, optional
+        Where to write the figure: always PNG (120 dpi), whatever the suffix, replaced
+        whole (:func:`musculo.files.replacing`); its folder must exist. None: not written.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes over the two swept quantities, with a colour bar of the decay time in s
+        (log scale) and the stability boundary in red. Plain matplotlib, no pyplot.
+    """
     fig = Figure(figsize=(7.2, 5.2), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()

@@ -56,6 +56,19 @@ METRIC_LABELS = {
 def axis_label(column: str) -> str:
     """The axis label of a swept column, with its unit: ``"delay T (s)"``.
 
+    Parameters
+    ----------
+    column : str
+        A swept column of the results: ``"controller.delay"``, ``"mass_ratio"``, ...
+
+    Returns
+    -------
+    str
+        Its words and, in parentheses, the unit of its (SI) values, from ``COLUMN_LABELS``;
+        a dimensionless column has no unit, an unknown one is its own label.
+
+    Examples
+    --------
     >>> axis_label("controller.delay"), axis_label("mass1_ratio"), axis_label("arm.mass[0]")
     ('delay T (s)', 'estimated mass of link 1 / true mass', 'arm.mass[0]')
     """
@@ -66,6 +79,22 @@ def axis_label(column: str) -> str:
 def metric_label(metric: str) -> tuple[str, float]:
     """The axis label of a metric with the unit it is drawn in, and the factor from SI to that unit.
 
+    Parameters
+    ----------
+    metric : str
+        A metric column of the results (SI values): ``"final_error_m"``, ...
+
+    Returns
+    -------
+    label : str
+        Its words and, in parentheses, the unit it is drawn in, from ``METRIC_LABELS``
+        (``"final error (mm)"``); an unknown metric is its own label.
+    scale : float
+        The factor from its SI value to the unit drawn (1000.0 from m to mm; 1.0 for an
+        unknown metric).
+
+    Examples
+    --------
     >>> metric_label("final_error_m")
     ('final error (mm)', 1000.0)
     """
@@ -91,6 +120,44 @@ def plot_sweep(
     on a curve, ringed on a heat map. With one axis, ``by`` names further
     columns that vary: one curve per combination of their values. Returns
     the matplotlib Figure; with ``path`` also saves it (PNG).
+
+    Parameters
+    ----------
+    rows : str, Path or sequence of mapping
+        A results file (read with :func:`musculo.sweep.read_results`) or the rows
+        themselves, one mapping of column name to value per run; the first row must
+        hold every column of ``axes`` and ``metric``.
+    axes : sequence of str
+        One swept column (a curve over it) or two (a heat map, the first along x);
+        their values must convert to float.
+    metric : str, default "final_error_m"
+        The column drawn, in SI units, shown in the unit of :func:`metric_label`
+        (errors in mm); a missing value (None: diverged or never settled) is marked.
+    path : str or Path, optional
+        Where to save the figure (:func:`~musculo.figures.plots.save_figure`, 120 dpi:
+        its suffix names the format, its folder is created); None: not written.
+    title : str, optional
+        Axes title; None: none.
+    by : sequence of str, default ()
+        With one axis, further columns to split the runs by: one curve per combination
+        of their values, labelled ``column=value``; columns also in ``axes`` are ignored.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes: the curves on a log scale, or the heat map (log colour scale, grey
+        where there is no value) with its colour bar. Plain matplotlib, no pyplot.
+
+    Raises
+    ------
+    ScenarioError
+        Field ``plot``: not one or two ``axes``, no rows, a column of ``axes`` or
+        ``metric`` not in the results, or ``by`` given for a heat map.
+    ResultsFileError
+        ``rows`` names a file that does not exist or cannot be read
+        (:func:`musculo.sweep.read_results`).
+    ParameterError
+        ``path`` has no suffix (field ``path``).
     """
     data = read_results(rows) if isinstance(rows, (str, Path)) else list(rows)
     axes = list(axes)

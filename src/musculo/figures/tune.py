@@ -49,8 +49,23 @@ def plot_tuned(
     horizon : float, optional
         Time shown, s (default the first 4 s; ``None``: the whole run).
     title : str, optional
+        Figure title; None: none.
     path : str or Path, optional
-        Where to save the figure (written to a temporary name, then renamed).
+        Where to save the figure (written to a temporary name, then renamed): its
+        suffix names the format (PNG without one), its folder is created; None: not
+        written.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two panels sharing the time axis (s): the distance ``|x - x_d|`` (m) with the 5 %
+        band and each run's settling time dotted, and the largest tension (N). At most
+        20 runs are drawn. Plain matplotlib, no pyplot.
+
+    Raises
+    ------
+    ParameterError
+        No results, or not one label per result (field ``labels``).
     """
     results = list(results)
     if not results or len(labels) != len(results):
@@ -96,6 +111,29 @@ def plot_search(tuning: Tuning, *, path: str | Path | None = None, title: str | 
     A run that never settled (or diverged) is a cross at the top; the dashed
     line is the target settling time, the ring the gains chosen. Empty when
     the tuning carries no history (one read back from ``tuning.json``).
+
+    Parameters
+    ----------
+    tuning : Tuning
+        The outcome of :func:`musculo.tune` (:class:`musculo.analysis.tune.Tuning`): the
+        ``history`` of its runs (settling time in s, None: did not settle), the target
+        settling time ``target_s`` and that of the gains chosen, ``settling_time_s`` (s).
+    path : str or Path, optional
+        Where to save the figure (:func:`~musculo.figures.plots.save_figure`: its suffix
+        names the format, its folder is created); None: not written.
+    title : str, optional
+        Axes title; None: none.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes: the 5 % settling time (s) of each run against its number in the
+        search. Plain matplotlib, no pyplot.
+
+    Raises
+    ------
+    ParameterError
+        ``path`` has no suffix (field ``path``).
     """
     fig = Figure(figsize=(7.0, 3.6), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)

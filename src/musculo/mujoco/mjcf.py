@@ -46,6 +46,11 @@ _SITE_SIZE = 0.006  # m, drawing only
 def require_mujoco():
     """Import and return the ``mujoco`` module, or explain how to install it.
 
+    Returns
+    -------
+    module
+        The imported ``mujoco`` package.
+
     Raises
     ------
     ImportError

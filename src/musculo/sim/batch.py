@@ -670,6 +670,36 @@ def run_prepared(
 
     With ``lanes`` False every run goes one by one (the same numbers, to the
     bit): a small batch on a cold cache then does not compile the lanes' kernel.
+
+    Parameters
+    ----------
+    runs : sequence of PreparedRun
+        The runs, from :func:`~musculo.sim.prepare.prepare`; built-in runs of
+        one shape run side by side, runs on another plant (a MuJoCo model)
+        one per thread.
+    labels : sequence of dict, optional
+        One dict per run: the columns its row starts with; default none.
+    trajectories : bool, default False
+        Also keep every run's full :class:`~musculo.sim.result.Result`
+        (``BatchResult.results``).
+    workers : int, optional
+        Threads, 1 to the cores numba uses (``NUMBA_NUM_THREADS``); default all.
+    progress : callable, optional
+        Called as ``progress(done, total)`` (runs) after each block of runs.
+    lanes : bool, default True
+        Whether runs of one shape may run side by side in lanes.
+
+    Returns
+    -------
+    BatchResult
+        One row per run, in the order given: its labels, the metrics and
+        ``reason``.
+
+    Raises
+    ------
+    ScenarioError
+        (field ``workers``) for a ``workers`` that is not a whole number
+        from 1 to the cores numba uses.
     """
     items = [{}] * len(runs) if labels is None else list(labels)
     n = len(runs)

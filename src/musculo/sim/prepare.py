@@ -38,6 +38,31 @@ def resolve(
     A free-standing :class:`ControllerConfig` must satisfy the same checks as
     a scenario's (a delay of whole periods, ...): it becomes the scenario's
     only controller.
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A scenario, a registered name or a TOML path.
+    controller : str, ControllerConfig or None
+        The kind of one of the scenario's controllers (``"proposed"``,
+        ``"feedforward"``, ``"feedback"``); a free-standing
+        :class:`ControllerConfig`; or None for the scenario's first.
+
+    Returns
+    -------
+    tuple of (Scenario, ControllerConfig)
+        The loaded scenario (holding a free-standing controller as its only
+        one) and the controller.
+
+    Raises
+    ------
+    ScenarioError
+        From :func:`~musculo.config.load.load_scenario` for a scenario it
+        cannot load; (field ``controller``) for an unknown kind, or a kind
+        the scenario does not define.
+    ParameterError
+        From the scenario's checks of a free-standing controller (a delay
+        that is not whole control periods, ...), naming the field.
     """
     scenario = load_scenario(scenario)
     if isinstance(controller, ControllerConfig):
@@ -250,6 +275,29 @@ def prepare(
     plant : optional
         The plant the run steps (see :class:`PreparedRun`); default the
         built-in one.
+
+    Returns
+    -------
+    PreparedRun
+        The packed run (with ``scenario`` posed: ``task.x0`` and ``task.xd``
+        the end points of ``task.theta0`` and ``task.theta_d`` where those
+        are given, on the built-in arm).
+
+    Raises
+    ------
+    ParameterError
+        From :meth:`~musculo.Scenario.check_run` (a feedback delay or camera
+        period as long as the run, naming ``controller.delay`` or
+        ``controller.camera_period``), for a run too large to allocate
+        (``controller.delay`` or ``task.duration``), and from
+        :func:`~musculo.control.feedforward.feedforward_input` when ``uf`` is
+        computed.
+    GeometryError
+        A start or target out of reach of the built-in arm (``task.x0``,
+        ``task.xd``), or a muscle arrangement that cannot hold the target
+        (``muscles``).
+    ScenarioError
+        (field ``controller.activation``) an activation rule without Hill-type muscles.
     """
     own_arm = not getattr(plant, "own_geometry", False)
     scenario.check_run(controller, own_arm=own_arm)

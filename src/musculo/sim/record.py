@@ -307,6 +307,14 @@ class Status(IntEnum):
 
     The compiled loop returns the member's value; :class:`~musculo.Result`
     stores the member.
+
+    Attributes
+    ----------
+    FINISHED, NON_FINITE, TOO_FAST, PLANT_FAILED : Status
+        Ran to the end; the state became non-finite; a joint speed passed
+        ``sim.max_speed`` (rad/s); the plant reported a bad state or control.
+    reason : str
+        Each member's reason in words ("" for FINISHED).
     """
 
     FINISHED = 0, ""
@@ -339,7 +347,13 @@ STATUS_REASONS = {s: s.reason for s in Status}
 
 
 class Saturation(IntEnum):
-    """How ``alpha_max`` is enforced (SPEC sec. 5); NONE whenever there is no limit."""
+    """How ``alpha_max`` is enforced (SPEC sec. 5); NONE whenever there is no limit.
+
+    Attributes
+    ----------
+    NONE, SCALE, CLIP : Saturation
+        No limit; every tension scaled by v (eq. 10, 18); each tension clipped.
+    """
 
     NONE = 0
     SCALE = 1  # alpha = v alpha_bar (eq. 10, 18)

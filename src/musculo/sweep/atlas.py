@@ -541,6 +541,26 @@ def run_atlas(
     camera, so its run of a draw is the same under every delay, and every
     draw of rate 0 is the truth; such rows share one run (``Atlas.runs``
     counts the runs), and are as they would be run one by one.
+
+    Returns
+    -------
+    Atlas
+        The rows, the summary table, the permissible rates and what this
+        call computed; its files are in ``out``.
+
+    Raises
+    ------
+    ScenarioError
+        For an argument that cannot be used, before anything runs or is
+        written, naming it (``error_rates``, ``samples``, ``seed``,
+        ``controller``, ``noise_seeds``, ``tolerance``, ``settle_by``,
+        ``workers``, ``kinematics``, ...), or a scenario that cannot be loaded.
+    GeometryError
+        A target out of reach of the scenario's arm.
+    PlantError
+        (field ``out``) when pyarrow, needed for the Parquet files, is missing.
+    ResultsFileError
+        (field ``out``) when ``out`` holds an atlas of other settings.
     """
     p = _validate(
         scenario,

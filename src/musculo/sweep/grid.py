@@ -130,6 +130,32 @@ def expand_grid(grid: Grid | Mapping[str, Sequence] | Sequence[Mapping[str, Any]
     A mapping gives the cartesian product of its value lists, the first key
     varying slowest: ``{"controller.delay": [0, 0.1], "estimate.mass": [[1.5,
     1.0], [1.7, 0.95]]}`` is four runs. A list of dicts is taken as it is.
+
+    Parameters
+    ----------
+    grid : Grid, mapping of str to sequence, or sequence of dict
+        A :class:`Grid` (returned as it is); a mapping of dotted keys
+        (``"controller.delay"``, ...) to the list of values each takes; or
+        one dict of dotted keys per run.
+
+    Returns
+    -------
+    Grid
+        The runs, in the order of the product (or of the list), without
+        labels. Its ``axes`` are at most two keys: for a mapping the first
+        with more than one value, all numbers; for a list the first that
+        every override has, with numbers not all equal.
+
+    Raises
+    ------
+    ScenarioError
+        For a mapping: a value that is not a list of values (a string, a
+        mapping, a scalar) or an empty list, the message naming
+        ``grid['KEY']``; a product of more than :data:`MAX_RUNS` runs (field
+        ``--grid``). For a list: a string instead of a list (field ``grid``),
+        more than :data:`MAX_RUNS` overrides (field ``grid``), an item that is
+        not a dict (the message naming ``grid[i]``), or no overrides at all
+        (field ``grid``).
     """
     if isinstance(grid, Grid):
         return grid
@@ -180,6 +206,29 @@ def mass_error_study(scenario: Scenario | str = "swing-up", ratios: Sequence[flo
 
     r = 1 is a perfect estimate; the paper's Table 3 is r = (1.17, 0.87).
     Columns ``mass1_ratio``, ``mass2_ratio``; a heat map.
+
+    Parameters
+    ----------
+    scenario : Scenario or str, default "swing-up"
+        A scenario, a registered name or a TOML path; its true link masses
+        ``arm.mass`` (kg) are scaled.
+    ratios : sequence of float, optional
+        The ratios r (dimensionless), the same list for both links; default
+        0.5 to 1.5 in steps of 0.05 (21 values).
+
+    Returns
+    -------
+    Grid
+        ``len(ratios) ** 2`` runs (r_1 varying slowest), named
+        ``"mass-error"``: each overrides ``estimate.mass`` with
+        ``[r_1 m_1, r_2 m_2]`` (kg) and is labelled ``mass1_ratio``,
+        ``mass2_ratio``, the grid's two axes.
+
+    Raises
+    ------
+    ScenarioError
+        From :func:`~musculo.config.load.load_scenario` for a scenario it
+        cannot load; for an empty ``ratios`` (field ``grid``).
     """
     sc = load_scenario(scenario)
     rs = _ratios(0.5, 1.5, 0.05) if ratios is None else [float(r) for r in ratios]
@@ -201,6 +250,27 @@ def delay_study(scenario: Scenario | str = "swing-up", delays: Sequence[float] |
     """The camera delay T from 0 to 0.6 s in steps of 25 ms (whole control periods).
 
     Column ``controller.delay`` (s); a curve.
+
+    Parameters
+    ----------
+    scenario : Scenario or str, default "swing-up"
+        A scenario, a registered name or a TOML path; its
+        ``sim.control_period`` (s) sets the rounding of the delays.
+    delays : sequence of float, optional
+        The delays T in s, each rounded to the nearest whole number of
+        control periods; default 0 to 0.6 s in steps of 0.025 s (25 values).
+
+    Returns
+    -------
+    Grid
+        One run per delay, named ``"delay"``: each overrides
+        ``controller.delay`` (s), the grid's one axis; no labels.
+
+    Raises
+    ------
+    ScenarioError
+        From :func:`~musculo.config.load.load_scenario` for a scenario it
+        cannot load; for an empty ``delays`` (field ``grid``).
     """
     sc = load_scenario(scenario)
     ts = _ratios(0.0, 0.6, 0.025) if delays is None else [float(t) for t in delays]
@@ -223,6 +293,32 @@ def delay_mass_study(
 
     m_hat_i = r m_i for both links. Columns ``controller.delay`` and
     ``mass_ratio``; a heat map.
+
+    Parameters
+    ----------
+    scenario : Scenario or str, default "swing-up"
+        A scenario, a registered name or a TOML path; its true link masses
+        ``arm.mass`` (kg) are scaled, its control period rounds the delays.
+    delays : sequence of float, optional
+        The delays T in s, each rounded to whole control periods as in
+        :func:`delay_study`; default 0 to 0.6 s in steps of 0.05 s (13 values).
+    ratios : sequence of float, optional
+        The common ratios r (dimensionless); default 0.5 to 1.5 in steps of
+        0.1 (11 values).
+
+    Returns
+    -------
+    Grid
+        ``len(delays) * len(ratios)`` runs (the delay varying slowest), named
+        ``"delay-mass"``: each overrides ``controller.delay`` (s) and
+        ``estimate.mass`` with ``[r m_1, r m_2]`` (kg), and is labelled
+        ``mass_ratio``; axes ``controller.delay`` and ``mass_ratio``.
+
+    Raises
+    ------
+    ScenarioError
+        From :func:`~musculo.config.load.load_scenario` for a scenario it
+        cannot load; for an empty ``delays`` or ``ratios`` (field ``grid``).
     """
     sc = load_scenario(scenario)
     ts = delay_study(sc, _ratios(0.0, 0.6, 0.05) if delays is None else delays).overrides
@@ -250,7 +346,29 @@ STUDIES: dict[str, Callable[..., Grid]] = {
 
 
 def study(name: str, scenario: Scenario) -> Grid:
-    """The grid of the named study for ``scenario``."""
+    """The grid of the named study for ``scenario``.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`STUDIES`: ``"mass-error"``, ``"delay"`` or ``"delay-mass"``.
+    scenario : Scenario or str
+        The scenario the study varies (a registered name or a TOML path also
+        works: the study loads it).
+
+    Returns
+    -------
+    Grid
+        The study's grid with its default values (:func:`mass_error_study`,
+        :func:`delay_study`, :func:`delay_mass_study`).
+
+    Raises
+    ------
+    ScenarioError
+        (field ``study``) for an unknown ``name``, listing the known ones;
+        from :func:`~musculo.config.load.load_scenario` for a scenario it
+        cannot load.
+    """
     if name not in STUDIES:
         raise ScenarioError(f"unknown {name!r}; known studies: {', '.join(STUDIES)}", field="study")
     return STUDIES[name](scenario)
@@ -266,6 +384,18 @@ def parse_grid_option(text: str) -> tuple[str, list]:
 
     >>> parse_grid_option("controller.delay=0..0.1+0.05")
     ('controller.delay', [0.0, 0.05, 0.1])
+
+    Parameters
+    ----------
+    text : str
+        ``KEY=VALUES`` as typed after ``--grid``, e.g.
+        ``controller.delay=0..0.6+0.05``.
+
+    Returns
+    -------
+    tuple of (str, list)
+        The dotted key and its values: floats for a range, the decoded JSON
+        values (numbers, lists, ...) for a comma-separated list.
 
     Raises
     ------

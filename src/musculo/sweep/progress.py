@@ -20,6 +20,24 @@ class StderrProgress:
     progress sink. With ``final`` false the end is printed only when an
     earlier line was: a short step (a sweep's preparing) stays silent.
     ``unit`` names what is counted (a chart counts points).
+
+    Parameters
+    ----------
+    label : str, default "sweep"
+        What the line starts with.
+    every : float, default 5.0
+        Least time between two lines, s.
+    stream : file-like, optional
+        Where the lines are printed (flushed each time); default
+        ``sys.stderr`` as it is at each call.
+    say : callable, optional
+        A function of one line (str) that receives each line instead of the
+        stream.
+    final : bool, default True
+        Whether the end is always printed; if False, only when an earlier
+        line was.
+    unit : str, default "runs"
+        The name of what ``done`` and ``total`` count.
     """
 
     def __init__(

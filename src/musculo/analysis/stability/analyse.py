@@ -64,6 +64,13 @@ def check_plain_camera(scenario: Scenario, controller: ControllerConfig) -> None
     equilibrium. Without feedback the controller has no camera, so only the
     muscles' noise counts.
 
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario whose loop is analysed.
+    controller : ControllerConfig
+        Its controller.
+
     Raises
     ------
     ParameterError
