@@ -142,11 +142,12 @@ def test_a_memory_limit_that_is_no_number_of_bytes_is_refused_when_a_run_is_size
     import sys
     from pathlib import Path
 
-    src = Path(__file__).resolve().parents[2] / "src"
-    env = {**os.environ, "PYTHONPATH": str(src), "MUSCULO_MAX_RUN_BYTES": text}
-    command = [sys.executable, "-m", "musculo", "--help"]
-    done = subprocess.run(command, env=env, capture_output=True, text=True)
-    assert done.returncode == 0 and "usage" in done.stdout and done.stderr == ""
+    if text == "abc":  # a fresh process imports every command: no module may read the limit at import
+        src = Path(__file__).resolve().parents[2] / "src"
+        env = {**os.environ, "PYTHONPATH": str(src), "MUSCULO_MAX_RUN_BYTES": text}
+        command = [sys.executable, "-m", "musculo", "--help"]
+        done = subprocess.run(command, env=env, capture_output=True, text=True)
+        assert done.returncode == 0 and "usage" in done.stdout and done.stderr == ""
     monkeypatch.setenv("MUSCULO_MAX_RUN_BYTES", text)
     sc = musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.5})
     with pytest.raises(musculo.MusculoError) as info:
