@@ -102,6 +102,15 @@ def internal_force(
     return InternalForce(np.array(given, dtype=float), "given")
 
 
+def _limits(b, lower, upper, gamma):
+    """(lo, hi, r): the tensions' bounds at gamma's margin (N; hi None without ``upper``), and the
+    right-hand sides r of the constraints A c <= r on the null-space coordinates c."""
+    margin = AUTO_MARGIN * float(gamma)
+    lo = margin + (np.zeros(len(b)) if lower is None else np.asarray(lower, dtype=float))
+    hi = None if upper is None else np.asarray(upper, dtype=float) - margin
+    return lo, hi, (b - lo) if hi is None else np.r_[b - lo, hi - b]
+
+
 def _least_gamma(rho, n, lower, upper, b, least_norm, start) -> str:
     """The least gamma whose own sphere holds a feasible internal force, rounded up to 4 digits.
 
@@ -111,10 +120,7 @@ def _least_gamma(rho, n, lower, upper, b, least_norm, start) -> str:
     """
     gamma = rho / math.sqrt(n)
     for _ in range(8):
-        margin = AUTO_MARGIN * gamma
-        lo = margin + (np.zeros(n) if lower is None else np.asarray(lower, dtype=float))
-        bound = (b - lo) if upper is None else np.r_[b - lo, np.asarray(upper, dtype=float) - margin - b]
-        c = least_norm(bound, start)
+        c = least_norm(_limits(b, lower, upper, gamma)[2], start)
         if c is None:
             break
         need = float(np.linalg.norm(c)) / math.sqrt(n)
@@ -196,12 +202,10 @@ def auto_internal_force(
     radius = float(gamma) * math.sqrt(n)
     margin = AUTO_MARGIN * float(gamma)
     slack = 1e-7 * max(radius, 1.0)  # the solver's tolerance on the constraints, N
-    lo = margin + (np.zeros(n) if lower is None else np.asarray(lower, dtype=float))
-    hi = None if upper is None else np.asarray(upper, dtype=float) - margin
+    lo, hi, r = _limits(b, lower, upper, gamma)
     what = "positive" if lower is None and upper is None else "within what the muscles can produce there"
     # the constraints as A c <= r: tensions above lo (and below hi)
     A = -Z if hi is None else np.vstack([-Z, Z])
-    r = (b - lo) if hi is None else np.r_[b - lo, hi - b]
     Kb = K0 + np.einsum("j,jkl->kl", b, H)
     G = np.einsum("ji,jkl->ikl", Z, H)  # dK/dc_i
 
