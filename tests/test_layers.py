@@ -44,6 +44,7 @@ UPWARD_ALLOWED = {
     ("analysis/field.py", "figures"),
     ("analysis/tune.py", "figures"),
     ("analysis/equilibrium.py", "figures"),
+    ("mujoco/chain_result.py", "figures"),
 }
 
 

@@ -41,9 +41,11 @@ def execute(args: argparse.Namespace) -> int:
     from ..run import simulate
 
     needs(args, "tolerance", without="check")
+    the_plant = plant(args)
+    if the_plant.is_chain:
+        return run_chain(args, the_plant)
     scenario = load_scenario(args.scenario)
     controller = scenario.controller(args.controller)
-    the_plant = plant(args)
     out = out_folder(args, scenario.name, controller.kind, *the_plant.label())
     with claimed(out, folder=True):
         if the_plant.own_geometry and controller.uses_feedforward:
@@ -62,6 +64,50 @@ def execute(args: argparse.Namespace) -> int:
     if args.check:
         return check(result, args.tolerance)
     return 0
+
+
+def run_chain(args: argparse.Namespace, the_plant) -> int:
+    """``musculo run`` of a chain scenario file on a chain model (SPEC sec. 13)."""
+    import dataclasses
+
+    from ..mujoco.chain_run import prepare_chain
+
+    scenario = chain_scenario(args.scenario, the_plant)
+    if args.controller is not None:
+        scenario = dataclasses.replace(
+            scenario, controller=dataclasses.replace(scenario.controller, kind=args.controller)
+        )
+    out = out_folder(args, scenario.name, scenario.controller.kind, *the_plant.label())
+    with claimed(out, folder=True):
+        prepared = prepare_chain(the_plant.chain, scenario)
+        result = prepared.run()
+        keeps(args, f"{out} may hold part of this run's files; run the same command again")
+        outputs(out, OUTPUTS, OUTPUTS if args.plot else OUTPUTS[:2])
+        result.save(out)
+        if args.plot:
+            result.plot(path=out / "trajectory.png")
+    print(result.summary())
+    print(f"wrote {out}")
+    if args.check:
+        return check(result, args.tolerance)
+    return 0
+
+
+def chain_scenario(name: str, the_plant):
+    """The chain scenario of the file ``name``, or a one-line refusal for a planar scenario's name."""
+    from pathlib import Path
+
+    from ..config.chain import ChainScenario
+    from ..config.registry import REGISTRY
+    from .parsing import UsageError
+
+    if name in REGISTRY and not Path(name).is_file():
+        raise UsageError(
+            f"{name!r} is a planar scenario; {Path(the_plant.model).name} is a chain "
+            f"({the_plant.chain.n} independent joints): give a chain scenario file (a [task] with xd or "
+            "theta_d for its joints)"
+        )
+    return ChainScenario.load(name)
 
 
 def check(result, tolerance: float) -> int:

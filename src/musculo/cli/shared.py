@@ -210,7 +210,7 @@ def check_cluster(args: argparse.Namespace) -> None:
 # --------------------------------------------------------------------------
 
 #: How to read a user's model: these options need ``--model``.
-MODEL_OPTIONS = ("end_site", "end_offset", "axis_tolerance", "model_options", "allow_horizontal")
+MODEL_OPTIONS = ("end_site", "end_offset", "axis_tolerance", "model_options", "allow_horizontal", "hold")
 
 
 def _end_offset(text: str) -> list[float]:
@@ -263,6 +263,14 @@ def add_plant(p, what: str = "", model_help: str = "with --plant mujoco: your ow
         "--allow-horizontal",
         help="with --model: run it even if its gravity does not act in its plane of motion",
     )
+    option(
+        p,
+        "--hold",
+        metavar="JOINT,...",
+        shown="none",
+        help="with --model: fix these joints at the model's default angle ('off-chain': every joint off the "
+        "path to the end point); the model is then read as a chain",
+    )
 
 
 def plant(args: argparse.Namespace):
@@ -294,6 +302,7 @@ def plant(args: argparse.Namespace):
         "axis_tolerance": args.axis_tolerance,
         "end_offset": args.end_offset,
         "model_options": args.model_options or None,
+        "hold": args.hold,
     }
     return Plant.mujoco(
         args.model,

@@ -54,9 +54,16 @@ class Plant:
         A user model's end point in the frame of its elbow's body, m.
     model_options : bool
         Keep a user model's timestep and integrator.
+    hold : tuple of str, dict, "off-chain" or None
+        Joints of a chain model to fix (:class:`~musculo.mujoco.chain_model.ChainModel`).
     source : object
         What the lower layers run: None for the built-in arm, else the
         loaded :class:`~musculo.mujoco.plant.MujocoSource` (not compared).
+    chain : ChainModel or None
+        A model that is not a planar two-hinge arm, read as a chain of any
+        number of joints (SPEC sec. 13): it runs chain scenarios
+        (:func:`musculo.simulate_chain`); the planar functions refuse it,
+        saying why it is not planar.
     """
 
     kind: str = "builtin"
@@ -67,6 +74,8 @@ class Plant:
     end_offset: tuple[float, float, float] | None = None
     model_options: bool = False
     source: Any = field(default=None, compare=False, repr=False)
+    hold: Any = None
+    chain: Any = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         if not isinstance(self.kind, str) or self.kind not in KINDS:
@@ -106,22 +115,62 @@ class Plant:
             if user:
                 raise PlantError("only with a user's MuJoCo model (Plant.mujoco(model, ...))", field=user[0])
             return
-        if self.model is None and user:
-            raise PlantError("only with a user's model (Plant.mujoco(model, ...))", field=user[0])
-        if self.source is None:
+        if self.model is None and (user or self.hold is not None):
+            raise PlantError(
+                "only with a user's model (Plant.mujoco(model, ...))", field=user[0] if user else "hold"
+            )
+        if isinstance(self.hold, list):
+            object.__setattr__(self, "hold", tuple(self.hold))
+        if self.source is None and self.hold is not None:
+            self._load_chain(None, user)
+        elif self.source is None:
             from ..mujoco.plant import MujocoSource
 
-            source = MujocoSource.load(
-                self.model,
-                self.end_site,
-                allow_horizontal=self.allow_horizontal,
-                axis_tolerance=self.axis_tolerance,
-                end_offset=self.end_offset,
-                model_options=self.model_options,
-            )  # every check of a user's model, once
+            try:
+                source = MujocoSource.load(
+                    self.model,
+                    self.end_site,
+                    allow_horizontal=self.allow_horizontal,
+                    axis_tolerance=self.axis_tolerance,
+                    end_offset=self.end_offset,
+                    model_options=self.model_options,
+                )  # every check of a user's model, once
+            except PlantError as planar:
+                if self.model is None or not self._load_chain(planar, user):
+                    raise
+                return
             object.__setattr__(self, "source", source)
             if self.model is not None and self.end_site is None and self.end_offset is None:
                 object.__setattr__(self, "end_site", source.end_site)
+
+    def _load_chain(self, planar: PlantError | None, user) -> bool:
+        """Read the model as a chain; False (nothing changed) when it is not one either."""
+        from ..mujoco.chain_model import ChainModel
+
+        try:
+            chain = ChainModel.load(self.model, self.end_site, hold=self.hold)
+        except PlantError:
+            if planar is None:
+                raise
+            return False
+        planar_only = [name for name in user if name != "end_site"]
+        if planar_only:
+            raise PlantError(
+                f"only for a planar two-hinge model; {Path(self.model).name} is a chain of {chain.n} "
+                "independent joints",
+                field=planar_only[0],
+            )
+        why = "" if planar is None else f"{planar}; "
+        object.__setattr__(self, "chain", chain)
+        object.__setattr__(self, "source", ChainSource(why, chain))
+        if self.end_site is None:
+            object.__setattr__(self, "end_site", chain.end_site)
+        return True
+
+    @property
+    def is_chain(self) -> bool:
+        """True for a model read as a chain of any joints (it runs chain scenarios)."""
+        return self.chain is not None
 
     @classmethod
     def builtin(cls) -> Plant:
@@ -138,8 +187,13 @@ class Plant:
         axis_tolerance: float = DEFAULT_AXIS_TOLERANCE,
         end_offset=None,
         model_options: bool = False,
+        hold=None,
     ) -> Plant:
         """MuJoCo as the plant: a user's ``model`` file (read and checked now), or the exported arm.
+
+        A model that is not a planar two-hinge arm is read as a chain of
+        any number of joints (:attr:`chain`); ``hold`` (joint names, a dict
+        of name to angle in rad, or ``"off-chain"``) fixes joints of it.
 
         Raises
         ------
@@ -155,6 +209,7 @@ class Plant:
             axis_tolerance,
             None if end_offset is None else _offset(end_offset),
             model_options,
+            hold=hold,
         )
 
     @classmethod
@@ -229,6 +284,8 @@ class Plant:
             return "the built-in arm"
         if self.model is None:
             return "MuJoCo, the scenario's arm exported to MJCF"
+        if self.is_chain:
+            return f"MuJoCo, the chain model {self.chain.summary()}"
         if self.end_offset is None:
             end = f"end site {self.end_site!r}"
         else:
@@ -244,6 +301,37 @@ def _offset(value) -> tuple[float, float, float]:
     if len(out) != 3 or not all(math.isfinite(v) for v in out):
         raise PlantError(f"expected three finite numbers X, Y, Z in m, got {value!r}", field="end_offset")
     return out  # type: ignore[return-value]
+
+
+class ChainSource:
+    """What a planar function finds in a chain plant's ``source``: every use refuses, saying why.
+
+    Parameters
+    ----------
+    why : str
+        Why the model is not a planar two-hinge arm ("" when it was held).
+    chain : ChainModel
+    """
+
+    name = "mujoco"
+    own_geometry = True
+
+    def __init__(self, why: str, chain):
+        self._why = why
+        self._chain = chain
+
+    def refusal(self) -> PlantError:
+        """The one-line error of a planar function given this chain."""
+        return PlantError(
+            f"{self._why}the model is a chain ({self._chain.notes[0]}): it runs a chain scenario "
+            "(musculo.simulate_chain, musculo run with a [task] of joint names or a 3-D xd)",
+            field="plant",
+        )
+
+    def __getattr__(self, name):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        raise self.refusal()
 
 
 _BUILTIN = Plant()
