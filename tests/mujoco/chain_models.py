@@ -1,8 +1,9 @@
 """MJCF arms with n joints on the path from the world to the end point, written for the tests.
 
 Every model has gravity ``0 0 -9.81``, RK4 at 2 ms, an end-point site ``tip``,
-joint ranges, and its actuators on ``<spatial>`` tendons through sites: with
-``muscles`` MuJoCo ``<muscle>`` actuators of peak force ``force`` (N) with
+joint ranges, and its actuators on ``<spatial>`` tendons through sites (in the
+planar arms also over wrapping cylinders): with ``muscles`` (the default here,
+unlike :mod:`models`) MuJoCo ``<muscle>`` actuators of peak force ``force`` (N) with
 explicit ``lengthrange`` (sampled over the joint ranges and rounded outwards,
 so MuJoCo need not compute them), else ``<motor>`` actuators on the same
 tendons as in :mod:`models` (no control limit: a tension alpha >= 0 pulls with
@@ -56,8 +57,17 @@ def _path_element(item) -> str:
     return f'<site site="{item}"/>'
 
 
-def _document(name: str, bodies: str, tendons: list, ranges: dict, *, muscles: bool, force: float,
-              forces: dict | None, equality: str = "") -> str:
+def _document(
+    name: str,
+    bodies: str,
+    tendons: list,
+    ranges: dict,
+    *,
+    muscles: bool,
+    force: float,
+    forces: dict | None,
+    equality: str = "",
+) -> str:
     """The whole MJCF: ``tendons`` are (name, ((site, ...))), ``ranges`` name -> (lo, hi)."""
     forces = dict(forces or {})
     unknown = set(forces) - {n for n, _ in tendons}
@@ -119,9 +129,16 @@ _MONO = {"shoulder": ("SF", "SE"), "elbow": ("EF", "EE"), "wrist": ("WF", "WE")}
 _BI = {("shoulder", "elbow"): ("SEF", "SEE"), ("elbow", "wrist"): ("EWF", "EWE")}
 #: Muscle length ranges (m) of the planar chains, sampled over the joint ranges and rounded out.
 PLANAR_LENGTH_RANGES = {
-    "SF": (0.08, 0.24), "SE": (0.1, 0.25), "EF": (0.07, 0.22), "EE": (0.17, 0.25),
-    "WF": (0.11, 0.23), "WE": (0.11, 0.23), "SEF": (0.22, 0.56), "SEE": (0.36, 0.59),
-    "EWF": (0.25, 0.54), "EWE": (0.38, 0.57),
+    "SF": (0.08, 0.24),
+    "SE": (0.1, 0.25),
+    "EF": (0.07, 0.22),
+    "EE": (0.17, 0.25),
+    "WF": (0.11, 0.23),
+    "WE": (0.11, 0.23),
+    "SEF": (0.22, 0.56),
+    "SEE": (0.36, 0.59),
+    "EWF": (0.25, 0.54),
+    "EWE": (0.38, 0.57),
 }
 #: A muscle of the three-link arm and a peak force (N) so low that the muscle saturates at
 #: :data:`REACH_PLANAR3`: its full force's torque is below a tenth of the gravity torque at its joint.
@@ -143,13 +160,16 @@ def planar_chain_xml(
     :data:`PLANAR_LENGTHS`, :data:`PLANAR_MASSES` (the first ``n``); hinges
     along -y (:data:`PLANAR_AXIS`: at zero the arm is horizontal along +x, a
     positive angle raises a link) in :data:`PLANAR_RANGES`; ``tip`` at the end
-    of the last link. Muscles by straight segments between sites 3-4 cm off
-    the links' axes: at joint ``j`` a flexor (``+z`` side, positive moment
-    arm) and an extensor (``-z`` side): ``SF, SE``, ``EF, EE``, ``WF, WE``;
-    bi-articular pairs over the shoulder and elbow ``SEF, SEE`` and over the
-    elbow and wrist ``EWF, EWE`` (through a site at mid-link), each of one sign
-    at both its joints. No segment crosses its joint's axis inside the ranges,
-    so every joint has muscles of both signs throughout its range.
+    of the last link. Muscles through sites 3-4 cm off the links' axes, over
+    the cylinder ``<joint>_wrap`` (radius :data:`WRAP_RADIUS`, at each joint on
+    its child link) on the side of the site ``<joint>_up`` or ``<joint>_dn``
+    (5 cm above or below the joint): at each joint a flexor (``+z`` side,
+    positive moment arm) and an extensor (``-z`` side): ``SF, SE``, ``EF, EE``,
+    ``WF, WE``; bi-articular pairs over the shoulder and elbow ``SEF, SEE`` and
+    over the elbow and wrist ``EWF, EWE`` (through a site at mid-link), each of
+    one sign at both its joints. The wraps keep every moment arm of its sign,
+    at least the cylinder's radius, throughout the ranges, so every joint has
+    muscles of both signs everywhere.
 
     Parameters
     ----------
@@ -179,22 +199,32 @@ def planar_chain_xml(
             site(parent, f"{j}_{label}", start[k], 0.05 * side)
         for name, side in zip(_MONO[j], (1, -1), strict=True):
             h = 0.03 * side
-            tendons.append((name, (
-                site(parent, f"{name}_o", start[k] - 0.1, h),
-                _wrap(j, side),
-                site(child, f"{name}_i", reach, h),
-            )))
+            tendons.append(
+                (
+                    name,
+                    (
+                        site(parent, f"{name}_o", start[k] - 0.1, h),
+                        _wrap(j, side),
+                        site(child, f"{name}_i", reach, h),
+                    ),
+                )
+            )
     for k in range(n - 1):
         pair = _BI[joints[k], joints[k + 1]]
         for name, side in zip(pair, (1, -1), strict=True):
             h = 0.04 * side
-            tendons.append((name, (
-                site(bodies[k], f"{name}_o", start[k] - 0.1, h),
-                _wrap(joints[k], side),
-                site(bodies[k + 1], f"{name}_v", lengths[k] / 2, h),
-                _wrap(joints[k + 1], side),
-                site(bodies[k + 2], f"{name}_i", min(0.1, 0.6 * lengths[k + 1]), h),
-            )))
+            tendons.append(
+                (
+                    name,
+                    (
+                        site(bodies[k], f"{name}_o", start[k] - 0.1, h),
+                        _wrap(joints[k], side),
+                        site(bodies[k + 1], f"{name}_v", lengths[k] / 2, h),
+                        _wrap(joints[k + 1], side),
+                        site(bodies[k + 2], f"{name}_i", min(0.1, 0.6 * lengths[k + 1]), h),
+                    ),
+                )
+            )
     if keep is not None:
         missing = set(keep) - {t for t, _ in tendons}
         if missing:
@@ -228,8 +258,9 @@ def planar_chain_xml(
     </body>"""
     else:
         world = f"{base_sites}\n    {inner}"
-    return _document(f"planar chain {n}", world, tendons, PLANAR_LENGTH_RANGES, muscles=muscles, force=force,
-                     forces=forces)
+    return _document(
+        f"planar chain {n}", world, tendons, PLANAR_LENGTH_RANGES, muscles=muscles, force=force, forces=forces
+    )
 
 
 def three_link_planar_xml(*, muscles: bool = True, force: float = 1000.0, forces: dict | None = None) -> str:
@@ -316,10 +347,14 @@ ARM3D_PATHS = {
     "subscapularis": (("thorax", (0.07, -0.05, 0.0)), ("humerus", (0.0, 0.025, -0.03))),
     "teres": (("thorax", (-0.06, -0.06, -0.1)), ("humerus", (-0.02, 0.0, -0.08))),
     "biceps": (
-        ("thorax", (0.03, 0.02, 0.03)), ("humerus", (0.03, 0.0, -0.15)), ("forearm", (0.02, 0.0, -0.05)),
+        ("thorax", (0.03, 0.02, 0.03)),
+        ("humerus", (0.03, 0.0, -0.15)),
+        ("forearm", (0.02, 0.0, -0.05)),
     ),
     "triceps_long": (
-        ("thorax", (-0.03, 0.01, -0.03)), ("humerus", (-0.03, 0.0, -0.2)), ("forearm", (-0.025, 0.0, 0.025)),
+        ("thorax", (-0.03, 0.01, -0.03)),
+        ("humerus", (-0.03, 0.0, -0.2)),
+        ("forearm", (-0.025, 0.0, 0.025)),
     ),
     "brachialis": (("humerus", (0.015, 0.0, -0.18)), ("forearm", (0.02, 0.0, -0.04))),
     "triceps_lat": (("humerus", (-0.02, 0.0, -0.18)), ("forearm", (-0.025, 0.0, 0.025))),
@@ -377,9 +412,17 @@ def _arm3d(paths: dict, *, ball: bool = False, hand: str = "") -> tuple[str, lis
 
 #: Muscle length ranges (m) of the 3D arm, sampled over the joint ranges and rounded out.
 ARM3D_LENGTH_RANGES = {
-    "delt_ant": (0.03, 0.22), "delt_post": (0.1, 0.22), "delt_mid": (0.04, 0.21), "pec": (0.08, 0.22),
-    "lat": (0.11, 0.29), "infraspinatus": (0.05, 0.14), "subscapularis": (0.05, 0.14), "teres": (0.03, 0.22),
-    "biceps": (0.19, 0.41), "triceps_long": (0.22, 0.4), "brachialis": (0.06, 0.18),
+    "delt_ant": (0.03, 0.22),
+    "delt_post": (0.1, 0.22),
+    "delt_mid": (0.04, 0.21),
+    "pec": (0.08, 0.22),
+    "lat": (0.11, 0.29),
+    "infraspinatus": (0.05, 0.14),
+    "subscapularis": (0.05, 0.14),
+    "teres": (0.03, 0.22),
+    "biceps": (0.19, 0.41),
+    "triceps_long": (0.22, 0.4),
+    "brachialis": (0.06, 0.18),
     "triceps_lat": (0.08, 0.17),
 }
 
@@ -403,8 +446,9 @@ def four_joint_3d_xml(*, muscles: bool = True, force: float = 1000.0, forces: di
     muscles of both signs.
     """
     bodies, tendons = _arm3d(ARM3D_PATHS)
-    return _document("four joint arm", bodies, tendons, ARM3D_LENGTH_RANGES, muscles=muscles, force=force,
-                     forces=forces)
+    return _document(
+        "four joint arm", bodies, tendons, ARM3D_LENGTH_RANGES, muscles=muscles, force=force, forces=forces
+    )
 
 
 def ball_joint_xml(*, muscles: bool = True) -> str:
@@ -414,8 +458,9 @@ def ball_joint_xml(*, muscles: bool = True) -> str:
     bodies ``thorax, humerus, forearm``; the 12 muscles of :func:`four_joint_3d_xml`.
     """
     bodies, tendons = _arm3d(ARM3D_PATHS, ball=True)
-    return _document("ball joint arm", bodies, tendons, ARM3D_LENGTH_RANGES, muscles=muscles, force=1000.0,
-                     forces=None)
+    return _document(
+        "ball joint arm", bodies, tendons, ARM3D_LENGTH_RANGES, muscles=muscles, force=1000.0, forces=None
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -438,10 +483,22 @@ COUPLING = {"clav_elv": ("shoulder_abd", 0.25), "scap_rot": ("shoulder_flex", -0
 INDEPENDENT = ("shoulder_abd", "shoulder_flex", "elbow", "wrist")
 #: Reach postures (rad) of :func:`coupled_xml`, the coupled joints where the equalities put them.
 REACH_COUPLED = (
-    {"clav_elv": 0.1, "scap_rot": -0.2, "shoulder_abd": 0.4, "shoulder_flex": 1.0, "elbow": 1.2,
-     "wrist": -0.2},
-    {"clav_elv": 0.025, "scap_rot": -0.06, "shoulder_abd": 0.1, "shoulder_flex": 0.3, "elbow": 0.6,
-     "wrist": 0.4},
+    {
+        "clav_elv": 0.1,
+        "scap_rot": -0.2,
+        "shoulder_abd": 0.4,
+        "shoulder_flex": 1.0,
+        "elbow": 1.2,
+        "wrist": -0.2,
+    },
+    {
+        "clav_elv": 0.025,
+        "scap_rot": -0.06,
+        "shoulder_abd": 0.1,
+        "shoulder_flex": 0.3,
+        "elbow": 0.6,
+        "wrist": 0.4,
+    },
 )
 #: Muscle paths of :func:`coupled_xml` in the frames of ``thorax`` (the world), ``clavicle`` (along +y,
 #: 0.14 m), ``scapula``, ``humerus`` (along -z, 0.3 m), ``forearm`` (along -z, 0.26 m) and ``hand``.
@@ -454,10 +511,14 @@ COUPLED_PATHS = {
     "pec": (("thorax", (0.07, 0.0, -0.05)), ("humerus", (0.015, -0.01, -0.07))),
     "lat": (("thorax", (-0.06, 0.0, -0.2)), ("humerus", (-0.01, -0.015, -0.08))),
     "biceps": (
-        ("scapula", (0.03, 0.0, 0.0)), ("humerus", (0.03, 0.0, -0.15)), ("forearm", (0.02, 0.0, -0.05)),
+        ("scapula", (0.03, 0.0, 0.0)),
+        ("humerus", (0.03, 0.0, -0.15)),
+        ("forearm", (0.02, 0.0, -0.05)),
     ),
     "triceps_long": (
-        ("scapula", (-0.03, 0.0, -0.03)), ("humerus", (-0.03, 0.0, -0.2)), ("forearm", (-0.025, 0.0, 0.025)),
+        ("scapula", (-0.03, 0.0, -0.03)),
+        ("humerus", (-0.03, 0.0, -0.2)),
+        ("forearm", (-0.025, 0.0, 0.025)),
     ),
     "brachialis": (("humerus", (0.015, 0.0, -0.18)), ("forearm", (0.02, 0.0, -0.04))),
     "triceps_lat": (("humerus", (-0.02, 0.0, -0.18)), ("forearm", (-0.025, 0.0, 0.025))),
@@ -466,10 +527,19 @@ COUPLED_PATHS = {
 }
 #: Muscle length ranges (m) of :func:`coupled_xml`, sampled over the independent joints' ranges.
 COUPLED_LENGTH_RANGES = {
-    "trapezius": (0.11, 0.17), "serratus": (0.15, 0.22), "delt_ant": (0.04, 0.2), "delt_post": (0.11, 0.21),
-    "delt_mid": (0.09, 0.19), "pec": (0.14, 0.29), "lat": (0.17, 0.37), "biceps": (0.2, 0.41),
-    "triceps_long": (0.23, 0.39), "brachialis": (0.06, 0.18), "triceps_lat": (0.08, 0.17),
-    "wrist_flex": (0.04, 0.11), "wrist_ext": (0.04, 0.11),
+    "trapezius": (0.11, 0.17),
+    "serratus": (0.15, 0.22),
+    "delt_ant": (0.04, 0.2),
+    "delt_post": (0.11, 0.21),
+    "delt_mid": (0.09, 0.19),
+    "pec": (0.14, 0.29),
+    "lat": (0.17, 0.37),
+    "biceps": (0.2, 0.41),
+    "triceps_long": (0.23, 0.39),
+    "brachialis": (0.06, 0.18),
+    "triceps_lat": (0.08, 0.17),
+    "wrist_flex": (0.04, 0.11),
+    "wrist_ext": (0.04, 0.11),
 }
 
 
@@ -538,8 +608,16 @@ def coupled_xml(*, muscles: bool = True, force: float = 1000.0, forces: dict | N
         f'<joint name="{j}_follows" joint1="{j}" joint2="{f}" polycoef="0 {c!r} 0 0 0"/>'
         for j, (f, c) in COUPLING.items()
     )
-    return _document("coupled arm", _place_sites(bodies, sites), tendons, COUPLED_LENGTH_RANGES,
-                     muscles=muscles, force=force, forces=forces, equality=equality)
+    return _document(
+        "coupled arm",
+        _place_sites(bodies, sites),
+        tendons,
+        COUPLED_LENGTH_RANGES,
+        muscles=muscles,
+        force=force,
+        forces=forces,
+        equality=equality,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -560,13 +638,18 @@ WRIST_PATHS = {
 }
 THUMB_PATHS = {
     "thumb_abductor": (("hand", (0.015, 0.07, -0.03)), ("thumb", (0.02, 0.008, 0.0))),
-    "thumb_flexor": (("hand", (0.02, 0.02, -0.07)), ("thumb", (0.03, 0.0, -0.01)),
-                     ("thumb_distal", (0.015, 0.0, -0.008))),
+    "thumb_flexor": (
+        ("hand", (0.02, 0.02, -0.07)),
+        ("thumb", (0.03, 0.0, -0.01)),
+        ("thumb_distal", (0.015, 0.0, -0.008)),
+    ),
 }
 #: Muscle length ranges (m) of the wrist's and the thumb's muscles, sampled over their joints' ranges.
 HAND_LENGTH_RANGES = {
-    "wrist_flex": (0.05, 0.11), "wrist_ext": (0.05, 0.11),
-    "thumb_abductor": (0.01, 0.06), "thumb_flexor": (0.04, 0.1),
+    "wrist_flex": (0.05, 0.11),
+    "wrist_ext": (0.05, 0.11),
+    "thumb_abductor": (0.01, 0.06),
+    "thumb_flexor": (0.04, 0.1),
 }
 
 
