@@ -7,7 +7,7 @@ unlike :mod:`models`) MuJoCo ``<muscle>`` actuators of peak force ``force`` (N) 
 explicit ``lengthrange`` (sampled over the joint ranges and rounded outwards,
 so MuJoCo need not compute them), else ``<motor>`` actuators on the same
 tendons as in :mod:`models` (no control limit: a tension alpha >= 0 pulls with
-``ctrl = -alpha``). Geoms do not collide; the inertials are explicit.
+``ctrl = -alpha``). Geoms do not collide; the inertials are explicit; joint damping 0.5 N m s/rad.
 
 * :func:`planar_chain_xml` and its forms :func:`three_link_planar_xml` and
   :func:`planar_two_hinge_xml`: planar arms in the world x-z plane, hinges
