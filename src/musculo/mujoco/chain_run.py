@@ -182,8 +182,9 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
     upper = b.passive + b.active
     lo_a, hi_a = ctrl.activation_range
     muscle = G.muscle
-    lo = np.where(muscle, b.passive + lo_a * b.active, 0.0)
-    hi = np.where(muscle, b.passive + hi_a * b.active, upper)
+    finite_active = np.where(muscle, b.active, 0.0)
+    lo = np.where(muscle, b.passive + lo_a * finite_active, 0.0)
+    hi = np.where(muscle, b.passive + hi_a * finite_active, upper)
     K0, Ku = believed.stiffness_terms(zd)
     force = ctrl.internal_force
     if force == "auto":
@@ -207,19 +208,7 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
         Wp = np.linalg.pinv(b.W)
         uf = ke - Wp @ (b.W @ ke) + Wp @ b.g
         optimum = f"internal force {force if isinstance(force, str) else 'given'}"
-        outside = [
-            chain.muscles[i] for i in range(chain.m) if not lower[i] - 1e-9 <= uf[i] <= upper[i] + 1e-9
-        ]
-        if outside:
-            warnings.warn(
-                SetupWarning(
-                    f"u_f asks {len(outside)} muscles for a tension no activation in [0, 1] gives at the "
-                    f"target ({', '.join(outside[:6])}{', ...' if len(outside) > 6 else ''}): their "
-                    "activations will be clipped",
-                    field="controller.internal_force",
-                ),
-                stacklevel=3,
-            )
+        _say_outside(chain, uf, lower, upper)
     S = K0 + np.tensordot(uf, Ku, axes=1)
     S = (S + S.T) / 2
     lam, vec = np.linalg.eigh(S)
@@ -240,6 +229,27 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
         lam_min=float(lam[0]),
         weak_joints=weak_joints,
         optimum=optimum,
+    )
+
+
+def _say_outside(chain: ChainModel, uf, lower, upper) -> None:
+    """Warn, once, of the tensions of u_f no control gives at the target (they will be clipped)."""
+    outside = [i for i in range(chain.m) if not lower[i] - 1e-9 <= uf[i] <= upper[i] + 1e-9]
+    if not outside:
+        return
+    names = [chain.muscles[i] for i in outside]
+    shown = ", ".join(names[:6]) + (", ..." if len(names) > 6 else "")
+    if all(not chain.is_muscle[i] for i in outside):
+        what = "a negative tension (a tension source only pulls)"
+    else:
+        what = "a tension no activation in [0, 1] gives at the target"
+    warnings.warn(
+        SetupWarning(
+            f"u_f asks {len(outside)} of {chain.m} muscles for {what} ({shown}): they will be clipped; "
+            'internal_force = "auto" chooses one within the bounds',
+            field="controller.internal_force",
+        ),
+        stacklevel=4,
     )
 
 

@@ -1,0 +1,296 @@
+"""Arms of any chain of joints: reading, holding, coupling, geometry, stiffness, inverse kinematics, the loop.
+
+Every physical quantity is checked against something independent of the
+code that computes it: central differences of MuJoCo's own lengths, site
+positions and potential energy; MuJoCo's kinematics of the unedited model
+for a held joint; a plain Python loop of ``mj_step`` for the compiled loop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+import musculo  # noqa: E402
+from musculo.config.chain import ChainController, ChainScenario, ChainTask  # noqa: E402
+from musculo.errors import ParameterError, PlantError, ScenarioError  # noqa: E402
+from musculo.mujoco.chain_geometry import ChainGeometry  # noqa: E402
+from musculo.mujoco.chain_model import ChainModel  # noqa: E402
+from musculo.mujoco.chain_run import design, prepare_chain  # noqa: E402
+
+from .chain_models import (  # noqa: E402
+    REACH_3D,
+    REACH_COUPLED,
+    REACH_HAND,
+    REACH_PLANAR3,
+    ball_joint_xml,
+    coupled_xml,
+    few_muscles_xml,
+    four_joint_3d_xml,
+    free_root_xml,
+    hand_xml,
+    three_link_planar_xml,
+)
+
+
+def _file(tmp_path, name, xml):
+    path = tmp_path / name
+    path.write_text(xml)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("chain")
+    return {
+        "planar3": _file(folder, "planar3.xml", three_link_planar_xml()),
+        "planar3_motors": _file(folder, "planar3m.xml", three_link_planar_xml(muscles=False)),
+        "arm3d": _file(folder, "arm3d.xml", four_joint_3d_xml()),
+        "coupled": _file(folder, "coupled.xml", coupled_xml()),
+        "hand": _file(folder, "hand.xml", hand_xml()),
+    }
+
+
+def _z(chain, posture):
+    return np.array([posture[j] for j in chain.joints])
+
+
+# ---------------------------------------------------------------------------
+# reading a model
+# ---------------------------------------------------------------------------
+
+
+def test_a_chain_says_its_joints_in_one_line(models):
+    planar = ChainModel.load(models["planar3"])
+    assert planar.joints == ("shoulder", "elbow", "wrist") and planar.chain == planar.joints
+    assert planar.notes[0] == "3 joints, 0 coupled, 3 independent; 3 move the end point 'tip'"
+    coupled = ChainModel.load(models["coupled"])
+    assert coupled.notes[0] == "6 joints, 2 coupled, 4 independent; 4 move the end point 'tip'"
+    assert coupled.coupled == ("clav_elv", "scap_rot")
+    assert coupled.joints == ("shoulder_abd", "shoulder_flex", "elbow", "wrist")
+    hand = ChainModel.load(models["hand"])
+    # the thumb is off the chain but still a coordinate the feed-forward must balance
+    assert hand.joints[-2:] == ("thumb_abd", "thumb_flex") and "thumb_abd" not in hand.chain
+    assert hand.notes[0].startswith("7 joints, 0 coupled, 7 independent; 5 move the end point")
+
+
+def test_holding_off_chain_joints_keeps_every_body_where_it_was(models):
+    """The held copy's thumb is where MuJoCo puts the unedited thumb at the held angles."""
+    angles = {"thumb_abd": 0.4, "thumb_flex": 0.9}
+    held = ChainModel.load(models["hand"], hold=angles)
+    assert held.joints == ("shoulder_flex", "shoulder_abd", "shoulder_rot", "elbow", "wrist")
+    assert held.held == angles and "held: thumb_abd, thumb_flex" in held.notes[0]
+    original = mujoco.MjModel.from_xml_path(models["hand"])
+    d0, d1 = mujoco.MjData(original), mujoco.MjData(held.model)
+    posture = dict(REACH_HAND, **angles)
+    for j in range(original.njnt):
+        d0.qpos[original.jnt_qposadr[j]] = posture[original.joint(j).name]
+    d1.qpos[:] = [posture[held.model.joint(j).name] for j in range(held.model.njnt)]
+    mujoco.mj_kinematics(original, d0)
+    mujoco.mj_kinematics(held.model, d1)
+    for body in ("thumb", "thumb_distal", "index"):
+        np.testing.assert_allclose(d1.body(body).xpos, d0.body(body).xpos, atol=1e-12)
+        np.testing.assert_allclose(d1.body(body).xmat, d0.body(body).xmat, atol=1e-12)
+    # "off-chain" holds exactly the joints off the path to the tip, at the model's default
+    off = ChainModel.load(models["hand"], hold="off-chain")
+    assert off.held == {"thumb_abd": 0.0, "thumb_flex": 0.0}
+
+
+@pytest.mark.parametrize(
+    "xml, kwargs, match",
+    [
+        (ball_joint_xml, {}, r"joint 'shoulder' is a ball joint in the chain"),
+        (free_root_xml, {}, r"joint 'root' is a free joint"),
+        (few_muscles_xml, {}, r"2 muscles for 3 independent joints"),
+        (coupled_xml, {"hold": ["clav_elv"]}, r"'clav_elv' is coupled to 'shoulder_abd'.*hold both"),
+        (coupled_xml, {"hold": ["shoulder_abd"]}, r"'shoulder_abd' is coupled to 'clav_elv'"),
+        (hand_xml, {"hold": ["pinky"]}, r"no joint 'pinky'"),
+        (hand_xml, {"end_site": "nose"}, r"no site 'nose'"),
+    ],
+)
+def test_models_musculo_cannot_drive_are_refused_naming_the_joint(tmp_path, xml, kwargs, match):
+    path = _file(tmp_path, "bad.xml", xml())
+    with pytest.raises(PlantError, match=match):
+        ChainModel.load(path, **kwargs)
+
+
+def test_a_planar_scenario_on_a_chain_plant_is_refused_saying_why(models):
+    plant = musculo.Plant.mujoco(models["planar3"])
+    assert plant.is_chain and plant.chain.n == 3
+    with pytest.raises(PlantError, match=r"2 hinge joints.*it runs a chain scenario"):
+        musculo.simulate("swing-up", plant=plant)
+    with pytest.raises(PlantError, match="only for a planar two-hinge model"):
+        musculo.Plant.mujoco(models["planar3"], allow_horizontal=True)
+
+
+# ---------------------------------------------------------------------------
+# geometry and statics against central differences
+# ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name, posture", [("coupled", REACH_COUPLED[0]), ("arm3d", REACH_3D[1])])
+def test_moment_arms_jacobian_and_gravity_are_derivatives_of_lengths_position_and_energy(models, name, posture):
+    chain = ChainModel.load(models[name])
+    G = ChainGeometry(chain)
+    z = _z(chain, posture)
+    s = G.statics(z)
+    h = 1e-6
+    model, data = chain.model, mujoco.MjData(chain.model)
+
+    def energy(zz):
+        data.qpos[:] = G.qpos(zz)
+        mujoco.mj_kinematics(model, data)
+        return -sum(model.body_mass[b] * model.opt.gravity @ data.xipos[b] for b in range(model.nbody))
+
+    for k in range(G.n):
+        e = np.zeros(G.n)
+        e[k] = h
+        hi, lo = G.statics(z + e), G.statics(z - e)
+        np.testing.assert_allclose(s.W[k], -(hi.lengths - lo.lengths) / (2 * h), atol=1e-8)
+        np.testing.assert_allclose(s.J[:, k], (hi.x - lo.x) / (2 * h), atol=1e-8)
+        assert s.g[k] == pytest.approx((energy(z + e) - energy(z - e)) / (2 * h), abs=1e-6)
+    # the coupled joints sit where their equalities put them: MuJoCo sees no violation
+    if chain.coupled:
+        data.qpos[:] = G.qpos(z)
+        mujoco.mj_forward(model, data)
+        rows = data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        assert rows.sum() == 2 and np.abs(data.efc_pos[rows]).max() < 1e-12
+
+
+def test_stiffness_terms_are_minus_the_derivative_of_the_net_torque_with_activations_held(models):
+    chain = ChainModel.load(models["coupled"])
+    G = ChainGeometry(chain)
+    z = _z(chain, REACH_COUPLED[0])
+    s = G.statics(z)
+    rng = np.random.default_rng(3)
+    acts = rng.uniform(0.05, 0.6, chain.m)
+    u = s.passive + acts * s.active
+    K0, Ku = G.stiffness_terms(z)
+    K = K0 + np.tensordot(u, Ku, axes=1)
+
+    def net_torque(zz):
+        t = G.statics(zz)
+        return t.W @ (t.passive + acts * t.active) - t.g
+
+    h = 1e-5
+    fd = np.column_stack(
+        [-(net_torque(z + h * np.eye(G.n)[k]) - net_torque(z - h * np.eye(G.n)[k])) / (2 * h) for k in range(G.n)]
+    )
+    np.testing.assert_allclose(K, fd, rtol=1e-4, atol=1e-4 * np.abs(fd).max())
+
+
+def test_inverse_kinematics_reaches_the_target_inside_the_ranges_closest_to_the_start(models):
+    chain = ChainModel.load(models["coupled"])
+    G = ChainGeometry(chain)
+    known = _z(chain, REACH_COUPLED[0])
+    target = G.end_point(known)
+    start = known + np.array([0.15, -0.1, 0.2, 0.1])
+    found = G.inverse_kinematics(target, start)
+    np.testing.assert_allclose(G.end_point(found), target, atol=1e-6)
+    assert np.all(found >= G.lower - 1e-12) and np.all(found <= G.upper + 1e-12)
+    # redundant (4 joints for 3 coordinates): no farther from the start than the posture we know
+    assert np.linalg.norm(found - start) <= np.linalg.norm(known - start) + 1e-9
+    with pytest.raises(PlantError, match=r"task.xd: no posture inside the joint ranges.*mm away"):
+        G.inverse_kinematics(target + np.array([0.0, 0.0, 5.0]), start)
+
+
+# ---------------------------------------------------------------------------
+# scenarios
+# ---------------------------------------------------------------------------
+
+
+def test_chain_scenarios_refuse_what_cannot_mean_anything():
+    with pytest.raises(ParameterError, match=r"task.xd: expected 3 numbers"):
+        ChainTask(xd=(0.1, 0.2))
+    with pytest.raises(ScenarioError, match="one of them"):
+        ChainTask(xd=(0.1, 0.2, 0.3), theta_d={"elbow": 1.0})
+    with pytest.raises(ParameterError, match="controller.activation_range"):
+        ChainController(activation_range=(0.9, 0.1))
+    with pytest.raises(ParameterError, match="controller.feedback"):
+        ChainController(feedback="camera")
+    with pytest.raises(ScenarioError, match=r"controller.kpp: unknown key"):
+        ChainScenario.from_dict({"task": {"xd": [0, 0, 1]}, "controller": {"kpp": 1}})
+    with pytest.raises(ParameterError, match=r"task.theta0: expected 1 to 256"):
+        ChainTask(theta0=[0.0] * 300, xd=(0, 0, 1))
+
+
+def test_postures_are_checked_against_the_model_by_joint_name(models):
+    chain = ChainModel.load(models["coupled"])
+    base = ChainScenario(task=ChainTask(theta_d={"elbow": 1.2}), controller=ChainController(internal_force="zero"))
+    for theta_d, match in (
+        ({"clav_elv": 0.1}, r"task.theta_d.clav_elv: 'clav_elv' is not one of the independent joints.*coupled"),
+        ({"elbow": 3.0}, r"task.theta_d: joint 'elbow' at 3 rad is outside its range"),
+        ([0.1, 0.2], r"task.theta_d: expected 4 angles"),
+    ):
+        scenario = dataclasses.replace(base, task=ChainTask(theta_d=theta_d))
+        with pytest.raises(ParameterError if "expected" in match or "not one" in match else PlantError, match=match):
+            design(chain, scenario)
+
+
+# ---------------------------------------------------------------------------
+# the compiled loop against plain Python stepping
+# ---------------------------------------------------------------------------
+
+
+def _python_loop(prepared, chain):
+    """The loop's controller and plant written plainly with MuJoCo's Python API (tension sources)."""
+    m = prepared.model
+    d = mujoco.MjData(m)
+    G = ChainGeometry(chain, m)
+    d.qpos[:] = G.qpos(prepared.design.z0)
+    mujoco.mj_forward(m, d)
+    c = prepared.control
+    L = c.delay + 1
+    frames = []
+    integral = np.zeros(len(c.yd))
+    xs = []
+    for k in range(prepared.samples + 1):
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_tendon(m, d)
+        mujoco.mj_transmission(m, d)
+        x = d.site_xpos[G.site].copy()
+        jacp = np.zeros((3, m.nv))
+        mujoco.mj_jacSite(m, d, jacp, None, G.site)
+        z = d.qpos[G.qadr].copy()
+        T = G.coupling(z)
+        J = jacp @ T
+        moment = np.zeros((m.nu, m.nv))
+        mujoco.mju_sparse2dense(moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr, d.moment_colind)
+        W = -(moment @ T).T
+        xs.append(x)
+        frame = (x, J @ d.qvel[G.dadr], np.linalg.pinv(W) @ J.T)
+        frames.append(frame if k else (x, np.zeros(3), frame[2]))
+        y, dy, jhat = frames[k - c.delay] if k >= c.delay else frames[0]
+        e = y - c.yd
+        alpha = c.uf - jhat @ (c.kp * e + c.kv * dy + c.ki * integral)
+        integral += c.period * e
+        alpha = np.maximum(alpha, 0.0)
+        if k == prepared.samples:
+            break
+        d.ctrl[:] = -alpha
+        for _ in range(c.substeps):
+            mujoco.mj_step(m, d)
+    assert L == c.delay + 1
+    return np.array(xs)
+
+
+def test_the_compiled_loop_is_the_controller_on_mujoco_written_plainly(models):
+    chain = ChainModel.load(models["planar3_motors"])
+    G = ChainGeometry(chain)
+    zd = _z(chain, REACH_PLANAR3)
+    scenario = ChainScenario(
+        task=ChainTask(duration=0.3, theta0=tuple(zd + np.array([0.1, -0.15, 0.1])), theta_d=tuple(zd)),
+        controller=ChainController(kp=(40.0,), kv=(3.0,), ki=(5.0,), delay=0.01, internal_force="zero"),
+    )
+    prepared = prepare_chain(chain, scenario, say=False)
+    assert prepared.control.delay == 5
+    result = prepared.run()
+    expected = _python_loop(prepared, chain)
+    np.testing.assert_allclose(result.x, expected, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(result.xd, G.end_point(zd), atol=1e-12)
+    assert not result.diverged and result.metrics()["final_error_m"] < result.metrics()["max_error_m"]
