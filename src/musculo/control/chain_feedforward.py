@@ -41,6 +41,7 @@ import numpy as np
 from ..errors import MusculoError, ParameterError, PlantError
 
 __all__ = [
+    "TIED",
     "WEAK_COMPONENT",
     "BalanceError",
     "StiffnessOptimum",
@@ -51,8 +52,10 @@ __all__ = [
     "stiffness_terms_from_muscles",
 ]
 
-#: A joint belongs to the weak direction when its component (of the unit eigenvector) is at least this, 1.
+#: A joint belongs to the weak directions when its component in them is at least this, 1.
 WEAK_COMPONENT = 0.3
+#: Eigenvalues within this share of the spectrum's largest magnitude of the smallest are tied with it, 1.
+TIED = 1e-5
 #: The balance is feasible when the least normalised margin is at least minus this (rounding), 1.
 _MARGIN_TOL = 1e-9
 #: A joint's torque counts as out of reach above this share of the load's scale, 1.
@@ -60,6 +63,11 @@ _SHORT_TOL = 1e-7
 #: Solver output outside the bounds by at most this share of a tension's range is rounding, 1.
 _ROUNDING = 1e-9
 _LINPROG = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+#: The conic solvers' tolerances, on the scaled problem (tensions over their ranges, S over its norm).
+_OPTIONS = {
+    "CLARABEL": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+    "SCS": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000},
+}
 
 
 class BalanceError(MusculoError):
@@ -397,12 +405,19 @@ class StiffnessOptimum:
         largest over the feasible tensions (to the solver's tolerance); negative
         when no internal force makes the stiffness positive definite.
     weak_direction : (n,) ndarray
-        Its unit eigenvector, 1 (signed so that its largest component is positive).
+        Its unit eigenvector, 1 (signed so that its largest component is
+        positive); one of several when ``multiplicity`` > 1.
     weak_joints : tuple of str
-        The joints whose component of ``weak_direction`` is at least
-        :data:`WEAK_COMPONENT` in magnitude, the largest first.
+        The joints whose component in the weak directions (the norm of their
+        row in the ``multiplicity`` eigenvectors of the smallest eigenvalues)
+        is at least :data:`WEAK_COMPONENT`, the largest first.
     eigenvalues : (n,) ndarray
         All eigenvalues of S(u*), ascending, N m/rad.
+    multiplicity : int
+        How many eigenvalues are tied with the smallest (within :data:`TIED`
+        of the largest magnitude): the optimum of the semi-definite programme
+        often raises several together, and then no single direction is the
+        weakest.
     solver : str
         The cvxpy solver that found it (``"CLARABEL"``, ``"SCS"``), or ``"none"``
         when the balance leaves no freedom (W has full column rank) or the
@@ -419,6 +434,7 @@ class StiffnessOptimum:
     weak_direction: np.ndarray
     weak_joints: tuple[str, ...]
     eigenvalues: np.ndarray
+    multiplicity: int
     solver: str
     status: str
 
@@ -431,7 +447,7 @@ class StiffnessOptimum:
         return ", ".join(self.weak_joints) if self.weak_joints else "no single joint"
 
     def summary(self) -> str:
-        """One line: the smallest eigenvalue, where it is weakest, the tensions' range and the solver.
+        """One line: the smallest eigenvalue (how many tie), where it is weakest, the tensions, the solver.
 
         Returns
         -------
@@ -439,7 +455,9 @@ class StiffnessOptimum:
         """
         u = self.tensions
         return (
-            f"stiffest balanced feed-forward: smallest eigenvalue {self.lam_min:.4g} N m/rad, weakest along "
+            f"stiffest balanced feed-forward: smallest eigenvalue {self.lam_min:.4g} N m/rad"
+            + (f" ({self.multiplicity} tied)" if self.multiplicity > 1 else "")
+            + ", weakest along "
             f"{self._weakest()}; tensions {u.min():.4g} to {u.max():.4g} N ({self.solver}, {self.status})"
         )
 
@@ -502,7 +520,7 @@ def _sdp(cp, names, S_p, M, N_s, x_p, capped):
     problem = cp.Problem(cp.Maximize(t), constraints)
     failures = []
     for name in names:
-        options = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000} if name == "SCS" else {}
+        options = _OPTIONS.get(name, {})
         try:
             problem.solve(solver=name, **options)
         except cp.error.SolverError as exc:
@@ -640,10 +658,12 @@ def best_internal_force(
     lam, vec = np.linalg.eigh(S0 + np.tensordot(u, Su, axes=1))
     v = vec[:, 0]
     v = v if v[np.argmax(np.abs(v))] >= 0 else -v
-    weak = tuple(joints[j] for j in np.argsort(-np.abs(v), kind="stable") if abs(v[j]) >= WEAK_COMPONENT)
+    tied = int(np.sum(lam - lam[0] <= TIED * np.max(np.abs(lam))))
+    weight = np.linalg.norm(vec[:, :tied], axis=1)
+    weak = tuple(joints[j] for j in np.argsort(-weight, kind="stable") if weight[j] >= WEAK_COMPONENT)
     return StiffnessOptimum(
         tensions=u, internal_force=u - _pinv(W) @ g, lam_min=float(lam[0]), weak_direction=v,
-        weak_joints=weak, eigenvalues=lam, solver=used, status=status,
+        weak_joints=weak, eigenvalues=lam, multiplicity=tied, solver=used, status=status,
     )
 
 
