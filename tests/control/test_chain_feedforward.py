@@ -387,6 +387,46 @@ def test_scs_finds_the_same_optimum_and_its_answer_is_inside_the_bounds():
     assert scs.lam_min <= clarabel.lam_min + 1e-6 * abs(clarabel.lam_min)
 
 
+def test_when_clarabel_fails_scs_takes_over_and_when_both_fail_the_error_names_them(monkeypatch):
+    cvxpy = pytest.importorskip("cvxpy")
+    if not {"CLARABEL", "SCS"} <= set(cvxpy.installed_solvers()):
+        pytest.skip("needs CLARABEL and SCS")
+    solve = cvxpy.Problem.solve
+    broken = {"CLARABEL"}
+
+    def failing(self, *args, solver=None, **kwargs):
+        if solver in broken:
+            raise cvxpy.error.SolverError(f"{solver} broke")
+        return solve(self, *args, solver=solver, **kwargs)
+
+    monkeypatch.setattr(cvxpy.Problem, "solve", failing)
+    best = stiffest()
+    assert best.solver == "SCS" and best.lam_min == pytest.approx(4.0, rel=1e-5)
+    broken.add("SCS")
+    with pytest.raises(PlantError) as exc:
+        stiffest()
+    assert "CLARABEL broke" in one_line(exc, "solver") and "SCS broke" in str(exc.value)
+
+
+def test_a_solver_answer_outside_the_bounds_is_pulled_back_inside_and_says_so(monkeypatch):
+    """The solver's y overshot by 30 %: the tensions move back towards the balance until inside the bounds."""
+    rng = np.random.default_rng(32)
+    W, g, lo, hi, K0, Ku = random_problem(rng, 3, 8)
+    exact = best_internal_force(W, g, lo, hi, K0, Ku)
+    sdp = cf._sdp
+
+    def overshoot(*args):
+        y, status, name = sdp(*args)
+        return 1.3 * y, status, name
+
+    monkeypatch.setattr(cf, "_sdp", overshoot)
+    pulled = best_internal_force(W, g, lo, hi, K0, Ku)
+    assert pulled.status.endswith(", pulled inside the bounds")
+    assert_feasible(W, g, lo, hi, pulled.tensions)
+    assert np.min(np.r_[pulled.tensions - lo, hi - pulled.tensions]) <= 1e-9 * np.max(hi - lo)  # at a bound
+    assert pulled.lam_min <= exact.lam_min + 1e-7 * abs(exact.lam_min)
+
+
 def test_without_cvxpy_the_error_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "cvxpy", None)  # makes "import cvxpy" raise ImportError
     with pytest.raises(PlantError) as exc:

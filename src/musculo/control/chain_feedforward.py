@@ -34,6 +34,7 @@ resists a small displacement dz is its symmetric part S(u) = (K + K^T) / 2.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,7 +66,7 @@ _ROUNDING = 1e-9
 _LINPROG = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
 #: The conic solvers' tolerances, on the scaled problem (tensions over their ranges, S over its norm).
 _OPTIONS = {
-    "CLARABEL": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+    "CLARABEL": {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9},
     "SCS": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000},
 }
 
@@ -522,7 +523,9 @@ def _sdp(cp, names, S_p, M, N_s, x_p, capped):
     for name in names:
         options = _OPTIONS.get(name, {})
         try:
-            problem.solve(solver=name, **options)
+            with warnings.catch_warnings():  # "may be inaccurate": the status says so
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=name, **options)
         except cp.error.SolverError as exc:
             failures.append(f"{name}: {str(exc).splitlines()[0]}")
             continue
