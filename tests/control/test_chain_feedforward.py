@@ -219,6 +219,21 @@ def test_a_load_outside_the_range_of_w_names_the_joint_no_muscle_moves():
     assert exc.value.joints == ("ring",)
 
 
+def test_a_muscle_whose_bounds_meet_is_held_at_them():
+    rng = np.random.default_rng(5)
+    W, g, lo, hi, K0, Ku = random_problem(rng, 3, 9)
+    hi[4] = lo[4]
+    g = W @ (lo + 0.5 * (hi - lo))
+    u = balance(W, g, lo, hi)
+    assert u[4] == lo[4]
+    assert_feasible(W, g, lo, hi, u)
+    best = best_internal_force(W, g, lo, hi, K0, Ku)
+    assert best.tensions[4] == lo[4]
+    assert_feasible(W, g, lo, hi, best.tensions)
+    samples = feasible_points(rng, W, g, lo, hi, 30)
+    assert best.lam_min >= max(lam_min(K0, Ku, p) for p in samples) - 1e-6 * np.abs(K0).max()
+
+
 def test_ideal_tension_sources_without_an_upper_bound_balance_with_positive_tensions():
     rng = np.random.default_rng(4)
     W, g, _, _, _, _ = random_problem(rng, 3, 8)
@@ -300,7 +315,7 @@ def test_a_stiffness_that_grows_without_bound_asks_for_finite_upper_bounds():
 # -- the stiffest internal force: random problems -----------------------------------------------------------
 
 
-@pytest.mark.parametrize("n, m", [(2, 6), (3, 9), (5, 14)])
+@pytest.mark.parametrize("n, m", [(2, 6), (3, 9), (5, 14), (9, 34)])
 def test_no_random_feasible_tensions_are_stiffer_than_the_optimum(n, m):
     rng = np.random.default_rng(10 + n)
     for _ in range(3):
