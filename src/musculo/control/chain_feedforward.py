@@ -265,7 +265,8 @@ def _balance(W, g, lo, hi, joints, field) -> _Balanced:
 
     Maximise t subject to W u = g, u - lo >= t s and hi - u >= t s (finite hi),
     t <= 1/2, over u and a free t: the balance within the bounds exists when
-    the optimal t is not negative.
+    the optimal t is not negative (to :data:`_MARGIN_TOL`, whose excursions,
+    at most that share of a range, are clipped).
     """
     from scipy.optimize import linprog
 
@@ -293,7 +294,7 @@ def _balance(W, g, lo, hi, joints, field) -> _Balanced:
         zero_rows_ok = bool(np.all(np.abs(b[~live]) <= _SHORT_TOL * _load_scale(W, g, s)))
         if res.status == 0 and zero_rows_ok and -res.fun >= -_MARGIN_TOL:
             u = lo.copy()
-            u[free] = lo[free] + s[free] * res.x[:q]
+            u[free] = np.clip(lo[free] + s[free] * res.x[:q], lo[free], hi[free])  # by rounding at most
             return _Balanced(u, float(-res.fun), s, free)
     elif np.all(np.abs(b) <= _SHORT_TOL * _load_scale(W, g, s)):
         return _Balanced(lo.copy(), 0.0, s, free)
