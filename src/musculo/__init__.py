@@ -18,6 +18,7 @@ True
 from .config import (
     REGISTRY,
     ArmParameters,
+    ChainScenario,
     ControllerConfig,
     Estimate,
     HillMuscles,
@@ -48,6 +49,8 @@ _LAZY = {
     "Plant": "musculo.run.plant",
     "simulate": "musculo.run.simulation",
     "simulate_many": "musculo.run.simulation",
+    "simulate_chain": "musculo.run.chain",
+    "chain_design": "musculo.run.chain",
     "Result": "musculo.sim.result",
     "Controller": "musculo.sim.realtime",
     "feedforward_input": "musculo.control.feedforward",
@@ -75,6 +78,9 @@ def __dir__():
 __all__ = [
     "REGISTRY",
     "ArmParameters",
+    "ChainScenario",
+    "chain_design",
+    "simulate_chain",
     "Controller",
     "ControllerConfig",
     "Estimate",

@@ -133,7 +133,9 @@ def test_a_planar_scenario_on_a_chain_plant_is_refused_saying_why(models):
 
 
 @pytest.mark.parametrize("name, posture", [("coupled", REACH_COUPLED[0]), ("arm3d", REACH_3D[1])])
-def test_moment_arms_jacobian_and_gravity_are_derivatives_of_lengths_position_and_energy(models, name, posture):
+def test_moment_arms_jacobian_and_gravity_are_derivatives_of_lengths_position_and_energy(
+    models, name, posture
+):
     chain = ChainModel.load(models[name])
     G = ChainGeometry(chain)
     z = _z(chain, posture)
@@ -178,7 +180,10 @@ def test_stiffness_terms_are_minus_the_derivative_of_the_net_torque_with_activat
 
     h = 1e-5
     fd = np.column_stack(
-        [-(net_torque(z + h * np.eye(G.n)[k]) - net_torque(z - h * np.eye(G.n)[k])) / (2 * h) for k in range(G.n)]
+        [
+            -(net_torque(z + h * np.eye(G.n)[k]) - net_torque(z - h * np.eye(G.n)[k])) / (2 * h)
+            for k in range(G.n)
+        ]
     )
     np.testing.assert_allclose(K, fd, rtol=1e-4, atol=1e-4 * np.abs(fd).max())
 
@@ -220,14 +225,21 @@ def test_chain_scenarios_refuse_what_cannot_mean_anything():
 
 def test_postures_are_checked_against_the_model_by_joint_name(models):
     chain = ChainModel.load(models["coupled"])
-    base = ChainScenario(task=ChainTask(theta_d={"elbow": 1.2}), controller=ChainController(internal_force="zero"))
+    base = ChainScenario(
+        task=ChainTask(theta_d={"elbow": 1.2}), controller=ChainController(internal_force="zero")
+    )
     for theta_d, match in (
-        ({"clav_elv": 0.1}, r"task.theta_d.clav_elv: 'clav_elv' is not one of the independent joints.*coupled"),
+        (
+            {"clav_elv": 0.1},
+            r"task.theta_d.clav_elv: 'clav_elv' is not one of the independent joints.*coupled",
+        ),
         ({"elbow": 3.0}, r"task.theta_d: joint 'elbow' at 3 rad is outside its range"),
         ([0.1, 0.2], r"task.theta_d: expected 4 angles"),
     ):
         scenario = dataclasses.replace(base, task=ChainTask(theta_d=theta_d))
-        with pytest.raises(ParameterError if "expected" in match or "not one" in match else PlantError, match=match):
+        with pytest.raises(
+            ParameterError if "expected" in match or "not one" in match else PlantError, match=match
+        ):
             design(chain, scenario)
 
 
@@ -287,10 +299,121 @@ def test_the_compiled_loop_is_the_controller_on_mujoco_written_plainly(models):
         task=ChainTask(duration=0.3, theta0=tuple(zd + np.array([0.1, -0.15, 0.1])), theta_d=tuple(zd)),
         controller=ChainController(kp=(40.0,), kv=(3.0,), ki=(5.0,), delay=0.01, internal_force="zero"),
     )
-    prepared = prepare_chain(chain, scenario, say=False)
+    with pytest.warns(musculo.SetupWarning, match="a negative tension"):
+        prepared = prepare_chain(chain, scenario, say=False)
     assert prepared.control.delay == 5
     result = prepared.run()
     expected = _python_loop(prepared, chain)
     np.testing.assert_allclose(result.x, expected, rtol=0, atol=1e-10)
     np.testing.assert_allclose(result.xd, G.end_point(zd), atol=1e-12)
     assert not result.diverged and result.metrics()["final_error_m"] < result.metrics()["max_error_m"]
+
+
+# ---------------------------------------------------------------------------
+# the feed-forward on muscles: balance, "auto", held against inverse activations
+# ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def stiff_planar(tmp_path_factory):
+    """The three-link arm with muscles of short fibres (normalised lengths 0.5-1.6 over their range).
+
+    Their force-length curves are steep enough for a positive stiffness: "auto" finds one.
+    """
+    xml = three_link_planar_xml().replace("<muscle ", '<muscle range="0.5 1.6" lmin="0.1" lmax="1.9" ')
+    return ChainModel.load(_file(tmp_path_factory.mktemp("stiff"), "stiff.xml", xml))
+
+
+def _held_scenario(chain, **controller):
+    zd = _z(chain, REACH_PLANAR3)
+    return ChainScenario(
+        task=ChainTask(duration=1.0, theta0=tuple(zd + np.array([0.06, -0.06, 0.06])), theta_d=tuple(zd)),
+        controller=ChainController(kind="feedforward", **controller),
+    )
+
+
+def test_auto_balances_the_arm_within_the_bounds_and_its_stiffness_is_what_it_reports(stiff_planar):
+    chain = stiff_planar
+    d = design(chain, _held_scenario(chain))
+    G = ChainGeometry(chain)
+    s = G.statics(d.zd)
+    np.testing.assert_allclose(s.W @ d.uf, s.g, atol=1e-6 * np.abs(s.g).max())
+    assert np.all(d.uf >= s.passive - 1e-6) and np.all(d.uf <= s.passive + s.active + 1e-6)
+    assert d.lam_min > 1.0 and "stiffest balanced feed-forward" in d.optimum
+    # the reported eigenvalue is the stiffness of the held activations, by central differences
+    acts = d.activations
+
+    def net(zz):
+        t = G.statics(zz)
+        return t.W @ (t.passive + acts * t.active) - t.g
+
+    h = 1e-5
+    K = np.column_stack([-(net(d.zd + h * e) - net(d.zd - h * e)) / (2 * h) for e in np.eye(G.n)])
+    assert np.linalg.eigvalsh((K + K.T) / 2)[0] == pytest.approx(d.lam_min, rel=1e-3)
+
+
+def test_held_activations_keep_the_muscles_stiffness_and_inverse_ones_lose_it(stiff_planar):
+    """The feed-forward alone from 0.06 rad off: held activations bring the arm back, converted do not."""
+    chain = stiff_planar
+    held = prepare_chain(chain, _held_scenario(chain, activation="held"), say=False).run()
+    inverse = prepare_chain(chain, _held_scenario(chain, activation="inverse"), say=False).run()
+    e_held, e_inv = held.metrics()["final_error_m"], inverse.metrics()["final_error_m"]
+    assert e_held < 0.2 * held.metrics()["max_error_m"], e_held
+    assert e_inv > 5 * e_held, (e_held, e_inv)
+    # started at the target, the held feed-forward with exact masses keeps the arm there (MuJoCo's balance)
+    at_target = dataclasses.replace(
+        _held_scenario(chain), task=ChainTask(duration=0.5, theta0=tuple(held.zd), theta_d=tuple(held.zd))
+    )
+    still = prepare_chain(chain, at_target, say=False).run()
+    assert still.metrics()["max_error_m"] < 1e-4, still.metrics()
+
+
+def test_a_joint_off_the_chain_that_muscles_cannot_hold_is_named_with_the_remedy(models):
+    chain = ChainModel.load(models["hand"])
+    arm = {k: v for k, v in REACH_HAND.items() if not k.startswith("thumb")}
+    with pytest.raises(PlantError, match=r"out of reach at thumb_abd.*thumb_flex.*--hold off-chain"):
+        design(chain, ChainScenario(task=ChainTask(theta_d=arm)))
+
+
+def test_auto_refuses_when_no_internal_force_makes_the_stiffness_positive(models):
+    chain = ChainModel.load(models["planar3"])
+    with pytest.raises(
+        PlantError, match=r"controller.internal_force: no internal force.*smallest eigenvalue -"
+    ):
+        design(chain, _held_scenario(chain))
+
+
+def test_musculo_run_on_a_chain_model_writes_its_files_and_refuses_a_planar_scenario(
+    models, tmp_path, capsys
+):
+    from musculo.cli import main
+
+    scenario = tmp_path / "reach.toml"
+    scenario.write_text(
+        "[task]\nduration = 0.2\n[task.theta_d]\nshoulder = 0.4\nelbow = 0.9\nwrist = -0.3\n"
+        '[controller]\nkind = "proposed"\ninternal_force = "zero"\ndelay = 0.02\n'
+    )
+    out = tmp_path / "out"
+    code = main(
+        ["run", str(scenario), "--plant", "mujoco", "--model", models["planar3_motors"], "-o", str(out)]
+    )
+    assert code == 0
+    metrics = __import__("json").loads((out / "metrics.json").read_text())
+    assert metrics["joints"] == ["shoulder", "elbow", "wrist"] and metrics["metrics"]["status"] == "finished"
+    header = (out / "trajectory.csv").read_text().splitlines()[0]
+    assert header.startswith("t_s,shoulder_rad,elbow_rad,wrist_rad,x_m,y_m,z_m,error_m,v,SF_N")
+    capsys.readouterr()
+    code = main(
+        [
+            "run",
+            "swing-up",
+            "--plant",
+            "mujoco",
+            "--model",
+            models["planar3_motors"],
+            "-o",
+            str(tmp_path / "o2"),
+        ]
+    )
+    assert code != 0 and not (tmp_path / "o2").exists()
+    assert "'swing-up' is a planar scenario" in capsys.readouterr().err

@@ -7,6 +7,7 @@ muscles, estimate), :mod:`.hill` (Hill-type muscles), :mod:`.controller`,
 :mod:`.registry`, :mod:`.load`.
 """
 
+from .chain import ChainController, ChainEstimate, ChainScenario, ChainTask
 from .controller import KINDS, SATURATIONS, ControllerConfig
 from .hill_params import ACTIVATIONS, HillMuscles
 from .load import load_scenario, scenario_from_dict
@@ -16,6 +17,10 @@ from .scenario import Scenario
 from .task import SimSettings, Task
 
 __all__ = [
+    "ChainController",
+    "ChainEstimate",
+    "ChainScenario",
+    "ChainTask",
     "ACTIVATIONS",
     "BODIES",
     "KINDS",

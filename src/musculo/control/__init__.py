@@ -6,7 +6,26 @@
 compiled in :mod:`musculo.sim._control_law`. Imports only config and physics.
 """
 
+from .chain_feedforward import (
+    BalanceError,
+    StiffnessOptimum,
+    balance,
+    best_internal_force,
+    feedforward_tensions,
+    stiffness_terms_from_muscles,
+)
 from .feedforward import feedforward_input, internal_force_feedforward
 from .internal_force import InternalForce, auto_internal_force
 
-__all__ = ["InternalForce", "auto_internal_force", "feedforward_input", "internal_force_feedforward"]
+__all__ = [
+    "BalanceError",
+    "InternalForce",
+    "StiffnessOptimum",
+    "auto_internal_force",
+    "balance",
+    "best_internal_force",
+    "feedforward_input",
+    "feedforward_tensions",
+    "internal_force_feedforward",
+    "stiffness_terms_from_muscles",
+]

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..config.chain import ChainScenario
+from ..control.chain_feedforward import BalanceError, best_internal_force, feedforward_tensions
 from ..errors import ParameterError, PlantError, SetupNote, SetupWarning
 from ..sim.record import Status, max_run_bytes
 from ._chain_loop import (
@@ -188,11 +189,12 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
     K0, Ku = believed.stiffness_terms(zd)
     force = ctrl.internal_force
     if force == "auto":
-        from ..control.chain_feedforward import best_internal_force
-
-        best = best_internal_force(
-            b.W, b.g, lo, np.where(np.isfinite(hi), hi, np.inf), K0, Ku, joint_names=chain.joints
-        )
+        try:
+            best = best_internal_force(
+                b.W, b.g, lo, hi, K0, Ku, joint_names=chain.joints, muscle_names=chain.muscles
+            )
+        except BalanceError as exc:
+            raise _unbalanced(chain, exc) from None
         if not best.positive:
             raise PlantError(best.refusal(), field="controller.internal_force")
         uf = np.asarray(best.tensions, dtype=float)
@@ -205,8 +207,7 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
                 f"got {ke.size}",
                 field="controller.internal_force",
             )
-        Wp = np.linalg.pinv(b.W)
-        uf = ke - Wp @ (b.W @ ke) + Wp @ b.g
+        uf = feedforward_tensions(b.W, b.g, ke)
         optimum = f"internal force {force if isinstance(force, str) else 'given'}"
         _say_outside(chain, uf, lower, upper)
     S = K0 + np.tensordot(uf, Ku, axes=1)
@@ -230,6 +231,13 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
         weak_joints=weak_joints,
         optimum=optimum,
     )
+
+
+def _unbalanced(chain: ChainModel, exc: BalanceError) -> PlantError:
+    """The balance's refusal, with the remedy for joints off the chain (hold them)."""
+    off = [j for j in exc.joints if j not in chain.chain]
+    hint = f"; hold {', '.join(off)} (--hold {','.join(off)}, or --hold off-chain)" if off else ""
+    return PlantError(f"{exc.problem}{hint}", field="task")
 
 
 def _say_outside(chain: ChainModel, uf, lower, upper) -> None:

@@ -5,7 +5,8 @@ This layer sits above both plants, the built-in compiled arm
 a MuJoCo plant is made).
 """
 
+from .chain import chain_design, simulate_chain
 from .plant import KINDS, Plant
 from .simulation import simulate, simulate_many
 
-__all__ = ["KINDS", "Plant", "simulate", "simulate_many"]
+__all__ = ["KINDS", "Plant", "chain_design", "simulate", "simulate_chain", "simulate_many"]
