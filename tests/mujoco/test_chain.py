@@ -417,3 +417,18 @@ def test_musculo_run_on_a_chain_model_writes_its_files_and_refuses_a_planar_scen
     )
     assert code != 0 and not (tmp_path / "o2").exists()
     assert "'swing-up' is a planar scenario" in capsys.readouterr().err
+
+
+def test_the_output_limit_puts_the_most_active_muscle_at_full_activation_and_no_further(stiff_planar):
+    """v < 1 only where some activation would pass 1; there the largest is exactly 1 (held: linear in v)."""
+    chain = stiff_planar
+    scenario = _held_scenario(chain)
+    scenario = dataclasses.replace(
+        scenario,
+        controller=ChainController(kind="proposed", kp=(4000.0,), kv=(60.0,), ki=(0.0,), delay=0.004),
+    )
+    result = prepare_chain(chain, scenario, say=False).run()
+    limited = result.v < 1.0
+    assert limited.sum() > 5 and not result.diverged
+    np.testing.assert_allclose(result.ctrl[limited].max(axis=1), 1.0, rtol=0, atol=1e-9)
+    assert result.ctrl.max() <= 1.0 and result.ctrl[~limited].max() <= 1.0

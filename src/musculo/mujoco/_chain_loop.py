@@ -15,8 +15,10 @@ has full rank), and computes
 
     alpha = v (u_f - J_hat (Kp e + Kv y' + Ki int e)),  e = y - y_d,
 
-v = min(1, min_i hi_i / alpha_i) the output limit keeping each tension under
-its bound hi_i. The tensions become controls by the bundle's mapping:
+v <= 1 the output limit: the largest scale that keeps every muscle's
+activation at most 1 (its tension at most its full force at the current
+length and speed) and every tension source's tension at most its bound hi_i.
+The tensions become controls by the bundle's mapping:
 
 * ``INVERSE``: a_i = (alpha_i - P_i(l, l')) / A_i(l, l'), the activation
   giving that tension at the current length and speed (this makes each
@@ -27,7 +29,11 @@ its bound hi_i. The tensions become controls by the bundle's mapping:
   only the feedback is converted;
 * ideal tension sources: ctrl = max(alpha_i, 0) ctrl_per_newton_i.
 
-Activations are clipped to [0, 1] (each clip counted). The controls are
+Where a muscle's full active force A_i(l, l') is below :data:`MIN_GAIN` (beyond
+its force-length or force-velocity range) no activation changes its force:
+the feedback is not converted (held), or the activation is 0 or 1 by the
+sign of the tension asked beyond the passive one (inverse). Activations are
+clipped to [0, 1] (each clip counted). The controls are
 held for one period: ``substeps`` calls of ``mj_step``.
 """
 
@@ -60,6 +66,10 @@ STEP, KIN, COM, TEN, TRN, JAC, GAIN, BIAS = range(len(CHAIN_FUNCTIONS))
 #: Feedback kinds and activation mappings (the bundle's ``feedback`` and ``mapping``).
 NONE, TASK, JOINT = 0, 1, 2
 INVERSE, HELD = 0, 1
+
+#: A muscle's full active force (N) below which no activation can be solved for: the feedback's
+#: tension is then not converted (held) and the activation is 0 or 1 by its sign (inverse).
+MIN_GAIN = 1e-6
 
 _ADDRESSES: tuple[int, ...] | None = None
 
@@ -239,6 +249,8 @@ def chain_loop(p, c, rec):
     dy = np.empty(d)
     integral = np.zeros(d)
     alpha = np.empty(m)
+    gains = np.zeros(m)
+    biases = np.zeros(m)
     f = np.empty(d)
     total_clips = 0
     status = FINISHED
@@ -307,32 +319,50 @@ def chain_loop(p, c, rec):
         else:
             for a in range(m):
                 alpha[a] = c.uf[a]
+        # the output limit v: every muscle's activation at most 1 (its tension at most its full force at
+        # the current length and speed), every tension source's tension at most its bound
         v = 1.0
         for a in range(m):
-            if alpha[a] > c.hi[a] and alpha[a] > 0.0:
-                r = c.hi[a] / alpha[a]
-                if r < v:
-                    v = r
-        clips = 0
-        for a in range(m):
-            alpha[a] *= v
             if p.is_muscle[a]:
                 gain = -_call_gain(
                     p.fn[GAIN], lengths[a], speeds[a], _row(p.lengthrange, a), p.acc0[a], _row(p.gainprm, a)
                 )
+                bias = -_call_bias(
+                    p.fn[BIAS], lengths[a], _row(p.lengthrange, a), p.acc0[a], _row(p.biasprm, a)
+                )
+                gains[a] = gain
+                biases[a] = bias
                 if c.mapping == HELD:
-                    act = v * c.af[a] + (alpha[a] - v * c.uf[a]) / gain
-                else:
-                    bias = -_call_bias(
-                        p.fn[BIAS], lengths[a], _row(p.lengthrange, a), p.acc0[a], _row(p.biasprm, a)
-                    )
-                    act = (alpha[a] - bias) / gain
+                    act = c.af[a]
+                    if gain > MIN_GAIN:
+                        act += (alpha[a] - c.uf[a]) / gain
+                    if act > 1.0:  # held: the activation is v times this
+                        v = min(v, 1.0 / act)
+                elif gain > MIN_GAIN and alpha[a] > bias + gain:
+                    v = min(v, (bias + gain) / alpha[a])
+            elif alpha[a] > c.hi[a] and alpha[a] > 0.0:
+                v = min(v, c.hi[a] / alpha[a])
+        clips = 0
+        for a in range(m):
+            alpha[a] *= v
+            if p.is_muscle[a]:
+                gain = gains[a]
+                if c.mapping == HELD:
+                    act = v * c.af[a]
+                    if gain > MIN_GAIN:
+                        act += (alpha[a] - v * c.uf[a]) / gain
+                elif gain > MIN_GAIN:
+                    act = (alpha[a] - biases[a]) / gain
+                else:  # no activation changes this muscle's force here: full or none, by the sign
+                    act = 1.0 if alpha[a] > biases[a] else 0.0
                 if act < 0.0:
                     act = 0.0
                     clips += 1
-                elif act > 1.0:
+                elif act > 1.0 + 1e-12:
                     act = 1.0
                     clips += 1
+                elif act > 1.0:
+                    act = 1.0
                 p.ctrl[a] = act
             else:
                 if alpha[a] < 0.0:
