@@ -216,7 +216,7 @@ class ChainGeometry:
         m = self.model
         return np.where(self.muscle, 0.0, -1.0 / np.where(self.muscle, 1.0, m.actuator_gainprm[:, 0]))
 
-    def stiffness_terms(self, z, step: float = FD_STEP):
+    def stiffness_terms(self, z, step: float = FD_STEP, *, own: bool = True):
         """K0 (n, n) and Ku (m, n, n): K(u) = K0 + sum_i u_i Ku[i], the stiffness -d tau_net / dz at ``z``.
 
         With each muscle's activation held at a_i = (u_i - P_i) / A_i (the
@@ -226,11 +226,15 @@ class ChainGeometry:
         K = -sum_i t_i dW_i/dz + W diag(dt/dl) W^T + dg/dz, with
         dt_i/dl = (u_i - P_i) A_i'/A_i + P_i', affine in u. An ideal tension
         source keeps its tension: only its moment arm's gradient counts.
+        With ``own`` False every muscle is taken as such a source (its tension
+        converted every sample at the current length: the ``inverse``
+        mapping), which drops the muscles' own force-length stiffness.
 
         Parameters
         ----------
         z : (n,) the posture, rad.
         step : the central differences' step, rad.
+        own : include the muscles' own force-length stiffness (held activations).
 
         Returns
         -------
@@ -261,7 +265,7 @@ class ChainGeometry:
         W = base.W
         for i in range(mm):
             Ku[i] = -dW[i]
-            if self.muscle[i] and base.active[i] > 0:
+            if own and self.muscle[i] and base.active[i] > 0:
                 ratio = dA[i] / base.active[i]
                 # -W_i (dt_i/dl)(dl_i/dz) = +(dt_i/dl) W_i W_i^T, as dl_i/dz = -W_i^T
                 Ku[i] += ratio * np.outer(W[:, i], -dl[i])

@@ -130,6 +130,9 @@ class ChainDesign:
     g_hat : (n,) the believed generalised force to balance, N m.
     lam_min : float or None
         Smallest eigenvalue of the symmetric part of the stiffness at u_f (held activations), N m/rad.
+    lam_min_sources : float or None
+        The same with every muscle a pure tension source (the ``inverse``
+        mapping: no force-length stiffness of its own), N m/rad.
     weak_joints : tuple of str
         The joints of its eigenvector.
     optimum : str
@@ -146,6 +149,7 @@ class ChainDesign:
     upper: np.ndarray
     g_hat: np.ndarray
     lam_min: float | None
+    lam_min_sources: float | None
     weak_joints: tuple
     optimum: str
 
@@ -215,6 +219,8 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
     lam, vec = np.linalg.eigh(S)
     weak = vec[:, 0]
     weak_joints = tuple(chain.joints[k] for k in np.argsort(-np.abs(weak)) if abs(weak[k]) >= 0.3)
+    K0s, Kus = believed.stiffness_terms(zd, own=False)
+    Ss = K0s + np.tensordot(uf, Kus, axes=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         acts = np.where(muscle & (true.active > 0), (uf - true.passive) / true.active, 0.0)
     return ChainDesign(
@@ -228,6 +234,7 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
         upper=upper,
         g_hat=b.g,
         lam_min=float(lam[0]),
+        lam_min_sources=float(np.linalg.eigvalsh((Ss + Ss.T) / 2)[0]),
         weak_joints=weak_joints,
         optimum=optimum,
     )
@@ -422,9 +429,17 @@ def prepare_chain(chain: ChainModel, scenario: ChainScenario, *, say: bool = Tru
     if say:
         for note in chain.notes:
             warnings.warn(SetupNote(note, field="model"), stacklevel=2)
-        lam = "" if d.lam_min is None else f"; stiffness's smallest eigenvalue {d.lam_min:.3g} N m/rad"
-        weak = f" along {', '.join(d.weak_joints)}" if d.weak_joints else ""
-        warnings.warn(SetupNote(f"{d.optimum}{lam}{weak}", field="controller.internal_force"), stacklevel=2)
+        if ctrl.internal_force == "auto":
+            said = d.optimum
+        else:
+            weak = f" along {', '.join(d.weak_joints)}" if d.weak_joints else ""
+            said = f"{d.optimum}; stiffness's smallest eigenvalue {d.lam_min:.4g} N m/rad{weak}"
+        if ctrl.activation == "inverse":
+            said += (
+                "; with the inverse activations the muscles are tension sources: "
+                f"{d.lam_min_sources:.4g} N m/rad"
+            )
+        warnings.warn(SetupNote(said, field="controller.internal_force"), stacklevel=2)
     return PreparedChain(chain, scenario, d, model, control, K)
 
 
