@@ -45,6 +45,7 @@ UPWARD_ALLOWED = {
     ("analysis/tune.py", "figures"),
     ("analysis/equilibrium.py", "figures"),
     ("mujoco/chain_result.py", "figures"),
+    ("mujoco/chain_field.py", "figures"),
 }
 
 

@@ -81,7 +81,33 @@ def _tuning():
     return musculo.tune("swing-up", 0.9, seed=0, budget=64)  # as tests/analysis/test_tune.py finds gains
 
 
+def _chain_model(tmp_path_factory):
+    pytest.importorskip("mujoco")
+    from tests.mujoco.chain_models import REACH_PLANAR3, three_link_planar_xml
+
+    path = tmp_path_factory.mktemp("chain") / "arm3.xml"
+    stiff = '<muscle range="0.5 1.6" lmin="0.1" lmax="1.9" '
+    path.write_text(three_link_planar_xml().replace("<muscle ", stiff))
+    plant = musculo.Plant.mujoco(str(path))
+    zd = tuple(REACH_PLANAR3[j] for j in plant.chain.joints)
+    task = musculo.config.ChainTask(duration=0.3, theta0=tuple(z + 0.05 for z in zd), theta_d=zd)
+    return plant, musculo.ChainScenario(task=task)
+
+
+def _chain_result(tmp_path_factory):
+    return musculo.simulate_chain(*reversed(_chain_model(tmp_path_factory)))
+
+
+def _chain_field(tmp_path_factory):
+    from musculo.mujoco.chain_field import chain_field
+
+    plant, scenario = _chain_model(tmp_path_factory)
+    return chain_field(plant.chain, scenario)
+
+
 MAKERS = {
+    "ChainResult": _chain_result,
+    "ChainField": _chain_field,
     "Result": _result,
     "BatchResult": _batch,
     "Equilibrium": _equilibrium,

@@ -16,7 +16,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 import musculo  # noqa: E402
-from musculo.config.chain import ChainController, ChainScenario, ChainTask  # noqa: E402
+from musculo.config.chain import ChainController, ChainEstimate, ChainScenario, ChainTask  # noqa: E402
 from musculo.errors import ParameterError, PlantError, ScenarioError  # noqa: E402
 from musculo.mujoco.chain_geometry import ChainGeometry  # noqa: E402
 from musculo.mujoco.chain_model import ChainModel  # noqa: E402
@@ -432,3 +432,29 @@ def test_the_output_limit_puts_the_most_active_muscle_at_full_activation_and_no_
     assert limited.sum() > 5 and not result.diverged
     np.testing.assert_allclose(result.ctrl[limited].max(axis=1), 1.0, rtol=0, atol=1e-9)
     assert result.ctrl.max() <= 1.0 and result.ctrl[~limited].max() <= 1.0
+
+
+def test_the_field_finds_where_the_feedforward_rests_with_wrong_masses(stiff_planar, tmp_path):
+    """Exact masses: it rests at the target. 20 % heavy estimates: it rests elsewhere, where MuJoCo agrees."""
+    from musculo.mujoco.chain_field import chain_field
+
+    chain = stiff_planar
+    exact = chain_field(chain, _held_scenario(chain))
+    assert exact.found and exact.error_m < 1e-9 and exact.stable
+    assert exact.eigenvalues[0] == pytest.approx(exact.design.lam_min, rel=1e-3)
+    heavy = chain_field(
+        chain, dataclasses.replace(_held_scenario(chain), estimate=ChainEstimate(mass_scale=1.2))
+    )
+    assert heavy.found and heavy.error_m > 1e-3
+    # the rest posture is an equilibrium of the real dynamics: the feed-forward alone, started there, stays
+    scenario = dataclasses.replace(
+        _held_scenario(chain),
+        estimate=ChainEstimate(mass_scale=1.2),
+        task=ChainTask(duration=0.5, theta0=tuple(heavy.z_rest), theta_d=tuple(heavy.design.zd)),
+    )
+    still = prepare_chain(chain, scenario, say=False).run()
+    assert np.abs(still.z - heavy.z_rest).max() < 1e-5
+    assert heavy.save(tmp_path / "f") == tmp_path / "f"
+    saved = __import__("json").loads((tmp_path / "f" / "field.json").read_text())
+    assert saved["found"] and saved["error_m"] == pytest.approx(heavy.error_m)
+    assert heavy.plot().axes[0].patches

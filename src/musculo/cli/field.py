@@ -121,6 +121,8 @@ def execute(args: argparse.Namespace) -> int:
     needs(args, "basin_duration", without="basin")
     _check_model(args)
     the_plant = plant(args)
+    if the_plant.is_chain:
+        return field_chain(args, the_plant)
     scenario = load_scenario(args.scenario)
     feedforward_part(scenario.controller(args.controller))
     out = out_folder(args, "field", scenario.name, *the_plant.label())
@@ -186,5 +188,24 @@ def execute(args: argparse.Namespace) -> int:
             basin.write_csv(out / "basin.csv")
             basin.plot(path=out / "basin.png")
             print(basin.summary())
+    print(f"wrote {out}")
+    return 0
+
+
+def field_chain(args: argparse.Namespace, the_plant) -> int:
+    """``musculo field`` on a chain model: the feed-forward's design, rest posture and stiffness."""
+    from ..mujoco.chain_field import chain_field
+    from .run import chain_scenario
+
+    for dest in ("gamma_range", "basin", "grid"):
+        if given(args, dest):
+            raise UsageError(f"{flag_of(args, dest)}: the maps are drawn for planar arms; not for a chain")
+    scenario = chain_scenario(args.scenario, the_plant)
+    out = out_folder(args, "field", scenario.name, *the_plant.label())
+    with claimed(out, folder=True):
+        result = chain_field(the_plant.chain, scenario)
+        result.save(out)
+        result.plot(path=out / "field.png")
+    print(result.summary())
     print(f"wrote {out}")
     return 0

@@ -9,7 +9,7 @@ from matplotlib.figure import Figure
 
 from .plots import save_figure
 
-__all__ = ["plot_chain_run"]
+__all__ = ["plot_chain_field", "plot_chain_run"]
 
 
 def plot_chain_run(result, *, path: str | Path | None = None) -> Figure:
@@ -42,6 +42,39 @@ def plot_chain_run(result, *, path: str | Path | None = None) -> Figure:
     bottom.set_xlabel("t (s)")
     bottom.set_ylabel("joint angle (rad)")
     bottom.legend(fontsize="small", ncol=3, loc="best")
+    fig.tight_layout()
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+def plot_chain_field(field, *, path: str | Path | None = None) -> Figure:
+    """The eigenvalues of the feed-forward's stiffness at the target and where it rests (N m/rad).
+
+    Parameters
+    ----------
+    field : musculo.mujoco.chain_field.ChainField
+        The feed-forward's field.
+    path : str or Path, optional
+        Where to save the figure (its suffix picks the format).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(7, 4))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    n = len(field.eigenvalues)
+    ax.bar(
+        [k - 0.2 for k in range(n)], field.eigenvalues, width=0.4, label="at the rest posture (true masses)"
+    )
+    ax.axhline(field.design.lam_min, color="C1", ls="--", lw=1, label="smallest at the target (as designed)")
+    ax.axhline(0.0, color="0.3", lw=0.8)
+    ax.set_xlabel("eigenvalue, smallest first")
+    ax.set_ylabel("stiffness (N m/rad)")
+    ax.set_title(f"{field.scenario} on {field.model}: weakest along {', '.join(field.weak_joints) or '-'}")
+    ax.legend(fontsize="small")
     fig.tight_layout()
     if path is not None:
         save_figure(fig, path)

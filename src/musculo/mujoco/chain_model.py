@@ -349,8 +349,9 @@ class ChainModel:
         moving = [j for j in independent if j in chain_ids]
         notes.insert(
             0,
-            f"{model.njnt} joints, {len(coupled)} coupled, {len(independent)} independent; "
-            f"{len(moving)} move the end point {_name(mujoco, model, mujoco.mjtObj.mjOBJ_SITE, site)!r}"
+            f"{_count(model.njnt, 'joint')}, {len(coupled)} coupled, {len(independent)} independent; "
+            f"{len(moving)} {'moves' if len(moving) == 1 else 'move'} the end point "
+            f"{_name(mujoco, model, mujoco.mjtObj.mjOBJ_SITE, site)!r}"
             + (f"; held: {', '.join(angles)}" if angles else ""),
         )
         return cls(
@@ -389,6 +390,10 @@ class ChainModel:
         return f"{Path(self.path).name}: {self.notes[0]}; {self.m} muscles"
 
 
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}" if n == 1 else f"{n} {what}s"
+
+
 def _end_site(mujoco, model, end_site) -> int:
     if end_site is not None:
         site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, str(end_site))
@@ -399,10 +404,26 @@ def _end_site(mujoco, model, end_site) -> int:
         site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
         if site >= 0:
             return site
+    moving = [
+        _name(mujoco, model, mujoco.mjtObj.mjOBJ_SITE, s)
+        for s in range(model.nsite)
+        if int(model.body_jntnum[model.site_bodyid[s]]) > 0 or _moves(model, int(model.site_bodyid[s]))
+    ]
+    shown = ", ".join(moving[-8:]) if moving else "none"
     raise PlantError(
-        f"the model has none of the sites {', '.join(DEFAULT_END_SITES)}: name the end point's site",
+        f"the model has none of the sites {', '.join(DEFAULT_END_SITES)}: name the end point's site "
+        f"(--end-site; sites on moving bodies, last: {shown})",
         field="end_site",
     )
+
+
+def _moves(model, body: int) -> bool:
+    """Whether a joint turns ``body`` (one on it or on a body between it and the world)."""
+    while body > 0:
+        if int(model.body_jntnum[body]) > 0:
+            return True
+        body = int(model.body_parentid[body])
+    return False
 
 
 def _path_joints(mujoco, model, site: int) -> list[int]:

@@ -149,10 +149,12 @@ class Plant:
 
         try:
             chain = ChainModel.load(self.model, self.end_site, hold=self.hold)
-        except PlantError:
+        except PlantError as exc:
             if planar is None:
                 raise
-            return False
+            if exc.field == "end_site" or exc.problem in str(planar):
+                return False  # the same refusal (no end point, a file MuJoCo cannot load): said once
+            raise PlantError(f"{planar}; read as a chain: {exc}", field="plant") from None
         planar_only = [name for name in user if name != "end_site"]
         if planar_only:
             raise PlantError(
