@@ -458,3 +458,14 @@ def test_the_field_finds_where_the_feedforward_rests_with_wrong_masses(stiff_pla
     saved = __import__("json").loads((tmp_path / "f" / "field.json").read_text())
     assert saved["found"] and saved["error_m"] == pytest.approx(heavy.error_m)
     assert heavy.plot().axes[0].patches
+
+
+def test_a_held_joint_named_in_theta0_is_held_at_that_start_angle(models):
+    from musculo.mujoco.chain_run import held_at_start
+
+    chain = ChainModel.load(models["hand"], hold="off-chain")
+    arm = {k: v for k, v in REACH_HAND.items() if not k.startswith("thumb")}
+    scenario = ChainScenario(task=ChainTask(theta0={**arm, "thumb_abd": 0.4}, theta_d=arm))
+    held, rest = held_at_start(chain, scenario)
+    assert held.held == {"thumb_abd": 0.4, "thumb_flex": 0.0} and "thumb_abd" not in rest.task.theta0
+    assert held_at_start(held, rest) == (held, rest)  # nothing left to hold anew

@@ -22,7 +22,7 @@ import numpy as np
 from ..files import write_text
 from .chain_geometry import ChainGeometry
 from .chain_model import ChainModel
-from .chain_run import ChainDesign, design
+from .chain_run import ChainDesign, design, held_at_start
 
 __all__ = ["ChainField", "chain_field"]
 
@@ -155,6 +155,7 @@ def chain_field(chain: ChainModel, scenario) -> ChainField:
     PlantError, ParameterError
         As :func:`~musculo.mujoco.chain_run.design`.
     """
+    chain, scenario = held_at_start(chain, scenario)
     d = design(chain, scenario)
     G = ChainGeometry(chain)
     muscle = G.muscle

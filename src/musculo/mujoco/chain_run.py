@@ -16,6 +16,7 @@ stiffness included), the held activations and the tensions' bounds.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -78,6 +79,30 @@ def believed_model(chain: ChainModel, mass_scale):
         model.body_mass[1:] *= mass_scale
         model.body_inertia[1:] *= mass_scale
     return model
+
+
+def held_at_start(chain: ChainModel, scenario: ChainScenario) -> tuple[ChainModel, ChainScenario]:
+    """Held joints that ``[task.theta0]`` names are held at that start angle, not the model's default.
+
+    Parameters
+    ----------
+    chain : ChainModel
+    scenario : ChainScenario
+
+    Returns
+    -------
+    (ChainModel, ChainScenario)
+        The chain read again with those angles (itself when none is named),
+        and the scenario without them in ``theta0``.
+    """
+    start = scenario.task.theta0
+    if not isinstance(start, dict) or not set(start) & set(chain.held):
+        return chain, scenario
+    angles = {j: (start[j] if j in start else a) for j, a in chain.held.items()}
+    held = ChainModel.load(chain.path, chain.end_site, hold=angles)
+    rest = {j: a for j, a in start.items() if j not in chain.held}
+    task = dataclasses.replace(scenario.task, theta0=rest or None)
+    return held, dataclasses.replace(scenario, task=task)
 
 
 def _posture(G: ChainGeometry, value, base, name: str) -> np.ndarray:
@@ -173,6 +198,7 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
         force of the wrong size, a balance no tensions within their bounds
         give (the joints named), or "auto" with no positive stiffness.
     """
+    chain, scenario = held_at_start(chain, scenario)
     G = ChainGeometry(chain)
     task, ctrl = scenario.task, scenario.controller
     z0 = G.check_posture(_posture(G, task.theta0, G.default(), "task.theta0"), name="task.theta0")
@@ -390,6 +416,7 @@ def prepare_chain(chain: ChainModel, scenario: ChainScenario, *, say: bool = Tru
         As :func:`design`; a delay that is not a whole number of control
         periods; a record larger than ``MUSCULO_MAX_RUN_BYTES``.
     """
+    chain, scenario = held_at_start(chain, scenario)
     sim, ctrl = scenario.sim, scenario.controller
     Ts = sim.control_period
     K = int(round(scenario.task.duration / Ts))
