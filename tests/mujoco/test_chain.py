@@ -469,3 +469,17 @@ def test_a_held_joint_named_in_theta0_is_held_at_that_start_angle(models):
     held, rest = held_at_start(chain, scenario)
     assert held.held == {"thumb_abd": 0.4, "thumb_flex": 0.0} and "thumb_abd" not in rest.task.theta0
     assert held_at_start(held, rest) == (held, rest)  # nothing left to hold anew
+
+
+def test_a_target_where_contacts_act_is_refused_naming_them(tmp_path):
+    """A wall that the forearm's capsule touches at the reach posture: the balance would leave it out."""
+    chain = ChainModel.load(_file(tmp_path, "free.xml", three_link_planar_xml()))
+    G = ChainGeometry(chain)
+    z = _z(chain, REACH_PLANAR3)
+    tip = G.statics(z).x  # a box around the tip at the reach posture
+    wall = f'<geom name="wall" type="box" size="0.05 0.2 0.05" pos="{tip[0]} 0 {tip[2]}" contype="1"'
+    xml = three_link_planar_xml().replace("<worldbody>", f'<worldbody>{wall} conaffinity="1"/>', 1)
+    xml = xml.replace('<geom contype="0" conaffinity="0"', '<geom contype="1" conaffinity="1"')
+    walled = ChainModel.load(_file(tmp_path, "walled.xml", xml))
+    with pytest.raises(PlantError, match=r"task: contacts act at the target posture \(.*wall.*mm deep"):
+        design(walled, ChainScenario(task=ChainTask(theta_d=REACH_PLANAR3)))

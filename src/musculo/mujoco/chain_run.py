@@ -206,6 +206,14 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
         zd = G.check_posture(_posture(G, task.theta_d, z0, "task.theta_d"), name="task.theta_d")
     else:
         zd = G.check_posture(G.inverse_kinematics(task.xd, z0, name="task.xd"), name="task.xd")
+    touching = G.contacts(zd)
+    if touching:
+        raise PlantError(
+            f"contacts act at the target posture ({', '.join(touching[:4])}"
+            f"{', ...' if len(touching) > 4 else ''}): the balance there would leave out their forces; "
+            "exclude the pairs in the model (<contact><exclude>) or choose another target",
+            field="task",
+        )
     true = G.statics(zd)
     believed = ChainGeometry(chain, believed_model(chain, scenario.estimate.mass_scale))
     b = believed.statics(zd)
