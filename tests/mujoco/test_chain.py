@@ -483,3 +483,33 @@ def test_a_target_where_contacts_act_is_refused_naming_them(tmp_path):
     walled = ChainModel.load(_file(tmp_path, "walled.xml", xml))
     with pytest.raises(PlantError, match=r"task: contacts act at the target posture \(.*wall.*mm deep"):
         design(walled, ChainScenario(task=ChainTask(theta_d=REACH_PLANAR3)))
+
+
+def test_the_reach_environment_holds_the_arm_with_the_feedforward_activations(stiff_planar):
+    """MyoSuite's reach convention: the held u_f as constant actions keeps the tip solved to the end."""
+    gymnasium = pytest.importorskip("gymnasium")
+    from gymnasium.utils.env_checker import check_env
+
+    from musculo.envs import ChainReachEnv, ResetNeeded
+
+    chain = stiff_planar
+    plant = musculo.Plant.mujoco(chain.path, hold=())
+    zd = tuple(_z(chain, REACH_PLANAR3))
+    scenario = ChainScenario(task=ChainTask(duration=0.2, theta0=zd, theta_d=zd))
+    env = ChainReachEnv(scenario, plant)
+    with pytest.raises(ResetNeeded):
+        env.step(env.action_space.sample())
+    check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    assert info["solved"] and info["reach_dist"] < 1e-12 and obs.shape == env.observation_space.shape
+    action = env.design.activations
+    steps, truncated, terminated = 0, False, False
+    while not (truncated or terminated):
+        obs, reward, terminated, truncated, info = env.step(action)
+        steps += 1
+        assert info["solved"] and reward == pytest.approx(8.0 - info["reach_dist"])
+    assert truncated and steps == 100
+    with pytest.raises(musculo.ParameterError, match="action: expected 10 controls"):
+        env.reset()
+        env.step(np.zeros(3))
+    assert isinstance(env, gymnasium.Env)

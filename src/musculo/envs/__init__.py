@@ -21,12 +21,14 @@ try:
 except ImportError:  # pragma: no cover - the extra is installed in the tests
     raise ImportError('musculo.envs needs gymnasium: pip install "musculo[gym]"') from None
 
+from .chain_env import ChainReachEnv
 from .env import EnvSetup, MusculoEnv, ResetNeeded
 from .policy import PaperPolicy
 from .tasks import TASKS, EnvTask
 from .vector import MusculoVectorEnv
 
 __all__ = [
+    "ChainReachEnv",
     "IDS",
     "TASKS",
     "EnvSetup",
