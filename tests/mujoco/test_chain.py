@@ -123,8 +123,11 @@ def test_a_planar_scenario_on_a_chain_plant_is_refused_saying_why(models):
     assert plant.is_chain and plant.chain.n == 3
     with pytest.raises(PlantError, match=r"2 hinge joints.*it runs a chain scenario"):
         musculo.simulate("swing-up", plant=plant)
-    with pytest.raises(PlantError, match="only for a planar two-hinge model"):
+    # an option of the planar reading keeps its refusal; with hold, the chain says it is planar-only
+    with pytest.raises(PlantError, match="expected exactly 2 hinge joints"):
         musculo.Plant.mujoco(models["planar3"], allow_horizontal=True)
+    with pytest.raises(PlantError, match="allow_horizontal: only for a planar two-hinge model"):
+        musculo.Plant.mujoco(models["planar3"], allow_horizontal=True, hold=())
 
 
 # ---------------------------------------------------------------------------

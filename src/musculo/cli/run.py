@@ -98,7 +98,9 @@ def chain_scenario(name: str, the_plant):
     from pathlib import Path
 
     from ..config.chain import ChainScenario
+    from ..config.load import load_scenario
     from ..config.registry import REGISTRY
+    from ..errors import MusculoError
     from .parsing import UsageError
 
     if name in REGISTRY and not Path(name).is_file():
@@ -107,7 +109,15 @@ def chain_scenario(name: str, the_plant):
             f"({the_plant.chain.n} independent joints): give a chain scenario file (a [task] with xd or "
             "theta_d for its joints)"
         )
-    return ChainScenario.load(name)
+    try:
+        return ChainScenario.load(name)
+    except MusculoError as chain_error:
+        try:
+            load_scenario(name)
+        except MusculoError:
+            raise chain_error from None
+        # a planar scenario file: why the model is not planar, and what a chain runs
+        raise the_plant.source.refusal() from None
 
 
 def check(result, tolerance: float) -> int:

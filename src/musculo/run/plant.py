@@ -147,6 +147,9 @@ class Plant:
         """Read the model as a chain; False (nothing changed) when it is not one either."""
         from ..mujoco.chain_model import ChainModel
 
+        planar_only = [name for name in user if name != "end_site"]
+        if planar is not None and planar_only:
+            return False  # options of the planar reading: its refusal is the one to say
         try:
             chain = ChainModel.load(self.model, self.end_site, hold=self.hold)
         except PlantError as exc:
@@ -155,7 +158,6 @@ class Plant:
             if exc.field == "end_site" or exc.problem in str(planar):
                 return False  # the same refusal (no end point, a file MuJoCo cannot load): said once
             raise PlantError(f"{planar}; read as a chain: {exc}", field="plant") from None
-        planar_only = [name for name in user if name != "end_site"]
         if planar_only:
             raise PlantError(
                 f"only for a planar two-hinge model; {Path(self.model).name} is a chain of {chain.n} "
