@@ -294,8 +294,11 @@ def _python_loop(prepared, chain):
     return np.array(xs)
 
 
-def test_the_compiled_loop_is_the_controller_on_mujoco_written_plainly(models):
-    chain = ChainModel.load(models["planar3_motors"])
+@pytest.mark.parametrize("integrator", ["RK4", "Euler"])
+def test_the_compiled_loop_is_the_controller_on_mujoco_written_plainly(models, integrator, tmp_path):
+    """RK4: the measurement computed on its own; Euler: mj_step1's, with mj_step2 to finish the step."""
+    xml = three_link_planar_xml(muscles=False).replace('integrator="RK4"', f'integrator="{integrator}"')
+    chain = ChainModel.load(_file(tmp_path, "arm.xml", xml))
     G = ChainGeometry(chain)
     zd = _z(chain, REACH_PLANAR3)
     scenario = ChainScenario(

@@ -61,8 +61,10 @@ CHAIN_FUNCTIONS = (
     "mj_jacSite",
     "mju_muscleGain",
     "mju_muscleBias",
+    "mj_step1",
+    "mj_step2",
 )
-STEP, KIN, COM, TEN, TRN, JAC, GAIN, BIAS = range(len(CHAIN_FUNCTIONS))
+STEP, KIN, COM, TEN, TRN, JAC, GAIN, BIAS, STEP1, STEP2 = range(len(CHAIN_FUNCTIONS))
 #: Feedback kinds and activation mappings (the bundle's ``feedback`` and ``mapping``).
 NONE, TASK, JOINT = 0, 1, 2
 INVERSE, HELD = 0, 1
@@ -94,7 +96,9 @@ def chain_addresses(mujoco) -> np.ndarray:
 #: ``act_length``, ``warnings``; ``site``; ``qadr``, ``dadr`` (n,) of the independent joints;
 #: the couplings ``cp_adr``, ``cp_dof``, ``cp_y0``, ``cp_k``, ``cp_x0`` (c,), ``cp_coef`` (c, 5);
 #: ``is_muscle`` (m,) bool, ``lengthrange``, ``gainprm``, ``biasprm``, ``acc0``, ``ctrl_per_newton``;
-#: ``watch`` the warnings that fail a run; scratch ``jacp`` (3, nv), ``T`` (nv, n).
+#: ``watch`` the warnings that fail a run; scratch ``jacp`` (3, nv), ``T`` (nv, n); ``split``: the
+#: model's integrator allows ``mj_step1`` / ``mj_step2`` (not RK4), so the measurement is the first
+#: half of the period's first step and nothing is computed twice.
 ChainBundle = namedtuple(
     "ChainBundle",
     [
@@ -129,6 +133,7 @@ ChainBundle = namedtuple(
         "watch",
         "jacp",
         "T",
+        "split",
     ],
 )
 
@@ -183,10 +188,13 @@ def _coupling(p, z):
 def _measure(p, z, dz, x, J, W, lengths, speeds):
     """MuJoCo's geometry at the current state: z, z', x, J (3, n), W (n, m), lengths and speeds."""
     fn = p.fn
-    _call_model_data(fn[KIN], p.model, p.data)
-    _call_model_data(fn[COM], p.model, p.data)
-    _call_model_data(fn[TEN], p.model, p.data)
-    _call_model_data(fn[TRN], p.model, p.data)
+    if p.split:  # everything that depends on the state, as mj_step computes it before integrating
+        _call_model_data(fn[STEP1], p.model, p.data)
+    else:
+        _call_model_data(fn[KIN], p.model, p.data)
+        _call_model_data(fn[COM], p.model, p.data)
+        _call_model_data(fn[TEN], p.model, p.data)
+        _call_model_data(fn[TRN], p.model, p.data)
     _call_jac_site(fn[JAC], p.model, p.data, p.jacp.ctypes.data, p.site)
     n = z.shape[0]
     for k in range(n):
@@ -216,6 +224,46 @@ def _measure(p, z, dz, x, J, W, lengths, speeds):
             for k in range(n):
                 W[k, a] -= val * T[col, k]
         speeds[a] = sp
+
+
+@jit(nogil=True)
+def _pseudo_inverse(W, out, M):
+    """W^+ (m, n) of W (n, m) into ``out``: W^T (W W^T)^-1 by Cholesky, by SVD if W W^T is near singular."""
+    n, m = W.shape
+    for i in range(n):
+        for j in range(i + 1):
+            acc = 0.0
+            for a in range(m):
+                acc += W[i, a] * W[j, a]
+            M[i, j] = acc
+    scale = 0.0
+    for i in range(n):
+        scale = max(scale, M[i, i])
+    for j in range(n):  # Cholesky, lower triangle in place
+        d = M[j, j]
+        for k in range(j):
+            d -= M[j, k] * M[j, k]
+        if not d > 1e-12 * scale:
+            out[:, :] = np.linalg.pinv(W)
+            return
+        d = np.sqrt(d)
+        M[j, j] = d
+        for i in range(j + 1, n):
+            acc = M[i, j]
+            for k in range(j):
+                acc -= M[i, k] * M[j, k]
+            M[i, j] = acc / d
+    for a in range(m):  # out[a] solves (L L^T) y = W[:, a]
+        for i in range(n):
+            acc = W[i, a]
+            for k in range(i):
+                acc -= M[i, k] * out[a, k]
+            out[a, i] = acc / M[i, i]
+        for i in range(n - 1, -1, -1):
+            acc = out[a, i]
+            for k in range(i + 1, n):
+                acc -= M[k, i] * out[a, k]
+            out[a, i] = acc / M[i, i]
 
 
 @jit(nogil=True)
@@ -249,12 +297,15 @@ def chain_loop(p, c, rec):
     dy = np.empty(d)
     integral = np.zeros(d)
     alpha = np.empty(m)
+    Wp = np.empty((m, n))
+    WWt = np.empty((n, n))
     gains = np.zeros(m)
     biases = np.zeros(m)
     f = np.empty(d)
     total_clips = 0
     status = FINISHED
     for k in range(K + 1):
+        before = _warned(p)
         _measure(p, z, dz, x, J, W, lengths, speeds)
         for i in range(n):
             rec.z[k, i] = z[i]
@@ -273,7 +324,7 @@ def chain_loop(p, c, rec):
         # the frame measured now, into the delay line
         if c.feedback != NONE:
             put = k % L
-            Wp = np.linalg.pinv(W)  # (m, n); W^T (W W^T)^-1 where W has full rank
+            _pseudo_inverse(W, Wp, WWt)  # (m, n)
             if c.feedback == TASK:
                 for r in range(3):
                     y[r] = x[r]
@@ -376,8 +427,11 @@ def chain_loop(p, c, rec):
         total_clips += clips
         if k == K:
             break
-        before = _warned(p)
-        for _ in range(c.substeps):
+        first = 0
+        if p.split:
+            _call_model_data(p.fn[STEP2], p.model, p.data)
+            first = 1
+        for _ in range(first, c.substeps):
             _call_model_data(p.fn[STEP], p.model, p.data)
         if _warned(p) != before:
             return PLANT_FAILED, k + 1, total_clips

@@ -401,6 +401,7 @@ def _bundle(mujoco, chain, G: ChainGeometry, m, data) -> ChainBundle:
         ),
         np.zeros((3, m.nv)),
         np.zeros((m.nv, chain.n)),
+        int(m.opt.integrator) != int(mujoco.mjtIntegrator.mjINT_RK4),
     )
 
 
