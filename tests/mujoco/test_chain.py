@@ -519,3 +519,21 @@ def test_the_reach_environment_holds_the_arm_with_the_feedforward_activations(st
         env.reset()
         env.step(np.zeros(3))
     assert isinstance(env, gymnasium.Env)
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda plant, out: musculo.simulate_many("swing-up", [{}], plant=plant),
+        lambda plant, out: musculo.equilibrium("swing-up", plant=plant),
+        lambda plant, out: musculo.stability("swing-up", plant=plant),
+        lambda plant, out: musculo.tune("swing-up", 1.0, plant=plant),
+        lambda plant, out: musculo.run_atlas("swing-up", error_rates=[0.1], samples=2, out=out, plant=plant),
+    ],
+    ids=["simulate_many", "equilibrium", "stability", "tune", "run_atlas"],
+)
+def test_the_planar_functions_refuse_a_chain_plant_before_running_anything(models, tmp_path, call):
+    plant = musculo.Plant.mujoco(models["planar3"])
+    with pytest.raises(PlantError, match=r"expected exactly 2 hinge joints.*it runs a chain scenario"):
+        call(plant, tmp_path / "atlas")
+    assert not (tmp_path / "atlas").exists()

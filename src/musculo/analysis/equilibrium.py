@@ -541,7 +541,7 @@ def equilibrium(
     (True, 18.6)
     """
     sc, ctrl = _resolve(scenario, controller)
-    plant = Plant.of(plant)
+    plant = Plant.planar_of(plant)
     if plant.own_geometry:
         return _model_equilibrium(sc, ctrl, plant.source, xd)
     if sc.hill is not None:

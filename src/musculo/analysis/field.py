@@ -355,7 +355,7 @@ def field_map(
         For ``grid`` below 2 or a controller without feed-forward.
     """
     sc, ctrl = _resolve(scenario, controller)
-    plant = Plant.of(plant)
+    plant = Plant.planar_of(plant)
     if plant.own_geometry or sc.hill is not None or ctrl.internal_force is not None:
         return _field_map_by_point(sc, ctrl, grid, plant)
     centres, xd, cells = target_grid(sc, grid)
@@ -812,7 +812,7 @@ def basin_runs(
     ``plant`` is one whose arm is the scenario's: the built-in arm, or the
     exported arm in MuJoCo.
     """
-    plant = Plant.of(plant)
+    plant = Plant.planar_of(plant)
     if plant.own_geometry:
         raise PlantError(
             f"the basin needs the feed-forward's equilibrium of the plant; that of the model "

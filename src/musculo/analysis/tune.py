@@ -413,7 +413,7 @@ def tune(
     box = SearchBox() if box is None else box
     if not isinstance(box, SearchBox):
         raise ParameterError(f"expected a SearchBox, got {type(box).__name__}", field="box")
-    source = Plant.of(plant).source
+    source = Plant.planar_of(plant).source
     target = _target(base, settling_time, match, ctrl.kind, source)
     criteria = _Criteria(target, tol, ctrl.alpha_max, base.task.duration)
     space = _Space(box, full, with_gamma=ctrl.uses_feedforward)

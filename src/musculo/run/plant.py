@@ -250,6 +250,21 @@ class Plant:
             f"expected a Plant, 'builtin' or 'mujoco', got {type(value).__name__}", field="plant"
         )
 
+    @classmethod
+    def planar_of(cls, value: Plant | str | None) -> Plant:
+        """``value`` as a plant of the planar functions (:meth:`of`); a chain plant is refused, saying why.
+
+        Raises
+        ------
+        PlantError
+            For a chain plant (why its model is not a planar two-hinge arm,
+            and what runs it), or for anything :meth:`of` refuses.
+        """
+        plant = cls.of(value)
+        if plant.is_chain:
+            raise plant.source.refusal()
+        return plant
+
     @property
     def is_builtin(self) -> bool:
         """True for the built-in compiled arm."""

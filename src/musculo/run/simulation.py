@@ -55,7 +55,7 @@ def simulate(
     ScenarioError, ParameterError, GeometryError, PlantError
         For a scenario, controller or plant that cannot run, naming the field.
     """
-    plant = Plant.of(plant)
+    plant = Plant.planar_of(plant)
     scenario, ctrl = resolve(scenario, controller)
     return plant.prepare(scenario, ctrl).run()
 
@@ -115,7 +115,7 @@ def simulate_many(
         shape, a delay that is negative or not a whole number of periods, an
         unreachable target...), naming its index in the list and the key.
     """
-    plant = Plant.of(plant)
+    plant = Plant.planar_of(plant)
     items = check_overrides(overrides)
     runs = prepare_runs(scenario, items, controller, plant=plant.source)
     return run_prepared(runs, items, trajectories=trajectories, workers=workers, progress=progress)

@@ -577,7 +577,7 @@ def run_atlas(
         scheduler=scheduler,
         workers=workers,
         connect_timeout=connect_timeout,
-        source=Plant.of(plant).source,
+        source=Plant.planar_of(plant).source,
     )
     rows = _lay_out(p)
     return _run(p, rows, Path(out), progress, lanes=bool(lanes))

@@ -191,7 +191,7 @@ def run_sweep(
         check_workers(workers)
     elif workers is not None:  # dask: chunks at a time
         whole("workers", workers, low=1, high=MAX_DASK_TASKS, error=ScenarioError)
-    source = Plant.of(plant).source
+    source = Plant.planar_of(plant).source
     check_prepared_size(len(g), "grid", f"the grid {g.name!r}")
     # every override is checked, once, before anything runs or is written
     preparing = None

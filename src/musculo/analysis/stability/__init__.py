@@ -149,7 +149,7 @@ def stability(
     >>> musculo.stability("swing-down", margin=True, max_delay=2.0).margin.margin_s  # 1 ms samples
     0.565
     """
-    source = Plant.of(plant).source
+    source = Plant.planar_of(plant).source
     sc, ctrl = resolve(scenario, controller)
     period = sc.sim.control_period
     upto = max_samples(max_delay, period) if margin else 0
@@ -194,7 +194,7 @@ def delay_margin(
         more than :data:`MAX_DELAY_SAMPLES` periods (field ``max_delay``); or,
         with no field to blame, when the loop has no equilibrium.
     """
-    source = Plant.of(plant).source
+    source = Plant.planar_of(plant).source
     sc, ctrl = resolve(scenario, controller)
     upto = max_samples(max_delay, sc.sim.control_period)
     a = _analyse(sc, ctrl, source)

@@ -375,7 +375,7 @@ class _Plan:
 
 
 def _plan(scenario, controller, x, y, workers, plant) -> _Plan:
-    source = Plant.of(plant).source
+    source = Plant.planar_of(plant).source
     sc, ctrl = resolve(scenario, controller)
     kind = ctrl.kind
     (xk, xv), (yk, yv) = check_chart(sc, kind, x, y)
