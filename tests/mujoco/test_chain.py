@@ -537,3 +537,34 @@ def test_the_planar_functions_refuse_a_chain_plant_before_running_anything(model
     with pytest.raises(PlantError, match=r"expected exactly 2 hinge joints.*it runs a chain scenario"):
         call(plant, tmp_path / "atlas")
     assert not (tmp_path / "atlas").exists()
+
+
+def test_the_live_controller_driving_mujoco_is_the_compiled_loop_without_delay(stiff_planar):
+    """One sample per call, from Python, on MuJoCo: the same trajectory as the compiled loop at D = 0."""
+    from musculo.mujoco.chain_live import ChainLiveController
+
+    chain = stiff_planar
+    scenario = dataclasses.replace(
+        _held_scenario(chain), controller=ChainController(kp=(300.0,), kv=(20.0,), ki=(50.0,), delay=0.0)
+    )
+    scenario = dataclasses.replace(scenario, task=dataclasses.replace(scenario.task, duration=0.3))
+    prepared = prepare_chain(chain, scenario, say=False)
+    expected = prepared.run()
+    live = ChainLiveController(chain, scenario)
+    m = prepared.model
+    data = mujoco.MjData(m)
+    G = ChainGeometry(chain, m)
+    data.qpos[:] = G.qpos(prepared.design.z0)
+    data.act[:] = np.clip(prepared.design.activations, 0.0, 1.0)
+    mujoco.mj_forward(m, data)
+    xs = []
+    for _ in range(prepared.samples + 1):
+        mujoco.mj_kinematics(m, data)
+        xs.append(data.site_xpos[G.site].copy())
+        out = live.step(data.qpos[G.qadr], data.qvel[G.dadr])
+        data.ctrl[:] = out.activation
+        for _ in range(prepared.control.substeps):
+            mujoco.mj_step(m, data)
+    np.testing.assert_allclose(np.array(xs), expected.x, rtol=0, atol=1e-9)
+    with pytest.raises(ParameterError, match=r"z: expected 3 numbers"):
+        live.step([0.1, 0.2], [0.0, 0.0, 0.0])

@@ -5,8 +5,16 @@ This layer sits above both plants, the built-in compiled arm
 a MuJoCo plant is made).
 """
 
-from .chain import chain_design, simulate_chain
+from .chain import chain_controller, chain_design, simulate_chain
 from .plant import KINDS, Plant
 from .simulation import simulate, simulate_many
 
-__all__ = ["KINDS", "Plant", "chain_design", "simulate", "simulate_chain", "simulate_many"]
+__all__ = [
+    "KINDS",
+    "Plant",
+    "chain_controller",
+    "chain_design",
+    "simulate",
+    "simulate_chain",
+    "simulate_many",
+]

@@ -17,7 +17,7 @@ from ..config.chain import ChainScenario
 from ..errors import PlantError
 from .plant import Plant
 
-__all__ = ["chain_design", "chain_plant", "chain_scenario", "simulate_chain"]
+__all__ = ["chain_controller", "chain_design", "chain_plant", "chain_scenario", "simulate_chain"]
 
 
 def chain_plant(plant) -> Plant:
@@ -116,3 +116,26 @@ def chain_design(scenario, plant):
     from ..mujoco.chain_run import design
 
     return design(chain_plant(plant).chain, chain_scenario(scenario))
+
+
+def chain_controller(scenario, plant):
+    """The chain scenario's controller as a real-time component, one sample per ``step(z, dz)``.
+
+    Parameters
+    ----------
+    scenario : ChainScenario, str or Path
+    plant : Plant
+        A chain plant: its model is the controller's geometry.
+
+    Returns
+    -------
+    musculo.mujoco.chain_live.ChainLiveController
+
+    Raises
+    ------
+    PlantError, ParameterError, ScenarioError
+        As :func:`simulate_chain`.
+    """
+    from ..mujoco.chain_live import ChainLiveController
+
+    return ChainLiveController(chain_plant(plant).chain, chain_scenario(scenario))
