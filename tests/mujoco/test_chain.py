@@ -568,3 +568,18 @@ def test_the_live_controller_driving_mujoco_is_the_compiled_loop_without_delay(s
     np.testing.assert_allclose(np.array(xs), expected.x, rtol=0, atol=1e-9)
     with pytest.raises(ParameterError, match=r"z: expected 3 numbers"):
         live.step([0.1, 0.2], [0.0, 0.0, 0.0])
+
+
+def test_a_muscle_control_range_above_zero_is_the_lowest_activation_of_the_design_and_the_loop(tmp_path):
+    """MyoSuite's muscles take controls in [0.001, 1]: the balance must count the floor's force, or it drifts."""
+    stiff = '<muscle ctrllimited="true" ctrlrange="0.05 1" range="0.5 1.6" lmin="0.1" lmax="1.9" '
+    chain = ChainModel.load(_file(tmp_path, "floor.xml", three_link_planar_xml().replace("<muscle ", stiff)))
+    zd = tuple(_z(chain, REACH_PLANAR3))
+    scenario = ChainScenario(
+        task=ChainTask(duration=1.0, theta0=zd, theta_d=zd), controller=ChainController(kind="feedforward")
+    )
+    d = design(chain, scenario)
+    assert d.activations.min() >= 0.05 - 1e-9
+    result = prepare_chain(chain, scenario, say=False).run()
+    assert result.ctrl.min() >= 0.05 - 1e-12
+    assert result.metrics()["max_error_m"] < 1e-5, result.metrics()

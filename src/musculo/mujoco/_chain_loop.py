@@ -16,9 +16,9 @@ has full rank), and computes
     alpha = v (u_f - J_hat (Kp e + Kv y' + Ki int e)),  e = y - y_d,
 
 v <= 1 the output limit: the largest scale that keeps every muscle's
-activation at most 1 (its tension at most its full force at the current
-length and speed) and every tension source's tension at most its bound hi_i.
-The tensions become controls by the bundle's mapping:
+activation at most its highest (1, or the model's control range: its tension
+at most its full force at the current length and speed) and every tension
+source's tension at most its bound hi_i. The tensions become controls by the bundle's mapping:
 
 * ``INVERSE``: a_i = (alpha_i - P_i(l, l')) / A_i(l, l'), the activation
   giving that tension at the current length and speed (this makes each
@@ -31,9 +31,10 @@ The tensions become controls by the bundle's mapping:
 
 Where a muscle's full active force A_i(l, l') is below :data:`MIN_GAIN` (beyond
 its force-length or force-velocity range) no activation changes its force:
-the feedback is not converted (held), or the activation is 0 or 1 by the
-sign of the tension asked beyond the passive one (inverse). Activations are
-clipped to [0, 1] (each clip counted). The controls are
+the feedback is not converted (held), or the activation is its lowest or
+highest by the sign of the tension asked beyond the passive one (inverse).
+Activations are clipped to each muscle's control range, [0, 1] unless the
+model limits it (each clip counted). The controls are
 held for one period: ``substeps`` calls of ``mj_step``.
 """
 
@@ -140,7 +141,8 @@ ChainBundle = namedtuple(
 #: The controller: ``feedback`` (NONE, TASK, JOINT), ``mapping`` (INVERSE, HELD), ``delay``
 #: samples D, ``period`` Ts (s), ``substeps``, ``max_speed`` (rad/s); ``yd`` (d,) the target of
 #: y; ``kp``, ``kv``, ``ki`` (d,); ``uf`` (m,) N; ``af`` (m,) held activations; ``hi`` (m,) the
-#: tensions' bounds, N (inf: none).
+#: tensions' bounds, N (inf: none); ``act_lo``, ``act_hi`` (m,) each muscle's control range (0 and 1
+#: unless the model limits it, e.g. MyoSuite's 0.001 to 1).
 ChainControl = namedtuple(
     "ChainControl",
     [
@@ -157,6 +159,8 @@ ChainControl = namedtuple(
         "uf",
         "af",
         "hi",
+        "act_lo",
+        "act_hi",
     ],
 )
 
@@ -387,10 +391,10 @@ def chain_loop(p, c, rec):
                     act = c.af[a]
                     if gain > MIN_GAIN:
                         act += (alpha[a] - c.uf[a]) / gain
-                    if act > 1.0:  # held: the activation is v times this
-                        v = min(v, 1.0 / act)
-                elif gain > MIN_GAIN and alpha[a] > bias + gain:
-                    v = min(v, (bias + gain) / alpha[a])
+                    if act > c.act_hi[a]:  # held: the activation is v times this
+                        v = min(v, c.act_hi[a] / act)
+                elif gain > MIN_GAIN and alpha[a] > bias + c.act_hi[a] * gain:
+                    v = min(v, (bias + c.act_hi[a] * gain) / alpha[a])
             elif alpha[a] > c.hi[a] and alpha[a] > 0.0:
                 v = min(v, c.hi[a] / alpha[a])
         clips = 0
@@ -405,15 +409,15 @@ def chain_loop(p, c, rec):
                 elif gain > MIN_GAIN:
                     act = (alpha[a] - biases[a]) / gain
                 else:  # no activation changes this muscle's force here: full or none, by the sign
-                    act = 1.0 if alpha[a] > biases[a] else 0.0
-                if act < 0.0:
-                    act = 0.0
+                    act = c.act_hi[a] if alpha[a] > biases[a] else c.act_lo[a]
+                if act < c.act_lo[a]:
+                    act = c.act_lo[a]
                     clips += 1
-                elif act > 1.0 + 1e-12:
-                    act = 1.0
+                elif act > c.act_hi[a] + 1e-12:
+                    act = c.act_hi[a]
                     clips += 1
-                elif act > 1.0:
-                    act = 1.0
+                elif act > c.act_hi[a]:
+                    act = c.act_hi[a]
                 p.ctrl[a] = act
             else:
                 if alpha[a] < 0.0:

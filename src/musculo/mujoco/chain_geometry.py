@@ -211,6 +211,16 @@ class ChainGeometry:
                     A[i] = math.inf
         return P, A
 
+    def activation_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """(m,) each muscle's lowest and highest activation: its control range if limited, else 0 and 1."""
+        m = self.model
+        lo, hi = np.zeros(m.nu), np.ones(m.nu)
+        for i in range(m.nu):
+            if self.muscle[i] and m.actuator_ctrllimited[i]:
+                lo[i] = max(0.0, float(m.actuator_ctrlrange[i, 0]))
+                hi[i] = min(1.0, float(m.actuator_ctrlrange[i, 1]))
+        return lo, hi
+
     def ctrl_per_newton(self) -> np.ndarray:
         """(m,) ctrl per newton of tension of each ideal tension source (0 for a muscle)."""
         m = self.model

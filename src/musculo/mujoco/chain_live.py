@@ -121,10 +121,10 @@ class ChainLiveController:
             if self._muscle[a]:
                 if c.mapping == 1:  # held
                     acts[a] = c.af[a] + ((alpha[a] - uf[a]) / active[a] if active[a] > MIN_GAIN else 0.0)
-                    if acts[a] > 1.0:
-                        v = min(v, 1.0 / acts[a])
-                elif active[a] > MIN_GAIN and alpha[a] > passive[a] + active[a]:
-                    v = min(v, (passive[a] + active[a]) / alpha[a])
+                    if acts[a] > c.act_hi[a]:
+                        v = min(v, c.act_hi[a] / acts[a])
+                elif active[a] > MIN_GAIN and alpha[a] > passive[a] + c.act_hi[a] * active[a]:
+                    v = min(v, (passive[a] + c.act_hi[a] * active[a]) / alpha[a])
             elif alpha[a] > c.hi[a] and alpha[a] > 0.0:
                 v = min(v, c.hi[a] / alpha[a])
         alpha = alpha * v
@@ -137,10 +137,10 @@ class ChainLiveController:
                 elif active[a] > MIN_GAIN:
                     act = (alpha[a] - passive[a]) / active[a]
                 else:
-                    act = 1.0 if alpha[a] > passive[a] else 0.0
-                if act < 0.0 or act > 1.0 + 1e-12:
+                    act = c.act_hi[a] if alpha[a] > passive[a] else c.act_lo[a]
+                if act < c.act_lo[a] or act > c.act_hi[a] + 1e-12:
                     clips += 1
-                out[a] = min(max(act, 0.0), 1.0)
+                out[a] = min(max(act, c.act_lo[a]), c.act_hi[a])
             else:
                 if alpha[a] < 0.0:
                     alpha[a] = 0.0

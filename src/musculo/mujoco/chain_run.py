@@ -217,11 +217,13 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
     true = G.statics(zd)
     believed = ChainGeometry(chain, believed_model(chain, scenario.estimate.mass_scale))
     b = believed.statics(zd)
-    lower = b.passive.copy()
-    upper = b.passive + b.active
-    lo_a, hi_a = ctrl.activation_range
     muscle = G.muscle
     finite_active = np.where(muscle, b.active, 0.0)
+    act_lo, act_hi = G.activation_range()  # the model's control range
+    lower = np.where(muscle, b.passive + act_lo * finite_active, 0.0)
+    upper = np.where(muscle, b.passive + act_hi * finite_active, b.active)
+    lo_a, hi_a = ctrl.activation_range  # the scenario's, inside the model's
+    lo_a, hi_a = np.maximum(lo_a, act_lo), np.minimum(hi_a, act_hi)
     lo = np.where(muscle, b.passive + lo_a * finite_active, 0.0)
     hi = np.where(muscle, b.passive + hi_a * finite_active, upper)
     K0, Ku = believed.stiffness_terms(zd)
@@ -335,9 +337,10 @@ class PreparedChain:
         data.qpos[:] = G.qpos(self.design.z0)
         data.qvel[:] = 0.0
         # before t = 0 the arm rests at the start, its muscles at the feed-forward's activations
+        lo, hi = G.activation_range()
         for a in range(m.nu):
             if m.actuator_actadr[a] >= 0:
-                data.act[m.actuator_actadr[a]] = min(max(self.design.activations[a], 0.0), 1.0)
+                data.act[m.actuator_actadr[a]] = min(max(self.design.activations[a], lo[a]), hi[a])
         mujoco.mj_forward(m, data)
         bundle = _bundle(mujoco, self.chain, G, m, data)
         c = self.control
@@ -459,12 +462,22 @@ def prepare_chain(chain: ChainModel, scenario: ChainScenario, *, say: bool = Tru
         np.array(d.uf, dtype=float),
         np.array(d.activations, dtype=float),
         np.where(np.array(chain.is_muscle), d.upper, np.where(np.isfinite(d.upper), d.upper, np.inf)),
+        *ChainGeometry(chain).activation_range(),
     )
     model = copy.deepcopy(chain.model)
     model.opt.timestep = Ts / sim.substeps
     if say:
         for note in chain.notes:
             warnings.warn(SetupNote(note, field="model"), stacklevel=2)
+        if scenario.task.theta_d is None:
+            posture = ", ".join(f"{j} {v:.4f}" for j, v in zip(chain.joints, d.zd, strict=True))
+            warnings.warn(
+                SetupNote(
+                    f"the target posture, inside the joint ranges and closest to the start: {posture} rad",
+                    field="task.xd",
+                ),
+                stacklevel=2,
+            )
         if ctrl.internal_force == "auto":
             said = d.optimum
         else:

@@ -37,7 +37,6 @@ END_AXIS_SHARE = 1e-3
 END_OFFSET_REACH = 10.0
 
 
-
 class UserModel(ModelChecks):
     """A user's planar MuJoCo arm, checked, with its geometry for the controller.
 
