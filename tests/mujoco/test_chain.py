@@ -98,6 +98,9 @@ def test_holding_off_chain_joints_keeps_every_body_where_it_was(models):
     # "off-chain" holds exactly the joints off the path to the tip, at the model's default
     off = ChainModel.load(models["hand"], hold="off-chain")
     assert off.held == {"thumb_abd": 0.0, "thumb_flex": 0.0}
+    # "off-chain" and names together, as the command line writes them
+    more = ChainModel.load(models["hand"], hold="off-chain, wrist")
+    assert set(more.held) == {"thumb_abd", "thumb_flex", "wrist"} and "wrist" not in more.joints
 
 
 @pytest.mark.parametrize(
@@ -571,7 +574,7 @@ def test_the_live_controller_driving_mujoco_is_the_compiled_loop_without_delay(s
 
 
 def test_a_muscle_control_range_above_zero_is_the_lowest_activation_of_the_design_and_the_loop(tmp_path):
-    """MyoSuite's muscles take controls in [0.001, 1]: the balance must count the floor's force, or it drifts."""
+    """MyoSuite's muscles take controls in [0.001, 1]: the balance counts the floor's force, or it drifts."""
     stiff = '<muscle ctrllimited="true" ctrlrange="0.05 1" range="0.5 1.6" lmin="0.1" lmax="1.9" '
     chain = ChainModel.load(_file(tmp_path, "floor.xml", three_link_planar_xml().replace("<muscle ", stiff)))
     zd = tuple(_z(chain, REACH_PLANAR3))

@@ -43,6 +43,8 @@ __all__ = ["DEFAULT_END_SITES", "MAX_JOINTS", "ChainModel", "hold_joints", "read
 
 #: The most independent joints a chain may have (bounds every array made from it).
 MAX_JOINTS = 64
+#: The word of ``hold`` for every joint off the path from the world to the end point.
+OFF_CHAIN = "off-chain"
 #: The end-point sites looked for, in order, when none is named.
 DEFAULT_END_SITES = ("tip", "end_point", "IFtip")
 
@@ -296,10 +298,11 @@ class ChainModel:
             The MJCF file.
         end_site : str, optional
             The end point's site; default the first of :data:`DEFAULT_END_SITES` the model has.
-        hold : dict, sequence of str, or "off-chain", optional
-            Joints to fix: a dict of name to angle (rad), names (each held at
-            the model's default angle), or ``"off-chain"`` for every joint
-            that is not on the path to the end point.
+        hold : dict, sequence of str, or str, optional
+            Joints to fix: a dict of name to angle (rad), or names (each held
+            at the model's default angle; a string separates them by commas),
+            where ``"off-chain"`` stands for every joint that is not on the
+            path to the end point.
 
         Returns
         -------
@@ -444,13 +447,14 @@ def _hold_angles(mujoco, model, chain_ids, hold) -> dict[str, float]:
     if hold is None:
         return {}
     if isinstance(hold, str):
-        if hold.strip() == "off-chain":
-            return {
-                _name(mujoco, model, mujoco.mjtObj.mjOBJ_JOINT, j): float(model.qpos0[model.jnt_qposadr[j]])
-                for j in range(model.njnt)
-                if j not in chain_ids and int(model.jnt_type[j]) in (_HINGE, _SLIDE)
-            }
         hold = [h.strip() for h in hold.split(",") if h.strip()]
+    if not isinstance(hold, dict) and OFF_CHAIN in hold:  # every joint off the path, and those named
+        off = [
+            _name(mujoco, model, mujoco.mjtObj.mjOBJ_JOINT, j)
+            for j in range(model.njnt)
+            if j not in chain_ids and int(model.jnt_type[j]) in (_HINGE, _SLIDE)
+        ]
+        hold = off + [h for h in hold if h != OFF_CHAIN and h not in off]
     if isinstance(hold, dict):
         items = list(hold.items())
     else:
