@@ -586,3 +586,32 @@ def test_a_muscle_control_range_above_zero_is_the_lowest_activation_of_the_desig
     result = prepare_chain(chain, scenario, say=False).run()
     assert result.ctrl.min() >= 0.05 - 1e-12
     assert result.metrics()["max_error_m"] < 1e-5, result.metrics()
+
+
+def test_the_field_map_over_two_joints_agrees_with_the_field_at_each_target(stiff_planar, tmp_path):
+    from musculo.cli import main
+    from musculo.mujoco.chain_field import chain_field
+    from musculo.mujoco.chain_map import chain_field_map
+
+    chain = stiff_planar
+    scenario = _held_scenario(chain)
+    seen = []
+    fmap = chain_field_map(
+        chain, scenario, joints=("elbow", "wrist"), grid=3, progress=lambda d, n: seen.append((d, n))
+    )
+    assert seen[-1] == (9, 9) and fmap.lam_min.shape == (3, 3)
+    # one point again, by the field alone
+    zd = np.array(_z(chain, REACH_PLANAR3))
+    zd[1], zd[2] = fmap.a[2], fmap.b[0]
+    one = chain_field(chain, dataclasses.replace(scenario, task=ChainTask(theta_d=tuple(zd))))
+    assert "2,0" not in fmap.reasons and fmap.lam_min[2, 0] == pytest.approx(one.design.lam_min, rel=1e-9)
+    with pytest.raises(ParameterError, match="joints: 'clavicle' is not one of the independent joints"):
+        chain_field_map(chain, scenario, joints=("elbow", "clavicle"))
+    with pytest.raises(ParameterError, match="grid: expected a whole number from 2 to 50"):
+        chain_field_map(chain, scenario, joints=("elbow", "wrist"), grid=500)
+    toml = tmp_path / "s.toml"
+    toml.write_text("[task]\n[task.theta_d]\nshoulder = 0.4\nelbow = 0.9\nwrist = -0.3\n")
+    out = tmp_path / "f"
+    args = ["field", str(toml), "--plant", "mujoco", "--model", chain.path, "-o", str(out), "--quiet"]
+    assert main([*args, "--map-joints", "elbow,wrist", "--grid", "2"]) == 0
+    assert {p.name for p in out.iterdir()} == {"field.json", "field.png", "field_map.json", "field_map.png"}

@@ -60,6 +60,15 @@ def add(p) -> None:
     add_out(p, what="output folder", shown="out/field-SCENARIO")
     option(
         p,
+        "--map-joints",
+        metavar="J1,J2",
+        type=_joint_pair,
+        shown="no map",
+        help="a chain model: also map the feed-forward over --grid x --grid target angles of these two "
+        "joints (DIR/field_map.json, field_map.png)",
+    )
+    option(
+        p,
         "--gamma-range",
         metavar="LO,HI",
         type=_gamma_range,
@@ -93,6 +102,13 @@ def add(p) -> None:
     options(p).aliases.update({"duration": "--basin-duration"})
 
 
+def _joint_pair(text: str) -> tuple[str, str]:
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    if len(names) != 2:
+        raise argparse.ArgumentTypeError(f"expected two joint names J1,J2, got {text!r}")
+    return names
+
+
 def _check_model(args: argparse.Namespace) -> None:
     """The field of a user's model: run by MuJoCo, and only its equilibrium and map are drawn."""
     if args.model is not None:
@@ -123,6 +139,8 @@ def execute(args: argparse.Namespace) -> int:
     the_plant = plant(args)
     if the_plant.is_chain:
         return field_chain(args, the_plant)
+    if args.map_joints is not None:
+        raise UsageError("--map-joints: for a chain model (a planar arm maps its targets with --grid)")
     scenario = load_scenario(args.scenario)
     feedforward_part(scenario.controller(args.controller))
     out = out_folder(args, "field", scenario.name, *the_plant.label())
@@ -195,17 +213,38 @@ def execute(args: argparse.Namespace) -> int:
 def field_chain(args: argparse.Namespace, the_plant) -> int:
     """``musculo field`` on a chain model: the feed-forward's design, rest posture and stiffness."""
     from ..mujoco.chain_field import chain_field
+    from ..mujoco.chain_map import chain_field_map
     from .run import chain_scenario
 
-    for dest in ("gamma_range", "basin", "grid"):
+    for dest in ("gamma_range", "basin"):
         if given(args, dest):
-            raise UsageError(f"{flag_of(args, dest)}: the maps are drawn for planar arms; not for a chain")
+            raise UsageError(f"{flag_of(args, dest)}: drawn for planar arms; a chain maps --map-joints")
+    if given(args, "grid") and args.map_joints is None:
+        raise UsageError("--grid: a chain's map needs --map-joints J1,J2")
     scenario = chain_scenario(args.scenario, the_plant)
     out = out_folder(args, "field", scenario.name, *the_plant.label())
+    say = progress(args, "field")
     with claimed(out, folder=True):
+        # everything is computed before anything is written: a refused input leaves no file
         result = chain_field(the_plant.chain, scenario)
+        fmap = None
+        if args.map_joints is not None:
+            total = args.grid * args.grid
+            say(f"map: the feed-forward at {total} targets of {args.map_joints[0]} x {args.map_joints[1]}")
+            fmap = chain_field_map(
+                the_plant.chain,
+                scenario,
+                joints=args.map_joints,
+                grid=args.grid,
+                progress=lambda done, n: say(f"{done}/{n} targets") if done % max(1, n // 10) == 0 else None,
+            )
         result.save(out)
         result.plot(path=out / "field.png")
+        if fmap is not None:
+            fmap.save(out)
+            fmap.plot(path=out / "field_map.png")
     print(result.summary())
+    if fmap is not None:
+        print(fmap.summary())
     print(f"wrote {out}")
     return 0

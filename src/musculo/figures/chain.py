@@ -9,7 +9,7 @@ from matplotlib.figure import Figure
 
 from .plots import save_figure
 
-__all__ = ["plot_chain_field", "plot_chain_run"]
+__all__ = ["plot_chain_field", "plot_chain_field_map", "plot_chain_run"]
 
 
 def plot_chain_run(result, *, path: str | Path | None = None) -> Figure:
@@ -75,6 +75,42 @@ def plot_chain_field(field, *, path: str | Path | None = None) -> Figure:
     ax.set_ylabel("stiffness (N m/rad)")
     ax.set_title(f"{field.scenario} on {field.model}: weakest along {', '.join(field.weak_joints) or '-'}")
     ax.legend(fontsize="small")
+    fig.tight_layout()
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+def plot_chain_field_map(fmap, *, path: str | Path | None = None) -> Figure:
+    """The smallest stiffness eigenvalue over two joints' target angles (N m/rad); refused targets blank.
+
+    Parameters
+    ----------
+    fmap : musculo.mujoco.chain_map.ChainFieldMap
+        The map.
+    path : str or Path, optional
+        Where to save the figure (its suffix picks the format).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import numpy as np
+
+    fig = Figure(figsize=(6, 5))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    values = np.ma.masked_invalid(fmap.lam_min.T)
+    mesh = ax.pcolormesh(fmap.a, fmap.b, values, shading="nearest", cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label="smallest stiffness eigenvalue (N m/rad)")
+    unstable = ~fmap.stable.T & np.isfinite(fmap.lam_min.T)
+    if unstable.any():
+        aa, bb = np.meshgrid(fmap.a, fmap.b)
+        ax.scatter(aa[unstable], bb[unstable], marker="x", color="red", label="not stable at rest")
+        ax.legend(fontsize="small")
+    ax.set_xlabel(f"{fmap.joints[0]} (rad)")
+    ax.set_ylabel(f"{fmap.joints[1]} (rad)")
+    ax.set_title(f"{fmap.scenario} on {fmap.model}")
     fig.tight_layout()
     if path is not None:
         save_figure(fig, path)

@@ -105,6 +105,31 @@ def held_at_start(chain: ChainModel, scenario: ChainScenario) -> tuple[ChainMode
     return held, dataclasses.replace(scenario, task=task)
 
 
+def postures(G: ChainGeometry, task) -> tuple[np.ndarray, np.ndarray]:
+    """The start and target postures (n,) of ``task`` on ``G``'s chain, rad, checked against the ranges.
+
+    Parameters
+    ----------
+    G : ChainGeometry
+    task : ChainTask
+
+    Returns
+    -------
+    (z0, zd)
+
+    Raises
+    ------
+    ParameterError, PlantError
+        A joint unknown or outside its range, a target no posture reaches.
+    """
+    z0 = G.check_posture(_posture(G, task.theta0, G.default(), "task.theta0"), name="task.theta0")
+    if task.theta_d is not None:
+        zd = G.check_posture(_posture(G, task.theta_d, z0, "task.theta_d"), name="task.theta_d")
+    else:
+        zd = G.check_posture(G.inverse_kinematics(task.xd, z0, name="task.xd"), name="task.xd")
+    return z0, zd
+
+
 def _posture(G: ChainGeometry, value, base, name: str) -> np.ndarray:
     z = np.array(base, dtype=float)
     if value is None:
@@ -201,11 +226,7 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
     chain, scenario = held_at_start(chain, scenario)
     G = ChainGeometry(chain)
     task, ctrl = scenario.task, scenario.controller
-    z0 = G.check_posture(_posture(G, task.theta0, G.default(), "task.theta0"), name="task.theta0")
-    if task.theta_d is not None:
-        zd = G.check_posture(_posture(G, task.theta_d, z0, "task.theta_d"), name="task.theta_d")
-    else:
-        zd = G.check_posture(G.inverse_kinematics(task.xd, z0, name="task.xd"), name="task.xd")
+    z0, zd = postures(G, task)
     touching = G.contacts(zd)
     if touching:
         raise PlantError(
