@@ -46,6 +46,7 @@ UPWARD_ALLOWED = {
     ("analysis/equilibrium.py", "figures"),
     ("mujoco/chain_result.py", "figures"),
     ("mujoco/chain_field.py", "figures"),
+    ("mujoco/chain_stability.py", "figures"),
 }
 
 
