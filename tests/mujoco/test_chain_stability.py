@@ -253,3 +253,28 @@ def test_the_verdict_is_saved_as_json_and_drawn(stiff, tmp_path):
     assert "NOT stable" in st.summary() and st.modes[0].joints[0] in st.summary()
     fig = st.plot(tmp_path / "s.png")
     assert (tmp_path / "s.png").stat().st_size > 0 and len(fig.axes) == 2
+
+
+def test_musculo_stability_on_a_chain_model_prints_the_verdict_and_writes_it(smooth, tmp_path, capsys):
+    from musculo.cli import main
+
+    scenario = tmp_path / "reach.toml"
+    scenario.write_text(
+        "[task]\nduration = 1.0\n[task.theta_d]\nshoulder = 0.4\nelbow = 0.9\nwrist = -0.3\n"
+        '[controller]\nkind = "proposed"\nkp = 600.0\nkv = 20.0\nki = 0.0\ndelay = 0.04\n'
+        "activation_range = [0.05, 0.95]\n[sim]\ncontrol_period = 0.002\nsubsteps = 4\n"
+    )
+    out = tmp_path / "out"
+    args = ["stability", str(scenario), "--plant", "mujoco", "--model", smooth.path, "-o", str(out)]
+    assert main([*args, "--plot"]) == 0
+    said = capsys.readouterr().out
+    saved = json.loads((out / "stability.json").read_text())
+    assert (
+        saved["stable"] is False
+        and "NOT stable: spectral radius" in said
+        and (out / "stability.png").exists()
+    )
+    expected = chain_stability(smooth, ChainScenario.load(str(scenario)))
+    assert saved["spectral_radius"] == pytest.approx(expected.radius, rel=1e-9)
+    assert main([*args, "--delay-margin"]) != 0
+    assert "--delay-margin: for planar arms; not for a chain" in capsys.readouterr().err

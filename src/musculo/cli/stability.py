@@ -7,7 +7,7 @@ import argparse
 from ..config.ranges import FORMS
 from ..errors import MusculoError
 from .outputs import claimed, keeps, outputs
-from .parsing import UsageError, needs, number, option, switch
+from .parsing import UsageError, flag_of, given, needs, number, option, switch
 from .shared import add_controller, add_out, add_plant, out_folder, plant
 
 #: What ``stability`` writes into its folder, by the option that asks for it (None: always).
@@ -22,7 +22,9 @@ DESCRIPTION = (
     "eigenvalues of the map over the state, the D delayed samples and the integral: stable or not, "
     "the decay time -Ts / ln rho, the dominant modes, the limits acting there. With --plant mujoco "
     "the period map is mj_step over the substeps (the scenario's arm exported, or --model in its own "
-    "plane of motion). Writes DIR/stability.json."
+    "plane of motion). A chain model (SPEC sec. 13) with a chain scenario file: the loop of the chain "
+    "run, MuJoCo's state, the integral and the delay line; its spectral radius and dominant modes. "
+    "Writes DIR/stability.json."
 )
 
 
@@ -93,6 +95,8 @@ def execute(args: argparse.Namespace) -> int:
     needs(args, "max_delay", without="delay_margin")
     needs(args, "time_limit", without="chart")
     the_plant = plant(args)
+    if the_plant.is_chain:
+        return stability_chain(args, the_plant)
     scenario = load_scenario(args.scenario)
     controller = scenario.controller(args.controller)
     axes = chart_axes(args)
@@ -133,5 +137,35 @@ def execute(args: argparse.Namespace) -> int:
             chart.save(out)
             chart.plot(path=out / "chart.png")
             print(chart.summary())
+    print(f"wrote {out}")
+    return 0
+
+
+def stability_chain(args: argparse.Namespace, the_plant) -> int:
+    """``musculo stability`` on a chain model: the chain loop's equilibrium, spectral radius and modes."""
+    import dataclasses
+
+    from ..mujoco.chain_stability import chain_stability
+    from .run import chain_scenario
+
+    for dest in ("delay_margin", "max_delay", "chart", "time_limit"):
+        if given(args, dest):
+            raise UsageError(f"{flag_of(args, dest)}: for planar arms; not for a chain")
+    scenario = chain_scenario(args.scenario, the_plant)
+    if args.controller is not None:
+        scenario = dataclasses.replace(
+            scenario, controller=dataclasses.replace(scenario.controller, kind=args.controller)
+        )
+    out = out_folder(args, "stability", scenario.name, scenario.controller.kind, *the_plant.label())
+    with claimed(out, folder=True):
+        result = chain_stability(the_plant.chain, scenario)
+        # everything is computed before anything is written
+        keeps(args, f"{out} may hold part of this command's files; run the same command again")
+        out.mkdir(parents=True, exist_ok=True)
+        outputs(out, sum(OUTPUTS.values(), ()), OUTPUTS[None] + (OUTPUTS["plot"] if args.plot else ()))
+        result.save(out)
+        if args.plot:
+            result.plot(path=out / "stability.png")
+    print(result.summary())
     print(f"wrote {out}")
     return 0
