@@ -736,7 +736,7 @@ def _spectrum(L: _ClosedLoop, k: int, method: str):
         from scipy.sparse.linalg import LinearOperator, eigs
 
         op = LinearOperator((L.size, L.size), matvec=L.matvec, dtype=float)
-        want = min(2 * k + 2, L.size - 2)
+        want = min(max(2 * k + 2, 12), L.size - 2)  # a dozen at least: ARPACK converges faster
         lam, vec = eigs(
             op,
             k=want,
