@@ -108,11 +108,12 @@ def _fitted_factor(dev, window: int) -> float:
 
 
 @pytest.mark.parametrize(
-    "feedback, kp, kv, duration", [("task", 200.0, 10.0, 5.0), ("joint", 20.0, 1.0, 2.0)]
+    "feedback, kp, kv, duration, delay",
+    [("task", 200.0, 10.0, 5.0, 0.02), ("joint", 20.0, 1.0, 2.0, 0.02), ("task", 200.0, 10.0, 5.0, 0.0)],
 )
-def test_a_stable_loop_decays_at_the_rate_its_spectral_radius_says(smooth, feedback, kp, kv, duration):
+def test_a_stable_loop_decays_at_the_rate_its_spectral_radius_says(smooth, feedback, kp, kv, duration, delay):
     stiff = smooth
-    scenario = _scenario(stiff, kp=kp, kv=kv, ki=0.0, delay=0.02, duration=duration, feedback=feedback)
+    scenario = _scenario(stiff, kp=kp, kv=kv, ki=0.0, delay=delay, duration=duration, feedback=feedback)
     st = chain_stability(stiff, scenario)
     assert st.found and st.stable and st.radius < 0.999, st.summary()
     assert st.drift < 1e-12
@@ -185,7 +186,11 @@ def test_the_explicit_step_s_instability_is_found_and_grows_as_said(smooth):
 
 
 def test_with_wrong_masses_the_loop_settles_where_the_equilibrium_is(smooth):
-    """20 % heavy estimates: the integral makes up the difference; the run ends at (z*, alpha*)."""
+    """20 % heavy estimates: the integral makes up the difference; the run ends at (z*, alpha*).
+
+    The planar arm is redundant for its end point (3 joints, 2 directions): the torque balance
+    pins the posture along the third.
+    """
     stiff = smooth
     scenario = _scenario(stiff, kp=200.0, kv=10.0, ki=2000.0, delay=0.02, duration=10.0, mass_scale=1.2)
     st = chain_stability(stiff, scenario)
@@ -200,7 +205,7 @@ def test_with_wrong_masses_the_loop_settles_where_the_equilibrium_is(smooth):
 
 
 def test_arnoldi_finds_the_largest_eigenvalues_dense_finds(stiff):
-    for delay, ki in ((0.04, 0.0), (0.1, 500.0), (0.0, 500.0)):
+    for delay, ki in ((0.04, 0.0), (0.1, 500.0), (0.006, 500.0)):
         scenario = _scenario(stiff, kp=400.0, kv=20.0, ki=ki, delay=delay, duration=1.0, mass_scale=1.1)
         dense = chain_stability(stiff, scenario, method="dense")
         sparse = chain_stability(stiff, scenario, method="arnoldi")

@@ -728,7 +728,7 @@ def _linearise(loop: _Loop, s, alpha, integral):
 
 def _spectrum(L: _ClosedLoop, k: int, method: str):
     """(eigenvalues largest first, their eigenvectors' state parts (ns, k), method used)."""
-    if method == "auto":
+    if method == "auto" or L.size < 20:  # ARPACK needs more states than the eigenvalues it keeps
         method = "dense" if L.size <= DENSE_LIMIT else "arnoldi"
     if method == "dense":
         lam, vec = np.linalg.eig(L.dense())
@@ -823,7 +823,8 @@ def chain_stability(chain: ChainModel, scenario, *, modes: int = 6, method: str 
     modes : int
         How many dominant modes to report (one per conjugate pair), 1 to 50.
     method : str
-        ``"auto"`` (dense up to :data:`DENSE_LIMIT` states, else ARPACK), ``"dense"`` or ``"arnoldi"``.
+        ``"auto"`` (dense up to :data:`DENSE_LIMIT` states, else ARPACK), ``"dense"`` or
+        ``"arnoldi"`` (dense all the same below 20 states).
 
     Returns
     -------
