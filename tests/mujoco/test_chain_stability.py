@@ -1,10 +1,11 @@
 """The chain loop's local stability against the compiled loop itself, simulated from near its equilibrium.
 
 The arm is the three-link planar one with muscles of short fibres (steep
-force-length curves, so "auto" finds a stiff feed-forward), stepped at 0.5 ms
-(four RK4 steps a 2 ms sample: at 1 ms the wrist's muscles' force-velocity
-damping is beyond RK4's stability, an eigenvalue 1.41 per sample that the
-analysis reports), its muscles' activation dynamics smoothed (``tausmooth``)
+force-length curves, so "auto" finds a stiff feed-forward) and activations
+kept in [0.05, 0.95], stepped at 0.5 ms (four RK4 steps a 2 ms sample: at
+1 ms the wrist's muscles' force-velocity damping, active at 5 %, is beyond
+RK4's stability, an eigenvalue 1.41 per sample that the analysis reports),
+its muscles' activation dynamics smoothed (``tausmooth``)
 so that the loop is differentiable at rest; with MuJoCo's default switch the
 simulation lies between the two one-sided verdicts. Every verdict is checked
 on a run of the compiled loop started 1e-4 rad off: its rate of decay or
