@@ -47,6 +47,7 @@ UPWARD_ALLOWED = {
     ("mujoco/chain_result.py", "figures"),
     ("mujoco/chain_field.py", "figures"),
     ("mujoco/chain_map.py", "figures"),
+    ("mujoco/chain_stability.py", "figures"),
 }
 
 
