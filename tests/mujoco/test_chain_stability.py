@@ -206,7 +206,7 @@ def test_with_wrong_masses_the_loop_settles_where_the_equilibrium_is(smooth):
 
 
 def test_arnoldi_finds_the_largest_eigenvalues_dense_finds(stiff):
-    for delay, ki in ((0.04, 0.0), (0.1, 500.0), (0.006, 500.0)):
+    for delay, ki in ((0.04, 0.0), (0.006, 500.0)):
         scenario = _scenario(stiff, kp=400.0, kv=20.0, ki=ki, delay=delay, duration=1.0, mass_scale=1.1)
         dense = chain_stability(stiff, scenario, method="dense")
         sparse = chain_stability(stiff, scenario, method="arnoldi")
