@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -336,9 +337,8 @@ class MujocoSource:
         if uf is None:
             uf, _ = user.feedforward(scenario.estimate, controller, theta_d)
             if controller.uses_feedforward:
-                warnings.warn(
-                    SetupNote(user.believed_inertials(scenario.estimate)[2], field="estimate"), stacklevel=2
-                )
+                said = _figures(user.believed_inertials(scenario.estimate)[2])
+                warnings.warn(SetupNote(said, field="estimate"), stacklevel=2)
                 self._say_field(user, scenario, controller, uf, theta_d)
         plant = MujocoRun(
             mujoco,
@@ -450,6 +450,19 @@ class MujocoSource:
             ),
             stacklevel=3,
         )
+
+
+#: A decimal number in a message (not part of a word): 1.4009999999999998, -0.25, 1e-05.
+_DECIMAL = re.compile(r"(?<![\w.])-?\d+(?:\.\d+(?:[eE][-+]?\d+)?|[eE][-+]?\d+)(?!\w)")
+
+
+def _figures(text: str, digits: int = 4) -> str:
+    """``text`` with each decimal number in it to ``digits`` significant figures (masses, kg; points, m).
+
+    ``[1.4009999999999998, 1.0]`` becomes ``[1.401, 1.0]``: a number the
+    user computed says what it means, not its last bits.
+    """
+    return _DECIMAL.sub(lambda m: repr(float(f"{float(m.group()):.{digits}g}") + 0.0), text)
 
 
 def written_arm(scenario: Scenario, path: str) -> None:

@@ -36,6 +36,9 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
+import threading
+import warnings
 from collections import namedtuple
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -51,7 +54,7 @@ from numba.core.extending import overload
 from .._jit import jit
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
-from ..errors import MusculoError, ScenarioError
+from ..errors import MusculoError, MusculoWarning, ScenarioError
 from ..files import write_text
 from ..physics._kinematics import end_point_rows
 from ._loop import (
@@ -84,8 +87,11 @@ __all__ = [
     "MAX_PREPARED_BYTES",
     "PREPARED_RUN_BYTES",
     "BatchResult",
+    "BatchNotes",
     "batch_kernel",
+    "batch_notes",
     "check_overrides",
+    "grouped_notes",
     "check_prepared_size",
     "prepare_runs",
     "run_prepared",
@@ -436,6 +442,136 @@ def check_overrides(overrides) -> list[Mapping[str, Any]]:
     return items
 
 
+#: A number in a note's text: not part of a word (``RK4``) nor of another number.
+_NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?(?!\w)")
+
+
+def grouped_notes(per_run: Sequence[Sequence[MusculoWarning]]) -> list[MusculoWarning]:
+    """The notes and warnings of a batch's runs, each said once with the count of runs it concerns.
+
+    Notes of the same kind and field whose texts differ only in their numbers
+    are one note: a number that is the same in every run stays as it is, one
+    that varies becomes its range (``1.3 to 1.5``). Each is followed by
+    ``(k of N runs)``, N the runs of the batch; a batch of one run says its
+    notes as they are.
+
+    Parameters
+    ----------
+    per_run : sequence of sequences of MusculoWarning
+        The notes of each run, one sequence per run, in the order of the runs.
+
+    Returns
+    -------
+    list of MusculoWarning
+        One note per group, of the group's class and field, in the order
+        each was first said.
+    """
+    total = len(per_run)
+    if total == 1:
+        return list(per_run[0])
+    groups: dict[tuple, dict] = {}
+    for r, notes in enumerate(per_run):
+        for note in notes:
+            numbers = _NUMBER.findall(note.problem)
+            key = (type(note), note.field, tuple(_NUMBER.split(note.problem)))
+            group = groups.setdefault(key, {"runs": set(), "numbers": []})
+            group["runs"].add(r)
+            group["numbers"].append(numbers)
+    out = []
+    for (cls, field, parts), group in groups.items():
+        said = [parts[0]]
+        for i, part in enumerate(parts[1:]):
+            tokens = list(dict.fromkeys(numbers[i] for numbers in group["numbers"]))
+            if len(tokens) > 1:
+                lo = min(tokens, key=float)
+                hi = max(tokens, key=float)
+                said.append(f"{lo} to {hi}")
+            else:
+                said.append(tokens[0])
+            said.append(part)
+        out.append(cls("".join(said) + f" ({len(group['runs'])} of {total} runs)", field=field))
+    return out
+
+
+class BatchNotes:
+    """The notes said while a batch is prepared, run by run (see :func:`batch_notes`).
+
+    Attributes
+    ----------
+    per_run : list of list of MusculoWarning
+        The notes of each run prepared so far.
+    """
+
+    def __init__(self, caught: list | None):
+        self._caught = caught
+        self.per_run: list[list[MusculoWarning]] = []
+        self._others: list = []  # other warnings (numpy's, ...): said once each, as they were
+        self._where: dict[tuple, tuple[str, int]] = {}  # (class, field): where first said
+
+    @contextmanager
+    def run(self):
+        """Collect what is said inside as the notes of the next run."""
+        if self._caught is None:
+            yield
+            return
+        start = len(self._caught)
+        try:
+            yield
+        finally:
+            said = self._caught[start:]
+            del self._caught[start:]
+            notes = []
+            for w in said:
+                if isinstance(w.message, MusculoWarning):
+                    notes.append(w.message)
+                    self._where.setdefault((w.category, w.message.field), (w.filename, w.lineno))
+                else:
+                    self._others.append(w)
+            self.per_run.append(notes)
+
+    def say(self) -> None:
+        """Say the collected notes, grouped (:func:`grouped_notes`), and the other warnings once each."""
+        if self._caught is None:
+            return
+        for note in grouped_notes(self.per_run):
+            filename, lineno = self._where[(type(note), note.field)]
+            warnings.warn_explicit(note, type(note), filename, lineno)
+        seen = set()
+        for w in self._others + self._caught:  # the runs', then any said outside a run
+            key = (w.category, str(w.message), w.filename, w.lineno)
+            if key not in seen:
+                seen.add(key)
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+
+
+@contextmanager
+def batch_notes():
+    """Collect the notes of a batch's runs as they are prepared, and say them grouped at the end.
+
+    Each run's preparation goes inside ``notes.run()``; on leaving, every
+    :class:`~musculo.MusculoWarning` the runs said is said once with the
+    count of runs it concerns (:func:`grouped_notes`), other warnings once
+    each, through the warning filters of the caller. A batch refused for a
+    bad override (an exception) says none of its runs' notes: the error is
+    what is said. Only the main thread collects (the warning filters are the
+    process's); in any other thread each run says its notes as it is
+    prepared.
+
+    Yields
+    ------
+    BatchNotes
+        Whose :meth:`BatchNotes.run` marks each run.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield BatchNotes(None)
+        return
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        notes = BatchNotes(caught)
+        yield notes
+    notes.say()
+
+
 def prepare_runs(
     scenario: Scenario | str,
     overrides: Sequence[Mapping[str, Any]],
@@ -450,7 +586,9 @@ def prepare_runs(
     ``prepare(scenario, controller)`` (a :class:`musculo.mujoco.plant.MujocoSource`);
     on a plant that is its own geometry (a user's MuJoCo model) an override
     of the scenario's ``arm`` or ``muscles`` is refused, as it would change
-    nothing.
+    nothing. The notes and warnings the runs say as they are prepared are
+    said once each when all are, with the count of runs they concern
+    (:func:`batch_notes`).
 
     Parameters
     ----------
@@ -486,25 +624,33 @@ def prepare_runs(
     if progress is not None:
         progress(0, total)
     runs = []
-    for i, override in enumerate(checked):
-        if own:
-            for key in override:
-                if str(key).split(".")[0] in ("arm", "muscles"):
-                    raise ScenarioError(
-                        f"the plant is the model {plant.path!r}, not the scenario's arm and muscles: "
-                        "this override would change nothing",
-                        field=f"overrides[{i}].{key}",
-                    )
-        try:
-            sc = base.with_overrides(override, controller=kind)
-            ctl = sc.controller(kind)
-            runs.append(prepare(sc, ctl) if plant is None else plant.prepare(sc, ctl))
-        except MusculoError as exc:
-            where = f"overrides[{i}].{exc.field}" if exc.field else f"overrides[{i}]"
-            raise ScenarioError(exc.problem, field=where) from None
-        if progress is not None:
-            progress(i + 1, total)
+    # each note of the runs' preparing is said once, with the count of runs it concerns
+    with batch_notes() as notes:
+        for i, override in enumerate(checked):
+            with notes.run():
+                runs.append(_prepare_one(base, kind, plant, own, i, override))
+            if progress is not None:
+                progress(i + 1, total)
     return runs
+
+
+def _prepare_one(base: Scenario, kind: str, plant, own: bool, i: int, override) -> PreparedRun:
+    """Run i of :func:`prepare_runs`: its override on ``base``, packed; errors named ``overrides[i].KEY``."""
+    if own:
+        for key in override:
+            if str(key).split(".")[0] in ("arm", "muscles"):
+                raise ScenarioError(
+                    f"the plant is the model {plant.path!r}, not the scenario's arm and muscles: "
+                    "this override would change nothing",
+                    field=f"overrides[{i}].{key}",
+                )
+    try:
+        sc = base.with_overrides(override, controller=kind)
+        ctl = sc.controller(kind)
+        return prepare(sc, ctl) if plant is None else plant.prepare(sc, ctl)
+    except MusculoError as exc:
+        where = f"overrides[{i}].{exc.field}" if exc.field else f"overrides[{i}]"
+        raise ScenarioError(exc.problem, field=where) from None
 
 
 @contextmanager
