@@ -43,6 +43,7 @@ from collections import namedtuple
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +55,7 @@ from numba.core.extending import overload
 from .._jit import jit
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
+from ..config.schema import TYPES
 from ..errors import MusculoError, MusculoWarning, ScenarioError
 from ..files import write_text
 from ..physics._kinematics import end_point_rows
@@ -623,18 +625,92 @@ def prepare_runs(
     total = len(checked)
     if progress is not None:
         progress(0, total)
+    direct = _direct_base(base, kind) if total > 1 else None
     runs = []
     # each note of the runs' preparing is said once, with the count of runs it concerns
     with batch_notes() as notes:
         for i, override in enumerate(checked):
             with notes.run():
-                runs.append(_prepare_one(base, kind, plant, own, i, override))
+                runs.append(_prepare_one(base, direct, kind, plant, own, i, override))
             if progress is not None:
                 progress(i + 1, total)
     return runs
 
 
-def _prepare_one(base: Scenario, kind: str, plant, own: bool, i: int, override) -> PreparedRun:
+#: Override keys laid on the records of a batch's base scenario directly: each value checked by the
+#: schema's type of its key, then by its record and the scenario, as every value is. The scenario is the
+#: one :meth:`~musculo.Scenario.with_overrides` builds from the base's dict form (each of these keys sets
+#: one field of one record, ``task.x0`` and ``task.xd`` in place of a posture), without building every
+#: record again; any other key, and any value refused, takes that whole way.
+DIRECT_KEYS = {
+    "task": {"x0": "theta0", "xd": "theta_d", "duration": None},
+    "estimate": {"mass": None, "com": None},
+    "controller": {"kp": None, "kv": None, "ki": None, "gamma": None, "delay": None},
+}
+
+
+def _direct_base(base: Scenario, kind: str) -> Scenario | None:
+    """``base`` as :meth:`~musculo.Scenario.with_overrides` rebuilds it, if the direct way may start there.
+
+    That is where rebuilding it changes nothing its dict form and written
+    estimates show (None otherwise: every override then takes the whole way).
+    """
+    try:
+        rebuilt = base.with_overrides({}, controller=kind)
+    except MusculoError:
+        return None
+    if rebuilt.to_dict() != base.to_dict() or rebuilt.estimate.written != base.estimate.written:
+        return None
+    return rebuilt
+
+
+def _overridden(base: Scenario, direct: Scenario | None, kind: str, override: Mapping) -> Scenario:
+    """``base.with_overrides(override, controller=kind)``, the direct way when every key allows it.
+
+    ``direct`` is :func:`_direct_base` of ``base``: the records the direct
+    way replaces fields of. A value the direct way refuses goes the whole
+    way, which says what is wrong with it as every override is told.
+    """
+    tables: dict[str, dict[str, Any]] = {}
+    if direct is not None:
+        for key, value in override.items():
+            table, _, name = key.partition(".") if isinstance(key, str) else ("", "", "")
+            if name not in DIRECT_KEYS.get(table, ()):
+                tables = {}
+                break
+            tables.setdefault(table, {})[name] = value
+    if direct is not None and not override:
+        return direct
+    if not tables:
+        return base.with_overrides(override, controller=kind)
+    try:
+        for table, values in tables.items():
+            for name, value in values.items():
+                TYPES[table][name].check(f"{table}.{name}", value)  # as the schema checks the dict form
+        changed = {}
+        if "task" in tables:
+            values = dict(tables["task"])
+            for name in list(values):
+                posture = DIRECT_KEYS["task"][name]
+                if posture is not None:
+                    values[posture] = None  # a point replaces the posture of the same start or target
+            changed["task"] = replace(direct.task, **values)
+        if "estimate" in tables:
+            values = tables["estimate"]
+            changed["estimate"] = replace(
+                direct.estimate, **values, written=direct.estimate.written | set(values)
+            )
+        if "controller" in tables:
+            ctrl = replace(direct.controller(kind), **tables["controller"])
+            changed["controllers"] = tuple(ctrl if c.kind == kind else c for c in direct.controllers)
+        return replace(direct, **changed)
+    except Exception:  # the whole way says what is wrong, naming the key as given
+        return base.with_overrides(override, controller=kind)
+
+
+def _prepare_one(
+    base: Scenario, direct: Scenario | None, kind: str, plant, own: bool, i: int, override
+) -> PreparedRun:
     """Run i of :func:`prepare_runs`: its override on ``base``, packed; errors named ``overrides[i].KEY``."""
     if own:
         for key in override:
@@ -645,7 +721,7 @@ def _prepare_one(base: Scenario, kind: str, plant, own: bool, i: int, override) 
                     field=f"overrides[{i}].{key}",
                 )
     try:
-        sc = base.with_overrides(override, controller=kind)
+        sc = _overridden(base, direct, kind, override)
         ctl = sc.controller(kind)
         return prepare(sc, ctl) if plant is None else plant.prepare(sc, ctl)
     except MusculoError as exc:

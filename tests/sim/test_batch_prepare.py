@@ -1,0 +1,97 @@
+"""A batch prepares its runs without rebuilding the whole scenario for each: every override gives the
+scenario, the packed run and the error that Scenario.with_overrides and prepare give it."""
+
+import numpy as np
+import pytest
+
+import musculo
+from musculo.sim import batch
+from musculo.sim.batch import prepare_runs
+from musculo.sim.prepare import prepare
+
+#: A base with postures, believed kinematics, Hill-type muscles, a written estimate and a tension limit.
+POSED = musculo.load_scenario("swing-up").with_overrides(
+    {
+        "task.theta0": [0.3, 0.9],
+        "task.theta_d": [1.0, 1.2],
+        "task.duration": 1.0,
+        "estimate.length": [0.33, 0.22],
+        "estimate.com": [0.15, 0.11],
+        "muscles.hill": {},
+        "controller.alpha_max": 400.0,
+    }
+)
+BASES = [(musculo.load_scenario("swing-up"), "proposed"), (POSED, "proposed"), (POSED, "feedforward")]
+#: Every key the batch lays on the base's records directly, alone and together, and keys it does not.
+OVERRIDES = [
+    {},
+    {"estimate.mass": [1.5, 0.9]},
+    {"estimate.mass": (1.678, 0.95)},  # Table 3's own masses, written
+    {"estimate.com": [0.16, 0.12]},
+    {"estimate.mass": [2, 1], "estimate.com": [0.16, 0.12]},  # whole numbers
+    {"controller.kp": [90.0, 70.0], "controller.kv": [9, 7], "controller.ki": [1.0, 2.0]},
+    {"controller.gamma": 80.0, "controller.delay": 0.25},
+    {"controller.delay": 0},
+    {"task.xd": [0.05, 0.42], "task.duration": 2},
+    {"task.x0": np.array([-0.2, 0.25]), "estimate.mass": [1.2, 1.1], "controller.kp": [60.0, 60.0]},
+    {"controller.camera_period": 0.002},  # the whole way
+    {"task.theta_d": [1.1, 1.3], "controller.gamma": 90.0},  # the whole way
+]
+
+
+def packed(run) -> list[bytes]:
+    """Every number the kernel reads of a run, as bytes (the settings field by field: not its padding)."""
+    settings = [np.asarray(run.settings[name]).tobytes() for name in run.settings.dtype.names]
+    arrays = (run.arm, run.sites, run.uf, run.arm_hat, run.sites_hat, run.hill)
+    return settings + [np.asarray(a).tobytes() for a in arrays]
+
+
+@pytest.mark.parametrize("base, kind", BASES, ids=["swing-up", "posed", "posed-feedforward"])
+def test_every_override_gives_the_scenario_and_run_of_with_overrides(base, kind):
+    runs = prepare_runs(base, OVERRIDES, kind)
+    for override, run in zip(OVERRIDES, runs, strict=True):
+        sc = base.with_overrides(override, controller=kind)
+        one = prepare(sc, sc.controller(kind))
+        assert run.scenario == one.scenario and run.controller == one.controller, override
+        assert run.scenario.to_dict() == one.scenario.to_dict(), override
+        assert run.scenario.estimate.written == one.scenario.estimate.written, override
+        assert packed(run) == packed(one), override
+
+
+BAD = [
+    {"estimate.mass": "heavy"},
+    {"estimate.mass": [1.5, True]},
+    {"estimate.mass": [-1.0, 1.0]},
+    {"estimate.mass": [100.0, 1.0]},  # more than any estimate of this arm
+    {"estimate.com": [[0.1, 0, 0], [0.1, 0, 0]]},  # points: a MuJoCo model's
+    {"controller.kp": [1.0, -1.0]},
+    {"controller.delay": 0.00015},  # not whole control periods
+    {"controller.delay": 20.0},  # longer than the run
+    {"controller.gamma": float("nan")},
+    {"task.xd": [5.0, 5.0]},  # out of reach
+    {"task.duration": 0.0},
+    {"task.x0": [0.1]},
+]
+
+
+@pytest.mark.parametrize("override", BAD, ids=[str(o) for o in BAD])
+def test_a_bad_override_is_told_as_with_overrides_tells_it(override):
+    base = musculo.load_scenario("swing-up")
+    with pytest.raises(musculo.MusculoError) as alone:
+        sc = base.with_overrides(override, controller="proposed")
+        prepare(sc, sc.controller("proposed"))
+    with pytest.raises(musculo.ScenarioError) as err:
+        prepare_runs(base, [{}, override])
+    key = f"overrides[1].{alone.value.field}" if alone.value.field else "overrides[1]"
+    assert (err.value.field, err.value.problem) == (key, alone.value.problem)
+
+
+def test_only_the_listed_keys_go_the_direct_way():
+    """Another key, or a base its dict form does not rebuild, takes the whole way (with_overrides)."""
+    base = musculo.load_scenario("swing-up")
+    direct = batch._direct_base(base, "proposed")
+    assert direct is not None
+    quick = batch._overridden(base, direct, "proposed", {"estimate.mass": [1.5, 0.9]})
+    assert quick.arm is direct.arm and quick.muscles is direct.muscles  # not built again
+    whole = batch._overridden(base, direct, "proposed", {"estimate.length": [0.3, 0.25]})
+    assert whole.arm is not direct.arm
