@@ -14,10 +14,17 @@ round, interleaved, measures:
    threads per run-step (``time.process_time``; what a core spends per
    run-step even when another process shares the machine);
 4. the same batch with lanes switched off (every run alone, the path of the
-   runs the lanes cannot take), on one thread.
+   runs the lanes cannot take), on one thread;
+5. the public call ``musculo.simulate_many`` end to end, preparation
+   included, on all cores, on as many other swing-ups: the estimated masses
+   off by up to 40 % and the delay one of 0.2, 0.25, 0.3 and 0.35 s
+   (:func:`public_overrides`): wall time x cores per run-step, and the share
+   of the call its preparation (``prepare_runs``) took;
+6. ``run_prepared`` of those runs, prepared beforehand, on all cores (wall
+   time x cores per run-step).
 
-It prints the medians over the rounds and the ratios of (2), (3) and (4) to
-(1); the README quotes the ratios. The machine may be shared: the ratios of
+It prints the medians over the rounds and the ratios of (2) to (6) to (1);
+the README quotes the ratios. The machine may be shared: the ratios of
 one round are of numbers measured seconds apart, and the median of the
 rounds is what counts.
 
@@ -37,8 +44,12 @@ import numba
 import numpy as np
 
 import musculo
+import musculo.run.simulation
 from musculo.sim import batch
 from musculo.sim.batch import prepare_runs, run_prepared
+
+#: The delays of the public call's runs, s (whole control periods of 1 ms).
+DELAYS = (0.2, 0.25, 0.3, 0.35)
 
 
 def overrides(n: int, seed: int = 0, hill: bool = False) -> list[dict]:
@@ -62,6 +73,35 @@ def overrides(n: int, seed: int = 0, hill: bool = False) -> list[dict]:
     return out
 
 
+def public_overrides(n: int, seed: int = 0) -> list[dict]:
+    """``n`` swing-ups with the estimated masses off by up to 40 % and the delay one of :data:`DELAYS`."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        u = rng.uniform(-1.0, 1.0, 2)
+        out.append(
+            {
+                "estimate.mass": [1.5 * (1 + 0.4 * u[0]), 1.0 * (1 + 0.4 * u[1])],
+                "controller.delay": DELAYS[i % len(DELAYS)],
+            }
+        )
+    return out
+
+
+class _Timed:
+    """``prepare_runs`` as ``musculo.simulate_many`` calls it, with the wall time of its last call."""
+
+    def __init__(self, fn):
+        self.fn, self.seconds = fn, 0.0
+
+    def __call__(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return self.fn(*args, **kwargs)
+        finally:
+            self.seconds = time.perf_counter() - t0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=2000)
@@ -77,6 +117,9 @@ def main(argv=None) -> int:
         "swing-up", items[half:], "feedforward"
     )
     steps = sum(r.rows - 1 for r in runs)
+    public = public_overrides(args.runs, seed=1)
+    public_runs = prepare_runs("swing-up", public, "proposed")
+    public_steps = sum(r.rows - 1 for r in public_runs)
     singles = [
         (musculo.load_scenario("swing-up").with_overrides(items[i]), c)
         for i, c in ((0, "proposed"), (1, "feedforward"))
@@ -109,10 +152,27 @@ def main(argv=None) -> int:
         run_prepared(runs, workers=cores)
         return (time.perf_counter() - t0) * cores / steps, (time.process_time() - c0) / steps
 
+    timed = _Timed(musculo.run.simulation.prepare_runs)
+    musculo.run.simulation.prepare_runs = timed
+
+    def public_call():
+        t0 = time.perf_counter()
+        musculo.simulate_many("swing-up", public, workers=cores)
+        wall = time.perf_counter() - t0
+        return wall * cores / public_steps, timed.seconds / wall, timed.seconds / len(public)
+
+    def public_prepared():
+        t0 = time.perf_counter()
+        run_prepared(public_runs, workers=cores)
+        return (time.perf_counter() - t0) * cores / public_steps
+
     t0 = time.perf_counter()
     one_simulate(), run_prepared(runs[:40] + runs[-40:], workers=1)
+    run_prepared(public_runs[:80], workers=1)
     print(f"warm-up (compilation or cache load): {time.perf_counter() - t0:.1f} s")
-    rounds = {k: [] for k in ("simulate", "lanes1", "lanesN", "lanesCPU", "scalar1")}
+    keys = ("simulate", "lanes1", "lanesN", "lanesCPU", "scalar1", "public", "publicRun")
+    rounds = {k: [] for k in keys}
+    share, per_run = [], []
     for _ in range(args.rounds):
         rounds["simulate"].append(one_simulate())
         rounds["lanes1"].append(batch_one())
@@ -120,6 +180,11 @@ def main(argv=None) -> int:
         rounds["lanesN"].append(wall)
         rounds["lanesCPU"].append(cpu)
         rounds["scalar1"].append(batch_one(lanes=False))
+        cost, part, prep = public_call()
+        rounds["public"].append(cost)
+        share.append(part)
+        per_run.append(prep)
+        rounds["publicRun"].append(public_prepared())
     med = {k: statistics.median(v) * 1e6 for k, v in rounds.items()}
     ratio = {
         k: statistics.median([b / a for a, b in zip(rounds["simulate"], v, strict=True)])
@@ -132,10 +197,17 @@ def main(argv=None) -> int:
         ("lanesN", f"(3) batch in lanes, {cores} threads (wall x cores)"),
         ("lanesCPU", f"    the same, CPU time of its {cores} threads"),
         ("scalar1", "(4) batch without lanes, one thread (CPU time)"),
+        ("public", f"(5) musculo.simulate_many, {cores} threads (wall x cores)"),
+        ("publicRun", f"(6) run_prepared of (5)'s runs, {cores} threads (wall x cores)"),
     )
     for key, label in lines:
         tail = "" if key == "simulate" else f"   {ratio[key]:.2f} x"
         print(f"  {label:<50} {med[key]:.3f} us{tail}")
+    print(
+        f"(5) is {len(public)} runs, masses and delay varied, {public_steps} run-steps; preparing them took "
+        f"{statistics.median(share) * 100:.1f} % of the call (rounds {min(share) * 100:.1f} - "
+        f"{max(share) * 100:.1f} %), {statistics.median(per_run) * 1e6:.0f} us per run"
+    )
     return 0
 
 
