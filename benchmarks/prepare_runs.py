@@ -109,10 +109,17 @@ def save(path: str) -> None:
     print(f"saved {len(arrays)} arrays to {path}")
 
 
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """The same numbers, to the bit where they are numbers (NaN where a metric is None, in both)."""
+    if a.dtype.kind != "f" or b.dtype.kind != "f":
+        return np.array_equal(a, b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
 def compare(a: str, b: str) -> int:
     x, y = np.load(a), np.load(b)
     names = sorted(set(x.files) | set(y.files))
-    differ = [n for n in names if n not in x.files or n not in y.files or not np.array_equal(x[n], y[n])]
+    differ = [n for n in names if n not in x.files or n not in y.files or not _same(x[n], y[n])]
     total = sum(x[n].size for n in x.files)
     said = "identical" if not differ else "DIFFER: " + ", ".join(differ)
     print(f"{len(names)} arrays, {total:,} numbers: {said}")

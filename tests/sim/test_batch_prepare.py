@@ -34,6 +34,10 @@ OVERRIDES = [
     {"controller.delay": 0},
     {"task.xd": [0.05, 0.42], "task.duration": 2},
     {"task.x0": np.array([-0.2, 0.25]), "estimate.mass": [1.2, 1.1], "controller.kp": [60.0, 60.0]},
+    {"controller.kp": [0.0, 50.0]},
+    {"controller.kp": [-0.0, 50.0]},  # the same record for the schema, not to the bit
+    {"controller.kp": [0, 50]},
+    {"estimate.mass": [1.5, 0.9]},  # as an earlier run: its record again
     {"controller.camera_period": 0.002},  # the whole way
     {"task.theta_d": [1.1, 1.3], "controller.gamma": 90.0},  # the whole way
 ]
@@ -95,3 +99,14 @@ def test_only_the_listed_keys_go_the_direct_way():
     assert quick.arm is direct.arm and quick.muscles is direct.muscles  # not built again
     whole = batch._overridden(base, direct, "proposed", {"estimate.length": [0.3, 0.25]})
     assert whole.arm is not direct.arm
+
+
+def test_runs_of_a_grid_share_their_records_but_no_other_values():
+    base = musculo.load_scenario("swing-up")
+    grid = [{"estimate.mass": [m, 1.0], "controller.delay": d} for m in (1.2, 1.5) for d in (0.2, 0.3)]
+    runs = prepare_runs(base, grid + [{"controller.delay": 0.2, "estimate.mass": [1.2, 1.0]}])
+    assert runs[0].scenario.estimate is runs[1].scenario.estimate is runs[4].scenario.estimate
+    assert runs[0].controller is runs[2].controller is runs[4].controller
+    assert runs[0].controller is not runs[1].controller
+    signs = prepare_runs(base, [{"controller.kp": [0.0, 9.0]}, {"controller.kp": [-0.0, 9.0]}])
+    assert [np.copysign(1.0, r.controller.kp[0]) for r in signs] == [1.0, -1.0]

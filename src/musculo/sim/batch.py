@@ -626,12 +626,13 @@ def prepare_runs(
     if progress is not None:
         progress(0, total)
     direct = _direct_base(base, kind) if total > 1 else None
+    records: dict = {}
     runs = []
     # each note of the runs' preparing is said once, with the count of runs it concerns
     with batch_notes() as notes:
         for i, override in enumerate(checked):
             with notes.run():
-                runs.append(_prepare_one(base, direct, kind, plant, own, i, override))
+                runs.append(_prepare_one(base, direct, records, kind, plant, own, i, override))
             if progress is not None:
                 progress(i + 1, total)
     return runs
@@ -664,12 +665,48 @@ def _direct_base(base: Scenario, kind: str) -> Scenario | None:
     return rebuilt
 
 
-def _overridden(base: Scenario, direct: Scenario | None, kind: str, override: Mapping) -> Scenario:
+def _frozen(value):
+    """``value`` as a key that tells apart every value the records could tell apart, or TypeError.
+
+    Numbers by their type and their bits (0.0 and -0.0 differ, 1 and 1.0 and
+    True differ), lists and tuples element by element; anything else (an
+    array) is no key.
+    """
+    if isinstance(value, (list, tuple)):
+        return (list, tuple(_frozen(v) for v in value))
+    if isinstance(value, float):
+        return (type(value), value.hex())
+    if isinstance(value, (bool, int, str)):
+        return (type(value), value)
+    raise TypeError(f"no key of {type(value).__name__}")
+
+
+def _record(direct: Scenario, kind: str, table: str, values: Mapping[str, Any]):
+    """The record of ``table`` of ``direct`` with ``values`` (checked by the schema's types) in place."""
+    for name, value in values.items():
+        TYPES[table][name].check(f"{table}.{name}", value)  # as the schema checks the dict form
+    if table == "task":
+        values = dict(values)
+        for name in list(values):
+            posture = DIRECT_KEYS["task"][name]
+            if posture is not None:
+                values[posture] = None  # a point replaces the posture of the same start or target
+        return replace(direct.task, **values)
+    if table == "estimate":
+        return replace(direct.estimate, **values, written=direct.estimate.written | set(values))
+    return replace(direct.controller(kind), **values)
+
+
+def _overridden(
+    base: Scenario, direct: Scenario | None, kind: str, override: Mapping, records: dict | None = None
+) -> Scenario:
     """``base.with_overrides(override, controller=kind)``, the direct way when every key allows it.
 
     ``direct`` is :func:`_direct_base` of ``base``: the records the direct
-    way replaces fields of. A value the direct way refuses goes the whole
-    way, which says what is wrong with it as every override is told.
+    way replaces fields of. ``records`` remembers the records built, by
+    their table and values, for the other runs of the batch: the runs of a
+    grid share them. A value the direct way refuses goes the whole way,
+    which says what is wrong with it as every override is told.
     """
     tables: dict[str, dict[str, Any]] = {}
     if direct is not None:
@@ -684,32 +721,28 @@ def _overridden(base: Scenario, direct: Scenario | None, kind: str, override: Ma
     if not tables:
         return base.with_overrides(override, controller=kind)
     try:
-        for table, values in tables.items():
-            for name, value in values.items():
-                TYPES[table][name].check(f"{table}.{name}", value)  # as the schema checks the dict form
         changed = {}
-        if "task" in tables:
-            values = dict(tables["task"])
-            for name in list(values):
-                posture = DIRECT_KEYS["task"][name]
-                if posture is not None:
-                    values[posture] = None  # a point replaces the posture of the same start or target
-            changed["task"] = replace(direct.task, **values)
-        if "estimate" in tables:
-            values = tables["estimate"]
-            changed["estimate"] = replace(
-                direct.estimate, **values, written=direct.estimate.written | set(values)
-            )
-        if "controller" in tables:
-            ctrl = replace(direct.controller(kind), **tables["controller"])
-            changed["controllers"] = tuple(ctrl if c.kind == kind else c for c in direct.controllers)
+        for table, values in tables.items():
+            try:
+                key = (table, tuple(sorted((name, _frozen(v)) for name, v in values.items())))
+            except TypeError:  # an array: built each time
+                key = None
+            record = None if key is None or records is None else records.get(key)
+            if record is None:
+                record = _record(direct, kind, table, values)
+                if key is not None and records is not None:
+                    records[key] = record
+            if table == "controller":
+                changed["controllers"] = tuple(record if c.kind == kind else c for c in direct.controllers)
+            else:
+                changed[table] = record
         return replace(direct, **changed)
     except Exception:  # the whole way says what is wrong, naming the key as given
         return base.with_overrides(override, controller=kind)
 
 
 def _prepare_one(
-    base: Scenario, direct: Scenario | None, kind: str, plant, own: bool, i: int, override
+    base: Scenario, direct: Scenario | None, records: dict, kind: str, plant, own: bool, i: int, override
 ) -> PreparedRun:
     """Run i of :func:`prepare_runs`: its override on ``base``, packed; errors named ``overrides[i].KEY``."""
     if own:
@@ -721,7 +754,7 @@ def _prepare_one(
                     field=f"overrides[{i}].{key}",
                 )
     try:
-        sc = _overridden(base, direct, kind, override)
+        sc = _overridden(base, direct, kind, override, records)
         ctl = sc.controller(kind)
         return prepare(sc, ctl) if plant is None else plant.prepare(sc, ctl)
     except MusculoError as exc:
