@@ -197,8 +197,8 @@ def main(argv=None) -> int:
         ("lanesN", f"(3) batch in lanes, {cores} threads (wall x cores)"),
         ("lanesCPU", f"    the same, CPU time of its {cores} threads"),
         ("scalar1", "(4) batch without lanes, one thread (CPU time)"),
-        ("public", f"(5) musculo.simulate_many, {cores} threads (wall x cores)"),
-        ("publicRun", f"(6) run_prepared of (5)'s runs, {cores} threads (wall x cores)"),
+        ("public", f"(5) simulate_many, {cores} threads (wall x cores)"),
+        ("publicRun", "(6) run_prepared of (5)'s runs (wall x cores)"),
     )
     for key, label in lines:
         tail = "" if key == "simulate" else f"   {ratio[key]:.2f} x"

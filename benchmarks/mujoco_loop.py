@@ -16,7 +16,10 @@ MuJoCo muscles (MuJoCo's geometry and muscle curves), and the same arm with
 MyoElbow's features (upright in another plane, a tilted elbow, joint ranges:
 the end point projected onto the plane of motion). Then
 ``simulate_many(plant="mujoco")`` on one thread and on all, for the speed-up
-of one MjData per thread.
+of one MjData per thread, and on the wrapping arm with muscles what its
+preparation (``prepare_runs``, in Python, one run after another) costs per run
+and what share of the call on all threads it takes: the part of a MuJoCo batch
+that does not scale with the threads.
 
 Run ``python benchmarks/mujoco_loop.py`` (``--quick`` for fewer rounds).
 """
@@ -37,6 +40,7 @@ import numba
 import musculo
 from musculo.mujoco._plant_steps import STEP, functions, mj_step_n
 from musculo.mujoco.plant import MujocoSource
+from musculo.sim.batch import prepare_runs, run_prepared
 from musculo.sim.prepare import resolve
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "mujoco"))
@@ -107,6 +111,22 @@ def batch(scenario, source, runs: int, rounds: int) -> tuple[float, float]:
     return statistics.median(one), statistics.median(every)
 
 
+def preparing(scenario, source, runs: int, rounds: int) -> tuple[float, float]:
+    """Median ms per run of preparing ``runs`` MuJoCo runs, and its share of simulate_many on all threads."""
+    overrides = [{"estimate.mass": [1.3 + 0.01 * i, 1.0]} for i in range(runs)]
+    prepare_runs(scenario, overrides[:2], plant=source)
+    per_run, share = [], []
+    for _ in range(rounds):
+        t = time.perf_counter()
+        prepared = prepare_runs(scenario, overrides, plant=source)
+        prep = time.perf_counter() - t
+        t = time.perf_counter()
+        run_prepared(prepared)
+        per_run.append(prep / runs * 1e3)
+        share.append(prep / (prep + time.perf_counter() - t))
+    return statistics.median(per_run), statistics.median(share)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer rounds (default: 9 rounds, 3 in batch)")
@@ -127,6 +147,12 @@ def main(argv=None) -> int:
         print(
             f"simulate_many, {n} MuJoCo runs of 2 s: one thread {one:.2f} s, "
             f"{numba.config.NUMBA_NUM_THREADS} threads {every:.2f} s, speed-up {one / every:.2f}"
+        )
+        scenario, source = cases["wrapping arm, muscles"]
+        ms, share = preparing(scenario.with_overrides({"task.duration": 2.0}), source, n, max(1, rounds // 3))
+        print(
+            f"preparing {n} runs of 2 s on the wrapping arm with muscles: {ms:.2f} ms per run, "
+            f"{share * 100:.0f} % of simulate_many on {numba.config.NUMBA_NUM_THREADS} threads"
         )
     return 0
 
