@@ -29,6 +29,17 @@ def test_a_warning_of_every_run_is_said_once_with_its_range_and_count():
     assert lines == [one[0].replace("20 N", "20 to 25 N") + " (3 of 3 runs)"]
 
 
+def test_the_callers_filters_decide_as_for_the_runs_own_warnings():
+    """A filter by category or by module ignores the grouped warning as it did each run's."""
+    rules = ({"category": musculo.SetupWarning}, {"module": "musculo"}, {"message": "controller.alpha_max"})
+    for rule in rules:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            warnings.filterwarnings("ignore", **rule)
+            prepare_runs("swing-up", LOW)
+        assert caught == [], rule
+
+
 def test_a_batch_refused_says_only_its_error():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -37,6 +37,7 @@ import csv
 import io
 import math
 import re
+import sys
 import threading
 import warnings
 from collections import namedtuple
@@ -537,13 +538,27 @@ class BatchNotes:
             return
         for note in grouped_notes(self.per_run):
             filename, lineno = self._where[(type(note), note.field)]
-            warnings.warn_explicit(note, type(note), filename, lineno)
+            _say(note, type(note), filename, lineno)
         seen = set()
         for w in self._others + self._caught:  # the runs', then any said outside a run
             key = (w.category, str(w.message), w.filename, w.lineno)
             if key not in seen:
                 seen.add(key)
-                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+                _say(w.message, w.category, w.filename, w.lineno, w.source)
+
+
+def _say(message, category, filename: str, lineno: int, source=None) -> None:
+    """Warn ``message`` as said at ``filename``:``lineno``, of the module loaded from there.
+
+    A filter's ``module`` matches that module's name, as it matched the
+    warning first said there (a file of no loaded module: its path, as
+    :func:`warnings.warn_explicit` takes it; never None, which it ignores).
+    """
+    for name, module in list(sys.modules.items()):
+        if getattr(module, "__file__", None) == filename:
+            warnings.warn_explicit(message, category, filename, lineno, name, source=source)
+            return
+    warnings.warn_explicit(message, category, filename, lineno, source=source)
 
 
 @contextmanager
