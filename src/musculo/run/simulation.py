@@ -114,6 +114,16 @@ def simulate_many(
         Before any run starts, for the first bad override (unknown key, wrong
         shape, a delay that is negative or not a whole number of periods, an
         unreachable target...), naming its index in the list and the key.
+
+    Warns
+    -----
+    SetupNote, SetupWarning
+        What preparing the runs says (a user model's timestep replaced, the
+        masses the controller believes, a tension limit too low), each once
+        for the batch and followed by the number of runs it concerns
+        (``(40 of 40 runs)``); a number that differs between the runs is
+        given as its range (``masses [1.3 to 1.7, 0.9] kg``). A batch refused
+        for a bad override says only its error.
     """
     plant = Plant.of(plant)
     items = check_overrides(overrides)
