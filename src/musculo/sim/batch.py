@@ -36,10 +36,15 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
+import sys
+import threading
+import warnings
 from collections import namedtuple
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -51,7 +56,8 @@ from numba.core.extending import overload
 from .._jit import jit
 from ..config.load import load_scenario
 from ..config.scenario import Scenario
-from ..errors import MusculoError, ScenarioError
+from ..config.schema import TYPES
+from ..errors import MusculoError, MusculoWarning, ScenarioError
 from ..files import write_text
 from ..physics._kinematics import end_point_rows
 from ._loop import (
@@ -84,8 +90,11 @@ __all__ = [
     "MAX_PREPARED_BYTES",
     "PREPARED_RUN_BYTES",
     "BatchResult",
+    "BatchNotes",
     "batch_kernel",
+    "batch_notes",
     "check_overrides",
+    "grouped_notes",
     "check_prepared_size",
     "prepare_runs",
     "run_prepared",
@@ -436,6 +445,150 @@ def check_overrides(overrides) -> list[Mapping[str, Any]]:
     return items
 
 
+#: A number in a note's text: not part of a word (``RK4``) nor of another number.
+_NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?(?!\w)")
+
+
+def grouped_notes(per_run: Sequence[Sequence[MusculoWarning]]) -> list[MusculoWarning]:
+    """The notes and warnings of a batch's runs, each said once with the count of runs it concerns.
+
+    Notes of the same kind and field whose texts differ only in their numbers
+    are one note: a number that is the same in every run stays as it is, one
+    that varies becomes its range (``1.3 to 1.5``). Each is followed by
+    ``(k of N runs)``, N the runs of the batch; a batch of one run says its
+    notes as they are.
+
+    Parameters
+    ----------
+    per_run : sequence of sequences of MusculoWarning
+        The notes of each run, one sequence per run, in the order of the runs.
+
+    Returns
+    -------
+    list of MusculoWarning
+        One note per group, of the group's class and field, in the order
+        each was first said.
+    """
+    total = len(per_run)
+    if total == 1:
+        return list(per_run[0])
+    groups: dict[tuple, dict] = {}
+    for r, notes in enumerate(per_run):
+        for note in notes:
+            numbers = _NUMBER.findall(note.problem)
+            key = (type(note), note.field, tuple(_NUMBER.split(note.problem)))
+            group = groups.setdefault(key, {"runs": set(), "numbers": []})
+            group["runs"].add(r)
+            group["numbers"].append(numbers)
+    out = []
+    for (cls, field, parts), group in groups.items():
+        said = [parts[0]]
+        for i, part in enumerate(parts[1:]):
+            tokens = list(dict.fromkeys(numbers[i] for numbers in group["numbers"]))
+            if len(tokens) > 1:
+                lo = min(tokens, key=float)
+                hi = max(tokens, key=float)
+                said.append(f"{lo} to {hi}")
+            else:
+                said.append(tokens[0])
+            said.append(part)
+        out.append(cls("".join(said) + f" ({len(group['runs'])} of {total} runs)", field=field))
+    return out
+
+
+class BatchNotes:
+    """The notes said while a batch is prepared, run by run (see :func:`batch_notes`).
+
+    Attributes
+    ----------
+    per_run : list of list of MusculoWarning
+        The notes of each run prepared so far.
+    """
+
+    def __init__(self, caught: list | None):
+        self._caught = caught
+        self.per_run: list[list[MusculoWarning]] = []
+        self._others: list = []  # other warnings (numpy's, ...): said once each, as they were
+        self._where: dict[tuple, tuple[str, int]] = {}  # (class, field): where first said
+
+    @contextmanager
+    def run(self):
+        """Collect what is said inside as the notes of the next run."""
+        if self._caught is None:
+            yield
+            return
+        start = len(self._caught)
+        try:
+            yield
+        finally:
+            said = self._caught[start:]
+            del self._caught[start:]
+            notes = []
+            for w in said:
+                if isinstance(w.message, MusculoWarning):
+                    notes.append(w.message)
+                    self._where.setdefault((w.category, w.message.field), (w.filename, w.lineno))
+                else:
+                    self._others.append(w)
+            self.per_run.append(notes)
+
+    def say(self) -> None:
+        """Say the collected notes, grouped (:func:`grouped_notes`), and the other warnings once each."""
+        if self._caught is None:
+            return
+        for note in grouped_notes(self.per_run):
+            filename, lineno = self._where[(type(note), note.field)]
+            _say(note, type(note), filename, lineno)
+        seen = set()
+        for w in self._others + self._caught:  # the runs', then any said outside a run
+            key = (w.category, str(w.message), w.filename, w.lineno)
+            if key not in seen:
+                seen.add(key)
+                _say(w.message, w.category, w.filename, w.lineno, w.source)
+
+
+def _say(message, category, filename: str, lineno: int, source=None) -> None:
+    """Warn ``message`` as said at ``filename``:``lineno``, of the module loaded from there.
+
+    A filter's ``module`` matches that module's name, as it matched the
+    warning first said there (a file of no loaded module: its path, as
+    :func:`warnings.warn_explicit` takes it; never None, which it ignores).
+    """
+    for name, module in list(sys.modules.items()):
+        if getattr(module, "__file__", None) == filename:
+            warnings.warn_explicit(message, category, filename, lineno, name, source=source)
+            return
+    warnings.warn_explicit(message, category, filename, lineno, source=source)
+
+
+@contextmanager
+def batch_notes():
+    """Collect the notes of a batch's runs as they are prepared, and say them grouped at the end.
+
+    Each run's preparation goes inside ``notes.run()``; on leaving, every
+    :class:`~musculo.MusculoWarning` the runs said is said once with the
+    count of runs it concerns (:func:`grouped_notes`), other warnings once
+    each, through the warning filters of the caller. A batch refused for a
+    bad override (an exception) says none of its runs' notes: the error is
+    what is said. Only the main thread collects (the warning filters are the
+    process's); in any other thread each run says its notes as it is
+    prepared.
+
+    Yields
+    ------
+    BatchNotes
+        Whose :meth:`BatchNotes.run` marks each run.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield BatchNotes(None)
+        return
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        notes = BatchNotes(caught)
+        yield notes
+    notes.say()
+
+
 def prepare_runs(
     scenario: Scenario | str,
     overrides: Sequence[Mapping[str, Any]],
@@ -450,7 +603,9 @@ def prepare_runs(
     ``prepare(scenario, controller)`` (a :class:`musculo.mujoco.plant.MujocoSource`);
     on a plant that is its own geometry (a user's MuJoCo model) an override
     of the scenario's ``arm`` or ``muscles`` is refused, as it would change
-    nothing.
+    nothing. The notes and warnings the runs say as they are prepared are
+    said once each when all are, with the count of runs they concern
+    (:func:`batch_notes`).
 
     Parameters
     ----------
@@ -485,26 +640,141 @@ def prepare_runs(
     total = len(checked)
     if progress is not None:
         progress(0, total)
+    direct = _direct_base(base, kind) if total > 1 else None
+    records: dict = {}
     runs = []
-    for i, override in enumerate(checked):
-        if own:
-            for key in override:
-                if str(key).split(".")[0] in ("arm", "muscles"):
-                    raise ScenarioError(
-                        f"the plant is the model {plant.path!r}, not the scenario's arm and muscles: "
-                        "this override would change nothing",
-                        field=f"overrides[{i}].{key}",
-                    )
-        try:
-            sc = base.with_overrides(override, controller=kind)
-            ctl = sc.controller(kind)
-            runs.append(prepare(sc, ctl) if plant is None else plant.prepare(sc, ctl))
-        except MusculoError as exc:
-            where = f"overrides[{i}].{exc.field}" if exc.field else f"overrides[{i}]"
-            raise ScenarioError(exc.problem, field=where) from None
-        if progress is not None:
-            progress(i + 1, total)
+    # each note of the runs' preparing is said once, with the count of runs it concerns
+    with batch_notes() as notes:
+        for i, override in enumerate(checked):
+            with notes.run():
+                runs.append(_prepare_one(base, direct, records, kind, plant, own, i, override))
+            if progress is not None:
+                progress(i + 1, total)
     return runs
+
+
+#: Override keys laid on the records of a batch's base scenario directly: each value checked by the
+#: schema's type of its key, then by its record and the scenario, as every value is. The scenario is the
+#: one :meth:`~musculo.Scenario.with_overrides` builds from the base's dict form (each of these keys sets
+#: one field of one record, ``task.x0`` and ``task.xd`` in place of a posture), without building every
+#: record again; any other key, and any value refused, takes that whole way.
+DIRECT_KEYS = {
+    "task": {"x0": "theta0", "xd": "theta_d", "duration": None},
+    "estimate": {"mass": None, "com": None},
+    "controller": {"kp": None, "kv": None, "ki": None, "gamma": None, "delay": None},
+}
+
+
+def _direct_base(base: Scenario, kind: str) -> Scenario | None:
+    """``base`` as :meth:`~musculo.Scenario.with_overrides` rebuilds it, if the direct way may start there.
+
+    That is where rebuilding it changes nothing its dict form and written
+    estimates show (None otherwise: every override then takes the whole way).
+    """
+    try:
+        rebuilt = base.with_overrides({}, controller=kind)
+    except MusculoError:
+        return None
+    if rebuilt.to_dict() != base.to_dict() or rebuilt.estimate.written != base.estimate.written:
+        return None
+    return rebuilt
+
+
+def _frozen(value):
+    """``value`` as a key that tells apart every value the records could tell apart, or TypeError.
+
+    Numbers by their type and their bits (0.0 and -0.0 differ, 1 and 1.0 and
+    True differ), lists and tuples element by element; anything else (an
+    array) is no key.
+    """
+    if isinstance(value, (list, tuple)):
+        return (list, tuple(_frozen(v) for v in value))
+    if isinstance(value, float):
+        return (type(value), value.hex())
+    if isinstance(value, (bool, int, str)):
+        return (type(value), value)
+    raise TypeError(f"no key of {type(value).__name__}")
+
+
+def _record(direct: Scenario, kind: str, table: str, values: Mapping[str, Any]):
+    """The record of ``table`` of ``direct`` with ``values`` (checked by the schema's types) in place."""
+    for name, value in values.items():
+        TYPES[table][name].check(f"{table}.{name}", value)  # as the schema checks the dict form
+    if table == "task":
+        values = dict(values)
+        for name in list(values):
+            posture = DIRECT_KEYS["task"][name]
+            if posture is not None:
+                values[posture] = None  # a point replaces the posture of the same start or target
+        return replace(direct.task, **values)
+    if table == "estimate":
+        return replace(direct.estimate, **values, written=direct.estimate.written | set(values))
+    return replace(direct.controller(kind), **values)
+
+
+def _overridden(
+    base: Scenario, direct: Scenario | None, kind: str, override: Mapping, records: dict | None = None
+) -> Scenario:
+    """``base.with_overrides(override, controller=kind)``, the direct way when every key allows it.
+
+    ``direct`` is :func:`_direct_base` of ``base``: the records the direct
+    way replaces fields of. ``records`` remembers the records built, by
+    their table and values, for the other runs of the batch: the runs of a
+    grid share them. A value the direct way refuses goes the whole way,
+    which says what is wrong with it as every override is told.
+    """
+    tables: dict[str, dict[str, Any]] = {}
+    if direct is not None:
+        for key, value in override.items():
+            table, _, name = key.partition(".") if isinstance(key, str) else ("", "", "")
+            if name not in DIRECT_KEYS.get(table, ()):
+                tables = {}
+                break
+            tables.setdefault(table, {})[name] = value
+    if direct is not None and not override:
+        return direct
+    if not tables:
+        return base.with_overrides(override, controller=kind)
+    try:
+        changed = {}
+        for table, values in tables.items():
+            try:
+                key = (table, tuple(sorted((name, _frozen(v)) for name, v in values.items())))
+            except TypeError:  # an array: built each time
+                key = None
+            record = None if key is None or records is None else records.get(key)
+            if record is None:
+                record = _record(direct, kind, table, values)
+                if key is not None and records is not None:
+                    records[key] = record
+            if table == "controller":
+                changed["controllers"] = tuple(record if c.kind == kind else c for c in direct.controllers)
+            else:
+                changed[table] = record
+        return replace(direct, **changed)
+    except Exception:  # the whole way says what is wrong, naming the key as given
+        return base.with_overrides(override, controller=kind)
+
+
+def _prepare_one(
+    base: Scenario, direct: Scenario | None, records: dict, kind: str, plant, own: bool, i: int, override
+) -> PreparedRun:
+    """Run i of :func:`prepare_runs`: its override on ``base``, packed; errors named ``overrides[i].KEY``."""
+    if own:
+        for key in override:
+            if str(key).split(".")[0] in ("arm", "muscles"):
+                raise ScenarioError(
+                    f"the plant is the model {plant.path!r}, not the scenario's arm and muscles: "
+                    "this override would change nothing",
+                    field=f"overrides[{i}].{key}",
+                )
+    try:
+        sc = _overridden(base, direct, kind, override, records)
+        ctl = sc.controller(kind)
+        return prepare(sc, ctl) if plant is None else plant.prepare(sc, ctl)
+    except MusculoError as exc:
+        where = f"overrides[{i}].{exc.field}" if exc.field else f"overrides[{i}]"
+        raise ScenarioError(exc.problem, field=where) from None
 
 
 @contextmanager
