@@ -5,7 +5,7 @@ This layer sits above both plants, the built-in compiled arm
 a MuJoCo plant is made).
 """
 
-from .chain import chain_controller, chain_design, simulate_chain
+from .chain import chain_controller, chain_design, chain_stability, simulate_chain
 from .plant import KINDS, Plant
 from .simulation import simulate, simulate_many
 
@@ -14,6 +14,7 @@ __all__ = [
     "Plant",
     "chain_controller",
     "chain_design",
+    "chain_stability",
     "simulate",
     "simulate_chain",
     "simulate_many",

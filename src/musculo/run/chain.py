@@ -17,7 +17,14 @@ from ..config.chain import ChainScenario
 from ..errors import PlantError
 from .plant import Plant
 
-__all__ = ["chain_controller", "chain_design", "chain_plant", "chain_scenario", "simulate_chain"]
+__all__ = [
+    "chain_controller",
+    "chain_design",
+    "chain_plant",
+    "chain_scenario",
+    "chain_stability",
+    "simulate_chain",
+]
 
 
 def chain_plant(plant) -> Plant:
@@ -139,3 +146,28 @@ def chain_controller(scenario, plant):
     from ..mujoco.chain_live import ChainLiveController
 
     return ChainLiveController(chain_plant(plant).chain, chain_scenario(scenario))
+
+
+def chain_stability(scenario, plant, **options):
+    """The exact local stability of the chain scenario's sampled, delayed loop at its equilibrium.
+
+    Parameters
+    ----------
+    scenario : ChainScenario, str or Path
+    plant : Plant
+        A chain plant.
+    **options
+        ``modes`` and ``method`` of :func:`musculo.mujoco.chain_stability.chain_stability`.
+
+    Returns
+    -------
+    musculo.mujoco.chain_stability.ChainStability
+
+    Raises
+    ------
+    PlantError, ParameterError, ScenarioError
+        As :func:`simulate_chain`.
+    """
+    from ..mujoco.chain_stability import chain_stability as analyse
+
+    return analyse(chain_plant(plant).chain, chain_scenario(scenario), **options)
