@@ -615,3 +615,45 @@ def test_the_field_map_over_two_joints_agrees_with_the_field_at_each_target(stif
     args = ["field", str(toml), "--plant", "mujoco", "--model", chain.path, "-o", str(out), "--quiet"]
     assert main([*args, "--map-joints", "elbow,wrist", "--grid", "2"]) == 0
     assert {p.name for p in out.iterdir()} == {"field.json", "field.png", "field_map.json", "field_map.png"}
+
+
+def test_a_chain_sweep_writes_each_run_as_simulated_and_resumes_where_it_stopped(stiff_planar, tmp_path):
+    from musculo.files import locked
+    from musculo.sweep.chain_sweep import run_chain_sweep
+
+    chain = stiff_planar
+    plant = musculo.Plant.mujoco(chain.path, hold=())
+    scenario = dataclasses.replace(
+        _held_scenario(chain), task=dataclasses.replace(_held_scenario(chain).task, duration=0.3)
+    )
+    grid = {"estimate.mass_scale": [0.9, 1.1], "controller.kind": ["feedforward", "proposed"]}
+    whole = run_chain_sweep(scenario, grid, plant=plant, out=tmp_path / "whole.csv", progress=False)
+    assert [r["index"] for r in whole] == [0, 1, 2, 3]
+    for row in whole:
+        alone = musculo.simulate_chain(
+            scenario.with_overrides(
+                {"estimate.mass_scale": row["estimate.mass_scale"], "controller.kind": row["controller.kind"]}
+            ),
+            plant,
+        )
+        assert row["final_error_m"] == pytest.approx(alone.metrics()["final_error_m"], rel=1e-12)
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_two(done, total):
+        if done == 2:
+            raise Stop
+
+    out = tmp_path / "resumed.csv"
+    with pytest.raises(Stop):
+        run_chain_sweep(scenario, grid, plant=plant, out=out, chunk=1, workers=1, progress=stop_after_two)
+    assert len(out.read_text().splitlines()) == 3  # the header and the two finished runs
+    resumed = run_chain_sweep(scenario, grid, plant=plant, out=out, chunk=1, progress=False)
+    assert out.read_text() == (tmp_path / "whole.csv").read_text() and resumed == whole
+    with locked(out):
+        with pytest.raises(musculo.ResultsFileError):
+            run_chain_sweep(scenario, grid, plant=plant, out=out, progress=False)
+    with pytest.raises(ScenarioError, match=r"controller.kpp: run 0: not a key"):
+        run_chain_sweep(scenario, {"controller.kpp": [1.0]}, plant=plant, out=tmp_path / "bad.csv")
+    assert not (tmp_path / "bad.csv").exists()

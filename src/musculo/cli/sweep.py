@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from .outputs import keeps
-from .parsing import UsageError, excludes, option, options, pick, switch, whole
+from .parsing import UsageError, excludes, flag_of, given, option, options, pick, switch, whole
 from .shared import (
     add_cluster,
     add_controller,
@@ -67,6 +67,8 @@ def execute(args: argparse.Namespace) -> int:
     check_cluster(args)
     excludes(args, "backend", other="scheduler", because="the cluster runs the chunks")
     the_plant = plant(args)
+    if the_plant.is_chain:
+        return sweep_chain(args, the_plant)
     scenario = load_scenario(args.scenario)
     if args.study is not None:
         grid, tag = study(args.study, scenario), args.study
@@ -105,5 +107,51 @@ def execute(args: argparse.Namespace) -> int:
     if args.plot:
         png = out.with_suffix(".png")
         plot_sweep(rows, grid.axes, path=png, title=f"{scenario.name} / {kind}: {tag}", by=varying)
+        print(f"wrote {png}")
+    return 0
+
+
+def sweep_chain(args: argparse.Namespace, the_plant) -> int:
+    """``musculo sweep`` of a chain scenario on a chain model (``--grid`` only, on local threads)."""
+    from ..figures.sweep import plot_sweep
+    from ..sweep.chain_sweep import run_chain_sweep
+    from ..sweep.grid import expand_grid, parse_grid_option
+    from .run import chain_scenario
+
+    for dest, why in (
+        ("study", "the named studies are the planar arm's"),
+        ("scheduler", "chains run locally"),
+    ):
+        if given(args, dest):
+            raise UsageError(f"{flag_of(args, dest)}: not for a chain model ({why})")
+    if given(args, "backend") and args.backend != "numba":
+        raise UsageError("--backend: a chain sweep runs on local threads")
+    if not args.grid:
+        raise UsageError("--grid: a chain sweep needs at least one --grid KEY=VALUES")
+    scenario = chain_scenario(args.scenario, the_plant)
+    pairs = [parse_grid_option(text) for text in args.grid]
+    keys = [k for k, _ in pairs]
+    if len(set(keys)) != len(keys):
+        raise UsageError(f"--grid: a key is given twice in {', '.join(keys)}")
+    grid = expand_grid(dict(pairs))
+    out = out_file(
+        args, SUFFIXES, default_out("sweep", scenario.name, "grid", *the_plant.label(), suffix=".csv")
+    )
+    if args.plot and not grid.axes:
+        raise UsageError("--plot: the grid has no numeric swept column to plot against")
+    keeps(args, f"the rows written so far are kept in {out}; run the same command to resume")
+    rows = run_chain_sweep(
+        scenario,
+        grid,
+        plant=the_plant,
+        out=out,
+        progress=not args.quiet,
+        **pick(args, "chunk", "workers"),
+    )
+    diverged = sum(bool(r["diverged"]) for r in rows)
+    print(f"wrote {out} ({len(rows)} runs, {diverged} diverged)")
+    if args.plot:
+        png = out.with_suffix(".png")
+        plot_sweep(rows, grid.axes, path=png, title=f"{scenario.name} / {scenario.controller.kind}: grid")
         print(f"wrote {png}")
     return 0

@@ -303,6 +303,71 @@ class ChainScenario:
             raise ScenarioError("a chain scenario needs a [task] with xd or theta_d", field="task")
         return cls(name=str(data.get("name", name)), sim=sim, **parts)
 
+    def to_dict(self) -> dict:
+        """The scenario as nested plain data, as :meth:`from_dict` reads it (tuples as lists)."""
+
+        def plain(v):
+            if isinstance(v, tuple):
+                return [plain(x) for x in v]
+            if isinstance(v, dict):
+                return {k: plain(x) for k, x in v.items()}
+            return v
+
+        out: dict = {"name": self.name}
+        for key, (_, keys) in _SECTIONS.items():
+            part = getattr(self, key)
+            out[key] = {k: plain(getattr(part, k)) for k in sorted(keys) if getattr(part, k) is not None}
+        return out
+
+    def with_overrides(self, overrides: Mapping) -> ChainScenario:
+        """A copy with dotted keys replaced: ``controller.ki``, ``estimate.mass_scale.humerus``, ...
+
+        Parameters
+        ----------
+        overrides : mapping
+            Dotted key -> value; a third part names an entry of a table
+            (``task.theta_d.elbow``, ``estimate.mass_scale.ulna``).
+
+        Returns
+        -------
+        ChainScenario
+
+        Raises
+        ------
+        ScenarioError
+            A key the scenario does not have, named.
+        ParameterError
+            A value that cannot be what its key says, named.
+        """
+        data = self.to_dict()
+        if len(overrides) > MAX_ENTRIES:
+            raise ScenarioError(f"at most {MAX_ENTRIES} overrides, got {len(overrides)}", field="overrides")
+        for key, value in overrides.items():
+            parts = str(key).split(".")
+            known = len(parts) in (2, 3) and parts[0] in _SECTIONS and parts[1] in _SECTIONS[parts[0]][1]
+            if not known:
+                raise ScenarioError(
+                    "not a key of a chain scenario (table.key, or table.key.entry for a table's entry)",
+                    field=str(key),
+                )
+            table = data.setdefault(parts[0], {})
+            if parts[:2] == ["task", "xd"]:
+                table.pop("theta_d", None)
+            elif parts[:2] == ["task", "theta_d"]:
+                table.pop("xd", None)
+            if len(parts) == 2:
+                table[parts[1]] = value
+                continue
+            entry = table.get(parts[1])
+            if entry is None or (parts[1] == "mass_scale" and entry == 1.0):
+                entry = {}  # a table of its own (every other body: 1)
+            if not isinstance(entry, dict):
+                raise ScenarioError(
+                    f"{parts[0]}.{parts[1]} is {show(entry)} here, not a table of entries", field=str(key)
+                )
+            table[parts[1]] = {**entry, parts[2]: value}
+        return ChainScenario.from_dict(data, name=self.name)
+
     @classmethod
     def load(cls, path: str | Path) -> ChainScenario:
         """The scenario of the TOML file ``path`` (named for the file).

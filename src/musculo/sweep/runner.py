@@ -267,8 +267,11 @@ def _describe(scenario_name: str, kind: str, g: Grid, i: int) -> dict:
     return row
 
 
-def _check_row(row: Mapping[str, Any], descr: list[dict], table, path: Path) -> int:
-    """The index of a row already in the file, after checking it belongs to this sweep."""
+def _check_row(row: Mapping[str, Any], descr: list[dict], table, path: Path, first: str = ROW_KEYS[0]) -> int:
+    """The index of a row already in the file, after checking it belongs to this sweep.
+
+    ``first`` is the first column of the runs' results: the columns before it describe the run.
+    """
     try:
         i = int(row["index"])
     except (KeyError, TypeError, ValueError):
@@ -279,7 +282,7 @@ def _check_row(row: Mapping[str, Any], descr: list[dict], table, path: Path) -> 
         raise ResultsFileError(
             f"{path} has row index {i}, beyond this sweep's {len(descr)} runs", field="out"
         )
-    for c in table.columns[: table.columns.index(ROW_KEYS[0])]:
+    for c in table.columns[: table.columns.index(first)]:
         want = descr[i].get(c)
         same = row.get(c) == jsonable(want) if table.typed else row.get(c) == cell(want)
         if not same:
