@@ -9,6 +9,7 @@ for a held joint; a plain Python loop of ``mj_step`` for the compiled loop.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -657,3 +658,25 @@ def test_a_chain_sweep_writes_each_run_as_simulated_and_resumes_where_it_stopped
     with pytest.raises(ScenarioError, match=r"controller.kpp: run 0: not a key"):
         run_chain_sweep(scenario, {"controller.kpp": [1.0]}, plant=plant, out=tmp_path / "bad.csv")
     assert not (tmp_path / "bad.csv").exists()
+
+
+def test_a_believed_centre_of_mass_is_the_gravity_of_a_model_written_with_it(stiff_planar, tmp_path):
+    """estimate.com moves one body's centre of mass in the controller's model: its g_hat is that model's g."""
+    chain = stiff_planar
+    scenario = dataclasses.replace(
+        _held_scenario(chain), estimate=ChainEstimate(com={"link2": [0.2, 0.0, 0.01]})
+    )
+    d = design(chain, scenario)
+    xml = (
+        Path(chain.path)
+        .read_text()
+        .replace('<inertial pos="0.15 0 0" mass="1.2"', '<inertial pos="0.2 0 0.01" mass="1.2"')
+    )
+    assert xml != Path(chain.path).read_text()
+    written = ChainModel.load(_file(tmp_path, "moved.xml", xml))
+    np.testing.assert_allclose(d.g_hat, ChainGeometry(written).statics(d.zd).g, rtol=1e-12, atol=1e-12)
+    assert not np.allclose(d.g_hat, ChainGeometry(chain).statics(d.zd).g)
+    with pytest.raises(ParameterError, match=r"estimate.com.nose: no body 'nose'"):
+        design(chain, dataclasses.replace(scenario, estimate=ChainEstimate(com={"nose": [0, 0, 0]})))
+    with pytest.raises(ParameterError, match=r"estimate.com.link2: expected \[x, y, z\]"):
+        ChainEstimate(com={"link2": [0.1, 0.2]})

@@ -209,11 +209,34 @@ class ChainEstimate:
     ----------
     mass_scale : float or dict
         The believed mass of every body over its true one, or body name -> factor (others 1).
+    com : dict
+        Body name -> its believed centre of mass, [x, y, z] in the body's frame, m (others as modelled).
     """
 
     mass_scale: float | dict = 1.0
+    com: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        com = self.com
+        if not isinstance(com, Mapping):
+            raise ParameterError(
+                f"expected a table of body -> [x, y, z], got {show(com)}", field="estimate.com"
+            )
+        if len(com) > MAX_ENTRIES:
+            raise ParameterError(f"at most {MAX_ENTRIES} bodies, got {len(com)}", field="estimate.com")
+        points = {}
+        for body, point in com.items():
+            xyz = _numbers(f"estimate.com.{body}", point)
+            if len(xyz) != 3:
+                raise ParameterError(
+                    f"expected [x, y, z] in m, got {len(xyz)} numbers", field=f"estimate.com.{body}"
+                )
+            if max(abs(v) for v in xyz) > 10.0:
+                raise ParameterError(
+                    "a centre of mass more than 10 m from its body", field=f"estimate.com.{body}"
+                )
+            points[str(body)] = xyz
+        object.__setattr__(self, "com", points)
         scale = self.mass_scale
         if isinstance(scale, Mapping):
             if len(scale) > MAX_ENTRIES:
@@ -235,7 +258,7 @@ _SECTIONS = {
         ChainController,
         {"kind", "kp", "kv", "ki", "delay", "feedback", "activation", "internal_force", "activation_range"},
     ),
-    "estimate": (ChainEstimate, {"mass_scale"}),
+    "estimate": (ChainEstimate, {"mass_scale", "com"}),
     "sim": (SimSettings, {"control_period", "substeps", "max_speed", "seed"}),
 }
 

@@ -48,7 +48,7 @@ from .mjcf import require_mujoco
 __all__ = ["ChainDesign", "PreparedChain", "believed_model", "design", "prepare_chain", "simulate_chain"]
 
 
-def believed_model(chain: ChainModel, mass_scale):
+def believed_model(chain: ChainModel, mass_scale, com=None):
     """A copy of ``chain.model`` with each body's mass and inertia scaled by what the controller believes.
 
     Parameters
@@ -56,6 +56,8 @@ def believed_model(chain: ChainModel, mass_scale):
     chain : ChainModel
     mass_scale : float or dict
         One factor for every body, or body name -> factor (others 1).
+    com : dict, optional
+        Body name -> believed centre of mass in the body's frame, m.
 
     Returns
     -------
@@ -78,6 +80,11 @@ def believed_model(chain: ChainModel, mass_scale):
     elif mass_scale != 1.0:
         model.body_mass[1:] *= mass_scale
         model.body_inertia[1:] *= mass_scale
+    for name, point in (com or {}).items():
+        b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+        if b < 0:
+            raise ParameterError(f"no body {name!r} in the model", field=f"estimate.com.{name}")
+        model.body_ipos[b] = point
     return model
 
 
@@ -236,7 +243,9 @@ def design(chain: ChainModel, scenario: ChainScenario) -> ChainDesign:
             field="task",
         )
     true = G.statics(zd)
-    believed = ChainGeometry(chain, believed_model(chain, scenario.estimate.mass_scale))
+    believed = ChainGeometry(
+        chain, believed_model(chain, scenario.estimate.mass_scale, scenario.estimate.com)
+    )
     b = believed.statics(zd)
     muscle = G.muscle
     finite_active = np.where(muscle, b.active, 0.0)
