@@ -680,3 +680,26 @@ def test_a_believed_centre_of_mass_is_the_gravity_of_a_model_written_with_it(sti
         design(chain, dataclasses.replace(scenario, estimate=ChainEstimate(com={"nose": [0, 0, 0]})))
     with pytest.raises(ParameterError, match=r"estimate.com.link2: expected \[x, y, z\]"):
         ChainEstimate(com={"link2": [0.1, 0.2]})
+
+
+def test_a_chain_atlas_draws_per_body_errors_reproducibly_and_counts_what_holds(stiff_planar, tmp_path):
+    from musculo.sweep.chain_atlas import run_chain_atlas
+
+    chain = stiff_planar
+    plant = musculo.Plant.mujoco(chain.path, hold=())
+    zd = tuple(_z(chain, REACH_PLANAR3))
+    scenario = ChainScenario(task=ChainTask(duration=0.3, theta0=zd, theta_d=zd))
+    args = dict(plant=plant, error_rates=[0.0, 0.3], samples=2, tolerance=1e-3, progress=False)
+    atlas = run_chain_atlas(scenario, out=tmp_path / "a", **args)
+    assert len(atlas.rows) == 8 and {p.name for p in (tmp_path / "a").iterdir()} == {"runs.csv", "atlas.json"}
+    exact = [r for r in atlas.rows if r["error_rate"] == 0.0]
+    assert all(r["estimate.mass_scale.link2"] == 1.0 for r in exact)
+    assert atlas.held["proposed"][0] == 1.0 and atlas.held["feedforward"][0] == 1.0  # started at the target
+    wrong = [r["estimate.mass_scale.link2"] for r in atlas.rows if r["error_rate"] == 0.3]
+    assert all(0.7 <= f <= 1.3 for f in wrong) and len(set(wrong)) == 2  # one draw per sample, both kinds
+    again = run_chain_atlas(scenario, out=tmp_path / "b", **args)
+    assert (tmp_path / "b" / "runs.csv").read_text() == (tmp_path / "a" / "runs.csv").read_text()
+    assert "rate" in atlas.summary() and atlas.plot().axes[0].lines
+    with pytest.raises(ScenarioError, match="error_rates: give error rates in"):
+        run_chain_atlas(scenario, out=tmp_path / "c", **{**args, "error_rates": [1.5]})
+    assert not (tmp_path / "c").exists()

@@ -87,6 +87,8 @@ def execute(args: argparse.Namespace) -> int:
 
     check_cluster(args)
     the_plant = plant(args)
+    if the_plant.is_chain:
+        return atlas_chain(args, the_plant)
     scenario = load_scenario(args.scenario)
     kinds = controllers(args)
     out = out_folder(args, "atlas", scenario.name, *the_plant.label())
@@ -114,4 +116,30 @@ def execute(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return CHECK_FAILED
+    return 0
+
+
+def atlas_chain(args: argparse.Namespace, the_plant) -> int:
+    """``musculo atlas`` on a chain model: per-body mass errors, local threads."""
+    from ..sweep.chain_atlas import run_chain_atlas
+    from .parsing import UsageError, flag_of, given
+    from .run import chain_scenario
+
+    for dest in ("delays", "settle_by", "kinematics", "noise_seeds", "scheduler", "chunk"):
+        if given(args, dest):
+            raise UsageError(f"{flag_of(args, dest)}: not for a chain model (its atlas varies the masses)")
+    scenario = chain_scenario(args.scenario, the_plant)
+    out = out_folder(args, "atlas", scenario.name, *the_plant.label())
+    keeps(args, f"the rows written so far are kept in {out}; run the same command to resume")
+    atlas = run_chain_atlas(
+        scenario,
+        plant=the_plant,
+        out=out,
+        controllers=controllers(args),
+        progress=not args.quiet,
+        **pick(args, "error_rates", "samples", "seed", "tolerance", "workers"),
+    )
+    atlas.plot(path=out / "atlas.png")
+    print(atlas.summary())
+    print(f"wrote {out}")
     return 0
