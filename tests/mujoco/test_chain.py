@@ -699,6 +699,7 @@ def test_a_chain_atlas_draws_per_body_errors_reproducibly_and_counts_what_holds(
     assert all(0.7 <= f <= 1.3 for f in wrong) and len(set(wrong)) == 2  # one draw per sample, both kinds
     again = run_chain_atlas(scenario, out=tmp_path / "b", **args)
     assert (tmp_path / "b" / "runs.csv").read_text() == (tmp_path / "a" / "runs.csv").read_text()
+    assert again.held == atlas.held and again.median_error_m == atlas.median_error_m
     assert "rate" in atlas.summary() and atlas.plot().axes[0].lines
     with pytest.raises(ScenarioError, match="error_rates: give error rates in"):
         run_chain_atlas(scenario, out=tmp_path / "c", **{**args, "error_rates": [1.5]})

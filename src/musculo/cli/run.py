@@ -6,7 +6,7 @@ import argparse
 
 from .outputs import claimed, keeps, outputs
 from .parsing import CHECK_FAILED, needs, number, option, switch
-from .shared import add_controller, add_out, add_plant, out_folder, plant
+from .shared import add_controller, add_out, add_plant, compiling, out_folder, plant
 
 #: The default ``--tolerance``: steady-state error allowed by ``run --check``, m.
 DEFAULT_TOLERANCE = 0.005
@@ -53,7 +53,8 @@ def execute(args: argparse.Namespace) -> int:
             from ..analysis.equilibrium import equilibrium
 
             print(equilibrium(scenario, controller, plant=the_plant).summary())
-        result = simulate(scenario, controller.kind, plant=the_plant)
+        with compiling(args, "run"):
+            result = simulate(scenario, controller.kind, plant=the_plant)
         keeps(args, f"{out} may hold part of this run's files; run the same command again")
         outputs(out, OUTPUTS, OUTPUTS if args.plot else OUTPUTS[:2])
         result.save(out)
@@ -80,7 +81,8 @@ def run_chain(args: argparse.Namespace, the_plant) -> int:
     out = out_folder(args, scenario.name, scenario.controller.kind, *the_plant.label())
     with claimed(out, folder=True):
         prepared = prepare_chain(the_plant.chain, scenario)
-        result = prepared.run()
+        with compiling(args, "run"):
+            result = prepared.run()
         keeps(args, f"{out} may hold part of this run's files; run the same command again")
         outputs(out, OUTPUTS, OUTPUTS if args.plot else OUTPUTS[:2])
         result.save(out)

@@ -149,6 +149,65 @@ def progress(args: argparse.Namespace, label: str) -> Callable[[str], None]:
     return say
 
 
+#: Seconds a first run may take before it says it is compiling, and between its progress lines.
+COMPILE_NOTE_S = 3.0
+
+
+class compiling:
+    """Say on standard error, while a first run is slow, that the loop is being compiled.
+
+    Numba compiles the closed loop for this machine on the first run in a
+    cache; later runs load it in about a second. A first run that has not
+    finished after :data:`COMPILE_NOTE_S` says so, then the time so far every
+    few seconds, until it returns (nothing with ``--quiet``, nothing when it
+    is quick).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The command's arguments (``--quiet``).
+    label : str
+        The command's name, heading each line.
+    """
+
+    def __init__(self, args: argparse.Namespace, label: str):
+        import threading
+
+        self._label = label
+        self._quiet = bool(getattr(args, "quiet", False))
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._watch, daemon=True)
+
+    def _watch(self) -> None:
+        import time
+
+        start = time.monotonic()
+        if self._done.wait(COMPILE_NOTE_S):
+            return
+        print(
+            f"{self._label}: compiling the loop for this machine (the first run; later runs load it from "
+            "the cache)...",
+            file=sys.stderr,
+            flush=True,
+        )
+        while not self._done.wait(5.0):
+            print(
+                f"{self._label}: still compiling, {time.monotonic() - start:.0f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    def __enter__(self):
+        if not self._quiet:
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._done.set()
+        if self._thread.is_alive():
+            self._thread.join()
+
+
 def add_workers(p) -> None:
     option(p, "--workers", type=whole(1), metavar="N", shown="all cores", help="local threads")
 
