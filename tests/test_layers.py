@@ -48,6 +48,7 @@ UPWARD_ALLOWED = {
     ("mujoco/chain_field.py", "figures"),
     ("mujoco/chain_map.py", "figures"),
     ("mujoco/chain_stability.py", "figures"),
+    ("sweep/chain_atlas.py", "figures"),
 }
 
 
