@@ -269,15 +269,16 @@ class ChainScenario:
 
     Attributes
     ----------
-    name : str
     task : ChainTask
+        Required: a chain arm has no default target.
+    name : str
     controller : ChainController
     estimate : ChainEstimate
     sim : SimSettings
     """
 
+    task: ChainTask
     name: str = "chain"
-    task: ChainTask = field(default_factory=lambda: ChainTask(theta_d={}))
     controller: ChainController = field(default_factory=ChainController)
     estimate: ChainEstimate = field(default_factory=ChainEstimate)
     sim: SimSettings = field(default_factory=lambda: SimSettings(control_period=0.002, substeps=2))
