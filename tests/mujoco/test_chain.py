@@ -704,3 +704,31 @@ def test_a_chain_atlas_draws_per_body_errors_reproducibly_and_counts_what_holds(
     with pytest.raises(ScenarioError, match="error_rates: give error rates in"):
         run_chain_atlas(scenario, out=tmp_path / "c", **{**args, "error_rates": [1.5]})
     assert not (tmp_path / "c").exists()
+
+
+def test_tuning_a_chain_finds_gains_that_settle_where_the_given_ones_do_not(stiff_planar):
+    from musculo.analysis.chain_tune import tune_chain
+
+    chain = stiff_planar
+    plant = musculo.Plant.mujoco(chain.path, hold=())
+    zd = np.array(_z(chain, REACH_PLANAR3))
+    scenario = ChainScenario(
+        task=ChainTask(duration=1.0, theta0=tuple(zd + [0.06, -0.06, 0.06]), theta_d=tuple(zd)),
+        estimate=ChainEstimate(mass_scale=1.1),
+        controller=ChainController(kp=(15.0,), kv=(0.8,), ki=(4.0,), delay=0.02),
+    )
+    given = musculo.simulate_chain(scenario, plant)
+    assert given.metrics()["settled_s"] is None or given.metrics()["settled_s"] > 0.6
+    tuned = tune_chain(scenario, plant, 0.6, tolerance=0.004, budget=36)
+    assert tuned.settled and tuned.evaluations <= 36
+    # the gains found, run again on their own, do what the tuning says
+    again = musculo.simulate_chain(
+        dataclasses.replace(
+            scenario, controller=ChainController(kp=(tuned.kp,), kv=(tuned.kv,), ki=(tuned.ki,), delay=0.02)
+        ),
+        plant,
+    )
+    assert again.metrics()["final_error_m"] == pytest.approx(tuned.metrics["final_error_m"], rel=1e-12)
+    assert np.max(again.error()[again.t >= 0.6]) <= 0.004
+    with pytest.raises(musculo.TuningError, match="settling_time: no gains in the box settle"):
+        tune_chain(scenario, plant, 0.05, tolerance=1e-6, budget=12)

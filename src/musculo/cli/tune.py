@@ -53,6 +53,8 @@ def execute(args: argparse.Namespace) -> int:
     from ..analysis.tune import tune
 
     the_plant = plant(args)
+    if the_plant.is_chain:
+        return tune_chain_command(args, the_plant)
     source = Path(args.scenario).stem if args.scenario.lower().endswith(".toml") else args.scenario
     out = out_folder(args, "tune", source, *the_plant.label())
     with claimed(out, folder=True):
@@ -67,4 +69,36 @@ def execute(args: argparse.Namespace) -> int:
         tuning.save(out)
     print(tuning.summary())
     print(f"wrote {out / 'tuned.toml'} and {out / 'tuning.json'}")
+    return 0
+
+
+def tune_chain_command(args: argparse.Namespace, the_plant) -> int:
+    """``musculo tune`` of a chain scenario's gains (one for every axis), by --settling-time."""
+    from ..analysis.chain_tune import tune_chain
+    from .parsing import UsageError, flag_of, given
+    from .run import chain_scenario
+
+    for dest in ("match", "full", "controller"):
+        if given(args, dest):
+            raise UsageError(f"{flag_of(args, dest)}: not for a chain model (it tunes one gain per term)")
+    if args.settling_time is None:
+        raise UsageError("--settling-time: a chain's tuning needs it")
+    scenario = chain_scenario(args.scenario, the_plant)
+    out = out_folder(args, "tune", scenario.name, *the_plant.label())
+    with claimed(out, folder=True):
+        tuning = tune_chain(
+            scenario,
+            the_plant,
+            args.settling_time,
+            progress=None
+            if args.quiet
+            else (
+                lambda done, n: print(f"tune: {done}/{n} runs", file=sys.stderr) if done % 12 == 0 else None
+            ),
+            **pick(args, "tolerance", "seed", "budget"),
+        )
+        keeps(args, f"{out} may hold part of this command's files; run the same command again")
+        tuning.save(out)
+    print(tuning.summary())
+    print(f"wrote {out / 'tuning.json'}")
     return 0
