@@ -330,8 +330,8 @@ class MujocoSource:
                 "the model's actuators are motors",
                 field="controller.activation",
             )
-        start, x0 = user.target(scenario.task, "start")
-        theta_d, xd = user.target(scenario.task, "target")
+        start, x0 = self._target(user, dt, scenario.task, "start")
+        theta_d, xd = self._target(user, dt, scenario.task, "target")
         scenario = posed(scenario, x0, xd)
         theta0 = start if theta0 is None else theta0
         if uf is None:
@@ -416,40 +416,67 @@ class MujocoSource:
             scenario = dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, substeps=int(n)))
         return scenario
 
+    def _target(self, user, dt, task, which: str):
+        """``user.target(task, which)``, computed once per point or posture of a batch (the same bits)."""
+        given = (task.x0, task.theta0) if which == "start" else (task.xd, task.theta_d)
+        key = ("target", which, dt, given)
+        if key not in self._cache:
+            self._cache[key] = user.target(task, which)
+        theta, x = self._cache[key]
+        return np.array(theta, copy=True), (np.array(x, copy=True) if isinstance(x, np.ndarray) else x)
+
     def _say_field(self, user, scenario, controller, uf, theta_d) -> None:
         """Warn when contacts act at theta_d, and when the feed-forward's field is not stable there.
 
         The contacts' line names each pair (bodies and geoms) and their
         torque: the arm comes to rest where they and the field balance
-        (:mod:`musculo.mujoco.model_forces`), not at theta_d.
+        (:mod:`musculo.mujoco.model_forces`), not at theta_d. Runs of a batch
+        with the same u_f, target and mapping share the check: it is made once
+        and said for each.
         """
+        key = (
+            "field",
+            np.asarray(uf, dtype=float).tobytes(),
+            np.asarray(theta_d, dtype=float).tobytes(),
+            controller.activation,
+            controller.internal_force is not None,
+            scenario.sim.control_period / scenario.sim.substeps,
+        )
+        said = self._cache.get(key)
+        if said is None:
+            said = self._cache[key] = self._check_field(user, scenario, controller, uf, theta_d)
+        for warning in said:
+            warnings.warn(warning, stacklevel=3)
+
+    def _check_field(self, user, scenario, controller, uf, theta_d) -> list:
+        """The warnings of :meth:`_say_field` (contacts at theta_d, a field not stable there), unsaid."""
         from .model_forces import ModelField
 
+        said = []
         alpha, _, _ = feedforward_tensions(scenario, controller, uf)
         field = ModelField(user, alpha, controller.activation)
         contacts = field.contact_text(theta_d)
         if contacts:
-            warnings.warn(
+            said.append(
                 SetupWarning(
                     contacts + f"; the arm rests where they balance it (musculo field --model {self.path})",
                     field=f"model {self.path!r}",
-                ),
-                stacklevel=3,
+                )
             )
         K = field.stiffness(theta_d)
         eigs = np.linalg.eigvalsh(K)
         if eigs[0] > 0.0:
-            return
+            return said
         which = "controller.internal_force" if controller.internal_force is not None else "controller.gamma"
-        warnings.warn(
+        said.append(
             SetupWarning(
                 f"the feed-forward's field is not stable at x_d: its joint stiffness there has eigenvalues "
                 f"{np.round(eigs, 3).tolist()} N m/rad (not positive definite), so u_f pushes the arm away "
                 "and only the feedback can hold it (musculo field --model says more)",
                 field=which,
-            ),
-            stacklevel=3,
+            )
         )
+        return said
 
 
 #: A decimal number in a message (not part of a word): 1.4009999999999998, -0.25, 1e-05.
