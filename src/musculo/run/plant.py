@@ -112,8 +112,11 @@ class Plant:
         if self.kind == "builtin":
             if self.model is not None:
                 raise PlantError("a model file is run by the MuJoCo plant (Plant.mujoco)", field="model")
-            if user:
-                raise PlantError("only with a user's MuJoCo model (Plant.mujoco(model, ...))", field=user[0])
+            if user or self.hold is not None:
+                raise PlantError(
+                    "only with a user's MuJoCo model (Plant.mujoco(model, ...))",
+                    field=user[0] if user else "hold",
+                )
             return
         if self.model is None and (user or self.hold is not None):
             raise PlantError(
