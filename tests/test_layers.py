@@ -49,6 +49,7 @@ UPWARD_ALLOWED = {
     ("mujoco/chain_map.py", "figures"),
     ("mujoco/chain_stability.py", "figures"),
     ("sweep/chain_atlas.py", "figures"),
+    ("analysis/chain_tune.py", "figures"),
 }
 
 
