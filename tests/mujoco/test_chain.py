@@ -571,7 +571,8 @@ def test_the_live_controller_driving_mujoco_is_the_compiled_loop_without_delay(s
 
 
 def test_a_muscle_control_range_above_zero_is_the_lowest_activation_of_the_design_and_the_loop(tmp_path):
-    """MyoSuite's muscles take controls in [0.001, 1]: the balance must count the floor's force, or it drifts."""
+    """MyoSuite's muscles take controls in [0.001, 1]: the balance must count the floor's force,
+    or it drifts."""
     stiff = '<muscle ctrllimited="true" ctrlrange="0.05 1" range="0.5 1.6" lmin="0.1" lmax="1.9" '
     chain = ChainModel.load(_file(tmp_path, "floor.xml", three_link_planar_xml().replace("<muscle ", stiff)))
     zd = tuple(_z(chain, REACH_PLANAR3))
