@@ -26,7 +26,8 @@ GRID = [
 N_RUNS = 20
 #: Kills per test; each comes once the results file holds a few more rows than before it started
 #: (a moment of the sweep's own progress, never of the clock), so it always falls inside the sweep.
-KILLS = 3
+#: Two: the second kills a sweep that resumed the first one's file, and resumes are resumed too.
+KILLS = 2
 #: The longest a test that waits for a sweep's progress may take, s (pytest-timeout fails it then):
 #: ample on a machine four times slower than a loaded one.
 PATIENCE = 600
@@ -109,13 +110,9 @@ def test_sweep_killed_at_random_moments_resumes_to_the_uninterrupted_file(tmp_pa
         assert target < N_RUNS
         assert _kill_after_rows(_sweep(out, "--chunk", "2", scenario=short), out, target)
         _check_results_file(out)
-    done = subprocess.run(
-        _sweep(out, "--chunk", "2", "--plot", scenario=short),
-        env=_env(),
-        capture_output=True,
-        text=True,
-    )
-    assert done.returncode == 0, done.stderr
+    # the last resume runs to the end (in this process, as the reference: the command's own code)
+    status = main(_sweep(out, "--chunk", "2", "--plot", scenario=short)[3:])
+    assert status == 0, capsys.readouterr().err
     assert _check_results_file(out) == ""
     files = check_whole(out.parent)
     assert "tmp" not in files or all(p.suffix == ".png" for p in files["tmp"])
