@@ -52,6 +52,56 @@ def hill_paper_runs():
     return out
 
 
+#: The thread-count calls of the OpenBLAS builds numpy and scipy bring (and of a plain OpenBLAS).
+_OPENBLAS_CALLS = (
+    ("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+    ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
+    ("openblas_get_num_threads", "openblas_set_num_threads"),
+)
+
+
+def _openblas_threads():
+    """(get, set) of the thread count of every OpenBLAS loaded in this process; none off Linux."""
+    import ctypes
+
+    import scipy.linalg  # noqa: F401  (scipy loads its own OpenBLAS)
+
+    try:
+        maps = Path("/proc/self/maps").read_text().splitlines()
+    except OSError:
+        return []
+    paths = sorted({line.split()[-1] for line in maps if "openblas" in line.split()[-1].lower()})
+    found = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for get, set_ in _OPENBLAS_CALLS:
+            if hasattr(lib, get) and hasattr(lib, set_):
+                found.append((getattr(lib, get), getattr(lib, set_)))
+                break
+    return found
+
+
+@pytest.fixture(scope="module")
+def one_blas_thread():
+    """BLAS on one thread for a module's tests (``pytestmark = pytest.mark.usefixtures(...)``).
+
+    For the modules of dense eigenproblems (the delay maps): under pytest-xdist each worker is a
+    process of its own, and BLAS threads on top of them outnumber the cores and wait for each other,
+    so that an eigenproblem of a tenth of a second takes seconds. The counts are set back after the
+    module. Where no OpenBLAS is found (another BLAS, not Linux) nothing changes.
+    """
+    calls = _openblas_threads()
+    before = [get() for get, _ in calls]
+    for _, set_ in calls:
+        set_(1)
+    yield
+    for (_, set_), count in zip(calls, before, strict=True):
+        set_(count)
+
+
 def _check_csv(path):
     import csv
 

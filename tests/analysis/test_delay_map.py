@@ -9,6 +9,9 @@ from musculo.analysis.delay_map import DENSE_LIMIT, DelayMap
 from musculo.analysis.stability import _analyse
 from musculo.sim.prepare import resolve
 
+#: Dense eigenproblems of the delay maps: on one BLAS thread (tests/conftest.py, one_blas_thread).
+pytestmark = pytest.mark.usefixtures("one_blas_thread")
+
 
 def scalar(a: float) -> DelayMap:
     """x_{k+1} = x_k - a x_{k-D}: the delayed integrator."""

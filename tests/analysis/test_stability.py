@@ -23,6 +23,9 @@ from musculo.physics.kinematics import end_point
 from musculo.physics.muscles import moment_arms
 from musculo.sim.prepare import resolve
 
+#: Dense eigenproblems of the delay maps: on one BLAS thread (tests/conftest.py, one_blas_thread).
+pytestmark = pytest.mark.usefixtures("one_blas_thread")
+
 TS = 1e-3
 
 

@@ -22,6 +22,9 @@ from musculo.sim.prepare import resolve  # noqa: E402
 sys.path.insert(0, str(Path(__file__).parent))
 from models import wrapping_arm_xml  # noqa: E402
 
+#: Dense eigenproblems of the delay maps: on one BLAS thread (tests/conftest.py, one_blas_thread).
+pytestmark = pytest.mark.usefixtures("one_blas_thread")
+
 TS = 1e-3
 #: A task the wrapping-tendon fixture holds stably (its upright postures are not: gravity and the
 #: wrapping tendons give the feed-forward a negative stiffness there): the forearm forward, stiffer
