@@ -74,9 +74,13 @@ def main() -> None:
 
     for name, fn in (("planar MuJoCo loop (simulate_many)", planar), ("chain loop (thread pool)", chained)):
         one, two = [], []
-        for _ in range(args.rounds):
-            one.append(fn(1))
-            two.append(fn(2))
+        for r in range(args.rounds):  # in turns, each order as often
+            if r % 2:
+                two.append(fn(2))
+                one.append(fn(1))
+            else:
+                one.append(fn(1))
+                two.append(fn(2))
         a, b = statistics.median(one), statistics.median(two)
         print(f"{name:38s} {args.runs} runs: 1 thread {a:6.2f} s, 2 threads {b:6.2f} s", end="")
         print(f", speed-up {a / b:4.2f}x")
