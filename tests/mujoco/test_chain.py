@@ -208,6 +208,14 @@ def test_inverse_kinematics_reaches_the_target_inside_the_ranges_closest_to_the_
     assert np.linalg.norm(found - start) <= np.linalg.norm(known - start) + 1e-9
     with pytest.raises(PlantError, match=r"task.xd: no posture inside the joint ranges.*mm away"):
         G.inverse_kinematics(target + np.array([0.0, 0.0, 5.0]), start)
+    # a planar chain: its plane's normal is no constraint (its row of J is zero), a target off the plane
+    # is refused by its distance
+    planar = ChainGeometry(ChainModel.load(models["planar3"]))
+    z = _z(planar.chain, REACH_PLANAR3)
+    moved = planar.end_point(z) + np.array([0.02, 0.0, -0.01])
+    np.testing.assert_allclose(planar.end_point(planar.inverse_kinematics(moved, z)), moved, atol=1e-9)
+    with pytest.raises(PlantError, match=r"closest found 30 mm away"):
+        planar.inverse_kinematics(planar.end_point(z) + np.array([0.0, 0.03, 0.0]), z)
 
 
 # ---------------------------------------------------------------------------
@@ -732,3 +740,23 @@ def test_tuning_a_chain_finds_gains_that_settle_where_the_given_ones_do_not(stif
     assert np.max(again.error()[again.t >= 0.6]) <= 0.004
     with pytest.raises(musculo.TuningError, match="settling_time: no gains in the box settle"):
         tune_chain(scenario, plant, 0.05, tolerance=1e-6, budget=12)
+
+
+def test_the_plane_map_puts_each_target_where_it_says_and_agrees_with_the_field_there(stiff_planar):
+    from musculo.mujoco.chain_field import chain_field
+    from musculo.mujoco.chain_map import chain_target_map
+
+    chain = stiff_planar
+    scenario = _held_scenario(chain)
+    fmap = chain_target_map(chain, scenario, axes=("x", "z"), span=0.03, grid=3)
+    assert fmap.plane and fmap.joints == ("x", "z") and fmap.a[0] == pytest.approx(-0.03)
+    G = ChainGeometry(chain)
+    xd = G.end_point(_z(chain, REACH_PLANAR3))
+    point = xd + np.array([fmap.a[2], 0.0, fmap.b[0]])
+    zd = G.inverse_kinematics(point, _z(chain, REACH_PLANAR3))
+    one = chain_field(chain, dataclasses.replace(scenario, task=ChainTask(theta_d=tuple(zd))))
+    np.testing.assert_allclose(one.design.xd, point, atol=1e-6)
+    assert "2,0" not in fmap.reasons and fmap.lam_min[2, 0] == pytest.approx(one.design.lam_min, rel=1e-6)
+    with pytest.raises(ParameterError, match="axes: expected two different axes"):
+        chain_target_map(chain, scenario, axes=("x", "x"))
+    assert "plane of targets" in fmap.summary() and fmap.plot().axes

@@ -60,6 +60,15 @@ def add(p) -> None:
     add_out(p, what="output folder", shown="out/field-SCENARIO")
     option(
         p,
+        "--map-plane",
+        metavar="A1,A2",
+        type=_axis_pair,
+        shown="no map",
+        help="a chain model: also map the feed-forward over --grid x --grid end-point targets within "
+        "5 cm of the target along these two world axes, e.g. x,z (DIR/field_map.json, field_map.png)",
+    )
+    option(
+        p,
         "--map-joints",
         metavar="J1,J2",
         type=_joint_pair,
@@ -102,6 +111,13 @@ def add(p) -> None:
     options(p).aliases.update({"duration": "--basin-duration"})
 
 
+def _axis_pair(text: str) -> tuple[str, str]:
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    if len(names) != 2 or names[0] == names[1] or any(n not in ("x", "y", "z") for n in names):
+        raise argparse.ArgumentTypeError(f"expected two different world axes of x, y, z, got {text!r}")
+    return names
+
+
 def _joint_pair(text: str) -> tuple[str, str]:
     names = tuple(t.strip() for t in text.split(",") if t.strip())
     if len(names) != 2:
@@ -139,8 +155,11 @@ def execute(args: argparse.Namespace) -> int:
     the_plant = plant(args)
     if the_plant.is_chain:
         return field_chain(args, the_plant)
-    if args.map_joints is not None:
-        raise UsageError("--map-joints: for a chain model (a planar arm maps its targets with --grid)")
+    for dest in ("map_joints", "map_plane"):
+        if getattr(args, dest) is not None:
+            raise UsageError(
+                f"{flag_of(args, dest)}: for a chain model (a planar arm maps its targets with --grid)"
+            )
     scenario = load_scenario(args.scenario)
     feedforward_part(scenario.controller(args.controller))
     out = out_folder(args, "field", scenario.name, *the_plant.label())
@@ -213,14 +232,16 @@ def execute(args: argparse.Namespace) -> int:
 def field_chain(args: argparse.Namespace, the_plant) -> int:
     """``musculo field`` on a chain model: the feed-forward's design, rest posture and stiffness."""
     from ..mujoco.chain_field import chain_field
-    from ..mujoco.chain_map import chain_field_map
+    from ..mujoco.chain_map import chain_field_map, chain_target_map
     from .run import chain_scenario
 
     for dest in ("gamma_range", "basin"):
         if given(args, dest):
             raise UsageError(f"{flag_of(args, dest)}: drawn for planar arms; a chain maps --map-joints")
-    if given(args, "grid") and args.map_joints is None:
-        raise UsageError("--grid: a chain's map needs --map-joints J1,J2")
+    if given(args, "grid") and args.map_joints is None and args.map_plane is None:
+        raise UsageError("--grid: a chain's map needs --map-joints J1,J2 or --map-plane A1,A2")
+    if args.map_joints is not None and args.map_plane is not None:
+        raise UsageError("--map-plane: give --map-joints or --map-plane, not both")
     scenario = chain_scenario(args.scenario, the_plant)
     out = out_folder(args, "field", scenario.name, *the_plant.label())
     say = progress(args, "field")
@@ -228,6 +249,16 @@ def field_chain(args: argparse.Namespace, the_plant) -> int:
         # everything is computed before anything is written: a refused input leaves no file
         result = chain_field(the_plant.chain, scenario)
         fmap = None
+
+        def every(done, n):
+            return say(f"{done}/{n} targets") if done % max(1, n // 10) == 0 else None
+
+        if args.map_plane is not None:
+            total = args.grid * args.grid
+            say(f"map: the feed-forward at {total} end-point targets of the {''.join(args.map_plane)} plane")
+            fmap = chain_target_map(
+                the_plant.chain, scenario, axes=args.map_plane, grid=args.grid, progress=every
+            )
         if args.map_joints is not None:
             total = args.grid * args.grid
             say(f"map: the feed-forward at {total} targets of {args.map_joints[0]} x {args.map_joints[1]}")
@@ -236,7 +267,7 @@ def field_chain(args: argparse.Namespace, the_plant) -> int:
                 scenario,
                 joints=args.map_joints,
                 grid=args.grid,
-                progress=lambda done, n: say(f"{done}/{n} targets") if done % max(1, n // 10) == 0 else None,
+                progress=every,
             )
         result.save(out)
         result.plot(path=out / "field.png")

@@ -108,8 +108,9 @@ def plot_chain_field_map(fmap, *, path: str | Path | None = None) -> Figure:
         aa, bb = np.meshgrid(fmap.a, fmap.b)
         ax.scatter(aa[unstable], bb[unstable], marker="x", color="red", label="not stable at rest")
         ax.legend(fontsize="small")
-    ax.set_xlabel(f"{fmap.joints[0]} (rad)")
-    ax.set_ylabel(f"{fmap.joints[1]} (rad)")
+    unit = "m from the target" if fmap.plane else "rad"
+    ax.set_xlabel(f"{fmap.joints[0]} ({unit})")
+    ax.set_ylabel(f"{fmap.joints[1]} ({unit})")
     ax.set_title(f"{fmap.scenario} on {fmap.model}")
     fig.tight_layout()
     if path is not None:

@@ -353,11 +353,16 @@ class ChainGeometry:
             for a, b in zip(self.lower, self.upper, strict=True)
         ]
 
+        # the world axes the chain moves the end point along: a planar chain's normal is left out, as
+        # its row of J is zero everywhere and would make the constraints' Jacobian singular
+        J0 = self.end_and_jacobian(start)[1]
+        rows = np.linalg.norm(J0, axis=1) > 1e-9 * max(1.0, float(np.abs(J0).max()))
+
         def residual(z):
-            return self.end_point(z) - xd
+            return (self.end_point(z) - xd)[rows]
 
         def jac(z):
-            return self.end_and_jacobian(z)[1]
+            return self.end_and_jacobian(z)[1][rows]
 
         coupled = self._coupled_ranges()
 
@@ -387,7 +392,7 @@ class ChainGeometry:
                 method="SLSQP",
                 options={"maxiter": 500, "ftol": 1e-12},
             )
-            err = float(np.linalg.norm(residual(res.x)))
+            err = float(np.linalg.norm(self.end_point(res.x) - xd))
             if err < tol and (best is None or np.sum((res.x - start) ** 2) < np.sum((best - start) ** 2)):
                 best, best_err = res.x, err
             best_err = min(best_err, err)

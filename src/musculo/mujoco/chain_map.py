@@ -27,7 +27,7 @@ from .chain_geometry import ChainGeometry
 from .chain_model import ChainModel
 from .chain_run import held_at_start, postures
 
-__all__ = ["MAX_MAP_GRID", "ChainFieldMap", "chain_field_map"]
+__all__ = ["MAX_MAP_GRID", "ChainFieldMap", "chain_field_map", "chain_target_map"]
 
 #: The most targets per joint of a map.
 MAX_MAP_GRID = 50
@@ -41,7 +41,9 @@ class ChainFieldMap:
     ----------
     scenario, model : str
     joints : (str, str)
-        The two joints varied; ``a`` (grid,) and ``b`` (grid,) their target angles, rad.
+        The two joints varied; ``a`` (grid,) and ``b`` (grid,) their target angles, rad. For a
+        map over a plane of targets (``plane``), the two world axes and the end point's offsets
+        from the scenario's target along them, m.
     lam_min : (grid, grid) N m/rad
         Smallest stiffness eigenvalue at each target (NaN where refused), row i for a[i].
     error_m : (grid, grid) m
@@ -60,15 +62,17 @@ class ChainFieldMap:
     error_m: np.ndarray
     stable: np.ndarray
     reasons: dict
+    plane: bool = False
 
     def summary(self) -> str:
         """A few lines: how much of the grid the feed-forward holds, and its range of stiffness."""
         total = self.lam_min.size
         held = int(self.stable.sum())
         finite = self.lam_min[np.isfinite(self.lam_min)]
+        over = "a plane of targets" if self.plane else "two joints' targets"
         lines = [
-            f"{self.scenario} on {self.model}: the feed-forward over {self.joints[0]} x {self.joints[1]}, "
-            f"{len(self.a)} x {len(self.b)} targets",
+            f"{self.scenario} on {self.model}: the feed-forward over {over}, "
+            f"{self.joints[0]} x {self.joints[1]}, {len(self.a)} x {len(self.b)} targets",
             f"  stable at {held} of {total}; refused at {len(self.reasons)}",
         ]
         if finite.size:
@@ -91,6 +95,7 @@ class ChainFieldMap:
             "error_m": plain(self.error_m),
             "stable": self.stable.tolist(),
             "reasons": dict(self.reasons),
+            "plane": self.plane,
         }
 
     def save(self, folder: str | Path) -> Path:
@@ -205,4 +210,100 @@ def chain_field_map(
         error_m=err,
         stable=stable,
         reasons=reasons,
+    )
+
+
+#: The world axes a plane of targets may span.
+AXES = ("x", "y", "z")
+
+
+def chain_target_map(
+    chain: ChainModel,
+    scenario,
+    *,
+    axes: tuple[str, str] = ("x", "z"),
+    span: float = 0.05,
+    grid: int = 5,
+    progress=None,
+) -> ChainFieldMap:
+    """The feed-forward's field over a plane of end-point targets around the scenario's target.
+
+    Each target is the scenario's end point moved by (a, b) along two world
+    axes, a and b in [-span, span]; its posture is the one inside the joint
+    ranges closest to the scenario's target posture that reaches it (inverse
+    kinematics), then designed and rested as by
+    :func:`~musculo.mujoco.chain_field.chain_field`. A target no posture
+    reaches is refused there, with its reason.
+
+    Parameters
+    ----------
+    chain : ChainModel
+    scenario : ChainScenario
+    axes : (str, str)
+        Two of "x", "y", "z".
+    span : float
+        Half the side of the plane, m, in (0, 1].
+    grid : int
+        Targets per axis, 2 to :data:`MAX_MAP_GRID`.
+    progress : callable, optional
+        Called with (done, total) after each target.
+
+    Returns
+    -------
+    ChainFieldMap
+        With ``plane`` True: ``joints`` the axes, ``a`` and ``b`` the offsets (m).
+
+    Raises
+    ------
+    ParameterError
+        Axes that are not two different world axes, a span or grid out of bounds.
+    """
+    if isinstance(grid, bool) or not isinstance(grid, int) or not 2 <= grid <= MAX_MAP_GRID:
+        raise ParameterError(f"expected a whole number from 2 to {MAX_MAP_GRID}, got {grid!r}", field="grid")
+    axes = tuple(axes)
+    if len(axes) != 2 or axes[0] == axes[1] or any(a not in AXES for a in axes):
+        raise ParameterError(f"expected two different axes of x, y, z, got {axes!r}", field="axes")
+    if isinstance(span, bool) or not isinstance(span, (int, float)) or not 0.0 < span <= 1.0:
+        raise ParameterError(f"expected a half-side in (0, 1] m, got {span!r}", field="span")
+    chain, scenario = held_at_start(chain, scenario)
+    G = ChainGeometry(chain)
+    _, target = postures(G, scenario.task)
+    xd = G.end_point(target)
+    offsets = np.linspace(-float(span), float(span), grid)
+    lam = np.full((grid, grid), np.nan)
+    err = np.full((grid, grid), np.nan)
+    stable = np.zeros((grid, grid), dtype=bool)
+    reasons: dict[str, str] = {}
+    k0, k1 = AXES.index(axes[0]), AXES.index(axes[1])
+    for i, a in enumerate(offsets):
+        for j, b in enumerate(offsets):
+            point = xd.copy()
+            point[k0] += a
+            point[k1] += b
+            try:
+                zd = G.inverse_kinematics(point, target, name="task.xd")
+                task = dataclasses.replace(scenario.task, theta_d=tuple(zd), xd=None)
+                f = chain_field(chain, dataclasses.replace(scenario, task=task))
+            except MusculoError as exc:
+                reasons[f"{i},{j}"] = exc.problem
+            else:
+                lam[i, j] = f.design.lam_min
+                if f.found:
+                    err[i, j] = f.error_m
+                    stable[i, j] = f.stable
+                else:
+                    reasons[f"{i},{j}"] = f.reason
+            if progress is not None:
+                progress(i * grid + j + 1, grid * grid)
+    return ChainFieldMap(
+        scenario=scenario.name,
+        model=Path(chain.path).name,
+        joints=axes,
+        a=offsets,
+        b=offsets.copy(),
+        lam_min=lam,
+        error_m=err,
+        stable=stable,
+        reasons=reasons,
+        plane=True,
     )
