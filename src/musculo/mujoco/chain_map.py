@@ -112,6 +112,11 @@ class ChainFieldMap:
         return plot_chain_field_map(self, path=path)
 
 
+def _check_grid(grid) -> None:
+    if isinstance(grid, bool) or not isinstance(grid, int) or not 2 <= grid <= MAX_MAP_GRID:
+        raise ParameterError(f"expected a whole number from 2 to {MAX_MAP_GRID}, got {grid!r}", field="grid")
+
+
 def chain_field_map(
     chain: ChainModel,
     scenario,
@@ -148,8 +153,7 @@ def chain_field_map(
         A joint that is not independent, twice the same joint, a grid out of
         bounds, a span outside the joint's range or a joint without one.
     """
-    if isinstance(grid, bool) or not isinstance(grid, int) or not 2 <= grid <= MAX_MAP_GRID:
-        raise ParameterError(f"expected a whole number from 2 to {MAX_MAP_GRID}, got {grid!r}", field="grid")
+    _check_grid(grid)
     chain, scenario = held_at_start(chain, scenario)
     joints = tuple(joints)
     if len(joints) != 2 or joints[0] == joints[1]:
@@ -177,17 +181,30 @@ def chain_field_map(
             a, b = lo + pad, hi - pad
         axes.append(np.linspace(a, b, grid))
     _, target = postures(G, scenario.task)
-    lam = np.full((grid, grid), np.nan)
-    err = np.full((grid, grid), np.nan)
-    stable = np.zeros((grid, grid), dtype=bool)
+
+    def posture(a, b):
+        zd = np.array(target)
+        zd[idx[0]], zd[idx[1]] = a, b
+        return zd
+
+    return _map(chain, scenario, joints, axes[0], axes[1], posture, plane=False, progress=progress)
+
+
+def _map(chain, scenario, names, a_values, b_values, posture, *, plane: bool, progress) -> ChainFieldMap:
+    """The field at the target posture ``posture(a, b)`` of each grid point: the map's one loop.
+
+    A posture that cannot be had, or a field the design refuses, leaves NaN there and its reason.
+    """
+    grid_a, grid_b = len(a_values), len(b_values)
+    lam = np.full((grid_a, grid_b), np.nan)
+    err = np.full((grid_a, grid_b), np.nan)
+    stable = np.zeros((grid_a, grid_b), dtype=bool)
     reasons: dict[str, str] = {}
-    total = grid * grid
-    for i, a in enumerate(axes[0]):
-        for j, b in enumerate(axes[1]):
-            zd = np.array(target)
-            zd[idx[0]], zd[idx[1]] = a, b
-            task = dataclasses.replace(scenario.task, theta_d=tuple(zd), xd=None)
+    total = grid_a * grid_b
+    for i, a in enumerate(a_values):
+        for j, b in enumerate(b_values):
             try:
+                task = dataclasses.replace(scenario.task, theta_d=tuple(posture(a, b)), xd=None)
                 f = chain_field(chain, dataclasses.replace(scenario, task=task))
             except MusculoError as exc:
                 reasons[f"{i},{j}"] = exc.problem
@@ -199,17 +216,18 @@ def chain_field_map(
                 else:
                     reasons[f"{i},{j}"] = f.reason
             if progress is not None:
-                progress(i * grid + j + 1, total)
+                progress(i * grid_b + j + 1, total)
     return ChainFieldMap(
         scenario=scenario.name,
         model=Path(chain.path).name,
-        joints=joints,
-        a=axes[0],
-        b=axes[1],
+        joints=tuple(names),
+        a=np.array(a_values),
+        b=np.array(b_values),
         lam_min=lam,
         error_m=err,
         stable=stable,
         reasons=reasons,
+        plane=plane,
     )
 
 
@@ -258,8 +276,7 @@ def chain_target_map(
     ParameterError
         Axes that are not two different world axes, a span or grid out of bounds.
     """
-    if isinstance(grid, bool) or not isinstance(grid, int) or not 2 <= grid <= MAX_MAP_GRID:
-        raise ParameterError(f"expected a whole number from 2 to {MAX_MAP_GRID}, got {grid!r}", field="grid")
+    _check_grid(grid)
     axes = tuple(axes)
     if len(axes) != 2 or axes[0] == axes[1] or any(a not in AXES for a in axes):
         raise ParameterError(f"expected two different axes of x, y, z, got {axes!r}", field="axes")
@@ -270,40 +287,12 @@ def chain_target_map(
     _, target = postures(G, scenario.task)
     xd = G.end_point(target)
     offsets = np.linspace(-float(span), float(span), grid)
-    lam = np.full((grid, grid), np.nan)
-    err = np.full((grid, grid), np.nan)
-    stable = np.zeros((grid, grid), dtype=bool)
-    reasons: dict[str, str] = {}
     k0, k1 = AXES.index(axes[0]), AXES.index(axes[1])
-    for i, a in enumerate(offsets):
-        for j, b in enumerate(offsets):
-            point = xd.copy()
-            point[k0] += a
-            point[k1] += b
-            try:
-                zd = G.inverse_kinematics(point, target, name="task.xd")
-                task = dataclasses.replace(scenario.task, theta_d=tuple(zd), xd=None)
-                f = chain_field(chain, dataclasses.replace(scenario, task=task))
-            except MusculoError as exc:
-                reasons[f"{i},{j}"] = exc.problem
-            else:
-                lam[i, j] = f.design.lam_min
-                if f.found:
-                    err[i, j] = f.error_m
-                    stable[i, j] = f.stable
-                else:
-                    reasons[f"{i},{j}"] = f.reason
-            if progress is not None:
-                progress(i * grid + j + 1, grid * grid)
-    return ChainFieldMap(
-        scenario=scenario.name,
-        model=Path(chain.path).name,
-        joints=axes,
-        a=offsets,
-        b=offsets.copy(),
-        lam_min=lam,
-        error_m=err,
-        stable=stable,
-        reasons=reasons,
-        plane=True,
-    )
+
+    def posture(a, b):
+        point = xd.copy()
+        point[k0] += a
+        point[k1] += b
+        return G.inverse_kinematics(point, target, name="task.xd")
+
+    return _map(chain, scenario, axes, offsets, offsets, posture, plane=True, progress=progress)
