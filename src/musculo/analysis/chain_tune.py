@@ -87,21 +87,9 @@ class ChainTuning:
 
     def plot(self, path: str | Path | None = None):
         """The gains as three bars (log scale); a matplotlib Figure."""
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+        from ..figures.chain import plot_chain_tuning
 
-        from ..figures.plots import save_figure
-
-        fig = Figure(figsize=(5, 3.5))
-        FigureCanvasAgg(fig)
-        ax = fig.subplots()
-        ax.bar(["Kp", "Kv", "Ki"], [self.kp, self.kv, self.ki])
-        ax.set_yscale("log")
-        ax.set_title(self.summary().split(":")[0])
-        fig.tight_layout()
-        if path is not None:
-            save_figure(fig, path)
-        return fig
+        return plot_chain_tuning(self, path=path)
 
 
 def _cost(result, settling_time: float, tolerance: float) -> float:

@@ -9,7 +9,13 @@ from matplotlib.figure import Figure
 
 from .plots import save_figure
 
-__all__ = ["plot_chain_field", "plot_chain_field_map", "plot_chain_run"]
+__all__ = [
+    "plot_chain_atlas",
+    "plot_chain_field",
+    "plot_chain_field_map",
+    "plot_chain_run",
+    "plot_chain_tuning",
+]
 
 
 def plot_chain_run(result, *, path: str | Path | None = None) -> Figure:
@@ -112,6 +118,62 @@ def plot_chain_field_map(fmap, *, path: str | Path | None = None) -> Figure:
     ax.set_xlabel(f"{fmap.joints[0]} ({unit})")
     ax.set_ylabel(f"{fmap.joints[1]} ({unit})")
     ax.set_title(f"{fmap.scenario} on {fmap.model}")
+    fig.tight_layout()
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+def plot_chain_atlas(atlas, *, path: str | Path | None = None) -> Figure:
+    """The share of runs that hold against the mass-error rate, one line per controller.
+
+    Parameters
+    ----------
+    atlas : musculo.sweep.chain_atlas.ChainAtlas
+        The atlas.
+    path : str or Path, optional
+        Where to save the figure (its suffix picks the format).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(6, 4))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    for c in atlas.controllers:
+        ax.plot(atlas.rates, [100 * h for h in atlas.held[c]], marker="o", label=c)
+    ax.set_xlabel("mass error rate r (every body within 1 ± r)")
+    ax.set_ylabel(f"runs within {1e3 * atlas.tolerance:g} mm (%)")
+    ax.set_ylim(-5, 105)
+    ax.legend()
+    ax.set_title(f"{atlas.scenario} on {atlas.model}")
+    fig.tight_layout()
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+def plot_chain_tuning(tuning, *, path: str | Path | None = None) -> Figure:
+    """The gains a chain tuning found, as three bars on a log scale.
+
+    Parameters
+    ----------
+    tuning : musculo.analysis.chain_tune.ChainTuning
+        The tuning.
+    path : str or Path, optional
+        Where to save the figure (its suffix picks the format).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(5, 3.5))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    ax.bar(["Kp", "Kv", "Ki"], [tuning.kp, tuning.kv, tuning.ki])
+    ax.set_yscale("log")
+    ax.set_title(tuning.summary().split(":")[0])
     fig.tight_layout()
     if path is not None:
         save_figure(fig, path)

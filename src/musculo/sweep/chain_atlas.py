@@ -96,25 +96,9 @@ class ChainAtlas:
 
     def plot(self, path: str | Path | None = None):
         """The share of runs that hold against the error rate, one line per controller; a Figure."""
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+        from ..figures.chain import plot_chain_atlas
 
-        from ..figures.plots import save_figure
-
-        fig = Figure(figsize=(6, 4))
-        FigureCanvasAgg(fig)
-        ax = fig.subplots()
-        for c in self.controllers:
-            ax.plot(self.rates, [100 * h for h in self.held[c]], marker="o", label=c)
-        ax.set_xlabel("mass error rate r (every body within 1 ± r)")
-        ax.set_ylabel(f"runs within {1e3 * self.tolerance:g} mm (%)")
-        ax.set_ylim(-5, 105)
-        ax.legend()
-        ax.set_title(f"{self.scenario} on {self.model}")
-        fig.tight_layout()
-        if path is not None:
-            save_figure(fig, path)
-        return fig
+        return plot_chain_atlas(self, path=path)
 
 
 def run_chain_atlas(
