@@ -40,15 +40,13 @@ held for one period: ``substeps`` calls of ``mj_step``.
 
 from __future__ import annotations
 
-import ctypes
 from collections import namedtuple
-from pathlib import Path
 
 import numpy as np
 
 from .._jit import jit
 from ..sim.record import FINISHED, NON_FINITE, PLANT_FAILED, TOO_FAST
-from ._plant_steps import _call_bias, _call_gain, _call_jac_site, _call_model_data, _row
+from ._plant_steps import _call_bias, _call_gain, _call_jac_site, _call_model_data, _row, addresses
 
 __all__ = ["CHAIN_FUNCTIONS", "ChainBundle", "ChainControl", "ChainRecord", "chain_addresses", "chain_loop"]
 
@@ -74,21 +72,9 @@ INVERSE, HELD = 0, 1
 #: tension is then not converted (held) and the activation is 0 or 1 by its sign (inverse).
 MIN_GAIN = 1e-6
 
-_ADDRESSES: tuple[int, ...] | None = None
-
-
 def chain_addresses(mujoco) -> np.ndarray:
     """The addresses of :data:`CHAIN_FUNCTIONS` in the library the ``mujoco`` module uses."""
-    global _ADDRESSES
-    if _ADDRESSES is None:
-        folder = Path(mujoco.__file__).parent
-        libs = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
-        libs += sorted(folder.glob("mujoco.dll"))
-        if not libs:  # pragma: no cover - every wheel ships it
-            raise ImportError(f"the MuJoCo library is not in {folder}")
-        lib = ctypes.CDLL(str(libs[0]))
-        _ADDRESSES = tuple(ctypes.cast(getattr(lib, f), ctypes.c_void_p).value for f in CHAIN_FUNCTIONS)
-    return np.array(_ADDRESSES, dtype=np.int64)
+    return np.array(addresses(mujoco, CHAIN_FUNCTIONS), dtype=np.int64)
 
 
 #: One model and its data, as the loop reads them: ``model``, ``data`` addresses, ``fn``

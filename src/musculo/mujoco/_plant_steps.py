@@ -40,7 +40,7 @@ from ..physics._hill import W_CMD, sampled
 from ..sim._loop import activations, advance, command_muscles, implements, measure, muscle_sample, observe
 from ..sim.record import HILL
 
-__all__ = ["FUNCTIONS", "MUJOCO_KIND", "MujocoPlant", "functions", "mj_step_n"]
+__all__ = ["FUNCTIONS", "MUJOCO_KIND", "MujocoPlant", "addresses", "functions", "mj_step_n"]
 
 #: MuJoCo's C functions the loop calls, in the order of :func:`functions`.
 FUNCTIONS = (
@@ -110,21 +110,30 @@ MujocoPlant = namedtuple(
     ],
 )
 
-_FUNCTION_ADDRESSES: tuple[int, ...] | None = None
+_LIBRARY = None
+_ADDRESSES: dict[tuple[str, ...], tuple[int, ...]] = {}
 
 
-def functions(mujoco) -> tuple[int, ...]:
-    """The addresses of :data:`FUNCTIONS` in the MuJoCo library the ``mujoco`` module uses."""
-    global _FUNCTION_ADDRESSES
-    if _FUNCTION_ADDRESSES is None:
+def addresses(mujoco, names) -> tuple[int, ...]:
+    """The addresses of the C functions ``names`` in the MuJoCo library the ``mujoco`` module uses (kept)."""
+    global _LIBRARY
+    names = tuple(names)
+    if names in _ADDRESSES:
+        return _ADDRESSES[names]
+    if _LIBRARY is None:
         folder = Path(mujoco.__file__).parent
         libs = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
         libs += sorted(folder.glob("mujoco.dll"))
         if not libs:
             raise ImportError(f"the MuJoCo library is not in {folder}")
-        lib = ctypes.CDLL(str(libs[0]))
-        _FUNCTION_ADDRESSES = tuple(ctypes.cast(getattr(lib, f), ctypes.c_void_p).value for f in FUNCTIONS)
-    return _FUNCTION_ADDRESSES
+        _LIBRARY = ctypes.CDLL(str(libs[0]))
+    _ADDRESSES[names] = tuple(ctypes.cast(getattr(_LIBRARY, f), ctypes.c_void_p).value for f in names)
+    return _ADDRESSES[names]
+
+
+def functions(mujoco) -> tuple[int, ...]:
+    """The addresses of :data:`FUNCTIONS` in the MuJoCo library the ``mujoco`` module uses."""
+    return addresses(mujoco, FUNCTIONS)
 
 
 # --------------------------------------------------------------------------
