@@ -15,6 +15,11 @@ from typing import NamedTuple
 
 import pytest
 
+# The test modules' compiled code (asserts rewritten by pytest) and the package's are cached in
+# __pycache__ even where PYTHONDONTWRITEBYTECODE is set: compiling them again costs each worker of
+# the suite some 3 s of its collection. Subprocesses the tests start keep the environment's choice.
+sys.dont_write_bytecode = False
+
 import musculo
 from musculo.config import REGISTRY
 

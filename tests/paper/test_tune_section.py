@@ -40,8 +40,8 @@ def test_figure_draws_each_run_its_distance_to_the_target_and_largest_tension(pa
 def test_reproduce_tune_searches_again_and_reports_those_gains(tmp_path):
     """``musculo reproduce --tune``: a short search in a narrow box (the full one is benchmarked).
 
-    Only the tuned swing-down's section is made: the others do not depend on ``tune``, and a whole
-    reproduction is tested in tests/cli (``musculo reproduce``).
+    Only the tuned swing-down's section is made, without the paper's figures: the others do not
+    depend on ``tune``, and a whole reproduction is tested in tests/cli (``musculo reproduce``).
     """
     from musculo.analysis.tune import SearchBox
 
@@ -49,10 +49,11 @@ def test_reproduce_tune_searches_again_and_reports_those_gains(tmp_path):
     said = []
     tune = {"budget": 48, "box": box}
     report = reproduce.reproduce(
-        tmp_path, said.append, tune=tune, sections=[tune_section.section]
+        tmp_path, said.append, tune=tune, sections=[tune_section.section], figures=False
     ).read_text()
     assert "## Claim 6 with gains tuned as the paper describes" in report
     assert "## Hill-type muscles" not in report  # the sections not asked for
+    assert "![Fig. 3" not in report and not list(tmp_path.glob("fig*.png"))  # nor the figures
     data = json.loads((tmp_path / "tuning" / "tuning.json").read_text())
     ran = json.loads((tmp_path / "runs" / "swing-down-tuned-proposed" / "metrics.json").read_text())
     assert ran["settling_time_s"] == data["settling_time_s"] and ran["peak_force_N"] == data["peak_force_N"]

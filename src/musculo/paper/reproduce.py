@@ -253,7 +253,8 @@ def _report(
         lines += [f"- {_controller_line(results[name, kind])}" for kind in PAPER_CONTROLLERS]
         lines.append("")
         for kind, what, _ in FIGURES:
-            lines += [f"![Fig. {figure_number(name, kind)}: {name}, {what}]({figures[name, kind]})", ""]
+            if (name, kind) in figures:
+                lines += [f"![Fig. {figure_number(name, kind)}: {name}, {what}]({figures[name, kind]})", ""]
     lines += list(extra)
     path = out / "report.md"
     write_text(path, "\n".join(lines))
@@ -281,6 +282,7 @@ def reproduce(
     *,
     tune: bool | Mapping[str, Any] = False,
     sections: Sequence[Callable[..., list[str]]] | None = None,
+    figures: bool = True,
 ) -> Path:
     """Run the paper's simulations and write figures, metrics and a report.
 
@@ -302,6 +304,10 @@ def reproduce(
         :data:`SECTIONS`; default all of them. A subset (``()``: none) makes a
         partial reproduction in a fraction of the time, for a caller that
         needs only some of it.
+    figures : bool
+        Draw the paper's figures (Fig. 3-14, about a third of the time of a
+        whole reproduction) and link them in the report; False leaves them out,
+        for a partial reproduction that needs only its sections.
 
     Returns
     -------
@@ -326,10 +332,10 @@ def reproduce(
     )
     # the later sections' kernels compile in a second process meanwhile (for all of them)
     with Warmer() if sections is None else contextlib.nullcontext() as warmer:
-        return _reproduce(out, say, todo, tune, sections, warmer)
+        return _reproduce(out, say, todo, tune, sections, warmer, figures)
 
 
-def _reproduce(out, say, todo, tune, sections, warmer) -> Path:
+def _reproduce(out, say, todo, tune, sections, warmer, draw) -> Path:
     results: dict[tuple[str, str], Result] = {}
     for name, kind in todo:
         if tune and (name, kind) == (claims.TUNED_SWING_DOWN, "proposed"):
@@ -347,7 +353,7 @@ def _reproduce(out, say, todo, tune, sections, warmer) -> Path:
         say(f"run {name} / {kind}: {status}, peak tension {_fmt(m['peak_force_N'])} N")
 
     figures: dict[tuple[str, str], str] = {}
-    for name in PAPER_SCENARIOS:
+    for name in PAPER_SCENARIOS if draw else ():
         runs = [results[name, kind] for kind in PAPER_CONTROLLERS]
         for kind, what, plot in FIGURES:
             number = figure_number(name, kind)
