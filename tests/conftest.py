@@ -20,8 +20,8 @@ import pytest
 # the suite some 3 s of its collection. Subprocesses the tests start keep the environment's choice.
 sys.dont_write_bytecode = False
 
-import musculo
-from musculo.config import REGISTRY
+import musculo  # noqa: E402  (after the line above, so that its modules are cached too)
+from musculo.config import REGISTRY  # noqa: E402
 
 
 @pytest.fixture(scope="session")

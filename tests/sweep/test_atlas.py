@@ -126,7 +126,7 @@ def test_a_chunk_that_keeps_failing_becomes_failed_rows_and_is_retried_on_resume
     assert b.rows == run_atlas(BASE, out=tmp_path / "whole", **kw).rows
     # the surface of every result: summary(), to_dict(), save(), plot()
     rate = b.permissible["proposed", 0.3]
-    said = "none (fails at error rate 0)" if rate is None else f"{100 * rate:g} %"
+    said = "none (fails at the smallest error rate asked, 10 %)" if rate is None else f"{100 * rate:g} %"
     assert f"proposed, T = 0.3 s: permissible error rate {said}" in b.summary().splitlines()
     assert b.summary().splitlines()[-1] == f"{len(b.rows)} rows from {b.runs} distinct runs, 0 refused"
     data = b.to_dict()
@@ -270,3 +270,19 @@ def test_each_distinct_set_up_runs_once_and_its_rows_are_as_if_run_alone(tmp_pat
     assert sum(ran) == a.runs + len(items)
     for row, ref in zip(a.rows, alone, strict=True):
         assert {k: row[k] for k in ref} == ref
+
+
+def test_a_controller_without_a_permissible_rate_is_said_to_fail_at_the_smallest_rate_asked(tmp_path):
+    """Not "at error rate 0" when 0 was never asked: the summary names the rate that failed."""
+    import dataclasses
+
+    kw = dict(samples=2, out=tmp_path, controllers=("proposed",), progress=False)
+    a = run_atlas(BASE, error_rates=(0.0, 0.3), **kw)
+    failing = [dict(line, success_rate=0.0) if line["line"] == "rate" else line for line in a.table]
+    none = {key: None for key in a.permissible}
+    b = dataclasses.replace(a, table=failing, permissible=none)
+    said = "proposed, T = 0.3 s: permissible error rate none (fails even with exact estimates, error rate 0)"
+    assert said in b.summary()
+    later = [line for line in failing if line.get("error_rate") != 0.0]
+    c = dataclasses.replace(a, table=later, permissible=none)
+    assert "permissible error rate none (fails at the smallest error rate asked, 30 %)" in c.summary()

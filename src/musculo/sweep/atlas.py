@@ -392,10 +392,21 @@ class Atlas:
                 said = f"not measured: {missing[kind, delay]} runs failed"
             else:
                 rate = self.permissible[kind, delay]
-                said = "none (fails at error rate 0)" if rate is None else f"{100 * rate:g} %"
+                said = f"{100 * rate:g} %" if rate is not None else self._none(kind, delay)
             lines.append(f"{kind}, T = {delay:g} s: permissible error rate {said}")
         lines.append(f"{len(self.rows)} rows from {self.runs} distinct runs, {self.refused} refused")
         return "\n".join(lines)
+
+    def _none(self, kind: str, delay: float) -> str:
+        """Why a controller and delay has no permissible rate: it fails at the smallest rate asked."""
+        first = min(
+            line["error_rate"]
+            for line in self.table
+            if line["line"] == "rate" and line["controller"] == kind and line["delay"] == delay
+        )
+        if first == 0:
+            return "none (fails even with exact estimates, error rate 0)"
+        return f"none (fails at the smallest error rate asked, {100 * first:g} %)"
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for JSON: the rates and counts (the rows are in ``runs.parquet``)."""
