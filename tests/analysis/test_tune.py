@@ -11,6 +11,7 @@ import contextlib
 import dataclasses
 import io
 import json
+import re
 
 import numpy as np
 import pytest
@@ -215,3 +216,26 @@ def test_match_needs_the_controller_it_matches():
 
 def test_tune_is_part_of_the_api():
     assert musculo.tune is tune
+
+
+@pytest.mark.parametrize("budget", [16, 17, 18, 33])
+def test_a_search_runs_at_most_its_budget_and_says_its_last_count_once(budget):
+    """The least design (16 points) and the scenario's own gains are 17 runs: a budget of 16 is
+    refused rather than overrun; above it no search runs more than it may, and its last progress
+    line is not said twice."""
+    short = musculo.load_scenario("swing-up").with_overrides({"task.duration": 1.0})
+    said = []
+    if budget < 17:
+        with pytest.raises(musculo.ParameterError, match="from 17") as info:
+            tune(short, 0.9, seed=0, budget=budget)
+        assert info.value.field == "budget"
+        return
+    try:
+        runs = tune(short, 0.9, seed=0, budget=budget, progress=said.append).evaluations
+    except TuningError as exc:
+        runs = int(re.search(r"\((\d+) runs;", str(exc)).group(1))
+        assert "(a 5 % settling time from 0.882 to 0.918 s)" in str(exc)
+    assert 17 <= runs <= budget
+    assert said and said[-1].startswith(f"tune: {runs}/{budget} runs")
+    counts = [int(re.match(r"tune: (\d+)/", line).group(1)) for line in said]
+    assert counts == sorted(set(counts))  # each count said once, in order

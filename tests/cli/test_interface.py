@@ -427,7 +427,7 @@ def test_one_vocabulary_and_every_default_shown():
         (["field", "swing-up", "--basin", "--basin-duration", "1e7"], "--basin-duration", ["GiB"]),
         (["field", "swing-up", "--gamma-range", "300,50"], "--gamma-range", ["0 <= lo < hi", "300,50"]),
         (["tune", "swing-up", "--settling-time", "20"], "--settling-time", ["shorter than the run"]),
-        (["tune", "swing-up", "--settling-time", "0.9", "--budget", "3"], "--budget", ["from 16"]),
+        (["tune", "swing-up", "--settling-time", "0.9", "--budget", "3"], "--budget", ["from 17"]),
         (["tune", "swing-up", "--settling-time", "0.9", "--controller", "feedforward"], "--controller", []),
         (["atlas", "swing-up", "--error-rates", "0,1", "--samples", "1"], "--error-rates", ["< 1"]),
         (["atlas", "swing-up", "--error-rates", "0", "--samples", "0"], "--samples", ["from 1"]),

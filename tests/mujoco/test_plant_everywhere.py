@@ -90,7 +90,7 @@ def test_an_atlas_on_mujoco_matches_the_builtin_one_and_is_another_atlas(tmp_pat
 
 
 def test_tuning_on_mujoco_finds_the_builtin_plants_gains():
-    kw = dict(settling_time=0.9, budget=16, seed=3)
+    kw = dict(settling_time=0.9, budget=17, seed=3)
     sc = musculo.load_scenario("swing-up").with_overrides({"task.duration": 2.0})
     mj = tune(sc, plant="mujoco", **kw)
     b = tune(sc, **kw)

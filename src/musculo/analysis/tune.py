@@ -63,6 +63,8 @@ SETTLING_TOLERANCE = 0.02
 MATCHES = ("feedforward",)
 #: Candidates per generation of CMA-ES.
 POPULATION = 16
+#: The smallest budget: the first stage's least design (one generation) and the scenario's own gains.
+MIN_BUDGET = POPULATION + 1
 #: Share of the budget spent on the space-filling first stage.
 DESIGN_SHARE = 0.25
 #: Local CMA-ES searches, from the best first-stage points in turn.
@@ -371,8 +373,8 @@ def tune(
         Seed of the search, a whole number in [0, 2**32); the same seed and
         arguments give the same gains.
     budget : int
-        Most simulations to run, from one generation (16) to
-        :data:`~musculo.config.checks.MAX_RUNS`.
+        Most simulations to run, from one generation and the scenario's own
+        gains (:data:`MIN_BUDGET`, 17) to :data:`~musculo.config.checks.MAX_RUNS`.
     box : SearchBox, optional
         Bounds of the gains; default :class:`SearchBox()`.
     progress : callable, optional
@@ -409,7 +411,7 @@ def tune(
         )
     tol = scalar("tolerance", tolerance, positive=True)
     seed = check_seed("seed", seed)
-    budget = whole("budget", budget, low=POPULATION, high=MAX_RUNS)
+    budget = whole("budget", budget, low=MIN_BUDGET, high=MAX_RUNS)
     box = SearchBox() if box is None else box
     if not isinstance(box, SearchBox):
         raise ParameterError(f"expected a SearchBox, got {type(box).__name__}", field="box")
@@ -426,12 +428,14 @@ def tune(
     history: list[dict] = []
     last_report = -math.inf
 
+    reported = -1  # the evaluations the last line reported
+
     def report(final: bool = False) -> None:
-        nonlocal last_report
+        nonlocal last_report, reported
         now = time.perf_counter()
-        if progress is None or (not final and now - last_report < 1.0):
+        if progress is None or (not final and now - last_report < 1.0) or evaluations == reported:
             return
-        last_report = now
+        last_report, reported = now, evaluations
         r = best[2]
         ts = "never" if r["settling_time_s"] is None else f"{r['settling_time_s']:.3f} s"
         err = "n/a" if r["final_error_m"] is None else f"{r['final_error_m'] * 1e3:.2f} mm"
@@ -500,7 +504,8 @@ def tune(
         err = "n/a (diverged)" if r["final_error_m"] is None else f"{r['final_error_m'] * 1e3:.2f} mm"
         raise TuningError(
             f"no gains in the search box settle in {target:.3f} s within {SETTLING_TOLERANCE:.0%} "
-            f"with a final error under {tol * 1e3:g} mm"
+            f"(a 5 % settling time from {target * (1 - SETTLING_TOLERANCE):.3f} to "
+            f"{target * (1 + SETTLING_TOLERANCE):.3f} s) with a final error under {tol * 1e3:g} mm"
             + (f" and tensions under {ctrl.alpha_max:g} N" if ctrl.alpha_max is not None else "")
             + f" ({evaluations} runs; closest: settling {ts}, final error {err}; "
             f"camera delay {ctrl.delay:g} s)",

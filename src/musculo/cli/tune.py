@@ -22,7 +22,7 @@ DESCRIPTION = (
 
 def add(p) -> None:
     """The options of ``musculo tune``."""
-    from ..analysis.tune import MATCHES, POPULATION
+    from ..analysis.tune import MATCHES, MIN_BUDGET
     from ..config.checks import MAX_RUNS
 
     target = p.add_mutually_exclusive_group(required=True)
@@ -38,9 +38,9 @@ def add(p) -> None:
     add_controller(p, default="proposed", what=" to tune")
     add_out(p, what="output folder", shown="out/tune-SCENARIO")
     add_seed(p, "seed of the search")
-    budget = whole(POPULATION, MAX_RUNS)
+    budget = whole(MIN_BUDGET, MAX_RUNS)
     option(
-        p, "--budget", type=budget, default=1500, metavar="N", help=f"most runs, {POPULATION} to {MAX_RUNS:,}"
+        p, "--budget", type=budget, default=1500, metavar="N", help=f"most runs, {MIN_BUDGET} to {MAX_RUNS:,}"
     )
     switch(p, "--full", help="separate x and y entries of Kp, Kv, Ki")
     option(
