@@ -8,6 +8,7 @@ for a held joint; a plain Python loop of ``mj_step`` for the compiled loop.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from pathlib import Path
 
@@ -712,6 +713,47 @@ def test_a_chain_atlas_draws_per_body_errors_reproducibly_and_counts_what_holds(
     with pytest.raises(ScenarioError, match="error_rates: give error rates in"):
         run_chain_atlas(scenario, out=tmp_path / "c", **{**args, "error_rates": [1.5]})
     assert not (tmp_path / "c").exists()
+
+
+def test_a_chain_atlas_row_holds_the_believed_model_its_run_used(stiff_planar, tmp_path):
+    """Each row's masses and centres of mass rebuild the run: its g_hat is the gravity of that model."""
+    from musculo.sweep.chain_atlas import drawn_bodies, run_chain_atlas
+
+    chain = stiff_planar
+    plant = musculo.Plant.mujoco(chain.path, hold=())
+    zd = tuple(_z(chain, REACH_PLANAR3))
+    scenario = ChainScenario(task=ChainTask(duration=0.1, theta0=zd, theta_d=zd))
+    atlas = run_chain_atlas(
+        scenario, plant=plant, error_rates=[0.0, 0.3], samples=1, controllers=["proposed"],
+        out=tmp_path / "a", progress=False,
+    )  # fmt: skip
+    bodies, offsets = drawn_bodies(chain)
+    assert bodies == ("link1", "link2", "link3") and np.all(np.abs(offsets[:, 0]) > 0)
+    true_g = ChainGeometry(chain).statics(np.array(zd)).g
+    for row in atlas.rows:
+        drawn = {k: row[k] for k in row if k.startswith("estimate.")}
+        d = design(chain, scenario.with_overrides(drawn))
+        # the believed model written out by hand from the row's factors
+        model = copy.deepcopy(chain.model)
+        for i, b in enumerate(bodies):
+            k = model.body(b).id
+            model.body_mass[k] *= row[f"estimate.mass_scale.{b}"]
+            model.body_inertia[k] *= row[f"estimate.mass_scale.{b}"]
+            model.body_ipos[k] = offsets[i] * row[f"com_scale.{b}"]
+            np.testing.assert_allclose(row[f"estimate.com.{b}"], model.body_ipos[k], rtol=1e-15)
+        np.testing.assert_allclose(d.g_hat, ChainGeometry(chain, model).statics(d.zd).g, rtol=1e-12)
+        if row["error_rate"] == 0.0:
+            assert all(row[f"com_scale.{b}"] == 1.0 for b in bodies)
+            np.testing.assert_array_equal(d.g_hat, true_g)  # rate 0 is the model itself
+        else:
+            scales = [row[f"com_scale.{b}"] for b in bodies]
+            assert all(0.7 <= f <= 1.3 for f in scales) and len(set(scales)) == 3
+            assert np.max(np.abs(d.g_hat - true_g)) > 1e-3 * np.max(np.abs(true_g))
+            # masses alone do not give this run's g_hat: the centres of mass moved too
+            masses = {k: v for k, v in drawn.items() if k.startswith("estimate.mass_scale.")}
+            assert not np.allclose(design(chain, scenario.with_overrides(masses)).g_hat, d.g_hat)
+        alone = musculo.simulate_chain(scenario.with_overrides({**drawn, "controller.kind": "proposed"}), plant)
+        assert row["final_error_m"] == pytest.approx(alone.metrics()["final_error_m"], rel=1e-12)
 
 
 def test_tuning_a_chain_finds_gains_that_settle_where_the_given_ones_do_not(stiff_planar):

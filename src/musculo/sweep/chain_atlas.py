@@ -1,9 +1,25 @@
-"""An atlas of permissible mass errors on a chain arm: :func:`run_chain_atlas`.
+"""An atlas of permissible mass and centre-of-mass errors on a chain arm: :func:`run_chain_atlas`.
 
-At each error rate r, ``samples`` controllers believe every body's mass
-wrong by a factor drawn uniformly from [1 - r, 1 + r], body by body (seeded
-by the atlas's seed and the run's index, so a run is the same wherever and
-whenever it runs). Every run is a row of a chain sweep
+At each error rate r, ``samples`` controllers believe every body (each body
+of the model with a mass and a name) wrong, body by body, in the vocabulary
+of the planar atlas (:mod:`musculo.sweep.atlas`: every estimate is the true
+value times (1 + u), u uniform in [-r, r]):
+
+* its mass (and inertia) times a factor 1 + u drawn from [1 - r, 1 + r]
+  (``estimate.mass_scale.BODY``);
+* its centre of mass at (1 + u') times its true offset from the body's
+  frame, u' drawn on its own from [-r, r]: the offset is MuJoCo's
+  ``body_ipos`` (m, in the body's frame; the body's origin is usually its
+  joint), so the believed point moves along the line from the body's origin
+  through the true one, as the planar atlas scales a link's centre-of-mass
+  distance from its joint. ``estimate.com.BODY`` is the believed point
+  [x, y, z] (m, in the body's frame, as :class:`~musculo.config.chain.ChainEstimate`
+  reads it), ``com_scale.BODY`` its factor 1 + u'. A body whose centre of
+  mass is at its origin has nothing to scale and is believed where it is.
+
+The draws are seeded by the atlas's seed and the draw's index (rate by
+rate, sample by sample), so a draw is the same wherever and whenever it
+runs, and rate 0 is the model itself. Every run is a row of a chain sweep
 (:func:`~musculo.sweep.chain_sweep.run_chain_sweep`: designed before any
 runs, appended as it finishes, resumable); the atlas says, per rate and
 controller, how many runs held the end point within ``tolerance`` of the
@@ -28,7 +44,7 @@ from ..run.chain import chain_plant, chain_scenario
 from .chain_sweep import MAX_CHAIN_RUNS, run_chain_sweep
 from .grid import Grid
 
-__all__ = ["ChainAtlas", "run_chain_atlas"]
+__all__ = ["ChainAtlas", "draw", "drawn_bodies", "run_chain_atlas"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,7 +55,7 @@ class ChainAtlas:
     ----------
     scenario, model : str
     rates : tuple of float
-        The error rates r (a factor in [1 - r, 1 + r] per body).
+        The error rates r (factors in [1 - r, 1 + r] per body, on its mass and its centre of mass's offset).
     controllers : tuple of str
     held : dict
         controller -> list, per rate, of the share of runs within ``tolerance`` at the end.
@@ -101,6 +117,51 @@ class ChainAtlas:
         return plot_chain_atlas(self, path=path)
 
 
+def drawn_bodies(chain) -> tuple[tuple[str, ...], np.ndarray]:
+    """The bodies whose mass and centre of mass an atlas draws, and their true centre-of-mass offsets.
+
+    Parameters
+    ----------
+    chain : ChainModel
+
+    Returns
+    -------
+    (names, offsets)
+        Every body of the model with a mass and a name, in the model's
+        order, and (bodies, 3) their centres of mass in their own frames
+        (``body_ipos``), m.
+    """
+    model = chain.model
+    ids = [b for b in range(1, model.nbody) if model.body_mass[b] > 0 and model.body(b).name]
+    return tuple(model.body(b).name for b in ids), np.array([model.body_ipos[b] for b in ids], dtype=float)
+
+
+def draw(seed: int, index: int, rate: float, bodies: int) -> tuple[np.ndarray, np.ndarray]:
+    """One draw of an atlas: per body its mass factor and its centre of mass's factor, each in [1 - r, 1 + r].
+
+    Parameters
+    ----------
+    seed : int
+        The atlas's seed.
+    index : int
+        The draw's index (rate by rate, sample by sample), whatever the controllers and delays.
+    rate : float
+        The error rate r.
+    bodies : int
+        How many bodies (:func:`drawn_bodies`).
+
+    Returns
+    -------
+    (mass, com) : two (bodies,) arrays
+        Exactly 1 at rate 0. The mass factors come first from the draw's
+        generator, so they are the same whether or not the centres of mass are drawn.
+    """
+    rng = np.random.default_rng([int(seed), int(index)])
+    mass = rng.uniform(1 - rate, 1 + rate, bodies)
+    com = rng.uniform(1 - rate, 1 + rate, bodies)
+    return mass, com
+
+
 def run_chain_atlas(
     scenario,
     *,
@@ -159,20 +220,20 @@ def run_chain_atlas(
     total = len(rates) * samples * len(kinds)
     if total > MAX_CHAIN_RUNS:
         raise ScenarioError(f"{total:,} runs; at most {MAX_CHAIN_RUNS:,}", field="samples")
-    model = chain.model
-    bodies = [
-        model.body(b).name for b in range(1, model.nbody) if model.body_mass[b] > 0 and model.body(b).name
-    ]
+    bodies, offsets = drawn_bodies(chain)
     overrides, labels = [], []
     index = 0
     for r in rates:
         for s in range(samples):
-            rng = np.random.default_rng([int(seed), index])
-            factors = rng.uniform(1 - r, 1 + r, len(bodies))
-            errors = {f"estimate.mass_scale.{b}": float(f) for b, f in zip(bodies, factors, strict=True)}
+            mass, com = draw(seed, index, r, len(bodies))
+            errors = {f"estimate.mass_scale.{b}": float(f) for b, f in zip(bodies, mass, strict=True)}
+            points = {
+                f"estimate.com.{b}": (offsets[i] * com[i]).tolist() for i, b in enumerate(bodies)
+            }
+            scales = {f"com_scale.{b}": float(f) for b, f in zip(bodies, com, strict=True)}
             for k in kinds:
-                overrides.append({"controller.kind": k, **errors})
-                labels.append({"error_rate": r, "sample": s})
+                overrides.append({"controller.kind": k, **errors, **points})
+                labels.append({"error_rate": r, "sample": s, **scales})
             index += 1
     grid = Grid(overrides=overrides, labels=labels, axes=("error_rate",), name="atlas")
     folder = Path(out)
