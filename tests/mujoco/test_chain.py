@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -700,10 +701,13 @@ def test_a_chain_atlas_draws_per_body_errors_reproducibly_and_counts_what_holds(
     scenario = ChainScenario(task=ChainTask(duration=0.3, theta0=zd, theta_d=zd))
     args = dict(plant=plant, error_rates=[0.0, 0.3], samples=2, tolerance=1e-3, progress=False)
     atlas = run_chain_atlas(scenario, out=tmp_path / "a", **args)
-    assert len(atlas.rows) == 8 and {p.name for p in (tmp_path / "a").iterdir()} == {"runs.csv", "atlas.json"}
+    files = {p.name for p in (tmp_path / "a").iterdir()}
+    assert len(atlas.rows) == 8 and files == {"runs.csv", "summary.csv", "atlas.json"}
     exact = [r for r in atlas.rows if r["error_rate"] == 0.0]
     assert all(r["estimate.mass_scale.link2"] == 1.0 for r in exact)
-    assert atlas.held["proposed"][0] == 1.0 and atlas.held["feedforward"][0] == 1.0  # started at the target
+    held = atlas.held
+    assert held["proposed", 0.3][0] == 1.0 and held["feedforward", None][0] == 1.0  # started at the target
+    assert atlas.permissible["proposed", 0.3] in (0.0, 0.3)
     wrong = [r["estimate.mass_scale.link2"] for r in atlas.rows if r["error_rate"] == 0.3]
     assert all(0.7 <= f <= 1.3 for f in wrong) and len(set(wrong)) == 2  # one draw per sample, both kinds
     again = run_chain_atlas(scenario, out=tmp_path / "b", **args)
@@ -752,8 +756,72 @@ def test_a_chain_atlas_row_holds_the_believed_model_its_run_used(stiff_planar, t
             # masses alone do not give this run's g_hat: the centres of mass moved too
             masses = {k: v for k, v in drawn.items() if k.startswith("estimate.mass_scale.")}
             assert not np.allclose(design(chain, scenario.with_overrides(masses)).g_hat, d.g_hat)
-        alone = musculo.simulate_chain(scenario.with_overrides({**drawn, "controller.kind": "proposed"}), plant)
+        alone = musculo.simulate_chain(
+            scenario.with_overrides({**drawn, "controller.kind": "proposed"}), plant
+        )
         assert row["final_error_m"] == pytest.approx(alone.metrics()["final_error_m"], rel=1e-12)
+
+
+def test_a_chain_atlas_runs_each_draw_with_each_delay_and_summarises_each(stiff_planar, tmp_path, capsys):
+    """The proposed controller runs every draw at every delay; the feed-forward (it measures nothing) once."""
+    from musculo.cli import main
+    from musculo.sweep.chain_atlas import run_chain_atlas
+
+    chain = stiff_planar
+    plant = musculo.Plant.mujoco(chain.path, hold=())
+    zd = _z(chain, REACH_PLANAR3)
+    task = ChainTask(duration=0.2, theta0=tuple(zd + np.array([0.06, -0.06, 0.06])), theta_d=tuple(zd))
+    scenario = ChainScenario(task=task, controller=ChainController(delay=0.01))
+    args = dict(plant=plant, error_rates=[0.0, 0.3], samples=1, tolerance=0.05, progress=False)
+    atlas = run_chain_atlas(scenario, out=tmp_path / "a", delays=[0.0, 0.04], **args)
+    assert [(r["controller.kind"], r["delay"]) for r in atlas.rows] == 2 * [
+        ("proposed", 0.0), ("proposed", 0.04), ("feedforward", None)
+    ]  # fmt: skip
+    assert atlas.lines == [("proposed", 0.0), ("proposed", 0.04), ("feedforward", None)]
+    for rate in (0.0, 0.3):
+        mine = [r for r in atlas.rows if r["error_rate"] == rate]
+        assert (
+            len({json.dumps([r[k] for k in r if k.startswith(("estimate.", "com_scale."))]) for r in mine})
+            == 1
+        )
+    late = next(r for r in atlas.rows if r["delay"] == 0.04 and r["error_rate"] == 0.3)
+    drawn = {k: late[k] for k in late if k.startswith("estimate.")}
+    alone = musculo.simulate_chain(scenario.with_overrides({**drawn, "controller.delay": 0.04}), plant)
+    assert late["final_error_m"] == pytest.approx(alone.metrics()["final_error_m"], rel=1e-12)
+    early = next(r for r in atlas.rows if r["delay"] == 0.0 and r["error_rate"] == 0.3)
+    assert early["max_error_m"] != late["max_error_m"]  # the delay is the run's
+    table = atlas.table()
+    assert [(t["controller"], t["delay"]) for t in table if t["line"] == "permissible"] == atlas.lines
+    assert sum(t["runs"] for t in table if t["line"] == "rate") == 6
+    summary = (tmp_path / "a" / "summary.csv").read_text().splitlines()
+    assert summary[0].startswith("line,controller,delay,error_rate") and len(summary) == 1 + 6 + 3
+    assert "proposed, T = 0.04 s: permissible error rate" in atlas.summary()
+    # without delays: the scenario's own, and no controller.delay override
+    own = run_chain_atlas(scenario, out=tmp_path / "own", **{**args, "error_rates": [0.0]})
+    assert own.lines == [("proposed", 0.01), ("feedforward", None)]
+    assert "controller.delay" not in own.rows[0]
+
+    for bad, match in [
+        ([-0.02], "delays: must be >= 0"),
+        ([0.003], "delays: .*not a whole number of control periods"),
+        ([0.2], r"delays: 0.2 s is as long as the run or longer \(task.duration = 0.2 s\)"),
+        ([0.0, 0.0], "delays: expected distinct delays"),
+        ([], "delays: expected 1 to 64 delays"),
+    ]:
+        with pytest.raises(ScenarioError, match=match):
+            run_chain_atlas(scenario, out=tmp_path / "bad", delays=bad, **args)
+        assert not (tmp_path / "bad").exists()
+
+    toml = tmp_path / "reach.toml"
+    toml.write_text(f"[task]\nduration = 0.2\ntheta_d = {list(map(float, zd))}\n[controller]\ndelay = 0.01\n")
+    cli = ["atlas", str(toml), "--plant", "mujoco", "--model", chain.path, "--hold", "", "--quiet"]
+    cli += ["--error-rates", "0", "--samples", "1", "--controller", "proposed"]
+    assert main([*cli, "--delays", "0,0.04", "-o", str(tmp_path / "cli")]) == 0
+    assert "proposed, T = 0.04 s" in capsys.readouterr().out
+    assert main([*cli, "--delays", "0.003", "-o", str(tmp_path / "cli-bad")]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--delays" in err[0] and "control periods" in err[0], err
+    assert not (tmp_path / "cli-bad").exists()
 
 
 def test_tuning_a_chain_finds_gains_that_settle_where_the_given_ones_do_not(stiff_planar):

@@ -37,7 +37,10 @@ DESCRIPTION = (
     "and write DIR/runs.parquet, DIR/summary.csv (success rates, error quantiles, the permissible "
     "error rate: the largest with >= 95 % success) and DIR/atlas.png. Running it again resumes. "
     "Exit status 1 when runs of a failed chunk are missing (their rates are not stated; the same "
-    "command runs them again)."
+    "command runs them again). On a chain model it draws every body's mass and centre of mass (its "
+    "offset from the body's frame) the same way, runs the proposed controller with each delay (the "
+    "feed-forward alone measures nothing: once per draw), and writes DIR/runs.csv, DIR/summary.csv "
+    "(held shares, median final errors, permissible rates), DIR/atlas.json and DIR/atlas.png."
 )
 
 
@@ -50,7 +53,12 @@ def add(p) -> None:
     add_seed(p, "seed of the draws")
     add_controller(p, many=True, default=[["proposed", "feedforward"]], shown="proposed,feedforward")
     option(
-        p, "--delays", type=numbers, metavar="T1,T2", shown="each controller's own", help="camera delays in s"
+        p,
+        "--delays",
+        type=numbers,
+        metavar="T1,T2",
+        shown="each controller's own",
+        help="camera delays in s (on a chain model, the proposed controller's measurement delays)",
     )
     positive = number(above=0.0)
     success = "largest steady-state error of a successful run, m"
@@ -120,14 +128,21 @@ def execute(args: argparse.Namespace) -> int:
 
 
 def atlas_chain(args: argparse.Namespace, the_plant) -> int:
-    """``musculo atlas`` on a chain model: per-body mass errors, local threads."""
+    """``musculo atlas`` on a chain model: per-body mass and centre-of-mass errors, local threads."""
     from ..sweep.chain_atlas import run_chain_atlas
     from .parsing import UsageError, flag_of, given
     from .run import chain_scenario
 
-    for dest in ("delays", "settle_by", "kinematics", "noise_seeds", "scheduler", "chunk"):
+    why = {
+        "settle_by": "its runs are judged by their final error",
+        "kinematics": "its atlas draws the masses and centres of mass; the model's geometry is the arm's",
+        "noise_seeds": "chain scenarios have no noise",
+        "scheduler": "its runs go on local threads",
+        "chunk": "its runs are appended chunk by chunk on local threads",
+    }
+    for dest, because in why.items():
         if given(args, dest):
-            raise UsageError(f"{flag_of(args, dest)}: not for a chain model (its atlas varies the masses)")
+            raise UsageError(f"{flag_of(args, dest)}: not for a chain model ({because})")
     scenario = chain_scenario(args.scenario, the_plant)
     out = out_folder(args, "atlas", scenario.name, *the_plant.label())
     keeps(args, f"the rows written so far are kept in {out}; run the same command to resume")
@@ -137,7 +152,7 @@ def atlas_chain(args: argparse.Namespace, the_plant) -> int:
         out=out,
         controllers=controllers(args),
         progress=not args.quiet,
-        **pick(args, "error_rates", "samples", "seed", "tolerance", "workers"),
+        **pick(args, "error_rates", "samples", "seed", "delays", "tolerance", "workers"),
     )
     atlas.plot(path=out / "atlas.png")
     print(atlas.summary())

@@ -125,7 +125,7 @@ def plot_chain_field_map(fmap, *, path: str | Path | None = None) -> Figure:
 
 
 def plot_chain_atlas(atlas, *, path: str | Path | None = None) -> Figure:
-    """The share of runs that hold against the mass-error rate, one line per controller.
+    """The share of runs that hold against the error rate, one line per controller and delay.
 
     Parameters
     ----------
@@ -141,9 +141,9 @@ def plot_chain_atlas(atlas, *, path: str | Path | None = None) -> Figure:
     fig = Figure(figsize=(6, 4))
     FigureCanvasAgg(fig)
     ax = fig.subplots()
-    for c in atlas.controllers:
-        ax.plot(atlas.rates, [100 * h for h in atlas.held[c]], marker="o", label=c)
-    ax.set_xlabel("mass error rate r (every body within 1 ± r)")
+    for key in atlas.lines:
+        ax.plot(atlas.rates, [100 * h for h in atlas.held[key]], marker="o", label=atlas.label(*key))
+    ax.set_xlabel("error rate r (every body's mass and centre of mass within 1 ± r)")
     ax.set_ylabel(f"runs within {1e3 * atlas.tolerance:g} mm (%)")
     ax.set_ylim(-5, 105)
     ax.legend()
