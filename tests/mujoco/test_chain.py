@@ -824,6 +824,77 @@ def test_a_chain_atlas_runs_each_draw_with_each_delay_and_summarises_each(stiff_
     assert not (tmp_path / "cli-bad").exists()
 
 
+def test_a_chain_atlas_on_a_dask_cluster_gives_the_rows_it_gives_here(
+    stiff_planar, tmp_path, monkeypatch, capsys
+):
+    """The chunks carry their designed runs (the model too): a cluster gives the same rows, none lost."""
+    pytest.importorskip("distributed")
+    import pickle
+    import shutil
+
+    from distributed import LocalCluster
+
+    import musculo.sweep.chain_sweep as chain_sweep
+    from musculo.cli import main
+    from musculo.sweep.chain_atlas import run_chain_atlas
+
+    model = tmp_path / "arm.xml"
+    shutil.copy(stiff_planar.path, model)
+    plant = musculo.Plant.mujoco(str(model), hold=())
+    chain = plant.chain
+    zd = _z(chain, REACH_PLANAR3)
+    task = ChainTask(duration=0.1, theta0=tuple(zd + np.array([0.06, -0.06, 0.06])), theta_d=tuple(zd))
+    scenario = ChainScenario(task=task, controller=ChainController(delay=0.01, internal_force="zero"))
+    args = dict(plant=plant, error_rates=[0.3], samples=1, delays=[0.0, 0.02], progress=False)
+    here = run_chain_atlas(scenario, out=tmp_path / "here", **args)
+
+    # a chunk pickles with its chain's model once, and runs where the file is not
+    runs = [
+        prepare_chain(chain, scenario.with_overrides({"controller.delay": d}), say=False) for d in (0, 0.02)
+    ]
+    sent = pickle.dumps(runs)
+    assert len(sent) < 1.5 * len(pickle.dumps(chain.model))
+    model.unlink()
+    again = pickle.loads(sent)
+    assert [r.run().metrics() for r in again] == [r.run().metrics() for r in runs]
+
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1", protocol="tcp://",
+        dashboard_address=None,
+    ) as cluster:  # fmt: skip
+        address = cluster.scheduler_address
+        there = run_chain_atlas(scenario, out=tmp_path / "there", scheduler=address, chunk=2, **args)
+        assert there.rows == here.rows and there.held == here.held and there.permissible == here.permissible
+
+        real = chain_sweep._chain_chunk
+
+        def no_feedforward(prepared, **kw):
+            if any(p.scenario.controller.kind == "feedforward" for p in prepared):
+                raise RuntimeError("this worker cannot")
+            return real(prepared, **kw)
+
+        monkeypatch.setattr(chain_sweep, "_chain_chunk", no_feedforward)
+        out = tmp_path / "failing"
+        with pytest.raises(chain_sweep.ChunksFailed, match="1 of 3 runs did not run .*RuntimeError") as err:
+            run_chain_atlas(scenario, out=out, scheduler=address, chunk=1, **args)
+        assert err.value.missing == 1 and len((out / "runs.csv").read_text().splitlines()) == 1 + 2
+        monkeypatch.setattr(chain_sweep, "_chain_chunk", real)
+        resumed = run_chain_atlas(scenario, out=out, scheduler=address, chunk=1, **args)
+        assert resumed.rows == here.rows
+
+    with pytest.raises(ScenarioError, match="workers: a cluster's workers run each chunk on one thread"):
+        run_chain_atlas(scenario, out=tmp_path / "x", scheduler="tcp://127.0.0.1:1", workers=1, **args)
+    toml = tmp_path / "reach.toml"
+    toml.write_text(f"[task]\nduration = 0.1\ntheta_d = {list(map(float, zd))}\n")
+    shutil.copy(stiff_planar.path, model)
+    cli = ["atlas", str(toml), "--plant", "mujoco", "--model", str(model), "--hold", "", "--quiet"]
+    cli += ["--error-rates", "0", "--samples", "1", "-o", str(tmp_path / "cli")]
+    assert main([*cli, "--scheduler", "tcp://127.0.0.1:1"]) != 0
+    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(err) == 1 and "--scheduler: connection refused at tcp://127.0.0.1:1" in err[0], err
+    assert not (tmp_path / "cli").exists()
+
+
 def test_tuning_a_chain_finds_gains_that_settle_where_the_given_ones_do_not(stiff_planar):
     from musculo.analysis.chain_tune import tune_chain
 

@@ -61,7 +61,7 @@ def add(p) -> None:
         help="camera delays in s (on a chain model, the proposed controller's measurement delays)",
     )
     positive = number(above=0.0)
-    success = "largest steady-state error of a successful run, m"
+    success = "largest steady-state error of a successful run, m (chain model: final error of a held one)"
     option(p, "--tolerance", type=positive, default=0.005, metavar="M", help=success)
     option(
         p,
@@ -82,7 +82,12 @@ def add(p) -> None:
     )
     add_out(p, what="output folder", shown="out/atlas-SCENARIO")
     option(
-        p, "--chunk", type=whole(1), default=256, metavar="N", help="distinct runs per chunk (one part file)"
+        p,
+        "--chunk",
+        type=whole(1),
+        default=256,
+        metavar="N",
+        help="distinct runs per chunk (one part file; on a chain model, rows appended together)",
     )
     add_workers(p)
     add_cluster(p)
@@ -128,8 +133,9 @@ def execute(args: argparse.Namespace) -> int:
 
 
 def atlas_chain(args: argparse.Namespace, the_plant) -> int:
-    """``musculo atlas`` on a chain model: per-body mass and centre-of-mass errors, local threads."""
+    """``musculo atlas`` on a chain model: per-body mass and centre-of-mass errors, here or on a cluster."""
     from ..sweep.chain_atlas import run_chain_atlas
+    from ..sweep.chain_sweep import ChunksFailed
     from .parsing import UsageError, flag_of, given
     from .run import chain_scenario
 
@@ -137,8 +143,6 @@ def atlas_chain(args: argparse.Namespace, the_plant) -> int:
         "settle_by": "its runs are judged by their final error",
         "kinematics": "its atlas draws the masses and centres of mass; the model's geometry is the arm's",
         "noise_seeds": "chain scenarios have no noise",
-        "scheduler": "its runs go on local threads",
-        "chunk": "its runs are appended chunk by chunk on local threads",
     }
     for dest, because in why.items():
         if given(args, dest):
@@ -146,14 +150,20 @@ def atlas_chain(args: argparse.Namespace, the_plant) -> int:
     scenario = chain_scenario(args.scenario, the_plant)
     out = out_folder(args, "atlas", scenario.name, *the_plant.label())
     keeps(args, f"the rows written so far are kept in {out}; run the same command to resume")
-    atlas = run_chain_atlas(
-        scenario,
-        plant=the_plant,
-        out=out,
-        controllers=controllers(args),
-        progress=not args.quiet,
-        **pick(args, "error_rates", "samples", "seed", "delays", "tolerance", "workers"),
-    )
+    try:
+        atlas = run_chain_atlas(
+            scenario,
+            plant=the_plant,
+            out=out,
+            controllers=controllers(args),
+            progress=not args.quiet,
+            chunk=args.chunk if given(args, "chunk") else None,
+            **pick(args, "error_rates", "samples", "seed", "delays", "tolerance", "workers", "scheduler"),
+            **pick(args, "connect_timeout"),
+        )
+    except ChunksFailed as exc:  # the finished rows are kept: the same command runs the rest
+        print(f"{PROG}: error: atlas incomplete: {exc.problem}", file=sys.stderr)
+        return CHECK_FAILED
     atlas.plot(path=out / "atlas.png")
     print(atlas.summary())
     print(f"wrote {out}")

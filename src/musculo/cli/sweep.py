@@ -112,20 +112,17 @@ def execute(args: argparse.Namespace) -> int:
 
 
 def sweep_chain(args: argparse.Namespace, the_plant) -> int:
-    """``musculo sweep`` of a chain scenario on a chain model (``--grid`` only, on local threads)."""
+    """``musculo sweep`` of a chain scenario on a chain model (``--grid`` only; here or on a cluster)."""
     from ..figures.sweep import plot_sweep
     from ..sweep.chain_sweep import run_chain_sweep
     from ..sweep.grid import expand_grid, parse_grid_option
     from .run import chain_scenario
 
-    for dest, why in (
-        ("study", "the named studies are the planar arm's"),
-        ("scheduler", "chains run locally"),
-    ):
+    for dest, why in (("study", "the named studies are the planar arm's"),):
         if given(args, dest):
             raise UsageError(f"{flag_of(args, dest)}: not for a chain model ({why})")
     if given(args, "backend") and args.backend != "numba":
-        raise UsageError("--backend: a chain sweep runs on local threads")
+        raise UsageError("--backend: a chain sweep runs on local threads (or, with --scheduler, a cluster)")
     if not args.grid:
         raise UsageError("--grid: a chain sweep needs at least one --grid KEY=VALUES")
     scenario = chain_scenario(args.scenario, the_plant)
@@ -146,7 +143,7 @@ def sweep_chain(args: argparse.Namespace, the_plant) -> int:
         plant=the_plant,
         out=out,
         progress=not args.quiet,
-        **pick(args, "chunk", "workers"),
+        **pick(args, "chunk", "workers", "scheduler", "connect_timeout"),
     )
     diverged = sum(bool(r["diverged"]) for r in rows)
     print(f"wrote {out} ({len(rows)} runs, {diverged} diverged)")

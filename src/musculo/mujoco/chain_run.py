@@ -358,6 +358,12 @@ class PreparedChain:
     control: Any
     samples: int
 
+    def __reduce__(self):
+        # the run's model is its chain's with the run's timestep: rebuilt where it is unpickled, so the
+        # runs of one chain sent together (a sweep's chunk on a dask worker) carry its model once
+        state = (self.chain, self.scenario, self.design, self.control, self.samples)
+        return (_unpickled, (*state, float(self.model.opt.timestep)))
+
     def run(self) -> ChainResult:
         """Run the loop on a fresh ``MjData`` at the start, at rest; the result."""
         mujoco = require_mujoco()
@@ -390,6 +396,13 @@ class PreparedChain:
         )
         status, done, clips = chain_loop(bundle, c, rec)
         return ChainResult.assemble(self, rec, Status(int(status)), int(done), int(clips))
+
+
+def _unpickled(chain, scenario, design, control, samples, timestep) -> PreparedChain:
+    """A :class:`PreparedChain` from what it pickles as (see ``PreparedChain.__reduce__``)."""
+    model = copy.deepcopy(chain.model)
+    model.opt.timestep = timestep
+    return PreparedChain(chain, scenario, design, model, control, samples)
 
 
 def _bundle(mujoco, chain, G: ChainGeometry, m, data) -> ChainBundle:

@@ -26,7 +26,8 @@ under every delay and runs once (its rows' ``delay`` is empty).
 
 Every run is a row of a chain sweep
 (:func:`~musculo.sweep.chain_sweep.run_chain_sweep`: designed before any
-runs, appended as it finishes, resumable); the atlas says, per controller,
+runs, appended as it finishes, resumable, on local threads or a dask
+cluster); the atlas says, per controller,
 delay and rate, how many runs **held** the end point within ``tolerance`` of
 the target at the end (not diverged), and their median final error. The
 **permissible error rate** of a controller and delay is, as in the planar
@@ -52,6 +53,7 @@ from ..errors import MusculoError, ScenarioError
 from ..files import write_text
 from ..run.chain import chain_plant, chain_scenario
 from .chain_sweep import MAX_CHAIN_RUNS, run_chain_sweep
+from .cluster import CONNECT_TIMEOUT
 from .grid import Grid
 
 __all__ = ["MAX_DELAYS", "ChainAtlas", "check_delays", "draw", "drawn_bodies", "run_chain_atlas"]
@@ -311,7 +313,10 @@ def run_chain_atlas(
     controllers: Sequence[str] = ("proposed", "feedforward"),
     delays: Sequence[float] | None = None,
     tolerance: float = 0.0125,
+    chunk: int | None = None,
     workers: int | None = None,
+    scheduler: str | None = None,
+    connect_timeout: float = CONNECT_TIMEOUT,
     progress=True,
 ) -> ChainAtlas:
     """The atlas of the module's docstring, its runs in ``out``/runs.csv.
@@ -337,8 +342,16 @@ def run_chain_atlas(
         scenario's ``controller.delay``.
     tolerance : float
         The final error that counts as held, m.
+    chunk : int, optional
+        Runs per chunk, as for :func:`run_chain_sweep`.
     workers : int, optional
-        Local threads.
+        Local threads; not with a scheduler.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running dask scheduler: the designed runs go
+        to its workers chunk by chunk (:func:`run_chain_sweep`); the rows are
+        the same as here.
+    connect_timeout : float
+        Seconds to reach the scheduler and hear it answer.
     progress : bool or callable
         As for :func:`run_chain_sweep`.
 
@@ -351,6 +364,9 @@ def run_chain_atlas(
     ScenarioError, ParameterError, PlantError, ResultsFileError
         Before anything runs, as :func:`run_chain_sweep`; a bad rate, count,
         controller or delay, named.
+    ChunksFailed
+        On a cluster, runs whose chunk kept failing (the others' rows are
+        kept; the same call runs the missing ones).
     """
     chain = chain_plant(plant).chain
     base = chain_scenario(scenario)
@@ -388,7 +404,15 @@ def run_chain_atlas(
     grid = Grid(overrides=overrides, labels=labels, axes=("error_rate",), name="atlas")
     folder = Path(out)
     rows = run_chain_sweep(
-        base, grid, plant=plant, out=folder / "runs.csv", workers=workers, progress=progress
+        base,
+        grid,
+        plant=plant,
+        out=folder / "runs.csv",
+        chunk=chunk,
+        workers=workers,
+        scheduler=scheduler,
+        connect_timeout=connect_timeout,
+        progress=progress,
     )
     keys = [(k, d) for k in kinds for d in (delay_list if k == "proposed" else (None,))]
     held, median, permissible = {}, {}, {}

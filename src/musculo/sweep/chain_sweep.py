@@ -9,6 +9,15 @@ run chunk by chunk on local threads (the loop releases the GIL and each run
 has its own ``MjData``), each chunk's rows appended to the results file as
 soon as it is done. An interrupted sweep resumes where it stopped; the file is
 locked while a sweep writes it.
+
+With a scheduler the designed runs go, chunk by chunk, to the workers of a
+running dask cluster (:func:`musculo.sweep.cluster.run_chunks`): each chunk
+carries its runs' compiled model, design and controller, so a worker needs
+musculo and MuJoCo of the same versions, not the model file, nor the
+feed-forward's solver. A chunk whose worker dies is run again elsewhere; one
+that still fails writes no rows: the sweep then raises :class:`ChunksFailed`
+after the other chunks, their rows kept, and the same call runs what is
+missing.
 """
 
 from __future__ import annotations
@@ -21,16 +30,16 @@ from typing import Any
 
 from ..config.chain import ChainScenario
 from ..config.checks import whole
-from ..errors import MusculoError, ResultsFileError, ScenarioError
+from ..errors import MusculoError, PlantError, ResultsFileError, ScenarioError
 from ..files import locked
 from ..run.chain import chain_plant, chain_scenario
-from .cluster import check_workers
+from .cluster import CONNECT_TIMEOUT, check_address, check_connect_timeout, check_workers, connect, run_chunks
 from .grid import Grid, expand_grid
 from .progress import StderrProgress
 from .results import HEAD_KEYS, open_results, read_results
 from .runner import _check_row, _describe
 
-__all__ = ["CHAIN_ROW_KEYS", "MAX_CHAIN_RUNS", "run_chain_sweep"]
+__all__ = ["CHAIN_ROW_KEYS", "MAX_CHAIN_RUNS", "ChunksFailed", "run_chain_sweep"]
 
 #: The most runs of one chain sweep (each is designed before any runs).
 MAX_CHAIN_RUNS = 100_000
@@ -48,9 +57,30 @@ CHAIN_ROW_KEYS = (
 )
 
 
+class ChunksFailed(PlantError):
+    """Runs of a chain sweep on a cluster that did not run: their chunks kept failing.
+
+    The rows of every other run are in the results file; the same sweep again runs the missing ones.
+
+    Attributes
+    ----------
+    missing : int
+        Runs with no row.
+    """
+
+    def __init__(self, problem: str, *, field: str | None = "scheduler", missing: int = 0):
+        super().__init__(problem, field=field)
+        self.missing = missing
+
+
 def _row(result) -> dict[str, Any]:
     m = result.metrics()
     return {**{k: m[k] for k in CHAIN_ROW_KEYS if k in m}, "lam_min_Nm_per_rad": result.lam_min}
+
+
+def _chain_chunk(prepared: list, **_) -> list[dict]:
+    """One chunk on a cluster worker: the rows of its designed runs, one after another."""
+    return [_row(p.run()) for p in prepared]
 
 
 def run_chain_sweep(
@@ -61,6 +91,8 @@ def run_chain_sweep(
     out: str | Path,
     chunk: int | None = None,
     workers: int | None = None,
+    scheduler: str | None = None,
+    connect_timeout: float = CONNECT_TIMEOUT,
     progress=True,
 ) -> list[dict]:
     """Run a chain scenario over a grid of overrides into the results file ``out``.
@@ -76,9 +108,16 @@ def run_chain_sweep(
         The results file (.csv, .jsonl, .ndjson, .parquet, .pq); rows already
         in it are kept and not run again.
     chunk : int, optional
-        Runs per chunk (written together); default twice the workers.
+        Runs per chunk (written together); default twice the workers (with
+        a scheduler, 4).
     workers : int, optional
-        Local threads; default all cores.
+        Local threads; default all cores. Not with a scheduler.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running dask scheduler: the chunks run on
+        its workers (see the module's docstring). It is reached before
+        anything is written.
+    connect_timeout : float
+        Seconds to reach the scheduler and hear it answer.
     progress : bool or callable
         True: progress on standard error; a callable gets (done, total).
 
@@ -94,6 +133,8 @@ def run_chain_sweep(
         and key), a run the design refuses, bad arguments.
     ResultsFileError
         Before anything runs: the file is in use, or holds another sweep's rows.
+    ChunksFailed
+        After the other chunks: runs whose chunk failed on the cluster (no rows).
     """
     from ..mujoco.chain_run import prepare_chain
 
@@ -102,19 +143,36 @@ def run_chain_sweep(
     g = expand_grid(grid)
     if len(g) > MAX_CHAIN_RUNS:
         raise ScenarioError(f"{len(g):,} runs; at most {MAX_CHAIN_RUNS:,} in a chain sweep", field="grid")
-    if workers is not None:
+    if scheduler is not None:
+        check_address(scheduler)
+        if workers is not None:
+            raise ScenarioError(
+                "a cluster's workers run each chunk on one thread: give no workers", field="workers"
+            )
+    elif workers is not None:
         check_workers(workers)
+    check_connect_timeout(connect_timeout)
     threads = workers or os.cpu_count() or 1
-    chunk = 2 * threads if chunk is None else chunk
+    chunk = (4 if scheduler is not None else 2 * threads) if chunk is None else chunk
     whole("chunk", chunk, low=1, error=ScenarioError)
+    # the scheduler first: one that cannot be reached is said before the runs are designed
+    client = connect(scheduler, timeout=connect_timeout) if scheduler is not None else None
+    try:
+        prepared = []
+        for i, overrides in enumerate(g.overrides):  # every run checked and designed, once, before any runs
+            try:
+                prepared.append(prepare_chain(chain, base.with_overrides(overrides), say=i == 0))
+            except MusculoError as exc:
+                raise type(exc)(f"run {i}: {exc.problem}", field=exc.field) from None
+        return _run(base, g, prepared, Path(out), chunk, threads, client, progress)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run(base, g, prepared, path: Path, chunk: int, threads: int, client, progress) -> list[dict]:
+    """Run the runs not yet in the results file ``path``, here or on the cluster; every row, in grid order."""
     kind = base.controller.kind
-    prepared = []
-    for i, overrides in enumerate(g.overrides):  # every run checked and designed, once, before any runs
-        try:
-            prepared.append(prepare_chain(chain, base.with_overrides(overrides), say=i == 0))
-        except MusculoError as exc:
-            raise type(exc)(f"run {i}: {exc.problem}", field=exc.field) from None
-    path = Path(out)
     if path.parent != Path(""):
         path.parent.mkdir(parents=True, exist_ok=True)
     with locked(path, field="out"):
@@ -133,15 +191,38 @@ def run_chain_sweep(
         done = len(have)
         if report is not None:
             report(done, len(g))
-        with ThreadPoolExecutor(max_workers=threads) as pool:
-            for s in range(0, len(todo), chunk):
-                idx = todo[s : s + chunk]
-                results = list(pool.map(lambda i: prepared[i].run(), idx))
-                table.append([{**descr[i], **_row(r)} for i, r in zip(idx, results, strict=True)])
-                done += len(idx)
-                if report is not None:
-                    report(done, len(g))
+        chunks = [todo[s : s + chunk] for s in range(0, len(todo), chunk)]
+        lost: dict[int, str] = {}
+
+        def emit(c: int, rows: list[dict]) -> None:
+            nonlocal done
+            if c in lost:  # no rows: the run is missing from the file, and a rerun runs it
+                return
+            table.append([{**descr[i], **row} for i, row in zip(chunks[c], rows, strict=True)])
+            done += len(chunks[c])
+            if report is not None:
+                report(done, len(g))
+
+        if client is None:
+            with ThreadPoolExecutor(max_workers=threads) as pool:
+                for c, idx in enumerate(chunks):
+                    emit(c, [_row(r) for r in pool.map(lambda i: prepared[i].run(), idx)])
+        else:
+
+            def failed(c: int, reason: str) -> list[dict]:
+                lost[c] = reason
+                return []
+
+            tasks = {c: (_chain_chunk, ([prepared[i] for i in idx],)) for c, idx in enumerate(chunks)}
+            run_chunks(tasks, emit, failed, client=client)
         table.finish()
+    if lost:
+        missing = sum(len(chunks[c]) for c in lost)
+        raise ChunksFailed(
+            f"{missing} of {len(g)} runs did not run ({next(iter(lost.values()))}); the rows of the others "
+            f"are in {path}: the same sweep again runs the missing ones",
+            missing=missing,
+        )
     rows = read_results(path)
     rows.sort(key=lambda r: r["index"])
     return rows
