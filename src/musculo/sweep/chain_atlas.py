@@ -294,7 +294,7 @@ def draw(seed: int, index: int, rate: float, bodies: int) -> tuple[np.ndarray, n
     -------
     (mass, com) : two (bodies,) arrays
         Exactly 1 at rate 0. The mass factors come first from the draw's
-        generator, so they are the same whether or not the centres of mass are drawn.
+        generator: they are those an atlas drawing the masses alone drew.
     """
     rng = np.random.default_rng([int(seed), int(index)])
     mass = rng.uniform(1 - rate, 1 + rate, bodies)
