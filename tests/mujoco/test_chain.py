@@ -8,7 +8,9 @@ for a held joint; a plain Python loop of ``mj_step`` for the compiled loop.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -699,10 +701,13 @@ def test_a_chain_atlas_draws_per_body_errors_reproducibly_and_counts_what_holds(
     scenario = ChainScenario(task=ChainTask(duration=0.3, theta0=zd, theta_d=zd))
     args = dict(plant=plant, error_rates=[0.0, 0.3], samples=2, tolerance=1e-3, progress=False)
     atlas = run_chain_atlas(scenario, out=tmp_path / "a", **args)
-    assert len(atlas.rows) == 8 and {p.name for p in (tmp_path / "a").iterdir()} == {"runs.csv", "atlas.json"}
+    files = {p.name for p in (tmp_path / "a").iterdir()}
+    assert len(atlas.rows) == 8 and files == {"runs.csv", "summary.csv", "atlas.json"}
     exact = [r for r in atlas.rows if r["error_rate"] == 0.0]
     assert all(r["estimate.mass_scale.link2"] == 1.0 for r in exact)
-    assert atlas.held["proposed"][0] == 1.0 and atlas.held["feedforward"][0] == 1.0  # started at the target
+    held = atlas.held
+    assert held["proposed", 0.3][0] == 1.0 and held["feedforward", None][0] == 1.0  # started at the target
+    assert atlas.permissible["proposed", 0.3] in (0.0, 0.3)
     wrong = [r["estimate.mass_scale.link2"] for r in atlas.rows if r["error_rate"] == 0.3]
     assert all(0.7 <= f <= 1.3 for f in wrong) and len(set(wrong)) == 2  # one draw per sample, both kinds
     again = run_chain_atlas(scenario, out=tmp_path / "b", **args)
@@ -712,6 +717,182 @@ def test_a_chain_atlas_draws_per_body_errors_reproducibly_and_counts_what_holds(
     with pytest.raises(ScenarioError, match="error_rates: give error rates in"):
         run_chain_atlas(scenario, out=tmp_path / "c", **{**args, "error_rates": [1.5]})
     assert not (tmp_path / "c").exists()
+
+
+def test_a_chain_atlas_row_holds_the_believed_model_its_run_used(stiff_planar, tmp_path):
+    """Each row's masses and centres of mass rebuild the run: its g_hat is the gravity of that model."""
+    from musculo.sweep.chain_atlas import drawn_bodies, run_chain_atlas
+
+    chain = stiff_planar
+    plant = musculo.Plant.mujoco(chain.path, hold=())
+    zd = tuple(_z(chain, REACH_PLANAR3))
+    scenario = ChainScenario(task=ChainTask(duration=0.1, theta0=zd, theta_d=zd))
+    atlas = run_chain_atlas(
+        scenario, plant=plant, error_rates=[0.0, 0.3], samples=1, controllers=["proposed"],
+        out=tmp_path / "a", progress=False,
+    )  # fmt: skip
+    bodies, offsets = drawn_bodies(chain)
+    assert bodies == ("link1", "link2", "link3") and np.all(np.abs(offsets[:, 0]) > 0)
+    true_g = ChainGeometry(chain).statics(np.array(zd)).g
+    for row in atlas.rows:
+        drawn = {k: row[k] for k in row if k.startswith("estimate.")}
+        d = design(chain, scenario.with_overrides(drawn))
+        # the believed model written out by hand from the row's factors
+        model = copy.deepcopy(chain.model)
+        for i, b in enumerate(bodies):
+            k = model.body(b).id
+            model.body_mass[k] *= row[f"estimate.mass_scale.{b}"]
+            model.body_inertia[k] *= row[f"estimate.mass_scale.{b}"]
+            model.body_ipos[k] = offsets[i] * row[f"com_scale.{b}"]
+            np.testing.assert_allclose(row[f"estimate.com.{b}"], model.body_ipos[k], rtol=1e-15)
+        np.testing.assert_allclose(d.g_hat, ChainGeometry(chain, model).statics(d.zd).g, rtol=1e-12)
+        if row["error_rate"] == 0.0:
+            assert all(row[f"com_scale.{b}"] == 1.0 for b in bodies)
+            np.testing.assert_array_equal(d.g_hat, true_g)  # rate 0 is the model itself
+        else:
+            scales = [row[f"com_scale.{b}"] for b in bodies]
+            assert all(0.7 <= f <= 1.3 for f in scales) and len(set(scales)) == 3
+            assert np.max(np.abs(d.g_hat - true_g)) > 1e-3 * np.max(np.abs(true_g))
+            # masses alone do not give this run's g_hat: the centres of mass moved too
+            masses = {k: v for k, v in drawn.items() if k.startswith("estimate.mass_scale.")}
+            assert not np.allclose(design(chain, scenario.with_overrides(masses)).g_hat, d.g_hat)
+        alone = musculo.simulate_chain(
+            scenario.with_overrides({**drawn, "controller.kind": "proposed"}), plant
+        )
+        assert row["final_error_m"] == pytest.approx(alone.metrics()["final_error_m"], rel=1e-12)
+
+
+def test_a_chain_atlas_runs_each_draw_with_each_delay_and_summarises_each(stiff_planar, tmp_path, capsys):
+    """The proposed controller runs every draw at every delay; the feed-forward (it measures nothing) once."""
+    from musculo.cli import main
+    from musculo.sweep.chain_atlas import run_chain_atlas
+
+    chain = stiff_planar
+    plant = musculo.Plant.mujoco(chain.path, hold=())
+    zd = _z(chain, REACH_PLANAR3)
+    task = ChainTask(duration=0.2, theta0=tuple(zd + np.array([0.06, -0.06, 0.06])), theta_d=tuple(zd))
+    scenario = ChainScenario(task=task, controller=ChainController(delay=0.01))
+    args = dict(plant=plant, error_rates=[0.0, 0.3], samples=1, tolerance=0.05, progress=False)
+    atlas = run_chain_atlas(scenario, out=tmp_path / "a", delays=[0.0, 0.04], **args)
+    assert [(r["controller.kind"], r["delay"]) for r in atlas.rows] == 2 * [
+        ("proposed", 0.0), ("proposed", 0.04), ("feedforward", None)
+    ]  # fmt: skip
+    assert atlas.lines == [("proposed", 0.0), ("proposed", 0.04), ("feedforward", None)]
+    for rate in (0.0, 0.3):
+        mine = [r for r in atlas.rows if r["error_rate"] == rate]
+        assert (
+            len({json.dumps([r[k] for k in r if k.startswith(("estimate.", "com_scale."))]) for r in mine})
+            == 1
+        )
+    late = next(r for r in atlas.rows if r["delay"] == 0.04 and r["error_rate"] == 0.3)
+    drawn = {k: late[k] for k in late if k.startswith("estimate.")}
+    alone = musculo.simulate_chain(scenario.with_overrides({**drawn, "controller.delay": 0.04}), plant)
+    assert late["final_error_m"] == pytest.approx(alone.metrics()["final_error_m"], rel=1e-12)
+    early = next(r for r in atlas.rows if r["delay"] == 0.0 and r["error_rate"] == 0.3)
+    assert early["max_error_m"] != late["max_error_m"]  # the delay is the run's
+    table = atlas.table()
+    assert [(t["controller"], t["delay"]) for t in table if t["line"] == "permissible"] == atlas.lines
+    assert sum(t["runs"] for t in table if t["line"] == "rate") == 6
+    summary = (tmp_path / "a" / "summary.csv").read_text().splitlines()
+    assert summary[0].startswith("line,controller,delay,error_rate") and len(summary) == 1 + 6 + 3
+    assert "proposed, T = 0.04 s: permissible error rate" in atlas.summary()
+    # without delays: the scenario's own, and no controller.delay override
+    own = run_chain_atlas(scenario, out=tmp_path / "own", **{**args, "error_rates": [0.0]})
+    assert own.lines == [("proposed", 0.01), ("feedforward", None)]
+    assert "controller.delay" not in own.rows[0]
+
+    for bad, match in [
+        ([-0.02], "delays: must be >= 0"),
+        ([0.003], "delays: .*not a whole number of control periods"),
+        ([0.2], r"delays: 0.2 s is as long as the run or longer \(task.duration = 0.2 s\)"),
+        ([0.0, 0.0], "delays: expected distinct delays"),
+        ([], "delays: expected 1 to 64 delays"),
+    ]:
+        with pytest.raises(ScenarioError, match=match):
+            run_chain_atlas(scenario, out=tmp_path / "bad", delays=bad, **args)
+        assert not (tmp_path / "bad").exists()
+
+    toml = tmp_path / "reach.toml"
+    toml.write_text(f"[task]\nduration = 0.2\ntheta_d = {list(map(float, zd))}\n[controller]\ndelay = 0.01\n")
+    cli = ["atlas", str(toml), "--plant", "mujoco", "--model", chain.path, "--hold", "", "--quiet"]
+    cli += ["--error-rates", "0", "--samples", "1", "--controller", "proposed"]
+    assert main([*cli, "--delays", "0,0.04", "-o", str(tmp_path / "cli")]) == 0
+    assert "proposed, T = 0.04 s" in capsys.readouterr().out
+    assert main([*cli, "--delays", "0.003", "-o", str(tmp_path / "cli-bad")]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--delays" in err[0] and "control periods" in err[0], err
+    assert not (tmp_path / "cli-bad").exists()
+
+
+def test_a_chain_atlas_on_a_dask_cluster_gives_the_rows_it_gives_here(
+    stiff_planar, tmp_path, monkeypatch, capsys
+):
+    """The chunks carry their designed runs (the model too): a cluster gives the same rows, none lost."""
+    pytest.importorskip("distributed")
+    import pickle
+    import shutil
+
+    from distributed import LocalCluster
+
+    import musculo.sweep.chain_sweep as chain_sweep
+    from musculo.cli import main
+    from musculo.sweep.chain_atlas import run_chain_atlas
+
+    model = tmp_path / "arm.xml"
+    shutil.copy(stiff_planar.path, model)
+    plant = musculo.Plant.mujoco(str(model), hold=())
+    chain = plant.chain
+    zd = _z(chain, REACH_PLANAR3)
+    task = ChainTask(duration=0.1, theta0=tuple(zd + np.array([0.06, -0.06, 0.06])), theta_d=tuple(zd))
+    scenario = ChainScenario(task=task, controller=ChainController(delay=0.01, internal_force="zero"))
+    args = dict(plant=plant, error_rates=[0.3], samples=1, delays=[0.0, 0.02], progress=False)
+    here = run_chain_atlas(scenario, out=tmp_path / "here", **args)
+
+    # a chunk pickles with its chain's model once, and runs where the file is not
+    runs = [
+        prepare_chain(chain, scenario.with_overrides({"controller.delay": d}), say=False) for d in (0, 0.02)
+    ]
+    sent = pickle.dumps(runs)
+    assert len(sent) < 1.5 * len(pickle.dumps(chain.model))
+    model.unlink()
+    again = pickle.loads(sent)
+    assert [r.run().metrics() for r in again] == [r.run().metrics() for r in runs]
+
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1", protocol="tcp://",
+        dashboard_address=None,
+    ) as cluster:  # fmt: skip
+        address = cluster.scheduler_address
+        there = run_chain_atlas(scenario, out=tmp_path / "there", scheduler=address, chunk=2, **args)
+        assert there.rows == here.rows and there.held == here.held and there.permissible == here.permissible
+
+        real = chain_sweep._chain_chunk
+
+        def no_feedforward(prepared, **kw):
+            if any(p.scenario.controller.kind == "feedforward" for p in prepared):
+                raise RuntimeError("this worker cannot")
+            return real(prepared, **kw)
+
+        monkeypatch.setattr(chain_sweep, "_chain_chunk", no_feedforward)
+        out = tmp_path / "failing"
+        with pytest.raises(chain_sweep.ChunksFailed, match="1 of 3 runs did not run .*RuntimeError") as err:
+            run_chain_atlas(scenario, out=out, scheduler=address, chunk=1, **args)
+        assert err.value.missing == 1 and len((out / "runs.csv").read_text().splitlines()) == 1 + 2
+        monkeypatch.setattr(chain_sweep, "_chain_chunk", real)
+        resumed = run_chain_atlas(scenario, out=out, scheduler=address, chunk=1, **args)
+        assert resumed.rows == here.rows
+
+    with pytest.raises(ScenarioError, match="workers: a cluster's workers run each chunk on one thread"):
+        run_chain_atlas(scenario, out=tmp_path / "x", scheduler="tcp://127.0.0.1:1", workers=1, **args)
+    toml = tmp_path / "reach.toml"
+    toml.write_text(f"[task]\nduration = 0.1\ntheta_d = {list(map(float, zd))}\n")
+    shutil.copy(stiff_planar.path, model)
+    cli = ["atlas", str(toml), "--plant", "mujoco", "--model", str(model), "--hold", "", "--quiet"]
+    cli += ["--error-rates", "0", "--samples", "1", "-o", str(tmp_path / "cli")]
+    assert main([*cli, "--scheduler", "tcp://127.0.0.1:1"]) != 0
+    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(err) == 1 and "--scheduler: connection refused at tcp://127.0.0.1:1" in err[0], err
+    assert not (tmp_path / "cli").exists()
 
 
 def test_tuning_a_chain_finds_gains_that_settle_where_the_given_ones_do_not(stiff_planar):
