@@ -265,3 +265,47 @@ def test_parquet_sweep_resumes_from_its_parts_and_holds_the_json_values(tmp_path
     assert run_sweep(BASE, GRID, out=part, chunk=2, progress=False) == rows
     with pytest.raises(musculo.ResultsFileError, match="another sweep"):
         run_sweep(BASE, {**GRID, "controller.delay": [0.0, 0.3, 0.2]}, out=part, progress=False)
+
+
+def test_a_chunk_that_keeps_failing_on_a_cluster_writes_no_rows_so_the_same_sweep_runs_it(
+    tmp_path, monkeypatch, capsys
+):
+    """Not a row standing for the runs that never ran, which a resumed sweep would take as done."""
+    pytest.importorskip("distributed")
+    from distributed import LocalCluster
+
+    import musculo.sweep.runner as runner
+    from musculo.cli import main
+    from musculo.sweep.cluster import ChunksFailed
+
+    grid = {"controller.delay": [0.0, 0.1, 0.2]}
+    here = run_sweep(BASE, grid, out=tmp_path / "here.csv", progress=False)
+    real = runner._sweep_chunk
+
+    def not_the_second(data, kind, overrides, plant=None, **kw):
+        if overrides[0]["controller.delay"] == 0.1:
+            raise RuntimeError("this worker cannot")
+        return real(data, kind, overrides, plant, **kw)
+
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1", protocol="tcp://",
+        dashboard_address=None,
+    ) as cluster:  # fmt: skip
+        address = cluster.scheduler_address
+        monkeypatch.setattr(runner, "_sweep_chunk", not_the_second)
+        out = tmp_path / "there.csv"
+        with pytest.raises(ChunksFailed, match=r"1 of 3 runs did not run \(chunk failed: RuntimeError") as err:
+            run_sweep(BASE, grid, out=out, progress=False, chunk=1, scheduler=address)
+        assert err.value.missing == 1 and err.value.field == "scheduler"
+        assert sorted(r["index"] for r in read_results(out)) == [0, 2]
+        # the command says so in one line and exits 1; the rows it has are kept
+        scenario = tmp_path / "short.toml"
+        scenario.write_text('base = "swing-up"\n[task]\nduration = 0.5\n')
+        cli = ["sweep", str(scenario), "--grid", "controller.delay=0,0.1,0.2", "--chunk", "1", "--quiet"]
+        cli += ["--scheduler", address, "-o", str(tmp_path / "cli.csv")]
+        assert main(cli) == 1
+        said = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+        assert len(said) == 1 and "sweep incomplete: 1 of 3 runs did not run" in said[0], said
+        monkeypatch.setattr(runner, "_sweep_chunk", real)
+        again = run_sweep(BASE, grid, out=out, progress=False, chunk=1, scheduler=address)
+    assert [r["final_error_m"] for r in again] == [r["final_error_m"] for r in here]

@@ -3,9 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from .outputs import keeps
-from .parsing import UsageError, excludes, flag_of, given, option, options, pick, switch, whole
+from .parsing import (
+    CHECK_FAILED,
+    PROG,
+    UsageError,
+    excludes,
+    flag_of,
+    given,
+    option,
+    options,
+    pick,
+    switch,
+    whole,
+)
 from .shared import (
     add_cluster,
     add_controller,
@@ -61,6 +74,7 @@ def add(p) -> None:
 def execute(args: argparse.Namespace) -> int:
     from ..config.load import load_scenario
     from ..figures.sweep import plot_sweep
+    from ..sweep.cluster import ChunksFailed
     from ..sweep.grid import expand_grid, parse_grid_option, study
     from ..sweep.runner import run_sweep
 
@@ -93,15 +107,18 @@ def execute(args: argparse.Namespace) -> int:
         )
     kind = scenario.controller(args.controller).kind
     keeps(args, f"the rows written so far are kept in {out}; run the same command to resume")
-    rows = run_sweep(
-        scenario,
-        grid,
-        kind,
-        out=out,
-        progress=not args.quiet,
-        plant=the_plant,
-        **pick(args, "chunk", "backend", "workers", "scheduler", "connect_timeout"),
-    )
+    try:
+        rows = run_sweep(
+            scenario,
+            grid,
+            kind,
+            out=out,
+            progress=not args.quiet,
+            plant=the_plant,
+            **pick(args, "chunk", "backend", "workers", "scheduler", "connect_timeout"),
+        )
+    except ChunksFailed as exc:  # the finished rows are kept: the same command runs the rest
+        return _incomplete(exc)
     diverged = sum(bool(r["diverged"]) for r in rows)
     print(f"wrote {out} ({len(rows)} runs, {diverged} diverged)")
     if args.plot:
@@ -115,6 +132,7 @@ def sweep_chain(args: argparse.Namespace, the_plant) -> int:
     """``musculo sweep`` of a chain scenario on a chain model (``--grid`` only; here or on a cluster)."""
     from ..figures.sweep import plot_sweep
     from ..sweep.chain_sweep import run_chain_sweep
+    from ..sweep.cluster import ChunksFailed
     from ..sweep.grid import expand_grid, parse_grid_option
     from .run import chain_scenario
 
@@ -137,14 +155,17 @@ def sweep_chain(args: argparse.Namespace, the_plant) -> int:
     if args.plot and not grid.axes:
         raise UsageError("--plot: the grid has no numeric swept column to plot against")
     keeps(args, f"the rows written so far are kept in {out}; run the same command to resume")
-    rows = run_chain_sweep(
-        scenario,
-        grid,
-        plant=the_plant,
-        out=out,
-        progress=not args.quiet,
-        **pick(args, "chunk", "workers", "scheduler", "connect_timeout"),
-    )
+    try:
+        rows = run_chain_sweep(
+            scenario,
+            grid,
+            plant=the_plant,
+            out=out,
+            progress=not args.quiet,
+            **pick(args, "chunk", "workers", "scheduler", "connect_timeout"),
+        )
+    except ChunksFailed as exc:
+        return _incomplete(exc)
     diverged = sum(bool(r["diverged"]) for r in rows)
     print(f"wrote {out} ({len(rows)} runs, {diverged} diverged)")
     if args.plot:
@@ -152,3 +173,9 @@ def sweep_chain(args: argparse.Namespace, the_plant) -> int:
         plot_sweep(rows, grid.axes, path=png, title=f"{scenario.name} / {scenario.controller.kind}: grid")
         print(f"wrote {png}")
     return 0
+
+
+def _incomplete(exc) -> int:
+    """Exit status 1 and one line for a sweep whose chunks kept failing on a cluster."""
+    print(f"{PROG}: error: sweep incomplete: {exc.problem}", file=sys.stderr)
+    return CHECK_FAILED

@@ -30,10 +30,18 @@ from typing import Any
 
 from ..config.chain import ChainScenario
 from ..config.checks import whole
-from ..errors import MusculoError, PlantError, ResultsFileError, ScenarioError
+from ..errors import MusculoError, ResultsFileError, ScenarioError
 from ..files import locked
 from ..run.chain import chain_plant, chain_scenario
-from .cluster import CONNECT_TIMEOUT, check_address, check_connect_timeout, check_workers, connect, run_chunks
+from .cluster import (
+    CONNECT_TIMEOUT,
+    ChunksFailed,
+    check_address,
+    check_connect_timeout,
+    check_workers,
+    connect,
+    run_chunks,
+)
 from .grid import Grid, expand_grid
 from .progress import StderrProgress
 from .results import HEAD_KEYS, open_results, read_results
@@ -55,22 +63,6 @@ CHAIN_ROW_KEYS = (
     "diverged",
     "status",
 )
-
-
-class ChunksFailed(PlantError):
-    """Runs of a chain sweep on a cluster that did not run: their chunks kept failing.
-
-    The rows of every other run are in the results file; the same sweep again runs the missing ones.
-
-    Attributes
-    ----------
-    missing : int
-        Runs with no row.
-    """
-
-    def __init__(self, problem: str, *, field: str | None = "scheduler", missing: int = 0):
-        super().__init__(problem, field=field)
-        self.missing = missing
 
 
 def _row(result) -> dict[str, Any]:

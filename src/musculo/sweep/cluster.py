@@ -31,6 +31,7 @@ from ..errors import PlantError, ScenarioError
 
 __all__ = [
     "CONNECT_TIMEOUT",
+    "ChunksFailed",
     "FAILED",
     "MAX_CONNECT_TIMEOUT",
     "SCHEMES",
@@ -43,6 +44,25 @@ __all__ = [
 
 #: How the reason of the rows standing for a failed chunk starts.
 FAILED = "chunk failed"
+
+
+class ChunksFailed(PlantError):
+    """Runs of a sweep or atlas on a cluster that did not run: their chunks kept failing.
+
+    The rows of every other run are in the results file, and none stands for
+    the missing runs: the same sweep again runs them.
+
+    Attributes
+    ----------
+    missing : int
+        Runs with no row.
+    """
+
+    def __init__(self, problem: str, *, field: str | None = "scheduler", missing: int = 0):
+        super().__init__(problem, field=field)
+        self.missing = missing
+
+
 #: Seconds allowed, by default, to reach the scheduler and hear it answer as one.
 CONNECT_TIMEOUT = 10.0
 #: The longest connect timeout one may ask for, s.

@@ -24,9 +24,9 @@ from ..errors import PlantError, ResultsFileError, ScenarioError
 from ..files import locked
 from ..run.plant import Plant
 from ..sim.batch import PREPARED_RUN_BYTES, ROW_KEYS, check_prepared_size, prepare_runs, run_prepared
-from ..sim.metrics import METRIC_KEYS
 from .cluster import (
     CONNECT_TIMEOUT,
+    ChunksFailed,
     check_address,
     check_connect_timeout,
     check_workers,
@@ -66,20 +66,28 @@ def _sweep_chunk(scenario_data: dict, kind: str, overrides: list, plant=None, *,
     return list(run_prepared(runs, workers=threads))
 
 
-def _run_on_cluster(base, kind, g, chunks, client, emit, source) -> None:
-    """Run the chunks on a dask cluster; ``emit(indices, rows)`` as each finishes."""
+def _run_on_cluster(base, kind, g, chunks, client, emit, source) -> dict[int, str]:
+    """Run the chunks on a dask cluster; ``emit(indices, rows)`` as each finishes.
+
+    Returns ``{chunk: reason}`` of the chunks that kept failing: they give no
+    rows, so that the same sweep again runs them.
+    """
     data = base.to_dict()
     tasks = {
         c: (_sweep_chunk, (data, kind, [g.overrides[i] for i in idx], source)) for c, idx in enumerate(chunks)
     }
+    lost: dict[int, str] = {}
 
     def failed(c, reason):
-        empty = dict.fromkeys(METRIC_KEYS)
-        return [{**empty, "diverged": False, "reason": reason} for _ in chunks[c]]
+        lost[c] = reason
+        return None
 
-    run_chunks(
-        tasks, lambda c, rows: emit(chunks[c], rows), failed, client=client, remote_args={"threads": 1}
-    )
+    def done(c, rows):
+        if rows is not None:
+            emit(chunks[c], rows)
+
+    run_chunks(tasks, done, failed, client=client, remote_args={"threads": 1})
+    return lost
 
 
 def _rows_dask(runs, chunks, workers):
@@ -168,6 +176,10 @@ def run_sweep(
         Before anything runs: the results file is in use by another sweep
         (its lock, ``out`` + ``.lock``, is held), holds rows of another sweep,
         or holds a run twice.
+    ChunksFailed
+        On a cluster, after every other chunk: chunks that kept failing, whose
+        runs have no row (:mod:`musculo.sweep.cluster`); the same sweep again
+        runs them.
     """
     base = load_scenario(scenario)
     kind = base.controller(controller).kind
@@ -250,12 +262,20 @@ def _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, cl
         if report is not None:
             report(done, total)
 
+    lost: dict[int, str] = {}
     if client is not None:
-        _run_on_cluster(base, kind, g, chunks, client, emit, source)
+        lost = _run_on_cluster(base, kind, g, chunks, client, emit, source)
     else:
         for idx, rows in (_rows_dask if backend == "dask" else _rows_numba)(runs, chunks, workers):
             emit(idx, rows)
     table.finish()
+    if lost:
+        missing = sum(len(chunks[c]) for c in lost)
+        raise ChunksFailed(
+            f"{missing} of {total} runs did not run ({next(iter(lost.values()))}); the rows of the others "
+            f"are in {path}: the same sweep again runs the missing ones",
+            missing=missing,
+        )
     return read_results(path)
 
 
