@@ -762,10 +762,20 @@ def test_a_chain_atlas_row_holds_the_believed_model_its_run_used(stiff_planar, t
         assert row["final_error_m"] == pytest.approx(alone.metrics()["final_error_m"], rel=1e-12)
 
 
-def test_a_chain_atlas_runs_each_draw_with_each_delay_and_summarises_each(stiff_planar, tmp_path, capsys):
-    """The proposed controller runs every draw at every delay; the feed-forward (it measures nothing) once."""
+def test_a_chain_atlas_runs_each_draw_with_each_delay_and_summarises_each(
+    stiff_planar, tmp_path, capsys, monkeypatch
+):
+    """The proposed controller runs every draw at every delay; the feed-forward (it measures nothing) once.
+
+    Each draw is designed once ("auto" is a semidefinite programme): the delays and the kinds share it.
+    """
+    import musculo.mujoco.chain_run as chain_run
     from musculo.cli import main
     from musculo.sweep.chain_atlas import run_chain_atlas
+
+    designed = []
+    real_design = chain_run.design
+    monkeypatch.setattr(chain_run, "design", lambda *a: designed.append(1) or real_design(*a))
 
     chain = stiff_planar
     plant = musculo.Plant.mujoco(chain.path, hold=())
@@ -774,6 +784,7 @@ def test_a_chain_atlas_runs_each_draw_with_each_delay_and_summarises_each(stiff_
     scenario = ChainScenario(task=task, controller=ChainController(delay=0.01))
     args = dict(plant=plant, error_rates=[0.0, 0.3], samples=1, tolerance=0.05, progress=False)
     atlas = run_chain_atlas(scenario, out=tmp_path / "a", delays=[0.0, 0.04], **args)
+    assert len(designed) == 2  # one per draw, for its three runs
     assert [(r["controller.kind"], r["delay"]) for r in atlas.rows] == 2 * [
         ("proposed", 0.0), ("proposed", 0.04), ("feedforward", None)
     ]  # fmt: skip

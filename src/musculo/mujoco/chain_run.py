@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 import math
 import warnings
 from dataclasses import dataclass
@@ -45,7 +46,15 @@ from .chain_model import ChainModel
 from .chain_result import ChainResult
 from .mjcf import require_mujoco
 
-__all__ = ["ChainDesign", "PreparedChain", "believed_model", "design", "prepare_chain", "simulate_chain"]
+__all__ = [
+    "ChainDesign",
+    "PreparedChain",
+    "believed_model",
+    "design",
+    "design_key",
+    "prepare_chain",
+    "simulate_chain",
+]
 
 
 def believed_model(chain: ChainModel, mass_scale, com=None):
@@ -451,7 +460,22 @@ def _bundle(mujoco, chain, G: ChainGeometry, m, data) -> ChainBundle:
     )
 
 
-def prepare_chain(chain: ChainModel, scenario: ChainScenario, *, say: bool = True) -> PreparedChain:
+def design_key(scenario: ChainScenario) -> str:
+    """What :func:`design` reads of ``scenario``, as text: two scenarios with one key have one design.
+
+    The task, the estimate, and the controller's internal force and
+    activation range; not its kind, gains or delay, nor the simulation's
+    settings.
+    """
+    data = scenario.to_dict()
+    ctrl = data["controller"]
+    used = [data["task"], data["estimate"], ctrl.get("internal_force"), ctrl.get("activation_range")]
+    return json.dumps(used, sort_keys=True)
+
+
+def prepare_chain(
+    chain: ChainModel, scenario: ChainScenario, *, say: bool = True, designs: dict | None = None
+) -> PreparedChain:
     """Validate ``scenario`` on ``chain`` and pack the run (see the module's docstring).
 
     Parameters
@@ -460,6 +484,11 @@ def prepare_chain(chain: ChainModel, scenario: ChainScenario, *, say: bool = Tru
     scenario : ChainScenario
     say : bool
         Say the model's notes and the design, once, as SetupNotes.
+    designs : dict, optional
+        Designs already made on ``chain``, by :func:`design_key`: one found
+        there is taken (a sweep over gains or delays designs each target and
+        estimate once: with "auto" a design is a semidefinite programme), one
+        made is added.
 
     Returns
     -------
@@ -487,7 +516,13 @@ def prepare_chain(chain: ChainModel, scenario: ChainScenario, *, say: bool = Tru
             f"the run would record {bytes_ / 2**20:.0f} MiB, more than MUSCULO_MAX_RUN_BYTES allows",
             field="task.duration",
         )
-    d = design(chain, scenario)
+    if designs is None:
+        d = design(chain, scenario)
+    else:
+        key = design_key(scenario)
+        d = designs.get(key)
+        if d is None:
+            d = designs[key] = design(chain, scenario)
     feedback = NONE if not ctrl.uses_feedback else (TASK if ctrl.feedback == "task" else JOINT)
     axes = ("x", "y", "z") if feedback != JOINT else chain.joints
     dim = 3 if feedback != JOINT else n

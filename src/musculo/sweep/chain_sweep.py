@@ -150,10 +150,11 @@ def run_chain_sweep(
     # the scheduler first: one that cannot be reached is said before the runs are designed
     client = connect(scheduler, timeout=connect_timeout) if scheduler is not None else None
     try:
-        prepared = []
+        prepared, designs = [], {}
         for i, overrides in enumerate(g.overrides):  # every run checked and designed, once, before any runs
             try:
-                prepared.append(prepare_chain(chain, base.with_overrides(overrides), say=i == 0))
+                run = prepare_chain(chain, base.with_overrides(overrides), say=i == 0, designs=designs)
+                prepared.append(run)
             except MusculoError as exc:
                 raise type(exc)(f"run {i}: {exc.problem}", field=exc.field) from None
         return _run(base, g, prepared, Path(out), chunk, threads, client, progress)
