@@ -294,7 +294,8 @@ def test_a_chunk_that_keeps_failing_on_a_cluster_writes_no_rows_so_the_same_swee
         address = cluster.scheduler_address
         monkeypatch.setattr(runner, "_sweep_chunk", not_the_second)
         out = tmp_path / "there.csv"
-        with pytest.raises(ChunksFailed, match=r"1 of 3 runs did not run \(chunk failed: RuntimeError") as err:
+        lost = r"1 of 3 runs did not run \(chunk failed: RuntimeError"
+        with pytest.raises(ChunksFailed, match=lost) as err:
             run_sweep(BASE, grid, out=out, progress=False, chunk=1, scheduler=address)
         assert err.value.missing == 1 and err.value.field == "scheduler"
         assert sorted(r["index"] for r in read_results(out)) == [0, 2]
