@@ -670,6 +670,29 @@ def test_a_chain_sweep_writes_each_run_as_simulated_and_resumes_where_it_stopped
     assert not (tmp_path / "bad.csv").exists()
 
 
+def test_a_chain_sweep_says_how_its_designing_goes_before_the_runs(stiff_planar, tmp_path, monkeypatch):
+    """Designing every run first can take minutes ("auto" per draw): its progress is said, as runs' is."""
+    import musculo.sweep.chain_sweep as chain_sweep
+
+    lines = []
+
+    class Every(chain_sweep.StderrProgress):  # a line at every call: the moments do not depend on the clock
+        def __init__(self, label, **kw):
+            super().__init__(label, **{**kw, "every": 0.0, "say": lines.append})
+
+    monkeypatch.setattr(chain_sweep, "StderrProgress", Every)
+    plant = musculo.Plant.mujoco(stiff_planar.path, hold=())
+    scenario = dataclasses.replace(
+        _held_scenario(stiff_planar), task=dataclasses.replace(_held_scenario(stiff_planar).task, duration=0.1)
+    )
+    grid = {"estimate.mass_scale": [0.9, 1.0, 1.1]}
+    chain_sweep.run_chain_sweep(scenario, grid, plant=plant, out=tmp_path / "s.csv", chunk=1, workers=1)
+    designed = [line for line in lines if ": designed: " in line]
+    assert [line.split(": designed: ")[1].split(" runs")[0] for line in designed] == ["1/3", "2/3", "3/3"]
+    first_run = next(i for i, line in enumerate(lines) if ": designed: " not in line)
+    assert first_run > lines.index(designed[-1])
+
+
 def test_a_believed_centre_of_mass_is_the_gravity_of_a_model_written_with_it(stiff_planar, tmp_path):
     """estimate.com moves one body's centre of mass in the controller's model: its g_hat is that model's g."""
     chain = stiff_planar

@@ -151,10 +151,17 @@ def run_chain_sweep(
     client = connect(scheduler, timeout=connect_timeout) if scheduler is not None else None
     try:
         prepared, designs = [], {}
+        # designing takes a while ("auto" is a semidefinite programme per target and estimate): said
+        # every few seconds, as a planar sweep's preparing is
+        designing = StderrProgress(f"sweep {g.name}: designed", final=False) if progress is True else None
+        if designing is not None:
+            designing(0, len(g))
         for i, overrides in enumerate(g.overrides):  # every run checked and designed, once, before any runs
             try:
                 run = prepare_chain(chain, base.with_overrides(overrides), say=i == 0, designs=designs)
                 prepared.append(run)
+                if designing is not None:
+                    designing(i + 1, len(g))
             except MusculoError as exc:
                 raise type(exc)(f"run {i}: {exc.problem}", field=exc.field) from None
         return _run(base, g, prepared, Path(out), chunk, threads, client, progress)
