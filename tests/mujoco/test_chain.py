@@ -683,7 +683,8 @@ def test_a_chain_sweep_says_how_its_designing_goes_before_the_runs(stiff_planar,
     monkeypatch.setattr(chain_sweep, "StderrProgress", Every)
     plant = musculo.Plant.mujoco(stiff_planar.path, hold=())
     scenario = dataclasses.replace(
-        _held_scenario(stiff_planar), task=dataclasses.replace(_held_scenario(stiff_planar).task, duration=0.1)
+        _held_scenario(stiff_planar),
+        task=dataclasses.replace(_held_scenario(stiff_planar).task, duration=0.1),
     )
     grid = {"estimate.mass_scale": [0.9, 1.0, 1.1]}
     chain_sweep.run_chain_sweep(scenario, grid, plant=plant, out=tmp_path / "s.csv", chunk=1, workers=1)
