@@ -83,6 +83,29 @@ def test_compiled_kernel_equals_uncompiled_code_bit_for_bit(tmp_path):
         np.testing.assert_allclose(made[key], stored[key], rtol=0, atol=1e-9, err_msg=key)
 
 
+def test_a_run_compiles_the_loop_of_its_own_muscle_model_only():
+    """The muscles bundle's type picks the loop's body: an ideal run compiles no Hill-type muscles' code."""
+    code = (
+        "import sys, musculo\n"
+        "from musculo.physics._hill import hill_step\n"
+        "from musculo.sim._loop import closed_loop\n"
+        "sc = musculo.load_scenario('swing-up').with_overrides({'task.duration': 0.5})\n"
+        "if sys.argv[1] == 'hill':\n"
+        "    sc = sc.with_overrides({'muscles.hill': {}})\n"
+        "musculo.simulate(sc, 'proposed')\n"
+        "names = sorted({str(sig[3]).split('(')[0] for sig in closed_loop.signatures})\n"
+        "print(*names, 'hill_step' if hill_step.signatures else '-')\n"
+    )
+    seen = {}
+    for model in ("ideal", "hill"):
+        out = subprocess.run(
+            [sys.executable, "-c", code, model], check=True, capture_output=True, text=True, timeout=600
+        )
+        seen[model] = out.stdout.split()
+    assert seen["ideal"] == ["IdealMuscles", "-"]  # one loop; on a cold cache no Hill step compiled either
+    assert seen["hill"][:1] == ["HillMuscles"] and len(seen["hill"]) == 2
+
+
 def replay_controller(result, scenario, ctrl):
     """Recompute alpha and v at every sample from the recorded states."""
     arm, muscles, task = scenario.arm, scenario.muscles, scenario.task

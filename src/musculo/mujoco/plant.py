@@ -36,7 +36,7 @@ import numpy as np
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
 from ..errors import PlantError, SetupNote, SetupWarning
-from ..sim._loop import closed_loop
+from ..sim._loop import closed_loop, muscles_of
 from ..sim.prepare import PreparedRun, feedforward_tensions, posed, prepare
 from ..sim.result import Result
 from ._plant_steps import MUJOCO_KIND, MujocoPlant, functions
@@ -146,7 +146,7 @@ class MujocoRun:
         data = self._mujoco.MjData(self.model)
         data.qpos[:] = inputs.settings.theta0
         data.qvel[:] = 0.0
-        return closed_loop(inputs, record, self.bundle(data))
+        return closed_loop(inputs, record, self.bundle(data), muscles_of(inputs.settings))
 
 
 @dataclass(frozen=True, eq=False)

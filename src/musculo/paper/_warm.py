@@ -1,17 +1,18 @@
 """Compile the later sections' kernels in a second process while this one runs the paper.
 
 numba compiles in one thread of one process, and on a cold cache
-``musculo reproduce`` spends most of its time compiling: the closed loop for
-the paper's runs, then, section by section, the equilibrium solver, the
-stability maps, the batch and the Hill-type muscles' checks. Their machine
-code is cached on disk (:mod:`musculo._jit`), and a function finds it there
-whenever it is first called. So :class:`Warmer` starts a second Python process
-that calls those kernels on small problems while the reproduction compiles
-and runs the paper's own (:data:`BEFORE`), and, once the reproduction says the
-closed loop is compiled (:meth:`Warmer.loop_ready`), the kernels that call the
-closed loop (:data:`AFTER`): on two cores the cold reproduction takes about
-half the time (80 s without it, under 50 s with it). On a warm cache
-(:func:`cached`) there is no second process.
+``musculo reproduce`` spends most of its time compiling: the closed loop of
+ideal muscles for the paper's runs, then, section by section, the
+equilibrium solver, the stability maps, the closed loop of Hill-type muscles
+(:data:`~musculo.sim._loop.HILL_MUSCLES`, compiled apart from the ideal one)
+and the batch. Their machine code is cached on disk (:mod:`musculo._jit`),
+and a function finds it there whenever it is first called. So :class:`Warmer`
+starts a second Python process that calls those kernels on small problems
+while the reproduction compiles and runs the paper's own (:data:`BEFORE`,
+the Hill-type muscles' loop among them), and, once the reproduction says the
+ideal loop is compiled (:meth:`Warmer.loop_ready`), the kernel that calls it
+(:data:`AFTER`): on two cores the cold reproduction takes about half the
+time. On a warm cache (:func:`cached`) there is no second process.
 
 The process writes nothing but numba's cache (whose files numba writes to a
 temporary name and renames into place), prints nothing, and ends when the
@@ -31,26 +32,21 @@ import time
 __all__ = ["AFTER", "BEFORE", "Warmer", "cached", "main"]
 
 #: What the second process compiles on its own, in the order the reproduction needs it: first the
-#: closed loop's own compiled calls, which the reproduction's compile of the loop then finds cached.
-BEFORE = ("loop parts", "field", "stability")
-#: What it compiles once the closed loop is in the cache (these call it).
-AFTER = ("batch", "hill")
+#: calls the closed loops share, which the reproduction's compile of the ideal loop then finds cached;
+#: last the Hill-type muscles' loop, which does not wait for the ideal one.
+BEFORE = ("loop parts", "field", "stability", "hill")
+#: What it compiles once the ideal muscles' closed loop is in the cache (it calls it).
+AFTER = ("batch",)
 
 
 def _loop_parts() -> None:
-    import numpy as np
-
     from ..config.load import load_scenario
-    from ..physics._hill import N_WORK, hill_state, hill_step
     from ..sim._control_law import controller_state, noisy_frame, noisy_tensions
     from ..sim.prepare import prepare, resolve
 
     # the arguments' types are the loop's (their values do not matter)
-    run = prepare(*resolve(load_scenario("swing-up").with_overrides({"muscles.hill": {}}), "proposed"))
+    run = prepare(*resolve(load_scenario("swing-up"), "proposed"))
     s, m = run.settings, run.n_muscles
-    state, q, W, work = np.zeros(4), np.zeros(m), np.zeros((2, m)), np.zeros((m, N_WORK))
-    hill_state(run.hill, q, W, 0.0, 0.0, work)
-    hill_step(run.arm, run.sites, run.hill, state, 1e-3, q, W, (1.0, 0.0, 1.0, 0.0, 1.0, 0.0), work)
     c = controller_state(s, m)
     noisy_frame(s, c, 0, 0.0, 0.0, 0.0, 0.0)
     noisy_tensions(s, 0, c.tension)
@@ -81,10 +77,12 @@ def _batch() -> None:
 
 def _hill() -> None:
     from ..config.load import load_scenario
-    from ..run import simulate
+    from ..sim.prepare import prepare, resolve
 
+    # the loop alone: the kernels a run calls after it are the reproduction's first run's
     hill = load_scenario("swing-up").with_overrides({"muscles.hill": {}, "task.duration": 0.5})
-    simulate(hill, "proposed")
+    run = prepare(*resolve(hill, "proposed"))
+    run.execute(run.allocate())
 
 
 STEPS = {"loop parts": _loop_parts, "field": _field, "stability": _stability, "batch": _batch, "hill": _hill}

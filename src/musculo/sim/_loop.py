@@ -1,4 +1,4 @@
-"""The closed loop, compiled once for every plant: sampled controller, camera delay, plant (SPEC sec. 6).
+"""The closed loop of every plant and muscle model: sampled controller, camera delay, plant (SPEC sec. 6).
 
 At each control sample t_k = k Ts the plant is measured, the controller
 (:func:`musculo.sim._control_law.controller_sample`) sees the state measured
@@ -9,10 +9,10 @@ holds them for one period, during which the plant advances.
 whose first field is its ``kind``. The built-in plant (:data:`BuiltinPlant`,
 kind :data:`BUILTIN_KIND`) is musculo's own arm integrated by classical RK4
 with ``substeps`` steps per period, and its steps are the loop's own
-(:func:`measure`, :func:`command_muscles`, :func:`rk4_period`). Another plant
-supplies four steps, functions of its bundle whose implementation numba
-chooses, when it compiles the loop, by the bundle's type (an ``overload``
-registered with :func:`implements`):
+(:func:`measure`, :func:`command_muscles`, :func:`ideal_period`,
+:func:`hill_period`). Another plant supplies four steps, functions of its
+bundle whose implementation numba chooses, when it compiles the loop, by the
+bundle's type (an ``overload`` registered with :func:`implements`):
 
 * :func:`observe`: the geometry at the measured posture (muscle lengths q,
   moment arms W and, with feedback, the end point and its Jacobian);
@@ -27,8 +27,15 @@ layer does not import it. (The built-in steps are not overloads: numba
 compiles an inlined overload once on its own before inlining it, which for
 the RK4 physics trebled the loop's compile time.)
 
+The muscle model is a compile-time choice too: :func:`closed_loop` takes a
+muscles bundle (:data:`IDEAL_MUSCLES`, :data:`HILL_MUSCLES`, see
+:func:`muscles_of`) and numba compiles the loop once per plant and muscles
+bundle type, each body (:func:`run_loop`) with its own muscles' and plant's
+steps only: a run of ideal muscles does not compile the Hill-type muscles'
+physics, nor a MuJoCo run the built-in plant's RK4.
+
 For the built-in plant the geometry of each sample serves the camera and the
-first RK4 stage of that period; with Hill-type muscles one branch turns the
+first RK4 stage of that period; with Hill-type muscles the loop turns the
 desired tensions into muscle commands at the sample and integrates
 [theta, dtheta, act] instead (:func:`musculo.physics._hill.hill_sample`,
 :func:`~musculo.physics._hill.hill_step`); the ideal muscles' path is the
@@ -37,9 +44,8 @@ paper's.
 :func:`lane_loop` is the same loop for many runs of the built-in plant side
 by side (the batch's lanes), each with the bits :func:`closed_loop` gives it;
 its muscle steps (:func:`lane_geometry`, :func:`lane_muscles`,
-:func:`lane_tension`, :func:`lane_advance`) are chosen the same way, by the
-type of a muscles bundle (:data:`IDEAL_LANES`, :data:`HILL_LANES`), so each
-muscle model compiles only its own.
+:func:`lane_tension`, :func:`lane_advance`) are chosen by the type of the same
+muscles bundle, so each muscle model compiles only its own.
 """
 
 from __future__ import annotations
@@ -82,10 +88,10 @@ __all__ = [
     "BUILTIN",
     "BUILTIN_KIND",
     "BuiltinPlant",
-    "HILL_LANES",
-    "HillLanes",
-    "IDEAL_LANES",
-    "IdealLanes",
+    "HILL_MUSCLES",
+    "HillMuscles",
+    "IDEAL_MUSCLES",
+    "IdealMuscles",
     "LaneOut",
     "LaneRecord",
     "N_SUMS",
@@ -94,6 +100,8 @@ __all__ = [
     "advance",
     "closed_loop",
     "command_muscles",
+    "hill_period",
+    "ideal_period",
     "implements",
     "is_plant",
     "lane_advance",
@@ -104,9 +112,9 @@ __all__ = [
     "lane_tension",
     "measure",
     "muscle_sample",
+    "muscles_of",
     "observe",
     "plant_advance",
-    "plant_muscle_sample",
     "plant_observe",
     "rk4_period",
 ]
@@ -120,6 +128,23 @@ BUILTIN_KIND = 0
 BuiltinPlant = namedtuple("BuiltinPlant", ["kind"])
 #: The built-in plant's bundle, for calls from Python.
 BUILTIN = BuiltinPlant(BUILTIN_KIND)
+
+#: The muscles of a run, or of a block of lanes: a bundle whose type chooses,
+#: when numba compiles the loop, the body of :func:`closed_loop` (:func:`run_loop`)
+#: and the lane loop's muscle steps (:func:`lane_geometry`, :func:`lane_muscles`,
+#: :func:`lane_tension`, :func:`lane_advance`), registered with
+#: :func:`implements` as a plant's steps are: a run or a batch of ideal muscles
+#: does not compile the Hill-type muscles' code, nor the other way round.
+IdealMuscles = namedtuple("IdealMuscles", ["kind"])
+HillMuscles = namedtuple("HillMuscles", ["kind"])
+#: The bundles, for calls from Python.
+IDEAL_MUSCLES = IdealMuscles(0)
+HILL_MUSCLES = HillMuscles(1)
+
+
+def muscles_of(settings):
+    """The muscles bundle of a run's settings (a :data:`~musculo.sim.record.RUN_DTYPE` record)."""
+    return HILL_MUSCLES if int(settings["muscle_model"]) == HILL else IDEAL_MUSCLES
 
 
 def is_plant(typ, cls) -> bool:
@@ -247,8 +272,10 @@ def command_muscles(s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_re
 
 
 # The built-in plant's steps are the loop's own (:func:`measure`,
-# :func:`command_muscles`, :func:`rk4_period`), taken where ``plant.kind`` is
-# BUILTIN_KIND. The loop still names the stubs for every bundle, so the
+# :func:`command_muscles`, :func:`rk4_period`): the loop's body of the built-in
+# plant calls them, not the stubs (:func:`_loop_body`), and so do
+# :func:`plant_observe` and :func:`plant_advance` where ``plant.kind`` is
+# BUILTIN_KIND. Those two still name the stubs for every bundle, so the
 # built-in bundle registers these, which it never reaches: numba compiles an
 # inlined step once apart before it inlines it, and the built-in steps'
 # physics compiled twice more would treble the loop's compile time.
@@ -280,24 +307,39 @@ def _advance_builtin(plant, s, arm, sites, hill, alpha, state, q, W, trig, work)
 def rk4_period(s, arm, sites, hill, alpha, state, q, W, trig, work):
     """The built-in plant over one control period: ``substeps`` RK4 steps with the output held.
 
-    Ideal muscles integrate [theta, dtheta] with the tensions ``alpha`` (N);
-    Hill-type muscles [theta, dtheta, act] with the commands in ``work``.
+    Ideal muscles integrate [theta, dtheta] with the tensions ``alpha`` (N)
+    (:func:`ideal_period`); Hill-type muscles [theta, dtheta, act] with the
+    commands in ``work`` (:func:`hill_period`), by the settings' muscle model.
     ``q``, ``W`` and ``trig`` hold the geometry at the sample (the first
     stage's).
     """
+    if s.muscle_model == HILL:
+        hill_period(s, arm, sites, hill, state, q, W, trig, work)
+    else:
+        ideal_period(s, arm, sites, alpha, state, q, W, trig)
+
+
+@jit(inline="always")
+def ideal_period(s, arm, sites, alpha, state, q, W, trig):
+    """:func:`rk4_period` of ideal muscles: [theta, dtheta] under the tensions ``alpha`` (N)."""
     substeps = s.substeps
     dt = s.period / substeps
-    if s.muscle_model == HILL:
-        for i in range(substeps):
-            if i > 0:
-                trig = geometry(arm, sites, state[0], state[1], q, W)
-                hill_state(hill, q, W, state[2], state[3], work)
-            hill_step(arm, sites, hill, state, dt, q, W, trig, work)
-    else:
-        for i in range(substeps):
-            if i > 0:
-                trig = geometry(arm, sites, state[0], state[1], q, W)
-            rk4_step_at(arm, sites, alpha, state, dt, q, W, trig)
+    for i in range(substeps):
+        if i > 0:
+            trig = geometry(arm, sites, state[0], state[1], q, W)
+        rk4_step_at(arm, sites, alpha, state, dt, q, W, trig)
+
+
+@jit(inline="always")
+def hill_period(s, arm, sites, hill, state, q, W, trig, work):
+    """:func:`rk4_period` of Hill-type muscles: [theta, dtheta, act] under the commands in ``work``."""
+    substeps = s.substeps
+    dt = s.period / substeps
+    for i in range(substeps):
+        if i > 0:
+            trig = geometry(arm, sites, state[0], state[1], q, W)
+            hill_state(hill, q, W, state[2], state[3], work)
+        hill_step(arm, sites, hill, state, dt, q, W, trig, work)
 
 
 # --------------------------------------------------------------------------
@@ -311,14 +353,6 @@ def plant_observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec):
     if plant.kind == BUILTIN_KIND:
         return measure(s, arm, sites, state, q, W, xm, Jm)
     return observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec)
-
-
-@jit(inline="always")
-def plant_muscle_sample(plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work):
-    """:func:`muscle_sample` for any plant bundle: :func:`command_muscles` for the built-in one."""
-    if plant.kind == BUILTIN_KIND:
-        return command_muscles(s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work)
-    return muscle_sample(plant, s, hill, k, desired, q, W, state, u, act, alpha_rec, ctrl_rec, act_rec, work)
 
 
 @jit(inline="always")
@@ -336,7 +370,7 @@ def plant_advance(plant, s, arm, sites, hill, alpha, state, q, W, trig, work):
 
 
 @jit
-def closed_loop(inputs, record, plant):
+def closed_loop(inputs, record, plant, muscles):
     """Run the sampled, delayed closed loop of ``inputs`` on ``plant``; fill ``record`` in place.
 
     Parameters
@@ -345,6 +379,9 @@ def closed_loop(inputs, record, plant):
     record : :class:`musculo.sim.record.Record`, (rows, ...) arrays to fill.
     plant : a plant bundle: :data:`BuiltinPlant`, or one a plant package
         defines together with its steps (:mod:`musculo.mujoco._plant_steps`).
+    muscles : :data:`IDEAL_MUSCLES` or :data:`HILL_MUSCLES`, that of the
+        run's muscle model (:func:`muscles_of`): numba compiles the loop once
+        per plant and muscles bundle type, each with its own muscles' code.
 
     Returns
     -------
@@ -367,7 +404,7 @@ def closed_loop(inputs, record, plant):
         activations(plant, work),
         controller_state(inputs.settings, m),
     )
-    return run_loop(inputs, record, plant, scratch)
+    return run_loop(muscles, inputs, record, plant, scratch)
 
 
 #: The loop's working arrays, allocated once per run by :func:`closed_loop`:
@@ -379,60 +416,105 @@ def closed_loop(inputs, record, plant):
 Scratch = namedtuple("Scratch", ["state", "q", "W", "xm", "Jm", "work", "u", "act", "controller"])
 
 
-@jit(_nrt=False)
-def run_loop(inputs, record, plant, scratch):
-    """The body of :func:`closed_loop`, over arrays it allocated (``scratch``).
+def run_loop(muscles, inputs, record, plant, scratch):
+    """The body of :func:`closed_loop`, over arrays it allocated (``scratch``), for its ``muscles``.
 
-    Compiled without reference counting, like the per-sample helpers: it
-    allocates nothing, and every step and the controller sample are inlined
-    into it, so opening a bundle or passing an array costs nothing per
-    sample.
+    One body per muscles bundle type and per plant, built-in or another
+    (:func:`_loop_body`): a call, compiled without reference counting like
+    the per-sample helpers. It allocates nothing, and every step and the
+    controller sample are inlined into it, so opening a bundle or passing an
+    array costs nothing per sample.
     """
-    s, arm, sites, uf, arm_hat, sites_hat, hill = inputs
-    theta, dtheta, x_rec, dx_rec, alpha, v, ctrl_rec, act_rec = record
-    state, q, W, xm, Jm, work, u, act, c = scratch
-    rows = theta.shape[0]
-    m = uf.shape[0]
-    state[0] = s.theta0[0]
-    state[1] = s.theta0[1]
-    state[2] = 0.0
-    state[3] = 0.0
-    max_speed = s.max_speed
-    clips = 0
-    # Hill-type muscles (SPEC sec. 4b): commands, activations, scratch
-    hill_model = s.muscle_model == HILL
-    a = c.tension
-    infeasible = 0
-    for k in range(rows):
-        theta[k, 0] = state[0]
-        theta[k, 1] = state[1]
-        dtheta[k, 0] = state[2]
-        dtheta[k, 1] = state[3]
-        trig = plant_observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec)
-        vk, nc = controller_sample(inputs, c, k, xm, Jm, W, state)
-        clips += nc
-        v[k] = vk
-        if hill_model:
-            infeasible += plant_muscle_sample(
-                plant, s, hill, k, a, q, W, state, u, act, alpha, ctrl_rec, act_rec, work
-            )
-        else:
-            for j in range(m):
-                alpha[k, j] = a[j]
-        if k == rows - 1:
-            break
-        if not plant_advance(plant, s, arm, sites, hill, a, state, q, W, trig, work):
-            return PLANT_FAILED, k + 1, clips, infeasible
-        if not (
-            math.isfinite(state[0])
-            and math.isfinite(state[1])
-            and math.isfinite(state[2])
-            and math.isfinite(state[3])
-        ):
-            return NON_FINITE, k + 1, clips, infeasible
-        if abs(state[2]) > max_speed or abs(state[3]) > max_speed:
-            return TOO_FAST, k + 1, clips, infeasible
-    return FINISHED, rows, clips, infeasible
+    body = _BODIES[type(muscles) is HillMuscles, type(plant) is BuiltinPlant]
+    return body(muscles, inputs, record, plant, scratch)
+
+
+def _loop_body(hill_model: bool, builtin: bool):
+    """The body of :func:`run_loop`: Hill-type muscles (``hill_model``) or ideal ones, built-in plant or not.
+
+    ``hill_model`` and ``builtin`` are constants of the function numba
+    compiles: it drops the branches of the other muscle model and plant
+    before it inlines the steps, so their code is neither inlined, typed nor
+    compiled. On the built-in plant the steps are the loop's own
+    (:func:`measure`, :func:`command_muscles`, :func:`ideal_period`,
+    :func:`hill_period`), on another the plant's (:func:`observe`,
+    :func:`muscle_sample`, :func:`advance`).
+    """
+
+    def body(muscles, inputs, record, plant, scratch):
+        s, arm, sites, uf, arm_hat, sites_hat, hill = inputs
+        theta, dtheta, x_rec, dx_rec, alpha, v, ctrl_rec, act_rec = record
+        state, q, W, xm, Jm, work, u, act, c = scratch
+        rows = theta.shape[0]
+        m = uf.shape[0]
+        state[0] = s.theta0[0]
+        state[1] = s.theta0[1]
+        state[2] = 0.0
+        state[3] = 0.0
+        max_speed = s.max_speed
+        clips = 0
+        a = c.tension
+        infeasible = 0
+        for k in range(rows):
+            theta[k, 0] = state[0]
+            theta[k, 1] = state[1]
+            dtheta[k, 0] = state[2]
+            dtheta[k, 1] = state[3]
+            if builtin:
+                trig = measure(s, arm, sites, state, q, W, xm, Jm)
+            else:
+                trig = observe(plant, s, arm, sites, state, k, q, W, xm, Jm, x_rec, dx_rec)
+            vk, nc = controller_sample(inputs, c, k, xm, Jm, W, state)
+            clips += nc
+            v[k] = vk
+            if not hill_model:
+                for j in range(m):
+                    alpha[k, j] = a[j]
+            elif builtin:
+                # Hill-type muscles (SPEC sec. 4b): commands, activations, scratch
+                infeasible += command_muscles(
+                    s, hill, k, a, q, W, state, u, act, alpha, ctrl_rec, act_rec, work
+                )
+            else:
+                infeasible += muscle_sample(
+                    plant, s, hill, k, a, q, W, state, u, act, alpha, ctrl_rec, act_rec, work
+                )
+            if k == rows - 1:
+                break
+            if not builtin:
+                if not advance(plant, s, arm, sites, hill, a, state, q, W, trig, work):
+                    return PLANT_FAILED, k + 1, clips, infeasible
+            elif hill_model:
+                hill_period(s, arm, sites, hill, state, q, W, trig, work)
+            else:
+                ideal_period(s, arm, sites, a, state, q, W, trig)
+            if not (
+                math.isfinite(state[0])
+                and math.isfinite(state[1])
+                and math.isfinite(state[2])
+                and math.isfinite(state[3])
+            ):
+                return NON_FINITE, k + 1, clips, infeasible
+            if abs(state[2]) > max_speed or abs(state[3]) > max_speed:
+                return TOO_FAST, k + 1, clips, infeasible
+        return FINISHED, rows, clips, infeasible
+
+    return body
+
+
+#: The loop's bodies by (Hill-type muscles, built-in plant).
+_BODIES = {(hill, builtin): _loop_body(hill, builtin) for hill in (False, True) for builtin in (False, True)}
+
+
+def _run_loop_typer(muscles, inputs, record, plant, scratch):
+    if not (is_plant(muscles, IdealMuscles) or is_plant(muscles, HillMuscles)):
+        return None
+    return _BODIES[is_plant(muscles, HillMuscles), is_plant(plant, BuiltinPlant)]
+
+
+# the body is a call (it runs once per run), compiled as musculo's own functions are
+# (musculo._jit), and without reference counting
+overload(run_loop, jit_options={"error_model": "numpy", "nogil": True, "_nrt": False})(_run_loop_typer)
 
 
 # --------------------------------------------------------------------------
@@ -495,18 +577,6 @@ N_SUMS = len(SUM_ROWS)
 RECENT = 32
 
 
-#: The muscles of a lane block, a bundle whose type chooses the lane loop's
-#: muscle steps (:func:`lane_geometry`, :func:`lane_muscles`,
-#: :func:`lane_tension`, :func:`lane_advance`, registered with
-#: :func:`implements` as a plant's steps are), so that a batch of ideal
-#: muscles does not compile the Hill-type steps, nor the other way round.
-IdealLanes = namedtuple("IdealLanes", ["kind"])
-HillLanes = namedtuple("HillLanes", ["kind"])
-#: The bundles, for calls from Python.
-IDEAL_LANES = IdealLanes(0)
-HILL_LANES = HillLanes(1)
-
-
 def lane_geometry(muscles, arm, sites, th1, th2, trig, q, W, w):
     """The geometry of lanes 0..w-1 at (th1, th2): ``trig``, ``W`` and, if the muscles need them, ``q``."""
     return _UNCOMPILED["lane_geometry", type(muscles)](muscles, arm, sites, th1, th2, trig, q, W, w)
@@ -532,32 +602,32 @@ def lane_advance(muscles, lanes, c, state, dt, q, W, trig, scratch, w):
     return _UNCOMPILED["lane_advance", type(muscles)](muscles, lanes, c, state, dt, q, W, trig, scratch, w)
 
 
-@implements(lane_geometry, IdealLanes)
+@implements(lane_geometry, IdealMuscles)
 def _lane_geometry_ideal(muscles, arm, sites, th1, th2, trig, q, W, w):
     geometry_lanes(arm, sites, th1, th2, trig, W, w)
 
 
-@implements(lane_geometry, HillLanes)
+@implements(lane_geometry, HillMuscles)
 def _lane_geometry_hill(muscles, arm, sites, th1, th2, trig, q, W, w):
     geometry_lengths_lanes(arm, sites, th1, th2, trig, q, W, w)
 
 
-@implements(lane_muscles, IdealLanes)
+@implements(lane_muscles, IdealMuscles)
 def _lane_muscles_ideal(muscles, lanes, c, k, q, W, state, scratch, row, w):
     pass
 
 
-@implements(lane_tension, IdealLanes)
+@implements(lane_tension, IdealMuscles)
 def _lane_tension_ideal(muscles, desired, produced):
     return desired
 
 
-@implements(lane_tension, HillLanes)
+@implements(lane_tension, HillMuscles)
 def _lane_tension_hill(muscles, desired, produced):
     return produced
 
 
-@implements(lane_muscles, HillLanes)
+@implements(lane_muscles, HillMuscles)
 def _lane_muscles_hill(muscles, lanes, c, k, q, W, state, scratch, row, w):
     work, produced = scratch.muscles, scratch.produced
     hill_sample_lanes(
@@ -571,7 +641,7 @@ def _lane_muscles_hill(muscles, lanes, c, k, q, W, state, scratch, row, w):
             row[9 + 2 * m + j, l] = work[W_ACT, j, l]
 
 
-@implements(lane_advance, IdealLanes)
+@implements(lane_advance, IdealMuscles)
 def _lane_advance_ideal(muscles, lanes, c, state, dt, q, W, trig, scratch, w):
     for i in range(lanes.settings.substeps):
         if i > 0:
@@ -579,7 +649,7 @@ def _lane_advance_ideal(muscles, lanes, c, state, dt, q, W, trig, scratch, w):
         rk4_step_lanes(lanes.arm, lanes.sites, c.tension, state, dt, W, trig, scratch.work, w)
 
 
-@implements(lane_advance, HillLanes)
+@implements(lane_advance, HillMuscles)
 def _lane_advance_hill(muscles, lanes, c, state, dt, q, W, trig, scratch, w):
     arm, sites, hill, work = lanes.arm, lanes.sites, lanes.hill, scratch.muscles
     for i in range(lanes.settings.substeps):
@@ -696,8 +766,8 @@ def lane_loop(lanes, record, out, scratch, n, muscles):
     :func:`~musculo.physics._dynamics.rk4_step_lanes`; for Hill-type muscles
     :func:`~musculo.physics._hill.hill_sample_lanes`,
     :func:`~musculo.physics._hill.hill_step_lanes`), the muscles' steps
-    chosen by the type of ``muscles`` (:data:`IDEAL_LANES` or
-    :data:`HILL_LANES`, which must match the runs' muscle model).
+    chosen by the type of ``muscles`` (:data:`IDEAL_MUSCLES` or
+    :data:`HILL_MUSCLES`, which must match the runs' muscle model).
     """
     s = lanes.settings
     arm = lanes.arm

@@ -61,8 +61,8 @@ from ..errors import MusculoError, MusculoWarning, ScenarioError
 from ..files import write_text
 from ..physics._kinematics import end_point_rows
 from ._loop import (
-    HILL_LANES,
-    IDEAL_LANES,
+    HILL_MUSCLES,
+    IDEAL_MUSCLES,
     BuiltinPlant,
     LaneOut,
     LaneRecord,
@@ -163,11 +163,13 @@ BlockOut = namedtuple(
 
 
 @jit(parallel=True)
-def _batch(block, out):
+def _batch(block, out, muscles):
     """Run the block's closed loops in parallel on the built-in plant; fill ``out``.
 
     Each run is :func:`_run_one`. (numba's parallel loop takes arrays, not
     the bundles themselves: they are unpacked here and packed again per run.)
+    Every run's muscles are ``muscles`` (:data:`~musculo.sim._loop.IDEAL_MUSCLES`
+    or :data:`~musculo.sim._loop.HILL_MUSCLES`): each compiles its own kernel.
     """
     settings, arm, sites, uf, arm_hat, sites_hat, hill = block
     metrics, status, used, clips, infeasible, keep, offset, traj = out
@@ -188,11 +190,12 @@ def _batch(block, out):
                 ),
             ),
             r,
+            muscles,
         )
 
 
 @jit
-def _run_one(block, out, r):
+def _run_one(block, out, r, muscles):
     """Run r of a block: :func:`musculo.sim._loop.closed_loop`, then its end-point record and metrics."""
     m = block.sites.shape[1]
     traj = out.traj
@@ -203,7 +206,7 @@ def _run_one(block, out, r):
     inputs = Inputs(
         s, block.arm[r], block.sites[r], block.uf[r], block.arm_hat[r], block.sites_hat[r], block.hill[r]
     )
-    st, nr, nc, ni = closed_loop(inputs, record, BuiltinPlant(0))
+    st, nr, nc, ni = closed_loop(inputs, record, BuiltinPlant(0), muscles)
     theta = record.theta
     dtheta = record.dtheta
     alpha = record.alpha
@@ -277,8 +280,8 @@ def _block_of(arrays, b):
 def _lane_block(packed, block, out, b, muscles):
     """Block b of ``packed``: :func:`musculo.sim._loop.lane_loop`, then each run's metrics.
 
-    ``muscles`` is the block's :data:`~musculo.sim._loop.IDEAL_LANES` or
-    :data:`~musculo.sim._loop.HILL_LANES` (each compiles its own kernel).
+    ``muscles`` is the block's :data:`~musculo.sim._loop.IDEAL_MUSCLES` or
+    :data:`~musculo.sim._loop.HILL_MUSCLES` (each compiles its own kernel).
 
     The metrics were summed in the loop, sample by sample
     (:func:`musculo.sim.metrics.path_row`), so the runs' rows are not kept
@@ -850,7 +853,7 @@ def _pack_lanes(packed: Block, most: int = LANES) -> LaneBlocks:
 
 
 def _run_block(block: list[PreparedRun], keep: bool, pool: ThreadPoolExecutor | None = None):
-    """Pack one block of runs (same number of muscles) and run it; returns its :data:`BlockOut`.
+    """Pack one block of runs (same muscles and muscle model) and run it; returns its :data:`BlockOut`.
 
     With a thread ``pool`` the runs share their shape (:func:`~musculo.sim.record.lane_shape`)
     and run side by side, a lane block per thread at a time (:func:`_lane_block`,
@@ -879,11 +882,12 @@ def _run_block(block: list[PreparedRun], keep: bool, pool: ThreadPoolExecutor | 
         offset,
         traj,
     )
+    # the block's runs share their muscle model (run_prepared groups them so)
+    muscles = HILL_MUSCLES if runs[0]["muscle_model"] == HILL else IDEAL_MUSCLES
     if pool is None:
-        _batch(packed, out)
+        _batch(packed, out, muscles)
     else:
         lanes = _pack_lanes(packed)
-        muscles = HILL_LANES if runs[0]["muscle_model"] == HILL else IDEAL_LANES
         # longest blocks first (the packing's order), each to the next free thread;
         # with one thread, in this one
         blocks = range(len(lanes.count))
@@ -981,22 +985,22 @@ def run_prepared(
     results: list[Result | None] = [None] * n
     with _threads(workers) as nthreads:
         # built-in runs of one shape run side by side in lanes; the others with
-        # the same number of muscles share one packed block and run one by one;
-        # runs on another plant (a MuJoCo model) run one per thread
+        # the same number of muscles and muscle model share one packed block and
+        # run one by one; runs on another plant (a MuJoCo model) run one per thread
         groups: dict[tuple, list[int]] = {}
         others = []
         for i, r in enumerate(runs):
             if r.plant is None:
                 shape = lane_shape(r.settings, r.sites, r.sites_hat) if lanes else None
-                groups.setdefault((r.n_muscles, shape), []).append(i)
+                groups.setdefault((r.n_muscles, r.is_hill, shape), []).append(i)
             else:
                 others.append(i)
         for key, idx in list(groups.items()):
-            if key[1] is not None and len(idx) < LANE_MIN:
-                groups.setdefault((key[0], None), []).extend(groups.pop(key))
+            if key[2] is not None and len(idx) < LANE_MIN:
+                groups.setdefault((*key[:2], None), []).extend(groups.pop(key))
         done = 0
         pool = ThreadPoolExecutor(max_workers=nthreads)
-        for (_, shape), idx in groups.items():
+        for (_, _, shape), idx in groups.items():
             in_lanes = shape is not None
             # without a progress callback or trajectories one call per group
             # balances best; otherwise parts of a few runs (blocks) per thread

@@ -23,7 +23,7 @@ from ..control.feedforward import feedforward_input, feedforward_part
 from ..physics.hill import N_PACKED, PROPORTIONAL, complete, hill_parameters
 from ..physics.kinematics import end_point, end_point_record, inverse_kinematics
 from ._control_law import feedforward_output
-from ._loop import BUILTIN, closed_loop
+from ._loop import BUILTIN, closed_loop, muscles_of
 from .record import RUN_DTYPE, Inputs, MuscleModel, Record, Saturation, Status, check_run_size, empty_record
 from .result import Result
 
@@ -211,7 +211,7 @@ class PreparedRun:
         Returns (status, rows recorded, pull-only clips, infeasible Hill tensions).
         """
         if self.plant is None:
-            return closed_loop(self.inputs, record, BUILTIN)
+            return closed_loop(self.inputs, record, BUILTIN, muscles_of(self.settings))
         return self.plant.execute(self.inputs, record)
 
     def run(self) -> Result:
