@@ -31,12 +31,14 @@ import time
 
 __all__ = ["AFTER", "BEFORE", "Warmer", "cached", "main"]
 
-#: What the second process compiles on its own, in the order the reproduction needs it: first the
-#: calls the closed loops share, which the reproduction's compile of the ideal loop then finds cached;
-#: last the Hill-type muscles' loop, which does not wait for the ideal one.
-BEFORE = ("loop parts", "field", "stability", "hill")
-#: What it compiles once the ideal muscles' closed loop is in the cache (it calls it).
-AFTER = ("batch",)
+#: What the second process compiles on its own: first the calls the closed loops share, which the
+#: reproduction's compile of the ideal loop then finds cached, and the Hill-type muscles' loop (the
+#: largest kernel, which does not wait for the ideal one), then the stability maps.
+BEFORE = ("loop parts", "hill", "stability")
+#: What it compiles once the ideal muscles' closed loop is in the cache: the batch, which calls it, then
+#: the field, which the reproduction, reaching it first, mostly compiles itself: the two processes'
+#: work is then about even (a cold cache compiles some 70 s of CPU in all).
+AFTER = ("batch", "field")
 
 
 def _loop_parts() -> None:
