@@ -99,3 +99,24 @@ def test_a_killed_reproduction_leaves_no_second_process(tmp_path):
     else:
         os.kill(child, signal.SIGKILL)
         pytest.fail("the second process outlived its killed parent by a minute")
+
+
+def test_a_section_waits_only_for_a_step_the_second_process_is_compiling():
+    import threading
+
+    warmer = _warm.Warmer()
+    warmer.wait_for("field", timeout=60.0)  # not started: at once
+    warmer._started.add("hill")
+    finished = []
+
+    def finish():
+        finished.append(True)
+        with warmer._changed:
+            warmer._done.add("hill")
+            warmer._changed.notify_all()
+
+    timer = threading.Timer(0.2, finish)
+    timer.start()
+    warmer.wait_for("hill", timeout=60.0)
+    assert finished == [True]
+    timer.join()

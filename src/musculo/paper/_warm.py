@@ -15,9 +15,11 @@ ideal loop is compiled (:meth:`Warmer.loop_ready`), the kernel that calls it
 time. On a warm cache (:func:`cached`) there is no second process.
 
 The process writes nothing but numba's cache (whose files numba writes to a
-temporary name and renames into place), prints nothing, and ends when the
-reproduction does, killed or not. Its failures are its own: the reproduction
-then compiles what it needs itself.
+temporary name and renames into place) and, to the reproduction, a line when
+it starts and ends each step: a section whose kernels it is compiling right
+then waits for them (:meth:`Warmer.wait_for`) rather than compile them a
+second time. It ends when the reproduction does, killed or not. Its failures
+are its own: the reproduction then compiles what it needs itself.
 """
 
 from __future__ import annotations
@@ -29,7 +31,10 @@ import sys
 import threading
 import time
 
-__all__ = ["AFTER", "BEFORE", "Warmer", "cached", "main"]
+__all__ = ["AFTER", "BEFORE", "WAIT_S", "Warmer", "cached", "main"]
+
+#: The longest a section waits for the second process to finish compiling its kernels, s.
+WAIT_S = 120.0
 
 #: What the second process compiles on its own: first the calls the closed loops share, which the
 #: reproduction's compile of the ideal loop then finds cached, and the Hill-type muscles' loop (the
@@ -107,14 +112,22 @@ def main() -> int:
     warnings.simplefilter("ignore")
     threading.Thread(target=_end_with, args=(os.getppid(),), daemon=True).start()
     for name in BEFORE:
-        with contextlib.suppress(Exception):
-            STEPS[name]()
+        _step(name)
     if not sys.stdin.readline():  # the reproduction ended (or was killed) first
         return 0
     for name in AFTER:
-        with contextlib.suppress(Exception):
-            STEPS[name]()
+        _step(name)
     return 0
+
+
+def _step(name: str) -> None:
+    """Run step ``name``, saying on standard output when it starts and when it is over (failed or not)."""
+    with contextlib.suppress(OSError, ValueError):
+        print(f"start {name}", flush=True)
+    with contextlib.suppress(Exception):
+        STEPS[name]()
+    with contextlib.suppress(OSError, ValueError):
+        print(f"done {name}", flush=True)
 
 
 def cached() -> bool:
@@ -137,6 +150,10 @@ class Warmer:
     def __init__(self) -> None:
         self._process: subprocess.Popen | None = None
         self._told = False
+        self._changed = threading.Condition()
+        self._started: set[str] = set()
+        self._done: set[str] = set()
+        self._over = False
 
     def __enter__(self) -> Warmer:
         from numba import config
@@ -147,13 +164,38 @@ class Warmer:
             self._process = subprocess.Popen(
                 [sys.executable, "-c", "import sys; from musculo.paper._warm import main; sys.exit(main())"],
                 stdin=subprocess.PIPE,
-                stdout=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
                 stderr=subprocess.DEVNULL,
                 text=True,
             )
         except OSError:
             self._process = None
+            return self
+        threading.Thread(target=self._listen, args=(self._process.stdout,), daemon=True).start()
         return self
+
+    def _listen(self, stream) -> None:
+        """Note the steps the process starts and ends, until its output closes."""
+        with contextlib.suppress(OSError, ValueError):
+            for line in stream:
+                what, _, name = line.strip().partition(" ")
+                with self._changed:
+                    (self._started if what == "start" else self._done).add(name)
+                    self._changed.notify_all()
+        with self._changed:
+            self._over = True
+            self._changed.notify_all()
+
+    def wait_for(self, step: str, timeout: float = WAIT_S) -> None:
+        """Wait until the process has compiled ``step``, if it is compiling it now (else return at once).
+
+        Compiling the same kernel in both processes at once would cost the
+        reproduction more than waiting for the one that started first.
+        """
+        with self._changed:
+            self._changed.wait_for(
+                lambda: self._over or step not in self._started or step in self._done, timeout
+            )
 
     def loop_ready(self) -> None:
         """Tell the process that the closed loop's machine code is in the cache (once; again: nothing)."""

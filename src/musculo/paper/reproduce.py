@@ -322,11 +322,20 @@ def reproduce(
     # the first run loads the compiled kernels; on a cold numba cache it compiles them first
     say(
         f"simulating {len(todo)} paper runs; the first loads the compiled kernels "
-        "(compiling them, once, takes some 25 s on a cold cache)"
+        "(compiling them, once, takes some 20 s on a cold cache)"
     )
     # the later sections' kernels compile in a second process meanwhile (for all of them)
     with Warmer() if sections is None else contextlib.nullcontext() as warmer:
         return _reproduce(out, say, todo, tune, sections, warmer)
+
+
+#: The step of the second process (:mod:`musculo.paper._warm`) that compiles each section's kernels.
+_WARMED = {
+    field_section: "field",
+    stability_section: "stability",
+    hill_section: "hill",
+    atlas_section: "batch",
+}
 
 
 def _reproduce(out, say, todo, tune, sections, warmer) -> Path:
@@ -360,6 +369,9 @@ def _reproduce(out, say, todo, tune, sections, warmer) -> Path:
     checks = claims.evaluate(results)
     extra: list[str] = []
     for section in SECTIONS if sections is None else sections:
+        if warmer is not None and section in _WARMED:
+            # the second process may be compiling this section's kernels right now
+            warmer.wait_for(_WARMED[section])
         extra += ["", *section(out, results, say)]
     report = _report(out, results, checks, figures, extra)
     paper = [c for c in checks if c.gains == "paper"]
