@@ -26,7 +26,7 @@ def test_a_slow_first_run_says_it_is_compiling(monkeypatch):
     monkeypatch.setattr(shared.sys, "stderr", Watched())
     with shared.compiling(argparse.Namespace(quiet=False), "run"):
         text = _lines(err, said)  # the body "runs" until the note is out
-    assert text.startswith("run: compiling the loop for this machine (the first run;")
+    assert text.startswith("run: compiling the loop for this machine, some 20-30 s (the first run of")
 
 
 def test_a_quick_or_quiet_run_says_nothing(monkeypatch, capsys):

@@ -156,8 +156,9 @@ COMPILE_NOTE_S = 3.0
 class compiling:
     """Say on standard error, while a first run is slow, that the loop is being compiled.
 
-    Numba compiles the closed loop for this machine on the first run in a
-    cache; later runs load it in about a second. A first run that has not
+    Numba compiles the closed loop for this machine on the first run of each
+    muscle model and plant in a cache (some 20 s of CPU for ideal muscles,
+    30 s for Hill-type ones); later runs load it in about a second. A first run that has not
     finished after :data:`COMPILE_NOTE_S` says so, then the time so far every
     few seconds, until it returns (nothing with ``--quiet``, nothing when it
     is quick).
@@ -185,8 +186,8 @@ class compiling:
         if self._done.wait(COMPILE_NOTE_S):
             return
         print(
-            f"{self._label}: compiling the loop for this machine (the first run; later runs load it from "
-            "the cache)...",
+            f"{self._label}: compiling the loop for this machine, some 20-30 s (the first run of these "
+            "muscles on this plant; later runs load it from the cache)...",
             file=sys.stderr,
             flush=True,
         )
