@@ -1,22 +1,25 @@
 """Compile the later sections' kernels in a second process while this one runs the paper.
 
 numba compiles in one thread of one process, and on a cold cache
-``musculo reproduce`` spends most of its time compiling: the closed loop for
-the paper's runs, then, section by section, the equilibrium solver, the
-stability maps, the batch and the Hill-type muscles' checks. Their machine
-code is cached on disk (:mod:`musculo._jit`), and a function finds it there
-whenever it is first called. So :class:`Warmer` starts a second Python process
-that calls those kernels on small problems while the reproduction compiles
-and runs the paper's own (:data:`BEFORE`), and, once the reproduction says the
-closed loop is compiled (:meth:`Warmer.loop_ready`), the kernels that call the
-closed loop (:data:`AFTER`): on two cores the cold reproduction takes about
-half the time (80 s without it, under 50 s with it). On a warm cache
-(:func:`cached`) there is no second process.
+``musculo reproduce`` spends most of its time compiling: the closed loop of
+ideal muscles for the paper's runs, then, section by section, the
+equilibrium solver, the stability maps, the closed loop of Hill-type muscles
+(:data:`~musculo.sim._loop.HILL_MUSCLES`, compiled apart from the ideal one)
+and the batch. Their machine code is cached on disk (:mod:`musculo._jit`),
+and a function finds it there whenever it is first called. So :class:`Warmer`
+starts a second Python process that calls those kernels on small problems
+while the reproduction compiles and runs the paper's own (:data:`BEFORE`,
+the Hill-type muscles' loop among them), and, once the reproduction says the
+ideal loop is compiled (:meth:`Warmer.loop_ready`), the kernel that calls it
+(:data:`AFTER`): on two cores the cold reproduction takes about half the
+time. On a warm cache (:func:`cached`) there is no second process.
 
 The process writes nothing but numba's cache (whose files numba writes to a
-temporary name and renames into place), prints nothing, and ends when the
-reproduction does, killed or not. Its failures are its own: the reproduction
-then compiles what it needs itself.
+temporary name and renames into place) and, to the reproduction, a line when
+it starts and ends each step: a section whose kernels it is compiling right
+then waits for them (:meth:`Warmer.wait_for`) rather than compile them a
+second time. It ends when the reproduction does, killed or not. Its failures
+are its own: the reproduction then compiles what it needs itself.
 """
 
 from __future__ import annotations
@@ -28,29 +31,29 @@ import sys
 import threading
 import time
 
-__all__ = ["AFTER", "BEFORE", "Warmer", "cached", "main"]
+__all__ = ["AFTER", "BEFORE", "WAIT_S", "Warmer", "cached", "main"]
 
-#: What the second process compiles on its own, in the order the reproduction needs it: first the
-#: closed loop's own compiled calls, which the reproduction's compile of the loop then finds cached.
-BEFORE = ("loop parts", "field", "stability")
-#: What it compiles once the closed loop is in the cache (these call it).
-AFTER = ("batch", "hill")
+#: The longest a section waits for the second process to finish compiling its kernels, s.
+WAIT_S = 120.0
+
+#: What the second process compiles on its own: first the calls the closed loops share, which the
+#: reproduction's compile of the ideal loop then finds cached, and the Hill-type muscles' loop (the
+#: largest kernel, which does not wait for the ideal one), then the stability maps.
+BEFORE = ("loop parts", "hill", "stability")
+#: What it compiles once the ideal muscles' closed loop is in the cache: the batch, which calls it, then
+#: the field, which the reproduction, reaching it first, mostly compiles itself: the two processes'
+#: work is then about even (a cold cache compiles some 70 s of CPU in all).
+AFTER = ("batch", "field")
 
 
 def _loop_parts() -> None:
-    import numpy as np
-
     from ..config.load import load_scenario
-    from ..physics._hill import N_WORK, hill_state, hill_step
     from ..sim._control_law import controller_state, noisy_frame, noisy_tensions
     from ..sim.prepare import prepare, resolve
 
     # the arguments' types are the loop's (their values do not matter)
-    run = prepare(*resolve(load_scenario("swing-up").with_overrides({"muscles.hill": {}}), "proposed"))
+    run = prepare(*resolve(load_scenario("swing-up"), "proposed"))
     s, m = run.settings, run.n_muscles
-    state, q, W, work = np.zeros(4), np.zeros(m), np.zeros((2, m)), np.zeros((m, N_WORK))
-    hill_state(run.hill, q, W, 0.0, 0.0, work)
-    hill_step(run.arm, run.sites, run.hill, state, 1e-3, q, W, (1.0, 0.0, 1.0, 0.0, 1.0, 0.0), work)
     c = controller_state(s, m)
     noisy_frame(s, c, 0, 0.0, 0.0, 0.0, 0.0)
     noisy_tensions(s, 0, c.tension)
@@ -81,10 +84,12 @@ def _batch() -> None:
 
 def _hill() -> None:
     from ..config.load import load_scenario
-    from ..run import simulate
+    from ..sim.prepare import prepare, resolve
 
+    # the loop alone: the kernels a run calls after it are the reproduction's first run's
     hill = load_scenario("swing-up").with_overrides({"muscles.hill": {}, "task.duration": 0.5})
-    simulate(hill, "proposed")
+    run = prepare(*resolve(hill, "proposed"))
+    run.execute(run.allocate())
 
 
 STEPS = {"loop parts": _loop_parts, "field": _field, "stability": _stability, "batch": _batch, "hill": _hill}
@@ -107,14 +112,22 @@ def main() -> int:
     warnings.simplefilter("ignore")
     threading.Thread(target=_end_with, args=(os.getppid(),), daemon=True).start()
     for name in BEFORE:
-        with contextlib.suppress(Exception):
-            STEPS[name]()
+        _step(name)
     if not sys.stdin.readline():  # the reproduction ended (or was killed) first
         return 0
     for name in AFTER:
-        with contextlib.suppress(Exception):
-            STEPS[name]()
+        _step(name)
     return 0
+
+
+def _step(name: str) -> None:
+    """Run step ``name``, saying on standard output when it starts and when it is over (failed or not)."""
+    with contextlib.suppress(OSError, ValueError):
+        print(f"start {name}", flush=True)
+    with contextlib.suppress(Exception):
+        STEPS[name]()
+    with contextlib.suppress(OSError, ValueError):
+        print(f"done {name}", flush=True)
 
 
 def cached() -> bool:
@@ -137,6 +150,10 @@ class Warmer:
     def __init__(self) -> None:
         self._process: subprocess.Popen | None = None
         self._told = False
+        self._changed = threading.Condition()
+        self._started: set[str] = set()
+        self._done: set[str] = set()
+        self._over = False
 
     def __enter__(self) -> Warmer:
         from numba import config
@@ -147,13 +164,38 @@ class Warmer:
             self._process = subprocess.Popen(
                 [sys.executable, "-c", "import sys; from musculo.paper._warm import main; sys.exit(main())"],
                 stdin=subprocess.PIPE,
-                stdout=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
                 stderr=subprocess.DEVNULL,
                 text=True,
             )
         except OSError:
             self._process = None
+            return self
+        threading.Thread(target=self._listen, args=(self._process.stdout,), daemon=True).start()
         return self
+
+    def _listen(self, stream) -> None:
+        """Note the steps the process starts and ends, until its output closes."""
+        with contextlib.suppress(OSError, ValueError):
+            for line in stream:
+                what, _, name = line.strip().partition(" ")
+                with self._changed:
+                    (self._started if what == "start" else self._done).add(name)
+                    self._changed.notify_all()
+        with self._changed:
+            self._over = True
+            self._changed.notify_all()
+
+    def wait_for(self, step: str, timeout: float = WAIT_S) -> None:
+        """Wait until the process has compiled ``step``, if it is compiling it now (else return at once).
+
+        Compiling the same kernel in both processes at once would cost the
+        reproduction more than waiting for the one that started first.
+        """
+        with self._changed:
+            self._changed.wait_for(
+                lambda: self._over or step not in self._started or step in self._done, timeout
+            )
 
     def loop_ready(self) -> None:
         """Tell the process that the closed loop's machine code is in the cache (once; again: nothing)."""
