@@ -149,12 +149,13 @@ def test_hill_muscles_in_lanes_equal_simulate(lane_blocks, activation, extra):
 
 
 def test_mixed_batch_groups_by_shape_and_keeps_the_order(lane_blocks):
-    """Two shapes in lanes (two delays); small groups (Hill muscles too), camera period, noise one by one."""
+    """Three delays in one lane shape (each run reads its own slot of the line); Hill-type muscles a
+    group too small for lanes; the camera period and noise one by one."""
     overrides = varied(2 * LANE_MIN + 18, durations=(0.6,))
     for i, d in enumerate(overrides):
         d["controller.delay"] = (0.3, 0.2)[i % 2]
         if i % 9 == 4:
-            d["controller.delay"] = 0.1  # a group too small for lanes
+            d["controller.delay"] = 0.1  # runs beside the others all the same
         if i % 11 == 5:
             d["muscles.hill"] = {}  # Hill-type muscles: their own shapes, groups too small for lanes
     # the camera and noise of SPEC sec. 11 never run in lanes
@@ -164,9 +165,10 @@ def test_mixed_batch_groups_by_shape_and_keeps_the_order(lane_blocks):
     runs = prepare_runs(UP, overrides, "proposed")
     shapes = {lane_shape(r.settings, r.sites, r.sites_hat) for r in runs}
     hill = {lane_shape(r.settings, r.sites, r.sites_hat) for r in runs if r.is_hill}
-    assert None in shapes and None not in hill and len(shapes - hill) == 4 and len(hill) == 3
+    assert None in shapes and None not in hill and len(shapes - hill) == 2 and len(hill) == 1
+    in_lanes = sum(not r.is_hill and lane_shape(r.settings, r.sites, r.sites_hat) is not None for r in runs)
     rows = simulate_many(UP, overrides, "proposed", trajectories=True)
-    assert len(lane_blocks) == 2 and sum(lane_blocks) < len(overrides)
+    assert sum(lane_blocks) == in_lanes < len(overrides)
     assert_same(rows, rows.results, UP, overrides, "proposed")
     # and without trajectories, on one thread, the same rows
     assert [dict(r) for r in simulate_many(UP, overrides, "proposed", workers=1)] == [dict(r) for r in rows]
@@ -192,7 +194,7 @@ def test_every_settings_field_has_its_place_in_the_lanes():
     ]
     runs = prepare_runs(UP, variants)
     keys = [lane_shape(r.settings, r.sites, r.sites_hat) for r in runs]
-    assert keys[0] == keys[4] == keys[9] != keys[1]
+    assert keys[0] == keys[1] == keys[4] == keys[9]  # a delay, masses: each run's own, in its lane
     assert None not in keys[2:4] and len({keys[0], keys[2], keys[3]}) == 3  # Hill-type: by activation mapping
     assert all(k is None for k in keys[5:9])
 

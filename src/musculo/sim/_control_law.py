@@ -417,24 +417,36 @@ def feedforward_output(s, uf, alpha):
 # innermost (vector code): see musculo.physics._dynamics.geometry_lanes.
 
 #: What the controllers of n runs keep between samples, runs on the last axis:
-#: ``line`` (D + 1 or 1, 4 + 2 m, n) the delay lines (each entry a view: ex, ey,
-#: vx, vy, then J_hat row by row); ``z`` (2, n); ``jhat`` (m, 2, n) and ``seen``
+#: ``line`` (D + 1 or 1, 4 + 2 m, n) the delay lines, D the longest of the runs'
+#: delays (each entry a view: ex, ey, vx, vy, then J_hat row by row); ``span`` (2,)
+#: the shortest and longest delay, samples; ``then`` (4 + 2 m, n) the views the
+#: runs act on at a sample, each D_l samples old, and ``slot`` (n,) their slots
+#: (when the delays differ);
+#: ``z`` (2, n); ``jhat`` (m, 2, n) and ``seen``
 #: (4, n) zeros, the view without feedback; ``tension`` (m, n), N; ``v`` (n,)
 #: the output-limit factor and ``clips`` (n,) the pull-only clips of the last
 #: sample; ``work`` (9, n), ``trig`` (6, n), ``W`` (2, m, n), ``J`` (4, n)
 #: scratch (the believed kinematics).
 LaneControllerState = namedtuple(
-    "LaneControllerState", ["line", "z", "jhat", "tension", "v", "clips", "seen", "work", "trig", "W", "J"]
+    "LaneControllerState",
+    ["line", "span", "then", "slot", "z", "jhat", "tension", "v", "clips", "seen", "work", "trig", "W", "J"],
 )
 
 
 @jit
-def lane_controller_state(s, n_muscles, n):
-    """A fresh :class:`LaneControllerState` for ``n`` runs of shared settings ``s``."""
+def lane_controller_state(s, delays, n_muscles, n):
+    """A fresh :class:`LaneControllerState` for ``n`` runs of shared settings ``s``.
+
+    ``delays`` (n,) are the runs' camera delays in samples: the line holds the longest.
+    """
     m = n_muscles
-    slots = s.delay_samples + 1 if s.feedback else 1
+    span = np.array([delays[:n].min(), delays[:n].max()])
+    slots = span[1] + 1 if s.feedback else 1
     return LaneControllerState(
         np.zeros((slots, 4 + 2 * m, n)),
+        span,
+        np.zeros((4 + 2 * m, n)),
+        np.zeros(n, dtype=np.int64),
         np.zeros((2, n)),
         np.zeros((m, 2, n)),
         np.empty((m, n)),
@@ -485,8 +497,19 @@ def controller_lanes(lanes, c, k, xm, Jm, W, state, n):
             force_to_tension_lanes(c.W, J, jhat_now, c.work, n)
         else:
             force_to_tension_lanes(W, Jm, jhat_now, c.work, n)
-        delay = s.delay_samples
-        then = c.line[(k - delay) % slots if k >= delay else 0]
+        # each run's view of D_l samples ago: one slot of the line when the runs share
+        # their delay, else each run's own slot (the line holds the longest delay)
+        shortest, longest = c.span[0], c.span[1]
+        if shortest == longest:
+            then = c.line[(k - longest) % slots if k >= longest else 0]
+        else:
+            then, slot = c.then, c.slot
+            for l in range(n):
+                delay = lanes.delay_samples[l]
+                slot[l] = (k - delay) % slots if k >= delay else 0
+            for i in range(4 + 2 * m):
+                for l in range(n):
+                    then[i, l] = c.line[slot[l], i, l]
         e = then[:4]
         jhat = then[4:].reshape((m, 2, n))
     _control_law_lanes(s, lanes, jhat, e, c, n)

@@ -590,8 +590,11 @@ def _lane_advance_hill(muscles, lanes, c, state, dt, q, W, trig, scratch, w):
 
 
 @jit
-def lane_scratch(s, n_muscles, n):
-    """The :class:`LaneScratch` of ``n`` runs of ``n_muscles`` muscles and shared settings ``s``."""
+def lane_scratch(s, delays, n_muscles, n):
+    """The :class:`LaneScratch` of ``n`` runs of ``n_muscles`` muscles and shared settings ``s``.
+
+    ``delays`` (n,) are the runs' camera delays in samples (a field of their lanes).
+    """
     m = n_muscles
     mh = m if s.muscle_model == HILL else 0
     return LaneScratch(
@@ -604,7 +607,7 @@ def lane_scratch(s, n_muscles, n):
         np.empty(n, dtype=np.bool_),
         np.empty(n, dtype=np.int64),
         np.empty((RECENT, 9 + m + 2 * mh, n)),
-        lane_controller_state(s, m, n),
+        lane_controller_state(s, delays, m, n),
         np.empty((N_SUMS, n)),
         np.empty((5, n)),
         np.empty((mh, n)),

@@ -318,7 +318,7 @@ def _lane_block(packed, block, out, b, muscles):
         np.empty(n, dtype=np.int64),
         np.empty(n, dtype=np.int64),
     )
-    scratch = lane_scratch(s, m, width)
+    scratch = lane_scratch(s, lanes.delay_samples, m, width)
     lane_loop(lanes, record, ends, scratch, n, muscles)
     sums, frame = scratch.sums, scratch.frame
     for l in range(n):

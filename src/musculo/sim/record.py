@@ -197,7 +197,7 @@ LANE_FIELDS = {
     "ki": "lane",
     "period": "shared",
     "substeps": "shared",
-    "delay_samples": "shared",
+    "delay_samples": "lane",
     "rows": "lane",
     "alpha_max": "lane",
     "saturation": "shared",
