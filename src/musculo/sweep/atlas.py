@@ -58,9 +58,7 @@ from ..sim.record import check_run_size
 from .cluster import (
     CONNECT_TIMEOUT,
     FAILED,
-    check_address,
-    check_connect_timeout,
-    check_workers,
+    check_cluster_options,
     connect,
     run_chunks,
 )
@@ -650,15 +648,7 @@ def _validate(
         error=ScenarioError,
     )
     _check_delays(base, kinds, delay_list)
-    if scheduler is not None:
-        check_address(scheduler)
-        if workers is not None:
-            raise ScenarioError(
-                "a cluster's workers run each chunk on one thread: give no workers", field="workers"
-            )
-    elif workers is not None:
-        check_workers(workers)
-    check_connect_timeout(connect_timeout)
+    check_cluster_options(scheduler, workers, connect_timeout)
     _pyarrow()
     if source is None or not source.own_geometry:
         base.check_reach()  # the scenario's own arm runs it: a target out of its reach is refused at once

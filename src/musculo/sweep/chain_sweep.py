@@ -36,9 +36,7 @@ from ..run.chain import chain_plant, chain_scenario
 from .cluster import (
     CONNECT_TIMEOUT,
     ChunksFailed,
-    check_address,
-    check_connect_timeout,
-    check_workers,
+    check_cluster_options,
     connect,
     run_chunks,
 )
@@ -135,15 +133,7 @@ def run_chain_sweep(
     g = expand_grid(grid)
     if len(g) > MAX_CHAIN_RUNS:
         raise ScenarioError(f"{len(g):,} runs; at most {MAX_CHAIN_RUNS:,} in a chain sweep", field="grid")
-    if scheduler is not None:
-        check_address(scheduler)
-        if workers is not None:
-            raise ScenarioError(
-                "a cluster's workers run each chunk on one thread: give no workers", field="workers"
-            )
-    elif workers is not None:
-        check_workers(workers)
-    check_connect_timeout(connect_timeout)
+    check_cluster_options(scheduler, workers, connect_timeout)
     threads = workers or os.cpu_count() or 1
     chunk = (4 if scheduler is not None else 2 * threads) if chunk is None else chunk
     whole("chunk", chunk, low=1, error=ScenarioError)
@@ -217,12 +207,7 @@ def _run(base, g, prepared, path: Path, chunk: int, threads: int, client, progre
             run_chunks(tasks, emit, failed, client=client)
         table.finish()
     if lost:
-        missing = sum(len(chunks[c]) for c in lost)
-        raise ChunksFailed(
-            f"{missing} of {len(g)} runs did not run ({next(iter(lost.values()))}); the rows of the others "
-            f"are in {path}: the same sweep again runs the missing ones",
-            missing=missing,
-        )
+        raise ChunksFailed.of(lost, chunks, len(g), path)
     rows = read_results(path)
     rows.sort(key=lambda r: r["index"])
     return rows

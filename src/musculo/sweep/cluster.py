@@ -36,6 +36,7 @@ __all__ = [
     "MAX_CONNECT_TIMEOUT",
     "SCHEMES",
     "check_address",
+    "check_cluster_options",
     "check_connect_timeout",
     "check_workers",
     "connect",
@@ -61,6 +62,19 @@ class ChunksFailed(PlantError):
     def __init__(self, problem: str, *, field: str | None = "scheduler", missing: int = 0):
         super().__init__(problem, field=field)
         self.missing = missing
+
+    @classmethod
+    def of(cls, lost: Mapping[int, str], chunks: Sequence[Sequence[int]], total: int, path) -> ChunksFailed:
+        """The error of a job whose chunks ``lost`` (``{chunk: reason}``) kept failing; its rows in ``path``.
+
+        ``chunks`` are the run indices of every chunk, ``total`` the runs of the job.
+        """
+        missing = sum(len(chunks[c]) for c in lost)
+        return cls(
+            f"{missing} of {total} runs did not run ({next(iter(lost.values()))}); the rows of the others "
+            f"are in {path}: the same sweep again runs the missing ones",
+            missing=missing,
+        )
 
 
 #: Seconds allowed, by default, to reach the scheduler and hear it answer as one.
@@ -134,6 +148,27 @@ def check_connect_timeout(value, *, field: str = "connect_timeout") -> float:
             f"must be a number of s > 0 and at most {MAX_CONNECT_TIMEOUT:g}, got {value!r}", field=field
         )
     return float(value)
+
+
+def check_cluster_options(scheduler, workers, connect_timeout) -> None:
+    """Where a job runs: a scheduler's address (and then no local ``workers``), else local threads.
+
+    Raises
+    ------
+    ScenarioError
+        A bad address, ``workers`` given with a scheduler (a cluster's workers
+        run each chunk on one thread) or out of range, a bad connect timeout;
+        each naming its field.
+    """
+    if scheduler is not None:
+        check_address(scheduler)
+        if workers is not None:
+            raise ScenarioError(
+                "a cluster's workers run each chunk on one thread: give no workers", field="workers"
+            )
+    elif workers is not None:
+        check_workers(workers)
+    check_connect_timeout(connect_timeout)
 
 
 def _handshake(address: str, timeout: float) -> dict:

@@ -270,12 +270,7 @@ def _run_locked(base, kind, g, runs, path, chunk, progress, backend, workers, cl
             emit(idx, rows)
     table.finish()
     if lost:
-        missing = sum(len(chunks[c]) for c in lost)
-        raise ChunksFailed(
-            f"{missing} of {total} runs did not run ({next(iter(lost.values()))}); the rows of the others "
-            f"are in {path}: the same sweep again runs the missing ones",
-            missing=missing,
-        )
+        raise ChunksFailed.of(lost, chunks, total, path)
     return read_results(path)
 
 
