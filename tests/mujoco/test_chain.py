@@ -853,6 +853,11 @@ def test_a_chain_atlas_runs_each_draw_with_each_delay_and_summarises_each(
     cli += ["--error-rates", "0", "--samples", "1", "--controller", "proposed"]
     assert main([*cli, "--delays", "0,0.04", "-o", str(tmp_path / "cli")]) == 0
     assert "proposed, T = 0.04 s" in capsys.readouterr().out
+    # a chain's success is MyoSuite's 12.5 mm unless a tolerance is given
+    assert json.loads((tmp_path / "cli" / "atlas.json").read_text())["tolerance_m"] == 0.0125
+    assert main([*cli, "--tolerance", "0.002", "-o", str(tmp_path / "cli-tight")]) == 0
+    assert json.loads((tmp_path / "cli-tight" / "atlas.json").read_text())["tolerance_m"] == 0.002
+    capsys.readouterr()
     assert main([*cli, "--delays", "0.003", "-o", str(tmp_path / "cli-bad")]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--delays" in err[0] and "control periods" in err[0], err

@@ -61,7 +61,10 @@ def add(p) -> None:
         help="camera delays in s (on a chain model, the proposed controller's measurement delays)",
     )
     positive = number(above=0.0)
-    success = "largest steady-state error of a successful run, m (chain model: final error of a held one)"
+    success = (
+        "largest steady-state error of a successful run, m (on a chain model: final error of a held "
+        "one, default 0.0125, MyoSuite's reach success)"
+    )
     option(p, "--tolerance", type=positive, default=0.005, metavar="M", help=success)
     option(
         p,
@@ -158,8 +161,10 @@ def atlas_chain(args: argparse.Namespace, the_plant) -> int:
             controllers=controllers(args),
             progress=not args.quiet,
             chunk=args.chunk if given(args, "chunk") else None,
-            **pick(args, "error_rates", "samples", "seed", "delays", "tolerance", "workers", "scheduler"),
+            **pick(args, "error_rates", "samples", "seed", "delays", "workers", "scheduler"),
             **pick(args, "connect_timeout"),
+            # the chain atlas's own default (MyoSuite's 12.5 mm) unless one is given
+            **(pick(args, "tolerance") if given(args, "tolerance") else {}),
         )
     except ChunksFailed as exc:  # the finished rows are kept: the same command runs the rest
         print(f"{PROG}: error: atlas incomplete: {exc.problem}", file=sys.stderr)
