@@ -963,6 +963,28 @@ def test_tuning_a_chain_finds_gains_that_settle_where_the_given_ones_do_not(stif
         tune_chain(scenario, plant, 0.05, tolerance=1e-6, budget=12)
 
 
+def test_musculo_tune_on_a_chain_takes_the_chain_searchs_own_defaults_and_bounds(
+    stiff_planar, tmp_path, capsys
+):
+    """Not the planar arm's 2 mm and 1,500 runs: a chain's success is MyoSuite's 12.5 mm, its budget
+    12 to 100,000."""
+    from musculo.cli import main
+
+    zd = [float(v) for v in _z(stiff_planar, REACH_PLANAR3)]
+    toml = tmp_path / "reach.toml"
+    toml.write_text(f"[task]\nduration = 0.2\ntheta_d = {zd}\n[controller]\ndelay = 0.01\n")
+    cli = ["tune", str(toml), "--plant", "mujoco", "--model", stiff_planar.path, "--hold", "", "--quiet"]
+    cli += ["--settling-time", "0.01", "-o", str(tmp_path / "t")]
+    assert main([*cli, "--budget", "12"]) != 0  # nothing settles in 10 ms: refused, naming the criteria
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "within 12.5 mm by 0.01 s in 12 runs" in err[0], err
+    for budget, said in (("5", "from 12 to 100,000"), ("200000", "from 12 to 100,000")):
+        assert main([*cli, "--budget", budget]) != 0
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("musculo: error: --budget:") and said in err[0], err
+    assert not (tmp_path / "t").exists()
+
+
 def test_the_plane_map_puts_each_target_where_it_says_and_agrees_with_the_field_there(stiff_planar):
     from musculo.mujoco.chain_field import chain_field
     from musculo.mujoco.chain_map import chain_target_map

@@ -26,10 +26,12 @@ from ..errors import ScenarioError, TuningError
 from ..files import write_text
 from ..run.chain import chain_plant, chain_scenario
 
-__all__ = ["BOX", "ChainTuning", "tune_chain"]
+__all__ = ["BOX", "BUDGETS", "ChainTuning", "tune_chain"]
 
 #: The search box of log10 Kp, Kv, Ki (task feedback: N/m, N s/m, N/(m s); joint: per rad).
 BOX = ((-1.0, 3.5), (-2.0, 2.5), (-2.0, 3.0))
+#: The least and most runs a chain's search may be given (two generations of six; a chain run is slow).
+BUDGETS = (12, 100_000)
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,7 +155,7 @@ def tune_chain(
     if not settling_time < base.task.duration:
         raise ScenarioError(f"must be below the duration, {base.task.duration:g} s", field="settling_time")
     tolerance = scalar("tolerance", tolerance, positive=True)
-    budget = whole("budget", budget, low=12, high=100_000, error=ScenarioError)
+    budget = whole("budget", budget, low=BUDGETS[0], high=BUDGETS[1], error=ScenarioError)
     seed = check_seed("seed", seed)
     prepared = prepare_chain(chain, base)  # the design, once
     d = len(prepared.control.yd)

@@ -22,6 +22,7 @@ DESCRIPTION = (
 
 def add(p) -> None:
     """The options of ``musculo tune``."""
+    from ..analysis.chain_tune import BUDGETS as CHAIN_BUDGETS
     from ..analysis.tune import MATCHES, MIN_BUDGET
     from ..config.checks import MAX_RUNS
 
@@ -38,13 +39,20 @@ def add(p) -> None:
     add_controller(p, default="proposed", what=" to tune")
     add_out(p, what="output folder", shown="out/tune-SCENARIO")
     add_seed(p, "seed of the search")
-    budget = whole(MIN_BUDGET, MAX_RUNS)
-    option(
-        p, "--budget", type=budget, default=1500, metavar="N", help=f"most runs, {MIN_BUDGET} to {MAX_RUNS:,}"
+    # each search checks its own bounds: a chain's are not the planar arm's
+    most = (
+        f"most runs, {MIN_BUDGET} to {MAX_RUNS:,} (on a chain model {CHAIN_BUDGETS[0]} to "
+        f"{CHAIN_BUDGETS[1]:,}, default 120)"
     )
+    option(p, "--budget", type=whole(1, MAX_RUNS), default=1500, metavar="N", help=most)
     switch(p, "--full", help="separate x and y entries of Kp, Kv, Ki")
     option(
-        p, "--tolerance", type=number(above=0.0), default=0.002, metavar="M", help="largest final error, m"
+        p,
+        "--tolerance",
+        type=number(above=0.0),
+        default=0.002,
+        metavar="M",
+        help="largest final error, m (on a chain model 0.0125 by default, MyoSuite's reach success)",
     )
     add_plant(p)
 
@@ -95,7 +103,9 @@ def tune_chain_command(args: argparse.Namespace, the_plant) -> int:
             else (
                 lambda done, n: print(f"tune: {done}/{n} runs", file=sys.stderr) if done % 12 == 0 else None
             ),
-            **pick(args, "tolerance", "seed", "budget"),
+            seed=args.seed,
+            # the chain search's own defaults (MyoSuite's 12.5 mm, 120 runs) unless given
+            **{dest: getattr(args, dest) for dest in ("tolerance", "budget") if given(args, dest)},
         )
         keeps(args, f"{out} may hold part of this command's files; run the same command again")
         tuning.save(out)
