@@ -52,6 +52,7 @@ from ..config.checks import scalar, whole, whole_periods
 from ..errors import MusculoError, ScenarioError
 from ..files import write_text
 from ..run.chain import chain_plant, chain_scenario
+from .atlas import SUCCESS_LEVEL  # a rate is permissible by the planar atlas's rule
 from .chain_sweep import MAX_CHAIN_RUNS, run_chain_sweep
 from .cluster import CONNECT_TIMEOUT
 from .grid import Grid
@@ -59,8 +60,6 @@ from .grid import Grid
 __all__ = ["MAX_DELAYS", "ChainAtlas", "check_delays", "draw", "drawn_bodies", "run_chain_atlas"]
 
 
-#: The share of a rate's runs that must hold for the rate to be permissible (as the planar atlas's).
-SUCCESS_LEVEL = 0.95
 #: The columns of ``summary.csv``.
 SUMMARY_KEYS = ("line", "controller", "delay", "error_rate", "runs", "held", "diverged", "held_share",
                 "median_error_m")  # fmt: skip
@@ -417,19 +416,21 @@ def run_chain_atlas(
     keys = [(k, d) for k in kinds for d in (delay_list if k == "proposed" else (None,))]
     held, median, permissible = {}, {}, {}
     for kind, delay in keys:
-        held[kind, delay], median[kind, delay] = [], []
-        best, ok = None, True
-        for r in sorted(rates):
-            mine = [row for row in rows if _belongs(row, kind, delay, r)]
-            share = float(np.mean([_held(row, tolerance) for row in mine])) if mine else 0.0
-            ok = ok and share >= SUCCESS_LEVEL
-            best = r if ok else best
-        permissible[kind, delay] = best
+        share, error = {}, {}
         for r in rates:
             mine = [row for row in rows if _belongs(row, kind, delay, r)]
-            held[kind, delay].append(float(np.mean([_held(row, tolerance) for row in mine])) if mine else 0.0)
+            share[r] = float(np.mean([_held(row, tolerance) for row in mine])) if mine else 0.0
             errs = [row["final_error_m"] for row in mine if row["final_error_m"] is not None]
-            median[kind, delay].append(float(np.median(errs)) if errs else None)
+            error[r] = float(np.median(errs)) if errs else None
+        held[kind, delay] = [share[r] for r in rates]
+        median[kind, delay] = [error[r] for r in rates]
+        # the largest rate up to which every rate holds often enough
+        best = None
+        for r in sorted(rates):
+            if share[r] < SUCCESS_LEVEL:
+                break
+            best = r
+        permissible[kind, delay] = best
     atlas = ChainAtlas(
         scenario=base.name,
         model=Path(chain.path).name,
