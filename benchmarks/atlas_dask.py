@@ -21,18 +21,14 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 import warnings
 from pathlib import Path
 
-import musculo
-from musculo.sweep.atlas import run_atlas
+from mujoco_threads import wrapping_arm  # this folder's: the same arm and swing-up
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests" / "mujoco"))
-from models import wrapping_arm_xml  # noqa: E402
+from musculo.sweep.atlas import run_atlas
 
 
 def _atlas(plant, scenario, samples: int, out: Path, address: str):
@@ -62,12 +58,7 @@ def main() -> None:
     from distributed import LocalCluster
 
     folder = Path(tempfile.mkdtemp())
-    arm = folder / "wrapping.xml"
-    arm.write_text(wrapping_arm_xml(muscles=True))
-    plant = musculo.Plant.mujoco(str(arm), end_site="tip")
-    scenario = musculo.load_scenario("swing-up").with_overrides(
-        {"task.x0": [0.25, -0.2], "task.xd": [0.1, 0.35], "task.duration": 2.0}
-    )
+    plant, scenario = wrapping_arm(folder)
     times: dict[int, list[float]] = {1: [], 2: []}
     rows = {}
     for workers in (1, 2):

@@ -33,6 +33,20 @@ from chain_models import INDEPENDENT, REACH_COUPLED, coupled_xml  # noqa: E402
 from models import wrapping_arm_xml  # noqa: E402
 
 
+def wrapping_arm(folder: Path):
+    """The wrapping-tendon arm with MuJoCo muscles, written into ``folder``, and its 2 s swing-up.
+
+    Returns the plant and the scenario (``benchmarks/atlas_dask.py`` runs them too).
+    """
+    arm = folder / "wrapping.xml"
+    arm.write_text(wrapping_arm_xml(muscles=True))
+    plant = musculo.Plant.mujoco(str(arm), end_site="tip")
+    scenario = musculo.load_scenario("swing-up").with_overrides(
+        {"task.x0": [0.25, -0.2], "task.xd": [0.1, 0.35], "task.duration": 2.0}
+    )
+    return plant, scenario
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3)
@@ -40,12 +54,7 @@ def main() -> None:
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     folder = Path(tempfile.mkdtemp())
-    arm = folder / "wrapping.xml"
-    arm.write_text(wrapping_arm_xml(muscles=True))
-    plant = musculo.Plant.mujoco(str(arm), end_site="tip")
-    scenario = musculo.load_scenario("swing-up").with_overrides(
-        {"task.x0": [0.25, -0.2], "task.xd": [0.1, 0.35], "task.duration": 2.0}
-    )
+    plant, scenario = wrapping_arm(folder)
     overrides = [{"estimate.mass": [1.4 + 0.01 * (i % 7), 1.0]} for i in range(args.runs)]
     musculo.simulate_many(scenario, overrides[:2], plant=plant)  # compile or load
 
