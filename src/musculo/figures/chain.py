@@ -1,4 +1,4 @@
-"""The figure of a run on a chain arm: the end point's distance to the target and the joint angles."""
+"""The figures of a chain arm: a run, the feed-forward's field and its maps, an atlas, a tuning."""
 
 from __future__ import annotations
 
@@ -18,6 +18,44 @@ __all__ = [
 ]
 
 
+def chain_figure(size: tuple[float, float]) -> Figure:
+    """A figure of ``size`` inches drawn off-screen with Agg (the chain figures' own: tight layout).
+
+    Parameters
+    ----------
+    size : (float, float)
+        Width and height, inches.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def finish_chain_figure(fig: Figure, path: str | Path | None) -> Figure:
+    """Lay ``fig`` out tightly and save it to ``path`` if one is given.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        A figure of :func:`chain_figure`, drawn.
+    path : str or Path, optional
+        Where to save it (its suffix picks the format); None: not saved.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        ``fig``.
+    """
+    fig.tight_layout()
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
 def plot_chain_run(result, *, path: str | Path | None = None) -> Figure:
     """Two panels: the end point's error (mm, the reach tolerance dashed) and each joint's angle (rad).
 
@@ -32,8 +70,7 @@ def plot_chain_run(result, *, path: str | Path | None = None) -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    fig = Figure(figsize=(7, 6))
-    FigureCanvasAgg(fig)
+    fig = chain_figure((7, 6))
     top, bottom = fig.subplots(2, 1, sharex=True)
     tol = result.metrics()["tolerance_m"]
     top.plot(result.t, 1e3 * result.error(), color="C0")
@@ -48,10 +85,7 @@ def plot_chain_run(result, *, path: str | Path | None = None) -> Figure:
     bottom.set_xlabel("t (s)")
     bottom.set_ylabel("joint angle (rad)")
     bottom.legend(fontsize="small", ncol=3, loc="best")
-    fig.tight_layout()
-    if path is not None:
-        save_figure(fig, path)
-    return fig
+    return finish_chain_figure(fig, path)
 
 
 def plot_chain_field(field, *, path: str | Path | None = None) -> Figure:
@@ -68,8 +102,7 @@ def plot_chain_field(field, *, path: str | Path | None = None) -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    fig = Figure(figsize=(7, 4))
-    FigureCanvasAgg(fig)
+    fig = chain_figure((7, 4))
     ax = fig.subplots()
     n = len(field.eigenvalues)
     ax.bar(
@@ -81,10 +114,7 @@ def plot_chain_field(field, *, path: str | Path | None = None) -> Figure:
     ax.set_ylabel("stiffness (N m/rad)")
     ax.set_title(f"{field.scenario} on {field.model}: weakest along {', '.join(field.weak_joints) or '-'}")
     ax.legend(fontsize="small")
-    fig.tight_layout()
-    if path is not None:
-        save_figure(fig, path)
-    return fig
+    return finish_chain_figure(fig, path)
 
 
 def plot_chain_field_map(fmap, *, path: str | Path | None = None) -> Figure:
@@ -103,8 +133,7 @@ def plot_chain_field_map(fmap, *, path: str | Path | None = None) -> Figure:
     """
     import numpy as np
 
-    fig = Figure(figsize=(6, 5))
-    FigureCanvasAgg(fig)
+    fig = chain_figure((6, 5))
     ax = fig.subplots()
     values = np.ma.masked_invalid(fmap.lam_min.T)
     mesh = ax.pcolormesh(fmap.a, fmap.b, values, shading="nearest", cmap="viridis")
@@ -118,10 +147,7 @@ def plot_chain_field_map(fmap, *, path: str | Path | None = None) -> Figure:
     ax.set_xlabel(f"{fmap.joints[0]} ({unit})")
     ax.set_ylabel(f"{fmap.joints[1]} ({unit})")
     ax.set_title(f"{fmap.scenario} on {fmap.model}")
-    fig.tight_layout()
-    if path is not None:
-        save_figure(fig, path)
-    return fig
+    return finish_chain_figure(fig, path)
 
 
 def plot_chain_atlas(atlas, *, path: str | Path | None = None) -> Figure:
@@ -138,8 +164,7 @@ def plot_chain_atlas(atlas, *, path: str | Path | None = None) -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    fig = Figure(figsize=(6, 4))
-    FigureCanvasAgg(fig)
+    fig = chain_figure((6, 4))
     ax = fig.subplots()
     for key in atlas.lines:
         ax.plot(atlas.rates, [100 * h for h in atlas.held[key]], marker="o", label=atlas.label(*key))
@@ -148,10 +173,7 @@ def plot_chain_atlas(atlas, *, path: str | Path | None = None) -> Figure:
     ax.set_ylim(-5, 105)
     ax.legend()
     ax.set_title(f"{atlas.scenario} on {atlas.model}")
-    fig.tight_layout()
-    if path is not None:
-        save_figure(fig, path)
-    return fig
+    return finish_chain_figure(fig, path)
 
 
 def plot_chain_tuning(tuning, *, path: str | Path | None = None) -> Figure:
@@ -168,13 +190,9 @@ def plot_chain_tuning(tuning, *, path: str | Path | None = None) -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    fig = Figure(figsize=(5, 3.5))
-    FigureCanvasAgg(fig)
+    fig = chain_figure((5, 3.5))
     ax = fig.subplots()
     ax.bar(["Kp", "Kv", "Ki"], [tuning.kp, tuning.kv, tuning.ki])
     ax.set_yscale("log")
     ax.set_title(tuning.summary().split(":")[0])
-    fig.tight_layout()
-    if path is not None:
-        save_figure(fig, path)
-    return fig
+    return finish_chain_figure(fig, path)

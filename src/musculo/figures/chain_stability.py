@@ -6,10 +6,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .plots import save_figure
+from .chain import chain_figure, finish_chain_figure
 
 __all__ = ["plot_chain_stability"]
 
@@ -28,8 +27,7 @@ def plot_chain_stability(stability, *, path: str | Path | None = None) -> Figure
     -------
     matplotlib.figure.Figure
     """
-    fig = Figure(figsize=(10, 4.5))
-    FigureCanvasAgg(fig)
+    fig = chain_figure((10, 4.5))
     plane, rates = fig.subplots(1, 2)
     lam = np.asarray(stability.eigenvalues, dtype=complex)
     t = np.linspace(0.0, 2 * math.pi, 721)
@@ -72,7 +70,4 @@ def plot_chain_stability(stability, *, path: str | Path | None = None) -> Figure
     else:
         title = f"{stability.scenario} on {stability.model}: no equilibrium"
     fig.suptitle(title)
-    fig.tight_layout()
-    if path is not None:
-        save_figure(fig, path)
-    return fig
+    return finish_chain_figure(fig, path)
