@@ -33,7 +33,7 @@ from pathlib import Path
 
 import llvmlite.ir as llvm_ir
 from numba.core import types as nb_types
-from numba.core.extending import intrinsic
+from numba.core.extending import intrinsic, overload
 
 from .._jit import jit
 from ..physics._hill import W_CMD, sampled
@@ -150,7 +150,7 @@ def _pointer(builder, value, to):
 
 
 @intrinsic
-def _call_model_data(typingctx, fn, model, data):
+def _intrinsic_model_data(typingctx, fn, model, data):
     """``fn(model, data)`` for a ``void f(const mjModel*, mjData*)`` at address ``fn``."""
     sig = nb_types.void(nb_types.int64, nb_types.int64, nb_types.int64)
 
@@ -164,7 +164,7 @@ def _call_model_data(typingctx, fn, model, data):
 
 
 @intrinsic
-def _call_jac_site(typingctx, fn, model, data, jacp, site):
+def _intrinsic_jac_site(typingctx, fn, model, data, jacp, site):
     """``mj_jacSite(model, data, jacp, NULL, site)`` at address ``fn``; ``jacp`` an address."""
     sig = nb_types.void(nb_types.int64, nb_types.int64, nb_types.int64, nb_types.int64, nb_types.int64)
 
@@ -188,7 +188,7 @@ def _call_jac_site(typingctx, fn, model, data, jacp, site):
 
 
 @intrinsic
-def _call_gain(typingctx, fn, length, vel, lengthrange, acc0, prm):
+def _intrinsic_gain(typingctx, fn, length, vel, lengthrange, acc0, prm):
     """``mju_muscleGain(length, vel, lengthrange, acc0, prm)`` at address ``fn``; arrays by address."""
     f64, i64 = nb_types.float64, nb_types.int64
     sig = f64(i64, f64, f64, i64, f64, i64)
@@ -211,7 +211,7 @@ def _call_gain(typingctx, fn, length, vel, lengthrange, acc0, prm):
 
 
 @intrinsic
-def _call_bias(typingctx, fn, length, lengthrange, acc0, prm):
+def _intrinsic_bias(typingctx, fn, length, lengthrange, acc0, prm):
     """``mju_muscleBias(length, lengthrange, acc0, prm)`` at address ``fn``; arrays by address."""
     f64, i64 = nb_types.float64, nb_types.int64
     sig = f64(i64, f64, i64, f64, i64)
@@ -224,6 +224,71 @@ def _call_bias(typingctx, fn, length, lengthrange, acc0, prm):
         )
 
     return sig, codegen
+
+
+# Uncompiled (``NUMBA_DISABLE_JIT=1``) the same C functions are called through
+# ctypes, at the same addresses with the same arguments: the uncompiled loop
+# computes what the compiled one does, to the bit. Compiled, each is the
+# intrinsic above (an ``overload``), a direct call with no Python in between.
+
+_C_FUNCTIONS: dict[tuple, object] = {}
+_VOID = ctypes.c_void_p
+_DOUBLE = ctypes.c_double
+
+
+def _c_function(address, restype, *argtypes):
+    """The C function at ``address`` with that prototype, as a ctypes callable (kept per address)."""
+    key = (int(address), restype, argtypes)
+    f = _C_FUNCTIONS.get(key)
+    if f is None:
+        f = _C_FUNCTIONS[key] = ctypes.CFUNCTYPE(restype, *argtypes)(int(address))
+    return f
+
+
+def _call_model_data(fn, model, data):
+    """``fn(model, data)`` for a ``void f(const mjModel*, mjData*)`` at address ``fn``."""
+    _c_function(fn, None, _VOID, _VOID)(int(model), int(data))
+
+
+def _call_jac_site(fn, model, data, jacp, site):
+    """``mj_jacSite(model, data, jacp, NULL, site)`` at address ``fn``; ``jacp`` an address."""
+    _c_function(fn, None, _VOID, _VOID, _VOID, _VOID, ctypes.c_int)(
+        int(model), int(data), int(jacp), None, int(site)
+    )
+
+
+def _call_gain(fn, length, vel, lengthrange, acc0, prm):
+    """``mju_muscleGain(length, vel, lengthrange, acc0, prm)`` at address ``fn``; arrays by address."""
+    f = _c_function(fn, _DOUBLE, _DOUBLE, _DOUBLE, _VOID, _DOUBLE, _VOID)
+    return f(float(length), float(vel), int(lengthrange), float(acc0), int(prm))
+
+
+def _call_bias(fn, length, lengthrange, acc0, prm):
+    """``mju_muscleBias(length, lengthrange, acc0, prm)`` at address ``fn``; arrays by address."""
+    f = _c_function(fn, _DOUBLE, _DOUBLE, _VOID, _DOUBLE, _VOID)
+    return f(float(length), int(lengthrange), float(acc0), int(prm))
+
+
+@overload(_call_model_data)
+def _call_model_data_compiled(fn, model, data):
+    return lambda fn, model, data: _intrinsic_model_data(fn, model, data)
+
+
+@overload(_call_jac_site)
+def _call_jac_site_compiled(fn, model, data, jacp, site):
+    return lambda fn, model, data, jacp, site: _intrinsic_jac_site(fn, model, data, jacp, site)
+
+
+@overload(_call_gain)
+def _call_gain_compiled(fn, length, vel, lengthrange, acc0, prm):
+    return lambda fn, length, vel, lengthrange, acc0, prm: _intrinsic_gain(
+        fn, length, vel, lengthrange, acc0, prm
+    )
+
+
+@overload(_call_bias)
+def _call_bias_compiled(fn, length, lengthrange, acc0, prm):
+    return lambda fn, length, lengthrange, acc0, prm: _intrinsic_bias(fn, length, lengthrange, acc0, prm)
 
 
 @jit(nogil=True)

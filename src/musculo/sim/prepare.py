@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 
 from ..config.controller import ControllerConfig
@@ -24,7 +25,17 @@ from ..physics.hill import N_PACKED, PROPORTIONAL, complete, hill_parameters
 from ..physics.kinematics import end_point, end_point_record, inverse_kinematics
 from ._control_law import feedforward_output
 from ._loop import BUILTIN, closed_loop, muscles_of
-from .record import RUN_DTYPE, Inputs, MuscleModel, Record, Saturation, Status, check_run_size, empty_record
+from .record import (
+    RUN_DTYPE,
+    Inputs,
+    MuscleModel,
+    Record,
+    Saturation,
+    Status,
+    check_run_size,
+    empty_record,
+    fields_of,
+)
 from .result import Result
 
 __all__ = ["PreparedRun", "feedforward_tensions", "posed", "prepare", "resolve"]
@@ -128,7 +139,8 @@ def feedforward_tensions(
     ff = feedforward_part(controller)
     alpha = np.empty(len(uf))
     s = np.array([run_settings(scenario, ff, (0.0, 0.0))], dtype=RUN_DTYPE)
-    v, clips = feedforward_output(s[0], np.ascontiguousarray(uf, dtype=np.float64), alpha)
+    settings = fields_of(s[0]) if numba.config.DISABLE_JIT else s[0]
+    v, clips = feedforward_output(settings, np.ascontiguousarray(uf, dtype=np.float64), alpha)
     return alpha, float(v), int(clips)
 
 
@@ -195,8 +207,15 @@ class PreparedRun:
 
     @property
     def inputs(self) -> Inputs:
-        """What the compiled loop reads, as one :class:`~musculo.sim.record.Inputs` bundle."""
-        return Inputs(self.settings, self.arm, self.sites, self.uf, self.arm_hat, self.sites_hat, self.hill)
+        """What the compiled loop reads, as one :class:`~musculo.sim.record.Inputs` bundle.
+
+        Uncompiled (``NUMBA_DISABLE_JIT=1``) the settings are
+        :func:`~musculo.sim.record.fields_of` the record: the same values,
+        read as plain attributes (an np.record's attribute costs some 3 us,
+        a third of an uncompiled run's time).
+        """
+        settings = fields_of(self.settings) if numba.config.DISABLE_JIT else self.settings
+        return Inputs(settings, self.arm, self.sites, self.uf, self.arm_hat, self.sites_hat, self.hill)
 
     def allocate(self) -> Record:
         """An empty :class:`~musculo.sim.record.Record` for this run (rows of every sample)."""

@@ -15,6 +15,7 @@ import math
 import os
 from collections import namedtuple
 from enum import IntEnum
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -36,11 +37,29 @@ __all__ = [
     "Status",
     "check_run_size",
     "empty_record",
+    "fields_of",
     "lane_shape",
     "max_run_bytes",
     "plain_camera",
     "run_bytes",
 ]
+
+
+class Fields(SimpleNamespace):
+    """A run's settings record as plain attributes, for the uncompiled loop (:func:`fields_of`)."""
+
+    def __getitem__(self, name: str):
+        return getattr(self, name)
+
+
+def fields_of(settings) -> Fields:
+    """The fields of a :data:`RUN_DTYPE` record as a :class:`Fields`: the same numpy values, by name.
+
+    The uncompiled loop (``NUMBA_DISABLE_JIT=1``) reads them as the compiled
+    one reads the record; an np.record's attribute costs microseconds,
+    this a plain attribute's lookup.
+    """
+    return Fields(**{name: settings[name] for name in settings.dtype.names})
 
 
 def max_run_bytes() -> int:
@@ -83,6 +102,7 @@ def __getattr__(name: str):
     if name == "MAX_RUN_BYTES":  # the limit in force, read now (see max_run_bytes)
         return max_run_bytes()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: Numbers of one camera frame besides J_hat: end point (2), velocity (2), posture (2).
 VIEW_WIDTH = 6
