@@ -19,6 +19,7 @@ LAYERS = [
     "protocol",
     "version",
     "files",
+    "_sources",
     "_jit",
     "config",
     "physics",

@@ -18,21 +18,18 @@ compiled module's source, in any folder, has changed since it was written
 
 from __future__ import annotations
 
-import hashlib
-import re
 import warnings
 from pathlib import Path
 
 from numba import njit
 from numba.core.errors import NumbaIRAssumptionWarning
 
+from ._sources import compiled_digest
 from .files import write_text
 
 __all__ = ["jit"]
 
 _STAMP = "musculo-sources.sha256"
-# a module whose code numba compiles imports the decorator from this module
-_JIT_IMPORT = re.compile(rb"^from \.+_jit import jit", re.MULTILINE)
 
 
 def _drop_stale_cache(package: Path = Path(__file__).parent) -> bool:
@@ -41,14 +38,10 @@ def _drop_stale_cache(package: Path = Path(__file__).parent) -> bool:
     Failures (a read-only installation) are ignored: numba then caches
     elsewhere or not at all, which is slower but never wrong.
     """
-    digest = hashlib.sha256()
-    for path in sorted(package.rglob("*.py")):
-        text = path.read_bytes()
-        if _JIT_IMPORT.search(text) or path == package / "_jit.py":
-            digest.update(path.relative_to(package).as_posix().encode() + b"\0" + text)
+    digest = compiled_digest(package)
     stamp = package / "__pycache__" / _STAMP
     try:
-        if stamp.read_text() == digest.hexdigest():
+        if stamp.read_text() == digest:
             return False
     except OSError:
         pass
@@ -57,7 +50,7 @@ def _drop_stale_cache(package: Path = Path(__file__).parent) -> bool:
             for f in package.rglob(f"__pycache__/{pattern}"):
                 f.unlink(missing_ok=True)
         stamp.parent.mkdir(exist_ok=True)
-        write_text(stamp, digest.hexdigest())
+        write_text(stamp, digest)
     except OSError:
         return False
     return True

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config.bounds import CHAIN_TUNE_BUDGETS
 from ..config.checks import scalar, whole
 from ..config.checks import seed as check_seed
 from ..errors import ScenarioError, TuningError
@@ -31,7 +32,7 @@ __all__ = ["BOX", "BUDGETS", "ChainTuning", "tune_chain"]
 #: The search box of log10 Kp, Kv, Ki (task feedback: N/m, N s/m, N/(m s); joint: per rad).
 BOX = ((-1.0, 3.5), (-2.0, 2.5), (-2.0, 3.0))
 #: The least and most runs a chain's search may be given (two generations of six; a chain run is slow).
-BUDGETS = (12, 100_000)
+BUDGETS = CHAIN_TUNE_BUDGETS
 
 
 @dataclass(frozen=True, eq=False)

@@ -32,6 +32,7 @@ import numpy as np
 from numba import prange
 
 from .._jit import jit
+from ..config.bounds import FIELD_GRID
 from ..config.checks import run_count, show, whole
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
@@ -82,7 +83,7 @@ __all__ = [
 ]
 
 #: Cells per axis of a map unless told otherwise (``musculo field --grid``, the reproduction's map).
-DEFAULT_GRID = 50
+DEFAULT_GRID = FIELD_GRID
 #: The field.csv columns.
 FIELD_COLUMNS = ("xd_x", "xd_y", "error_m", "eig_min", "eig_max", "stable", "method")
 

@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config.bounds import TUNE_MATCHES, TUNE_MIN_BUDGET, TUNE_POPULATION
 from ..config.checks import MAX_RUNS, SEED_LIMIT, scalar, whole
 from ..config.checks import seed as check_seed
 from ..config.controller import ControllerConfig
@@ -60,11 +61,11 @@ __all__ = ["MATCHES", "SETTLING_TOLERANCE", "SearchBox", "Tuning", "TuningError"
 #: The settling time counts as reached within this fraction of the target.
 SETTLING_TOLERANCE = 0.02
 #: ``match`` choices: the controller whose own settling time becomes the target.
-MATCHES = ("feedforward",)
+MATCHES = TUNE_MATCHES
 #: Candidates per generation of CMA-ES.
-POPULATION = 16
+POPULATION = TUNE_POPULATION
 #: The smallest budget: the first stage's least design (one generation) and the scenario's own gains.
-MIN_BUDGET = POPULATION + 1
+MIN_BUDGET = TUNE_MIN_BUDGET
 #: Share of the budget spent on the space-filling first stage.
 DESIGN_SHARE = 0.25
 #: Local CMA-ES searches, from the best first-stage points in turn.

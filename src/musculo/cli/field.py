@@ -46,7 +46,7 @@ DESCRIPTION = (
 
 def add(p) -> None:
     """The options of ``musculo field``."""
-    from ..analysis.field import DEFAULT_GRID
+    from ..config.bounds import FIELD_GRID as DEFAULT_GRID
 
     add_controller(
         p,

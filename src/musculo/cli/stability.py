@@ -30,7 +30,8 @@ DESCRIPTION = (
 
 def add(p) -> None:
     """The options of ``musculo stability``."""
-    from ..analysis.stability import DEFAULT_MAX_DELAY_S, MAX_CHART_AXIS
+    from ..config.bounds import MAX_CHART_AXIS
+    from ..config.bounds import MAX_DELAY_S as DEFAULT_MAX_DELAY_S
 
     add_controller(p, shown="the scenario's first controller")
     add_out(p, what="output folder", shown="out/stability-SCENARIO-KIND, plus -PLANT for another plant")

@@ -46,10 +46,10 @@ DESCRIPTION = (
 
 def add(p) -> None:
     """The options of ``musculo sweep``."""
-    from ..sweep.grid import STUDIES
+    from ..config.bounds import STUDY_NAMES
 
     what = p.add_mutually_exclusive_group(required=True)
-    study = what.add_argument("--study", choices=tuple(STUDIES), help="a named study")
+    study = what.add_argument("--study", choices=STUDY_NAMES, help="a named study")
     grid = what.add_argument(
         "--grid",
         metavar="KEY=VALUES",

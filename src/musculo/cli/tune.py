@@ -22,8 +22,9 @@ DESCRIPTION = (
 
 def add(p) -> None:
     """The options of ``musculo tune``."""
-    from ..analysis.chain_tune import BUDGETS as CHAIN_BUDGETS
-    from ..analysis.tune import MATCHES, MIN_BUDGET
+    from ..config.bounds import CHAIN_TUNE_BUDGETS as CHAIN_BUDGETS
+    from ..config.bounds import TUNE_MATCHES as MATCHES
+    from ..config.bounds import TUNE_MIN_BUDGET as MIN_BUDGET
     from ..config.checks import MAX_RUNS
 
     target = p.add_mutually_exclusive_group(required=True)

@@ -14,13 +14,14 @@ import math
 
 import numpy as np
 
+from ..config.bounds import AXIS_TOLERANCE
 from ..config.hill_params import muscle_problem
 from ..errors import PlantError, SetupNote, SetupWarning
 
 __all__ = ["DEFAULT_AXIS_TOLERANCE", "END_SITES", "GRAVITY_OUT_OF_PLANE", "ModelChecks"]
 
 #: Largest angle (deg) between the two hinge axes of a chain musculo treats as planar.
-DEFAULT_AXIS_TOLERANCE = 10.0
+DEFAULT_AXIS_TOLERANCE = AXIS_TOLERANCE
 #: The end-point sites looked for when none is named, in order.
 END_SITES = ("tip", "end_point")
 #: Share of gravity out of the plane of motion above which a model is warned about.

@@ -26,6 +26,7 @@ from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
+from ..config import bounds
 from ..config.checks import whole
 from ..errors import PlantError, ScenarioError
 
@@ -78,9 +79,9 @@ class ChunksFailed(PlantError):
 
 
 #: Seconds allowed, by default, to reach the scheduler and hear it answer as one.
-CONNECT_TIMEOUT = 10.0
+CONNECT_TIMEOUT = bounds.CONNECT_TIMEOUT
 #: The longest connect timeout one may ask for, s.
-MAX_CONNECT_TIMEOUT = 3600.0
+MAX_CONNECT_TIMEOUT = bounds.MAX_CONNECT_TIMEOUT
 #: Address schemes of a remote dask scheduler (``inproc://`` lives inside one process).
 SCHEMES = ("tcp", "tls")
 

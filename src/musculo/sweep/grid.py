@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config.bounds import STUDY_NAMES
 from ..config.checks import MAX_RUNS, run_count
 from ..config.load import load_scenario
 from ..config.ranges import parse_axis
@@ -338,11 +339,9 @@ def delay_mass_study(
 
 
 #: Named studies: name -> function(scenario) returning the :class:`Grid`.
-STUDIES: dict[str, Callable[..., Grid]] = {
-    "mass-error": mass_error_study,
-    "delay": delay_study,
-    "delay-mass": delay_mass_study,
-}
+STUDIES: dict[str, Callable[..., Grid]] = dict(
+    zip(STUDY_NAMES, (mass_error_study, delay_study, delay_mass_study), strict=True)
+)
 
 
 def study(name: str, scenario: Scenario) -> Grid:

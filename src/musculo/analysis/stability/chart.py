@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ...config.bounds import MAX_CHART_AXIS
 from ...config.controller import ControllerConfig
 from ...config.scenario import Scenario
 from ...errors import MusculoError, ParameterError, SetupNote
@@ -49,8 +50,6 @@ __all__ = [
     "stability_chart",
 ]
 
-#: The most values one chart axis may hold (checked before anything is computed).
-MAX_CHART_AXIS = 200
 #: The chart.csv columns after the two axes.
 CHART_COLUMNS = (
     "found",

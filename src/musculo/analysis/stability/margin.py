@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ...config.bounds import MAX_DELAY_S
 from ...errors import ParameterError
 from ...sim.record import max_run_bytes
 from ..delay_map import ARNOLDI_K, DelayMap, Spectrum, SpectrumError
@@ -27,7 +28,7 @@ from ._surface import draw, plain, save_text, seconds
 __all__ = ["DEFAULT_MAX_DELAY_S", "MAX_DELAY_SAMPLES", "DelayMargin", "search_margin", "spectra"]
 
 #: The longest delay :func:`~musculo.analysis.stability.delay_margin` searches by default, s.
-DEFAULT_MAX_DELAY_S = 30.0
+DEFAULT_MAX_DELAY_S = MAX_DELAY_S
 #: The most delay samples a margin search may span (checked before anything is computed).
 MAX_DELAY_SAMPLES = 10_000_000
 #: Vectors of the map's dimension that reading the dominant eigenvalues holds at once (ARPACK's
