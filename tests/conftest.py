@@ -19,6 +19,10 @@ import pytest
 # __pycache__ even where PYTHONDONTWRITEBYTECODE is set: compiling them again costs each worker of
 # the suite some 3 s of its collection. Subprocesses the tests start keep the environment's choice.
 sys.dont_write_bytecode = False
+# A `musculo run` the tests start compiles as a run within Python does: on a cold cache it would
+# otherwise go uncompiled and start a second process compiling (musculo.cli.first_run, whose own
+# tests choose for themselves).
+os.environ.setdefault("MUSCULO_FIRST_RUN", "compiled")
 
 import musculo  # noqa: E402  (after the line above, so that its modules are cached too)
 from musculo.config import REGISTRY  # noqa: E402

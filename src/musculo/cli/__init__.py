@@ -120,6 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     """Parse ``argv``; note which options were given (``given_``), then fill in their defaults."""
     args = build_parser().parse_args(argv)
+    args.argv_ = tuple(sys.argv[1:] if argv is None else argv)
     opts: Options = args.options_
     args.given_ = {dest for dest in opts.flags if getattr(args, dest, None) not in (None, False)}
     for dest, value in opts.defaults.items():

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+from . import first_run
 from .outputs import claimed, keeps, outputs
 from .parsing import CHECK_FAILED, needs, number, option, switch
-from .shared import add_controller, add_out, add_plant, compiling, out_folder, plant
+from .shared import add_controller, add_out, add_plant, compiling, out_folder, plant, progress
 
 #: The default ``--tolerance``: steady-state error allowed by ``run --check``, m.
 DEFAULT_TOLERANCE = 0.005
@@ -37,10 +38,16 @@ def add(p) -> None:
 
 
 def execute(args: argparse.Namespace) -> int:
+    needs(args, "tolerance", without="check")
+    # before anything compiled is imported: a first run may go uncompiled (first_run)
+    first = first_run.plan(args)
+    if first is not None:
+        first.start()
+        progress(args, NAME)(first.message())
+
     from ..config.load import load_scenario
     from ..run import simulate
 
-    needs(args, "tolerance", without="check")
     the_plant = plant(args)
     if the_plant.is_chain:
         return run_chain(args, the_plant)
@@ -53,8 +60,10 @@ def execute(args: argparse.Namespace) -> int:
             from ..analysis.equilibrium import equilibrium
 
             print(equilibrium(scenario, controller, plant=the_plant).summary())
-        with compiling(args, "run"):
+        with compiling(args, "run", uncompiled=first is not None):
             result = simulate(scenario, controller.kind, plant=the_plant)
+        if first is None:
+            first_run.mark_compiled(first_run.key_of(args.plant, scenario.hill is not None))
         keeps(args, f"{out} may hold part of this run's files; run the same command again")
         outputs(out, OUTPUTS, OUTPUTS if args.plot else OUTPUTS[:2])
         result.save(out)

@@ -169,13 +169,16 @@ class compiling:
         The command's arguments (``--quiet``).
     label : str
         The command's name, heading each line.
+    uncompiled : bool
+        The run goes uncompiled (:mod:`musculo.cli.first_run`), which it
+        has said: nothing to say here.
     """
 
-    def __init__(self, args: argparse.Namespace, label: str):
+    def __init__(self, args: argparse.Namespace, label: str, *, uncompiled: bool = False):
         import threading
 
         self._label = label
-        self._quiet = bool(getattr(args, "quiet", False))
+        self._quiet = bool(getattr(args, "quiet", False)) or uncompiled
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._watch, daemon=True)
 
@@ -239,7 +242,7 @@ def _connect_timeout(text: str) -> float:
 
 def add_cluster(p) -> None:
     """``--scheduler ADDRESS`` and ``--connect-timeout S``: chunks on a running dask cluster."""
-    from ..sweep.cluster import CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT
+    from ..config.bounds import CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT
 
     option(
         p,
@@ -286,7 +289,7 @@ def _end_offset(text: str) -> list[float]:
 
 def add_plant(p, what: str = "", model_help: str = "with --plant mujoco: your own MJCF model file") -> None:
     """The plant options: ``--plant``, ``--model`` and how to read the model (:func:`plant`)."""
-    from ..mujoco.model_checks import DEFAULT_AXIS_TOLERANCE
+    from ..config.bounds import AXIS_TOLERANCE as DEFAULT_AXIS_TOLERANCE
 
     option(p, "--plant", choices=("builtin", "mujoco"), default="builtin", help=f"plant to integrate{what}")
     option(p, "--model", metavar="MJCF", shown="the scenario's arm exported", help=model_help)
