@@ -22,42 +22,52 @@ SHORT = "base = 'swing-up'\nname = 'short'\n[task]\nduration = 1.0\n"
 HILL = SHORT + "[muscles.hill]\nforce = 500.0\ntimeconst = [0.01, 0.04]\n"
 
 
-def _uncompiled(argv, cwd):
-    env = {**os.environ, first_run.FIRST_RUN_VARIABLE: "uncompiled"}
-    env.pop("NUMBA_DISABLE_JIT", None)
-    return subprocess.run(
-        [sys.executable, "-m", "musculo", *argv],
-        env=env,
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+CASES = ("builtin-ideal", "builtin-hill", "mujoco-hill")
 
 
-def _case(name, tmp_path):
-    if name == "builtin-hill":
-        (tmp_path / "sc.toml").write_text(HILL)
+def _argv(name, folder):
+    (folder / "sc.toml").write_text(HILL if name.endswith("hill") else SHORT)
+    if name.startswith("builtin"):
         return ["run", "sc.toml"]
-    (tmp_path / "sc.toml").write_text(SHORT if name != "mujoco-hill" else HILL)
-    if name == "builtin-ideal":
-        return ["run", "sc.toml"]
-    pytest.importorskip("mujoco")
-    assert main(["export-mjcf", str(tmp_path / "sc.toml"), "-o", str(tmp_path / "arm.xml"), "--quiet"]) == 0
+    assert main(["export-mjcf", str(folder / "sc.toml"), "-o", str(folder / "arm.xml"), "--quiet"]) == 0
     return ["run", "sc.toml", "--plant", "mujoco", "--model", "arm.xml"]
 
 
-@pytest.mark.parametrize("name", ["builtin-ideal", "builtin-hill", "mujoco-hill"])
-def test_an_uncompiled_run_writes_the_files_of_the_compiled_run_to_the_byte(name, tmp_path, monkeypatch):
-    """Built-in plant with ideal and Hill-type muscles; a user's MuJoCo model (MuJoCo's C calls by ctypes)."""
-    argv = _case(name, tmp_path)
-    done = _uncompiled([*argv, "-o", "slow"], tmp_path)
+@pytest.fixture(scope="module")
+def uncompiled(tmp_path_factory):
+    """Each case run uncompiled, in one process (``NUMBA_DISABLE_JIT=1``): {case: (folder, argv)}."""
+    import importlib.util
+
+    root = tmp_path_factory.mktemp("first-run")
+    names = [n for n in CASES if n.startswith("builtin") or importlib.util.find_spec("mujoco")]
+    cases = {}
+    for name in names:
+        (root / name).mkdir()
+        cases[name] = (root / name, _argv(name, root / name))
+    code = (
+        "import os, sys, json\nfrom musculo.cli import main\n"
+        "for folder, argv in json.loads(sys.argv[1]):\n"
+        "    os.chdir(folder)\n    assert main([*argv, '-o', 'slow', '--quiet']) == 0\n"
+    )
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    todo = json.dumps([(str(folder), argv) for folder, argv in cases.values()])
+    done = subprocess.run(
+        [sys.executable, "-c", code, todo], env=env, capture_output=True, text=True, timeout=300
+    )
     assert done.returncode == 0, done.stderr
-    assert "this run goes uncompiled (the same numbers, to the bit) as MUSCULO_FIRST_RUN asks" in done.stderr
-    monkeypatch.chdir(tmp_path)
+    return cases
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_an_uncompiled_run_writes_the_files_of_the_compiled_run_to_the_byte(name, uncompiled, monkeypatch):
+    """Built-in plant with ideal and Hill-type muscles; a user's MuJoCo model (MuJoCo's C calls by ctypes)."""
+    if name not in uncompiled:
+        pytest.skip("needs mujoco")
+    folder, argv = uncompiled[name]
+    monkeypatch.chdir(folder)
     assert main([*argv, "-o", "fast", "--quiet"]) == 0
     for f in ("trajectory.csv", "metrics.json"):
-        assert (tmp_path / "slow" / f).read_bytes() == (tmp_path / "fast" / f).read_bytes(), f
+        assert (folder / "slow" / f).read_bytes() == (folder / "fast" / f).read_bytes(), f
 
 
 def _args(scenario="swing-up", plant="builtin"):
@@ -138,6 +148,10 @@ def test_the_variable_chooses_and_a_bad_value_names_it(tmp_path, monkeypatch):
     monkeypatch.setenv(first_run.FIRST_RUN_VARIABLE, "uncompiled")
     plan = first_run.plan(_args(), numba_loaded=False, folder=tmp_path)
     assert plan is not None and plan.compile is False
+    assert plan.message() == (
+        "the loop of ideal muscles on the builtin plant is not compiled on this machine yet: this run "
+        "goes uncompiled (the same numbers, to the bit) as MUSCULO_FIRST_RUN asks"
+    )
     monkeypatch.setenv(first_run.FIRST_RUN_VARIABLE, "compiled")
     index.unlink()
     assert first_run.plan(_args(), numba_loaded=False, folder=tmp_path) is None
