@@ -23,7 +23,7 @@ from ..sim.result import Result
 from ..sweep.atlas import SUCCESS_LEVEL, run_atlas
 from ..sweep.progress import StderrProgress
 
-__all__ = ["ATLAS", "atlas_section"]
+__all__ = ["ATLAS", "atlas_section", "lanes_compiled"]
 
 #: The atlas of the reproduction (the README quotes its permissible rates).
 ATLAS = {
@@ -35,6 +35,21 @@ ATLAS = {
     "controllers": ("proposed", "feedforward"),
     "tolerance": 0.005,
 }
+
+
+def lanes_compiled() -> bool:
+    """Whether numba's cache holds the lane kernel of ideal muscles, which the atlas's runs then take.
+
+    numba names no public way to ask; if its cache's layout is not the one
+    read here, the answer is False and the runs go one by one (the same rows).
+    """
+    try:
+        from ..sim.batch import lane_kernel
+
+        index = lane_kernel()._cache._cache_file._load_index()
+        return any("IdealMuscles(" in str(key[0]) for key in index)
+    except Exception:
+        return False
 
 
 def atlas_section(
@@ -72,9 +87,9 @@ def atlas_section(
             tolerance=a["tolerance"],
             out=folder,
             progress=StderrProgress("atlas swing-up", say=say),
-            # the same rows; from a cold cache compiling the lanes (~30 s of CPU)
-            # would cost more than they save on this small atlas (~2 s)
-            lanes=False,
+            # the same rows either way; compiling the lanes (~30 s of CPU) would
+            # cost a cold reproduction more than they save on this small atlas
+            lanes=lanes_compiled(),
         )
 
     try:

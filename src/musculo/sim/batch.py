@@ -233,6 +233,11 @@ def batch_kernel():
     return _batch
 
 
+def lane_kernel():
+    """The compiled kernel of the batch's lanes (a numba dispatcher), for a look at its cache."""
+    return _lane_block
+
+
 @jit
 def _end_points(arm, theta, dtheta):
     """The end point and its velocity (n, 2) of recorded rows (as :meth:`PreparedRun.result` has them)."""
