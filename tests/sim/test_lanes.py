@@ -239,3 +239,26 @@ def test_runs_with_no_step_have_no_settling_time_in_lanes_as_in_simulate(lane_bl
             assert row["settling_time_s"] is None, i
         assert row["final_error_m"] is not None and row["peak_force_N"] is not None
     assert [dict(r) for r in simulate_many(UP, overrides, "proposed")] == [dict(r) for r in b]
+
+
+def test_runs_of_one_delay_share_their_lane_blocks(lane_blocks, monkeypatch):
+    """Interleaved delays of one length: each block holds runs of one delay, each run simulate()'s numbers."""
+    overrides = varied(2 * LANE_MIN, durations=(0.5,))
+    for i, d in enumerate(overrides):
+        d["controller.delay"] = (0.3, 0.2)[i % 2]
+    packed = []
+    real = batch_module._pack_lanes
+
+    def keeping(block, most=batch_module.LANES):
+        lanes = real(block, most)
+        packed.append((block, lanes))
+        return lanes
+
+    monkeypatch.setattr(batch_module, "_pack_lanes", keeping)
+    b = simulate_many(UP, overrides, "proposed", trajectories=True)
+    assert lane_blocks == [LANE_MIN, LANE_MIN]
+    ((block, lanes),) = packed
+    for count, run in zip(lanes.count, lanes.run, strict=True):
+        delays = block.settings["delay_samples"][run[:count]]
+        assert len(set(delays.tolist())) == 1
+    assert_same(b, b.results, UP, overrides, "proposed")

@@ -819,7 +819,10 @@ def _pack_lanes(packed: Block, most: int = LANES) -> LaneBlocks:
     """The runs of one shape (a packed :data:`Block`) as :data:`LaneBlocks` of at most ``most``.
 
     Runs of similar length share a block (a block runs until its longest run
-    ends), longest first; the blocks are filled evenly. Every block has the
+    ends), longest first, and runs of one length share it by their delay (a
+    block of one delay reads each view of its line for all its lanes at once,
+    one of several delays gathers each run's from its own slot, which took a
+    quarter longer); the blocks are filled evenly. Every block has the
     same number of lanes, the most runs of a block rounded up to whole
     vectors (:data:`LANE_VECTOR`): a lane past a block's count holds a copy
     of the block's first run and is computed, never read. The Hill-type
@@ -830,7 +833,7 @@ def _pack_lanes(packed: Block, most: int = LANES) -> LaneBlocks:
     runs = packed.settings
     R = runs.shape[0]
     B = -(-R // most)
-    order = np.argsort(-runs["rows"], kind="stable")
+    order = np.lexsort((runs["delay_samples"], -runs["rows"]))
     count = np.array([R // B + (b < R % B) for b in range(B)], dtype=np.int64)
     width = min(most, -(-int(count.max()) // LANE_VECTOR) * LANE_VECTOR)
     run = np.full((B, width), -1, dtype=np.int64)
