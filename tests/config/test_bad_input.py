@@ -215,3 +215,18 @@ def test_controller_beside_controllers_says_what_to_write_instead(tmp_path):
     text = b"[controllers.proposed]\ngamma = 100.0\n[controllers.feedforward]\ngamma = 150.0\n"
     fixed = load_bytes(tmp_path, text)
     assert [(c.kind, c.gamma) for c in fixed.controllers] == [("proposed", 100.0), ("feedforward", 150.0)]
+
+
+def test_pairs_of_numpy_floats_are_python_floats_as_by_way_of_numpy():
+    """Floats of numpy and arrays of two give the Python floats the way through an array gives."""
+    for value in ([np.float64(1.5), np.float64(-0.0)], (np.float64(0.1), 2.0), np.array([0.25, -3.0])):
+        got = pair("x", value)
+        assert [type(v) for v in got] == [float, float]
+        assert [v.hex() for v in got] == [float(v).hex() for v in np.asarray(value, dtype=float)]
+    for value in ([np.float64(np.nan), 1.0], np.array([1.0, np.inf])):
+        with pytest.raises(musculo.ParameterError, match="finite"):
+            pair("x", value)
+    with pytest.raises(musculo.ParameterError, match="> 0"):
+        pair("x", np.array([1.0, 0.0]), positive=True)
+    with pytest.raises(musculo.ParameterError, match=">= 0"):
+        pair("x", [np.float64(-1.0), 1.0], nonnegative=True)

@@ -86,11 +86,20 @@ def _has_text(value) -> bool:
 
 
 def _plain_pair(value):
-    """Two finite Python floats (the common case, checked without numpy), else None."""
+    """Two finite floats as Python floats (the common case, checked without numpy), else None.
+
+    A list or tuple of floats (``np.float64`` is a float too), or an array
+    of two float64; they become Python floats, as the way through numpy
+    makes them.
+    """
     if type(value) in (tuple, list) and len(value) == 2:
         a, b = value
-        if type(a) is float and type(b) is float and math.isfinite(a) and math.isfinite(b):
-            return (a, b)
+    elif type(value) is np.ndarray and value.shape == (2,) and value.dtype == np.float64:
+        a, b = value.tolist()
+    else:
+        return None
+    if isinstance(a, float) and isinstance(b, float) and math.isfinite(a) and math.isfinite(b):
+        return (float(a), float(b))
     return None
 
 
