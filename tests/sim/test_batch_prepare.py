@@ -1,6 +1,8 @@
 """A batch prepares its runs without rebuilding the whole scenario for each: every override gives the
 scenario, the packed run and the error that Scenario.with_overrides and prepare give it."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -110,3 +112,49 @@ def test_runs_of_a_grid_share_their_records_but_no_other_values():
     assert runs[0].controller is not runs[1].controller
     signs = prepare_runs(base, [{"controller.kp": [0.0, 9.0]}, {"controller.kp": [-0.0, 9.0]}])
     assert [np.copysign(1.0, r.controller.kp[0]) for r in signs] == [1.0, -1.0]
+
+
+def test_runs_that_share_their_records_share_their_plan_and_nothing_else():
+    """A plan remembered from an earlier run is the plan computed anew; a changed record gets its own.
+
+    The plan is all of a run's packing but its feed-forward, remembered by the records it reads
+    (prepare's ``shared``): here two delays, a target and the gains each make one, the masses none.
+    """
+    base = musculo.load_scenario("swing-up")
+    direct = batch._direct_base(base, "proposed")
+    overrides = [
+        {"estimate.mass": [1.2 + 0.1 * i, 1.0], "controller.delay": (0.2, 0.3)[i % 2]} for i in range(6)
+    ]
+    overrides += [{"estimate.mass": [1.3, 1.0], "task.xd": [0.02, 0.41]}, {"controller.kp": [90.0, 70.0]}]
+    shared, records, runs = {}, {}, []
+    for override in overrides:
+        sc = batch._overridden(base, direct, "proposed", override, records)
+        ctl = sc.controller("proposed")
+        runs.append(prepare(sc, ctl, shared=shared))
+        assert packed(runs[-1]) == packed(prepare(sc, ctl)), override
+    assert len(shared) == 4
+    assert [int(r.settings["delay_samples"]) for r in runs[:4]] == [200, 300, 200, 300]
+    assert tuple(runs[6].settings["xd"]) == (0.02, 0.41)
+    assert not np.array_equal(runs[0].uf, runs[2].uf)  # the masses: each run's own feed-forward
+    # each run has arrays of its own, not the plan's
+    for a, b in zip(packed_arrays(runs[0]), packed_arrays(runs[2]), strict=True):
+        assert not np.shares_memory(a, b)
+
+
+def packed_arrays(run) -> tuple:
+    return (run.settings.base, run.arm, run.sites, run.uf, run.arm_hat, run.sites_hat, run.hill)
+
+
+def test_believed_lengths_share_a_plan_by_their_values():
+    """Each estimate builds its own pair of believed lengths: equal values share, others do not."""
+    sc = POSED
+    ctl = sc.controller("proposed")
+    shared = {}
+    again = replace(sc, estimate=replace(sc.estimate, length=[0.33, 0.22], mass=(1.2, 0.9)))
+    other = replace(sc, estimate=replace(sc.estimate, length=[0.32, 0.22]))
+    assert again.estimate.length is not sc.estimate.length
+    runs = [prepare(s, ctl, shared=shared) for s in (sc, again, other)]
+    assert len(shared) == 2
+    for s, run in zip((sc, again, other), runs, strict=True):
+        assert packed(run) == packed(prepare(s, ctl))
+    assert not np.array_equal(runs[2].arm_hat, runs[0].arm_hat)

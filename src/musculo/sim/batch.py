@@ -645,12 +645,13 @@ def prepare_runs(
         progress(0, total)
     direct = _direct_base(base, kind) if total > 1 else None
     records: dict = {}
+    plans: dict = {}
     runs = []
     # each note of the runs' preparing is said once, with the count of runs it concerns
     with batch_notes() as notes:
         for i, override in enumerate(checked):
             with notes.run():
-                runs.append(_prepare_one(base, direct, records, kind, plant, own, i, override))
+                runs.append(_prepare_one(base, direct, records, plans, kind, plant, own, i, override))
             if progress is not None:
                 progress(i + 1, total)
     return runs
@@ -760,9 +761,21 @@ def _overridden(
 
 
 def _prepare_one(
-    base: Scenario, direct: Scenario | None, records: dict, kind: str, plant, own: bool, i: int, override
+    base: Scenario,
+    direct: Scenario | None,
+    records: dict,
+    plans: dict,
+    kind: str,
+    plant,
+    own: bool,
+    i: int,
+    override,
 ) -> PreparedRun:
-    """Run i of :func:`prepare_runs`: its override on ``base``, packed; errors named ``overrides[i].KEY``."""
+    """Run i of :func:`prepare_runs`: its override on ``base``, packed; errors named ``overrides[i].KEY``.
+
+    ``records`` are the records the batch's overrides built (:func:`_overridden`), ``plans`` what the
+    batch's runs on the built-in plant share of their packing (``shared`` of :func:`prepare`).
+    """
     if own:
         for key in override:
             if str(key).split(".")[0] in ("arm", "muscles"):
@@ -774,7 +787,7 @@ def _prepare_one(
     try:
         sc = _overridden(base, direct, kind, override, records)
         ctl = sc.controller(kind)
-        return prepare(sc, ctl) if plant is None else plant.prepare(sc, ctl)
+        return prepare(sc, ctl, shared=plans) if plant is None else plant.prepare(sc, ctl)
     except MusculoError as exc:
         where = f"overrides[{i}].{exc.field}" if exc.field else f"overrides[{i}]"
         raise ScenarioError(exc.problem, field=where) from None

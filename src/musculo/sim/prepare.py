@@ -259,6 +259,7 @@ def prepare(
     theta0=None,
     hill: np.ndarray | None = None,
     plant: Any = None,
+    shared: dict | None = None,
 ) -> PreparedRun:
     """Pack one validated run; ``uf`` and ``theta0`` default to the built-in arm's.
 
@@ -275,6 +276,13 @@ def prepare(
     plant : optional
         The plant the run steps (see :class:`PreparedRun`); default the
         built-in one.
+    shared : dict, optional
+        What the runs of one batch share, one dict for all of them
+        (:func:`musculo.sim.batch.prepare_runs` passes it): a run on the
+        built-in plant with none of ``uf``, ``theta0``, ``hill`` given whose
+        :func:`plan_records` are those of a run prepared before takes that
+        run's checks, posture, settings and packed arrays (its
+        :class:`RunPlan`) and computes only its own feed-forward.
 
     Returns
     -------
@@ -300,21 +308,128 @@ def prepare(
         (field ``controller.activation``) an activation rule without Hill-type muscles.
     """
     own_arm = not getattr(plant, "own_geometry", False)
-    scenario.check_run(controller, own_arm=own_arm)
+    remember = shared is not None and uf is None and theta0 is None and hill is None and plant is None
+    records = plan_records(scenario, controller) if remember else ()
+    key = _plan_key(records) if remember else None
+    plan = shared.get(key) if remember else None
     n_muscles = len(scenario.muscles) if uf is None else len(uf)
-    check_run_size(scenario.n_samples() + 1, n_muscles, controller.delay_samples(scenario.sim.control_period))
+    if plan is None:
+        scenario.check_run(controller, own_arm=own_arm)
+        check_run_size(
+            scenario.n_samples() + 1, n_muscles, controller.delay_samples(scenario.sim.control_period)
+        )
     if own_arm:
         scenario = posed(scenario)
+    # the feed-forward's Hill-type parameters are the run's
+    packed_hill = None if plan is None else plan.hill
+    if packed_hill is None and uf is None and scenario.hill is not None:
+        packed_hill = _hill_array(scenario, n_muscles, hill)
     if uf is None:
-        uf = feedforward_input(
-            scenario.arm,
-            scenario.muscles,
-            scenario.estimate,
-            controller,
-            scenario.task.xd,
-            theta_d=scenario.task.theta_d,
-            hill=None if scenario.hill is None else _hill_array(scenario, len(scenario.muscles), hill),
+        uf = _feedforward(scenario, controller, None if scenario.hill is None else packed_hill)
+    if plan is None:
+        plan = _plan(scenario, controller, records, theta0, hill, len(uf), packed_hill)
+        if remember:
+            shared[key] = plan
+    return plan.run(scenario, controller, uf, plant)
+
+
+def _feedforward(scenario: Scenario, controller: ControllerConfig, hill: np.ndarray | None) -> np.ndarray:
+    """u_f (N) of a posed run on the built-in arm (:func:`feedforward_input`); ``hill`` its packed muscles."""
+    return feedforward_input(
+        scenario.arm,
+        scenario.muscles,
+        scenario.estimate,
+        controller,
+        scenario.task.xd,
+        theta_d=scenario.task.theta_d,
+        hill=hill,
+    )
+
+
+def plan_records(scenario: Scenario, controller: ControllerConfig) -> tuple:
+    """What a run's :class:`RunPlan` is made of: every value :func:`prepare` reads but the feed-forward's.
+
+    The task, arm, muscles, simulation settings, Hill-type muscles and
+    muscle noise of ``scenario``, ``controller``, and the link lengths and
+    muscle sites the controller believes; not the believed masses and
+    centres of mass, which only the feed-forward reads. Runs whose records
+    are the same share their plan (:func:`_plan_key`).
+    """
+    est = scenario.estimate
+    return (
+        scenario.task,
+        scenario.arm,
+        scenario.muscles,
+        scenario.sim,
+        scenario.hill,
+        scenario.muscle_noise,
+        controller,
+        est.length,
+        est.muscles,
+    )
+
+
+def _plan_key(records: tuple) -> tuple:
+    """The key of a run's :func:`plan_records`: each one's identity (the records are frozen), but the
+    believed link lengths by value (two positive floats, each estimate builds its own pair)."""
+    *before, length, sites = records
+    return (*map(id, before), length, id(sites))
+
+
+@dataclass(frozen=True, eq=False)
+class RunPlan:
+    """What :func:`prepare` computes of a run besides its feed-forward, checked.
+
+    Attributes
+    ----------
+    records : tuple
+        The :func:`plan_records` it is remembered by (kept: while the plan
+        is, their identities are theirs), or ().
+    settings : np.record of :data:`RUN_DTYPE`
+        The run's settings.
+    arm, sites, arm_hat, sites_hat, hill : ndarray
+        The packed arrays of :class:`PreparedRun`.
+    """
+
+    records: tuple
+    settings: np.ndarray
+    arm: np.ndarray
+    sites: np.ndarray
+    arm_hat: np.ndarray
+    sites_hat: np.ndarray
+    hill: np.ndarray
+
+    def run(self, scenario: Scenario, controller: ControllerConfig, uf, plant: Any = None) -> PreparedRun:
+        """The :class:`PreparedRun` of ``scenario`` (posed) with u_f ``uf`` (N), the plan's arrays copied."""
+        return PreparedRun(
+            scenario=scenario,
+            controller=controller,
+            # a copy of its bytes (a record array's own copy goes field by field: 8 us, this 1)
+            settings=np.frombuffer(bytearray(self.settings.tobytes()), dtype=_RECORD)[0],
+            arm=self.arm.copy(),
+            sites=self.sites.copy(),
+            uf=np.ascontiguousarray(uf, dtype=np.float64),
+            arm_hat=self.arm_hat.copy(),
+            sites_hat=self.sites_hat.copy(),
+            hill=self.hill.copy(),
+            plant=plant,
         )
+
+
+def _plan(
+    scenario: Scenario,
+    controller: ControllerConfig,
+    records: tuple,
+    theta0,
+    hill,
+    n_muscles: int,
+    packed_hill,
+) -> RunPlan:
+    """The :class:`RunPlan` of a checked and posed run, remembered by ``records``.
+
+    ``theta0`` and ``hill`` are those given to :func:`prepare`, ``packed_hill``
+    the run's Hill-type parameters if already built.
+    """
     if theta0 is None:
         theta0 = (
             np.array(scenario.task.theta0)
@@ -324,17 +439,14 @@ def prepare(
     settings = run_settings(scenario, controller, theta0)
     if hill is not None:
         settings["muscle_model"] = MuscleModel.HILL
-    return PreparedRun(
-        scenario=scenario,
-        controller=controller,
+    return RunPlan(
+        records=records,
         settings=settings,
         arm=scenario.arm.packed(),
         sites=scenario.muscles.packed(),
-        uf=np.ascontiguousarray(uf, dtype=np.float64),
         arm_hat=scenario.controller_arm.packed(),
         sites_hat=scenario.controller_muscles.packed(),
-        hill=_hill_array(scenario, len(uf), hill),
-        plant=plant,
+        hill=_hill_array(scenario, n_muscles, hill) if packed_hill is None else packed_hill,
     )
 
 
