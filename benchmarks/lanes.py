@@ -18,10 +18,12 @@ round, interleaved, measures:
 5. the public call ``musculo.simulate_many`` end to end, preparation
    included, on all cores, on as many other swing-ups: the estimated masses
    off by up to 40 % and the delay one of 0.2, 0.25, 0.3 and 0.35 s
-   (:func:`public_overrides`): wall time x cores per run-step, and the share
-   of the call its preparation (``prepare_runs``) took;
+   (:func:`public_overrides`): wall time x cores per run-step and the CPU
+   time of all its threads per run-step, and the share of the call's wall
+   time and of its CPU time its preparation (``prepare_runs``, on this
+   thread) took;
 6. ``run_prepared`` of those runs, prepared beforehand, on all cores (wall
-   time x cores per run-step).
+   time x cores per run-step, and CPU time of its threads per run-step).
 
 It prints the medians over the rounds and the ratios of (2) to (6) to (1);
 the README quotes the ratios. The machine may be shared: the ratios of
@@ -89,17 +91,18 @@ def public_overrides(n: int, seed: int = 0) -> list[dict]:
 
 
 class _Timed:
-    """``prepare_runs`` as ``musculo.simulate_many`` calls it, with the wall time of its last call."""
+    """``prepare_runs`` as ``musculo.simulate_many`` calls it, with the wall and CPU time of its last call."""
 
     def __init__(self, fn):
-        self.fn, self.seconds = fn, 0.0
+        self.fn, self.seconds, self.cpu = fn, 0.0, 0.0
 
     def __call__(self, *args, **kwargs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         try:
             return self.fn(*args, **kwargs)
         finally:
             self.seconds = time.perf_counter() - t0
+            self.cpu = time.thread_time() - c0
 
 
 def main(argv=None) -> int:
@@ -156,23 +159,25 @@ def main(argv=None) -> int:
     musculo.run.simulation.prepare_runs = timed
 
     def public_call():
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         musculo.simulate_many("swing-up", public, workers=cores)
-        wall = time.perf_counter() - t0
-        return wall * cores / public_steps, timed.seconds / wall, timed.seconds / len(public)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        shares = timed.seconds / wall, timed.cpu / cpu
+        return wall * cores / public_steps, cpu / public_steps, shares, timed.seconds / len(public)
 
     def public_prepared():
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         run_prepared(public_runs, workers=cores)
-        return (time.perf_counter() - t0) * cores / public_steps
+        return (time.perf_counter() - t0) * cores / public_steps, (time.process_time() - c0) / public_steps
 
     t0 = time.perf_counter()
     one_simulate(), run_prepared(runs[:40] + runs[-40:], workers=1)
     run_prepared(public_runs[:80], workers=1)
     print(f"warm-up (compilation or cache load): {time.perf_counter() - t0:.1f} s")
-    keys = ("simulate", "lanes1", "lanesN", "lanesCPU", "scalar1", "public", "publicRun")
+    keys = ("simulate", "lanes1", "lanesN", "lanesCPU", "scalar1")
+    keys += ("public", "publicCPU", "publicRun", "runCPU")
     rounds = {k: [] for k in keys}
-    share, per_run = [], []
+    share, cpu_share, per_run = [], [], []
     for _ in range(args.rounds):
         rounds["simulate"].append(one_simulate())
         rounds["lanes1"].append(batch_one())
@@ -180,11 +185,15 @@ def main(argv=None) -> int:
         rounds["lanesN"].append(wall)
         rounds["lanesCPU"].append(cpu)
         rounds["scalar1"].append(batch_one(lanes=False))
-        cost, part, prep = public_call()
+        cost, cpu, (part, cpu_part), prep = public_call()
         rounds["public"].append(cost)
+        rounds["publicCPU"].append(cpu)
         share.append(part)
+        cpu_share.append(cpu_part)
         per_run.append(prep)
-        rounds["publicRun"].append(public_prepared())
+        wall, cpu = public_prepared()
+        rounds["publicRun"].append(wall)
+        rounds["runCPU"].append(cpu)
     med = {k: statistics.median(v) * 1e6 for k, v in rounds.items()}
     ratio = {
         k: statistics.median([b / a for a, b in zip(rounds["simulate"], v, strict=True)])
@@ -198,7 +207,9 @@ def main(argv=None) -> int:
         ("lanesCPU", f"    the same, CPU time of its {cores} threads"),
         ("scalar1", "(4) batch without lanes, one thread (CPU time)"),
         ("public", f"(5) simulate_many, {cores} threads (wall x cores)"),
+        ("publicCPU", f"    the same, CPU time of its {cores} threads"),
         ("publicRun", "(6) run_prepared of (5)'s runs (wall x cores)"),
+        ("runCPU", f"    the same, CPU time of its {cores} threads"),
     )
     for key, label in lines:
         tail = "" if key == "simulate" else f"   {ratio[key]:.2f} x"
@@ -206,7 +217,8 @@ def main(argv=None) -> int:
     print(
         f"(5) is {len(public)} runs, masses and delay varied, {public_steps} run-steps; preparing them took "
         f"{statistics.median(share) * 100:.1f} % of the call (rounds {min(share) * 100:.1f} - "
-        f"{max(share) * 100:.1f} %), {statistics.median(per_run) * 1e6:.0f} us per run"
+        f"{max(share) * 100:.1f} %), {statistics.median(cpu_share) * 100:.1f} % of its CPU time, "
+        f"{statistics.median(per_run) * 1e6:.0f} us per run"
     )
     return 0
 
