@@ -1056,12 +1056,24 @@ def run_prepared(
                     done += 1
                     if progress is not None and (done % max(1, nthreads) == 0 or done == n):
                         progress(done, n)
+    rows = _rows(items, runs, metrics, status, used, clips, infeasible)
+    return BatchResult(rows, [r.scenario for r in runs], results if trajectories else None)
+
+
+def _rows(items, runs, metrics, status, used, clips, infeasible) -> list[dict]:
+    """Row i: ``items[i]``, then run i's metrics (:func:`~musculo.sim.metrics.metrics_dict`) and reason.
+
+    The arrays become Python numbers at once, not element by element (2,000
+    runs' rows took 30 ms so).
+    """
+    values = metrics.tolist()
+    status, used, clips, infeasible = status.tolist(), used.tolist(), clips.tolist(), infeasible.tolist()
     rows = []
     for i, d in enumerate(items):
-        diverged = bool(status[i] != Status.FINISHED)
+        run = runs[i]
+        frac = infeasible[i] / max(1, used[i] * run.n_muscles) if run.is_hill else None
         row = dict(d)
-        frac = infeasible[i] / max(1, used[i] * runs[i].n_muscles) if runs[i].is_hill else None
-        row.update(metrics_dict(metrics[i], int(clips[i]), diverged, frac))
-        row["reason"] = Status(int(status[i])).reason
+        row.update(metrics_dict(values[i], clips[i], status[i] != Status.FINISHED, frac))
+        row["reason"] = Status(status[i]).reason
         rows.append(row)
-    return BatchResult(rows, [r.scenario for r in runs], results if trajectories else None)
+    return rows

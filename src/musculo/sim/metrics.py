@@ -19,6 +19,7 @@ be outside the band and no direction is "past" x_d. Both are NaN (None in
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -225,9 +226,12 @@ def _metrics(x, dx, alpha, v, n, period, x0, xd, diverged, out):
 
 
 def metrics_dict(
-    values: np.ndarray, pull_clips: int, diverged: bool, infeasible_fraction: float | None = None
+    values: np.ndarray | Sequence[float],
+    pull_clips: int,
+    diverged: bool,
+    infeasible_fraction: float | None = None,
 ) -> dict:
-    """The compiled metrics array as the dict written to ``metrics.json``.
+    """The compiled metrics array (or its list of floats) as the dict written to ``metrics.json``.
 
     ``infeasible_fraction`` is the share of (sample, muscle) pairs whose
     desired tension a Hill-type muscle could not produce there (SPEC sec. 4b);
