@@ -650,12 +650,13 @@ def prepare_runs(
         progress(0, total)
     direct = _direct_base(base, kind) if total > 1 else None
     records: dict = {}
+    plans: dict = {}
     runs = []
     # each note of the runs' preparing is said once, with the count of runs it concerns
     with batch_notes() as notes:
         for i, override in enumerate(checked):
             with notes.run():
-                runs.append(_prepare_one(base, direct, records, kind, plant, own, i, override))
+                runs.append(_prepare_one(base, direct, records, plans, kind, plant, own, i, override))
             if progress is not None:
                 progress(i + 1, total)
     return runs
@@ -765,9 +766,21 @@ def _overridden(
 
 
 def _prepare_one(
-    base: Scenario, direct: Scenario | None, records: dict, kind: str, plant, own: bool, i: int, override
+    base: Scenario,
+    direct: Scenario | None,
+    records: dict,
+    plans: dict,
+    kind: str,
+    plant,
+    own: bool,
+    i: int,
+    override,
 ) -> PreparedRun:
-    """Run i of :func:`prepare_runs`: its override on ``base``, packed; errors named ``overrides[i].KEY``."""
+    """Run i of :func:`prepare_runs`: its override on ``base``, packed; errors named ``overrides[i].KEY``.
+
+    ``records`` are the records the batch's overrides built (:func:`_overridden`), ``plans`` what the
+    batch's runs on the built-in plant share of their packing (``shared`` of :func:`prepare`).
+    """
     if own:
         for key in override:
             if str(key).split(".")[0] in ("arm", "muscles"):
@@ -779,7 +792,7 @@ def _prepare_one(
     try:
         sc = _overridden(base, direct, kind, override, records)
         ctl = sc.controller(kind)
-        return prepare(sc, ctl) if plant is None else plant.prepare(sc, ctl)
+        return prepare(sc, ctl, shared=plans) if plant is None else plant.prepare(sc, ctl)
     except MusculoError as exc:
         where = f"overrides[{i}].{exc.field}" if exc.field else f"overrides[{i}]"
         raise ScenarioError(exc.problem, field=where) from None
@@ -824,7 +837,10 @@ def _pack_lanes(packed: Block, most: int = LANES) -> LaneBlocks:
     """The runs of one shape (a packed :data:`Block`) as :data:`LaneBlocks` of at most ``most``.
 
     Runs of similar length share a block (a block runs until its longest run
-    ends), longest first; the blocks are filled evenly. Every block has the
+    ends), longest first, and runs of one length share it by their delay (a
+    block of one delay reads each view of its line for all its lanes at once,
+    one of several delays gathers each run's from its own slot, which took a
+    quarter longer); the blocks are filled evenly. Every block has the
     same number of lanes, the most runs of a block rounded up to whole
     vectors (:data:`LANE_VECTOR`): a lane past a block's count holds a copy
     of the block's first run and is computed, never read. The Hill-type
@@ -835,7 +851,7 @@ def _pack_lanes(packed: Block, most: int = LANES) -> LaneBlocks:
     runs = packed.settings
     R = runs.shape[0]
     B = -(-R // most)
-    order = np.argsort(-runs["rows"], kind="stable")
+    order = np.lexsort((runs["delay_samples"], -runs["rows"]))
     count = np.array([R // B + (b < R % B) for b in range(B)], dtype=np.int64)
     width = min(most, -(-int(count.max()) // LANE_VECTOR) * LANE_VECTOR)
     run = np.full((B, width), -1, dtype=np.int64)
@@ -1045,12 +1061,24 @@ def run_prepared(
                     done += 1
                     if progress is not None and (done % max(1, nthreads) == 0 or done == n):
                         progress(done, n)
+    rows = _rows(items, runs, metrics, status, used, clips, infeasible)
+    return BatchResult(rows, [r.scenario for r in runs], results if trajectories else None)
+
+
+def _rows(items, runs, metrics, status, used, clips, infeasible) -> list[dict]:
+    """Row i: ``items[i]``, then run i's metrics (:func:`~musculo.sim.metrics.metrics_dict`) and reason.
+
+    The arrays become Python numbers at once, not element by element (2,000
+    runs' rows took 30 ms so).
+    """
+    values = metrics.tolist()
+    status, used, clips, infeasible = status.tolist(), used.tolist(), clips.tolist(), infeasible.tolist()
     rows = []
     for i, d in enumerate(items):
-        diverged = bool(status[i] != Status.FINISHED)
+        run = runs[i]
+        frac = infeasible[i] / max(1, used[i] * run.n_muscles) if run.is_hill else None
         row = dict(d)
-        frac = infeasible[i] / max(1, used[i] * runs[i].n_muscles) if runs[i].is_hill else None
-        row.update(metrics_dict(metrics[i], int(clips[i]), diverged, frac))
-        row["reason"] = Status(int(status[i])).reason
+        row.update(metrics_dict(values[i], clips[i], status[i] != Status.FINISHED, frac))
+        row["reason"] = Status(status[i]).reason
         rows.append(row)
-    return BatchResult(rows, [r.scenario for r in runs], results if trajectories else None)
+    return rows
