@@ -831,6 +831,13 @@ LANES = 32
 LANE_VECTOR = 16
 #: Fewest runs of one shape that run in lanes; fewer run one by one.
 LANE_MIN = 20
+#: Fewest samples of a built-in run that, not in lanes, runs through the single run's loop
+#: (:func:`~musculo.sim._loop.closed_loop`) in a thread of its own rather than through the batch
+#: kernel: the Python around each run (some 0.2-0.4 ms) is then under a few per cent of it,
+#: the two measured as fast (200 swing-ups of 10 s: 0.84 s either way on two threads; 30 s: 2.7
+#: s against 3.1 s), and a batch of such runs on a cold cache compiles no batch kernel (some
+#: 16 s of CPU) besides the loop its first run compiles.
+SINGLE_LOOP_ROWS = 10_000
 
 
 def _pack_lanes(packed: Block, most: int = LANES) -> LaneBlocks:
@@ -930,7 +937,9 @@ def _result(
 
 
 def _run_on_plant(run: PreparedRun, metrics_out: np.ndarray):
-    """One run on its own plant (its loop releases the GIL); its metrics into ``metrics_out``.
+    """One run through its plant's loop (the single run's, built in); its metrics into ``metrics_out``.
+
+    The loop releases the GIL, so runs on several threads run side by side.
 
     Returns (Result, status, rows, clips, infeasible).
     """
@@ -965,6 +974,9 @@ def run_prepared(
 
     With ``lanes`` False every run goes one by one (the same numbers, to the
     bit): a small batch on a cold cache then does not compile the lanes' kernel.
+    A built-in run one by one of :data:`SINGLE_LOOP_ROWS` samples or more
+    goes through the single run's loop in a thread, as a run on another
+    plant does; shorter ones through the batch kernel (the same numbers).
 
     Parameters
     ----------
@@ -1019,6 +1031,14 @@ def run_prepared(
         for key, idx in list(groups.items()):
             if key[2] is not None and len(idx) < LANE_MIN:
                 groups.setdefault((*key[:2], None), []).extend(groups.pop(key))
+        # long runs not in lanes: through the single run's loop, one per thread
+        for key, idx in list(groups.items()):
+            if key[2] is None:
+                others.extend(i for i in idx if runs[i].rows >= SINGLE_LOOP_ROWS)
+                groups[key] = [i for i in idx if runs[i].rows < SINGLE_LOOP_ROWS]
+                if not groups[key]:
+                    del groups[key]
+        others.sort()
         done = 0
         pool = ThreadPoolExecutor(max_workers=nthreads)
         for (_, _, shape), idx in groups.items():
