@@ -40,8 +40,11 @@ def test_the_steps_that_call_the_loop_wait_until_it_is_compiled(monkeypatch, ste
 
 def test_a_warm_cache_needs_no_second_process():
     import musculo
+    from musculo.analysis.field import field_map
 
-    musculo.simulate_many("swing-up", [{"task.duration": 0.5}])  # the batch's kernel, now cached
+    hill = musculo.load_scenario("swing-up").with_overrides({"muscles.hill": {}, "task.duration": 0.5})
+    musculo.simulate(hill, "proposed")  # the Hill-type muscles' loop, now cached
+    field_map("swing-up", "feedforward", grid=3)  # the field's equilibria
     assert _warm.cached()
     with _warm.Warmer() as warmer:
         assert warmer._process is None

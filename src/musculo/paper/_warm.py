@@ -3,14 +3,16 @@
 numba compiles in one thread of one process, and on a cold cache
 ``musculo reproduce`` spends most of its time compiling: the closed loop of
 ideal muscles for the paper's runs, then, section by section, the
-equilibrium solver, the stability maps, the closed loop of Hill-type muscles
-(:data:`~musculo.sim._loop.HILL_MUSCLES`, compiled apart from the ideal one)
-and the batch. Their machine code is cached on disk (:mod:`musculo._jit`),
-and a function finds it there whenever it is first called. So :class:`Warmer`
-starts a second Python process that calls those kernels on small problems
-while the reproduction compiles and runs the paper's own (:data:`BEFORE`,
-the Hill-type muscles' loop among them), and, once the reproduction says the
-ideal loop is compiled (:meth:`Warmer.loop_ready`), the kernel that calls it
+equilibrium solver, the stability maps and the closed loop of Hill-type
+muscles (:data:`~musculo.sim._loop.HILL_MUSCLES`, compiled apart from the
+ideal one); the sections' batches run through those loops
+(``musculo.sim.batch.SINGLE_LOOP_ROWS``), with no batch kernel to compile.
+Their machine code is cached on disk (:mod:`musculo._jit`), and a function
+finds it there whenever it is first called. So :class:`Warmer` starts a
+second Python process that calls those kernels on small problems while the
+reproduction compiles and runs the paper's own (:data:`BEFORE`, the
+Hill-type muscles' loop among them), and, once the reproduction says the
+ideal loop is compiled (:meth:`Warmer.loop_ready`), the field's
 (:data:`AFTER`): on two cores the cold reproduction takes about half the
 time. On a warm cache (:func:`cached`) there is no second process.
 
@@ -40,10 +42,10 @@ WAIT_S = 120.0
 #: reproduction's compile of the ideal loop then finds cached, and the Hill-type muscles' loop (the
 #: largest kernel, which does not wait for the ideal one), then the stability maps.
 BEFORE = ("loop parts", "hill", "stability")
-#: What it compiles once the ideal muscles' closed loop is in the cache: the batch, which calls it, then
-#: the field, which the reproduction, reaching it first, mostly compiles itself: the two processes'
-#: work is then about even (a cold cache compiles some 70 s of CPU in all).
-AFTER = ("batch", "field")
+#: What it compiles once the ideal muscles' closed loop is in the cache: the field, which the
+#: reproduction, reaching it first, mostly compiles itself. The sections' batches need no batch kernel:
+#: their runs are long enough to go through the single run's loop (``batch.SINGLE_LOOP_ROWS``).
+AFTER = ("field",)
 
 
 def _loop_parts() -> None:
@@ -76,12 +78,6 @@ def _stability() -> None:
     )
 
 
-def _batch() -> None:
-    from ..run.simulation import simulate_many
-
-    simulate_many("swing-up", [{"task.duration": 0.5}, {"task.duration": 0.5, "controller.gamma": 90.0}])
-
-
 def _hill() -> None:
     from ..config.load import load_scenario
     from ..sim.prepare import prepare, resolve
@@ -92,7 +88,7 @@ def _hill() -> None:
     run.execute(run.allocate())
 
 
-STEPS = {"loop parts": _loop_parts, "field": _field, "stability": _stability, "batch": _batch, "hill": _hill}
+STEPS = {"loop parts": _loop_parts, "field": _field, "stability": _stability, "hill": _hill}
 
 
 def _end_with(parent: int) -> None:
@@ -131,15 +127,19 @@ def _step(name: str) -> None:
 
 
 def cached() -> bool:
-    """Whether the cache already holds what the second process would compile (its last kernel).
+    """Whether the cache already holds what the second process would compile: the Hill-type muscles' loop
+    and the field's equilibria, the largest of its kernels and the last.
 
     numba names no public way to ask; if its cache's layout is not the one
     read here, the answer is False and the second process runs (and only loads).
     """
     try:
-        from ..sim.batch import batch_kernel
+        from ..analysis.equilibrium import _equilibria
+        from ..sim._loop import closed_loop
 
-        return os.path.exists(batch_kernel()._cache._cache_file._index_path)
+        if not os.path.exists(_equilibria._cache._cache_file._index_path):
+            return False
+        return any("HillMuscles(" in str(key[0]) for key in closed_loop._cache._cache_file._load_index())
     except Exception:
         return False
 

@@ -340,7 +340,6 @@ _WARMED = {
     field_section: "field",
     stability_section: "stability",
     hill_section: "hill",
-    atlas_section: "batch",
 }
 
 
