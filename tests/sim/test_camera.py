@@ -12,7 +12,6 @@ import sys
 
 import numpy as np
 import pytest
-from scipy import stats
 
 import musculo
 from musculo import MusculoError
@@ -44,6 +43,8 @@ def draws(seeds, ks, js):
 
 
 def test_draws_are_standard_normal():
+    from scipy import stats  # here: scipy.stats takes a second to import
+
     x = draws([7], np.arange(20_000), np.arange(10)).ravel()  # 200,000 draws
     n = x.size
     assert abs(x.mean()) < 4 / np.sqrt(n)
@@ -214,6 +215,8 @@ def test_the_seed_fixes_the_run_and_another_seed_gives_another():
 
 
 def test_muscle_noise_has_the_stated_spread():
+    from scipy import stats  # here: scipy.stats takes a second to import
+
     # feed-forward alone, no limit: alpha = u_f (1 + c n), n standard normal per sample and muscle
     sc = musculo.load_scenario("swing-up").with_overrides(
         {"task.duration": 2.0, "muscles.noise": 0.1, "sim.seed": 4}, "feedforward"

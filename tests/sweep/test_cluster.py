@@ -7,6 +7,7 @@ So that it dies holding a chunk, that worker's atlas chunks hang (a preload
 script wraps the chunk function in a long sleep).
 """
 
+import importlib.util
 import json
 import os
 import signal
@@ -23,7 +24,8 @@ from musculo import Plant  # noqa: E402
 from musculo.sweep import run_sweep
 from musculo.sweep.atlas import run_atlas
 
-pytest.importorskip("distributed")
+# a mark, not an import: distributed takes a second to import, which every worker would pay to collect
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("distributed") is None, reason="needs distributed")
 
 SRC = str(Path(musculo.__file__).resolve().parents[1])
 #: Longest wait for any step of the cluster, s (ample on a machine four times slower than a loaded one).
