@@ -61,6 +61,11 @@ with one line ``musculo: error: <message>`` on standard error and nothing
 written; 130 interrupted (Ctrl-C), with one line ``musculo: interrupted:
 <what was kept>``. A set-up musculo runs but doubts is one line
 ``musculo: warning: <message>``.
+
+A first ``musculo run`` whose loop this machine has not compiled yet runs
+uncompiled, to the same bits, while a second process compiles it
+(:mod:`.first_run`; ``MUSCULO_FIRST_RUN=compiled`` compiles in the run's own
+process instead).
 """
 
 from __future__ import annotations
