@@ -78,6 +78,7 @@ def _ledger(tmp_path, key, **entry):
     context = {
         "digest": first_run.compiled_digest(),
         "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", ""),
+        "package": str(first_run.PACKAGE),
     }
     (tmp_path / f"musculo-compiled-{key}.json").write_text(json.dumps({**context, **entry}))
 
@@ -187,3 +188,29 @@ def test_parsing_the_command_line_loads_no_numba():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
     )
     assert out.stdout.strip() == "[]"
+
+
+def test_a_ledger_that_cannot_be_written_means_compiling_as_before(tmp_path, monkeypatch):
+    """Else no run could ever be remembered as compiled, and every one would go uncompiled."""
+    monkeypatch.delenv(first_run.FIRST_RUN_VARIABLE, raising=False)
+    monkeypatch.setattr(first_run, "writable", lambda folder: False)
+    assert first_run.plan(_args(), numba_loaded=False, folder=tmp_path) is None
+
+
+def test_writable_asks_the_nearest_folder_that_exists(tmp_path):
+    assert first_run.writable(tmp_path / "not" / "yet")
+    (tmp_path / "file").write_text("")
+    assert not first_run.writable(tmp_path / "file" / "below")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        assert first_run.writable(locked / "ledger") == os.access(locked, os.W_OK)  # root writes anyway
+    finally:
+        locked.chmod(0o700)
+
+
+def test_the_ledger_moves_to_the_user_cache_where_the_package_cannot_be_written(tmp_path, monkeypatch):
+    monkeypatch.setattr(first_run, "writable", lambda folder: False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert first_run.ledger() == tmp_path / "musculo"

@@ -50,6 +50,7 @@ __all__ = [
     "ledger",
     "mark_compiled",
     "plan",
+    "writable",
 ]
 
 #: The environment variable that chooses (see the module docstring).
@@ -71,8 +72,27 @@ def key_of(plant: str, hill: bool) -> str:
 
 
 def ledger(folder: Path | None = None) -> Path:
-    """The ledger's folder: the package's ``__pycache__``, where musculo's numba cache lives."""
-    return folder if folder is not None else PACKAGE / "__pycache__"
+    """The ledger's folder: the package's ``__pycache__``, where musculo's numba cache lives.
+
+    Where the package's folder cannot be written (an installation that is
+    not one's own), ``$XDG_CACHE_HOME/musculo`` (default ``~/.cache/musculo``).
+    """
+    if folder is not None:
+        return folder
+    here = PACKAGE / "__pycache__"
+    if writable(here):
+        return here
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "musculo"
+
+
+def writable(folder: Path) -> bool:
+    """Whether ``folder`` can be written, or made where it does not exist yet."""
+    folder = Path(folder)
+    while not folder.exists():
+        if folder.parent == folder:
+            return False
+        folder = folder.parent
+    return folder.is_dir() and os.access(folder, os.W_OK | os.X_OK)
 
 
 def _entry(key: str, folder: Path | None) -> Path:
@@ -80,7 +100,11 @@ def _entry(key: str, folder: Path | None) -> Path:
 
 
 def _context() -> dict:
-    return {"digest": compiled_digest(), "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", "")}
+    return {
+        "digest": compiled_digest(),
+        "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", ""),
+        "package": str(PACKAGE),
+    }
 
 
 def entry_state(key: str, folder: Path | None = None, *, now: float | None = None) -> str | None:
@@ -208,8 +232,8 @@ def plan(args, *, numba_loaded: bool | None = None, folder: Path | None = None) 
     in this process (``numba_loaded``, default: whether it is; its
     compiled functions are made then), when ``NUMBA_DISABLE_JIT`` is set by
     the user, for a scenario this cannot read (the run says what is wrong),
-    for a run longer than :data:`MAX_STEPS`, and when the ledger says the
-    loop is compiled.
+    where the ledger cannot be written, for a run longer than
+    :data:`MAX_STEPS`, and when the ledger says the loop is compiled.
     """
     choice = os.environ.get(FIRST_RUN_VARIABLE, "auto") or "auto"
     if choice not in _CHOICES:
@@ -228,6 +252,8 @@ def plan(args, *, numba_loaded: bool | None = None, folder: Path | None = None) 
         scenario.controller(args.controller)
     except MusculoError:
         return None
+    if not writable(ledger(folder)):
+        return None  # what is compiled could not be remembered: every run would go uncompiled
     hill = scenario.hill is not None
     steps = round(scenario.task.duration / scenario.sim.control_period) * scenario.sim.substeps
     key = key_of(args.plant, hill)
