@@ -14,7 +14,8 @@ round, interleaved, measures:
    threads per run-step (``time.process_time``; what a core spends per
    run-step even when another process shares the machine);
 4. the same batch with lanes switched off (every run alone, the path of the
-   runs the lanes cannot take), on one thread;
+   runs the lanes cannot take: these, 10 s long, through the single run's
+   loop), on one thread (CPU time of the process);
 5. the public call ``musculo.simulate_many`` end to end, preparation
    included, on all cores, on as many other swing-ups: the estimated masses
    off by up to 40 % and the delay one of 0.2, 0.25, 0.3 and 0.35 s
@@ -144,9 +145,11 @@ def main(argv=None) -> int:
         if not lanes:
             batch.LANE_MIN = 1 << 62
         try:
-            t0 = time.thread_time()
+            # the process's CPU time: runs not in lanes, as long as these, go through the
+            # single run's loop on a pool thread (batch.SINGLE_LOOP_ROWS), not this one
+            t0 = time.process_time()
             run_prepared(runs, workers=1)
-            return (time.thread_time() - t0) / steps
+            return (time.process_time() - t0) / steps
         finally:
             batch.LANE_MIN = keep
 
