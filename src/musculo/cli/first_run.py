@@ -186,7 +186,7 @@ class FirstRun:
     compile: bool
     argv: tuple[str, ...]
 
-    def start(self, folder: Path | None = None) -> None:
+    def start(self) -> None:
         """Start the second process (if asked), then switch this process's numba off.
 
         Must come before any compiled module of musculo is imported
@@ -195,7 +195,11 @@ class FirstRun:
         if self.compile:
             env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
             env[FIRST_RUN_VARIABLE] = "compiled"
-            argv = [sys.executable, "-m", __name__, self.key, *self.argv]
+            code = (
+                "import sys; from musculo.cli.first_run import compile_main; "
+                "sys.exit(compile_main(sys.argv[1:]))"
+            )
+            argv = [sys.executable, "-c", code, self.key, *self.argv]
             try:
                 subprocess.Popen(
                     argv,
@@ -282,7 +286,3 @@ def compile_main(argv: list[str]) -> int:
     if entry_state(key) != "compiled":
         _forget(key, None)
     return status
-
-
-if __name__ == "__main__":
-    sys.exit(compile_main(sys.argv[1:]))
