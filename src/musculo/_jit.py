@@ -27,7 +27,7 @@ from numba.core.errors import NumbaIRAssumptionWarning
 from ._sources import compiled_digest
 from .files import write_text
 
-__all__ = ["jit"]
+__all__ = ["cache_index", "cached_signatures", "jit"]
 
 _STAMP = "musculo-sources.sha256"
 
@@ -72,3 +72,24 @@ def jit(func=None, **options):
     if func is None:
         return lambda f: njit(**options)(f)
     return njit(**options)(func)
+
+
+# numba names no public way to ask what its cache holds; these two read its layout, and
+# answer None / nothing where it is not the one read here (or the function has no cache)
+
+
+def cache_index(dispatcher) -> Path | None:
+    """The numba cache's index file of the compiled function ``dispatcher``, if it exists."""
+    try:
+        index = Path(dispatcher._cache._cache_file._index_path)
+    except Exception:
+        return None
+    return index if index.is_file() else None
+
+
+def cached_signatures(dispatcher) -> list[str]:
+    """The signatures (as numba prints them) numba's cache holds compiled for ``dispatcher``."""
+    try:
+        return [str(key[0]) for key in dispatcher._cache._cache_file._load_index()]
+    except Exception:
+        return []

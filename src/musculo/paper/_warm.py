@@ -130,18 +130,16 @@ def cached() -> bool:
     """Whether the cache already holds what the second process would compile: the Hill-type muscles' loop
     and the field's equilibria, the largest of its kernels and the last.
 
-    numba names no public way to ask; if its cache's layout is not the one
-    read here, the answer is False and the second process runs (and only loads).
+    Where numba's cache cannot be read so (:func:`musculo._jit.cached_signatures`),
+    the answer is False and the second process runs (and only loads).
     """
-    try:
-        from ..analysis.equilibrium import _equilibria
-        from ..sim._loop import closed_loop
+    from .._jit import cache_index, cached_signatures
+    from ..analysis.equilibrium import _equilibria
+    from ..sim._loop import closed_loop
 
-        if not os.path.exists(_equilibria._cache._cache_file._index_path):
-            return False
-        return any("HillMuscles(" in str(key[0]) for key in closed_loop._cache._cache_file._load_index())
-    except Exception:
+    if cache_index(_equilibria) is None:
         return False
+    return any("HillMuscles(" in sig for sig in cached_signatures(closed_loop))
 
 
 class Warmer:

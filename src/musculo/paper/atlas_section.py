@@ -40,16 +40,13 @@ ATLAS = {
 def lanes_compiled() -> bool:
     """Whether numba's cache holds the lane kernel of ideal muscles, which the atlas's runs then take.
 
-    numba names no public way to ask; if its cache's layout is not the one
-    read here, the answer is False and the runs go one by one (the same rows).
+    Where numba's cache cannot be read so (:func:`musculo._jit.cached_signatures`),
+    the answer is False and the runs go one by one (the same rows).
     """
-    try:
-        from ..sim.batch import lane_kernel
+    from .._jit import cached_signatures
+    from ..sim.batch import lane_kernel
 
-        index = lane_kernel()._cache._cache_file._load_index()
-        return any("IdealMuscles(" in str(key[0]) for key in index)
-    except Exception:
-        return False
+    return any("IdealMuscles(" in sig for sig in cached_signatures(lane_kernel()))
 
 
 def atlas_section(
