@@ -58,3 +58,20 @@ def test_progress_counts_every_run_whichever_way_they_go(lanes):
     seen = []
     run_prepared(runs, lanes=lanes, progress=lambda done, total: seen.append((done, total)))
     assert seen[-1] == (len(runs), len(runs)) and [d for d, _ in seen] == sorted(d for d, _ in seen)
+
+
+def test_the_tail_of_a_lane_group_too_short_for_lanes_takes_the_single_loop(monkeypatch):
+    """With progress on one thread a group of 129 runs goes in parts of 128 and 1: the last runs alone."""
+    sc = musculo.load_scenario("swing-up").with_overrides({"task.duration": SINGLE_LOOP_ROWS * 0.001})
+    overrides = [{"estimate.mass": [1.2 + 0.005 * i, 1.0]} for i in range(4 * batch.LANES + 1)]
+    runs = prepare_runs(sc, overrides)
+
+    def refuse(*args):
+        raise AssertionError("the batch kernel ran")
+
+    monkeypatch.setattr(batch, "_batch", refuse)
+    seen = []
+    rows = run_prepared(runs, workers=1, progress=lambda done, total: seen.append(done))
+    assert seen[-1] == len(runs)
+    last = musculo.simulate(sc.with_overrides(overrides[-1]), "proposed").metrics()
+    assert all(rows[-1][k] == v or (v != v and rows[-1][k] != rows[-1][k]) for k, v in last.items())

@@ -1031,14 +1031,6 @@ def run_prepared(
         for key, idx in list(groups.items()):
             if key[2] is not None and len(idx) < LANE_MIN:
                 groups.setdefault((*key[:2], None), []).extend(groups.pop(key))
-        # long runs not in lanes: through the single run's loop, one per thread
-        for key, idx in list(groups.items()):
-            if key[2] is None:
-                others.extend(i for i in idx if runs[i].rows >= SINGLE_LOOP_ROWS)
-                groups[key] = [i for i in idx if runs[i].rows < SINGLE_LOOP_ROWS]
-                if not groups[key]:
-                    del groups[key]
-        others.sort()
         done = 0
         pool = ThreadPoolExecutor(max_workers=nthreads)
         for (_, _, shape), idx in groups.items():
@@ -1049,6 +1041,12 @@ def run_prepared(
             for start in range(0, len(idx), size):
                 part = idx[start : start + size]
                 side_by_side = in_lanes and len(part) >= LANE_MIN
+                if not side_by_side:
+                    # long runs one by one: through the single run's loop, one per thread (below)
+                    others += [i for i in part if runs[i].rows >= SINGLE_LOOP_ROWS]
+                    part = [i for i in part if runs[i].rows < SINGLE_LOOP_ROWS]
+                    if not part:
+                        continue
                 out = _run_block([runs[i] for i in part], trajectories, pool if side_by_side else None)
                 metrics[part] = out.metrics
                 status[part] = out.status
@@ -1070,6 +1068,7 @@ def run_prepared(
                 if progress is not None:
                     progress(done, n)
         pool.shutdown()
+        others.sort()
         if others:
             with ThreadPoolExecutor(max_workers=nthreads) as pool:
                 for i, (result, st, nr, nc, ni) in zip(
