@@ -39,6 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._sources import PACKAGE, compiled_digest
+from ..errors import MusculoError
 from ..files import write_text
 
 __all__ = [
@@ -147,13 +148,11 @@ def mark_compiled(key: str, folder: Path | None = None) -> None:
     Nothing is written if numba does not cache the loop (no cache folder it
     can write): the next run compiles again, and is never run uncompiled.
     """
-    try:
-        from ..sim._loop import closed_loop
+    from .._jit import cache_index
+    from ..sim._loop import closed_loop
 
-        index = closed_loop._cache._cache_file._index_path  # numba names no public way to ask
-    except Exception:
-        return
-    if Path(index).is_file():
+    index = cache_index(closed_loop)
+    if index is not None:
         _write(key, folder, state="compiled", index=str(index))
 
 
@@ -241,15 +240,12 @@ def plan(args, *, numba_loaded: bool | None = None, folder: Path | None = None) 
     """
     choice = os.environ.get(FIRST_RUN_VARIABLE, "auto") or "auto"
     if choice not in _CHOICES:
-        from ..errors import MusculoError
-
         raise MusculoError(f"must be one of {', '.join(_CHOICES)}, got {choice!r}", field=FIRST_RUN_VARIABLE)
     if numba_loaded is None:
         numba_loaded = "numba" in sys.modules
     if choice == "compiled" or numba_loaded or os.environ.get("NUMBA_DISABLE_JIT"):
         return None
     from ..config.load import load_scenario
-    from ..errors import MusculoError
 
     try:
         scenario = load_scenario(args.scenario)

@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import numba
 import numpy as np
 
 from ..config.controller import ControllerConfig
@@ -34,7 +33,7 @@ from .record import (
     Status,
     check_run_size,
     empty_record,
-    fields_of,
+    loop_settings,
 )
 from .result import Result
 
@@ -139,8 +138,7 @@ def feedforward_tensions(
     ff = feedforward_part(controller)
     alpha = np.empty(len(uf))
     s = np.array([run_settings(scenario, ff, (0.0, 0.0))], dtype=RUN_DTYPE)
-    settings = fields_of(s[0]) if numba.config.DISABLE_JIT else s[0]
-    v, clips = feedforward_output(settings, np.ascontiguousarray(uf, dtype=np.float64), alpha)
+    v, clips = feedforward_output(loop_settings(s[0]), np.ascontiguousarray(uf, dtype=np.float64), alpha)
     return alpha, float(v), int(clips)
 
 
@@ -210,11 +208,11 @@ class PreparedRun:
         """What the compiled loop reads, as one :class:`~musculo.sim.record.Inputs` bundle.
 
         Uncompiled (``NUMBA_DISABLE_JIT=1``) the settings are
-        :func:`~musculo.sim.record.fields_of` the record: the same values,
+        :func:`~musculo.sim.record.loop_settings` of the record: the same values,
         read as plain attributes (an np.record's attribute costs some 3 us,
         a third of an uncompiled run's time).
         """
-        settings = fields_of(self.settings) if numba.config.DISABLE_JIT else self.settings
+        settings = loop_settings(self.settings)
         return Inputs(settings, self.arm, self.sites, self.uf, self.arm_hat, self.sites_hat, self.hill)
 
     def allocate(self) -> Record:

@@ -17,6 +17,7 @@ from collections import namedtuple
 from enum import IntEnum
 from types import SimpleNamespace
 
+import numba
 import numpy as np
 
 from .._jit import jit
@@ -38,6 +39,7 @@ __all__ = [
     "check_run_size",
     "empty_record",
     "fields_of",
+    "loop_settings",
     "lane_shape",
     "max_run_bytes",
     "plain_camera",
@@ -60,6 +62,11 @@ def fields_of(settings) -> Fields:
     this a plain attribute's lookup.
     """
     return Fields(**{name: settings[name] for name in settings.dtype.names})
+
+
+def loop_settings(settings):
+    """A run's settings record as the loop reads it: the record compiled, :func:`fields_of` it uncompiled."""
+    return fields_of(settings) if numba.config.DISABLE_JIT else settings
 
 
 def max_run_bytes() -> int:
