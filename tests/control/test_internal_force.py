@@ -1,5 +1,7 @@
 """The internal force's "auto": a refusal names a gamma that works."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -37,3 +39,28 @@ def test_the_gamma_a_refusal_names_is_enough_at_its_own_margin():
         with pytest.raises(ParameterError, match="controller.gamma >="):
             auto_internal_force(W, g, below, terms)
     assert named >= 20
+
+
+def test_the_named_gamma_passes_the_refusals_own_test_after_rounding():
+    """The least norm grows with gamma's margin: the gamma named is the rounded fixed point, checked.
+
+    A least norm of sqrt(n) (90 + gamma / 10) has its fixed point at gamma = 100; a least-norm
+    point that is not found (None) names no gamma rather than the last one tried.
+    """
+    from musculo.control.internal_force import _least_gamma
+
+    n = 6
+    tried = []
+
+    def least_point(gamma):
+        tried.append(gamma)
+        return np.full(n, 90.0 + 0.1 * gamma)  # norm sqrt(n) (90 + gamma / 10)
+
+    named = _least_gamma(n, 60.0 * math.sqrt(n), least_point)
+    steps = list(tried)
+    assert named is not None and 100.0 <= named <= 100.1
+    assert np.linalg.norm(least_point(named)) <= named * math.sqrt(n) * (1 + 1e-9)
+    assert f"{named:g}" == f"{named:.4g}"  # four digits, as the message gives it
+    # raised every time it fell short, and the last value tried is the one named
+    assert steps[-1] == named and all(b > a for a, b in zip(steps, steps[1:], strict=False))
+    assert _least_gamma(n, 60.0 * math.sqrt(n), lambda gamma: None) is None

@@ -111,24 +111,28 @@ def _limits(b, lower, upper, gamma):
     return lo, hi, (b - lo) if hi is None else np.r_[b - lo, hi - b]
 
 
-def _least_gamma(rho, n, lower, upper, b, least_norm, start) -> str:
+def _least_gamma(n: int, rho: float, least_point) -> float | None:
     """The least gamma whose own sphere holds a feasible internal force, rounded up to 4 digits.
 
-    The margin every tension keeps grows with gamma (:data:`AUTO_MARGIN`), so
-    rho / sqrt(n) alone can fail again by a hair: it is raised to the point
-    where the least norm at gamma's own margin fits in gamma's sphere.
+    ``least_point(gamma)`` is the least-norm feasible c at gamma's margin, or
+    None, computed as the refusal at that gamma computes it. The margin every
+    tension keeps grows with gamma (:data:`AUTO_MARGIN`), so rho / sqrt(n)
+    alone can fail again by a hair: gamma is raised to the least norm at its
+    own margin until the rounded value passes the refusal's own test. None
+    when that margin leaves no feasible point, or no gamma passes.
     """
     gamma = rho / math.sqrt(n)
-    for _ in range(8):
-        c = least_norm(_limits(b, lower, upper, gamma)[2], start)
+    for _ in range(12):
+        digits = 3 - math.floor(math.log10(gamma)) if gamma > 0 else 0
+        gamma = math.ceil(gamma * 10**digits) / 10**digits
+        c = least_point(gamma)
         if c is None:
-            break
-        need = float(np.linalg.norm(c)) / math.sqrt(n)
-        if need <= gamma:
-            break
-        gamma, start = need * (1.0 + 1e-9), c
-    digits = 3 - math.floor(math.log10(gamma)) if gamma > 0 else 0
-    return f"{math.ceil(gamma * 10**digits) / 10**digits:g}"
+            return None
+        need = float(np.linalg.norm(c))
+        if need <= gamma * math.sqrt(n) * (1.0 + 1e-9):
+            return gamma
+        gamma = need / math.sqrt(n)
+    return None
 
 
 def _lambda_min(K: np.ndarray) -> float:
@@ -215,15 +219,38 @@ def auto_internal_force(
     def feasible(c) -> bool:
         return bool(np.all(A @ c <= r + slack))
 
-    # a point inside the constraints, in a box: max s subject to A c + s <= r
-    box = 10.0 * max(radius, float(np.abs(b).max()), 1.0)
-    lp = linprog(
-        np.r_[np.zeros(d), -1.0],
-        A_ub=np.hstack([A, np.ones((len(r), 1))]),
-        b_ub=r,
-        bounds=[(-box, box)] * d + [(None, None)],
-    )
-    if lp.status != 0 or -lp.fun < 0.0:
+    def least_point(at_gamma):
+        """The feasible c of least norm at ``at_gamma``'s margin (N), or None where none is feasible.
+
+        A point inside the constraints comes from a linear programme in a box
+        (max s subject to A c + s <= r); SLSQP then goes to the least norm from
+        it, and may stop on a line search at the optimum: its end is used
+        whenever it is feasible, else the inside point.
+        """
+        bound = _limits(b, lower, upper, at_gamma)[2]
+        size = float(at_gamma) * math.sqrt(n)
+        box = 10.0 * max(size, float(np.abs(b).max()), 1.0)
+        lp = linprog(
+            np.r_[np.zeros(d), -1.0],
+            A_ub=np.hstack([A, np.ones((len(bound), 1))]),
+            b_ub=bound,
+            bounds=[(-box, box)] * d + [(None, None)],
+        )
+        if lp.status != 0 or -lp.fun < 0.0:
+            return None
+        least = minimize(
+            lambda c: float(c @ c),
+            lp.x[:d],
+            jac=lambda c: 2.0 * c,
+            constraints=[{"type": "ineq", "fun": lambda c: bound - A @ c, "jac": lambda c: -A}],
+            method="SLSQP",
+            options={"maxiter": 500, "ftol": 1e-14},
+        )
+        tolerance = 1e-7 * max(size, 1.0)
+        return least.x if bool(np.all(A @ least.x <= bound + tolerance)) else lp.x[:d]
+
+    c_min = least_point(gamma)
+    if c_min is None:
         raise GeometryError(
             f"no internal force in the null space of W at x_d keeps every feed-forward tension {what} "
             "(internal_force = 'auto'): another muscle arrangement or target is needed",
@@ -234,27 +261,17 @@ def auto_internal_force(
         "fun": lambda y: r - A @ y[:d],
         "jac": lambda y: np.hstack([-A, np.zeros((len(r), 1))]),
     }
-    def least_norm(bound, start):
-        """The feasible c of least norm for the constraints A c <= bound, or None."""
-        least = minimize(
-            lambda c: float(c @ c),
-            start,
-            jac=lambda c: 2.0 * c,
-            constraints=[{"type": "ineq", "fun": lambda c: bound - A @ c, "jac": lambda c: -A}],
-            method="SLSQP",
-            options={"maxiter": 500, "ftol": 1e-14},
-        )
-        return least.x if bool(np.all(A @ least.x <= bound + slack)) else None
-
-    # SLSQP may stop on a line search at the optimum: its end is used whenever it is feasible
-    c_min = least_norm(r, lp.x[:d])
-    c_min = lp.x[:d] if c_min is None else c_min
     rho = float(np.linalg.norm(c_min))
     if rho > radius * (1.0 + 1e-9):
+        named = _least_gamma(n, rho, least_point)
+        enough = (
+            f"controller.gamma >= {named:g} N"
+            if named is not None
+            else "and no controller.gamma found leaves one: the margin grows with gamma"
+        )
         raise ParameterError(
             f"no internal force of norm gamma sqrt({n}) = {radius:.4g} N keeps every feed-forward tension "
-            f"{what} at x_d; the least that does has norm {rho:.4g} N (controller.gamma >= "
-            f"{_least_gamma(rho, n, lower, upper, b, least_norm, c_min)} N)",
+            f"{what} at x_d; the least that does has norm {rho:.4g} N ({enough})",
             field="controller.internal_force",
         )
     starts = []
