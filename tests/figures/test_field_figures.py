@@ -1,14 +1,21 @@
 """The field figures draw what the maps hold: hatched cells are the unstable targets."""
 
 import numpy as np
+from matplotlib.path import Path
 
 import musculo
 from musculo.analysis.field import field_map, gamma_map
 from musculo.figures.field import plot_field, plot_gamma
 
 
-def hatched_cells(fig):
-    return sum(len(c.get_paths()) for ax in fig.axes for c in ax.collections if c.get_hatch())
+def hatched_cells(fig, hatch=None):
+    """The cells hatched (with ``hatch``, or any): closed polygons of the hatched patches."""
+    return sum(
+        int((p.get_path().codes == Path.CLOSEPOLY).sum())
+        for ax in fig.axes
+        for p in ax.patches
+        if p.get_hatch() and hatch in (None, p.get_hatch())
+    )
 
 
 def test_the_field_figure_hatches_exactly_the_unstable_targets(tmp_path):
@@ -64,8 +71,7 @@ def test_targets_without_a_feed_forward_are_drawn_apart_from_missing_equilibria(
     fmap = _hand_map([1e-3, np.nan, 2e-3, np.nan, 1e-2], reasons)
     assert fmap.infeasible.tolist() == [False, True, False, False, False]
     fig = plot_field(fmap, reach=fmap.reach)
-    crossed = [c for c in fig.axes[0].collections if c.get_hatch() == "xx"]
-    assert sum(len(c.get_paths()) for c in crossed) == 1
+    assert hatched_cells(fig, "xx") == 1
     title = fig.axes[0].get_title()
     assert "grey: none found (1)" in title and "no feed-forward (1)" in title
     assert "1 without equilibrium, 1 without a feed-forward" in fmap.summary()

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib import rc_context
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import PatchCollection
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle, Rectangle
+from matplotlib.patches import Circle, PathPatch
+from matplotlib.path import Path as MplPath
 
 from ..analysis.field import BasinMap, FieldMap, GammaMap
 from ..files import replacing
@@ -37,17 +37,31 @@ def _edges(centres: np.ndarray) -> np.ndarray:
 
 
 def _hatch_cells(ax, centres_x, centres_y, mask, *, hatch="////", color="0.15", label=None):
-    """Hatch the cells where ``mask`` (rows y, cols x) is set."""
+    """Hatch the cells where ``mask`` (rows y, cols x) is set.
+
+    The cells are one compound path, hatched once: a collection of a patch per
+    cell hatches each on its own, a thousand times over on a fine map.
+    """
     dx = centres_x[1] - centres_x[0]
     dy = centres_y[1] - centres_y[0]
     iy, ix = np.nonzero(mask)
-    rects = [
-        Rectangle((centres_x[i] - dx / 2, centres_y[j] - dy / 2), dx, dy) for i, j in zip(ix, iy, strict=True)
-    ]
-    if rects:
-        ax.add_collection(
-            PatchCollection(rects, facecolor="none", edgecolor=color, hatch=hatch, linewidth=0.0, label=label)
+    if not ix.size:
+        return
+    x0 = np.asarray(centres_x)[ix] - dx / 2
+    y0 = np.asarray(centres_y)[iy] - dy / 2
+    corners = np.stack(
+        [np.c_[x0, y0], np.c_[x0 + dx, y0], np.c_[x0 + dx, y0 + dy], np.c_[x0, y0 + dy]], axis=1
+    )
+    ax.add_patch(
+        PathPatch(
+            MplPath.make_compound_path_from_polys(corners),
+            facecolor="none",
+            edgecolor=color,
+            hatch=hatch,
+            linewidth=0.0,
+            label=label,
         )
+    )
 
 
 def _whose(kind: str) -> str:
