@@ -10,11 +10,12 @@ remembered with it (:mod:`musculo.cli.first_run`).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import re
 from pathlib import Path
 
-__all__ = ["PACKAGE", "compiled_digest"]
+__all__ = ["PACKAGE", "compiled_digest", "package_digest"]
 
 #: The package's folder.
 PACKAGE = Path(__file__).parent
@@ -30,3 +31,13 @@ def compiled_digest(package: Path = PACKAGE) -> str:
         if _JIT_IMPORT.search(text) or path == package / "_jit.py":
             digest.update(path.relative_to(package).as_posix().encode() + b"\0" + text)
     return digest.hexdigest()
+
+
+@functools.cache
+def package_digest() -> str:
+    """:func:`compiled_digest` of this package, read once per process.
+
+    The modules this process compiled or loaded are those it imported: reading
+    the package again for every run (a few dozen milliseconds) would say nothing newer.
+    """
+    return compiled_digest(PACKAGE)

@@ -76,7 +76,7 @@ def _args(scenario="swing-up", plant="builtin"):
 
 def _ledger(tmp_path, key, **entry):
     context = {
-        "digest": first_run.compiled_digest(),
+        "digest": first_run.package_digest(),
         "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", ""),
         "package": str(first_run.PACKAGE),
     }

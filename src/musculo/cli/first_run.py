@@ -38,7 +38,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .._sources import PACKAGE, compiled_digest
+from .._sources import PACKAGE, package_digest
 from ..errors import MusculoError
 from ..files import write_text
 
@@ -102,7 +102,7 @@ def _entry(key: str, folder: Path | None) -> Path:
 
 def _context() -> dict:
     return {
-        "digest": compiled_digest(),
+        "digest": package_digest(),
         "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR", ""),
         "package": str(PACKAGE),
     }
