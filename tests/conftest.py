@@ -315,3 +315,16 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "reproduction" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.xdist_group("reproduction"))
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """One garbage collection at the end, then the survivors frozen.
+
+    pytest collects five times more after the session to report exceptions raised in ``__del__``;
+    over a worker's heap of compiled code and figures each pass takes a third of a second. The one
+    pass here still reports them; the five after it find nothing new and skip the frozen heap.
+    """
+    import gc
+
+    gc.collect()
+    gc.freeze()
