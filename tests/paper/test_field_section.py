@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import musculo
-from musculo.paper.field_section import ROW5, erratum_cases, field_section, printed_row5_length
+from musculo.paper.field_section import ROW5, erratum_cases, printed_row5_length
 from musculo.physics import muscle_lengths
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -61,12 +61,16 @@ def test_printed_row5_makes_the_swing_up_target_a_saddle_the_corrected_one_a_min
     np.testing.assert_allclose(corrected["eigs"], eq.stiffness_eigs, rtol=1e-10)
 
 
-def test_the_field_section_writes_its_figures_and_states_its_numbers(tmp_path, paper_runs):
+def test_the_field_section_writes_its_figures_and_states_its_numbers(reproduction, paper_runs):
+    """The reproduction's field section (the session's ``musculo reproduce``): its files and numbers."""
     import re
     from pathlib import Path
 
-    said = []
-    lines = field_section(tmp_path, paper_runs, said.append)
+    assert reproduction.status == 0, reproduction.stderr
+    out = reproduction.out
+    report = (out / "report.md").read_text()
+    start = report.rindex("\n## ", 0, report.index("(`field-map.csv`)")) + 1  # the section's heading
+    lines = report[start : report.index("\n## ", start)].splitlines()
     # the report's map is the README's: the same grid, the same stable halves
     prose = " ".join(" ".join(lines).split())
     readme = " ".join((Path(__file__).resolve().parents[2] / "README.md").read_text().split())
@@ -77,10 +81,9 @@ def test_the_field_section_writes_its_figures_and_states_its_numbers(tmp_path, p
     assert f"stable at {up} of the {n_up} targets, below it at {down} of the {n_down}" in prose
     total = re.search(r"(\d[\d,]*) reachable targets", readme).group(1).replace(",", "")
     assert f"over {total} targets" in prose
-    assert lines[0].startswith("## ")
     for name in ("field-map.png", "erratum.png"):
-        assert (tmp_path / name).read_bytes()[:8] == PNG
-    assert (tmp_path / "field-map.csv").read_text().startswith("xd_x,xd_y,error_m,eig_min,eig_max,stable")
+        assert (out / name).read_bytes()[:8] == PNG
+    assert (out / "field-map.csv").read_text().startswith("xd_x,xd_y,error_m,eig_min,eig_max,stable")
     text = "\n".join(lines)
     cases = erratum_cases("swing-up", "feedforward")
     for case in cases.values():
@@ -91,4 +94,6 @@ def test_the_field_section_writes_its_figures_and_states_its_numbers(tmp_path, p
         row = next(line for line in lines if line.startswith(f"| {name} |"))
         cells = [c.strip() for c in row.strip("|").split("|")]
         assert float(cells[1]) == pytest.approx(final, abs=0.1) and cells[4] == f"{final:.1f}"
-    assert len(said) == 2
+    # it said what it drew, once per figure
+    said = reproduction.stderr.splitlines()
+    assert sum(f"figure {name}" in line for line in said for name in ("field-map.png", "erratum.png")) == 2

@@ -3,7 +3,7 @@
 import pytest
 
 from musculo.paper import claims
-from musculo.paper.hill_section import hill_notes, hill_section
+from musculo.paper.hill_section import hill_notes
 
 
 def _rows(lines):
@@ -16,16 +16,25 @@ def _rows(lines):
     return out
 
 
+HEADING = "## Hill-type muscles (MuJoCo's muscle model)"
+
+
 @pytest.fixture(scope="module")
-def section(tmp_path_factory, paper_runs):
-    out = tmp_path_factory.mktemp("hill")
-    said = []
-    return out, hill_section(out, paper_runs, said.append), said
+def section(reproduction):
+    """The Hill-type muscles' section of the session's ``musculo reproduce``: (folder, its lines,
+    the progress lines it said)."""
+    assert reproduction.status == 0, reproduction.stderr
+    report = (reproduction.out / "report.md").read_text()
+    start = report.index(f"\n{HEADING}\n") + 1
+    lines = report[start : report.index("\n## ", start)].splitlines()
+    progress = reproduction.stderr.splitlines()
+    said = [line for line in progress if "Hill-type muscles" in line or "hill-" in line]
+    return reproduction.out, lines, said
 
 
 def test_hill_section_writes_its_files_and_judges_every_claim(section, paper_runs):
     out, lines, said = section
-    assert lines[0] == "## Hill-type muscles (MuJoCo's muscle model)"
+    assert lines[0] == HEADING
     for name in ("hill-metrics.md", "hill-endpoint.png", "hill-muscles.png"):
         assert (out / name).stat().st_size > 0
     claim_rows = [line for line in lines if line.startswith("| claim ") and line[8].isdigit()]
