@@ -71,6 +71,8 @@ process instead).
 from __future__ import annotations
 
 import argparse
+import copy
+import functools
 import os
 import sys
 import warnings
@@ -122,15 +124,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@functools.cache
+def _parser() -> argparse.ArgumentParser:
+    """:func:`build_parser`, built once per process: parsing changes nothing in it, and building it
+    (every subcommand's options) costs some 10 ms that a program calling :func:`main` again repeats."""
+    return build_parser()
+
+
 def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
     """Parse ``argv``; note which options were given (``given_``), then fill in their defaults."""
-    args = build_parser().parse_args(argv)
+    args = _parser().parse_args(argv)
     args.argv_ = tuple(sys.argv[1:] if argv is None else argv)
     opts: Options = args.options_
     args.given_ = {dest for dest in opts.flags if getattr(args, dest, None) not in (None, False)}
     for dest, value in opts.defaults.items():
         if getattr(args, dest, None) is None:
-            setattr(args, dest, value)
+            setattr(args, dest, copy.deepcopy(value))  # the parser's own stays as built
     args.kept_ = NOTHING_WRITTEN
     return args
 
@@ -220,7 +229,7 @@ def _shower(args: argparse.Namespace, original: Callable, shown: list[str]) -> C
 def _dispatch(args: argparse.Namespace) -> int:
     try:
         _check_scenario_file(args)
-        return args.func(args)
+        return args.command_.execute(args)
     except BrokenPipeError:  # output piped into e.g. `head`: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1

@@ -137,7 +137,7 @@ def command(sub, module):
     ``module.add(p)`` adds its options, and ``module.execute(args)`` runs it.
     """
     p = sub.add_parser(module.NAME, help=module.HELP, description=module.DESCRIPTION)
-    p.set_defaults(options_=Options(), func=module.execute)
+    p.set_defaults(options_=Options(), command_=module)  # its execute is looked up when it runs
     if getattr(module, "SCENARIO", True):
         p.add_argument("scenario", metavar="SCENARIO", help="a registered name or a TOML file")
     module.add(p)
