@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 
 from ..files import replacing
 from ..sweep.atlas import SUCCESS_LEVEL
+from .saving import savefig
 
 __all__ = ["plot_atlas"]
 
@@ -78,5 +79,5 @@ def plot_atlas(
         ax.set_title(title)
     if path is not None:
         with replacing(path) as tmp:
-            fig.savefig(tmp, dpi=120, format="png")
+            savefig(fig, tmp, dpi=120, format="png")
     return fig

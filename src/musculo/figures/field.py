@@ -21,6 +21,7 @@ from matplotlib.path import Path as MplPath
 
 from ..analysis.field import BasinMap, FieldMap, GammaMap
 from ..files import replacing
+from .saving import savefig
 
 __all__ = ["ErratumPanel", "plot_basin", "plot_erratum", "plot_field", "plot_gamma"]
 
@@ -28,7 +29,7 @@ __all__ = ["ErratumPanel", "plot_basin", "plot_erratum", "plot_field", "plot_gam
 def _save(fig: Figure, path: str | Path | None) -> None:
     if path is not None:
         with replacing(path) as tmp, rc_context({"hatch.linewidth": 1.2}):
-            fig.savefig(tmp, dpi=120, format="png")
+            savefig(fig, tmp, dpi=120, format="png")
 
 
 def _edges(centres: np.ndarray) -> np.ndarray:

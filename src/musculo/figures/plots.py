@@ -29,6 +29,7 @@ from matplotlib.ticker import MaxNLocator
 
 from ..errors import ParameterError
 from ..files import replacing
+from .saving import savefig
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
@@ -366,7 +367,7 @@ def save_figure(fig: Figure, path: str | Path, **kwargs) -> Path:
         )
     out.parent.mkdir(parents=True, exist_ok=True)
     with replacing(out) as tmp:
-        fig.savefig(tmp, format=fmt, **kwargs)
+        savefig(fig, tmp, format=fmt, **kwargs)
     return out
 
 

@@ -18,6 +18,7 @@ from matplotlib.patches import Patch
 
 from ..analysis.stability import DelayMargin, LoopEquilibrium, StabilityChart, StabilityResult
 from ..files import replacing
+from .saving import savefig
 
 __all__ = ["plot_chart", "plot_equilibrium", "plot_margin", "plot_stability"]
 
@@ -25,7 +26,7 @@ __all__ = ["plot_chart", "plot_equilibrium", "plot_margin", "plot_stability"]
 def _save(fig: Figure, path: str | Path | None) -> None:
     if path is not None:
         with replacing(path) as tmp:
-            fig.savefig(tmp, dpi=120, format="png")
+            savefig(fig, tmp, dpi=120, format="png")
 
 
 def _draw_margin(ax, margin: DelayMargin, delay_s: float | None = None) -> None:

@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from ..errors import ParameterError
 from ..files import replacing
 from .plots import save_figure
+from .saving import savefig
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..analysis.tune import Tuning
@@ -101,7 +102,7 @@ def plot_tuned(
         out = Path(path)
         out.parent.mkdir(parents=True, exist_ok=True)
         with replacing(out) as tmp:
-            fig.savefig(tmp, format=out.suffix.lstrip(".") or "png")
+            savefig(fig, tmp, format=out.suffix.lstrip(".") or "png")
     return fig
 
 

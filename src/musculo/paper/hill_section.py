@@ -31,6 +31,7 @@ from ..config.hill_params import ACTIVATIONS
 from ..config.load import load_scenario
 from ..config.registry import PAPER_CONTROLLERS, PAPER_SCENARIOS
 from ..errors import SetupWarning
+from ..figures.saving import savefig
 from ..files import replacing, write_text
 from ..run import simulate
 from ..sim.result import Result
@@ -121,7 +122,7 @@ def _table(sets: Mapping[str, Mapping[tuple[str, str], Result]], notes) -> list[
 
 def _save(fig: Figure, path: Path) -> None:
     with replacing(path) as tmp:
-        fig.savefig(tmp, format="png")
+        savefig(fig, tmp, format="png")
 
 
 def _endpoint_figure(sets, path: Path) -> None:
