@@ -73,7 +73,6 @@ def add(p) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     from ..config.load import load_scenario
-    from ..figures.sweep import plot_sweep
     from ..sweep.cluster import ChunksFailed
     from ..sweep.grid import expand_grid, parse_grid_option, study
     from ..sweep.runner import run_sweep
@@ -122,6 +121,8 @@ def execute(args: argparse.Namespace) -> int:
     diverged = sum(bool(r["diverged"]) for r in rows)
     print(f"wrote {out} ({len(rows)} runs, {diverged} diverged)")
     if args.plot:
+        from ..figures.sweep import plot_sweep  # matplotlib is loaded only for a figure
+
         png = out.with_suffix(".png")
         plot_sweep(rows, grid.axes, path=png, title=f"{scenario.name} / {kind}: {tag}", by=varying)
         print(f"wrote {png}")
@@ -130,7 +131,6 @@ def execute(args: argparse.Namespace) -> int:
 
 def sweep_chain(args: argparse.Namespace, the_plant) -> int:
     """``musculo sweep`` of a chain scenario on a chain model (``--grid`` only; here or on a cluster)."""
-    from ..figures.sweep import plot_sweep
     from ..sweep.chain_sweep import run_chain_sweep
     from ..sweep.cluster import ChunksFailed
     from ..sweep.grid import expand_grid, parse_grid_option
@@ -169,6 +169,8 @@ def sweep_chain(args: argparse.Namespace, the_plant) -> int:
     diverged = sum(bool(r["diverged"]) for r in rows)
     print(f"wrote {out} ({len(rows)} runs, {diverged} diverged)")
     if args.plot:
+        from ..figures.sweep import plot_sweep  # matplotlib is loaded only for a figure
+
         png = out.with_suffix(".png")
         plot_sweep(rows, grid.axes, path=png, title=f"{scenario.name} / {scenario.controller.kind}: grid")
         print(f"wrote {png}")
