@@ -84,26 +84,26 @@ def test_compiled_kernel_equals_uncompiled_code_bit_for_bit(tmp_path):
 
 
 def test_a_run_compiles_the_loop_of_its_own_muscle_model_only():
-    """The muscles bundle's type picks the loop's body: an ideal run compiles no Hill-type muscles' code."""
+    """The muscles bundle's type picks the loop's body: an ideal run compiles no Hill-type muscles' code.
+
+    One fresh process runs ideal muscles, then Hill-type ones, and says after each which loops
+    and whether the Hill step are compiled (or loaded from the cache) so far.
+    """
     code = (
-        "import sys, musculo\n"
+        "import musculo\n"
         "from musculo.physics._hill import hill_step\n"
         "from musculo.sim._loop import closed_loop\n"
         "sc = musculo.load_scenario('swing-up').with_overrides({'task.duration': 0.5})\n"
-        "if sys.argv[1] == 'hill':\n"
-        "    sc = sc.with_overrides({'muscles.hill': {}})\n"
-        "musculo.simulate(sc, 'proposed')\n"
-        "names = sorted({str(sig[3]).split('(')[0] for sig in closed_loop.signatures})\n"
-        "print(*names, 'hill_step' if hill_step.signatures else '-')\n"
+        "for muscles in ({}, {'muscles.hill': {}}):\n"
+        "    musculo.simulate(sc.with_overrides(muscles), 'proposed')\n"
+        "    names = sorted({str(sig[3]).split('(')[0] for sig in closed_loop.signatures})\n"
+        "    print(*names, 'hill_step' if hill_step.signatures else '-')\n"
     )
-    seen = {}
-    for model in ("ideal", "hill"):
-        out = subprocess.run(
-            [sys.executable, "-c", code, model], check=True, capture_output=True, text=True, timeout=600
-        )
-        seen[model] = out.stdout.split()
-    assert seen["ideal"] == ["IdealMuscles", "-"]  # one loop; on a cold cache no Hill step compiled either
-    assert seen["hill"][:1] == ["HillMuscles"] and len(seen["hill"]) == 2
+    command = [sys.executable, "-c", code]
+    out = subprocess.run(command, check=True, capture_output=True, text=True, timeout=600)
+    ideal, hill = (line.split() for line in out.stdout.splitlines())
+    assert ideal == ["IdealMuscles", "-"]  # one loop; on a cold cache no Hill step compiled either
+    assert hill[:2] == ["HillMuscles", "IdealMuscles"] and len(hill) == 3  # the Hill run added its own
 
 
 def replay_controller(result, scenario, ctrl):
