@@ -25,6 +25,15 @@ def savefig(fig: Figure, target: Any, **kwargs) -> None:
     """``fig.savefig(target, **kwargs)``, with a constrained layout computed once for a PNG.
 
     Any other figure, format or a ``bbox_inches`` goes to ``fig.savefig`` as it is.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure to write; its layout engine and resolution are as they were afterwards.
+    target : str, path or file-like
+        Where ``savefig`` writes it.
+    **kwargs
+        ``savefig``'s own keywords; ``format`` (``"png"``) and ``dpi`` are those of the file.
     """
     engine = fig.get_layout_engine()
     fmt = str(kwargs.get("format") or "").lower()
