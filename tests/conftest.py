@@ -121,6 +121,20 @@ def _check_csv(path):
     return rows
 
 
+def _check_trajectory(path, width=16):
+    """A run's trajectory: a header of ``width`` names, then at least one row of ``width`` numbers."""
+    import numpy as np
+
+    with path.open(encoding="utf-8", newline="") as fh:
+        header = fh.readline()
+        assert header.endswith("\n") and len(header.rstrip("\n").split(",")) == width, f"{path}: header"
+        try:
+            data = np.loadtxt(fh, delimiter=",", ndmin=2)  # every row as wide, every value a number
+        except ValueError as exc:
+            raise AssertionError(f"{path}: {exc}") from None
+    assert data.shape[0] >= 1 and data.shape[1] == width, f"{path}: {data.shape}"
+
+
 def whole_files(folder):
     """Check that every file under ``folder`` is whole; return them by suffix (see ``check_whole``)."""
     import json
@@ -140,11 +154,10 @@ def whole_files(folder):
         assert not path.name.startswith("."), f"stray hidden file {path}"
         kind = path.suffix.lstrip(".")
         seen.setdefault(kind, []).append(path)
-        if kind == "csv":
-            rows = _check_csv(path)
-            if path.name == "trajectory.csv":
-                assert len(rows) > 1 and all(len(r) == 16 for r in rows)
-                [float(v) for r in rows[1:] for v in r]
+        if kind == "csv" and path.name == "trajectory.csv":
+            _check_trajectory(path)
+        elif kind == "csv":
+            _check_csv(path)
         elif kind == "json":
             json.loads(path.read_text(encoding="utf-8"))
         elif kind == "png":
