@@ -256,10 +256,11 @@ def auto_internal_force(
             "(internal_force = 'auto'): another muscle arrangement or target is needed",
             field="muscles",
         )
+    inside_jac = np.hstack([-A, np.zeros((len(r), 1))])  # constant: the constraints are linear in c
     inside = {
         "type": "ineq",
         "fun": lambda y: r - A @ y[:d],
-        "jac": lambda y: np.hstack([-A, np.zeros((len(r), 1))]),
+        "jac": lambda y: inside_jac.copy(),
     }
     rho = float(np.linalg.norm(c_min))
     if rho > radius * (1.0 + 1e-9):
@@ -301,23 +302,31 @@ def auto_internal_force(
         t = y[d]
         return np.array([K[0, 0] - t, K[1, 1] - t, (K[0, 0] - t) * (K[1, 1] - t) - K[0, 1] ** 2])
 
+    g11, g22, g12 = G[:, 0, 0], G[:, 1, 1], G[:, 0, 1]
+    # the Jacobians are filled in place of np.r_, which cost a fifth of the search
+    psd_rows = np.empty((3, d + 1))
+    psd_rows[0, :d], psd_rows[1, :d], psd_rows[:2, d] = g11, g22, -1.0
+
     def psd_jac(y):
         K = stiffness(y[:d])
         a, c = K[0, 0] - y[d], K[1, 1] - y[d]
-        g11, g22, g12 = G[:, 0, 0], G[:, 1, 1], G[:, 0, 1]
-        return np.array(
-            [
-                np.r_[g11, -1.0],
-                np.r_[g22, -1.0],
-                np.r_[g11 * c + a * g22 - 2.0 * K[0, 1] * g12, -(a + c)],
-            ]
-        )
+        out = psd_rows.copy()
+        out[2, :d] = g11 * c + a * g22 - 2.0 * K[0, 1] * g12
+        out[2, d] = -(a + c)
+        return out
+
+    def sphere_jac(y):
+        out = np.zeros((1, d + 1))
+        out[0, :d] = 2 * y[:d]
+        return out
 
     sphere = {
         "type": "eq",
         "fun": lambda y: np.array([y[:d] @ y[:d] - radius**2]),
-        "jac": lambda y: np.r_[2 * y[:d], 0.0][None, :],
+        "jac": sphere_jac,
     }
+    objective_jac = np.zeros(d + 1)
+    objective_jac[d] = -1.0
     best, best_t = None, -math.inf
     scale = max(radius, 1.0)
     for c0 in starts:
@@ -325,7 +334,7 @@ def auto_internal_force(
         res = minimize(
             lambda y: -y[d],
             y0,
-            jac=lambda y: np.r_[np.zeros(d), -1.0],
+            jac=lambda y: objective_jac.copy(),
             constraints=[sphere, inside, {"type": "ineq", "fun": psd, "jac": psd_jac}],
             method="SLSQP",
             options={"maxiter": 300, "ftol": 1e-12},
