@@ -352,16 +352,30 @@ def slsqp_optimum(W, g, lo, hi, K0, Ku, starts):
         (a, b), (_, c) = S(x) - x[-1] * np.eye(2)
         return np.array([a, c, a * c - b * b])
 
+    def psd_jac(x):  # exact derivatives: S is affine in y, t enters on the diagonal
+        (a, b), (_, c) = S(x) - x[-1] * np.eye(2)
+        da, db, dc = M[:, 0, 0], M[:, 0, 1], M[:, 1, 1]
+        return np.array(
+            [np.append(da, -1.0), np.append(dc, -1.0), np.append(da * c + a * dc - 2 * b * db, -(a + c))]
+        )
+
+    r = N.shape[1]
+    bounds_jac = np.vstack([np.hstack([N, np.zeros((len(lo), 1))]), np.hstack([-N, np.zeros((len(lo), 1))])])
+    objective_jac = np.append(np.zeros(r), -1.0)
     constraints = [
-        {"type": "ineq", "fun": psd},
-        {"type": "ineq", "fun": lambda x: np.r_[u0 + N @ x[:-1] - lo, hi - u0 - N @ x[:-1]]},
+        {"type": "ineq", "fun": psd, "jac": psd_jac},
+        {
+            "type": "ineq",
+            "fun": lambda x: np.concatenate([u0 + N @ x[:-1] - lo, hi - u0 - N @ x[:-1]]),
+            "jac": lambda x: bounds_jac,
+        },
     ]
     best = -np.inf
     for p in starts:
         y = N.T @ (p - u0)
         x0 = np.r_[y, np.linalg.eigvalsh(S(np.r_[y, 0.0]))[0] - 1.0]
-        res = minimize(lambda x: -x[-1], x0, method="SLSQP", constraints=constraints,
-                       options={"ftol": 1e-12, "maxiter": 500})
+        res = minimize(lambda x: -x[-1], x0, jac=lambda x: objective_jac, method="SLSQP",
+                       constraints=constraints, options={"ftol": 1e-12, "maxiter": 500})
         u = u0 + N @ res.x[:-1]
         if np.all(u >= lo - 1e-9 * (hi - lo)) and np.all(u <= hi + 1e-9 * (hi - lo)):
             best = max(best, float(np.linalg.eigvalsh(S(res.x))[0]))
