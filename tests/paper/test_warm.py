@@ -25,6 +25,8 @@ def steps(monkeypatch):
         return run
 
     monkeypatch.setattr(_warm, "STEPS", {name: step(name) for name in (*_warm.BEFORE, *_warm.AFTER)})
+    # main() runs in this process here: the kernel must not be told to kill it with its parent
+    monkeypatch.setattr(_warm, "_killed_with_parent", lambda: None)
     return done
 
 
@@ -36,6 +38,15 @@ def test_the_steps_that_call_the_loop_wait_until_it_is_compiled(monkeypatch, ste
     monkeypatch.setattr(sys, "stdin", io.StringIO("ready\n"))
     assert _warm.main() == 0
     assert steps == [*_warm.BEFORE, *_warm.AFTER]
+
+
+def test_a_process_whose_parent_is_gone_before_it_starts_runs_nothing(monkeypatch, steps):
+    """The reproduction passes its own id: a second process that starts after it was killed ends at once
+    (it took the parent it was given to, init, for its own and ran every step)."""
+    monkeypatch.setattr(sys, "stdin", io.StringIO("ready\n"))
+    assert _warm.main(os.getppid()) == 0 and steps == [*_warm.BEFORE, *_warm.AFTER]
+    steps.clear()
+    assert _warm.main(os.getpid()) == 0 and steps == []  # any id but its parent's: that one is gone
 
 
 def test_a_warm_cache_needs_no_second_process():

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -98,15 +99,37 @@ def _end_with(parent: int) -> None:
     os._exit(0)
 
 
-def main() -> int:
+def _killed_with_parent() -> None:
+    """On Linux, have the kernel kill this process the moment its parent ends.
+
+    The thread of :func:`_end_with` checks only between Python steps, and numba
+    holds the interpreter for seconds while LLVM compiles: a killed
+    reproduction's second process went on compiling until the step was over.
+    Elsewhere (or where ``prctl`` is not found) that thread alone ends it.
+    """
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+
+
+def main(parent: int | None = None) -> int:
     """The second process: :data:`BEFORE`, then, after a line on standard input, :data:`AFTER`.
 
-    It ends when its parent does (a killed reproduction leaves no process behind).
+    It ends when its parent does (a killed reproduction leaves no process behind): ``parent`` is the
+    reproduction's process id, which a parent killed before this line ran no longer is (default: the
+    parent it has now).
     """
     import warnings
 
     warnings.simplefilter("ignore")
-    threading.Thread(target=_end_with, args=(os.getppid(),), daemon=True).start()
+    parent = os.getppid() if parent is None else int(parent)
+    _killed_with_parent()
+    if os.getppid() != parent:  # killed while this process started
+        return 0
+    threading.Thread(target=_end_with, args=(parent,), daemon=True).start()
     for name in BEFORE:
         _step(name)
     if not sys.stdin.readline():  # the reproduction ended (or was killed) first
@@ -158,9 +181,10 @@ class Warmer:
 
         if config.DISABLE_JIT or cached():  # nothing to compile, or nothing left to
             return self
+        code = f"import sys; from {__name__} import main; sys.exit(main({os.getpid()}))"  # this process's id
         try:
             self._process = subprocess.Popen(
-                [sys.executable, "-c", "import sys; from musculo.paper._warm import main; sys.exit(main())"],
+                [sys.executable, "-c", code],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.DEVNULL,
