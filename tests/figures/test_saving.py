@@ -57,8 +57,21 @@ def test_the_figure_keeps_its_layout_and_resolution(runs, tmp_path):
     assert not np.allclose(fig.axes[0].get_position().bounds, first)
 
 
-def test_other_formats_are_matplotlibs_own(runs):
+def test_other_formats_and_canvases_are_matplotlibs_own(runs):
+    from matplotlib.backends.backend_svg import FigureCanvasSVG
+
     fig = plot_path(runs)
     out = io.BytesIO()
     savefig(fig, out, format="svg")
     assert out.getvalue().lstrip().startswith(b"<?xml")
+    # a figure another renderer draws is laid out by matplotlib, with that renderer's text
+    fig = plot_path(runs)
+    FigureCanvasSVG(fig)
+    engine = fig.get_layout_engine()
+    ours, theirs = io.BytesIO(), io.BytesIO()
+    savefig(fig, ours, format="png")
+    assert fig.get_layout_engine() is engine
+    other = plot_path(runs)
+    FigureCanvasSVG(other)
+    other.savefig(theirs, format="png")
+    assert ours.getvalue() == theirs.getvalue()

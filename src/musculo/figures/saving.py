@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from matplotlib import rcParams
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.layout_engine import ConstrainedLayoutEngine
 
@@ -24,7 +25,8 @@ _RASTER = frozenset({"png"})
 def savefig(fig: Figure, target: Any, **kwargs) -> None:
     """``fig.savefig(target, **kwargs)``, with a constrained layout computed once for a PNG.
 
-    Any other figure, format or a ``bbox_inches`` goes to ``fig.savefig`` as it is.
+    Any other figure (one drawn by another renderer than Agg, whose text it would be laid out
+    with), format or a ``bbox_inches`` goes to ``fig.savefig`` as it is.
 
     Parameters
     ----------
@@ -39,6 +41,7 @@ def savefig(fig: Figure, target: Any, **kwargs) -> None:
     fmt = str(kwargs.get("format") or "").lower()
     if (
         not isinstance(engine, ConstrainedLayoutEngine)
+        or not isinstance(fig.canvas, FigureCanvasAgg)
         or fmt not in _RASTER
         or kwargs.get("bbox_inches", rcParams["savefig.bbox"]) is not None
         or getattr(fig, "_layout_engine", None) is not engine
