@@ -24,7 +24,7 @@ from pathlib import Path
 from numba import njit
 from numba.core.errors import NumbaIRAssumptionWarning
 
-from ._sources import compiled_digest
+from ._sources import PACKAGE, compiled_digest, package_digest
 from .files import write_text
 
 __all__ = ["cache_index", "cached_signatures", "jit"]
@@ -32,13 +32,14 @@ __all__ = ["cache_index", "cached_signatures", "jit"]
 _STAMP = "musculo-sources.sha256"
 
 
-def _drop_stale_cache(package: Path = Path(__file__).parent) -> bool:
+def _drop_stale_cache(package: Path = PACKAGE) -> bool:
     """Delete the package's numba cache if the compiled sources changed; True if it did.
 
     Failures (a read-only installation) are ignored: numba then caches
-    elsewhere or not at all, which is slower but never wrong.
+    elsewhere or not at all, which is slower but never wrong. This package's
+    digest is the one the process reads once (:func:`musculo._sources.package_digest`).
     """
-    digest = compiled_digest(package)
+    digest = package_digest() if package == PACKAGE else compiled_digest(package)
     stamp = package / "__pycache__" / _STAMP
     try:
         if stamp.read_text() == digest:
