@@ -319,6 +319,20 @@ def reproduction(tmp_path_factory):
     return Reproduction(out, status, stdout.getvalue(), stderr.getvalue(), kills)
 
 
+def _report_section(out: Path, heading: str) -> list[str]:
+    """The lines of ``out/report.md`` from the line ``heading`` (a ``## `` heading) to the next ``## ``."""
+    report = (out / "report.md").read_text()
+    start = report.index(f"\n{heading}\n") + 1
+    end = report.find("\n## ", start)
+    return report[start : end if end >= 0 else len(report)].splitlines()
+
+
+@pytest.fixture(scope="session")
+def report_section():
+    """``report_section(out, heading)``: the lines of the section ``heading`` of ``out/report.md``."""
+    return _report_section
+
+
 def pytest_collection_modifyitems(config, items):
     """Under pytest-xdist (``-n``), every test of the one session's reproduction runs on one worker.
 

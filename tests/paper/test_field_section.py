@@ -61,16 +61,17 @@ def test_printed_row5_makes_the_swing_up_target_a_saddle_the_corrected_one_a_min
     np.testing.assert_allclose(corrected["eigs"], eq.stiffness_eigs, rtol=1e-10)
 
 
-def test_the_field_section_writes_its_figures_and_states_its_numbers(reproduction, paper_runs):
+def test_the_field_section_writes_its_figures_and_states_its_numbers(
+    reproduction, report_section, paper_runs
+):
     """The reproduction's field section (the session's ``musculo reproduce``): its files and numbers."""
     import re
     from pathlib import Path
 
     assert reproduction.status == 0, reproduction.stderr
     out = reproduction.out
-    report = (out / "report.md").read_text()
-    start = report.rindex("\n## ", 0, report.index("(`field-map.csv`)")) + 1  # the section's heading
-    lines = report[start : report.index("\n## ", start)].splitlines()
+    lines = report_section(out, "## Where the feed-forward alone holds the arm")
+    assert any("(`field-map.csv`)" in line for line in lines)
     # the report's map is the README's: the same grid, the same stable halves
     prose = " ".join(" ".join(lines).split())
     readme = " ".join((Path(__file__).resolve().parents[2] / "README.md").read_text().split())

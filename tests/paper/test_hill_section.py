@@ -20,13 +20,11 @@ HEADING = "## Hill-type muscles (MuJoCo's muscle model)"
 
 
 @pytest.fixture(scope="module")
-def section(reproduction):
+def section(reproduction, report_section):
     """The Hill-type muscles' section of the session's ``musculo reproduce``: (folder, its lines,
     the progress lines it said)."""
     assert reproduction.status == 0, reproduction.stderr
-    report = (reproduction.out / "report.md").read_text()
-    start = report.index(f"\n{HEADING}\n") + 1
-    lines = report[start : report.index("\n## ", start)].splitlines()
+    lines = report_section(reproduction.out, HEADING)
     progress = reproduction.stderr.splitlines()
     said = [line for line in progress if "Hill-type muscles" in line or "hill-" in line]
     return reproduction.out, lines, said
