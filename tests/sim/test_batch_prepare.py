@@ -158,3 +158,31 @@ def test_believed_lengths_share_a_plan_by_their_values():
     for s, run in zip((sc, again, other), runs, strict=True):
         assert packed(run) == packed(prepare(s, ctl))
     assert not np.array_equal(runs[2].arm_hat, runs[0].arm_hat)
+
+
+def test_preparing_leaves_the_garbage_collector_as_it_found_it():
+    """The collector is off while a batch is prepared, and as it was after, also after a refusal."""
+    import gc
+
+    seen = []
+    real = batch._prepare_one
+
+    def spy(*args):
+        seen.append(gc.isenabled())
+        return real(*args)
+
+    overrides = [{"estimate.mass": [1.2, 1.0]}, {"estimate.mass": [1.3, 1.0]}]
+    was = gc.isenabled()
+    try:
+        batch._prepare_one = spy
+        for enabled in (True, False):
+            (gc.enable if enabled else gc.disable)()
+            assert len(prepare_runs("swing-up", overrides)) == 2
+            assert gc.isenabled() is enabled
+            with pytest.raises(musculo.ScenarioError, match=r"^overrides\[1\]\.estimate\.mass: "):
+                prepare_runs("swing-up", [overrides[0], {"estimate.mass": [1.2, "heavy"]}])
+            assert gc.isenabled() is enabled
+    finally:
+        batch._prepare_one = real
+        (gc.enable if was else gc.disable)()
+    assert seen and not any(seen)

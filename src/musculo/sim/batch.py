@@ -34,6 +34,7 @@ the cores as the built-in runs do.
 from __future__ import annotations
 
 import csv
+import gc
 import io
 import math
 import re
@@ -653,13 +654,31 @@ def prepare_runs(
     plans: dict = {}
     runs = []
     # each note of the runs' preparing is said once, with the count of runs it concerns
-    with batch_notes() as notes:
+    with batch_notes() as notes, _collector_paused():
         for i, override in enumerate(checked):
             with notes.run():
                 runs.append(_prepare_one(base, direct, records, plans, kind, plant, own, i, override))
             if progress is not None:
                 progress(i + 1, total)
     return runs
+
+
+@contextmanager
+def _collector_paused():
+    """Python's cyclic garbage collector off inside, back as it was after.
+
+    The records a batch builds (a scenario and its tables per run) all live
+    until the batch is done, and they hold no cycles: the collections their
+    allocation sets off would only walk them, and every other object of the
+    process, again and again (a tenth of the time of preparing 2,000 runs).
+    """
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 #: Override keys laid on the records of a batch's base scenario directly: each value checked by the
