@@ -9,6 +9,7 @@ arm can be is refused.
 import dataclasses
 import glob
 import math
+import random
 from pathlib import Path
 
 import pytest
@@ -241,3 +242,43 @@ def test_a_summary_shows_a_huge_tension_in_a_few_digits():
     line = next(ln for ln in huge.summary().splitlines() if "tension" in ln)
     assert "e+302 N" in line and len(line) < 80, line
     assert r.summary() == dataclasses.replace(r, _metrics_cache={}).summary()  # ordinary numbers unchanged
+
+
+def test_a_geometry_that_reached_one_arm_is_still_refused_on_a_shorter_one():
+    """A geometry remembers its farthest site, not a verdict: each arm it is checked on is judged."""
+    geometry = musculo.MuscleGeometry.paper(a=0.6)  # insertions 0.6 m from their joints
+    geometry.check_reach((0.315, 0.234))  # within 2 (L1 + L2) = 1.098 m
+    with pytest.raises(MusculoError, match=r"^muscles\.a: .* within 2 \(L1 \+ L2\) = 0\.5 m"):
+        geometry.check_reach((0.125, 0.125))
+    farthest = max(math.hypot(*site) for m in geometry.muscles for site in (m.origin, m.insertion))
+    limit = farthest / SITE_REACH
+    geometry.check_reach((limit / 2, limit / 2))  # at the bound: allowed
+    with pytest.raises(MusculoError, match=r"^muscles\.a: "):
+        geometry.check_reach((limit / 2 * (1 - 1e-12), limit / 2))
+
+
+def test_whole_periods_remembers_counts_and_never_a_refusal():
+    from musculo.config.checks import _whole_periods, whole_periods
+
+    assert whole_periods("controller.delay", 0.3, 0.001, allow_zero=True) == 300
+    assert whole_periods("controller.delay", 0.3, 0.001, allow_zero=True) == 300
+    for _ in range(2):  # refused each time, naming the field of each call
+        with pytest.raises(MusculoError, match=r"^controller\.delay: 0\.0003 s is not a whole number"):
+            whole_periods("controller.delay", 0.0003, 0.001, allow_zero=True)
+    assert whole_periods("controller.delay", 0.0, 0.001, allow_zero=True) == 0
+    with pytest.raises(MusculoError, match=r"^controller\.camera_period: "):
+        whole_periods("controller.camera_period", 0.0, 0.001, allow_zero=False)
+    rng = random.Random(3)
+    for _ in range(300):
+        period = rng.choice((0.001, 0.002, 0.0005, 1 / 3))
+        value = rng.choice((rng.randint(0, 500) * period, rng.uniform(0, 1), -period, 0.0, -0.0))
+        for allow_zero in (True, False):
+            try:
+                expected = _whole_periods("d", value, period, allow_zero=allow_zero)
+            except MusculoError as exc:
+                with pytest.raises(MusculoError) as again:
+                    whole_periods("d", value, period, allow_zero=allow_zero)
+                assert str(again.value) == str(exc)
+            else:
+                assert whole_periods("d", value, period, allow_zero=allow_zero) == expected
+                assert type(whole_periods("d", value, period, allow_zero=allow_zero)) is int

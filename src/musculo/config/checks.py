@@ -207,7 +207,31 @@ def four(name: str, value) -> tuple[float, float, float, float]:
 
 
 def whole_periods(name: str, value: float, period: float, *, allow_zero: bool) -> int:
-    """``value`` (s) as a whole number of control periods of ``period`` s, or raise naming ``name``."""
+    """``value`` (s) as a whole number of control periods of ``period`` s, or raise naming ``name``.
+
+    The counts found are remembered by the numbers (a scenario asks for each
+    of its controllers' delays every time it is built); a refusal is not.
+    """
+    key = (type(value), value, type(period), period, allow_zero)
+    try:
+        return _WHOLE_PERIODS[key]
+    except KeyError:
+        pass
+    except TypeError:  # a value that is no key (an array) is refused below
+        key = None
+    n = _whole_periods(name, value, period, allow_zero=allow_zero)
+    if key is not None:
+        if len(_WHOLE_PERIODS) >= 1024:
+            _WHOLE_PERIODS.clear()
+        _WHOLE_PERIODS[key] = n
+    return n
+
+
+#: The counts :func:`whole_periods` found, by (type, value, type, period, allow_zero).
+_WHOLE_PERIODS: dict = {}
+
+
+def _whole_periods(name: str, value: float, period: float, *, allow_zero: bool) -> int:
     ratio = value / period
     if not math.isfinite(ratio) or abs(ratio) > 2.0**53:
         raise ParameterError(

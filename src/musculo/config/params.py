@@ -282,7 +282,12 @@ class MuscleGeometry:
 
     @property
     def names(self) -> tuple[str, ...]:
-        return tuple(m.name for m in self.muscles)
+        """The muscles' names, in order (built once per geometry)."""
+        names = self.__dict__.get("_names")
+        if names is None:
+            names = tuple(m.name for m in self.muscles)
+            object.__setattr__(self, "_names", names)
+        return names
 
     @classmethod
     def paper(
@@ -349,6 +354,8 @@ class MuscleGeometry:
             (``muscles.h``), or the explicit site (``muscles.sites[3].origin``).
         """
         limit = SITE_REACH * (length[0] + length[1])
+        if self._farthest_site() <= limit:
+            return
         for j, m in enumerate(self.muscles):
             for e, (end, body) in enumerate((("origin", m.origin_body), ("insertion", m.insertion_body))):
                 x, y = getattr(m, end)
@@ -366,6 +373,18 @@ class MuscleGeometry:
                     value = offsets[key][i]
                     raise ParameterError(f"{value:.6g} m ({key}[{i}]) {problem}", field=f"{table}.{key}")
                 raise ParameterError(f"{[x, y]} m {problem}", field=f"{table}.sites[{j}].{end}")
+
+    def _farthest_site(self) -> float:
+        """The largest distance of a site from the joint its body turns about, m (found once per geometry).
+
+        Each site's distance is the ``math.hypot`` :meth:`check_reach` compares, so a geometry
+        whose farthest site is within the limit has every site within it.
+        """
+        farthest = self.__dict__.get("_farthest")
+        if farthest is None:
+            farthest = max(math.hypot(*getattr(m, end)) for m in self.muscles for end in ("origin", "insertion"))
+            object.__setattr__(self, "_farthest", farthest)
+        return farthest
 
     def offsets_table(self) -> dict | None:
         """The ``[muscles]`` table of the paper offsets this was built from (None for explicit sites)."""

@@ -8,6 +8,7 @@ variants from dotted keys as a sweep gives them.
 
 from __future__ import annotations
 
+import functools
 import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -27,6 +28,12 @@ __all__ = ["Scenario"]
 #: and noise of SPEC sec. 11), so that a scenario that does not use them has the
 #: dict form, and the files, it had before they existed.
 _LEFT_OUT_AT_DEFAULT = frozenset({"camera_noise", "seed"})
+
+
+@functools.lru_cache(maxsize=256)
+def _one_line(text: str) -> bool:
+    """Whether ``text`` has no control character (a line break, a tab, an escape): one line of text."""
+    return not any(unicodedata.category(c)[0] == "C" for c in text)
 
 
 @dataclass(frozen=True)
@@ -85,7 +92,7 @@ class Scenario:
             text = getattr(self, key)
             if not isinstance(text, str):
                 raise ScenarioError(f"expected a string, got {text!r}", field=key)
-            if key == "name" and any(unicodedata.category(c)[0] == "C" for c in text):
+            if key == "name" and not _one_line(text):
                 raise ScenarioError(f"must be one line of printable text, got {text!r}", field=key)
         if self.muscles is None:
             object.__setattr__(self, "muscles", MuscleGeometry.paper(length1=self.arm.length[0]))
