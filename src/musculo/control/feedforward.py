@@ -328,6 +328,21 @@ def holding_tension(W_d: np.ndarray, torque: np.ndarray) -> float:
     return float(np.max(push[pushing] / support))
 
 
+def _pushing(uf: np.ndarray) -> tuple[bool, float]:
+    """Whether a tension of ``uf`` (N) is below ``-tol``, and ``tol = 1e-9 max(1, max |u_f|)`` (N).
+
+    A few numbers: Python's min and max answer quicker than numpy's
+    reductions, with the same floats; with a NaN, numpy's way (a NaN is
+    no push, and leaves ``tol`` at 1e-9).
+    """
+    values = uf.ravel().tolist()
+    if values and all(v == v for v in values):
+        tol = 1e-9 * max(1.0, -min(values), max(values))
+        return min(values) < -tol, tol
+    tol = 1e-9 * max(1.0, float(np.abs(uf).max()))
+    return bool(np.any(uf < -tol)), tol
+
+
 def check_feedforward(uf, W_d, g_hat, controller: ControllerConfig, names, *, g_hold=None) -> None:
     """Refuse a u_f that asks a muscle to push; warn when alpha_max cannot hold the target.
 
@@ -359,8 +374,8 @@ def check_feedforward(uf, W_d, g_hat, controller: ControllerConfig, names, *, g_
         tension that holding x_d against gravity needs with pull-only muscles.
     """
     uf = np.asarray(uf, dtype=float)
-    tol = 1e-9 * max(1.0, float(np.abs(uf).max()))
-    if np.any(uf < -tol):
+    pushing, tol = _pushing(uf)
+    if pushing:
         j = int(np.argmin(uf))
         what = f"the feed-forward tension u_f of muscle {names[j]!r} at x_d is {uf[j]:.4g} N"
         what += ", but muscles only pull"
