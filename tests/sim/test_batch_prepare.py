@@ -112,6 +112,12 @@ def test_runs_of_a_grid_share_their_records_but_no_other_values():
     assert runs[0].controller is not runs[1].controller
     signs = prepare_runs(base, [{"controller.kp": [0.0, 9.0]}, {"controller.kp": [-0.0, 9.0]}])
     assert [np.copysign(1.0, r.controller.kp[0]) for r in signs] == [1.0, -1.0]
+    # values that are equal but not the same to a record: each its own key (plain floats take a quick way)
+    apart = [[0.0, 9.0], [-0.0, 9.0], [1, 9.0], [True, 9.0], [np.float64(1.0), 9.0], [1.0, 9.0], (1.0, 9.0)]
+    apart += [[[1.0], 9.0], [1.0, 9.0, 2.0], []]
+    keys = [batch._frozen(v) for v in apart]
+    assert len(set(keys)) == len(keys) - 1 and keys[5] == keys[6]  # a list and a tuple: one value
+    assert keys[5] == (list, ((float, (1.0).hex()), (float, (9.0).hex())))
 
 
 def test_runs_that_share_their_records_share_their_plan_and_nothing_else():

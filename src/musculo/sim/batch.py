@@ -520,26 +520,22 @@ class BatchNotes:
         self._others: list = []  # other warnings (numpy's, ...): said once each, as they were
         self._where: dict[tuple, tuple[str, int]] = {}  # (class, field): where first said
 
-    @contextmanager
-    def run(self):
-        """Collect what is said inside as the notes of the next run."""
-        if self._caught is None:
-            yield
-            return
-        start = len(self._caught)
-        try:
-            yield
-        finally:
-            said = self._caught[start:]
-            del self._caught[start:]
-            notes = []
-            for w in said:
-                if isinstance(w.message, MusculoWarning):
-                    notes.append(w.message)
-                    self._where.setdefault((w.category, w.message.field), (w.filename, w.lineno))
-                else:
-                    self._others.append(w)
-            self.per_run.append(notes)
+    def run(self) -> _RunNotes:
+        """Collect what is said inside (a ``with`` block) as the notes of the next run."""
+        return _RunNotes(self)
+
+    def _collect(self, start: int) -> None:
+        """The warnings caught from ``start`` on: the notes of the next run, and the other warnings."""
+        said = self._caught[start:]
+        del self._caught[start:]
+        notes = []
+        for w in said:
+            if isinstance(w.message, MusculoWarning):
+                notes.append(w.message)
+                self._where.setdefault((w.category, w.message.field), (w.filename, w.lineno))
+            else:
+                self._others.append(w)
+        self.per_run.append(notes)
 
     def say(self) -> None:
         """Say the collected notes, grouped (:func:`grouped_notes`), and the other warnings once each."""
@@ -568,6 +564,26 @@ def _say(message, category, filename: str, lineno: int, source=None) -> None:
             warnings.warn_explicit(message, category, filename, lineno, name, source=source)
             return
     warnings.warn_explicit(message, category, filename, lineno, source=source)
+
+
+class _RunNotes:
+    """The ``with`` block of one run's notes (:meth:`BatchNotes.run`): a class, as it is entered once per
+    run of a batch, where a generator's context manager costs a few microseconds more."""
+
+    __slots__ = ("_notes", "_start")
+
+    def __init__(self, notes: BatchNotes):
+        self._notes = notes
+        self._start = None
+
+    def __enter__(self) -> None:
+        caught = self._notes._caught
+        self._start = None if caught is None else len(caught)
+
+    def __exit__(self, *exc) -> bool:
+        if self._start is not None:
+            self._notes._collect(self._start)
+        return False
 
 
 @contextmanager
@@ -716,6 +732,9 @@ def _frozen(value):
     array) is no key.
     """
     if isinstance(value, (list, tuple)):
+        floats = [(float, v.hex()) for v in value if type(v) is float]
+        if len(floats) == len(value):  # plain floats (the common case) at once: the same key
+            return (list, tuple(floats))
         return (list, tuple(_frozen(v) for v in value))
     if isinstance(value, float):
         return (type(value), value.hex())
