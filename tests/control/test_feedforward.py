@@ -20,14 +20,8 @@ def test_the_push_check_gives_numpys_verdict_and_tolerance_to_the_bit():
     cases = [np.array([200.0, 100.0, -2.1e-7, 50.0]), np.array([200.0, -1.9e-7, 50.0])]  # either side of tol
     for _ in range(2000):
         n = rng.randint(1, 9)
-        cases.append(
-            np.array(
-                [
-                    rng.choice(specials) if rng.random() < 0.15 else rng.uniform(-1, 1) * 10 ** rng.uniform(-12, 3)
-                    for _ in range(n)
-                ]
-            )
-        )
+        draw = [rng.uniform(-1, 1) * 10 ** rng.uniform(-12, 3) for _ in range(n)]
+        cases.append(np.array([rng.choice(specials) if rng.random() < 0.15 else x for x in draw]))
     verdicts = set()
     for uf in cases:
         mine, theirs = _pushing(uf), numpys(uf)

@@ -382,7 +382,7 @@ class MuscleGeometry:
         """
         farthest = self.__dict__.get("_farthest")
         if farthest is None:
-            farthest = max(math.hypot(*getattr(m, end)) for m in self.muscles for end in ("origin", "insertion"))
+            farthest = max(math.hypot(*site) for m in self.muscles for site in (m.origin, m.insertion))
             object.__setattr__(self, "_farthest", farthest)
         return farthest
 
