@@ -166,7 +166,7 @@ def test_believed_lengths_share_a_plan_by_their_values():
     assert not np.array_equal(runs[2].arm_hat, runs[0].arm_hat)
 
 
-def test_preparing_leaves_the_garbage_collector_as_it_found_it():
+def test_preparing_leaves_the_garbage_collector_as_it_found_it(monkeypatch):
     """The collector is off while a batch is prepared, and as it was after, also after a refusal."""
     import gc
 
@@ -177,10 +177,10 @@ def test_preparing_leaves_the_garbage_collector_as_it_found_it():
         seen.append(gc.isenabled())
         return real(*args)
 
+    monkeypatch.setattr(batch, "_prepare_one", spy)
     overrides = [{"estimate.mass": [1.2, 1.0]}, {"estimate.mass": [1.3, 1.0]}]
     was = gc.isenabled()
     try:
-        batch._prepare_one = spy
         for enabled in (True, False):
             (gc.enable if enabled else gc.disable)()
             assert len(prepare_runs("swing-up", overrides)) == 2
@@ -189,6 +189,5 @@ def test_preparing_leaves_the_garbage_collector_as_it_found_it():
                 prepare_runs("swing-up", [overrides[0], {"estimate.mass": [1.2, "heavy"]}])
             assert gc.isenabled() is enabled
     finally:
-        batch._prepare_one = real
         (gc.enable if was else gc.disable)()
     assert seen and not any(seen)
