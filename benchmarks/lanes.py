@@ -6,7 +6,8 @@ to 2 cm, half with the proposed controller and half feed-forward only. Each
 round, interleaved, measures:
 
 1. ``musculo.simulate()`` of some of those runs, one after another: its cost
-   per control step (CPU time of this thread, ``time.thread_time``);
+   per control step (CPU time of this thread, ``time.thread_time``); and the
+   same of runs like those of (5), the proposed controller with each delay;
 2. ``run_prepared`` of all the runs (validated beforehand) on one thread:
    CPU time per run-step; the runs of one shape run side by side in lanes;
 3. the same on all cores: wall time x cores per run-step (the cost per core
@@ -26,8 +27,9 @@ round, interleaved, measures:
 6. ``run_prepared`` of those runs, prepared beforehand, on all cores (wall
    time x cores per run-step, and CPU time of its threads per run-step).
 
-It prints the medians over the rounds and the ratios of (2) to (6) to (1);
-the README quotes the ratios. The machine may be shared: the ratios of
+It prints the medians over the rounds and the ratios of (2) to (6) to (1),
+then those of (5) and (6) to simulate() of runs like theirs; the README
+quotes the ratios. The machine may be shared: the ratios of
 one round are of numbers measured seconds apart, and the median of the
 rounds is what counts.
 
@@ -128,14 +130,18 @@ def main(argv=None) -> int:
         (musculo.load_scenario("swing-up").with_overrides(items[i]), c)
         for i, c in ((0, "proposed"), (1, "feedforward"))
     ]
+    # the public call's own kind of run: the proposed controller, one of each delay
+    public_singles = [
+        (musculo.load_scenario("swing-up").with_overrides(public[i]), "proposed") for i in range(len(DELAYS))
+    ]
     cores = numba.config.NUMBA_NUM_THREADS
     muscles = "Hill-type" if args.hill else "ideal"
     print(f"nproc {os.cpu_count()}, numba threads {cores}; {len(runs)} runs, {steps} run-steps; {muscles}")
 
-    def one_simulate():
+    def one_simulate(chosen=singles, repeat=3):
         t0 = time.thread_time()
         n = 0
-        for sc, c in singles * 3:
+        for sc, c in chosen * repeat:
             r = musculo.simulate(sc, c)
             n += len(r.t) - 1
         return (time.thread_time() - t0) / n
@@ -177,12 +183,13 @@ def main(argv=None) -> int:
     one_simulate(), run_prepared(runs[:40] + runs[-40:], workers=1)
     run_prepared(public_runs[:80], workers=1)
     print(f"warm-up (compilation or cache load): {time.perf_counter() - t0:.1f} s")
-    keys = ("simulate", "lanes1", "lanesN", "lanesCPU", "scalar1")
+    keys = ("simulate", "simulatePublic", "lanes1", "lanesN", "lanesCPU", "scalar1")
     keys += ("public", "publicCPU", "publicRun", "runCPU")
     rounds = {k: [] for k in keys}
     share, cpu_share, per_run = [], [], []
     for _ in range(args.rounds):
         rounds["simulate"].append(one_simulate())
+        rounds["simulatePublic"].append(one_simulate(public_singles, 2))
         rounds["lanes1"].append(batch_one())
         wall, cpu = batch_all()
         rounds["lanesN"].append(wall)
@@ -205,6 +212,7 @@ def main(argv=None) -> int:
     print(f"median of {args.rounds} rounds, us per control step (ratio to simulate(), median of rounds):")
     lines = (
         ("simulate", "(1) simulate(), one run after another"),
+        ("simulatePublic", "    the same, of runs like (5)'s"),
         ("lanes1", "(2) batch in lanes, one thread (CPU time)"),
         ("lanesN", f"(3) batch in lanes, {cores} threads (wall x cores)"),
         ("lanesCPU", f"    the same, CPU time of its {cores} threads"),
@@ -222,6 +230,15 @@ def main(argv=None) -> int:
         f"{statistics.median(share) * 100:.1f} % of the call (rounds {min(share) * 100:.1f} - "
         f"{max(share) * 100:.1f} %), {statistics.median(cpu_share) * 100:.1f} % of its CPU time, "
         f"{statistics.median(per_run) * 1e6:.0f} us per run"
+    )
+    own = {
+        k: statistics.median([b / a for a, b in zip(rounds["simulatePublic"], rounds[k], strict=True)])
+        for k in ("public", "publicCPU", "publicRun", "runCPU")
+    }
+    print(
+        f"(5) against simulate() of runs like its own (proposed, each delay): {own['public']:.2f} x "
+        f"(wall x cores), {own['publicCPU']:.2f} x (CPU time); (6): {own['publicRun']:.2f} x, "
+        f"{own['runCPU']:.2f} x"
     )
     return 0
 
