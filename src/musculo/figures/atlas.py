@@ -12,9 +12,8 @@ from typing import Any
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..files import replacing
 from ..sweep.atlas import SUCCESS_LEVEL
-from .saving import savefig
+from .saving import write_png
 
 __all__ = ["plot_atlas"]
 
@@ -78,6 +77,5 @@ def plot_atlas(
     if title:
         ax.set_title(title)
     if path is not None:
-        with replacing(path) as tmp:
-            savefig(fig, tmp, dpi=120, format="png")
+        write_png(fig, path)
     return fig

@@ -20,16 +20,15 @@ from matplotlib.patches import Circle, PathPatch
 from matplotlib.path import Path as MplPath
 
 from ..analysis.field import BasinMap, FieldMap, GammaMap
-from ..files import replacing
-from .saving import savefig
+from .saving import write_png
 
 __all__ = ["ErratumPanel", "plot_basin", "plot_erratum", "plot_field", "plot_gamma"]
 
 
 def _save(fig: Figure, path: str | Path | None) -> None:
     if path is not None:
-        with replacing(path) as tmp, rc_context({"hatch.linewidth": 1.2}):
-            savefig(fig, tmp, dpi=120, format="png")
+        with rc_context({"hatch.linewidth": 1.2}):
+            write_png(fig, path)
 
 
 def _edges(centres: np.ndarray) -> np.ndarray:

@@ -1,5 +1,8 @@
 """Writing a figure: the PNG of ``Figure.savefig``, its constrained layout computed once.
 
+:func:`write_png` writes a figure's PNG file whole or not at all, as every
+figure of the package is written where its name does not give the format.
+
 ``savefig`` on a figure with a constrained layout draws it twice: once
 without rendering, so that the layout is right, then for real, and each draw
 lays the figure out again (two passes over every axes' ticks and labels).
@@ -9,6 +12,7 @@ same PNG, byte for byte, in some four fifths of the time.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from matplotlib import rcParams
@@ -16,7 +20,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.layout_engine import ConstrainedLayoutEngine
 
-__all__ = ["savefig"]
+from ..files import replacing
+
+__all__ = ["savefig", "write_png"]
 
 #: The formats drawn by Agg, whose layout is the one :func:`savefig` computes.
 _RASTER = frozenset({"png"})
@@ -65,3 +71,21 @@ def savefig(fig: Figure, target: Any, **kwargs) -> None:
         fig.savefig(target, **kwargs)
     finally:
         fig._layout_engine = engine
+
+
+def write_png(fig: Figure, path: str | Path, *, dpi: float | None = 120) -> None:
+    """Write ``fig`` to ``path`` as a PNG, whole or not at all (:func:`musculo.files.replacing`).
+
+    The format is PNG whatever the file's name; its folder must exist.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure to write (:func:`savefig`).
+    path : str or Path
+        The file; an existing one is replaced only once the new one is complete.
+    dpi : float or None, default 120
+        Resolution, dots per inch; None: ``savefig``'s own default (the figure's).
+    """
+    with replacing(path) as tmp:
+        savefig(fig, tmp, format="png", **({} if dpi is None else {"dpi": dpi}))

@@ -17,16 +17,14 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from ..analysis.stability import DelayMargin, LoopEquilibrium, StabilityChart, StabilityResult
-from ..files import replacing
-from .saving import savefig
+from .saving import write_png
 
 __all__ = ["plot_chart", "plot_equilibrium", "plot_margin", "plot_stability"]
 
 
 def _save(fig: Figure, path: str | Path | None) -> None:
     if path is not None:
-        with replacing(path) as tmp:
-            savefig(fig, tmp, dpi=120, format="png")
+        write_png(fig, path)
 
 
 def _draw_margin(ax, margin: DelayMargin, delay_s: float | None = None) -> None:

@@ -31,8 +31,8 @@ from ..config.hill_params import ACTIVATIONS
 from ..config.load import load_scenario
 from ..config.registry import PAPER_CONTROLLERS, PAPER_SCENARIOS
 from ..errors import SetupWarning
-from ..figures.saving import savefig
-from ..files import replacing, write_text
+from ..figures.saving import write_png
+from ..files import write_text
 from ..run import simulate
 from ..sim.result import Result
 from . import claims
@@ -120,9 +120,6 @@ def _table(sets: Mapping[str, Mapping[tuple[str, str], Result]], notes) -> list[
     return lines
 
 
-def _save(fig: Figure, path: Path) -> None:
-    with replacing(path) as tmp:
-        savefig(fig, tmp, format="png")
 
 
 def _endpoint_figure(sets, path: Path) -> None:
@@ -144,7 +141,7 @@ def _endpoint_figure(sets, path: Path) -> None:
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=3, frameon=False)
     fig.suptitle("End-point error: ideal and Hill-type muscles", fontweight="bold")
-    _save(fig, path)
+    write_png(fig, path, dpi=None)
 
 
 def _muscle_figure(sets, path: Path) -> None:
@@ -165,7 +162,7 @@ def _muscle_figure(sets, path: Path) -> None:
     axes[1, 0].set_ylabel("activation")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=3, frameon=False)
-    _save(fig, path)
+    write_png(fig, path, dpi=None)
 
 
 def hill_section(
