@@ -1,7 +1,7 @@
 """Writing a figure: the PNG of ``Figure.savefig``, its constrained layout computed once.
 
-:func:`write_png` writes a figure's PNG file whole or not at all, as every
-figure of the package is written where its name does not give the format.
+:func:`write_png` writes a figure to a PNG file whole or not at all: the
+field, stability, atlas and Hill-type figures are written with it.
 
 ``savefig`` on a figure with a constrained layout draws it twice: once
 without rendering, so that the layout is right, then for real, and each draw

@@ -120,8 +120,6 @@ def _table(sets: Mapping[str, Mapping[tuple[str, str], Result]], notes) -> list[
     return lines
 
 
-
-
 def _endpoint_figure(sets, path: Path) -> None:
     fig = Figure(figsize=(11.0, 3.8), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)
