@@ -134,3 +134,41 @@ def test_a_section_waits_only_for_a_step_the_second_process_is_compiling():
     warmer.wait_for("hill", timeout=60.0)
     assert finished == [True]
     timer.join()
+
+
+def test_while_the_second_process_compiles_the_field_it_runs_last_and_is_reported_in_place(
+    monkeypatch, tmp_path
+):
+    """The field's kernels are the second process's last step: the reproduction runs the sections it
+    has compiled by then first, rather than compile the field itself meanwhile; the report keeps the
+    sections' own order. With no second process (a warm cache) they run in that order too."""
+    from musculo.paper import reproduce
+
+    ran = []
+
+    def section(name):
+        def make(out, results, say):
+            ran.append(name)
+            return [f"## {name}"]
+
+        return make
+
+    first, field, last = section("first"), section("field"), section("last")
+    monkeypatch.setitem(reproduce._WARMED, field, "field")
+    reported = {}
+    monkeypatch.setattr(reproduce.claims, "evaluate", lambda results: [])
+    monkeypatch.setattr(reproduce, "_write_metrics", lambda out, results: None)
+    monkeypatch.setattr(
+        reproduce, "_report", lambda out, results, checks, figures, extra: reported.setdefault("extra", extra)
+    )
+    compiling = _warm.Warmer()
+    compiling._process = object()  # started (never run here: nothing waits on it)
+    assert compiling.running and not _warm.Warmer().running
+    for warmer, order in ((compiling, ["first", "last", "field"]), (None, ["first", "field", "last"])):
+        ran.clear()
+        reported.clear()
+        reproduce._reproduce(tmp_path, lambda line: None, [], False, [first, field, last], warmer, False)
+        assert ran == order
+        assert reported["extra"] == ["", "## first", "", "## field", "", "## last"]
+    assert reproduce._in_order(reproduce.SECTIONS, compiling)[-1] is reproduce.field_section
+    assert reproduce._in_order(reproduce.SECTIONS, None) == list(reproduce.SECTIONS)

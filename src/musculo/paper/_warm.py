@@ -43,9 +43,10 @@ WAIT_S = 120.0
 #: reproduction's compile of the ideal loop then finds cached, and the Hill-type muscles' loop (the
 #: largest kernel, which does not wait for the ideal one), then the stability maps.
 BEFORE = ("loop parts", "hill", "stability")
-#: What it compiles once the ideal muscles' closed loop is in the cache: the field, which the
-#: reproduction, reaching it first, mostly compiles itself. The sections' batches need no batch kernel:
-#: their runs are long enough to go through the single run's loop (``batch.SINGLE_LOOP_ROWS``).
+#: What it compiles once the ideal muscles' closed loop is in the cache: the field, whose section the
+#: reproduction then runs last (it runs the stability, Hill-type and atlas sections meanwhile). The
+#: sections' batches need no batch kernel: their runs are long enough to go through the single run's
+#: loop (``batch.SINGLE_LOOP_ROWS``).
 AFTER = ("field",)
 
 
@@ -218,6 +219,11 @@ class Warmer:
             self._changed.wait_for(
                 lambda: self._over or step not in self._started or step in self._done, timeout
             )
+
+    @property
+    def running(self) -> bool:
+        """Whether a second process was started (on a warm cache there is none)."""
+        return self._process is not None
 
     def loop_ready(self) -> None:
         """Tell the process that the closed loop's machine code is in the cache (once; again: nothing)."""

@@ -40,7 +40,7 @@ from ..sim.metrics import METRIC_KEYS, REST_SPEED_M_S
 from ..sim.result import Result
 from ..version import __version__
 from . import claims, tune_section
-from ._warm import Warmer
+from ._warm import AFTER, Warmer
 from .atlas_section import atlas_section
 from .field_section import field_section
 from .hill_section import hill_section
@@ -343,6 +343,20 @@ _WARMED = {
 }
 
 
+def _in_order(sections: Sequence, warmer: Warmer | None) -> list:
+    """The order to run ``sections`` in: while a second process compiles, last those it compiles last.
+
+    The second process compiles the kernels of :data:`musculo.paper._warm.AFTER` (the field's)
+    only once the paper's runs are done; the sections it has compiled by then run first, so that
+    the reproduction does not compile those kernels itself while the second process compiles
+    them too.
+    """
+    if warmer is None or not warmer.running:
+        return list(sections)
+    late = [s for s in sections if _WARMED.get(s) in AFTER]
+    return [s for s in sections if s not in late] + late
+
+
 def _reproduce(out, say, todo, tune, sections, warmer, draw) -> Path:
     results: dict[tuple[str, str], Result] = {}
     for name, kind in todo:
@@ -372,12 +386,15 @@ def _reproduce(out, say, todo, tune, sections, warmer, draw) -> Path:
 
     _write_metrics(out, results)
     checks = claims.evaluate(results)
-    extra: list[str] = []
-    for section in SECTIONS if sections is None else sections:
+    chosen = SECTIONS if sections is None else sections
+    lines: dict = {}
+    for section in _in_order(chosen, warmer):
         if warmer is not None and section in _WARMED:
             # the second process may be compiling this section's kernels right now
             warmer.wait_for(_WARMED[section])
-        extra += ["", *section(out, results, say)]
+        lines[section] = section(out, results, say)
+    # the report's sections in their own order, whatever order they ran in
+    extra = [line for section in chosen for line in ("", *lines[section])]
     report = _report(out, results, checks, figures, extra)
     paper = [c for c in checks if c.gains == "paper"]
     say(f"report: {sum(c.shown for c in paper)} of {len(paper)} claims shown with the paper's gains")
