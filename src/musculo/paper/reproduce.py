@@ -347,9 +347,9 @@ def _in_order(sections: Sequence, warmer: Warmer | None) -> list:
     """The order to run ``sections`` in: while a second process compiles, last those it compiles last.
 
     The second process compiles the kernels of :data:`musculo.paper._warm.AFTER` (the field's)
-    only once the paper's runs are done; the sections it has compiled by then run first, so that
-    the reproduction does not compile those kernels itself while the second process compiles
-    them too.
+    only once the ideal loop is cached (after the first paper run), and after its other steps; the
+    sections whose kernels it has compiled by then run first, so that the reproduction does not
+    compile the field's kernels itself while the second process compiles them too.
     """
     if warmer is None or not warmer.running:
         return list(sections)
