@@ -315,11 +315,10 @@ def test_reproduce_metrics_tables(reproduction):
     assert all(line.count("|") == len(header) + 1 for line in md)
 
 
-def test_report_tables_name_their_units_and_explain_each_metric(reproduction):
+def test_report_tables_name_their_units_and_explain_each_metric(reproduction, report_section):
     from musculo.sim.metrics import METRIC_KEYS
 
-    report = (reproduction[0] / "report.md").read_text()
-    section = report.split("## Metrics", 1)[1].split("\n## ", 1)[0]
+    section = "\n".join(report_section(reproduction[0], "## Metrics"))
     header = next(line for line in section.splitlines() if line.startswith("| scenario |"))
     cells = [c.strip() for c in header.strip("|").split("|")][2:]
     assert len(cells) == len(METRIC_KEYS)
@@ -336,7 +335,7 @@ def test_report_tables_name_their_units_and_explain_each_metric(reproduction):
     assert "*pull clips*: how many (sample, muscle) tensions" in prose
 
 
-def test_reproduce_report_judges_every_claim(reproduction, fresh_runs):
+def test_reproduce_report_judges_every_claim(reproduction, fresh_runs, report_section):
     out = reproduction[0]
     report = (out / "report.md").read_text()
     checks = claims.evaluate(fresh_runs)
@@ -358,7 +357,7 @@ def test_reproduce_report_judges_every_claim(reproduction, fresh_runs):
     )
     # every figure is embedded, under the heading of its scenario, in the paper's numbering
     for name, first in (("swing-up", 3), ("swing-down", 7), ("swing-up-limit", 11)):
-        section = report.split(f"## {name} (Fig. {first}-{first + 3})", 1)[1].split("\n## ", 1)[0]
+        section = "\n".join(report_section(reproduction[0], f"## {name} (Fig. {first}-{first + 3})"))
         for n in range(first, first + 4):
             assert f"(fig{n:02d}.png)" in section
 
@@ -451,14 +450,11 @@ def test_reproduce_writes_the_swing_up_atlas(reproduction):
     assert "![success rate against estimation error, swing-up](atlas-swing-up.png)" in report
 
 
-def test_readme_quotes_the_reproduction_atlas(reproduction):
+def test_readme_quotes_the_reproduction_atlas(reproduction, report_section):
     """The README's atlas table is the one the reproduction's report writes today."""
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
-    report = (reproduction[0] / "report.md").read_text()
-    section = report[report.index("permissible estimation errors (atlas)") :]
-    table = [
-        line for line in section.splitlines() if line.startswith("| proposed (") or line.startswith("| feedf")
-    ]
+    section = report_section(reproduction[0], "## Beyond the paper: permissible estimation errors (atlas)")
+    table = [line for line in section if line.startswith("| proposed (") or line.startswith("| feedf")]
     assert len(table) == 2
     for line in table:
         assert line in readme.splitlines(), f"README atlas table: update it from report.md: {line}"
