@@ -29,6 +29,11 @@ Runs on another plant (a MuJoCo model, see ``plant`` of :func:`prepare_runs`)
 go through the same loop one per thread, each with its own plant data: the
 compiled loop and MuJoCo's ``mj_step`` release the GIL, so they scale over
 the cores as the built-in runs do.
+
+:func:`run_prepared` is :func:`run_parts` of every run into one
+:class:`Outcomes`; :mod:`musculo.sim.pipeline` (the public
+:func:`musculo.simulate_many`) starts parts in lanes (:func:`start_lanes`)
+while it prepares the rest, then runs what is left with :func:`run_parts`.
 """
 
 from __future__ import annotations
@@ -145,6 +150,7 @@ def check_prepared_size(count: int, field: str, what: str) -> int:
             field=field,
         )
     return need
+
 
 #: Columns of every row besides the override keys: the metrics and the reason.
 ROW_KEYS = (*METRIC_KEYS, "reason")
@@ -621,6 +627,7 @@ def prepare_runs(
     *,
     plant: Any = None,
     progress: Callable[[int, int], Any] | None = None,
+    ready: Callable[[int, PreparedRun], Any] | None = None,
 ) -> list[PreparedRun]:
     """Validate and pack every override before anything runs.
 
@@ -645,6 +652,12 @@ def prepare_runs(
     progress : callable, optional
         Called as ``progress(done, total)`` with the runs prepared so far:
         once with 0 before the first, then after each run.
+    ready : callable, optional
+        Called as ``ready(i, run)`` with each run as soon as it is prepared,
+        in this thread and among the runs' note collection (what it warns
+        is said once, after the runs' notes); an exception it raises stops
+        the preparing. :func:`musculo.sim.pipeline.run_overrides` starts the
+        first runs so while the others are prepared.
 
     Returns
     -------
@@ -676,6 +689,8 @@ def prepare_runs(
                 runs.append(_prepare_one(base, direct, records, plans, kind, plant, own, i, override))
             if progress is not None:
                 progress(i + 1, total)
+            if ready is not None:
+                ready(i, runs[-1])
     return runs
 
 
@@ -922,9 +937,44 @@ def _run_block(block: list[PreparedRun], keep: bool, pool: ThreadPoolExecutor | 
     """Pack one block of runs (same muscles and muscle model) and run it; returns its :data:`BlockOut`.
 
     With a thread ``pool`` the runs share their shape (:func:`~musculo.sim.record.lane_shape`)
-    and run side by side, a lane block per thread at a time (:func:`_lane_block`,
-    which releases the GIL); else one by one in numba's parallel loop (:func:`_batch`).
+    and run side by side, a lane block per thread at a time (:func:`start_lanes`); else one by
+    one in numba's parallel loop (:func:`_batch`).
     """
+    if pool is None:
+        packed, out, muscles = _packed(block, keep)
+        _batch(packed, out, muscles)
+        return out
+    if pool._max_workers == 1:  # with one thread, in this one
+        packed, out, muscles = _packed(block, keep)
+        lanes = _pack_lanes(packed)
+        for b in range(len(lanes.count)):
+            _lane_block(lanes, packed, out, b, muscles)
+        return out
+    out, futures = start_lanes(block, keep, pool)
+    for future in futures:
+        future.result()
+    return out
+
+
+def start_lanes(block: list[PreparedRun], keep: bool, pool: ThreadPoolExecutor):
+    """Pack runs of one shape into lane blocks and hand each to the next free thread of ``pool``.
+
+    The blocks run side by side (:func:`_lane_block` releases the GIL),
+    longest first (the packing's order); this thread goes on at once.
+
+    Returns
+    -------
+    tuple of (BlockOut, list of Future)
+        Where the runs' outcomes are written, complete once every future is done.
+    """
+    packed, out, muscles = _packed(block, keep)
+    lanes = _pack_lanes(packed)
+    futures = [pool.submit(_lane_block, lanes, packed, out, b, muscles) for b in range(len(lanes.count))]
+    return out, futures
+
+
+def _packed(block: list[PreparedRun], keep: bool):
+    """The :data:`Block` of ``block``'s runs, the :data:`BlockOut` their outcomes go to, and their muscles."""
     R = len(block)
     m = block[0].n_muscles
     runs = np.array([b.settings for b in block], dtype=RUN_DTYPE)
@@ -950,19 +1000,7 @@ def _run_block(block: list[PreparedRun], keep: bool, pool: ThreadPoolExecutor | 
     )
     # the block's runs share their muscle model (run_prepared groups them so)
     muscles = HILL_MUSCLES if runs[0]["muscle_model"] == HILL else IDEAL_MUSCLES
-    if pool is None:
-        _batch(packed, out, muscles)
-    else:
-        lanes = _pack_lanes(packed)
-        # longest blocks first (the packing's order), each to the next free thread;
-        # with one thread, in this one
-        blocks = range(len(lanes.count))
-        if pool._max_workers == 1:
-            for b in blocks:
-                _lane_block(lanes, packed, out, b, muscles)
-        else:
-            list(pool.map(lambda b: _lane_block(lanes, packed, out, b, muscles), blocks))
-    return out
+    return packed, out, muscles
 
 
 def _result(
@@ -1047,79 +1085,130 @@ def run_prepared(
         from 1 to the cores numba uses.
     """
     items = [{}] * len(runs) if labels is None else list(labels)
-    n = len(runs)
-    metrics = np.full((n, N_METRICS), math.nan)
-    status = np.zeros(n, dtype=np.int64)
-    used = np.zeros(n, dtype=np.int64)
-    clips = np.zeros(n, dtype=np.int64)
-    infeasible = np.zeros(n, dtype=np.int64)
-    results: list[Result | None] = [None] * n
-    with _threads(workers) as nthreads:
-        # built-in runs of one shape run side by side in lanes; the others with
-        # the same number of muscles and muscle model share one packed block and
-        # run one by one; runs on another plant (a MuJoCo model) run one per thread
-        groups: dict[tuple, list[int]] = {}
-        others = []
-        for i, r in enumerate(runs):
-            if r.plant is None:
-                shape = lane_shape(r.settings, r.sites, r.sites_hat) if lanes else None
-                groups.setdefault((r.n_muscles, r.is_hill, shape), []).append(i)
-            else:
-                others.append(i)
-        for key, idx in list(groups.items()):
-            if key[2] is not None and len(idx) < LANE_MIN:
-                groups.setdefault((*key[:2], None), []).extend(groups.pop(key))
-        done = 0
-        pool = ThreadPoolExecutor(max_workers=nthreads)
-        for (_, _, shape), idx in groups.items():
-            in_lanes = shape is not None
-            # without a progress callback or trajectories one call per group
-            # balances best; otherwise parts of a few runs (blocks) per thread
-            size = n if progress is None and not trajectories else (4 * LANES if in_lanes else 8) * nthreads
-            for start in range(0, len(idx), size):
-                part = idx[start : start + size]
-                side_by_side = in_lanes and len(part) >= LANE_MIN
-                if not side_by_side:
-                    # long runs one by one: through the single run's loop, one per thread (below)
-                    others += [i for i in part if runs[i].rows >= SINGLE_LOOP_ROWS]
-                    part = [i for i in part if runs[i].rows < SINGLE_LOOP_ROWS]
-                    if not part:
-                        continue
-                out = _run_block([runs[i] for i in part], trajectories, pool if side_by_side else None)
-                metrics[part] = out.metrics
-                status[part] = out.status
-                used[part] = out.used
-                clips[part] = out.clips
-                infeasible[part] = out.infeasible
-                if trajectories:
-                    for k, i in enumerate(part):
-                        results[i] = _result(
-                            runs[i],
-                            int(out.used[k]),
-                            int(out.clips[k]),
-                            int(out.infeasible[k]),
-                            int(out.status[k]),
-                            int(out.offset[k]),
-                            out.traj,
-                        )
-                done += len(part)
-                if progress is not None:
-                    progress(done, n)
-        pool.shutdown()
-        others.sort()
-        if others:
-            with ThreadPoolExecutor(max_workers=nthreads) as pool:
-                for i, (result, st, nr, nc, ni) in zip(
-                    others, pool.map(lambda i: _run_on_plant(runs[i], metrics[i]), others), strict=True
-                ):
-                    status[i], used[i], clips[i], infeasible[i] = st, nr, nc, ni
-                    if trajectories:
-                        results[i] = result
-                    done += 1
-                    if progress is not None and (done % max(1, nthreads) == 0 or done == n):
-                        progress(done, n)
-    rows = _rows(items, runs, metrics, status, used, clips, infeasible)
-    return BatchResult(rows, [r.scenario for r in runs], results if trajectories else None)
+    outcomes = Outcomes(runs, trajectories, progress)
+    with _threads(workers) as nthreads, ThreadPoolExecutor(max_workers=nthreads) as pool:
+        run_parts(runs, range(len(runs)), outcomes, pool, nthreads, lanes=lanes)
+    return outcomes.assemble(items)
+
+
+class Outcomes:
+    """What a batch's runs gave, filled in as their parts end; its :class:`BatchResult` at the end.
+
+    Parameters
+    ----------
+    runs : sequence of PreparedRun
+        The batch's runs (a list filled in as they are prepared, for
+        :mod:`musculo.sim.pipeline`): read when a part is taken.
+    keep : bool
+        Whether every run's :class:`~musculo.sim.result.Result` is kept.
+    progress : callable, optional
+        Called as ``progress(done, total)`` (runs) as parts end.
+    """
+
+    def __init__(self, runs: Sequence[PreparedRun], keep: bool, progress=None):
+        n = len(runs)
+        self.runs, self.keep, self.progress = runs, keep, progress
+        self.metrics = np.full((n, N_METRICS), math.nan)
+        self.status = np.zeros(n, dtype=np.int64)
+        self.used = np.zeros(n, dtype=np.int64)
+        self.clips = np.zeros(n, dtype=np.int64)
+        self.infeasible = np.zeros(n, dtype=np.int64)
+        self.results: list[Result | None] = [None] * n
+        self.done = 0
+
+    def take_block(self, part: Sequence[int], out) -> None:
+        """The outcomes of runs ``part`` from the :data:`BlockOut` they ran into, in its order."""
+        self.metrics[part] = out.metrics
+        self.status[part] = out.status
+        self.used[part] = out.used
+        self.clips[part] = out.clips
+        self.infeasible[part] = out.infeasible
+        if self.keep:
+            for k, i in enumerate(part):
+                self.results[i] = _result(
+                    self.runs[i],
+                    int(out.used[k]),
+                    int(out.clips[k]),
+                    int(out.infeasible[k]),
+                    int(out.status[k]),
+                    int(out.offset[k]),
+                    out.traj,
+                )
+        self.ended(len(part))
+
+    def take_run(self, i: int, result: Result, st: int, nr: int, nc: int, ni: int) -> None:
+        """The outcome of run i, run alone (its metrics already in place)."""
+        self.status[i], self.used[i], self.clips[i], self.infeasible[i] = st, nr, nc, ni
+        if self.keep:
+            self.results[i] = result
+        self.done += 1
+
+    def ended(self, count: int) -> None:
+        """``count`` more runs ended: say so to ``progress``."""
+        self.done += count
+        if self.progress is not None:
+            self.progress(self.done, len(self.runs))
+
+    def assemble(self, items: Sequence[Mapping[str, Any]]) -> BatchResult:
+        """The :class:`BatchResult`: row i starts with ``items[i]``."""
+        rows = _rows(items, self.runs, self.metrics, self.status, self.used, self.clips, self.infeasible)
+        return BatchResult(rows, [r.scenario for r in self.runs], self.results if self.keep else None)
+
+
+def run_parts(
+    runs: Sequence[PreparedRun],
+    indices: Sequence[int],
+    outcomes: Outcomes,
+    pool: ThreadPoolExecutor,
+    nthreads: int,
+    *,
+    lanes: bool = True,
+) -> None:
+    """Run ``runs[i]`` for each i of ``indices`` on ``nthreads`` threads of ``pool``, into ``outcomes``.
+
+    Built-in runs of one shape run side by side in lanes (:data:`LANE_MIN`
+    or more of them); the others with the same number of muscles and muscle
+    model share one packed block and run one by one; runs on another plant
+    (a MuJoCo model) and long built-in runs not in lanes one per thread.
+    """
+    groups: dict[tuple, list[int]] = {}
+    others = []
+    for i in indices:
+        r = runs[i]
+        if r.plant is None:
+            shape = lane_shape(r.settings, r.sites, r.sites_hat) if lanes else None
+            groups.setdefault((r.n_muscles, r.is_hill, shape), []).append(i)
+        else:
+            others.append(i)
+    for key, idx in list(groups.items()):
+        if key[2] is not None and len(idx) < LANE_MIN:
+            groups.setdefault((*key[:2], None), []).extend(groups.pop(key))
+    n = len(indices)
+    for (_, _, shape), idx in groups.items():
+        in_lanes = shape is not None
+        # without a progress callback or trajectories one call per group
+        # balances best; otherwise parts of a few runs (blocks) per thread
+        whole = outcomes.progress is None and not outcomes.keep
+        size = n if whole else (4 * LANES if in_lanes else 8) * nthreads
+        for start in range(0, len(idx), size):
+            part = idx[start : start + size]
+            side_by_side = in_lanes and len(part) >= LANE_MIN
+            if not side_by_side:
+                # long runs one by one: through the single run's loop, one per thread (below)
+                others += [i for i in part if runs[i].rows >= SINGLE_LOOP_ROWS]
+                part = [i for i in part if runs[i].rows < SINGLE_LOOP_ROWS]
+                if not part:
+                    continue
+            out = _run_block([runs[i] for i in part], outcomes.keep, pool if side_by_side else None)
+            outcomes.take_block(part, out)
+    others.sort()
+    if others:
+        for i, ran in zip(
+            others, pool.map(lambda i: _run_on_plant(runs[i], outcomes.metrics[i]), others), strict=True
+        ):
+            outcomes.take_run(i, *ran)
+            if outcomes.progress is not None and (outcomes.done % max(1, nthreads) == 0 or i == others[-1]):
+                outcomes.progress(outcomes.done, len(runs))
 
 
 def _rows(items, runs, metrics, status, used, clips, infeasible) -> list[dict]:
