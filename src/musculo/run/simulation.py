@@ -13,7 +13,8 @@ from typing import Any
 
 from ..config.controller import ControllerConfig
 from ..config.scenario import Scenario
-from ..sim.batch import BatchResult, check_overrides, prepare_runs, run_prepared
+from ..sim.batch import BatchResult, check_overrides
+from ..sim.pipeline import run_overrides
 from ..sim.prepare import resolve
 from ..sim.result import Result
 from .plant import Plant
@@ -92,7 +93,8 @@ def simulate_many(
     workers : int, optional
         Number of threads (cores); default all that numba uses.
     progress : callable, optional
-        Called as ``progress(done, total)`` after each block of runs.
+        Called as ``progress(done, total)`` after each block of runs, once
+        every run is prepared (checked), in this thread.
     plant : Plant or {"builtin", "mujoco"}
         As for :func:`simulate`. Built-in runs of one shape go side by side
         in SIMD lanes; MuJoCo runs step their own ``MjData`` of the one
@@ -111,9 +113,12 @@ def simulate_many(
     Raises
     ------
     ScenarioError
-        Before any run starts, for the first bad override (unknown key, wrong
-        shape, a delay that is negative or not a whole number of periods, an
-        unreachable target...), naming its index in the list and the key.
+        For the first bad override (unknown key, wrong shape, a delay that is
+        negative or not a whole number of periods, an unreachable target...),
+        naming its index in the list and the key, as soon as preparing the
+        runs reaches it. The first runs start in lanes while the others are
+        prepared (:mod:`musculo.sim.pipeline`); a batch refused so returns
+        nothing and says only its error: no note, no progress.
 
     Warns
     -----
@@ -127,5 +132,12 @@ def simulate_many(
     """
     plant = Plant.planar_of(plant)
     items = check_overrides(overrides)
-    runs = prepare_runs(scenario, items, controller, plant=plant.source)
-    return run_prepared(runs, items, trajectories=trajectories, workers=workers, progress=progress)
+    return run_overrides(
+        scenario,
+        items,
+        controller,
+        plant=plant.source,
+        trajectories=trajectories,
+        workers=workers,
+        progress=progress,
+    )
