@@ -21,11 +21,16 @@ round, interleaved, measures:
    included, on all cores, on as many other swing-ups: the estimated masses
    off by up to 40 % and the delay one of 0.2, 0.25, 0.3 and 0.35 s
    (:func:`public_overrides`): wall time x cores per run-step and the CPU
-   time of all its threads per run-step, and the share of the call's wall
-   time and of its CPU time its preparation (``prepare_runs``, on this
-   thread) took;
+   time of all its threads per run-step; its preparation's CPU time
+   (``prepare_runs``, on this thread, while the first runs already run in
+   lanes: :mod:`musculo.sim.pipeline`), per run and as a share of the
+   call's; then the same runs prepared every one before the first starts
+   (``prepare_runs``, then ``run_prepared``: the call as it was), and the
+   share of that call's wall time the preparing took;
 6. ``run_prepared`` of those runs, prepared beforehand, on all cores (wall
    time x cores per run-step, and CPU time of its threads per run-step).
+   What a call of (5) takes beyond it, as a share of the call's wall time,
+   is what preparing costs the call (measured in the same round).
 
 It prints the medians over the rounds and the ratios of (2) to (6) to (1),
 then those of (5) and (6) to simulate() of runs like theirs; the README
@@ -49,8 +54,7 @@ import numba
 import numpy as np
 
 import musculo
-import musculo.run.simulation
-from musculo.sim import batch
+from musculo.sim import batch, pipeline
 from musculo.sim.batch import prepare_runs, run_prepared
 
 #: The delays of the public call's runs, s (whole control periods of 1 ms).
@@ -164,30 +168,34 @@ def main(argv=None) -> int:
         run_prepared(runs, workers=cores)
         return (time.perf_counter() - t0) * cores / steps, (time.process_time() - c0) / steps
 
-    timed = _Timed(musculo.run.simulation.prepare_runs)
-    musculo.run.simulation.prepare_runs = timed
+    timed = _Timed(pipeline.prepare_runs)
+    pipeline.prepare_runs = timed
 
-    def public_call():
+    def public_call(overlap=True):
+        # overlap: simulate_many as it is (its lanes start while the rest is prepared);
+        # else every run prepared before the first starts, as simulate_many did before
         t0, c0 = time.perf_counter(), time.process_time()
-        musculo.simulate_many("swing-up", public, workers=cores)
+        if overlap:
+            musculo.simulate_many("swing-up", public, workers=cores)
+        else:
+            run_prepared(timed("swing-up", public, "proposed"), public, workers=cores)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        shares = timed.seconds / wall, timed.cpu / cpu
-        return wall * cores / public_steps, cpu / public_steps, shares, timed.seconds / len(public)
+        return wall, cpu, timed.seconds / wall, timed.cpu / cpu, timed.cpu / len(public)
 
     def public_prepared():
         t0, c0 = time.perf_counter(), time.process_time()
         run_prepared(public_runs, workers=cores)
-        return (time.perf_counter() - t0) * cores / public_steps, (time.process_time() - c0) / public_steps
+        return time.perf_counter() - t0, time.process_time() - c0
 
     t0 = time.perf_counter()
     one_simulate(), run_prepared(runs[:40] + runs[-40:], workers=1)
     run_prepared(public_runs[:80], workers=1)
     print(f"warm-up (compilation or cache load): {time.perf_counter() - t0:.1f} s")
     keys = ("simulate", "simulatePublic", "lanes1", "lanesN", "lanesCPU", "scalar1")
-    keys += ("public", "publicCPU", "publicRun", "runCPU")
+    keys += ("public", "publicCPU", "first", "firstCPU", "publicRun", "runCPU")
     rounds = {k: [] for k in keys}
-    share, cpu_share, per_run = [], [], []
-    for _ in range(args.rounds):
+    share, cpu_share, per_run, beyond, beyond_first = [], [], [], [], []
+    for r in range(args.rounds):
         rounds["simulate"].append(one_simulate())
         rounds["simulatePublic"].append(one_simulate(public_singles, 2))
         rounds["lanes1"].append(batch_one())
@@ -195,15 +203,24 @@ def main(argv=None) -> int:
         rounds["lanesN"].append(wall)
         rounds["lanesCPU"].append(cpu)
         rounds["scalar1"].append(batch_one(lanes=False))
-        cost, cpu, (part, cpu_part), prep = public_call()
-        rounds["public"].append(cost)
-        rounds["publicCPU"].append(cpu)
-        share.append(part)
+        # the call and the call preparing every run first, in turn first in a round
+        if r % 2:
+            first_wall, first_cpu, part, _, _ = public_call(overlap=False)
+        wall, cpu, _, cpu_part, prep = public_call()
+        rounds["public"].append(wall * cores / public_steps)
+        rounds["publicCPU"].append(cpu / public_steps)
         cpu_share.append(cpu_part)
         per_run.append(prep)
-        wall, cpu = public_prepared()
-        rounds["publicRun"].append(wall)
-        rounds["runCPU"].append(cpu)
+        run_wall, run_cpu = public_prepared()
+        rounds["publicRun"].append(run_wall * cores / public_steps)
+        rounds["runCPU"].append(run_cpu / public_steps)
+        if not r % 2:
+            first_wall, first_cpu, part, _, _ = public_call(overlap=False)
+        rounds["first"].append(first_wall * cores / public_steps)
+        rounds["firstCPU"].append(first_cpu / public_steps)
+        share.append(part)
+        beyond.append((wall - run_wall) / wall)
+        beyond_first.append((first_wall - run_wall) / first_wall)
     med = {k: statistics.median(v) * 1e6 for k, v in rounds.items()}
     ratio = {
         k: statistics.median([b / a for a, b in zip(rounds["simulate"], v, strict=True)])
@@ -219,17 +236,31 @@ def main(argv=None) -> int:
         ("scalar1", "(4) batch without lanes, one thread (CPU time)"),
         ("public", f"(5) simulate_many, {cores} threads (wall x cores)"),
         ("publicCPU", f"    the same, CPU time of its {cores} threads"),
+        ("first", "    the same, every run prepared before one starts"),
+        ("firstCPU", f"    the same, CPU time of its {cores} threads"),
         ("publicRun", "(6) run_prepared of (5)'s runs (wall x cores)"),
         ("runCPU", f"    the same, CPU time of its {cores} threads"),
     )
     for key, label in lines:
         tail = "" if key == "simulate" else f"   {ratio[key]:.2f} x"
         print(f"  {label:<50} {med[key]:.3f} us{tail}")
+    med_of = statistics.median
+
+    def spread(values):
+        return f"{med_of(values) * 100:.1f} % (rounds {min(values) * 100:.1f} to {max(values) * 100:.1f} %)"
+
     print(
         f"(5) is {len(public)} runs, masses and delay varied, {public_steps} run-steps; preparing them took "
-        f"{statistics.median(share) * 100:.1f} % of the call (rounds {min(share) * 100:.1f} - "
-        f"{max(share) * 100:.1f} %), {statistics.median(cpu_share) * 100:.1f} % of its CPU time, "
-        f"{statistics.median(per_run) * 1e6:.0f} us per run"
+        f"{med_of(per_run) * 1e6:.0f} us per run (CPU time) and {med_of(cpu_share) * 100:.1f} % of the "
+        "call's CPU time"
+    )
+    print(f"    the call's wall time beyond that of (6), which runs them prepared: {spread(beyond)}")
+    print(f"    the same, every run prepared before one starts: {spread(beyond_first)}")
+    print(f"    preparing, share of that call's wall time: {spread(share)}")
+    pairs = sorted(a / b for a, b in zip(rounds["public"], rounds["first"], strict=True))
+    print(
+        f"(5) against the same call preparing every run first, wall time, median of the rounds: "
+        f"{med_of(pairs):.3f} x (from {pairs[0]:.3f} to {pairs[-1]:.3f})"
     )
     own = {
         k: statistics.median([b / a for a, b in zip(rounds["simulatePublic"], rounds[k], strict=True)])

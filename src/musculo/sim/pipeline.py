@@ -41,10 +41,12 @@ from .record import lane_shape
 
 __all__ = ["PART_RUNS", "run_overrides"]
 
-#: Runs per thread of one lane shape that start together, once prepared: four
-#: lane blocks (:data:`~musculo.sim.batch.LANES`), the parts
-#: :func:`~musculo.sim.batch.run_parts` runs a batch in when it reports progress.
-PART_RUNS = 4 * LANES
+#: Runs per thread of one lane shape that start together, once prepared: two
+#: lane blocks (:data:`~musculo.sim.batch.LANES`). Parts of four blocks started
+#: later: 400 public runs (``benchmarks/lanes.py``) took 7 % longer, 2,000 as long
+#: (medians of 21 and 9 alternating calls); of one block, 2-5 % longer than of two
+#: (more blocks of mixed delays).
+PART_RUNS = 2 * LANES
 
 
 def run_overrides(
