@@ -852,7 +852,12 @@ def _prepare_one(
 
 
 @contextmanager
-def _threads(workers: int | None):
+def worker_threads(workers: int | None):
+    """``workers`` checked (None: every core numba uses); numba set to them, one run a chunk, inside.
+
+    Yields the number of threads; raises a ScenarioError naming ``workers``
+    for anything but a whole number from 1 to ``NUMBA_NUM_THREADS``.
+    """
     limit = numba.config.NUMBA_NUM_THREADS
     if workers is None:
         workers = limit
@@ -1086,7 +1091,7 @@ def run_prepared(
     """
     items = [{}] * len(runs) if labels is None else list(labels)
     outcomes = Outcomes(runs, trajectories, progress)
-    with _threads(workers) as nthreads, ThreadPoolExecutor(max_workers=nthreads) as pool:
+    with worker_threads(workers) as nthreads, ThreadPoolExecutor(max_workers=nthreads) as pool:
         run_parts(runs, range(len(runs)), outcomes, pool, nthreads, lanes=lanes)
     return outcomes.assemble(items)
 

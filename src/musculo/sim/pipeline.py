@@ -30,11 +30,11 @@ from .batch import (
     LANES,
     BatchResult,
     Outcomes,
-    _threads,
     prepare_runs,
     run_parts,
     run_prepared,
     start_lanes,
+    worker_threads,
 )
 from .prepare import PreparedRun
 from .record import lane_shape
@@ -87,7 +87,7 @@ def run_overrides(
         For the first bad override (:func:`~musculo.sim.batch.prepare_runs`),
         or ``workers`` out of range.
     """
-    with _threads(workers) as nthreads:
+    with worker_threads(workers) as nthreads:
         if nthreads == 1 or plant is not None:
             # one thread: nothing to overlap (preparing beside the lanes would take a core more
             # than asked for); another plant: its runs run one per thread, once all are prepared
