@@ -74,6 +74,16 @@ def test_parts_start_while_preparing_and_every_row_is_run_prepareds(parts):
         np.testing.assert_array_equal(got.results[i].theta, ref.theta)
 
 
+def test_hill_type_runs_start_in_parts_too_and_an_empty_batch_is_empty(parts):
+    items = [{"muscles.hill": {}, **d} for d in masses(2 * 2 * PART + 3)]
+    got = simulate_many(BASE, items, workers=2)
+    assert parts == [2 * PART, 2 * PART, 3]
+    assert [dict(r) for r in got] == [dict(r) for r in run_prepared(prepare_runs(BASE, items), items)]
+    ref = musculo.simulate(BASE.with_overrides(items[-1], controller="proposed"), "proposed")
+    assert {k: got[-1][k] for k in ref.metrics()} == ref.metrics()
+    assert len(simulate_many(BASE, [], workers=2)) == 0
+
+
 def test_a_shape_with_lane_min_runs_left_at_the_end_still_runs_in_lanes(parts, monkeypatch):
     monkeypatch.setattr(pipeline, "PART_RUNS", LANE_MIN)  # parts of 2 LANE_MIN: none starts
     blocks = []
