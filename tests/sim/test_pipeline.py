@@ -23,7 +23,9 @@ from musculo.sim.batch import LANE_MIN, prepare_runs, run_prepared
 
 pytestmark = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="one thread: nothing to overlap")
 
-BASE = musculo.load_scenario("swing-up").with_overrides({"task.duration": 0.4, "controller.delay": 0.05}, controller="proposed")
+BASE = musculo.load_scenario("swing-up").with_overrides(
+    {"task.duration": 0.4, "controller.delay": 0.05}, controller="proposed"
+)
 #: Runs per thread of a part in these tests: with two threads, parts of 8.
 PART = 4
 
@@ -88,9 +90,12 @@ def test_a_shape_with_lane_min_runs_left_at_the_end_still_runs_in_lanes(parts, m
     monkeypatch.setattr(pipeline, "PART_RUNS", LANE_MIN)  # parts of 2 LANE_MIN: none starts
     blocks = []
     real = batch_module._lane_block
-    monkeypatch.setattr(
-        batch_module, "_lane_block", lambda lanes, *a: blocks.append(int(lanes.count[a[2]])) or real(lanes, *a)
-    )
+
+    def counting(lanes, packed, out, b, muscles):
+        blocks.append(int(lanes.count[b]))
+        return real(lanes, packed, out, b, muscles)
+
+    monkeypatch.setattr(batch_module, "_lane_block", counting)
     items = masses(LANE_MIN)
     rows = simulate_many(BASE, items, workers=2)
     assert parts == [] and sum(blocks) == LANE_MIN  # run_parts ran them, side by side
