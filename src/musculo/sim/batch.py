@@ -1017,7 +1017,7 @@ def _result(
     return inputs.result(record, status=status, rows=rows, clips=clips, infeasible=infeasible)
 
 
-def _run_on_plant(run: PreparedRun, metrics_out: np.ndarray):
+def run_on_plant(run: PreparedRun, metrics_out: np.ndarray):
     """One run through its plant's loop (the single run's, built in); its metrics into ``metrics_out``.
 
     The loop releases the GIL, so runs on several threads run side by side.
@@ -1209,7 +1209,7 @@ def run_parts(
     others.sort()
     if others:
         for i, ran in zip(
-            others, pool.map(lambda i: _run_on_plant(runs[i], outcomes.metrics[i]), others), strict=True
+            others, pool.map(lambda i: run_on_plant(runs[i], outcomes.metrics[i]), others), strict=True
         ):
             outcomes.take_run(i, *ran)
             if outcomes.progress is not None and (outcomes.done % max(1, nthreads) == 0 or i == others[-1]):

@@ -10,12 +10,16 @@ swing-ups on two cores). :func:`run_overrides` hands the lanes each part of
 (:func:`~musculo.sim.batch.start_lanes`; the lanes release the GIL) and goes
 on preparing; what is left at the end runs as
 :func:`~musculo.sim.batch.run_prepared` runs it. Each run gives the numbers
-it gives there, to the bit, whichever block it runs in.
+it gives there, to the bit, whichever block it runs in. A run on another
+plant (a MuJoCo model) starts on the next free thread as soon as it is
+prepared (:func:`~musculo.sim.batch.run_on_plant`, on its own ``MjData``;
+preparing the next runs only reads the model those run, and builds what it
+changes, the believed masses' model, as a copy).
 
 A bad override is refused as before, naming it, and nothing of the batch is
 said but the error: no result, no note of its runs, no progress. The runs
 already started are dropped (the lane blocks not begun are cancelled; one
-begun runs to its end, some 0.1 s). The error comes as soon as it would
+begun runs to its end, some 0.1 s, or a MuJoCo run). The error comes as soon as it would
 without the lanes: when preparing reaches it.
 """
 
@@ -31,6 +35,7 @@ from .batch import (
     BatchResult,
     Outcomes,
     prepare_runs,
+    run_on_plant,
     run_parts,
     run_prepared,
     start_lanes,
@@ -72,7 +77,7 @@ def run_overrides(
         The controller kind.
     plant : plant source, optional
         As for :func:`~musculo.sim.batch.prepare_runs`; None for the
-        built-in plant. Runs on another plant start once all are prepared.
+        built-in plant.
     trajectories, workers, progress
         As for :func:`~musculo.sim.batch.run_prepared`.
 
@@ -88,21 +93,20 @@ def run_overrides(
         or ``workers`` out of range.
     """
     with worker_threads(workers) as nthreads:
-        if nthreads == 1 or plant is not None:
-            # one thread: nothing to overlap (preparing beside the lanes would take a core more
-            # than asked for); another plant: its runs run one per thread, once all are prepared
+        if nthreads == 1:
+            # nothing to overlap: preparing beside the runs would take a core more than asked for
             runs = prepare_runs(scenario, items, controller, plant=plant)
             return run_prepared(runs, items, trajectories=trajectories, workers=nthreads, progress=progress)
-        return _overlapped(scenario, items, controller, trajectories, nthreads, progress)
+        return _overlapped(scenario, items, controller, plant, trajectories, nthreads, progress)
 
 
-def _overlapped(scenario, items, controller, trajectories, nthreads, progress) -> BatchResult:
-    """:func:`run_overrides` on the built-in plant, on ``nthreads`` threads (2 or more)."""
+def _overlapped(scenario, items, controller, plant, trajectories, nthreads, progress) -> BatchResult:
+    """:func:`run_overrides` on ``nthreads`` threads (2 or more)."""
     with ThreadPoolExecutor(max_workers=nthreads) as pool:
         outcomes = Outcomes([None] * len(items), trajectories, progress)
         feed = _Feed(pool, PART_RUNS * nthreads, outcomes)
         try:
-            prepare_runs(scenario, items, controller, ready=feed.add)
+            prepare_runs(scenario, items, controller, plant=plant, ready=feed.add)
             rest = feed.finish()
             feed.wait()
             run_parts(outcomes.runs, rest, outcomes, pool, nthreads)
@@ -132,11 +136,16 @@ class _Feed:
         self.parts: list[tuple[list[int], Any, list[Future]]] = []
         self.taken = 0
         self.others: list[int] = []
+        self.alone: list[tuple[int, Future]] = []
 
     def add(self, i: int, run: PreparedRun) -> None:
-        """Run i is prepared: gather it, and start its shape's part when that is full."""
+        """Run i is prepared: start it if it is on another plant; else gather it, and start its
+        shape's part when that is full."""
         self.outcomes.runs[i] = run
-        shape = lane_shape(run.settings, run.sites, run.sites_hat) if run.plant is None else None
+        if run.plant is not None:
+            self.alone.append((i, self.pool.submit(run_on_plant, run, self.outcomes.metrics[i])))
+            return
+        shape = lane_shape(run.settings, run.sites, run.sites_hat)
         if shape is None:
             self.others.append(i)
         else:
@@ -177,12 +186,17 @@ class _Feed:
         return sorted(rest)
 
     def wait(self) -> None:
-        """Wait for every part started and take its outcomes, in order."""
+        """Wait for every part and run started and take their outcomes, in order."""
         while self.taken < len(self.parts):
             self._take()
+        for i, future in self.alone:
+            self.outcomes.take_run(i, *future.result())
+            self.outcomes.ended(0)
 
     def cancel(self) -> None:
-        """Cancel the lane blocks not begun; those begun end on their own (the pool waits for them)."""
+        """Cancel the lane blocks and runs not begun; those begun end on their own (the pool waits)."""
         for _, _, futures in self.parts:
             for future in futures:
                 future.cancel()
+        for _, future in self.alone:
+            future.cancel()
