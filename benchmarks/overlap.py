@@ -13,15 +13,23 @@ printed with its quartiles: of wall time and of the CPU time of all threads,
 and what preparing adds to each call's wall time (one less the ratio of
 ``run_prepared`` to the call).
 
+``--mujoco`` times the same three calls on a MuJoCo model instead: 40 runs of
+2 s of the wrapping-tendon arm with MuJoCo muscles
+(``benchmarks/mujoco_threads.py``), whose runs start one per thread as soon
+as each is prepared.
+
 Run ``python benchmarks/overlap.py`` (``--runs N``, ``--rounds N``; ``--quick``
-for 400 runs and 9 rounds).
+for 400 runs and 9 rounds; ``--mujoco``).
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import tempfile
 import time
+import warnings
+from pathlib import Path
 
 import numba
 from lanes import public_overrides
@@ -35,22 +43,34 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", type=int, default=2000)
     parser.add_argument("--rounds", type=int, default=21, help="rounds of the three calls")
     parser.add_argument("--quick", action="store_true", help="400 runs, 9 rounds")
+    parser.add_argument("--mujoco", action="store_true", help="40 runs of 2 s on a MuJoCo model")
     args = parser.parse_args(argv)
     if args.quick:
         args.runs, args.rounds = 400, 9
-    items = public_overrides(args.runs, seed=1)
+    scenario, plant, source = "swing-up", "builtin", None
+    if args.mujoco:
+        warnings.simplefilter("ignore")  # the model's notes, said once per call
+        from mujoco_threads import wrapping_arm
+
+        plant, scenario = wrapping_arm(Path(tempfile.mkdtemp()))
+        source = plant.source
+        args.runs = 40 if args.runs == 2000 else args.runs
+        items = [{"estimate.mass": [1.4 + 0.01 * (i % 7), 1.0]} for i in range(args.runs)]
+    else:
+        items = public_overrides(args.runs, seed=1)
     cores = numba.config.NUMBA_NUM_THREADS
     t0 = time.perf_counter()
-    musculo.simulate_many("swing-up", items[:200])
-    print(f"numba threads {cores}; {args.runs} runs; warm-up {time.perf_counter() - t0:.1f} s")
+    musculo.simulate_many(scenario, items[:200], plant=plant)
+    what = "MuJoCo runs of the wrapping-tendon arm" if args.mujoco else "public runs"
+    print(f"numba threads {cores}; {args.runs} {what}; warm-up {time.perf_counter() - t0:.1f} s")
 
-    prepared = prepare_runs("swing-up", items)
+    prepared = prepare_runs(scenario, items, plant=source)
 
     def overlapped():
-        musculo.simulate_many("swing-up", items, workers=cores)
+        musculo.simulate_many(scenario, items, workers=cores, plant=plant)
 
     def first():
-        run_prepared(prepare_runs("swing-up", items), items, workers=cores)
+        run_prepared(prepare_runs(scenario, items, plant=source), items, workers=cores)
 
     def runs_alone():
         run_prepared(prepared, items, workers=cores)
