@@ -47,20 +47,6 @@ def varied(n: int, durations=(0.6, 0.8, 1.0)) -> list[dict]:
     return out
 
 
-@pytest.fixture
-def lane_blocks(monkeypatch):
-    """Counts the lane blocks the batch runs (so a test knows its runs went side by side)."""
-    seen = []
-    real = batch_module._lane_block
-
-    def counting(lanes, packed, out, b, muscles):
-        seen.append(int(lanes.count[b]))
-        return real(lanes, packed, out, b, muscles)
-
-    monkeypatch.setattr(batch_module, "_lane_block", counting)
-    return seen
-
-
 def assert_same(rows, results, scenario, overrides, kind):
     """Every row and trajectory of the batch is simulate()'s of that override, to the bit."""
     for i, (d, row, got) in enumerate(zip(overrides, rows, results, strict=True)):

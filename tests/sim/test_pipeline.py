@@ -17,7 +17,6 @@ import pytest
 
 import musculo
 from musculo import ScenarioError, simulate_many
-from musculo.sim import batch as batch_module
 from musculo.sim import pipeline
 from musculo.sim.batch import LANE_MIN, prepare_runs, run_prepared
 
@@ -86,19 +85,11 @@ def test_hill_type_runs_start_in_parts_too_and_an_empty_batch_is_empty(parts):
     assert len(simulate_many(BASE, [], workers=2)) == 0
 
 
-def test_a_shape_with_lane_min_runs_left_at_the_end_still_runs_in_lanes(parts, monkeypatch):
+def test_a_shape_with_lane_min_runs_left_at_the_end_still_runs_in_lanes(parts, lane_blocks, monkeypatch):
     monkeypatch.setattr(pipeline, "PART_RUNS", LANE_MIN)  # parts of 2 LANE_MIN: none starts
-    blocks = []
-    real = batch_module._lane_block
-
-    def counting(lanes, packed, out, b, muscles):
-        blocks.append(int(lanes.count[b]))
-        return real(lanes, packed, out, b, muscles)
-
-    monkeypatch.setattr(batch_module, "_lane_block", counting)
     items = masses(LANE_MIN)
     rows = simulate_many(BASE, items, workers=2)
-    assert parts == [] and sum(blocks) == LANE_MIN  # run_parts ran them, side by side
+    assert parts == [] and sum(lane_blocks) == LANE_MIN  # run_parts ran them, side by side
     assert [dict(r) for r in rows] == [dict(r) for r in run_prepared(prepare_runs(BASE, items), items)]
 
 
