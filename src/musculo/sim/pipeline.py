@@ -117,7 +117,10 @@ def _overlapped(scenario, items, controller, plant, trajectories, nthreads, prog
 
 
 class _Feed:
-    """The lane parts of a batch being prepared: started part by part, taken in order.
+    """The lane parts and MuJoCo runs of a batch being prepared: started as they are ready, taken in order.
+
+    A run on another plant starts on the next free thread as soon as it is
+    prepared (:func:`~musculo.sim.batch.run_on_plant`).
 
     Runs of one lane shape (:func:`~musculo.sim.record.lane_shape`) gather
     until ``size`` of them are prepared; that part then starts in lanes
