@@ -1092,7 +1092,7 @@ def run_prepared(
     items = [{}] * len(runs) if labels is None else list(labels)
     outcomes = Outcomes(runs, trajectories, progress)
     with worker_threads(workers) as nthreads, ThreadPoolExecutor(max_workers=nthreads) as pool:
-        run_parts(runs, range(len(runs)), outcomes, pool, nthreads, lanes=lanes)
+        run_parts(range(len(runs)), outcomes, pool, nthreads, lanes=lanes)
     return outcomes.assemble(items)
 
 
@@ -1160,8 +1160,17 @@ class Outcomes:
         return BatchResult(rows, [r.scenario for r in self.runs], self.results if self.keep else None)
 
 
+def lane_group(run: PreparedRun, lanes: bool = True) -> tuple:
+    """The group of a built-in run: its number of muscles, muscle model and lane shape.
+
+    The shape is :func:`~musculo.sim.record.lane_shape` (None: the run does
+    not go in lanes, nor any run when ``lanes`` is False).
+    """
+    shape = lane_shape(run.settings, run.sites, run.sites_hat) if lanes else None
+    return run.n_muscles, run.is_hill, shape
+
+
 def run_parts(
-    runs: Sequence[PreparedRun],
     indices: Sequence[int],
     outcomes: Outcomes,
     pool: ThreadPoolExecutor,
@@ -1169,20 +1178,19 @@ def run_parts(
     *,
     lanes: bool = True,
 ) -> None:
-    """Run ``runs[i]`` for each i of ``indices`` on ``nthreads`` threads of ``pool``, into ``outcomes``.
+    """Run ``outcomes.runs[i]`` for each i of ``indices`` on ``nthreads`` threads of ``pool``.
 
     Built-in runs of one shape run side by side in lanes (:data:`LANE_MIN`
     or more of them); the others with the same number of muscles and muscle
     model share one packed block and run one by one; runs on another plant
     (a MuJoCo model) and long built-in runs not in lanes one per thread.
     """
+    runs = outcomes.runs
     groups: dict[tuple, list[int]] = {}
     others = []
     for i in indices:
-        r = runs[i]
-        if r.plant is None:
-            shape = lane_shape(r.settings, r.sites, r.sites_hat) if lanes else None
-            groups.setdefault((r.n_muscles, r.is_hill, shape), []).append(i)
+        if runs[i].plant is None:
+            groups.setdefault(lane_group(runs[i], lanes), []).append(i)
         else:
             others.append(i)
     for key, idx in list(groups.items()):
@@ -1212,8 +1220,8 @@ def run_parts(
             others, pool.map(lambda i: run_on_plant(runs[i], outcomes.metrics[i]), others), strict=True
         ):
             outcomes.take_run(i, *ran)
-            if outcomes.progress is not None and (outcomes.done % max(1, nthreads) == 0 or i == others[-1]):
-                outcomes.progress(outcomes.done, len(runs))
+            if outcomes.done % max(1, nthreads) == 0 or i == others[-1]:
+                outcomes.ended(0)
 
 
 def _rows(items, runs, metrics, status, used, clips, infeasible) -> list[dict]:

@@ -34,6 +34,7 @@ from .batch import (
     LANES,
     BatchResult,
     Outcomes,
+    lane_group,
     prepare_runs,
     run_on_plant,
     run_parts,
@@ -42,7 +43,6 @@ from .batch import (
     worker_threads,
 )
 from .prepare import PreparedRun
-from .record import lane_shape
 
 __all__ = ["PART_RUNS", "run_overrides"]
 
@@ -109,7 +109,7 @@ def _overlapped(scenario, items, controller, plant, trajectories, nthreads, prog
             prepare_runs(scenario, items, controller, plant=plant, ready=feed.add)
             rest = feed.finish()
             feed.wait()
-            run_parts(outcomes.runs, rest, outcomes, pool, nthreads)
+            run_parts(rest, outcomes, pool, nthreads)
         except BaseException:
             feed.cancel()
             raise
@@ -122,7 +122,7 @@ class _Feed:
     A run on another plant starts on the next free thread as soon as it is
     prepared (:func:`~musculo.sim.batch.run_on_plant`).
 
-    Runs of one lane shape (:func:`~musculo.sim.record.lane_shape`) gather
+    Runs of one lane group (:func:`~musculo.sim.batch.lane_group`) gather
     until ``size`` of them are prepared; that part then starts in lanes
     (:func:`~musculo.sim.batch.start_lanes`). Once every run is prepared,
     :meth:`finish` starts each started shape's last part and leaves the
@@ -148,11 +148,10 @@ class _Feed:
         if run.plant is not None:
             self.alone.append((i, self.pool.submit(run_on_plant, run, self.outcomes.metrics[i])))
             return
-        shape = lane_shape(run.settings, run.sites, run.sites_hat)
-        if shape is None:
+        key = lane_group(run)
+        if key[2] is None:
             self.others.append(i)
         else:
-            key = (run.n_muscles, run.is_hill, shape)
             part = self.gathering.setdefault(key, [])
             part.append(i)
             if len(part) == self.size:
